@@ -1,0 +1,153 @@
+"""Fit a C1 piecewise-cubic Hermite with few shared knots to a vector function of time.
+
+Public API (stable):
+
+``fit_hermite(f, t0, t1, tol, *, df=None, knots=None, max_knots=2000, samples=24)
+-> (t_knots (K,), values (K, m), slopes (K, m))``
+
+- ``f(t)`` takes a float array (n,) and returns (n, m) (or (n,): then values and slopes are (K,)).
+- ``tol`` is a float or an (m,) array: the absolute error bound per channel.
+- The error of each interval is checked on ``samples`` evenly spaced interior points; intervals
+  over the bound are bisected until all pass, then knots whose removal keeps the bound are removed.
+- ``knots``: frames that must be knots (e.g. original key frames); t0 and t1 always are.
+- ``initial``: extra starting knots that may be pruned (e.g. the breakpoints of a piecewise f).
+- Slopes are ``df(t)`` when given, else five-point finite differences (one-sided at t0, t1 and
+  averaged from both sides at required knots, where f may only be C1).
+- Raises ValueError on bad input or when ``max_knots`` knots cannot reach ``tol``.
+
+Each interval is written as a BEZIER key pair with handles at 1/3 and 2/3 (keys.hermite_keys).
+"""
+
+from __future__ import annotations
+
+from typing import Callable, Optional, Sequence, Union
+
+import numpy as np
+
+Func = Callable[[np.ndarray], np.ndarray]
+
+
+def hermite_eval(t: np.ndarray, tk: np.ndarray, vk: np.ndarray, sk: np.ndarray) -> np.ndarray:
+    """Evaluate the piecewise Hermite with knots tk, values vk (K, m) and slopes sk (K, m) at t."""
+    i = np.clip(np.searchsorted(tk, t, side="right") - 1, 0, len(tk) - 2)
+    h = (tk[i + 1] - tk[i])[:, None]
+    u = ((t - tk[i]) / (tk[i + 1] - tk[i]))[:, None]
+    u2, u3 = u * u, u * u * u
+    return ((2 * u3 - 3 * u2 + 1) * vk[i] + (u3 - 2 * u2 + u) * h * sk[i]
+            + (-2 * u3 + 3 * u2) * vk[i + 1] + (u3 - u2) * h * sk[i + 1])
+
+
+def _call(f: Func, t: np.ndarray, m: Optional[int] = None) -> np.ndarray:
+    """f(t) as a finite (n, m) float array."""
+    y = np.asarray(f(np.asarray(t, dtype=np.float64)), dtype=np.float64)
+    if y.ndim == 1:
+        y = y[:, None]
+    if y.ndim != 2 or y.shape[0] != len(t) or (m is not None and y.shape[1] != m):
+        raise ValueError(f"f must return shape (n,) or (n, m) for n={len(t)} times, got {y.shape}")
+    if not np.isfinite(y).all():
+        raise ValueError("f returned NaN or infinite values")
+    return y
+
+
+def _numeric_slopes(f: Func, t: np.ndarray, t0: float, t1: float, required: np.ndarray, m: int) -> np.ndarray:
+    """Five-point finite-difference slopes, kept inside [t0, t1]."""
+    h = 1e-4 * (t1 - t0)
+    k = np.arange(-2, 3) * h
+    central = np.array([1.0, -8.0, 0.0, 8.0, -1.0]) / (12 * h)
+    forward = np.array([-25.0, 48.0, -36.0, 16.0, -3.0]) / (12 * h)
+    ahead = k + 2 * h
+    d_fwd = np.einsum("j,kjm->km", forward, _call(f, np.clip(t[:, None] + ahead, t0, t1).ravel(), m).reshape(len(t), 5, m))
+    d_bwd = -np.einsum("j,kjm->km", forward, _call(f, np.clip(t[:, None] - ahead, t0, t1).ravel(), m).reshape(len(t), 5, m))
+    inside = (t - 2 * h >= t0) & (t + 2 * h <= t1)
+    d = np.where((t + 4 * h <= t1)[:, None], d_fwd, d_bwd)
+    cen_t = np.clip(t, t0 + 2 * h, t1 - 2 * h)
+    cen = np.einsum("j,kjm->km", central, _call(f, (cen_t[:, None] + k).ravel(), m).reshape(len(t), 5, m))
+    d = np.where(inside[:, None], cen, d)
+    both = inside & np.isin(t, required) & (t - 4 * h >= t0) & (t + 4 * h <= t1)
+    return np.where(both[:, None], 0.5 * (d_fwd + d_bwd), d)
+
+
+def _interval_errors(f: Func, tk: np.ndarray, vk: np.ndarray, sk: np.ndarray, tol: np.ndarray,
+                     samples: int, m: int) -> np.ndarray:
+    """Max over interior samples and channels of |H - f| / tol, per interval (K-1,)."""
+    u = np.linspace(0.0, 1.0, samples + 2)[1:-1]
+    h = np.diff(tk)
+    t = (tk[:-1, None] + h[:, None] * u[None, :]).ravel()
+    err = np.abs(hermite_eval(t, tk, vk, sk) - _call(f, t, m)) / tol
+    return err.reshape(len(h), samples, m).max(axis=(1, 2))
+
+
+def _pair_errors(f: Func, ta: np.ndarray, tb: np.ndarray, va: np.ndarray, vb: np.ndarray, sa: np.ndarray,
+                 sb: np.ndarray, tol: np.ndarray, samples: int, m: int) -> np.ndarray:
+    """Max |H - f| / tol of the single Hermite pieces ta→tb (vectorised over pieces)."""
+    u = np.linspace(0.0, 1.0, samples + 2)[1:-1][None, :, None]
+    h = (tb - ta)[:, None, None]
+    t = (ta[:, None] + (tb - ta)[:, None] * u[..., 0]).ravel()
+    u2, u3 = u * u, u * u * u
+    H = ((2 * u3 - 3 * u2 + 1) * va[:, None] + (u3 - 2 * u2 + u) * h * sa[:, None]
+         + (-2 * u3 + 3 * u2) * vb[:, None] + (u3 - u2) * h * sb[:, None])
+    y = _call(f, t, m).reshape(len(ta), -1, m)
+    return (np.abs(H - y) / tol).max(axis=(1, 2))
+
+
+def fit_hermite(f: Func, t0: float, t1: float, tol: Union[float, np.ndarray], *, df: Optional[Func] = None,
+                knots: Optional[Sequence[float]] = None, initial: Optional[Sequence[float]] = None,
+                max_knots: int = 2000, samples: int = 24) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Knots, values and slopes of a C1 cubic Hermite within `tol` of f on [t0, t1] (see module doc)."""
+    t0, t1 = float(t0), float(t1)
+    if not (np.isfinite(t0) and np.isfinite(t1)) or not t1 > t0:
+        raise ValueError(f"need finite t0 < t1, got {t0}, {t1}")
+    squeeze = np.ndim(f(np.array([t0, t1]))) == 1
+    m = _call(f, np.array([t0, t1])).shape[1]
+    tol_arr = np.broadcast_to(np.asarray(tol, dtype=np.float64), (m,)).copy() if np.ndim(tol) <= 1 else None
+    if tol_arr is None or not (np.isfinite(tol_arr).all() and (tol_arr > 0).all()):
+        raise ValueError(f"tol must be positive and finite, scalar or one per channel ({m}), got {tol}")
+    req = np.asarray([] if knots is None else knots, dtype=np.float64).ravel()
+    if not np.isfinite(req).all():
+        raise ValueError("required knots must be finite")
+    req = np.unique(np.concatenate([[t0, t1], req[(req > t0) & (req < t1)]]))
+    if len(req) > max_knots:
+        raise ValueError(f"{len(req)} required knots exceed max_knots={max_knots}")
+
+    def slopes(t: np.ndarray) -> np.ndarray:
+        return _call(df, t, m) if df is not None else _numeric_slopes(f, t, t0, t1, req, m)
+
+    init = np.asarray([] if initial is None else initial, dtype=np.float64).ravel()
+    if not np.isfinite(init).all():
+        raise ValueError("initial knots must be finite")
+    tk = np.unique(np.concatenate([req, init[(init > t0) & (init < t1)]]))
+    vk, sk = _call(f, tk, m), slopes(tk)
+    while True:
+        bad = _interval_errors(f, tk, vk, sk, tol_arr, samples, m) > 1.0
+        if not bad.any():
+            break
+        if len(tk) + bad.sum() > max_knots:
+            raise ValueError(f"cannot reach tol={tol} with at most {max_knots} knots")
+        mids = 0.5 * (tk[:-1][bad] + tk[1:][bad])
+        order = np.argsort(np.concatenate([tk, mids]), kind="stable")
+        tk = np.concatenate([tk, mids])[order]
+        vk = np.concatenate([vk, _call(f, mids, m)])[order]
+        sk = np.concatenate([sk, slopes(mids)])[order]
+    tk, vk, sk = _prune(f, tk, vk, sk, req, tol_arr, samples, m)
+    if squeeze:
+        return tk, vk[:, 0], sk[:, 0]
+    return tk, vk, sk
+
+
+def _prune(f: Func, tk: np.ndarray, vk: np.ndarray, sk: np.ndarray, req: np.ndarray, tol: np.ndarray,
+           samples: int, m: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Remove free knots whose two intervals merge within tol; non-adjacent candidates per pass."""
+    for parity in (1, 2) * 8:
+        free = ~np.isin(tk, req)
+        cand = np.flatnonzero(free)
+        cand = cand[(cand % 2) == (parity % 2)]
+        if len(cand) == 0:
+            continue
+        ok = _pair_errors(f, tk[cand - 1], tk[cand + 1], vk[cand - 1], vk[cand + 1], sk[cand - 1], sk[cand + 1],
+                          tol, samples * 2, m) <= 1.0
+        if not ok.any():
+            continue
+        keep = np.ones(len(tk), dtype=bool)
+        keep[cand[ok]] = False
+        tk, vk, sk = tk[keep], vk[keep], sk[keep]
+    return tk, vk, sk
