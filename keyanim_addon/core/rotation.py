@@ -1,0 +1,535 @@
+"""Rotations for keyframing (course section 5): Euler orders, axis-angle, quaternions, interpolation.
+
+Conventions follow Blender so values can be written to F-curves unchanged:
+- quaternions are ``(w, x, y, z)`` (``rotation_quaternion``), Hamilton product, active rotation;
+- Euler angles are stored per axis ``(x, y, z)`` (``rotation_euler``); the order names the axis
+  applied first: order ``'ABC'`` means ``R = R_C · R_B · R_A`` ('XYZ' is ``Rz·Ry·Rx``; the course's
+  roll → pitch → yaw is 'ZXY' = ``Ry·Rx·Rz``);
+- axis-angle is ``(angle, x, y, z)`` (``rotation_axis_angle``).
+Every function takes arrays with any leading shape and is vectorised over it.
+"""
+from __future__ import annotations
+
+import math
+from typing import Callable
+
+import numpy as np
+
+EULER_ORDERS: tuple[str, ...] = ("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX")
+MODES: tuple[str, ...] = ("EULER", "AXIS_FIXED", "AXIS_THEN_ANGLE", "NLERP", "SLERP", "SQUAD")
+_AXIS = {"X": 0, "Y": 1, "Z": 2}
+_TWO_PI = 2.0 * math.pi
+
+AlphaFn = Callable[[np.ndarray], np.ndarray]
+
+
+# ---------------------------------------------------------------- validation
+
+def _finite(a: np.ndarray, what: str) -> np.ndarray:
+    """Return ``a`` as float64, raising ValueError on NaN or infinity."""
+    a = np.asarray(a, dtype=np.float64)
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{what} contains NaN or infinite values")
+    return a
+
+
+def _last(a: np.ndarray, n: int, what: str) -> None:
+    """Raise ValueError unless the last axis of ``a`` has length ``n``."""
+    if a.ndim == 0 or a.shape[-1] != n:
+        raise ValueError(f"{what} must have shape (..., {n}), got {a.shape}")
+
+
+def check_order(order: str) -> str:
+    """Return ``order`` if it is one of Blender's six Euler orders, else raise ValueError."""
+    if order not in EULER_ORDERS:
+        raise ValueError(f"unknown Euler order {order!r}; expected one of {', '.join(EULER_ORDERS)}")
+    return order
+
+
+def quat_normalize(q: np.ndarray) -> np.ndarray:
+    """Unit quaternions from ``q`` (as Blender normalizes before building a matrix); zero/NaN raise."""
+    q = _finite(q, "quaternion")
+    _last(q, 4, "quaternion")
+    n = np.linalg.norm(q, axis=-1, keepdims=True)
+    if np.any(n < 1e-12):
+        raise ValueError("zero quaternion: it describes no rotation")
+    return q / n
+
+
+# ---------------------------------------------------------------- quaternion algebra
+
+def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton product ``a·b`` (apply ``b`` first, then ``a``)."""
+    a = np.asarray(a, dtype=np.float64)
+    b = np.asarray(b, dtype=np.float64)
+    aw, ax, ay, az = np.moveaxis(a, -1, 0)
+    bw, bx, by, bz = np.moveaxis(b, -1, 0)
+    return np.stack([
+        aw * bw - ax * bx - ay * by - az * bz,
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+    ], axis=-1)
+
+
+def quat_conj(q: np.ndarray) -> np.ndarray:
+    """Conjugate, the inverse of a unit quaternion."""
+    q = np.asarray(q, dtype=np.float64)
+    return q * np.array([1.0, -1.0, -1.0, -1.0])
+
+
+def quat_dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """4D dot product (cosine of half the angle between unit quaternions, up to sign)."""
+    return np.sum(np.asarray(a, dtype=np.float64) * np.asarray(b, dtype=np.float64), axis=-1)
+
+
+def quat_log(q: np.ndarray) -> np.ndarray:
+    """Logarithm of unit quaternions as 3-vectors ``(θ/2)·n`` (q = exp(log q))."""
+    q = np.asarray(q, dtype=np.float64)
+    v = q[..., 1:]
+    s = np.linalg.norm(v, axis=-1)
+    half = np.arctan2(s, q[..., 0])
+    scale = np.where(s > 1e-12, half / np.where(s > 1e-12, s, 1.0), 1.0 / np.where(s > 1e-12, 1.0, q[..., 0]))
+    return v * scale[..., None]
+
+
+def quat_exp(v: np.ndarray) -> np.ndarray:
+    """Unit quaternions ``exp(v)`` of 3-vectors ``v = (θ/2)·n``."""
+    v = np.asarray(v, dtype=np.float64)
+    h = np.linalg.norm(v, axis=-1)
+    sinc = np.where(h > 1e-12, np.sin(h) / np.where(h > 1e-12, h, 1.0), 1.0 - h * h / 6.0)
+    return np.concatenate([np.cos(h)[..., None], v * sinc[..., None]], axis=-1)
+
+
+def quat_angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Rotation angle (radians) between orientations, ``4·atan2(|a-b|, |a+b|)`` with the sign of q ignored.
+
+    ``2·atan2(|a-b|, |a+b|)`` is the 4D angle between the unit quaternions, half the rotation
+    angle. Accurate down to float64 round-off, unlike ``acos`` of the dot product.
+    """
+    a = quat_normalize(a)
+    b = quat_normalize(b)
+    b = np.where((quat_dot(a, b) < 0.0)[..., None], -b, b)
+    return 4.0 * np.arctan2(np.linalg.norm(a - b, axis=-1), np.linalg.norm(a + b, axis=-1))
+
+
+def hemisphere_fix(q: np.ndarray) -> np.ndarray:
+    """Flip signs along the first axis so each quaternion has dot ≥ 0 with its predecessor (shortest arcs)."""
+    q = np.asarray(q, dtype=np.float64)
+    if len(q) < 2:
+        return q.copy()
+    step = np.where(quat_dot(q[1:], q[:-1]) < 0.0, -1.0, 1.0)
+    sign = np.concatenate([[1.0], np.cumprod(step)])
+    return q * sign.reshape((-1,) + (1,) * (q.ndim - 1))
+
+
+def quat_to_matrix(q: np.ndarray) -> np.ndarray:
+    """3×3 rotation matrices of (normalized) quaternions."""
+    w, x, y, z = np.moveaxis(quat_normalize(q), -1, 0)
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], axis=-1),
+        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], axis=-1),
+        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], axis=-1),
+    ], axis=-2)
+
+
+def matrix_to_quat(m: np.ndarray) -> np.ndarray:
+    """Unit quaternions (w ≥ 0) of rotation matrices, Shepperd's method (stable for every angle)."""
+    m = _finite(m, "rotation matrix")
+    if m.ndim < 2 or m.shape[-2:] != (3, 3):
+        raise ValueError(f"rotation matrix must have shape (..., 3, 3), got {m.shape}")
+    tr = m[..., 0, 0] + m[..., 1, 1] + m[..., 2, 2]
+    cand = np.stack([
+        np.stack([1 + tr, m[..., 2, 1] - m[..., 1, 2], m[..., 0, 2] - m[..., 2, 0], m[..., 1, 0] - m[..., 0, 1]], -1),
+        np.stack([m[..., 2, 1] - m[..., 1, 2], 1 + 2 * m[..., 0, 0] - tr, m[..., 0, 1] + m[..., 1, 0], m[..., 0, 2] + m[..., 2, 0]], -1),
+        np.stack([m[..., 0, 2] - m[..., 2, 0], m[..., 0, 1] + m[..., 1, 0], 1 + 2 * m[..., 1, 1] - tr, m[..., 1, 2] + m[..., 2, 1]], -1),
+        np.stack([m[..., 1, 0] - m[..., 0, 1], m[..., 0, 2] + m[..., 2, 0], m[..., 1, 2] + m[..., 2, 1], 1 + 2 * m[..., 2, 2] - tr], -1),
+    ], axis=-2)
+    pick = np.argmax(np.stack([tr, m[..., 0, 0], m[..., 1, 1], m[..., 2, 2]], -1), axis=-1)
+    q = np.take_along_axis(cand, pick[..., None, None], axis=-2)[..., 0, :]
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    return np.where((q[..., :1] < 0.0), -q, q)
+
+
+# ---------------------------------------------------------------- axis-angle (Rodrigues)
+
+def _unit_axis(axis: np.ndarray) -> np.ndarray:
+    """Normalized rotation axes; a zero axis raises ValueError."""
+    axis = _finite(axis, "rotation axis")
+    _last(axis, 3, "rotation axis")
+    n = np.linalg.norm(axis, axis=-1, keepdims=True)
+    if np.any(n < 1e-12):
+        raise ValueError("zero rotation axis in axis-angle: it describes no rotation")
+    return axis / n
+
+
+def rodrigues(axis_angle: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """Rotate vectors ``r`` with ``Rr = cos θ·r + (1-cos θ)·n(n·r) + sin θ·n×r`` (course section 5)."""
+    aa = _finite(axis_angle, "axis-angle")
+    _last(aa, 4, "axis-angle")
+    n = _unit_axis(aa[..., 1:])
+    th = aa[..., :1]
+    r = _finite(r, "vector")
+    return np.cos(th) * r + (1 - np.cos(th)) * n * np.sum(n * r, -1, keepdims=True) + np.sin(th) * np.cross(n, r)
+
+
+def axis_angle_to_matrix(axis_angle: np.ndarray) -> np.ndarray:
+    """Rotation matrices whose columns are the Rodrigues images of the basis vectors."""
+    aa = np.asarray(axis_angle, dtype=np.float64)
+    cols = [rodrigues(aa, np.broadcast_to(e, aa.shape[:-1] + (3,))) for e in np.eye(3)]
+    return np.stack(cols, axis=-1)
+
+
+def axis_angle_to_quat(axis_angle: np.ndarray) -> np.ndarray:
+    """Quaternions ``(cos θ/2, sin θ/2 · n)`` of axis-angle ``(θ, n)``."""
+    aa = _finite(axis_angle, "axis-angle")
+    _last(aa, 4, "axis-angle")
+    n = _unit_axis(aa[..., 1:])
+    h = 0.5 * aa[..., :1]
+    return np.concatenate([np.cos(h), np.sin(h) * n], axis=-1)
+
+
+def quat_to_axis_angle(q: np.ndarray) -> np.ndarray:
+    """Axis-angle ``(θ, n)`` with θ in [0, 2π); identity gives axis (0, 1, 0) like Blender's default."""
+    q = quat_normalize(q)
+    v = q[..., 1:]
+    s = np.linalg.norm(v, axis=-1, keepdims=True)
+    th = 2.0 * np.arctan2(s, q[..., :1])
+    ok = s > 1e-12
+    n = np.where(ok, v / np.where(ok, s, 1.0), np.array([0.0, 1.0, 0.0]))
+    return np.concatenate([th, n], axis=-1)
+
+
+# ---------------------------------------------------------------- Euler angles
+
+def _axis_quat(axis: int, angle: np.ndarray) -> np.ndarray:
+    """Quaternions of rotations by ``angle`` about a coordinate axis."""
+    h = 0.5 * angle
+    q = np.zeros(angle.shape + (4,))
+    q[..., 0] = np.cos(h)
+    q[..., 1 + axis] = np.sin(h)
+    return q
+
+
+def euler_to_quat(euler: np.ndarray, order: str = "XYZ") -> np.ndarray:
+    """Quaternions of Euler angles ``(x, y, z)`` in a Blender order (continuous in the angles)."""
+    e = _finite(euler, "Euler angles")
+    _last(e, 3, "Euler angles")
+    i, j, k = (_AXIS[c] for c in check_order(order))
+    return quat_mul(_axis_quat(k, e[..., k]), quat_mul(_axis_quat(j, e[..., j]), _axis_quat(i, e[..., i])))
+
+
+def _axis_matrix(axis: int, angle: np.ndarray) -> np.ndarray:
+    """Rotation matrices about a coordinate axis (right-handed, counter-clockwise)."""
+    c, s = np.cos(angle), np.sin(angle)
+    m = np.zeros(angle.shape + (3, 3))
+    a, b = [(1, 2), (2, 0), (0, 1)][axis]
+    m[..., axis, axis] = 1.0
+    m[..., a, a] = c
+    m[..., b, b] = c
+    m[..., a, b] = -s
+    m[..., b, a] = s
+    return m
+
+
+def euler_to_matrix(euler: np.ndarray, order: str = "XYZ") -> np.ndarray:
+    """Rotation matrices ``R_C·R_B·R_A`` of Euler angles ``(x, y, z)`` in order ``'ABC'``."""
+    e = _finite(euler, "Euler angles")
+    _last(e, 3, "Euler angles")
+    i, j, k = (_AXIS[c] for c in check_order(order))
+    return _axis_matrix(k, e[..., k]) @ _axis_matrix(j, e[..., j]) @ _axis_matrix(i, e[..., i])
+
+
+def matrix_to_euler(m: np.ndarray, order: str = "XYZ") -> np.ndarray:
+    """Principal Euler angles (middle angle in [-π/2, π/2]) of rotation matrices; at gimbal lock the last angle is 0."""
+    m = _finite(m, "rotation matrix")
+    i, j, k = (_AXIS[c] for c in check_order(order))
+    s = 1.0 if (j - i) % 3 == 1 else -1.0
+    cb = np.hypot(m[..., i, i], m[..., j, i])
+    e = np.zeros(m.shape[:-2] + (3,))
+    e[..., j] = np.arctan2(-s * m[..., k, i], cb)
+    lock = cb < 1e-9
+    e[..., i] = np.where(lock, np.arctan2(-s * m[..., j, k], m[..., j, j]), np.arctan2(s * m[..., k, j], m[..., k, k]))
+    e[..., k] = np.where(lock, 0.0, np.arctan2(s * m[..., j, i], m[..., i, i]))
+    return e
+
+
+def quat_to_euler(q: np.ndarray, order: str = "XYZ", reference: np.ndarray | None = None) -> np.ndarray:
+    """Euler angles of quaternions; with ``reference`` each result is the equivalent nearest to it."""
+    e = matrix_to_euler(quat_to_matrix(q), order)
+    return e if reference is None else euler_compatible(e, reference, order)
+
+
+def euler_equivalent(euler: np.ndarray, order: str = "XYZ") -> np.ndarray:
+    """The other Euler triple of the same rotation: ``(a+π, π-b, c+π)`` in order-of-application terms."""
+    e = np.array(euler, dtype=np.float64)
+    i, j, k = (_AXIS[c] for c in check_order(order))
+    out = e.copy()
+    out[..., i] = e[..., i] + math.pi
+    out[..., j] = math.pi - e[..., j]
+    out[..., k] = e[..., k] + math.pi
+    return out
+
+
+def _wrap_near(x: np.ndarray, ref: np.ndarray) -> np.ndarray:
+    """``x + 2πk`` nearest to ``ref``, elementwise."""
+    return x + _TWO_PI * np.round((ref - x) / _TWO_PI)
+
+
+def euler_compatible(euler: np.ndarray, reference: np.ndarray, order: str = "XYZ") -> np.ndarray:
+    """For each triple, the equivalent Euler triple (same rotation) nearest to ``reference`` (vectorised)."""
+    e = _finite(euler, "Euler angles")
+    ref = np.broadcast_to(_finite(reference, "reference Euler angles"), e.shape)
+    a = _wrap_near(e, ref)
+    b = _wrap_near(euler_equivalent(e, order), ref)
+    da = np.sum((a - ref) ** 2, axis=-1, keepdims=True)
+    db = np.sum((b - ref) ** 2, axis=-1, keepdims=True)
+    return np.where(db < da, b, a)
+
+
+def euler_filter(euler: np.ndarray, order: str = "XYZ") -> np.ndarray:
+    """Euler continuity filter: make each triple (first axis = time) compatible with the filtered previous one."""
+    e = _finite(euler, "Euler angles")
+    _last(e, 3, "Euler angles")
+    out = e.copy()
+    for n in range(1, len(out)):
+        out[n] = euler_compatible(e[n], out[n - 1], order)
+    return out
+
+
+def axis_angle_filter(axis_angle: np.ndarray) -> np.ndarray:
+    """Continuity filter for axis-angle tracks: pick ``±(θ+2πk, ±n)`` nearest the previous sample."""
+    aa = _finite(axis_angle, "axis-angle").copy()
+    _last(aa, 4, "axis-angle")
+    turning = np.flatnonzero(np.abs(np.sin(0.5 * aa[:, 0])) >= 1e-9)
+    if len(turning):
+        aa[: turning[0], 1:] = aa[turning[0], 1:]          # identity samples take the first real axis
+    for n in range(1, len(aa)):
+        prev = aa[n - 1]
+        cur = aa[n]
+        if np.dot(cur[1:], prev[1:]) < 0.0:
+            cur = -cur
+        if abs(math.sin(0.5 * cur[0])) < 1e-9:
+            cur = np.concatenate([cur[:1], prev[1:]])
+        cur[0] = cur[0] + _TWO_PI * round((prev[0] - cur[0]) / _TWO_PI)
+        aa[n] = cur
+    return aa
+
+
+def gimbal_closeness(euler: np.ndarray, order: str = "XYZ") -> np.ndarray:
+    """Angle (radians) between the middle Euler angle and ±90° (0 = gimbal lock: first and last axes aligned)."""
+    e = _finite(euler, "Euler angles")
+    j = _AXIS[check_order(order)[1]]
+    return np.arccos(np.clip(np.abs(np.sin(e[..., j])), 0.0, 1.0))
+
+
+# ---------------------------------------------------------------- interpolation
+
+def segment_parameter(key_times: np.ndarray, t: np.ndarray, alpha: AlphaFn | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Segment index and kinegraph weight α(T) of times ``t`` (held at the end keys outside)."""
+    k = check_key_times(key_times)
+    t = _finite(t, "times")
+    idx = np.clip(np.searchsorted(k, t, side="right") - 1, 0, len(k) - 2)
+    big_t = np.clip((t - k[idx]) / (k[idx + 1] - k[idx]), 0.0, 1.0)
+    a = big_t if alpha is None else np.asarray(alpha(big_t), dtype=np.float64)
+    if a.shape != big_t.shape or not np.all(np.isfinite(a)):
+        raise ValueError("kinegraph returned values of the wrong shape or NaN")
+    return idx, a
+
+
+def check_key_times(key_times: np.ndarray) -> np.ndarray:
+    """Key times as float64, raising ValueError unless there are ≥ 2 strictly increasing finite times."""
+    k = _finite(key_times, "key times")
+    if k.ndim != 1 or len(k) < 2:
+        raise ValueError("rotation interpolation needs at least two keys")
+    if np.any(np.diff(k) <= 0.0):
+        raise ValueError("key times must be strictly increasing")
+    return k
+
+
+def slerp(q0: np.ndarray, q1: np.ndarray, a: np.ndarray) -> np.ndarray:
+    """Spherical linear interpolation along the great arc from ``q0`` to ``q1`` (no sign flip here)."""
+    q0 = quat_normalize(q0)
+    q1 = quat_normalize(q1)
+    a = np.asarray(a, dtype=np.float64)[..., None]
+    d = np.clip(quat_dot(q0, q1), -1.0, 1.0)[..., None]
+    om = np.arccos(d)
+    so = np.sin(om)
+    small = so < 1e-9
+    so_safe = np.where(small, 1.0, so)
+    w0 = np.where(small, 1.0 - a, np.sin((1.0 - a) * om) / so_safe)
+    w1 = np.where(small, a, np.sin(a * om) / so_safe)
+    return quat_normalize(w0 * q0 + w1 * q1)
+
+
+def nlerp(q0: np.ndarray, q1: np.ndarray, a: np.ndarray) -> np.ndarray:
+    """Component-wise interpolation then normalization (what Blender's quaternion F-curves do)."""
+    a = np.asarray(a, dtype=np.float64)[..., None]
+    return quat_normalize((1.0 - a) * quat_normalize(q0) + a * quat_normalize(q1))
+
+
+def squad_controls(key_times: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Outgoing and incoming squad control quaternions per key, C1 in time for uneven key spacing.
+
+    The angular velocity at key i is the time-weighted Catmull-Rom average of the two chords;
+    the end keys use their single chord. For even spacing this is Shoemake's
+    ``s_i = q_i·exp(-(log(q_i⁻¹q_{i+1}) + log(q_i⁻¹q_{i-1}))/4)``.
+    """
+    k = check_key_times(key_times)
+    q = quat_normalize(q)
+    dt = np.diff(k)
+    nxt = quat_log(quat_mul(quat_conj(q[:-1]), q[1:]))      # chord i→i+1 in the frame of key i
+    prv = quat_log(quat_mul(quat_conj(q[1:]), q[:-1]))      # chord i+1→i in the frame of key i+1
+    vel = np.empty((len(q), 3))                             # log-velocity per frame at each key
+    vel[0] = nxt[0] / dt[0]
+    vel[-1] = -prv[-1] / dt[-1]
+    vel[1:-1] = 0.5 * (nxt[1:] / dt[1:, None] - prv[:-1] / dt[:-1, None])
+    s_out = quat_mul(q[:-1], quat_exp(0.5 * (vel[:-1] * dt[:, None] - nxt)))
+    s_in = quat_mul(q[1:], quat_exp(0.5 * (-vel[1:] * dt[:, None] - prv)))
+    return s_out, s_in
+
+
+def squad(q0: np.ndarray, q1: np.ndarray, s0: np.ndarray, s1: np.ndarray, a: np.ndarray) -> np.ndarray:
+    """Shoemake's squad: ``slerp(slerp(q0,q1,a), slerp(s0,s1,a), 2a(1-a))``."""
+    a = np.asarray(a, dtype=np.float64)
+    return slerp(slerp(q0, q1, a), slerp(s0, s1, a), 2.0 * a * (1.0 - a))
+
+
+def _shortest_axis_angle(aa: np.ndarray) -> np.ndarray:
+    """Make consecutive axis-angle keys take the short way: axes on one side, angle steps within ±π."""
+    aa = aa.copy()
+    for n in range(1, len(aa)):
+        if np.dot(aa[n, 1:], aa[n - 1, 1:]) < 0.0:
+            aa[n] = -aa[n]
+        aa[n, 0] = _wrap_near(aa[n, 0], aa[n - 1, 0])
+    return aa
+
+
+def _slerp_vec(n0: np.ndarray, n1: np.ndarray, a: np.ndarray) -> np.ndarray:
+    """Great-arc interpolation of unit 3-vectors (opposite axes raise ValueError: no unique arc)."""
+    d = np.clip(np.sum(n0 * n1, -1, keepdims=True), -1.0, 1.0)
+    if np.any(d < -1.0 + 1e-12):
+        raise ValueError("opposite rotation axes: the axis has no unique great arc; use shortest arc")
+    om = np.arccos(d)
+    so = np.sin(om)
+    small = so < 1e-9
+    so_safe = np.where(small, 1.0, so)
+    a = a[..., None]
+    w0 = np.where(small, 1.0 - a, np.sin((1.0 - a) * om) / so_safe)
+    w1 = np.where(small, a, np.sin(a * om) / so_safe)
+    v = w0 * n0 + w1 * n1
+    return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+
+def interpolate(mode: str, key_times: np.ndarray, keys: np.ndarray, t: np.ndarray,
+                alpha: AlphaFn | None = None, order: str = "XYZ", shortest: bool = True,
+                axis_tol: float = 1e-6) -> np.ndarray:
+    """Orientations (unit quaternions, sign-continuous) at times ``t`` interpolated through ``keys``.
+
+    ``keys`` are in the mode's own representation: Euler ``(x, y, z)`` in ``order`` for EULER,
+    axis-angle ``(θ, x, y, z)`` for AXIS_FIXED / AXIS_THEN_ANGLE, quaternions ``(w, x, y, z)`` for
+    NLERP / SLERP / SQUAD. Each segment is timed by the kinegraph ``alpha`` (T ↦ α, linear if None).
+    ``shortest`` turns each step the short way (Euler: continuity filter; axis-angle: angle step
+    within ±π; quaternions: hemisphere fix). AXIS_FIXED needs every key on the same axis (up to
+    sign, within ``axis_tol``); use AXIS_THEN_ANGLE otherwise.
+    """
+    if mode not in MODES:
+        raise ValueError(f"unknown interpolation mode {mode!r}; expected one of {', '.join(MODES)}")
+    k = check_key_times(key_times)
+    keys = _finite(keys, "keys")
+    if keys.ndim != 2 or len(keys) != len(k):
+        raise ValueError(f"need one key per key time: {len(k)} times, keys of shape {keys.shape}")
+    idx, a = segment_parameter(k, t, alpha)
+    if mode == "EULER":
+        return euler_to_quat(interpolate_euler(k, keys, t, alpha, order, shortest), order)
+    if mode in ("AXIS_FIXED", "AXIS_THEN_ANGLE"):
+        _last(keys, 4, "axis-angle keys")
+        aa = np.concatenate([keys[:, :1], _unit_axis(keys[:, 1:])], axis=1)
+        if shortest:
+            aa = _shortest_axis_angle(aa)
+        if mode == "AXIS_FIXED":
+            ref = aa[0, 1:]
+            if np.any(np.linalg.norm(np.cross(aa[:, 1:], ref), axis=-1) > axis_tol):
+                raise ValueError("AXIS_FIXED needs all keys on one rotation axis; use AXIS_THEN_ANGLE")
+            th_keys = aa[:, 0] * np.sign(aa[:, 1:] @ ref)
+            axis = np.broadcast_to(ref, a.shape + (3,))
+        else:
+            th_keys = aa[:, 0]
+            axis = _slerp_vec(aa[idx, 1:], aa[idx + 1, 1:], a)
+        th = th_keys[idx] + a * (th_keys[idx + 1] - th_keys[idx])
+        return axis_angle_to_quat(np.concatenate([th[..., None], axis], axis=-1))
+    _last(keys, 4, "quaternion keys")
+    q = quat_normalize(keys)
+    if shortest:
+        q = hemisphere_fix(q)
+    if mode == "NLERP":
+        return nlerp(q[idx], q[idx + 1], a)
+    if mode == "SLERP":
+        return slerp(q[idx], q[idx + 1], a)
+    s_out, s_in = squad_controls(k, q)
+    return squad(q[idx], q[idx + 1], s_out[idx], s_in[idx], a)
+
+
+def interpolate_euler(key_times: np.ndarray, keys: np.ndarray, t: np.ndarray, alpha: AlphaFn | None = None,
+                      order: str = "XYZ", shortest: bool = True) -> np.ndarray:
+    """Euler angles interpolated component-wise (the Euler track itself, not orientations)."""
+    check_order(order)
+    k = check_key_times(key_times)
+    e = _finite(keys, "Euler keys")
+    _last(e, 3, "Euler keys")
+    if len(e) != len(k):
+        raise ValueError(f"need one key per key time: {len(k)} times, {len(e)} keys")
+    if shortest:
+        e = euler_filter(e, order)
+    idx, a = segment_parameter(k, t, alpha)
+    return e[idx] + a[..., None] * (e[idx + 1] - e[idx])
+
+
+# ---------------------------------------------------------------- speed and conversion helpers
+
+def angular_speed(times: np.ndarray, quats: np.ndarray) -> np.ndarray:
+    """Angular speed (radians per time unit) of a sampled orientation track, central differences."""
+    t = _finite(times, "times")
+    q = quat_normalize(quats)
+    if t.ndim != 1 or len(t) < 2 or len(q) != len(t):
+        raise ValueError("angular speed needs at least two samples with one time each")
+    ang = quat_angle(q[:-1], q[1:]) / np.diff(t)
+    out = np.empty(len(t))
+    out[0] = ang[0]
+    out[-1] = ang[-1]
+    out[1:-1] = 0.5 * (ang[:-1] + ang[1:])
+    return out
+
+
+def to_mode(quats: np.ndarray, rotation_mode: str, reference: np.ndarray | None = None) -> np.ndarray:
+    """Convert a sign-continuous orientation track (first axis = time) to a Blender rotation mode's channels.
+
+    ``rotation_mode`` is 'QUATERNION', 'AXIS_ANGLE' or an Euler order; the result is continuous along
+    the track (Euler-filtered, axis-angle filtered, hemisphere-fixed), starting next to ``reference``
+    (channels of the same mode) if given.
+    """
+    q = quat_normalize(quats)
+    if rotation_mode == "QUATERNION":
+        if reference is not None and quat_dot(q[0], reference) < 0.0:
+            q = -q
+        return hemisphere_fix(q)
+    if rotation_mode == "AXIS_ANGLE":
+        aa = quat_to_axis_angle(q)
+        if reference is not None:
+            aa = np.concatenate([np.asarray(reference, dtype=np.float64)[None], aa])
+            return axis_angle_filter(aa)[1:]
+        return axis_angle_filter(aa)
+    e = matrix_to_euler(quat_to_matrix(q), check_order(rotation_mode))
+    if reference is not None:
+        e = np.concatenate([np.asarray(reference, dtype=np.float64)[None], e])
+        return euler_filter(e, rotation_mode)[1:]
+    return euler_filter(e, rotation_mode)
+
+
+def from_mode(channels: np.ndarray, rotation_mode: str) -> np.ndarray:
+    """Unit quaternions of a Blender rotation mode's channels (as Blender builds the matrix from them)."""
+    if rotation_mode == "QUATERNION":
+        return quat_normalize(channels)
+    if rotation_mode == "AXIS_ANGLE":
+        return axis_angle_to_quat(channels)
+    return euler_to_quat(channels, rotation_mode)

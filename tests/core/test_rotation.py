@@ -1,0 +1,318 @@
+"""Core rotation maths against closed forms, scipy.spatial.transform and mathutils (measured errors noted)."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation, Slerp
+
+from keyanim_addon.core import rotation as rot
+
+RNG = np.random.default_rng(5)
+ORDERS = rot.EULER_ORDERS
+
+
+def _sp(q: np.ndarray) -> Rotation:
+    """scipy Rotation from Blender (w, x, y, z) quaternions (scipy 1.13 is scalar-last)."""
+    return Rotation.from_quat(np.roll(np.asarray(q), -1, axis=-1))
+
+
+def _rand_quats(n: int) -> np.ndarray:
+    q = RNG.normal(size=(n, 4))
+    return q / np.linalg.norm(q, axis=-1, keepdims=True)
+
+
+def _mathutils():
+    pytest.importorskip("bpy")
+    import mathutils
+    return mathutils
+
+
+def _elementary(axis: str, a: float) -> np.ndarray:
+    """Closed-form right-handed rotation matrix about a coordinate axis."""
+    c, s = math.cos(a), math.sin(a)
+    return {"X": np.array([[1, 0, 0], [0, c, -s], [0, s, c]]),
+            "Y": np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]]),
+            "Z": np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])}[axis]
+
+
+# ------------------------------------------------------------ algebra and Rodrigues
+
+def test_rodrigues_matches_scipy_rotvec_and_matrix_product():
+    aa = np.concatenate([RNG.uniform(-4, 4, (200, 1)), RNG.normal(size=(200, 3))], axis=1)
+    r = RNG.normal(size=(200, 3))
+    n = aa[:, 1:] / np.linalg.norm(aa[:, 1:], axis=1, keepdims=True)
+    ref = Rotation.from_rotvec(aa[:, :1] * n).apply(r)
+    assert np.max(np.abs(rot.rodrigues(aa, r) - ref)) < 1e-13          # measured 2.2e-15
+    m = rot.axis_angle_to_matrix(aa)
+    assert np.max(np.abs(np.einsum("nij,nj->ni", m, r) - ref)) < 1e-13
+    q = rot.axis_angle_to_quat(aa)
+    assert np.max(np.abs(rot.quat_to_matrix(q) - m)) < 1e-13
+
+
+def test_quaternion_product_is_matrix_product():
+    a, b = _rand_quats(100), _rand_quats(100)
+    lhs = rot.quat_to_matrix(rot.quat_mul(a, b))
+    rhs = rot.quat_to_matrix(a) @ rot.quat_to_matrix(b)
+    assert np.max(np.abs(lhs - rhs)) < 1e-14                           # measured 8.9e-16
+    assert np.max(np.abs(rot.quat_to_matrix(a) - _sp(a).as_matrix())) < 1e-14
+
+
+def test_quat_angle_matches_scipy_and_is_precise_for_tiny_angles():
+    a, b = _rand_quats(100), _rand_quats(100)
+    ref = (_sp(a).inv() * _sp(b)).magnitude()
+    assert np.max(np.abs(rot.quat_angle(a, b) - ref)) < 1e-12
+    tiny = rot.axis_angle_to_quat(np.array([1e-9, 0.3, -0.2, 0.9]))
+    assert rot.quat_angle(np.array([1.0, 0, 0, 0]), tiny) == pytest.approx(1e-9, rel=1e-6)
+    assert rot.quat_angle(a, -a).max() < 1e-15                         # q and -q: same orientation
+
+
+def test_log_exp_round_trip():
+    q = rot.hemisphere_fix(_rand_quats(100))
+    q = np.where(q[:, :1] < 0, -q, q)
+    assert np.max(np.abs(rot.quat_exp(rot.quat_log(q)) - q)) < 1e-14
+    v = rot.quat_log(q)
+    assert np.allclose(2 * v, _sp(q).as_rotvec(), atol=1e-12)
+
+
+# ------------------------------------------------------------ Euler orders
+
+@pytest.mark.parametrize("order", ORDERS)
+def test_euler_order_is_its_matrix_product(order):
+    e = RNG.uniform(-3, 3, (50, 3))
+    got = rot.euler_to_matrix(e, order)
+    axis = {"X": 0, "Y": 1, "Z": 2}
+    for n in range(len(e)):
+        a, b, c = (_elementary(ch, e[n, axis[ch]]) for ch in order)
+        assert np.max(np.abs(got[n] - c @ b @ a)) < 1e-14             # R = R_C R_B R_A
+    idx = [axis[ch] for ch in order]
+    ref = Rotation.from_euler(order.lower(), e[:, idx]).as_matrix()     # scipy extrinsic = Blender
+    assert np.max(np.abs(got - ref)) < 1e-14
+    assert np.max(np.abs(rot.quat_to_matrix(rot.euler_to_quat(e, order)) - got)) < 1e-14
+
+
+def test_course_roll_pitch_yaw_is_blender_zxy():
+    roll, pitch, yaw = 0.4, -0.7, 1.1
+    course = _elementary("Y", yaw) @ _elementary("X", pitch) @ _elementary("Z", roll)
+    got = rot.euler_to_matrix(np.array([pitch, yaw, roll]), "ZXY")
+    assert np.max(np.abs(got - course)) < 1e-15
+
+
+@pytest.mark.parametrize("order", ORDERS)
+def test_euler_matches_mathutils(order):
+    mu = _mathutils()
+    e = RNG.uniform(-3, 3, (30, 3))
+    m = rot.euler_to_matrix(e, order)
+    q = rot.euler_to_quat(e, order)
+    for n in range(len(e)):
+        me = mu.Euler(e[n], order)
+        assert np.max(np.abs(np.array(me.to_matrix()) - m[n])) < 5e-7     # mathutils is float32
+        mq = np.array(me.to_quaternion())
+        assert min(np.abs(mq - q[n]).max(), np.abs(mq + q[n]).max()) < 5e-7
+        back = np.array(mu.Matrix(m[n].tolist()).to_euler(order))
+        assert rot.quat_angle(rot.euler_to_quat(back, order), q[n]) < 2e-6
+
+
+@pytest.mark.parametrize("order", ORDERS)
+def test_euler_round_trips_including_gimbal_lock(order):
+    e = RNG.uniform(-1.5, 1.5, (300, 3))
+    q = rot.euler_to_quat(e, order)
+    back = rot.matrix_to_euler(rot.quat_to_matrix(q), order)
+    assert np.max(np.abs(back - e)) < 1e-12                            # principal range: identical
+    ref = Rotation.from_matrix(rot.quat_to_matrix(q)).as_euler(order.lower())
+    axis = {"X": 0, "Y": 1, "Z": 2}
+    assert np.max(np.abs(back[:, [axis[c] for c in order]] - ref)) < 1e-12
+    mid = axis[order[1]]
+    lock = RNG.uniform(-3, 3, (50, 3))
+    lock[:, mid] = math.pi / 2 * np.sign(RNG.normal(size=50))
+    m = rot.euler_to_matrix(lock, order)
+    got = rot.euler_to_matrix(rot.matrix_to_euler(m, order), order)
+    assert np.max(np.abs(got - m)) < 1e-7                              # measured 1.1e-8 near lock
+
+
+def test_all_conversions_round_trip():
+    q = _rand_quats(500)
+    q = np.where(q[:, :1] < 0, -q, q)
+    assert np.max(np.abs(rot.matrix_to_quat(rot.quat_to_matrix(q)) - q)) < 1e-14
+    aa = rot.quat_to_axis_angle(q)
+    assert np.max(rot.quat_angle(rot.axis_angle_to_quat(aa), q)) < 1e-14
+    assert np.max(np.abs(rot.axis_angle_to_matrix(aa) - rot.quat_to_matrix(q))) < 1e-13
+    for mode in ("QUATERNION", "AXIS_ANGLE") + ORDERS:
+        ch = rot.to_mode(q, mode)
+        assert np.max(rot.quat_angle(rot.from_mode(ch, mode), q)) < 1e-12, mode
+
+
+# ------------------------------------------------------------ continuity filters
+
+@pytest.mark.parametrize("order", ORDERS)
+def test_euler_filter_gives_continuous_track_through_the_pole(order):
+    t = np.linspace(0, 1, 400)
+    axis = {"X": 0, "Y": 1, "Z": 2}
+    e = np.zeros((400, 3))
+    e[:, axis[order[1]]] = np.linspace(0, 2.6, 400)                    # middle angle 0..149°, past 90°
+    e[:, axis[order[0]]] = 3.0 * t
+    e[:, axis[order[2]]] = -2.0 * t + 6.0                              # start beyond π
+    q = rot.euler_to_quat(e, order)
+    raw = rot.matrix_to_euler(rot.quat_to_matrix(q), order)
+    assert np.max(np.abs(np.diff(raw, axis=0))) > 3.0                  # principal values jump
+    filt = rot.euler_filter(np.vstack([e[:1], raw[1:]]), order)
+    assert np.max(np.abs(np.diff(filt, axis=0))) < 0.05
+    assert np.max(np.abs(filt - e)) < 1e-9                              # recovers the original track
+    assert np.max(rot.quat_angle(rot.euler_to_quat(filt, order), q)) < 1e-12
+
+
+def test_hemisphere_fix_and_axis_angle_filter():
+    q = rot.slerp(np.array([1.0, 0, 0, 0]), rot.axis_angle_to_quat(np.array([3.0, 0, 0, 1])), np.linspace(0, 1, 50))
+    flipped = q * np.where(RNG.random(50) < 0.5, -1.0, 1.0)[:, None]
+    fixed = rot.hemisphere_fix(flipped)
+    assert np.max(np.abs(fixed - q * np.sign(fixed[0, 0]))) < 1e-15
+    aa = rot.quat_to_axis_angle(flipped)
+    aa[::3] = np.concatenate([-aa[::3, :1] + 2 * math.pi, -aa[::3, 1:]], axis=1)
+    filt = rot.axis_angle_filter(aa)
+    assert np.max(np.abs(np.diff(filt, axis=0))) < 0.1
+    assert np.max(rot.quat_angle(rot.axis_angle_to_quat(filt), q)) < 1e-12
+
+
+# ------------------------------------------------------------ interpolation
+
+def _ref_quats():
+    return rot.euler_to_quat(np.array([[0.0, 0, 0], [0.3, 1.2, -0.4], [2.0, -0.5, 1.0], [-1.0, 0.4, 2.9]]), "XYZ")
+
+
+def test_slerp_constant_speed_and_scipy_agreement():
+    q = _ref_quats()
+    k = np.array([0.0, 10.0, 14.0, 30.0])
+    t = np.linspace(0, 30, 3001)
+    got = rot.interpolate("SLERP", k, q, t)
+    ref = Slerp(k, _sp(rot.hemisphere_fix(q)))(t)
+    assert np.max(rot.quat_angle(got, np.roll(ref.as_quat(), 1, axis=-1))) < 1e-12   # measured 7e-16
+    speed = rot.angular_speed(t, got)
+    for i in range(3):
+        inside = (t > k[i] + 0.05) & (t < k[i + 1] - 0.05)
+        chord = rot.quat_angle(q[i], q[i + 1]) / (k[i + 1] - k[i])
+        assert np.max(np.abs(speed[inside] - chord)) < 1e-9 * max(chord, 1)
+
+
+def test_slerp_matches_mathutils():
+    mu = _mathutils()
+    a, b = _rand_quats(20), _rand_quats(20)
+    b = np.where((rot.quat_dot(a, b) < 0)[:, None], -b, b)             # mathutils takes the short arc
+    for f in (0.1, 0.5, 0.77):
+        got = rot.slerp(a, b, np.full(20, f))
+        for n in range(20):
+            ref = np.array(mu.Quaternion(a[n]).slerp(mu.Quaternion(b[n]), f))
+            assert rot.quat_angle(got[n], ref) < 2e-6                   # float32: measured 4e-7 rad
+
+
+def test_kinegraph_timing_reparametrises_slerp():
+    q = _ref_quats()[:2]
+    k = np.array([0.0, 1.0])
+    t = np.linspace(0, 1, 101)
+    ease = lambda big_t: 3 * big_t ** 2 - 2 * big_t ** 3
+    got = rot.interpolate("SLERP", k, q, t, alpha=ease)
+    assert np.max(rot.quat_angle(got, rot.slerp(q[0], q[1], ease(t)))) < 1e-15
+    assert rot.angular_speed(t, got)[[0, -1]].max() < 0.05              # eased: starts and ends slowly
+
+
+def test_squad_interpolates_keys_with_continuous_angular_velocity():
+    q = _ref_quats()
+    k = np.array([0.0, 10.0, 14.0, 30.0])                               # uneven spacing
+    assert np.max(rot.quat_angle(rot.interpolate("SQUAD", k, q, k), q)) < 1e-14
+    h = 1e-5
+    for ki in k[1:-1]:
+        qs = rot.interpolate("SQUAD", k, q, np.array([ki - h, ki, ki + h]))
+        w_left = 2 * rot.quat_log(rot.quat_mul(rot.quat_conj(qs[0]), qs[1])) / h
+        w_right = 2 * rot.quat_log(rot.quat_mul(rot.quat_conj(qs[1]), qs[2])) / h
+        assert np.linalg.norm(w_left - w_right) < 1e-4 * np.linalg.norm(w_left)   # measured 8e-6 rel
+    t = np.linspace(0, 30, 30001)
+    speed = rot.angular_speed(t, rot.interpolate("SQUAD", k, q, t))
+    assert np.max(np.abs(np.diff(speed))) < 2e-3                        # measured 3.5e-4 (slerp: 0.19)
+
+
+def test_squad_even_spacing_is_shoemakes_formula():
+    q = rot.hemisphere_fix(_ref_quats())
+    k = np.arange(4.0)
+    s_out, s_in = rot.squad_controls(k, q)
+    i = 1
+    qi_inv = rot.quat_conj(q[i])
+    shoemake = rot.quat_mul(q[i], rot.quat_exp(-(rot.quat_log(rot.quat_mul(qi_inv, q[i + 1]))
+                                                 + rot.quat_log(rot.quat_mul(qi_inv, q[i - 1]))) / 4))
+    assert np.max(np.abs(s_out[i] - shoemake)) < 1e-14
+    assert np.max(np.abs(s_in[i - 1] - shoemake)) < 1e-14
+
+
+def test_nlerp_is_componentwise_and_shortest_arc_matters():
+    q0 = np.array([1.0, 0, 0, 0])
+    q1 = -rot.axis_angle_to_quat(np.array([math.radians(170), 0, 0, 1]))   # stored with opposite sign
+    k = np.array([0.0, 1.0])
+    mid = np.array([0.5])
+    short = rot.interpolate("NLERP", k, np.array([q0, q1]), mid)
+    long = rot.interpolate("NLERP", k, np.array([q0, q1]), mid, shortest=False)
+    assert math.degrees(rot.quat_angle(q0, short)[0]) == pytest.approx(85.0, abs=1e-9)
+    assert math.degrees(rot.quat_angle(q0, long)[0]) == pytest.approx(95.0, abs=1e-9)
+    raw = (q0 + q1) / np.linalg.norm(q0 + q1)
+    assert np.max(np.abs(long[0] - raw)) < 1e-15
+
+
+def test_axis_fixed_and_axis_then_angle():
+    k = np.array([0.0, 4.0])
+    aa = np.array([[0.2, 0, 0, 2.0], [2.5, 0, 0, 1.0]])
+    t = np.linspace(0, 4, 81)
+    got = rot.interpolate("AXIS_FIXED", k, aa, t)
+    th = 0.2 + (2.5 - 0.2) * t / 4
+    ref = Rotation.from_rotvec(th[:, None] * np.array([0, 0, 1.0]))
+    assert np.max(rot.quat_angle(got, np.roll(ref.as_quat(), 1, -1))) < 1e-14
+    with pytest.raises(ValueError, match="one rotation axis"):
+        rot.interpolate("AXIS_FIXED", k, np.array([[0.2, 0, 0, 1.0], [1.0, 0, 1, 0]]), t)
+    aa2 = np.array([[0.5, 1.0, 0, 0], [1.5, 0, 1.0, 0]])
+    got2 = rot.interpolate("AXIS_THEN_ANGLE", k, aa2, t)
+    phi = (math.pi / 2) * t / 4                                          # axis on the X→Y great arc
+    axis = np.stack([np.cos(phi), np.sin(phi), 0 * phi], axis=1)
+    ref2 = Rotation.from_rotvec((0.5 + t / 4)[:, None] * axis)
+    assert np.max(rot.quat_angle(got2, np.roll(ref2.as_quat(), 1, -1))) < 1e-14
+    aa3 = np.array([[0.5, 1.0, 0, 0], [-5.0, -1.0, 0, 0]])              # -5 rad about -X = +5 = -1.28
+    got3 = rot.interpolate("AXIS_FIXED", k, aa3, np.array([2.0]))
+    half = 0.5 + 0.5 * (5.0 - 2 * math.pi - 0.5)
+    assert rot.quat_angle(got3, rot.axis_angle_to_quat(np.array([half, 1.0, 0, 0])))[0] < 1e-14
+
+
+@pytest.mark.parametrize("order", ORDERS)
+def test_euler_mode_is_componentwise(order):
+    k = np.array([0.0, 2.0, 5.0])
+    e = np.array([[0.0, 0.1, 0.2], [1.0, -0.5, 0.3], [0.2, 0.9, -1.1]])
+    t = np.linspace(0, 5, 51)
+    tracks = rot.interpolate_euler(k, e, t, order=order)
+    ref = np.stack([np.interp(t, k, e[:, c]) for c in range(3)], axis=1)
+    assert np.max(np.abs(tracks - ref)) < 1e-15
+    got = rot.interpolate("EULER", k, e, t, order=order)
+    assert np.max(rot.quat_angle(got, rot.euler_to_quat(ref, order))) < 1e-14
+
+
+def test_gimbal_closeness():
+    e = np.array([[0.3, math.radians(85), 1.0], [0.3, 0.0, 1.0]])
+    assert np.degrees(rot.gimbal_closeness(e, "XYZ")) == pytest.approx([5.0, 90.0])
+
+
+# ------------------------------------------------------------ bad input
+
+@pytest.mark.parametrize("call, reason", [
+    (lambda: rot.quat_normalize(np.zeros(4)), "zero quaternion"),
+    (lambda: rot.quat_normalize(np.array([np.nan, 0, 0, 1.0])), "NaN"),
+    (lambda: rot.axis_angle_to_quat(np.array([1.0, 0, 0, 0])), "zero rotation axis"),
+    (lambda: rot.interpolate("SLERP", np.array([0.0]), np.array([[1.0, 0, 0, 0]]), np.zeros(3)), "at least two keys"),
+    (lambda: rot.interpolate("SLERP", np.array([0.0, 0.0]), _rand_quats(2), np.zeros(3)), "strictly increasing"),
+    (lambda: rot.interpolate("SLERP", np.array([0.0, 1.0]), _rand_quats(3), np.zeros(3)), "one key per key time"),
+    (lambda: rot.interpolate("CUBIC", np.array([0.0, 1.0]), _rand_quats(2), np.zeros(3)), "unknown interpolation mode"),
+    (lambda: rot.euler_to_matrix(np.zeros(3), "XXY"), "unknown Euler order"),
+    (lambda: rot.interpolate("EULER", np.array([0.0, 1.0]), np.zeros((2, 4)), np.zeros(3)), "shape"),
+])
+def test_bad_input_raises_with_reason(call, reason):
+    with pytest.raises(ValueError, match=reason):
+        call()
+
+
+def test_non_unit_quaternions_are_normalized_like_blender():
+    q = np.array([[2.0, 0, 0, 0], [0, 0, 0, 3.0]])
+    got = rot.interpolate("SLERP", np.array([0.0, 1.0]), q, np.array([0.5]))
+    assert rot.quat_angle(got, rot.axis_angle_to_quat(np.array([math.pi / 2, 0, 0, 1.0])))[0] < 1e-15
