@@ -1,0 +1,1 @@
+"""KeyAnim's library: the bpy-free core, the Blender-side writers, settings, panels and the Python API."""

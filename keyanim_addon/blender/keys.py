@@ -1,0 +1,210 @@
+"""Read, write, back up and restore F-curve keys in bulk, and write cubic segments exactly as Bézier keys.
+
+A cubic segment from frame f0 to f1 with end values v0, v1 and end slopes d0, d1 (value per frame) is
+written as BEZIER keys whose handles sit at 1/3 and 2/3 of the interval: right handle of the first key
+(f0 + h/3, v0 + d0·h/3), left handle of the second (f1 - h/3, v1 - d1·h/3). With the handles' frames
+evenly spaced the Bézier's time is linear in its parameter, so Blender reproduces the cubic exactly
+(up to float32). Handles are FREE so that Blender never recomputes them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Optional, Sequence
+
+import bpy
+import numpy as np
+
+from .compat import action_slot_key
+
+_ENUM_PROPS = ("interpolation", "easing", "handle_left_type", "handle_right_type", "type")
+_FLOAT_PROPS = ("back", "amplitude", "period")
+
+
+def _enum_values(prop: str) -> dict[str, int]:
+    """Map enum names of a Keyframe property to the raw values foreach_get/set use."""
+    return {item.identifier: item.value for item in bpy.types.Keyframe.bl_rna.properties[prop].enum_items}
+
+
+@dataclass
+class KeyData:
+    """Every per-key field of an F-curve, as arrays: enough to restore the keys exactly."""
+
+    co: np.ndarray
+    handle_left: np.ndarray
+    handle_right: np.ndarray
+    enums: dict[str, list[str]] = field(default_factory=dict)
+    floats: dict[str, np.ndarray] = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return len(self.co)
+
+    @property
+    def frames(self) -> np.ndarray:
+        return self.co[:, 0]
+
+    @property
+    def values(self) -> np.ndarray:
+        return self.co[:, 1]
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain lists and strings, storable as an ID custom property and in a .blend."""
+        return {
+            "co": self.co.ravel().tolist(),
+            "handle_left": self.handle_left.ravel().tolist(),
+            "handle_right": self.handle_right.ravel().tolist(),
+            **{name: list(values) for name, values in self.enums.items()},
+            **{name: values.tolist() for name, values in self.floats.items()},
+        }
+
+    @classmethod
+    def from_dict(cls, data: Any) -> "KeyData":
+        """Inverse of to_dict (accepts the IDPropertyGroup Blender hands back)."""
+        def arr(name: str) -> np.ndarray:
+            return np.asarray(list(data[name]), dtype=np.float64).reshape(-1, 2)
+
+        enums = {name: [str(v) for v in data[name]] for name in _ENUM_PROPS if name in data}
+        floats = {name: np.asarray(list(data[name]), dtype=np.float64) for name in _FLOAT_PROPS if name in data}
+        return cls(arr("co"), arr("handle_left"), arr("handle_right"), enums, floats)
+
+
+def read_keys(fcurve: bpy.types.FCurve) -> KeyData:
+    """All keys of `fcurve` with handles, interpolation, easing and types."""
+    points = fcurve.keyframe_points
+    n = len(points)
+
+    def vec(name: str) -> np.ndarray:
+        buf = np.empty(2 * n, dtype=np.float32)
+        points.foreach_get(name, buf)
+        return buf.reshape(n, 2).astype(np.float64)
+
+    enums = {}
+    for name in _ENUM_PROPS:
+        buf = np.empty(n, dtype=np.int32)
+        points.foreach_get(name, buf)
+        names = {v: k for k, v in _enum_values(name).items()}
+        enums[name] = [names[int(v)] for v in buf]
+    floats = {}
+    for name in _FLOAT_PROPS:
+        buf = np.empty(n, dtype=np.float32)
+        points.foreach_get(name, buf)
+        floats[name] = buf.astype(np.float64)
+    return KeyData(vec("co"), vec("handle_left"), vec("handle_right"), enums, floats)
+
+
+def write_keys(fcurve: bpy.types.FCurve, keys: KeyData) -> None:
+    """Replace every key of `fcurve` with `keys` (sorted by frame), exactly as given."""
+    order = np.argsort(keys.frames, kind="stable")
+    points = fcurve.keyframe_points
+    points.clear()
+    n = len(keys)
+    if n == 0:
+        fcurve.update()
+        return
+    points.add(n)
+    for name, arr in (("co", keys.co), ("handle_left", keys.handle_left), ("handle_right", keys.handle_right)):
+        points.foreach_set(name, np.ascontiguousarray(arr[order], dtype=np.float32).ravel())
+    for name in _ENUM_PROPS:
+        if name in keys.enums:
+            lookup = _enum_values(name)
+            raw = np.array([lookup[keys.enums[name][i]] for i in order], dtype=np.int32)
+            points.foreach_set(name, raw)
+    for name in _FLOAT_PROPS:
+        if name in keys.floats:
+            points.foreach_set(name, np.ascontiguousarray(keys.floats[name][order], dtype=np.float32))
+    fcurve.update()
+
+
+def hermite_keys(
+    frames: Sequence[float],
+    values: Sequence[float],
+    slopes_in: Sequence[float],
+    slopes_out: Optional[Sequence[float]] = None,
+    interpolation: Optional[Sequence[str]] = None,
+    easing: Optional[Sequence[str]] = None,
+) -> KeyData:
+    """BEZIER keys whose segments are the cubic Hermite through (frame, value, slope) triples.
+
+    `slopes_in` is the slope arriving at each key, `slopes_out` the slope leaving it (default: the
+    same, i.e. C1). `interpolation[i]` / `easing[i]` set the mode of the segment that starts at key i.
+    """
+    f = np.asarray(frames, dtype=np.float64)
+    v = np.asarray(values, dtype=np.float64)
+    s_in = np.asarray(slopes_in, dtype=np.float64)
+    s_out = s_in if slopes_out is None else np.asarray(slopes_out, dtype=np.float64)
+    n = len(f)
+    if not (len(v) == len(s_in) == len(s_out) == n):
+        raise ValueError("frames, values and slopes must have the same length")
+    if n == 0:
+        raise ValueError("at least one key is needed")
+    if not np.all(np.isfinite(np.concatenate([f, v, s_in, s_out]))):
+        raise ValueError("frames, values and slopes must be finite")
+    if n > 1 and np.any(np.diff(f) <= 0):
+        raise ValueError("frames must be strictly increasing")
+    h = np.diff(f)
+    h_left = np.concatenate([[h[0] if n > 1 else 1.0], h]) / 3.0
+    h_right = np.concatenate([h, [h[-1] if n > 1 else 1.0]]) / 3.0
+    co = np.stack([f, v], axis=1)
+    left = np.stack([f - h_left, v - s_in * h_left], axis=1)
+    right = np.stack([f + h_right, v + s_out * h_right], axis=1)
+    enums = {
+        "interpolation": list(interpolation) if interpolation is not None else ["BEZIER"] * n,
+        "easing": list(easing) if easing is not None else ["AUTO"] * n,
+        "handle_left_type": ["FREE"] * n,
+        "handle_right_type": ["FREE"] * n,
+        "type": ["KEYFRAME"] * n,
+    }
+    return KeyData(co, left, right, enums, {})
+
+
+def splice_keys(existing: KeyData, new: KeyData, frame_start: float, frame_end: float) -> KeyData:
+    """`existing` with its keys inside [frame_start, frame_end] replaced by `new`."""
+    keep = (existing.frames < frame_start) | (existing.frames > frame_end)
+
+    def cat(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        return np.concatenate([a[keep], b], axis=0)
+
+    idx = np.flatnonzero(keep)
+    enums = {}
+    for name in _ENUM_PROPS:
+        if name in existing.enums and name in new.enums:
+            enums[name] = [existing.enums[name][i] for i in idx] + list(new.enums[name])
+    floats = {}
+    for name in _FLOAT_PROPS:
+        if name in existing.floats and name in new.floats:
+            floats[name] = cat(existing.floats[name], new.floats[name])
+    return KeyData(cat(existing.co, new.co), cat(existing.handle_left, new.handle_left),
+                   cat(existing.handle_right, new.handle_right), enums, floats)
+
+
+def evaluate(fcurve: bpy.types.FCurve, frames: np.ndarray) -> np.ndarray:
+    """Blender's own evaluation of `fcurve` at each frame (float64 array)."""
+    return np.fromiter((fcurve.evaluate(float(x)) for x in frames), dtype=np.float64, count=len(frames))
+
+
+BACKUP_PROP = "keyanim_backup"
+
+
+def backup_keys(fcurve: bpy.types.FCurve, action: bpy.types.Action, key: str) -> None:
+    """Store the keys of `fcurve` on `action` under `key`, once: the first backup is the original."""
+    store = action.get(BACKUP_PROP)
+    if store is None:
+        action[BACKUP_PROP] = {}
+        store = action[BACKUP_PROP]
+    if key not in store:
+        store[key] = read_keys(fcurve).to_dict()
+
+
+def restore_keys(fcurve: bpy.types.FCurve, action: bpy.types.Action, key: str) -> bool:
+    """Put back the keys stored by backup_keys and forget the backup; False if there was none."""
+    store = action.get(BACKUP_PROP)
+    if store is None or key not in store:
+        return False
+    write_keys(fcurve, KeyData.from_dict(store[key]))
+    del store[key]
+    return True
+
+
+def fcurve_key(id_data: bpy.types.ID, fcurve: bpy.types.FCurve) -> str:
+    """Name of one F-curve's backup: action slot, data path and index."""
+    return f"{action_slot_key(id_data)}|{fcurve.data_path}|{fcurve.array_index}"

@@ -1,0 +1,1 @@
+"""Parts of the demo scene, one per KeyAnim feature: each has build(demo: DemoContext)."""

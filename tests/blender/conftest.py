@@ -1,0 +1,81 @@
+"""Install KeyAnim from the built zip (as a user does) into a throw-away user folder, and enable it.
+
+The same file serves the bpy wheel (pytest imports it before bpy, so it can point
+BLENDER_USER_RESOURCES at a temp dir first) and a real Blender under pytest-blender (the test
+runner sets BLENDER_USER_RESOURCES and KEYANIM_ZIP before Blender starts).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+
+if "bpy" not in sys.modules and not os.environ.get("BLENDER_USER_RESOURCES"):
+    os.environ["BLENDER_USER_RESOURCES"] = tempfile.mkdtemp(prefix="keyanim-user-")
+
+import bpy  # noqa: E402  (first: the wheel puts addon_utils on sys.path)
+import addon_utils  # noqa: E402
+import pytest  # noqa: E402
+
+MODULE = "bl_ext.user_default.keyanim"
+
+
+def _zip_path() -> Path:
+    """The zip to install: $KEYANIM_ZIP, else the newest dist/keyanim-*.zip."""
+    env = os.environ.get("KEYANIM_ZIP")
+    if env:
+        return Path(env)
+    zips = sorted((ROOT / "dist").glob("keyanim-*.zip"), key=lambda p: p.stat().st_mtime)
+    if not zips:
+        pytest.exit("no dist/keyanim-*.zip: build it first (python scripts/build.py)", returncode=2)
+    return zips[-1]
+
+
+def _raise(exc: BaseException) -> None:
+    raise exc
+
+
+def enable() -> object:
+    """Enable the installed extension, re-raising any error its register() raises."""
+    return addon_utils.enable(MODULE, default_set=True, handle_error=_raise)
+
+
+def disable() -> None:
+    addon_utils.disable(MODULE, default_set=True, handle_error=_raise)
+
+
+def install() -> None:
+    """Install the zip into the user_default repository and enable it, as Install from Disk does."""
+    user = os.environ.get("BLENDER_USER_RESOURCES", "")
+    if not user or not Path(bpy.utils.resource_path("USER")).resolve().is_relative_to(Path(user).resolve()):
+        pytest.exit(f"refusing to install into the real user folder {bpy.utils.resource_path('USER')}: "
+                    "set BLENDER_USER_RESOURCES to a temp dir", returncode=2)
+    bpy.utils.user_resource("EXTENSIONS", path="user_default", create=True)
+    result = bpy.ops.extensions.package_install_files(
+        filepath=str(_zip_path()), repo="user_default", enable_on_install=True)
+    if result != {"FINISHED"}:
+        pytest.exit(f"installing {_zip_path()} failed: {result}", returncode=2)
+    if MODULE not in sys.modules:
+        enable()
+
+
+@pytest.fixture(scope="session")
+def keyanim():
+    """The enabled KeyAnim extension's API module (`import keyanim` works too)."""
+    if MODULE not in {mod.__name__ for mod in addon_utils.modules()} or MODULE not in sys.modules:
+        install()
+    return sys.modules[MODULE + ".keyanim_addon.api"]
+
+
+@pytest.fixture
+def clean_scene(keyanim):
+    """An empty scene for each test (factory settings would unload the extension)."""
+    for collection in (bpy.data.objects, bpy.data.meshes, bpy.data.actions, bpy.data.node_groups,
+                       bpy.data.curves, bpy.data.armatures, bpy.data.images, bpy.data.lattices):
+        for item in list(collection):
+            collection.remove(item)
+    return bpy.context.scene
