@@ -1,0 +1,359 @@
+"""Arc length of a keyed path (course section 4): chords or adaptive Gauss-Legendre, its inverse, and retiming.
+
+A curve is anything with `evaluate(u) -> (k, m)`, `derivative(u) -> (k, m)` and `frames` (the
+parameters where it may be only C1, e.g. key frames); its parameter u is the original frame.
+`arc_length(curve, u0, u1, method)` returns an `ArcLengthTable` with s(u), u(s) and an error estimate.
+`retime(...)` turns a speed profile into the new parameter per frame, and `fit_retimed(...)` writes the
+retimed motion as few Hermite knots as keep speed and position within their bounds.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, Optional, Protocol, Sequence
+
+import numpy as np
+
+from . import hermite_fit, kinegraph
+
+METHODS = ("CHORDS", "GAUSS")
+SPEEDS = ("CONSTANT", "EASE", "KINEGRAPH")
+GAUSS_ORDER = 8
+_NODES, _WEIGHTS = np.polynomial.legendre.leggauss(GAUSS_ORDER)
+
+
+class Curve(Protocol):
+    """What arc length needs from a path: positions, exact velocities, and its break parameters."""
+
+    frames: np.ndarray
+
+    def evaluate(self, u: Sequence[float]) -> np.ndarray: ...
+
+    def derivative(self, u: Sequence[float]) -> np.ndarray: ...
+
+
+def _speed(curve: Curve, u: np.ndarray) -> np.ndarray:
+    """|Q'(u)| at each u."""
+    return np.linalg.norm(curve.derivative(u), axis=1)
+
+
+def _gauss(curve: Curve, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Gauss-Legendre integral of |Q'| over each [a_k, b_k] (vectorised, order GAUSS_ORDER)."""
+    half = (b - a) / 2
+    u = (a + b)[:, None] / 2 + half[:, None] * _NODES[None, :]
+    return half * (_speed(curve, u.ravel()).reshape(u.shape) @ _WEIGHTS)
+
+
+def _breaks(curve: Curve, u0: float, u1: float) -> np.ndarray:
+    """u0, the curve's break parameters strictly inside (u0, u1), and u1."""
+    inner = np.asarray(curve.frames, dtype=np.float64)
+    return np.concatenate([[u0], inner[(inner > u0) & (inner < u1)], [u1]])
+
+
+@dataclass(frozen=True)
+class ArcLengthTable:
+    """s = A(u) on [u[0], u[-1]] as a table; between entries by Gauss (GAUSS) or linear (CHORDS) interpolation."""
+
+    method: str
+    u: np.ndarray
+    s: np.ndarray
+    error: float
+    curve: Curve
+
+    @property
+    def length(self) -> float:
+        return float(self.s[-1])
+
+    def s_of_u(self, u: Sequence[float]) -> np.ndarray:
+        """Arc length from u[0] to each u."""
+        q = np.clip(np.asarray(u, dtype=np.float64), self.u[0], self.u[-1])
+        if self.method == "CHORDS":
+            return np.interp(q, self.u, self.s)
+        i = np.clip(np.searchsorted(self.u, q, side="right") - 1, 0, len(self.u) - 2)
+        return self.s[i] + _gauss(self.curve, self.u[i], q)
+
+    def u_of_s(self, s: Sequence[float]) -> np.ndarray:
+        """The parameter where the arc length reaches each s (inverse of s_of_u; clamped to [0, length])."""
+        target = np.clip(np.asarray(s, dtype=np.float64), 0.0, self.length)
+        if self.method == "CHORDS":
+            return np.interp(target, self.s, self.u)
+        i = np.clip(np.searchsorted(self.s, target, side="right") - 1, 0, len(self.u) - 2)
+        lo, hi = self.u[i].copy(), self.u[i + 1].copy()
+        span = self.s[i + 1] - self.s[i]
+        frac = np.divide(target - self.s[i], span, out=np.zeros_like(target), where=span > 0)
+        u = lo + frac * (hi - lo)
+        for _ in range(30):
+            err = self.s[i] + _gauss(self.curve, self.u[i], u) - target
+            lo = np.where(err < 0, u, lo)
+            hi = np.where(err > 0, u, hi)
+            v = _speed(self.curve, u)
+            newton = u - np.divide(err, v, out=np.full_like(u, np.inf), where=v > 0)
+            ok = (newton > lo) & (newton < hi)
+            u_next = np.where(ok, newton, 0.5 * (lo + hi))
+            if np.all(np.abs(u_next - u) <= 1e-13 * np.maximum(1.0, np.abs(u))):
+                return u_next
+            u = u_next
+        return u
+
+
+def _gauss_table(curve: Curve, u0: float, u1: float, rel_tol: float) -> ArcLengthTable:
+    """Adaptive Gauss-Legendre: bisect every interval whose halves disagree with it by more than its share of tol."""
+    edges = _breaks(curve, u0, u1)
+    a, b = edges[:-1], edges[1:]
+    whole = _gauss(curve, a, b)
+    total = max(float(whole.sum()), np.finfo(float).tiny)
+    accepted_a, accepted_b, accepted_v = [], [], []
+    error = 0.0
+    for _ in range(60):
+        mid = (a + b) / 2
+        left, right = _gauss(curve, a, mid), _gauss(curve, mid, b)
+        diff = np.abs(left + right - whole)
+        done = diff <= rel_tol * total * (b - a) / (u1 - u0)
+        error += float(diff[done].sum())
+        accepted_a += [a[done], mid[done]]
+        accepted_b += [mid[done], b[done]]
+        accepted_v += [left[done], right[done]]
+        if done.all():
+            break
+        a, b = np.concatenate([a[~done], mid[~done]]), np.concatenate([mid[~done], b[~done]])
+        whole = np.concatenate([left[~done], right[~done]])
+    else:
+        raise ValueError("adaptive Gauss-Legendre did not converge (is the path finite and piecewise smooth?)")
+    a_all, b_all, v_all = (np.concatenate(x) for x in (accepted_a, accepted_b, accepted_v))
+    order = np.argsort(a_all)
+    u = np.concatenate([a_all[order], [b_all[order][-1]]])
+    s = np.concatenate([[0.0], np.cumsum(v_all[order])])
+    return ArcLengthTable("GAUSS", u, s, error, curve)
+
+
+def _chords(curve: Curve, u: np.ndarray) -> np.ndarray:
+    """Accumulated chord lengths through the samples Q(u_j), from 0."""
+    p = curve.evaluate(u)
+    return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
+
+
+def _chord_table(curve: Curve, u0: float, u1: float, samples: int) -> ArcLengthTable:
+    """The course's forward differencing: chords over `samples` points spread evenly along the curve.
+
+    A first pass with samples even in u gives an arc-length estimate; the second pass places the
+    samples at even steps of that estimate (plus every break parameter) and accumulates the chords.
+    The error estimate is Richardson's: chords converge as 1/N², so L - L_N ≈ (L_N - L_N/2)/3.
+    """
+    first = np.linspace(u0, u1, samples)
+    s_first = _chords(curve, first)
+    even = np.interp(np.linspace(0.0, s_first[-1], samples), s_first, first)
+    u = np.unique(np.concatenate([even, _breaks(curve, u0, u1)]))
+    s = _chords(curve, u)
+    coarse = _chords(curve, u[::2] if (len(u) - 1) % 2 == 0 else np.append(u[::2], u[-1]))
+    error = abs(s[-1] - coarse[-1]) / 3.0
+    return ArcLengthTable("CHORDS", u, s, error, curve)
+
+
+def arc_length(curve: Curve, u0: float, u1: float, method: str = "GAUSS", *, rel_tol: float = 1e-12,
+               samples: int = 4096) -> ArcLengthTable:
+    """Arc-length table of `curve` over [u0, u1] by adaptive GAUSS (to rel_tol) or CHORDS (`samples` points)."""
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+    u0, u1 = float(u0), float(u1)
+    if not (np.isfinite(u0) and np.isfinite(u1)) or not u1 > u0:
+        raise ValueError(f"need a finite range u0 < u1, got {u0}, {u1}")
+    frames = np.asarray(curve.frames, dtype=np.float64)
+    if u0 < frames[0] - 1e-9 or u1 > frames[-1] + 1e-9:
+        raise ValueError(f"range {u0:g}..{u1:g} lies outside the keys ({frames[0]:g}..{frames[-1]:g})")
+    if not np.all(np.isfinite(curve.evaluate(np.array([u0, u1])))):
+        raise ValueError("the path has NaN or infinite values")
+    if method == "GAUSS":
+        if not 0 < rel_tol < 1:
+            raise ValueError("rel_tol must lie in (0, 1)")
+        table = _gauss_table(curve, u0, u1, rel_tol)
+    else:
+        if samples < 3:
+            raise ValueError("CHORDS needs at least 3 samples")
+        table = _chord_table(curve, u0, u1, int(samples))
+    if not table.length > 0:
+        raise ValueError("the path has zero length between these frames (all keys coincide)")
+    return table
+
+
+@dataclass(frozen=True)
+class SpeedProfile:
+    """Distance over time: fraction of the path alpha(T) covered at normalized time T, and dalpha/dT."""
+
+    alpha: Callable[[np.ndarray], np.ndarray]
+    dalpha: Callable[[np.ndarray], np.ndarray]
+
+    def inverse(self, a: Sequence[float]) -> np.ndarray:
+        """T where alpha(T) = a (alpha must be non-decreasing): bisection, vectorised."""
+        target = np.asarray(a, dtype=np.float64)
+        lo, hi = np.zeros_like(target), np.ones_like(target)
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            below = self.alpha(mid) < target
+            lo, hi = np.where(below, mid, lo), np.where(below, hi, mid)
+        return 0.5 * (lo + hi)
+
+
+def speed_profile(speed: str, length_frames: float, *, ease_in_frames: float = 0.0, ease_out_frames: float = 0.0,
+                  kind: str = "EASE_IN_OUT", shape: str = "SINE", m: float = 0.0, n: float = 0.0) -> SpeedProfile:
+    """CONSTANT speed, EASE (accelerate over ease_in_frames, cruise, brake over ease_out_frames), or any KINEGRAPH."""
+    if speed == "CONSTANT":
+        return SpeedProfile(lambda T: np.asarray(T, dtype=np.float64).copy(), lambda T: np.ones_like(np.asarray(T, dtype=np.float64)))
+    if speed == "EASE":
+        L = float(length_frames)
+        kinegraph.ease_duration_profile(np.array([0.0]), ease_in_frames, ease_out_frames, L)
+        return SpeedProfile(lambda T: kinegraph.ease_duration_profile(np.asarray(T) * L, ease_in_frames, ease_out_frames, L),
+                            lambda T: L * kinegraph.ease_duration_profile(np.asarray(T) * L, ease_in_frames, ease_out_frames,
+                                                                          L, derivative=True))
+    if speed == "KINEGRAPH":
+        if kind in ("HOLD", "JUMP"):
+            raise ValueError(f"a {kind} kinegraph jumps: the object would teleport along the path")
+        options = dict(shape=shape, m=m, n=n)
+        kinegraph.alpha(kind, np.array([0.5]), **options)
+        T = np.linspace(0, 1, 1001)
+        if np.any(np.diff(kinegraph.alpha(kind, T, **options)) < -1e-12):
+            raise ValueError("the kinegraph goes backwards (alpha decreases): choose slopes m, n with a monotonic curve")
+        return SpeedProfile(lambda T: kinegraph.alpha(kind, T, **options), lambda T: kinegraph.dalpha(kind, T, **options))
+    raise ValueError(f"speed must be one of {', '.join(SPEEDS)}, got {speed!r}")
+
+
+@dataclass(frozen=True)
+class Retiming:
+    """The retimed motion x(F) = Q(u(F)) over [frame_start, frame_end], with its exact velocity."""
+
+    table: ArcLengthTable
+    frame_start: float
+    frame_end: float
+    profile: SpeedProfile
+
+    def _T(self, frames: np.ndarray) -> np.ndarray:
+        return np.clip((np.asarray(frames, dtype=np.float64) - self.frame_start) / (self.frame_end - self.frame_start), 0, 1)
+
+    def distance(self, frames: Sequence[float]) -> np.ndarray:
+        """Target arc length travelled at each frame."""
+        return self.table.length * self.profile.alpha(self._T(np.asarray(frames)))
+
+    def target_speed(self, frames: Sequence[float]) -> np.ndarray:
+        """Target speed (length per frame) at each frame."""
+        return self.table.length * self.profile.dalpha(self._T(np.asarray(frames))) / (self.frame_end - self.frame_start)
+
+    def parameter(self, frames: Sequence[float]) -> np.ndarray:
+        """The original parameter (frame) u(F) the object is at in frame F."""
+        return self.table.u_of_s(self.distance(frames))
+
+    def position(self, frames: Sequence[float]) -> np.ndarray:
+        """x(F) = Q(u(F)), (k, m)."""
+        return self.table.curve.evaluate(self.parameter(frames))
+
+    def velocity(self, frames: Sequence[float], side: float = 1.0) -> np.ndarray:
+        """dx/dF = unit tangent · target speed; at a break parameter the tangent is taken from `side` (±1)."""
+        f = np.asarray(frames, dtype=np.float64)
+        u = self.parameter(f)
+        breaks = np.asarray(self.table.curve.frames, dtype=np.float64)
+        at_break = np.isin(u, breaks) | (np.min(np.abs(u[:, None] - breaks[None, :]), axis=1) < 1e-9)
+        nudge = np.where(at_break, side * 1e-7 * max(1.0, float(np.ptp(breaks))), 0.0)
+        d = self.table.curve.derivative(u + nudge)
+        norm = np.linalg.norm(d, axis=1, keepdims=True)
+        unit = np.divide(d, norm, out=np.zeros_like(d), where=norm > 0)
+        return unit * self.target_speed(f)[:, None]
+
+    def break_frames(self) -> np.ndarray:
+        """Frames where the retimed motion passes the curve's break parameters (original keys) inside the range."""
+        u = self.table.u
+        breaks = np.asarray(self.table.curve.frames, dtype=np.float64)
+        inner = breaks[(breaks > u[0]) & (breaks < u[-1])]
+        T = self.profile.inverse(self.table.s_of_u(inner) / self.table.length)
+        return self.frame_start + T * (self.frame_end - self.frame_start)
+
+
+def retime(curve: Curve, frame_start: float, frame_end: float, profile: SpeedProfile, method: str = "GAUSS",
+           *, samples: int = 4096) -> Retiming:
+    """Retiming of `curve` between two frames (the spatial path and both end frames kept) to follow `profile`."""
+    table = arc_length(curve, frame_start, frame_end, method, samples=samples)
+    T = np.linspace(0, 1, 257)
+    a = profile.alpha(T)
+    if abs(a[0]) > 1e-9 or abs(a[-1] - 1) > 1e-9 or np.any(np.diff(a) < -1e-12):
+        raise ValueError("the speed profile must rise monotonically from 0 at the start to 1 at the end")
+    return Retiming(table, float(frame_start), float(frame_end), profile)
+
+
+@dataclass(frozen=True)
+class FittedMotion:
+    """Hermite knots of the retimed motion: frames (K,), values (K, m), slopes arriving and leaving (K, m)."""
+
+    frames: np.ndarray
+    values: np.ndarray
+    slopes_in: np.ndarray
+    slopes_out: np.ndarray
+    speed_error: float
+    position_error: float
+
+    def evaluate(self, frames: Sequence[float]) -> np.ndarray:
+        """Positions of the fitted Hermite at the frames."""
+        return _hermite(self, np.asarray(frames, dtype=np.float64), False)
+
+    def derivative(self, frames: Sequence[float]) -> np.ndarray:
+        """Velocities of the fitted Hermite at the frames."""
+        return _hermite(self, np.asarray(frames, dtype=np.float64), True)
+
+
+def _hermite(fit: FittedMotion, f: np.ndarray, derivative: bool) -> np.ndarray:
+    """Piecewise Hermite with one-sided slopes (leaving key i, arriving at key i+1)."""
+    tk = fit.frames
+    i = np.clip(np.searchsorted(tk, f, side="right") - 1, 0, len(tk) - 2)
+    h = (tk[i + 1] - tk[i])[:, None]
+    t = ((f - tk[i]) / (tk[i + 1] - tk[i]))[:, None]
+    p0, p1, m0, m1 = fit.values[i], fit.values[i + 1], fit.slopes_out[i] * h, fit.slopes_in[i + 1] * h
+    if derivative:
+        return ((6 * t**2 - 6 * t) * p0 + (3 * t**2 - 4 * t + 1) * m0 + (6 * t - 6 * t**2) * p1 + (3 * t**2 - 2 * t) * m1) / h
+    return ((2 * t**3 - 3 * t**2 + 1) * p0 + (t**3 - 2 * t**2 + t) * m0 + (3 * t**2 - 2 * t**3) * p1 + (t**3 - t**2) * m1)
+
+
+def _piece_errors(motion: Retiming, tk: np.ndarray, vk: np.ndarray, sk: np.ndarray, samples: int) -> tuple[float, float]:
+    """Max speed error (fraction of the profile's peak speed) and max position error of one fitted piece."""
+    u = np.linspace(0, 1, samples + 2)[1:-1]
+    f = (tk[:-1, None] + np.diff(tk)[:, None] * u).ravel()
+    fit = FittedMotion(tk, vk, sk, sk, 0.0, 0.0)
+    peak = np.max(motion.target_speed(np.linspace(motion.frame_start, motion.frame_end, 513)))
+    speed = np.linalg.norm(fit.derivative(f), axis=1)
+    pos = np.max(np.linalg.norm(fit.evaluate(f) - motion.position(f), axis=1))
+    return float(np.max(np.abs(speed - motion.target_speed(f))) / peak), float(pos)
+
+
+def fit_retimed(motion: Retiming, *, speed_tol: float = 0.005, position_tol: float = 1e-4,
+                max_knots: int = 2000, samples: int = 24) -> FittedMotion:
+    """As few Hermite knots as keep speed within speed_tol (of peak speed) and position within position_tol.
+
+    Each piece between the frames where the motion passes an original key is fitted on its own with
+    hermite_fit (so a corner of the path keeps its one-sided tangents); the position bound is tightened
+    by 8 per round until the measured speed error of the piece meets speed_tol too.
+    """
+    if not (0 < speed_tol < 1 and position_tol > 0):
+        raise ValueError("speed_tol must lie in (0, 1) and position_tol must be positive")
+    edges = np.concatenate([[motion.frame_start], motion.break_frames(), [motion.frame_end]])
+    edges = edges[np.concatenate([[True], np.diff(edges) > 1e-9])]
+    frames, values, s_in, s_out = [edges[:1]], [motion.position(edges[:1])], [], [motion.velocity(edges[:1], 1.0)]
+    worst_speed, worst_pos = 0.0, 0.0
+    for a, b in zip(edges[:-1], edges[1:]):
+        def df(t: np.ndarray, a: float = a, b: float = b) -> np.ndarray:
+            right = motion.velocity(t, 1.0)
+            left = motion.velocity(t, -1.0)
+            return np.where((t >= b)[:, None], left, right) if b > a else right
+        tol = position_tol / 2
+        for _ in range(8):
+            tk, vk, sk = hermite_fit.fit_hermite(motion.position, a, b, tol / np.sqrt(motion.table.curve.evaluate(np.array([a])).shape[1]),
+                                                 df=df, max_knots=max_knots, samples=samples)
+            speed_err, pos_err = _piece_errors(motion, tk, vk, sk, 4 * samples)
+            if speed_err <= speed_tol and pos_err <= position_tol:
+                break
+            tol /= 8
+        else:
+            raise ValueError(f"cannot reach speed within {speed_tol:.2%} with at most {max_knots} knots per piece")
+        worst_speed, worst_pos = max(worst_speed, speed_err), max(worst_pos, pos_err)
+        frames.append(tk[1:])
+        values.append(vk[1:])
+        s_out[-1] = np.vstack([s_out[-1][:-1], sk[:1]])
+        s_in.append(sk[1:])
+        s_out.append(sk[1:])
+    slopes_in = np.vstack([s_out[0][:1]] + s_in)
+    return FittedMotion(np.concatenate(frames), np.vstack(values), slopes_in, np.vstack(s_out),
+                        worst_speed, worst_pos)
