@@ -1,0 +1,251 @@
+"""Builders of the geometry-node groups "KeyAnim Taper", "KeyAnim Twist" and "KeyAnim Bend".
+
+Each group evaluates the same formulas as `core.barr` (float32 on the GPU-free CPU path): the deform
+coordinate t = P·axis, its clamp to Lower..Upper or the profile coordinate Lower + (Upper - Lower) f_w(w)
+from the Float Curve node named "Profile", the deformation, a mix by Strength times the falloff weight,
+all in the frame of the optional Origin object. Switches on single values keep unused branches lazy.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Iterable, Optional, Sequence
+
+import bpy
+
+from .nodetree import Builder, add_input, input_identifier, new_modifier_tree
+
+TAPER, TWIST, BEND = "TAPER", "TWIST", "BEND"
+KINDS: tuple[str, ...] = (TAPER, TWIST, BEND)
+GROUP_NAMES: dict[str, str] = {TAPER: "KeyAnim Taper", TWIST: "KeyAnim Twist", BEND: "KeyAnim Bend"}
+AXES: tuple[str, ...] = ("X", "Y", "Z")
+DEFAULT_AXIS: dict[str, str] = {TAPER: "Z", TWIST: "Z", BEND: "Y"}
+PROFILE_NODE = "Profile"
+KIND_PROPERTY = "keyanim_deformer"
+
+#: (name, default, description) of each kind's own parameters, after Factor.
+PARAMETERS: dict[str, tuple[tuple[str, float, str], ...]] = {
+    TAPER: (("Slope", 0.5, "Linear profile r = 1 + Factor·Slope·z (per unit along the axis)"),),
+    TWIST: (("Rate", math.pi / 4, "Linear twist Θ = Factor·Rate·z (radians per unit along the axis)"),),
+    BEND: (("Curvature", 0.5, "Curvature k = 1 / bend radius, scaled by Factor (0: no bend)"),
+           ("Center", 0.0, "Centre of the bend y0 along the axis, where the bend angle is 0")),
+}
+
+_UNIT = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+
+
+def axis_value(axis: str) -> int:
+    """The modifier value of the Axis menu item X, Y or Z (its enum identifier: 0, 1, 2)."""
+    if axis not in AXES:
+        raise ValueError(f"axis must be one of {AXES}, got {axis!r}")
+    return AXES.index(axis)
+
+
+def _interface(tree: bpy.types.NodeTree, kind: str) -> None:
+    """The group inputs, in the order the modifier panel shows them."""
+    add_input(tree, "Factor", "NodeSocketFloat", 1.0, "Overall amount: key it with a kinegraph as the time factor f_t(t)",
+              force_non_field=True)
+    for name, default, description in PARAMETERS[kind]:
+        add_input(tree, name, "NodeSocketFloat", default, description, force_non_field=True)
+    add_input(tree, "Lower", "NodeSocketFloat", -1.0, "Lower bound along the axis (local units)",
+              force_non_field=True, subtype="DISTANCE")
+    add_input(tree, "Upper", "NodeSocketFloat", 1.0, "Upper bound along the axis (local units)",
+              force_non_field=True, subtype="DISTANCE")
+    add_input(tree, "Axis", "NodeSocketMenu", None,
+              "Deform axis: taper and twist act along it, the bend bends along it toward the next axis")
+    add_input(tree, "Origin", "NodeSocketObject", None, "Optional object whose frame the deformation uses")
+    add_input(tree, "Use Profile", "NodeSocketBool", False,
+              "Replace the linear profile by the Profile curve f_w(w) over w = 0..1 from Lower to Upper",
+              force_non_field=True)
+    add_input(tree, "Strength", "NodeSocketFloat", 1.0,
+              "How much each point follows the deformation: a value, a vertex group or an attribute",
+              subtype="FACTOR", min_value=0.0, max_value=1.0)
+    add_input(tree, "Falloff", "NodeSocketFloat", 0.0,
+              "Distance outside Lower..Upper over which the deformation fades out smoothly (0: no falloff)",
+              force_non_field=True, subtype="DISTANCE", min_value=0.0)
+
+
+def _axis_vector(b: Builder) -> bpy.types.NodeSocket:
+    """The unit vector of the Axis menu (one Menu Switch: two switches on one menu input make it ambiguous)."""
+    node = b.node("GeometryNodeMenuSwitch", data_type="VECTOR")
+    items = node.enum_items
+    items[0].name, items[1].name = AXES[0], AXES[1]
+    items.new(AXES[2])
+    for index, unit in enumerate(_UNIT):
+        node.inputs[index + 1].default_value = unit
+    b.set(node.inputs[0], b.inp("Axis"))
+    return node.outputs[0]
+
+
+def _next_axes(b: Builder, along: bpy.types.NodeSocket):
+    """The cyclically next and previous unit vectors (toward, fixed) of `along`: X→(Y, Z), Y→(Z, X), Z→(X, Y)."""
+    xyz = b.node("ShaderNodeSeparateXYZ", {0: along}).outputs
+    toward = b.node("ShaderNodeCombineXYZ", {0: xyz[2], 1: xyz[0], 2: xyz[1]}).outputs[0]
+    fixed = b.node("ShaderNodeCombineXYZ", {0: xyz[1], 1: xyz[2], 2: xyz[0]}).outputs[0]
+    return toward, fixed
+
+
+def _origin_frame(b: Builder):
+    """Origin's transform relative to the object, its inverse, and whether it is the identity (single values)."""
+    info = b.node("GeometryNodeObjectInfo", {"Object": b.inp("Origin")}, transform_space="RELATIVE")
+    inverse = b.node("FunctionNodeInvertMatrix", {"Matrix": info.outputs["Transform"]}).outputs["Matrix"]
+    same = []
+    for output, value in (("Location", (0.0, 0.0, 0.0)), ("Rotation", (0.0, 0.0, 0.0)), ("Scale", (1.0, 1.0, 1.0))):
+        cmp = b.node("FunctionNodeCompare", data_type="VECTOR", operation="EQUAL", mode="ELEMENT")
+        b.set(cmp.inputs[4], info.outputs[output])
+        b.set(cmp.inputs[5], value)
+        cmp.inputs["Epsilon"].default_value = 0.0
+        same.append(cmp.outputs[0])
+    both = b.node("FunctionNodeBooleanMath", {0: same[0], 1: same[1]}, operation="AND").outputs[0]
+    identity = b.node("FunctionNodeBooleanMath", {0: both, 1: same[2]}, operation="AND").outputs[0]
+    return info.outputs["Transform"], inverse, identity
+
+
+def _profile_coordinate(b: Builder, t: bpy.types.NodeSocket):
+    """(clamp(t), coordinate the profile maps to): clamp(t) or Lower + (Upper - Lower) f_w(w)."""
+    lo, up = b.inp("Lower"), b.inp("Upper")
+    clamped = b.node("ShaderNodeClamp", {"Value": t, "Min": lo, "Max": up}, clamp_type="MINMAX").outputs[0]
+    w = b.node("ShaderNodeMapRange", {"Value": t, "From Min": lo, "From Max": up, "To Min": 0.0, "To Max": 1.0},
+               clamp=True).outputs[0]
+    curve = b.node("ShaderNodeFloatCurve", {"Factor": 1.0, "Value": w}, name=PROFILE_NODE, label="Profile f_w(w)")
+    mapping = curve.mapping
+    mapping.use_clip = True
+    mapping.extend = "EXTRAPOLATED"
+    mapped = b.node("ShaderNodeMapRange", {"Value": curve.outputs[0], "From Min": 0.0, "From Max": 1.0,
+                                           "To Min": lo, "To Max": up}, clamp=False).outputs[0]
+    return clamped, b.switch("FLOAT", b.inp("Use Profile"), clamped, mapped)
+
+
+def _weight(b: Builder, t: bpy.types.NodeSocket, clamped: bpy.types.NodeSocket) -> bpy.types.NodeSocket:
+    """Strength, times 1 - smoothstep(distance outside the bounds / Falloff) when Falloff > 0."""
+    outside = b.math("ABSOLUTE", b.math("SUBTRACT", t, clamped))
+    fade = b.node("ShaderNodeMapRange", {"Value": outside, "From Min": 0.0, "From Max": b.inp("Falloff"),
+                                         "To Min": 1.0, "To Max": 0.0}, interpolation_type="SMOOTHSTEP",
+                  clamp=True).outputs[0]
+    faded = b.math("MULTIPLY", b.inp("Strength"), fade)
+    has_falloff = b.math("GREATER_THAN", b.inp("Falloff"), 0.0)
+    return b.switch("FLOAT", has_falloff, b.inp("Strength"), faded)
+
+
+def _taper(b: Builder, p, e, coord):
+    """X = r x, Y = r y, Z = z: P * (r, r, r) with 1 on the axis, r = 1 + Factor·Slope·z'."""
+    amount = b.math("MULTIPLY", b.inp("Factor"), b.inp("Slope"))
+    r = b.math("MULTIPLY_ADD", coord, amount, 1.0)
+    scale = b.vmath("MULTIPLY_ADD", e, b.math("SUBTRACT", 1.0, r), r)
+    return b.vmath("MULTIPLY", p, scale)
+
+
+def _twist(b: Builder, p, e, coord):
+    """Rotation about the axis by Θ = Factor·Rate·z'."""
+    theta = b.math("MULTIPLY", coord, b.math("MULTIPLY", b.inp("Factor"), b.inp("Rate")))
+    return b.node("ShaderNodeVectorRotate", {"Vector": p, "Center": (0.0, 0.0, 0.0), "Axis": e, "Angle": theta},
+                  rotation_type="AXIS_ANGLE").outputs[0]
+
+
+def _bend(b: Builder, p, along, toward, fixed, clamped, coord, k):
+    """Barr's bend without 1/k cancellation: rotate P - y'·b about the fixed axis by Θ, then add
+    (y0 + sin Θ / k)·b + (2 sin²(Θ/2) / k)·c (see core.barr.bend)."""
+    theta = b.math("MULTIPLY", b.math("SUBTRACT", coord, b.inp("Center")), k)
+    rest = b.vmath("MULTIPLY_ADD", along, b.math("MULTIPLY", clamped, -1.0), p)
+    turned = b.node("ShaderNodeVectorRotate", {"Vector": rest, "Center": (0.0, 0.0, 0.0), "Axis": fixed,
+                                               "Angle": theta}, rotation_type="AXIS_ANGLE").outputs[0]
+    inv_k = b.math("DIVIDE", 1.0, k)
+    y_off = b.math("MULTIPLY_ADD", b.math("SINE", theta), inv_k, b.inp("Center"))
+    half = b.math("SINE", b.math("MULTIPLY", theta, 0.5))
+    z_off = b.math("MULTIPLY", b.math("MULTIPLY", half, half), b.math("MULTIPLY", inv_k, 2.0))
+    offset = b.vmath("MULTIPLY_ADD", toward, z_off, b.vmath("SCALE", along, scale=y_off))
+    return b.vmath("ADD", turned, offset)
+
+
+def build_group(kind: str, name: Optional[str] = None) -> bpy.types.NodeTree:
+    """A new node group for `kind` (TAPER, TWIST, BEND), named GROUP_NAMES[kind] unless `name` is given."""
+    if kind not in KINDS:
+        raise ValueError(f"deformer type must be one of {KINDS}, got {kind!r}")
+    tree = new_modifier_tree(name or GROUP_NAMES[kind])
+    tree[KIND_PROPERTY] = kind
+    _interface(tree, kind)
+    b = Builder(tree)
+    transform, inverse, identity = _origin_frame(b)
+    p_obj = b.node("GeometryNodeInputPosition").outputs[0]
+    local = b.node("FunctionNodeTransformPoint", {"Vector": p_obj, "Transform": inverse}).outputs[0]
+    p = b.switch("VECTOR", identity, local, p_obj)
+    along = _axis_vector(b)
+    t = b.vmath("DOT_PRODUCT", p, along)
+    clamped, coord = _profile_coordinate(b, t)
+    k = None
+    if kind == TAPER:
+        q = _taper(b, p, along, coord)
+    elif kind == TWIST:
+        q = _twist(b, p, along, coord)
+    else:
+        k = b.math("MULTIPLY", b.inp("Factor"), b.inp("Curvature"))
+        q = _bend(b, p, along, *_next_axes(b, along), clamped, coord, k)
+    mix = b.node("ShaderNodeMix", data_type="VECTOR", clamp_factor=False)
+    b.set(mix.inputs[0], _weight(b, t, clamped))
+    b.set(mix.inputs[4], p)
+    b.set(mix.inputs[5], q)
+    back = b.node("FunctionNodeTransformPoint", {"Vector": mix.outputs[1], "Transform": transform}).outputs[0]
+    moved = b.node("GeometryNodeSetPosition", {"Geometry": b.inp("Geometry"),
+                                               "Position": b.switch("VECTOR", identity, back, mix.outputs[1])})
+    result = moved.outputs[0]
+    if k is not None:
+        flat = b.node("FunctionNodeCompare", data_type="FLOAT", operation="EQUAL")
+        b.set(flat.inputs[0], k)
+        flat.inputs[1].default_value = 0.0
+        flat.inputs["Epsilon"].default_value = 0.0
+        result = b.switch("GEOMETRY", flat.outputs[0], result, b.inp("Geometry"))
+    b.output(result)
+    item = next(i for i in tree.interface.items_tree if getattr(i, "name", "") == "Axis" and i.item_type == "SOCKET")
+    item.default_value = DEFAULT_AXIS[kind]
+    return tree
+
+
+def profile_mapping(tree: bpy.types.NodeTree) -> bpy.types.CurveMapping:
+    """The CurveMapping of the group's Profile node (f_w over w = 0..1)."""
+    node = tree.nodes.get(PROFILE_NODE)
+    if node is None:
+        raise ValueError(f"node group {tree.name!r} has no {PROFILE_NODE!r} node: not a KeyAnim deformer")
+    return node.mapping
+
+
+def set_profile(tree: bpy.types.NodeTree, points: Iterable[Sequence[float]], handle: str = "AUTO") -> None:
+    """Replace the profile curve by `points` (w, f) with w in 0..1, sorted by w (at least two)."""
+    pts = sorted((float(w), float(f)) for w, f in points)
+    if len(pts) < 2:
+        raise ValueError("a profile needs at least two points")
+    if pts[0][0] < 0.0 or pts[-1][0] > 1.0:
+        raise ValueError(f"profile points must have w in 0..1, got {pts[0][0]}..{pts[-1][0]}")
+    mapping = profile_mapping(tree)
+    ys = [f for _, f in pts]
+    mapping.clip_min_y, mapping.clip_max_y = min(0.0, min(ys)), max(1.0, max(ys))
+    curve = mapping.curves[0]
+    while len(curve.points) > 2:
+        curve.points.remove(curve.points[-1])
+    curve.points[0].location, curve.points[1].location = pts[0], pts[-1]
+    for w, f in pts[1:-1]:
+        curve.points.new(w, f)
+    for point in curve.points:
+        point.handle_type = handle
+    mapping.update()
+
+
+def evaluate_profile(tree: bpy.types.NodeTree, w: Sequence[float]) -> list[float]:
+    """The profile f_w(w) as Blender evaluates it (for tests and for the core reference)."""
+    mapping = profile_mapping(tree)
+    mapping.initialize()
+    curve = mapping.curves[0]
+    return [mapping.evaluate(curve, float(x)) for x in w]
+
+
+def set_inputs(modifier: bpy.types.Modifier, **values: Any) -> None:
+    """Set modifier inputs by name ("Use Profile" as use_profile): Axis takes "X"/"Y"/"Z", Origin an object."""
+    tree = modifier.node_group
+    for key, value in values.items():
+        name = key.replace("_", " ").title() if key.islower() else key
+        identifier = input_identifier(tree, name)
+        if name == "Axis":
+            value = axis_value(value)
+        elif isinstance(value, bool):
+            value = bool(value)
+        modifier[identifier] = value
+    modifier.id_data.update_tag()

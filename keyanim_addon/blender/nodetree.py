@@ -1,0 +1,104 @@
+"""Small helpers to build geometry-node groups from Python, identically on Blender 4.3 and 5.x.
+
+Inputs are addressed by index (math nodes have several inputs of the same name); a value that is a
+`NodeSocket` is linked, anything else is written to the input's `default_value`.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Mapping, Optional, Union
+
+import bpy
+
+Input = Union[bpy.types.NodeSocket, float, int, bool, tuple, None]
+
+
+def new_modifier_tree(name: str) -> bpy.types.NodeTree:
+    """A new, empty geometry-node group usable as a NODES modifier, with Geometry in and out."""
+    tree = bpy.data.node_groups.new(name, "GeometryNodeTree")
+    tree.is_modifier = True
+    tree.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
+    tree.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+    return tree
+
+
+def add_input(tree: bpy.types.NodeTree, name: str, socket_type: str, default: Any = None,
+              description: str = "", parent: Optional[bpy.types.NodeTreeInterfacePanel] = None,
+              **props: Any) -> bpy.types.NodeTreeInterfaceSocket:
+    """A group input socket with its default and extra properties (min_value, subtype, force_non_field...)."""
+    kwargs = {"parent": parent} if parent is not None else {}
+    item = tree.interface.new_socket(name, description=description, in_out="INPUT", socket_type=socket_type,
+                                     **kwargs)
+    for key, value in props.items():
+        setattr(item, key, value)
+    if default is not None:
+        item.default_value = default
+    return item
+
+
+def input_identifier(tree: bpy.types.NodeTree, name: str) -> str:
+    """The identifier of the group input `name` (the key of its value on a NODES modifier)."""
+    for item in tree.interface.items_tree:
+        if item.item_type == "SOCKET" and item.in_out == "INPUT" and item.name == name:
+            return item.identifier
+    raise KeyError(f"node group {tree.name!r} has no input {name!r}")
+
+
+class Builder:
+    """Adds nodes left to right and links or sets their inputs."""
+
+    def __init__(self, tree: bpy.types.NodeTree) -> None:
+        self.tree = tree
+        self._x = 0.0
+        self.group_input = self.node("NodeGroupInput")
+        self.group_output = None
+
+    def node(self, idname: str, inputs: Optional[Mapping[Union[int, str], Input]] = None, **props: Any
+             ) -> bpy.types.Node:
+        """A new node with properties `props` (set first: they can change the sockets) and `inputs`."""
+        node = self.tree.nodes.new(idname)
+        for key, value in props.items():
+            setattr(node, key, value)
+        node.location = (self._x, 0.0)
+        self._x += 200.0
+        for key, value in (inputs or {}).items():
+            if value is not None:
+                self.set(node.inputs[key], value)
+        return node
+
+    def set(self, socket: bpy.types.NodeSocket, value: Input) -> None:
+        """Link `value` into `socket` if it is a socket, else write it as the socket's default."""
+        if value is None:
+            return
+        if isinstance(value, bpy.types.NodeSocket):
+            self.tree.links.new(value, socket)
+        else:
+            socket.default_value = value
+
+    def inp(self, name: str) -> bpy.types.NodeSocket:
+        """The Group Input node's output for the group input `name`."""
+        return self.group_input.outputs[name]
+
+    def math(self, operation: str, a: Input, b: Input = None, c: Input = None) -> bpy.types.NodeSocket:
+        """A float Math node's result."""
+        return self.node("ShaderNodeMath", {0: a, 1: b, 2: c}, operation=operation).outputs[0]
+
+    def vmath(self, operation: str, a: Input, b: Input = None, c: Input = None, scale: Input = None
+              ) -> bpy.types.NodeSocket:
+        """A Vector Math node's vector result (or its value for DOT_PRODUCT and LENGTH)."""
+        node = self.node("ShaderNodeVectorMath", {0: a, 1: b, 2: c, "Scale": scale}, operation=operation)
+        return node.outputs["Value" if operation in {"DOT_PRODUCT", "LENGTH", "DISTANCE"} else "Vector"]
+
+    def switch(self, input_type: str, condition: Input, false: Input, true: Input) -> bpy.types.NodeSocket:
+        """A Switch node's output: lazy, only the chosen branch is evaluated when `condition` is a single value."""
+        node = self.node("GeometryNodeSwitch", input_type=input_type)
+        self.set(node.inputs["Switch"], condition)
+        self.set(node.inputs["False"], false)
+        self.set(node.inputs["True"], true)
+        return node.outputs[0]
+
+    def output(self, geometry: bpy.types.NodeSocket) -> bpy.types.Node:
+        """The Group Output node, fed with `geometry`."""
+        self.group_output = self.node("NodeGroupOutput")
+        self.set(self.group_output.inputs[0], geometry)
+        return self.group_output
