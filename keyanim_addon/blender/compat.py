@@ -132,3 +132,27 @@ def compositor_output_socket(tree: bpy.types.NodeTree) -> bpy.types.NodeSocket:
         node.location = (400, 0)
     return node.inputs["Image"]
 
+
+
+def fcurve_slot_identifiers(action: bpy.types.Action) -> dict[int, str]:
+    """F-curve pointer → identifier of the action slot it animates (4.4+; empty on 4.3, which has no slots)."""
+    if not LAYERED_ACTIONS:
+        return {}
+    found = {}
+    for layer in action.layers:
+        for strip in layer.strips:
+            for bag in strip.channelbags:
+                for fcurve in bag.fcurves:
+                    found[fcurve.as_pointer()] = bag.slot.identifier
+    return found
+
+
+def action_fcurves(action: bpy.types.Action, slot_identifier: str):
+    """The F-curves of `action` for one slot (4.4+), or all of its F-curves (4.3, slot ignored)."""
+    if not LAYERED_ACTIONS:
+        return action.fcurves
+    slot = action.slots.get(slot_identifier)
+    if slot is None or not action.layers or not action.layers[0].strips:
+        return ()
+    bag = action.layers[0].strips[0].channelbag(slot)
+    return () if bag is None else bag.fcurves
