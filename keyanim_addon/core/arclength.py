@@ -244,17 +244,33 @@ class Retiming:
         """x(F) = Q(u(F)), (k, m)."""
         return self.table.curve.evaluate(self.parameter(frames))
 
-    def velocity(self, frames: Sequence[float], side: float = 1.0) -> np.ndarray:
-        """dx/dF = unit tangent · target speed; at a break parameter the tangent is taken from `side` (±1)."""
+    def velocity(self, frames: Sequence[float], side: float = 0.0) -> np.ndarray:
+        """dx/dF = unit tangent · target speed.
+
+        side = 0: the exact tangent Q'(u) (a tiny chord where the path stands still); side = ±1: the
+        direction of a tiny chord in arc length leaving (+1) or arriving (-1), for frames that pass a
+        key, where the path may turn or stop.
+        """
         f = np.asarray(frames, dtype=np.float64)
-        u = self.parameter(f)
-        breaks = np.asarray(self.table.curve.frames, dtype=np.float64)
-        at_break = np.isin(u, breaks) | (np.min(np.abs(u[:, None] - breaks[None, :]), axis=1) < 1e-9)
-        nudge = np.where(at_break, side * 1e-7 * max(1.0, float(np.ptp(breaks))), 0.0)
-        d = self.table.curve.derivative(u + nudge)
-        norm = np.linalg.norm(d, axis=1, keepdims=True)
-        unit = np.divide(d, norm, out=np.zeros_like(d), where=norm > 0)
+        d = self.table.curve.derivative(self.parameter(f))
+        norm = np.linalg.norm(d, axis=1)
+        scale = self.table.length / (self.table.u[-1] - self.table.u[0])
+        chord = norm <= 1e-9 * scale if side == 0 else np.ones(len(f), dtype=bool)
+        if chord.any():
+            d[chord] = self._chord_direction(f[chord], side or 1.0)
+            norm[chord] = np.linalg.norm(d[chord], axis=1)
+        unit = np.divide(d, norm[:, None], out=np.zeros_like(d), where=norm[:, None] > 0)
         return unit * self.target_speed(f)[:, None]
+
+    def _chord_direction(self, frames: np.ndarray, side: float) -> np.ndarray:
+        """Direction of travel where the path stands still (zero-speed key, zero-length segment): a tiny chord in s."""
+        s = self.distance(frames)
+        eps = 1e-6 * self.table.length
+        other = np.clip(s + side * eps, 0.0, self.table.length)
+        other = np.where(np.abs(other - s) < eps / 2, np.clip(s - side * eps, 0.0, self.table.length), other)
+        curve = self.table.curve
+        chord = curve.evaluate(self.table.u_of_s(other)) - curve.evaluate(self.table.u_of_s(s))
+        return chord * np.sign(other - s)[:, None]
 
     def break_frames(self) -> np.ndarray:
         """Frames where the retimed motion passes the curve's break parameters (original keys) inside the range."""
@@ -335,9 +351,12 @@ def fit_retimed(motion: Retiming, *, speed_tol: float = 0.005, position_tol: flo
     worst_speed, worst_pos = 0.0, 0.0
     for a, b in zip(edges[:-1], edges[1:]):
         def df(t: np.ndarray, a: float = a, b: float = b) -> np.ndarray:
-            right = motion.velocity(t, 1.0)
-            left = motion.velocity(t, -1.0)
-            return np.where((t >= b)[:, None], left, right) if b > a else right
+            out = motion.velocity(t)
+            for edge, side in ((a, 1.0), (b, -1.0)):
+                at = t == edge
+                if at.any():
+                    out[at] = motion.velocity(t[at], side)
+            return out
         tol = position_tol / 2
         for _ in range(8):
             tk, vk, sk = hermite_fit.fit_hermite(motion.position, a, b, tol / np.sqrt(motion.table.curve.evaluate(np.array([a])).shape[1]),
