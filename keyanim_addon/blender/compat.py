@@ -156,3 +156,18 @@ def action_fcurves(action: bpy.types.Action, slot_identifier: str):
         return ()
     bag = action.layers[0].strips[0].channelbag(slot)
     return () if bag is None else bag.fcurves
+
+
+def slot_users(action: bpy.types.Action, slot_identifier: str) -> list[bpy.types.ID]:
+    """The IDs animated by one slot of `action` (4.4+), or every ID using `action` (4.3)."""
+    if LAYERED_ACTIONS:
+        slot = action.slots.get(slot_identifier)
+        return list(slot.users()) if slot is not None else []
+    found = []
+    for name in ("objects", "materials", "node_groups", "shape_keys", "worlds", "scenes", "meshes", "cameras",
+                 "lights", "armatures", "curves"):
+        for id_data in getattr(bpy.data, name):
+            anim_data = getattr(id_data, "animation_data", None)
+            if anim_data is not None and anim_data.action == action:
+                found.append(id_data)
+    return found
