@@ -11,9 +11,12 @@ Every function takes arrays with any leading shape and is vectorised over it.
 from __future__ import annotations
 
 import math
-from typing import Callable
+from dataclasses import dataclass
+from typing import Callable, Optional
 
 import numpy as np
+
+from .hermite_fit import fit_hermite, hermite_eval
 
 EULER_ORDERS: tuple[str, ...] = ("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX")
 MODES: tuple[str, ...] = ("EULER", "AXIS_FIXED", "AXIS_THEN_ANGLE", "NLERP", "SLERP", "SQUAD")
@@ -21,6 +24,8 @@ _AXIS = {"X": 0, "Y": 1, "Z": 2}
 _TWO_PI = 2.0 * math.pi
 
 AlphaFn = Callable[[np.ndarray], np.ndarray]
+QuatFn = Callable[[np.ndarray], np.ndarray]
+ROTATION_MODES: tuple[str, ...] = ("QUATERNION",) + EULER_ORDERS + ("AXIS_ANGLE",)
 
 
 # ---------------------------------------------------------------- validation
@@ -288,13 +293,28 @@ def euler_compatible(euler: np.ndarray, reference: np.ndarray, order: str = "XYZ
 
 
 def euler_filter(euler: np.ndarray, order: str = "XYZ") -> np.ndarray:
-    """Euler continuity filter: make each triple (first axis = time) compatible with the filtered previous one."""
+    """Euler continuity filter: make each triple (first axis = time) compatible with the filtered previous one.
+
+    Sequential by nature (each choice depends on the last), so the loop runs on Python floats.
+    """
     e = _finite(euler, "Euler angles")
     _last(e, 3, "Euler angles")
-    out = e.copy()
-    for n in range(1, len(out)):
-        out[n] = euler_compatible(e[n], out[n - 1], order)
-    return out
+    i, j, k = (_AXIS[c] for c in check_order(order))
+    pi, tau = math.pi, _TWO_PI
+    rows = e.tolist()
+    prev = rows[0]
+    for n in range(1, len(rows)):
+        cur = rows[n]
+        alt = [0.0, 0.0, 0.0]
+        alt[i], alt[j], alt[k] = cur[i] + pi, pi - cur[j], cur[k] + pi
+        best, best_d = cur, math.inf
+        for cand in (cur, alt):
+            w = [c + tau * round((p - c) / tau) for c, p in zip(cand, prev)]
+            d = sum((a - b) ** 2 for a, b in zip(w, prev))
+            if d < best_d:
+                best, best_d = w, d
+        rows[n] = prev = best
+    return np.array(rows, dtype=np.float64).reshape(e.shape)
 
 
 def axis_angle_filter(axis_angle: np.ndarray) -> np.ndarray:
@@ -533,3 +553,161 @@ def from_mode(channels: np.ndarray, rotation_mode: str) -> np.ndarray:
     if rotation_mode == "AXIS_ANGLE":
         return axis_angle_to_quat(channels)
     return euler_to_quat(channels, rotation_mode)
+
+
+# ---------------------------------------------------------------- fitting native keys
+
+# First guess of the orientation error per unit of channel error (quaternion: angle ≈ 2·|δq⊥|);
+# fit_rotation then halves the channel tolerance until the measured orientation error holds.
+_ERROR_GAIN = {"QUATERNION": 2.0, "AXIS_ANGLE": 1.5}
+_SAFETY = 0.8
+
+
+def check_rotation_mode(rotation_mode: str) -> str:
+    """Return ``rotation_mode`` if Blender knows it, else raise ValueError."""
+    if rotation_mode not in ROTATION_MODES:
+        raise ValueError(f"unknown rotation mode {rotation_mode!r}; expected one of {', '.join(ROTATION_MODES)}")
+    return rotation_mode
+
+
+def channel_count(rotation_mode: str) -> int:
+    """Number of F-curve channels of a rotation mode (3 for Euler, 4 otherwise)."""
+    return 3 if check_rotation_mode(rotation_mode) in EULER_ORDERS else 4
+
+
+def channel_tolerance(rotation_mode: str, bound: float) -> float:
+    """First per-channel absolute error to try for an orientation bound of ``bound`` radians."""
+    gain = _ERROR_GAIN.get(check_rotation_mode(rotation_mode), 1.0)
+    return _SAFETY * bound / gain
+
+
+def compatible_channels(q: np.ndarray, rotation_mode: str, reference: np.ndarray) -> np.ndarray:
+    """Channels of orientations ``q`` (N, 4) in a rotation mode, each the equivalent nearest to ``reference`` (N, m)."""
+    q = quat_normalize(q)
+    ref = np.asarray(reference, dtype=np.float64)
+    if rotation_mode == "QUATERNION":
+        return np.where((quat_dot(q, ref) < 0.0)[..., None], -q, q)
+    if rotation_mode == "AXIS_ANGLE":
+        aa = quat_to_axis_angle(q)
+        aa = np.where((np.sum(aa[..., 1:] * ref[..., 1:], -1) < 0.0)[..., None], -aa, aa)
+        still = np.abs(np.sin(0.5 * aa[..., 0])) < 1e-9
+        ref_axis = ref[..., 1:] / np.maximum(np.linalg.norm(ref[..., 1:], axis=-1, keepdims=True), 1e-300)
+        aa[..., 1:] = np.where(still[..., None], ref_axis, aa[..., 1:])
+        aa[..., 0] = _wrap_near(aa[..., 0], ref[..., 0])
+        return aa
+    return euler_compatible(matrix_to_euler(quat_to_matrix(q), rotation_mode), ref, rotation_mode)
+
+
+def _filtered(channels: np.ndarray, rotation_mode: str) -> np.ndarray:
+    """Continuity-filtered channel track (first axis = time)."""
+    if rotation_mode == "QUATERNION":
+        return hemisphere_fix(channels)
+    if rotation_mode == "AXIS_ANGLE":
+        return axis_angle_filter(channels)
+    return euler_filter(channels, rotation_mode)
+
+
+def _reference_track(quat_fn: QuatFn, rotation_mode: str, t0: float, t1: float, start: np.ndarray,
+                     per_frame: float) -> tuple[np.ndarray, np.ndarray]:
+    """Dense continuous channel samples on [t0, t1] starting next to ``start``; denser where channels jump."""
+    n = max(33, int(math.ceil(per_frame * (t1 - t0))) + 1)
+    for _ in range(8):
+        t = np.linspace(t0, t1, n)
+        first = compatible_channels(quat_fn(t[:1]), rotation_mode, start[None])
+        raw = to_mode(quat_fn(t), rotation_mode) if rotation_mode != "QUATERNION" else quat_normalize(quat_fn(t))
+        track = _filtered(np.concatenate([first, raw[1:]]), rotation_mode)
+        if np.max(np.abs(np.diff(track, axis=0))) < 0.25:
+            return t, track
+        n = 2 * n - 1
+    return t, track
+
+
+@dataclass(frozen=True)
+class ChannelKeys:
+    """Bézier key data for the channels of one rotation mode, and the orientation error it reaches."""
+
+    rotation_mode: str
+    frames: np.ndarray
+    values: np.ndarray
+    slopes_in: np.ndarray
+    slopes_out: np.ndarray
+    max_error: float
+    tolerance: float
+
+
+def evaluate_channel_keys(keys: ChannelKeys, t: np.ndarray) -> np.ndarray:
+    """The channels the keys describe at times ``t`` (float64; each key interval is a cubic Hermite)."""
+    t = np.asarray(t, dtype=np.float64)
+    i = np.clip(np.searchsorted(keys.frames, t, side="right") - 1, 0, len(keys.frames) - 2)
+    out = np.empty((len(t), keys.values.shape[1]))
+    for seg in np.unique(i):
+        sel = i == seg
+        tk = keys.frames[seg:seg + 2]
+        vk = keys.values[seg:seg + 2]
+        sk = np.stack([keys.slopes_out[seg], keys.slopes_in[seg + 1]])
+        out[sel] = hermite_eval(t[sel], tk, vk, sk)
+    return out
+
+
+def _check_error(quat_fn: QuatFn, rotation_mode: str, tk: np.ndarray, vk: np.ndarray, sk: np.ndarray,
+                 per_frame: float = 40.0) -> float:
+    """Largest orientation error (radians) of one fitted Hermite against ``quat_fn``, float64.
+
+    Sampled at ``per_frame`` points per frame, at least 40 per fitted interval.
+    """
+    n = max(40, int(math.ceil(per_frame * float(np.max(np.diff(tk))))))
+    u = np.linspace(0.0, 1.0, n + 1)[:-1]
+    t = np.concatenate([(tk[:-1, None] + np.diff(tk)[:, None] * u).ravel(), tk[-1:]])
+    got = from_mode(hermite_eval(t, tk, vk, sk), rotation_mode)
+    return float(np.max(quat_angle(got, quat_fn(t))))
+
+
+def fit_rotation(quat_fn: QuatFn, key_times: np.ndarray, rotation_mode: str, bound: float = math.radians(0.05),
+                 channel_fn: Optional[Callable[[np.ndarray], np.ndarray]] = None,
+                 start: Optional[np.ndarray] = None, per_frame: float = 8.0) -> ChannelKeys:
+    """As few Bézier keys in ``rotation_mode`` as keep the orientation within ``bound`` radians of ``quat_fn``.
+
+    Each interval between ``key_times`` is fitted on its own (C1 inside, the slope may break at the
+    keys, where slerp and friends only are C0); the channels are made continuous (Euler filter,
+    hemisphere, axis flips), starting next to ``start``. ``channel_fn`` gives the channels directly
+    (e.g. the Euler track of component-wise interpolation) instead of converting ``quat_fn``. The
+    orientation error is checked in float64 at 40 samples per frame (at least 40 per fitted
+    interval) and the channel tolerance halved until it holds.
+    """
+    k = check_key_times(key_times)
+    m = channel_count(rotation_mode)
+    if not (math.isfinite(bound) and bound > 0.0):
+        raise ValueError(f"error bound must be positive, got {bound}")
+    prev = None if start is None else _finite(start, "start channels").reshape(m)
+    if prev is None:
+        q0 = quat_normalize(quat_fn(k[:1]))
+        prev = (to_mode(q0, rotation_mode) if channel_fn is None else np.asarray(channel_fn(k[:1]), float))[0]
+    frames, values, s_in, s_out = [], [], [], []
+    worst, tol_used = 0.0, channel_tolerance(rotation_mode, bound)
+    for t0, t1 in zip(k[:-1], k[1:]):
+        if channel_fn is None:
+            tr, track = _reference_track(quat_fn, rotation_mode, t0, t1, prev, per_frame)
+
+            def g(t: np.ndarray, tr=tr, track=track) -> np.ndarray:
+                ref = np.stack([np.interp(t, tr, track[:, c]) for c in range(m)], axis=-1)
+                return compatible_channels(quat_fn(t), rotation_mode, ref)
+        else:
+            g = channel_fn
+        tol = channel_tolerance(rotation_mode, bound)
+        for _ in range(10):
+            tk, vk, sk = fit_hermite(g, t0, t1, tol)
+            err = _check_error(quat_fn, rotation_mode, tk, vk, sk)
+            if err <= 0.95 * bound:                # margin for Blender's float32 evaluation
+                break
+            tol *= 0.5
+        else:
+            raise ValueError(f"cannot fit frames {t0:g}-{t1:g} within {math.degrees(bound):g}°")
+        worst, tol_used = max(worst, err), min(tol_used, tol)
+        if frames:
+            frames.extend(tk[1:]); values.extend(vk[1:]); s_in.extend(sk[1:]); s_out.extend(sk[1:])
+        else:
+            frames.extend(tk); values.extend(vk); s_in.extend(sk); s_out.extend(sk)
+        s_out[-len(tk)] = sk[0]
+        prev = vk[-1]
+    return ChannelKeys(rotation_mode, np.array(frames), np.array(values), np.array(s_in), np.array(s_out),
+                       worst, tol_used)

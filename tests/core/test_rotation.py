@@ -316,3 +316,52 @@ def test_non_unit_quaternions_are_normalized_like_blender():
     q = np.array([[2.0, 0, 0, 0], [0, 0, 0, 3.0]])
     got = rot.interpolate("SLERP", np.array([0.0, 1.0]), q, np.array([0.5]))
     assert rot.quat_angle(got, rot.axis_angle_to_quat(np.array([math.pi / 2, 0, 0, 1.0])))[0] < 1e-15
+
+
+# ------------------------------------------------------------ fitting native keys
+
+@pytest.mark.parametrize("target", rot.ROTATION_MODES)
+@pytest.mark.parametrize("mode", ["SLERP", "SQUAD"])
+def test_fit_rotation_stays_within_bound_in_every_target_mode(mode, target):
+    q = _ref_quats()
+    q[2] *= -1                                                          # a key stored with the other sign
+    k = np.array([1.0, 21.0, 30.0, 60.0])
+    f = lambda t: rot.interpolate(mode, k, q, t)
+    fitted = rot.fit_rotation(f, k, target, math.radians(0.05))
+    t = np.linspace(1, 60, 59 * 50 + 1)                                 # 50 per frame, not the fit's grid
+    ch = rot.evaluate_channel_keys(fitted, t)
+    err = np.degrees(rot.quat_angle(rot.from_mode(ch, target), f(t)))
+    assert err.max() <= 0.05                                            # measured 0.0013-0.043° (9-33 keys)
+    assert math.degrees(fitted.max_error) == pytest.approx(err.max(), abs=2e-3)
+    assert set(k) <= set(fitted.frames)
+    assert len(fitted.frames) < 60                                      # far fewer than one key per frame
+    if target == "QUATERNION" or target == "AXIS_ANGLE":
+        assert np.max(np.abs(np.diff(ch, axis=0))) < 0.05              # sign/axis continuous
+
+
+def test_fit_rotation_euler_track_is_exact_with_two_keys_per_interval():
+    k = np.array([0.0, 10.0, 25.0])
+    e = np.array([[0.0, 0.2, 0.1], [1.5, -0.4, 2.0], [0.3, 0.3, -1.0]])
+    ease = lambda big_t: 3 * big_t ** 2 - 2 * big_t ** 3
+    track = lambda t: rot.interpolate_euler(k, e, t, alpha=ease, order="YZX")
+    quat = lambda t: rot.euler_to_quat(track(t), "YZX")
+    fitted = rot.fit_rotation(quat, k, "YZX", channel_fn=track)
+    assert list(fitted.frames) == list(k)                               # a cubic kinegraph is one Bézier segment
+    t = np.linspace(0, 25, 1001)
+    assert np.max(np.abs(rot.evaluate_channel_keys(fitted, t) - track(t))) < 1e-9
+
+
+def test_fit_rotation_keeps_the_kink_at_a_slerp_key():
+    q = _ref_quats()[:3]
+    k = np.array([0.0, 10.0, 20.0])
+    fitted = rot.fit_rotation(lambda t: rot.interpolate("SLERP", k, q, t), k, "QUATERNION")
+    i = int(np.flatnonzero(fitted.frames == 10.0)[0])
+    assert np.linalg.norm(fitted.slopes_in[i] - fitted.slopes_out[i]) > 0.01   # broken handles, no overshoot
+
+
+def test_fit_rotation_bad_input():
+    f = lambda t: rot.interpolate("SLERP", np.array([0.0, 1.0]), _rand_quats(2), t)
+    with pytest.raises(ValueError, match="unknown rotation mode"):
+        rot.fit_rotation(f, np.array([0.0, 1.0]), "QUAT")
+    with pytest.raises(ValueError, match="error bound"):
+        rot.fit_rotation(f, np.array([0.0, 1.0]), "XYZ", bound=0.0)

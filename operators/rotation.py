@@ -1,0 +1,393 @@
+"""Rotation operators: re-interpolate rotation keys (Euler, axis-angle, nlerp, slerp, squad) and convert modes.
+
+Both write native Bézier keys in a rotation mode Blender understands, as few as keep the orientation
+within a bound of the exact motion; the maths (interpolation, conversion, fitting) is in core.rotation.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable, Optional
+
+import bpy
+import numpy as np
+from bpy.props import BoolProperty, EnumProperty, FloatProperty, StringProperty
+
+from ..keyanim_addon.blender import compat, keys
+from ..keyanim_addon.core import kinegraph
+from ..keyanim_addon.core import rotation as rot
+
+RECIPE_PROP = "keyanim_rotation"
+_FRAME_TOL = 1e-3
+
+MODE_ITEMS = [
+    ("EULER", "Euler", "Interpolate the three Euler angles component-wise"),
+    ("AXIS_FIXED", "Axis Fixed", "Keep the (shared) rotation axis, interpolate the angle"),
+    ("AXIS_THEN_ANGLE", "Axis then Angle", "Move the axis along the great arc, interpolate the angle"),
+    ("NLERP", "Nlerp", "Interpolate quaternion components, then normalize (Blender's own way)"),
+    ("SLERP", "Slerp", "Great-arc quaternion interpolation, constant angular speed"),
+    ("SQUAD", "Squad", "Spherical cubic through all keys, continuous angular velocity"),
+]
+ROTATION_MODE_ITEMS = [
+    ("QUATERNION", "Quaternion (WXYZ)", ""),
+    ("XYZ", "XYZ Euler", ""), ("XZY", "XZY Euler", ""), ("YXZ", "YXZ Euler", ""),
+    ("YZX", "YZX Euler", ""), ("ZXY", "ZXY Euler", ""), ("ZYX", "ZYX Euler", ""),
+    ("AXIS_ANGLE", "Axis Angle", ""),
+]
+ORDER_ITEMS = [("TARGET", "Target's Order", "The target's Euler order (XYZ if it is not in an Euler mode)")] + [
+    (o, o, f"{o} Euler") for o in rot.EULER_ORDERS]
+TIMING_ITEMS = [
+    ("LINEAR", "Linear", "Constant rate between keys"),
+    ("EASE_IN", "Ease In", "Slow in"),
+    ("EASE_OUT", "Ease Out", "Slow out"),
+    ("EASE_IN_OUT", "Ease In and Out", "Slow in and slow out"),
+    ("SPLINE", "Spline", "Cubic kinegraph with start slope m and end slope n"),
+]
+SHAPE_ITEMS = [("QUADRATIC", "Quadratic", ""), ("SINE", "Sine", ""), ("CUBIC", "Cubic", "")]
+
+
+@dataclass
+class Target:
+    """What a rotation operator acts on: an object or one of its pose bones."""
+
+    obj: bpy.types.Object
+    owner: "bpy.types.Object | bpy.types.PoseBone"
+    prefix: str
+    group: str
+
+    def path(self, rotation_mode: str) -> str:
+        """The data path of the rotation channels of a mode."""
+        prop = {"QUATERNION": "rotation_quaternion", "AXIS_ANGLE": "rotation_axis_angle"}.get(rotation_mode,
+                                                                                             "rotation_euler")
+        return self.prefix + prop
+
+    @property
+    def label(self) -> str:
+        return self.obj.name if not self.prefix else f"{self.obj.name}:{self.owner.name}"
+
+
+def resolve_target(context: bpy.types.Context, object_name: str, bone_name: str) -> Target:
+    """The object (by name, else the active one) or its pose bone; ValueError if there is none."""
+    obj = bpy.data.objects.get(object_name) if object_name else context.active_object
+    if obj is None:
+        raise ValueError(f"no object named {object_name!r}" if object_name else "no active object")
+    if not bone_name:
+        return Target(obj, obj, "", "Object Transforms")
+    if obj.pose is None or bone_name not in obj.pose.bones:
+        raise ValueError(f"{obj.name!r} has no pose bone {bone_name!r}")
+    pbone = obj.pose.bones[bone_name]
+    return Target(obj, pbone, f'pose.bones["{bpy.utils.escape_identifier(bone_name)}"].', bone_name)
+
+
+def _source_keys(target: Target, fcurve: bpy.types.FCurve) -> keys.KeyData:
+    """The keys a re-interpolation starts from: the backed-up originals if KeyAnim already rewrote them."""
+    action = target.obj.animation_data.action
+    store = action.get(keys.BACKUP_PROP)
+    name = keys.fcurve_key(target.obj, fcurve)
+    if store is not None and name in store:
+        return keys.KeyData.from_dict(store[name])
+    return keys.read_keys(fcurve)
+
+
+def read_rotation_keys(target: Target, frame_range: Optional[tuple[float, float]] = None
+                       ) -> tuple[np.ndarray, np.ndarray]:
+    """Key frames and channel values of the target's rotation in its own mode (originals if backed up).
+
+    Raises ValueError when nothing is keyed, when keyed channels have keys at different frames or
+    when fewer than two keys fall in the range. An unkeyed channel holds its current value.
+    """
+    mode = target.owner.rotation_mode
+    m = rot.channel_count(mode)
+    path = target.path(mode)
+    curves = [compat.find_fcurve(target.obj, path, c) for c in range(m)]
+    if not any(curves):
+        raise ValueError(f"{target.label} has no rotation keys ({path})")
+    data = [None if fc is None else _source_keys(target, fc) for fc in curves]
+    frames = next(d.frames for d in data if d is not None)
+    for c, d in enumerate(data):
+        if d is not None and (len(d) != len(frames) or np.any(np.abs(d.frames - frames) > _FRAME_TOL)):
+            raise ValueError(f"{path}[{c}] has keys at other frames than the other channels: key all channels together")
+    current = np.array(getattr(target.owner, path.rsplit(".", 1)[-1]), dtype=np.float64)
+    values = np.stack([current[c] + 0.0 * frames if d is None else d.values for c, d in enumerate(data)], axis=1)
+    if frame_range is not None:
+        inside = (frames >= frame_range[0] - _FRAME_TOL) & (frames <= frame_range[1] + _FRAME_TOL)
+        frames, values = frames[inside], values[inside]
+    if len(frames) < 2:
+        raise ValueError(f"{target.label} needs at least two rotation keys in the frame range, found {len(frames)}")
+    return frames, values
+
+
+def keys_for_mode(values: np.ndarray, rotation_mode: str, mode: str, order: str) -> np.ndarray:
+    """Key values converted from the target's rotation mode to what an interpolation mode interpolates."""
+    q = rot.from_mode(values, rotation_mode)
+    if mode == "EULER":
+        return values if rotation_mode == order else rot.to_mode(q, order)
+    if mode in ("AXIS_FIXED", "AXIS_THEN_ANGLE"):
+        return values if rotation_mode == "AXIS_ANGLE" else rot.to_mode(q, "AXIS_ANGLE")
+    return values if rotation_mode == "QUATERNION" else q
+
+
+def write_channel_keys(target: Target, fitted: rot.ChannelKeys, backup: bool = True) -> None:
+    """Splice fitted keys into the target's channels of the fitted mode (backing up the originals once)."""
+    path = target.path(fitted.rotation_mode)
+    action = compat.ensure_action(target.obj)
+    f0, f1 = float(fitted.frames[0]), float(fitted.frames[-1])
+    for c in range(fitted.values.shape[1]):
+        fcurve = compat.ensure_fcurve(target.obj, path, c, group=target.group)
+        if backup:
+            keys.backup_keys(fcurve, action, keys.fcurve_key(target.obj, fcurve))
+        new = keys.hermite_keys(fitted.frames, fitted.values[:, c], fitted.slopes_in[:, c], fitted.slopes_out[:, c])
+        keys.write_keys(fcurve, keys.splice_keys(keys.read_keys(fcurve), new, f0 - _FRAME_TOL, f1 + _FRAME_TOL))
+
+
+def _forget_backups(target: Target, path: str) -> None:
+    """Drop KeyAnim's backups of one rotation data path (a mode conversion makes them meaningless)."""
+    store = target.obj.animation_data.action.get(keys.BACKUP_PROP)
+    if store is None:
+        return
+    for c in range(4):
+        fcurve = compat.find_fcurve(target.obj, path, c)
+        name = None if fcurve is None else keys.fcurve_key(target.obj, fcurve)
+        if name is not None and name in store:
+            del store[name]
+    if RECIPE_PROP in target.owner:
+        del target.owner[RECIPE_PROP]
+
+
+def timing(kind: str, shape: str, m: float, n: float) -> Callable[[np.ndarray], np.ndarray]:
+    """The kinegraph α(T) that times every key interval."""
+    kinegraph.alpha(kind, np.array([0.5]), shape=shape, m=m, n=n)
+    return lambda big_t: kinegraph.alpha(kind, big_t, shape=shape, m=m, n=n)
+
+
+def gimbal_ranges(fitted: rot.ChannelKeys, margin: float, per_frame: int = 4) -> list[tuple[float, float, float]]:
+    """Frame ranges (start, end, closest angle in degrees) where an Euler track comes within ``margin`` rad of gimbal lock."""
+    if fitted.rotation_mode not in rot.EULER_ORDERS:
+        return []
+    t = np.linspace(fitted.frames[0], fitted.frames[-1], max(2, int((fitted.frames[-1] - fitted.frames[0]) * per_frame) + 1))
+    t = np.union1d(t, fitted.frames)
+    close = rot.gimbal_closeness(rot.evaluate_channel_keys(fitted, t), fitted.rotation_mode)
+    near = close < margin
+    out = []
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], near.astype(int), [0]])))
+    for a, b in zip(edges[::2], edges[1::2]):
+        out.append((float(t[a]), float(t[b - 1]), math.degrees(float(close[a:b].min()))))
+    return out
+
+
+def _set_report(context: bpy.types.Context, text: str) -> None:
+    """Show the outcome in the KeyAnim tab too."""
+    if hasattr(context.scene, "keyanim"):
+        context.scene.keyanim.last_report = text
+
+
+class _TargetProps:
+    object: StringProperty(name="Object", description="Object to act on (empty: the active object)", default="")
+    bone: StringProperty(name="Bone", description="Pose bone to act on (empty: the object itself)", default="")
+    error_bound: FloatProperty(name="Error Bound", description="Largest orientation error of the keys (degrees)",
+                               default=0.05, min=1e-4, max=10.0, precision=4)
+
+    def invoke(self, context: bpy.types.Context, event) -> set[str]:
+        """From the UI: fill in the active object or pose bone."""
+        obj = context.active_object
+        if obj is not None and not self.object:
+            self.object = obj.name
+            if context.mode == "POSE" and context.active_pose_bone is not None and not self.bone:
+                self.bone = context.active_pose_bone.name
+        return self.execute(context)
+
+
+class KEYANIM_OT_rotation_interpolation(_TargetProps, bpy.types.Operator):
+    """Re-key the rotation so it follows Euler, axis-angle, nlerp, slerp or squad interpolation between its keys"""
+
+    bl_idname = "keyanim.rotation_interpolation"
+    bl_label = "Rotation Interpolation"
+    bl_options = {"REGISTER", "UNDO"}
+
+    mode: EnumProperty(name="Mode", items=MODE_ITEMS, default="SLERP")
+    euler_order: EnumProperty(name="Euler Order", items=ORDER_ITEMS, default="TARGET",
+                              description="Order whose angles EULER interpolates")
+    kinegraph: EnumProperty(name="Timing", items=TIMING_ITEMS, default="LINEAR",
+                            description="Kinegraph α(T) that times every key interval")
+    shape: EnumProperty(name="Ease Shape", items=SHAPE_ITEMS, default="SINE")
+    slope_start: FloatProperty(name="Start Slope m", default=0.0, description="SPLINE kinegraph slope at the first key")
+    slope_end: FloatProperty(name="End Slope n", default=0.0, description="SPLINE kinegraph slope at the second key")
+    shortest_arc: BoolProperty(name="Shortest Arc", default=True,
+                               description="Turn each key interval the short way (hemisphere fix, Euler filter)")
+    use_frame_range: BoolProperty(name="Use Frame Range", default=False,
+                                  description="Only the keys between Start and End (else all keys)")
+    frame_start: FloatProperty(name="Start", default=1.0)
+    frame_end: FloatProperty(name="End", default=250.0)
+
+    def execute(self, context: bpy.types.Context) -> set[str]:
+        try:
+            target = resolve_target(context, self.object, self.bone)
+            fitted, info = self.plan(target)
+        except ValueError as err:
+            self.report({"ERROR"}, str(err))
+            return {"CANCELLED"}
+        write_channel_keys(target, fitted)
+        target.owner[RECIPE_PROP] = {
+            "mode": self.mode, "euler_order": info["order"], "kinegraph": self.kinegraph, "shape": self.shape,
+            "slope_start": self.slope_start, "slope_end": self.slope_end, "shortest_arc": self.shortest_arc,
+            "frame_start": float(fitted.frames[0]), "frame_end": float(fitted.frames[-1]),
+            "error_bound": self.error_bound,
+        }
+        text = (f"{target.label}: {self.mode} over {info['keys']} keys -> {len(fitted.frames)} Bézier keys "
+                f"({fitted.rotation_mode}), max error {math.degrees(fitted.max_error):.4f}°")
+        _set_report(context, text)
+        self.report({"INFO"}, text)
+        return {"FINISHED"}
+
+    def plan(self, target: Target) -> tuple[rot.ChannelKeys, dict]:
+        """Read, interpolate and fit without writing anything (ValueError on bad input)."""
+        mode_now = target.owner.rotation_mode
+        order = self.euler_order
+        if order == "TARGET":
+            order = mode_now if mode_now in rot.EULER_ORDERS else "XYZ"
+        rng = (self.frame_start, self.frame_end) if self.use_frame_range else None
+        frames, values = read_rotation_keys(target, rng)
+        if mode_now == "QUATERNION":
+            rot.quat_normalize(values)
+        elif mode_now == "AXIS_ANGLE":
+            rot.axis_angle_to_quat(values)
+        alpha = timing(self.kinegraph, self.shape, self.slope_start, self.slope_end)
+        src = keys_for_mode(values, mode_now, self.mode, order)
+        shortest = self.shortest_arc
+
+        def quat_fn(t: np.ndarray) -> np.ndarray:
+            return rot.interpolate(self.mode, frames, src, t, alpha=alpha, order=order, shortest=shortest)
+
+        quat_fn(frames)
+        channel_fn = None
+        if self.mode == "EULER" and mode_now == order:
+            def channel_fn(t: np.ndarray) -> np.ndarray:
+                return rot.interpolate_euler(frames, src, t, alpha=alpha, order=order, shortest=shortest)
+        fitted = rot.fit_rotation(quat_fn, frames, mode_now, math.radians(self.error_bound),
+                                  channel_fn=channel_fn, start=values[0])
+        return fitted, {"order": order, "keys": len(frames)}
+
+
+class KEYANIM_OT_convert_rotation_mode(_TargetProps, bpy.types.Operator):
+    """Convert the rotation animation to another rotation mode, keeping the motion (and warn near gimbal lock)"""
+
+    bl_idname = "keyanim.convert_rotation_mode"
+    bl_label = "Convert Rotation Mode"
+    bl_options = {"REGISTER", "UNDO"}
+
+    rotation_mode: EnumProperty(name="Rotation Mode", items=ROTATION_MODE_ITEMS, default="QUATERNION")
+    gimbal_margin: FloatProperty(name="Gimbal Warning", default=10.0, min=0.0, max=45.0,
+                                 description="Warn where the middle Euler angle comes this close to ±90° (degrees)")
+
+    def execute(self, context: bpy.types.Context) -> set[str]:
+        try:
+            target = resolve_target(context, self.object, self.bone)
+            plan = self.plan(target)
+        except ValueError as err:
+            self.report({"ERROR"}, str(err))
+            return {"CANCELLED"}
+        if plan is None:
+            self.report({"INFO"}, f"{target.label} already uses {self.rotation_mode}")
+            return {"FINISHED"}
+        fitted, old_curves = plan
+        _forget_backups(target, target.path(target.owner.rotation_mode))
+        for fcurve in old_curves:
+            compat.remove_fcurve(target.obj, fcurve)
+        write_channel_keys(target, fitted, backup=False)
+        target.owner.rotation_mode = self.rotation_mode
+        text = (f"{target.label}: converted to {self.rotation_mode} with {len(fitted.frames)} keys, "
+                f"max error {math.degrees(fitted.max_error):.4f}°")
+        near = gimbal_ranges(fitted, math.radians(self.gimbal_margin))
+        if near:
+            spans = ", ".join(f"{a:g}-{b:g} ({c:.1f}°)" for a, b, c in near)
+            text += f"; near gimbal lock at frames {spans}"
+            self.report({"WARNING"}, text)
+        else:
+            self.report({"INFO"}, text)
+        _set_report(context, text)
+        return {"FINISHED"}
+
+    def plan(self, target: Target) -> Optional[tuple[rot.ChannelKeys, list[bpy.types.FCurve]]]:
+        """Sample Blender's evaluation of the current rotation and fit it in the new mode (None: same mode)."""
+        old = target.owner.rotation_mode
+        new = self.rotation_mode
+        if old == new:
+            return None
+        path = target.path(old)
+        m = rot.channel_count(old)
+        curves = [compat.find_fcurve(target.obj, path, c) for c in range(m)]
+        keyed = [fc for fc in curves if fc is not None and len(fc.keyframe_points)]
+        if not keyed:
+            raise ValueError(f"{target.label} has no rotation keys ({path})")
+        current = np.array(getattr(target.owner, path.rsplit(".", 1)[-1]), dtype=np.float64)
+        frames = np.unique(np.concatenate([keys.read_keys(fc).frames for fc in keyed]))
+        if len(frames) < 2:
+            raise ValueError(f"{target.label} needs at least two rotation keys to convert")
+
+        def quat_fn(t: np.ndarray) -> np.ndarray:
+            t = np.atleast_1d(np.asarray(t, dtype=np.float64))
+            ch = np.stack([keys.evaluate(fc, t) if fc is not None else np.full(len(t), current[c])
+                           for c, fc in enumerate(curves)], axis=1)
+            return rot.from_mode(ch, old)
+
+        quat_fn(frames)
+        same_path = target.path(new) == path
+        old_curves = [fc for fc in curves if fc is not None] if not same_path else []
+        return rot.fit_rotation(quat_fn, frames, new, math.radians(self.error_bound)), old_curves
+
+
+class KEYANIM_OT_rotation_restore(bpy.types.Operator):
+    """Put back the rotation keys KeyAnim replaced, and forget the interpolation recipe"""
+
+    bl_idname = "keyanim.rotation_restore"
+    bl_label = "Restore Rotation Keys"
+    bl_options = {"REGISTER", "UNDO"}
+
+    object: StringProperty(name="Object", default="")
+    bone: StringProperty(name="Bone", default="")
+
+    def execute(self, context: bpy.types.Context) -> set[str]:
+        try:
+            target = resolve_target(context, self.object, self.bone)
+        except ValueError as err:
+            self.report({"ERROR"}, str(err))
+            return {"CANCELLED"}
+        path = target.path(target.owner.rotation_mode)
+        action = target.obj.animation_data.action if target.obj.animation_data else None
+        restored = 0
+        for c in range(rot.channel_count(target.owner.rotation_mode)):
+            fcurve = compat.find_fcurve(target.obj, path, c)
+            if action is not None and fcurve is not None:
+                restored += keys.restore_keys(fcurve, action, keys.fcurve_key(target.obj, fcurve))
+        if not restored:
+            self.report({"ERROR"}, f"{target.label} has no KeyAnim rotation backup")
+            return {"CANCELLED"}
+        if RECIPE_PROP in target.owner:
+            del target.owner[RECIPE_PROP]
+        self.report({"INFO"}, f"{target.label}: restored {restored} rotation channels")
+        return {"FINISHED"}
+
+
+def _menu(self, context: bpy.types.Context) -> None:
+    """Object/Pose > Animation entries."""
+    layout = self.layout
+    layout.separator()
+    layout.operator_menu_enum(KEYANIM_OT_rotation_interpolation.bl_idname, "mode", text="KeyAnim Rotation Interpolation")
+    layout.operator_menu_enum(KEYANIM_OT_convert_rotation_mode.bl_idname, "rotation_mode", text="KeyAnim Convert Rotation Mode")
+    layout.operator(KEYANIM_OT_rotation_restore.bl_idname, text="KeyAnim Restore Rotation Keys")
+
+
+CLASSES = (KEYANIM_OT_rotation_interpolation, KEYANIM_OT_convert_rotation_mode, KEYANIM_OT_rotation_restore)
+
+
+def register() -> None:
+    for cls in CLASSES:
+        bpy.utils.register_class(cls)
+    bpy.types.VIEW3D_MT_object_animation.append(_menu)
+
+
+def unregister() -> None:
+    bpy.types.VIEW3D_MT_object_animation.remove(_menu)
+    for cls in reversed(CLASSES):
+        bpy.utils.unregister_class(cls)
