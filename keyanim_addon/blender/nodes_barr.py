@@ -77,16 +77,14 @@ def _axis_vector(b: Builder) -> bpy.types.NodeSocket:
     return node.outputs[0]
 
 
-def _next_axes(b: Builder, along: bpy.types.NodeSocket):
-    """The cyclically next and previous unit vectors (toward, fixed) of `along`: X→(Y, Z), Y→(Z, X), Z→(X, Y)."""
+def _next_axis(b: Builder, along: bpy.types.NodeSocket) -> bpy.types.NodeSocket:
+    """The cyclically next unit vector (the bend's toward axis c) of `along`: X→Y, Y→Z, Z→X."""
     xyz = b.node("ShaderNodeSeparateXYZ", {0: along}).outputs
-    toward = b.node("ShaderNodeCombineXYZ", {0: xyz[2], 1: xyz[0], 2: xyz[1]}).outputs[0]
-    fixed = b.node("ShaderNodeCombineXYZ", {0: xyz[1], 1: xyz[2], 2: xyz[0]}).outputs[0]
-    return toward, fixed
+    return b.node("ShaderNodeCombineXYZ", {0: xyz[2], 1: xyz[0], 2: xyz[1]}).outputs[0]
 
 
 def _origin_frame(b: Builder):
-    """Origin's transform relative to the object, its inverse, and whether it is the identity (single values)."""
+    """Origin's transform relative to the object, its inverse, and whether to skip it (unset, identity or singular)."""
     info = b.node("GeometryNodeObjectInfo", {"Object": b.inp("Origin")}, transform_space="RELATIVE")
     inverse = b.node("FunctionNodeInvertMatrix", {"Matrix": info.outputs["Transform"]}).outputs["Matrix"]
     same = []
@@ -96,8 +94,14 @@ def _origin_frame(b: Builder):
         b.set(cmp.inputs[5], value)
         cmp.inputs["Epsilon"].default_value = 0.0
         same.append(cmp.outputs[0])
-    both = b.node("FunctionNodeBooleanMath", {0: same[0], 1: same[1]}, operation="AND").outputs[0]
-    identity = b.node("FunctionNodeBooleanMath", {0: both, 1: same[2]}, operation="AND").outputs[0]
+    trs = b.node("FunctionNodeBooleanMath", {0: same[0], 1: same[1]}, operation="AND").outputs[0]
+    trs = b.node("FunctionNodeBooleanMath", {0: trs, 1: same[2]}, operation="AND").outputs[0]
+    unset = b.node("FunctionNodeCompare", data_type="VECTOR", operation="EQUAL", mode="ELEMENT")
+    b.set(unset.inputs[4], info.outputs["Scale"])  # no Origin object: Object Info gives scale 0
+    unset.inputs["Epsilon"].default_value = 0.0
+    singular = b.node("FunctionNodeBooleanMath", {0: inverse.node.outputs["Invertible"]}, operation="NOT").outputs[0]
+    skip = b.node("FunctionNodeBooleanMath", {0: trs, 1: unset.outputs[0]}, operation="OR").outputs[0]
+    identity = b.node("FunctionNodeBooleanMath", {0: skip, 1: singular}, operation="OR").outputs[0]
     return info.outputs["Transform"], inverse, identity
 
 
@@ -127,6 +131,19 @@ def _weight(b: Builder, t: bpy.types.NodeSocket, clamped: bpy.types.NodeSocket) 
     return b.switch("FLOAT", has_falloff, b.inp("Strength"), faded)
 
 
+def _rotate(b: Builder, v, axis, sin_t, versin_t):
+    """Rodrigues' rotation of v about the unit `axis`: v + sin Θ (a × v) + (1 - cos Θ) a × (a × v)."""
+    across = b.vmath("CROSS_PRODUCT", axis, v)
+    twice = b.vmath("CROSS_PRODUCT", axis, across)
+    return b.vmath("MULTIPLY_ADD", twice, versin_t, b.vmath("MULTIPLY_ADD", across, sin_t, v))
+
+
+def _sin_versin(b: Builder, theta):
+    """sin Θ and 1 - cos Θ = 2 sin²(Θ/2) (no cancellation for small Θ)."""
+    half = b.math("SINE", b.math("MULTIPLY", theta, 0.5))
+    return b.math("SINE", theta), b.math("MULTIPLY", b.math("MULTIPLY", half, half), 2.0)
+
+
 def _taper(b: Builder, p, e, coord):
     """X = r x, Y = r y, Z = z: P * (r, r, r) with 1 on the axis, r = 1 + Factor·Slope·z'."""
     amount = b.math("MULTIPLY", b.inp("Factor"), b.inp("Slope"))
@@ -138,23 +155,20 @@ def _taper(b: Builder, p, e, coord):
 def _twist(b: Builder, p, e, coord):
     """Rotation about the axis by Θ = Factor·Rate·z'."""
     theta = b.math("MULTIPLY", coord, b.math("MULTIPLY", b.inp("Factor"), b.inp("Rate")))
-    return b.node("ShaderNodeVectorRotate", {"Vector": p, "Center": (0.0, 0.0, 0.0), "Axis": e, "Angle": theta},
-                  rotation_type="AXIS_ANGLE").outputs[0]
+    return _rotate(b, p, e, *_sin_versin(b, theta))
 
 
-def _bend(b: Builder, p, along, toward, fixed, clamped, coord, k):
-    """Barr's bend without 1/k cancellation: rotate P - y'·b about the fixed axis by Θ, then add
-    (y0 + sin Θ / k)·b + (2 sin²(Θ/2) / k)·c (see core.barr.bend)."""
+def _bend(b: Builder, p, along, toward, t, clamped, coord, k):
+    """Barr's bend as offsets along b and c, without 1/k cancellation (see core.barr.bend):
+    ΔY = (y0 - y') + sin Θ (1/k - z) - (1 - cos Θ) d, ΔZ = (1 - cos Θ)(1/k - z) + sin Θ d, d = y - y'."""
     theta = b.math("MULTIPLY", b.math("SUBTRACT", coord, b.inp("Center")), k)
-    rest = b.vmath("MULTIPLY_ADD", along, b.math("MULTIPLY", clamped, -1.0), p)
-    turned = b.node("ShaderNodeVectorRotate", {"Vector": rest, "Center": (0.0, 0.0, 0.0), "Axis": fixed,
-                                               "Angle": theta}, rotation_type="AXIS_ANGLE").outputs[0]
-    inv_k = b.math("DIVIDE", 1.0, k)
-    y_off = b.math("MULTIPLY_ADD", b.math("SINE", theta), inv_k, b.inp("Center"))
-    half = b.math("SINE", b.math("MULTIPLY", theta, 0.5))
-    z_off = b.math("MULTIPLY", b.math("MULTIPLY", half, half), b.math("MULTIPLY", inv_k, 2.0))
-    offset = b.vmath("MULTIPLY_ADD", toward, z_off, b.vmath("SCALE", along, scale=y_off))
-    return b.vmath("ADD", turned, offset)
+    sin_t, versin_t = _sin_versin(b, theta)
+    u = b.math("SUBTRACT", b.math("DIVIDE", 1.0, k), b.vmath("DOT_PRODUCT", p, toward))
+    d = b.math("SUBTRACT", t, clamped)
+    dy = b.math("SUBTRACT", b.math("MULTIPLY_ADD", sin_t, u, b.math("SUBTRACT", b.inp("Center"), clamped)),
+                b.math("MULTIPLY", versin_t, d))
+    dz = b.math("MULTIPLY_ADD", sin_t, d, b.math("MULTIPLY", versin_t, u))
+    return b.vmath("MULTIPLY_ADD", toward, dz, b.vmath("MULTIPLY_ADD", along, dy, p))
 
 
 def build_group(kind: str, name: Optional[str] = None) -> bpy.types.NodeTree:
@@ -179,14 +193,21 @@ def build_group(kind: str, name: Optional[str] = None) -> bpy.types.NodeTree:
         q = _twist(b, p, along, coord)
     else:
         k = b.math("MULTIPLY", b.inp("Factor"), b.inp("Curvature"))
-        q = _bend(b, p, along, *_next_axes(b, along), clamped, coord, k)
+        q = _bend(b, p, along, _next_axis(b, along), t, clamped, coord, k)
     mix = b.node("ShaderNodeMix", data_type="VECTOR", clamp_factor=False)
     b.set(mix.inputs[0], _weight(b, t, clamped))
     b.set(mix.inputs[4], p)
     b.set(mix.inputs[5], q)
-    back = b.node("FunctionNodeTransformPoint", {"Vector": mix.outputs[1], "Transform": transform}).outputs[0]
+    full = b.node("FunctionNodeCompare", data_type="FLOAT", operation="EQUAL")
+    b.set(full.inputs[0], b.inp("Strength"))
+    full.inputs[1].default_value = 1.0
+    full.inputs["Epsilon"].default_value = 0.0
+    no_falloff = b.math("LESS_THAN", b.inp("Falloff"), 1e-30)
+    plain = b.node("FunctionNodeBooleanMath", {0: full.outputs[0], 1: no_falloff}, operation="AND").outputs[0]
+    mixed = b.switch("VECTOR", plain, mix.outputs[1], q)
+    back = b.node("FunctionNodeTransformPoint", {"Vector": mixed, "Transform": transform}).outputs[0]
     moved = b.node("GeometryNodeSetPosition", {"Geometry": b.inp("Geometry"),
-                                               "Position": b.switch("VECTOR", identity, back, mix.outputs[1])})
+                                               "Position": b.switch("VECTOR", identity, back, mixed)})
     result = moved.outputs[0]
     if k is not None:
         flat = b.node("FunctionNodeCompare", data_type="FLOAT", operation="EQUAL")
