@@ -5,6 +5,11 @@ each part registers its own classes, properties and menu entries and removes the
 """
 
 from .keyanim_addon import api, props, ui
+from .keyanim_addon import ui_rotation
+from .operators import rotation as op_rotation
+from .keyanim_addon import ui_kinegraph
+from .keyanim_addon.blender import kinegraph_stack
+from .operators import kinegraph as op_kinegraph
 
 VERSION = (0, 1, 0)
 
@@ -12,6 +17,11 @@ _MODULES = (
     props,
     ui,
     api,
+    op_rotation,
+    ui_rotation,
+    kinegraph_stack,
+    op_kinegraph,
+    ui_kinegraph,
 )
 
 

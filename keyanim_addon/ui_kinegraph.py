@@ -1,0 +1,259 @@
+"""Graph Editor sidebar panel for kinegraphs: settings with a live preview picture, presets, the sketch
+curve widget, and the KeyAnim kinegraph stack of the active F-curve (edits regenerate its keys)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import bpy
+import numpy as np
+from bpy.props import EnumProperty, FloatProperty
+from bpy.types import Operator, Panel, PropertyGroup, UIList
+
+from . import props, ui
+from .blender import compat
+from .blender import kinegraph_stack as kstack
+from .core import kinegraph
+
+PREVIEW_IMAGE = "KeyAnim Kinegraph Preview"
+PREVIEW_SIZE = (128, 80)
+PREVIEW_RANGE = (-0.25, 1.25)
+SKETCH_GROUP = "KeyAnim Kinegraph Sketch"
+SKETCH_SAMPLES = 65
+
+PRESETS = {
+    "SLOW_IN_OUT": ("Slow In/Out", dict(kind="EASE_IN_OUT", shape="SINE")),
+    "SMOOTH": ("Smooth Cubic", dict(kind="EASE_IN_OUT", shape="CUBIC")),
+    "CRUISE": ("Accelerate, Cruise, Brake", dict(kind="EASE_IN_OUT", shape="DURATION", ease_in_frames=6.0,
+                                                  ease_out_frames=6.0)),
+    "ANTICIPATE": ("Anticipate", dict(kind="SPLINE", slopes="EXPLICIT", slope_start=-1.0, slope_end=0.0)),
+    "OVERSHOOT": ("Overshoot", dict(kind="SPLINE", slopes="EXPLICIT", slope_start=0.0, slope_end=-1.0)),
+    "CARDINAL": ("Through Neighbours", dict(kind="SPLINE", slopes="AUTO", tension=0.0)),
+    "SNAP": ("Snap Halfway", dict(kind="JUMP", jump_at=0.5)),
+    "HOLD": ("Hold", dict(kind="HOLD")),
+}
+
+
+def _settings_changed(settings: "KeyAnimKinegraphSettings", context: bpy.types.Context) -> None:
+    """Keep the preview picture in step with the settings."""
+    if settings.kind == "SKETCHED":
+        ensure_sketch_node()
+    update_preview(settings, context.scene)
+
+
+class KeyAnimKinegraphSettings(PropertyGroup):
+    """The kinegraph the panel applies next (Scene.keyanim.kinegraph)."""
+
+    kind: EnumProperty(name="Kind", items=kstack.KIND_ITEMS, default="EASE_IN_OUT", update=_settings_changed)
+    shape: EnumProperty(name="Shape", items=kstack.SHAPE_ITEMS, default="QUADRATIC", update=_settings_changed)
+    slopes: EnumProperty(name="Slopes", items=kstack.SLOPE_ITEMS, default="EXPLICIT", update=_settings_changed)
+    slope_start: FloatProperty(name="Start Slope", default=0.0, update=_settings_changed)
+    slope_end: FloatProperty(name="End Slope", default=0.0, update=_settings_changed)
+    tension: FloatProperty(name="Tension", default=0.0, soft_min=-1.0, soft_max=1.0, update=_settings_changed)
+    ease_in_frames: FloatProperty(name="Ease In Frames", default=6.0, soft_min=0.0, update=_settings_changed)
+    ease_out_frames: FloatProperty(name="Ease Out Frames", default=6.0, soft_min=0.0, update=_settings_changed)
+    preview_frames: FloatProperty(name="Preview Frames", description="Segment length the preview assumes",
+                                  default=24.0, min=1.0, update=_settings_changed)
+    jump_at: FloatProperty(name="Jump At", default=0.5, soft_min=0.0, soft_max=1.0, update=_settings_changed)
+    tolerance: FloatProperty(name="Tolerance", default=kinegraph.DEFAULT_TOL, min=1e-7, max=0.1, precision=6)
+
+
+OP_FIELDS = ("kind", "shape", "slopes", "slope_start", "slope_end", "tension", "ease_in_frames", "ease_out_frames",
+             "jump_at", "tolerance")
+
+
+def ensure_sketch_node() -> bpy.types.Node:
+    """The Float Curve node whose curve widget holds the sketched kinegraph (created on first use)."""
+    group = bpy.data.node_groups.get(SKETCH_GROUP)
+    if group is None:
+        group = bpy.data.node_groups.new(SKETCH_GROUP, "ShaderNodeTree")
+        group.use_fake_user = True
+    node = next((n for n in group.nodes if n.bl_idname == "ShaderNodeFloatCurve"), None)
+    if node is None:
+        node = group.nodes.new("ShaderNodeFloatCurve")
+        curve = node.mapping.curves[0]
+        curve.points[0].location = (0.0, 0.0)
+        curve.points[-1].location = (1.0, 1.0)
+        curve.points.new(0.35, 0.15)
+        curve.points.new(0.7, 0.85)
+        node.mapping.update()
+    return node
+
+
+def sketch_samples(scene: bpy.types.Scene) -> list[tuple[float, float]]:
+    """The sketch curve sampled at SKETCH_SAMPLES points in T (empty if there is no sketch yet)."""
+    group = bpy.data.node_groups.get(SKETCH_GROUP)
+    node = next((n for n in group.nodes if n.bl_idname == "ShaderNodeFloatCurve"), None) if group else None
+    if node is None:
+        return []
+    mapping = node.mapping
+    mapping.initialize()
+    curve = mapping.curves[0]
+    return [(float(t), float(mapping.evaluate(curve, float(t)))) for t in np.linspace(0.0, 1.0, SKETCH_SAMPLES)]
+
+
+def preview_alpha(settings: Any, scene: bpy.types.Scene, T: np.ndarray) -> np.ndarray:
+    """α of the panel's kinegraph at T (AUTO slopes are previewed as their flat-neighbour case m = n = 1-tension)."""
+    sketch = sketch_samples(scene) if settings.kind == "SKETCHED" else []
+    samples = (np.array([s[0] for s in sketch]), np.array([s[1] for s in sketch])) if sketch else None
+    m, n = settings.slope_start, settings.slope_end
+    if settings.kind == "SPLINE" and settings.slopes == "AUTO":
+        m = n = 1.0 - settings.tension
+    return kinegraph.alpha(settings.kind, T, shape=settings.shape, m=m, n=n, jump_at=settings.jump_at,
+                           samples=samples, ease_in_frames=settings.ease_in_frames,
+                           ease_out_frames=settings.ease_out_frames, length=settings.preview_frames)
+
+
+def preview_pixels(alpha: np.ndarray, height: int) -> np.ndarray:
+    """RGBA picture (height, width, 4) of the curve α over columns, with the 0 and 1 levels marked."""
+    width = len(alpha)
+    lo, hi = PREVIEW_RANGE
+    rows = np.clip(np.round((alpha - lo) / (hi - lo) * (height - 1)), 0, height - 1).astype(int)
+    img = np.zeros((height, width, 4), dtype=np.float32)
+    img[..., 3] = 1.0
+    img[..., :3] = 0.12
+    for level in (0.0, 1.0):
+        img[int(round((level - lo) / (hi - lo) * (height - 1))), :, :3] = 0.35
+    prev = np.concatenate([[rows[0]], rows[:-1]])
+    top, bottom = np.maximum(rows, prev), np.minimum(rows, prev)
+    yy = np.arange(height)[:, None]
+    on = (yy >= bottom[None, :]) & (yy <= top[None, :])
+    img[on] = (1.0, 0.62, 0.15, 1.0)
+    return img
+
+
+def update_preview(settings: Any, scene: bpy.types.Scene) -> bpy.types.Image | None:
+    """Redraw the preview image from the core's α (None and no change if the settings are invalid)."""
+    width, height = PREVIEW_SIZE
+    try:
+        alpha = preview_alpha(settings, scene, np.linspace(0.0, 1.0, width))
+    except ValueError:
+        return None
+    image = bpy.data.images.get(PREVIEW_IMAGE)
+    if image is None:
+        image = bpy.data.images.new(PREVIEW_IMAGE, width, height, alpha=True)
+    image.pixels.foreach_set(preview_pixels(alpha, height).ravel())
+    image.update()
+    preview = image.preview_ensure() if hasattr(image, "preview_ensure") else None
+    if preview is not None:
+        preview.reload()
+    return image
+
+
+class KEYANIM_OT_kinegraph_preset(Operator):
+    """Set the kinegraph panel to a preset"""
+
+    bl_idname = "keyanim.kinegraph_preset"
+    bl_label = "Kinegraph Preset"
+    bl_options = {"REGISTER", "UNDO"}
+
+    preset: EnumProperty(name="Preset", items=[(k, v[0], "") for k, v in PRESETS.items()])
+
+    def execute(self, context: bpy.types.Context) -> set[str]:
+        settings = context.scene.keyanim.kinegraph
+        for name, value in PRESETS[self.preset][1].items():
+            setattr(settings, name, value)
+        return {"FINISHED"}
+
+
+class KEYANIM_MT_kinegraph_presets(bpy.types.Menu):
+    bl_idname = "KEYANIM_MT_kinegraph_presets"
+    bl_label = "Kinegraph Presets"
+
+    def draw(self, context: bpy.types.Context) -> None:
+        for key, (label, _) in PRESETS.items():
+            self.layout.operator(KEYANIM_OT_kinegraph_preset.bl_idname, text=label).preset = key
+
+
+class KEYANIM_UL_kinegraphs(UIList):
+    """The recipes of one F-curve's kinegraph stack."""
+
+    def draw_item(self, context, layout, data, item, icon, active_data, active_propname, index=0):
+        row = layout.row(align=True)
+        row.prop(item, "mute", text="", emboss=False, icon="HIDE_ON" if item.mute else "HIDE_OFF")
+        row.label(text=f"{item.kind.replace('_', ' ').title()}  {item.frame_start:g}–{item.frame_end:g}")
+
+
+def active_stack(context: bpy.types.Context):
+    """(action, stack) of the active F-curve, or (None, None)."""
+    fcurve = getattr(context, "active_editable_fcurve", None)
+    if fcurve is None:
+        return None, None
+    action = fcurve.id_data
+    slot = compat.fcurve_slot_identifiers(action).get(fcurve.as_pointer(), "")
+    return action, kstack.find_stack(action, slot, fcurve.data_path, fcurve.array_index)
+
+
+class KEYANIM_PT_kinegraph(Panel):
+    bl_space_type = "GRAPH_EDITOR"
+    bl_region_type = "UI"
+    bl_category = ui.CATEGORY
+    bl_label = "Kinegraph"
+
+    def draw(self, context: bpy.types.Context) -> None:
+        layout = self.layout
+        settings = context.scene.keyanim.kinegraph
+        row = layout.row(align=True)
+        row.menu(KEYANIM_MT_kinegraph_presets.bl_idname, text="Presets", icon="PRESET")
+        image = bpy.data.images.get(PREVIEW_IMAGE)
+        if image is not None and image.preview is not None:
+            layout.template_icon(icon_value=image.preview.icon_id, scale=6.0)
+        col = layout.column()
+        col.use_property_split = True
+        col.prop(settings, "kind")
+        if settings.kind in kinegraph.EASES:
+            col.prop(settings, "shape")
+            if settings.shape == "DURATION":
+                col.prop(settings, "ease_in_frames")
+                col.prop(settings, "ease_out_frames")
+                col.prop(settings, "preview_frames")
+        elif settings.kind == "SPLINE":
+            col.prop(settings, "slopes")
+            if settings.slopes == "EXPLICIT":
+                col.prop(settings, "slope_start")
+                col.prop(settings, "slope_end")
+            else:
+                col.prop(settings, "tension")
+        elif settings.kind == "JUMP":
+            col.prop(settings, "jump_at")
+        elif settings.kind == "SKETCHED":
+            group = bpy.data.node_groups.get(SKETCH_GROUP)
+            node = next((n for n in group.nodes if n.bl_idname == "ShaderNodeFloatCurve"), None) if group else None
+            if node is not None:
+                layout.template_curve_mapping(node, "mapping")
+            col.prop(settings, "tolerance")
+        op = layout.operator("keyanim.apply_kinegraph", icon="IPO_EASE_IN_OUT")
+        for name in OP_FIELDS:
+            setattr(op, name, getattr(settings, name))
+        layout.operator("keyanim.remove_kinegraph", icon="LOOP_BACK")
+        action, stack = active_stack(context)
+        if stack is None:
+            return
+        box = layout.box()
+        box.label(text="KeyAnim stack of the active F-curve")
+        box.template_list(KEYANIM_UL_kinegraphs.__name__, "", stack, "layers", stack, "active", rows=2)
+        if stack.error:
+            box.label(text=stack.error, icon="ERROR")
+        if 0 <= stack.active < len(stack.layers):
+            layer = stack.layers[stack.active]
+            col = box.column()
+            col.use_property_split = True
+            for name in ("kind", "shape", "slopes", "slope_start", "slope_end", "tension", "ease_in_frames",
+                         "ease_out_frames", "jump_at", "frame_start", "frame_end"):
+                col.prop(layer, name)
+
+
+_CLASSES = (KeyAnimKinegraphSettings, KEYANIM_OT_kinegraph_preset, KEYANIM_MT_kinegraph_presets,
+            KEYANIM_UL_kinegraphs, KEYANIM_PT_kinegraph)
+
+
+def register() -> None:
+    for cls in _CLASSES:
+        bpy.utils.register_class(cls)
+    props.attach("kinegraph", KeyAnimKinegraphSettings)
+
+
+def unregister() -> None:
+    props.detach("kinegraph")
+    for cls in reversed(_CLASSES):
+        bpy.utils.unregister_class(cls)

@@ -1,0 +1,299 @@
+"""keyanim.apply_kinegraph / keyanim.remove_kinegraph: kinegraphs on the selected key segments, or on an
+explicit target (ID name, data path, index, frame range) for scripts; Key menu entries in the Graph
+Editor and Dope Sheet."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Optional
+
+import bpy
+import numpy as np
+from bpy.props import BoolProperty, CollectionProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
+from bpy.types import Operator, PropertyGroup
+
+from ..keyanim_addon.blender import compat, keys
+from ..keyanim_addon.blender import kinegraph_stack as kstack
+
+ID_TYPES = {
+    "OBJECT": ("objects", None), "MATERIAL": ("materials", None), "MATERIAL_NODES": ("materials", "node_tree"),
+    "NODETREE": ("node_groups", None), "SHAPE_KEY": ("shape_keys", None), "WORLD": ("worlds", None),
+    "SCENE": ("scenes", None), "MESH": ("meshes", None), "CAMERA": ("cameras", None), "LIGHT": ("lights", None),
+}
+ID_ITEMS = [(k, k.replace("_", " ").title(), f"bpy.data.{v[0]}" + (f"[...].{v[1]}" if v[1] else ""))
+            for k, v in ID_TYPES.items()]
+NUMERIC = {"FloatProperty", "IntProperty"}
+WHOLE = 1.0e7
+
+
+class KeyAnimSketchSample(PropertyGroup):
+    """One (T, α) sample of a sketched kinegraph passed to the operator."""
+
+    t: FloatProperty(name="T")
+    a: FloatProperty(name="Alpha")
+
+
+@dataclass
+class Target:
+    """One F-curve to change and the frame ranges (runs of segments) to change on it."""
+
+    action: bpy.types.Action
+    slot: str
+    fcurve: bpy.types.FCurve
+    ranges: list[tuple[float, float]]
+
+
+def resolve_id(id_type: str, name: str) -> bpy.types.ID:
+    """The ID given by type and name; ValueError if there is none."""
+    collection, attr = ID_TYPES[id_type]
+    found = getattr(bpy.data, collection).get(name)
+    if found is not None and attr:
+        found = getattr(found, attr)
+    if found is None:
+        raise ValueError(f"no {id_type.lower().replace('_', ' ')} named {name!r}")
+    return found
+
+
+def _property_type(id_data: bpy.types.ID, data_path: str) -> Optional[str]:
+    """RNA type name of the animated property (FloatProperty, BoolProperty, ...), None if it does not resolve."""
+    try:
+        prop = id_data.path_resolve(data_path, False)
+    except ValueError:
+        return None
+    return getattr(getattr(prop, "rna_type", None), "__name__", None)
+
+
+def check_fcurve(fcurve: bpy.types.FCurve, owners: list[bpy.types.ID]) -> None:
+    """ValueError if kinegraphs cannot act on this F-curve (locked, modifiers, non-numeric, too few keys)."""
+    name = f"{fcurve.data_path}[{fcurve.array_index}]"
+    if fcurve.lock:
+        raise ValueError(f"F-curve {name} is locked")
+    if len(fcurve.modifiers):
+        raise ValueError(f"F-curve {name} has F-modifiers: remove them first, the keys would not play as the kinegraph")
+    for owner in owners[:1]:
+        kind = _property_type(owner, fcurve.data_path)
+        if kind is None:
+            raise ValueError(f"F-curve {name} does not resolve on {owner.name!r}")
+        if kind not in NUMERIC:
+            raise ValueError(f"F-curve {name} animates a {kind.replace('Property', '').lower()} property: "
+                             "kinegraphs need a numeric one")
+    n = len(fcurve.keyframe_points)
+    if n < 2:
+        raise ValueError(f"F-curve {name} has {'no keys' if n == 0 else 'only one key'}: a kinegraph needs 2")
+
+
+def _original(action: bpy.types.Action, slot: str, fcurve: bpy.types.FCurve) -> keys.KeyData:
+    """The F-curve's original keys: the backup if KeyAnim changed it, else its current keys."""
+    key = kstack.stack_key(slot, fcurve.data_path, fcurve.array_index)
+    return kstack.original_keys(action, key) or keys.read_keys(fcurve)
+
+
+def _runs(mask: np.ndarray, frames: np.ndarray) -> list[tuple[float, float]]:
+    """Frame ranges of the contiguous runs of True segments."""
+    edges = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
+    return [(float(frames[a]), float(frames[b])) for a, b in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1))]
+
+
+def explicit_targets(id_type: str, name: str, data_path: str, index: int, frame_start: float,
+                     frame_end: float) -> list[Target]:
+    """F-curves of an explicit target; ValueError with the reason if there are none."""
+    id_data = resolve_id(id_type, name)
+    curves = [fc for fc in compat.fcurves(id_data) if fc.data_path == data_path and index in (-1, fc.array_index)]
+    if not curves:
+        raise ValueError(f"{id_data.name!r} has no F-curve {data_path}" + (f"[{index}]" if index >= 0 else ""))
+    if not frame_end > frame_start:
+        raise ValueError(f"frame_end ({frame_end:g}) must be after frame_start ({frame_start:g})")
+    action = id_data.animation_data.action
+    slots = compat.fcurve_slot_identifiers(action)
+    return [Target(action, slots.get(fc.as_pointer(), ""), fc, [(frame_start, frame_end)]) for fc in curves]
+
+
+def selected_targets(context: bpy.types.Context) -> list[Target]:
+    """F-curves with selected key segments in the Graph Editor / Dope Sheet, one range per run of segments."""
+    curves = getattr(context, "editable_fcurves", None)
+    if curves is None:
+        raise ValueError("no animation editor here: run from the Graph Editor or Dope Sheet, or give object "
+                         "and data_path")
+    targets, slot_maps = [], {}
+    for fc in curves:
+        n = len(fc.keyframe_points)
+        if n < 2:
+            continue
+        sel = np.zeros(n, dtype=bool)
+        fc.keyframe_points.foreach_get("select_control_point", sel)
+        if sel.sum() < 2:
+            continue
+        action = fc.id_data
+        if action.name not in slot_maps:
+            slot_maps[action.name] = compat.fcurve_slot_identifiers(action)
+        co = np.empty(2 * n)
+        fc.keyframe_points.foreach_get("co", co)
+        runs = _runs(sel[:-1] & sel[1:], co[0::2])
+        if runs:
+            targets.append(Target(action, slot_maps[action.name].get(fc.as_pointer(), ""), fc, runs))
+    if not targets:
+        raise ValueError("no key segment selected: select at least two neighbouring keys of an F-curve")
+    return targets
+
+
+def plan(targets: list[Target], recipe: dict[str, Any]) -> None:
+    """Raise ValueError with the reason if the recipe cannot be applied to every target; writes nothing."""
+    for target in targets:
+        check_fcurve(target.fcurve, compat.slot_users(target.action, target.slot))
+        original = _original(target.action, target.slot, target.fcurve)
+        stack = kstack.find_stack(target.action, target.slot, target.fcurve.data_path, target.fcurve.array_index)
+        recipes = [kstack.recipe_of(layer) for layer in stack.layers] if stack else []
+        for lo, hi in target.ranges:
+            if not kstack.segments_in(original.frames, lo, hi).any():
+                raise ValueError(f"F-curve {target.fcurve.data_path}[{target.fcurve.array_index}] has no key "
+                                 f"segment inside frames {lo:g}..{hi:g}")
+            recipes.append({**recipe, "frame_start": lo, "frame_end": hi})
+        kstack.compose(original, recipes)
+
+
+class _Target:
+    """Explicit-target properties shared by both operators."""
+
+    object: StringProperty(name="ID Name", description="Name of the animated ID (empty: the selected keys)")
+    id_type: EnumProperty(name="ID Type", items=ID_ITEMS, default="OBJECT")
+    data_path: StringProperty(name="Data Path", description="Animated property, e.g. location or "
+                              "pose.bones[\"Arm\"].rotation_euler")
+    index: IntProperty(name="Index", description="Array index, -1 = every channel", default=-1, min=-1)
+    frame_start: FloatProperty(name="Frame Start", default=-WHOLE)
+    frame_end: FloatProperty(name="Frame End", default=WHOLE)
+
+    def targets(self, context: bpy.types.Context) -> list[Target]:
+        if self.object:
+            if not self.data_path:
+                raise ValueError("give data_path with object")
+            return explicit_targets(self.id_type, self.object, self.data_path, self.index, self.frame_start,
+                                    self.frame_end)
+        return selected_targets(context)
+
+
+class KEYANIM_OT_apply_kinegraph(_Target, Operator):
+    """Apply a kinegraph to the selected key segments (or an explicit target), as native keys"""
+
+    bl_idname = "keyanim.apply_kinegraph"
+    bl_label = "Apply Kinegraph"
+    bl_options = {"REGISTER", "UNDO"}
+
+    kind: EnumProperty(name="Kind", items=kstack.KIND_ITEMS, default="EASE_IN_OUT")
+    shape: EnumProperty(name="Shape", items=kstack.SHAPE_ITEMS, default="QUADRATIC")
+    slopes: EnumProperty(name="Slopes", items=kstack.SLOPE_ITEMS, default="EXPLICIT")
+    slope_start: FloatProperty(name="Start Slope", description="m = dα/dT at the start key", default=0.0)
+    slope_end: FloatProperty(name="End Slope", description="n = dα/dT at the end key", default=0.0)
+    tension: FloatProperty(name="Tension", default=0.0, soft_min=-1.0, soft_max=1.0)
+    ease_in_frames: FloatProperty(name="Ease In Frames", default=0.0, soft_min=0.0)
+    ease_out_frames: FloatProperty(name="Ease Out Frames", default=0.0, soft_min=0.0)
+    jump_at: FloatProperty(name="Jump At", default=0.5, soft_min=0.0, soft_max=1.0)
+    tolerance: FloatProperty(name="Tolerance", default=1e-4, min=1e-7, max=0.1, precision=6)
+    sketch: CollectionProperty(type=KeyAnimSketchSample, options={"SKIP_SAVE"})
+
+    def recipe(self, context: bpy.types.Context) -> dict[str, Any]:
+        """The recipe from the operator's properties (sketch: given samples, else the panel's curve)."""
+        recipe = {name: getattr(self, name) for name in kstack.RECIPE_FIELDS
+                  if name not in ("frame_start", "frame_end", "mute")}
+        recipe["mute"] = False
+        recipe["sketch"] = [(p.t, p.a) for p in self.sketch]
+        if self.kind == "SKETCHED" and not recipe["sketch"]:
+            from ..keyanim_addon import ui_kinegraph
+
+            recipe["sketch"] = ui_kinegraph.sketch_samples(context.scene)
+        return recipe
+
+    def draw(self, context: bpy.types.Context) -> None:
+        layout = self.layout
+        layout.use_property_split = True
+        layout.prop(self, "kind")
+        if self.kind in {"EASE_IN", "EASE_OUT", "EASE_IN_OUT"}:
+            layout.prop(self, "shape")
+            if self.shape == "DURATION":
+                if self.kind != "EASE_OUT":
+                    layout.prop(self, "ease_in_frames")
+                if self.kind != "EASE_IN":
+                    layout.prop(self, "ease_out_frames")
+        elif self.kind == "SPLINE":
+            layout.prop(self, "slopes")
+            if self.slopes == "EXPLICIT":
+                layout.prop(self, "slope_start")
+                layout.prop(self, "slope_end")
+            else:
+                layout.prop(self, "tension")
+        elif self.kind == "JUMP":
+            layout.prop(self, "jump_at")
+        elif self.kind == "SKETCHED":
+            layout.prop(self, "tolerance")
+
+    def execute(self, context: bpy.types.Context) -> set[str]:
+        try:
+            targets = self.targets(context)
+            recipe = self.recipe(context)
+            plan(targets, recipe)
+        except ValueError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        for target in targets:
+            for lo, hi in target.ranges:
+                kstack.apply(target.action, target.slot, target.fcurve, {**recipe, "frame_start": lo, "frame_end": hi})
+        text = f"kinegraph {self.kind.lower()} on {len(targets)} F-curve(s)"
+        if hasattr(context.scene, "keyanim"):
+            context.scene.keyanim.last_report = text
+        self.report({"INFO"}, text)
+        return {"FINISHED"}
+
+
+class KEYANIM_OT_remove_kinegraph(_Target, Operator):
+    """Remove kinegraphs from the selected key segments (or an explicit target) and restore the original keys"""
+
+    bl_idname = "keyanim.remove_kinegraph"
+    bl_label = "Remove Kinegraph"
+    bl_options = {"REGISTER", "UNDO"}
+
+    restore: BoolProperty(name="Restore Keys", default=True,
+                          description="Put the original keys back (off: keep the current keys and forget every "
+                          "kinegraph recipe of the F-curve, like applying a modifier)")
+
+    def execute(self, context: bpy.types.Context) -> set[str]:
+        try:
+            targets = self.targets(context)
+        except ValueError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        targets = [t for t in targets if kstack.find_stack(t.action, t.slot, t.fcurve.data_path, t.fcurve.array_index)]
+        if not targets:
+            self.report({"ERROR"}, "no KeyAnim kinegraph on these F-curves")
+            return {"CANCELLED"}
+        removed = 0
+        for target in targets:
+            lo = min(r[0] for r in target.ranges)
+            hi = max(r[1] for r in target.ranges)
+            removed += kstack.remove(target.action, target.slot, target.fcurve, lo, hi, self.restore)
+        self.report({"INFO"}, f"removed {removed} kinegraph(s) from {len(targets)} F-curve(s)")
+        return {"FINISHED"}
+
+
+def menu_draw(menu: bpy.types.Menu, context: bpy.types.Context) -> None:
+    """Key menu entries (Graph Editor and Dope Sheet)."""
+    layout = menu.layout
+    layout.separator()
+    layout.operator_menu_enum(KEYANIM_OT_apply_kinegraph.bl_idname, "kind", text="KeyAnim Kinegraph")
+    layout.operator(KEYANIM_OT_remove_kinegraph.bl_idname, text="Remove KeyAnim Kinegraph")
+
+
+_CLASSES = (KeyAnimSketchSample, KEYANIM_OT_apply_kinegraph, KEYANIM_OT_remove_kinegraph)
+_MENUS = ("GRAPH_MT_key", "DOPESHEET_MT_key")
+
+
+def register() -> None:
+    for cls in _CLASSES:
+        bpy.utils.register_class(cls)
+    for name in _MENUS:
+        getattr(bpy.types, name).append(menu_draw)
+
+
+def unregister() -> None:
+    for name in _MENUS:
+        getattr(bpy.types, name).remove(menu_draw)
+    for cls in reversed(_CLASSES):
+        bpy.utils.unregister_class(cls)
