@@ -1,0 +1,169 @@
+"""Image morph benchmark: the numpy core and the compositor against Debian's libmorph (xmorph).
+
+Run with `python benchmarks/bench_morph.py` (core and libmorph) or with a Python that has bpy
+(`/tmp/setup/v50/bin/python benchmarks/bench_morph.py --compositor`) to time the compositor too.
+Per-frame times are the median of a few runs on the same mesh / lines; ratio = ours / libmorph.
+"""
+from __future__ import annotations
+
+import argparse
+import ctypes
+import ctypes.util
+import statistics
+import sys
+import time
+from pathlib import Path
+from typing import Callable, Optional
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from keyanim_addon.core import morph, morph_lines, morph_mesh  # noqa: E402
+
+KERNELS = ("near_neighbor", "bilinear", "lanczos")
+
+
+def load_libmorph() -> Optional[ctypes.CDLL]:
+    """xmorph's libmorph (apt-get install libmorph) through ctypes, or None when it is missing."""
+    for name in ("libmorph.so.1", ctypes.util.find_library("morph") or ""):
+        if not name:
+            continue
+        try:
+            lib = ctypes.CDLL(name)
+        except OSError:
+            continue
+        u8 = ctypes.POINTER(ctypes.c_ubyte)
+        f64 = ctypes.POINTER(ctypes.c_double)
+        lib.warp_image_versatile.argtypes = ([u8] + [ctypes.c_int] * 5 + [u8] + [ctypes.c_int] * 5
+                                             + [f64] * 4 + [ctypes.c_int] * 2)
+        lib.warp_image_versatile.restype = None
+        lib.mesh_resample_choose_aa_by_name.argtypes = [ctypes.c_char_p]
+        return lib
+    return None
+
+
+def libmorph_warp(lib: ctypes.CDLL, image: np.ndarray, source_mesh: np.ndarray,
+                  target_mesh: np.ndarray, kernel: str = "bilinear") -> np.ndarray:
+    """Two-pass mesh warp of an (H, W, C) uint8 image by libmorph's warp_image_versatile.
+
+    Our meshes are in pixel-corner coordinates (pixel centres at i + 0.5); xmorph puts pixel
+    centres at integers, so both meshes shift by half a pixel.
+    """
+    lib.mesh_resample_choose_aa_by_name(kernel.encode())
+    img = np.ascontiguousarray(image, np.uint8)
+    h, w, c = img.shape
+    out = np.zeros_like(img)
+    u8 = ctypes.POINTER(ctypes.c_ubyte)
+    f64 = ctypes.POINTER(ctypes.c_double)
+    arrays = [np.ascontiguousarray(m[..., k] - 0.5, np.float64)
+              for m in (source_mesh, target_mesh) for k in (0, 1)]
+    lib.warp_image_versatile(img.ctypes.data_as(u8), w, h, c, w * c, c,
+                             out.ctypes.data_as(u8), w, h, c, w * c, c,
+                             *[a.ctypes.data_as(f64) for a in arrays],
+                             source_mesh.shape[1], source_mesh.shape[0])
+    return out
+
+
+def grid(width: int, height: int, n: int) -> np.ndarray:
+    """An n x n regular control mesh over a width x height image."""
+    xs, ys = np.meshgrid(np.linspace(0, width, n), np.linspace(0, height, n))
+    return np.stack([xs, ys], -1)
+
+
+def jittered(mesh: np.ndarray, amount: float, seed: int = 0) -> np.ndarray:
+    """The mesh with its interior points moved by up to `amount` of the cell size (no folds)."""
+    rng = np.random.default_rng(seed)
+    out = mesh.copy()
+    cell = np.array([mesh[0, 1, 0] - mesh[0, 0, 0], mesh[1, 0, 1] - mesh[0, 0, 1]])
+    out[1:-1, 1:-1] += rng.uniform(-amount, amount, out[1:-1, 1:-1].shape) * cell
+    return out
+
+
+def random_lines(width: int, height: int, n: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """n source lines of 5-25 % of the width and their targets moved by about 3 % of the width."""
+    rng = np.random.default_rng(seed)
+    centre = rng.uniform(0.15, 0.85, (n, 2)) * [width, height]
+    ang = rng.uniform(0, np.pi, n)
+    half = rng.uniform(0.025, 0.125, n) * width
+    d = np.stack([np.cos(ang), np.sin(ang)], 1) * half[:, None]
+    src = np.concatenate([centre - d, centre + d], 1)
+    dst = src + rng.normal(0, 0.03 * width, (n, 4))
+    return src, dst
+
+
+def median_time(fn: Callable[[], object], repeat: int = 3) -> float:
+    """Median wall time of fn() over `repeat` runs after one warm-up, in seconds."""
+    fn()
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def test_image(width: int, height: int) -> np.ndarray:
+    """A smooth RGBA uint8 test picture with some edges."""
+    y, x = np.mgrid[0:height, 0:width] / max(width, height)
+    rgb = np.stack([0.5 + 0.5 * np.sin(9 * x + 3 * y), 0.5 + 0.5 * np.cos(7 * y - 2 * x),
+                    ((x * 8).astype(int) + (y * 8).astype(int)) % 2 * 0.6 + 0.2], -1)
+    rgba = np.concatenate([rgb, np.ones_like(rgb[..., :1])], -1)
+    return (rgba * 255 + 0.5).astype(np.uint8)
+
+
+def compositor_timer(width: int, height: int, method: str, spec: morph.MorphSpec):
+    """A function rendering one compositor frame of the morph group, or None without bpy."""
+    try:
+        import bpy  # noqa: F401
+    except ImportError:
+        return None
+    from keyanim_addon.blender import nodes_morph
+    return nodes_morph.benchmark_frame(width, height, spec)
+
+
+def main() -> int:
+    """Print the table; return 0."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="512x512 only")
+    parser.add_argument("--compositor", action="store_true", help="also time the compositor (needs bpy)")
+    args = parser.parse_args()
+    lib = load_libmorph()
+    sizes = [(512, 512)] if args.quick else [(512, 512), (1920, 1080)]
+    print(f"{'case':34} {'core ms':>9} {'libmorph ms':>12} {'ratio':>7} {'compositor ms':>14}")
+    for w, h in sizes:
+        img8 = test_image(w, h)
+        img = img8.astype(np.float32) / 255
+        for n in (8, 16):
+            src = grid(w, h, n)
+            dst = jittered(src, 0.25)
+            core = median_time(lambda: morph_mesh.mesh_warp(img, src, dst))
+            ref = (median_time(lambda: libmorph_warp(lib, img8, src, dst, "bilinear"))
+                   if lib else float("nan"))
+            comp = "-"
+            if args.compositor:
+                spec = morph.MorphSpec("MESH", src, dst)
+                timer = compositor_timer(w, h, "MESH", spec)
+                comp = f"{timer() * 1e3:14.1f}" if timer else "-"
+            print(f"{f'mesh warp {w}x{h} {n}x{n}':34} {core * 1e3:9.1f} {ref * 1e3:12.1f} "
+                  f"{core / ref:7.2f} {comp:>14}")
+        for n in (10, 20):
+            src, dst = random_lines(w, h, n)
+            spec = morph.MorphSpec("FEATURE", src, dst)
+            warp = median_time(lambda: morph_lines.feature_warp(img, src, dst))
+            frame = median_time(lambda: morph.morph_frame(img, img, spec, 0.5, 0.5))
+            comp = "-"
+            if args.compositor:
+                timer = compositor_timer(w, h, "FEATURE", spec)
+                comp = f"{timer() * 1e3:14.1f}" if timer else "-"
+            print(f"{f'feature warp {w}x{h} {n} lines':34} {warp * 1e3:9.1f} {'-':>12} {'-':>7} {'-':>14}")
+            print(f"{f'feature morph frame {w}x{h} {n} lines':34} {frame * 1e3:9.1f} {'-':>12} "
+                  f"{'-':>7} {comp:>14}")
+    if lib is None:
+        print("libmorph not found (apt-get install libmorph): no reference column")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,204 @@
+"""Beier-Neely feature-based warping (SIGGRAPH 1992), vectorised in float32 numpy.
+
+Lines are (N, 4) arrays of [x0, y0, x1, y1] in pixel coordinates (origin top-left, y down).
+For a destination pixel X and a destination line PQ:
+    u = (X - P)·(Q - P) / |Q - P|²,  v = (X - P)·perp(Q - P) / |Q - P|,  perp(x, y) = (-y, x)
+and the source line P'Q' maps it to X' = P' + u (Q' - P') + v perp(Q' - P') / |Q' - P'|.
+dist is |v| for 0 <= u <= 1 and the distance to the nearer endpoint beyond the segment; each
+line weighs (|Q - P|^p / (a + dist))^b and X reads the image at the weighted mean of the X'.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .morph_sample import bilinear, check_border, for_blocks
+
+CHUNK_PIXELS = 1 << 13
+"""Pixels per block of rows: a (pixels, lines) float32 block of 20 lines is 640 KiB."""
+
+MIN_LINE_LENGTH = 1e-3
+"""Lines shorter than this (pixels) are rejected as zero-length."""
+
+
+@dataclass(frozen=True)
+class FieldParams:
+    """The Beier-Neely weight parameters: weight = (length^p / (a + dist))^b."""
+
+    a: float = 1.0
+    b: float = 2.0
+    p: float = 0.5
+
+    def __post_init__(self) -> None:
+        """Reject parameters that make the weights meaningless."""
+        if not (np.isfinite(self.a) and self.a > 0):
+            raise ValueError(f"a must be > 0 (it keeps the weight finite on a line), got {self.a}")
+        if not (np.isfinite(self.b) and 0 <= self.b <= 8):
+            raise ValueError(f"b must be in [0, 8], got {self.b}")
+        if not (np.isfinite(self.p) and 0 <= self.p <= 1):
+            raise ValueError(f"p must be in [0, 1], got {self.p}")
+
+
+def check_lines(lines: np.ndarray, name: str = "lines") -> np.ndarray:
+    """Validate an (N, 4) array of non-degenerate line segments; return it as float64."""
+    arr = np.asarray(lines, np.float64)
+    if arr.ndim != 2 or arr.shape[1] != 4 or arr.shape[0] < 1:
+        raise ValueError(f"{name} must be a list of [x0, y0, x1, y1], got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} contain NaN or infinite coordinates")
+    length = np.hypot(arr[:, 2] - arr[:, 0], arr[:, 3] - arr[:, 1])
+    short = np.flatnonzero(length < MIN_LINE_LENGTH)
+    if short.size:
+        raise ValueError(f"{name}: line {int(short[0])} has zero length")
+    return arr
+
+
+def check_line_pair(source: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Validate corresponding source and target lines (same count, none zero-length)."""
+    src = check_lines(source, "source lines")
+    dst = check_lines(target, "target lines")
+    if src.shape != dst.shape:
+        raise ValueError(f"source has {len(src)} lines but target has {len(dst)}: they must pair up")
+    return src, dst
+
+
+def _affine_terms(dst: np.ndarray, src: np.ndarray) -> np.ndarray:
+    """Per line, u, v and the displacement X' - X as affine functions of (x, y): (N, 4, 3)."""
+    p, q = dst[:, :2], dst[:, 2:]
+    d = q - p
+    length = np.hypot(d[:, 0], d[:, 1])
+    perp = np.stack([-d[:, 1], d[:, 0]], 1)
+    u = np.column_stack([d / length[:, None] ** 2, -(p * d).sum(1) / length ** 2])
+    v = np.column_stack([perp / length[:, None], -(p * perp).sum(1) / length])
+    ps, qs = src[:, :2], src[:, 2:]
+    ds = qs - ps
+    ls = np.hypot(ds[:, 0], ds[:, 1])
+    perps = np.stack([-ds[:, 1], ds[:, 0]], 1) / ls[:, None]
+    # X' = ps + u ds + v perps, with u and v affine in (x, y)
+    xp = ds[:, 0:1] * u + perps[:, 0:1] * v
+    yp = ds[:, 1:2] * u + perps[:, 1:2] * v
+    xp[:, 2] += ps[:, 0]
+    yp[:, 2] += ps[:, 1]
+    # store the displacement X' - X: exact zeros for an identity pair, so no round-off
+    xp[:, 0] -= 1.0
+    yp[:, 1] -= 1.0
+    return np.stack([u, v, xp, yp], 1)
+
+
+def field_coords(x: np.ndarray, y: np.ndarray, dest_lines: np.ndarray,
+                 source_line_sets: list[np.ndarray], params: FieldParams) -> list:
+    """Source positions for pixels at x (W,) on rows y (R,), one (sx, sy) per source line set.
+
+    The weights depend only on the destination lines, so several warps toward the same
+    in-between shape (source and target image of a morph) share them. u, v and the weighted
+    sums of the per-line displacements are matrix products (BLAS); the weights are float32
+    element-wise passes over a (pixels, lines) block.
+    """
+    dl = dest_lines
+    length = np.hypot(dl[:, 2] - dl[:, 0], dl[:, 3] - dl[:, 1])
+    terms = [_affine_terms(dl, s) for s in source_line_sets]
+    # columns: u·L - L/2 (signed distance along the line from its middle) and v, per line
+    along = terms[0][:, 0] * length[:, None]
+    along[:, 2] -= length / 2
+    to_uv = np.concatenate([along, terms[0][:, 1]], 0).T.astype(np.float32)
+    disp = np.concatenate([np.concatenate([t[:, 2], t[:, 3]], 1) for t in terms], 1)
+    disp = disp.astype(np.float32)
+    half = (length / 2).astype(np.float32)
+    lp = (length ** params.p).astype(np.float32)
+    f32 = np.float32
+    xx, yy = np.meshgrid(x.astype(np.float32), y.astype(np.float32))
+    pts = np.stack([xx.ravel(), yy.ravel(), np.ones(xx.size, np.float32)], 1)
+    n = dl.shape[0]
+    uv = pts @ to_uv
+    t = np.abs(uv[:, :n])
+    np.subtract(t, half, out=t)
+    np.maximum(t, f32(0.0), out=t)
+    np.multiply(t, t, out=t)
+    v = uv[:, n:]
+    np.multiply(v, v, out=v)
+    np.add(t, v, out=t)
+    np.sqrt(t, out=t)
+    np.add(t, f32(params.a), out=t)
+    np.divide(lp, t, out=t)
+    if params.b == 2.0:
+        np.multiply(t, t, out=t)
+    elif params.b != 1.0:
+        np.power(t, f32(params.b), out=t)
+    wsum = t.sum(axis=1)
+    sums = t @ disp
+    out = []
+    for k in range(len(terms)):
+        c = sums[:, 6 * k:6 * k + 6]
+        dx = (c[:, 0] * pts[:, 0] + c[:, 1] * pts[:, 1] + c[:, 2]) / wsum
+        dy = (c[:, 3] * pts[:, 0] + c[:, 4] * pts[:, 1] + c[:, 5]) / wsum
+        out.append(((pts[:, 0] + dx).reshape(xx.shape), (pts[:, 1] + dy).reshape(xx.shape)))
+    return out
+
+
+def row_blocks(height: int, width: int) -> range:
+    """Row starts of blocks of about CHUNK_PIXELS pixels (at least one row each)."""
+    return range(0, height, max(1, CHUNK_PIXELS // max(width, 1)))
+
+
+def subsample_offsets(supersample: int) -> np.ndarray:
+    """Offsets inside a pixel of an s x s grid of subsamples, centred on the pixel centre."""
+    if not (isinstance(supersample, (int, np.integer)) and 1 <= supersample <= 8):
+        raise ValueError(f"supersample must be an integer from 1 to 8, got {supersample!r}")
+    return (np.arange(supersample) + 0.5) / supersample - 0.5
+
+
+def feature_warp_many(images: list, dest_lines: np.ndarray, source_line_sets: list,
+                      params: FieldParams, border: str = "CLAMP",
+                      supersample: int = 1) -> list[np.ndarray]:
+    """Warp each image (H, W, C) from its source lines to the shared dest_lines."""
+    mode = check_border(border)
+    offsets = subsample_offsets(supersample)
+    h, w, _ = images[0].shape
+    outs = [np.zeros_like(img) for img in images]
+    step = max(1, CHUNK_PIXELS // max(w, 1))
+    scale = np.float32(1.0 / offsets.size ** 2)
+
+    def block(r0: int) -> None:
+        """Warp the rows r0 .. r0 + step of every image."""
+        rows = np.arange(r0, min(h, r0 + step))
+        for oy in offsets:
+            for ox in offsets:
+                coords = field_coords(np.arange(w) + 0.5 + ox, rows + 0.5 + oy, dest_lines,
+                                      source_line_sets, params)
+                for out, img, (sx, sy) in zip(outs, images, coords):
+                    sample = bilinear(img, sx, sy, mode)
+                    if offsets.size == 1:
+                        out[rows[0]:rows[-1] + 1] = sample
+                    else:
+                        out[rows[0]:rows[-1] + 1] += sample * scale
+
+    for_blocks(block, row_blocks(h, w))
+    return outs
+
+
+def feature_warp(image: np.ndarray, source_lines: np.ndarray, target_lines: np.ndarray,
+                 params: FieldParams = FieldParams(), border: str = "CLAMP",
+                 supersample: int = 1) -> np.ndarray:
+    """Warp image so that its source_lines move onto target_lines."""
+    src, dst = check_line_pair(source_lines, target_lines)
+    return feature_warp_many([image], dst, [src], params, border, supersample)[0]
+
+
+def feature_source_coords(width: int, height: int, source_lines: np.ndarray,
+                          target_lines: np.ndarray, params: FieldParams) -> tuple:
+    """The (sx, sy) source position, each (H, W) float32, read for every target pixel centre."""
+    src, dst = check_line_pair(source_lines, target_lines)
+    sx = np.empty((height, width), np.float32)
+    sy = np.empty((height, width), np.float32)
+    step = max(1, CHUNK_PIXELS // max(width, 1))
+
+    def block(r0: int) -> None:
+        """Fill the rows r0 .. r0 + step."""
+        rows = np.arange(r0, min(height, r0 + step))
+        (bx, by), = field_coords(np.arange(width) + 0.5, rows + 0.5, dst, [src], params)
+        sx[rows[0]:rows[-1] + 1] = bx
+        sy[rows[0]:rows[-1] + 1] = by
+
+    for_blocks(block, row_blocks(height, width))
+    return sx, sy

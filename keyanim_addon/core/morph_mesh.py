@@ -1,0 +1,204 @@
+"""Smythe's two-pass mesh warp (ILM 1990), as the course describes it, vectorised in numpy.
+
+Meshes are (rows, cols, 2) arrays of (x, y) control points in pixel coordinates (origin at the
+top-left corner, y down). The boundary points lie on the image border and stay fixed; every
+column must be monotone in y and every row monotone in x (no folds).
+
+The splines through the mesh lines are monotone cubic Hermite splines (Fritsch-Carlson slopes,
+the same as scipy's PchipInterpolator): they never overshoot between control points, so a
+monotone mesh gives monotone 1D mappings. Each pass resamples with `resample_rows`: linear
+interpolation where the mapping stretches, area averaging where it compresses (antialiasing).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .morph_sample import check_border, for_blocks, resample_rows
+
+BORDER_TOLERANCE = 1e-3
+"""How far (pixels) a boundary control point may lie from the image border."""
+
+ROW_CHUNK = 64
+"""Scanlines resampled at once: bounds the temporary memory of a pass."""
+
+POINT_CHUNK = 1 << 15
+"""Pixels whose composed source position is computed at once."""
+
+
+def pchip_slopes(xk: np.ndarray, yk: np.ndarray) -> np.ndarray:
+    """Fritsch-Carlson slopes (B, n) of monotone cubic Hermite splines through knots (B, n)."""
+    h = np.diff(xk, axis=1)
+    delta = np.diff(yk, axis=1) / h
+    n = xk.shape[1]
+    m = np.zeros_like(yk)
+    if n == 2:
+        m[:, 0] = delta[:, 0]
+        m[:, 1] = delta[:, 0]
+        return m
+    w1 = 2 * h[:, 1:] + h[:, :-1]
+    w2 = h[:, 1:] + 2 * h[:, :-1]
+    d0, d1 = delta[:, :-1], delta[:, 1:]
+    same = (np.sign(d0) * np.sign(d1)) > 0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inner = (w1 + w2) / (w1 / d0 + w2 / d1)
+    m[:, 1:-1] = np.where(same, inner, 0.0)
+    m[:, 0] = _edge_slope(h[:, 0], h[:, 1], delta[:, 0], delta[:, 1])
+    m[:, -1] = _edge_slope(h[:, -1], h[:, -2], delta[:, -1], delta[:, -2])
+    return m
+
+
+def _edge_slope(h0: np.ndarray, h1: np.ndarray, d0: np.ndarray, d1: np.ndarray) -> np.ndarray:
+    """Shape-preserving three-point end slope (Moler, Numerical Computing with MATLAB, 3.6)."""
+    d = ((2 * h0 + h1) * d0 - h0 * d1) / (h0 + h1)
+    d = np.where(np.sign(d) != np.sign(d0), 0.0, d)
+    flip = (np.sign(d0) != np.sign(d1)) & (np.abs(d) > np.abs(3 * d0))
+    return np.where(flip, 3 * d0, d)
+
+
+def pchip_eval(xk: np.ndarray, yk: np.ndarray, xq: np.ndarray) -> np.ndarray:
+    """Evaluate B monotone cubic Hermite splines (knots (B, n), increasing x) at xq (B, m).
+
+    Outside the knots the spline continues linearly with its end slope.
+    """
+    xk = np.asarray(xk, np.float64)
+    yk = np.asarray(yk, np.float64)
+    xq = np.asarray(xq, np.float64)
+    b, n = xk.shape
+    m = pchip_slopes(xk, yk)
+    lo = xk.min()
+    span = xk.max() - lo + 1.0 + np.abs(xq).max() * 2
+    offset = (np.arange(b) * span)[:, None]
+    keys = (xk - lo + offset).ravel()
+    seg = np.searchsorted(keys, (xq - lo + offset).ravel(), side="right").reshape(b, -1)
+    seg = np.clip(seg - (np.arange(b) * n)[:, None] - 1, 0, n - 2)
+    rows = np.arange(b)[:, None]
+    x0, x1 = xk[rows, seg], xk[rows, seg + 1]
+    y0, y1 = yk[rows, seg], yk[rows, seg + 1]
+    m0, m1 = m[rows, seg], m[rows, seg + 1]
+    h = x1 - x0
+    t = (xq - x0) / h
+    inside = (t >= 0) & (t <= 1)
+    t2, t3 = t * t, t * t * t
+    cubic = ((2 * t3 - 3 * t2 + 1) * y0 + (t3 - 2 * t2 + t) * h * m0
+             + (-2 * t3 + 3 * t2) * y1 + (t3 - t2) * h * m1)
+    below = y0 + (xq - x0) * m0
+    above = y1 + (xq - x1) * m1
+    return np.where(inside, cubic, np.where(t < 0, below, above))
+
+
+def check_mesh(mesh: np.ndarray, width: int, height: int, name: str = "mesh") -> np.ndarray:
+    """Validate a (rows, cols, 2) control mesh for a width x height image and return it as float64."""
+    arr = np.asarray(mesh, np.float64)
+    if arr.ndim != 3 or arr.shape[2] != 2 or arr.shape[0] < 2 or arr.shape[1] < 2:
+        raise ValueError(f"{name} must be rows of [x, y] points, at least 2x2, got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} contains NaN or infinite coordinates")
+    tol = BORDER_TOLERANCE
+    checks = ((arr[:, 0, 0], 0.0, "left column x"), (arr[:, -1, 0], width, "right column x"),
+              (arr[0, :, 1], 0.0, "top row y"), (arr[-1, :, 1], height, "bottom row y"))
+    for values, want, what in checks:
+        if np.any(np.abs(values - want) > tol):
+            raise ValueError(f"{name}: boundary points stay fixed, so the {what} must be {want:g}")
+    if np.any(np.diff(arr[:, :, 0], axis=1) <= 0):
+        r, c = np.argwhere(np.diff(arr[:, :, 0], axis=1) <= 0)[0]
+        raise ValueError(f"{name} is folded: row {r} is not increasing in x at columns {c}-{c + 1}")
+    if np.any(np.diff(arr[:, :, 1], axis=0) <= 0):
+        r, c = np.argwhere(np.diff(arr[:, :, 1], axis=0) <= 0)[0]
+        raise ValueError(f"{name} is folded: column {c} is not increasing in y at rows {r}-{r + 1}")
+    return arr
+
+
+def check_mesh_pair(source: np.ndarray, target: np.ndarray, width: int, height: int) -> tuple:
+    """Validate a source/destination mesh pair of equal size for one image."""
+    src = check_mesh(source, width, height, "source mesh")
+    dst = check_mesh(target, width, height, "target mesh")
+    if src.shape != dst.shape:
+        raise ValueError(f"meshes differ in size: source {src.shape[:2]}, target {dst.shape[:2]}")
+    return src, dst
+
+
+def pass_maps_x(src: np.ndarray, dst: np.ndarray, rows: np.ndarray,
+                xq: np.ndarray) -> np.ndarray:
+    """First pass: source x for intermediate x positions xq (m,) on the scanlines rows (k,)."""
+    cols_y = src[:, :, 1].T
+    ys = np.broadcast_to(rows, (cols_y.shape[0], rows.size))
+    xs_at = pchip_eval(cols_y, src[:, :, 0].T, ys).T
+    xi_at = pchip_eval(cols_y, dst[:, :, 0].T, ys).T
+    _check_monotone(xi_at, "vertical splines of the intermediate mesh cross on a scanline")
+    return pchip_eval(xi_at, xs_at, np.broadcast_to(xq, (rows.size, xq.size)))
+
+
+def pass_maps_y(src: np.ndarray, dst: np.ndarray, cols: np.ndarray, yq: np.ndarray) -> np.ndarray:
+    """Second pass: intermediate y for destination y positions yq (m,) on the columns cols (k,)."""
+    rows_x = dst[:, :, 0]
+    xs = np.broadcast_to(cols, (rows_x.shape[0], cols.size))
+    yi_at = pchip_eval(rows_x, src[:, :, 1], xs).T
+    yd_at = pchip_eval(rows_x, dst[:, :, 1], xs).T
+    _check_monotone(yd_at, "horizontal splines of the target mesh cross on a column")
+    return pchip_eval(yd_at, yi_at, np.broadcast_to(yq, (cols.size, yq.size)))
+
+
+def _check_monotone(knots: np.ndarray, what: str) -> None:
+    """Raise ValueError when the spline intercepts on a line are not strictly increasing."""
+    if np.any(np.diff(knots, axis=1) <= 0):
+        raise ValueError(f"folded mesh: {what}")
+
+
+def mesh_warp(image: np.ndarray, source_mesh: np.ndarray, target_mesh: np.ndarray,
+              border: str = "CLAMP") -> np.ndarray:
+    """Warp image so that its source_mesh features move to target_mesh (two passes, x then y)."""
+    mode = check_border(border)
+    h, w, c = image.shape
+    src, dst = check_mesh_pair(source_mesh, target_mesh, w, h)
+    if np.array_equal(src, dst):
+        return image.copy()
+    ex = np.arange(w + 1, dtype=np.float64)
+    tmp = np.empty_like(image)
+
+    def pass_x(r0: int) -> None:
+        """Resample the scanlines r0 .. r0 + ROW_CHUNK in x."""
+        rows = np.arange(r0, min(h, r0 + ROW_CHUNK)) + 0.5
+        maps = pass_maps_x(src, dst, rows, np.arange(w + 1, dtype=np.float64))
+        tmp[r0:r0 + rows.size] = resample_rows(image[r0:r0 + rows.size], maps, mode)
+
+    for_blocks(pass_x, range(0, h, ROW_CHUNK))
+    cols_img = np.ascontiguousarray(tmp.transpose(1, 0, 2))
+    out = np.empty_like(cols_img)
+
+    def pass_y(c0: int) -> None:
+        """Resample the columns c0 .. c0 + ROW_CHUNK in y."""
+        cols = np.arange(c0, min(w, c0 + ROW_CHUNK)) + 0.5
+        maps = pass_maps_y(src, dst, cols, np.arange(h + 1, dtype=np.float64))
+        out[c0:c0 + cols.size] = resample_rows(cols_img[c0:c0 + cols.size], maps, mode)
+
+    for_blocks(pass_y, range(0, w, ROW_CHUNK))
+    return np.ascontiguousarray(out.transpose(1, 0, 2))
+
+
+def mesh_source_coords(width: int, height: int, source_mesh: np.ndarray,
+                       target_mesh: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Source position (sx, sy), each (H, W) float32, that the two-pass warp reads for each pixel.
+
+    Composes the two 1D mappings: pixel (x, y) takes row y' = G_x(y) of the intermediate image,
+    which took column F_y'(x) of the source. One bilinear lookup at this position approximates
+    the two 1D resamplings; this is what the compositor's Map UV node reads.
+    """
+    src, dst = check_mesh_pair(source_mesh, target_mesh, width, height)
+    cols = np.arange(width) + 0.5
+    yi = pass_maps_y(src, dst, cols, np.arange(height) + 0.5).T
+    xs = np.empty(height * width, np.float32)
+    xq = np.tile(cols, height)
+    flat_y = yi.ravel()
+    step = POINT_CHUNK
+    for s in range(0, xs.size, step):
+        xs[s:s + step] = _pass_x_points(src, dst, flat_y[s:s + step], xq[s:s + step])
+    return xs.reshape(height, width), yi.astype(np.float32)
+
+
+def _pass_x_points(src: np.ndarray, dst: np.ndarray, ys: np.ndarray, xs: np.ndarray) -> np.ndarray:
+    """First-pass source x for individual points (xs[k], ys[k]) of the intermediate image."""
+    cols_y = src[:, :, 1].T
+    yq = np.broadcast_to(ys, (cols_y.shape[0], ys.size))
+    xs_at = pchip_eval(cols_y, src[:, :, 0].T, yq).T
+    xi_at = pchip_eval(cols_y, dst[:, :, 0].T, yq).T
+    return pchip_eval(xi_at, xs_at, xs[:, None])[:, 0]

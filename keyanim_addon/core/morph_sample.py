@@ -1,0 +1,180 @@
+"""Image sampling for the morphs: pixel conversion, bilinear lookups and 1D area resampling.
+
+Coordinates are continuous pixel coordinates with the origin at the image's top-left corner,
+x to the right, y down: pixel (row j, column i) covers [i, i+1) x [j, j+1), its centre is
+(i + 0.5, j + 0.5). Images are float32 arrays of shape (H, W, C).
+"""
+from __future__ import annotations
+
+import os
+from concurrent.futures import ThreadPoolExecutor
+from typing import Callable, Iterable
+
+import numpy as np
+
+BORDERS = ("CLAMP", "TRANSPARENT")
+MAX_PIXELS = 1 << 27
+"""Largest image (about 134 Mpixel) the core accepts; bigger ones are refused before allocating."""
+
+
+THREADS = max(1, min(4, os.cpu_count() or 1))
+"""Worker threads for blocks of rows (numpy releases the GIL inside its loops)."""
+
+
+def for_blocks(work: Callable[[int], None], starts: Iterable[int]) -> None:
+    """Run work(start) for every block start, on THREADS threads; blocks must write disjoint rows."""
+    starts = list(starts)
+    if THREADS == 1 or len(starts) < 2:
+        for s in starts:
+            work(s)
+        return
+    with ThreadPoolExecutor(THREADS) as pool:
+        for _ in pool.map(work, starts):
+            pass
+
+
+def check_border(border: str) -> str:
+    """Return the border mode in upper case, or raise ValueError naming the allowed ones."""
+    mode = str(border).upper()
+    if mode not in BORDERS:
+        raise ValueError(f"border must be one of {BORDERS}, not {border!r}")
+    return mode
+
+
+def to_float_image(image: np.ndarray) -> np.ndarray:
+    """Convert 8/16-bit integer or float pixels, gray, RGB or RGBA, to a float32 (H, W, C) image."""
+    arr = np.asarray(image)
+    if arr.ndim == 2:
+        arr = arr[:, :, None]
+    if arr.ndim != 3 or arr.shape[2] not in (1, 2, 3, 4) or min(arr.shape[:2]) < 1:
+        raise ValueError(f"an image must be (H, W) or (H, W, 1..4) pixels, got shape {arr.shape}")
+    if arr.shape[0] * arr.shape[1] > MAX_PIXELS:
+        raise ValueError(f"image of {arr.shape[1]}x{arr.shape[0]} pixels is larger than the "
+                         f"{MAX_PIXELS} pixels the morph core handles in memory")
+    if arr.dtype == np.uint8:
+        return arr.astype(np.float32) / np.float32(255.0)
+    if arr.dtype == np.uint16:
+        return arr.astype(np.float32) / np.float32(65535.0)
+    if np.issubdtype(arr.dtype, np.floating):
+        if not np.all(np.isfinite(arr)):
+            raise ValueError("image contains NaN or infinite pixel values")
+        return arr.astype(np.float32, copy=False)
+    raise ValueError(f"unsupported pixel type {arr.dtype}: use uint8, uint16 or float")
+
+
+def bilinear(image: np.ndarray, sx: np.ndarray, sy: np.ndarray, border: str = "CLAMP") -> np.ndarray:
+    """Sample an (H, W, C) image bilinearly at continuous positions sx, sy (any equal shapes).
+
+    CLAMP repeats the edge pixels outside the image; TRANSPARENT reads zeros there (for
+    premultiplied RGBA: transparent black), fading over the half pixel beyond the edge centres.
+    """
+    mode = check_border(border)
+    h, w, c = image.shape
+    fx = np.asarray(sx, np.float32) - np.float32(0.5)
+    fy = np.asarray(sy, np.float32) - np.float32(0.5)
+    if mode == "TRANSPARENT":
+        return _bilinear_transparent(image, fx, fy)
+    fx = np.clip(fx, np.float32(0.0), np.float32(w - 1))
+    fy = np.clip(fy, np.float32(0.0), np.float32(h - 1))
+    x0 = fx.astype(np.int32)
+    y0 = fy.astype(np.int32)
+    tx = (fx - x0)[..., None]
+    ty = (fy - y0)[..., None]
+    flat = image.reshape(h * w, c)
+    i00 = (y0 * w + x0).ravel()
+    i10 = (np.minimum(y0 + 1, h - 1) * w + x0).ravel()
+    dx = (x0 < w - 1).ravel()
+    shape = fx.shape + (c,)
+    a = np.take(flat, i00, axis=0).reshape(shape)
+    b = np.take(flat, i00 + dx, axis=0).reshape(shape)
+    top = a + (b - a) * tx
+    a = np.take(flat, i10, axis=0).reshape(shape)
+    b = np.take(flat, i10 + dx, axis=0).reshape(shape)
+    bottom = a + (b - a) * tx
+    return top + (bottom - top) * ty
+
+
+def _bilinear_transparent(image: np.ndarray, fx: np.ndarray, fy: np.ndarray) -> np.ndarray:
+    """Bilinear lookup at pixel-index positions with zero outside the image."""
+    h, w, c = image.shape
+    fx = np.clip(fx, np.float32(-1.0), np.float32(w))
+    fy = np.clip(fy, np.float32(-1.0), np.float32(h))
+    x0 = np.floor(fx).astype(np.int32)
+    y0 = np.floor(fy).astype(np.int32)
+    tx = fx - x0
+    ty = fy - y0
+    flat = image.reshape(h * w, c)
+    out = np.zeros(fx.shape + (c,), np.float32)
+    for oy, wy in ((0, 1 - ty), (1, ty)):
+        yy = y0 + oy
+        for ox, wx in ((0, 1 - tx), (1, tx)):
+            xx = x0 + ox
+            ok = (xx >= 0) & (xx < w) & (yy >= 0) & (yy < h)
+            idx = (np.clip(yy, 0, h - 1) * w + np.clip(xx, 0, w - 1)).ravel()
+            out += np.take(flat, idx, axis=0).reshape(out.shape) * (wx * wy * ok)[..., None]
+    return out
+
+
+def resample_rows(rows: np.ndarray, edges: np.ndarray, border: str = "CLAMP") -> np.ndarray:
+    """Resample rows (B, n, C) so output pixel k averages the source over [edges[k], edges[k+1]].
+
+    The source is read as piecewise constant (each pixel a unit cell) and averaged over the
+    mapped pixel, widened to one pixel about its mapped centre where the warp stretches: a unit
+    window over unit cells is linear interpolation, so stretching and translation sample
+    linearly and compression averages the covered area (antialiasing, as in Fant's resampler).
+    edges is (B, m + 1) in source pixel coordinates.
+    """
+    mode = check_border(border)
+    b, n, c = rows.shape
+    m = edges.shape[1] - 1
+    # one gather fetches both the prefix sum before a cell and the cell's value
+    table = np.zeros((b, n + 1, 2 * c), np.float32)
+    table[:, 1:n, :c] = np.cumsum(rows[:, :-1], axis=1, dtype=np.float64)
+    table[:, n, :c] = table[:, n - 1, :c] + rows[:, -1]
+    table[:, :n, c:] = rows
+    table = table.reshape(b * (n + 1), 2 * c)
+    e = edges.astype(np.float32)
+    xc = np.clip(e, np.float32(0.0), np.float32(n))
+    k = np.minimum(xc.astype(np.int32), n)
+    got = np.take(table, (k + (np.arange(b) * (n + 1))[:, None]).ravel(), axis=0).reshape(b, m + 1, 2 * c)
+    at_edges = got[..., :c] + (xc - k)[..., None] * got[..., c:]
+    if mode == "CLAMP":
+        at_edges += np.minimum(e, np.float32(0.0))[..., None] * rows[:, :1, :]
+        at_edges += np.maximum(e - np.float32(n), np.float32(0.0))[..., None] * rows[:, -1:, :]
+    width = np.diff(e, axis=1)
+    narrow = np.abs(width) <= 1.0
+    area = np.diff(at_edges, axis=1) / np.where(narrow, np.float32(1.0), width)[..., None]
+    lin = _linear(rows, (e[:, :-1] + e[:, 1:]) * np.float32(0.5), mode)
+    return np.where(narrow[..., None], lin, area)
+
+
+def _linear(rows: np.ndarray, pos: np.ndarray, mode: str) -> np.ndarray:
+    """Linearly interpolate rows (B, n, C) at continuous positions pos (B, m)."""
+    b, n, c = rows.shape
+    if mode == "TRANSPARENT":
+        rows = np.pad(rows, ((0, 0), (1, 1), (0, 0)))
+        f = pos + np.float32(0.5)
+        n += 2
+    else:
+        f = pos - np.float32(0.5)
+    f = np.clip(f, np.float32(0.0), np.float32(n - 1))
+    k0 = f.astype(np.int32)
+    t = (f - k0)[..., None]
+    idx = (k0 + (np.arange(b) * n)[:, None]).ravel()
+    flat = rows.reshape(b * n, c)
+    v0 = np.take(flat, idx, axis=0).reshape(b, -1, c)
+    v1 = np.take(flat, idx + (k0 < n - 1).ravel(), axis=0).reshape(b, -1, c)
+    return v0 + (v1 - v0) * t
+
+
+def resize(image: np.ndarray, height: int, width: int) -> np.ndarray:
+    """Resize an (H, W, C) image to (height, width, C) by separable area resampling."""
+    h, w, c = image.shape
+    if (h, w) == (height, width):
+        return image
+    ex = np.linspace(0.0, w, width + 1)
+    rows = resample_rows(image, np.broadcast_to(ex, (h, width + 1)))
+    ey = np.linspace(0.0, h, height + 1)
+    cols = np.ascontiguousarray(rows.transpose(1, 0, 2))
+    out = resample_rows(cols, np.broadcast_to(ey, (width, height + 1)))
+    return np.ascontiguousarray(out.transpose(1, 0, 2))
