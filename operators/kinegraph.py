@@ -24,6 +24,7 @@ ID_ITEMS = [(k, k.replace("_", " ").title(), f"bpy.data.{v[0]}" + (f"[...].{v[1]
             for k, v in ID_TYPES.items()]
 NUMERIC = {"FloatProperty", "IntProperty"}
 WHOLE = 1.0e7
+FLOAT32_MAX = float(np.finfo(np.float32).max)
 
 
 class KeyAnimSketchSample(PropertyGroup):
@@ -75,7 +76,8 @@ def check_fcurve(fcurve: bpy.types.FCurve, owners: list[bpy.types.ID]) -> None:
         if kind is None:
             raise ValueError(f"F-curve {name} does not resolve on {owner.name!r}")
         if kind not in NUMERIC:
-            raise ValueError(f"F-curve {name} animates a {kind.replace('Property', '').lower()} property: "
+            label = {"BoolProperty": "boolean"}.get(kind, kind.replace("Property", "").lower())
+            raise ValueError(f"F-curve {name} animates a {label} property: "
                              "kinegraphs need a numeric one")
     n = len(fcurve.keyframe_points)
     if n < 2:
@@ -195,6 +197,9 @@ class KEYANIM_OT_apply_kinegraph(_Target, Operator):
         recipe = {name: getattr(self, name) for name in kstack.RECIPE_FIELDS
                   if name not in ("frame_start", "frame_end", "mute")}
         recipe["mute"] = False
+        for name in ("slope_start", "slope_end", "tension", "ease_in_frames", "ease_out_frames", "jump_at"):
+            if abs(recipe[name]) >= FLOAT32_MAX:  # Blender stores ±inf in a float property as ±FLT_MAX
+                raise ValueError(f"{name} must be finite, got {recipe[name]:g}")
         recipe["sketch"] = [(p.t, p.a) for p in self.sketch]
         if self.kind == "SKETCHED" and not recipe["sketch"]:
             from ..keyanim_addon import ui_kinegraph

@@ -12,6 +12,7 @@ handles never move a segment outside the range.
 
 from __future__ import annotations
 
+import hashlib
 from typing import Any, Iterable, Optional
 
 import bpy
@@ -22,6 +23,7 @@ from bpy.types import PropertyGroup
 from ..core import kinegraph
 from . import compat, keys
 
+MAX_KEY = 63  # ID property names are limited to 63 characters
 RECIPE_FIELDS = ("kind", "shape", "slopes", "slope_start", "slope_end", "tension", "ease_in_frames",
                  "ease_out_frames", "jump_at", "tolerance", "frame_start", "frame_end", "mute")
 
@@ -97,8 +99,12 @@ class KeyAnimKinegraphStack(PropertyGroup):
 
 
 def stack_key(slot: str, data_path: str, index: int) -> str:
-    """Name of the stack (and of the key backup) of one F-curve."""
-    return f"{slot}|{data_path}|{index}"
+    """Name of the stack (and of the key backup) of one F-curve; hashed when longer than an ID property name."""
+    key = f"{slot}|{data_path}|{index}"
+    if len(key) <= MAX_KEY:
+        return key
+    digest = hashlib.sha1(key.encode()).hexdigest()[:16]
+    return f"{slot[:MAX_KEY - 40]}|{digest}|{data_path[-12:]}|{index}"[-MAX_KEY:]
 
 
 def stack_of(layer: KeyAnimKinegraph) -> Optional[KeyAnimKinegraphStack]:

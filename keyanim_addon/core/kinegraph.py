@@ -308,7 +308,9 @@ def native_form(kind: str, *, shape: str = "QUADRATIC", m: float = 0.0, n: float
         return NativeForm(tk, al, sl, sl.copy(), ("BEZIER",) * (len(tk) - 1), ("AUTO",) * (len(tk) - 1))
     if kind in EASES and shape == "DURATION":
         n_in, n_out, L = _durations(kind, ease_in_frames, ease_out_frames, length)
-        tk = np.unique(np.array([0.0, n_in / L, 1.0 - n_out / L, 1.0]))
+        tk = np.array([0.0, n_in / L, 1.0 - n_out / L, 1.0])
+        tk = tk[np.concatenate([[True], np.diff(tk) > 1e-9])]  # drop empty phases
+        tk[-1] = 1.0
     else:
         tk = one
     al = alpha(kind, tk, **kw)

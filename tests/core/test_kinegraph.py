@@ -274,3 +274,12 @@ def test_plan_keys_auto_slopes_is_cardinal_spline() -> None:
 def test_bad_input(call, reason: str) -> None:
     with pytest.raises(ValueError, match=reason):
         call()
+
+
+def test_durations_filling_the_segment_drop_the_cruise() -> None:
+    """3 + 4 = 7 frames: 3/7 and 1 - 4/7 differ only by round-off; the empty cruise must not become a key."""
+    form = kg.native_form("EASE_IN_OUT", shape="DURATION", ease_in_frames=3.0, ease_out_frames=4.0, length=7.0)
+    assert len(form.T) == 3 and np.all(np.diff(form.T) > 0.1)
+    got = _evaluate_keys(form.T, form.alpha, form.slope_in, form.slope_out, form.interpolation, form.easing, T)
+    want = kg.alpha("EASE_IN_OUT", T, shape="DURATION", ease_in_frames=3.0, ease_out_frames=4.0, length=7.0)
+    assert np.abs(got - want).max() < 1e-14

@@ -1,0 +1,364 @@
+"""Kinegraphs written as native keys: Blender's own fcurve.evaluate against the core formulas, the stack
+(idempotence, exact removal, save/reload), other ID types, the selected-keys mode and every bad input."""
+
+from __future__ import annotations
+
+import importlib
+import math
+import tempfile
+from pathlib import Path
+
+import bpy
+import numpy as np
+import pytest
+
+from conftest import MODULE
+
+FRAMES = np.array([1.0, 11.0, 21.0, 41.0, 48.0])  # unequal spacing on purpose
+VALUES = np.array([0.0, 2.0, 2.5, -1.0, 3.0])
+RANGE = VALUES.max() - VALUES.min()
+SUB = 200  # subframes per segment
+SKETCH = [(0.0, 0.0), (0.2, 0.35), (0.45, 0.3), (0.7, 0.9), (1.0, 1.0)]
+MAX_ERR: dict[str, float] = {}
+
+
+def _mod(name: str):
+    return importlib.import_module(f"{MODULE}.{name}")
+
+
+@pytest.fixture
+def kg(keyanim):
+    return _mod("keyanim_addon.core.kinegraph")
+
+
+@pytest.fixture
+def stack_mod(keyanim):
+    return _mod("keyanim_addon.blender.kinegraph_stack")
+
+
+def _keyed_object(name: str = "Ball", frames=FRAMES, values=VALUES, data_path="location", index=0):
+    obj = bpy.data.objects.new(name, None)
+    bpy.context.scene.collection.objects.link(obj)
+    for f, v in zip(frames, values):
+        getattr(obj, data_path)[index] = v
+        obj.keyframe_insert(data_path, index=index, frame=float(f))
+    return obj
+
+
+def _fcurve(keyanim, obj, data_path="location", index=0):
+    return next(fc for fc in keyanim.fcurves(obj) if fc.data_path == data_path and fc.array_index == index)
+
+
+def _samples(frames=FRAMES) -> np.ndarray:
+    return np.concatenate([np.linspace(a, b, SUB, endpoint=False) for a, b in zip(frames[:-1], frames[1:])]
+                          + [frames[-1:]])
+
+
+def _expected(kg, kind: str, t: np.ndarray, frames=FRAMES, values=VALUES, **kw) -> np.ndarray:
+    """The core's kinegraph value at frames t, segment by segment: v0 + (v1 - v0)·α((t - t0)/L)."""
+    i = np.clip(np.searchsorted(frames, t, side="right") - 1, 0, len(frames) - 2)
+    t0, t1, v0, v1 = frames[i], frames[i + 1], values[i], values[i + 1]
+    if kind == "SPLINE" and kw.get("slopes") == "AUTO":
+        s = kg.auto_slopes(frames, values, kw.get("tension", 0.0))
+        return kg.hermite_values(t, t0, t1, v0, v1, s[i], s[i + 1])
+    out = np.empty_like(t)
+    core_kw = {k: v for k, v in kw.items() if k not in ("slopes", "tension", "tolerance")}
+    if "slope_start" in core_kw:
+        core_kw["m"], core_kw["n"] = core_kw.pop("slope_start"), core_kw.pop("slope_end")
+    if "sketch" in core_kw:
+        sk = core_kw.pop("sketch")
+        core_kw["samples"] = (np.array([p[0] for p in sk]), np.array([p[1] for p in sk]))
+    for j in range(len(frames) - 1):
+        sel = i == j
+        L = frames[j + 1] - frames[j]
+        out[sel] = v0[sel] + (v1[sel] - v0[sel]) * kg.alpha(kind, (t[sel] - frames[j]) / L, length=L, **core_kw)
+    return out
+
+
+def _apply(obj, kind: str, **kw) -> set:
+    op_kw = dict(kw)
+    if "sketch" in op_kw:
+        op_kw["sketch"] = [{"name": "", "t": t, "a": a} for t, a in op_kw["sketch"]]
+    return bpy.ops.keyanim.apply_kinegraph(object=obj.name, data_path="location", index=0, kind=kind, **op_kw)
+
+
+CASES = [
+    ("HOLD", {}), ("LINEAR", {}), ("JUMP", {"jump_at": 0.3}),
+    ("SPLINE", {"slopes": "EXPLICIT", "slope_start": 2.0, "slope_end": -0.5}),
+    ("SPLINE", {"slopes": "AUTO", "tension": 0.0}), ("SPLINE", {"slopes": "AUTO", "tension": 0.4}),
+    ("SKETCHED", {"sketch": SKETCH, "tolerance": 1e-6}),
+] + [(k, {"shape": s}) for k in ("EASE_IN", "EASE_OUT", "EASE_IN_OUT") for s in ("QUADRATIC", "SINE", "CUBIC")] + [
+    ("EASE_IN", {"shape": "DURATION", "ease_in_frames": 4.0}),
+    ("EASE_OUT", {"shape": "DURATION", "ease_out_frames": 6.5}),
+    ("EASE_IN_OUT", {"shape": "DURATION", "ease_in_frames": 3.0, "ease_out_frames": 4.0}),
+]
+
+
+@pytest.mark.parametrize("kind, kw", CASES, ids=[f"{k}-{'-'.join(map(str, v.values()))[:30]}" for k, v in CASES])
+def test_evaluate_matches_core(keyanim, clean_scene, kg, kind, kw) -> None:
+    obj = _keyed_object()
+    assert _apply(obj, kind, **kw) == {"FINISHED"}
+    fc = _fcurve(keyanim, obj)
+    t = _samples()
+    got = keyanim.evaluate(fc, t)
+    want = _expected(kg, kind, t, **kw)
+    ok = np.ones_like(t, dtype=bool)
+    if kind in ("HOLD", "JUMP"):  # the step itself: keep clear of float32 frame round-off at the jump
+        j = 1.0 if kind == "HOLD" else kw["jump_at"]
+        steps = FRAMES[:-1] + j * np.diff(FRAMES)
+        ok = np.min(np.abs(t[:, None] - steps[None, :]), axis=1) > 1e-3
+    err = np.abs(got - want)[ok].max() / RANGE
+    MAX_ERR[f"{kind} {kw}"] = err
+    print(f"{kind} {kw}: max |evaluate - core| = {err:.2e} of the value range, {len(fc.keyframe_points)} keys")
+    # Measured on bpy 5.0.1: 0 (HOLD/JUMP/LINEAR) to 2.3e-7 (cubic Bézier forms), SKETCHED at tol 1e-6: 9e-7.
+    assert err <= 1e-5
+    if kind in ("EASE_IN", "EASE_OUT", "EASE_IN_OUT") and kw["shape"] in ("QUADRATIC", "SINE"):
+        modes = {(k.interpolation, k.easing) for k in fc.keyframe_points[:-1]}
+        assert modes == {({"QUADRATIC": "QUAD", "SINE": "SINE"}[kw["shape"]], kind)}
+        assert len(fc.keyframe_points) == len(FRAMES)
+    if kind in ("HOLD", "JUMP"):
+        assert {k.interpolation for k in fc.keyframe_points[:-1]} == {"CONSTANT"}
+    if kind == "SPLINE" or kw.get("shape") in ("CUBIC", "DURATION"):
+        assert {k.interpolation for k in fc.keyframe_points} == {"BEZIER"}
+        assert {k.handle_left_type for k in fc.keyframe_points} == {"FREE"}
+
+
+def test_sketched_default_tolerance_and_few_keys(keyanim, clean_scene, kg) -> None:
+    obj = _keyed_object()
+    assert _apply(obj, "SKETCHED", sketch=SKETCH) == {"FINISHED"}
+    fc = _fcurve(keyanim, obj)
+    t = _samples()
+    err = np.abs(keyanim.evaluate(fc, t) - _expected(kg, "SKETCHED", t, sketch=SKETCH))
+    i = np.clip(np.searchsorted(FRAMES, t, side="right") - 1, 0, 3)
+    seg_change = np.abs(np.diff(VALUES))[i]
+    # bound: 1e-4 of each segment's value change (+ float32); measured 8.6e-5 of the change
+    assert np.all(err <= 1e-4 * seg_change + 1e-6 * RANGE), (err / seg_change).max()
+    assert len(fc.keyframe_points) <= 1 + 4 * 4  # at most 4 Bézier pieces per segment for a 5-sample sketch
+
+
+def test_other_id_types(keyanim, clean_scene, kg) -> None:
+    """A material node input (color, index 1), a shape key value and a custom property."""
+    mat = bpy.data.materials.new("KgMat")
+    if mat.node_tree is None:  # 4.x; 5.0 materials always have nodes
+        mat.use_nodes = True
+    tree = mat.node_tree
+    path = 'nodes["Principled BSDF"].inputs[0].default_value'
+    socket = tree.nodes["Principled BSDF"].inputs[0]
+    for f, v in ((1, 0.1), (21, 0.9)):
+        socket.default_value[1] = v
+        tree.keyframe_insert(path, index=1, frame=f)
+    assert bpy.ops.keyanim.apply_kinegraph(object=mat.name, id_type="MATERIAL_NODES", data_path=path, index=1,
+                                           kind="EASE_IN_OUT", shape="SINE") == {"FINISHED"}
+    fc = next(fc for fc in keyanim.fcurves(tree) if fc.data_path == path and fc.array_index == 1)
+    t = np.linspace(1, 21, 201)
+    want = 0.1 + 0.8 * kg.alpha("EASE_IN_OUT", (t - 1) / 20, shape="SINE")
+    assert np.abs(keyanim.evaluate(fc, t) - want).max() < 1e-6
+
+    mesh = bpy.data.meshes.new("KgMesh")
+    obj = bpy.data.objects.new("KgShaped", mesh)
+    bpy.context.scene.collection.objects.link(obj)
+    obj.shape_key_add(name="Basis")
+    block = obj.shape_key_add(name="Open")
+    for f, v in ((1, 0.0), (11, 1.0), (31, 0.2)):
+        block.value = v
+        block.keyframe_insert("value", frame=f)
+    key = mesh.shape_keys
+    assert bpy.ops.keyanim.apply_kinegraph(object=key.name, id_type="SHAPE_KEY", data_path='key_blocks["Open"].value',
+                                           index=-1, kind="SPLINE", slopes="AUTO") == {"FINISHED"}
+    fc = keyanim.fcurves(key)[0]
+    fr, va = np.array([1.0, 11.0, 31.0]), np.array([0.0, 1.0, 0.2])
+    t = _samples(fr)
+    assert np.abs(keyanim.evaluate(fc, t) - _expected(kg, "SPLINE", t, fr, va, slopes="AUTO")).max() < 1e-6
+
+    obj["amount"] = 0.0
+    for f, v in ((1, 5.0), (25, -5.0)):
+        obj["amount"] = v
+        obj.keyframe_insert('["amount"]', frame=f)
+    assert bpy.ops.keyanim.apply_kinegraph(object=obj.name, data_path='["amount"]', index=0, kind="EASE_OUT",
+                                           shape="DURATION", ease_out_frames=8) == {"FINISHED"}
+
+
+def test_only_segments_in_range_change(keyanim, clean_scene) -> None:
+    obj = _keyed_object()
+    fc = _fcurve(keyanim, obj)
+    t = _samples()
+    before = keyanim.evaluate(fc, t)
+    assert bpy.ops.keyanim.apply_kinegraph(object=obj.name, data_path="location", index=0, kind="SPLINE",
+                                           slope_start=3.0, slope_end=3.0, frame_start=11, frame_end=21) == {"FINISHED"}
+    after = keyanim.evaluate(fc, t)
+    outside = (t <= 11) | (t >= 21)
+    assert np.abs(after - before)[outside].max() == 0.0
+    assert np.abs(after - before)[~outside].max() > 0.1
+
+
+def test_apply_twice_is_idempotent_and_remove_restores_exactly(keyanim, clean_scene) -> None:
+    obj = _keyed_object()
+    fc = _fcurve(keyanim, obj)
+    keys = importlib.import_module(f"{MODULE}.keyanim_addon.blender.keys")
+    original = keys.read_keys(fc)
+    _apply(obj, "EASE_IN_OUT", shape="DURATION", ease_in_frames=3.0, ease_out_frames=2.0)
+    first = keys.read_keys(fc)
+    _apply(obj, "EASE_IN_OUT", shape="DURATION", ease_in_frames=3.0, ease_out_frames=2.0)
+    second = keys.read_keys(fc)
+    assert first.to_dict() == second.to_dict()
+    assert len(obj.animation_data.action.keyanim_kinegraphs[0].layers) == 1
+    bpy.ops.keyanim.apply_kinegraph(object=obj.name, data_path="location", index=0, kind="JUMP", frame_start=21,
+                                    frame_end=48)
+    assert len(obj.animation_data.action.keyanim_kinegraphs[0].layers) == 2
+    assert bpy.ops.keyanim.remove_kinegraph(object=obj.name, data_path="location", index=0) == {"FINISHED"}
+    assert keys.read_keys(fc).to_dict() == original.to_dict()
+    assert len(obj.animation_data.action.keyanim_kinegraphs) == 0
+    assert "keyanim_backup" not in obj.animation_data.action or not obj.animation_data.action["keyanim_backup"]
+
+
+def test_remove_one_range_keeps_the_other(keyanim, clean_scene, kg) -> None:
+    obj = _keyed_object()
+    fc = _fcurve(keyanim, obj)
+    t = _samples()
+    before = keyanim.evaluate(fc, t)
+    bpy.ops.keyanim.apply_kinegraph(object=obj.name, data_path="location", index=0, kind="LINEAR", frame_start=1,
+                                    frame_end=21)
+    bpy.ops.keyanim.apply_kinegraph(object=obj.name, data_path="location", index=0, kind="HOLD", frame_start=21,
+                                    frame_end=48)
+    bpy.ops.keyanim.remove_kinegraph(object=obj.name, data_path="location", index=0, frame_start=30, frame_end=40)
+    after = keyanim.evaluate(fc, t)
+    early = t <= 21
+    assert np.abs(after[early] - _expected(kg, "LINEAR", t[early])).max() < 1e-6
+    assert np.abs(after[~early] - before[~early]).max() < 1e-6
+
+
+def test_recipe_survives_save_and_reload_and_stays_editable(keyanim, clean_scene, kg, stack_mod) -> None:
+    obj = _keyed_object("Saved")
+    keys = importlib.import_module(f"{MODULE}.keyanim_addon.blender.keys")
+    original = keys.read_keys(_fcurve(keyanim, obj)).to_dict()
+    _apply(obj, "SPLINE", slopes="EXPLICIT", slope_start=1.5, slope_end=0.5)
+    path = Path(tempfile.mkdtemp()) / "kinegraph.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    bpy.ops.wm.open_mainfile(filepath=str(path))
+    obj = bpy.data.objects["Saved"]
+    action = obj.animation_data.action
+    stack = action.keyanim_kinegraphs[0]
+    layer = stack.layers[0]
+    assert (layer.kind, layer.slope_start, layer.slope_end) == ("SPLINE", 1.5, 0.5)
+    layer.slope_end = -1.0  # the update regenerates the keys
+    fc = _fcurve(keyanim, obj)
+    t = _samples()
+    want = _expected(kg, "SPLINE", t, slope_start=1.5, slope_end=-1.0)
+    assert np.abs(keyanim.evaluate(fc, t) - want).max() / RANGE < 1e-5
+    assert bpy.ops.keyanim.remove_kinegraph(object="Saved", data_path="location") == {"FINISHED"}
+    assert keys.read_keys(fc).to_dict() == original
+
+
+def test_selected_keys_mode(keyanim, clean_scene, kg) -> None:
+    """Graph Editor mode: only segments between selected keys; F-curves with different key counts each on their own."""
+    obj = _keyed_object()
+    for f, v in ((1, 0.0), (30, 4.0)):
+        obj.location[1] = v
+        obj.keyframe_insert("location", index=1, frame=f)
+    fx, fy = _fcurve(keyanim, obj, index=0), _fcurve(keyanim, obj, index=1)
+    for fc, selected in ((fx, (False, True, True, True, False)), (fy, (True, True))):
+        for key, sel in zip(fc.keyframe_points, selected):
+            key.select_control_point = sel
+    t = _samples()
+    before = keyanim.evaluate(fx, t)
+    with bpy.context.temp_override(editable_fcurves=[fx, fy]):
+        assert bpy.ops.keyanim.apply_kinegraph(kind="EASE_IN", shape="SINE") == {"FINISHED"}
+    inside = (t >= 11) & (t <= 41)
+    assert np.abs(keyanim.evaluate(fx, t)[inside] - _expected(kg, "EASE_IN", t[inside], shape="SINE")).max() < 1e-6
+    assert np.abs(keyanim.evaluate(fx, t)[~inside] - before[~inside]).max() == 0.0
+    ty = np.linspace(1, 30, 300)
+    want_y = 4.0 * kg.alpha("EASE_IN", (ty - 1) / 29, shape="SINE")
+    assert np.abs(keyanim.evaluate(fy, ty) - want_y).max() < 1e-6
+    with bpy.context.temp_override(editable_fcurves=[fx, fy]):
+        assert bpy.ops.keyanim.remove_kinegraph() == {"FINISHED"}
+    assert np.abs(keyanim.evaluate(fx, t) - before).max() == 0.0
+
+
+def _bad(call) -> str:
+    with pytest.raises(RuntimeError) as info:
+        call()
+    return str(info.value)
+
+
+def test_bad_input_changes_nothing(keyanim, clean_scene) -> None:
+    obj = _keyed_object()
+    keys = importlib.import_module(f"{MODULE}.keyanim_addon.blender.keys")
+    compat = importlib.import_module(f"{MODULE}.keyanim_addon.blender.compat")
+    fc = _fcurve(keyanim, obj)
+    snapshot = keys.read_keys(fc).to_dict()
+    op = bpy.ops.keyanim.apply_kinegraph
+    base = dict(object=obj.name, data_path="location", index=0)
+    cases = {
+        "finite": dict(kind="SPLINE", slope_start=math.nan),
+        "finite ": dict(kind="SPLINE", slope_end=math.inf),
+        "negative": dict(kind="EASE_IN", shape="DURATION", ease_in_frames=-2.0),
+        "longer than the segment": dict(kind="EASE_IN_OUT", shape="DURATION", ease_in_frames=6, ease_out_frames=5),
+        "strictly between": dict(kind="JUMP", jump_at=1.5),
+        "needs samples": dict(kind="SKETCHED"),
+        "no key segment inside": dict(kind="LINEAR", frame_start=2, frame_end=9),
+    }
+    for reason, kw in cases.items():
+        assert reason.strip() in _bad(lambda: op(**base, **kw))
+    assert "no object named" in _bad(lambda: op(object="Nope", data_path="location"))
+    assert "has no F-curve" in _bad(lambda: op(object=obj.name, data_path="scale"))
+    assert keys.read_keys(fc).to_dict() == snapshot
+    assert len(obj.animation_data.action.keyanim_kinegraphs) == 0
+
+    one = compat.ensure_fcurve(obj, "location", 2)
+    assert "no keys" in _bad(lambda: op(object=obj.name, data_path="location", index=2))
+    one.keyframe_points.insert(5, 1.0)
+    assert "only one key" in _bad(lambda: op(object=obj.name, data_path="location", index=2))
+    obj.keyframe_insert("hide_viewport", frame=1)
+    obj.keyframe_insert("hide_viewport", frame=9)
+    assert "boolean property" in _bad(lambda: op(object=obj.name, data_path="hide_viewport", index=0))
+    obj.keyframe_insert("rotation_mode", frame=1)
+    obj.keyframe_insert("rotation_mode", frame=9)
+    assert "enum property" in _bad(lambda: op(object=obj.name, data_path="rotation_mode", index=0))
+    fc.lock = True
+    assert "locked" in _bad(lambda: op(**base, kind="LINEAR"))
+    fc.lock = False
+    mod = fc.modifiers.new("NOISE")
+    assert "F-modifiers" in _bad(lambda: op(**base, kind="LINEAR"))
+    fc.modifiers.remove(mod)
+    assert keys.read_keys(fc).to_dict() == snapshot
+    assert "no KeyAnim kinegraph" in _bad(lambda: bpy.ops.keyanim.remove_kinegraph(**base))
+    assert "no animation editor" in _bad(lambda: op(kind="LINEAR"))
+
+
+def test_menu_entries_and_redo_options(keyanim) -> None:
+    ops_mod = importlib.import_module(f"{MODULE}.operators.kinegraph")
+    for menu in (bpy.types.GRAPH_MT_key, bpy.types.DOPESHEET_MT_key):
+        assert ops_mod.menu_draw in menu.draw._draw_funcs
+    for op in (bpy.types.KEYANIM_OT_apply_kinegraph, bpy.types.KEYANIM_OT_remove_kinegraph):
+        assert {"REGISTER", "UNDO"} <= set(op.bl_options)
+
+
+def test_preview_picture_follows_core(keyanim, clean_scene, kg) -> None:
+    ui_kg = importlib.import_module(f"{MODULE}.keyanim_addon.ui_kinegraph")
+    settings = bpy.context.scene.keyanim.kinegraph
+    settings.kind = "SPLINE"
+    settings.slope_start, settings.slope_end = 0.0, -1.0  # overshoots above 1
+    image = bpy.data.images[ui_kg.PREVIEW_IMAGE]
+    w, h = ui_kg.PREVIEW_SIZE
+    px = np.empty(w * h * 4, dtype=np.float32)
+    image.pixels.foreach_get(px)
+    px = px.reshape(h, w, 4)
+    lo, hi = ui_kg.PREVIEW_RANGE
+    alpha = kg.alpha("SPLINE", np.linspace(0, 1, w), m=0.0, n=-1.0)
+    rows = np.round((alpha - lo) / (hi - lo) * (h - 1)).astype(int)
+    curve = (px[..., 0] > 0.9) & (px[..., 2] < 0.3)
+    assert all(curve[rows[c], c] for c in range(w))
+    assert curve[rows.max(), :].any() and rows.max() > round((1.0 - lo) / (hi - lo) * (h - 1))
+
+
+def test_sketch_from_the_curve_widget(keyanim, clean_scene, kg) -> None:
+    ui_kg = importlib.import_module(f"{MODULE}.keyanim_addon.ui_kinegraph")
+    bpy.context.scene.keyanim.kinegraph.kind = "SKETCHED"  # creates the curve widget's node
+    samples = ui_kg.sketch_samples(bpy.context.scene)
+    assert len(samples) == ui_kg.SKETCH_SAMPLES and samples[0] == (0.0, 0.0) and abs(samples[-1][1] - 1) < 1e-6
+    obj = _keyed_object()
+    assert bpy.ops.keyanim.apply_kinegraph(object=obj.name, data_path="location", index=0, kind="SKETCHED",
+                                           frame_start=1, frame_end=11) == {"FINISHED"}
+    t = np.linspace(1, 11, 201)
+    want = 2.0 * kg.alpha("SKETCHED", (t - 1) / 10, samples=tuple(np.array(samples).T))
+    assert np.abs(keyanim.evaluate(_fcurve(keyanim, obj), t) - want).max() <= 1e-4 * 2.0 + 1e-6
