@@ -270,3 +270,17 @@ def set_inputs(modifier: bpy.types.Modifier, **values: Any) -> None:
             value = bool(value)
         modifier[identifier] = value
     modifier.id_data.update_tag()
+
+
+def set_strength_attribute(modifier: bpy.types.Modifier, name: str) -> None:
+    """Read Strength from the vertex group or attribute `name` (the modifier's attribute toggle)."""
+    identifier = input_identifier(modifier.node_group, "Strength")
+    modifier[identifier + "_use_attribute"] = True
+    modifier[identifier + "_attribute_name"] = name
+    modifier.id_data.update_tag()
+
+
+def input_path(modifier: bpy.types.Modifier, name: str) -> str:
+    """The data path (on the object) of a modifier input, for keying it, e.g. Factor with a kinegraph."""
+    identifier = input_identifier(modifier.node_group, name)
+    return f'modifiers["{bpy.utils.escape_identifier(modifier.name)}"]["{identifier}"]'

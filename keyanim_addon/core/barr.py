@@ -164,6 +164,24 @@ def bend(points: np.ndarray, curvature: float, center: float = 0.0, factor: floa
     return _blend(p, q, y, lo, up, strength, falloff)
 
 
+KINDS: tuple[str, ...] = ("TAPER", "TWIST", "BEND")
+
+
+def check_parameters(kind: str, lower: float, upper: float, falloff: float = 0.0, axis: str = "Z",
+                     **params: float) -> None:
+    """Raise ValueError with the reason if a deformer's parameters are unusable (before any data is written)."""
+    if kind not in KINDS:
+        raise ValueError(f"deformer type must be one of {KINDS}, got {kind!r}")
+    axis_index(axis)
+    _bounds(lower, upper)
+    falloff_weight(np.zeros(1), lower, upper, falloff)
+    for name, value in params.items():
+        if not np.isfinite(float(value)):
+            raise ValueError(f"{name} must be finite, got {value}")
+    if kind == "BEND" and float(params.get("curvature", 1.0)) == 0.0:
+        raise ValueError("a bend with curvature 0 is the identity (no division by zero is done): give a curvature")
+
+
 def signed_volume(points: np.ndarray, triangles: np.ndarray) -> float:
     """Volume enclosed by a closed, consistently oriented triangle mesh (divergence theorem)."""
     p = np.asarray(points, dtype=np.float64)

@@ -122,6 +122,10 @@ def test_strength_and_falloff_mix_rest_and_deformed_points() -> None:
     assert np.array_equal(barr.taper(far, slope=0.7, falloff=0.5), far)
 
 
+def test_check_parameters_accepts_good_input() -> None:
+    barr.check_parameters("BEND", -1.0, 1.0, falloff=0.2, axis="X", curvature=0.5, center=0.1, factor=0.0)
+
+
 def test_signed_volume_against_scipy_convex_hull() -> None:
     pts = RNG.normal(size=(300, 3))
     hull = ConvexHull(pts)
@@ -144,6 +148,11 @@ def test_signed_volume_against_scipy_convex_hull() -> None:
     (lambda: barr.twist(POINTS, 0.1, falloff=-1.0), "falloff"),
     (lambda: barr.twist(np.full((2, 3), np.inf), 0.1), "NaN or infinite"),
     (lambda: barr.taper(POINTS, 0.1, profile=lambda w: w[:3]), "one value"),
+    (lambda: barr.check_parameters("BEND", -1.0, 1.0, curvature=0.0), "curvature 0"),
+    (lambda: barr.check_parameters("TAPER", 1.0, -1.0), "lower bound"),
+    (lambda: barr.check_parameters("SQUASH", -1.0, 1.0), "deformer type"),
+    (lambda: barr.check_parameters("TWIST", -1.0, 1.0, rate=float("inf")), "rate must be finite"),
+    (lambda: barr.check_parameters("TWIST", -1.0, 1.0, falloff=-0.1), "falloff"),
 ])
 def test_bad_input_raises_value_error_with_the_reason(call, reason: str) -> None:
     with pytest.raises(ValueError, match=reason):

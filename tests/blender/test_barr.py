@@ -1,0 +1,263 @@
+"""KeyAnim Taper, Twist and Bend modifiers, evaluated by Blender (depsgraph, to_mesh), against core.barr
+and against Blender's own Simple Deform; bad input leaves the scene unchanged."""
+
+from __future__ import annotations
+
+import math
+import sys
+
+import bpy
+import numpy as np
+import pytest
+
+from conftest import MODULE
+
+CURVED = "0,0.1; 0.3,0.9; 0.6,0.4; 1,1.2"
+LOWER, UPPER = -0.9, 1.1
+PARAMS = {"TAPER": {"slope": 0.45}, "TWIST": {"rate": 1.3}, "BEND": {"curvature": 0.9, "center": 0.3}}
+
+
+def _modules():
+    """The installed extension's core.barr and blender.nodes_barr."""
+    return (sys.modules[MODULE + ".keyanim_addon.core.barr"], sys.modules[MODULE + ".keyanim_addon.blender.nodes_barr"])
+
+
+def box_points(obj_name: str = "Box") -> bpy.types.Object:
+    """A vertex lattice over -1.5..1.5 x -2..2 x -2.5..2.5: points inside and outside -0.9..1.1 on each axis."""
+    axes = [np.linspace(-1.5, 1.5, 9), np.linspace(-2.0, 2.0, 13), np.linspace(-2.5, 2.5, 17)]
+    pts = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+    mesh = bpy.data.meshes.new(obj_name)
+    mesh.from_pydata(pts.tolist(), [], [])
+    obj = bpy.data.objects.new(obj_name, mesh)
+    bpy.context.scene.collection.objects.link(obj)
+    bpy.context.view_layer.objects.active = obj
+    return obj
+
+
+def rest(obj: bpy.types.Object) -> np.ndarray:
+    co = np.empty(len(obj.data.vertices) * 3)
+    obj.data.vertices.foreach_get("co", co)
+    return co.reshape(-1, 3)
+
+
+def evaluated(obj: bpy.types.Object) -> np.ndarray:
+    """Vertex positions after the modifier stack, as Blender evaluates them."""
+    dg = bpy.context.evaluated_depsgraph_get()
+    dg.update()
+    ev = obj.evaluated_get(dg)
+    mesh = ev.to_mesh()
+    co = np.empty(len(mesh.vertices) * 3)
+    mesh.vertices.foreach_get("co", co)
+    ev.to_mesh_clear()
+    return co.reshape(-1, 3)
+
+
+def size(pts: np.ndarray) -> float:
+    return float(np.linalg.norm(pts.max(axis=0) - pts.min(axis=0)))
+
+
+def core_profile(tree):
+    """f_w exactly as Blender evaluates the group's Profile curve."""
+    _, nb = _modules()
+    return lambda w: np.array(nb.evaluate_profile(tree, w.ravel())).reshape(w.shape)
+
+
+def core_deform(kind: str, pts: np.ndarray, **kwargs) -> np.ndarray:
+    barr, _ = _modules()
+    return {"TAPER": barr.taper, "TWIST": barr.twist, "BEND": barr.bend}[kind](pts, **kwargs)
+
+
+@pytest.mark.parametrize("profile", ["", CURVED], ids=["linear", "curved"])
+@pytest.mark.parametrize("axis", ["X", "Y", "Z"])
+@pytest.mark.parametrize("kind", ["TAPER", "TWIST", "BEND"])
+def test_modifier_equals_core_in_and_outside_the_bounds(clean_scene, kind: str, axis: str, profile: str) -> None:
+    obj = box_points()
+    p = rest(obj)
+    assert bpy.ops.keyanim.add_deformer(type=kind, object_name=obj.name, axis=axis, factor=0.8, fit_bounds=False,
+                                        lower=LOWER, upper=UPPER, profile=profile, **PARAMS[kind]) == {"FINISHED"}
+    mod = obj.modifiers[-1]
+    assert mod.node_group.name.startswith(f"KeyAnim {kind.title()}")
+    got = evaluated(obj)
+    want = core_deform(kind, p, factor=0.8, lower=LOWER, upper=UPPER, axis=axis,
+                       profile=core_profile(mod.node_group) if profile else None, **PARAMS[kind])
+    t = p[:, "XYZ".index(axis)]
+    assert (t < LOWER).sum() > 100 and (t > UPPER).sum() > 100  # both outside parts are checked
+    assert np.abs(want - p).max() > 0.3  # a real deformation
+    err = np.abs(got - want).max() / size(p)
+    assert err <= 1e-5, err  # measured 1.3e-8 .. 1.3e-7 of the size (float32)
+
+
+def test_profile_identity_curve_equals_linear_profile(clean_scene) -> None:
+    obj = box_points()
+    bpy.ops.keyanim.add_deformer(type="TWIST", object_name=obj.name, fit_bounds=False, lower=LOWER, upper=UPPER,
+                                 rate=1.1, profile="0,0; 1,1")
+    with_profile = evaluated(obj)
+    obj.modifiers.clear()
+    bpy.ops.keyanim.add_deformer(type="TWIST", object_name=obj.name, fit_bounds=False, lower=LOWER, upper=UPPER,
+                                 rate=1.1)
+    assert np.abs(with_profile - evaluated(obj)).max() < 1e-5
+
+
+def test_strength_from_vertex_group_and_falloff(clean_scene) -> None:
+    obj = box_points()
+    p = rest(obj)
+    weights = 0.5 + 0.5 * np.sin(p[:, 0] * 2.0) * np.cos(p[:, 1])
+    group = obj.vertex_groups.new(name="Soft")
+    for index, weight in enumerate(weights):
+        group.add([index], float(weight), "REPLACE")
+    bpy.ops.keyanim.add_deformer(type="BEND", object_name=obj.name, fit_bounds=False, lower=LOWER, upper=UPPER,
+                                 curvature=0.8, strength_attribute="Soft", falloff=0.6)
+    want = core_deform("BEND", p, curvature=0.8, lower=LOWER, upper=UPPER, axis="Y", strength=weights,
+                       falloff=0.6)
+    err = np.abs(evaluated(obj) - want).max() / size(p)
+    assert err <= 1e-5, err
+    faded = np.abs(p[:, 1] - np.clip(p[:, 1], LOWER, UPPER)) >= 0.6
+    assert faded.sum() > 100 and np.abs(evaluated(obj)[faded] - p[faded]).max() < 1e-6
+
+
+def test_origin_object_gives_the_frame(clean_scene) -> None:
+    obj = box_points()
+    obj.location = (0.3, -0.2, 0.5)
+    origin = bpy.data.objects.new("Frame", None)
+    bpy.context.scene.collection.objects.link(origin)
+    origin.location = (0.5, 0.2, -0.4)
+    origin.rotation_euler = (0.3, -0.5, 0.8)
+    origin.scale = (1.2, 0.9, 1.1)
+    bpy.context.view_layer.update()
+    bpy.ops.keyanim.add_deformer(type="TWIST", object_name=obj.name, origin="Frame", fit_bounds=False,
+                                 lower=LOWER, upper=UPPER, rate=0.9)
+    rel = np.array(origin.matrix_world.inverted() @ obj.matrix_world)
+    p = rest(obj)
+    local = p @ rel[:3, :3].T + rel[:3, 3]
+    q = core_deform("TWIST", local, rate=0.9, lower=LOWER, upper=UPPER)
+    back = np.linalg.inv(rel)
+    want = q @ back[:3, :3].T + back[:3, 3]
+    err = np.abs(evaluated(obj) - want).max() / size(p)
+    assert err <= 1e-5, err
+
+
+def test_fit_bounds_and_keyed_factor_as_time_factor(clean_scene) -> None:
+    barr, nb = _modules()
+    obj = box_points()
+    p = rest(obj)
+    bpy.ops.keyanim.add_deformer(type="TAPER", object_name=obj.name, slope=0.3)
+    mod = obj.modifiers[-1]
+    assert mod[nb.input_identifier(mod.node_group, "Lower")] == pytest.approx(-2.5)
+    assert mod[nb.input_identifier(mod.node_group, "Upper")] == pytest.approx(2.5)
+    path = nb.input_path(mod, "Factor")
+    for frame, value in ((1, 0.0), (21, 1.0)):
+        mod[nb.input_identifier(mod.node_group, "Factor")] = value
+        obj.keyframe_insert(path, frame=frame)
+    bpy.context.scene.frame_set(8)
+    f_t = mod[nb.input_identifier(mod.node_group, "Factor")]
+    assert 0.05 < f_t < 0.95
+    want = barr.taper(p, slope=0.3, factor=f_t, lower=-2.5, upper=2.5)
+    assert np.abs(evaluated(obj) - want).max() / size(p) <= 1e-5
+
+
+def test_bend_with_zero_factor_is_the_identity(clean_scene) -> None:
+    obj = box_points()
+    p = rest(obj)
+    bpy.ops.keyanim.add_deformer(type="BEND", object_name=obj.name, factor=0.0, curvature=1.0)
+    got = evaluated(obj)
+    assert np.all(np.isfinite(got)) and np.array_equal(got, p.astype(np.float32))
+
+
+@pytest.mark.parametrize("limits", [(0.0, 1.0), (0.2, 0.7)])
+@pytest.mark.parametrize("kind", ["TWIST", "BEND", "TAPER"])
+def test_agrees_with_simple_deform(clean_scene, kind: str, limits: tuple[float, float]) -> None:
+    """Simple Deform: twist/taper along Z, bend (deform axis Z) along X toward Y about the origin, y0 = 0."""
+    obj = box_points()
+    p = rest(obj)
+    sd = obj.modifiers.new("SD", "SIMPLE_DEFORM")
+    sd.deform_method = kind
+    sd.deform_axis = "Z"
+    sd.limits = limits
+    amount = 0.7
+    if kind == "TAPER":
+        sd.factor = amount
+    else:
+        sd.angle = amount
+    reference = evaluated(obj)
+    obj.modifiers.remove(sd)
+    axis = "X" if kind == "BEND" else "Z"
+    column = p[:, "XYZ".index(axis)]
+    lo = column.min() + (column.max() - column.min()) * limits[0]
+    up = column.min() + (column.max() - column.min()) * limits[1]
+    per_unit = amount / (up - lo)
+    param = {"TAPER": {"slope": per_unit}, "TWIST": {"rate": per_unit}, "BEND": {"curvature": per_unit}}[kind]
+    bpy.ops.keyanim.add_deformer(type=kind, object_name=obj.name, axis=axis, fit_bounds=False, lower=lo, upper=up,
+                                 **param)
+    assert np.abs(reference - p).max() > 0.3
+    err = np.abs(evaluated(obj) - reference).max() / size(p)
+    assert err <= 1e-5, err  # measured 1.7e-8 .. 3.4e-8 of the size
+
+
+def test_curve_object_is_deformed_like_its_points(clean_scene) -> None:
+    curve = bpy.data.curves.new("Wire", "CURVE")
+    spline = curve.splines.new("POLY")
+    pts = np.column_stack([np.linspace(-1, 1, 21) * 0.5, np.linspace(-2, 2, 21), np.sin(np.linspace(0, 3, 21))])
+    spline.points.add(len(pts) - 1)
+    for point, co in zip(spline.points, pts):
+        point.co = (*co, 1.0)
+    obj = bpy.data.objects.new("Wire", curve)
+    bpy.context.scene.collection.objects.link(obj)
+    assert bpy.ops.keyanim.add_deformer(type="BEND", object_name="Wire", fit_bounds=False, lower=-1.0, upper=1.0,
+                                        curvature=1.2) == {"FINISHED"}
+    got = evaluated(obj)
+    want = core_deform("BEND", pts, curvature=1.2, lower=-1.0, upper=1.0)
+    assert got.shape == want.shape
+    assert np.abs(got - want).max() / size(pts) <= 1e-5
+
+
+def _counts() -> tuple[int, int]:
+    return len(bpy.data.node_groups), sum(len(o.modifiers) for o in bpy.data.objects)
+
+
+@pytest.mark.parametrize("setup,kwargs,reason", [
+    ("box", dict(type="TAPER", fit_bounds=False, lower=1.0, upper=1.0), "lower bound"),
+    ("box", dict(type="BEND", curvature=0.0), "curvature 0"),
+    ("box", dict(type="TWIST", origin="Nowhere"), "no Origin object"),
+    ("box", dict(type="TWIST", origin="Box"), "must not be the deformed object"),
+    ("box", dict(type="TWIST", strength_attribute="Missing"), "no vertex group or attribute"),
+    ("box", dict(type="TWIST", profile="0,0; 2,1"), "w in 0..1"),
+    ("empty_mesh", dict(type="TWIST"), "empty geometry"),
+    ("camera", dict(type="TWIST"), "cannot deform"),
+    ("flat", dict(type="TWIST"), "lower bound"),
+])
+def test_bad_input_is_reported_and_changes_nothing(clean_scene, setup: str, kwargs: dict, reason: str) -> None:
+    if setup == "box":
+        name = box_points().name
+    elif setup == "camera":
+        cam = bpy.data.objects.new("Cam", bpy.data.cameras.new("Cam"))
+        bpy.context.scene.collection.objects.link(cam)
+        name = cam.name
+    else:
+        mesh = bpy.data.meshes.new(setup)
+        if setup == "flat":
+            mesh.from_pydata([(0, 0, 0), (1, 0, 0), (0, 1, 0)], [], [(0, 1, 2)])
+        obj = bpy.data.objects.new(setup, mesh)
+        bpy.context.scene.collection.objects.link(obj)
+        name = obj.name
+    before = _counts()
+    with pytest.raises(RuntimeError, match=reason):
+        bpy.ops.keyanim.add_deformer(object_name=name, **kwargs)
+    assert _counts() == before
+
+
+def test_listed_in_add_modifier_deform_menu(keyanim) -> None:
+    funcs = getattr(bpy.types.OBJECT_MT_modifier_add_deform.draw, "_draw_funcs", [])
+    assert any(f.__module__ == MODULE + ".operators.deform" for f in funcs)
+
+
+def test_group_is_a_modifier_with_the_issue_inputs(clean_scene) -> None:
+    _, nb = _modules()
+    names = {kind: [i.name for i in nb.build_group(kind).interface.items_tree
+                    if i.item_type == "SOCKET" and i.in_out == "INPUT"] for kind in nb.KINDS}
+    common = {"Factor", "Lower", "Upper", "Origin", "Axis", "Use Profile", "Strength", "Falloff"}
+    assert common <= set(names["TAPER"]) and "Slope" in names["TAPER"]
+    assert common <= set(names["TWIST"]) and "Rate" in names["TWIST"]
+    assert common | {"Curvature", "Center"} <= set(names["BEND"])
+    assert all(g.is_modifier for g in bpy.data.node_groups)
+    assert math.isclose(nb.build_group("TWIST").interface.items_tree["Rate"].default_value, math.pi / 4,
+                        rel_tol=1e-6)
