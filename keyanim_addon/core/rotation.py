@@ -662,6 +662,33 @@ def _check_error(quat_fn: QuatFn, rotation_mode: str, tk: np.ndarray, vk: np.nda
     return float(np.max(quat_angle(got, quat_fn(t))))
 
 
+def _fit_interval(g: Callable[[np.ndarray], np.ndarray], quat_fn: QuatFn, rotation_mode: str, t0: float, t1: float,
+                  bound: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, float]:
+    """Fewest-knot Hermite of ``g`` on one key interval whose orientation error stays within 95 % of ``bound``.
+
+    The adaptive fitter bisects (dyadic knots); evenly spaced knots often need fewer, so those are
+    tried too and the smaller passing fit wins.
+    """
+    limit = 0.95 * bound                                   # margin for Blender's float32 evaluation
+    tol = channel_tolerance(rotation_mode, bound)
+    for _ in range(10):
+        tk, vk, sk = fit_hermite(g, t0, t1, tol)
+        err = _check_error(quat_fn, rotation_mode, tk, vk, sk)
+        if err <= limit:
+            break
+        tol *= 0.5
+    else:
+        raise ValueError(f"cannot fit frames {t0:g}-{t1:g} within {math.degrees(bound):g}°")
+    for n in range(max(1, (len(tk) - 1) // 2), len(tk) - 1):
+        even = np.linspace(t0, t1, n + 1)
+        uk, uv, us = fit_hermite(g, t0, t1, tol, knots=even)
+        if len(uk) == n + 1:
+            u_err = _check_error(quat_fn, rotation_mode, uk, uv, us)
+            if u_err <= limit:
+                return uk, uv, us, u_err, tol
+    return tk, vk, sk, err, tol
+
+
 def fit_rotation(quat_fn: QuatFn, key_times: np.ndarray, rotation_mode: str, bound: float = math.radians(0.05),
                  channel_fn: Optional[Callable[[np.ndarray], np.ndarray]] = None,
                  start: Optional[np.ndarray] = None, per_frame: float = 8.0) -> ChannelKeys:
@@ -693,15 +720,7 @@ def fit_rotation(quat_fn: QuatFn, key_times: np.ndarray, rotation_mode: str, bou
                 return compatible_channels(quat_fn(t), rotation_mode, ref)
         else:
             g = channel_fn
-        tol = channel_tolerance(rotation_mode, bound)
-        for _ in range(10):
-            tk, vk, sk = fit_hermite(g, t0, t1, tol)
-            err = _check_error(quat_fn, rotation_mode, tk, vk, sk)
-            if err <= 0.95 * bound:                # margin for Blender's float32 evaluation
-                break
-            tol *= 0.5
-        else:
-            raise ValueError(f"cannot fit frames {t0:g}-{t1:g} within {math.degrees(bound):g}°")
+        tk, vk, sk, err, tol = _fit_interval(g, quat_fn, rotation_mode, t0, t1, bound)
         worst, tol_used = max(worst, err), min(tol_used, tol)
         if frames:
             frames.extend(tk[1:]); values.extend(vk[1:]); s_in.extend(sk[1:]); s_out.extend(sk[1:])

@@ -1,0 +1,163 @@
+"""The Rotation panel (KeyAnim tab of the 3D View): the rotation tools and a picture of the angular speed.
+
+The picture is an Image datablock ("KeyAnim Angular Speed") drawn with numpy: Blender's own evaluation
+of the target's rotation (white) against what each interpolation mode makes of the same keys, so the
+animator sees how Euler, nlerp, slerp and squad differ in speed.
+"""
+
+from __future__ import annotations
+
+import math
+
+import bpy
+import numpy as np
+from bpy.props import StringProperty
+
+from . import ui
+from .blender import compat, keys
+from .core import rotation as rot
+
+IMAGE_NAME = "KeyAnim Angular Speed"
+SIZE = (360, 180)
+COLOURS = {
+    "CURRENT": (1.0, 1.0, 1.0),
+    "EULER": (0.95, 0.35, 0.3),
+    "NLERP": (0.35, 0.6, 1.0),
+    "SLERP": (1.0, 0.7, 0.2),
+    "SQUAD": (0.4, 0.9, 0.45),
+}
+COLOUR_NAMES = {"CURRENT": "white", "EULER": "red", "NLERP": "blue", "SLERP": "orange", "SQUAD": "green"}
+PER_FRAME = 8
+
+
+def _target(context: bpy.types.Context, object_name: str = "", bone_name: str = ""):
+    """The panel's target: the named object/bone, else the active pose bone in Pose Mode or the active object."""
+    from ..operators.rotation import resolve_target
+
+    if not object_name and context.mode == "POSE" and context.active_pose_bone is not None:
+        bone_name = context.active_pose_bone.name
+    return resolve_target(context, object_name, bone_name)
+
+
+def speed_curves(target) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """Frames and angular speeds (degrees per frame): Blender's evaluation now, and each mode through the keys."""
+    from ..operators.rotation import keys_for_mode, read_rotation_keys
+
+    mode_now = target.owner.rotation_mode
+    frames_k, values = read_rotation_keys(target)
+    t = np.linspace(frames_k[0], frames_k[-1], int((frames_k[-1] - frames_k[0]) * PER_FRAME) + 1)
+    path = target.path(mode_now)
+    current = np.array(getattr(target.owner, path.rsplit(".", 1)[-1]), dtype=np.float64)
+    ch = []
+    for c in range(rot.channel_count(mode_now)):
+        fcurve = compat.find_fcurve(target.obj, path, c)
+        ch.append(np.full(len(t), current[c]) if fcurve is None else keys.evaluate(fcurve, t))
+    curves = {"CURRENT": rot.angular_speed(t, rot.from_mode(np.stack(ch, axis=1), mode_now))}
+    order = mode_now if mode_now in rot.EULER_ORDERS else "XYZ"
+    for mode in ("EULER", "NLERP", "SLERP", "SQUAD"):
+        src = keys_for_mode(values, mode_now, mode, order)
+        curves[mode] = rot.angular_speed(t, rot.interpolate(mode, frames_k, src, t, order=order))
+    return t, {name: np.degrees(v) for name, v in curves.items()}
+
+
+def rasterize(t: np.ndarray, curves: dict[str, np.ndarray], size: tuple[int, int] = SIZE) -> tuple[np.ndarray, float]:
+    """RGBA pixels (h, w, 4) of the curves over a dark background with a zero line; returns the y scale top."""
+    w, h = size
+    img = np.zeros((h, w, 4), dtype=np.float32)
+    img[..., :3] = 0.08
+    img[..., 3] = 1.0
+    top = max(1e-9, max(float(np.max(v)) for v in curves.values()) * 1.1)
+    margin = 4
+    img[margin, :, :3] = 0.35
+    xs = np.arange(w)
+    tx = np.interp(xs, [0, w - 1], [t[0], t[-1]])
+    for name, v in curves.items():
+        y = margin + np.interp(tx, t, v) / top * (h - 2 * margin - 1)
+        yi = np.clip(np.round(y).astype(int), 0, h - 1)
+        lo = np.minimum(yi, np.roll(yi, 1))
+        hi = np.maximum(yi, np.roll(yi, 1))
+        lo[0] = hi[0] = yi[0]
+        thick = 2 if name == "CURRENT" else 1
+        for x in xs:
+            img[max(0, lo[x] - thick + 1):hi[x] + thick, x, :3] = COLOURS[name]
+    return img, top
+
+
+def update_image(t: np.ndarray, curves: dict[str, np.ndarray]) -> bpy.types.Image:
+    """Write the plot into the KeyAnim Angular Speed image (created if needed) and refresh its preview."""
+    pixels, top = rasterize(t, curves)
+    image = bpy.data.images.get(IMAGE_NAME)
+    if image is None or tuple(image.size) != SIZE:
+        if image is not None:
+            bpy.data.images.remove(image)
+        image = bpy.data.images.new(IMAGE_NAME, SIZE[0], SIZE[1], alpha=True)
+    image.pixels.foreach_set(pixels.ravel())
+    image.update()
+    image["keyanim_speed_top"] = top
+    image["keyanim_frames"] = (float(t[0]), float(t[-1]))
+    image.preview_ensure()
+    image.preview.reload()
+    return image
+
+
+class KEYANIM_OT_rotation_speed_plot(bpy.types.Operator):
+    """Draw the angular speed of the rotation animation (and of each interpolation mode) into the panel picture"""
+
+    bl_idname = "keyanim.rotation_speed_plot"
+    bl_label = "Plot Angular Speed"
+    bl_options = {"REGISTER"}
+
+    object: StringProperty(name="Object", default="")
+    bone: StringProperty(name="Bone", default="")
+
+    def execute(self, context: bpy.types.Context) -> set[str]:
+        try:
+            target = _target(context, self.object, self.bone)
+            t, curves = speed_curves(target)
+        except ValueError as err:
+            self.report({"ERROR"}, str(err))
+            return {"CANCELLED"}
+        update_image(t, curves)
+        peak = {k: float(np.max(v)) for k, v in curves.items()}
+        self.report({"INFO"}, "peak angular speed (°/frame): " + ", ".join(f"{k.lower()} {v:.2f}" for k, v in peak.items()))
+        return {"FINISHED"}
+
+
+class KEYANIM_PT_rotation(bpy.types.Panel):
+    """Rotation interpolation and mode conversion for the active object or pose bone"""
+
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = ui.CATEGORY
+    bl_label = "Rotation"
+    bl_parent_id = ui.ROOT_PANELS["VIEW_3D"]
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw(self, context: bpy.types.Context) -> None:
+        layout = self.layout
+        try:
+            target = _target(context)
+        except ValueError as err:
+            layout.label(text=str(err), icon="INFO")
+            return
+        layout.label(text=f"{target.label}: {target.owner.rotation_mode}", icon="ORIENTATION_GIMBAL")
+        recipe = target.owner.get("keyanim_rotation")
+        if recipe is not None:
+            layout.label(text=f"Keys from {recipe['mode']} ({recipe['kinegraph'].lower()})")
+        col = layout.column(align=True)
+        col.operator_menu_enum("keyanim.rotation_interpolation", "mode", text="Interpolate")
+        col.operator_menu_enum("keyanim.convert_rotation_mode", "rotation_mode", text="Convert Mode")
+        col.operator("keyanim.rotation_restore", text="Restore Keys")
+        layout.operator(KEYANIM_OT_rotation_speed_plot.bl_idname, icon="GRAPH")
+        image = bpy.data.images.get(IMAGE_NAME)
+        if image is not None and image.preview is not None:
+            layout.template_icon(icon_value=image.preview.icon_id, scale=9.0)
+            top = image.get("keyanim_speed_top", 0.0)
+            span = image.get("keyanim_frames", (0.0, 0.0))
+            layout.label(text=f"0-{top:.2f}°/frame over frames {span[0]:g}-{span[1]:g}")
+            legend = layout.column(align=True)
+            for name, colour in COLOUR_NAMES.items():
+                legend.label(text=f"{colour}: {name.lower()}")
+
+
+register, unregister = bpy.utils.register_classes_factory((KEYANIM_OT_rotation_speed_plot, KEYANIM_PT_rotation))

@@ -1,0 +1,290 @@
+"""Rotation operators in Blender: the evaluated world matrix, read at 24 subframes per frame, stays within
+0.05° of the core's exact interpolation (angles in float64 from the quaternion difference), for objects and
+pose bones, every interpolation mode and target rotation mode, a 170° key pair and a pair stored with
+opposite signs; conversions keep the motion; bad input changes nothing."""
+
+from __future__ import annotations
+
+import math
+import sys
+
+import bpy
+import numpy as np
+import pytest
+
+from conftest import MODULE
+
+SUB = 24                       # subframes per frame
+BOUND = 0.05                   # degrees
+
+
+@pytest.fixture
+def rot(keyanim):
+    return sys.modules[MODULE + ".keyanim_addon.core.rotation"]
+
+
+def _empty(name: str = "R", mode: str = "QUATERNION") -> bpy.types.Object:
+    obj = bpy.data.objects.new(name, None)
+    bpy.context.scene.collection.objects.link(obj)
+    obj.rotation_mode = mode
+    return obj
+
+
+def _owner_prop(mode: str) -> str:
+    return {"QUATERNION": "rotation_quaternion", "AXIS_ANGLE": "rotation_axis_angle"}.get(mode, "rotation_euler")
+
+
+def _key(owner, frames, values, mode: str, group_owner=None) -> None:
+    prop = _owner_prop(mode)
+    for f, v in zip(frames, values):
+        setattr(owner, prop, v)
+        owner.keyframe_insert(prop, frame=f)
+
+
+def _times(f0: float, f1: float) -> np.ndarray:
+    return np.linspace(f0, f1, int(round((f1 - f0) * SUB)) + 1)
+
+
+def _world_quats(rot, obj, ts, bone: str = "") -> np.ndarray:
+    """Orientation of the evaluated object's (or pose bone's) world matrix at each time, float64."""
+    scene = bpy.context.scene
+    out = []
+    for t in ts:
+        scene.frame_set(int(math.floor(t)), subframe=float(t - math.floor(t)))
+        ev = obj.evaluated_get(bpy.context.evaluated_depsgraph_get())
+        m = np.array(ev.matrix_world, dtype=np.float64)
+        if bone:
+            m = m @ np.array(ev.pose.bones[bone].matrix, dtype=np.float64)
+        out.append(rot.matrix_to_quat(m[:3, :3]))
+    return np.array(out)
+
+
+def _rest(rot, obj, bone: str) -> np.ndarray:
+    """Rest orientation of a bone in the armature (the world frame here): world = rest · basis."""
+    return rot.matrix_to_quat(np.array(obj.data.bones[bone].matrix_local, dtype=np.float64)[:3, :3])
+
+
+def _fcurve_keys(obj, path: str, m: int):
+    from_id = sys.modules[MODULE + ".keyanim_addon.blender.compat"]
+    out = []
+    for c in range(m):
+        fc = from_id.find_fcurve(obj, path, c)
+        out.append(None if fc is None else np.array([tuple(k.co) + tuple(k.handle_left) + tuple(k.handle_right)
+                                                    for k in fc.keyframe_points]))
+    return out
+
+
+Q0 = np.array([1.0, 0.0, 0.0, 0.0])
+AXIS = np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8])
+
+
+def _four_keys(rot) -> tuple[np.ndarray, np.ndarray]:
+    """Frames and quaternions: a 170° pair (frames 1→11), then a pair stored with the opposite sign."""
+    q1 = rot.axis_angle_to_quat(np.array([math.radians(170.0), *AXIS]))
+    q2 = -rot.quat_mul(rot.euler_to_quat(np.array([0.4, -0.6, 1.1]), "XYZ"), q1)
+    q3 = rot.euler_to_quat(np.array([1.2, 0.3, -0.4]), "XYZ")
+    return np.array([1.0, 11.0, 18.0, 30.0]), np.array([Q0, q1, q2, q3])
+
+
+def test_slerp_turns_170_degrees_the_short_way_against_a_long_way_native_nlerp(clean_scene, rot):
+    obj = _empty()
+    q1 = -rot.axis_angle_to_quat(np.array([math.radians(170.0), *AXIS]))          # stored with opposite sign
+    _key(obj, [1, 11], [Q0, q1], "QUATERNION")
+    for fc in sys.modules[MODULE + ".keyanim_addon.blender.compat"].fcurves(obj):
+        for k in fc.keyframe_points:
+            k.interpolation = "LINEAR"
+    mid = _world_quats(rot, obj, [6.0])[0]
+    assert math.degrees(rot.quat_angle(Q0, mid)) == pytest.approx(95.0, abs=0.01)  # Blender: the long way
+    assert bpy.ops.keyanim.rotation_interpolation(object="R", mode="SLERP") == {"FINISHED"}
+    ts = _times(1, 11)
+    got = _world_quats(rot, obj, ts)
+    exact = rot.slerp(Q0, -q1, (ts - 1) / 10)
+    err = np.degrees(rot.quat_angle(got, exact))
+    assert err.max() <= BOUND                                                     # measured 2.6e-4°
+    speed = np.degrees(rot.angular_speed(ts, got))
+    assert np.max(np.abs(speed[2:-2] - 17.0)) < 0.05                              # 170°/10 frames, constant
+
+
+@pytest.mark.parametrize("target", ["QUATERNION", "XYZ", "ZXY", "AXIS_ANGLE"])
+@pytest.mark.parametrize("mode", ["EULER", "AXIS_THEN_ANGLE", "NLERP", "SLERP", "SQUAD"])
+def test_every_mode_into_every_target_mode_within_bound(clean_scene, rot, mode, target):
+    frames, q = _four_keys(rot)
+    obj = _empty(mode=target)
+    values = rot.to_mode(q, target) if target != "QUATERNION" else q              # keeps q2's sign flip
+    _key(obj, frames, values, target)
+    result = bpy.ops.keyanim.rotation_interpolation(object="R", mode=mode, kinegraph="EASE_IN_OUT", shape="SINE")
+    assert result == {"FINISHED"}
+    order = target if target in rot.EULER_ORDERS else "XYZ"
+    src = {"EULER": rot.to_mode(rot.from_mode(values, target), order) if target != order else values,
+           "AXIS_THEN_ANGLE": values if target == "AXIS_ANGLE" else rot.to_mode(rot.from_mode(values, target), "AXIS_ANGLE")}
+    keys_src = src.get(mode, rot.from_mode(values, target))
+    alpha = lambda big_t: 0.5 * (1 - np.cos(np.pi * big_t))
+    ts = _times(frames[0], frames[-1])
+    exact = rot.interpolate(mode, frames, keys_src, ts, alpha=alpha, order=order)
+    err = np.degrees(rot.quat_angle(_world_quats(rot, obj, ts), exact))
+    assert err.max() <= BOUND, f"{mode}->{target}: {err.max():.4f}°"              # measured 0.001-0.048°
+
+
+@pytest.mark.parametrize("target", ["QUATERNION", "XYZ", "AXIS_ANGLE"])
+@pytest.mark.parametrize("mode", ["EULER", "AXIS_THEN_ANGLE", "NLERP", "SLERP", "SQUAD"])
+def test_few_keys_for_moderate_motion(clean_scene, rot, mode, target):
+    frames = np.array([1.0, 31.0, 61.0, 101.0])
+    e = np.array([[0.0, 0.0, 0.0], [0.8, 0.3, 1.2], [1.5, -0.4, 0.6], [0.5, 0.2, -0.8]])
+    obj = _empty(mode=target)
+    _key(obj, frames, rot.to_mode(rot.euler_to_quat(e, "XYZ"), target), target)
+    assert bpy.ops.keyanim.rotation_interpolation(object="R", mode=mode) == {"FINISHED"}
+    n_keys = len(_fcurve_keys(obj, _owner_prop(target), 1)[0])
+    assert n_keys <= 25                                                            # vs 101 for a per-frame bake
+
+
+def test_axis_fixed_on_pose_bone(clean_scene, rot):
+    arm = bpy.data.armatures.new("Rig")
+    obj = bpy.data.objects.new("Rig", arm)
+    bpy.context.scene.collection.objects.link(obj)
+    bpy.context.view_layer.objects.active = obj
+    bpy.ops.object.mode_set(mode="EDIT")
+    eb = arm.edit_bones.new("Arm")
+    eb.head, eb.tail, eb.roll = (0, 0, 0), (0.3, 1.0, 0.2), 0.4
+    bpy.ops.object.mode_set(mode="OBJECT")
+    pb = obj.pose.bones["Arm"]
+    pb.rotation_mode = "AXIS_ANGLE"
+    frames = np.array([1.0, 9.0, 20.0])
+    values = np.array([[0.1, *AXIS], [2.9, *AXIS], [-1.0, *(-AXIS)]])            # -1 about -n = +1 about n
+    _key(pb, frames, values, "AXIS_ANGLE")
+    assert bpy.ops.keyanim.rotation_interpolation(object="Rig", bone="Arm", mode="AXIS_FIXED") == {"FINISHED"}
+    ts = _times(1, 20)
+    th = np.interp(ts, frames, [0.1, 2.9, 1.0])
+    exact = rot.axis_angle_to_quat(np.concatenate([th[:, None], np.broadcast_to(AXIS, (len(ts), 3))], axis=1))
+    exact = rot.quat_mul(_rest(rot, obj, "Arm"), exact)
+    err = np.degrees(rot.quat_angle(_world_quats(rot, obj, ts, bone="Arm"), exact))
+    assert err.max() <= BOUND                                                     # measured ~1e-5° (exact lines)
+
+
+def test_squad_on_pose_bone_quaternion(clean_scene, rot):
+    arm = bpy.data.armatures.new("Rig")
+    obj = bpy.data.objects.new("Rig", arm)
+    bpy.context.scene.collection.objects.link(obj)
+    bpy.context.view_layer.objects.active = obj
+    bpy.ops.object.mode_set(mode="EDIT")
+    arm.edit_bones.new("Spine").tail = (0, 0, 1)
+    bpy.ops.object.mode_set(mode="OBJECT")
+    pb = obj.pose.bones["Spine"]
+    frames, q = _four_keys(rot)
+    _key(pb, frames, q, "QUATERNION")
+    assert bpy.ops.keyanim.rotation_interpolation(object="Rig", bone="Spine", mode="SQUAD") == {"FINISHED"}
+    ts = _times(frames[0], frames[-1])
+    exact = rot.quat_mul(_rest(rot, obj, "Spine"), rot.interpolate("SQUAD", frames, q, ts))
+    got = _world_quats(rot, obj, ts, bone="Spine")
+    err = np.degrees(rot.quat_angle(got, exact))
+    assert err.max() <= BOUND                                                     # measured 0.02°
+    speed = np.degrees(rot.angular_speed(ts, got))
+    at_keys = np.searchsorted(ts, frames[1:-1])
+    assert np.max(np.abs(speed[at_keys + 2] - speed[at_keys - 2])) < 0.5           # no speed jump at keys
+
+
+@pytest.mark.parametrize("source, new", [("XYZ", "QUATERNION"), ("QUATERNION", "ZXY"), ("XYZ", "AXIS_ANGLE"),
+                                         ("AXIS_ANGLE", "YZX"), ("ZYX", "XYZ")])
+def test_convert_rotation_mode_keeps_the_motion(clean_scene, rot, source, new):
+    frames, q = _four_keys(rot)
+    obj = _empty(mode=source)
+    _key(obj, frames, rot.to_mode(q, source) if source != "QUATERNION" else q, source)
+    ts = _times(frames[0], frames[-1])
+    before = _world_quats(rot, obj, ts)
+    assert bpy.ops.keyanim.convert_rotation_mode(object="R", rotation_mode=new) == {"FINISHED"}
+    assert obj.rotation_mode == new
+    if _owner_prop(new) != _owner_prop(source):
+        assert all(k is None for k in _fcurve_keys(obj, _owner_prop(source), 3))
+    err = np.degrees(rot.quat_angle(_world_quats(rot, obj, ts), before))
+    assert err.max() <= BOUND                                                     # measured 0.01-0.045°
+    if new in rot.EULER_ORDERS:
+        ch = np.stack([k[:, 1] for k in _fcurve_keys(obj, "rotation_euler", 3)], axis=1)
+        assert np.max(np.abs(np.diff(ch, axis=0))) < math.pi                       # Euler-filtered keys
+
+
+def test_convert_warns_near_gimbal_lock(clean_scene, rot):
+    obj = _empty(mode="QUATERNION")
+    q = rot.euler_to_quat(np.array([[0.0, 0.0, 0.0], [0.3, math.radians(88.0), 0.2], [0.0, 0.0, 1.0]]), "XYZ")
+    _key(obj, [1, 15, 30], q, "QUATERNION")
+    assert bpy.ops.keyanim.convert_rotation_mode(object="R", rotation_mode="XYZ") == {"FINISHED"}
+    report = bpy.context.scene.keyanim.last_report
+    assert "gimbal lock" in report and "15" in report
+    obj2 = _empty("S", mode="QUATERNION")
+    _key(obj2, [1, 30], q[[0, 2]], "QUATERNION")
+    assert bpy.ops.keyanim.convert_rotation_mode(object="S", rotation_mode="XYZ") == {"FINISHED"}
+    assert "gimbal" not in bpy.context.scene.keyanim.last_report
+
+
+def test_reapply_is_idempotent_and_restore_brings_back_the_keys(clean_scene, rot):
+    frames, q = _four_keys(rot)
+    obj = _empty()
+    _key(obj, frames, q, "QUATERNION")
+    original = _fcurve_keys(obj, "rotation_quaternion", 4)
+    bpy.ops.keyanim.rotation_interpolation(object="R", mode="SQUAD")
+    first = _fcurve_keys(obj, "rotation_quaternion", 4)
+    bpy.ops.keyanim.rotation_interpolation(object="R", mode="SQUAD")
+    assert all(np.array_equal(a, b) for a, b in zip(first, _fcurve_keys(obj, "rotation_quaternion", 4)))
+    assert obj["keyanim_rotation"]["mode"] == "SQUAD"
+    assert bpy.ops.keyanim.rotation_restore(object="R") == {"FINISHED"}
+    assert all(np.array_equal(a, b) for a, b in zip(original, _fcurve_keys(obj, "rotation_quaternion", 4)))
+    assert "keyanim_rotation" not in obj
+
+
+@pytest.mark.parametrize("setup, reason", [
+    ("nothing", "no rotation keys"),
+    ("single", "at least two rotation keys"),
+    ("ragged", "other frames"),
+    ("zero_quat", "zero quaternion"),
+    ("zero_axis", "zero rotation axis"),
+    ("two_axes", "one rotation axis"),
+    ("bad_bone", "no pose bone"),
+])
+def test_bad_input_is_reported_and_changes_nothing(clean_scene, rot, setup, reason):
+    mode = {"zero_axis": "AXIS_ANGLE", "two_axes": "AXIS_ANGLE"}.get(setup, "QUATERNION")
+    obj = _empty(mode=mode)
+    if setup == "single":
+        _key(obj, [1], [Q0], mode)
+    elif setup == "ragged":
+        _key(obj, [1, 10], [Q0, rot.axis_angle_to_quat(np.array([1.0, 0, 0, 1]))], mode)
+        obj.keyframe_insert("rotation_quaternion", index=2, frame=5)
+    elif setup == "zero_quat":
+        _key(obj, [1, 10], [Q0, np.zeros(4)], mode)
+    elif setup == "zero_axis":
+        _key(obj, [1, 10], [[0.5, 0, 0, 1], [1.0, 0, 0, 0]], mode)
+    elif setup == "two_axes":
+        _key(obj, [1, 10], [[0.5, 0, 0, 1], [1.0, 0, 1, 0]], mode)
+    elif setup == "bad_bone":
+        _key(obj, [1, 10], [Q0, Q0], mode)
+    before = _fcurve_keys(obj, _owner_prop(mode), 4)
+    kwargs = {"bone": "Nope"} if setup == "bad_bone" else {}
+    op_mode = "AXIS_FIXED" if setup == "two_axes" else "SLERP"
+    with pytest.raises(RuntimeError, match=reason):
+        bpy.ops.keyanim.rotation_interpolation(object="R", mode=op_mode, **kwargs)
+    after = _fcurve_keys(obj, _owner_prop(mode), 4)
+    assert all((a is None and b is None) or np.array_equal(a, b) for a, b in zip(before, after))
+    if setup == "nothing":
+        with pytest.raises(RuntimeError, match="no rotation keys"):
+            bpy.ops.keyanim.convert_rotation_mode(object="R", rotation_mode="XYZ")
+        assert obj.rotation_mode == "QUATERNION"
+
+
+def test_speed_plot_shows_constant_slerp_speed(clean_scene, rot, keyanim):
+    frames, q = _four_keys(rot)
+    obj = _empty()
+    _key(obj, frames, q, "QUATERNION")
+    bpy.ops.keyanim.rotation_interpolation(object="R", mode="SLERP")
+    ui_rot = sys.modules[MODULE + ".keyanim_addon.ui_rotation"]
+    ops_rot = sys.modules[MODULE + ".operators.rotation"]
+    t, curves = ui_rot.speed_curves(ops_rot.resolve_target(bpy.context, "R", ""))
+    inside = (t > frames[1] + 0.5) & (t < frames[2] - 0.5)
+    chord = math.degrees(rot.quat_angle(rot.hemisphere_fix(q)[1], rot.hemisphere_fix(q)[2])) / (frames[2] - frames[1])
+    assert np.max(np.abs(curves["CURRENT"][inside] - chord)) < 0.02 * chord          # measured 0.3%
+    assert np.max(np.abs(curves["SLERP"][inside] - chord)) < 1e-6 * chord
+    assert np.ptp(curves["NLERP"][inside]) > 0.05 * chord                           # nlerp speeds up mid-way
+    assert bpy.ops.keyanim.rotation_speed_plot(object="R") == {"FINISHED"}
+    image = bpy.data.images[ui_rot.IMAGE_NAME]
+    assert tuple(image.size) == ui_rot.SIZE
+    px = np.empty(image.size[0] * image.size[1] * 4, dtype=np.float32)
+    image.pixels.foreach_get(px)
+    px = px.reshape(image.size[1], image.size[0], 4)
+    white = np.all(px[..., :3] > 0.99, axis=-1)
+    assert white.any(axis=0).mean() > 0.95                                          # the current curve spans the plot
