@@ -71,6 +71,20 @@ def evaluate(fcurve: bpy.types.FCurve, frames: Sequence[float]) -> np.ndarray:
     return keys.evaluate(fcurve, np.asarray(frames, dtype=np.float64))
 
 
+def add_deformer(obj: "str | bpy.types.Object", kind: str, **options) -> bpy.types.Modifier:
+    """Add a KeyAnim TAPER/TWIST/BEND modifier via keyanim.add_deformer (options as its properties); returns it."""
+    target = resolve_object(obj)
+    bpy.ops.keyanim.add_deformer(type=kind, object_name=target.name, **options)  # RuntimeError on bad input
+    return target.modifiers.active
+
+
+def deformer_input_path(modifier: bpy.types.Modifier, name: str) -> str:
+    """Data path of a KeyAnim deformer input (e.g. "Factor") on its object, to key it with a kinegraph."""
+    from .blender import nodes_barr
+
+    return nodes_barr.input_path(modifier, name)
+
+
 def register() -> None:
     sys.modules[ALIAS] = sys.modules[__name__]
 
