@@ -73,7 +73,13 @@ def load_keyanim() -> ModuleType:
 
 
 def run(main: Callable[[list[str]], int]) -> None:
-    """Call main(args) and exit with its status; a ValueError is a user error: message, status 2."""
+    """Call main(args) and exit with its status; a ValueError is a user error: message, status 2.
+
+    Uncaught errors are caught here because a Blender executable exits 0 after a failing --python
+    script unless started with --python-exit-code. The exit is immediate (os._exit) once output is
+    flushed: the bpy 4.5 wheel can hang in its interpreter shutdown after a render. A successful
+    script inside Blender returns normally, so Blender goes on with its remaining arguments.
+    """
     try:
         status = main(script_args())
     except ValueError as exc:
@@ -88,7 +94,5 @@ def run(main: Callable[[list[str]], int]) -> None:
         status = 1
     sys.stdout.flush()
     sys.stderr.flush()
-    if status and _inside_blender_executable(sys.argv):
-        os._exit(status)
     if status or not _inside_blender_executable(sys.argv):
-        sys.exit(status)
+        os._exit(status)

@@ -103,6 +103,7 @@ def main(args: list[str]) -> int:
     scene.render.engine = "CYCLES"
     scene.cycles.device = "CPU"
     scene.cycles.samples = opts.samples
+    scene.cycles.use_denoising = False  # Debian's Blender 4.3 is built without OpenImageDenoise
     scene.render.resolution_x, scene.render.resolution_y = 960, 540
     scene.render.image_settings.file_format = "PNG"
     picture = output / "demo.png"

@@ -7,7 +7,10 @@ runner sets BLENDER_USER_RESOURCES and KEYANIM_ZIP before Blender starts).
 
 from __future__ import annotations
 
+import importlib
+import importlib.util
 import os
+import subprocess
 import sys
 import tempfile
 from pathlib import Path
@@ -25,14 +28,25 @@ MODULE = "bl_ext.user_default.keyanim"
 
 
 def _zip_path() -> Path:
-    """The zip to install: $KEYANIM_ZIP, else the newest dist/keyanim-*.zip."""
+    """The zip to install: $KEYANIM_ZIP (set by tools/test.sh), else a fresh build of this checkout."""
     env = os.environ.get("KEYANIM_ZIP")
     if env:
         return Path(env)
+    if "python" in Path(sys.executable).name and importlib.util.find_spec("bpy") is not None:
+        out = ROOT / "build" / "dev-dist"
+        subprocess.run([sys.executable, str(ROOT / "scripts" / "build.py"), "--output-dir", str(out)],
+                       check=True, capture_output=True)
+        os.environ["KEYANIM_ZIP"] = str(max(out.glob("keyanim-*.zip"), key=lambda p: p.stat().st_mtime))
+        return Path(os.environ["KEYANIM_ZIP"])
     zips = sorted((ROOT / "dist").glob("keyanim-*.zip"), key=lambda p: p.stat().st_mtime)
     if not zips:
         pytest.exit("no dist/keyanim-*.zip: build it first (python scripts/build.py)", returncode=2)
     return zips[-1]
+
+
+def module(name: str):
+    """A module of the installed extension, e.g. module("keyanim_addon.core.kinegraph")."""
+    return importlib.import_module(f"{MODULE}.{name}")
 
 
 def _raise(exc: BaseException) -> None:

@@ -1,0 +1,44 @@
+#!/usr/bin/env bash
+# Set up (once) and run the whole KeyAnim test suite:
+#   1. core tests (no bpy),
+#   2. Blender tests on the bpy 5.0.1 wheel, 3. on the bpy 4.5 LTS wheel,
+#   4. in a real Blender 4.3 executable (Debian's, via ../shared/tools/debian-blender) with pytest-blender.
+# The extension is built into dist/ and installed from that zip into a throw-away user folder.
+# Every stage runs; the script fails if any stage fails or cannot run.
+set -uo pipefail
+cd "$(dirname "$0")/.."
+ROOT="$PWD"
+bash tools/setup_env.sh --bpy45 || { echo "FAILED: could not set up the virtual environments" >&2; exit 1; }
+rm -rf build/test && mkdir -p build/test
+.venv/bin/python scripts/build.py --output-dir build/test/dist || { echo "FAILED: extension build" >&2; exit 1; }
+export KEYANIM_ZIP
+KEYANIM_ZIP="$(ls build/test/dist/keyanim-*.zip)"
+
+failed=()
+stage() {  # stage NAME COMMAND...
+  local name="$1"; shift
+  echo; echo "=== $name"
+  mkdir -p "build/test/user-$name"
+  if BLENDER_USER_RESOURCES="$ROOT/build/test/user-$name" "$@" --junitxml="$ROOT/build/test/junit-$name.xml"; then
+    echo "=== $name: passed"
+  else
+    echo "=== $name: FAILED (exit $?)"; failed+=("$name")
+  fi
+}
+
+stage core .venv/bin/python -m pytest -p no:pytest-blender -p no:cacheprovider tests/core "$@"
+stage bpy-5.0 .venv/bin/python -m pytest -p no:pytest-blender -p no:cacheprovider tests/blender "$@"
+stage bpy-4.5 .venv-bpy45/bin/python -m pytest -p no:cacheprovider tests/blender "$@"
+
+SHARED_BLENDER="$ROOT/../shared/tools/debian-blender"
+if BLENDER_43="$(bash "$SHARED_BLENDER" path 2>build/test/debian-blender.log | tail -n 1)" && [ -x "$BLENDER_43" ]; then
+  stage blender-4.3 .venv/bin/python -m pytest -p no:cacheprovider -W ignore::DeprecationWarning \
+    --blender-executable "$BLENDER_43" tests/blender "$@"
+else
+  echo "=== blender-4.3: FAILED: could not set up Blender 4.3 with $SHARED_BLENDER (see build/test/debian-blender.log)" >&2
+  failed+=("blender-4.3")
+fi
+
+.venv/bin/python tools/junit_summary.py build/test/junit-*.xml
+if [ ${#failed[@]} -gt 0 ]; then echo "FAILED stages: ${failed[*]}"; exit 1; fi
+echo "all stages passed"
