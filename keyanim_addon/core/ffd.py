@@ -362,7 +362,7 @@ class EffdCoordinates:
         return np.flatnonzero(~self.converged)
 
 
-def effd_coordinates(points: np.ndarray, lattice: CellLattice, *, tol: float = 1e-11,
+def effd_coordinates(points: np.ndarray, lattice: CellLattice, *, tol: float = 1e-7,
                      max_iter: int = 40, face_tol: float = FACE_TOLERANCE) -> EffdCoordinates:
     """Invert every cell's rest Bezier volume by damped Newton; keep the cell that contains the point.
 
@@ -399,30 +399,33 @@ def effd_coordinates(points: np.ndarray, lattice: CellLattice, *, tol: float = 1
 
 
 def _newton(pts: np.ndarray, ctrl: np.ndarray, tol: float, max_iter: int) -> tuple[np.ndarray, np.ndarray]:
-    """Damped Newton (Levenberg-Marquardt) for F(stu) = X in one cell, started at the cell centre."""
+    """Damped Newton (Levenberg-Marquardt) for F(stu) = X in one cell, started at the cell centre.
+
+    A point counts as converged once its residual is within `tol`; it then gets two more steps
+    (quadratic convergence takes it far below `tol`); the best iterate is returned, so a step
+    at a singular point (a cylinder's axis) cannot spoil it.
+    """
     stu = np.full((len(pts), 3), 0.5)
-    active = np.ones(len(pts), dtype=bool)
+    best, best_res = stu.copy(), np.full(len(pts), np.inf)
     ok = np.zeros(len(pts), dtype=bool)
+    polish = np.full(len(pts), 3)
     scale = float(np.linalg.norm(np.ptp(ctrl.reshape(-1, 3), axis=0)))
-    for _ in range(max_iter):
-        idx = np.flatnonzero(active)
+    lam = 1e-12 * scale * scale
+    for _ in range(max_iter + 2):
+        idx = np.flatnonzero(polish > 0)
         if len(idx) == 0:
             break
         value, jac = _cell_eval(stu[idx], ctrl)
         resid = value - pts[idx]
-        done = np.linalg.norm(resid, axis=1) <= tol
-        ok[idx[done]] = True
-        active[idx[done]] = False
-        keep = ~done
-        idx, jac, resid = idx[keep], jac[keep], resid[keep]
+        norm = np.linalg.norm(resid, axis=1)
+        improved = norm < best_res[idx]
+        best[idx[improved]], best_res[idx[improved]] = stu[idx[improved]], norm[improved]
+        ok[idx[norm <= tol]] = True
+        polish[idx[ok[idx]]] -= 1
         jtj = np.einsum("nki,nkj->nij", jac, jac)
-        lam = 1e-10 * scale * scale
         step = np.linalg.solve(jtj + lam * np.eye(3), np.einsum("nki,nk->ni", jac, resid)[..., None])[..., 0]
         stu[idx] = np.clip(stu[idx] - step, -2.0, 3.0)
-    if np.any(active):
-        value, _ = _cell_eval(stu[active], ctrl)
-        ok[np.flatnonzero(active)] = np.linalg.norm(value - pts[active], axis=1) <= tol
-    return stu, ok
+    return best, ok
 
 
 def effd(points: np.ndarray, lattice: CellLattice, control: np.ndarray, *,

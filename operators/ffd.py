@@ -1,0 +1,211 @@
+"""FFD operators: fit a mesh cage to objects and add the "KeyAnim FFD" or "KeyAnim EFFD" modifier.
+
+The maths (box fit, lattice layouts, Newton inversion of the EFFD cells) is in core.ffd; the node
+groups and cages are written by keyanim_addon.blender.nodes_ffd.
+"""
+
+from __future__ import annotations
+
+import bpy
+import numpy as np
+from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
+
+from ..keyanim_addon.blender import nodes_ffd
+from ..keyanim_addon.core import ffd as core
+
+AXIS_ITEMS = [("X", "X", "Local X axis"), ("Y", "Y", "Local Y axis"), ("Z", "Z", "Local Z axis")]
+SHAPE_ITEMS = [
+    ("CYLINDER", "Cylinder", "Coquillart's cylindrical lattice: cubic wedge cells around the axis"),
+    ("JOINED", "Joined Boxes", "Two box lattices sharing a face along the axis (continuous across the join)"),
+]
+
+
+def _targets(context: bpy.types.Context, names: str) -> list[bpy.types.Object]:
+    """Objects named in `names` (comma separated) or the selected ones, active first; ValueError if unusable."""
+    if names.strip():
+        found = []
+        for name in (n.strip() for n in names.split(",") if n.strip()):
+            obj = bpy.data.objects.get(name)
+            if obj is None:
+                raise ValueError(f"no object named {name!r}")
+            found.append(obj)
+    else:
+        active = context.view_layer.objects.active if context.view_layer else None
+        found = [o for o in getattr(context, "selected_objects", []) if o is not active]
+        found = ([active] if active is not None and active.select_get() else []) + found
+    if not found:
+        raise ValueError("no object given and none selected")
+    for obj in found:
+        if obj.type != "MESH":
+            raise ValueError(f"{obj.name!r} is a {obj.type}, the FFD deforms meshes")
+        if len(obj.data.vertices) == 0:
+            raise ValueError(f"{obj.name!r} has no vertices")
+    return found
+
+
+def _points(objects: list[bpy.types.Object], space: bpy.types.Object) -> np.ndarray:
+    """All vertices of `objects` in `space`'s local coordinates."""
+    return np.concatenate([nodes_ffd.mesh_positions(o, space) for o in objects])
+
+
+def _collection(obj: bpy.types.Object, context: bpy.types.Context) -> bpy.types.Collection:
+    """Where a new cage goes: the first collection of the object it is fitted to."""
+    return obj.users_collection[0] if obj.users_collection else context.scene.collection
+
+
+def _frame(axis: str, along: int) -> np.ndarray:
+    """Rotation whose column `along` is the local `axis` (columns cyclic in X, Y, Z: a proper rotation)."""
+    start = ("XYZ".index(axis) - along) % 3
+    return np.roll(np.eye(3), start, axis=0)
+
+
+class _FfdBase:
+    bl_options = {"REGISTER", "UNDO"}
+
+    object: StringProperty(name="Objects", description="Objects to deform, comma separated (empty: the selection)")
+    cage: StringProperty(name="Cage", description="Existing KeyAnim cage to reuse (empty: fit a new one)")
+    padding: FloatProperty(name="Padding", description="Space around the objects, a fraction of their largest "
+                           "dimension", default=0.05, min=0.0, soft_max=1.0)
+    factor: FloatProperty(name="Factor", description="Initial value of the keyable Factor input", default=1.0)
+
+    def _fail(self, reason: str) -> set[str]:
+        self.report({"ERROR"}, reason)
+        return {"CANCELLED"}
+
+
+class KEYANIM_OT_add_ffd(_FfdBase, bpy.types.Operator):
+    """Fit a Bernstein free-form deformation lattice (an editable mesh cage) and add the KeyAnim FFD modifier"""
+
+    bl_idname = "keyanim.add_ffd"
+    bl_label = "KeyAnim FFD"
+
+    resolution_u: IntProperty(name="Resolution U", description="Control points along X (degree + 1)",
+                              default=4, min=1, max=64, soft_min=2, soft_max=core.MAX_DEGREE + 1)
+    resolution_v: IntProperty(name="Resolution V", description="Control points along Y (degree + 1)",
+                              default=4, min=1, max=64, soft_min=2, soft_max=core.MAX_DEGREE + 1)
+    resolution_w: IntProperty(name="Resolution W", description="Control points along Z (degree + 1)",
+                              default=4, min=1, max=64, soft_min=2, soft_max=core.MAX_DEGREE + 1)
+    extend: BoolProperty(name="Extend", description="Move points outside the lattice with its nearest face",
+                         default=False)
+
+    def execute(self, context: bpy.types.Context) -> set[str]:
+        try:
+            targets = _targets(context, self.object)
+            if self.cage:
+                cage = bpy.data.objects.get(self.cage)
+                if cage is None:
+                    raise ValueError(f"no cage named {self.cage!r}")
+                _, degrees = nodes_ffd.cage_box(cage)
+                nodes_ffd.check_cage(cage, degrees)
+            else:
+                degrees = tuple(r - 1 for r in (self.resolution_u, self.resolution_v, self.resolution_w))
+                core.lattice_shape(degrees)
+                box = core.fit_box(_points(targets, targets[0]), self.padding)
+        except ValueError as exc:
+            return self._fail(str(exc))
+        if not self.cage:
+            size = "x".join(str(d + 1) for d in degrees)
+            cage = nodes_ffd.new_ffd_cage(f"{targets[0].name} FFD Cage {size}", box, degrees,
+                                          targets[0].matrix_world.copy(), _collection(targets[0], context))
+        for obj in targets:
+            nodes_ffd.add_ffd_modifier(obj, cage, self.factor, self.extend)
+        self.report({"INFO"}, f"FFD cage {cage.name!r} drives {len(targets)} object(s)")
+        return {"FINISHED"}
+
+
+class KEYANIM_OT_add_effd(_FfdBase, bpy.types.Operator):
+    """Fit an extended free-form deformation lattice (cylinder or joined boxes) and add the KeyAnim EFFD modifier"""
+
+    bl_idname = "keyanim.add_effd"
+    bl_label = "KeyAnim Extended FFD"
+
+    shape: EnumProperty(name="Shape", items=SHAPE_ITEMS, default="CYLINDER")
+    axis: EnumProperty(name="Axis", items=AXIS_ITEMS, default="Z",
+                       description="Cylinder axis, or the direction in which the two boxes are joined")
+    sectors: IntProperty(name="Sectors", description="Cylinder: cubic wedge cells around the axis",
+                         default=4, min=1, max=64, soft_min=3, soft_max=16)
+    resolution_u: IntProperty(name="Resolution U", description="Control points across the join or radially "
+                              "(degree + 1)", default=2, min=1, max=64, soft_min=2, soft_max=core.MAX_DEGREE + 1)
+    resolution_v: IntProperty(name="Resolution V", description="Joined boxes: control points on the second "
+                              "axis (the cylinder's angle is always cubic)", default=4, min=1, max=64, soft_min=2,
+                              soft_max=core.MAX_DEGREE + 1)
+    resolution_w: IntProperty(name="Resolution W", description="Control points along the axis (degree + 1)",
+                              default=4, min=1, max=64, soft_min=2, soft_max=core.MAX_DEGREE + 1)
+
+    def _lattice(self, points: np.ndarray) -> core.CellLattice:
+        """The rest lattice fitted around `points` (local coordinates of the first object)."""
+        rot = _frame(self.axis, 2 if self.shape == "CYLINDER" else 0)
+        frame = points @ rot  # lattice-frame coordinates; local = rot @ frame
+        box = core.fit_box(frame, self.padding)
+        lo, size = box.origin, np.diag(box.axes)
+        if self.shape == "CYLINDER":
+            centre = np.array([lo[0] + size[0] / 2, lo[1] + size[1] / 2, lo[2]])
+            radius = np.linalg.norm(frame[:, :2] - centre[:2], axis=1).max()
+            radius = radius * (1.0 + self.padding) + 1e-3 * max(radius, size.max())
+            lattice = core.cylinder_lattice(centre, radius, size[2], sectors=self.sectors,
+                                            radial_degree=self.resolution_u - 1,
+                                            height_degree=self.resolution_w - 1)
+        else:
+            half = core.Box(box.origin, box.axes * np.array([[0.5], [1.0], [1.0]]))
+            lattice = core.joined_lattice(half, float(half.axes[0, 0]),
+                                          (self.resolution_u - 1, self.resolution_v - 1, self.resolution_w - 1))
+        return core.CellLattice(lattice.kind, lattice.points @ rot.T, lattice.cells, lattice.degrees,
+                                lattice.sectors)
+
+    def execute(self, context: bpy.types.Context) -> set[str]:
+        try:
+            targets = _targets(context, self.object)
+            if self.cage:
+                cage = bpy.data.objects.get(self.cage)
+                if cage is None:
+                    raise ValueError(f"no cage named {self.cage!r}")
+                lattice = nodes_ffd.cage_lattice(cage)
+                space = cage
+            else:
+                lattice = self._lattice(_points(targets, targets[0]))
+                space = targets[0]
+            coords = [core.effd_coordinates(nodes_ffd.mesh_positions(o, space), lattice) for o in targets]
+        except ValueError as exc:
+            return self._fail(str(exc))
+        if not self.cage:
+            cage = nodes_ffd.new_effd_cage(f"{targets[0].name} EFFD Cage {lattice.kind.title()}", lattice,
+                                           targets[0].matrix_world.copy(), _collection(targets[0], context))
+        for obj, co in zip(targets, coords):
+            nodes_ffd.store_effd_coordinates(obj, co)
+            nodes_ffd.add_effd_modifier(obj, cage, lattice, self.factor)
+        failed = sum(len(co.failed) for co in coords)
+        if failed:
+            self.report({"WARNING"}, f"{failed} vertices could not be located in the lattice (Newton did not "
+                        "converge); they stay in place")
+        else:
+            self.report({"INFO"}, f"EFFD cage {cage.name!r} drives {len(targets)} object(s)")
+        return {"FINISHED"}
+
+
+def _menu(self, context: bpy.types.Context) -> None:
+    """Add Modifier > Deform entries."""
+    layout = self.layout
+    layout.separator()
+    layout.operator(KEYANIM_OT_add_ffd.bl_idname, text="KeyAnim FFD", icon="MOD_LATTICE")
+    layout.operator_menu_enum(KEYANIM_OT_add_effd.bl_idname, "shape", text="KeyAnim Extended FFD",
+                              icon="MOD_LATTICE")
+
+
+CLASSES = (KEYANIM_OT_add_ffd, KEYANIM_OT_add_effd)
+MENUS = ("OBJECT_MT_modifier_add_deform", "VIEW3D_MT_object")
+
+
+def register() -> None:
+    for cls in CLASSES:
+        bpy.utils.register_class(cls)
+    for menu in MENUS:
+        if hasattr(bpy.types, menu):
+            getattr(bpy.types, menu).append(_menu)
+
+
+def unregister() -> None:
+    for menu in MENUS:
+        if hasattr(bpy.types, menu):
+            getattr(bpy.types, menu).remove(_menu)
+    for cls in reversed(CLASSES):
+        bpy.utils.unregister_class(cls)

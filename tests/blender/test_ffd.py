@@ -1,0 +1,291 @@
+"""KeyAnim FFD / EFFD modifiers inside Blender: evaluated meshes against the numpy core, and a
+2x2x2 lattice against Blender's own Lattice modifier (linear interpolation)."""
+
+from __future__ import annotations
+
+import sys
+
+import bpy
+import numpy as np
+import pytest
+from mathutils import Matrix
+
+from conftest import MODULE
+
+REL_TOL = 1e-5  # of the object size; float32 evaluation reaches ~1e-7
+
+
+@pytest.fixture
+def ffd(keyanim):
+    """The installed extension's core.ffd and blender.nodes_ffd modules."""
+    return sys.modules[MODULE + ".keyanim_addon.core.ffd"], sys.modules[MODULE + ".keyanim_addon.blender.nodes_ffd"]
+
+
+def _sphere(name: str = "Blob", location=(0.0, 0.0, 0.0)) -> bpy.types.Object:
+    bpy.ops.mesh.primitive_uv_sphere_add(segments=24, ring_count=12, radius=1.0, location=location)
+    obj = bpy.context.active_object
+    obj.name = name
+    obj.scale = (1.5, 1.0, 0.7)
+    obj.rotation_euler = (0.3, -0.2, 0.9)
+    return obj
+
+
+def _evaluated(obj: bpy.types.Object) -> np.ndarray:
+    """Evaluated vertex positions in the object's space."""
+    dg = bpy.context.evaluated_depsgraph_get()
+    dg.update()
+    ev = obj.evaluated_get(dg)
+    mesh = ev.to_mesh()
+    co = np.empty(len(mesh.vertices) * 3, dtype=np.float32)
+    mesh.vertices.foreach_get("co", co)
+    ev.to_mesh_clear()
+    return co.reshape(-1, 3).astype(np.float64)
+
+
+def _source(obj: bpy.types.Object) -> np.ndarray:
+    co = np.empty(len(obj.data.vertices) * 3, dtype=np.float32)
+    obj.data.vertices.foreach_get("co", co)
+    return co.reshape(-1, 3).astype(np.float64)
+
+
+def _move_cage(cage: bpy.types.Object, rng: np.random.Generator, scale: float) -> np.ndarray:
+    """Jiggle every cage vertex (as Edit Mode would) and return the new positions (cage space)."""
+    co = _source(cage)
+    co += rng.normal(scale=scale, size=co.shape)
+    cage.data.vertices.foreach_set("co", co.astype(np.float32).ravel())
+    cage.data.update()
+    return _source(cage)
+
+
+def _cage_in_object_space(cage: bpy.types.Object, obj: bpy.types.Object) -> np.ndarray:
+    rel = np.array(obj.matrix_world.inverted() @ cage.matrix_world)
+    return _source(cage) @ rel[:3, :3].T + rel[:3, 3]
+
+
+def _size(points: np.ndarray) -> float:
+    return float(np.linalg.norm(np.ptp(points, axis=0)))
+
+
+def _modifier_input(mod, name: str):
+    ident = next(i.identifier for i in mod.node_group.interface.items_tree
+                 if i.item_type == "SOCKET" and i.in_out == "INPUT" and i.name == name)
+    return ident
+
+
+@pytest.mark.parametrize("resolution", [(4, 4, 4), (2, 3, 5)])
+def test_ffd_modifier_matches_core(clean_scene, ffd, resolution):
+    core, nodes = ffd
+    obj = _sphere()
+    result = bpy.ops.keyanim.add_ffd(object=obj.name, resolution_u=resolution[0], resolution_v=resolution[1],
+                                     resolution_w=resolution[2], padding=0.1)
+    assert result == {"FINISHED"}
+    mod = obj.modifiers[nodes.FFD_MODIFIER]
+    cage = mod[_modifier_input(mod, "Cage")]
+    assert len(cage.data.vertices) == np.prod(resolution)
+    src = _source(obj)
+    assert np.abs(_evaluated(obj) - src).max() < 1e-6 * _size(src)  # undeformed cage: identity
+    _move_cage(cage, np.random.default_rng(3), 0.15)
+    degrees = tuple(r - 1 for r in resolution)
+    ref = core.ffd(src, nodes.read_ffd_box(mod), _cage_in_object_space(cage, obj), degrees)
+    err = np.abs(_evaluated(obj) - ref).max() / _size(src)
+    assert np.abs(ref - src).max() > 0.05  # the cage really deforms the object
+    assert err < REL_TOL, f"GN vs core: {err:.2e} of the object size"
+
+
+def test_rotated_box_outside_points_extend_factor_and_w_curve(clean_scene, ffd):
+    core, nodes = ffd
+    obj = _sphere()
+    assert bpy.ops.keyanim.add_ffd(object=obj.name, resolution_u=3, resolution_v=3, resolution_w=4) == {"FINISHED"}
+    mod = obj.modifiers[nodes.FFD_MODIFIER]
+    cage = mod[_modifier_input(mod, "Cage")]
+    _move_cage(cage, np.random.default_rng(5), 0.2)
+    # a smaller, rotated box in object space: part of the sphere lies outside it
+    rot = np.array(Matrix.Rotation(0.4, 3, (1.0, 2.0, 0.5)))
+    box = core.Box(rot @ np.array([-1.1, -1.1, -1.1]), (rot @ np.diag([1.6, 2.2, 2.2])).T)
+    mod[_modifier_input(mod, "Origin")] = box.origin.tolist()
+    for i, a in enumerate("STU"):
+        mod[_modifier_input(mod, f"Axis {a}")] = box.axes[i].tolist()
+    src = _source(obj)
+    control = _cage_in_object_space(cage, obj)
+    outside = ~core.inside_mask(core.local_coordinates(src, box), 1e-4)
+    assert 0.2 < outside.mean() < 0.9
+    obj.update_tag()
+    got = _evaluated(obj)
+    ref = core.ffd(src, box, control, (2, 2, 3))
+    assert np.array_equal(got[outside], src[outside].astype(np.float32))
+    assert np.abs(got - ref).max() / _size(src) < REL_TOL
+    mod[_modifier_input(mod, "Extend")] = True
+    mod[_modifier_input(mod, "Factor")] = 0.6
+    mod[_modifier_input(mod, "Use W Curve")] = True
+    curve_node = next(n for n in mod.node_group.nodes if n.bl_idname == "ShaderNodeFloatCurve")
+    curve = curve_node.mapping.curves[0]
+    curve.points[0].location = (0.0, 0.2)
+    curve.points[1].location = (1.0, 0.9)
+    curve.points.new(0.4, 1.0)
+    curve_node.mapping.update()
+    mod.node_group.update_tag()  # what editing the curve in the node editor does
+    obj.update_tag()
+    got = _evaluated(obj)
+    mapping = curve_node.mapping
+
+    def blender_curve(w: np.ndarray) -> np.ndarray:
+        """Blender's own curve evaluation; the node clips to the mapping's clip range, evaluate() does not."""
+        y = np.array([mapping.evaluate(curve, float(x)) for x in w])
+        return np.clip(y, mapping.clip_min_y, mapping.clip_max_y) if mapping.use_clip else y
+
+    ref = core.ffd(src, box, control, (2, 2, 3), extend=True, factor=0.6, w_curve=blender_curve)
+    err = np.abs(got - ref).max() / _size(src)
+    assert np.abs(got[outside] - src[outside]).max() > 0.01
+    assert err < REL_TOL, f"extend + factor + curve: {err:.2e}"
+
+
+def test_keyed_factor_animates_the_deformation(clean_scene, ffd):
+    core, nodes = ffd
+    obj = _sphere()
+    bpy.ops.keyanim.add_ffd(object=obj.name)
+    mod = obj.modifiers[nodes.FFD_MODIFIER]
+    cage = mod[_modifier_input(mod, "Cage")]
+    _move_cage(cage, np.random.default_rng(9), 0.2)
+    ident = _modifier_input(mod, "Factor")
+    for frame, value in ((1, 0.0), (11, 1.0)):
+        mod[ident] = value
+        obj.keyframe_insert(f'modifiers["{nodes.FFD_MODIFIER}"]["{ident}"]', frame=frame)
+    src = _source(obj)
+    full = core.ffd(src, nodes.read_ffd_box(mod), _cage_in_object_space(cage, obj), (3, 3, 3)) - src
+    scene = bpy.context.scene
+    for frame in (1, 4, 11):
+        scene.frame_set(frame)
+        value = mod[ident]  # the keyed value at this frame
+        assert (frame == 4) == (0.05 < value < 0.95)
+        got = _evaluated(obj) - src
+        assert np.abs(got - value * full).max() / _size(src) < REL_TOL
+
+
+def test_linear_2x2x2_matches_blenders_lattice_modifier(clean_scene, ffd):
+    core, nodes = ffd
+    obj = _sphere()
+    bpy.ops.keyanim.add_ffd(object=obj.name, resolution_u=2, resolution_v=2, resolution_w=2, padding=0.1)
+    mod = obj.modifiers[nodes.FFD_MODIFIER]
+    cage = mod[_modifier_input(mod, "Cage")]
+    box, _ = nodes.cage_box(cage)  # cage space = object space here (same matrix)
+    moved = _move_cage(cage, np.random.default_rng(11), 0.25)
+    # Blender's lattice: points at -0.5..0.5 in lattice space, the lattice object maps them onto the box
+    lat = bpy.data.lattices.new("Ref")
+    lat.points_u = lat.points_v = lat.points_w = 2
+    lat.interpolation_type_u = lat.interpolation_type_v = lat.interpolation_type_w = "KEY_LINEAR"
+    lat_obj = bpy.data.objects.new("Ref", lat)
+    bpy.context.scene.collection.objects.link(lat_obj)
+    box_matrix = Matrix(np.vstack([np.column_stack([box.axes.T, box.origin + box.axes.sum(0) / 2]),
+                                   [0, 0, 0, 1]]).tolist())
+    lat_obj.matrix_world = obj.matrix_world @ box_matrix
+    inv = np.linalg.inv(np.array(box_matrix))
+    for p, (i, j, k) in zip(lat.points, core.lattice_indices((1, 1, 1))):
+        p.co_deform = (inv[:3, :3] @ moved[i + 2 * j + 4 * k] + inv[:3, 3]).tolist()
+    twin = obj.copy()
+    twin.data = obj.data.copy()
+    bpy.context.scene.collection.objects.link(twin)
+    twin.modifiers.remove(twin.modifiers[nodes.FFD_MODIFIER])
+    native = twin.modifiers.new("Lattice", "LATTICE")
+    native.object = lat_obj
+    src = _source(obj)
+    ours, theirs = _evaluated(obj), _evaluated(twin)
+    err = np.abs(ours - theirs).max() / _size(src)
+    assert np.abs(theirs - src).max() > 0.05
+    assert err < REL_TOL, f"KeyAnim FFD 2x2x2 vs Lattice modifier (linear): {err:.2e}"
+
+
+def test_one_cage_for_several_objects(clean_scene, ffd):
+    core, nodes = ffd
+    a = _sphere("A", (0.0, 0.0, 0.0))
+    b = _sphere("B", (2.5, 0.5, 0.3))
+    b.rotation_euler = (0.0, 0.5, 0.0)
+    assert bpy.ops.keyanim.add_ffd(object="A,B", resolution_u=3, resolution_v=2, resolution_w=3) == {"FINISHED"}
+    cage = a.modifiers[nodes.FFD_MODIFIER][_modifier_input(a.modifiers[nodes.FFD_MODIFIER], "Cage")]
+    assert b.modifiers[nodes.FFD_MODIFIER][_modifier_input(b.modifiers[nodes.FFD_MODIFIER], "Cage")] == cage
+    _move_cage(cage, np.random.default_rng(2), 0.2)
+    for obj in (a, b):
+        src = _source(obj)
+        ref = core.ffd(src, nodes.read_ffd_box(obj.modifiers[nodes.FFD_MODIFIER]),
+                       _cage_in_object_space(cage, obj), (2, 1, 2))
+        assert np.abs(ref - src).max() > 0.02
+        assert np.abs(_evaluated(obj) - ref).max() / _size(src) < REL_TOL
+
+
+def test_bad_input_is_reported_and_changes_nothing(clean_scene, ffd):
+    core, nodes = ffd
+    obj = _sphere()
+    with pytest.raises(RuntimeError, match="outside 1..8"):
+        bpy.ops.keyanim.add_ffd(object=obj.name, resolution_u=12)
+    with pytest.raises(RuntimeError, match="outside 1..8"):
+        bpy.ops.keyanim.add_ffd(object=obj.name, resolution_v=1)
+    with pytest.raises(RuntimeError, match="no object named"):
+        bpy.ops.keyanim.add_ffd(object="Nope")
+    bpy.ops.object.empty_add()
+    with pytest.raises(RuntimeError, match="deforms meshes"):
+        bpy.ops.keyanim.add_ffd(object=bpy.context.active_object.name)
+    assert len(obj.modifiers) == 0 and len([o for o in bpy.data.objects if "Cage" in o.name]) == 0
+    # a cage that lost a vertex or its index attributes
+    bpy.ops.keyanim.add_ffd(object=obj.name, resolution_u=3, resolution_v=3, resolution_w=3)
+    cage = obj.modifiers[nodes.FFD_MODIFIER][_modifier_input(obj.modifiers[nodes.FFD_MODIFIER], "Cage")]
+    other = _sphere("Other", (3.0, 0.0, 0.0))
+    cage.data.attributes.remove(cage.data.attributes["lattice_j"])
+    with pytest.raises(RuntimeError, match="lacks the integer point attribute 'lattice_j'"):
+        bpy.ops.keyanim.add_ffd(object=other.name, cage=cage.name)
+    import bmesh
+    bm = bmesh.new()
+    bm.from_mesh(cage.data)
+    bm.verts.ensure_lookup_table()
+    bm.verts.remove(bm.verts[5])
+    bm.to_mesh(cage.data)
+    with pytest.raises(RuntimeError, match="has 26 vertices, a 3x3x3 lattice needs 27"):
+        bpy.ops.keyanim.add_ffd(object=other.name, cage=cage.name)
+    assert len(other.modifiers) == 0
+    # the modifier itself switches off instead of deforming with a broken cage
+    src = _source(obj)
+    assert np.abs(_evaluated(obj) - src).max() == 0.0
+
+
+def test_degenerate_box_is_rejected(clean_scene, ffd):
+    core, nodes = ffd
+    bpy.ops.mesh.primitive_plane_add()
+    plane = bpy.context.active_object
+    assert bpy.ops.keyanim.add_ffd(object=plane.name) == {"FINISHED"}  # flat objects get a thickness
+    with pytest.raises(ValueError, match="zero size"):
+        core.Box([0, 0, 0], [[1, 0, 0], [0, 0, 0], [0, 0, 1]])
+
+
+@pytest.mark.parametrize("shape", ["CYLINDER", "JOINED"])
+def test_effd_modifier_matches_core(clean_scene, ffd, shape):
+    core, nodes = ffd
+    obj = _sphere()
+    result = bpy.ops.keyanim.add_effd(object=obj.name, shape=shape, resolution_u=2, resolution_v=3,
+                                      resolution_w=4, sectors=5, padding=0.05)
+    assert result == {"FINISHED"}
+    mod = obj.modifiers[nodes.EFFD_MODIFIER]
+    cage = mod[_modifier_input(mod, "Cage")]
+    lattice = nodes.cage_lattice(cage)
+    src = _source(obj)
+    coords = core.effd_coordinates(src, lattice)
+    assert coords.converged.all() and (coords.cell >= 0).all()
+    assert np.abs(_evaluated(obj) - src).max() < 1e-6 * _size(src)
+    _move_cage(cage, np.random.default_rng(4), 0.15)
+    ref = core.effd(src, lattice, _source(cage), coords=coords)
+    assert np.abs(ref - src).max() > 0.05
+    err = np.abs(_evaluated(obj) - ref).max() / _size(src)
+    assert err < REL_TOL, f"EFFD {shape} GN vs core: {err:.2e}"
+
+
+def test_effd_folded_cage_is_rejected(clean_scene, ffd):
+    core, nodes = ffd
+    obj = _sphere()
+    bpy.ops.keyanim.add_effd(object=obj.name, shape="CYLINDER")
+    cage = obj.modifiers[nodes.EFFD_MODIFIER][_modifier_input(obj.modifiers[nodes.EFFD_MODIFIER], "Cage")]
+    lattice = nodes.cage_lattice(cage)
+    rest = lattice.points.copy()
+    ring = lattice.cells[0, 1, 1:3].ravel()
+    rest[ring, :2] *= -1.0
+    cage.data.attributes[nodes.REST_ATTRIBUTE].data.foreach_set("vector", rest.astype(np.float32).ravel())
+    other = _sphere("Other", (3.0, 0.0, 0.0))
+    with pytest.raises(RuntimeError, match="not invertible"):
+        bpy.ops.keyanim.add_effd(object=other.name, cage=cage.name)
+    assert len(other.modifiers) == 0
