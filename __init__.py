@@ -10,6 +10,7 @@ from .operators import rotation as op_rotation
 from .keyanim_addon import ui_kinegraph
 from .keyanim_addon.blender import kinegraph_stack
 from .operators import kinegraph as op_kinegraph
+from .operators import ffd as op_ffd
 from .operators import deform as op_deform
 
 VERSION = (0, 1, 0)
@@ -23,6 +24,7 @@ _MODULES = (
     kinegraph_stack,
     op_kinegraph,
     ui_kinegraph,
+    op_ffd,
     op_deform,
 )
 
