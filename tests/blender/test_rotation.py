@@ -100,7 +100,8 @@ def test_slerp_turns_170_degrees_the_short_way_against_a_long_way_native_nlerp(c
     got = _world_quats(rot, obj, ts)
     exact = rot.slerp(Q0, -q1, (ts - 1) / 10)
     err = np.degrees(rot.quat_angle(got, exact))
-    assert err.max() <= BOUND                                                     # measured 2.6e-4°
+    print(f"measured slerp 170° error {err.max():.2e}°")
+    assert err.max() <= BOUND
     speed = np.degrees(rot.angular_speed(ts, got))
     assert np.max(np.abs(speed[2:-2] - 17.0)) < 0.05                              # 170°/10 frames, constant
 
@@ -122,7 +123,8 @@ def test_every_mode_into_every_target_mode_within_bound(clean_scene, rot, mode, 
     ts = _times(frames[0], frames[-1])
     exact = rot.interpolate(mode, frames, keys_src, ts, alpha=alpha, order=order)
     err = np.degrees(rot.quat_angle(_world_quats(rot, obj, ts), exact))
-    assert err.max() <= BOUND, f"{mode}->{target}: {err.max():.4f}°"              # measured 0.001-0.048°
+    print(f"measured {mode}->{target} error {err.max():.2e}°")
+    assert err.max() <= BOUND, f"{mode}->{target}: {err.max():.4f}°"
 
 
 @pytest.mark.parametrize("target", ["QUATERNION", "XYZ", "AXIS_ANGLE"])
@@ -134,6 +136,7 @@ def test_few_keys_for_moderate_motion(clean_scene, rot, mode, target):
     _key(obj, frames, rot.to_mode(rot.euler_to_quat(e, "XYZ"), target), target)
     assert bpy.ops.keyanim.rotation_interpolation(object="R", mode=mode) == {"FINISHED"}
     n_keys = len(_fcurve_keys(obj, _owner_prop(target), 1)[0])
+    print(f"measured {mode}->{target}: {n_keys} keys")
     assert n_keys <= 25                                                            # vs 101 for a per-frame bake
 
 
@@ -157,7 +160,8 @@ def test_axis_fixed_on_pose_bone(clean_scene, rot):
     exact = rot.axis_angle_to_quat(np.concatenate([th[:, None], np.broadcast_to(AXIS, (len(ts), 3))], axis=1))
     exact = rot.quat_mul(_rest(rot, obj, "Arm"), exact)
     err = np.degrees(rot.quat_angle(_world_quats(rot, obj, ts, bone="Arm"), exact))
-    assert err.max() <= BOUND                                                     # measured ~1e-5° (exact lines)
+    print(f"measured axis-fixed bone error {err.max():.2e}°")
+    assert err.max() <= BOUND
 
 
 def test_squad_on_pose_bone_quaternion(clean_scene, rot):
@@ -176,7 +180,8 @@ def test_squad_on_pose_bone_quaternion(clean_scene, rot):
     exact = rot.quat_mul(_rest(rot, obj, "Spine"), rot.interpolate("SQUAD", frames, q, ts))
     got = _world_quats(rot, obj, ts, bone="Spine")
     err = np.degrees(rot.quat_angle(got, exact))
-    assert err.max() <= BOUND                                                     # measured 0.02°
+    print(f"measured squad bone error {err.max():.2e}°")
+    assert err.max() <= BOUND
     speed = np.degrees(rot.angular_speed(ts, got))
     at_keys = np.searchsorted(ts, frames[1:-1])
     assert np.max(np.abs(speed[at_keys + 2] - speed[at_keys - 2])) < 0.5           # no speed jump at keys
@@ -195,7 +200,8 @@ def test_convert_rotation_mode_keeps_the_motion(clean_scene, rot, source, new):
     if _owner_prop(new) != _owner_prop(source):
         assert all(k is None for k in _fcurve_keys(obj, _owner_prop(source), 3))
     err = np.degrees(rot.quat_angle(_world_quats(rot, obj, ts), before))
-    assert err.max() <= BOUND                                                     # measured 0.01-0.045°
+    print(f"measured convert {source}->{new} error {err.max():.2e}°")
+    assert err.max() <= BOUND
     if new in rot.EULER_ORDERS:
         ch = np.stack([k[:, 1] for k in _fcurve_keys(obj, "rotation_euler", 3)], axis=1)
         assert np.max(np.abs(np.diff(ch, axis=0))) < math.pi                       # Euler-filtered keys
@@ -277,7 +283,8 @@ def test_speed_plot_shows_constant_slerp_speed(clean_scene, rot, keyanim):
     t, curves = ui_rot.speed_curves(ops_rot.resolve_target(bpy.context, "R", ""))
     inside = (t > frames[1] + 0.5) & (t < frames[2] - 0.5)
     chord = math.degrees(rot.quat_angle(rot.hemisphere_fix(q)[1], rot.hemisphere_fix(q)[2])) / (frames[2] - frames[1])
-    assert np.max(np.abs(curves["CURRENT"][inside] - chord)) < 0.02 * chord          # measured 0.3%
+    print(f"measured slerp speed deviation {np.max(np.abs(curves['CURRENT'][inside] - chord)) / chord:.2%}")
+    assert np.max(np.abs(curves["CURRENT"][inside] - chord)) < 0.02 * chord
     assert np.max(np.abs(curves["SLERP"][inside] - chord)) < 1e-6 * chord
     assert np.ptp(curves["NLERP"][inside]) > 0.05 * chord                           # nlerp speeds up mid-way
     assert bpy.ops.keyanim.rotation_speed_plot(object="R") == {"FINISHED"}
