@@ -138,19 +138,22 @@ def selected_targets(context: bpy.types.Context) -> list[Target]:
     return targets
 
 
-def plan(targets: list[Target], recipe: dict[str, Any]) -> None:
-    """Raise ValueError with the reason if the recipe cannot be applied to every target; writes nothing."""
+def plan(targets: list[Target], recipe: dict[str, Any]) -> list[tuple[list[dict[str, Any]], keys.KeyData]]:
+    """Per target: its new recipes (one per range) and the keys they give; ValueError if any fails. Writes nothing."""
+    planned = []
     for target in targets:
         check_fcurve(target.fcurve, compat.slot_users(target.action, target.slot))
         original = _original(target.action, target.slot, target.fcurve)
         stack = kstack.find_stack(target.action, target.slot, target.fcurve.data_path, target.fcurve.array_index)
         recipes = [kstack.recipe_of(layer) for layer in stack.layers] if stack else []
+        new = []
         for lo, hi in target.ranges:
             if not kstack.segments_in(original.frames, lo, hi).any():
                 raise ValueError(f"F-curve {target.fcurve.data_path}[{target.fcurve.array_index}] has no key "
                                  f"segment inside frames {lo:g}..{hi:g}")
-            recipes.append({**recipe, "frame_start": lo, "frame_end": hi})
-        kstack.compose(original, recipes)
+            new.append({**recipe, "frame_start": lo, "frame_end": hi})
+        planned.append((new, kstack.compose(original, recipes + new)))
+    return planned
 
 
 class _Target:
@@ -234,13 +237,12 @@ class KEYANIM_OT_apply_kinegraph(_Target, Operator):
         try:
             targets = self.targets(context)
             recipe = self.recipe(context)
-            plan(targets, recipe)
+            planned = plan(targets, recipe)
         except ValueError as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
-        for target in targets:
-            for lo, hi in target.ranges:
-                kstack.apply(target.action, target.slot, target.fcurve, {**recipe, "frame_start": lo, "frame_end": hi})
+        for target, (recipes, composed) in zip(targets, planned):
+            kstack.apply(target.action, target.slot, target.fcurve, recipes, composed)
         text = f"kinegraph {self.kind.lower()} on {len(targets)} F-curve(s)"
         if hasattr(context.scene, "keyanim"):
             context.scene.keyanim.last_report = text

@@ -248,22 +248,30 @@ def _fill(layer: KeyAnimKinegraph, recipe: dict[str, Any]) -> None:
         point["t"], point["a"] = float(t), float(a)
 
 
-def apply(action: bpy.types.Action, slot: str, fcurve: bpy.types.FCurve, recipe: dict[str, Any]) -> KeyAnimKinegraphStack:
-    """Add `recipe` to the F-curve's stack (replacing recipes it covers) and regenerate its keys."""
+def apply(action: bpy.types.Action, slot: str, fcurve: bpy.types.FCurve, recipes: list[dict[str, Any]],
+          composed: Optional[keys.KeyData] = None) -> KeyAnimKinegraphStack:
+    """Add `recipes` (one per frame range) to the F-curve's stack, dropping recipes they cover, and write its keys.
+
+    `composed` is what compose() gives for the new stack, if the caller has it already (saves a second pass).
+    """
     key = stack_key(slot, fcurve.data_path, fcurve.array_index)
     keys.backup_keys(fcurve, action, key)
     stack = action.keyanim_kinegraphs.get(key)
     if stack is None:
         stack = action.keyanim_kinegraphs.add()
         stack.name, stack.slot, stack.data_path, stack.array_index = key, slot, fcurve.data_path, fcurve.array_index
-    lo, hi = recipe["frame_start"], recipe["frame_end"]
-    for i in reversed(range(len(stack.layers))):
-        layer = stack.layers[i]
-        if layer.frame_start >= lo - 1e-4 and layer.frame_end <= hi + 1e-4:
-            stack.layers.remove(i)
-    _fill(stack.layers.add(), recipe)
+    for recipe in recipes:
+        lo, hi = recipe["frame_start"], recipe["frame_end"]
+        for i in reversed(range(len(stack.layers))):
+            layer = stack.layers[i]
+            if layer.frame_start >= lo - 1e-4 and layer.frame_end <= hi + 1e-4:
+                stack.layers.remove(i)
+        _fill(stack.layers.add(), recipe)
     stack.active = len(stack.layers) - 1
-    if not regenerate(action, stack):
+    if composed is not None:
+        stack.error = ""
+        keys.write_keys(fcurve, composed)
+    elif not regenerate(action, stack):
         raise ValueError(stack.error)
     return stack
 

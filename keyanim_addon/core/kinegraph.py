@@ -153,32 +153,37 @@ def _durations(kind: str, ease_in_frames: float, ease_out_frames: float, length:
     return n_in, n_out, length
 
 
-def _check_durations(n_in: float, n_out: float, length: float) -> None:
-    """ValueError unless 0 <= n_in, n_out and n_in + n_out <= length > 0."""
-    if not length > 0:
-        raise ValueError(f"segment length must be positive, got {length}")
+def _check_durations(n_in: float, n_out: float, length) -> None:
+    """ValueError unless 0 <= n_in, n_out and n_in + n_out <= length > 0 (length may be an array)."""
+    length = np.asarray(length, dtype=np.float64)
+    if not np.all(np.isfinite(length)) or not np.all(length > 0):
+        raise ValueError(f"segment length must be positive and finite, got {length.min():g}")
     if n_in < 0 or n_out < 0:
-        raise ValueError(f"ease durations must not be negative (in {n_in}, out {n_out} frames)")
-    if n_in + n_out > length * (1 + 1e-12):
+        raise ValueError(f"ease durations must not be negative (in {n_in:g}, out {n_out:g} frames)")
+    if n_in + n_out > length.min() * (1 + 1e-12):
         raise ValueError(f"ease durations ({n_in:g} + {n_out:g} frames) are longer than the "
-                         f"segment ({length:g} frames)")
+                         f"segment ({length.min():g} frames)")
 
 
-def ease_duration_profile(frames: np.ndarray, n_in: float, n_out: float, length: float, *,
+def ease_duration_profile(frames: np.ndarray, n_in: float, n_out: float, length, *,
                           derivative: bool = False) -> np.ndarray:
-    """α (or dα/dframe) of accelerate-cruise-decelerate over `length` frames with continuous velocity."""
-    n_in, n_out, length = (_finite(k, x) for k, x in (("n_in", n_in), ("n_out", n_out), ("length", length)))
+    """α (or dα/dframe) of accelerate-cruise-decelerate over `length` frames with continuous velocity.
+
+    `length` may be an array broadcasting against `frames` (one segment length per row).
+    """
+    n_in, n_out = _finite("n_in", n_in), _finite("n_out", n_out)
+    length = np.asarray(length, dtype=np.float64)
     _check_durations(n_in, n_out, length)
     f = np.clip(np.asarray(frames, dtype=np.float64), 0.0, length)
     v = 1.0 / (length - 0.5 * (n_in + n_out))
     f_out = length - n_out
     if derivative:
-        up = v * f / n_in if n_in > 0 else np.full_like(f, v)
-        down = v * (length - f) / n_out if n_out > 0 else np.full_like(f, v)
-        return np.where(f < n_in, up, np.where(f > f_out, down, v))
+        up = v * f / n_in if n_in > 0 else v + 0 * f
+        down = v * (length - f) / n_out if n_out > 0 else v + 0 * f
+        return np.where(f < n_in, up, np.where(f > f_out, down, v + 0 * f))
     a_in = 0.5 * v * n_in
-    up = 0.5 * v * f * f / n_in if n_in > 0 else np.zeros_like(f)
-    down = 1.0 - 0.5 * v * (length - f) ** 2 / n_out if n_out > 0 else np.ones_like(f)
+    up = 0.5 * v * f * f / n_in if n_in > 0 else 0 * f
+    down = 1.0 - 0.5 * v * (length - f) ** 2 / n_out if n_out > 0 else 1 + 0 * f
     cruise = a_in + v * (f - n_in)
     return np.where(f < n_in, up, np.where(f > f_out, down, cruise))
 
@@ -333,6 +338,27 @@ class KeyPlan:
     changed_out: np.ndarray
 
 
+def _segment_forms(kind: str, L: np.ndarray, **kw) -> tuple[np.ndarray, ...]:
+    """Per-segment knots T, α, dα/dT in and out (S, K), a keep mask (S, K) and the K-1 piece modes."""
+    S = len(L)
+    if kind in EASES and kw["shape"] == "DURATION":
+        n_in = _finite("ease_in_frames", kw["ease_in_frames"]) if kind in ("EASE_IN", "EASE_IN_OUT") else 0.0
+        n_out = _finite("ease_out_frames", kw["ease_out_frames"]) if kind in ("EASE_OUT", "EASE_IN_OUT") else 0.0
+        _check_durations(n_in, n_out, L)
+        Lc = L[:, None]
+        tk = np.concatenate([np.zeros((S, 1)), n_in / Lc, 1.0 - n_out / Lc, np.ones((S, 1))], axis=1)
+        al = ease_duration_profile(tk * Lc, n_in, n_out, Lc)
+        sl = Lc * ease_duration_profile(tk * Lc, n_in, n_out, Lc, derivative=True)
+        keep = np.concatenate([np.ones((S, 1), dtype=bool), np.diff(tk, axis=1) > 1e-9], axis=1)
+        keep[:, -1] = True
+        keep[:, -2] &= tk[:, -1] - tk[:, -2] > 1e-9  # an empty last phase: drop its start, keep T = 1
+        return tk, al, sl, sl, keep, ("BEZIER",) * 3, ("AUTO",) * 3
+    form = native_form(kind, **kw)
+    rep = lambda a: np.broadcast_to(a, (S, len(form.T)))  # noqa: E731
+    keep = np.ones((S, len(form.T)), dtype=bool)
+    return rep(form.T), rep(form.alpha), rep(form.slope_in), rep(form.slope_out), keep, form.interpolation, form.easing
+
+
 def plan_keys(frames: Sequence[float], values: Sequence[float], segments: Sequence[bool], kind: str, *,
               shape: str = "QUADRATIC", slopes: str = "EXPLICIT", m: float = 0.0, n: float = 0.0,
               tension: float = 0.0, jump_at: float = 0.5, samples=None, ease_in_frames: float = 0.0,
@@ -362,42 +388,44 @@ def plan_keys(frames: Sequence[float], values: Sequence[float], segments: Sequen
     if not seg.any():
         raise ValueError("no key segment selected (select at least 2 neighbouring keys)")
     tension = _finite("tension", tension)
-    L = np.diff(f)
-    dv = np.diff(v)
+    N = len(f)
     idx = np.flatnonzero(seg)
-    auto = kind == "SPLINE" and slopes == "AUTO"
-    # One native form per segment (DURATION depends on the segment length; the others do not).
-    if kind in EASES and shape == "DURATION":
-        forms = [native_form(kind, shape=shape, ease_in_frames=ease_in_frames, ease_out_frames=ease_out_frames,
-                             length=L[i], tol=tol) for i in idx]
+    L, dv = np.diff(f)[idx], np.diff(v)[idx]
+    scale = (dv / L)[:, None]
+    tk, al, sl_in, sl_out, keep, interp, ease = _segment_forms(
+        kind, L, shape=shape, m=m, n=n, jump_at=jump_at, samples=samples, ease_in_frames=ease_in_frames,
+        ease_out_frames=ease_out_frames, tol=tol)
+    K = tk.shape[1]
+    s_out_k = np.zeros(N)
+    s_in_k = np.zeros(N)
+    if kind == "SPLINE" and slopes == "AUTO":
+        s_auto = auto_slopes(f, v, tension)
+        s_out_k[idx], s_in_k[idx + 1] = s_auto[idx], s_auto[idx + 1]
     else:
-        form = native_form(kind, shape=shape, m=m, n=n, jump_at=jump_at, samples=samples, tol=tol)
-        forms = [form] * len(idx)
-    s_auto = auto_slopes(f, v, tension) if auto else None
-    out_f, out_v, s_in, s_out, interp, ease, src, ch_in, ch_out = ([] for _ in range(9))
-    n_seg = 0
-    for k in range(len(f)):
-        seg_out = k < len(f) - 1 and seg[k]
-        out_f.append([f[k]]), out_v.append([v[k]]), src.append([k])
-        ch_in.append([k > 0 and seg[k - 1]]), ch_out.append([seg_out])
-        prev_form = forms[n_seg - 1] if k > 0 and seg[k - 1] else None
-        prev_scale = dv[k - 1] / L[k - 1] if prev_form is not None else 0.0
-        s_in.append([s_auto[k] if auto and prev_form is not None else
-                     (prev_form.slope_in[-1] * prev_scale if prev_form is not None else 0.0)])
-        if not seg_out:
-            s_out.append([0.0]), interp.append(["BEZIER"]), ease.append(["AUTO"])
-            continue
-        fm = forms[n_seg]
-        n_seg += 1
-        scale = dv[k] / L[k]
-        inner = slice(1, -1)
-        out_f.append(f[k] + L[k] * fm.T[inner]), out_v.append(v[k] + dv[k] * fm.alpha[inner])
-        s_in.append(fm.slope_in[inner] * scale)
-        s_out.append([s_auto[k] if auto else fm.slope_out[0] * scale])
-        s_out.append(fm.slope_out[inner] * scale)
-        interp.append(list(fm.interpolation)), ease.append(list(fm.easing))
-        n_in = len(fm.T) - 2
-        src.append([-1] * n_in), ch_in.append([True] * n_in), ch_out.append([True] * n_in)
-    cat = lambda parts, dt=np.float64: np.concatenate([np.asarray(p, dtype=dt) for p in parts])  # noqa: E731
-    return KeyPlan(cat(out_f), cat(out_v), cat(s_in), cat(s_out), sum(interp, []), sum(ease, []),
-                   cat(src, np.int64), cat(ch_in, bool), cat(ch_out, bool))
+        s_out_k[idx] = sl_out[:, 0] * scale[:, 0]
+        s_in_k[idx + 1] = sl_in[:, -1] * scale[:, 0]
+    interp_k = np.full(N, "BEZIER", dtype=object)
+    ease_k = np.full(N, "AUTO", dtype=object)
+    interp_k[idx], ease_k[idx] = interp[0], ease[0]
+    ch_in = np.concatenate([[False], seg])
+    ch_out = np.concatenate([seg, [False]])
+    # inner knots of every selected segment, flattened where kept
+    inner = keep[:, 1:-1]
+    rows = np.nonzero(inner)
+    j = rows[1] + 1
+    seg_of = idx[rows[0]]
+    order_key = np.concatenate([np.arange(N, dtype=np.float64), seg_of + tk[:, 1:-1][inner]])
+    order = np.argsort(order_key, kind="stable")
+    cat = lambda a, b: np.concatenate([a, b])[order]  # noqa: E731
+    in_f = f[seg_of] + L[rows[0]] * tk[:, 1:-1][inner]
+    in_v = v[seg_of] + dv[rows[0]] * al[:, 1:-1][inner]
+    sc = scale[rows[0], 0]
+    n_inner = len(j)
+    return KeyPlan(
+        frames=cat(f, in_f), values=cat(v, in_v),
+        slopes_in=cat(s_in_k, sl_in[:, 1:-1][inner] * sc), slopes_out=cat(s_out_k, sl_out[:, 1:-1][inner] * sc),
+        interpolation=list(cat(interp_k, np.array(interp, dtype=object)[j] if n_inner else np.array([], dtype=object))),
+        easing=list(cat(ease_k, np.array(ease, dtype=object)[j] if n_inner else np.array([], dtype=object))),
+        source=cat(np.arange(N), np.full(n_inner, -1)),
+        changed_in=cat(ch_in, np.ones(n_inner, dtype=bool)), changed_out=cat(ch_out, np.ones(n_inner, dtype=bool)),
+    )

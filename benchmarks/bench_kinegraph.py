@@ -1,0 +1,159 @@
+"""Kinegraphs on 1,000 F-curves x 100 keys against Blender's own interpolation setting, and playback cost.
+
+    python benchmarks/bench_kinegraph.py [--curves 1000] [--keys 100] [--repeat 3]
+
+Apply: KeyAnim's operator on every key segment (selected-keys mode, one call) against setting
+`interpolation`/`easing` of every key in bulk (`foreach_set` + `fcurve.update()`, what
+`graph.interpolation_type` / `graph.easing_type` do, which need a Graph Editor area and so cannot run
+headless). Playback: `scene.frame_set` over 100 frames with the keys each method wrote, against the
+plain Bézier keys before either (ratio should be about 1). Minimum of the repeats; one run prints all.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import math
+import os
+import sys
+import time
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, os.path.dirname(ROOT))
+
+import bpy  # noqa: E402
+import numpy as np  # noqa: E402
+
+PKG = os.path.basename(ROOT)
+compat = importlib.import_module(f"{PKG}.keyanim_addon.blender.compat")
+kstack = importlib.import_module(f"{PKG}.keyanim_addon.blender.kinegraph_stack")
+ops_kg = importlib.import_module(f"{PKG}.operators.kinegraph")
+
+
+def scene(n_curves: int, n_keys: int) -> tuple[bpy.types.Object, list]:
+    """An empty with n_curves animated custom properties, n_keys AUTO_CLAMPED Bézier keys each, uneven spacing."""
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    rng = np.random.default_rng(3)
+    obj = bpy.data.objects.new("Bench", None)
+    bpy.context.scene.collection.objects.link(obj)
+    for i in range(n_curves):
+        obj[f"p{i}"] = 0.0
+    compat.ensure_action(obj)
+    curves = []
+    for i in range(n_curves):
+        fc = compat.ensure_fcurve(obj, f'["p{i}"]', 0)
+        frames = 1.0 + np.cumsum(rng.integers(2, 6, n_keys)).astype(np.float64)
+        values = rng.normal(size=n_keys)
+        fc.keyframe_points.add(n_keys)
+        fc.keyframe_points.foreach_set("co", np.stack([frames, values], 1).ravel().astype(np.float32))
+        fc.update()
+        curves.append(fc)
+    bpy.context.scene.frame_start, bpy.context.scene.frame_end = 1, int(frames[-1])
+    return obj, curves
+
+
+def native_quad(curves: list) -> None:
+    """Blender's own: every key QUAD, EASE_IN_OUT, in bulk."""
+    enum = bpy.types.Keyframe.bl_rna.properties
+    quad = enum["interpolation"].enum_items["QUAD"].value
+    ease = enum["easing"].enum_items["EASE_IN_OUT"].value
+    for fc in curves:
+        n = len(fc.keyframe_points)
+        fc.keyframe_points.foreach_set("interpolation", np.full(n, quad, dtype=np.int32))
+        fc.keyframe_points.foreach_set("easing", np.full(n, ease, dtype=np.int32))
+        fc.update()
+
+
+def native_bezier(curves: list) -> None:
+    """Back to plain Bézier (undo the native variant)."""
+    bez = bpy.types.Keyframe.bl_rna.properties["interpolation"].enum_items["BEZIER"].value
+    for fc in curves:
+        fc.keyframe_points.foreach_set("interpolation", np.full(len(fc.keyframe_points), bez, dtype=np.int32))
+        fc.update()
+
+
+def select_all(curves: list) -> None:
+    for fc in curves:
+        fc.keyframe_points.foreach_set("select_control_point", np.ones(len(fc.keyframe_points), dtype=bool))
+
+
+def keyanim(curves: list, **kw) -> None:
+    with bpy.context.temp_override(editable_fcurves=curves):
+        assert bpy.ops.keyanim.apply_kinegraph(**kw) == {"FINISHED"}
+
+
+def keyanim_remove(curves: list) -> None:
+    with bpy.context.temp_override(editable_fcurves=curves):
+        assert bpy.ops.keyanim.remove_kinegraph() == {"FINISHED"}
+
+
+def timed(fn, *args, **kw) -> float:
+    start = time.perf_counter()
+    fn(*args, **kw)
+    return time.perf_counter() - start
+
+
+def playback(frames: int) -> float:
+    """Wall time of frame_set over `frames` frames (depsgraph evaluates every F-curve)."""
+    sc = bpy.context.scene
+    start = time.perf_counter()
+    for f in range(1, frames + 1):
+        sc.frame_set(f)
+    return time.perf_counter() - start
+
+
+VARIANTS = (
+    ("ease in+out QUADRATIC (native QUAD keys)", dict(kind="EASE_IN_OUT", shape="QUADRATIC")),
+    ("spline, AUTO slopes (Bézier keys)", dict(kind="SPLINE", slopes="AUTO")),
+    ("ease durations 1+1 frames (3 Bézier pieces/segment)", dict(kind="EASE_IN_OUT", shape="DURATION",
+                                                                 ease_in_frames=1.0, ease_out_frames=1.0)),
+)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--curves", type=int, default=1000)
+    parser.add_argument("--keys", type=int, default=100)
+    parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--frames", type=int, default=100)
+    args = parser.parse_args()
+    obj, curves = scene(args.curves, args.keys)
+    kstack.register()
+    ops_kg.register()
+    select_all(curves)
+    best = {}
+
+    def keep(name: str, t: float) -> None:
+        best[name] = min(best.get(name, math.inf), t)
+
+    for _ in range(args.repeat):
+        keep("play plain", playback(args.frames))
+        keep("native", timed(native_quad, curves))
+        keep("play native", playback(args.frames))
+        native_bezier(curves)
+        for label, kw in VARIANTS:
+            keep(label, timed(keyanim, curves, **kw))
+            keep("play " + label, playback(args.frames))
+            keep("remove " + label, timed(keyanim_remove, curves))
+    n = args.curves * args.keys
+    print(f"\nKinegraphs on {args.curves} F-curves x {args.keys} keys ({n} keys), Blender {bpy.app.version_string}, "
+          f"min of {args.repeat}")
+    print(f"{'apply':58s} {'time s':>8s} {'vs native':>10s}")
+    print(f"{'Blender: interpolation+easing in bulk (QUAD, EASE_IN_OUT)':58s} {best['native']:8.3f} {1.0:10.2f}")
+    for label, _ in VARIANTS:
+        print(f"{'KeyAnim: ' + label:58s} {best[label]:8.3f} {best[label] / best['native']:10.2f}")
+        print(f"{'KeyAnim: remove (restore original keys)':58s} {best['remove ' + label]:8.3f} "
+              f"{best['remove ' + label] / best['native']:10.2f}")
+    print(f"\n{'playback, ' + str(args.frames) + ' frames (frame_set)':58s} {'time s':>8s} {'vs Bézier':>10s}")
+    base = best["play plain"]
+    print(f"{'plain Bézier keys (AUTO_CLAMPED)':58s} {base:8.3f} {1.0:10.2f}")
+    print(f"{'Blender QUAD easing':58s} {best['play native']:8.3f} {best['play native'] / base:10.2f}")
+    for label, _ in VARIANTS:
+        t = best["play " + label]
+        print(f"{'KeyAnim: ' + label:58s} {t:8.3f} {t / base:10.2f}")
+    ops_kg.unregister()
+    kstack.unregister()
+
+
+if __name__ == "__main__":
+    main()
