@@ -20,6 +20,7 @@ import _runner  # noqa: E402
 
 PARTS = [
     "stage",
+    "barr",
 ]
 
 SPACING = 6.0
