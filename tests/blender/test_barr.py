@@ -210,6 +210,52 @@ def test_curve_object_is_deformed_like_its_points(clean_scene) -> None:
     assert np.abs(got - want).max() / size(pts) <= 1e-5
 
 
+def _conversion(name: str, node: str) -> bpy.types.NodeTree:
+    """A NODES group with one conversion node (Mesh to Points, Points to Vertices)."""
+    tree = bpy.data.node_groups.new(name, "GeometryNodeTree")
+    tree.is_modifier = True
+    tree.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
+    tree.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+    inp, conv, out = tree.nodes.new("NodeGroupInput"), tree.nodes.new(node), tree.nodes.new("NodeGroupOutput")
+    tree.links.new(inp.outputs[0], conv.inputs[0])
+    tree.links.new(conv.outputs[0], out.inputs[0])
+    return tree
+
+
+def test_point_cloud_geometry_is_deformed(clean_scene) -> None:
+    """Mesh to Points, the KeyAnim Twist on the point cloud, Points to Vertices to read it back."""
+    obj = box_points()
+    p = rest(obj)
+    obj.modifiers.new("To Points", "NODES").node_group = _conversion("To Points", "GeometryNodeMeshToPoints")
+    bpy.ops.keyanim.add_deformer(type="TWIST", object_name=obj.name, fit_bounds=False, lower=LOWER, upper=UPPER,
+                                 rate=1.2)
+    obj.modifiers.new("To Vertices", "NODES").node_group = _conversion("To Vertices",
+                                                                      "GeometryNodePointsToVertices")
+    got = evaluated(obj)
+    want = core_deform("TWIST", p, rate=1.2, lower=LOWER, upper=UPPER)
+    assert got.shape == want.shape
+    assert np.abs(got - want).max() / size(p) <= 1e-5
+
+
+def test_hair_curves_object_is_deformed(clean_scene) -> None:
+    curves = bpy.data.hair_curves.new("Hair")
+    curves.add_curves([12] * 6)
+    rng = np.random.default_rng(3)
+    pts = rng.uniform(-2.0, 2.0, size=(72, 3))
+    curves.position_data.foreach_set("vector", pts.ravel())
+    obj = bpy.data.objects.new("Hair", curves)
+    bpy.context.scene.collection.objects.link(obj)
+    assert bpy.ops.keyanim.add_deformer(type="TAPER", object_name="Hair", fit_bounds=False, lower=LOWER,
+                                        upper=UPPER, slope=0.4) == {"FINISHED"}
+    dg = bpy.context.evaluated_depsgraph_get()
+    dg.update()
+    data = obj.evaluated_get(dg).data
+    got = np.empty(len(data.points) * 3)
+    data.position_data.foreach_get("vector", got)
+    want = core_deform("TAPER", pts, slope=0.4, lower=LOWER, upper=UPPER)
+    assert np.abs(got.reshape(-1, 3) - want).max() / size(pts) <= 1e-5
+
+
 def _counts() -> tuple[int, int]:
     return len(bpy.data.node_groups), sum(len(o.modifiers) for o in bpy.data.objects)
 
