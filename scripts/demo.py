@@ -21,6 +21,7 @@ import _runner  # noqa: E402
 PARTS = [
     "stage",
     "barr",
+    "kinegraph",
 ]
 
 SPACING = 6.0
