@@ -256,14 +256,11 @@ class KEYANIM_OT_rotation_interpolation(_TargetProps, bpy.types.Operator):
         src = keys_for_mode(values, mode_now, self.mode, order)
         shortest = self.shortest_arc
 
-        def quat_fn(t: np.ndarray) -> np.ndarray:
-            return rot.interpolate(self.mode, frames, src, t, alpha=alpha, order=order, shortest=shortest)
-
+        quat_fn = rot.interpolator(self.mode, frames, src, alpha=alpha, order=order, shortest=shortest)
         quat_fn(frames)
         channel_fn = None
         if self.mode == "EULER" and mode_now == order:
-            def channel_fn(t: np.ndarray) -> np.ndarray:
-                return rot.interpolate_euler(frames, src, t, alpha=alpha, order=order, shortest=shortest)
+            channel_fn = rot.euler_interpolator(frames, src, alpha=alpha, order=order, shortest=shortest)
         fitted = rot.fit_rotation(quat_fn, frames, mode_now, math.radians(self.error_bound),
                                   channel_fn=channel_fn, start=values[0])
         return fitted, {"order": order, "keys": len(frames)}

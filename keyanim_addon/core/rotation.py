@@ -318,22 +318,27 @@ def euler_filter(euler: np.ndarray, order: str = "XYZ") -> np.ndarray:
 
 
 def axis_angle_filter(axis_angle: np.ndarray) -> np.ndarray:
-    """Continuity filter for axis-angle tracks: pick ``±(θ+2πk, ±n)`` nearest the previous sample."""
+    """Continuity filter for axis-angle tracks: pick ``±(θ+2πk, ±n)`` nearest the previous sample.
+
+    Identity samples (no axis) take the neighbouring axis. Sequential, so the loop runs on Python floats.
+    """
     aa = _finite(axis_angle, "axis-angle").copy()
     _last(aa, 4, "axis-angle")
     turning = np.flatnonzero(np.abs(np.sin(0.5 * aa[:, 0])) >= 1e-9)
     if len(turning):
         aa[: turning[0], 1:] = aa[turning[0], 1:]          # identity samples take the first real axis
-    for n in range(1, len(aa)):
-        prev = aa[n - 1]
-        cur = aa[n]
-        if np.dot(cur[1:], prev[1:]) < 0.0:
-            cur = -cur
-        if abs(math.sin(0.5 * cur[0])) < 1e-9:
-            cur = np.concatenate([cur[:1], prev[1:]])
-        cur[0] = cur[0] + _TWO_PI * round((prev[0] - cur[0]) / _TWO_PI)
-        aa[n] = cur
-    return aa
+    rows = aa.tolist()
+    prev = rows[0]
+    tau = _TWO_PI
+    for n in range(1, len(rows)):
+        th, x, y, z = rows[n]
+        if x * prev[1] + y * prev[2] + z * prev[3] < 0.0:
+            th, x, y, z = -th, -x, -y, -z
+        if abs(math.sin(0.5 * th)) < 1e-9:
+            x, y, z = prev[1], prev[2], prev[3]
+        th += tau * round((prev[0] - th) / tau)
+        rows[n] = prev = [th, x, y, z]
+    return np.array(rows, dtype=np.float64).reshape(aa.shape)
 
 
 def gimbal_closeness(euler: np.ndarray, order: str = "XYZ") -> np.ndarray:
@@ -441,6 +446,56 @@ def _slerp_vec(n0: np.ndarray, n1: np.ndarray, a: np.ndarray) -> np.ndarray:
     return v / np.linalg.norm(v, axis=-1, keepdims=True)
 
 
+def interpolator(mode: str, key_times: np.ndarray, keys: np.ndarray, alpha: AlphaFn | None = None,
+                 order: str = "XYZ", shortest: bool = True, axis_tol: float = 1e-6) -> QuatFn:
+    """The function t ↦ orientations of ``interpolate``, with the keys checked and prepared once."""
+    if mode not in MODES:
+        raise ValueError(f"unknown interpolation mode {mode!r}; expected one of {', '.join(MODES)}")
+    k = check_key_times(key_times)
+    keys = _finite(keys, "keys")
+    if keys.ndim != 2 or len(keys) != len(k):
+        raise ValueError(f"need one key per key time: {len(k)} times, keys of shape {keys.shape}")
+    if mode == "EULER":
+        track = euler_interpolator(k, keys, alpha, order, shortest)
+        return lambda t: euler_to_quat(track(t), order)
+    if mode in ("AXIS_FIXED", "AXIS_THEN_ANGLE"):
+        _last(keys, 4, "axis-angle keys")
+        aa = np.concatenate([keys[:, :1], _unit_axis(keys[:, 1:])], axis=1)
+        if shortest:
+            aa = _shortest_axis_angle(aa)
+        if mode == "AXIS_FIXED":
+            ref = aa[0, 1:]
+            if np.any(np.linalg.norm(np.cross(aa[:, 1:], ref), axis=-1) > axis_tol):
+                raise ValueError("AXIS_FIXED needs all keys on one rotation axis; use AXIS_THEN_ANGLE")
+            th_keys = aa[:, 0] * np.sign(aa[:, 1:] @ ref)
+        else:
+            th_keys = aa[:, 0]
+
+        def axis_angle(t: np.ndarray) -> np.ndarray:
+            idx, a = segment_parameter(k, t, alpha)
+            if mode == "AXIS_FIXED":
+                axis = np.broadcast_to(ref, a.shape + (3,))
+            else:
+                axis = _slerp_vec(aa[idx, 1:], aa[idx + 1, 1:], a)
+            th = th_keys[idx] + a * (th_keys[idx + 1] - th_keys[idx])
+            return axis_angle_to_quat(np.concatenate([th[..., None], axis], axis=-1))
+        return axis_angle
+    _last(keys, 4, "quaternion keys")
+    q = quat_normalize(keys)
+    if shortest:
+        q = hemisphere_fix(q)
+    s_out, s_in = squad_controls(k, q) if mode == "SQUAD" else (None, None)
+
+    def quaternion(t: np.ndarray) -> np.ndarray:
+        idx, a = segment_parameter(k, t, alpha)
+        if mode == "NLERP":
+            return nlerp(q[idx], q[idx + 1], a)
+        if mode == "SLERP":
+            return slerp(q[idx], q[idx + 1], a)
+        return squad(q[idx], q[idx + 1], s_out[idx], s_in[idx], a)
+    return quaternion
+
+
 def interpolate(mode: str, key_times: np.ndarray, keys: np.ndarray, t: np.ndarray,
                 alpha: AlphaFn | None = None, order: str = "XYZ", shortest: bool = True,
                 axis_tol: float = 1e-6) -> np.ndarray:
@@ -453,46 +508,12 @@ def interpolate(mode: str, key_times: np.ndarray, keys: np.ndarray, t: np.ndarra
     within ±π; quaternions: hemisphere fix). AXIS_FIXED needs every key on the same axis (up to
     sign, within ``axis_tol``); use AXIS_THEN_ANGLE otherwise.
     """
-    if mode not in MODES:
-        raise ValueError(f"unknown interpolation mode {mode!r}; expected one of {', '.join(MODES)}")
-    k = check_key_times(key_times)
-    keys = _finite(keys, "keys")
-    if keys.ndim != 2 or len(keys) != len(k):
-        raise ValueError(f"need one key per key time: {len(k)} times, keys of shape {keys.shape}")
-    idx, a = segment_parameter(k, t, alpha)
-    if mode == "EULER":
-        return euler_to_quat(interpolate_euler(k, keys, t, alpha, order, shortest), order)
-    if mode in ("AXIS_FIXED", "AXIS_THEN_ANGLE"):
-        _last(keys, 4, "axis-angle keys")
-        aa = np.concatenate([keys[:, :1], _unit_axis(keys[:, 1:])], axis=1)
-        if shortest:
-            aa = _shortest_axis_angle(aa)
-        if mode == "AXIS_FIXED":
-            ref = aa[0, 1:]
-            if np.any(np.linalg.norm(np.cross(aa[:, 1:], ref), axis=-1) > axis_tol):
-                raise ValueError("AXIS_FIXED needs all keys on one rotation axis; use AXIS_THEN_ANGLE")
-            th_keys = aa[:, 0] * np.sign(aa[:, 1:] @ ref)
-            axis = np.broadcast_to(ref, a.shape + (3,))
-        else:
-            th_keys = aa[:, 0]
-            axis = _slerp_vec(aa[idx, 1:], aa[idx + 1, 1:], a)
-        th = th_keys[idx] + a * (th_keys[idx + 1] - th_keys[idx])
-        return axis_angle_to_quat(np.concatenate([th[..., None], axis], axis=-1))
-    _last(keys, 4, "quaternion keys")
-    q = quat_normalize(keys)
-    if shortest:
-        q = hemisphere_fix(q)
-    if mode == "NLERP":
-        return nlerp(q[idx], q[idx + 1], a)
-    if mode == "SLERP":
-        return slerp(q[idx], q[idx + 1], a)
-    s_out, s_in = squad_controls(k, q)
-    return squad(q[idx], q[idx + 1], s_out[idx], s_in[idx], a)
+    return interpolator(mode, key_times, keys, alpha, order, shortest, axis_tol)(t)
 
 
-def interpolate_euler(key_times: np.ndarray, keys: np.ndarray, t: np.ndarray, alpha: AlphaFn | None = None,
-                      order: str = "XYZ", shortest: bool = True) -> np.ndarray:
-    """Euler angles interpolated component-wise (the Euler track itself, not orientations)."""
+def euler_interpolator(key_times: np.ndarray, keys: np.ndarray, alpha: AlphaFn | None = None,
+                       order: str = "XYZ", shortest: bool = True) -> Callable[[np.ndarray], np.ndarray]:
+    """The function t ↦ Euler angles of component-wise interpolation, keys checked and filtered once."""
     check_order(order)
     k = check_key_times(key_times)
     e = _finite(keys, "Euler keys")
@@ -501,8 +522,17 @@ def interpolate_euler(key_times: np.ndarray, keys: np.ndarray, t: np.ndarray, al
         raise ValueError(f"need one key per key time: {len(k)} times, {len(e)} keys")
     if shortest:
         e = euler_filter(e, order)
-    idx, a = segment_parameter(k, t, alpha)
-    return e[idx] + a[..., None] * (e[idx + 1] - e[idx])
+
+    def track(t: np.ndarray) -> np.ndarray:
+        idx, a = segment_parameter(k, t, alpha)
+        return e[idx] + a[..., None] * (e[idx + 1] - e[idx])
+    return track
+
+
+def interpolate_euler(key_times: np.ndarray, keys: np.ndarray, t: np.ndarray, alpha: AlphaFn | None = None,
+                      order: str = "XYZ", shortest: bool = True) -> np.ndarray:
+    """Euler angles interpolated component-wise (the Euler track itself, not orientations)."""
+    return euler_interpolator(key_times, keys, alpha, order, shortest)(t)
 
 
 # ---------------------------------------------------------------- speed and conversion helpers
@@ -679,14 +709,17 @@ def _fit_interval(g: Callable[[np.ndarray], np.ndarray], quat_fn: QuatFn, rotati
         tol *= 0.5
     else:
         raise ValueError(f"cannot fit frames {t0:g}-{t1:g} within {math.degrees(bound):g}°")
-    for n in range(max(1, (len(tk) - 1) // 2), len(tk) - 1):
-        even = np.linspace(t0, t1, n + 1)
-        uk, uv, us = fit_hermite(g, t0, t1, tol, knots=even)
-        if len(uk) == n + 1:
-            u_err = _check_error(quat_fn, rotation_mode, uk, uv, us)
-            if u_err <= limit:
-                return uk, uv, us, u_err, tol
-    return tk, vk, sk, err, tol
+    best = (tk, vk, sk, err)
+    lo, hi = max(1, (len(tk) - 1) // 2), len(tk) - 2           # bisect the number of even intervals
+    while lo <= hi:
+        n = (lo + hi) // 2
+        uk, uv, us = fit_hermite(g, t0, t1, tol, knots=np.linspace(t0, t1, n + 1))
+        u_err = _check_error(quat_fn, rotation_mode, uk, uv, us) if len(uk) == n + 1 else math.inf
+        if u_err <= limit:
+            best, hi = (uk, uv, us, u_err), n - 1
+        else:
+            lo = n + 1
+    return (*best, tol)
 
 
 def fit_rotation(quat_fn: QuatFn, key_times: np.ndarray, rotation_mode: str, bound: float = math.radians(0.05),
