@@ -22,6 +22,7 @@ PARTS = [
     "stage",
     "barr",
     "kinegraph",
+    "rotation",
 ]
 
 SPACING = 6.0
