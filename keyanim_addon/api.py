@@ -97,6 +97,16 @@ def remove_kinegraph(id_name: str, data_path: str, index: int = -1, **options) -
     bpy.ops.keyanim.remove_kinegraph(object=id_name, data_path=data_path, index=index, **options)
 
 
+def rotation_interpolation(obj: str, mode: str = "SLERP", bone: str = "", **options) -> None:
+    """Run keyanim.rotation_interpolation (EULER, AXIS_FIXED, AXIS_THEN_ANGLE, NLERP, SLERP, SQUAD) on an object or pose bone."""
+    bpy.ops.keyanim.rotation_interpolation(object=obj, bone=bone, mode=mode, **options)
+
+
+def convert_rotation_mode(obj: str, rotation_mode: str, bone: str = "", **options) -> None:
+    """Run keyanim.convert_rotation_mode: the same motion in another rotation mode (Euler-filtered)."""
+    bpy.ops.keyanim.convert_rotation_mode(object=obj, bone=bone, rotation_mode=rotation_mode, **options)
+
+
 def register() -> None:
     sys.modules[ALIAS] = sys.modules[__name__]
 
