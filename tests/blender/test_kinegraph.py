@@ -362,3 +362,59 @@ def test_sketch_from_the_curve_widget(keyanim, clean_scene, kg) -> None:
     t = np.linspace(1, 11, 201)
     want = 2.0 * kg.alpha("SKETCHED", (t - 1) / 10, samples=tuple(np.array(samples).T))
     assert np.abs(keyanim.evaluate(_fcurve(keyanim, obj), t) - want).max() <= 1e-4 * 2.0 + 1e-6
+
+
+def test_stack_edit_errors_mute_and_keep_keys(keyanim, clean_scene, kg) -> None:
+    obj = _keyed_object()
+    keys = importlib.import_module(f"{MODULE}.keyanim_addon.blender.keys")
+    fc = _fcurve(keyanim, obj)
+    original = keys.read_keys(fc).to_dict()
+    _apply(obj, "EASE_IN", shape="DURATION", ease_in_frames=4.0)
+    applied = keys.read_keys(fc).to_dict()
+    stack = obj.animation_data.action.keyanim_kinegraphs[0]
+    layer = stack.layers[0]
+    layer.ease_in_frames = 50.0  # longer than every segment: reported on the stack, keys left as they were
+    assert "longer than the segment" in stack.error
+    assert keys.read_keys(fc).to_dict() == applied
+    layer.ease_in_frames = 4.0
+    assert stack.error == "" and keys.read_keys(fc).to_dict() == applied
+    layer.mute = True
+    assert keys.read_keys(fc).to_dict() == original
+    layer.mute = False
+    assert keys.read_keys(fc).to_dict() == applied
+    keyanim.remove_kinegraph(obj.name, "location", 0, restore=False)  # bake: keep the keys, forget the recipe
+    assert keys.read_keys(fc).to_dict() == applied
+    assert len(obj.animation_data.action.keyanim_kinegraphs) == 0
+
+
+def test_api_wrapper_sketch(keyanim, clean_scene, kg) -> None:
+    obj = _keyed_object()
+    T, a = np.array([0.0, 0.5, 1.0]), np.array([0.0, 0.8, 1.0])
+    keyanim.apply_kinegraph(obj.name, "location", "SKETCHED", index=0, samples=(T, a), frame_start=1, frame_end=11)
+    t = np.linspace(1, 11, 201)
+    want = 2.0 * kg.alpha("SKETCHED", (t - 1) / 10, samples=(T, a))
+    assert np.abs(keyanim.evaluate(_fcurve(keyanim, obj), t) - want).max() <= 2.0 * 1e-4 + 1e-6
+
+
+def test_plays_the_same_without_keyanim(keyanim, clean_scene, kg) -> None:
+    """The written keys are plain Blender data: with the extension disabled the file evaluates identically."""
+    from conftest import disable, enable
+
+    obj = _keyed_object("Portable")
+    _apply(obj, "EASE_IN_OUT", shape="DURATION", ease_in_frames=3.0, ease_out_frames=2.0)
+    t = _samples()
+    with_keyanim = keyanim.evaluate(_fcurve(keyanim, obj), t)
+    path = Path(tempfile.mkdtemp()) / "portable.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    disable()
+    try:
+        bpy.ops.wm.open_mainfile(filepath=str(path))
+        assert "keyanim_kinegraphs" not in bpy.types.Action.bl_rna.properties
+        obj = bpy.data.objects["Portable"]
+        fc = obj.animation_data.action.layers[0].strips[0].channelbags[0].fcurves[0] \
+            if hasattr(obj.animation_data.action, "layers") and obj.animation_data.action.layers \
+            else obj.animation_data.action.fcurves[0]
+        without = np.array([fc.evaluate(float(x)) for x in t])
+    finally:
+        enable()
+    assert np.array_equal(with_keyanim, without)
