@@ -131,13 +131,6 @@ def _weight(b: Builder, t: bpy.types.NodeSocket, clamped: bpy.types.NodeSocket) 
     return b.switch("FLOAT", has_falloff, b.inp("Strength"), faded)
 
 
-def _rotate(b: Builder, v, axis, sin_t, versin_t):
-    """Rodrigues' rotation of v about the unit `axis`: v + sin Θ (a × v) + (1 - cos Θ) a × (a × v)."""
-    across = b.vmath("CROSS_PRODUCT", axis, v)
-    twice = b.vmath("CROSS_PRODUCT", axis, across)
-    return b.vmath("MULTIPLY_ADD", twice, versin_t, b.vmath("MULTIPLY_ADD", across, sin_t, v))
-
-
 def _sin_versin(b: Builder, theta):
     """sin Θ and 1 - cos Θ = 2 sin²(Θ/2) (no cancellation for small Θ)."""
     half = b.math("SINE", b.math("MULTIPLY", theta, 0.5))
@@ -153,9 +146,10 @@ def _taper(b: Builder, p, e, coord):
 
 
 def _twist(b: Builder, p, e, coord):
-    """Rotation about the axis by Θ = Factor·Rate·z'."""
+    """Rotation about the axis by Θ = Factor·Rate·z' (a quaternion per point: one sin and cos of Θ/2)."""
     theta = b.math("MULTIPLY", coord, b.math("MULTIPLY", b.inp("Factor"), b.inp("Rate")))
-    return _rotate(b, p, e, *_sin_versin(b, theta))
+    rotation = b.node("FunctionNodeAxisAngleToRotation", {"Axis": e, "Angle": theta}).outputs[0]
+    return b.node("FunctionNodeRotateVector", {"Vector": p, "Rotation": rotation}).outputs[0]
 
 
 def _bend(b: Builder, p, along, toward, t, clamped, coord, k):
