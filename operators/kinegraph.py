@@ -119,7 +119,7 @@ def selected_targets(context: bpy.types.Context) -> list[Target]:
     targets, slot_maps = [], {}
     for fc in curves:
         n = len(fc.keyframe_points)
-        if n < 2:
+        if n < 2 or not isinstance(fc.id_data, bpy.types.Action):  # drivers and NLA control curves: not ours
             continue
         sel = np.zeros(n, dtype=bool)
         fc.keyframe_points.foreach_get("select_control_point", sel)
