@@ -167,6 +167,18 @@ def test_cylinder_coordinates_by_newton_are_radius_and_height():
     assert np.abs(F.effd(pts, lat, lat.points, coords=co) - pts).max() == 0.0
 
 
+def test_points_on_the_cylinder_axis_are_located():
+    """The axis is a collapsed face (the Jacobian is singular there): Newton must still settle."""
+    lat = F.cylinder_lattice([1e-8, -2e-8, 0.0], 1.0, 2.0, sectors=5)
+    axis = np.array([[0.0, 0.0, z] for z in (0.0, 0.3, 1.0, 2.0)] + [[1e-9, 0.0, 0.5]])
+    co = F.effd_coordinates(axis, lat)
+    assert co.converged.all() and (co.cell >= 0).all()
+    assert np.abs(co.stu[:, 0]).max() < 1e-6
+    assert np.abs(co.stu[:, 2] - axis[:, 2] / 2).max() < 1e-9
+    moved = lat.points + [0.1, 0.2, 0.3]
+    assert np.abs(F.effd(axis, lat, moved, coords=co) - axis - [0.1, 0.2, 0.3]).max() < 1e-12
+
+
 def test_cylinder_radial_scale_and_rigid_motion_are_exact():
     lat = F.cylinder_lattice([0.5, -0.2, 1.0], 1.5, 1.0, sectors=6, radial_degree=2, height_degree=2)
     pts, _, _ = cylinder_points(1000, 1.5, 1.0)
