@@ -226,25 +226,47 @@ class KEYANIM_PT_kinegraph(Panel):
         for name in OP_FIELDS:
             setattr(op, name, getattr(settings, name))
         layout.operator("keyanim.remove_kinegraph", icon="LOOP_BACK")
-        action, stack = active_stack(context)
-        if stack is None:
-            return
-        box = layout.box()
-        box.label(text="KeyAnim stack of the active F-curve")
-        box.template_list(KEYANIM_UL_kinegraphs.__name__, "", stack, "layers", stack, "active", rows=2)
-        if stack.error:
-            box.label(text=stack.error, icon="ERROR")
-        if 0 <= stack.active < len(stack.layers):
-            layer = stack.layers[stack.active]
-            col = box.column()
-            col.use_property_split = True
-            for name in ("kind", "shape", "slopes", "slope_start", "slope_end", "tension", "ease_in_frames",
-                         "ease_out_frames", "jump_at", "frame_start", "frame_end"):
-                col.prop(layer, name)
+        draw_stack(layout, context)
+
+
+def draw_stack(layout: bpy.types.UILayout, context: bpy.types.Context) -> None:
+    """The KeyAnim stack of the active F-curve: recipes, the active recipe's parameters, the last error."""
+    action, stack = active_stack(context)
+    if stack is None:
+        layout.label(text="No KeyAnim kinegraph on the active F-curve")
+        return
+    box = layout.box()
+    box.label(text="KeyAnim Kinegraphs", icon="MODIFIER")
+    box.template_list(KEYANIM_UL_kinegraphs.__name__, "", stack, "layers", stack, "active", rows=2)
+    if stack.error:
+        box.label(text=stack.error, icon="ERROR")
+    if 0 <= stack.active < len(stack.layers):
+        layer = stack.layers[stack.active]
+        col = box.column()
+        col.use_property_split = True
+        for name in ("kind", "shape", "slopes", "slope_start", "slope_end", "tension", "ease_in_frames",
+                     "ease_out_frames", "jump_at", "tolerance", "frame_start", "frame_end"):
+            col.prop(layer, name)
+
+
+class KEYANIM_PT_kinegraph_stack(Panel):
+    """The KeyAnim stack in the Graph Editor's Modifiers tab, next to Blender's own F-curve modifiers."""
+
+    bl_space_type = "GRAPH_EDITOR"
+    bl_region_type = "UI"
+    bl_category = "Modifiers"
+    bl_label = "KeyAnim Kinegraphs"
+
+    @classmethod
+    def poll(cls, context: bpy.types.Context) -> bool:
+        return getattr(context, "active_editable_fcurve", None) is not None
+
+    def draw(self, context: bpy.types.Context) -> None:
+        draw_stack(self.layout, context)
 
 
 _CLASSES = (KeyAnimKinegraphSettings, KEYANIM_OT_kinegraph_preset, KEYANIM_MT_kinegraph_presets,
-            KEYANIM_UL_kinegraphs, KEYANIM_PT_kinegraph)
+            KEYANIM_UL_kinegraphs, KEYANIM_PT_kinegraph, KEYANIM_PT_kinegraph_stack)
 
 
 def register() -> None:

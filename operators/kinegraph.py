@@ -77,7 +77,8 @@ def check_fcurve(fcurve: bpy.types.FCurve, owners: list[bpy.types.ID]) -> None:
             raise ValueError(f"F-curve {name} does not resolve on {owner.name!r}")
         if kind not in NUMERIC:
             label = {"BoolProperty": "boolean"}.get(kind, kind.replace("Property", "").lower())
-            raise ValueError(f"F-curve {name} animates a {label} property: "
+            article = "an" if label[:1] in "aeiou" else "a"
+            raise ValueError(f"F-curve {name} animates {article} {label} property: "
                              "kinegraphs need a numeric one")
     n = len(fcurve.keyframe_points)
     if n < 2:

@@ -7,6 +7,7 @@ import importlib
 import math
 import tempfile
 from pathlib import Path
+from types import SimpleNamespace
 
 import bpy
 import numpy as np
@@ -418,3 +419,97 @@ def test_plays_the_same_without_keyanim(keyanim, clean_scene, kg) -> None:
     finally:
         enable()
     assert np.array_equal(with_keyanim, without)
+
+
+class _Layout:
+    """Stands in for a UILayout headless: checks that every drawn property and operator exists."""
+
+    def __init__(self) -> None:
+        self.drawn: list[str] = []
+        self.use_property_split = False
+
+    def _check(self, data, name: str) -> None:
+        rna = data.bl_rna if hasattr(data, "bl_rna") else data.rna
+        assert name in rna.properties, f"{name} is not a property of {rna.identifier}"
+        self.drawn.append(name)
+
+    def row(self, **kw):
+        return self
+
+    column = box = row
+
+    def label(self, **kw) -> None:
+        self.drawn.append("label:" + kw.get("text", ""))
+
+    def separator(self, **kw) -> None:
+        pass
+
+    def menu(self, idname: str, **kw) -> None:
+        assert hasattr(bpy.types, idname)
+
+    def template_icon(self, **kw) -> None:
+        self.drawn.append("icon")
+
+    def prop(self, data, name: str, **kw) -> None:
+        self._check(data, name)
+
+    def template_curve_mapping(self, data, name: str, **kw) -> None:
+        self._check(data, name)
+
+    def template_list(self, list_type, list_id, data, prop, active_data, active_prop, **kw) -> None:
+        assert hasattr(bpy.types, list_type)
+        self._check(data, prop)
+        self._check(active_data, active_prop)
+
+    def operator(self, idname: str, **kw):
+        module, name = idname.split(".")
+        rna = getattr(getattr(bpy.ops, module), name).get_rna_type()
+        layout = self
+
+        class _Props:
+            def __setattr__(self, key, value):
+                assert key in rna.properties, f"{idname} has no property {key}"
+                layout.drawn.append(f"{idname}.{key}")
+
+        return _Props()
+
+    def operator_menu_enum(self, idname: str, prop: str, **kw) -> None:
+        module, name = idname.split(".")
+        assert prop in getattr(getattr(bpy.ops, module), name).get_rna_type().properties
+
+
+def test_panels_menus_and_redo_draw(keyanim, clean_scene) -> None:
+    """Every branch of the sidebar panels, the Key menu entry and the redo panel draws existing properties."""
+    ui_kg = importlib.import_module(f"{MODULE}.keyanim_addon.ui_kinegraph")
+    ops_mod = importlib.import_module(f"{MODULE}.operators.kinegraph")
+    obj = _keyed_object()
+    _apply(obj, "SPLINE", slopes="AUTO")
+    fc = _fcurve(keyanim, obj)
+    context = SimpleNamespace(scene=bpy.context.scene, active_editable_fcurve=fc)
+    settings = bpy.context.scene.keyanim.kinegraph
+    op_rna = bpy.ops.keyanim.apply_kinegraph.get_rna_type()
+    for kind in ("EASE_IN_OUT", "SPLINE", "JUMP", "SKETCHED", "HOLD"):
+        settings.kind = kind
+        for shape, slopes in (("QUADRATIC", "EXPLICIT"), ("DURATION", "AUTO")):
+            settings.shape, settings.slopes = shape, slopes
+            layout = _Layout()
+            ui_kg.KEYANIM_PT_kinegraph.draw(SimpleNamespace(layout=layout), context)
+            assert "keyanim.apply_kinegraph.kind" in layout.drawn and "layers" in layout.drawn
+            op_self = SimpleNamespace(layout=_Layout(), rna=op_rna, kind=kind, shape=shape, slopes=slopes)
+            ops_mod.KEYANIM_OT_apply_kinegraph.draw(op_self, context)
+            assert "kind" in op_self.layout.drawn
+    assert "mapping" in _drawn_for(ui_kg, context, settings, "SKETCHED")
+    layout = _Layout()
+    ui_kg.KEYANIM_PT_kinegraph_stack.draw(SimpleNamespace(layout=layout), context)
+    assert "slope_start" in layout.drawn and ui_kg.KEYANIM_PT_kinegraph_stack.bl_category == "Modifiers"
+    ops_mod.menu_draw(SimpleNamespace(layout=_Layout()), context)
+    for preset in ui_kg.PRESETS:
+        assert bpy.ops.keyanim.kinegraph_preset(preset=preset) == {"FINISHED"}
+    assert settings.kind == "HOLD"
+
+
+def _drawn_for(ui_kg, context, settings, kind: str) -> list[str]:
+    settings.kind = kind
+    layout = _Layout()
+    ui_kg.KEYANIM_PT_kinegraph.draw(SimpleNamespace(layout=layout), context)
+    return layout.drawn
