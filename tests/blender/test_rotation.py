@@ -295,3 +295,41 @@ def test_speed_plot_shows_constant_slerp_speed(clean_scene, rot, keyanim):
     px = px.reshape(image.size[1], image.size[0], 4)
     white = np.all(px[..., :3] > 0.99, axis=-1)
     assert white.any(axis=0).mean() > 0.95                                          # the current curve spans the plot
+
+
+def test_shortest_arc_off_reproduces_blenders_long_way(clean_scene, rot):
+    obj = _empty()
+    q1 = -rot.axis_angle_to_quat(np.array([math.radians(170.0), *AXIS]))
+    _key(obj, [1, 11], [Q0, q1], "QUATERNION")
+    assert bpy.ops.keyanim.rotation_interpolation(object="R", mode="NLERP", shortest_arc=False) == {"FINISHED"}
+    ts = _times(1, 11)
+    exact = rot.nlerp(Q0, q1, (ts - 1) / 10)                                      # component-wise, no flip
+    err = np.degrees(rot.quat_angle(_world_quats(rot, obj, ts), exact))
+    print(f"measured nlerp long-way error {err.max():.2e}°")
+    assert err.max() <= BOUND
+    assert math.degrees(rot.quat_angle(Q0, exact[len(ts) // 2])) == pytest.approx(95.0, abs=1e-6)
+
+
+def test_api_spline_timing_and_explicit_euler_order(clean_scene, rot, keyanim):
+    frames, q = _four_keys(rot)
+    obj = _empty()
+    _key(obj, frames, q, "QUATERNION")
+    keyanim.rotation_interpolation("R", mode="EULER", euler_order="ZXY", kinegraph="SPLINE",
+                                   slope_start=0.5, slope_end=2.0)
+    alpha = lambda big_t: (0.5 + 2.0 - 2) * big_t ** 3 + (-1.0 - 2.0 + 3) * big_t ** 2 + 0.5 * big_t  # course §2
+    ts = _times(frames[0], frames[-1])
+    exact = rot.interpolate("EULER", frames, rot.to_mode(q, "ZXY"), ts, alpha=alpha, order="ZXY")
+    err = np.degrees(rot.quat_angle(_world_quats(rot, obj, ts), exact))
+    print(f"measured EULER(ZXY, spline kinegraph)->QUATERNION error {err.max():.2e}°")
+    assert err.max() <= BOUND
+    assert obj["keyanim_rotation"]["euler_order"] == "ZXY"
+    keyanim.convert_rotation_mode("R", "YXZ")
+    assert obj.rotation_mode == "YXZ"
+    err = np.degrees(rot.quat_angle(_world_quats(rot, obj, ts), exact))
+    print(f"measured ...then converted to YXZ error {err.max():.2e}°")
+    assert err.max() <= 2 * BOUND                                                  # two fits in a row
+
+
+def test_menu_entries_in_object_and_pose_animation_menu(keyanim):
+    funcs = getattr(bpy.types.VIEW3D_MT_object_animation.draw, "_draw_funcs", [])
+    assert any(f.__module__ == MODULE + ".operators.rotation" for f in funcs)
