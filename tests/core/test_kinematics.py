@@ -1,0 +1,232 @@
+"""Denavit-Hartenberg chains: FK against closed forms and scipy rotations, IK (DLS) accuracy, limits and
+unreachable targets, and the bone layout that lets Blender's pose-bone rule reproduce the chain."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from keyanim_addon.core import kinematics as kin
+
+RNG = np.random.default_rng(7)
+
+
+def planar(l1: float = 1.0, l2: float = 0.7, **limits) -> kin.DHChain:
+    return kin.DHChain.from_rows([{"a": l1, **limits}, {"a": l2}])
+
+
+def arm6() -> kin.DHChain:
+    """A PUMA-like 6-joint arm (d, a, α as in Corke's puma560, metres) with one prismatic joint."""
+    return kin.DHChain.from_rows([
+        {"d": 0.67, "alpha": np.pi / 2},
+        {"a": 0.4318},
+        {"kind": "PRISMATIC", "d": 0.15, "a": 0.0203, "alpha": -np.pi / 2, "min": -0.1, "max": 0.1},
+        {"d": 0.4318, "alpha": np.pi / 2},
+        {"alpha": -np.pi / 2},
+        {"d": 0.1},
+    ])
+
+
+def elementary(theta: float, d: float, a: float, alpha: float) -> np.ndarray:
+    """Rot_z(θ)·Trans_z(d)·Trans_x(a)·Rot_x(α) from scipy rotations, one factor at a time."""
+    def rot(axis: str, angle: float) -> np.ndarray:
+        m = np.eye(4)
+        m[:3, :3] = Rotation.from_euler(axis, angle).as_matrix()
+        return m
+
+    def trans(v) -> np.ndarray:
+        m = np.eye(4)
+        m[:3, 3] = v
+        return m
+
+    return rot("z", theta) @ trans([0, 0, d]) @ trans([a, 0, 0]) @ rot("x", alpha)
+
+
+def test_dh_matrix_is_the_product_of_the_four_elementary_transforms():
+    values = RNG.uniform(-3, 3, size=(50, 4))
+    got = kin.dh_matrix(*values.T)
+    want = np.stack([elementary(*v) for v in values])
+    err = np.abs(got - want).max()
+    print(f"max |dh_matrix - scipy product| = {err:.1e}")
+    assert err < 1e-14
+
+
+def test_planar_two_link_matches_closed_form():
+    chain = planar()
+    q = RNG.uniform(-np.pi, np.pi, size=(1000, 2))
+    p = kin.end_position(chain, q)
+    want = np.stack([np.cos(q[:, 0]) + 0.7 * np.cos(q.sum(1)), np.sin(q[:, 0]) + 0.7 * np.sin(q.sum(1)),
+                     np.zeros(len(q))], axis=1)
+    assert np.abs(p - want).max() < 1e-14
+
+
+def test_forward_is_vectorised_over_any_leading_shape():
+    chain = arm6()
+    q = RNG.uniform(-1, 1, size=(4, 5, 6)) * [1, 1, 0.1, 1, 1, 1]
+    frames = kin.forward(chain, q)
+    assert frames.shape == (4, 5, 7, 4, 4)
+    one = kin.forward(chain, q[2, 3])
+    assert np.allclose(frames[2, 3], one, atol=1e-15)
+    loop = np.eye(4)
+    theta, d = chain.joint_values(q[2, 3])
+    for i in range(6):
+        loop = loop @ elementary(theta[i], d[i], chain.a[i], chain.alpha[i])
+    assert np.abs(frames[2, 3, -1] - loop).max() < 1e-14
+
+
+def test_prismatic_joint_slides_along_the_previous_z_axis():
+    chain = kin.DHChain.from_rows([{"alpha": -np.pi / 2}, {"kind": "PRISMATIC", "d": 0.5}])
+    p = kin.end_position(chain, np.array([[0.0, 0.0], [0.0, 0.3]]))
+    assert np.allclose(p[0], [0, 0.5, 0], atol=1e-15) and np.allclose(p[1], [0, 0.8, 0], atol=1e-15)
+
+
+def test_jacobian_matches_central_differences():
+    chain = arm6()
+    q = np.array([0.3, -0.4, 0.05, 0.9, -0.6, 0.2])
+    jac = kin.jacobian(chain, q)
+    h = 1e-6
+    numeric = np.stack([(kin.end_position(chain, q + h * e) - kin.end_position(chain, q - h * e)) / (2 * h)
+                        for e in np.eye(6)], axis=1)
+    err = np.abs(jac - numeric).max()
+    print(f"max |J - central difference| = {err:.1e}")
+    assert err < 1e-8
+
+
+def test_ik_reaches_reachable_targets_of_a_six_joint_arm():
+    chain = arm6()
+    q_true = RNG.uniform(-1.2, 1.2, size=(200, 6)) * [1, 1, 0.08, 1, 1, 1]
+    targets = kin.end_position(chain, q_true)
+    res = kin.solve_ik(chain, targets, tol=1e-7)
+    print(f"IK 6 joints, 200 targets: max error {res.error.max() / chain.reach:.1e} of the reach, "
+          f"median {np.median(res.iterations)} iterations, max {res.iterations.max()}")
+    assert res.reached.mean() >= 0.98
+    assert res.error[res.reached].max() <= 1e-7 * chain.reach
+    assert (res.q[:, 2] >= -0.1).all() and (res.q[:, 2] <= 0.1).all()
+
+
+def test_ik_error_equals_recomputed_distance():
+    chain = planar()
+    res = kin.solve_ik(chain, [[0.9, 0.8, 0.0], [0.2, -1.1, 0.0]])
+    dist = np.linalg.norm(kin.end_position(chain, res.q) - [[0.9, 0.8, 0], [0.2, -1.1, 0]], axis=1)
+    assert np.allclose(res.error, dist, atol=1e-15) and res.reached.all()
+
+
+def test_unreachable_target_is_reported_with_the_closest_pose():
+    chain = planar()
+    target = np.array([[3.0, 1.0, 0.0]])
+    res = kin.solve_ik(chain, target)
+    assert not res.reached[0]
+    expected = np.linalg.norm(target) - 1.7  # stretched out toward the target
+    print(f"unreachable: remaining distance {res.error[0]:.6f}, closed form {expected:.6f}")
+    assert abs(res.error[0] - expected) < 1e-4
+    assert abs(res.q[0, 1]) < 0.02
+
+
+def test_joint_limits_hold_and_make_targets_unreachable():
+    chain = planar(min=-0.5, max=0.5)
+    q = np.array([[1.2, 0.3]])
+    res = kin.solve_ik(chain, kin.end_position(chain, q))
+    assert res.q[0, 0] <= 0.5 + 1e-15
+    assert not res.reached[0]
+    inside = kin.solve_ik(chain, kin.end_position(chain, np.array([[0.4, 0.3]])))
+    assert inside.reached[0] and inside.q[0, 0] <= 0.5
+
+
+def circle_path(chain: kin.DHChain, q0: np.ndarray, radius: float) -> np.ndarray:
+    s = np.linspace(0, 1, 120)[:, None]
+    return kin.end_position(chain, q0) + radius * np.hstack(
+        [np.sin(2 * np.pi * s), np.cos(2 * np.pi * s) - 1, 0.5 * s])
+
+
+def test_bake_ik_is_continuous_along_a_smooth_path():
+    chain = arm6()
+    q0 = np.array([0.2, -0.3, 0.0, 0.5, 0.4, 0.0])
+    res = kin.bake_ik(chain, circle_path(chain, q0, 0.06), q0=q0, tol=1e-8)
+    jump = np.abs(np.diff(res.q, axis=0)).max()
+    print(f"bake_ik 120 frames: all reached {res.reached.all()}, max joint step {jump:.3f}")
+    assert res.reached.all() and jump < 0.1
+
+
+def test_bake_ik_flags_the_frames_a_path_leaves_the_workspace():
+    chain = arm6()
+    q0 = np.array([0.2, -0.3, 0.0, 0.5, 0.4, 0.0])
+    path = circle_path(chain, q0, 0.15)
+    res = kin.bake_ik(chain, path, q0=q0)
+    starts = np.random.default_rng(1).uniform(-3, 3, (300, 6)) * [1, 1, 0.03, 1, 1, 1]
+    frame = int(np.flatnonzero(~res.reached)[len(np.flatnonzero(~res.reached)) // 2])
+    global_search = kin.solve_ik(chain, np.repeat(path[frame:frame + 1], 300, 0), starts)
+    print(f"path r=0.15: {np.sum(~res.reached)} of 120 frames unreachable (prismatic limit); frame {frame}: "
+          f"remaining {res.error[frame]:.4f}, best of 300 random starts {global_search.error.min():.4f}")
+    assert 0 < np.sum(~res.reached) < 120 and not global_search.reached.any()
+    assert res.error[frame] <= global_search.error.min() + 1e-6
+
+
+def blender_pose(chain: kin.DHChain, layout: kin.BoneLayout, q: np.ndarray) -> np.ndarray:
+    """Blender's pose-bone rule: pose_i = pose_parent · rest_parent⁻¹ · rest_i · basis_i(q_i)."""
+    poses = []
+    for i in range(chain.n):
+        basis = np.eye(4)
+        k, s = layout.axis[i], layout.sign[i]
+        if chain.kinds[i] == kin.REVOLUTE:
+            basis[:3, :3] = Rotation.from_rotvec(s * q[i] * np.eye(3)[k]).as_matrix()
+        else:
+            basis[k, 3] = s * q[i]
+        parent = np.eye(4) if i == 0 else poses[-1] @ np.linalg.inv(layout.matrices[i - 1])
+        poses.append(parent @ layout.matrices[i] @ basis)
+    return np.stack(poses)
+
+
+@pytest.mark.parametrize("make", [planar, arm6], ids=["planar", "arm6"])
+def test_bone_layout_reproduces_the_chain_under_blenders_pose_rule(make):
+    chain = make()
+    layout = kin.bone_layout(chain)
+    rest = kin.forward(chain, np.zeros(chain.n))
+    for m in layout.matrices:
+        assert np.allclose(m[:3, :3] @ m[:3, :3].T, np.eye(3), atol=1e-14) and np.linalg.det(m[:3, :3]) > 0
+    heads_on_axis = [np.linalg.norm(np.cross(rest[i, :3, 2], layout.matrices[i, :3, 3] - rest[i, :3, 3]))
+                     for i in range(chain.n)]
+    assert max(heads_on_axis) < 1e-14
+    worst = 0.0
+    for q in RNG.uniform(-1, 1, size=(20, chain.n)) * np.where(chain.revolute, 1.0, 0.08):
+        pose = blender_pose(chain, layout, q)
+        worst = max(worst, np.abs(pose @ layout.offsets - kin.forward(chain, q)[1:]).max())
+    print(f"{make.__name__}: max |pose·E - F| = {worst:.1e}")
+    assert worst < 1e-13
+
+
+def test_bone_layout_of_zero_length_joint_uses_the_display_length():
+    layout = kin.bone_layout(kin.DHChain.from_rows([{"a": 1.0}, {"alpha": 1.0}, {"d": -0.5}]))
+    assert np.allclose(layout.lengths, [1.0, 0.15, 0.5])
+    assert list(layout.axis) == [2, 2, 1] and layout.sign[2] == -1.0
+
+
+@pytest.mark.parametrize("rows, reason", [
+    ([], "at least one joint"),
+    ([{"kind": "BALL"}], "kinds"),
+    ([{"a": float("nan")}], "finite"),
+    ([{"min": 1.0, "max": 2.0}], "contain q = 0"),
+    ([{"min": 1.0, "max": -1.0}], "lower <= upper"),
+])
+def test_bad_tables_raise_value_error(rows, reason):
+    with pytest.raises(ValueError, match=reason):
+        kin.DHChain.from_rows(rows)
+
+
+def test_bad_queries_raise_value_error():
+    chain = planar()
+    with pytest.raises(ValueError, match="last axis of 2"):
+        kin.forward(chain, np.zeros(3))
+    with pytest.raises(ValueError, match=r"\(N, 3\)"):
+        kin.solve_ik(chain, np.zeros((2, 2)))
+    with pytest.raises(ValueError, match="finite"):
+        kin.solve_ik(chain, [[np.inf, 0, 0]])
+    with pytest.raises(ValueError, match="positive"):
+        kin.solve_ik(chain, [[1, 0, 0]], damping=0)
+
+
+def test_rows_round_trip():
+    chain = arm6()
+    again = kin.DHChain.from_rows(chain.to_rows())
+    assert again.kinds == chain.kinds and np.array_equal(again.lower, chain.lower)
+    assert np.array_equal(again.alpha, chain.alpha)
