@@ -163,6 +163,27 @@ def test_bend_with_zero_factor_is_the_identity(clean_scene) -> None:
     assert np.all(np.isfinite(got)) and np.array_equal(got, p.astype(np.float32))
 
 
+@pytest.mark.parametrize("k", [1e-4, 1e-2, -3.0])
+def test_bend_keeps_precision_for_small_and_large_curvature(clean_scene, k: float) -> None:
+    obj = box_points()
+    p = rest(obj)
+    bpy.ops.keyanim.add_deformer(type="BEND", object_name=obj.name, fit_bounds=False, lower=LOWER, upper=UPPER,
+                                 curvature=k, center=0.2)
+    want = core_deform("BEND", p, curvature=k, center=0.2, lower=LOWER, upper=UPPER)
+    err = np.abs(evaluated(obj) - want).max() / size(p)
+    assert err <= 1e-6, err  # measured 2e-8..1e-7; the course's 1/k form in float32 gives 8.6e-6 at k = 1e-4
+
+
+def test_profile_panel_polls_for_the_active_keyanim_modifier(clean_scene) -> None:
+    obj = box_points()
+    panel = bpy.types.KEYANIM_PT_deformer_profile
+    obj.modifiers.new("Plain", "SUBSURF")
+    obj.modifiers.active = obj.modifiers["Plain"]
+    assert not panel.poll(bpy.context)
+    bpy.ops.keyanim.add_deformer(type="TAPER", object_name=obj.name)
+    assert obj.modifiers.active.name.startswith("KeyAnim Taper") and panel.poll(bpy.context)
+
+
 @pytest.mark.parametrize("limits", [(0.0, 1.0), (0.2, 0.7)])
 @pytest.mark.parametrize("kind", ["TWIST", "BEND", "TAPER"])
 def test_agrees_with_simple_deform(clean_scene, kind: str, limits: tuple[float, float]) -> None:
