@@ -12,6 +12,8 @@ from .keyanim_addon.blender import kinegraph_stack
 from .operators import kinegraph as op_kinegraph
 from .operators import ffd as op_ffd
 from .operators import deform as op_deform
+from .operators import path as op_path
+from .keyanim_addon import ui_path
 
 VERSION = (0, 1, 0)
 
@@ -26,6 +28,8 @@ _MODULES = (
     ui_kinegraph,
     op_ffd,
     op_deform,
+    op_path,
+    ui_path,
 )
 
 

@@ -19,6 +19,7 @@ from . import hermite_fit, kinegraph
 METHODS = ("CHORDS", "GAUSS")
 SPEEDS = ("CONSTANT", "EASE", "KINEGRAPH")
 GAUSS_ORDER = 8
+_FINE = 16
 _NODES, _WEIGHTS = np.polynomial.legendre.leggauss(GAUSS_ORDER)
 
 
@@ -59,6 +60,7 @@ class ArcLengthTable:
     s: np.ndarray
     error: float
     curve: Curve
+    speed: np.ndarray
 
     @property
     def length(self) -> float:
@@ -73,26 +75,42 @@ class ArcLengthTable:
         return self.s[i] + _gauss(self.curve, self.u[i], q)
 
     def u_of_s(self, s: Sequence[float]) -> np.ndarray:
-        """The parameter where the arc length reaches each s (inverse of s_of_u; clamped to [0, length])."""
+        """The parameter where the arc length reaches each s (inverse of s_of_u; clamped to [0, length]).
+
+        GAUSS: cubic Hermite guess in the table (slopes du/ds = 1/|Q'|), then safeguarded Newton to 1e-12·L.
+        """
         target = np.clip(np.asarray(s, dtype=np.float64), 0.0, self.length)
         if self.method == "CHORDS":
             return np.interp(target, self.s, self.u)
         i = np.clip(np.searchsorted(self.s, target, side="right") - 1, 0, len(self.u) - 2)
         lo, hi = self.u[i].copy(), self.u[i + 1].copy()
-        span = self.s[i + 1] - self.s[i]
-        frac = np.divide(target - self.s[i], span, out=np.zeros_like(target), where=span > 0)
-        u = lo + frac * (hi - lo)
-        for _ in range(30):
-            err = self.s[i] + _gauss(self.curve, self.u[i], u) - target
-            lo = np.where(err < 0, u, lo)
-            hi = np.where(err > 0, u, hi)
-            v = _speed(self.curve, u)
-            newton = u - np.divide(err, v, out=np.full_like(u, np.inf), where=v > 0)
-            ok = (newton > lo) & (newton < hi)
-            u_next = np.where(ok, newton, 0.5 * (lo + hi))
-            if np.all(np.abs(u_next - u) <= 1e-13 * np.maximum(1.0, np.abs(u))):
-                return u_next
-            u = u_next
+        ds = self.s[i + 1] - self.s[i]
+        w = np.divide(target - self.s[i], ds, out=np.zeros_like(target), where=ds > 0)
+        u = lo + w * (hi - lo)
+        v0, v1 = self.speed[i], self.speed[i + 1]
+        smooth = (v0 > 1e-3 * ds / np.maximum(hi - lo, 1e-300)) & (v1 > 1e-3 * ds / np.maximum(hi - lo, 1e-300))
+        if smooth.any():
+            h = ds[smooth]
+            m0, m1 = h / v0[smooth], h / v1[smooth]
+            t = w[smooth]
+            guess = ((2 * t**3 - 3 * t**2 + 1) * lo[smooth] + (t**3 - 2 * t**2 + t) * m0
+                     + (3 * t**2 - 2 * t**3) * hi[smooth] + (t**3 - t**2) * m1)
+            u[smooth] = np.clip(guess, lo[smooth], hi[smooth])
+        tol = 1e-12 * max(self.length, np.finfo(float).tiny)
+        active = np.arange(len(u))
+        for _ in range(40):
+            ua, ia = u[active], i[active]
+            err = self.s[ia] + _gauss(self.curve, self.u[ia], ua) - target[active]
+            done = np.abs(err) <= tol
+            if done.all():
+                break
+            lo[active] = np.where(err < 0, ua, lo[active])
+            hi[active] = np.where(err > 0, ua, hi[active])
+            v = _speed(self.curve, ua)
+            newton = ua - np.divide(err, v, out=np.full_like(ua, np.inf), where=v > 0)
+            ok = (newton > lo[active]) & (newton < hi[active])
+            u[active] = np.where(done, ua, np.where(ok, newton, 0.5 * (lo[active] + hi[active])))
+            active = active[~done]
         return u
 
 
@@ -119,11 +137,14 @@ def _gauss_table(curve: Curve, u0: float, u1: float, rel_tol: float) -> ArcLengt
         whole = np.concatenate([left[~done], right[~done]])
     else:
         raise ValueError("adaptive Gauss-Legendre did not converge (is the path finite and piecewise smooth?)")
-    a_all, b_all, v_all = (np.concatenate(x) for x in (accepted_a, accepted_b, accepted_v))
+    a_all, b_all = (np.concatenate(x) for x in (accepted_a, accepted_b))
     order = np.argsort(a_all)
-    u = np.concatenate([a_all[order], [b_all[order][-1]]])
-    s = np.concatenate([[0.0], np.cumsum(v_all[order])])
-    return ArcLengthTable("GAUSS", u, s, error, curve)
+    coarse = np.concatenate([a_all[order], [b_all[order][-1]]])
+    # A finer table (16 steps per accepted interval) makes the inverse's first guess good to ~1e-9.
+    steps = np.linspace(0.0, 1.0, _FINE + 1)[:-1]
+    u = np.concatenate([(coarse[:-1, None] + np.diff(coarse)[:, None] * steps).ravel(), coarse[-1:]])
+    s = np.concatenate([[0.0], np.cumsum(_gauss(curve, u[:-1], u[1:]))])
+    return ArcLengthTable("GAUSS", u, s, error, curve, _speed(curve, u))
 
 
 def _chords(curve: Curve, u: np.ndarray) -> np.ndarray:
@@ -136,17 +157,22 @@ def _chord_table(curve: Curve, u0: float, u1: float, samples: int) -> ArcLengthT
     """The course's forward differencing: chords over `samples` points spread evenly along the curve.
 
     A first pass with samples even in u gives an arc-length estimate; the second pass places the
-    samples at even steps of that estimate (plus every break parameter) and accumulates the chords.
+    samples at even steps of that estimate and accumulates the chords. Every break parameter, and the
+    first pass's samples inside steps longer than twice the even u step (where the path slows to a stop),
+    stay in the table.
     The error estimate is Richardson's: chords converge as 1/N², so L - L_N ≈ (L_N - L_N/2)/3.
     """
     first = np.linspace(u0, u1, samples)
     s_first = _chords(curve, first)
     even = np.interp(np.linspace(0.0, s_first[-1], samples), s_first, first)
-    u = np.unique(np.concatenate([even, _breaks(curve, u0, u1)]))
+    wide = np.flatnonzero(np.diff(even) > 2 * (u1 - u0) / (samples - 1))
+    gap = np.searchsorted(even, first, side="right") - 1
+    fill = first[np.isin(gap, wide)]
+    u = np.unique(np.concatenate([even, fill, _breaks(curve, u0, u1)]))
     s = _chords(curve, u)
     coarse = _chords(curve, u[::2] if (len(u) - 1) % 2 == 0 else np.append(u[::2], u[-1]))
     error = abs(s[-1] - coarse[-1]) / 3.0
-    return ArcLengthTable("CHORDS", u, s, error, curve)
+    return ArcLengthTable("CHORDS", u, s, error, curve, np.zeros(0))
 
 
 def arc_length(curve: Curve, u0: float, u1: float, method: str = "GAUSS", *, rel_tol: float = 1e-12,
@@ -181,6 +207,7 @@ class SpeedProfile:
 
     alpha: Callable[[np.ndarray], np.ndarray]
     dalpha: Callable[[np.ndarray], np.ndarray]
+    breaks: tuple[float, ...] = ()
 
     def inverse(self, a: Sequence[float]) -> np.ndarray:
         """T where alpha(T) = a (alpha must be non-decreasing): bisection, vectorised."""
@@ -203,7 +230,8 @@ def speed_profile(speed: str, length_frames: float, *, ease_in_frames: float = 0
         kinegraph.ease_duration_profile(np.array([0.0]), ease_in_frames, ease_out_frames, L)
         return SpeedProfile(lambda T: kinegraph.ease_duration_profile(np.asarray(T) * L, ease_in_frames, ease_out_frames, L),
                             lambda T: L * kinegraph.ease_duration_profile(np.asarray(T) * L, ease_in_frames, ease_out_frames,
-                                                                          L, derivative=True))
+                                                                          L, derivative=True),
+                            (ease_in_frames / L, 1 - ease_out_frames / L))
     if speed == "KINEGRAPH":
         if kind in ("HOLD", "JUMP"):
             raise ValueError(f"a {kind} kinegraph jumps: the object would teleport along the path")
@@ -212,7 +240,9 @@ def speed_profile(speed: str, length_frames: float, *, ease_in_frames: float = 0
         T = np.linspace(0, 1, 1001)
         if np.any(np.diff(kinegraph.alpha(kind, T, **options)) < -1e-12):
             raise ValueError("the kinegraph goes backwards (alpha decreases): choose slopes m, n with a monotonic curve")
-        return SpeedProfile(lambda T: kinegraph.alpha(kind, T, **options), lambda T: kinegraph.dalpha(kind, T, **options))
+        kinks = (0.5,) if kind == "EASE_IN_OUT" and shape == "QUADRATIC" else ()
+        return SpeedProfile(lambda T: kinegraph.alpha(kind, T, **options), lambda T: kinegraph.dalpha(kind, T, **options),
+                            kinks)
     raise ValueError(f"speed must be one of {', '.join(SPEEDS)}, got {speed!r}")
 
 
@@ -247,20 +277,32 @@ class Retiming:
     def velocity(self, frames: Sequence[float], side: float = 0.0) -> np.ndarray:
         """dx/dF = unit tangent · target speed.
 
-        side = 0: the exact tangent Q'(u) (a tiny chord where the path stands still); side = ±1: the
-        direction of a tiny chord in arc length leaving (+1) or arriving (-1), for frames that pass a
-        key, where the path may turn or stop.
+        side = 0: the exact tangent Q'(u); side = ±1: the tangent leaving (+1) or arriving (-1) at a key
+        the motion passes, where the path may turn. Where the path stands still (zero-speed key,
+        zero-length segment) the direction of a tiny chord in arc length is used instead.
         """
         f = np.asarray(frames, dtype=np.float64)
-        d = self.table.curve.derivative(self.parameter(f))
+        u = self.parameter(f)
+        if side != 0:
+            u = self._one_sided(u, side)
+        d = self.table.curve.derivative(u)
         norm = np.linalg.norm(d, axis=1)
         scale = self.table.length / (self.table.u[-1] - self.table.u[0])
-        chord = norm <= 1e-9 * scale if side == 0 else np.ones(len(f), dtype=bool)
+        chord = norm <= 1e-9 * scale
         if chord.any():
             d[chord] = self._chord_direction(f[chord], side or 1.0)
             norm[chord] = np.linalg.norm(d[chord], axis=1)
         unit = np.divide(d, norm[:, None], out=np.zeros_like(d), where=norm[:, None] > 0)
         return unit * self.target_speed(f)[:, None]
+
+    def _one_sided(self, u: np.ndarray, side: float) -> np.ndarray:
+        """u snapped onto a nearby break parameter and moved a hair to `side`, so derivatives come from that side."""
+        breaks = np.asarray(self.table.curve.frames, dtype=np.float64)
+        span = self.table.u[-1] - self.table.u[0]
+        k = np.clip(np.searchsorted(breaks, u), 1, len(breaks) - 1)
+        near = np.where(np.abs(breaks[k] - u) < np.abs(breaks[k - 1] - u), breaks[k], breaks[k - 1])
+        snapped = np.where(np.abs(near - u) <= 1e-6 * span, near, u)
+        return np.clip(snapped + side * 1e-10 * span, self.table.u[0], self.table.u[-1])
 
     def _chord_direction(self, frames: np.ndarray, side: float) -> np.ndarray:
         """Direction of travel where the path stands still (zero-speed key, zero-length segment): a tiny chord in s."""
@@ -273,12 +315,13 @@ class Retiming:
         return chord * np.sign(other - s)[:, None]
 
     def break_frames(self) -> np.ndarray:
-        """Frames where the retimed motion passes the curve's break parameters (original keys) inside the range."""
+        """Frames where the motion may be only C1: it passes an original key, or the profile's acceleration jumps."""
         u = self.table.u
         breaks = np.asarray(self.table.curve.frames, dtype=np.float64)
         inner = breaks[(breaks > u[0]) & (breaks < u[-1])]
         T = self.profile.inverse(self.table.s_of_u(inner) / self.table.length)
-        return self.frame_start + T * (self.frame_end - self.frame_start)
+        T = np.concatenate([T, [b for b in self.profile.breaks if 0 < b < 1]])
+        return np.sort(self.frame_start + T * (self.frame_end - self.frame_start))
 
 
 def retime(curve: Curve, frame_start: float, frame_end: float, profile: SpeedProfile, method: str = "GAUSS",
@@ -335,21 +378,34 @@ def _piece_errors(motion: Retiming, tk: np.ndarray, vk: np.ndarray, sk: np.ndarr
     return float(np.max(np.abs(speed - motion.target_speed(f))) / peak), float(pos)
 
 
+def _runs(motion: Retiming, edges: np.ndarray) -> list[tuple[float, float, np.ndarray]]:
+    """Split [start, end] at the break frames where the velocity jumps (a corner or a stop); keep smooth ones as knots."""
+    inner = edges[1:-1]
+    if len(inner) == 0:
+        return [(edges[0], edges[-1], np.zeros(0))]
+    peak = np.max(motion.target_speed(np.linspace(motion.frame_start, motion.frame_end, 513)))
+    jump = np.linalg.norm(motion.velocity(inner, 1.0) - motion.velocity(inner, -1.0), axis=1) > 1e-5 * peak
+    cuts = np.concatenate([[edges[0]], inner[jump], [edges[-1]]])
+    smooth = inner[~jump]
+    return [(a, b, smooth[(smooth > a) & (smooth < b)]) for a, b in zip(cuts[:-1], cuts[1:])]
+
+
 def fit_retimed(motion: Retiming, *, speed_tol: float = 0.005, position_tol: float = 1e-4,
                 max_knots: int = 2000, samples: int = 24) -> FittedMotion:
     """As few Hermite knots as keep speed within speed_tol (of peak speed) and position within position_tol.
 
-    Each piece between the frames where the motion passes an original key is fitted on its own with
-    hermite_fit (so a corner of the path keeps its one-sided tangents); the position bound is tightened
-    by 8 per round until the measured speed error of the piece meets speed_tol too.
+    Knots sit wherever the motion passes an original key or the profile's acceleration jumps. Runs between
+    velocity jumps (corners, stops) are fitted apart with hermite_fit, with one-sided slopes at their ends;
+    the position bound is tightened by 8 per round until the measured speed error meets speed_tol too.
     """
     if not (0 < speed_tol < 1 and position_tol > 0):
         raise ValueError("speed_tol must lie in (0, 1) and position_tol must be positive")
     edges = np.concatenate([[motion.frame_start], motion.break_frames(), [motion.frame_end]])
     edges = edges[np.concatenate([[True], np.diff(edges) > 1e-9])]
-    frames, values, s_in, s_out = [edges[:1]], [motion.position(edges[:1])], [], [motion.velocity(edges[:1], 1.0)]
+    m = motion.table.curve.evaluate(edges[:1]).shape[1]
+    frames, values, s_in, s_out = [edges[:1]], [motion.position(edges[:1])], [], [np.zeros((1, m))]
     worst_speed, worst_pos = 0.0, 0.0
-    for a, b in zip(edges[:-1], edges[1:]):
+    for a, b, knots in _runs(motion, edges):
         def df(t: np.ndarray, a: float = a, b: float = b) -> np.ndarray:
             out = motion.velocity(t)
             for edge, side in ((a, 1.0), (b, -1.0)):
@@ -359,14 +415,14 @@ def fit_retimed(motion: Retiming, *, speed_tol: float = 0.005, position_tol: flo
             return out
         tol = position_tol / 2
         for _ in range(8):
-            tk, vk, sk = hermite_fit.fit_hermite(motion.position, a, b, tol / np.sqrt(motion.table.curve.evaluate(np.array([a])).shape[1]),
-                                                 df=df, max_knots=max_knots, samples=samples)
+            tk, vk, sk = hermite_fit.fit_hermite(motion.position, a, b, tol / np.sqrt(m), df=df, knots=knots,
+                                                 max_knots=max_knots, samples=samples)
             speed_err, pos_err = _piece_errors(motion, tk, vk, sk, 4 * samples)
             if speed_err <= speed_tol and pos_err <= position_tol:
                 break
             tol /= 8
         else:
-            raise ValueError(f"cannot reach speed within {speed_tol:.2%} with at most {max_knots} knots per piece")
+            raise ValueError(f"cannot reach speed within {speed_tol:.2%} with at most {max_knots} knots per run")
         worst_speed, worst_pos = max(worst_speed, speed_err), max(worst_pos, pos_err)
         frames.append(tk[1:])
         values.append(vk[1:])
@@ -376,3 +432,12 @@ def fit_retimed(motion: Retiming, *, speed_tol: float = 0.005, position_tol: flo
     slopes_in = np.vstack([s_out[0][:1]] + s_in)
     return FittedMotion(np.concatenate(frames), np.vstack(values), slopes_in, np.vstack(s_out),
                         worst_speed, worst_pos)
+
+
+def measured_speed(frames: Sequence[float], positions: Sequence[Sequence[float]]) -> np.ndarray:
+    """Speed |dx/dF| from sampled positions (k, m) by central differences (one-sided at the ends)."""
+    f = np.asarray(frames, dtype=np.float64)
+    p = np.asarray(positions, dtype=np.float64)
+    if p.ndim != 2 or len(p) != len(f) or len(f) < 3:
+        raise ValueError("need at least 3 samples of positions (k, m) at k frames")
+    return np.linalg.norm(np.gradient(p, f, axis=0), axis=1)

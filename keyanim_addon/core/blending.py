@@ -434,9 +434,31 @@ class BlenderChannel:
         if bad:
             raise ValueError(f"interpolation {sorted(bad)} makes the path jump or bounce; use BEZIER, LINEAR, SINE, QUAD or CUBIC")
 
+        object.__setattr__(self, "_controls", self._bezier_controls())
+        interp, easing = np.asarray(self.interpolation[:-1]), np.asarray(self.easing[:-1])
+        groups = [(kind, ease, (interp == kind) & (easing == ease)) for kind in _EASINGS for ease in set(easing[interp == kind])]
+        object.__setattr__(self, "_linear", interp == "LINEAR")
+        object.__setattr__(self, "_eased_groups", groups)
+
     @property
     def frames(self) -> np.ndarray:
         return np.asarray(self.co, dtype=np.float64)[:, 0]
+
+    @staticmethod
+    def _solve(f: np.ndarray, x1: np.ndarray, x2: np.ndarray, x3: np.ndarray, x4: np.ndarray,
+               span: np.ndarray) -> np.ndarray:
+        """The Bézier parameter s where frame(s) = f: safeguarded Newton (frame(s) is monotonic after correction)."""
+        lo, hi = np.zeros_like(f), np.ones_like(f)
+        s = np.clip((f - x1) / span, 0.0, 1.0)
+        for _ in range(60):
+            x, dx = _cubic(x1, x2, x3, x4, s)
+            err = x - f
+            if np.all(np.abs(err) <= 1e-13 * span):
+                break
+            lo, hi = np.where(err < 0, s, lo), np.where(err > 0, s, hi)
+            step = s - np.divide(err, dx, out=np.full_like(s, -1.0), where=dx > 0)
+            s = np.where((step > lo) & (step < hi), step, 0.5 * (lo + hi))
+        return s
 
     def _bezier_controls(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Per segment the four (frame, value) control points after Blender's handle correction."""
@@ -455,36 +477,24 @@ class BlenderChannel:
         kf = self.frames
         f = np.clip(f_all, kf[0], kf[-1])
         i = np.clip(np.searchsorted(kf, f, side="right") - 1, 0, len(kf) - 2)
-        v1, v2, v3, v4 = (a[i] for a in self._bezier_controls())
-        # Solve frame(s) = f by bisection, then polish with Newton (frame(s) is monotonic after correction).
-        lo, hi = np.zeros_like(f), np.ones_like(f)
-        for _ in range(40):
-            mid = 0.5 * (lo + hi)
-            x, _ = _cubic(v1[:, 0], v2[:, 0], v3[:, 0], v4[:, 0], mid)
-            above = x > f
-            hi, lo = np.where(above, mid, hi), np.where(above, lo, mid)
-        s = 0.5 * (lo + hi)
-        for _ in range(3):
-            x, dx = _cubic(v1[:, 0], v2[:, 0], v3[:, 0], v4[:, 0], s)
-            s = np.clip(s - np.where(np.abs(dx) > 1e-12, (x - f) / np.where(dx == 0, 1, dx), 0.0), 0.0, 1.0)
+        v1, v2, v3, v4 = (a[i] for a in self._controls)
+        span = v4[:, 0] - v1[:, 0]
+        s = self._solve(f, v1[:, 0], v2[:, 0], v3[:, 0], v4[:, 0], span)
         _, dx = _cubic(v1[:, 0], v2[:, 0], v3[:, 0], v4[:, 0], s)
         y, dy = _cubic(v1[:, 1], v2[:, 1], v3[:, 1], v4[:, 1], s)
-        interp = np.asarray(self.interpolation)[i]
-        easing = np.asarray(self.easing)[i]
-        span = v4[:, 0] - v1[:, 0]
         t = (f - v1[:, 0]) / span
         rise = v4[:, 1] - v1[:, 1]
         value = y.copy()
         slope = np.divide(dy, dx, out=np.zeros_like(dy), where=dx != 0)
-        lin = interp == "LINEAR"
-        value[lin] = (v1[:, 1] + t * rise)[lin]
-        slope[lin] = (rise / span)[lin]
-        for kind in _EASINGS:
-            for ease in set(easing[interp == kind]):
-                sel = (interp == kind) & (easing == ease)
-                w, dw = _eased(kind, ease, t[sel])
-                value[sel] = v1[sel, 1] + w * rise[sel]
-                slope[sel] = dw * rise[sel] / span[sel]
+        lin = self._linear[i]
+        if lin.any():
+            value[lin] = (v1[:, 1] + t * rise)[lin]
+            slope[lin] = (rise / span)[lin]
+        for kind, ease, mask in self._eased_groups:
+            sel = mask[i]
+            w, dw = _eased(kind, ease, t[sel])
+            value[sel] = v1[sel, 1] + w * rise[sel]
+            slope[sel] = dw * rise[sel] / span[sel]
         outside = (f_all < kf[0]) | (f_all > kf[-1])
         if derivative:
             return np.where(outside, 0.0, slope)
@@ -513,3 +523,41 @@ class KeyedPath:
     def derivative(self, frames: Sequence[float]) -> np.ndarray:
         """Velocities d position / d frame (k, m); one-sided (from the right) at key frames."""
         return np.stack([c.evaluate(frames, derivative=True) for c in self.channels], axis=1)
+
+
+def split_blender_segment(co0: Sequence[float], right0: Sequence[float], left1: Sequence[float],
+                          co1: Sequence[float], frame: float) -> tuple[np.ndarray, ...]:
+    """Split one Blender Bézier segment (after its handle correction) at `frame`, keeping the curve exactly.
+
+    Returns (first key's new right handle, split point, its left handle, its right handle, second key's
+    new left handle), all (frame, value), by de Casteljau at the parameter where the segment reaches `frame`.
+    """
+    ch = BlenderChannel(np.array([co0, co1], dtype=np.float64), np.array([co0, left1], dtype=np.float64),
+                        np.array([right0, co1], dtype=np.float64), ("BEZIER", "BEZIER"), ("AUTO", "AUTO"))
+    v1, v2, v3, v4 = (a[0] for a in ch._bezier_controls())
+    if not v1[0] < frame < v4[0]:
+        raise ValueError(f"frame {frame:g} is not inside the segment {v1[0]:g}..{v4[0]:g}")
+    lo, hi = 0.0, 1.0
+    for _ in range(80):
+        mid = 0.5 * (lo + hi)
+        x, _ = _cubic(v1[0], v2[0], v3[0], v4[0], np.float64(mid))
+        lo, hi = (lo, mid) if x > frame else (mid, hi)
+    s = 0.5 * (lo + hi)
+    a, b, c = v1 + s * (v2 - v1), v2 + s * (v3 - v2), v3 + s * (v4 - v3)
+    d, e = a + s * (b - a), b + s * (c - b)
+    point = d + s * (e - d)
+    return a, point, d, e, c
+
+
+def bezier_curve_keys(frames: Sequence[float], values: Sequence[Sequence[float]], tol: float) -> Segments:
+    """The single Bézier curve of all keys (see bezier_curve_segments) as few Hermite segments as stay within tol."""
+    from . import hermite_fit
+
+    f, v = _keys(frames, values)
+    if len(v) <= 4:
+        return bezier_curve_segments(f, v)
+    span = f[-1] - f[0]
+    tk, vk, sk = hermite_fit.fit_hermite(lambda x: bezier(v, (x - f[0]) / span), f[0], f[-1],
+                                         tol / np.sqrt(v.shape[1]),
+                                         df=lambda x: bezier_derivative(v, (x - f[0]) / span) / span)
+    return Segments(tk, vk[:-1], vk[1:], sk[:-1], sk[1:])

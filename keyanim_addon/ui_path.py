@@ -1,0 +1,102 @@
+"""The Path panel (KeyAnim tab of the 3D View): interpolate and retime a keyed path, see its speed over time.
+
+The speed picture is a Float Curve widget (a node in the hidden ".KeyAnim Path Speed" group) holding the
+object's speed normalized to its peak; a flat line at the top means constant speed. Blender's native
+motion path shows the spatial path.
+"""
+
+from __future__ import annotations
+
+import bpy
+from bpy.props import EnumProperty, FloatProperty
+from bpy.types import Panel, PropertyGroup
+
+from . import props, ui
+from ..operators import path as op_path
+
+
+class KeyAnimPathSettings(PropertyGroup):
+    """What the Path panel passes to its operators."""
+
+    mode: EnumProperty(name="Mode", items=op_path.MODE_ITEMS, default="CATMULL_ROM")
+    tension: FloatProperty(name="Tension", default=0.0, soft_min=-1.0, soft_max=1.0)
+    parametrization: EnumProperty(name="Parametrization", items=op_path.PARAM_ITEMS, default="CENTRIPETAL")
+    speed: EnumProperty(name="Speed", items=op_path.SPEED_ITEMS, default="CONSTANT")
+    ease_in_frames: FloatProperty(name="Ease In", default=10.0, min=0.0)
+    ease_out_frames: FloatProperty(name="Ease Out", default=10.0, min=0.0)
+    method: EnumProperty(name="Method", items=op_path.METHOD_ITEMS, default="GAUSS")
+    speed_tolerance: FloatProperty(name="Speed Tolerance", default=0.005, min=1e-5, max=0.5, precision=4)
+
+
+class KEYANIM_PT_path(Panel):
+    """Interpolation modes, arc-length retiming and the speed picture for the active object's location."""
+
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = ui.CATEGORY
+    bl_label = "Path"
+    bl_parent_id = ui.ROOT_PANELS["VIEW_3D"]
+
+    @classmethod
+    def poll(cls, context: bpy.types.Context) -> bool:
+        return context.active_object is not None and hasattr(context.scene, "keyanim")
+
+    def draw(self, context: bpy.types.Context) -> None:
+        layout = self.layout
+        settings = context.scene.keyanim.path
+        obj = context.active_object
+
+        box = layout.box()
+        box.prop(settings, "mode")
+        if settings.mode == "HERMITE":
+            box.prop(settings, "tension")
+        if settings.mode == "CATMULL_ROM":
+            box.prop(settings, "parametrization")
+        op = box.operator(op_path.KEYANIM_OT_interpolate_path.bl_idname)
+        op.object, op.mode, op.tension, op.parametrization = obj.name, settings.mode, settings.tension, settings.parametrization
+
+        box = layout.box()
+        box.prop(settings, "speed")
+        if settings.speed == "EASE":
+            row = box.row(align=True)
+            row.prop(settings, "ease_in_frames")
+            row.prop(settings, "ease_out_frames")
+        box.prop(settings, "method")
+        box.prop(settings, "speed_tolerance")
+        op = box.operator("keyanim.retime_by_arclength")
+        op.object, op.speed, op.method = obj.name, settings.speed, settings.method
+        op.ease_in_frames, op.ease_out_frames = settings.ease_in_frames, settings.ease_out_frames
+        op.speed_tolerance = settings.speed_tolerance
+        layout.operator("keyanim.path_restore").object = obj.name
+
+        box = layout.box()
+        row = box.row(align=True)
+        row.label(text="Speed over time")
+        row.operator("keyanim.path_speed_graph", text="", icon="FILE_REFRESH").object = obj.name
+        group = bpy.data.node_groups.get(".KeyAnim Path Speed")
+        node = group.nodes.get(obj.name) if group is not None else None
+        if node is not None:
+            box.template_curve_mapping(node, "mapping")
+            info = obj.get("keyanim_speed")
+            if info is not None:
+                box.label(text=f"peak {info['peak']:.4g}/frame, spread {info['spread']:.2%}")
+
+        box = layout.box()
+        box.label(text="Motion path (native)")
+        viz = obj.animation_visualization.motion_path
+        row = box.row(align=True)
+        row.operator("object.paths_calculate", text="Calculate" if not viz.has_motion_paths else "Recalculate")
+        if viz.has_motion_paths:
+            row.operator("object.paths_clear", text="", icon="X")
+
+
+def register() -> None:
+    bpy.utils.register_class(KeyAnimPathSettings)
+    props.attach("path", KeyAnimPathSettings)
+    bpy.utils.register_class(KEYANIM_PT_path)
+
+
+def unregister() -> None:
+    bpy.utils.unregister_class(KEYANIM_PT_path)
+    props.detach("path")
+    bpy.utils.unregister_class(KeyAnimPathSettings)

@@ -1,0 +1,250 @@
+"""Path interpolation and arc-length retiming inside Blender, measured on the evaluated world position."""
+
+from __future__ import annotations
+
+import bpy
+import numpy as np
+import pytest
+
+from conftest import module
+
+SUB = 20
+KEYS = [(1, (0.0, 0.0, 0.0)), (9, (3.0, 1.0, 0.0)), (25, (5.0, 4.0, 1.0)), (34, (2.0, 6.0, 2.0)),
+        (52, (0.0, 3.0, 0.5)), (61, (1.0, 1.0, 1.0))]
+
+
+def _keyed(name: str = "Mover", keyset=KEYS) -> bpy.types.Object:
+    """An empty keyed on location with Blender's default (auto-clamped Bézier) keys."""
+    obj = bpy.data.objects.new(name, None)
+    bpy.context.scene.collection.objects.link(obj)
+    for frame, loc in keyset:
+        obj.location = loc
+        obj.keyframe_insert("location", frame=frame)
+    return obj
+
+
+def _world(obj: bpy.types.Object, frames: np.ndarray) -> np.ndarray:
+    """Evaluated world positions at (sub)frames, via frame_set."""
+    scene = bpy.context.scene
+    out = np.empty((len(frames), 3))
+    for i, f in enumerate(frames):
+        whole = int(np.floor(f))
+        scene.frame_set(whole, subframe=float(f - whole))
+        out[i] = obj.matrix_world.translation
+    return out
+
+
+def _path(obj: bpy.types.Object):
+    """The core's exact evaluator of the object's location keys as they are now."""
+    path_ops = module("operators.path")
+    return path_ops.read_channels(bpy.context, obj.name, "location", "none").path
+
+
+def _distance_to(points: np.ndarray, dense: np.ndarray) -> np.ndarray:
+    """Distance of each point to the nearest of a dense sampling of a curve."""
+    out = np.empty(len(points))
+    for i in range(0, len(points), 64):
+        chunk = points[i:i + 64]
+        out[i:i + 64] = np.min(np.linalg.norm(chunk[:, None, :] - dense[None, :, :], axis=2), axis=1)
+    return out
+
+
+def _fcurves(obj):
+    return [module("keyanim_addon.blender.compat").find_fcurve(obj, "location", i) for i in range(3)]
+
+
+def test_core_channel_equals_blender_fcurve_evaluation(clean_scene) -> None:
+    """BlenderChannel (float64) agrees with FCurve.evaluate on auto-clamped keys to float32 (≤ 2e-6 of range)."""
+    obj = _keyed()
+    keys = module("keyanim_addon.blender.keys")
+    blending = module("keyanim_addon.core.blending")
+    t = np.linspace(1, 61, 60 * SUB + 1)
+    for fc in _fcurves(obj):
+        data = keys.read_keys(fc)
+        ch = blending.BlenderChannel(data.co, data.handle_left, data.handle_right,
+                                     tuple(data.enums["interpolation"]), tuple(data.enums["easing"]))
+        ref = keys.evaluate(fc, t)
+        assert np.max(np.abs(ch.evaluate(t) - ref)) <= 2e-6 * max(1.0, np.ptp(ref))
+
+
+def _speed_errors(obj, original, f0, f1, distance):
+    """Measured max speed deviation (fraction of peak target), max path distance (fraction of bbox diag).
+
+    Speed: central differences over ±1/4 frame of the world position at 20 subframes per frame, against the
+    same central difference of the target distance travelled, `distance(F)`.
+    """
+    t = np.arange(f0 * SUB, f1 * SUB + 1) / SUB
+    pos = _world(obj, t)
+    q = SUB // 4
+    speed = np.linalg.norm(pos[2 * q:] - pos[:-2 * q], axis=1) / (2 * q / SUB)
+    target = (distance(t[2 * q:]) - distance(t[:-2 * q])) / (2 * q / SUB)
+    dev = float(np.max(np.abs(speed - target)) / np.max(target))
+    dense_t = np.linspace(f0, f1, 60001)
+    dense = original.evaluate(dense_t)
+    diag = float(np.linalg.norm(np.ptp(dense, axis=0)))
+    dist = float(np.max(_distance_to(pos[::3], dense))) / diag
+    return dev, dist
+
+
+def test_retime_constant_speed_default_bound(clean_scene, keyanim) -> None:
+    """CONSTANT: measured speed within 0.5 % of L/(frames), path within 1e-4 of its diagonal, fewer keys than frames."""
+    obj = _keyed()
+    arclength = module("keyanim_addon.core.arclength")
+    original = _path(obj)
+    length = arclength.arc_length(original, 1, 61, "GAUSS").length
+    assert bpy.ops.keyanim.retime_by_arclength(object=obj.name, speed="CONSTANT") == {"FINISHED"}
+    dev, dist = _speed_errors(obj, original, 1, 61, lambda f: length * (f - 1) / 60)
+    n_keys = len(_fcurves(obj)[0].keyframe_points)
+    print(f"CONSTANT: speed dev {dev:.4%}, path {dist:.2e} of diag, {n_keys} keys for 60 frames")
+    assert dev <= 0.005
+    assert dist <= 1e-4
+    assert n_keys < 60
+    assert abs(obj["keyanim_retime"]["frame_end"] - 61) < 1e-9
+    bpy.context.scene.frame_set(61)
+    assert np.allclose(obj.matrix_world.translation, KEYS[-1][1], atol=1e-5)
+
+
+def test_retime_ease_durations_follow_kinegraph_profile(clean_scene, keyanim) -> None:
+    """EASE 12 in / 8 out: speed = L·dα/dF of kinegraph.ease_duration_profile within 0.5 % of the peak (GAUSS and CHORDS)."""
+    kinegraph = module("keyanim_addon.core.kinegraph")
+    arclength = module("keyanim_addon.core.arclength")
+    for method in ("GAUSS", "CHORDS"):
+        for item in list(bpy.data.objects):
+            bpy.data.objects.remove(item)
+        obj = _keyed()
+        original = _path(obj)
+        length = arclength.arc_length(original, 1, 61, "GAUSS").length
+        result = bpy.ops.keyanim.retime_by_arclength(object=obj.name, speed="EASE", ease_in_frames=12,
+                                                     ease_out_frames=8, method=method)
+        assert result == {"FINISHED"}
+        dev, dist = _speed_errors(obj, original, 1, 61, lambda f: length * kinegraph.ease_duration_profile(
+            f - 1, 12, 8, 60))
+        print(f"EASE {method}: speed dev {dev:.4%} of peak, path {dist:.2e} of diag")
+        assert dev <= 0.005 and dist <= 1e-4
+
+
+def test_partial_range_keeps_the_motion_outside(clean_scene, keyanim) -> None:
+    """Retime 5..40 (not on keys): outside that range Blender's evaluation is unchanged (≤ 1e-5), inside constant speed."""
+    obj = _keyed()
+    keys = module("keyanim_addon.blender.keys")
+    outside = np.concatenate([np.linspace(1, 5, 41), np.linspace(40, 61, 211)])
+    before = np.stack([keys.evaluate(fc, outside) for fc in _fcurves(obj)], axis=1)
+    arclength = module("keyanim_addon.core.arclength")
+    original = _path(obj)
+    length = arclength.arc_length(original, 5, 40, "GAUSS").length
+    assert bpy.ops.keyanim.retime_by_arclength(object=obj.name, use_frame_range=True, frame_start=5,
+                                               frame_end=40) == {"FINISHED"}
+    after = np.stack([keys.evaluate(fc, outside) for fc in _fcurves(obj)], axis=1)
+    assert np.max(np.abs(after - before)) <= 1e-5
+    dev, dist = _speed_errors(obj, original, 5, 40, lambda f: length * (f - 5) / 35)
+    assert dev <= 0.005 and dist <= 1e-4
+
+
+@pytest.mark.parametrize("mode", ["LINEAR", "SINE", "QUADRATIC", "CUBIC", "HERMITE", "PARABOLIC", "CATMULL_ROM",
+                                  "BEZIER", "BSPLINE"])
+def test_interpolate_path_written_exactly(clean_scene, keyanim, mode: str) -> None:
+    """Each mode: the evaluated world position at 20 subframes per frame equals the core curve (≤ 2e-6 of range)."""
+    keyset = KEYS + [(70, (2.0, 0.0, 0.0))] if mode in ("QUADRATIC", "CUBIC") else KEYS
+    obj = _keyed(keyset=keyset)
+    blending = module("keyanim_addon.core.blending")
+    frames = np.array([k for k, _ in keyset], float)
+    values = np.array([v for _, v in keyset])
+    assert bpy.ops.keyanim.interpolate_path(object=obj.name, mode=mode) == {"FINISHED"}
+    if mode == "BEZIER":
+        t = np.linspace(frames[0], frames[-1], 400)
+        ref_fn = lambda f: blending.bezier(values, (f - frames[0]) / (frames[-1] - frames[0]))
+        diag = np.linalg.norm(np.ptp(ref_fn(t), axis=0))
+        tol = 1e-4 * diag + 2e-6 * 6
+    else:
+        seg = blending.path_segments(mode, frames, values, 0.0, "CENTRIPETAL")
+        ref_fn = seg.evaluate
+        tol = 2e-6 * 6
+    t = np.arange(frames[0] * SUB, frames[-1] * SUB + 1) / SUB
+    err = np.max(np.linalg.norm(_world(obj, t) - ref_fn(t), axis=1))
+    print(f"{mode}: max |Blender - core| = {err:.2e}")
+    assert err <= tol
+    if mode == "SINE":
+        assert all(k.interpolation == "SINE" and k.easing == "EASE_IN_OUT" for k in _fcurves(obj)[0].keyframe_points[:-1])
+
+
+def test_interpolate_merges_channels_keyed_at_different_frames(clean_scene, keyanim) -> None:
+    """x keyed at 1, 20, 40 and y at 1, 10, 40: after HERMITE both have keys at 1, 10, 20, 40 through the old values."""
+    obj = bpy.data.objects.new("Split", None)
+    bpy.context.scene.collection.objects.link(obj)
+    for frame, x in ((1, 0.0), (20, 4.0), (40, 1.0)):
+        obj.location.x = x
+        obj.keyframe_insert("location", index=0, frame=frame)
+    for frame, y in ((1, 0.0), (10, 2.0), (40, 3.0)):
+        obj.location.y = y
+        obj.keyframe_insert("location", index=1, frame=frame)
+    keys = module("keyanim_addon.blender.keys")
+    compat = module("keyanim_addon.blender.compat")
+    fx, fy = compat.find_fcurve(obj, "location", 0), compat.find_fcurve(obj, "location", 1)
+    merged = np.array([1.0, 10.0, 20.0, 40.0])
+    before = np.stack([keys.evaluate(fx, merged), keys.evaluate(fy, merged)], axis=1)
+    assert bpy.ops.keyanim.interpolate_path(object=obj.name, mode="HERMITE") == {"FINISHED"}
+    for fc in (fx, fy):
+        assert np.allclose(keys.read_keys(fc).frames, merged)
+    after = np.stack([keys.evaluate(fx, merged), keys.evaluate(fy, merged)], axis=1)
+    assert np.max(np.abs(after - before)) < 1e-5
+    assert compat.find_fcurve(obj, "location", 2) is None
+
+
+def _snapshot(obj) -> list:
+    """Every key field of the location F-curves, NaN-safe for comparison (NaN written as the string 'nan')."""
+    keys = module("keyanim_addon.blender.keys")
+    out = []
+    for fc in _fcurves(obj):
+        if fc is not None:
+            data = keys.read_keys(fc).to_dict()
+            out.append({k: ["nan" if isinstance(x, float) and x != x else x for x in v] for k, v in data.items()})
+    return out
+
+
+def test_bad_input_cancels_and_changes_nothing(clean_scene, keyanim) -> None:
+    """Single key, range outside the keys, zero-length path, NaN key, unknown object: CANCELLED, keys unchanged."""
+    single = _keyed("Single", KEYS[:1])
+    still = _keyed("Still", [(1, (1.0, 1.0, 1.0)), (20, (1.0, 1.0, 1.0))])
+    mover = _keyed("Mover2")
+    nan = _keyed("NaN")
+    _fcurves(nan)[0].keyframe_points[2].co = (25.0, float("nan"))
+    cases = [
+        (single, dict(), "interpolate_path"), (single, dict(), "retime_by_arclength"),
+        (still, dict(), "retime_by_arclength"),
+        (mover, dict(use_frame_range=True, frame_start=-10, frame_end=30), "retime_by_arclength"),
+        (mover, dict(use_frame_range=True, frame_start=30, frame_end=30), "retime_by_arclength"),
+        (nan, dict(), "retime_by_arclength"), (nan, dict(), "interpolate_path"),
+        (mover, dict(data_path="rotation_mode"), "retime_by_arclength"),
+    ]
+    for obj, kwargs, name in cases:
+        before = _snapshot(obj)
+        with pytest.raises(RuntimeError):
+            getattr(bpy.ops.keyanim, name)(object=obj.name, **kwargs)
+        assert _snapshot(obj) == before
+    with pytest.raises(RuntimeError, match="no object"):
+        bpy.ops.keyanim.retime_by_arclength(object="Nobody")
+
+
+def test_reapply_and_restore(clean_scene, keyanim) -> None:
+    """Retiming twice starts from the same keys (same result); path_restore brings the original keys back."""
+    obj = _keyed()
+    original = _snapshot(obj)
+    bpy.ops.keyanim.retime_by_arclength(object=obj.name)
+    once = _snapshot(obj)
+    bpy.ops.keyanim.retime_by_arclength(object=obj.name)
+    assert _snapshot(obj) == once
+    bpy.ops.keyanim.interpolate_path(object=obj.name, mode="CATMULL_ROM")
+    bpy.ops.keyanim.retime_by_arclength(object=obj.name)
+    assert bpy.ops.keyanim.path_restore(object=obj.name) == {"FINISHED"}
+    assert _snapshot(obj) == original
+
+
+def test_speed_graph_shows_constant_speed_after_retime(clean_scene, keyanim) -> None:
+    """The panel's speed picture: spread of speed > 30 % before, < 1 % after a CONSTANT retime."""
+    obj = _keyed()
+    path_ops = module("operators.path")
+    _, _, before = path_ops.speed_graph(obj)
+    bpy.ops.keyanim.retime_by_arclength(object=obj.name)
+    node, _, after = path_ops.speed_graph(obj)
+    assert before > 0.3 and after < 0.01
+    assert len(node.mapping.curves[0].points) == path_ops.GRAPH_POINTS
