@@ -146,6 +146,8 @@ def plan(targets: list[Target], recipe: dict[str, Any]) -> list[tuple[list[dict[
         check_fcurve(target.fcurve, compat.slot_users(target.action, target.slot))
         original = _original(target.action, target.slot, target.fcurve)
         stack = kstack.find_stack(target.action, target.slot, target.fcurve.data_path, target.fcurve.array_index)
+        if kstack.edited(target.fcurve, stack):
+            raise ValueError(f"F-curve {target.fcurve.data_path}[{target.fcurve.array_index}]: {kstack.EDITED}")
         recipes = [kstack.recipe_of(layer) for layer in stack.layers] if stack else []
         new = []
         for lo, hi in target.ranges:
@@ -272,10 +274,16 @@ class KEYANIM_OT_remove_kinegraph(_Target, Operator):
         if not targets:
             self.report({"ERROR"}, "no KeyAnim kinegraph on these F-curves")
             return {"CANCELLED"}
+        spans = [(min(r[0] for r in t.ranges), max(r[1] for r in t.ranges)) for t in targets]
+        for target, (lo, hi) in zip(targets, spans):
+            stack = kstack.find_stack(target.action, target.slot, target.fcurve.data_path, target.fcurve.array_index)
+            keeps = any(not kstack.overlaps(layer, lo, hi) for layer in stack.layers)
+            if self.restore and keeps and kstack.edited(target.fcurve, stack):
+                self.report({"ERROR"}, f"F-curve {target.fcurve.data_path}[{target.fcurve.array_index}]: "
+                            f"{kstack.EDITED}")
+                return {"CANCELLED"}
         removed = 0
-        for target in targets:
-            lo = min(r[0] for r in target.ranges)
-            hi = max(r[1] for r in target.ranges)
+        for target, (lo, hi) in zip(targets, spans):
             removed += kstack.remove(target.action, target.slot, target.fcurve, lo, hi, self.restore)
         self.report({"INFO"}, f"removed {removed} kinegraph(s) from {len(targets)} F-curve(s)")
         return {"FINISHED"}

@@ -96,6 +96,8 @@ class KeyAnimKinegraphStack(PropertyGroup):
     layers: CollectionProperty(type=KeyAnimKinegraph)
     active: IntProperty(name="Active Kinegraph", default=0)
     error: StringProperty(name="Error", description="Why the last regeneration failed", default="")
+    written: StringProperty(name="Written Keys", description="Fingerprint of the keys KeyAnim last wrote",
+                            default="")
 
 
 def stack_key(slot: str, data_path: str, index: int) -> str:
@@ -220,6 +222,32 @@ def original_keys(action: bpy.types.Action, key: str) -> Optional[keys.KeyData]:
     return keys.KeyData.from_dict(store[key])
 
 
+def fingerprint(fcurve: bpy.types.FCurve) -> str:
+    """Digest of the F-curve's key positions and handles, to notice keys edited by hand."""
+    points = fcurve.keyframe_points
+    digest = hashlib.sha1()
+    for name in ("co", "handle_left", "handle_right"):
+        buf = np.empty(2 * len(points), dtype=np.float32)
+        points.foreach_get(name, buf)
+        digest.update(buf.tobytes())
+    return digest.hexdigest()
+
+
+EDITED = "its keys were edited since KeyAnim wrote them: bake them (Remove Kinegraph, Restore Keys off) first"
+
+
+def edited(fcurve: bpy.types.FCurve, stack: Optional[KeyAnimKinegraphStack]) -> bool:
+    """Whether the keys differ from what KeyAnim last wrote (a regeneration would throw the edit away)."""
+    return stack is not None and bool(stack.written) and fingerprint(fcurve) != stack.written
+
+
+def _write(fcurve: bpy.types.FCurve, stack: KeyAnimKinegraphStack, result: keys.KeyData) -> None:
+    """Write the composed keys and remember their fingerprint."""
+    stack.error = ""
+    keys.write_keys(fcurve, result)
+    stack.written = fingerprint(fcurve)
+
+
 def regenerate(action: bpy.types.Action, stack: KeyAnimKinegraphStack) -> bool:
     """Recompose one F-curve from its original keys and its recipes; False (with stack.error) on failure."""
     fcurve = fcurve_of(action, stack)
@@ -227,13 +255,15 @@ def regenerate(action: bpy.types.Action, stack: KeyAnimKinegraphStack) -> bool:
     if fcurve is None or original is None:
         stack.error = "the F-curve or its original keys are gone"
         return False
+    if edited(fcurve, stack):
+        stack.error = f"not regenerated: {EDITED}"
+        return False
     try:
         result = compose(original, (recipe_of(layer) for layer in stack.layers))
     except ValueError as exc:
         stack.error = str(exc)
         return False
-    stack.error = ""
-    keys.write_keys(fcurve, result)
+    _write(fcurve, stack, result)
     return True
 
 
@@ -269,11 +299,17 @@ def apply(action: bpy.types.Action, slot: str, fcurve: bpy.types.FCurve, recipes
         _fill(stack.layers.add(), recipe)
     stack.active = len(stack.layers) - 1
     if composed is not None:
-        stack.error = ""
-        keys.write_keys(fcurve, composed)
+        _write(fcurve, stack, composed)
     elif not regenerate(action, stack):
         raise ValueError(stack.error)
     return stack
+
+
+def overlaps(layer: KeyAnimKinegraph, frame_start: Optional[float], frame_end: Optional[float]) -> bool:
+    """Whether a recipe's range shares a segment with [frame_start, frame_end] (None: every recipe does)."""
+    if frame_start is None or frame_end is None:
+        return True
+    return layer.frame_start < frame_end - 1e-4 and layer.frame_end > frame_start + 1e-4
 
 
 def remove(action: bpy.types.Action, slot: str, fcurve: bpy.types.FCurve, frame_start: Optional[float] = None,
@@ -290,7 +326,7 @@ def remove(action: bpy.types.Action, slot: str, fcurve: bpy.types.FCurve, frame_
     removed = 0
     for i in reversed(range(len(stack.layers))):
         layer = stack.layers[i]
-        if frame_start is None or frame_end is None or (layer.frame_start <= frame_end and layer.frame_end >= frame_start):
+        if overlaps(layer, frame_start, frame_end):
             stack.layers.remove(i)
             removed += 1
     if len(stack.layers) and restore:

@@ -513,3 +513,45 @@ def _drawn_for(ui_kg, context, settings, kind: str) -> list[str]:
     layout = _Layout()
     ui_kg.KEYANIM_PT_kinegraph.draw(SimpleNamespace(layout=layout), context)
     return layout.drawn
+
+
+def test_keys_edited_by_hand_are_not_thrown_away(keyanim, clean_scene) -> None:
+    obj = _keyed_object()
+    keys = importlib.import_module(f"{MODULE}.keyanim_addon.blender.keys")
+    fc = _fcurve(keyanim, obj)
+    _apply(obj, "LINEAR", frame_start=1, frame_end=21)
+    _apply(obj, "HOLD", frame_start=21, frame_end=48)
+    fc.keyframe_points[1].co.y += 1.0  # the animator moves a key
+    fc.update()
+    edited = keys.read_keys(fc).to_dict()
+    assert "edited since KeyAnim wrote them" in _bad(lambda: _apply(obj, "EASE_IN"))
+    assert "edited since" in _bad(lambda: bpy.ops.keyanim.remove_kinegraph(
+        object=obj.name, data_path="location", index=0, frame_start=1, frame_end=21))
+    stack = obj.animation_data.action.keyanim_kinegraphs[0]
+    stack.layers[0].kind = "EASE_OUT"  # a recipe edit in the sidebar does not overwrite the edit either
+    assert "edited since" in stack.error
+    assert keys.read_keys(fc).to_dict() == edited
+    keyanim.remove_kinegraph(obj.name, "location", 0, restore=False)  # bake keeps the hand edit
+    assert keys.read_keys(fc).to_dict() == edited
+
+
+def test_pose_bone_channel(keyanim, clean_scene, kg) -> None:
+    arm = bpy.data.armatures.new("KgRig")
+    obj = bpy.data.objects.new("KgRig", arm)
+    bpy.context.scene.collection.objects.link(obj)
+    bpy.context.view_layer.objects.active = obj
+    bpy.ops.object.mode_set(mode="EDIT")
+    bone = arm.edit_bones.new("Arm")
+    bone.head, bone.tail = (0, 0, 0), (0, 0, 1)
+    bpy.ops.object.mode_set(mode="OBJECT")
+    pbone = obj.pose.bones["Arm"]
+    for f, v in ((1, 0.0), (13, 1.2), (30, -0.4)):
+        pbone.rotation_euler[0] = v
+        pbone.keyframe_insert("rotation_euler", index=0, frame=f)
+    path = 'pose.bones["Arm"].rotation_euler'
+    assert bpy.ops.keyanim.apply_kinegraph(object=obj.name, data_path=path, index=0, kind="EASE_IN_OUT",
+                                           shape="CUBIC") == {"FINISHED"}
+    fr, va = np.array([1.0, 13.0, 30.0]), np.array([0.0, 1.2, -0.4])
+    t = _samples(fr)
+    got = keyanim.evaluate(_fcurve(keyanim, obj, path, 0), t)
+    assert np.abs(got - _expected(kg, "EASE_IN_OUT", t, fr, va, shape="CUBIC")).max() / 1.6 < 1e-6
