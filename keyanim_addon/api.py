@@ -107,6 +107,29 @@ def convert_rotation_mode(obj: str, rotation_mode: str, bone: str = "", **option
     bpy.ops.keyanim.convert_rotation_mode(object=obj, bone=bone, rotation_mode=rotation_mode, **options)
 
 
+def add_ffd(obj: "str | bpy.types.Object", resolution: Sequence[int] = (4, 4, 4), **options) -> bpy.types.Object:
+    """Run keyanim.add_ffd (Bernstein FFD) on an object or comma-separated names; returns the cage to edit or key."""
+    name = obj if isinstance(obj, str) else obj.name
+    u, v, w = resolution
+    bpy.ops.keyanim.add_ffd(object=name, resolution_u=u, resolution_v=v, resolution_w=w, **options)
+    return _cage_of(resolve_object(name.split(",")[0].strip()), "KeyAnim FFD")
+
+
+def add_effd(obj: "str | bpy.types.Object", shape: str = "CYLINDER", **options) -> bpy.types.Object:
+    """Run keyanim.add_effd (extended FFD, CYLINDER or JOINED) on an object or names; returns the cage."""
+    name = obj if isinstance(obj, str) else obj.name
+    bpy.ops.keyanim.add_effd(object=name, shape=shape, **options)
+    return _cage_of(resolve_object(name.split(",")[0].strip()), "KeyAnim EFFD")
+
+
+def _cage_of(obj: bpy.types.Object, modifier: str) -> bpy.types.Object:
+    """The cage object a KeyAnim FFD/EFFD modifier reads."""
+    from .blender import nodetree
+
+    mod = obj.modifiers[modifier]
+    return mod[nodetree.input_identifier(mod.node_group, "Cage")]
+
+
 def register() -> None:
     sys.modules[ALIAS] = sys.modules[__name__]
 

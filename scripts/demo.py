@@ -23,6 +23,7 @@ PARTS = [
     "barr",
     "kinegraph",
     "rotation",
+    "ffd",
 ]
 
 SPACING = 6.0
