@@ -14,6 +14,7 @@ from .operators import ffd as op_ffd
 from .operators import deform as op_deform
 from .operators import path as op_path
 from .keyanim_addon import ui_path
+from .operators import morph as op_morph
 
 VERSION = (0, 1, 0)
 
@@ -30,6 +31,7 @@ _MODULES = (
     op_deform,
     op_path,
     ui_path,
+    op_morph,
 )
 
 

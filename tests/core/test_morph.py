@@ -14,6 +14,7 @@ from scipy.interpolate import PchipInterpolator
 from keyanim_addon.core import morph, morph_lines, morph_mesh, morph_sample
 
 ROOT = Path(__file__).resolve().parents[2]
+TRAPZ = getattr(np, "trapezoid", None) or np.trapz
 
 
 def photo_like(h: int = 48, w: int = 64, seed: int = 1) -> np.ndarray:
@@ -229,7 +230,7 @@ def test_translated_interior_point_matches_the_closed_form_1d_spline():
     fine = np.linspace(0, 1, 4001)
     for k in squeezed:
         xs = want[k] + (want[k + 1] - want[k]) * fine
-        mean = np.trapz(np.floor(xs) + 0.5, xs) / (xs[-1] - xs[0])
+        mean = TRAPZ(np.floor(xs) + 0.5, xs) / (xs[-1] - xs[0])
         assert abs(out[k] - mean) < 2e-3                    # measured ~3e-4 (trapezoid rule)
     assert squeezed.size > 10
 

@@ -1,0 +1,368 @@
+"""Compositor node groups "KeyAnim Feature Morph", "KeyAnim Mesh Morph", "KeyAnim Cross Dissolve".
+
+The cross-dissolve is computed in nodes (one Mix). The warps are baked: per frame, the core
+computes where every output pixel reads the source and the target image (Beier-Neely field or
+the composed Smythe two-pass mapping) and writes that as a float32 EXR UV map (R = u, G = v);
+the groups read the two map sequences with Map UV nodes (R = u, G = v, B = 1) and mix the warped images by the keyable
+Dissolve input. So the saved .blend renders on any Blender without KeyAnim and without Python.
+Beier-Neely with N lines in nodes would cost ~30 math nodes per line evaluated on whole images;
+the baked map costs one lookup per pixel whatever N.
+"""
+from __future__ import annotations
+
+import os
+from typing import Callable, Optional, Sequence
+
+import bpy
+import numpy as np
+
+from ..core import morph
+from . import compat
+
+GROUP_NAMES = {"FEATURE": "KeyAnim Feature Morph", "MESH": "KeyAnim Mesh Morph",
+               "DISSOLVE": "KeyAnim Cross Dissolve"}
+MAP_PREFIXES = ("map_source_", "map_target_")
+METHOD_PROPERTY = "keyanim_morph_method"
+MAP_LAYOUT_PROPERTY = "keyanim_map_layout"
+
+
+def _new_node(tree: bpy.types.NodeTree, types: Sequence[str]) -> bpy.types.Node:
+    """The first of `types` this Blender can add to a compositor tree (node sets differ by version)."""
+    for bl_idname in types:
+        try:
+            return tree.nodes.new(bl_idname)
+        except RuntimeError:
+            continue
+    raise RuntimeError(f"none of the node types {types} exists in this Blender's compositor")
+
+
+def mix_node(tree: bpy.types.NodeTree) -> tuple:
+    """A colour Mix node: (node, factor, A, B, result) sockets (ShaderNodeMix or the 4.x MixRGB)."""
+    node = _new_node(tree, ("ShaderNodeMix", "CompositorNodeMixRGB"))
+    if node.bl_idname == "ShaderNodeMix":
+        node.data_type = "RGBA"
+        node.blend_type = "MIX"
+        node.clamp_factor = True
+        ins = {s.identifier: s for s in node.inputs}
+        outs = {s.identifier: s for s in node.outputs}
+        return node, ins["Factor_Float"], ins["A_Color"], ins["B_Color"], outs["Result_Color"]
+    node.blend_type = "MIX"
+    node.use_alpha = False
+    return node, node.inputs[0], node.inputs[1], node.inputs[2], node.outputs[0]
+
+
+def native_bilinear() -> bool:
+    """True if Map UV can interpolate bilinearly (5.x); 4.x offers only nearest and EWA filtering."""
+    return "filter_type" not in bpy.types.CompositorNodeMapUV.bl_rna.properties
+
+
+def map_uv_node(tree: bpy.types.NodeTree, border: str) -> bpy.types.Node:
+    """A Map UV node reading bilinearly (5.x) or the nearest pixel (4.x), extended or clear outside."""
+    node = tree.nodes.new("CompositorNodeMapUV")
+    if native_bilinear():
+        node.inputs["Interpolation"].default_value = "Bilinear"
+        for axis in ("Extension X", "Extension Y"):
+            node.inputs[axis].default_value = "Extend" if border == "CLAMP" else "Clip"
+    else:
+        node.filter_type = "NEAREST"
+    return node
+
+
+def _math(tree: bpy.types.NodeTree, op: str, a, b, location, c=None) -> bpy.types.NodeSocket:
+    """A compositor Math node (ShaderNodeMath on 5.x, CompositorNodeMath on 4.x); b, c: socket or number."""
+    node = _new_node(tree, ("ShaderNodeMath", "CompositorNodeMath"))
+    node.operation = op
+    node.location = location
+    for sock, value in zip(node.inputs, (a, b, c)):
+        if isinstance(value, bpy.types.NodeSocket):
+            tree.links.new(value, sock)
+        elif value is not None:
+            sock.default_value = value
+    return node.outputs[0]
+
+
+def _combine(tree: bpy.types.NodeTree, x, y, location) -> bpy.types.NodeSocket:
+    """The UV vector (x, y, 1): Map UV multiplies by the third component."""
+    node = _new_node(tree, ("ShaderNodeCombineXYZ", "CompositorNodeCombineXYZ"))
+    node.location = location
+    tree.links.new(x, node.inputs["X"])
+    tree.links.new(y, node.inputs["Y"])
+    node.inputs["Z"].default_value = 1.0
+    return node.outputs[0]
+
+
+def _taps_1d(tree: bpy.types.NodeTree, coord, size, border: str, location) -> tuple:
+    """From a UV coordinate: the UVs of the two pixel centres around it and the fraction between.
+
+    p = coord·size - 1/2, i = floor(p) (at most size - 2 for CLAMP, so the far tap stays inside),
+    t = p - i; the taps are (i + 1/4) / size and (i + 5/4) / size: a quarter pixel in, so that
+    4.x's nearest lookup, which rounds u·size (pixel centres at integers), picks pixel i and i + 1
+    whether it floors or rounds.
+    """
+    x, y = location
+    p = _math(tree, "MULTIPLY_ADD", coord, size, (x, y), -0.5)
+    i = _math(tree, "FLOOR", p, None, (x + 150, y))
+    if border == "CLAMP":
+        last = _math(tree, "SUBTRACT", size, 2.0, (x + 150, y - 120))
+        i = _math(tree, "MINIMUM", i, last, (x + 300, y))
+    t = _math(tree, "SUBTRACT", p, i, (x + 450, y))
+    near = _math(tree, "DIVIDE", _math(tree, "ADD", i, 0.25, (x + 450, y - 120)), size, (x + 600, y))
+    far = _math(tree, "DIVIDE", _math(tree, "ADD", i, 1.25, (x + 450, y - 240)), size, (x + 600, y - 120))
+    return near, far, t
+
+
+def _bilinear_taps(tree: bpy.types.NodeTree, image, uv, width, height, border: str,
+                   y0: float) -> bpy.types.NodeSocket:
+    """Bilinear lookup from four nearest-pixel Map UV taps (4.x, whose Map UV has no bilinear)."""
+    sep = _new_node(tree, ("CompositorNodeSeparateXYZ", "ShaderNodeSeparateXYZ"))
+    sep.location = (-1700, y0)
+    tree.links.new(uv, sep.inputs[0])
+    u0, u1, tx = _taps_1d(tree, sep.outputs["X"], width, border, (-1500, y0 + 150))
+    v0, v1, ty = _taps_1d(tree, sep.outputs["Y"], height, border, (-1500, y0 - 250))
+    taps = []
+    for k, (u, v) in enumerate(((u0, v0), (u1, v0), (u0, v1), (u1, v1))):
+        node = map_uv_node(tree, border)
+        node.location = (-450, y0 + 150 - 100 * k)
+        tree.links.new(image, node.inputs["Image"])
+        tree.links.new(_combine(tree, u, v, (-650, y0 + 150 - 100 * k)), node.inputs["UV"])
+        taps.append(node.outputs["Image"])
+    rows = []
+    for k, (left, right) in enumerate(((taps[0], taps[1]), (taps[2], taps[3]))):
+        mix, f, a, b, result = mix_node(tree)
+        mix.location = (-250, y0 + 100 - 150 * k)
+        tree.links.new(tx, f)
+        tree.links.new(left, a)
+        tree.links.new(right, b)
+        rows.append(result)
+    mix, f, a, b, result = mix_node(tree)
+    mix.location = (-50, y0)
+    tree.links.new(ty, f)
+    tree.links.new(rows[0], a)
+    tree.links.new(rows[1], b)
+    return result
+
+
+def group_name(method: str, border: str = "CLAMP") -> str:
+    """The group's name; transparent borders get their own group."""
+    if method not in GROUP_NAMES:
+        raise ValueError(f"method must be one of {tuple(GROUP_NAMES)}, got {method!r}")
+    return GROUP_NAMES[method] + (" (Transparent)" if border == "TRANSPARENT" and method != "DISSOLVE" else "")
+
+
+def build_group(method: str, border: str = "CLAMP") -> bpy.types.NodeTree:
+    """Create or rebuild the node group of a method (FEATURE, MESH or DISSOLVE)."""
+    name = group_name(method, border)
+    tree = bpy.data.node_groups.get(name)
+    if tree is None:
+        tree = bpy.data.node_groups.new(name, "CompositorNodeTree")
+    tree.nodes.clear()
+    tree.interface.clear()
+    tree[METHOD_PROPERTY] = method
+    iface = tree.interface
+    iface.new_socket("Source", in_out="INPUT", socket_type="NodeSocketColor")
+    iface.new_socket("Target", in_out="INPUT", socket_type="NodeSocketColor")
+    warp = method != "DISSOLVE"
+    taps = warp and not native_bilinear()
+    if warp:
+        for label in ("Source Map", "Target Map"):
+            sock = iface.new_socket(label, in_out="INPUT", socket_type="NodeSocketColor")
+            sock.description = "Where each output pixel reads, baked by KeyAnim per frame"
+    if taps:
+        for label in ("Width", "Height"):
+            sock = iface.new_socket(label, in_out="INPUT", socket_type="NodeSocketFloat")
+            sock.description = f"Source image {label.lower()} in pixels (for the bilinear taps)"
+    fac = iface.new_socket("Dissolve", in_out="INPUT", socket_type="NodeSocketFloat")
+    fac.min_value, fac.max_value, fac.default_value = 0.0, 1.0, 0.0
+    fac.description = "Cross-dissolve weight: 0 shows the warped source, 1 the warped target"
+    iface.new_socket("Image", in_out="OUTPUT", socket_type="NodeSocketColor")
+    tree[MAP_LAYOUT_PROPERTY] = "TAPS" if taps else "UV"
+    gin = tree.nodes.new("NodeGroupInput")
+    gout = tree.nodes.new("NodeGroupOutput")
+    gin.location, gout.location = (-1100, 0), (400, 0)
+    mix, f, a, b, result = mix_node(tree)
+    sources = [gin.outputs["Source"], gin.outputs["Target"]]
+    if taps:
+        for k, (image, uv) in enumerate(zip(sources, ("Source Map", "Target Map"))):
+            sources[k] = _bilinear_taps(tree, image, gin.outputs[uv], gin.outputs["Width"],
+                                        gin.outputs["Height"], border, 400 - 800 * k)
+    elif warp:
+        for k, (image, uv) in enumerate(zip(sources, ("Source Map", "Target Map"))):
+            node = map_uv_node(tree, border)
+            node.name = node.label = f"Warp {image.name}"
+            node.location = (-150, 150 - 300 * k)
+            tree.links.new(image, node.inputs["Image"])
+            tree.links.new(gin.outputs[uv], node.inputs["UV"])
+            sources[k] = node.outputs["Image"]
+    tree.links.new(gin.outputs["Dissolve"], f)
+    tree.links.new(sources[0], a)
+    tree.links.new(sources[1], b)
+    tree.links.new(result, gout.inputs["Image"])
+    mix.location = (150, 0)
+    return tree
+
+
+def image_pixels(image: bpy.types.Image) -> np.ndarray:
+    """An image's pixels as (H, W, 4) float32, top row first (Blender stores bottom-up)."""
+    w, h = image.size
+    if w == 0 or h == 0:
+        raise ValueError(f"image {image.name!r} has no pixels (missing or unreadable file?)")
+    buf = np.empty(w * h * 4, np.float32)
+    image.pixels.foreach_get(buf)
+    return buf.reshape(h, w, 4)[::-1].copy()
+
+
+def write_exr(path: str, pixels: np.ndarray) -> None:
+    """Write (H, W, 4) float32 pixels (top row first) as a full-float EXR without colour transform."""
+    h, w, _ = pixels.shape
+    img = bpy.data.images.new("KeyAnim EXR", w, h, alpha=True, float_buffer=True, is_data=True)
+    try:
+        img.pixels.foreach_set(np.ascontiguousarray(pixels[::-1], np.float32).ravel())
+        img.filepath_raw = path
+        img.file_format = "OPEN_EXR"
+        img.use_half_precision = False
+        img.save()
+    finally:
+        bpy.data.images.remove(img)
+
+
+def uv_map(sx: np.ndarray, sy: np.ndarray, border: str) -> np.ndarray:
+    """Pixel positions → the map image the group reads: (u, v, 1, 1), top row first.
+
+    Map UV multiplies its result by the third UV component (a render UV pass's coverage), so it
+    is 1. CLAMP clamps the positions to the pixel centres, as the core's bilinear lookup does.
+    """
+    h, w = sx.shape
+    if border == "CLAMP":
+        sx = np.clip(sx, 0.5, w - 0.5)
+        sy = np.clip(sy, 0.5, h - 0.5)
+    out = np.ones((h, w, 4), np.float32)
+    out[..., 0] = sx / np.float32(w)
+    out[..., 1] = np.float32(1.0) - sy / np.float32(h)      # Blender's v is up
+    return out
+
+
+def map_paths(directory: str, frame: int) -> tuple[str, str]:
+    """The source and target map files of one morph frame."""
+    return tuple(os.path.join(directory, f"{p}{frame:04d}.exr") for p in MAP_PREFIXES)
+
+
+def bake_maps(spec: morph.MorphSpec, width: int, height: int, frames: int, directory: str,
+              progress: Optional[Callable[[int, int], None]] = None) -> list[str]:
+    """Write the map pair of every frame 1..frames into `directory`; return the first pair."""
+    spec.check(width, height)
+    os.makedirs(directory, exist_ok=True)
+    numbers, warps, _ = morph.sequence_weights(spec, frames)
+    for i, (n, w) in enumerate(zip(numbers, warps)):
+        s_xy, t_xy = morph.source_coords(spec, width, height, float(w))
+        for path, (sx, sy) in zip(map_paths(directory, int(n)), (s_xy, t_xy)):
+            write_exr(path, uv_map(sx, sy, spec.border))
+        if progress:
+            progress(i + 1, len(numbers))
+    return list(map_paths(directory, 1))
+
+
+def sequence_image(path: str, frames: int) -> bpy.types.Image:
+    """Load a numbered EXR sequence (first file `path`) as non-colour data."""
+    img = bpy.data.images.load(path, check_existing=False)
+    img.source = "SEQUENCE"
+    img.colorspace_settings.is_data = True
+    img.alpha_mode = "CHANNEL_PACKED"
+    return img
+
+
+def image_node(tree: bpy.types.NodeTree, image: bpy.types.Image, name: str, location,
+               frames: int = 0, frame_start: int = 1) -> bpy.types.Node:
+    """An Image node showing `image` (a sequence of `frames` starting at frame_start if frames)."""
+    node = tree.nodes.new("CompositorNodeImage")
+    node.image = image
+    node.name = node.label = name
+    node.location = location
+    if frames:
+        node.frame_duration = frames
+        node.frame_start = frame_start
+        node.frame_offset = 0
+        node.use_auto_refresh = True
+    return node
+
+
+def add_morph_nodes(scene: bpy.types.Scene, method: str, source: bpy.types.Image,
+                    target: bpy.types.Image, maps: Optional[Sequence[str]], frames: int,
+                    frame_start: int, border: str = "CLAMP",
+                    name: str = "KeyAnim Morph") -> bpy.types.Node:
+    """Add image nodes and the method's group node to the scene's compositor, wired to its output."""
+    tree = compat.compositor_tree(scene)
+    group = bpy.data.node_groups.get(group_name(method, border)) or build_group(method, border)
+    for old in [n for n in tree.nodes if n.name.startswith(name)]:
+        tree.nodes.remove(old)
+    node = tree.nodes.new("CompositorNodeGroup")
+    node.node_tree = group
+    node.name = node.label = name
+    node.location = (100, 0)
+    src = image_node(tree, source, f"{name} Source", (-400, 300))
+    tgt = image_node(tree, target, f"{name} Target", (-400, 0))
+    tree.links.new(src.outputs["Image"], node.inputs["Source"])
+    tree.links.new(tgt.outputs["Image"], node.inputs["Target"])
+    if method != "DISSOLVE":
+        for k, (label, path) in enumerate(zip(("Source Map", "Target Map"), maps)):
+            img = sequence_image(path, frames)
+            mnode = image_node(tree, img, f"{name} {label}", (-400, -300 - 250 * k), frames, frame_start)
+            tree.links.new(mnode.outputs["Image"], node.inputs[label])
+        if "Width" in node.inputs:
+            node.inputs["Width"].default_value = source.size[0]
+            node.inputs["Height"].default_value = source.size[1]
+    tree.links.new(node.outputs["Image"], compat.compositor_output_socket(tree))
+    # a Render Layers node left without links (4.x puts one in every new tree) would make the
+    # render draw the 3D scene first (needs a camera and a GPU headless) for nothing
+    for unused in [n for n in tree.nodes if n.bl_idname == "CompositorNodeRLayers"
+                   and not any(s.is_linked for s in n.outputs)]:
+        tree.nodes.remove(unused)
+    return node
+
+
+def setup_render(scene: bpy.types.Scene, width: int, height: int, frame_start: int,
+                 frames: int) -> None:
+    """Render settings that reproduce the images: their size, the frame range, Standard view."""
+    r = scene.render
+    r.resolution_x, r.resolution_y, r.resolution_percentage = width, height, 100
+    r.pixel_aspect_x = r.pixel_aspect_y = 1.0
+    r.use_compositing = True
+    scene.frame_start = frame_start
+    scene.frame_end = frame_start + frames - 1
+    scene.view_settings.view_transform = "Standard"
+    scene.view_settings.look = "None"
+    scene.view_settings.exposure = 0.0
+    scene.view_settings.gamma = 1.0
+
+
+def benchmark_frame(width: int, height: int, spec: morph.MorphSpec) -> Callable[[], float]:
+    """A function that renders one compositor frame of the spec's morph and returns seconds."""
+    import tempfile
+    import time
+    scene = bpy.data.scenes.new("KeyAnim Morph Bench")
+    tmp = tempfile.mkdtemp(prefix="keyanim_bench_")
+    rng = np.random.default_rng(0)
+    imgs = []
+    for label in ("Source", "Target"):
+        img = bpy.data.images.new(f"bench {label}", width, height, float_buffer=True)
+        img.pixels.foreach_set(rng.random(width * height * 4).astype(np.float32))
+        imgs.append(img)
+    maps = bake_maps(spec, width, height, 2, tmp) if spec.method != "DISSOLVE" else None
+    node = add_morph_nodes(scene, spec.method, imgs[0], imgs[1], maps, 2, 1, spec.border)
+    node.inputs["Dissolve"].default_value = 0.5
+    setup_render(scene, width, height, 1, 2)
+    scene.render.filepath = os.path.join(tmp, "out_")
+    scene.render.image_settings.file_format = "OPEN_EXR"
+
+    def run() -> float:
+        """Render frame 1 (warm) and time frame 2."""
+        window = bpy.context.window
+        if window is not None:
+            window.scene = scene
+        with bpy.context.temp_override(scene=scene):
+            scene.frame_set(1)
+            bpy.ops.render.render(write_still=False, scene=scene.name)
+            scene.frame_set(2)
+            t0 = time.perf_counter()
+            bpy.ops.render.render(write_still=False, scene=scene.name)
+            return time.perf_counter() - t0
+    return run

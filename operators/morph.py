@@ -1,0 +1,321 @@
+"""Image morph operators: add a morph to the compositor, create/import/export morph rigs.
+
+The maths (Beier-Neely field, Smythe two-pass mapping, kinegraph timing) is in core.morph; the
+node groups, the baked UV maps and the rigs are written by keyanim_addon.blender.nodes_morph and
+keyanim_addon.blender.morph_rig.
+"""
+from __future__ import annotations
+
+import os
+import tempfile
+
+import bpy
+from bpy.props import EnumProperty, IntProperty, StringProperty
+
+from ..keyanim_addon.blender import compat, kinegraph_stack, morph_rig, nodes_morph
+from ..keyanim_addon.core import kinegraph, morph, morph_sample
+
+METHOD_ITEMS = [
+    ("FEATURE", "Feature Morph", "Beier-Neely field morph from feature line pairs (a feature rig)"),
+    ("MESH", "Mesh Morph", "Smythe two-pass mesh warp from a control grid (a mesh rig)"),
+    ("DISSOLVE", "Cross Dissolve", "Cross-dissolve only, no warp"),
+]
+TIMING_ITEMS = [("SPEC", "From Rig", "The kinegraph stored in the rig or spec (linear if none)")] + [
+    (k, k.replace("_", " ").title(), f"{k.replace('_', ' ').lower()} kinegraph")
+    for k in kinegraph.KINDS if k != "SKETCHED"]
+SHAPE_ITEMS = [(s, s.title(), f"{s.lower()} ease") for s in kinegraph.SHAPES if s != "DURATION"]
+BORDER_ITEMS = [("SPEC", "From Rig", "The rig's or spec's border mode (clamp if none)"),
+                ("CLAMP", "Clamp", "Outside the image repeat its edge pixels"),
+                ("TRANSPARENT", "Transparent", "Outside the image is transparent")]
+
+
+def resolve_image(name_or_path: str, what: str) -> bpy.types.Image:
+    """An image datablock by name, or loaded from a file path; ValueError if missing or unreadable."""
+    if not name_or_path:
+        raise ValueError(f"no {what} image given")
+    img = bpy.data.images.get(name_or_path)
+    if img is None:
+        path = bpy.path.abspath(name_or_path)
+        if not os.path.isfile(path):
+            raise ValueError(f"{what} image {name_or_path!r} is neither an image in this file nor a file")
+        try:
+            img = bpy.data.images.load(path, check_existing=True)
+        except RuntimeError as exc:
+            raise ValueError(f"cannot read the {what} image {path!r}: {exc}") from None
+    w, h = img.size
+    if w == 0 or h == 0:
+        raise ValueError(f"the {what} image {img.name!r} has no pixels (file missing or unreadable)")
+    if w * h > morph_sample.MAX_PIXELS:
+        raise ValueError(f"the {what} image ({w}x{h}) is larger than the morph handles in memory")
+    return img
+
+
+def _kinegraph_json(kind: str, shape: str, fallback: dict) -> dict:
+    """Timing from the operator (kind and shape) or the spec's own when kind is SPEC."""
+    if kind == "SPEC":
+        return fallback
+    return {"kind": kind, "shape": shape}
+
+
+def key_dissolve(tree: bpy.types.NodeTree, node: bpy.types.Node, timing: morph.Kinegraph,
+                 frame_start: int, frames: int) -> bpy.types.FCurve:
+    """Key the group node's Dissolve from 0 to 1 over the frames and shape it with the kinegraph."""
+    sock = node.inputs["Dissolve"]
+    path = sock.path_from_id("default_value")
+    old = compat.find_fcurve(tree, path)
+    if old is not None:
+        compat.remove_fcurve(tree, old)
+    end = frame_start + frames - 1
+    fcurve = compat.ensure_fcurve(tree, path)
+    fcurve.keyframe_points.insert(frame_start, 0.0)
+    fcurve.keyframe_points.insert(end, 1.0)
+    for point in fcurve.keyframe_points:
+        point.interpolation = "LINEAR"
+    if timing.kind != "LINEAR":
+        opts = timing.options
+        samples = opts.get("samples")
+        recipe = {"kind": timing.kind, "shape": opts.get("shape", "QUADRATIC"), "slopes": "EXPLICIT",
+                  "slope_start": float(opts.get("m", 0.0)), "slope_end": float(opts.get("n", 0.0)),
+                  "tension": 0.0, "ease_in_frames": 0.0, "ease_out_frames": 0.0,
+                  "jump_at": float(opts.get("jump_at", 0.5)), "tolerance": kinegraph.DEFAULT_TOL,
+                  "frame_start": float(frame_start), "frame_end": float(end), "mute": False,
+                  "sketch": list(zip(*samples)) if samples else []}
+        action = tree.animation_data.action
+        slot = compat.fcurve_slot_identifiers(action).get(fcurve.as_pointer(), "")
+        kinegraph_stack.apply(action, slot, fcurve, [recipe])
+    return fcurve
+
+
+class KEYANIM_OT_add_image_morph(bpy.types.Operator):
+    """Add a KeyAnim image morph (feature, mesh or cross-dissolve) to the scene's compositor"""
+
+    bl_idname = "keyanim.add_image_morph"
+    bl_label = "KeyAnim Image Morph"
+    bl_options = {"REGISTER", "UNDO"}
+
+    method: EnumProperty(name="Method", items=METHOD_ITEMS, default="FEATURE")
+    source_image: StringProperty(name="Source", description="Source image: datablock name or file path")
+    target_image: StringProperty(name="Target", description="Target image: datablock name or file path")
+    rig: StringProperty(name="Rig", description="Feature or mesh rig object holding the correspondences")
+    spec_path: StringProperty(name="Spec", description="Morph JSON file instead of a rig", subtype="FILE_PATH")
+    frames: IntProperty(name="Frames", description="Length of the morph: frame 1 source, last target",
+                        default=48, min=2, soft_max=1000)
+    frame_start: IntProperty(name="Start Frame", description="Scene frame of the source image", default=1)
+    map_directory: StringProperty(name="Map Folder", subtype="DIR_PATH",
+                                  description="Where the baked UV maps go (default: //keyanim_morph/)")
+    warp_kind: EnumProperty(name="Warp Timing", items=TIMING_ITEMS, default="SPEC")
+    warp_shape: EnumProperty(name="Warp Shape", items=SHAPE_ITEMS, default="QUADRATIC")
+    dissolve_kind: EnumProperty(name="Dissolve Timing", items=TIMING_ITEMS, default="SPEC")
+    dissolve_shape: EnumProperty(name="Dissolve Shape", items=SHAPE_ITEMS, default="QUADRATIC")
+    border: EnumProperty(name="Border", items=BORDER_ITEMS, default="SPEC")
+
+    def spec_data(self) -> dict:
+        """The morph JSON from the rig or the spec file (nothing for a dissolve)."""
+        if self.method == "DISSOLVE":
+            data = {"method": "dissolve"}
+            if self.spec_path:
+                data.update({k: v for k, v in morph_rig.read_json(bpy.path.abspath(self.spec_path)).items()
+                             if k in ("warp", "dissolve", "border")})
+            return data
+        if self.spec_path:
+            data = morph_rig.read_json(bpy.path.abspath(self.spec_path))
+        elif self.rig:
+            obj = bpy.data.objects.get(self.rig)
+            if obj is None:
+                raise ValueError(f"no object named {self.rig!r}")
+            data = morph_rig.spec_json(obj)
+        else:
+            raise ValueError(f"a {self.method.lower()} morph needs a rig object or a spec file")
+        if str(data.get("method", "")).upper() != self.method:
+            raise ValueError(f"the rig/spec holds a {data.get('method')!r} morph, not {self.method.lower()}")
+        return data
+
+    def directory(self, name: str) -> str:
+        """The folder for the baked maps."""
+        if self.map_directory:
+            return bpy.path.abspath(self.map_directory)
+        if bpy.data.filepath:
+            return bpy.path.abspath(f"//keyanim_morph/{bpy.path.clean_name(name)}")
+        return os.path.join(tempfile.gettempdir(), "keyanim_morph", bpy.path.clean_name(name))
+
+    def execute(self, context: bpy.types.Context) -> set[str]:
+        scene = context.scene
+        try:
+            source = resolve_image(self.source_image, "source")
+            target = resolve_image(self.target_image, "target")
+            data = dict(self.spec_data())
+            data["warp"] = _kinegraph_json(self.warp_kind, self.warp_shape, data.get("warp"))
+            data["dissolve"] = _kinegraph_json(self.dissolve_kind, self.dissolve_shape, data.get("dissolve"))
+            if self.border != "SPEC":
+                data["border"] = self.border
+            spec = morph.parse_spec(data)
+            width, height = source.size
+            spec.check(width, height)
+        except ValueError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        name = f"KeyAnim {nodes_morph.GROUP_NAMES[spec.method].split(' ', 1)[1]}"
+        maps = None
+        if spec.method != "DISSOLVE":
+            wm = context.window_manager
+            wm.progress_begin(0, self.frames)
+            try:
+                maps = nodes_morph.bake_maps(spec, width, height, self.frames, self.directory(name),
+                                             lambda i, n: wm.progress_update(i))
+            except (OSError, RuntimeError) as exc:
+                self.report({"ERROR"}, f"cannot write the UV maps: {exc}")
+                return {"CANCELLED"}
+            finally:
+                wm.progress_end()
+        node = nodes_morph.add_morph_nodes(scene, spec.method, source, target, maps, self.frames,
+                                           self.frame_start, spec.border, name)
+        key_dissolve(compat.compositor_tree(scene), node, spec.dissolve, self.frame_start, self.frames)
+        nodes_morph.setup_render(scene, width, height, self.frame_start, self.frames)
+        note = ""
+        if tuple(target.size) != tuple(source.size):
+            note = f"; target {target.size[0]}x{target.size[1]} resampled to the source's {width}x{height}"
+        self.report({"INFO"}, f"{name}: {self.frames} frames from {self.frame_start}{note}")
+        return {"FINISHED"}
+
+    def invoke(self, context: bpy.types.Context, event) -> set[str]:
+        return context.window_manager.invoke_props_dialog(self)
+
+    def draw(self, context: bpy.types.Context) -> None:
+        layout = self.layout
+        layout.prop(self, "method")
+        layout.prop_search(self, "source_image", bpy.data, "images")
+        layout.prop_search(self, "target_image", bpy.data, "images")
+        if self.method != "DISSOLVE":
+            layout.prop_search(self, "rig", bpy.data, "objects")
+            layout.prop(self, "spec_path")
+            layout.prop(self, "warp_kind")
+        layout.prop(self, "dissolve_kind")
+        layout.prop(self, "frames")
+        layout.prop(self, "frame_start")
+        layout.prop(self, "map_directory")
+        layout.prop(self, "border")
+
+
+class KEYANIM_OT_add_morph_rig(bpy.types.Operator):
+    """Add a morph rig (feature lines or control grid) over planes showing the two images"""
+
+    bl_idname = "keyanim.add_morph_rig"
+    bl_label = "KeyAnim Morph Rig"
+    bl_options = {"REGISTER", "UNDO"}
+
+    method: EnumProperty(name="Method", items=METHOD_ITEMS[:2], default="FEATURE")
+    source_image: StringProperty(name="Source", description="Source image: datablock name or file path")
+    target_image: StringProperty(name="Target", description="Target image: datablock name or file path")
+    rows: IntProperty(name="Rows", description="Control grid rows", default=5, min=2, soft_max=64)
+    cols: IntProperty(name="Columns", description="Control grid columns", default=5, min=2, soft_max=64)
+    spec_path: StringProperty(name="Import", description="Morph JSON to import (else a default rig)",
+                              subtype="FILE_PATH")
+    name: StringProperty(name="Name", default="KeyAnim Morph Rig")
+
+    def execute(self, context: bpy.types.Context) -> set[str]:
+        try:
+            source = resolve_image(self.source_image, "source")
+            target = resolve_image(self.target_image, "target")
+            width, height = source.size
+            if self.spec_path:
+                data = morph_rig.read_json(bpy.path.abspath(self.spec_path))
+            else:
+                data = morph_rig.default_spec(self.method, width, height, self.rows, self.cols)
+            spec = morph.parse_spec(data)
+            if spec.method == "DISSOLVE":
+                raise ValueError("the spec is a cross-dissolve: it has no correspondences for a rig")
+            spec.check(width, height)
+        except ValueError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        coll = context.scene.collection
+        morph_rig.image_plane(source, f"{self.name} Source Plane", -0.002, coll)
+        back = morph_rig.image_plane(target, f"{self.name} Target Plane", -0.004, coll)
+        if context.view_layer and back.name in context.view_layer.objects:
+            back.hide_set(True)
+        obj = morph_rig.create_rig(data, width, height, self.name, coll, (source.name, target.name))
+        if context.view_layer:
+            context.view_layer.objects.active = obj
+        self.report({"INFO"}, f"{obj.name}: edit the Source and Target shape keys")
+        return {"FINISHED"}
+
+    def invoke(self, context: bpy.types.Context, event) -> set[str]:
+        return context.window_manager.invoke_props_dialog(self)
+
+    def draw(self, context: bpy.types.Context) -> None:
+        layout = self.layout
+        layout.prop(self, "method")
+        layout.prop_search(self, "source_image", bpy.data, "images")
+        layout.prop_search(self, "target_image", bpy.data, "images")
+        if self.method == "MESH":
+            layout.prop(self, "rows")
+            layout.prop(self, "cols")
+        layout.prop(self, "spec_path")
+
+
+class KEYANIM_OT_export_morph_rig(bpy.types.Operator):
+    """Write a morph rig's correspondences as the morph JSON of scripts/morph.py"""
+
+    bl_idname = "keyanim.export_morph_rig"
+    bl_label = "KeyAnim Morph Spec (.json)"
+    bl_options = {"REGISTER"}
+
+    object: StringProperty(name="Rig", description="The rig object (default: the active object)")
+    filepath: StringProperty(name="File", subtype="FILE_PATH")
+
+    def execute(self, context: bpy.types.Context) -> set[str]:
+        obj = bpy.data.objects.get(self.object) if self.object else context.active_object
+        try:
+            if not self.filepath:
+                raise ValueError("no file given")
+            data = morph_rig.export_json(obj, bpy.path.abspath(self.filepath))
+        except (ValueError, OSError) as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        count = len(data.get("source_lines", data.get("source_mesh", [])))
+        self.report({"INFO"}, f"wrote {data['method']} spec ({count} lines/rows) to {self.filepath}")
+        return {"FINISHED"}
+
+    def invoke(self, context: bpy.types.Context, event) -> set[str]:
+        self.filepath = "morph.json"
+        context.window_manager.fileselect_add(self)
+        return {"RUNNING_MODAL"}
+
+
+def _node_menu(self, context: bpy.types.Context) -> None:
+    """Compositor Add ▸ Transform: the three morph groups."""
+    if getattr(context.space_data, "tree_type", "") != "CompositorNodeTree":
+        return
+    self.layout.separator()
+    self.layout.operator_menu_enum(KEYANIM_OT_add_image_morph.bl_idname, "method", text="KeyAnim Image Morph")
+
+
+def _mesh_menu(self, context: bpy.types.Context) -> None:
+    """3D View Add ▸ Mesh: morph rigs."""
+    self.layout.operator_menu_enum(KEYANIM_OT_add_morph_rig.bl_idname, "method", text="KeyAnim Morph Rig")
+
+
+def _export_menu(self, context: bpy.types.Context) -> None:
+    """File ▸ Export: the morph JSON."""
+    self.layout.operator(KEYANIM_OT_export_morph_rig.bl_idname)
+
+
+CLASSES = (KEYANIM_OT_add_image_morph, KEYANIM_OT_add_morph_rig, KEYANIM_OT_export_morph_rig)
+MENUS = (("NODE_MT_category_compositor_transform", _node_menu), ("VIEW3D_MT_mesh_add", _mesh_menu),
+         ("TOPBAR_MT_file_export", _export_menu))
+
+
+def register() -> None:
+    for cls in CLASSES:
+        bpy.utils.register_class(cls)
+    for menu, draw in MENUS:
+        if hasattr(bpy.types, menu):
+            getattr(bpy.types, menu).append(draw)
+
+
+def unregister() -> None:
+    for menu, draw in MENUS:
+        if hasattr(bpy.types, menu):
+            getattr(bpy.types, menu).remove(draw)
+    for cls in reversed(CLASSES):
+        bpy.utils.unregister_class(cls)

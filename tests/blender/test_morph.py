@@ -1,0 +1,234 @@
+"""Image morphs in the compositor: rendered frames (Standard view, EXR) against the core, the saved
+.blend rendering without KeyAnim, rigs and their JSON, bad input, menus."""
+from __future__ import annotations
+
+import json
+import os
+
+import bpy
+import numpy as np
+import pytest
+
+from conftest import disable, enable, module
+
+W, H, FRAMES = 64, 48, 5
+
+
+def core():
+    """The installed extension's core morph module."""
+    return module("keyanim_addon.core.morph")
+
+
+def nodes():
+    """The installed extension's compositor writer."""
+    return module("keyanim_addon.blender.nodes_morph")
+
+
+def pictures() -> tuple[np.ndarray, np.ndarray]:
+    """Two smooth, different float RGBA pictures (linear, opaque)."""
+    y, x = np.mgrid[0:H, 0:W] / 40.0
+    one = np.ones_like(x)
+    s = np.stack([0.5 + 0.4 * np.sin(3 * x + y), 0.5 + 0.4 * np.cos(2 * y), 0.3 + 0.2 * x, one], -1)
+    t = np.stack([0.5 + 0.4 * np.cos(2 * x - y), 0.3 + 0.3 * y, 0.6 - 0.2 * x * y, one], -1)
+    return s.astype(np.float32), t.astype(np.float32)
+
+
+SPECS = {
+    "FEATURE": {"method": "feature", "a": 1.0, "b": 2.0, "p": 0.5,
+                "source_lines": [[10, 10, 40, 12], [20, 30, 50, 40], [55, 5, 58, 40]],
+                "target_lines": [[14, 8, 44, 16], [18, 34, 46, 38], [52, 8, 60, 42]]},
+    "MESH": {"method": "mesh"},
+    "DISSOLVE": {"method": "dissolve"},
+}
+
+
+def mesh_spec() -> dict:
+    """A 4x4 control grid with its interior points moved."""
+    g = np.stack(np.meshgrid(np.linspace(0, W, 4), np.linspace(0, H, 4)), -1)
+    t = g.copy()
+    t[1:-1, 1:-1] += [[[3, -2], [-2, 2]], [[1, 3], [2, -3]]]
+    return {"method": "mesh", "source_mesh": g.tolist(), "target_mesh": t.tolist()}
+
+
+@pytest.fixture
+def morph_files(tmp_path, clean_scene):
+    """Source and target EXR files and the spec JSON of each method under tmp_path."""
+    s, t = pictures()
+    nodes().write_exr(str(tmp_path / "source.exr"), s)
+    nodes().write_exr(str(tmp_path / "target.exr"), t)
+    specs = dict(SPECS, MESH=mesh_spec())
+    for method, spec in specs.items():
+        (tmp_path / f"{method}.json").write_text(json.dumps(spec))
+    return tmp_path, s, t, specs
+
+
+def add_morph(tmp_path, method: str, **extra) -> set:
+    """Run keyanim.add_image_morph headless on the test files."""
+    args = dict(method=method, source_image=str(tmp_path / "source.exr"),
+                target_image=str(tmp_path / "target.exr"), frames=FRAMES, frame_start=1,
+                map_directory=str(tmp_path / f"maps_{method}"))
+    if method != "DISSOLVE":
+        args["spec_path"] = str(tmp_path / f"{method}.json")
+    args.update(extra)
+    return bpy.ops.keyanim.add_image_morph(**args)
+
+
+def render(scene: bpy.types.Scene, frame: int, path: str) -> np.ndarray:
+    """Render one frame of the compositor to a 32-bit EXR and read it back (top row first)."""
+    scene.render.image_settings.file_format = "OPEN_EXR"
+    scene.render.image_settings.color_depth = "32"
+    scene.frame_set(frame)
+    scene.render.filepath = path
+    bpy.ops.render.render(write_still=True)
+    img = bpy.data.images.load(path, check_existing=False)
+    try:
+        return nodes().image_pixels(img)
+    finally:
+        bpy.data.images.remove(img)
+
+
+@pytest.mark.parametrize("method", ["DISSOLVE", "FEATURE", "MESH"])
+def test_compositor_output_equals_the_core(morph_files, method):
+    tmp_path, s, t, specs = morph_files
+    assert add_morph(tmp_path, method) == {"FINISHED"}
+    scene = bpy.context.scene
+    assert scene.frame_start == 1 and scene.frame_end == FRAMES
+    assert scene.view_settings.view_transform == "Standard"
+    spec = core().parse_spec(specs[method])
+    numbers, warps, dissolves = core().sequence_weights(spec, FRAMES)
+    sample = module("keyanim_addon.core.morph_sample")
+    for frame in (1, 2, 3, FRAMES):
+        got = render(scene, frame, str(tmp_path / f"out_{method}_{frame}.exr"))
+        w, d = float(warps[frame - 1]), float(dissolves[frame - 1])
+        want = core().morph_frame(s, t, spec, w, d)
+        err = np.abs(got - want)[..., :3].max()
+        # FEATURE and DISSOLVE measured <= 1.2e-7; MESH 8.3e-4 (one lookup at the composed
+        # two-pass position instead of two 1D resamplings), on Blender 4.3 and 5.0
+        assert err <= 1 / 255, (method, frame, err)
+        (sx, sy), (tx, ty) = core().source_coords(spec, W, H, w)
+        by_map = core().cross_dissolve(sample.bilinear(s, sx, sy), sample.bilinear(t, tx, ty), d)
+        assert np.abs(got - by_map)[..., :3].max() < 1e-5          # measured <= 1.2e-7
+        assert np.all(np.abs(got[..., 3] - 1.0) < 1e-6)
+
+
+def test_saved_blend_renders_the_same_without_keyanim(morph_files):
+    tmp_path, *_ = morph_files
+    assert add_morph(tmp_path, "FEATURE", dissolve_kind="EASE_IN_OUT", dissolve_shape="SINE") == {"FINISHED"}
+    blend = str(tmp_path / "morph.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=blend)
+    before = render(bpy.context.scene, 3, str(tmp_path / "before.exr"))
+    disable()
+    try:
+        assert not hasattr(bpy.ops.keyanim, "add_image_morph") or \
+            "add_image_morph" not in dir(bpy.ops.keyanim)
+        bpy.ops.wm.open_mainfile(filepath=blend)
+        after = render(bpy.context.scene, 3, str(tmp_path / "after.exr"))
+    finally:
+        enable()
+    assert np.array_equal(before, after)
+
+
+def test_dissolve_is_keyed_with_the_kinegraph(morph_files):
+    tmp_path, *_ = morph_files
+    assert add_morph(tmp_path, "DISSOLVE", dissolve_kind="EASE_IN_OUT", dissolve_shape="SINE") == {"FINISHED"}
+    tree = module("keyanim_addon.blender.compat").compositor_tree(bpy.context.scene)
+    node = next(n for n in tree.nodes if n.bl_idname == "CompositorNodeGroup")
+    fcurve = module("keyanim_addon.blender.compat").find_fcurve(
+        tree, node.inputs["Dissolve"].path_from_id("default_value"))
+    frames = np.linspace(1, FRAMES, 33)
+    got = np.array([fcurve.evaluate(f) for f in frames])
+    tn = (frames - 1) / (FRAMES - 1)
+    assert np.abs(got - (1 - np.cos(np.pi * tn)) / 2).max() < 1e-5   # kinegraph as native keys
+
+
+@pytest.mark.parametrize("spec,reason", [
+    ({"method": "feature", "source_lines": [[5, 5, 5, 5]], "target_lines": [[1, 1, 9, 9]]}, "zero length"),
+    ({"method": "feature", "source_lines": [[5, 5, 9, 5]], "target_lines": [[1, 1, 9, 9], [2, 2, 3, 3]]},
+     "must pair up"),
+    ({"method": "mesh", "source_mesh": [[[0, 0], [64, 0]], [[0, 48], [64, 48]]],
+      "target_mesh": [[[0, 0], [40, 0], [64, 0]], [[0, 48], [40, 48], [64, 48]]]}, "differ in size"),
+    ({"method": "mesh", "source_mesh": [[[0, 0], [30, 0], [64, 0]], [[0, 20], [40, 20], [64, 20]],
+                                        [[0, 48], [30, 48], [64, 48]]],
+      "target_mesh": [[[0, 0], [30, 0], [64, 0]], [[0, 20], [70, 20], [64, 20]],
+                      [[0, 48], [30, 48], [64, 48]]]}, "folded"),
+])
+def test_bad_specs_change_nothing(morph_files, spec, reason, capsys):
+    tmp_path, *_ = morph_files
+    method = spec["method"].upper()
+    (tmp_path / f"{method}.json").write_text(json.dumps(spec))
+    groups = set(bpy.data.node_groups.keys())
+    with pytest.raises(RuntimeError, match=reason):
+        add_morph(tmp_path, method)
+    assert set(bpy.data.node_groups.keys()) == groups
+    assert not (tmp_path / f"maps_{method}").exists()
+
+
+def test_missing_image_is_refused(morph_files):
+    tmp_path, *_ = morph_files
+    with pytest.raises(RuntimeError, match="neither an image in this file nor a file"):
+        add_morph(tmp_path, "FEATURE", source_image=str(tmp_path / "nope.png"))
+    (tmp_path / "broken.png").write_bytes(b"not a png")
+    with pytest.raises(RuntimeError, match="cannot read|no pixels"):
+        add_morph(tmp_path, "FEATURE", target_image=str(tmp_path / "broken.png"))
+    assert not (tmp_path / "maps_FEATURE").exists()
+
+
+@pytest.mark.parametrize("method", ["FEATURE", "MESH"])
+def test_rig_imports_and_exports_the_json(morph_files, method):
+    tmp_path, _, _, specs = morph_files
+    result = bpy.ops.keyanim.add_morph_rig(method=method, source_image=str(tmp_path / "source.exr"),
+                                           target_image=str(tmp_path / "target.exr"),
+                                           spec_path=str(tmp_path / f"{method}.json"), name="Rig")
+    assert result == {"FINISHED"}
+    rig = bpy.data.objects["Rig"]
+    assert [k.name for k in rig.data.shape_keys.key_blocks] == ["Basis", "Source", "Target"]
+    out = tmp_path / "export.json"
+    assert bpy.ops.keyanim.export_morph_rig(object="Rig", filepath=str(out)) == {"FINISHED"}
+    back = json.loads(out.read_text())
+    keys = ("source_lines", "target_lines") if method == "FEATURE" else ("source_mesh", "target_mesh")
+    for key in keys:
+        # shape keys store float32 in units of the image height: 48 px * 6e-8
+        assert np.abs(np.array(back[key]) - np.array(specs[method][key])).max() < 1e-4
+    # the rig drives the morph: move a target point, the baked map follows
+    rig.data.shape_keys.key_blocks["Target"].data[1].co.x += 2.0 / H
+    assert bpy.ops.keyanim.add_image_morph(method=method, rig="Rig", source_image=str(tmp_path / "source.exr"),
+                                           target_image=str(tmp_path / "target.exr"), frames=3,
+                                           map_directory=str(tmp_path / "rigmaps")) == {"FINISHED"}
+    moved = module("keyanim_addon.blender.morph_rig").spec_json(rig)
+    if method == "FEATURE":                       # vertex 1 is the end point of line 0
+        assert abs(moved["target_lines"][0][2] - specs[method]["target_lines"][0][2] - 2.0) < 1e-4
+    else:                                         # vertex 1 is row 0, column 1
+        assert abs(moved["target_mesh"][0][1][0] - specs[method]["target_mesh"][0][1][0] - 2.0) < 1e-4
+
+
+def test_mesh_rig_with_changed_vertex_count_is_refused(morph_files):
+    tmp_path, *_ = morph_files
+    bpy.ops.keyanim.add_morph_rig(method="MESH", source_image=str(tmp_path / "source.exr"),
+                                  target_image=str(tmp_path / "target.exr"), rows=3, cols=3, name="Grid")
+    rig = bpy.data.objects["Grid"]
+    rig.data.vertices.add(1)
+    with pytest.raises(RuntimeError, match="do not add or delete grid vertices"):
+        bpy.ops.keyanim.add_image_morph(method="MESH", rig="Grid", source_image=str(tmp_path / "source.exr"),
+                                        target_image=str(tmp_path / "target.exr"),
+                                        map_directory=str(tmp_path / "gridmaps"))
+    assert not (tmp_path / "gridmaps").exists()
+
+
+def test_menu_entries(keyanim):
+    op = module("operators.morph")
+    for menu, draw in op.MENUS:
+        funcs = getattr(getattr(bpy.types, menu).draw, "_draw_funcs", [])
+        assert draw in funcs, menu
+    assert "KeyAnim Feature Morph" in nodes().GROUP_NAMES.values()
+
+
+def test_groups_are_native_node_groups(morph_files):
+    tmp_path, *_ = morph_files
+    for method in ("FEATURE", "MESH", "DISSOLVE"):
+        assert add_morph(tmp_path, method) == {"FINISHED"}
+    for name in ("KeyAnim Feature Morph", "KeyAnim Mesh Morph", "KeyAnim Cross Dissolve"):
+        group = bpy.data.node_groups[name]
+        assert group.bl_idname == "CompositorNodeTree"
+        assert "Dissolve" in [i.name for i in group.interface.items_tree]
+    # the maps are plain EXR files beside the morph, one pair per frame
+    assert sorted(os.listdir(tmp_path / "maps_MESH"))[:2] == ["map_source_0001.exr", "map_source_0002.exr"]
