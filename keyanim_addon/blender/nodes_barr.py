@@ -155,8 +155,12 @@ def _twist(b: Builder, p, e, coord):
 def _bend(b: Builder, p, along, toward, t, clamped, coord, k):
     """Barr's bend as offsets along b and c, without 1/k cancellation (see core.barr.bend):
     ΔY = (y0 - y') + sin Θ (1/k - z) - (1 - cos Θ) d, ΔZ = (1 - cos Θ)(1/k - z) + sin Θ d, d = y - y'."""
-    theta = b.math("MULTIPLY", b.math("SUBTRACT", coord, b.inp("Center")), k)
-    sin_t, versin_t = _sin_versin(b, theta)
+    half_k = b.math("MULTIPLY", k, 0.5)
+    theta = b.math("MULTIPLY_ADD", coord, k, b.math("MULTIPLY", b.math("MULTIPLY", k, b.inp("Center")), -1.0))
+    half = b.math("SINE", b.math("MULTIPLY_ADD", coord, half_k,
+                                 b.math("MULTIPLY", b.math("MULTIPLY", half_k, b.inp("Center")), -1.0)))
+    sin_t = b.math("SINE", theta)
+    versin_t = b.math("MULTIPLY", b.math("MULTIPLY", half, half), 2.0)
     u = b.math("SUBTRACT", b.math("DIVIDE", 1.0, k), b.vmath("DOT_PRODUCT", p, toward))
     d = b.math("SUBTRACT", t, clamped)
     dy = b.math("SUBTRACT", b.math("MULTIPLY_ADD", sin_t, u, b.math("SUBTRACT", b.inp("Center"), clamped)),
