@@ -372,19 +372,32 @@ def check_key_times(key_times: np.ndarray) -> np.ndarray:
     return k
 
 
-def slerp(q0: np.ndarray, q1: np.ndarray, a: np.ndarray) -> np.ndarray:
-    """Spherical linear interpolation along the great arc from ``q0`` to ``q1`` (no sign flip here)."""
-    q0 = quat_normalize(q0)
-    q1 = quat_normalize(q1)
-    a = np.asarray(a, dtype=np.float64)[..., None]
-    d = np.clip(quat_dot(q0, q1), -1.0, 1.0)[..., None]
+def _broadcast_quats(a: np.ndarray, *quats: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Normalized quaternions and weights broadcast to one shape: (*quats, a)."""
+    qs = [quat_normalize(q) for q in quats]
+    a = np.asarray(a, dtype=np.float64)
+    shape = np.broadcast_shapes(a.shape, *(q.shape[:-1] for q in qs))
+    return (*(np.broadcast_to(q, shape + (4,)) for q in qs), np.broadcast_to(a, shape))
+
+
+def _slerp_unit(q0: np.ndarray, q1: np.ndarray, a: np.ndarray) -> np.ndarray:
+    """Slerp of unit quaternions without input checks (the inner loop of squad and fitting)."""
+    a = a[..., None]
+    d = np.clip(np.sum(q0 * q1, axis=-1), -1.0, 1.0)[..., None]
     om = np.arccos(d)
     so = np.sin(om)
     small = so < 1e-9
     so_safe = np.where(small, 1.0, so)
     w0 = np.where(small, 1.0 - a, np.sin((1.0 - a) * om) / so_safe)
     w1 = np.where(small, a, np.sin(a * om) / so_safe)
-    return quat_normalize(w0 * q0 + w1 * q1)
+    out = w0 * q0 + w1 * q1
+    return out / np.sqrt(np.sum(out * out, axis=-1, keepdims=True))
+
+
+def slerp(q0: np.ndarray, q1: np.ndarray, a: np.ndarray) -> np.ndarray:
+    """Spherical linear interpolation along the great arc from ``q0`` to ``q1`` (no sign flip here)."""
+    q0, q1, a = _broadcast_quats(a, q0, q1)
+    return _slerp_unit(q0, q1, a)
 
 
 def nlerp(q0: np.ndarray, q1: np.ndarray, a: np.ndarray) -> np.ndarray:
@@ -416,8 +429,8 @@ def squad_controls(key_times: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np
 
 def squad(q0: np.ndarray, q1: np.ndarray, s0: np.ndarray, s1: np.ndarray, a: np.ndarray) -> np.ndarray:
     """Shoemake's squad: ``slerp(slerp(q0,q1,a), slerp(s0,s1,a), 2a(1-a))``."""
-    a = np.asarray(a, dtype=np.float64)
-    return slerp(slerp(q0, q1, a), slerp(s0, s1, a), 2.0 * a * (1.0 - a))
+    q0, q1, s0, s1, a = _broadcast_quats(a, q0, q1, s0, s1)
+    return _slerp_unit(_slerp_unit(q0, q1, a), _slerp_unit(s0, s1, a), 2.0 * a * (1.0 - a))
 
 
 def _shortest_axis_angle(aa: np.ndarray) -> np.ndarray:
