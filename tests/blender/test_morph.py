@@ -132,7 +132,7 @@ def test_dissolve_is_keyed_with_the_kinegraph(morph_files):
     tmp_path, *_ = morph_files
     assert add_morph(tmp_path, "DISSOLVE", dissolve_kind="EASE_IN_OUT", dissolve_shape="SINE") == {"FINISHED"}
     tree = module("keyanim_addon.blender.compat").compositor_tree(bpy.context.scene)
-    node = next(n for n in tree.nodes if n.bl_idname == "CompositorNodeGroup")
+    node = tree.nodes["KeyAnim Cross Dissolve"]
     fcurve = module("keyanim_addon.blender.compat").find_fcurve(
         tree, node.inputs["Dissolve"].path_from_id("default_value"))
     frames = np.linspace(1, FRAMES, 33)
