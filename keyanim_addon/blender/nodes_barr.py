@@ -1,6 +1,6 @@
 """Builders of the geometry-node groups "KeyAnim Taper", "KeyAnim Twist" and "KeyAnim Bend".
 
-Each group evaluates the same formulas as `core.barr` (float32 on the GPU-free CPU path): the deform
+Each group evaluates the same formulas as `core.barr`, in float32: the deform
 coordinate t = P·axis, its clamp to Lower..Upper or the profile coordinate Lower + (Upper - Lower) f_w(w)
 from the Float Curve node named "Profile", the deformation, a mix by Strength times the falloff weight,
 all in the frame of the optional Origin object. Switches on single values keep unused branches lazy.
@@ -43,8 +43,8 @@ def axis_value(axis: str) -> int:
 
 def _interface(tree: bpy.types.NodeTree, kind: str) -> None:
     """The group inputs, in the order the modifier panel shows them."""
-    add_input(tree, "Factor", "NodeSocketFloat", 1.0, "Overall amount: key it with a kinegraph as the time factor f_t(t)",
-              force_non_field=True)
+    add_input(tree, "Factor", "NodeSocketFloat", 1.0,
+              "Overall amount: key it with a kinegraph as the time factor f_t(t)", force_non_field=True)
     for name, default, description in PARAMETERS[kind]:
         add_input(tree, name, "NodeSocketFloat", default, description, force_non_field=True)
     add_input(tree, "Lower", "NodeSocketFloat", -1.0, "Lower bound along the axis (local units)",
@@ -131,12 +131,6 @@ def _weight(b: Builder, t: bpy.types.NodeSocket, clamped: bpy.types.NodeSocket) 
     return b.switch("FLOAT", has_falloff, b.inp("Strength"), faded)
 
 
-def _sin_versin(b: Builder, theta):
-    """sin Θ and 1 - cos Θ = 2 sin²(Θ/2) (no cancellation for small Θ)."""
-    half = b.math("SINE", b.math("MULTIPLY", theta, 0.5))
-    return b.math("SINE", theta), b.math("MULTIPLY", b.math("MULTIPLY", half, half), 2.0)
-
-
 def _taper(b: Builder, p, e, coord):
     """X = r x, Y = r y, Z = z: P * (r, r, r) with 1 on the axis, r = 1 + Factor·Slope·z'."""
     amount = b.math("MULTIPLY", b.inp("Factor"), b.inp("Slope"))
@@ -214,6 +208,7 @@ def build_group(kind: str, name: Optional[str] = None) -> bpy.types.NodeTree:
         flat.inputs["Epsilon"].default_value = 0.0
         result = b.switch("GEOMETRY", flat.outputs[0], result, b.inp("Geometry"))
     b.output(result)
+    b.arrange()
     item = next(i for i in tree.interface.items_tree if getattr(i, "name", "") == "Axis" and i.item_type == "SOCKET")
     item.default_value = DEFAULT_AXIS[kind]
     return tree

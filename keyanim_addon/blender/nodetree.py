@@ -97,6 +97,23 @@ class Builder:
         self.set(node.inputs["True"], true)
         return node.outputs[0]
 
+    def arrange(self, dx: float = 220.0, dy: float = 190.0) -> None:
+        """Lay the nodes out in columns by their longest link path from the inputs, for reading the graph."""
+        depth = {node: 0 for node in self.tree.nodes}
+        for _ in range(len(depth)):
+            changed = False
+            for link in self.tree.links:
+                if depth[link.to_node] < depth[link.from_node] + 1:
+                    depth[link.to_node] = depth[link.from_node] + 1
+                    changed = True
+            if not changed:
+                break
+        rows: dict[int, int] = {}
+        for node in self.tree.nodes:
+            column = depth[node]
+            node.location = (column * dx, -rows.get(column, 0) * dy)
+            rows[column] = rows.get(column, 0) + 1
+
     def output(self, geometry: bpy.types.NodeSocket) -> bpy.types.Node:
         """The Group Output node, fed with `geometry`."""
         self.group_output = self.node("NodeGroupOutput")

@@ -328,3 +328,14 @@ def test_group_is_a_modifier_with_the_issue_inputs(clean_scene) -> None:
     assert all(g.is_modifier for g in bpy.data.node_groups)
     assert math.isclose(nb.build_group("TWIST").interface.items_tree["Rate"].default_value, math.pi / 4,
                         rel_tol=1e-6)
+
+
+@pytest.mark.parametrize("kind", ["TAPER", "TWIST", "BEND"])
+def test_group_links_are_valid_on_this_version(clean_scene, kind: str) -> None:
+    """Every link joins two available sockets (a socket renamed or hidden in some version would show here)."""
+    _, nb = _modules()
+    tree = nb.build_group(kind)
+    assert len(tree.links) > 20
+    bad = [(link.from_node.name, link.from_socket.name, link.to_node.name, link.to_socket.name)
+           for link in tree.links if not (link.is_valid and link.from_socket.enabled and link.to_socket.enabled)]
+    assert bad == []
