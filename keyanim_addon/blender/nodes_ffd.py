@@ -17,6 +17,7 @@ import bpy
 import numpy as np
 
 from ..core import ffd as core
+from .nodes_barr import PROFILE_NODE
 from .nodetree import Builder, add_input, input_identifier, new_modifier_tree
 
 FFD_MODIFIER = "KeyAnim FFD"
@@ -25,6 +26,7 @@ INDEX_ATTRIBUTES = ("lattice_i", "lattice_j", "lattice_k")
 REST_ATTRIBUTE = "keyanim_rest"
 CELL_ATTRIBUTE = "keyanim_effd_cell"
 STU_ATTRIBUTE = "keyanim_effd_stu"
+GROUP_KEY = "keyanim_ffd_group"  # custom property: which layout a group was built for
 GN_FACE_TOLERANCE = 1e-5  # float32 projection noise is ~1e-7 of the box; keep faces inside
 
 Socket = bpy.types.NodeSocket
@@ -67,7 +69,7 @@ def _as_vector(b: Builder, value: Socket) -> Socket:
 
 def _factor(b: Builder, w: Socket, enabled: Socket) -> Socket:
     """Factor times (Use W Curve ? FloatCurve(w) : 1), times the cage-is-valid flag."""
-    curve = b.node("ShaderNodeFloatCurve", {0: 1.0, 1: w})
+    curve = b.node("ShaderNodeFloatCurve", {0: 1.0, 1: w}, name=PROFILE_NODE, label="Factor curve f_w(w)")
     shaped = b.switch("FLOAT", b.inp("Use W Curve"), 1.0, curve.outputs[0])
     return b.math("MULTIPLY", b.math("MULTIPLY", b.inp("Factor"), shaped), enabled)
 
@@ -126,15 +128,23 @@ def _layout(tree: bpy.types.NodeTree) -> None:
         node.location = (220.0 * (n // 12), -180.0 * (n % 12))
 
 
+def _own_copy(template: bpy.types.NodeTree, name: str) -> bpy.types.NodeTree:
+    """A modifier's own copy of a template group, so its factor curve can be edited on its own."""
+    tree = template.copy()
+    tree.name = name
+    return tree
+
+
 def ffd_group(degrees: Sequence[int]) -> bpy.types.NodeTree:
-    """The (shared) FFD node group for one lattice resolution, built on first use."""
+    """The FFD template group for one lattice resolution (hidden name), built on first use."""
     l, m, n = core.lattice_shape(tuple(degrees))
     l, m, n = l - 1, m - 1, n - 1
-    name = ffd_group_name((l, m, n))
+    name = "." + ffd_group_name((l, m, n)) + " template"
     tree = bpy.data.node_groups.get(name)
     if tree is not None:
         return tree
     tree = new_modifier_tree(name)
+    tree[GROUP_KEY] = ffd_group_name((l, m, n))
     _common_inputs(tree)
     add_input(tree, "Extend", "NodeSocketBool", False, "Move points outside the box with the nearest face")
     add_input(tree, "Origin", "NodeSocketVector", (0.0, 0.0, 0.0), "Rest box corner (object space)")
@@ -211,13 +221,14 @@ def _effd_index(b: Builder, lattice: core.CellLattice, cell: Socket, a: int, bb:
 
 
 def effd_group(lattice: core.CellLattice) -> bpy.types.NodeTree:
-    """The EFFD node group for one lattice layout: Bernstein sum over the point's cell, built on first use."""
+    """The EFFD template group for one lattice layout (Bernstein sum over the point's cell), built on first use."""
     l, m, n = lattice.degrees
-    name = effd_group_name(lattice.kind, lattice.degrees, lattice.sectors)
+    name = "." + effd_group_name(lattice.kind, lattice.degrees, lattice.sectors) + " template"
     tree = bpy.data.node_groups.get(name)
     if tree is not None:
         return tree
     tree = new_modifier_tree(name)
+    tree[GROUP_KEY] = effd_group_name(lattice.kind, lattice.degrees, lattice.sectors)
     _common_inputs(tree)
     b = Builder(tree)
     info = b.node("GeometryNodeObjectInfo", {"Object": b.inp("Cage")}, transform_space="RELATIVE")
@@ -357,7 +368,8 @@ def add_ffd_modifier(obj: bpy.types.Object, cage: bpy.types.Object, factor: floa
     check_cage(cage, degrees)
     local = object_box(obj, cage, box)
     mod = obj.modifiers.get(FFD_MODIFIER) or obj.modifiers.new(FFD_MODIFIER, "NODES")
-    mod.node_group = ffd_group(degrees)
+    if mod.node_group is None or mod.node_group.get(GROUP_KEY) != ffd_group_name(degrees):
+        mod.node_group = _own_copy(ffd_group(degrees), ffd_group_name(degrees))
     values = {"Cage": cage, "Factor": float(factor), "Extend": bool(extend), "Origin": local.origin.tolist()}
     values.update({f"Axis {a}": local.axes[i].tolist() for i, a in enumerate("STU")})
     _set_inputs(mod, values)
@@ -420,7 +432,9 @@ def add_effd_modifier(obj: bpy.types.Object, cage: bpy.types.Object, lattice: co
                       factor: float = 1.0) -> bpy.types.Modifier:
     """Add (or refresh) the "KeyAnim EFFD" NODES modifier on obj (coordinates must be stored first)."""
     mod = obj.modifiers.get(EFFD_MODIFIER) or obj.modifiers.new(EFFD_MODIFIER, "NODES")
-    mod.node_group = effd_group(lattice)
+    name = effd_group_name(lattice.kind, lattice.degrees, lattice.sectors)
+    if mod.node_group is None or mod.node_group.get(GROUP_KEY) != name:
+        mod.node_group = _own_copy(effd_group(lattice), name)
     _set_inputs(mod, {"Cage": cage, "Factor": float(factor)})
     return mod
 

@@ -1,5 +1,10 @@
 """KeyAnim FFD / EFFD modifiers inside Blender: evaluated meshes against the numpy core, and a
-2x2x2 lattice against Blender's own Lattice modifier (linear interpolation)."""
+2x2x2 lattice against Blender's own Lattice modifier (linear interpolation).
+
+Measured on bpy 5.0.1 (errors relative to the object's bounding-box diagonal, float32 round-off):
+FFD 4x4x4 6.1e-8, 2x3x5 6.5e-8, rotated box with extend + factor + w curve 5.4e-8,
+2x2x2 vs the Lattice modifier 1.4e-7, EFFD cylinder 5.6e-8, joined boxes 4.7e-8.
+"""
 
 from __future__ import annotations
 
@@ -89,6 +94,7 @@ def test_ffd_modifier_matches_core(clean_scene, ffd, resolution):
     ref = core.ffd(src, nodes.read_ffd_box(mod), _cage_in_object_space(cage, obj), degrees)
     err = np.abs(_evaluated(obj) - ref).max() / _size(src)
     assert np.abs(ref - src).max() > 0.05  # the cage really deforms the object
+    print(f"FFD {resolution} GN vs core: {err:.2e} of the object size")
     assert err < REL_TOL, f"GN vs core: {err:.2e} of the object size"
 
 
@@ -136,6 +142,7 @@ def test_rotated_box_outside_points_extend_factor_and_w_curve(clean_scene, ffd):
     ref = core.ffd(src, box, control, (2, 2, 3), extend=True, factor=0.6, w_curve=blender_curve)
     err = np.abs(got - ref).max() / _size(src)
     assert np.abs(got[outside] - src[outside]).max() > 0.01
+    print(f"FFD rotated box, extend + factor + curve: {err:.2e}")
     assert err < REL_TOL, f"extend + factor + curve: {err:.2e}"
 
 
@@ -159,6 +166,32 @@ def test_keyed_factor_animates_the_deformation(clean_scene, ffd):
         assert (frame == 4) == (0.05 < value < 0.95)
         got = _evaluated(obj) - src
         assert np.abs(got - value * full).max() / _size(src) < REL_TOL
+
+
+def test_cage_shape_key_animation_drives_the_deformation(clean_scene, ffd):
+    """Keying the cage like any mesh (a shape key here) animates the FFD: native playback data only."""
+    core, nodes = ffd
+    obj = _sphere()
+    bpy.ops.keyanim.add_ffd(object=obj.name, resolution_u=3, resolution_v=4, resolution_w=3)
+    mod = obj.modifiers[nodes.FFD_MODIFIER]
+    cage = mod[_modifier_input(mod, "Cage")]
+    rest = _source(cage)
+    cage.shape_key_add(name="Basis", from_mix=False)
+    key = cage.shape_key_add(name="Pose", from_mix=False)
+    pose = rest + np.random.default_rng(6).normal(scale=0.2, size=rest.shape)
+    key.data.foreach_set("co", pose.astype(np.float32).ravel())
+    for frame, value in ((1, 0.0), (21, 1.0)):
+        key.value = value
+        key.keyframe_insert("value", frame=frame)
+    src = _source(obj)
+    rel = np.array(obj.matrix_world.inverted() @ cage.matrix_world)
+    box = nodes.read_ffd_box(mod)
+    for frame in (1, 8, 21):
+        bpy.context.scene.frame_set(frame)
+        mix = rest + key.value * (pose - rest)
+        ref = core.ffd(src, box, mix @ rel[:3, :3].T + rel[:3, 3], (2, 3, 2))
+        assert (frame == 1) == (np.abs(ref - src).max() < 1e-6)  # float32 rest cage: ~2e-7
+        assert np.abs(_evaluated(obj) - ref).max() / _size(src) < REL_TOL
 
 
 def test_linear_2x2x2_matches_blenders_lattice_modifier(clean_scene, ffd):
@@ -191,6 +224,7 @@ def test_linear_2x2x2_matches_blenders_lattice_modifier(clean_scene, ffd):
     ours, theirs = _evaluated(obj), _evaluated(twin)
     err = np.abs(ours - theirs).max() / _size(src)
     assert np.abs(theirs - src).max() > 0.05
+    print(f"KeyAnim FFD 2x2x2 vs Lattice modifier (linear): {err:.2e}")
     assert err < REL_TOL, f"KeyAnim FFD 2x2x2 vs Lattice modifier (linear): {err:.2e}"
 
 
@@ -202,6 +236,8 @@ def test_one_cage_for_several_objects(clean_scene, ffd):
     assert bpy.ops.keyanim.add_ffd(object="A,B", resolution_u=3, resolution_v=2, resolution_w=3) == {"FINISHED"}
     cage = a.modifiers[nodes.FFD_MODIFIER][_modifier_input(a.modifiers[nodes.FFD_MODIFIER], "Cage")]
     assert b.modifiers[nodes.FFD_MODIFIER][_modifier_input(b.modifiers[nodes.FFD_MODIFIER], "Cage")] == cage
+    # each modifier has its own group, so each object's factor curve can be shaped on its own
+    assert a.modifiers[nodes.FFD_MODIFIER].node_group != b.modifiers[nodes.FFD_MODIFIER].node_group
     _move_cage(cage, np.random.default_rng(2), 0.2)
     for obj in (a, b):
         src = _source(obj)
@@ -272,6 +308,7 @@ def test_effd_modifier_matches_core(clean_scene, ffd, shape):
     ref = core.effd(src, lattice, _source(cage), coords=coords)
     assert np.abs(ref - src).max() > 0.05
     err = np.abs(_evaluated(obj) - ref).max() / _size(src)
+    print(f"EFFD {shape} GN vs core: {err:.2e}")
     assert err < REL_TOL, f"EFFD {shape} GN vs core: {err:.2e}"
 
 
