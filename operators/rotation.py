@@ -162,18 +162,12 @@ def timing(kind: str, shape: str, m: float, n: float) -> Callable[[np.ndarray], 
 
 
 def gimbal_ranges(fitted: rot.ChannelKeys, margin: float, per_frame: int = 4) -> list[tuple[float, float, float]]:
-    """Frame ranges (start, end, closest angle in degrees) where an Euler track comes within ``margin`` rad of gimbal lock."""
+    """Frame ranges (start, end, closest angle in degrees) where fitted Euler keys come within ``margin`` rad of gimbal lock."""
     if fitted.rotation_mode not in rot.EULER_ORDERS:
         return []
-    t = np.linspace(fitted.frames[0], fitted.frames[-1], max(2, int((fitted.frames[-1] - fitted.frames[0]) * per_frame) + 1))
-    t = np.union1d(t, fitted.frames)
-    close = rot.gimbal_closeness(rot.evaluate_channel_keys(fitted, t), fitted.rotation_mode)
-    near = close < margin
-    out = []
-    edges = np.flatnonzero(np.diff(np.concatenate([[0], near.astype(int), [0]])))
-    for a, b in zip(edges[::2], edges[1::2]):
-        out.append((float(t[a]), float(t[b - 1]), math.degrees(float(close[a:b].min()))))
-    return out
+    f0, f1 = float(fitted.frames[0]), float(fitted.frames[-1])
+    t = np.union1d(np.linspace(f0, f1, max(2, int((f1 - f0) * per_frame) + 1)), fitted.frames)
+    return rot.near_gimbal_lock(t, rot.evaluate_channel_keys(fitted, t), fitted.rotation_mode, margin)
 
 
 def _set_report(context: bpy.types.Context, text: str) -> None:
@@ -183,6 +177,8 @@ def _set_report(context: bpy.types.Context, text: str) -> None:
 
 
 class _TargetProps:
+    """Target and error-bound properties shared by the rotation operators, and the UI's invoke."""
+
     object: StringProperty(name="Object", description="Object to act on (empty: the active object)", default="")
     bone: StringProperty(name="Bone", description="Pose bone to act on (empty: the object itself)", default="")
     error_bound: FloatProperty(name="Error Bound", description="Largest orientation error of the keys (degrees)",

@@ -348,6 +348,17 @@ def gimbal_closeness(euler: np.ndarray, order: str = "XYZ") -> np.ndarray:
     return np.arccos(np.clip(np.abs(np.sin(e[..., j])), 0.0, 1.0))
 
 
+def near_gimbal_lock(times: np.ndarray, euler: np.ndarray, order: str, margin: float) -> list[tuple[float, float, float]]:
+    """Time ranges (start, end, closest approach in degrees) where an Euler track is within ``margin`` rad of gimbal lock."""
+    t = _finite(times, "times")
+    close = gimbal_closeness(euler, order)
+    if close.shape != t.shape:
+        raise ValueError("need one Euler triple per time")
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], (close < margin).astype(int), [0]])))
+    return [(float(t[a]), float(t[b - 1]), math.degrees(float(close[a:b].min())))
+            for a, b in zip(edges[::2], edges[1::2])]
+
+
 # ---------------------------------------------------------------- interpolation
 
 def segment_parameter(key_times: np.ndarray, t: np.ndarray, alpha: AlphaFn | None = None) -> tuple[np.ndarray, np.ndarray]:

@@ -289,9 +289,14 @@ def test_euler_mode_is_componentwise(order):
     assert np.max(rot.quat_angle(got, rot.euler_to_quat(ref, order))) < 1e-14
 
 
-def test_gimbal_closeness():
+def test_gimbal_closeness_and_ranges():
     e = np.array([[0.3, math.radians(85), 1.0], [0.3, 0.0, 1.0]])
     assert np.degrees(rot.gimbal_closeness(e, "XYZ")) == pytest.approx([5.0, 90.0])
+    t = np.arange(11.0)
+    track = np.zeros((11, 3))
+    track[:, 0] = np.radians(np.array([0, 10, 82, 89, 95, 30, 0, 0, -85, -70, 0.0]))   # ZXY: middle is X
+    ranges = rot.near_gimbal_lock(t, track, "ZXY", math.radians(10))
+    assert ranges == [(2.0, 4.0, pytest.approx(1.0)), (8.0, 8.0, pytest.approx(5.0))]
 
 
 # ------------------------------------------------------------ bad input
