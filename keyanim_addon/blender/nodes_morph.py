@@ -290,7 +290,10 @@ def add_morph_nodes(scene: bpy.types.Scene, method: str, source: bpy.types.Image
                     frame_start: int, border: str = "CLAMP",
                     name: str = "KeyAnim Morph") -> bpy.types.Node:
     """Add image nodes and the method's group node to the scene's compositor, wired to its output."""
+    fresh = compat.compositor_tree(scene, create=False) is None
     tree = compat.compositor_tree(scene)
+    if fresh:
+        tree.nodes.clear()                          # 4.x fills a new tree with Render Layers etc.
     group = bpy.data.node_groups.get(group_name(method, border)) or build_group(method, border)
     for old in [n for n in tree.nodes if n.name.startswith(name)]:
         tree.nodes.remove(old)
