@@ -138,7 +138,21 @@ def write_channel_keys(target: Target, fitted: rot.ChannelKeys, backup: bool = T
         if backup:
             keys.backup_keys(fcurve, action, keys.fcurve_key(target.obj, fcurve))
         new = keys.hermite_keys(fitted.frames, fitted.values[:, c], fitted.slopes_in[:, c], fitted.slopes_out[:, c])
-        keys.write_keys(fcurve, keys.splice_keys(keys.read_keys(fcurve), new, f0 - _FRAME_TOL, f1 + _FRAME_TOL))
+        existing = keys.read_keys(fcurve)
+        _keep_outer_handles(existing, new, f0, f1)
+        keys.write_keys(fcurve, keys.splice_keys(existing, new, f0 - _FRAME_TOL, f1 + _FRAME_TOL))
+
+
+def _keep_outer_handles(existing: keys.KeyData, new: keys.KeyData, f0: float, f1: float) -> None:
+    """Give the border keys the outer handles they had, so the segments outside the range stay as they were."""
+    if len(existing) == 0:
+        return
+    at0 = np.flatnonzero(np.abs(existing.frames - f0) <= _FRAME_TOL)
+    at1 = np.flatnonzero(np.abs(existing.frames - f1) <= _FRAME_TOL)
+    if len(at0) and np.any(existing.frames < f0 - _FRAME_TOL):
+        new.handle_left[0] = existing.handle_left[at0[0]]
+    if len(at1) and np.any(existing.frames > f1 + _FRAME_TOL):
+        new.handle_right[-1] = existing.handle_right[at1[0]]
 
 
 def _forget_backups(target: Target, path: str) -> None:

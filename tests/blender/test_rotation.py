@@ -34,7 +34,7 @@ def _owner_prop(mode: str) -> str:
     return {"QUATERNION": "rotation_quaternion", "AXIS_ANGLE": "rotation_axis_angle"}.get(mode, "rotation_euler")
 
 
-def _key(owner, frames, values, mode: str, group_owner=None) -> None:
+def _key(owner, frames, values, mode: str) -> None:
     prop = _owner_prop(mode)
     for f, v in zip(frames, values):
         setattr(owner, prop, v)
@@ -333,3 +333,40 @@ def test_api_spline_timing_and_explicit_euler_order(clean_scene, rot, keyanim):
 def test_menu_entries_in_object_and_pose_animation_menu(keyanim):
     funcs = getattr(bpy.types.VIEW3D_MT_object_animation.draw, "_draw_funcs", [])
     assert any(f.__module__ == MODULE + ".operators.rotation" for f in funcs)
+
+
+def test_frame_range_and_tighter_bound(clean_scene, rot):
+    frames, q = _four_keys(rot)
+    obj = _empty()
+    _key(obj, frames, q, "QUATERNION")
+    ts_first = _times(frames[0], frames[1])
+    before = _world_quats(rot, obj, ts_first)
+    assert bpy.ops.keyanim.rotation_interpolation(object="R", mode="SLERP", use_frame_range=True,
+                                                  frame_start=frames[1], frame_end=frames[-1],
+                                                  error_bound=0.01) == {"FINISHED"}
+    assert np.max(rot.quat_angle(_world_quats(rot, obj, ts_first), before)) < 1e-6   # outside the range: untouched
+    ts = _times(frames[1], frames[-1])
+    exact = rot.interpolate("SLERP", frames[1:], q[1:], ts)
+    err = np.degrees(rot.quat_angle(_world_quats(rot, obj, ts), exact))
+    print(f"measured slerp with 0.01° bound: error {err.max():.2e}°")
+    assert err.max() <= 0.01
+
+
+def test_convert_pose_bone(clean_scene, rot):
+    arm = bpy.data.armatures.new("Rig")
+    obj = bpy.data.objects.new("Rig", arm)
+    bpy.context.scene.collection.objects.link(obj)
+    bpy.context.view_layer.objects.active = obj
+    bpy.ops.object.mode_set(mode="EDIT")
+    arm.edit_bones.new("Neck").tail = (0, 0.2, 1)
+    bpy.ops.object.mode_set(mode="OBJECT")
+    pb = obj.pose.bones["Neck"]
+    frames, q = _four_keys(rot)
+    _key(pb, frames, q, "QUATERNION")
+    ts = _times(frames[0], frames[-1])
+    before = _world_quats(rot, obj, ts, bone="Neck")
+    assert bpy.ops.keyanim.convert_rotation_mode(object="Rig", bone="Neck", rotation_mode="ZXY") == {"FINISHED"}
+    assert pb.rotation_mode == "ZXY"
+    err = np.degrees(rot.quat_angle(_world_quats(rot, obj, ts, bone="Neck"), before))
+    print(f"measured pose bone convert QUATERNION->ZXY error {err.max():.2e}°")
+    assert err.max() <= BOUND
