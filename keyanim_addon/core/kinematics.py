@@ -174,7 +174,7 @@ def _check_matrix(m: np.ndarray) -> np.ndarray:
 
 
 def solve_ik(chain: DHChain, targets: np.ndarray, q0: Optional[np.ndarray] = None, *, damping: float = 0.05,
-             tol: float = 1e-6, max_iter: int = 300, max_step: float = 0.25,
+             tol: float = 1e-6, max_iter: int = 300, max_step: float = 0.25, restarts: int = 2,
              base: Optional[np.ndarray] = None) -> IKResult:
     """Joint values putting the end of the chain on each target (N, 3), all targets at once.
 
@@ -183,14 +183,37 @@ def solve_ik(chain: DHChain, targets: np.ndarray, q0: Optional[np.ndarray] = Non
     and adapts per target (Levenberg-Marquardt): halved after a step that brings the end closer, the
     step refused and λ quadrupled otherwise. A target counts as reached when the remaining distance is
     at most tol · reach; the others keep the closest pose found. Joints at a limit that the step would
-    push further are left out of that step (active set).
+    push further are left out of that step (active set). A target left unreached (for instance from a
+    singular start such as the stretched rest pose) is tried again up to `restarts` times from nudged
+    starts, keeping the closest result.
     """
     t = _check_targets(targets)
     if not (damping > 0 and tol > 0 and max_iter >= 1 and max_step > 0):
         raise ValueError("damping, tol and max_step must be positive, max_iter at least 1")
+    if restarts < 0:
+        raise ValueError("restarts must not be negative")
     reach = chain.reach
     q = np.zeros((len(t), chain.n)) if q0 is None else np.broadcast_to(chain.check_q(q0), (len(t), chain.n)).copy()
     q = np.clip(q, chain.lower, chain.upper)
+    q, err, iterations = _dls(chain, t, q, damping, tol, max_iter, max_step, base)
+    unit = np.where(chain.revolute, 1.0, 0.1 * reach)
+    for k in range(int(restarts)):
+        idx = np.flatnonzero(err > tol * reach)
+        if len(idx) == 0:
+            break
+        nudge = 0.3 * (k + 1) * unit * np.where(np.arange(chain.n) % 2 == k % 2, 1.0, -1.0)
+        start = np.clip(q[idx] + nudge, chain.lower, chain.upper)
+        q2, err2, it2 = _dls(chain, t[idx], start, damping, tol, max_iter, max_step, base)
+        iterations[idx] += it2
+        better = err2 < err[idx]
+        q[idx[better]], err[idx[better]] = q2[better], err2[better]
+    return IKResult(q, err, err <= tol * reach, iterations)
+
+
+def _dls(chain: DHChain, t: np.ndarray, q: np.ndarray, damping: float, tol: float, max_iter: int, max_step: float,
+         base: Optional[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The Levenberg-Marquardt iteration of solve_ik from starts q: final q, distances, iterations."""
+    reach = chain.reach
     lam = np.full(len(t), damping * reach)
     lam_min, lam_max = 1e-6 * damping * reach, 1e6 * reach
     step_scale = np.where(chain.revolute, 1.0, reach) * max_step
@@ -216,12 +239,13 @@ def solve_ik(chain: DHChain, targets: np.ndarray, q0: Optional[np.ndarray] = Non
         new_frames = forward(chain, new_q, base)
         new_err = np.linalg.norm(t[idx] - new_frames[:, -1, :3, 3], axis=1)
         better = new_err < err[idx]
+        crawling = better & (err[idx] - new_err < 1e-3 * tol * reach)
         take = idx[better]
         q[take], frames[take], err[take] = new_q[better], new_frames[better], new_err[better]
         lam[idx] = np.where(better, np.maximum(lam[idx] * 0.5, lam_min), lam[idx] * 4.0)
         iterations[idx] += 1
-        active[idx] = (err[idx] > tol * reach) & (lam[idx] < lam_max)
-    return IKResult(q, err, err <= tol * reach, iterations)
+        active[idx] = (err[idx] > tol * reach) & (lam[idx] < lam_max) & ~crawling
+    return q, err, iterations
 
 
 def _dls_step(jac: np.ndarray, e: np.ndarray, lam: np.ndarray) -> np.ndarray:
@@ -286,3 +310,28 @@ def bone_layout(chain: DHChain, display_length: Optional[float] = None) -> BoneL
         sign[i] = np.sign(u[axis[i]])
         lengths[i] = length
     return BoneLayout(matrices, lengths, axis, sign, offsets)
+
+
+def joint_keys(frames: np.ndarray, q: np.ndarray, tol: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Key frames, values and slopes (per frame) for joint values q (F, n) sampled at frames (F,).
+
+    tol = 0: a key on every frame, slopes by second-order central differences. tol > 0: as few keys as
+    keep the C1 cubic Hermite within tol (per joint, radians or length) of that every-frame curve.
+    """
+    frames = np.asarray(frames, dtype=np.float64)
+    q = np.asarray(q, dtype=np.float64)
+    if frames.ndim != 1 or len(frames) < 2 or np.any(np.diff(frames) <= 0):
+        raise ValueError("joint keys need at least two strictly increasing frames")
+    if q.ndim != 2 or len(q) != len(frames) or not np.isfinite(q).all():
+        raise ValueError(f"joint values must be finite, one row per frame ({len(frames)})")
+    if not (tol >= 0 and np.isfinite(tol)):
+        raise ValueError("tol must be zero or positive")
+    slopes = np.gradient(q, frames, axis=0, edge_order=2 if len(frames) > 2 else 1)
+    if tol == 0:
+        return frames, q, slopes
+    from .hermite_fit import fit_hermite, hermite_eval
+
+    def every_frame(t: np.ndarray) -> np.ndarray:
+        return hermite_eval(t, frames, q, slopes)
+
+    return fit_hermite(every_frame, frames[0], frames[-1], tol, initial=frames[::8])
