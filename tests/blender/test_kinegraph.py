@@ -555,3 +555,48 @@ def test_pose_bone_channel(keyanim, clean_scene, kg) -> None:
     t = _samples(fr)
     got = keyanim.evaluate(_fcurve(keyanim, obj, path, 0), t)
     assert np.abs(got - _expected(kg, "EASE_IN_OUT", t, fr, va, shape="CUBIC")).max() / 1.6 < 1e-6
+
+
+def _editor(space: str) -> dict:
+    """Context override for a real editor of type `space` (the bpy wheel has one window; `blender -b` has none)."""
+    wm = bpy.context.window_manager
+    if not wm.windows:
+        pytest.skip("no window in this Blender (background executable): editor context cannot be built")
+    window = wm.windows[0]
+    area = max(window.screen.areas, key=lambda a: a.width * a.height)
+    area.type = space
+    region = next(r for r in area.regions if r.type == "WINDOW")
+    return dict(window=window, area=area, region=region)
+
+
+@pytest.mark.parametrize("space", ["GRAPH_EDITOR", "DOPESHEET_EDITOR"])
+def test_in_a_real_editor_with_undo(keyanim, clean_scene, kg, space) -> None:
+    """From the Key menu's context: selected segments of the visible F-curves; Ctrl+Z brings the keys back."""
+    obj = _keyed_object()
+    keys = importlib.import_module(f"{MODULE}.keyanim_addon.blender.keys")
+    for o in bpy.context.scene.objects:
+        o.select_set(o == obj)
+    bpy.context.view_layer.objects.active = obj
+    fc = _fcurve(keyanim, obj)
+    for key, sel in zip(fc.keyframe_points, (True, True, True, False, False)):
+        key.select_control_point = sel
+    original = keys.read_keys(fc).to_dict()
+    t = _samples()
+    before = keyanim.evaluate(fc, t)
+    override = _editor(space)
+    with bpy.context.temp_override(**override):
+        bpy.ops.ed.undo_push(message="before kinegraph")
+        assert fc in list(bpy.context.editable_fcurves)
+        assert bpy.ops.keyanim.apply_kinegraph(kind="EASE_OUT", shape="SINE") == {"FINISHED"}
+        # The undo step a menu click pushes. (Calling with undo=True crashes the bpy 5.0.1 wheel headless for
+        # any REGISTER+UNDO operator with properties, KeyAnim's or not: the redo HUD needs a real window.)
+        bpy.ops.ed.undo_push(message="Apply Kinegraph")
+    got = keyanim.evaluate(fc, t)
+    inside = t <= 21
+    assert np.abs(got[inside] - _expected(kg, "EASE_OUT", t[inside], shape="SINE")).max() < 1e-6
+    assert np.array_equal(got[~inside], before[~inside])
+    with bpy.context.temp_override(window=override["window"]):
+        bpy.ops.ed.undo()
+    obj = bpy.data.objects["Ball"]
+    assert keys.read_keys(_fcurve(keyanim, obj)).to_dict() == original
+    assert len(obj.animation_data.action.keyanim_kinegraphs) == 0
