@@ -62,6 +62,25 @@ def to_float_image(image: np.ndarray) -> np.ndarray:
     raise ValueError(f"unsupported pixel type {arr.dtype}: use uint8, uint16 or float")
 
 
+def premultiply(image: np.ndarray) -> np.ndarray:
+    """Straight RGBA → premultiplied (what warping and transparent borders need); others unchanged."""
+    if image.shape[2] != 4:
+        return image
+    out = image.copy()
+    out[..., :3] *= out[..., 3:]
+    return out
+
+
+def unpremultiply(image: np.ndarray) -> np.ndarray:
+    """Premultiplied RGBA → straight (colour divided by alpha where alpha > 0)."""
+    if image.shape[2] != 4:
+        return image
+    out = image.copy()
+    alpha = out[..., 3:]
+    np.divide(out[..., :3], alpha, out=out[..., :3], where=alpha > 0)
+    return out
+
+
 def bilinear(image: np.ndarray, sx: np.ndarray, sy: np.ndarray, border: str = "CLAMP") -> np.ndarray:
     """Sample an (H, W, C) image bilinearly at continuous positions sx, sy (any equal shapes).
 

@@ -232,3 +232,85 @@ def test_groups_are_native_node_groups(morph_files):
         assert "Dissolve" in [i.name for i in group.interface.items_tree]
     # the maps are plain EXR files beside the morph, one pair per frame
     assert sorted(os.listdir(tmp_path / "maps_MESH"))[:2] == ["map_source_0001.exr", "map_source_0002.exr"]
+
+
+def _script(*args: str):
+    """Run scripts/morph.py as a user would in this Blender (executable -P or python)."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from conftest import ROOT
+    path = str(ROOT / "scripts" / "morph.py")
+    binary = bpy.app.binary_path
+    if binary and "python" not in Path(binary).name:
+        cmd = [binary, "-b", "--factory-startup", "-P", path, "--", *args]
+    else:
+        cmd = [sys.executable, path, *args]
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=300, cwd=ROOT)
+
+
+def _png(path, pixels: np.ndarray) -> None:
+    """Save float pixels (top row first) as an 8-bit PNG."""
+    h, w, _ = pixels.shape
+    img = bpy.data.images.new("png", w, h, alpha=True)
+    img.pixels.foreach_set(np.ascontiguousarray(pixels[::-1]).ravel())
+    img.filepath_raw = str(path)
+    img.file_format = "PNG"
+    img.save()
+    bpy.data.images.remove(img)
+
+
+def _read_png(path) -> np.ndarray:
+    img = bpy.data.images.load(str(path), check_existing=False)
+    try:
+        return nodes().image_pixels(img)
+    finally:
+        bpy.data.images.remove(img)
+
+
+def test_command_line_writes_the_sequence(morph_files):
+    tmp_path, s, t, specs = morph_files
+    s8, t8 = (np.round(p * 255) / 255 for p in (s, t))
+    _png(tmp_path / "s.png", s8)
+    _png(tmp_path / "t.png", t8)
+    out = tmp_path / "seq"
+    result = _script(str(tmp_path / "s.png"), str(tmp_path / "t.png"), "--spec", str(tmp_path / "FEATURE.json"),
+                     "--frames", "5", "--output", str(out))
+    assert result.returncode == 0, result.stderr
+    assert "5/5 frames" in result.stderr
+    assert sorted(p.name for p in out.iterdir()) == [f"frame_{n:04d}.png" for n in range(1, 6)]
+    assert np.abs(_read_png(out / "frame_0001.png") - s8).max() < 1e-6     # frame 1 is the source
+    assert np.abs(_read_png(out / "frame_0005.png") - t8).max() < 1e-6     # frame N the target
+    spec = core().parse_spec(specs["FEATURE"])
+    _, w, d = core().sequence_weights(spec, 5)
+    want = core().morph_frame(s8.astype(np.float32), t8.astype(np.float32), spec, float(w[2]), float(d[2]))
+    assert np.abs(_read_png(out / "frame_0003.png") - want).max() <= 1 / 255 + 1e-6   # 8-bit rounding
+    part = tmp_path / "part"
+    result = _script(str(tmp_path / "s.png"), str(tmp_path / "t.png"), "--spec", str(tmp_path / "FEATURE.json"),
+                     "--frames", "5", "--output", str(part), "--frame-start", "3", "--frame-end", "4",
+                     "--format", "exr")
+    assert result.returncode == 0, result.stderr
+    assert sorted(p.name for p in part.iterdir()) == ["frame_0003.exr", "frame_0004.exr"]
+
+
+@pytest.mark.parametrize("change,reason", [
+    ({"source": "missing.png"}, "does not exist"),
+    ({"spec": "broken.json"}, "not valid JSON"),
+    ({"frames": "1"}, "at least 2 frames"),
+    ({"range": ("4", "9")}, "must lie within 1..5"),
+])
+def test_command_line_bad_input_writes_nothing(morph_files, change, reason):
+    tmp_path, s, t, _ = morph_files
+    _png(tmp_path / "s.png", s)
+    _png(tmp_path / "t.png", t)
+    (tmp_path / "broken.json").write_text("{nope")
+    args = [str(tmp_path / change.get("source", "s.png")), str(tmp_path / "t.png"),
+            "--spec", str(tmp_path / change.get("spec", "FEATURE.json")), "--frames", change.get("frames", "5"),
+            "--output", str(tmp_path / "never")]
+    if "range" in change:
+        args += ["--frame-start", change["range"][0], "--frame-end", change["range"][1]]
+    result = _script(*args)
+    assert result.returncode == 2, result.stdout + result.stderr
+    assert reason in result.stderr
+    assert not (tmp_path / "never").exists()

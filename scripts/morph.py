@@ -1,0 +1,179 @@
+"""Morph two images into a frame sequence or a video, headless.
+
+    python scripts/morph.py SOURCE TARGET --spec SPEC.json --frames N --output DIR
+        [--format PNG|EXR|FFMPEG] [--frame-start A --frame-end B]
+    blender -b -P scripts/morph.py -- SOURCE TARGET --spec SPEC.json ...
+
+Frame 1 is the source, frame N the target. SPEC.json is the morph JSON (pixel coordinates, origin
+top-left, y down): {"method": "feature", "a": 1, "b": 2, "p": 0.5, "source_lines": [[x0, y0, x1,
+y1], ...], "target_lines": [...]}, {"method": "mesh", "source_mesh": [[[x, y], ...], ...],
+"target_mesh": [...]} or {"method": "dissolve"}, with optional "warp" and "dissolve" kinegraphs.
+--frame-start/--frame-end render part of the sequence (frames keep their numbers), so a farm can
+split it. Bad input exits with status 2 and the reason, before anything is written.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import _runner  # noqa: E402
+
+FORMATS = ("PNG", "EXR", "FFMPEG")
+
+
+def progress(done: int, total: int, started: float, stream=sys.stderr) -> None:
+    """A one-line progress bar with the frame count and the time left."""
+    width = 30
+    filled = int(width * done / total)
+    elapsed = time.perf_counter() - started
+    left = elapsed / done * (total - done) if done else 0.0
+    stream.write(f"\r[{'#' * filled}{'-' * (width - filled)}] {done}/{total} frames, "
+                 f"{elapsed:5.1f} s, {left:5.1f} s left")
+    if done == total:
+        stream.write("\n")
+    stream.flush()
+
+
+def read_image(path: str, max_pixels: int):
+    """Pixels (H, W, 4) float32, top row first, as stored (8/16-bit: display values 0..1)."""
+    import bpy
+    import numpy as np
+
+    if not os.path.isfile(path):
+        raise ValueError(f"image file {path!r} does not exist")
+    try:
+        img = bpy.data.images.load(path, check_existing=False)
+    except RuntimeError as exc:
+        raise ValueError(f"cannot read image {path!r}: {exc}") from None
+    try:
+        w, h = img.size
+        if w == 0 or h == 0:
+            raise ValueError(f"cannot read image {path!r}: no pixels")
+        if w * h > max_pixels:
+            raise ValueError(f"image {path!r} ({w}x{h}) is larger than the {max_pixels} pixels "
+                             f"the morph handles in memory")
+        buf = np.empty(w * h * 4, np.float32)
+        img.pixels.foreach_get(buf)
+        return buf.reshape(h, w, 4)[::-1].copy(), bool(img.is_float)
+    finally:
+        bpy.data.images.remove(img)
+
+
+def write_image(path: str, pixels, fmt: str) -> None:
+    """Write (H, W, 4) float32 pixels (top row first) as 8-bit RGBA PNG or full-float EXR."""
+    import bpy
+    import numpy as np
+
+    h, w, _ = pixels.shape
+    is_float = fmt == "EXR"
+    img = bpy.data.images.new("KeyAnim morph frame", w, h, alpha=True, float_buffer=is_float)
+    try:
+        img.pixels.foreach_set(np.ascontiguousarray(pixels[::-1], np.float32).ravel())
+        img.filepath_raw = path
+        img.file_format = "OPEN_EXR" if is_float else "PNG"
+        if is_float:
+            img.use_half_precision = False
+        img.save()
+    finally:
+        bpy.data.images.remove(img)
+
+
+def encode_video(frames_dir: str, first: int, count: int, size: tuple, movie: str, api) -> None:
+    """Turn PNG frames into an MPEG-4 (H.264) movie with Blender's own FFmpeg output."""
+    import bpy
+
+    compat = sys.modules[api.__name__.rsplit(".", 1)[0] + ".blender.compat"]
+    scene = bpy.data.scenes.new("KeyAnim morph video")
+    try:
+        tree = compat.compositor_tree(scene)
+        tree.nodes.clear()
+        img = bpy.data.images.load(os.path.join(frames_dir, f"frame_{first:04d}.png"))
+        img.source = "SEQUENCE"
+        node = tree.nodes.new("CompositorNodeImage")
+        node.image = img
+        node.frame_duration, node.frame_start, node.frame_offset = count, 1, first - 1
+        tree.links.new(node.outputs["Image"], compat.compositor_output_socket(tree))
+        r = scene.render
+        r.resolution_x, r.resolution_y, r.resolution_percentage = size[0], size[1], 100
+        scene.frame_start, scene.frame_end = 1, count
+        scene.view_settings.view_transform = "Standard"
+        settings = r.image_settings
+        if "media_type" in settings.bl_rna.properties:
+            settings.media_type = "VIDEO"
+        settings.file_format = "FFMPEG"
+        r.ffmpeg.format = "MPEG4"
+        r.ffmpeg.codec = "H264"
+        r.ffmpeg.constant_rate_factor = "HIGH"
+        r.filepath = movie
+        r.use_file_extension = False
+        bpy.ops.render.render(animation=True, scene=scene.name)
+    finally:
+        bpy.data.scenes.remove(scene)
+
+
+def main(args: list[str]) -> int:
+    parser = _runner.parser(__file__, "Morph SOURCE into TARGET as a frame sequence or a video.")
+    parser.add_argument("source", help="source image file (frame 1)")
+    parser.add_argument("target", help="target image file (frame N); resampled to the source's size")
+    parser.add_argument("--spec", required=True, help="morph JSON: line pairs or meshes, timing")
+    parser.add_argument("--frames", type=int, required=True, help="N, the length of the morph")
+    parser.add_argument("--output", required=True, help="folder for frame_NNNN files or the movie")
+    parser.add_argument("--format", default="PNG", type=str.upper, choices=FORMATS)
+    parser.add_argument("--frame-start", type=int, default=1, help="first frame to write (1..N)")
+    parser.add_argument("--frame-end", type=int, default=None, help="last frame to write (default N)")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    opts = parser.parse_args(args)
+
+    api = _runner.load_keyanim()
+    base = api.__name__.rsplit(".", 1)[0]
+    core = sys.modules.get(base + ".core.morph") or __import__(base + ".core.morph", fromlist=["x"])
+    sample = sys.modules[base + ".core.morph_sample"]
+    rig = __import__(base + ".blender.morph_rig", fromlist=["x"])
+
+    spec = core.parse_spec(rig.read_json(opts.spec))
+    numbers, _, _ = core.sequence_weights(spec, opts.frames, opts.frame_start,
+                                          opts.frame_end or opts.frames)
+    source, source_float = read_image(opts.source, sample.MAX_PIXELS)
+    target, _ = read_image(opts.target, sample.MAX_PIXELS)
+    s, t, message = core.match_images(source, target)
+    if message:
+        print(f"note: {message}", file=sys.stderr)
+    spec.check(s.shape[1], s.shape[0])
+    s, t = sample.premultiply(s), sample.premultiply(t)
+
+    out = Path(opts.output)
+    out.mkdir(parents=True, exist_ok=True)
+    frames_dir = tempfile.mkdtemp(prefix="keyanim_morph_") if opts.format == "FFMPEG" else str(out)
+    file_fmt = "PNG" if opts.format == "FFMPEG" else opts.format
+    started = time.perf_counter()
+    total = len(numbers)
+    try:
+        for k, (n, image) in enumerate(core.morph_sequence(s, t, spec, opts.frames, opts.frame_start,
+                                                           opts.frame_end or opts.frames)):
+            ext = "exr" if file_fmt == "EXR" else "png"
+            write_image(os.path.join(frames_dir, f"frame_{n:04d}.{ext}"), sample.unpremultiply(image), file_fmt)
+            if not opts.quiet:
+                progress(k + 1, total, started)
+        if opts.format == "FFMPEG":
+            first, last = int(numbers[0]), int(numbers[-1])
+            movie = str(out / f"morph_{first:04d}-{last:04d}.mp4")
+            encode_video(frames_dir, first, total, (s.shape[1], s.shape[0]), movie, api)
+            print(f"wrote {movie}")
+        else:
+            print(f"wrote {total} frames to {out} (frame_{int(numbers[0]):04d} .. frame_{int(numbers[-1]):04d})")
+    finally:
+        if opts.format == "FFMPEG":
+            shutil.rmtree(frames_dir, ignore_errors=True)
+    if source_float and file_fmt == "PNG":
+        print("note: float source written as 8-bit PNG (values clipped to 0..1)", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    _runner.run(main)
