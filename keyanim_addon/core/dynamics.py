@@ -1,0 +1,184 @@
+"""Particles under forces: gravity, point fields, drag, springs between particles and to a moving anchor.
+
+State: positions x and velocities v, (N, 3) each, for N particles at once. Accelerations are functions
+a(t, x, v) -> (N, 3) built from the force helpers below and summed with `combine`. Two integrators:
+classic RK4 (4th order, the default) and semi-implicit (symplectic) Euler v += a·h, x += v·h
+(1st order, energy-stable for undamped springs). Times are in seconds.
+
+`follow_through` is the spring-mass-damper that makes an object lag behind and overshoot its keyed
+motion: x'' = -ω0² (x - a(t)) - 2ζω0 (x' - a'(t)) + g, with ω0 = 2π·frequency and damping ratio ζ.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Callable, Optional, Sequence
+
+import numpy as np
+
+Accel = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
+Anchor = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
+METHODS = ("RK4", "SYMPLECTIC_EULER")
+
+
+def _vec3(value: Sequence[float], name: str) -> np.ndarray:
+    arr = np.asarray(value, dtype=np.float64)
+    if arr.shape != (3,) or not np.isfinite(arr).all():
+        raise ValueError(f"{name} must be a finite 3-vector, got {value!r}")
+    return arr
+
+
+def _state(x: np.ndarray, name: str) -> np.ndarray:
+    arr = np.array(x, dtype=np.float64)
+    if arr.ndim == 1:
+        arr = arr[None]
+    if arr.ndim != 2 or arr.shape[1] != 3 or not np.isfinite(arr).all():
+        raise ValueError(f"{name} must be finite (N, 3) vectors, got shape {np.shape(x)}")
+    return arr
+
+
+def gravity(g: Sequence[float] = (0.0, 0.0, -9.81)) -> Accel:
+    """Uniform field: the same acceleration g on every particle."""
+    g = _vec3(g, "gravity")
+    return lambda t, x, v: np.broadcast_to(g, x.shape)
+
+
+def point_field(center: Sequence[float], strength: float, softening: float = 1e-3) -> Accel:
+    """Inverse-square field toward `center` (strength > 0 attracts, < 0 repels, like gravity or charge).
+
+    a = strength · (c - x) / (|c - x|² + ε²)^(3/2), ε = softening keeps it finite at the centre.
+    """
+    c = _vec3(center, "center")
+    if not (math.isfinite(strength) and softening >= 0 and math.isfinite(softening)):
+        raise ValueError("strength must be finite and softening a finite non-negative length")
+
+    def accel(t: float, x: np.ndarray, v: np.ndarray) -> np.ndarray:
+        r = c - x
+        d2 = np.einsum("ij,ij->i", r, r) + softening ** 2
+        return strength * r / (d2 * np.sqrt(d2))[:, None]
+
+    return accel
+
+
+def drag(coefficient: float, wind: Sequence[float] = (0.0, 0.0, 0.0)) -> Accel:
+    """Linear drag toward the wind velocity: a = -coefficient · (v - wind), coefficient in 1/s."""
+    if not (coefficient >= 0 and math.isfinite(coefficient)):
+        raise ValueError("drag coefficient must be finite and non-negative")
+    w = _vec3(wind, "wind")
+    return lambda t, x, v: -coefficient * (v - w)
+
+
+def springs(pairs: np.ndarray, rest: np.ndarray, stiffness: np.ndarray, damping: np.ndarray,
+            mass: np.ndarray) -> Accel:
+    """Damped springs between particle pairs (S, 2): Hooke force along each spring plus damping of the
+    stretch rate, divided by each particle's mass (N,). Stiffness and damping per spring (or scalars)."""
+    pairs = np.asarray(pairs, dtype=np.int64)
+    if pairs.ndim != 2 or pairs.shape[1] != 2 or (pairs[:, 0] == pairs[:, 1]).any():
+        raise ValueError("spring pairs must be (S, 2) indices of two different particles")
+    mass = np.asarray(mass, dtype=np.float64)
+    if mass.ndim != 1 or not (mass > 0).all() or not np.isfinite(mass).all():
+        raise ValueError("masses must be positive and finite, one per particle")
+    if pairs.size and (pairs.min() < 0 or pairs.max() >= len(mass)):
+        raise ValueError(f"spring pairs must index the {len(mass)} particles")
+    rest, k, c = (np.broadcast_to(np.asarray(a, dtype=np.float64), (len(pairs),)) for a in (rest, stiffness, damping))
+    if not ((rest >= 0).all() and (k >= 0).all() and (c >= 0).all()):
+        raise ValueError("rest lengths, stiffness and damping must be non-negative")
+    i, j = pairs[:, 0], pairs[:, 1]
+
+    def accel(t: float, x: np.ndarray, v: np.ndarray) -> np.ndarray:
+        d = x[j] - x[i]
+        length = np.linalg.norm(d, axis=1)
+        u = d / np.maximum(length, 1e-300)[:, None]
+        rate = np.einsum("ij,ij->i", v[j] - v[i], u)
+        f = (k * (length - rest) + c * rate)[:, None] * u
+        out = np.zeros_like(x)
+        np.add.at(out, i, f)
+        np.add.at(out, j, -f)
+        return out / mass[:, None]
+
+    return accel
+
+
+def combine(*accels: Accel, pinned: Optional[np.ndarray] = None) -> Accel:
+    """The sum of several accelerations; particles flagged in `pinned` (N,) get none."""
+    def accel(t: float, x: np.ndarray, v: np.ndarray) -> np.ndarray:
+        total = np.zeros_like(x)
+        for a in accels:
+            total = total + a(t, x, v)
+        if pinned is not None:
+            total[np.asarray(pinned, dtype=bool)] = 0.0
+        return total
+
+    return accel
+
+
+def integrate(accel: Accel, x0: np.ndarray, v0: np.ndarray, t0: float, t1: float, steps: int,
+              method: str = "RK4", pinned: Optional[np.ndarray] = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Times (steps+1,), positions and velocities (steps+1, N, 3) from t0 to t1 in equal steps.
+
+    Pinned particles keep their start position and velocity zero.
+    """
+    x, v = _state(x0, "positions"), _state(v0, "velocities")
+    if x.shape != v.shape:
+        raise ValueError(f"positions {x.shape} and velocities {v.shape} differ in shape")
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+    if not (math.isfinite(t0) and math.isfinite(t1) and t1 > t0) or int(steps) < 1:
+        raise ValueError("need finite t0 < t1 and at least one step")
+    pin = np.zeros(len(x), dtype=bool) if pinned is None else np.asarray(pinned, dtype=bool)
+    if pin.shape != (len(x),):
+        raise ValueError(f"pinned needs one flag per particle ({len(x)})")
+    v[pin] = 0.0
+    a = combine(accel, pinned=pin)
+    n = int(steps)
+    h = (t1 - t0) / n
+    times = t0 + h * np.arange(n + 1)
+    xs, vs = np.empty((n + 1,) + x.shape), np.empty((n + 1,) + x.shape)
+    xs[0], vs[0] = x, v
+    for s in range(n):
+        t = times[s]
+        if method == "RK4":
+            k1x, k1v = v, a(t, x, v)
+            k2x, k2v = v + 0.5 * h * k1v, a(t + 0.5 * h, x + 0.5 * h * k1x, v + 0.5 * h * k1v)
+            k3x, k3v = v + 0.5 * h * k2v, a(t + 0.5 * h, x + 0.5 * h * k2x, v + 0.5 * h * k2v)
+            k4x, k4v = v + h * k3v, a(t + h, x + h * k3x, v + h * k3v)
+            x = x + h / 6.0 * (k1x + 2 * k2x + 2 * k3x + k4x)
+            v = v + h / 6.0 * (k1v + 2 * k2v + 2 * k3v + k4v)
+        else:
+            v = v + h * a(t, x, v)
+            x = x + h * v
+        if not (np.isfinite(x).all() and np.isfinite(v).all()):
+            raise ValueError(f"the simulation diverged at t = {t + h:.6g} s: use more steps")
+        xs[s + 1], vs[s + 1] = x, v
+    return times, xs, vs
+
+
+def steps_for(omega: float, duration: float, min_steps: int = 1, max_h_omega: float = 0.2) -> int:
+    """Steps over `duration` so that ω·h ≤ max_h_omega (RK4 error about (ωh)⁴/120 per radian)."""
+    if not (duration > 0 and omega >= 0 and math.isfinite(omega)):
+        raise ValueError("need a positive duration and a finite non-negative ω")
+    return max(int(min_steps), int(math.ceil(omega * duration / max_h_omega)))
+
+
+def follow_through(anchor: Anchor, t0: float, t1: float, frequency: float, damping_ratio: float,
+                   gravity_accel: Sequence[float] = (0.0, 0.0, 0.0), steps: Optional[int] = None,
+                   method: str = "RK4") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A mass on a spring-damper pulled along by an anchor(t) -> (positions (n, 3), velocities (n, 3)).
+
+    Starts at the anchor with its velocity; returns times, positions and velocities (steps+1, 3).
+    """
+    if not (frequency > 0 and math.isfinite(frequency)):
+        raise ValueError(f"frequency must be positive and finite, got {frequency}")
+    if not (damping_ratio >= 0 and math.isfinite(damping_ratio)):
+        raise ValueError(f"damping ratio must be non-negative and finite, got {damping_ratio}")
+    g = _vec3(gravity_accel, "gravity")
+    omega = 2.0 * math.pi * frequency
+    n = steps_for(omega, t1 - t0) if steps is None else int(steps)
+
+    def accel(t: float, x: np.ndarray, v: np.ndarray) -> np.ndarray:
+        pa, va = anchor(np.array([t]))
+        return -omega ** 2 * (x - pa) - 2.0 * damping_ratio * omega * (v - va) + g
+
+    p0, v0 = anchor(np.array([float(t0)]))
+    times, xs, vs = integrate(accel, p0, v0, t0, t1, n, method)
+    return times, xs[:, 0], vs[:, 0]

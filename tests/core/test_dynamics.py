@@ -1,0 +1,158 @@
+"""Particle dynamics against closed forms (damped oscillator, projectile) and scipy's solve_ivp (point
+field, spring chain, follow-through), with the measured errors printed."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from keyanim_addon.core import dynamics as dyn
+
+
+def oscillator(t: np.ndarray, x0: float, v0: float, omega: float, zeta: float) -> np.ndarray:
+    """Closed-form x(t) of x'' + 2ζω x' + ω² x = 0 (under-, critically and over-damped)."""
+    if zeta < 1:
+        wd = omega * math.sqrt(1 - zeta ** 2)
+        return np.exp(-zeta * omega * t) * (x0 * np.cos(wd * t) + (v0 + zeta * omega * x0) / wd * np.sin(wd * t))
+    if zeta == 1:
+        return np.exp(-omega * t) * (x0 + (v0 + omega * x0) * t)
+    s = omega * math.sqrt(zeta ** 2 - 1)
+    r1, r2 = -zeta * omega + s, -zeta * omega - s
+    c1 = (v0 - r2 * x0) / (r1 - r2)
+    return c1 * np.exp(r1 * t) + (x0 - c1) * np.exp(r2 * t)
+
+
+@pytest.mark.parametrize("zeta", [0.0, 0.1, 1.0, 2.5])
+def test_rk4_spring_matches_the_closed_form_damped_oscillator(zeta):
+    omega = 2 * math.pi * 1.5
+    anchor = lambda t: (np.zeros((len(t), 3)), np.zeros((len(t), 3)))  # noqa: E731
+    times, xs, vs = dyn.integrate(lambda t, x, v: -omega ** 2 * x - 2 * zeta * omega * v,
+                                  [[1.0, -0.5, 0.0]], [[0.0, 2.0, 0.0]], 0.0, 3.0, 600)
+    want_x = oscillator(times, 1.0, 0.0, omega, zeta)
+    want_y = oscillator(times, -0.5, 2.0, omega, zeta)
+    err = max(np.abs(xs[:, 0, 0] - want_x).max(), np.abs(xs[:, 0, 1] - want_y).max())
+    print(f"RK4 oscillator ζ={zeta}, ωh={omega * 3 / 600:.3f}: max error {err:.1e}")
+    assert err < 2e-6  # RK4 phase error ≈ (ωh)⁵/120 per step, 600 steps
+    assert anchor(np.zeros(1))[0].shape == (1, 3)
+
+
+def test_rk4_is_fourth_order_and_symplectic_euler_first_order():
+    omega, zeta = 2 * math.pi, 0.05
+    acc = lambda t, x, v: -omega ** 2 * x - 2 * zeta * omega * v  # noqa: E731
+    errs = {}
+    for method in dyn.METHODS:
+        e = []
+        for steps in (200, 400):
+            times, xs, _ = dyn.integrate(acc, [[1.0, 0, 0]], [[0.0, 0, 0]], 0.0, 2.0, steps, method)
+            e.append(np.abs(xs[:, 0, 0] - oscillator(times, 1.0, 0.0, omega, zeta)).max())
+        errs[method] = e[0] / e[1]
+    print(f"error ratio when halving h: RK4 {errs['RK4']:.1f} (16 expected), "
+          f"symplectic Euler {errs['SYMPLECTIC_EULER']:.1f} (2 expected)")
+    assert 14 < errs["RK4"] < 18 and 1.7 < errs["SYMPLECTIC_EULER"] < 2.3
+
+
+def test_symplectic_euler_keeps_an_undamped_spring_bounded():
+    omega = 2 * math.pi
+    times, xs, vs = dyn.integrate(lambda t, x, v: -omega ** 2 * x, [[1.0, 0, 0]], [[0.0, 0, 0]], 0.0, 100.0,
+                                  5000, "SYMPLECTIC_EULER")
+    energy = 0.5 * vs[:, 0, 0] ** 2 + 0.5 * omega ** 2 * xs[:, 0, 0] ** 2
+    drift = np.abs(energy / energy[0] - 1).max()
+    print(f"symplectic Euler, 100 periods: energy within {drift:.3f} of the start")
+    assert drift < 0.15
+
+
+def test_projectile_is_exact_with_rk4_for_many_particles():
+    rng = np.random.default_rng(2)
+    x0, v0 = rng.normal(size=(500, 3)), rng.normal(size=(500, 3)) * 5
+    g = np.array([0.0, 0.0, -9.81])
+    times, xs, vs = dyn.integrate(dyn.gravity(g), x0, v0, 0.0, 2.0, 48)
+    want = x0 + v0 * times[:, None, None] + 0.5 * g * times[:, None, None] ** 2
+    err = np.abs(xs - want).max()
+    print(f"projectile, 500 particles: max error {err:.1e}")
+    assert err < 1e-12 and np.abs(vs[-1] - (v0 + 2.0 * g)).max() < 1e-12
+
+
+def test_point_field_and_drag_match_solve_ivp():
+    field = dyn.combine(dyn.point_field([0, 0, 0], 4.0, softening=0.0), dyn.drag(0.1, wind=[0.2, 0, 0]))
+    x0, v0 = np.array([[1.0, 0.0, 0.0], [0.0, 2.0, 0.5]]), np.array([[0.0, 1.8, 0.2], [-1.2, 0.0, 0.1]])
+    times, xs, vs = dyn.integrate(field, x0, v0, 0.0, 4.0, 4000)
+
+    def rhs(t, y):
+        x, v = y[:6].reshape(2, 3), y[6:].reshape(2, 3)
+        return np.concatenate([v.ravel(), field(t, x, v).ravel()])
+
+    ref = solve_ivp(rhs, (0, 4), np.concatenate([x0.ravel(), v0.ravel()]), t_eval=times, rtol=1e-11, atol=1e-12)
+    err = np.abs(xs.reshape(len(times), 6) - ref.y[:6].T).max()
+    print(f"point field + drag vs solve_ivp (RK45, rtol 1e-11): max error {err:.1e}")
+    assert err < 1e-7
+
+
+def test_spring_chain_under_gravity_matches_solve_ivp():
+    n = 6
+    x0 = np.stack([np.arange(n) * 0.5, np.zeros(n), np.zeros(n)], axis=1)
+    pairs = np.stack([np.arange(n - 1), np.arange(1, n)], axis=1)
+    mass = np.full(n, 0.2)
+    pinned = np.zeros(n, dtype=bool)
+    pinned[0] = True
+    acc = dyn.combine(dyn.springs(pairs, 0.5, 40.0, 0.3, mass), dyn.gravity(), pinned=pinned)
+    times, xs, vs = dyn.integrate(acc, x0, np.zeros_like(x0), 0.0, 2.0, 2000, pinned=pinned)
+
+    def rhs(t, y):
+        x, v = y[: 3 * n].reshape(n, 3), y[3 * n:].reshape(n, 3)
+        return np.concatenate([v.ravel(), acc(t, x, v).ravel()])
+
+    ref = solve_ivp(rhs, (0, 2), np.concatenate([x0.ravel(), np.zeros(3 * n)]), t_eval=times, rtol=1e-10,
+                    atol=1e-12)
+    err = np.abs(xs.reshape(len(times), -1) - ref.y[: 3 * n].T).max()
+    print(f"6-particle spring chain vs solve_ivp: max error {err:.1e}")
+    assert err < 1e-6 and np.array_equal(xs[:, 0], np.broadcast_to(x0[0], (len(times), 3)))
+
+
+def test_follow_through_lags_overshoots_and_matches_solve_ivp():
+    freq, zeta = 2.0, 0.2
+    omega = 2 * math.pi * freq
+
+    def anchor(t):
+        s = np.clip(t, 0, 1)
+        pos = np.stack([3 * s ** 2 - 2 * s ** 3, np.zeros_like(t), np.zeros_like(t)], axis=1)
+        vel = np.stack([np.where((t > 0) & (t < 1), 6 * s - 6 * s ** 2, 0.0), np.zeros_like(t), np.zeros_like(t)],
+                       axis=1)
+        return pos, vel
+
+    times, xs, vs = dyn.follow_through(anchor, 0.0, 3.0, freq, zeta)
+
+    def rhs(t, y):
+        pa, va = anchor(np.array([t]))
+        return np.concatenate([y[3:], -omega ** 2 * (y[:3] - pa[0]) - 2 * zeta * omega * (y[3:] - va[0])])
+
+    ref = solve_ivp(rhs, (0, 3), np.zeros(6), t_eval=times, rtol=1e-11, atol=1e-12, max_step=0.01)
+    err = np.abs(xs - ref.y[:3].T).max()
+    overshoot = xs[:, 0].max() - 1.0
+    print(f"follow-through vs solve_ivp: max error {err:.1e}, {len(times) - 1} steps, overshoot {overshoot:.3f}")
+    assert err < 5e-6  # of a travel of 1, with the default ωh <= 0.2
+    assert xs[times <= 0.5, 0].max() < anchor(np.array([0.5]))[0][0, 0]  # lags while speeding up
+    assert overshoot > 0.01 and abs(xs[-1, 0] - 1.0) < 0.01  # overshoots, then settles
+
+
+@pytest.mark.parametrize("call, reason", [
+    (lambda: dyn.integrate(dyn.gravity(), np.zeros((2, 3)), np.zeros((3, 3)), 0, 1, 10), "differ in shape"),
+    (lambda: dyn.integrate(dyn.gravity(), np.zeros((2, 2)), np.zeros((2, 2)), 0, 1, 10), r"\(N, 3\)"),
+    (lambda: dyn.integrate(dyn.gravity(), np.zeros((1, 3)), np.zeros((1, 3)), 1, 1, 10), "t0 < t1"),
+    (lambda: dyn.integrate(dyn.gravity(), np.zeros((1, 3)), np.zeros((1, 3)), 0, 1, 10, "EULER"), "method"),
+    (lambda: dyn.gravity([0, 0]), "3-vector"),
+    (lambda: dyn.springs([[0, 0]], 1, 1, 0, [1.0]), "two different"),
+    (lambda: dyn.springs([[0, 1]], 1, 1, 0, [1.0, 0.0]), "positive"),
+    (lambda: dyn.follow_through(lambda t: (t, t), 0, 1, 0.0, 0.1), "frequency"),
+    (lambda: dyn.follow_through(lambda t: (t, t), 0, 1, 1.0, -0.1), "damping ratio"),
+])
+def test_bad_input_raises_value_error(call, reason):
+    with pytest.raises(ValueError, match=reason):
+        call()
+
+
+def test_divergence_is_reported():
+    with pytest.raises(ValueError, match="diverged"), np.errstate(all="ignore"):
+        dyn.integrate(lambda t, x, v: -1e6 * x * np.abs(x) ** 300, [[2.0, 0, 0]], [[0.0, 0, 0]], 0, 1, 2)
