@@ -26,7 +26,12 @@ PARTS = [
     "ffd",
 ]
 
-SPACING = 6.0
+SPACING_X, SPACING_Y, COLUMNS = 12.0, 12.0, 3
+
+PALETTE = [
+    (0.80, 0.30, 0.20), (0.20, 0.50, 0.80), (0.85, 0.65, 0.15), (0.30, 0.65, 0.35),
+    (0.60, 0.35, 0.75), (0.15, 0.65, 0.70), (0.85, 0.40, 0.55), (0.55, 0.55, 0.55),
+]
 
 
 @dataclass
@@ -38,16 +43,17 @@ class DemoContext:
     output: Path
     frame_end: int = 120
     notes: list[str] = field(default_factory=list)
-    _slots: int = 0
+    parts: dict = field(default_factory=dict)
 
     def slot(self, name: str):
-        """A new collection for one part and the (x, y, z) spot where its objects go, left to right."""
+        """A new collection for one part and the (x, y, z) spot where its objects go (a grid, labelled)."""
         import bpy
 
         collection = bpy.data.collections.new(f"Demo {name}")
         self.scene.collection.children.link(collection)
-        origin = (self._slots * SPACING, 0.0, 0.0)
-        self._slots += 1
+        index = len(self.parts)
+        origin = ((index % COLUMNS) * SPACING_X, (index // COLUMNS) * SPACING_Y, 0.0)
+        self.parts[name] = (collection, origin)
         return collection, origin
 
     def note(self, text: str) -> None:
@@ -56,24 +62,79 @@ class DemoContext:
         print(text)
 
 
-def _frame_camera(demo: DemoContext) -> None:
-    """Point the stage camera at everything the parts built."""
+def _label(demo: DemoContext, name: str, collection, origin) -> None:
+    """A flat title in front of a part, so the overview says what is where."""
     import bpy
+
+    text = bpy.data.objects.new(f"Label {name}", bpy.data.curves.new(f"Label {name}", "FONT"))
+    text.data.body = name
+    text.data.align_x = "CENTER"
+    text.data.size = 0.9
+    text.location = (origin[0], origin[1] - 4.5, -1.45)
+    collection.objects.link(text)
+    text.data.materials.append(_material("Demo label", (0.9, 0.9, 0.9)))
+
+
+def _material(name: str, color) -> object:
+    """A plain coloured material (created once per name)."""
+    import bpy
+
+    mat = bpy.data.materials.get(name)
+    if mat is None:
+        mat = bpy.data.materials.new(name)
+        mat.diffuse_color = (*color, 1.0)
+        mat.use_nodes = True
+        bsdf = next(n for n in mat.node_tree.nodes if n.bl_idname == "ShaderNodeBsdfPrincipled")
+        bsdf.inputs["Base Color"].default_value = (*color, 1.0)
+        bsdf.inputs["Roughness"].default_value = 0.45
+    return mat
+
+
+def _colour_parts(demo: DemoContext) -> None:
+    """Give every uncoloured mesh of a part its part's colour and label the part."""
+    for index, (name, (collection, origin)) in enumerate(demo.parts.items()):
+        if name == "stage":
+            continue
+        mat = _material(f"Demo {name}", PALETTE[index % len(PALETTE)])
+        for obj in collection.all_objects:
+            data = getattr(obj, "data", None)
+            if obj.type in {"MESH", "CURVE", "FONT"} and data is not None and not data.materials \
+                    and obj.display_type not in {"WIRE", "BOUNDS"}:
+                data.materials.append(mat)
+        _label(demo, name, collection, origin)
+
+
+def _aim(camera, corners) -> None:
+    """Place a perspective camera in front of and above the box around `corners`, framing all of it."""
+    import math
+
     from mathutils import Vector
 
-    corners = [obj.matrix_world @ Vector(c) for obj in demo.scene.objects
-               if obj.type in {"MESH", "CURVE", "FONT"} and obj.name != "Floor" for c in obj.bound_box]
-    camera = demo.scene.camera
-    if not corners or camera is None:
-        return
     lo = Vector((min(c.x for c in corners), min(c.y for c in corners), min(c.z for c in corners)))
     hi = Vector((max(c.x for c in corners), max(c.y for c in corners), max(c.z for c in corners)))
     centre = (lo + hi) / 2
-    camera.data.type = "ORTHO"
-    camera.data.ortho_scale = max(hi.x - lo.x, (hi.z - lo.z) * 16 / 9) * 1.15 + 1.0
-    camera.location = centre + Vector((0.0, -30.0, 12.0))
-    direction = centre - camera.location
-    camera.rotation_euler = direction.to_track_quat("-Z", "Y").to_euler()
+    radius = max((hi - lo).length / 2, 1.0)
+    camera.data.type = "PERSP"
+    camera.data.lens = 40.0
+    fov = 2 * math.atan(camera.data.sensor_width / (2 * camera.data.lens)) * 9 / 16
+    distance = radius / math.sin(fov / 2) * 0.7
+    direction = Vector((0.0, -1.0, 0.55)).normalized()
+    camera.location = centre + direction * distance
+    camera.rotation_euler = (-direction).to_track_quat("-Z", "Y").to_euler()
+
+
+def _corners(objects) -> list:
+    from mathutils import Vector
+
+    return [obj.matrix_world @ Vector(c) for obj in objects
+            if obj.type in {"MESH", "CURVE", "FONT"} and obj.name != "Floor" for c in obj.bound_box]
+
+
+def _render(scene, path: Path) -> None:
+    import bpy
+
+    scene.render.filepath = str(path)
+    bpy.ops.render.render(write_still=True)
 
 
 def main(args: list[str]) -> int:
@@ -82,6 +143,7 @@ def main(args: list[str]) -> int:
     parser.add_argument("--frame", type=int, default=None, help="frame to render (default: the middle)")
     parser.add_argument("--parts", default=",".join(PARTS), help="comma-separated demo parts to build")
     parser.add_argument("--samples", type=int, default=16, help="Cycles samples for the picture")
+    parser.add_argument("--close-ups", action="store_true", help="also render one picture per part")
     opts = parser.parse_args(args)
     parts = [p for p in opts.parts.split(",") if p]
     unknown = sorted(set(parts) - set(PARTS))
@@ -101,7 +163,7 @@ def main(args: list[str]) -> int:
         start = time.perf_counter()
         importlib.import_module(f"demo_parts.{name}").build(demo)
         print(f"demo part {name}: {time.perf_counter() - start:.2f} s")
-    _frame_camera(demo)
+    _colour_parts(demo)
 
     scene.frame_set(opts.frame if opts.frame is not None else (scene.frame_start + scene.frame_end) // 2)
     scene.render.engine = "CYCLES"
@@ -111,8 +173,19 @@ def main(args: list[str]) -> int:
     scene.render.resolution_x, scene.render.resolution_y = 960, 540
     scene.render.image_settings.file_format = "PNG"
     picture = output / "demo.png"
-    scene.render.filepath = str(picture)
-    bpy.ops.render.render(write_still=True)
+    corners = _corners(scene.objects)
+    if corners and scene.camera is not None:
+        _aim(scene.camera, corners)
+    _render(scene, picture)
+    if opts.close_ups:
+        scene.render.resolution_x, scene.render.resolution_y = 640, 360
+        for name, (collection, _origin) in demo.parts.items():
+            part_corners = _corners(o for o in collection.all_objects if not o.name.startswith("Label"))
+            if name != "stage" and part_corners:
+                _aim(scene.camera, part_corners)
+                _render(scene, output / f"demo_{name}.png")
+                print(f"demo: wrote {output / f'demo_{name}.png'}")
+        _aim(scene.camera, corners)
     blend = output / "keyanim_demo.blend"
     bpy.ops.wm.save_as_mainfile(filepath=str(blend))
     (output / "summary.txt").write_text("\n".join(demo.notes) + "\n")
