@@ -2,11 +2,12 @@
 
     python benchmarks/bench_kinegraph.py [--curves 1000] [--keys 100] [--repeat 3]
 
-Apply: KeyAnim's operator on every key segment (selected-keys mode, one call) against setting
-`interpolation`/`easing` of every key in bulk (`foreach_set` + `fcurve.update()`, what
-`graph.interpolation_type` / `graph.easing_type` do, which need a Graph Editor area and so cannot run
-headless). Playback: `scene.frame_set` over 100 frames with the keys each method wrote, against the
-plain Bézier keys before either (ratio should be about 1). Minimum of the repeats; one run prints all.
+Apply: KeyAnim's operator on every key segment, from a Graph Editor with every key selected (one call),
+against Blender's own `graph.interpolation_type(type='QUAD')` + `graph.easing_type(type='EASE_IN_OUT')`
+in the same editor, and against setting `interpolation`/`easing` of every key in bulk from Python
+(`foreach_set` + `fcurve.update()`). Playback: `scene.frame_set` over 100 frames with the keys each
+method wrote, against the plain Bézier keys before either (ratio should be about 1). Minimum of the
+repeats; one run prints all. Needs the bpy wheel (a window whose area can become a Graph Editor).
 """
 
 from __future__ import annotations
@@ -52,8 +53,23 @@ def scene(n_curves: int, n_keys: int) -> tuple[bpy.types.Object, list]:
     return obj, curves
 
 
+def graph_editor() -> dict:
+    """Context override for a Graph Editor showing the benchmark object's F-curves."""
+    window = bpy.context.window_manager.windows[0]
+    area = next(a for a in window.screen.areas if a.type in ("DOPESHEET_EDITOR", "GRAPH_EDITOR"))
+    area.type = "GRAPH_EDITOR"
+    return dict(window=window, area=area, region=next(r for r in area.regions if r.type == "WINDOW"))
+
+
+def blender_operator(editor: dict) -> None:
+    """Blender's own Graph Editor operators: every selected key QUAD, EASE_IN_OUT."""
+    with bpy.context.temp_override(**editor):
+        assert bpy.ops.graph.interpolation_type(type="QUAD") == {"FINISHED"}
+        assert bpy.ops.graph.easing_type(type="EASE_IN_OUT") == {"FINISHED"}
+
+
 def native_quad(curves: list) -> None:
-    """Blender's own: every key QUAD, EASE_IN_OUT, in bulk."""
+    """Blender's data API: every key QUAD, EASE_IN_OUT, in bulk."""
     enum = bpy.types.Keyframe.bl_rna.properties
     quad = enum["interpolation"].enum_items["QUAD"].value
     ease = enum["easing"].enum_items["EASE_IN_OUT"].value
@@ -77,13 +93,13 @@ def select_all(curves: list) -> None:
         fc.keyframe_points.foreach_set("select_control_point", np.ones(len(fc.keyframe_points), dtype=bool))
 
 
-def keyanim(curves: list, **kw) -> None:
-    with bpy.context.temp_override(editable_fcurves=curves):
+def keyanim(editor: dict, **kw) -> None:
+    with bpy.context.temp_override(**editor):
         assert bpy.ops.keyanim.apply_kinegraph(**kw) == {"FINISHED"}
 
 
-def keyanim_remove(curves: list) -> None:
-    with bpy.context.temp_override(editable_fcurves=curves):
+def keyanim_remove(editor: dict) -> None:
+    with bpy.context.temp_override(**editor):
         assert bpy.ops.keyanim.remove_kinegraph() == {"FINISHED"}
 
 
@@ -121,6 +137,11 @@ def main() -> None:
     kstack.register()
     ops_kg.register()
     select_all(curves)
+    obj.select_set(True)
+    bpy.context.view_layer.objects.active = obj
+    editor = graph_editor()
+    with bpy.context.temp_override(**editor):
+        assert len(bpy.context.editable_fcurves) == len(curves)
     best = {}
 
     def keep(name: str, t: float) -> None:
@@ -128,22 +149,27 @@ def main() -> None:
 
     for _ in range(args.repeat):
         keep("play plain", playback(args.frames))
-        keep("native", timed(native_quad, curves))
+        keep("operator", timed(blender_operator, editor))
         keep("play native", playback(args.frames))
         native_bezier(curves)
+        keep("native", timed(native_quad, curves))
+        native_bezier(curves)
         for label, kw in VARIANTS:
-            keep(label, timed(keyanim, curves, **kw))
+            keep(label, timed(keyanim, editor, **kw))
             keep("play " + label, playback(args.frames))
-            keep("remove " + label, timed(keyanim_remove, curves))
+            keep("remove " + label, timed(keyanim_remove, editor))
     n = args.curves * args.keys
     print(f"\nKinegraphs on {args.curves} F-curves x {args.keys} keys ({n} keys), Blender {bpy.app.version_string}, "
           f"min of {args.repeat}")
-    print(f"{'apply':58s} {'time s':>8s} {'vs native':>10s}")
-    print(f"{'Blender: interpolation+easing in bulk (QUAD, EASE_IN_OUT)':58s} {best['native']:8.3f} {1.0:10.2f}")
+    ref = best["operator"]
+    print(f"{'apply':58s} {'time s':>8s} {'vs Blender':>10s}")
+    print(f"{'Blender: graph.interpolation_type QUAD + easing_type':58s} {ref:8.3f} {1.0:10.2f}")
+    print(f"{'Blender data API: interpolation+easing foreach_set':58s} {best['native']:8.3f} "
+          f"{best['native'] / ref:10.2f}")
     for label, _ in VARIANTS:
-        print(f"{'KeyAnim: ' + label:58s} {best[label]:8.3f} {best[label] / best['native']:10.2f}")
+        print(f"{'KeyAnim: ' + label:58s} {best[label]:8.3f} {best[label] / ref:10.2f}")
         print(f"{'KeyAnim: remove (restore original keys)':58s} {best['remove ' + label]:8.3f} "
-              f"{best['remove ' + label] / best['native']:10.2f}")
+              f"{best['remove ' + label] / ref:10.2f}")
     print(f"\n{'playback, ' + str(args.frames) + ' frames (frame_set)':58s} {'time s':>8s} {'vs Bézier':>10s}")
     base = best["play plain"]
     print(f"{'plain Bézier keys (AUTO_CLAMPED)':58s} {base:8.3f} {1.0:10.2f}")

@@ -139,8 +139,8 @@ def selected_targets(context: bpy.types.Context) -> list[Target]:
     return targets
 
 
-def plan(targets: list[Target], recipe: dict[str, Any]) -> list[tuple[list[dict[str, Any]], keys.KeyData]]:
-    """Per target: its new recipes (one per range) and the keys they give; ValueError if any fails. Writes nothing."""
+def plan(targets: list[Target], recipe: dict[str, Any]) -> list[tuple[list[dict[str, Any]], keys.KeyData, Any]]:
+    """Per target: new recipes, the keys they give and its stack (or None); ValueError on any failure, no writes."""
     planned = []
     for target in targets:
         check_fcurve(target.fcurve, compat.slot_users(target.action, target.slot))
@@ -155,7 +155,7 @@ def plan(targets: list[Target], recipe: dict[str, Any]) -> list[tuple[list[dict[
                 raise ValueError(f"F-curve {target.fcurve.data_path}[{target.fcurve.array_index}] has no key "
                                  f"segment inside frames {lo:g}..{hi:g}")
             new.append({**recipe, "frame_start": lo, "frame_end": hi})
-        planned.append((new, kstack.compose(original, recipes + new)))
+        planned.append((new, kstack.compose(original, recipes + new), stack))
     return planned
 
 
@@ -244,8 +244,8 @@ class KEYANIM_OT_apply_kinegraph(_Target, Operator):
         except ValueError as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
-        for target, (recipes, composed) in zip(targets, planned):
-            kstack.apply(target.action, target.slot, target.fcurve, recipes, composed)
+        for target, (recipes, composed, stack) in zip(targets, planned):
+            kstack.apply(target.action, target.slot, target.fcurve, recipes, composed, stack)
         text = f"kinegraph {self.kind.lower()} on {len(targets)} F-curve(s)"
         if hasattr(context.scene, "keyanim"):
             context.scene.keyanim.last_report = text

@@ -278,15 +278,20 @@ def _fill(layer: KeyAnimKinegraph, recipe: dict[str, Any]) -> None:
         point["t"], point["a"] = float(t), float(a)
 
 
+_LOOK_UP: Any = object()
+
+
 def apply(action: bpy.types.Action, slot: str, fcurve: bpy.types.FCurve, recipes: list[dict[str, Any]],
-          composed: Optional[keys.KeyData] = None) -> KeyAnimKinegraphStack:
+          composed: Optional[keys.KeyData] = None, stack: Any = _LOOK_UP) -> KeyAnimKinegraphStack:
     """Add `recipes` (one per frame range) to the F-curve's stack, dropping recipes they cover, and write its keys.
 
-    `composed` is what compose() gives for the new stack, if the caller has it already (saves a second pass).
+    `composed` is what compose() gives for the new stack and `stack` the F-curve's stack or None, if the
+    caller has them already (saves a second pass and a linear name look-up per F-curve).
     """
     key = stack_key(slot, fcurve.data_path, fcurve.array_index)
     keys.backup_keys(fcurve, action, key)
-    stack = action.keyanim_kinegraphs.get(key)
+    if stack is _LOOK_UP:
+        stack = action.keyanim_kinegraphs.get(key)
     if stack is None:
         stack = action.keyanim_kinegraphs.add()
         stack.name, stack.slot, stack.data_path, stack.array_index = key, slot, fcurve.data_path, fcurve.array_index
