@@ -53,14 +53,14 @@ def _breaks(curve: Curve, u0: float, u1: float) -> np.ndarray:
 
 @dataclass(frozen=True)
 class ArcLengthTable:
-    """s = A(u) on [u[0], u[-1]] as a table; between entries by Gauss (GAUSS) or linear (CHORDS) interpolation."""
+    """s = A(u) on [u[0], u[-1]] as a table (slopes: du/ds at its entries); Gauss (GAUSS) or linear (CHORDS) between."""
 
     method: str
     u: np.ndarray
     s: np.ndarray
     error: float
     curve: Curve
-    speed: np.ndarray
+    slopes: np.ndarray
 
     @property
     def length(self) -> float:
@@ -74,28 +74,29 @@ class ArcLengthTable:
         i = np.clip(np.searchsorted(self.u, q, side="right") - 1, 0, len(self.u) - 2)
         return self.s[i] + _gauss(self.curve, self.u[i], q)
 
-    def u_of_s(self, s: Sequence[float]) -> np.ndarray:
-        """The parameter where the arc length reaches each s (inverse of s_of_u; clamped to [0, length]).
-
-        GAUSS: cubic Hermite guess in the table (slopes du/ds = 1/|Q'|), then safeguarded Newton to 1e-12·L.
-        """
+    def _inverse(self, s: Sequence[float]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Cubic Hermite interpolation of u(s) in the table: u, du/ds, table index and the bracket [lo, hi]."""
         target = np.clip(np.asarray(s, dtype=np.float64), 0.0, self.length)
-        if self.method == "CHORDS":
-            return np.interp(target, self.s, self.u)
         i = np.clip(np.searchsorted(self.s, target, side="right") - 1, 0, len(self.u) - 2)
         lo, hi = self.u[i].copy(), self.u[i + 1].copy()
         ds = self.s[i + 1] - self.s[i]
-        w = np.divide(target - self.s[i], ds, out=np.zeros_like(target), where=ds > 0)
-        u = lo + w * (hi - lo)
-        v0, v1 = self.speed[i], self.speed[i + 1]
-        smooth = (v0 > 1e-3 * ds / np.maximum(hi - lo, 1e-300)) & (v1 > 1e-3 * ds / np.maximum(hi - lo, 1e-300))
-        if smooth.any():
-            h = ds[smooth]
-            m0, m1 = h / v0[smooth], h / v1[smooth]
-            t = w[smooth]
-            guess = ((2 * t**3 - 3 * t**2 + 1) * lo[smooth] + (t**3 - 2 * t**2 + t) * m0
-                     + (3 * t**2 - 2 * t**3) * hi[smooth] + (t**3 - t**2) * m1)
-            u[smooth] = np.clip(guess, lo[smooth], hi[smooth])
+        safe = np.where(ds > 0, ds, 1.0)
+        t = np.where(ds > 0, (target - self.s[i]) / safe, 0.0)
+        m0, m1 = self.slopes[i] * ds, self.slopes[i + 1] * ds
+        u = ((2 * t**3 - 3 * t**2 + 1) * lo + (t**3 - 2 * t**2 + t) * m0 + (3 * t**2 - 2 * t**3) * hi + (t**3 - t**2) * m1)
+        du = ((6 * t**2 - 6 * t) * lo + (3 * t**2 - 4 * t + 1) * m0 + (6 * t - 6 * t**2) * hi + (3 * t**2 - 2 * t) * m1) / safe
+        return np.clip(u, lo, hi), np.where(ds > 0, du, 0.0), i, lo, hi
+
+    def u_of_s(self, s: Sequence[float]) -> np.ndarray:
+        """The parameter where the arc length reaches each s (inverse of s_of_u; clamped to [0, length]).
+
+        CHORDS interpolates its table monotonically (PCHIP slopes), so the retimed motion stays C1; GAUSS
+        starts from a Hermite guess with slopes du/ds = 1/|Q'| and polishes by safeguarded Newton to 1e-12·L.
+        """
+        u, _, i, lo, hi = self._inverse(s)
+        if self.method == "CHORDS":
+            return u
+        target = np.clip(np.asarray(s, dtype=np.float64), 0.0, self.length)
         tol = 1e-12 * max(self.length, np.finfo(float).tiny)
         active = np.arange(len(u))
         for _ in range(40):
@@ -112,6 +113,13 @@ class ArcLengthTable:
             u[active] = np.where(done, ua, np.where(ok, newton, 0.5 * (lo[active] + hi[active])))
             active = active[~done]
         return u
+
+    def du_ds(self, s: Sequence[float]) -> np.ndarray:
+        """Derivative of u(s): 1/|Q'(u)| for GAUSS (exact), the interpolant's slope for CHORDS."""
+        if self.method == "CHORDS":
+            return self._inverse(s)[1]
+        v = _speed(self.curve, self.u_of_s(s))
+        return np.divide(1.0, v, out=np.zeros_like(v), where=v > 0)
 
 
 def _gauss_table(curve: Curve, u0: float, u1: float, rel_tol: float) -> ArcLengthTable:
@@ -144,7 +152,11 @@ def _gauss_table(curve: Curve, u0: float, u1: float, rel_tol: float) -> ArcLengt
     steps = np.linspace(0.0, 1.0, _FINE + 1)[:-1]
     u = np.concatenate([(coarse[:-1, None] + np.diff(coarse)[:, None] * steps).ravel(), coarse[-1:]])
     s = np.concatenate([[0.0], np.cumsum(_gauss(curve, u[:-1], u[1:]))])
-    return ArcLengthTable("GAUSS", u, s, error, curve, _speed(curve, u))
+    v = _speed(curve, u)
+    mean = max(s[-1], np.finfo(float).tiny) / (u1 - u0)
+    # Guess slopes 1/|Q'|, the mean slope where the path nearly stops (Newton does the rest).
+    slopes = np.where(v > 1e-6 * mean, 1.0 / np.maximum(v, 1e-300), 1.0 / mean)
+    return ArcLengthTable("GAUSS", u, s, error, curve, slopes)
 
 
 def _chords(curve: Curve, u: np.ndarray) -> np.ndarray:
@@ -172,7 +184,9 @@ def _chord_table(curve: Curve, u0: float, u1: float, samples: int) -> ArcLengthT
     s = _chords(curve, u)
     coarse = _chords(curve, u[::2] if (len(u) - 1) % 2 == 0 else np.append(u[::2], u[-1]))
     error = abs(s[-1] - coarse[-1]) / 3.0
-    return ArcLengthTable("CHORDS", u, s, error, curve, np.zeros(0))
+    keep = np.concatenate([[True], np.diff(s) > 0])
+    u, s = u[keep], s[keep]
+    return ArcLengthTable("CHORDS", u, s, error, curve, kinegraph.pchip_slopes(s, u))
 
 
 def arc_length(curve: Curve, u0: float, u1: float, method: str = "GAUSS", *, rel_tol: float = 1e-12,
@@ -279,13 +293,16 @@ class Retiming:
 
         side = 0: the exact tangent Q'(u); side = ±1: the tangent leaving (+1) or arriving (-1) at a key
         the motion passes, where the path may turn. Where the path stands still (zero-speed key,
-        zero-length segment) the direction of a tiny chord in arc length is used instead.
+        zero-length segment) the direction of a tiny chord in arc length is used instead. CHORDS: the
+        derivative of its own motion, Q'(u)·du/ds·ds/dF, whose speed carries the chord table's error.
         """
         f = np.asarray(frames, dtype=np.float64)
         u = self.parameter(f)
         if side != 0:
             u = self._one_sided(u, side)
         d = self.table.curve.derivative(u)
+        if self.table.method == "CHORDS":
+            return d * (self.table.du_ds(self.distance(f)) * self.target_speed(f))[:, None]
         norm = np.linalg.norm(d, axis=1)
         scale = self.table.length / (self.table.u[-1] - self.table.u[0])
         chord = norm <= 1e-9 * scale
@@ -367,15 +384,20 @@ def _hermite(fit: FittedMotion, f: np.ndarray, derivative: bool) -> np.ndarray:
     return ((2 * t**3 - 3 * t**2 + 1) * p0 + (t**3 - 2 * t**2 + t) * m0 + (3 * t**2 - 2 * t**3) * p1 + (t**3 - t**2) * m1)
 
 
-def _piece_errors(motion: Retiming, tk: np.ndarray, vk: np.ndarray, sk: np.ndarray, samples: int) -> tuple[float, float]:
-    """Max speed error (fraction of the profile's peak speed) and max position error of one fitted piece."""
+def _interval_errors(motion: Retiming, tk: np.ndarray, vk: np.ndarray, sk: np.ndarray, samples: int,
+                     target: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """Per fitted interval: max speed error (fraction of the profile's peak speed) and max position error.
+
+    The speed is compared with the motion's own (target=False: what the fit can follow) or the profile's.
+    """
     u = np.linspace(0, 1, samples + 2)[1:-1]
     f = (tk[:-1, None] + np.diff(tk)[:, None] * u).ravel()
     fit = FittedMotion(tk, vk, sk, sk, 0.0, 0.0)
     peak = np.max(motion.target_speed(np.linspace(motion.frame_start, motion.frame_end, 513)))
-    speed = np.linalg.norm(fit.derivative(f), axis=1)
-    pos = np.max(np.linalg.norm(fit.evaluate(f) - motion.position(f), axis=1))
-    return float(np.max(np.abs(speed - motion.target_speed(f))) / peak), float(pos)
+    reference = motion.target_speed(f) if target else np.linalg.norm(motion.velocity(f), axis=1)
+    speed = np.abs(np.linalg.norm(fit.derivative(f), axis=1) - reference) / peak
+    pos = np.linalg.norm(fit.evaluate(f) - motion.position(f), axis=1)
+    return speed.reshape(-1, samples).max(axis=1), pos.reshape(-1, samples).max(axis=1)
 
 
 def _runs(motion: Retiming, edges: np.ndarray) -> list[tuple[float, float, np.ndarray]]:
@@ -396,7 +418,8 @@ def fit_retimed(motion: Retiming, *, speed_tol: float = 0.005, position_tol: flo
 
     Knots sit wherever the motion passes an original key or the profile's acceleration jumps. Runs between
     velocity jumps (corners, stops) are fitted apart with hermite_fit, with one-sided slopes at their ends;
-    the position bound is tightened by 8 per round until the measured speed error meets speed_tol too.
+    hermite_fit meets the position bound, then every interval whose measured speed error exceeds speed_tol
+    is split into ∛(error/bound) parts and the run is fitted again (up to 16 rounds).
     """
     if not (0 < speed_tol < 1 and position_tol > 0):
         raise ValueError("speed_tol must lie in (0, 1) and position_tol must be positive")
@@ -413,17 +436,24 @@ def fit_retimed(motion: Retiming, *, speed_tol: float = 0.005, position_tol: flo
                 if at.any():
                     out[at] = motion.velocity(t[at], side)
             return out
-        tol = position_tol / 2
-        for _ in range(8):
-            tk, vk, sk = hermite_fit.fit_hermite(motion.position, a, b, tol / np.sqrt(m), df=df, knots=knots,
-                                                 max_knots=max_knots, samples=samples)
-            speed_err, pos_err = _piece_errors(motion, tk, vk, sk, 4 * samples)
-            if speed_err <= speed_tol and pos_err <= position_tol:
+        required, start = knots, None
+        for _ in range(16):
+            tk, vk, sk = hermite_fit.fit_hermite(motion.position, a, b, position_tol / 2 / np.sqrt(m), df=df,
+                                                 knots=required, initial=start, max_knots=max_knots, samples=samples)
+            speed_err, pos_err = _interval_errors(motion, tk, vk, sk, 4 * samples)
+            bad = (speed_err > speed_tol) | (pos_err > position_tol)
+            if not bad.any():
                 break
-            tol /= 8
+            # Speed error of a cubic Hermite falls as h³: split each bad interval into enough parts at once.
+            ratio = np.maximum(speed_err / speed_tol, pos_err / position_tol)[bad]
+            parts = np.clip(np.ceil(1.25 * np.cbrt(ratio)), 2, 64).astype(int)
+            a_bad, h_bad = tk[:-1][bad], np.diff(tk)[bad]
+            extra = np.concatenate([a_bad[k] + h_bad[k] * np.arange(1, n) / n for k, n in enumerate(parts)])
+            required, start = np.concatenate([required, extra]), tk
         else:
             raise ValueError(f"cannot reach speed within {speed_tol:.2%} with at most {max_knots} knots per run")
-        worst_speed, worst_pos = max(worst_speed, speed_err), max(worst_pos, pos_err)
+        to_target, _ = _interval_errors(motion, tk, vk, sk, 4 * samples, target=True)
+        worst_speed, worst_pos = max(worst_speed, float(to_target.max())), max(worst_pos, float(pos_err.max()))
         frames.append(tk[1:])
         values.append(vk[1:])
         s_out[-1] = np.vstack([s_out[-1][:-1], sk[:1]])

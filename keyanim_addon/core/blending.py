@@ -150,9 +150,9 @@ class Segments:
         p0, p1 = self.p0[idx], self.p1[idx]
         if self.easing == "SINE":
             return p0 + (p1 - p0) * ((1 - np.cos(np.pi * t)) / 2)[:, None]
-        geometry = np.stack([p0, p1, self.v0[idx] * h[:, None], self.v1[idx] * h[:, None]], axis=1)
-        weights = power_basis(t) @ HERMITE_MATRIX
-        return np.einsum("kj,kjm->km", weights, geometry)
+        t2, t3 = t * t, t * t * t
+        return ((2 * t3 - 3 * t2 + 1)[:, None] * p0 + (-2 * t3 + 3 * t2)[:, None] * p1
+                + ((t3 - 2 * t2 + t) * h)[:, None] * self.v0[idx] + ((t3 - t2) * h)[:, None] * self.v1[idx])
 
     def derivative(self, frames: Sequence[float]) -> np.ndarray:
         """d(value)/d(frame), (k, m), exact."""
@@ -160,10 +160,9 @@ class Segments:
         p0, p1 = self.p0[idx], self.p1[idx]
         if self.easing == "SINE":
             return (p1 - p0) * (np.pi * np.sin(np.pi * t) / (2 * h))[:, None]
-        c = t[:, None]
-        dbasis = np.hstack([3 * c**2, 2 * c, np.ones_like(c), np.zeros_like(c)]) @ HERMITE_MATRIX
-        geometry = np.stack([p0, p1, self.v0[idx] * h[:, None], self.v1[idx] * h[:, None]], axis=1)
-        return np.einsum("kj,kjm->km", dbasis, geometry) / h[:, None]
+        t2 = t * t
+        return (((6 * t2 - 6 * t) / h)[:, None] * (p0 - p1) + (3 * t2 - 4 * t + 1)[:, None] * self.v0[idx]
+                + (3 * t2 - 2 * t)[:, None] * self.v1[idx])
 
 
 def _keys(frames: Sequence[float], values: Sequence[Sequence[float]], minimum: int = 2) -> tuple[np.ndarray, np.ndarray]:
