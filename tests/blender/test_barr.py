@@ -339,3 +339,35 @@ def test_group_links_are_valid_on_this_version(clean_scene, kind: str) -> None:
     bad = [(link.from_node.name, link.from_socket.name, link.to_node.name, link.to_socket.name)
            for link in tree.links if not (link.is_valid and link.from_socket.enabled and link.to_socket.enabled)]
     assert bad == []
+
+
+def test_saved_file_plays_the_same_when_appended(clean_scene, tmp_path) -> None:
+    """Only native data: the object appended back from the saved .blend evaluates to the same points."""
+    _, nb = _modules()
+    obj = box_points()
+    mod = keyanim_add(obj, "BEND", curvature=0.8, profile=CURVED)
+    path = nb.input_path(mod, "Factor")
+    for frame, value in ((1, 0.2), (11, 1.0)):
+        mod[nb.input_identifier(mod.node_group, "Factor")] = value
+        obj.keyframe_insert(path, frame=frame)
+    bpy.context.scene.frame_set(6)
+    before = evaluated(obj)
+    blend = tmp_path / "barr.blend"
+    bpy.data.libraries.write(str(blend), {obj}, fake_user=False)
+    bpy.data.objects.remove(obj)
+    for tree in list(bpy.data.node_groups):
+        bpy.data.node_groups.remove(tree)
+    with bpy.data.libraries.load(str(blend)) as (source, target):
+        target.objects = ["Box"]
+    loaded = target.objects[0]
+    bpy.context.scene.collection.objects.link(loaded)
+    bpy.context.scene.frame_set(6)
+    after = evaluated(loaded)
+    assert loaded.modifiers[-1].node_group.library is None and len(bpy.data.node_groups) == 1
+    assert np.abs(before - after).max() == 0.0
+    assert np.abs(before - rest(loaded)).max() > 0.1
+
+
+def keyanim_add(obj: bpy.types.Object, kind: str, **options) -> bpy.types.Modifier:
+    assert bpy.ops.keyanim.add_deformer(type=kind, object_name=obj.name, **options) == {"FINISHED"}
+    return obj.modifiers.active
