@@ -24,6 +24,7 @@ PARTS = [
     "kinegraph",
     "rotation",
     "ffd",
+    "morph",
 ]
 
 SPACING_X, SPACING_Y, COLUMNS = 12.0, 12.0, 3
