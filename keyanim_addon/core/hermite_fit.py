@@ -8,7 +8,10 @@ Public API (stable):
 - ``f(t)`` takes a float array (n,) and returns (n, m) (or (n,): then values and slopes are (K,)).
 - ``tol`` is a float or an (m,) array: the absolute error bound per channel.
 - The error of each interval is checked on ``samples`` evenly spaced interior points; intervals
-  over the bound are bisected until all pass, then knots whose removal keeps the bound are removed.
+  over the bound are bisected until all pass, then knots whose removal keeps the bound are removed;
+  then a greedy pass (from each knot to the farthest candidate whose piece keeps the bound) is kept
+  if it needs fewer knots. The samples are checked against 0.99·tol, so that the error between them
+  stays within tol too.
 - ``knots``: frames that must be knots (e.g. original key frames); t0 and t1 always are.
 - ``initial``: extra starting knots that may be pruned (e.g. the breakpoints of a piecewise f).
 - Slopes are ``df(t)`` when given, else five-point finite differences (one-sided at t0, t1 and
@@ -25,6 +28,7 @@ from typing import Callable, Optional, Sequence, Union
 import numpy as np
 
 Func = Callable[[np.ndarray], np.ndarray]
+CHECK_MARGIN = 0.99  # the bound is checked on samples: keep 1% margin for the error between them
 
 
 def hermite_eval(t: np.ndarray, tk: np.ndarray, vk: np.ndarray, sk: np.ndarray) -> np.ndarray:
@@ -116,22 +120,51 @@ def fit_hermite(f: Func, t0: float, t1: float, tol: Union[float, np.ndarray], *,
     if not np.isfinite(init).all():
         raise ValueError("initial knots must be finite")
     tk = np.unique(np.concatenate([req, init[(init > t0) & (init < t1)]]))
-    vk, sk = _call(f, tk, m), slopes(tk)
+    tol_arr = tol_arr * CHECK_MARGIN
+    tk, vk, sk = _refine(f, slopes, tk, _call(f, tk, m), slopes(tk), tol_arr, samples, m, max_knots)
+    tk, vk, sk = _prune(f, tk, vk, sk, req, tol_arr, samples, m)
+    if len(tk) > 3:
+        gk, gv, gs = _greedy(f, slopes, tk, req, tol_arr, samples, m)
+        gk, gv, gs = _refine(f, slopes, gk, gv, gs, tol_arr, samples, m, max_knots)
+        if len(gk) < len(tk):
+            tk, vk, sk = gk, gv, gs
+    if squeeze:
+        return tk, vk[:, 0], sk[:, 0]
+    return tk, vk, sk
+
+
+def _refine(f: Func, slopes: Func, tk: np.ndarray, vk: np.ndarray, sk: np.ndarray, tol: np.ndarray, samples: int,
+            m: int, max_knots: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Bisect every interval over the bound until all are within it."""
     while True:
-        bad = _interval_errors(f, tk, vk, sk, tol_arr, samples, m) > 1.0
+        bad = _interval_errors(f, tk, vk, sk, tol, samples, m) > 1.0
         if not bad.any():
-            break
+            return tk, vk, sk
         if len(tk) + bad.sum() > max_knots:
-            raise ValueError(f"cannot reach tol={tol} with at most {max_knots} knots")
+            raise ValueError(f"cannot reach tol={tol.max():g} with at most {max_knots} knots")
         mids = 0.5 * (tk[:-1][bad] + tk[1:][bad])
         order = np.argsort(np.concatenate([tk, mids]), kind="stable")
         tk = np.concatenate([tk, mids])[order]
         vk = np.concatenate([vk, _call(f, mids, m)])[order]
         sk = np.concatenate([sk, slopes(mids)])[order]
-    tk, vk, sk = _prune(f, tk, vk, sk, req, tol_arr, samples, m)
-    if squeeze:
-        return tk, vk[:, 0], sk[:, 0]
-    return tk, vk, sk
+
+
+def _greedy(f: Func, slopes: Func, tk: np.ndarray, req: np.ndarray, tol: np.ndarray, samples: int,
+            m: int, window: int = 64) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """From each knot jump to the farthest candidate (knots and quarter points) whose single piece is within tol."""
+    quarters = (tk[:-1, None] + np.diff(tk)[:, None] * np.array([0.25, 0.5, 0.75])[None, :]).ravel()
+    cand = np.unique(np.concatenate([tk, quarters]))
+    cv, cs = _call(f, cand, m), slopes(cand)
+    required = np.flatnonzero(np.isin(cand, req))
+    out, i = [0], 0
+    while i < len(cand) - 1:
+        stop = required[np.searchsorted(required, i, side="right")]
+        ahead = np.arange(i + 1, min(stop, i + window) + 1)
+        rep = np.full(len(ahead), i)
+        ok = _pair_errors(f, cand[rep], cand[ahead], cv[rep], cv[ahead], cs[rep], cs[ahead], tol, samples, m) <= 1.0
+        i = int(ahead[np.flatnonzero(ok)[-1]]) if ok.any() else i + 1
+        out.append(i)
+    return cand[out], cv[out], cs[out]
 
 
 def _prune(f: Func, tk: np.ndarray, vk: np.ndarray, sk: np.ndarray, req: np.ndarray, tol: np.ndarray,

@@ -27,9 +27,9 @@ def _max_err(tk: np.ndarray, vk: np.ndarray, sk: np.ndarray, f, t0: float, t1: f
 def test_vector_fit_meets_tol_on_dense_grid() -> None:
     tk, vk, sk = fit_hermite(_vec, 0.0, 10.0, 1e-5, df=_dvec)
     err = _max_err(tk, vk, sk, _vec, 0.0, 10.0)
-    # Measured: max error 9.9e-6 with 118 knots (checked on 24 samples per interval while fitting).
+    # Measured: max error 9.65e-6 with 115 knots (checked on 24 samples per interval at 0.99 tol).
     assert vk.shape == sk.shape == (len(tk), 3)
-    assert err.max() <= 1.02e-5, err
+    assert err.max() <= 1.0e-5, err
     assert len(tk) < 200
 
 
@@ -45,7 +45,7 @@ def test_numerical_slopes_match_analytic() -> None:
     tk, vk, sk = fit_hermite(_vec, 0.0, 10.0, 1e-5)
     err = np.abs(sk - _dvec(tk)).max()
     assert err < 1e-8, err  # measured about 5e-11
-    assert _max_err(tk, vk, sk, _vec, 0.0, 10.0).max() <= 1.02e-5
+    assert _max_err(tk, vk, sk, _vec, 0.0, 10.0).max() <= 1.0e-5
 
 
 def test_cubic_is_reproduced_with_two_knots() -> None:
@@ -62,14 +62,14 @@ def test_required_knots_and_kink_at_required_knot() -> None:
     tk, vk, sk = fit_hermite(f, 0.0, 6.0, 1e-6, knots=[3.0, 4.5, 99.0])
     assert 3.0 in tk and 4.5 in tk and 99.0 not in tk
     assert abs(sk[tk == 3.0][0]) < 1e-7  # one-sided stencils averaged: exact slope 0
-    assert _max_err(tk, vk, sk, f, 0.0, 6.0) < 1.02e-6
+    assert _max_err(tk, vk, sk, f, 0.0, 6.0) < 1.0e-6
     assert len(tk) <= 5  # both sides are quadratics: only t0, 3, 4.5, t1 are needed
 
 
 def test_tol_per_channel() -> None:
     tol = np.array([1e-3, 1e-6, 1e-4])
     tk, vk, sk = fit_hermite(_vec, 0.0, 10.0, tol, df=_dvec)
-    assert np.all(_max_err(tk, vk, sk, _vec, 0.0, 10.0) <= tol * 1.02)
+    assert np.all(_max_err(tk, vk, sk, _vec, 0.0, 10.0) <= tol)
 
 
 def test_prune_removes_unneeded_initial_knots() -> None:

@@ -215,7 +215,7 @@ def test_native_form_reproduces_alpha(kind: str, shape: str, kw: dict) -> None:
 def test_sketched_fit_uses_few_keys() -> None:
     ts = np.linspace(0, 1, 41)
     form = kg.native_form("SKETCHED", samples=(ts, np.sin(np.pi * ts / 2) ** 2))
-    assert len(form.T) < 20  # 41 samples; measured 18 keys at tol 1e-4
+    assert len(form.T) <= 14  # 41 samples; measured 12 keys at tol 1e-4 (18 before the greedy pass)
 
 
 def test_plan_keys_value_space() -> None:
