@@ -716,17 +716,81 @@ def _check_error(quat_fn: QuatFn, rotation_mode: str, tk: np.ndarray, vk: np.nda
     return float(np.max(quat_angle(got, quat_fn(t))))
 
 
+def _identity_axis_limit(g: Callable[[np.ndarray], np.ndarray], t0: float, t1: float) -> Callable[[np.ndarray], np.ndarray]:
+    """Axis-angle channels whose axis at the identity (angle 0, axis undefined) is its limit from inside [t0, t1].
+
+    A motion that starts or ends at the rest orientation then has continuous axis channels there,
+    instead of a jump to whichever axis the identity happened to be stored with.
+    """
+    step = 1e-4 * (t1 - t0)
+
+    def limited(t: np.ndarray) -> np.ndarray:
+        t = np.asarray(t, dtype=np.float64)
+        ch = np.array(g(t), dtype=np.float64)
+        still = np.abs(np.sin(0.5 * ch[:, 0])) < 1e-7
+        if np.any(still):
+            near = np.where(t[still] + step <= t1, t[still] + step, t[still] - step)
+            ch[still, 1:] = np.asarray(g(near), dtype=np.float64)[:, 1:]
+        return ch
+    return limited
+
+
+def _gnomonic(g: Callable[[np.ndarray], np.ndarray], track: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
+    """Quaternion channels rescaled onto the tangent plane at the interval's mid-key direction.
+
+    Blender normalizes quaternion channels, so any positive multiple of q(t) is the same orientation.
+    Dividing by q·m (m the unit midpoint of the end keys) maps great arcs to straight lines: nlerp
+    becomes exactly (1-α)·q0 + α·q1 and slerp a line with a smooth speed, which cubic keys follow with
+    far fewer knots. The end values stay the unit end keys (q0·m = q1·m).
+    """
+    mid = track[0] + track[-1]
+    norm = float(np.linalg.norm(mid))
+    if norm < 1e-6:
+        return g
+    mid = mid / norm
+    if float(np.min(track @ mid)) < 0.25:                    # the path leaves the hemisphere around m
+        return g
+    scale = float(track[0] @ mid)
+    return lambda t: (lambda q: q * (scale / (q @ mid))[..., None])(g(t))
+
+
+MIN_KEY_SPACING = 0.02
+"""Closest two written keys may be (frames): Blender merges keys less than 0.01 frame apart on update."""
+
+
+def _slopes(g: Callable[[np.ndarray], np.ndarray], t0: float, t1: float) -> Callable[[np.ndarray], np.ndarray]:
+    """Five-point derivative of ``g`` with a step of 0.01 frame, one-sided near the interval ends.
+
+    The step is large enough for sources evaluated in float32 (Blender's F-curves) and small enough
+    for smooth motion; the stencil never leaves [t0, t1], where ``g`` may only be C0 at the ends.
+    """
+    h = min(0.01, (t1 - t0) / 16.0)
+    central = np.array([1.0, -8.0, 0.0, 8.0, -1.0]) / (12.0 * h)
+    forward = np.array([-25.0, 48.0, -36.0, 16.0, -3.0]) / (12.0 * h)
+
+    def df(t: np.ndarray) -> np.ndarray:
+        t = np.asarray(t, dtype=np.float64)
+        lo, hi = t - 2 * h < t0, t + 2 * h > t1
+        off = np.where(lo[:, None], np.arange(5) * h, np.where(hi[:, None], -np.arange(5) * h, (np.arange(5) - 2) * h))
+        y = np.asarray(g((t[:, None] + off).ravel()), dtype=np.float64).reshape(len(t), 5, -1)
+        w = np.where(lo[:, None], forward, np.where(hi[:, None], -forward, central))
+        return np.einsum("nj,njm->nm", w, y)
+    return df
+
+
 def _fit_interval(g: Callable[[np.ndarray], np.ndarray], quat_fn: QuatFn, rotation_mode: str, t0: float, t1: float,
                   bound: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, float]:
     """Fewest-knot Hermite of ``g`` on one key interval whose orientation error stays within 95 % of ``bound``.
 
     The adaptive fitter bisects (dyadic knots); evenly spaced knots often need fewer, so those are
-    tried too and the smaller passing fit wins.
+    tried too and the smaller passing fit wins. Raises ValueError when the bound needs keys closer
+    than MIN_KEY_SPACING (e.g. Euler channels right at gimbal lock).
     """
     limit = 0.95 * bound                                   # margin for Blender's float32 evaluation
     tol = channel_tolerance(rotation_mode, bound)
+    df = _slopes(g, t0, t1)
     for _ in range(10):
-        tk, vk, sk = fit_hermite(g, t0, t1, tol)
+        tk, vk, sk = fit_hermite(g, t0, t1, tol, df=df)
         err = _check_error(quat_fn, rotation_mode, tk, vk, sk)
         if err <= limit:
             break
@@ -737,12 +801,15 @@ def _fit_interval(g: Callable[[np.ndarray], np.ndarray], quat_fn: QuatFn, rotati
     lo, hi = max(1, (len(tk) - 1) // 2), len(tk) - 2           # bisect the number of even intervals
     while lo <= hi:
         n = (lo + hi) // 2
-        uk, uv, us = fit_hermite(g, t0, t1, tol, knots=np.linspace(t0, t1, n + 1))
+        uk, uv, us = fit_hermite(g, t0, t1, tol, df=df, knots=np.linspace(t0, t1, n + 1))
         u_err = _check_error(quat_fn, rotation_mode, uk, uv, us) if len(uk) == n + 1 else math.inf
         if u_err <= limit:
             best, hi = (uk, uv, us, u_err), n - 1
         else:
             lo = n + 1
+    if np.min(np.diff(best[0])) < MIN_KEY_SPACING:
+        raise ValueError(f"frames {t0:g}-{t1:g} need keys closer than {MIN_KEY_SPACING:g} frame in {rotation_mode} "
+                         "(the motion passes too close to gimbal lock for this mode, or the bound is too tight)")
     return (*best, tol)
 
 
@@ -775,6 +842,10 @@ def fit_rotation(quat_fn: QuatFn, key_times: np.ndarray, rotation_mode: str, bou
             def g(t: np.ndarray, tr=tr, track=track) -> np.ndarray:
                 ref = np.stack([np.interp(t, tr, track[:, c]) for c in range(m)], axis=-1)
                 return compatible_channels(quat_fn(t), rotation_mode, ref)
+            if rotation_mode == "QUATERNION":
+                g = _gnomonic(g, track)
+            elif rotation_mode == "AXIS_ANGLE":
+                g = _identity_axis_limit(g, t0, t1)
         else:
             g = channel_fn
         tk, vk, sk, err, tol = _fit_interval(g, quat_fn, rotation_mode, t0, t1, bound)

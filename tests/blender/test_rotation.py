@@ -213,7 +213,11 @@ def test_convert_warns_near_gimbal_lock(clean_scene, rot):
     _key(obj, [1, 15, 30], q, "QUATERNION")
     assert bpy.ops.keyanim.convert_rotation_mode(object="R", rotation_mode="XYZ") == {"FINISHED"}
     report = bpy.context.scene.keyanim.last_report
-    assert "gimbal lock" in report and "15" in report
+    import re
+    found = re.search(r"gimbal lock at frames ([\d.]+)-([\d.]+) \(([\d.]+)°\)", report)
+    assert found, report
+    start, end, closest = map(float, found.groups())
+    assert start < 15 < end and closest == pytest.approx(2.0, abs=0.1)          # the 88° key at frame 15
     obj2 = _empty("S", mode="QUATERNION")
     _key(obj2, [1, 30], q[[0, 2]], "QUATERNION")
     assert bpy.ops.keyanim.convert_rotation_mode(object="S", rotation_mode="XYZ") == {"FINISHED"}

@@ -339,6 +339,7 @@ def test_fit_rotation_stays_within_bound_in_every_target_mode(mode, target):
     assert err.max() <= 0.05                                            # measured 0.0013-0.043° (9-33 keys)
     assert math.degrees(fitted.max_error) == pytest.approx(err.max(), abs=2e-3)
     assert set(k) <= set(fitted.frames)
+    assert np.diff(fitted.frames).min() >= rot.MIN_KEY_SPACING             # Blender merges keys < 0.01 apart
     assert len(fitted.frames) < 60                                      # far fewer than one key per frame
     if target == "QUATERNION" or target == "AXIS_ANGLE":
         assert np.max(np.abs(np.diff(ch, axis=0))) < 0.05              # sign/axis continuous
@@ -370,3 +371,23 @@ def test_fit_rotation_bad_input():
         rot.fit_rotation(f, np.array([0.0, 1.0]), "QUAT")
     with pytest.raises(ValueError, match="error bound"):
         rot.fit_rotation(f, np.array([0.0, 1.0]), "XYZ", bound=0.0)
+
+
+def test_fit_rotation_refuses_keys_blender_would_merge():
+    k = np.array([0.0, 10.0])
+    through = rot.euler_to_quat(np.array([[0.0, math.radians(89.9999), 0.0]]), "XYZ")[0]
+    q = np.array([rot.euler_to_quat(np.array([-1.0, 1.2, 0.5]), "XYZ"), through])
+    f = lambda t: rot.interpolate("SLERP", np.array([0.0, 5.0, 10.0]),
+                                  np.array([q[0], q[1], rot.euler_to_quat(np.array([1.0, 1.2, -0.5]), "XYZ")]), t)
+    with pytest.raises(ValueError, match="gimbal lock"):
+        rot.fit_rotation(f, np.array([0.0, 5.0, 10.0]), "XYZ")
+    assert len(rot.fit_rotation(f, np.array([0.0, 5.0, 10.0]), "QUATERNION").frames) < 20   # fine as quaternion
+
+
+def test_axis_angle_fit_starting_at_the_identity_needs_no_extra_keys():
+    k = np.array([0.0, 20.0])
+    q = np.array([[1.0, 0, 0, 0], rot.euler_to_quat(np.array([0.9, -0.4, 1.3]), "XYZ")])
+    f = lambda t: rot.interpolate("SQUAD", np.array([0.0, 20.0, 30.0]),
+                                  np.vstack([q, rot.euler_to_quat(np.array([[0.1, 0.2, 0.3]]), "XYZ")]), t)
+    fitted = rot.fit_rotation(f, np.array([0.0, 20.0, 30.0]), "AXIS_ANGLE")
+    assert np.diff(fitted.frames).min() > 0.5                          # no cluster at the identity
