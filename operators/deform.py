@@ -125,6 +125,8 @@ class KEYANIM_OT_add_deformer(bpy.types.Operator):
                 return self._fail(f"no Origin object named {self.origin!r}")
             if origin == obj:
                 return self._fail("the Origin object must not be the deformed object itself")
+            if abs(origin.matrix_world.determinant()) < 1e-12:
+                return self._fail(f"the Origin object {origin.name!r} has zero scale: its frame is singular")
         axis = nodes_barr.DEFAULT_AXIS[self.type] if self.axis == "DEFAULT" else self.axis
         lower, upper = fitted_bounds(obj, origin, axis) if self.fit_bounds else (self.lower, self.upper)
         params = {"TAPER": {"slope": self.slope}, "TWIST": {"rate": self.rate},

@@ -277,6 +277,18 @@ def test_hair_curves_object_is_deformed(clean_scene) -> None:
     assert np.abs(got.reshape(-1, 3) - want).max() / size(pts) <= 1e-5
 
 
+@pytest.mark.parametrize("kind", ["TAPER", "TWIST", "BEND"])
+@pytest.mark.parametrize("use_profile", [False, True])
+def test_bounds_typed_into_the_modifier_wrong_way_round_stay_finite(clean_scene, kind: str,
+                                                                    use_profile: bool) -> None:
+    _, nb = _modules()
+    obj = box_points()
+    mod = keyanim_add(obj, kind)
+    for lower, upper in ((1.0, 1.0), (2.0, -1.0)):
+        nb.set_inputs(mod, lower=lower, upper=upper, use_profile=use_profile, falloff=0.3)
+        assert np.all(np.isfinite(evaluated(obj)))
+
+
 def _counts() -> tuple[int, int]:
     return len(bpy.data.node_groups), sum(len(o.modifiers) for o in bpy.data.objects)
 
@@ -287,6 +299,7 @@ def _counts() -> tuple[int, int]:
     ("box", dict(type="TWIST", origin="Nowhere"), "no Origin object"),
     ("box", dict(type="TWIST", origin="Box"), "must not be the deformed object"),
     ("box", dict(type="TWIST", strength_attribute="Missing"), "no vertex group or attribute"),
+    ("flat_origin", dict(type="TWIST", origin="Flat Frame"), "zero scale"),
     ("box", dict(type="TWIST", profile="0,0; 2,1"), "w in 0..1"),
     ("empty_mesh", dict(type="TWIST"), "empty geometry"),
     ("camera", dict(type="TWIST"), "cannot deform"),
@@ -295,6 +308,12 @@ def _counts() -> tuple[int, int]:
 def test_bad_input_is_reported_and_changes_nothing(clean_scene, setup: str, kwargs: dict, reason: str) -> None:
     if setup == "box":
         name = box_points().name
+    elif setup == "flat_origin":
+        name = box_points().name
+        frame = bpy.data.objects.new("Flat Frame", None)
+        frame.scale = (1.0, 0.0, 1.0)
+        bpy.context.scene.collection.objects.link(frame)
+        bpy.context.view_layer.update()
     elif setup == "camera":
         cam = bpy.data.objects.new("Cam", bpy.data.cameras.new("Cam"))
         bpy.context.scene.collection.objects.link(cam)
