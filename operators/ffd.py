@@ -10,7 +10,9 @@ import bpy
 import numpy as np
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
 
+from ..keyanim_addon import ui
 from ..keyanim_addon.blender import nodes_ffd
+from ..keyanim_addon.blender.nodetree import input_identifier
 from ..keyanim_addon.core import ffd as core
 
 AXIS_ITEMS = [("X", "X", "Local X axis"), ("Y", "Y", "Local Y axis"), ("Z", "Z", "Local Z axis")]
@@ -182,6 +184,63 @@ class KEYANIM_OT_add_effd(_FfdBase, bpy.types.Operator):
         return {"FINISHED"}
 
 
+class KEYANIM_OT_remove_ffd(bpy.types.Operator):
+    """Remove the KeyAnim FFD/EFFD modifiers (and the EFFD coordinates) from objects, and cages nothing reads"""
+
+    bl_idname = "keyanim.remove_ffd"
+    bl_label = "Remove KeyAnim FFD"
+    bl_options = {"REGISTER", "UNDO"}
+
+    object: StringProperty(name="Objects", description="Objects to restore, comma separated (empty: the selection)")
+    delete_cage: BoolProperty(name="Delete Cage", description="Delete cages that no KeyAnim modifier reads any more",
+                              default=True)
+
+    def execute(self, context: bpy.types.Context) -> set[str]:
+        try:
+            targets = _targets(context, self.object)
+        except ValueError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        if not any(nodes_ffd.ffd_modifiers(obj) for obj in targets):
+            self.report({"ERROR"}, "none of the objects has a KeyAnim FFD or EFFD modifier")
+            return {"CANCELLED"}
+        cages = set()
+        for obj in targets:
+            cages |= nodes_ffd.remove_ffd(obj)
+        removed = nodes_ffd.delete_unused_cages(cages) if self.delete_cage else 0
+        self.report({"INFO"}, f"removed the FFD from {len(targets)} object(s), {removed} cage(s) deleted")
+        return {"FINISHED"}
+
+
+class KEYANIM_PT_ffd(bpy.types.Panel):
+    """KeyAnim sidebar: add an FFD or EFFD to the selection, and the active object's FFD inputs."""
+
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = ui.CATEGORY
+    bl_label = "Free-Form Deformation"
+    bl_parent_id = ui.ROOT_PANELS["VIEW_3D"]
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw(self, context: bpy.types.Context) -> None:
+        layout = self.layout
+        row = layout.row(align=True)
+        row.operator(KEYANIM_OT_add_ffd.bl_idname, text="FFD")
+        row.operator(KEYANIM_OT_add_effd.bl_idname, text="Cylinder").shape = "CYLINDER"
+        row.operator(KEYANIM_OT_add_effd.bl_idname, text="Joined").shape = "JOINED"
+        obj = context.object
+        for mod in nodes_ffd.ffd_modifiers(obj) if obj is not None else ():
+            box = layout.box()
+            box.label(text=mod.name, icon="MOD_LATTICE")
+            for name in ("Cage", "Factor", "Use W Curve", "Extend"):
+                try:
+                    ident = input_identifier(mod.node_group, name)
+                except KeyError:
+                    continue
+                box.prop(mod, f'["{ident}"]', text=name)
+            box.operator(KEYANIM_OT_remove_ffd.bl_idname, text="Remove", icon="X").object = obj.name
+
+
 def _menu(self, context: bpy.types.Context) -> None:
     """Add Modifier > Deform entries."""
     layout = self.layout
@@ -191,7 +250,7 @@ def _menu(self, context: bpy.types.Context) -> None:
                               icon="MOD_LATTICE")
 
 
-CLASSES = (KEYANIM_OT_add_ffd, KEYANIM_OT_add_effd)
+CLASSES = (KEYANIM_OT_add_ffd, KEYANIM_OT_add_effd, KEYANIM_OT_remove_ffd, KEYANIM_PT_ffd)
 MENUS = ("OBJECT_MT_modifier_add_deform", "VIEW3D_MT_object")
 
 

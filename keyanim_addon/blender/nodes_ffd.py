@@ -448,3 +448,48 @@ def mesh_positions(obj: bpy.types.Object, space: bpy.types.Object | None = None)
         return pts
     rel = np.array(space.matrix_world.inverted() @ obj.matrix_world)
     return pts @ rel[:3, :3].T + rel[:3, 3]
+
+
+def ffd_modifiers(obj: bpy.types.Object) -> list[bpy.types.Modifier]:
+    """The KeyAnim FFD/EFFD modifiers on obj."""
+    return [m for m in obj.modifiers if m.type == "NODES" and m.node_group is not None
+            and m.node_group.get(GROUP_KEY) is not None]
+
+
+def remove_ffd(obj: bpy.types.Object) -> set[bpy.types.Object]:
+    """Remove obj's KeyAnim FFD/EFFD modifiers, their groups and the EFFD attributes; return their cages."""
+    cages = set()
+    for mod in ffd_modifiers(obj):
+        tree = mod.node_group
+        try:
+            cage = mod[input_identifier(tree, "Cage")]
+        except KeyError:
+            cage = None
+        if cage is not None:
+            cages.add(cage)
+        obj.modifiers.remove(mod)
+        if tree.users == 0:
+            bpy.data.node_groups.remove(tree)
+    for name in (CELL_ATTRIBUTE, STU_ATTRIBUTE):
+        if obj.type == "MESH" and obj.data.attributes.get(name) is not None:
+            obj.data.attributes.remove(obj.data.attributes[name])
+    return cages
+
+
+def delete_unused_cages(cages: set[bpy.types.Object]) -> int:
+    """Delete the cages that no KeyAnim modifier reads any more; return how many."""
+    used = set()
+    for obj in bpy.data.objects:
+        for mod in ffd_modifiers(obj):
+            try:
+                used.add(mod[input_identifier(mod.node_group, "Cage")])
+            except KeyError:
+                pass
+    deleted = 0
+    for cage in cages - used:
+        mesh = cage.data
+        bpy.data.objects.remove(cage)
+        if mesh is not None and mesh.users == 0:
+            bpy.data.meshes.remove(mesh)
+        deleted += 1
+    return deleted

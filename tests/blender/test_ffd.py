@@ -326,3 +326,56 @@ def test_effd_folded_cage_is_rejected(clean_scene, ffd):
     with pytest.raises(RuntimeError, match="not invertible"):
         bpy.ops.keyanim.add_effd(object=other.name, cage=cage.name)
     assert len(other.modifiers) == 0
+
+
+def test_effd_bad_input_is_reported(clean_scene, ffd):
+    obj = _sphere()
+    with pytest.raises(RuntimeError, match="at least 3 sectors"):
+        bpy.ops.keyanim.add_effd(object=obj.name, shape="CYLINDER", sectors=2)
+    with pytest.raises(RuntimeError, match="outside 1..8"):
+        bpy.ops.keyanim.add_effd(object=obj.name, shape="JOINED", resolution_v=10)
+    with pytest.raises(RuntimeError, match="not a KeyAnim EFFD cage"):
+        bpy.ops.keyanim.add_effd(object=obj.name, cage=obj.name)
+    assert len(obj.modifiers) == 0 and len(bpy.data.objects) == 1
+    assert obj.data.attributes.get("keyanim_effd_cell") is None
+
+
+def test_remove_restores_the_objects_and_deletes_the_cage(clean_scene, ffd):
+    core, nodes = ffd
+    a, b = _sphere("A"), _sphere("B", (3.0, 0.0, 0.0))
+    bpy.ops.keyanim.add_ffd(object="A,B")
+    bpy.ops.keyanim.add_effd(object="A", shape="JOINED")
+    cage = a.modifiers[nodes.FFD_MODIFIER][_modifier_input(a.modifiers[nodes.FFD_MODIFIER], "Cage")]
+    _move_cage(cage, np.random.default_rng(1), 0.2)
+    assert bpy.ops.keyanim.remove_ffd(object="A") == {"FINISHED"}
+    assert len(a.modifiers) == 0 and a.data.attributes.get(nodes.CELL_ATTRIBUTE) is None
+    assert np.abs(_evaluated(a) - _source(a)).max() == 0.0
+    assert cage.name in bpy.data.objects  # B still reads it
+    assert bpy.ops.keyanim.remove_ffd(object="B") == {"FINISHED"}
+    assert not [o for o in bpy.data.objects if "Cage" in o.name]
+    assert not [g for g in bpy.data.node_groups if g.users]
+    with pytest.raises(RuntimeError, match="none of the objects has a KeyAnim FFD"):
+        bpy.ops.keyanim.remove_ffd(object="B")
+
+
+def test_sidebar_panel_draws_the_modifier_inputs(clean_scene, ffd):
+    """The panel's draw runs headless against a recording layout and lists the FFD inputs."""
+    obj = _sphere()
+    bpy.ops.keyanim.add_ffd(object=obj.name)
+    panel_cls = bpy.types.KEYANIM_PT_ffd
+    drawn = []
+
+    class Layout:
+        def __getattr__(self, name):
+            def record(*args, **kwargs):
+                drawn.append((name, args, kwargs))
+                return self
+            return record
+
+    class Fake:
+        layout = Layout()
+        object = obj
+
+    panel_cls.draw(Fake(), Fake())
+    texts = [kw.get("text") for name, _, kw in drawn if name == "prop"]
+    assert texts == ["Cage", "Factor", "Use W Curve", "Extend"]
