@@ -14,8 +14,11 @@ import bpy
 import numpy as np
 from bpy.props import EnumProperty, FloatProperty, FloatVectorProperty, IntProperty, StringProperty
 
-from ..keyanim_addon.blender import armature
+from ..keyanim_addon.blender import armature, compat, keys
+from ..keyanim_addon.core import blending
+from ..keyanim_addon.core import dynamics as dyn
 from ..keyanim_addon.core import kinematics as kin
+from ..keyanim_addon.core import squash
 
 PRESETS = {
     "PLANAR2": [{"a": 1.0}, {"a": 0.8}],
@@ -34,6 +37,12 @@ PRESET_ITEMS = [
     ("ARM6", "6-Axis Arm", "A PUMA-like arm: six revolute joints with a spherical wrist"),
     ("CUSTOM", "Custom Table", "The JSON rows given in Table"),
 ]
+AXIS_ITEMS = [(a, a, f"Local {a} axis") for a in squash.AXES]
+SOURCE_ITEMS = [
+    ("VELOCITY", "Velocity", "Stretch by the speed along the axis: s = 1 + Gain · |v · axis| (units per second)"),
+    ("FACTOR", "Factor", "s from a keyed property of the object (Factor Path), e.g. [\"squash\"]"),
+]
+RECIPE_PROP = "keyanim_motion"
 UNREACHABLE_ITEMS = [
     ("WARN", "Warn", "Key the closest pose on unreachable frames and report them as a warning"),
     ("CANCEL", "Cancel", "Write nothing if any frame is unreachable"),
@@ -165,6 +174,226 @@ class KEYANIM_OT_solve_ik_to_keys(_Operator):
         return {"FINISHED"}
 
 
+def fps(scene: bpy.types.Scene) -> float:
+    """Frames per second of the scene."""
+    return scene.render.fps / scene.render.fps_base
+
+
+def original_keys(obj: bpy.types.Object, data_path: str, index: int) -> "keys.KeyData | None":
+    """The keys of one channel before any KeyAnim bake (its backup if there is one), or None if unkeyed."""
+    fcurve = compat.find_fcurve(obj, data_path, index)
+    if fcurve is None:
+        return None
+    store = obj.animation_data.action.get(keys.BACKUP_PROP)
+    name = keys.fcurve_key(obj, fcurve)
+    if store is not None and name in store:
+        return keys.KeyData.from_dict(store[name])
+    return keys.read_keys(fcurve)
+
+
+class Motion:
+    """A keyed vector property (location, scale) read once and evaluated exactly as Blender does, with its
+    derivative per frame (core.blending.BlenderChannel); unkeyed channels hold their current value."""
+
+    def __init__(self, obj: bpy.types.Object, data_path: str) -> None:
+        static = obj.path_resolve(data_path)
+        self.channels: list = []
+        for i in range(3):
+            data = original_keys(obj, data_path, i)
+            if data is None or not len(data):
+                self.channels.append(float(static[i]))
+                continue
+            if len(data) == 1:
+                self.channels.append(float(data.values[0]))
+                continue
+            self.channels.append(blending.BlenderChannel(data.co, data.handle_left, data.handle_right,
+                                                         tuple(data.enums["interpolation"]),
+                                                         tuple(data.enums["easing"])))
+
+    def value(self, frames: np.ndarray) -> np.ndarray:
+        """Values (F, 3) at frames."""
+        return np.stack([c.evaluate(frames) if not isinstance(c, float) else np.full(len(frames), c)
+                         for c in self.channels], axis=1)
+
+    def slope(self, frames: np.ndarray, before: bool = False) -> np.ndarray:
+        """Derivatives per frame (F, 3), from the right at keys (or from the left with `before`)."""
+        at = frames - 1e-7 if before else frames
+        return np.stack([c.evaluate(at, derivative=True) if not isinstance(c, float) else np.zeros(len(frames))
+                         for c in self.channels], axis=1)
+
+
+def restore(obj: bpy.types.Object, data_path: str) -> bool:
+    """Put back the keys of a vector property backed up by a bake; empty F-curves left behind are removed."""
+    action = obj.animation_data.action if obj.animation_data else None
+    found = False
+    for i in range(3):
+        fcurve = compat.find_fcurve(obj, data_path, i) if action else None
+        if fcurve is not None and keys.restore_keys(fcurve, action, keys.fcurve_key(obj, fcurve)):
+            found = True
+            if not len(fcurve.keyframe_points):
+                compat.remove_fcurve(obj, fcurve)
+    return found
+
+
+def write_channels(obj: bpy.types.Object, data_path: str, tk: np.ndarray, vk: np.ndarray, sk: np.ndarray) -> None:
+    """Back up the three channels once, then key them with the original keys outside tk[0]..tk[-1] and the
+    Hermite keys inside."""
+    for i in range(3):
+        original = original_keys(obj, data_path, i)
+        fcurve = compat.ensure_fcurve(obj, data_path, i, group="Object Transforms")
+        keys.backup_keys(fcurve, obj.animation_data.action, keys.fcurve_key(obj, fcurve))
+        new = keys.hermite_keys(tk, vk[:, i], sk[:, i])
+        keys.write_keys(fcurve, new if original is None else keys.splice_keys(original, new, float(tk[0]),
+                                                                               float(tk[-1])))
+
+
+class _MotionOperator(_Operator):
+    """Shared target checks of the motion bakes."""
+
+    object_name: StringProperty(name="Object", description="Object whose keyed motion is used (empty: active)")
+    frame_start: IntProperty(name="Start", default=1)
+    frame_end: IntProperty(name="End", default=120)
+
+    def target(self, context: bpy.types.Context) -> "bpy.types.Object | str":
+        """The object to bake, or the reason why there is none."""
+        obj = bpy.data.objects.get(self.object_name) if self.object_name else context.active_object
+        if obj is None:
+            return f"no object named {self.object_name!r}" if self.object_name else "no active object"
+        if self.frame_end <= self.frame_start:
+            return f"need frame_start < frame_end, got {self.frame_start}..{self.frame_end}"
+        return obj
+
+
+class KEYANIM_OT_bake_spring(_MotionOperator):
+    """Replace the keyed location by a spring-mass-damper that follows it (lag, overshoot, settle)"""
+
+    bl_idname = "keyanim.bake_spring"
+    bl_label = "Bake Spring Follow-Through"
+
+    frequency: FloatProperty(name="Frequency", default=2.0, min=0.01, max=100.0, unit="NONE",
+                             description="Natural frequency of the spring in Hz (higher: follows more tightly)")
+    damping_ratio: FloatProperty(name="Damping Ratio", default=0.3, min=0.0, max=10.0,
+                                 description="ζ: 0 rings forever, 1 is critical (no overshoot)")
+    gravity: FloatVectorProperty(name="Gravity", size=3, default=(0.0, 0.0, 0.0), subtype="ACCELERATION",
+                                 description="Constant acceleration on the mass (sags by g / ω²)")
+    tolerance: FloatProperty(name="Key Tolerance", default=1e-4, min=1e-7, precision=6, subtype="DISTANCE",
+                             description="Largest deviation of the keys from the simulated path")
+
+    def execute(self, context: bpy.types.Context) -> set[str]:
+        obj = self.target(context)
+        if isinstance(obj, str):
+            return self._fail(obj)
+        if not any(compat.find_fcurve(obj, "location", i) for i in range(3)):
+            return self._fail(f"{obj.name!r} has no keyed location to follow")
+        rate = fps(context.scene)
+        f0, f1 = float(self.frame_start), float(self.frame_end)
+        try:
+            dyn.check_spring(self.frequency, self.damping_ratio, self.gravity)
+        except ValueError as exc:
+            return self._fail(str(exc))
+        restored = obj.get(RECIPE_PROP) is not None
+        try:
+            path = Motion(obj, "location")
+        except ValueError as exc:
+            return self._fail(f"{obj.name!r}: {exc}")
+
+        def anchor(t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            frames = f0 + t * rate
+            return path.value(frames), path.slope(frames) * rate
+
+        try:
+            times, xs, vs = dyn.follow_through(anchor, 0.0, (f1 - f0) / rate, self.frequency, self.damping_ratio,
+                                               self.gravity)
+            tk, vk, sk = dyn.fit_trajectory(f0 + times * rate, xs, vs / rate, self.tolerance)
+        except ValueError as exc:
+            return self._fail(str(exc))
+        write_channels(obj, "location", tk, vk, sk)
+        obj[RECIPE_PROP] = {"kind": "SPRING", "frequency": self.frequency, "damping_ratio": self.damping_ratio}
+        offset = float(np.linalg.norm(xs[-1] - anchor(times[-1:])[0][0]))
+        self.report({"INFO"}, f"{obj.name!r}: spring follow-through on frames {self.frame_start}-{self.frame_end}, "
+                              f"{len(times) - 1} steps, {len(tk)} keys per axis{' (re-baked)' if restored else ''}; "
+                              f"still {offset:.3g} from the keyed path at the end")
+        return {"FINISHED"}
+
+
+class KEYANIM_OT_squash_stretch(_MotionOperator):
+    """Key a volume-keeping scale: s along the axis, 1/√s across, from the speed or a keyed factor"""
+
+    bl_idname = "keyanim.squash_stretch"
+    bl_label = "Squash and Stretch"
+
+    axis: EnumProperty(name="Axis", items=AXIS_ITEMS, default="Z")
+    source: EnumProperty(name="Source", items=SOURCE_ITEMS, default="VELOCITY")
+    gain: FloatProperty(name="Gain", default=0.05, min=0.0, description="Stretch per unit of speed (per unit/s)")
+    max_stretch: FloatProperty(name="Max Stretch", default=2.0, min=1.0, max=100.0,
+                               description="s stays within [1 / Max Stretch, Max Stretch]")
+    factor_path: StringProperty(name="Factor Path", default='["squash"]',
+                                description="Data path of the keyed factor s on the object (Source: Factor)")
+    samples_per_frame: IntProperty(name="Samples per Frame", default=4, min=1, max=64)
+    tolerance: FloatProperty(name="Key Tolerance", default=1e-4, min=1e-7, precision=6,
+                             description="Largest deviation of the scale keys from the sampled scale")
+
+    def factor(self, obj: bpy.types.Object, frames: np.ndarray) -> np.ndarray:
+        """The keyed factor at frames (its current value where it is not keyed); ValueError if missing."""
+        try:
+            value = obj.path_resolve(self.factor_path)
+        except (ValueError, TypeError) as exc:
+            raise ValueError(f"no property {self.factor_path!r}") from exc
+        if not isinstance(value, (int, float)):
+            raise ValueError(f"{self.factor_path!r} is not a number")
+        fcurve = compat.find_fcurve(obj, self.factor_path, 0)
+        return keys.evaluate(fcurve, frames) if fcurve is not None else np.full(len(frames), float(value))
+
+    def execute(self, context: bpy.types.Context) -> set[str]:
+        obj = self.target(context)
+        if isinstance(obj, str):
+            return self._fail(obj)
+        if self.source == "VELOCITY" and not any(compat.find_fcurve(obj, "location", i) for i in range(3)):
+            return self._fail(f"{obj.name!r} has no keyed location to take the speed from")
+        frames = np.linspace(self.frame_start, self.frame_end,
+                             (self.frame_end - self.frame_start) * self.samples_per_frame + 1)
+        try:
+            if self.source == "VELOCITY":
+                direction = np.array(obj.matrix_basis.to_3x3().normalized().col[squash.axis_index(self.axis)])
+                path, rate = Motion(obj, "location"), fps(context.scene)
+                s = squash.stretch_from_velocity(path.slope(frames, before=True) * rate, direction, self.gain,
+                                                 self.max_stretch, velocity_after=path.slope(frames) * rate)
+            else:
+                s = squash.clamp_factor(self.factor(obj, frames), self.max_stretch)
+            factors = squash.volume_scale(s, self.axis)
+            base = Motion(obj, "scale").value(frames)
+        except ValueError as exc:
+            return self._fail(f"{obj.name!r}: {exc}")
+        tk, vk, sk = kin.joint_keys(frames, base * factors, self.tolerance)
+        write_channels(obj, "scale", tk, vk, sk)
+        obj[RECIPE_PROP + "_scale"] = {"kind": "SQUASH", "axis": self.axis, "source": self.source}
+        self.report({"INFO"}, f"{obj.name!r}: squash and stretch along {self.axis} on frames {self.frame_start}-"
+                              f"{self.frame_end}: s in {s.min():.3g}..{s.max():.3g}, {len(tk)} keys per axis")
+        return {"FINISHED"}
+
+
+class KEYANIM_OT_restore_motion(_Operator):
+    """Put back the location and scale keys a spring or squash bake replaced"""
+
+    bl_idname = "keyanim.restore_motion"
+    bl_label = "Restore Keyed Motion"
+
+    object_name: StringProperty(name="Object", description="Object to restore (empty: the active object)")
+
+    def execute(self, context: bpy.types.Context) -> set[str]:
+        obj = bpy.data.objects.get(self.object_name) if self.object_name else context.active_object
+        if obj is None:
+            return self._fail(f"no object named {self.object_name!r}" if self.object_name else "no active object")
+        done = [path for path in ("location", "scale") if restore(obj, path)]
+        for prop in (RECIPE_PROP, RECIPE_PROP + "_scale"):
+            if prop in obj:
+                del obj[prop]
+        if not done:
+            return self._fail(f"{obj.name!r} has no keys backed up by a KeyAnim spring or squash bake")
+        self.report({"INFO"}, f"{obj.name!r}: restored the original {' and '.join(done)} keys")
+        return {"FINISHED"}
+
+
 def draw_add_menu(menu: bpy.types.Menu, context: bpy.types.Context) -> None:
     """Add > Armature: KeyAnim DH Chain."""
     menu.layout.operator(KEYANIM_OT_add_dh_chain.bl_idname, text="KeyAnim DH Chain", icon="CON_KINEMATIC")
@@ -175,9 +404,13 @@ def draw_animation_menu(menu: bpy.types.Menu, context: bpy.types.Context) -> Non
     layout = menu.layout
     layout.separator()
     layout.operator(KEYANIM_OT_solve_ik_to_keys.bl_idname, text="KeyAnim Bake IK to Joint Keys")
+    layout.operator(KEYANIM_OT_bake_spring.bl_idname, text="KeyAnim Spring Follow-Through")
+    layout.operator(KEYANIM_OT_squash_stretch.bl_idname, text="KeyAnim Squash and Stretch")
+    layout.operator(KEYANIM_OT_restore_motion.bl_idname, text="KeyAnim Restore Keyed Motion")
 
 
-_CLASSES = (KEYANIM_OT_add_dh_chain, KEYANIM_OT_solve_ik_to_keys)
+_CLASSES = (KEYANIM_OT_add_dh_chain, KEYANIM_OT_solve_ik_to_keys, KEYANIM_OT_bake_spring, KEYANIM_OT_squash_stretch,
+            KEYANIM_OT_restore_motion)
 _MENUS = (("VIEW3D_MT_armature_add", draw_add_menu), ("VIEW3D_MT_object_animation", draw_animation_menu))
 
 

@@ -160,25 +160,56 @@ def steps_for(omega: float, duration: float, min_steps: int = 1, max_h_omega: fl
     return max(int(min_steps), int(math.ceil(omega * duration / max_h_omega)))
 
 
+def check_spring(frequency: float, damping_ratio: float, gravity_accel: Sequence[float] = (0.0, 0.0, 0.0)) -> np.ndarray:
+    """ValueError unless frequency > 0 and damping ratio >= 0 are finite; the gravity as an array."""
+    if not (frequency > 0 and math.isfinite(frequency)):
+        raise ValueError(f"frequency must be positive and finite, got {frequency}")
+    if not (damping_ratio >= 0 and math.isfinite(damping_ratio)):
+        raise ValueError(f"damping ratio must be non-negative and finite, got {damping_ratio}")
+    return _vec3(gravity_accel, "gravity")
+
+
 def follow_through(anchor: Anchor, t0: float, t1: float, frequency: float, damping_ratio: float,
                    gravity_accel: Sequence[float] = (0.0, 0.0, 0.0), steps: Optional[int] = None,
                    method: str = "RK4") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """A mass on a spring-damper pulled along by an anchor(t) -> (positions (n, 3), velocities (n, 3)).
 
-    Starts at the anchor with its velocity; returns times, positions and velocities (steps+1, 3).
+    Starts at the anchor with its velocity; returns times, positions and velocities (steps+1, 3). The anchor
+    is evaluated once, vectorised, at every half step (all the times RK4 needs).
     """
-    if not (frequency > 0 and math.isfinite(frequency)):
-        raise ValueError(f"frequency must be positive and finite, got {frequency}")
-    if not (damping_ratio >= 0 and math.isfinite(damping_ratio)):
-        raise ValueError(f"damping ratio must be non-negative and finite, got {damping_ratio}")
-    g = _vec3(gravity_accel, "gravity")
+    g = check_spring(frequency, damping_ratio, gravity_accel)
     omega = 2.0 * math.pi * frequency
     n = steps_for(omega, t1 - t0) if steps is None else int(steps)
 
-    def accel(t: float, x: np.ndarray, v: np.ndarray) -> np.ndarray:
-        pa, va = anchor(np.array([t]))
-        return -omega ** 2 * (x - pa) - 2.0 * damping_ratio * omega * (v - va) + g
+    if not (math.isfinite(t0) and math.isfinite(t1) and t1 > t0) or n < 1:
+        raise ValueError("need finite t0 < t1 and at least one step")
+    half = 0.5 * (t1 - t0) / n
+    pa, va = (_state(a, "anchor") for a in anchor(t0 + half * np.arange(2 * n + 1)))
+    if pa.shape != (2 * n + 1, 3) or va.shape != pa.shape:
+        raise ValueError("the anchor must return (n, 3) positions and velocities for n times")
 
-    p0, v0 = anchor(np.array([float(t0)]))
-    times, xs, vs = integrate(accel, p0, v0, t0, t1, n, method)
+    def accel(t: float, x: np.ndarray, v: np.ndarray) -> np.ndarray:
+        k = int(round((t - t0) / half))
+        return -omega ** 2 * (x - pa[k]) - 2.0 * damping_ratio * omega * (v - va[k]) + g
+
+    times, xs, vs = integrate(accel, pa[:1], va[:1], t0, t1, n, method)
     return times, xs[:, 0], vs[:, 0]
+
+
+def fit_trajectory(frames: np.ndarray, positions: np.ndarray, slopes: np.ndarray,
+                   tol: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Few C1 Hermite keys (frames, values (K, m), slopes per frame) within tol of the piecewise Hermite
+    through dense samples (frames (n,), positions and slopes (n, m)), e.g. a simulation's output."""
+    from .hermite_fit import fit_hermite, hermite_eval
+
+    frames = np.asarray(frames, dtype=np.float64)
+    x, s = np.asarray(positions, dtype=np.float64), np.asarray(slopes, dtype=np.float64)
+    if frames.ndim != 1 or len(frames) < 2 or np.any(np.diff(frames) <= 0):
+        raise ValueError("need at least two strictly increasing sample frames")
+    if x.ndim != 2 or x.shape != s.shape or len(x) != len(frames):
+        raise ValueError(f"positions and slopes must be (n, m) with n = {len(frames)}")
+    if not (tol > 0 and np.isfinite(tol)):
+        raise ValueError(f"tolerance must be positive, got {tol}")
+    step = max(1, len(frames) // 16)
+    return fit_hermite(lambda t: hermite_eval(t, frames, x, s), frames[0], frames[-1], tol,
+                       initial=frames[::step])

@@ -166,3 +166,118 @@ def test_ik_bake_refuses_bad_targets(clean_scene):
     with pytest.raises(RuntimeError, match="frame_start < frame_end"):
         bpy.ops.keyanim.solve_ik_to_keys(armature_name=obj.name, target="Plain", frame_start=5, frame_end=5)
     assert obj.animation_data is None
+
+
+def keyed_cube(keyanim, name: str = "Cube") -> bpy.types.Object:
+    """An empty mesh object whose x eases from 0 to 4 over frames 1-25 and holds to frame 72."""
+    obj = bpy.data.objects.new(name, bpy.data.meshes.new(name))
+    bpy.context.scene.collection.objects.link(obj)
+    keyanim.write_hermite_keys(obj, "location", 0, [1, 25, 72], [0.0, 4.0, 4.0], [0.0, 0.0, 0.0])
+    return obj
+
+
+def curve_values(obj: bpy.types.Object, data_path: str, frames: np.ndarray) -> np.ndarray:
+    compat = module("keyanim_addon.blender.compat")
+    keys = module("keyanim_addon.blender.keys")
+    return np.stack([keys.evaluate(compat.find_fcurve(obj, data_path, i), frames) for i in range(3)], axis=1)
+
+
+def test_spring_bake_matches_the_core_simulation_and_restores(clean_scene, keyanim):
+    dyn = module("keyanim_addon.core.dynamics")
+    hermite_eval = module("keyanim_addon.core.hermite_fit").hermite_eval
+    obj = keyed_cube(keyanim)
+    original = keyanim.read_keys(obj, "location", 0)
+    fps = bpy.context.scene.render.fps / bpy.context.scene.render.fps_base
+    assert bpy.ops.keyanim.bake_spring(object_name="Cube", frame_start=1, frame_end=72, frequency=1.5,
+                                       damping_ratio=0.2, tolerance=1e-4) == {"FINISHED"}
+    kf, kv = np.array([1.0, 25.0, 72.0]), np.array([[0.0], [4.0], [4.0]])
+
+    def anchor(t):
+        f = 1 + t * fps
+        x = hermite_eval(f, kf, kv, np.zeros_like(kv))[:, 0]
+        h = 1e-4
+        v = (hermite_eval(f + h, kf, kv, np.zeros_like(kv))[:, 0] - hermite_eval(f - h, kf, kv, np.zeros_like(kv))[:, 0]) / (2 * h) * fps
+        zero = np.zeros_like(x)
+        return np.stack([x, zero, zero], 1), np.stack([v, zero, zero], 1)
+
+    times, xs, vs = dyn.follow_through(anchor, 0.0, 71 / fps, 1.5, 0.2)
+    dense = np.linspace(1, 72, 711)
+    want = hermite_eval(dense, 1 + times * fps, xs, vs / fps)
+    got = curve_values(obj, "location", dense)
+    err = np.abs(got - want).max()
+    n_keys = len(keyanim.read_keys(obj, "location", 0))
+    print(f"spring bake: {n_keys} keys, max |Blender - core simulation| {err:.1e} over 711 subframes, "
+          f"overshoot {got[:, 0].max() - 4:.3f}")
+    assert err < 3e-4 and n_keys < 40
+    assert got[:, 0].max() > 4.05 and got[dense < 13, 0].max() < hermite_eval(np.array([13.0]), kf, kv, 0 * kv)[0, 0]
+    first = keyanim.read_keys(obj, "location", 0).co.copy()
+    assert bpy.ops.keyanim.bake_spring(object_name="Cube", frame_start=1, frame_end=72, frequency=1.5,
+                                       damping_ratio=0.2, tolerance=1e-4) == {"FINISHED"}
+    assert np.array_equal(keyanim.read_keys(obj, "location", 0).co, first)  # re-bake starts from the original
+    assert bpy.ops.keyanim.restore_motion(object_name="Cube") == {"FINISHED"}
+    assert np.array_equal(keyanim.read_keys(obj, "location", 0).co, original.co)
+    assert len(keyanim.fcurves(obj)) == 1 and "keyanim_motion" not in obj
+
+
+def test_squash_and_stretch_from_velocity_keeps_the_volume(clean_scene, keyanim):
+    sq = module("keyanim_addon.core.squash")
+    hermite_eval = module("keyanim_addon.core.hermite_fit").hermite_eval
+    obj = bpy.data.objects.new("Ball", bpy.data.meshes.new("Ball"))
+    bpy.context.scene.collection.objects.link(obj)
+    obj.scale = (1.5, 1.5, 1.5)
+    keyanim.write_hermite_keys(obj, "location", 2, [1, 13, 25], [3.0, 0.0, 3.0], [0.0, -0.5, 0.0], [0.0, 0.5, 0.0])
+    assert bpy.ops.keyanim.squash_stretch(object_name="Ball", frame_start=1, frame_end=25, axis="Z", gain=0.1,
+                                          tolerance=1e-5) == {"FINISHED"}
+    fps = bpy.context.scene.render.fps / bpy.context.scene.render.fps_base
+
+    def speed(f):  # |dz/dt| of the two keyed Hermite segments, per second
+        first = hermite_eval(f, np.array([1.0, 13.0]), np.array([[3.0], [0.0]]), np.array([[0.0], [-0.5]]))
+        second = hermite_eval(f, np.array([13.0, 25.0]), np.array([[0.0], [3.0]]), np.array([[0.5], [0.0]]))
+        z = np.where(f[:, None] < 13, first, second)[:, 0]
+        return z
+
+    samples = np.linspace(1, 25, 97)
+    h = 1e-5
+    want = np.minimum(1 + 0.1 * np.abs(speed(samples + h) - speed(samples - h)) / (2 * h) * fps, 2.0)
+    away = np.abs(samples - 13) > 0.1
+    scales = curve_values(obj, "scale", samples) / 1.5
+    s_err = np.abs(scales[away, 2] - want[away]).max()
+    at_samples = np.abs(sq.volume_ratio(scales) - 1).max()
+    dense = np.linspace(1, 25, 2401)
+    between = np.abs(sq.volume_ratio(curve_values(obj, "scale", dense) / 1.5) - 1).max()
+    print(f"squash/stretch: |s - (1 + gain·|v|)| {s_err:.1e} at the samples; volume within {at_samples:.1e} "
+          f"there and {between:.1e} at 2401 subframes; stretch at the bounce {scales[~away, 2].max():.3f}")
+    assert s_err < 1e-4 and at_samples < 1e-4 and between < 2e-3
+    assert scales[~away, 2].min() > 1.9  # the bounce keeps its speed (one-sided velocities), no dip to 1
+
+
+def test_squash_from_a_keyed_factor(clean_scene, keyanim):
+    obj = bpy.data.objects.new("Jelly", bpy.data.meshes.new("Jelly"))
+    bpy.context.scene.collection.objects.link(obj)
+    obj["squash"] = 1.0
+    keyanim.write_hermite_keys(obj, '["squash"]', 0, [1, 10, 20], [1.0, 0.6, 1.4], [0.0, 0.0, 0.0])
+    assert bpy.ops.keyanim.squash_stretch(object_name="Jelly", frame_start=1, frame_end=20, axis="Y",
+                                          source="FACTOR", tolerance=1e-5) == {"FINISHED"}
+    at = curve_values(obj, "scale", np.array([1.0, 10.0, 20.0]))
+    assert np.allclose(at[:, 1], [1.0, 0.6, 1.4], atol=2e-5)
+    assert np.allclose(at[:, 0], 1 / np.sqrt([1.0, 0.6, 1.4]), atol=2e-5) and np.allclose(at[:, 0], at[:, 2])
+
+
+def test_motion_bakes_refuse_bad_input_before_writing(clean_scene, keyanim):
+    obj = bpy.data.objects.new("Still", bpy.data.meshes.new("Still"))
+    bpy.context.scene.collection.objects.link(obj)
+    with pytest.raises(RuntimeError, match="no keyed location"):
+        bpy.ops.keyanim.bake_spring(object_name="Still")
+    with pytest.raises(RuntimeError, match="no keyed location"):
+        bpy.ops.keyanim.squash_stretch(object_name="Still")
+    with pytest.raises(RuntimeError, match="no property"):
+        bpy.ops.keyanim.squash_stretch(object_name="Still", source="FACTOR", factor_path='["nope"]')
+    with pytest.raises(RuntimeError, match="frame_start < frame_end"):
+        bpy.ops.keyanim.bake_spring(object_name="Still", frame_start=9, frame_end=3)
+    with pytest.raises(RuntimeError, match="no keys backed up"):
+        bpy.ops.keyanim.restore_motion(object_name="Still")
+    assert obj.animation_data is None
+    obj["squash"] = -1.0
+    with pytest.raises(RuntimeError, match="positive"):
+        bpy.ops.keyanim.squash_stretch(object_name="Still", source="FACTOR")
+    assert obj.animation_data is None

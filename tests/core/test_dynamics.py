@@ -156,3 +156,18 @@ def test_bad_input_raises_value_error(call, reason):
 def test_divergence_is_reported():
     with pytest.raises(ValueError, match="diverged"), np.errstate(all="ignore"):
         dyn.integrate(lambda t, x, v: -1e6 * x * np.abs(x) ** 300, [[2.0, 0, 0]], [[0.0, 0, 0]], 0, 1, 2)
+
+
+def test_fit_trajectory_keeps_the_bound_with_few_keys():
+    freq, zeta = 1.5, 0.25
+    anchor = lambda t: (np.stack([np.minimum(t, 1.0), 0 * t, 0 * t], 1),  # noqa: E731
+                        np.stack([(t < 1.0).astype(float), 0 * t, 0 * t], 1))
+    times, xs, vs = dyn.follow_through(anchor, 0.0, 4.0, freq, zeta)
+    frames, slopes = 1 + 24 * times, vs / 24
+    tk, vk, sk = dyn.fit_trajectory(frames, xs, slopes, 1e-4)
+    from keyanim_addon.core.hermite_fit import hermite_eval
+
+    dense = np.linspace(frames[0], frames[-1], 4001)
+    err = np.abs(hermite_eval(dense, tk, vk, sk) - hermite_eval(dense, frames, xs, slopes)).max()
+    print(f"fit_trajectory: {len(times)} samples -> {len(tk)} keys, max deviation {err:.1e}")
+    assert err <= 1.05e-4 and len(tk) < len(times) / 5
