@@ -1,0 +1,92 @@
+"""Envelope weights against a per-point transcription of Blender's distfactor_to_bone, normalization and
+linear blend skinning (rigid motions reproduced exactly, blends in between)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from keyanim_addon.core import skinning as sk
+
+RNG = np.random.default_rng(11)
+
+
+def blender_distfactor(vec, b1, b2, rad1, rad2, rdist) -> float:
+    """Line by line the scalar C of Blender's distfactor_to_bone (armature_deform.cc)."""
+    bdelta = b2 - b1
+    l = np.linalg.norm(bdelta)
+    bdelta = bdelta / l
+    pdelta = vec - b1
+    a = bdelta @ pdelta
+    if a < 0:
+        dist_sq, rad = np.sum((b1 - vec) ** 2), rad1
+    elif a > l:
+        dist_sq, rad = np.sum((b2 - vec) ** 2), rad2
+    else:
+        dist_sq = pdelta @ pdelta - a * a
+        rad = a / l * rad2 + (1 - a / l) * rad1
+    if dist_sq < rad * rad:
+        return 1.0
+    if rdist == 0 or dist_sq >= (rad + rdist) ** 2:
+        return 0.0
+    e = math.sqrt(dist_sq) - rad
+    return 1.0 - e * e / (rdist * rdist)
+
+
+def test_quadratic_envelope_matches_blenders_formula():
+    heads = np.array([[0.0, 0, 0], [1.0, 0, 0], [1.0, 0.0, 0.0]])
+    tails = np.array([[1.0, 0, 0], [1.0, 1.2, 0], [1.5, 0.2, 0.7]])
+    r0, r1, dist, w = [0.2, 0.15, 0.1], [0.1, 0.3, 0.05], [0.4, 0.25, 0.0], [1.0, 0.5, 2.0]
+    pts = RNG.uniform(-0.6, 1.8, size=(2000, 3))
+    got = sk.envelope_weights(pts, heads, tails, r0, r1, dist, w)
+    want = np.array([[blender_distfactor(p, heads[b], tails[b], r0[b], r1[b], dist[b]) * w[b] for b in range(3)]
+                     for p in pts])
+    err = np.abs(got - want).max()
+    print(f"envelope weights vs Blender's formula, 2000 points x 3 bones: max difference {err:.1e}")
+    assert err < 1e-12 and (want > 0).mean() > 0.05
+
+
+@pytest.mark.parametrize("falloff", ["LINEAR", "SMOOTH"])
+def test_other_falloffs_are_monotone_between_the_radii(falloff):
+    d = np.linspace(0, 1, 101)
+    pts = np.stack([np.full_like(d, 0.5), d, np.zeros_like(d)], axis=1)
+    w = sk.envelope_weights(pts, [[0, 0, 0]], [[1, 0, 0]], 0.2, 0.2, 0.5, falloff=falloff)[:, 0]
+    assert np.all(w[d <= 0.2] == 1.0) and np.all(w[d >= 0.7] == 0.0) and np.all(np.diff(w) <= 1e-15)
+    mid = w[np.argmin(np.abs(d - 0.45))]
+    assert abs(mid - 0.5) < 1e-9
+
+
+def test_normalize_and_the_threshold():
+    w, used = sk.normalize(np.array([[0.2, 0.6], [0.0, 0.0], [5e-5, 0.0]]))
+    assert np.allclose(w[0], [0.25, 0.75]) and list(used) == [True, False, False] and not w[2].any()
+
+
+def test_linear_blend_skinning_moves_rigidly_under_one_bone_and_blends_between():
+    rot = np.eye(4)
+    rot[:3, :3] = Rotation.from_rotvec([0, 0, 0.7]).as_matrix()
+    rot[:3, 3] = [0.3, -0.2, 0.5]
+    pts = RNG.normal(size=(50, 3))
+    only_first = np.zeros((50, 2))
+    only_first[:, 0] = 3.0
+    moved = sk.linear_blend_skin(pts, only_first, np.stack([rot, np.eye(4)]))
+    assert np.allclose(moved, pts @ rot[:3, :3].T + rot[:3, 3], atol=1e-14)
+    half = sk.linear_blend_skin(pts, np.ones((50, 2)), np.stack([rot, np.eye(4)]))
+    assert np.allclose(half, 0.5 * (moved + pts), atol=1e-14)
+    untouched = sk.linear_blend_skin(pts, np.zeros((50, 2)), np.stack([rot, np.eye(4)]))
+    assert np.array_equal(untouched, pts)
+
+
+@pytest.mark.parametrize("call, reason", [
+    (lambda: sk.segment_distance(np.zeros((2, 3)), [[0, 0, 0]], [[0, 0, 0]]), "positive length"),
+    (lambda: sk.envelope_weights(np.zeros((2, 3)), [[0, 0, 0]], [[1, 0, 0]], -1, 0, 0), "non-negative"),
+    (lambda: sk.envelope_weights(np.zeros((2, 3)), [[0, 0, 0]], [[1, 0, 0]], 1, 1, 1, falloff="CUBIC"), "falloff"),
+    (lambda: sk.envelope_weights(np.zeros((2, 2)), [[0, 0, 0]], [[1, 0, 0]], 1, 1, 1), r"\(N, 3\)"),
+    (lambda: sk.normalize(np.array([[-1.0]])), "non-negative"),
+    (lambda: sk.linear_blend_skin(np.zeros((2, 3)), np.ones((2, 3)), np.stack([np.eye(4)] * 2)), "need weights"),
+])
+def test_bad_input_raises_value_error(call, reason):
+    with pytest.raises(ValueError, match=reason):
+        call()
