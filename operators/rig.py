@@ -18,7 +18,7 @@ from ..keyanim_addon.blender import armature, compat, keys
 from ..keyanim_addon.core import blending
 from ..keyanim_addon.core import dynamics as dyn
 from ..keyanim_addon.core import kinematics as kin
-from ..keyanim_addon.core import squash
+from ..keyanim_addon.core import skinning, squash
 
 PRESETS = {
     "PLANAR2": [{"a": 1.0}, {"a": 0.8}],
@@ -41,6 +41,11 @@ AXIS_ITEMS = [(a, a, f"Local {a} axis") for a in squash.AXES]
 SOURCE_ITEMS = [
     ("VELOCITY", "Velocity", "Stretch by the speed along the axis: s = 1 + Gain · |v · axis| (units per second)"),
     ("FACTOR", "Factor", "s from a keyed property of the object (Factor Path), e.g. [\"squash\"]"),
+]
+FALLOFF_ITEMS = [
+    ("QUADRATIC", "Quadratic (Native Envelopes)", "1 - ((d - r) / D)²: Blender's own bone envelopes deform"),
+    ("LINEAR", "Linear (Vertex Groups)", "1 - (d - r) / D, written as normalized vertex-group weights"),
+    ("SMOOTH", "Smooth (Vertex Groups)", "smoothstep of 1 - (d - r) / D, written as normalized vertex-group weights"),
 ]
 RECIPE_PROP = "keyanim_motion"
 UNREACHABLE_ITEMS = [
@@ -394,6 +399,54 @@ class KEYANIM_OT_restore_motion(_Operator):
         return {"FINISHED"}
 
 
+class KEYANIM_OT_envelope_skin(_Operator):
+    """Skin a mesh to an armature by bone envelopes: inner radius, falloff distance, normalized weights"""
+
+    bl_idname = "keyanim.envelope_skin"
+    bl_label = "Envelope Skin"
+
+    mesh_name: StringProperty(name="Mesh", description="Mesh object to deform (empty: the active object)")
+    armature_name: StringProperty(name="Armature", description="Armature object whose bones deform the mesh")
+    radius: FloatProperty(name="Radius", default=0.25, min=0.0, description="Inner radius at head and tail, "
+                          "as a fraction of each bone's length (weight 1 inside)")
+    distance: FloatProperty(name="Falloff", default=0.5, min=0.0, description="Falloff distance beyond the "
+                            "inner radius, as a fraction of each bone's length (weight 0 beyond)")
+    falloff: EnumProperty(name="Falloff Shape", items=FALLOFF_ITEMS, default="QUADRATIC")
+
+    def execute(self, context: bpy.types.Context) -> set[str]:
+        mesh = bpy.data.objects.get(self.mesh_name) if self.mesh_name else context.active_object
+        if mesh is None or mesh.type != "MESH" or not len(mesh.data.vertices):
+            return self._fail(f"{self.mesh_name or 'the active object'!r} is not a mesh object with vertices")
+        arm = bpy.data.objects.get(self.armature_name)
+        if arm is None or arm.type != "ARMATURE" or not len(arm.data.bones):
+            return self._fail(f"no armature object with bones named {self.armature_name!r}")
+        bones, heads, tails = armature.deform_bones(arm)
+        if not bones:
+            return self._fail(f"{arm.name!r} has no deforming bones")
+        lengths = np.linalg.norm(tails - heads, axis=1)
+        co = np.empty(3 * len(mesh.data.vertices))
+        mesh.data.vertices.foreach_get("co", co)
+        to_arm = np.linalg.solve(np.array(arm.matrix_world), np.array(mesh.matrix_world))
+        points = co.reshape(-1, 3) @ to_arm[:3, :3].T + to_arm[:3, 3]
+        try:
+            raw = skinning.envelope_weights(points, heads, tails, self.radius * lengths, self.radius * lengths,
+                                            self.distance * lengths, 1.0, self.falloff)
+            weights, used = skinning.normalize(raw)
+        except ValueError as exc:
+            return self._fail(str(exc))
+        if self.falloff == "QUADRATIC":
+            armature.set_envelopes(bones, self.radius * lengths, self.distance * lengths)
+        else:
+            armature.write_vertex_groups(mesh, [b.name for b in bones], weights)
+        armature.armature_modifier(mesh, arm, envelopes=self.falloff == "QUADRATIC")
+        self.report({"INFO"}, f"{mesh.name!r} skinned to {len(bones)} bones of {arm.name!r}; "
+                              f"{int(used.sum())} of {len(points)} vertices inside an envelope")
+        if not used.all():
+            self.report({"WARNING"}, f"{int((~used).sum())} vertices of {mesh.name!r} lie outside every envelope "
+                                     "and will not move: raise Radius or Falloff")
+        return {"FINISHED"}
+
+
 def draw_add_menu(menu: bpy.types.Menu, context: bpy.types.Context) -> None:
     """Add > Armature: KeyAnim DH Chain."""
     menu.layout.operator(KEYANIM_OT_add_dh_chain.bl_idname, text="KeyAnim DH Chain", icon="CON_KINEMATIC")
@@ -407,10 +460,11 @@ def draw_animation_menu(menu: bpy.types.Menu, context: bpy.types.Context) -> Non
     layout.operator(KEYANIM_OT_bake_spring.bl_idname, text="KeyAnim Spring Follow-Through")
     layout.operator(KEYANIM_OT_squash_stretch.bl_idname, text="KeyAnim Squash and Stretch")
     layout.operator(KEYANIM_OT_restore_motion.bl_idname, text="KeyAnim Restore Keyed Motion")
+    layout.operator(KEYANIM_OT_envelope_skin.bl_idname, text="KeyAnim Envelope Skin")
 
 
 _CLASSES = (KEYANIM_OT_add_dh_chain, KEYANIM_OT_solve_ik_to_keys, KEYANIM_OT_bake_spring, KEYANIM_OT_squash_stretch,
-            KEYANIM_OT_restore_motion)
+            KEYANIM_OT_restore_motion, KEYANIM_OT_envelope_skin)
 _MENUS = (("VIEW3D_MT_armature_add", draw_add_menu), ("VIEW3D_MT_object_animation", draw_animation_menu))
 
 

@@ -167,22 +167,37 @@ def pose_matrices(obj: bpy.types.Object) -> np.ndarray:
     return np.array([np.array(obj.pose.bones[bone_name(i)].matrix) for i in range(n)], dtype=np.float64)
 
 
-def set_envelopes(obj: bpy.types.Object, head_radius: Sequence[float], tail_radius: Sequence[float],
-                  distance: Sequence[float], weight: Sequence[float]) -> None:
-    """Envelope radii, falloff distance and weight of every joint bone (armature-space units)."""
-    chain = read_chain(obj)
-    for i in range(chain.n):
-        bone = obj.data.bones[bone_name(i)]
-        bone.head_radius, bone.tail_radius = float(head_radius[i]), float(tail_radius[i])
-        bone.envelope_distance, bone.envelope_weight = float(distance[i]), float(weight[i])
-        bone.use_deform = True
+def deform_bones(obj: bpy.types.Object) -> tuple[list[bpy.types.Bone], np.ndarray, np.ndarray]:
+    """The deforming bones of an armature with their rest heads and tails in armature space (B, 3)."""
+    bones = [b for b in obj.data.bones if b.use_deform]
+    heads = np.array([b.head_local[:] for b in bones], dtype=np.float64).reshape(-1, 3)
+    tails = np.array([b.tail_local[:] for b in bones], dtype=np.float64).reshape(-1, 3)
+    return bones, heads, tails
 
 
-def add_envelope_modifier(mesh_obj: bpy.types.Object, arm_obj: bpy.types.Object,
-                          name: str = "KeyAnim Envelope") -> bpy.types.Modifier:
-    """An Armature modifier on `mesh_obj` deforming by `arm_obj`'s bone envelopes only."""
-    mod = mesh_obj.modifiers.new(name, "ARMATURE")
+def set_envelopes(bones: Sequence[bpy.types.Bone], radius: Sequence[float], distance: Sequence[float]) -> None:
+    """Envelope head/tail radius and falloff distance of each bone (armature units), weight 1."""
+    for bone, r, d in zip(bones, radius, distance):
+        bone.head_radius = bone.tail_radius = float(r)
+        bone.envelope_distance, bone.envelope_weight = float(d), 1.0
+        bone.use_envelope_multiply = False
+
+
+def write_vertex_groups(mesh_obj: bpy.types.Object, names: Sequence[str], weights: np.ndarray) -> None:
+    """One vertex group per name holding that column of `weights` (N, B); zero weights are left out."""
+    everyone = list(range(len(mesh_obj.data.vertices)))
+    for b, name in enumerate(names):
+        group = mesh_obj.vertex_groups.get(name) or mesh_obj.vertex_groups.new(name=name)
+        group.remove(everyone)
+        for i in np.flatnonzero(weights[:, b] > 0):
+            group.add([int(i)], float(weights[i, b]), "REPLACE")
+
+
+def armature_modifier(mesh_obj: bpy.types.Object, arm_obj: bpy.types.Object, envelopes: bool) -> bpy.types.Modifier:
+    """The mesh's Armature modifier for `arm_obj` (added if missing), by envelopes or by vertex groups."""
+    mod = next((m for m in mesh_obj.modifiers if m.type == "ARMATURE" and m.object == arm_obj), None)
+    mod = mod or mesh_obj.modifiers.new("KeyAnim Envelope", "ARMATURE")
     mod.object = arm_obj
-    mod.use_bone_envelopes, mod.use_vertex_groups = True, False
+    mod.use_bone_envelopes, mod.use_vertex_groups = envelopes, not envelopes
     mod.use_deform_preserve_volume = False
     return mod

@@ -281,3 +281,59 @@ def test_motion_bakes_refuse_bad_input_before_writing(clean_scene, keyanim):
     with pytest.raises(RuntimeError, match="positive"):
         bpy.ops.keyanim.squash_stretch(object_name="Still", source="FACTOR")
     assert obj.animation_data is None
+
+
+def tube_along(obj: bpy.types.Object, name: str = "Skin") -> bpy.types.Object:
+    """A mesh of rings (radius 0.12) around the rest chain of a planar DH armature, 8 points per ring."""
+    pts = []
+    for bone in obj.data.bones:
+        h, t = np.array(bone.head_local), np.array(bone.tail_local)
+        for s in np.linspace(0, 1, 9)[:-1]:
+            for a in np.linspace(0, 2 * np.pi, 8, endpoint=False):
+                pts.append(h + s * (t - h) + 0.12 * np.array([0.0, np.cos(a), np.sin(a)]))
+    pts.append(np.array(obj.data.bones[-1].tail_local) + [0.6, 0.0, 0.0])  # outside every envelope
+    mesh = bpy.data.meshes.new(name)
+    mesh.from_pydata(np.array(pts).tolist(), [], [])
+    skin = bpy.data.objects.new(name, mesh)
+    bpy.context.scene.collection.objects.link(skin)
+    return skin
+
+
+@pytest.mark.parametrize("falloff", ["QUADRATIC", "SMOOTH"])
+def test_envelope_skin_deforms_as_core_linear_blend_skinning(clean_scene, falloff):
+    kin, arm = mods()
+    skinning = module("keyanim_addon.core.skinning")
+    obj = add_chain("PLANAR3")
+    skin = tube_along(obj)
+    assert bpy.ops.keyanim.envelope_skin(mesh_name="Skin", armature_name="Chain", radius=0.2, distance=0.4,
+                                         falloff=falloff) == {"FINISHED"}
+    chain = arm.read_chain(obj)
+    co = np.array([v.co[:] for v in skin.data.vertices])
+    bones, heads, tails = arm.deform_bones(obj)
+    lengths = np.linalg.norm(tails - heads, axis=1)
+    raw = skinning.envelope_weights(co, heads, tails, 0.2 * lengths, 0.2 * lengths, 0.4 * lengths, 1.0, falloff)
+    rest = np.array([np.array(b.matrix_local) for b in bones])
+    worst = 0.0
+    for q in ([0.6, -0.9, 0.4], [-0.3, 1.2, -1.0]):
+        arm.set_pose(obj, chain, q)
+        bpy.context.view_layer.update()
+        transforms = arm.pose_matrices(obj) @ np.linalg.inv(rest)
+        want = skinning.linear_blend_skin(co, raw, transforms)
+        dg = bpy.context.evaluated_depsgraph_get()
+        ev = skin.evaluated_get(dg)
+        got = np.array([v.co[:] for v in ev.to_mesh().vertices])
+        ev.to_mesh_clear()
+        worst = max(worst, np.abs(got - want).max())
+    print(f"envelope skin {falloff}: max |Blender vertex - core LBS| {worst / chain.reach:.1e} of the reach")
+    assert worst <= 1e-5 * chain.reach
+    assert np.allclose(got[-1], co[-1])  # outside every envelope: stays
+
+
+def test_envelope_skin_refuses_bad_input(clean_scene):
+    obj = add_chain("PLANAR2")
+    with pytest.raises(RuntimeError, match="not a mesh"):
+        bpy.ops.keyanim.envelope_skin(mesh_name="Chain", armature_name="Chain")
+    skin = tube_along(obj)
+    with pytest.raises(RuntimeError, match="no armature object"):
+        bpy.ops.keyanim.envelope_skin(mesh_name="Skin", armature_name="Skin")
+    assert not skin.modifiers and not skin.vertex_groups
