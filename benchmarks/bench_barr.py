@@ -4,7 +4,8 @@
 
 Each deformer and the Simple Deform modifier set up to the same deformation are evaluated on the
 same grid (spanning the deform axis) in one run; the table prints the minimum of the repeats and
-the ratio KeyAnim / Simple Deform (target <= 1.2).
+the ratio KeyAnim / Simple Deform (target <= 1.2), by wall time and by CPU time of all threads
+(the CPU ratio is the steadier one on a loaded machine).
 """
 
 from __future__ import annotations
@@ -37,16 +38,17 @@ def grid(size: int) -> bpy.types.Object:
     return obj
 
 
-def evaluate_time(obj: bpy.types.Object, repeat: int) -> float:
-    """Minimum wall time of `repeat` full evaluations of the object's modifier stack."""
-    best = math.inf
+def evaluate_time(obj: bpy.types.Object, repeat: int) -> tuple[float, float]:
+    """Minimum wall time and minimum CPU time (all threads) of `repeat` evaluations of the modifier stack."""
+    wall = cpu = math.inf
     for _ in range(repeat):
         obj.update_tag()
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.process_time()
         dg = bpy.context.evaluated_depsgraph_get()
         dg.update()
-        best = min(best, time.perf_counter() - start)
-    return best
+        wall = min(wall, time.perf_counter() - start)
+        cpu = min(cpu, time.process_time() - start_cpu)
+    return wall, cpu
 
 
 def simple_deform(obj: bpy.types.Object, kind: str, params: dict) -> bpy.types.Modifier:
@@ -66,14 +68,15 @@ def simple_deform(obj: bpy.types.Object, kind: str, params: dict) -> bpy.types.M
     return mod
 
 
-def interleaved(obj: bpy.types.Object, mods: list[bpy.types.Modifier], repeat: int) -> list[float]:
-    """Minimum evaluation time of each modifier alone, measured in turns so that load changes hit all alike."""
-    best = [math.inf] * len(mods)
+def interleaved(obj: bpy.types.Object, mods: list[bpy.types.Modifier], repeat: int) -> list[tuple[float, float]]:
+    """(wall, CPU) minimum of each modifier alone, measured in turns so that load changes hit all alike."""
+    best = [(math.inf, math.inf)] * len(mods)
     for _ in range(repeat):
         for index, mod in enumerate(mods):
             for other in mods:
                 other.show_viewport = other is mod
-            best[index] = min(best[index], evaluate_time(obj, 1))
+            wall, cpu = evaluate_time(obj, 1)
+            best[index] = (min(best[index][0], wall), min(best[index][1], cpu))
     return best
 
 
@@ -87,16 +90,16 @@ def main() -> int:
         parser.error("--repeat must be at least 5")
     obj = grid(opts.size)
     print(f"Blender {bpy.app.version_string}, {len(obj.data.vertices):,} vertices, min of {opts.repeat}")
-    print(f"{'deformer':<8} {'KeyAnim s':>10} {'Simple Deform s':>16} {'ratio':>7}")
+    print(f"{'deformer':<8} {'KeyAnim s':>10} {'Simple Deform s':>16} {'ratio':>7} {'CPU ratio':>10}")
     for name, kind, axis, params in CASES:
         sd = simple_deform(obj, kind, params)
         mod = obj.modifiers.new(name, "NODES")
         mod.node_group = nodes_barr.build_group(kind)
         nodes_barr.set_inputs(mod, axis=axis, lower=-1.0, upper=1.0, **params)
-        t_ka, t_sd = interleaved(obj, [mod, sd], opts.repeat)
+        (t_ka, c_ka), (t_sd, c_sd) = interleaved(obj, [mod, sd], opts.repeat)
         obj.modifiers.remove(mod)
         obj.modifiers.remove(sd)
-        print(f"{name:<8} {t_ka:>10.4f} {t_sd:>16.4f} {t_ka / t_sd:>7.2f}")
+        print(f"{name:<8} {t_ka:>10.4f} {t_sd:>16.4f} {t_ka / t_sd:>7.2f} {c_ka / c_sd:>10.2f}")
     return 0
 
 

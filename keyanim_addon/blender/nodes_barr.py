@@ -139,11 +139,19 @@ def _taper(b: Builder, p, e, coord):
     return b.vmath("MULTIPLY", p, scale)
 
 
-def _twist(b: Builder, p, e, coord):
-    """Rotation about the axis by Θ = Factor·Rate·z' (a quaternion per point: one sin and cos of Θ/2)."""
+def _twist(b: Builder, p, e, t, coord):
+    """Rotation about the axis by Θ = Factor·Rate·z': P' = z e + (x cos Θ - y sin Θ) i + (x sin Θ + y cos Θ) j.
+
+    Scalar components are cheaper in geometry nodes than a Rotate Vector or Vector Rotate node (measured).
+    """
     theta = b.math("MULTIPLY", coord, b.math("MULTIPLY", b.inp("Factor"), b.inp("Rate")))
-    rotation = b.node("FunctionNodeAxisAngleToRotation", {"Axis": e, "Angle": theta}).outputs[0]
-    return b.node("FunctionNodeRotateVector", {"Vector": p, "Rotation": rotation}).outputs[0]
+    sin_t, cos_t = b.math("SINE", theta), b.math("COSINE", theta)
+    i = _next_axis(b, e)
+    j = _next_axis(b, i)
+    x, y = b.vmath("DOT_PRODUCT", p, i), b.vmath("DOT_PRODUCT", p, j)
+    new_x = b.math("SUBTRACT", b.math("MULTIPLY", x, cos_t), b.math("MULTIPLY", y, sin_t))
+    new_y = b.math("MULTIPLY_ADD", x, sin_t, b.math("MULTIPLY", y, cos_t))
+    return b.vmath("MULTIPLY_ADD", j, new_y, b.vmath("MULTIPLY_ADD", i, new_x, b.vmath("SCALE", e, scale=t)))
 
 
 def _bend(b: Builder, p, along, toward, t, clamped, coord, k):
@@ -182,7 +190,7 @@ def build_group(kind: str, name: Optional[str] = None) -> bpy.types.NodeTree:
     if kind == TAPER:
         q = _taper(b, p, along, coord)
     elif kind == TWIST:
-        q = _twist(b, p, along, coord)
+        q = _twist(b, p, along, t, coord)
     else:
         k = b.math("MULTIPLY", b.inp("Factor"), b.inp("Curvature"))
         q = _bend(b, p, along, _next_axis(b, along), t, clamped, coord, k)
