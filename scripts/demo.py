@@ -25,6 +25,7 @@ PARTS = [
     "rotation",
     "ffd",
     "morph",
+    "kinematics",
 ]
 
 SPACING_X, SPACING_Y, COLUMNS = 12.0, 12.0, 3

@@ -1,0 +1,122 @@
+"""Kinematics, dynamics and soft objects (course sections 7-9): a DH arm, a spring and a bouncing ball.
+
+A planar three-joint Denavit-Hartenberg arm (keyanim.add_dh_chain) wears an envelope-skinned tube
+(keyanim.envelope_skin) and follows a target circling in its plane by IK baked into joint keys
+(keyanim.solve_ik_to_keys). A cube keyed to slide across and back gets a spring-mass-damper
+follow-through (keyanim.bake_spring); a ball keyed to bounce gets volume-keeping squash and stretch
+(keyanim.squash_stretch). Measured errors go into the summary.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+
+import bpy
+import numpy as np
+
+
+def _core(demo, name: str):
+    pkg = demo.api.__name__.rsplit(".keyanim_addon", 1)[0]
+    return sys.modules[f"{pkg}.keyanim_addon.{name}"]
+
+
+def _move(obj: bpy.types.Object, collection: bpy.types.Collection) -> None:
+    for coll in obj.users_collection:
+        coll.objects.unlink(obj)
+    collection.objects.link(obj)
+
+
+def _tube(name: str, arm: bpy.types.Object, radius: float = 0.16, rings: int = 10, around: int = 12) -> bpy.types.Mesh:
+    """A closed tube along the arm's rest bones (armature space), rings of `around` points."""
+    pts = []
+    bones = list(arm.data.bones)
+    for b, bone in enumerate(bones):
+        h, t = np.array(bone.head_local), np.array(bone.tail_local)
+        for s in np.linspace(0, 1, rings + 1)[: (rings + 1 if b == len(bones) - 1 else rings)]:
+            for a in np.linspace(0, 2 * math.pi, around, endpoint=False):
+                pts.append(h + s * (t - h) + radius * np.array([0.0, math.cos(a), math.sin(a)]))
+    n_rings = len(pts) // around
+    faces = [(r * around + a, r * around + (a + 1) % around, (r + 1) * around + (a + 1) % around,
+              (r + 1) * around + a) for r in range(n_rings - 1) for a in range(around)]
+    mesh = bpy.data.meshes.new(name)
+    mesh.from_pydata(np.array(pts).tolist(), [], faces)
+    mesh.validate()
+    return mesh
+
+
+def _arm(demo, collection, origin) -> None:
+    kin, arm_mod = _core(demo, "core.kinematics"), _core(demo, "blender.armature")
+    bpy.ops.keyanim.add_dh_chain(name="KeyAnim DH Arm", preset="PLANAR3", location=origin)
+    arm = bpy.data.objects["KeyAnim DH Arm"]
+    _move(arm, collection)
+    arm.rotation_euler = (math.pi / 2, 0.0, 0.0)  # the chain's XY plane faces the camera
+    skin = bpy.data.objects.new("KeyAnim DH Skin", _tube("KeyAnim DH Skin", arm))
+    collection.objects.link(skin)
+    skin.matrix_world = arm.matrix_world.copy()
+    bpy.ops.keyanim.envelope_skin(mesh_name=skin.name, armature_name=arm.name, radius=0.3, distance=0.5)
+    target = bpy.data.objects.new("KeyAnim IK Target", None)
+    target.empty_display_type, target.empty_display_size = "SPHERE", 0.15
+    collection.objects.link(target)
+    frames = np.linspace(1, demo.frame_end, 9)
+    phase = 2 * math.pi * (frames - 1) / (demo.frame_end - 1)
+    rate = 2 * math.pi / (demo.frame_end - 1)
+    centre, r = np.array([1.3, 0.9]), 0.6
+    x, z = origin[0] + centre[0] + r * np.cos(phase), origin[2] + centre[1] + r * np.sin(phase)
+    demo.api.write_hermite_keys(target, "location", 0, frames, x, -r * rate * np.sin(phase))
+    demo.api.write_hermite_keys(target, "location", 2, frames, z, r * rate * np.cos(phase))
+    target.location[1] = origin[1]
+    bpy.ops.keyanim.solve_ik_to_keys(armature_name=arm.name, target=target.name, frame_start=1,
+                                     frame_end=demo.frame_end)
+    chain = arm_mod.read_chain(arm)
+    offsets = kin.bone_layout(chain).offsets
+    worst = 0.0
+    for f in range(1, demo.frame_end + 1, 7):
+        demo.scene.frame_set(f)
+        end = (np.array(arm.matrix_world) @ arm_mod.pose_matrices(arm)[-1] @ offsets[-1])[:3, 3]
+        worst = max(worst, float(np.linalg.norm(end - np.array(target.matrix_world.translation))))
+    n_keys = max(len(fc.keyframe_points) for fc in demo.api.fcurves(arm))
+    demo.note(f"kinematics: PLANAR3 arm follows its target by baked IK, {n_keys} keys per joint over "
+              f"{demo.frame_end} frames, max end-target distance {worst:.1e} ({worst / chain.reach:.1e} of the reach)")
+
+
+def _spring(demo, collection, origin) -> None:
+    bpy.ops.mesh.primitive_cube_add(size=0.5, location=origin)
+    cube = bpy.context.active_object
+    cube.name = "KeyAnim Spring Cube"
+    _move(cube, collection)
+    demo.api.write_hermite_keys(cube, "location", 0, [1, 25, 60, 84], origin[0] + np.array([0.0, 2.0, 2.0, 0.0]),
+                                [0.0, 0.0, 0.0, 0.0])
+    bpy.ops.keyanim.bake_spring(object_name=cube.name, frame_start=1, frame_end=demo.frame_end, frequency=1.2,
+                                damping_ratio=0.2)
+    fc = next(c for c in demo.api.fcurves(cube) if c.data_path == "location" and c.array_index == 0)
+    x = demo.api.evaluate(fc, np.linspace(1, demo.frame_end, 4 * demo.frame_end))
+    demo.note(f"dynamics: spring follow-through of a keyed slide, {len(fc.keyframe_points)} keys, "
+              f"overshoot {x.max() - origin[0] - 2.0:.3f} beyond the keyed 2.0")
+
+
+def _ball(demo, collection, origin) -> None:
+    sq = _core(demo, "core.squash")
+    bpy.ops.mesh.primitive_uv_sphere_add(radius=0.35, location=origin)
+    ball = bpy.context.active_object
+    ball.name = "KeyAnim Squash Ball"
+    _move(ball, collection)
+    frames = np.arange(1, demo.frame_end + 1, 20, dtype=float)
+    heights = origin[2] + np.where(np.arange(len(frames)) % 2 == 0, 2.2, 0.35)
+    slope = np.where(np.arange(len(frames)) % 2 == 0, 0.0, 0.2)
+    demo.api.write_hermite_keys(ball, "location", 2, frames, heights, -slope, slope)
+    bpy.ops.keyanim.squash_stretch(object_name=ball.name, frame_start=int(frames[0]), frame_end=int(frames[-1]),
+                                   axis="Z", gain=0.12, max_stretch=1.6)
+    curves = {fc.array_index: fc for fc in demo.api.fcurves(ball) if fc.data_path == "scale"}
+    dense = np.linspace(frames[0], frames[-1], 8 * int(frames[-1]))
+    scales = np.stack([demo.api.evaluate(curves[i], dense) for i in range(3)], axis=1)
+    demo.note(f"soft objects: squash and stretch of a bouncing ball, stretch up to {scales[:, 2].max():.3f}, "
+              f"volume within {np.abs(sq.volume_ratio(scales) - 1).max():.1e} at {len(dense)} subframes")
+
+
+def build(demo) -> None:
+    collection, origin = demo.slot("kinematics")
+    x, y, z = origin
+    _arm(demo, collection, (x - 3.0, y, z - 0.6))
+    _spring(demo, collection, (x - 3.0, y, z + 3.4))
+    _ball(demo, collection, (x + 3.0, y, z - 1.1))
