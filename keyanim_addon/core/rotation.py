@@ -789,8 +789,14 @@ def _fit_interval(g: Callable[[np.ndarray], np.ndarray], quat_fn: QuatFn, rotati
     limit = 0.95 * bound                                   # margin for Blender's float32 evaluation
     tol = channel_tolerance(rotation_mode, bound)
     df = _slopes(g, t0, t1)
+    too_close = (f"frames {t0:g}-{t1:g} need keys closer than {MIN_KEY_SPACING:g} frame in {rotation_mode} "
+                 "(the motion passes too close to gimbal lock for this mode, or the bound is too tight)")
+    most = min(2000, int((t1 - t0) / MIN_KEY_SPACING) + 1)
     for _ in range(10):
-        tk, vk, sk = fit_hermite(g, t0, t1, tol, df=df)
+        try:
+            tk, vk, sk = fit_hermite(g, t0, t1, tol, df=df, max_knots=most)
+        except ValueError as exc:
+            raise ValueError(f"{too_close}: {exc}") from exc
         err = _check_error(quat_fn, rotation_mode, tk, vk, sk)
         if err <= limit:
             break
@@ -801,15 +807,17 @@ def _fit_interval(g: Callable[[np.ndarray], np.ndarray], quat_fn: QuatFn, rotati
     lo, hi = max(1, (len(tk) - 1) // 2), len(tk) - 2           # bisect the number of even intervals
     while lo <= hi:
         n = (lo + hi) // 2
-        uk, uv, us = fit_hermite(g, t0, t1, tol, df=df, knots=np.linspace(t0, t1, n + 1))
+        try:
+            uk, uv, us = fit_hermite(g, t0, t1, tol, df=df, knots=np.linspace(t0, t1, n + 1), max_knots=most)
+        except ValueError:
+            uk = np.empty(0)
         u_err = _check_error(quat_fn, rotation_mode, uk, uv, us) if len(uk) == n + 1 else math.inf
         if u_err <= limit:
             best, hi = (uk, uv, us, u_err), n - 1
         else:
             lo = n + 1
     if np.min(np.diff(best[0])) < MIN_KEY_SPACING:
-        raise ValueError(f"frames {t0:g}-{t1:g} need keys closer than {MIN_KEY_SPACING:g} frame in {rotation_mode} "
-                         "(the motion passes too close to gimbal lock for this mode, or the bound is too tight)")
+        raise ValueError(too_close)
     return (*best, tol)
 
 

@@ -374,3 +374,28 @@ def test_convert_pose_bone(clean_scene, rot):
     err = np.degrees(rot.quat_angle(_world_quats(rot, obj, ts, bone="Neck"), before))
     print(f"measured pose bone convert QUATERNION->ZXY error {err.max():.2e}°")
     assert err.max() <= BOUND
+
+
+def test_convert_refuses_euler_keys_at_gimbal_lock_and_changes_nothing(clean_scene, rot):
+    obj = _empty()
+    q = np.array([rot.euler_to_quat(np.array([-1.0, 1.2, 0.5]), "XYZ"),
+                  rot.euler_to_quat(np.array([0.0, math.radians(89.9999), 0.0]), "XYZ"),
+                  rot.euler_to_quat(np.array([1.0, 1.2, -0.5]), "XYZ")])
+    _key(obj, [1, 6, 11], q, "QUATERNION")
+    before = _fcurve_keys(obj, "rotation_quaternion", 4)
+    with pytest.raises(RuntimeError, match="gimbal lock"):
+        bpy.ops.keyanim.convert_rotation_mode(object="R", rotation_mode="XYZ")
+    assert obj.rotation_mode == "QUATERNION"
+    assert all(np.array_equal(a, b) for a, b in zip(before, _fcurve_keys(obj, "rotation_quaternion", 4)))
+    assert all(k is None for k in _fcurve_keys(obj, "rotation_euler", 3))
+
+
+def test_non_unit_quaternion_keys_are_normalized_like_blender(clean_scene, rot):
+    obj = _empty()
+    q1 = rot.axis_angle_to_quat(np.array([2.0, *AXIS]))
+    _key(obj, [1, 21], [2.0 * Q0, 0.5 * q1], "QUATERNION")
+    assert bpy.ops.keyanim.rotation_interpolation(object="R", mode="SLERP") == {"FINISHED"}
+    ts = _times(1, 21)
+    err = np.degrees(rot.quat_angle(_world_quats(rot, obj, ts), rot.slerp(Q0, q1, (ts - 1) / 20)))
+    print(f"measured slerp of non-unit keys error {err.max():.2e}°")
+    assert err.max() <= BOUND
