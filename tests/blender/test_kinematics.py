@@ -337,3 +337,17 @@ def test_envelope_skin_refuses_bad_input(clean_scene):
     with pytest.raises(RuntimeError, match="no armature object"):
         bpy.ops.keyanim.envelope_skin(mesh_name="Skin", armature_name="Skin")
     assert not skin.modifiers and not skin.vertex_groups
+
+
+def test_python_api_builds_a_custom_chain_and_bakes_ik(clean_scene, keyanim):
+    kin, arm = mods()
+    obj = keyanim.add_dh_chain("Api Arm", table=[{"a": 1.0}, {"kind": "PRISMATIC", "a": 0.5, "min": -0.2,
+                                                                 "max": 0.4}])
+    assert obj.name == "Api Arm" and arm.read_chain(obj).kinds == ("REVOLUTE", "PRISMATIC")
+    target = bpy.data.objects.new("Api Target", None)
+    bpy.context.scene.collection.objects.link(target)
+    target.location = (1.5 * math.cos(0.6), 1.5 * math.sin(0.6), 0.3)  # end = R(q1)·(1.5, 0, 0) + (0, 0, q2)
+    keyanim.bake_ik("Api Arm", "Api Target", 1, 5)
+    bpy.context.scene.frame_set(3)
+    end = world_frames(obj)[-1, :3, 3]
+    assert np.linalg.norm(end - np.array(target.location)) < 1e-5
