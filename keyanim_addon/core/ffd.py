@@ -44,10 +44,12 @@ def _as_points(points: np.ndarray, what: str = "points") -> np.ndarray:
 
 def bernstein(degree: int, x: np.ndarray) -> np.ndarray:
     """Bernstein basis B_i^n(x) = C(n,i) (1-x)^(n-i) x^i for i = 0..n, stacked on a new last axis."""
-    x = np.asarray(x, dtype=np.float64)[..., None]
-    i = np.arange(degree + 1)
-    binom = np.array([comb(degree, k) for k in range(degree + 1)], dtype=np.float64)
-    return binom * (1.0 - x) ** (degree - i) * x ** i
+    x = np.asarray(x, dtype=np.float64)
+    up, down = [np.ones_like(x)], [np.ones_like(x)]
+    for _ in range(degree):  # powers by repeated products: small loops over whole arrays
+        up.append(up[-1] * x)
+        down.append(down[-1] * (1.0 - x))
+    return np.stack([comb(degree, i) * up[i] * down[degree - i] for i in range(degree + 1)], axis=-1)
 
 
 def bernstein_derivative(degree: int, x: np.ndarray) -> np.ndarray:
@@ -157,10 +159,14 @@ def bezier_volume(stu: np.ndarray, control: np.ndarray) -> np.ndarray:
 
 
 def _contract(bs: np.ndarray, bt: np.ndarray, bu: np.ndarray, control: np.ndarray) -> np.ndarray:
-    """sum_ijk bs_i bt_j bu_k control_ijk per point, one axis at a time (cheaper than the triple sum)."""
-    inner = np.einsum("nk,ijkd->nijd", bu, control)
-    inner = np.einsum("nj,nijd->nid", bt, inner)
-    return np.einsum("ni,nid->nd", bs, inner)
+    """sum_ijk bs_i bt_j bu_k control_ijk per point, one axis at a time (loops over the small lattice axes)."""
+    out = np.zeros((len(bs), control.shape[-1]))
+    for i in range(control.shape[0]):
+        row = np.zeros_like(out)
+        for j in range(control.shape[1]):
+            row += bt[:, j, None] * (bu @ control[i, j])
+        out += bs[:, i, None] * row
+    return out
 
 
 def _grid(control: np.ndarray, degrees: tuple[int, int, int]) -> np.ndarray:
@@ -323,15 +329,28 @@ def join_c1(lattice: CellLattice, control: np.ndarray) -> np.ndarray:
 
 
 def _cell_eval(stu: np.ndarray, control: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Bezier volume values (N, 3) and Jacobians (N, 3, 3) (columns d/ds, d/dt, d/du) at stu."""
+    """Bezier volume values (N, 3) and Jacobians (N, 3, 3) (columns d/ds, d/dt, d/du) at stu.
+
+    Value and the three derivatives share the contractions over u: 2 (l+1)(m+1) small matrix
+    products per call instead of 4.
+    """
     l, m, n = (d - 1 for d in control.shape[:3])
-    b = [bernstein(l, stu[:, 0]), bernstein(m, stu[:, 1]), bernstein(n, stu[:, 2])]
-    d = [bernstein_derivative(l, stu[:, 0]), bernstein_derivative(m, stu[:, 1]),
-         bernstein_derivative(n, stu[:, 2])]
-    value = _contract(b[0], b[1], b[2], control)
-    jac = np.stack([_contract(d[0], b[1], b[2], control), _contract(b[0], d[1], b[2], control),
-                    _contract(b[0], b[1], d[2], control)], axis=-1)
-    return value, jac
+    bs, bt, bu = bernstein(l, stu[:, 0]), bernstein(m, stu[:, 1]), bernstein(n, stu[:, 2])
+    ds, dt, du = (bernstein_derivative(l, stu[:, 0]), bernstein_derivative(m, stu[:, 1]),
+                  bernstein_derivative(n, stu[:, 2]))
+    value, d_s, d_t, d_u = (np.zeros((len(stu), control.shape[-1])) for _ in range(4))
+    for i in range(l + 1):
+        row, row_t, row_u = (np.zeros_like(value) for _ in range(3))
+        for j in range(m + 1):
+            along, along_u = bu @ control[i, j], du @ control[i, j]
+            row += bt[:, j, None] * along
+            row_t += dt[:, j, None] * along
+            row_u += bt[:, j, None] * along_u
+        value += bs[:, i, None] * row
+        d_s += ds[:, i, None] * row
+        d_t += bs[:, i, None] * row_t
+        d_u += bs[:, i, None] * row_u
+    return value, np.stack([d_s, d_t, d_u], axis=-1)
 
 
 def check_cells(lattice: CellLattice) -> None:
@@ -384,7 +403,8 @@ def effd_coordinates(points: np.ndarray, lattice: CellLattice, *, tol: float = 1
         flat = ctrl.reshape(-1, 3)
         margin = face_tol * size
         # convex hull property: a cell lies inside the bounding box of its control points
-        near = np.flatnonzero(np.all((pts >= flat.min(0) - margin) & (pts <= flat.max(0) + margin), axis=1))
+        near = np.flatnonzero(np.all((pts >= flat.min(0) - margin) & (pts <= flat.max(0) + margin), axis=1)
+                              & (cell_of < 0))  # a point inside an earlier cell needs no other
         if len(near) == 0:
             continue
         candidate[near] = True
@@ -401,17 +421,21 @@ def effd_coordinates(points: np.ndarray, lattice: CellLattice, *, tol: float = 1
 def _newton(pts: np.ndarray, ctrl: np.ndarray, tol: float, max_iter: int) -> tuple[np.ndarray, np.ndarray]:
     """Damped Newton (Levenberg-Marquardt) for F(stu) = X in one cell, started at the cell centre.
 
-    A point counts as converged once its residual is within `tol`; it then gets two more steps
+    A point counts as converged once its residual is within `tol`; it then gets one more step
     (quadratic convergence takes it far below `tol`); the best iterate is returned, so a step
-    at a singular point (a cylinder's axis) cannot spoil it.
+    at a singular point (a cylinder's axis) cannot spoil it. A point still beyond [-0.5, 1.5]
+    after six steps is settled as outside this cell (it counts as converged, its stu says outside).
     """
     stu = np.full((len(pts), 3), 0.5)
     best, best_res = stu.copy(), np.full(len(pts), np.inf)
     ok = np.zeros(len(pts), dtype=bool)
-    polish = np.full(len(pts), 3)
+    polish = np.full(len(pts), 2)
     scale = float(np.linalg.norm(np.ptp(ctrl.reshape(-1, 3), axis=0)))
     lam = 1e-12 * scale * scale
-    for _ in range(max_iter + 2):
+    for it in range(max_iter + 2):
+        if it == 6:  # still far outside the cell after six steps: it is not in this cell
+            gone = ~ok & np.any((stu < -0.5) | (stu > 1.5), axis=1)
+            polish[gone], ok[gone], best[gone] = 0, True, stu[gone]
         idx = np.flatnonzero(polish > 0)
         if len(idx) == 0:
             break
@@ -422,8 +446,8 @@ def _newton(pts: np.ndarray, ctrl: np.ndarray, tol: float, max_iter: int) -> tup
         best[idx[improved]], best_res[idx[improved]] = stu[idx[improved]], norm[improved]
         ok[idx[norm <= tol]] = True
         polish[idx[ok[idx]]] -= 1
-        jtj = np.einsum("nki,nkj->nij", jac, jac)
-        step = np.linalg.solve(jtj + lam * np.eye(3), np.einsum("nki,nk->ni", jac, resid)[..., None])[..., 0]
+        jac_t = jac.transpose(0, 2, 1)
+        step = np.linalg.solve(jac_t @ jac + lam * np.eye(3), jac_t @ resid[..., None])[..., 0]
         stu[idx] = np.clip(stu[idx] - step, -2.0, 3.0)
     return best, ok
 
