@@ -9,13 +9,14 @@ Public API (stable):
 - ``tol`` is a float or an (m,) array: the absolute error bound per channel.
 - The error of each interval is checked on ``samples`` evenly spaced interior points; intervals
   over the bound are bisected until all pass, then knots whose removal keeps the bound are removed;
-  then a greedy pass (from each knot to the farthest candidate whose piece keeps the bound) is kept
-  if it needs fewer knots. The samples are checked against 0.99·tol, so that the error between them
+  then (for up to 1000 knots) a greedy pass (from each knot to the farthest candidate whose piece
+  keeps the bound) is kept if it needs fewer knots. The samples are checked against 0.99·tol, so that the error between them
   stays within tol too.
 - ``knots``: frames that must be knots (e.g. original key frames); t0 and t1 always are.
 - ``initial``: extra starting knots that may be pruned (e.g. the breakpoints of a piecewise f).
-- Slopes are ``df(t)`` when given, else five-point finite differences (one-sided at t0, t1 and
-  averaged from both sides at required knots, where f may only be C1).
+- Slopes are ``df(t)`` when given, else five-point finite differences with a step of 2% of the local
+  knot spacing (one-sided at t0, t1 and averaged from both sides at required knots, where f may only
+  be C1), recomputed as the knots get denser.
 - Raises ValueError on bad input or when ``max_knots`` knots cannot reach ``tol``.
 
 Each interval is written as a BEZIER key pair with handles at 1/3 and 2/3 (keys.hermite_keys).
@@ -29,6 +30,7 @@ import numpy as np
 
 Func = Callable[[np.ndarray], np.ndarray]
 CHECK_MARGIN = 0.99  # the bound is checked on samples: keep 1% margin for the error between them
+GREEDY_MAX = 1000  # the greedy pass is sequential (one step per knot): only for fits up to this size
 
 
 def hermite_eval(t: np.ndarray, tk: np.ndarray, vk: np.ndarray, sk: np.ndarray) -> np.ndarray:
@@ -53,21 +55,33 @@ def _call(f: Func, t: np.ndarray, m: Optional[int] = None) -> np.ndarray:
     return y
 
 
+def _gaps(t: np.ndarray) -> np.ndarray:
+    """Distance from each knot to its nearest neighbour."""
+    if len(t) < 2:
+        return np.ones_like(t)
+    g = np.diff(t)
+    return np.minimum(np.concatenate([g[:1], g]), np.concatenate([g, g[-1:]]))
+
+
 def _numeric_slopes(f: Func, t: np.ndarray, t0: float, t1: float, required: np.ndarray, m: int) -> np.ndarray:
-    """Five-point finite-difference slopes, kept inside [t0, t1]."""
-    h = 1e-4 * (t1 - t0)
-    k = np.arange(-2, 3) * h
-    central = np.array([1.0, -8.0, 0.0, 8.0, -1.0]) / (12 * h)
-    forward = np.array([-25.0, 48.0, -36.0, 16.0, -3.0]) / (12 * h)
+    """Five-point finite-difference slopes at knots t (sorted), step 2% of the local knot spacing, inside [t0, t1]."""
+    h = np.maximum(0.02 * _gaps(t), 1e-9 * (t1 - t0))[:, None]
+    k = np.arange(-2, 3)[None, :] * h
     ahead = k + 2 * h
-    d_fwd = np.einsum("j,kjm->km", forward, _call(f, np.clip(t[:, None] + ahead, t0, t1).ravel(), m).reshape(len(t), 5, m))
-    d_bwd = -np.einsum("j,kjm->km", forward, _call(f, np.clip(t[:, None] - ahead, t0, t1).ravel(), m).reshape(len(t), 5, m))
-    inside = (t - 2 * h >= t0) & (t + 2 * h <= t1)
-    d = np.where((t + 4 * h <= t1)[:, None], d_fwd, d_bwd)
-    cen_t = np.clip(t, t0 + 2 * h, t1 - 2 * h)
-    cen = np.einsum("j,kjm->km", central, _call(f, (cen_t[:, None] + k).ravel(), m).reshape(len(t), 5, m))
+
+    def stencil(points: np.ndarray) -> np.ndarray:
+        return _call(f, np.clip(points, t0, t1).ravel(), m).reshape(len(t), 5, m)
+
+    forward = np.array([-25.0, 48.0, -36.0, 16.0, -3.0])
+    central = np.array([1.0, -8.0, 0.0, 8.0, -1.0])
+    d_fwd = np.einsum("j,kjm->km", forward, stencil(t[:, None] + ahead)) / (12 * h)
+    d_bwd = -np.einsum("j,kjm->km", forward, stencil(t[:, None] - ahead)) / (12 * h)
+    hh = h[:, 0]
+    inside = (t - 2 * hh >= t0) & (t + 2 * hh <= t1)
+    d = np.where((t + 4 * hh <= t1)[:, None], d_fwd, d_bwd)
+    cen = np.einsum("j,kjm->km", central, stencil(t[:, None] + k)) / (12 * h)
     d = np.where(inside[:, None], cen, d)
-    both = inside & np.isin(t, required) & (t - 4 * h >= t0) & (t + 4 * h <= t1)
+    both = inside & np.isin(t, required) & (t - 4 * hh >= t0) & (t + 4 * hh <= t1)
     return np.where(both[:, None], 0.5 * (d_fwd + d_bwd), d)
 
 
@@ -114,6 +128,7 @@ def fit_hermite(f: Func, t0: float, t1: float, tol: Union[float, np.ndarray], *,
         raise ValueError(f"{len(req)} required knots exceed max_knots={max_knots}")
 
     def slopes(t: np.ndarray) -> np.ndarray:
+        """Slopes at all knots t (numeric ones use the current knot spacing, so they are recomputed)."""
         return _call(df, t, m) if df is not None else _numeric_slopes(f, t, t0, t1, req, m)
 
     init = np.asarray([] if initial is None else initial, dtype=np.float64).ravel()
@@ -123,11 +138,13 @@ def fit_hermite(f: Func, t0: float, t1: float, tol: Union[float, np.ndarray], *,
     tol_arr = tol_arr * CHECK_MARGIN
     tk, vk, sk = _refine(f, slopes, tk, _call(f, tk, m), slopes(tk), tol_arr, samples, m, max_knots)
     tk, vk, sk = _prune(f, tk, vk, sk, req, tol_arr, samples, m)
-    if len(tk) > 3:
+    if 3 < len(tk) <= GREEDY_MAX:
         gk, gv, gs = _greedy(f, slopes, tk, req, tol_arr, samples, m)
         gk, gv, gs = _refine(f, slopes, gk, gv, gs, tol_arr, samples, m, max_knots)
         if len(gk) < len(tk):
             tk, vk, sk = gk, gv, gs
+    if len(tk) > max_knots:
+        raise ValueError(f"cannot reach tol={tol} with at most {max_knots} knots (needs {len(tk)})")
     if squeeze:
         return tk, vk[:, 0], sk[:, 0]
     return tk, vk, sk
@@ -140,13 +157,13 @@ def _refine(f: Func, slopes: Func, tk: np.ndarray, vk: np.ndarray, sk: np.ndarra
         bad = _interval_errors(f, tk, vk, sk, tol, samples, m) > 1.0
         if not bad.any():
             return tk, vk, sk
-        if len(tk) + bad.sum() > max_knots:
-            raise ValueError(f"cannot reach tol={tol.max():g} with at most {max_knots} knots")
+        if len(tk) + bad.sum() > 4 * max_knots:  # bisection overshoots; pruning brings it back down
+            raise ValueError(f"cannot reach tol={tol.max() / CHECK_MARGIN:g} with at most {max_knots} knots")
         mids = 0.5 * (tk[:-1][bad] + tk[1:][bad])
         order = np.argsort(np.concatenate([tk, mids]), kind="stable")
         tk = np.concatenate([tk, mids])[order]
         vk = np.concatenate([vk, _call(f, mids, m)])[order]
-        sk = np.concatenate([sk, slopes(mids)])[order]
+        sk = slopes(tk)
 
 
 def _greedy(f: Func, slopes: Func, tk: np.ndarray, req: np.ndarray, tol: np.ndarray, samples: int,
@@ -169,18 +186,26 @@ def _greedy(f: Func, slopes: Func, tk: np.ndarray, req: np.ndarray, tol: np.ndar
 
 def _prune(f: Func, tk: np.ndarray, vk: np.ndarray, sk: np.ndarray, req: np.ndarray, tol: np.ndarray,
            samples: int, m: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Remove free knots whose two intervals merge within tol; non-adjacent candidates per pass."""
-    for parity in (1, 2) * 8:
-        free = ~np.isin(tk, req)
-        cand = np.flatnonzero(free)
-        cand = cand[(cand % 2) == (parity % 2)]
+    """Remove free knots whose two intervals merge within tol; non-adjacent candidates per pass, and only
+    knots whose neighbours changed since they were last tested."""
+    dirty = ~np.isin(tk, req)
+    for parity in (1, 0) * 32:
+        index = np.arange(len(tk))
+        cand = np.flatnonzero(dirty & (index % 2 == parity))
         if len(cand) == 0:
+            if not dirty.any():
+                break
             continue
         ok = _pair_errors(f, tk[cand - 1], tk[cand + 1], vk[cand - 1], vk[cand + 1], sk[cand - 1], sk[cand + 1],
-                          tol, samples * 2, m) <= 1.0
-        if not ok.any():
+                          tol, samples, m) <= 1.0
+        dirty[cand] = False
+        gone = cand[ok]
+        if len(gone) == 0:
             continue
+        free = ~np.isin(tk, req)
+        for side in (gone - 1, gone + 1):
+            dirty[side] = free[side]
         keep = np.ones(len(tk), dtype=bool)
-        keep[cand[ok]] = False
-        tk, vk, sk = tk[keep], vk[keep], sk[keep]
+        keep[gone] = False
+        tk, vk, sk, dirty = tk[keep], vk[keep], sk[keep], dirty[keep]
     return tk, vk, sk
