@@ -156,6 +156,23 @@ class KEYANIM_OT_kinegraph_preset(Operator):
         return {"FINISHED"}
 
 
+class KEYANIM_OT_kinegraph_preview(Operator):
+    """Draw the preview picture of the panel's kinegraph (again, e.g. after opening a file)"""
+
+    bl_idname = "keyanim.kinegraph_preview"
+    bl_label = "Refresh Kinegraph Preview"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context: bpy.types.Context) -> set[str]:
+        try:
+            preview_alpha(context.scene.keyanim.kinegraph, context.scene, np.linspace(0.0, 1.0, 3))
+        except ValueError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        update_preview(context.scene.keyanim.kinegraph, context.scene)
+        return {"FINISHED"}
+
+
 class KEYANIM_MT_kinegraph_presets(bpy.types.Menu):
     bl_idname = "KEYANIM_MT_kinegraph_presets"
     bl_label = "Kinegraph Presets"
@@ -195,6 +212,7 @@ class KEYANIM_PT_kinegraph(Panel):
         settings = context.scene.keyanim.kinegraph
         row = layout.row(align=True)
         row.menu(KEYANIM_MT_kinegraph_presets.bl_idname, text="Presets", icon="PRESET")
+        row.operator(KEYANIM_OT_kinegraph_preview.bl_idname, text="", icon="FILE_REFRESH")
         image = bpy.data.images.get(PREVIEW_IMAGE)
         if image is not None and image.preview is not None:
             layout.template_icon(icon_value=image.preview.icon_id, scale=6.0)
@@ -265,7 +283,8 @@ class KEYANIM_PT_kinegraph_stack(Panel):
         draw_stack(self.layout, context)
 
 
-_CLASSES = (KeyAnimKinegraphSettings, KEYANIM_OT_kinegraph_preset, KEYANIM_MT_kinegraph_presets,
+_CLASSES = (KeyAnimKinegraphSettings, KEYANIM_OT_kinegraph_preset, KEYANIM_OT_kinegraph_preview,
+            KEYANIM_MT_kinegraph_presets,
             KEYANIM_UL_kinegraphs, KEYANIM_PT_kinegraph, KEYANIM_PT_kinegraph_stack)
 
 

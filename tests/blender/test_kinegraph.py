@@ -339,6 +339,8 @@ def test_preview_picture_follows_core(keyanim, clean_scene, kg) -> None:
     settings = bpy.context.scene.keyanim.kinegraph
     settings.kind = "SPLINE"
     settings.slope_start, settings.slope_end = 0.0, -1.0  # overshoots above 1
+    bpy.data.images.remove(bpy.data.images[ui_kg.PREVIEW_IMAGE])  # as after opening a file
+    assert bpy.ops.keyanim.kinegraph_preview() == {"FINISHED"}
     image = bpy.data.images[ui_kg.PREVIEW_IMAGE]
     w, h = ui_kg.PREVIEW_SIZE
     px = np.empty(w * h * 4, dtype=np.float32)
