@@ -198,11 +198,6 @@ def compose(original: keys.KeyData, recipes: Iterable[dict[str, Any]]) -> keys.K
                         out_enums, {name: np.concatenate(p) for name, p in parts_float.items()})
 
 
-def stacks(action: bpy.types.Action):
-    """The kinegraph stacks of an Action."""
-    return action.keyanim_kinegraphs
-
-
 def find_stack(action: bpy.types.Action, slot: str, data_path: str, index: int) -> Optional[KeyAnimKinegraphStack]:
     """The stack of one F-curve, or None."""
     return action.keyanim_kinegraphs.get(stack_key(slot, data_path, index))
