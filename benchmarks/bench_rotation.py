@@ -14,7 +14,6 @@ for time.
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import sys
 import time

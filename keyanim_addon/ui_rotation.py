@@ -7,7 +7,6 @@ animator sees how Euler, nlerp, slerp and squad differ in speed.
 
 from __future__ import annotations
 
-import math
 
 import bpy
 import numpy as np
@@ -119,7 +118,8 @@ class KEYANIM_OT_rotation_speed_plot(bpy.types.Operator):
             return {"CANCELLED"}
         update_image(t, curves)
         peak = {k: float(np.max(v)) for k, v in curves.items()}
-        self.report({"INFO"}, "peak angular speed (°/frame): " + ", ".join(f"{k.lower()} {v:.2f}" for k, v in peak.items()))
+        text = ", ".join(f"{k.lower()} {v:.2f}" for k, v in peak.items())
+        self.report({"INFO"}, f"peak angular speed (°/frame): {text}")
         return {"FINISHED"}
 
 

@@ -176,7 +176,7 @@ def timing(kind: str, shape: str, m: float, n: float) -> Callable[[np.ndarray], 
 
 
 def gimbal_ranges(fitted: rot.ChannelKeys, margin: float, per_frame: int = 4) -> list[tuple[float, float, float]]:
-    """Frame ranges (start, end, closest angle in degrees) where fitted Euler keys come within ``margin`` rad of gimbal lock."""
+    """Frame ranges (start, end, closest angle in degrees) where fitted Euler keys come within ``margin`` rad of lock."""
     if fitted.rotation_mode not in rot.EULER_ORDERS:
         return []
     f0, f1 = float(fitted.frames[0]), float(fitted.frames[-1])
@@ -380,8 +380,10 @@ def _menu(self, context: bpy.types.Context) -> None:
     """Object/Pose > Animation entries."""
     layout = self.layout
     layout.separator()
-    layout.operator_menu_enum(KEYANIM_OT_rotation_interpolation.bl_idname, "mode", text="KeyAnim Rotation Interpolation")
-    layout.operator_menu_enum(KEYANIM_OT_convert_rotation_mode.bl_idname, "rotation_mode", text="KeyAnim Convert Rotation Mode")
+    layout.operator_menu_enum(KEYANIM_OT_rotation_interpolation.bl_idname, "mode",
+                              text="KeyAnim Rotation Interpolation")
+    layout.operator_menu_enum(KEYANIM_OT_convert_rotation_mode.bl_idname, "rotation_mode",
+                              text="KeyAnim Convert Rotation Mode")
     layout.operator(KEYANIM_OT_rotation_restore.bl_idname, text="KeyAnim Restore Rotation Keys")
 
 

@@ -143,14 +143,17 @@ def matrix_to_quat(m: np.ndarray) -> np.ndarray:
     m = _finite(m, "rotation matrix")
     if m.ndim < 2 or m.shape[-2:] != (3, 3):
         raise ValueError(f"rotation matrix must have shape (..., 3, 3), got {m.shape}")
-    tr = m[..., 0, 0] + m[..., 1, 1] + m[..., 2, 2]
+    m00, m01, m02 = m[..., 0, 0], m[..., 0, 1], m[..., 0, 2]
+    m10, m11, m12 = m[..., 1, 0], m[..., 1, 1], m[..., 1, 2]
+    m20, m21, m22 = m[..., 2, 0], m[..., 2, 1], m[..., 2, 2]
+    tr = m00 + m11 + m22
     cand = np.stack([
-        np.stack([1 + tr, m[..., 2, 1] - m[..., 1, 2], m[..., 0, 2] - m[..., 2, 0], m[..., 1, 0] - m[..., 0, 1]], -1),
-        np.stack([m[..., 2, 1] - m[..., 1, 2], 1 + 2 * m[..., 0, 0] - tr, m[..., 0, 1] + m[..., 1, 0], m[..., 0, 2] + m[..., 2, 0]], -1),
-        np.stack([m[..., 0, 2] - m[..., 2, 0], m[..., 0, 1] + m[..., 1, 0], 1 + 2 * m[..., 1, 1] - tr, m[..., 1, 2] + m[..., 2, 1]], -1),
-        np.stack([m[..., 1, 0] - m[..., 0, 1], m[..., 0, 2] + m[..., 2, 0], m[..., 1, 2] + m[..., 2, 1], 1 + 2 * m[..., 2, 2] - tr], -1),
+        np.stack([1 + tr, m21 - m12, m02 - m20, m10 - m01], -1),
+        np.stack([m21 - m12, 1 + 2 * m00 - tr, m01 + m10, m02 + m20], -1),
+        np.stack([m02 - m20, m01 + m10, 1 + 2 * m11 - tr, m12 + m21], -1),
+        np.stack([m10 - m01, m02 + m20, m12 + m21, 1 + 2 * m22 - tr], -1),
     ], axis=-2)
-    pick = np.argmax(np.stack([tr, m[..., 0, 0], m[..., 1, 1], m[..., 2, 2]], -1), axis=-1)
+    pick = np.argmax(np.stack([tr, m00, m11, m22], -1), axis=-1)
     q = np.take_along_axis(cand, pick[..., None, None], axis=-2)[..., 0, :]
     q = q / np.linalg.norm(q, axis=-1, keepdims=True)
     return np.where((q[..., :1] < 0.0), -q, q)
@@ -246,7 +249,7 @@ def euler_to_matrix(euler: np.ndarray, order: str = "XYZ") -> np.ndarray:
 
 
 def matrix_to_euler(m: np.ndarray, order: str = "XYZ") -> np.ndarray:
-    """Principal Euler angles (middle angle in [-π/2, π/2]) of rotation matrices; at gimbal lock the last angle is 0."""
+    """Principal Euler angles (middle angle in [-π/2, π/2]) of rotation matrices; at gimbal lock the last is 0."""
     m = _finite(m, "rotation matrix")
     i, j, k = (_AXIS[c] for c in check_order(order))
     s = 1.0 if (j - i) % 3 == 1 else -1.0
@@ -348,8 +351,9 @@ def gimbal_closeness(euler: np.ndarray, order: str = "XYZ") -> np.ndarray:
     return np.arccos(np.clip(np.abs(np.sin(e[..., j])), 0.0, 1.0))
 
 
-def near_gimbal_lock(times: np.ndarray, euler: np.ndarray, order: str, margin: float) -> list[tuple[float, float, float]]:
-    """Time ranges (start, end, closest approach in degrees) where an Euler track is within ``margin`` rad of gimbal lock."""
+def near_gimbal_lock(times: np.ndarray, euler: np.ndarray, order: str,
+                     margin: float) -> list[tuple[float, float, float]]:
+    """Time ranges (start, end, closest approach in degrees) where an Euler track is within ``margin`` rad of lock."""
     t = _finite(times, "times")
     close = gimbal_closeness(euler, order)
     if close.shape != t.shape:
@@ -361,7 +365,8 @@ def near_gimbal_lock(times: np.ndarray, euler: np.ndarray, order: str, margin: f
 
 # ---------------------------------------------------------------- interpolation
 
-def segment_parameter(key_times: np.ndarray, t: np.ndarray, alpha: AlphaFn | None = None) -> tuple[np.ndarray, np.ndarray]:
+def segment_parameter(key_times: np.ndarray, t: np.ndarray,
+                      alpha: AlphaFn | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Segment index and kinegraph weight α(T) of times ``t`` (held at the end keys outside)."""
     k = check_key_times(key_times)
     t = _finite(t, "times")
@@ -716,7 +721,8 @@ def _check_error(quat_fn: QuatFn, rotation_mode: str, tk: np.ndarray, vk: np.nda
     return float(np.max(quat_angle(got, quat_fn(t))))
 
 
-def _identity_axis_limit(g: Callable[[np.ndarray], np.ndarray], t0: float, t1: float) -> Callable[[np.ndarray], np.ndarray]:
+def _identity_axis_limit(g: Callable[[np.ndarray], np.ndarray], t0: float,
+                         t1: float) -> Callable[[np.ndarray], np.ndarray]:
     """Axis-angle channels whose axis at the identity (angle 0, axis undefined) is its limit from inside [t0, t1].
 
     A motion that starts or ends at the rest orientation then has continuous axis channels there,
