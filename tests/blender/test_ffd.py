@@ -290,11 +290,11 @@ def test_degenerate_box_is_rejected(clean_scene, ffd):
         core.Box([0, 0, 0], [[1, 0, 0], [0, 0, 0], [0, 0, 1]])
 
 
-@pytest.mark.parametrize("shape", ["CYLINDER", "JOINED"])
-def test_effd_modifier_matches_core(clean_scene, ffd, shape):
+@pytest.mark.parametrize("shape, axis", [("CYLINDER", "Z"), ("JOINED", "Z"), ("CYLINDER", "X"), ("JOINED", "Y")])
+def test_effd_modifier_matches_core(clean_scene, ffd, shape, axis):
     core, nodes = ffd
     obj = _sphere()
-    result = bpy.ops.keyanim.add_effd(object=obj.name, shape=shape, resolution_u=2, resolution_v=3,
+    result = bpy.ops.keyanim.add_effd(object=obj.name, shape=shape, axis=axis, resolution_u=2, resolution_v=3,
                                       resolution_w=4, sectors=5, padding=0.05)
     assert result == {"FINISHED"}
     mod = obj.modifiers[nodes.EFFD_MODIFIER]
@@ -303,12 +303,19 @@ def test_effd_modifier_matches_core(clean_scene, ffd, shape):
     src = _source(obj)
     coords = core.effd_coordinates(src, lattice)
     assert coords.converged.all() and (coords.cell >= 0).all()
+    a = "XYZ".index(axis)
+    if shape == "JOINED":  # the shared face is perpendicular to the axis
+        face = lattice.points[lattice.cells[0, -1]].reshape(-1, 3)
+        assert np.ptp(face[:, a]) < 1e-6 and np.ptp(face, axis=0).max() > 0.5
+    else:  # the axis points (first n+1) lie on a line along the axis
+        line = lattice.points[: lattice.degrees[2] + 1]
+        assert np.ptp(np.delete(line, a, axis=1), axis=0).max() < 1e-6 and np.ptp(line[:, a]) > 0.5
     assert np.abs(_evaluated(obj) - src).max() < 1e-6 * _size(src)
     _move_cage(cage, np.random.default_rng(4), 0.15)
     ref = core.effd(src, lattice, _source(cage), coords=coords)
     assert np.abs(ref - src).max() > 0.05
     err = np.abs(_evaluated(obj) - ref).max() / _size(src)
-    print(f"EFFD {shape} GN vs core: {err:.2e}")
+    print(f"EFFD {shape} {axis} GN vs core: {err:.2e}")
     assert err < REL_TOL, f"EFFD {shape} GN vs core: {err:.2e}"
 
 
