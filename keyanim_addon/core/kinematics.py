@@ -110,9 +110,9 @@ class DHChain:
 
 def dh_matrix(theta: np.ndarray, d: np.ndarray, a: np.ndarray, alpha: np.ndarray) -> np.ndarray:
     """Rot_z(θ)·Trans_z(d)·Trans_x(a)·Rot_x(α), broadcast over the inputs: (..., 4, 4)."""
-    theta, d, a, alpha = np.broadcast_arrays(*(np.asarray(x, dtype=np.float64) for x in (theta, d, a, alpha)))
+    theta, d, a, alpha = (np.asarray(x, dtype=np.float64) for x in (theta, d, a, alpha))
     ct, st, ca, sa = np.cos(theta), np.sin(theta), np.cos(alpha), np.sin(alpha)
-    m = np.zeros(theta.shape + (4, 4))
+    m = np.zeros(np.broadcast_shapes(theta.shape, d.shape, a.shape, alpha.shape) + (4, 4))
     m[..., 0, 0], m[..., 0, 1], m[..., 0, 2], m[..., 0, 3] = ct, -st * ca, st * sa, a * ct
     m[..., 1, 0], m[..., 1, 1], m[..., 1, 2], m[..., 1, 3] = st, ct * ca, -ct * sa, a * st
     m[..., 2, 1], m[..., 2, 2], m[..., 2, 3] = sa, ca, d

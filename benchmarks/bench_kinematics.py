@@ -1,0 +1,135 @@
+"""Kinematics against Blender's own armature evaluation and IK constraint.
+
+    python benchmarks/bench_kinematics.py [--poses 10000] [--frames 120]
+
+FK: the core evaluates the 6-joint ARM6 chain for all poses in one vectorised call; Blender evaluates
+the same chain (the KeyAnim armature) pose by pose: set the joint channels, update the view layer,
+read the pose-bone matrices. Both give the end frame; the table prints time per pose, the ratio and
+the largest difference. IK: a target circles in the plane of the PLANAR3 chain over `--frames` frames.
+KeyAnim: keyanim.solve_ik_to_keys (LM-damped least squares, joint keys within 1e-4 rad). Blender:
+an IK constraint on the last bone (chain of 3, X/Y locked) baked with nla.bake (visual keying, one key
+per frame, constraint removed). Both results are then played back and the end's distance to the
+target measured at every frame.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+import time
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, os.path.join(ROOT, "scripts"))
+
+import bpy  # noqa: E402
+import numpy as np  # noqa: E402
+
+import _runner  # noqa: E402
+
+
+def _modules():
+    api = _runner.load_keyanim()
+    pkg = api.__name__.rsplit(".keyanim_addon", 1)[0]
+    return api, sys.modules[pkg + ".keyanim_addon.core.kinematics"], sys.modules[pkg + ".keyanim_addon.blender.armature"]
+
+
+def bench_fk(kin, arm_mod, n_poses: int) -> list[str]:
+    """Core FK of all poses at once vs Blender's pose evaluation, pose by pose."""
+    bpy.ops.keyanim.add_dh_chain(name="FK", preset="ARM6")
+    obj = bpy.data.objects["FK"]
+    chain = arm_mod.read_chain(obj)
+    offsets = kin.bone_layout(chain).offsets
+    q = np.random.default_rng(0).uniform(-1.0, 1.0, size=(n_poses, chain.n)) * np.where(chain.revolute, 1, 0.1)
+    q = np.clip(q, chain.lower, chain.upper)
+    start = time.perf_counter()
+    core_end = kin.forward(chain, q)[:, -1]
+    t_core = time.perf_counter() - start
+    blender_end = np.empty_like(core_end)
+    start = time.perf_counter()
+    for k in range(n_poses):
+        arm_mod.set_pose(obj, chain, q[k])
+        bpy.context.view_layer.update()
+        blender_end[k] = np.array(obj.pose.bones[arm_mod.bone_name(chain.n - 1)].matrix) @ offsets[-1]
+    t_blender = time.perf_counter() - start
+    err = np.abs(blender_end - core_end).max() / chain.reach
+    return [f"FK ARM6, {n_poses} poses | core {1e6 * t_core / n_poses:8.2f} µs/pose | Blender "
+            f"{1e6 * t_blender / n_poses:8.2f} µs/pose | Blender / core {t_blender / t_core:7.1f}x | "
+            f"max difference {err:.1e} of the reach"]
+
+
+def _target(api, frames: int) -> bpy.types.Object:
+    target = bpy.data.objects.new("IK Target", None)
+    bpy.context.scene.collection.objects.link(target)
+    keys = np.linspace(1, frames, 9)
+    phase = 2 * math.pi * (keys - 1) / (frames - 1)
+    rate = 2 * math.pi / (frames - 1)
+    api.write_hermite_keys(target, "location", 0, keys, 1.2 + 0.6 * np.cos(phase), -0.6 * rate * np.sin(phase))
+    api.write_hermite_keys(target, "location", 1, keys, 0.9 + 0.6 * np.sin(phase), 0.6 * rate * np.cos(phase))
+    return target
+
+
+def _end_errors(kin, arm_mod, obj, target, frames: int) -> np.ndarray:
+    chain = arm_mod.read_chain(obj)
+    offset = kin.bone_layout(chain).offsets[-1]
+    out = np.empty(frames)
+    for f in range(1, frames + 1):
+        bpy.context.scene.frame_set(f)
+        end = (np.array(obj.matrix_world) @ arm_mod.pose_matrices(obj)[-1] @ offset)[:3, 3]
+        out[f - 1] = np.linalg.norm(end - np.array(target.matrix_world.translation))
+    return out
+
+
+def bench_ik(api, kin, arm_mod, frames: int) -> list[str]:
+    """keyanim.solve_ik_to_keys vs an IK constraint baked by nla.bake, same chain and target."""
+    target = _target(api, frames)
+    rows = []
+    bpy.ops.keyanim.add_dh_chain(name="IK KeyAnim", preset="PLANAR3")
+    ours = bpy.data.objects["IK KeyAnim"]
+    start = time.perf_counter()
+    bpy.ops.keyanim.solve_ik_to_keys(armature_name=ours.name, target=target.name, frame_start=1, frame_end=frames)
+    t_ours = time.perf_counter() - start
+    err_ours = _end_errors(kin, arm_mod, ours, target, frames)
+    keys_ours = max(len(fc.keyframe_points) for fc in api.fcurves(ours))
+
+    bpy.ops.keyanim.add_dh_chain(name="IK Blender", preset="PLANAR3")
+    theirs = bpy.data.objects["IK Blender"]
+    last = theirs.pose.bones[arm_mod.bone_name(2)]
+    con = last.constraints.new("IK")
+    con.target, con.chain_count, con.iterations = target, 3, 500
+    bpy.context.view_layer.objects.active = theirs
+    bpy.ops.object.mode_set(mode="POSE")
+    start = time.perf_counter()
+    bpy.ops.nla.bake(frame_start=1, frame_end=frames, only_selected=False, visual_keying=True,
+                     clear_constraints=True, bake_types={"POSE"})
+    t_theirs = time.perf_counter() - start
+    bpy.ops.object.mode_set(mode="OBJECT")
+    err_theirs = _end_errors(kin, arm_mod, theirs, target, frames)
+    keys_theirs = max(len(fc.keyframe_points) for fc in api.fcurves(theirs))
+    reach = arm_mod.read_chain(ours).reach
+    rows.append(f"IK bake PLANAR3, {frames} frames | KeyAnim {t_ours:6.3f} s, {keys_ours} keys/channel, max end "
+                f"error {err_ours.max() / reach:.1e} of the reach")
+    rows.append(f"                            | Blender IK + nla.bake {t_theirs:6.3f} s, {keys_theirs} keys/channel, "
+                f"max end error {err_theirs.max() / reach:.1e} of the reach")
+    rows.append(f"                            | time KeyAnim / Blender {t_ours / t_theirs:5.2f}x, keys Blender / KeyAnim "
+                f"{keys_theirs / keys_ours:4.1f}x, error Blender / KeyAnim {err_theirs.max() / err_ours.max():6.1f}x")
+    return rows
+
+
+def main(args: list[str]) -> int:
+    parser = _runner.parser(__file__, "Kinematics benchmark: core FK and IK bake vs Blender's armature and IK.")
+    parser.add_argument("--poses", type=int, default=10000)
+    parser.add_argument("--frames", type=int, default=120)
+    opts = parser.parse_args(args)
+    if opts.poses < 1 or opts.frames < 2:
+        raise ValueError("need at least one pose and two frames")
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    api, kin, arm_mod = _modules()
+    for row in bench_fk(kin, arm_mod, opts.poses) + bench_ik(api, kin, arm_mod, opts.frames):
+        print(row)
+    return 0
+
+
+if __name__ == "__main__":
+    _runner.run(main)
