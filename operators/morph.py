@@ -12,7 +12,7 @@ import tempfile
 import bpy
 from bpy.props import EnumProperty, IntProperty, StringProperty
 
-from ..keyanim_addon.blender import compat, kinegraph_stack, morph_rig, nodes_morph
+from ..keyanim_addon.blender import compat, kinegraph_stack, morph_rig, nodes_morph, nodes_morph_field
 from ..keyanim_addon.core import kinegraph, morph, morph_sample
 
 METHOD_ITEMS = [
@@ -24,6 +24,9 @@ TIMING_ITEMS = [("SPEC", "From Rig", "The kinegraph stored in the rig or spec (l
     (k, k.replace("_", " ").title(), f"{k.replace('_', ' ').lower()} kinegraph")
     for k in kinegraph.KINDS if k != "SKETCHED"]
 SHAPE_ITEMS = [(s, s.title(), f"{s.lower()} ease") for s in kinegraph.SHAPES if s != "DURATION"]
+WARP_ITEMS = [("AUTO", "Auto", "Compute the feature warp in nodes where the compositor can (5.x), else bake"),
+              ("NODES", "Nodes", "Compute the Beier-Neely field in compositor nodes: keyable Warp, no files"),
+              ("BAKED", "Baked Maps", "Bake one UV map per frame that Map UV nodes read")]
 BORDER_ITEMS = [("SPEC", "From Rig", "The rig's or spec's border mode (clamp if none)"),
                 ("CLAMP", "Clamp", "Outside the image repeat its edge pixels"),
                 ("TRANSPARENT", "Transparent", "Outside the image is transparent")]
@@ -57,10 +60,10 @@ def _kinegraph_json(kind: str, shape: str, fallback: dict) -> dict:
     return {"kind": kind, "shape": shape}
 
 
-def key_dissolve(tree: bpy.types.NodeTree, node: bpy.types.Node, timing: morph.Kinegraph,
-                 frame_start: int, frames: int) -> bpy.types.FCurve:
-    """Key the group node's Dissolve from 0 to 1 over the frames and shape it with the kinegraph."""
-    sock = node.inputs["Dissolve"]
+def key_input(tree: bpy.types.NodeTree, node: bpy.types.Node, name: str, timing: morph.Kinegraph,
+              frame_start: int, frames: int) -> bpy.types.FCurve:
+    """Key a group node input from 0 to 1 over the frames and shape it with the kinegraph."""
+    sock = node.inputs[name]
     path = sock.path_from_id("default_value")
     old = compat.find_fcurve(tree, path)
     if old is not None:
@@ -108,6 +111,8 @@ class KEYANIM_OT_add_image_morph(bpy.types.Operator):
     dissolve_kind: EnumProperty(name="Dissolve Timing", items=TIMING_ITEMS, default="SPEC")
     dissolve_shape: EnumProperty(name="Dissolve Shape", items=SHAPE_ITEMS, default="QUADRATIC")
     border: EnumProperty(name="Border", items=BORDER_ITEMS, default="SPEC")
+    warp_mode: EnumProperty(name="Warp", items=WARP_ITEMS, default="AUTO",
+                            description="How a feature morph's warp reaches the compositor")
 
     def spec_data(self) -> dict:
         """The morph JSON from the rig or the spec file (nothing for a dissolve)."""
@@ -154,9 +159,28 @@ class KEYANIM_OT_add_image_morph(bpy.types.Operator):
         except ValueError as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
+        in_nodes = spec.method == "FEATURE" and (
+            self.warp_mode == "NODES" or (self.warp_mode == "AUTO" and nodes_morph_field.available()))
+        if in_nodes and not nodes_morph_field.available():
+            self.report({"ERROR"}, "this Blender's compositor cannot compute the warp in nodes: use Baked Maps")
+            return {"CANCELLED"}
+        if spec.supersample != 1:
+            self.report({"ERROR"}, "supersampling is a command-line option: the compositor samples once per "
+                                   "pixel (set supersample to 1)")
+            return {"CANCELLED"}
         name = f"KeyAnim {nodes_morph.GROUP_NAMES[spec.method].split(' ', 1)[1]}"
         maps = None
-        if spec.method != "DISSOLVE":
+        if in_nodes:
+            group = nodes_morph_field.find_group(len(spec.source), spec.border) or \
+                nodes_morph_field.build_group(len(spec.source), spec.border)
+            node = nodes_morph.add_morph_nodes(scene, spec.method, source, target, None, self.frames,
+                                               self.frame_start, spec.border, name, group)
+            nodes_morph_field.set_lines(node, spec.source, spec.target, height)
+            for key, value in (("a", spec.params.a), ("b", spec.params.b), ("p", spec.params.p)):
+                node.inputs[key].default_value = value
+            tree = compat.compositor_tree(scene)
+            key_input(tree, node, "Warp", spec.warp, self.frame_start, self.frames)
+        elif spec.method != "DISSOLVE":
             wm = context.window_manager
             wm.progress_begin(0, self.frames)
             try:
@@ -167,9 +191,10 @@ class KEYANIM_OT_add_image_morph(bpy.types.Operator):
                 return {"CANCELLED"}
             finally:
                 wm.progress_end()
-        node = nodes_morph.add_morph_nodes(scene, spec.method, source, target, maps, self.frames,
-                                           self.frame_start, spec.border, name)
-        key_dissolve(compat.compositor_tree(scene), node, spec.dissolve, self.frame_start, self.frames)
+        if not in_nodes:
+            node = nodes_morph.add_morph_nodes(scene, spec.method, source, target, maps, self.frames,
+                                               self.frame_start, spec.border, name)
+        key_input(compat.compositor_tree(scene), node, "Dissolve", spec.dissolve, self.frame_start, self.frames)
         nodes_morph.setup_render(scene, width, height, self.frame_start, self.frames)
         note = ""
         if tuple(target.size) != tuple(source.size):
@@ -194,6 +219,8 @@ class KEYANIM_OT_add_image_morph(bpy.types.Operator):
         layout.prop(self, "frame_start")
         layout.prop(self, "map_directory")
         layout.prop(self, "border")
+        if self.method == "FEATURE":
+            layout.prop(self, "warp_mode")
 
 
 class KEYANIM_OT_add_morph_rig(bpy.types.Operator):

@@ -287,14 +287,19 @@ def image_node(tree: bpy.types.NodeTree, image: bpy.types.Image, name: str, loca
 
 def add_morph_nodes(scene: bpy.types.Scene, method: str, source: bpy.types.Image,
                     target: bpy.types.Image, maps: Optional[Sequence[str]], frames: int,
-                    frame_start: int, border: str = "CLAMP",
-                    name: str = "KeyAnim Morph") -> bpy.types.Node:
-    """Add image nodes and the method's group node to the scene's compositor, wired to its output."""
+                    frame_start: int, border: str = "CLAMP", name: str = "KeyAnim Morph",
+                    group: Optional[bpy.types.NodeTree] = None) -> bpy.types.Node:
+    """Add image nodes and a morph group node to the scene's compositor, wired to its output.
+
+    `group` defaults to the method's map-reading group; `maps` (None for a dissolve or a group
+    that computes its warp) are the first files of the two baked map sequences.
+    """
     fresh = compat.compositor_tree(scene, create=False) is None
     tree = compat.compositor_tree(scene)
     if fresh:
         tree.nodes.clear()                          # 4.x fills a new tree with Render Layers etc.
-    group = bpy.data.node_groups.get(group_name(method, border)) or build_group(method, border)
+    if group is None:
+        group = bpy.data.node_groups.get(group_name(method, border)) or build_group(method, border)
     for old in [n for n in tree.nodes if n.name.startswith(name)]:
         tree.nodes.remove(old)
     node = tree.nodes.new("CompositorNodeGroup")
@@ -305,14 +310,13 @@ def add_morph_nodes(scene: bpy.types.Scene, method: str, source: bpy.types.Image
     tgt = image_node(tree, target, f"{name} Target", (-400, 0))
     tree.links.new(src.outputs["Image"], node.inputs["Source"])
     tree.links.new(tgt.outputs["Image"], node.inputs["Target"])
-    if method != "DISSOLVE":
-        for k, (label, path) in enumerate(zip(("Source Map", "Target Map"), maps)):
-            img = sequence_image(path, frames)
-            mnode = image_node(tree, img, f"{name} {label}", (-400, -300 - 250 * k), frames, frame_start)
-            tree.links.new(mnode.outputs["Image"], node.inputs[label])
-        if "Width" in node.inputs:
-            node.inputs["Width"].default_value = source.size[0]
-            node.inputs["Height"].default_value = source.size[1]
+    for k, (label, path) in enumerate(zip(("Source Map", "Target Map"), maps or ())):
+        img = sequence_image(path, frames)
+        mnode = image_node(tree, img, f"{name} {label}", (-400, -300 - 250 * k), frames, frame_start)
+        tree.links.new(mnode.outputs["Image"], node.inputs[label])
+    if "Width" in node.inputs:
+        node.inputs["Width"].default_value = source.size[0]
+        node.inputs["Height"].default_value = source.size[1]
     tree.links.new(node.outputs["Image"], compat.compositor_output_socket(tree))
     # a Render Layers node left without links (4.x puts one in every new tree) would make the
     # render draw the 3D scene first (needs a camera and a GPU headless) for nothing

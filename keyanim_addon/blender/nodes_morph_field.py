@@ -1,0 +1,203 @@
+"""The Beier-Neely field morph computed in compositor nodes (5.x), with a keyable Warp input.
+
+Same formulas as core.morph_lines, per line pair, on every pixel centre X (Blender's y-up pixel
+frame; the field is the same in any mirrored frame): the in-between line P = mix(Ps, Pt, Warp),
+Q = mix(Qs, Qt, Warp); u = (X - P)·d / |d|², v = (X - P)·perp(d) / |d| with d = Q - P and
+perp(d) = z × d; each image's line gives X' = P' + u d' + v perp(d') / |d'|; dist = sqrt(v² +
+(|d| max(|u - 1/2| - 1/2, 0))²); weight = (|d|^p / (a + dist))^b. The weighted mean displacement
+moves X to the position a bilinear Map UV reads. About 50 nodes per line pair; 4.x has neither
+vector math nor pixel coordinates in the compositor and reads baked maps instead.
+"""
+from __future__ import annotations
+
+from typing import Sequence
+
+import bpy
+import numpy as np
+
+from . import nodes_morph
+
+GROUP_NAME = "KeyAnim Feature Morph"
+LINES_PROPERTY = "keyanim_lines"
+Z = (0.0, 0.0, 1.0)
+
+
+class _Graph:
+    """Small helpers that add math nodes to one tree, laid out in columns."""
+
+    def __init__(self, tree: bpy.types.NodeTree) -> None:
+        self.tree = tree
+        self.x = -2000.0
+        self.y = 0.0
+
+    def _place(self, node: bpy.types.Node) -> bpy.types.Node:
+        node.location = (self.x, self.y)
+        self.y -= 40
+        node.hide = True
+        return node
+
+    def _feed(self, sock: bpy.types.NodeSocket, value) -> None:
+        if isinstance(value, bpy.types.NodeSocket):
+            self.tree.links.new(value, sock)
+        else:
+            sock.default_value = value
+
+    def vec(self, op: str, a, b=None, scale=None) -> bpy.types.NodeSocket:
+        """A Vector Math node; its vector output (or the float one for DOT_PRODUCT and LENGTH)."""
+        node = self._place(self.tree.nodes.new("ShaderNodeVectorMath"))
+        node.operation = op
+        self._feed(node.inputs[0], a)
+        if b is not None:
+            self._feed(node.inputs[1], b)
+        if scale is not None:
+            self._feed(node.inputs["Scale"], scale)
+        return node.outputs["Value" if op in ("DOT_PRODUCT", "LENGTH") else "Vector"]
+
+    def num(self, op: str, a, b=None) -> bpy.types.NodeSocket:
+        """A Math node."""
+        node = self._place(self.tree.nodes.new("ShaderNodeMath"))
+        node.operation = op
+        self._feed(node.inputs[0], a)
+        if b is not None:
+            self._feed(node.inputs[1], b)
+        return node.outputs[0]
+
+    def mix_vec(self, factor, a, b) -> bpy.types.NodeSocket:
+        """mix(a, b, factor) of two vectors."""
+        node = self._place(self.tree.nodes.new("ShaderNodeMix"))
+        node.data_type = "VECTOR"
+        node.clamp_factor = False
+        ins = {s.identifier: s for s in node.inputs}
+        self._feed(ins["Factor_Float"], factor)
+        self._feed(ins["A_Vector"], a)
+        self._feed(ins["B_Vector"], b)
+        return {s.identifier: s for s in node.outputs}["Result_Vector"]
+
+    def column(self) -> None:
+        """Start a new column of nodes (one per line pair keeps the editor readable)."""
+        self.x += 260
+        self.y = 0.0
+
+
+def _line_inputs(iface, i: int) -> None:
+    """The four endpoint inputs of line pair i (pixels, Blender's y-up frame)."""
+    for side in ("Source", "Target"):
+        for end in ("P", "Q"):
+            sock = iface.new_socket(f"Line {i + 1} {side} {end}", in_out="INPUT",
+                                    socket_type="NodeSocketVector")
+            sock.description = f"{end} end of line {i + 1} over the {side.lower()} image, pixels, y up"
+
+
+def _displacement(g: _Graph, p, q, u, v) -> tuple:
+    """X' - X pieces for one image's line: u (Q - P) + v perp(Q - P) / |Q - P| + P."""
+    d = g.vec("SUBTRACT", q, p)
+    perp = g.vec("CROSS_PRODUCT", Z, d)
+    length = g.vec("LENGTH", d)
+    along = g.vec("SCALE", d, scale=u)
+    across = g.vec("SCALE", perp, scale=g.num("DIVIDE", v, length))
+    return g.vec("ADD", g.vec("ADD", along, across), p)
+
+
+def build_group(lines: int, border: str = "CLAMP") -> bpy.types.NodeTree:
+    """A new "KeyAnim Feature Morph" group for `lines` line pairs (name made unique by Blender)."""
+    if lines < 1:
+        raise ValueError("a feature morph needs at least one line pair")
+    tree = bpy.data.node_groups.new(GROUP_NAME, "CompositorNodeTree")
+    tree[LINES_PROPERTY] = lines
+    tree[nodes_morph.METHOD_PROPERTY] = "FEATURE"
+    tree["keyanim_border"] = border
+    iface = tree.interface
+    iface.new_socket("Source", in_out="INPUT", socket_type="NodeSocketColor")
+    iface.new_socket("Target", in_out="INPUT", socket_type="NodeSocketColor")
+    for name, default, desc in (("Warp", 0.0, "Shape weight: 0 the source's lines, 1 the target's"),
+                                ("Dissolve", 0.0, "Cross-dissolve weight: 0 warped source, 1 warped target"),
+                                ("a", 1.0, "Beier-Neely a: keeps weights finite on a line"),
+                                ("b", 2.0, "Beier-Neely b: how fast a line's weight falls with distance"),
+                                ("p", 0.5, "Beier-Neely p: how much longer lines weigh more"),
+                                ("Width", 256.0, "Source image width in pixels"),
+                                ("Height", 256.0, "Source image height in pixels")):
+        sock = iface.new_socket(name, in_out="INPUT", socket_type="NodeSocketFloat")
+        sock.default_value = default
+        sock.description = desc
+    for i in range(lines):
+        _line_inputs(iface, i)
+    iface.new_socket("Image", in_out="OUTPUT", socket_type="NodeSocketColor")
+    gin = tree.nodes.new("NodeGroupInput")
+    gin.location = (-2300, 0)
+    gout = tree.nodes.new("NodeGroupOutput")
+    g = _Graph(tree)
+    coords = tree.nodes.new("CompositorNodeImageCoordinates")
+    coords.location = (-2300, 300)
+    tree.links.new(gin.outputs["Source"], coords.inputs[0])
+    x = g.vec("ADD", coords.outputs["Pixel"], (0.5, 0.5, 0.0))          # pixel centres
+    warp = gin.outputs["Warp"]
+    wsum = None
+    sums = [None, None]
+    for i in range(lines):
+        g.column()
+        ends = {f"{s} {e}": gin.outputs[f"Line {i + 1} {s} {e}"] for s in ("Source", "Target") for e in "PQ"}
+        p = g.mix_vec(warp, ends["Source P"], ends["Target P"])
+        q = g.mix_vec(warp, ends["Source Q"], ends["Target Q"])
+        d = g.vec("SUBTRACT", q, p)
+        rel = g.vec("SUBTRACT", x, p)
+        length = g.vec("LENGTH", d)
+        u = g.num("DIVIDE", g.vec("DOT_PRODUCT", rel, d), g.vec("DOT_PRODUCT", d, d))
+        v = g.num("DIVIDE", g.vec("DOT_PRODUCT", rel, g.vec("CROSS_PRODUCT", Z, d)), length)
+        over = g.num("MAXIMUM", g.num("SUBTRACT", g.num("ABSOLUTE", g.num("SUBTRACT", u, 0.5)), 0.5), 0.0)
+        over = g.num("MULTIPLY", over, length)
+        dist = g.num("SQRT", g.num("ADD", g.num("MULTIPLY", v, v), g.num("MULTIPLY", over, over)))
+        weight = g.num("DIVIDE", g.num("POWER", length, gin.outputs["p"]), g.num("ADD", gin.outputs["a"], dist))
+        weight = g.num("POWER", weight, gin.outputs["b"])
+        wsum = weight if wsum is None else g.num("ADD", wsum, weight)
+        for k, side in enumerate(("Source", "Target")):
+            moved = _displacement(g, ends[f"{side} P"], ends[f"{side} Q"], u, v)
+            term = g.vec("SCALE", g.vec("SUBTRACT", moved, x), scale=weight)
+            sums[k] = term if sums[k] is None else g.vec("ADD", sums[k], term)
+    g.column()
+    size = nodes_morph._new_node(tree, ("ShaderNodeCombineXYZ",))
+    size.location = (g.x, 300)
+    tree.links.new(gin.outputs["Width"], size.inputs["X"])
+    tree.links.new(gin.outputs["Height"], size.inputs["Y"])
+    size.inputs["Z"].default_value = 1.0
+    inv = g.num("DIVIDE", 1.0, wsum)
+    warped = []
+    for k, image in enumerate((gin.outputs["Source"], gin.outputs["Target"])):
+        pos = g.vec("ADD", x, g.vec("SCALE", sums[k], scale=inv))
+        uv = g.vec("ADD", g.vec("DIVIDE", pos, size.outputs[0]), Z)       # Map UV needs z = 1
+        node = nodes_morph.map_uv_node(tree, border)
+        node.location = (g.x + 300, 200 - 300 * k)
+        tree.links.new(image, node.inputs["Image"])
+        tree.links.new(uv, node.inputs["UV"])
+        warped.append(node.outputs["Image"])
+    mix, f, a, b, result = nodes_morph.mix_node(tree)
+    mix.location = (g.x + 550, 0)
+    tree.links.new(gin.outputs["Dissolve"], f)
+    tree.links.new(warped[0], a)
+    tree.links.new(warped[1], b)
+    gout.location = (g.x + 800, 0)
+    tree.links.new(result, gout.inputs["Image"])
+    return tree
+
+
+def set_lines(node: bpy.types.Node, source_lines: Sequence, target_lines: Sequence, height: int) -> None:
+    """Write line pairs (pixels, y down, as in the JSON) into a group node's inputs (y up)."""
+    src = np.asarray(source_lines, np.float64)
+    dst = np.asarray(target_lines, np.float64)
+    for i, (ls, lt) in enumerate(zip(src, dst)):
+        for side, line in (("Source", ls), ("Target", lt)):
+            for end, (x, y) in zip("PQ", (line[:2], line[2:])):
+                node.inputs[f"Line {i + 1} {side} {end}"].default_value = (x, height - y, 0.0)
+
+
+def available() -> bool:
+    """True where the compositor has pixel coordinates, vector math and a bilinear Map UV (5.x)."""
+    return nodes_morph.native_bilinear() and hasattr(bpy.types, "CompositorNodeImageCoordinates")
+
+
+def find_group(lines: int, border: str):
+    """An existing node-computed feature group for this many lines and border, or None."""
+    for tree in bpy.data.node_groups:
+        if tree.get(LINES_PROPERTY) == lines and tree.get("keyanim_border") == border \
+                and tree.name.startswith(GROUP_NAME):
+            return tree
+    return None
