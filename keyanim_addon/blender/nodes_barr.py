@@ -139,19 +139,35 @@ def _taper(b: Builder, p, e, coord):
     return b.vmath("MULTIPLY", p, scale)
 
 
-def _twist(b: Builder, p, e, t, coord):
-    """Rotation about the axis by Θ = Factor·Rate·z': P' = z e + (x cos Θ - y sin Θ) i + (x sin Θ + y cos Θ) j.
+def _twist(b: Builder, p, e, coord):
+    """Rotation about the axis by Θ = Factor·Rate·z': (x, y) → (x cos Θ - y sin Θ, x sin Θ + y cos Θ).
 
-    Scalar components are cheaper in geometry nodes than a Rotate Vector or Vector Rotate node (measured).
+    One branch per axis on separated components, picked by a lazy Index Switch: cheaper in geometry
+    nodes than a Rotate Vector node or dot products (measured).
     """
     theta = b.math("MULTIPLY", coord, b.math("MULTIPLY", b.inp("Factor"), b.inp("Rate")))
     sin_t, cos_t = b.math("SINE", theta), b.math("COSINE", theta)
-    i = _next_axis(b, e)
-    j = _next_axis(b, i)
-    x, y = b.vmath("DOT_PRODUCT", p, i), b.vmath("DOT_PRODUCT", p, j)
-    new_x = b.math("SUBTRACT", b.math("MULTIPLY", x, cos_t), b.math("MULTIPLY", y, sin_t))
-    new_y = b.math("MULTIPLY_ADD", x, sin_t, b.math("MULTIPLY", y, cos_t))
-    return b.vmath("MULTIPLY_ADD", j, new_y, b.vmath("MULTIPLY_ADD", i, new_x, b.vmath("SCALE", e, scale=t)))
+
+    def rotated(xyz, k: int) -> dict:
+        i, j = (k + 1) % 3, (k + 2) % 3
+        new_x = b.math("SUBTRACT", b.math("MULTIPLY", xyz[i], cos_t), b.math("MULTIPLY", xyz[j], sin_t))
+        new_y = b.math("MULTIPLY_ADD", xyz[i], sin_t, b.math("MULTIPLY", xyz[j], cos_t))
+        return {i: new_x, j: new_y, k: xyz[k]}
+
+    return _per_axis(b, e, p, rotated)
+
+
+def _per_axis(b: Builder, e, p, components) -> bpy.types.NodeSocket:
+    """A vector built for each axis k from P's components by `components(xyz, k)` ({index: socket}),
+    of which a lazy Index Switch on the axis evaluates only the branch in use."""
+    xyz = b.node("ShaderNodeSeparateXYZ", {0: p}).outputs
+    switch = b.node("GeometryNodeIndexSwitch", data_type="VECTOR")
+    switch.index_switch_items.new()
+    index = b.vmath("DOT_PRODUCT", e, (0.0, 1.0, 2.0))
+    b.set(switch.inputs[0], b.node("FunctionNodeFloatToInt", {0: index}, rounding_mode="ROUND").outputs[0])
+    for k in range(3):
+        b.set(switch.inputs[k + 1], b.node("ShaderNodeCombineXYZ", components(xyz, k)).outputs[0])
+    return switch.outputs[0]
 
 
 def _bend(b: Builder, p, along, toward, t, clamped, coord, k):
@@ -190,7 +206,7 @@ def build_group(kind: str, name: Optional[str] = None) -> bpy.types.NodeTree:
     if kind == TAPER:
         q = _taper(b, p, along, coord)
     elif kind == TWIST:
-        q = _twist(b, p, along, t, coord)
+        q = _twist(b, p, along, coord)
     else:
         k = b.math("MULTIPLY", b.inp("Factor"), b.inp("Curvature"))
         q = _bend(b, p, along, _next_axis(b, along), t, clamped, coord, k)
