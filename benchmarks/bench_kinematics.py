@@ -1,11 +1,11 @@
 """Kinematics against Blender's own armature evaluation and IK constraint.
 
-    python benchmarks/bench_kinematics.py [--poses 10000] [--frames 120]
+    python benchmarks/bench_kinematics.py [--poses 10000] [--blender-poses 1000] [--frames 120]
 
 FK: the core evaluates the 6-joint ARM6 chain for all poses in one vectorised call; Blender evaluates
-the same chain (the KeyAnim armature) pose by pose: set the joint channels, update the view layer,
-read the pose-bone matrices. Both give the end frame; the table prints time per pose, the ratio and
-the largest difference. IK: a target circles in the plane of the PLANAR3 chain over `--frames` frames.
+the same chain (the KeyAnim armature) pose by pose for the first `--blender-poses` of them (its cost
+per pose is constant): set the joint channels, update the view layer, read the pose-bone matrices.
+Both give the end frame; the table prints time per pose, the ratio and the largest difference. IK: a target circles in the plane of the PLANAR3 chain over `--frames` frames.
 KeyAnim: keyanim.solve_ik_to_keys (LM-damped least squares, joint keys within 1e-4 rad). Blender:
 an IK constraint on the last bone (chain of 3, X/Y locked) baked with nla.bake (visual keying, one key
 per frame, constraint removed). Both results are then played back and the end's distance to the
@@ -35,7 +35,7 @@ def _modules():
     return api, sys.modules[pkg + ".keyanim_addon.core.kinematics"], sys.modules[pkg + ".keyanim_addon.blender.armature"]
 
 
-def bench_fk(kin, arm_mod, n_poses: int) -> list[str]:
+def bench_fk(kin, arm_mod, n_poses: int, n_blender: int) -> list[str]:
     """Core FK of all poses at once vs Blender's pose evaluation, pose by pose."""
     bpy.ops.keyanim.add_dh_chain(name="FK", preset="ARM6")
     obj = bpy.data.objects["FK"]
@@ -46,16 +46,21 @@ def bench_fk(kin, arm_mod, n_poses: int) -> list[str]:
     start = time.perf_counter()
     core_end = kin.forward(chain, q)[:, -1]
     t_core = time.perf_counter() - start
-    blender_end = np.empty_like(core_end)
+    n_blender = min(n_blender, n_poses)
+    blender_end = np.empty_like(core_end[:n_blender])
     start = time.perf_counter()
-    for k in range(n_poses):
-        arm_mod.set_pose(obj, chain, q[k])
+    channels = [(obj.pose.bones[arm_mod.bone_name(i)], "rotation_euler" if chain.revolute[i] else "location", index,
+                 sign) for i, (_, index, sign) in enumerate(arm_mod.joint_channels(obj, chain))]
+    for k in range(n_blender):
+        for i, (pbone, prop, index, sign) in enumerate(channels):
+            getattr(pbone, prop)[index] = sign * q[k, i]
         bpy.context.view_layer.update()
         blender_end[k] = np.array(obj.pose.bones[arm_mod.bone_name(chain.n - 1)].matrix) @ offsets[-1]
     t_blender = time.perf_counter() - start
-    err = np.abs(blender_end - core_end).max() / chain.reach
-    return [f"FK ARM6, {n_poses} poses | core {1e6 * t_core / n_poses:8.2f} µs/pose | Blender "
-            f"{1e6 * t_blender / n_poses:8.2f} µs/pose | Blender / core {t_blender / t_core:7.1f}x | "
+    err = np.abs(blender_end - core_end[:n_blender]).max() / chain.reach
+    per_core, per_blender = t_core / n_poses, t_blender / n_blender
+    return [f"FK ARM6 | core {n_poses} poses {1e6 * per_core:8.2f} µs/pose | Blender {n_blender} poses "
+            f"{1e6 * per_blender:8.2f} µs/pose | Blender / core {per_blender / per_core:7.1f}x | "
             f"max difference {err:.1e} of the reach"]
 
 
@@ -120,13 +125,14 @@ def bench_ik(api, kin, arm_mod, frames: int) -> list[str]:
 def main(args: list[str]) -> int:
     parser = _runner.parser(__file__, "Kinematics benchmark: core FK and IK bake vs Blender's armature and IK.")
     parser.add_argument("--poses", type=int, default=10000)
+    parser.add_argument("--blender-poses", type=int, default=1000)
     parser.add_argument("--frames", type=int, default=120)
     opts = parser.parse_args(args)
-    if opts.poses < 1 or opts.frames < 2:
+    if opts.poses < 1 or opts.blender_poses < 1 or opts.frames < 2:
         raise ValueError("need at least one pose and two frames")
     bpy.ops.wm.read_factory_settings(use_empty=True)
     api, kin, arm_mod = _modules()
-    for row in bench_fk(kin, arm_mod, opts.poses) + bench_ik(api, kin, arm_mod, opts.frames):
+    for row in bench_fk(kin, arm_mod, opts.poses, opts.blender_poses) + bench_ik(api, kin, arm_mod, opts.frames):
         print(row)
     return 0
 
