@@ -113,11 +113,12 @@ def test_rotated_box_outside_points_extend_factor_and_w_curve(clean_scene, ffd):
         mod[_modifier_input(mod, f"Axis {a}")] = box.axes[i].tolist()
     src = _source(obj)
     control = _cage_in_object_space(cage, obj)
-    outside = ~core.inside_mask(core.local_coordinates(src, box), 1e-4)
+    tol = nodes.GN_FACE_TOLERANCE  # the group's face tolerance (float32), the core's default is 1e-6
+    outside = ~core.inside_mask(core.local_coordinates(src, box), tol)
     assert 0.2 < outside.mean() < 0.9
     obj.update_tag()
     got = _evaluated(obj)
-    ref = core.ffd(src, box, control, (2, 2, 3))
+    ref = core.ffd(src, box, control, (2, 2, 3), tol=tol)
     assert np.array_equal(got[outside], src[outside].astype(np.float32))
     assert np.abs(got - ref).max() / _size(src) < REL_TOL
     mod[_modifier_input(mod, "Extend")] = True
@@ -144,6 +145,25 @@ def test_rotated_box_outside_points_extend_factor_and_w_curve(clean_scene, ffd):
     assert np.abs(got[outside] - src[outside]).max() > 0.01
     print(f"FFD rotated box, extend + factor + curve: {err:.2e}")
     assert err < REL_TOL, f"extend + factor + curve: {err:.2e}"
+
+
+def test_selected_objects_without_names(clean_scene, ffd):
+    """From the UI the operator works on the selection, the active object's space first."""
+    core, nodes = ffd
+    a, b = _sphere("A"), _sphere("B", (3.0, 1.0, 0.0))
+    for obj in bpy.data.objects:
+        obj.select_set(obj in (a, b))
+    bpy.context.view_layer.objects.active = b
+    assert bpy.ops.keyanim.add_ffd(resolution_u=2, resolution_v=2, resolution_w=3) == {"FINISHED"}
+    cage = b.modifiers[nodes.FFD_MODIFIER][_modifier_input(b.modifiers[nodes.FFD_MODIFIER], "Cage")]
+    assert np.allclose(np.array(cage.matrix_world), np.array(b.matrix_world))
+    assert nodes.FFD_MODIFIER in a.modifiers
+    pts = np.concatenate([_source(o) @ np.array(o.matrix_world)[:3, :3].T + np.array(o.matrix_world)[:3, 3]
+                          for o in (a, b)])
+    inv = np.linalg.inv(np.array(b.matrix_world))
+    local = pts @ inv[:3, :3].T + inv[:3, 3]
+    box, _ = nodes.cage_box(cage)
+    assert core.inside_mask(core.local_coordinates(local, box)).all()  # the cage holds both objects
 
 
 def test_keyed_factor_animates_the_deformation(clean_scene, ffd):
