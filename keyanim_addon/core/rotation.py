@@ -856,13 +856,18 @@ def fit_rotation(quat_fn: QuatFn, key_times: np.ndarray, rotation_mode: str, bou
             def g(t: np.ndarray, tr=tr, track=track) -> np.ndarray:
                 ref = np.stack([np.interp(t, tr, track[:, c]) for c in range(m)], axis=-1)
                 return compatible_channels(quat_fn(t), rotation_mode, ref)
-            if rotation_mode == "QUATERNION":
-                g = _gnomonic(g, track)
-            elif rotation_mode == "AXIS_ANGLE":
+            if rotation_mode == "AXIS_ANGLE":
                 g = _identity_axis_limit(g, t0, t1)
         else:
             g = channel_fn
-        tk, vk, sk, err, tol = _fit_interval(g, quat_fn, rotation_mode, t0, t1, bound)
+        if channel_fn is None and rotation_mode == "QUATERNION":
+            tk, vk, sk, err, tol = _fit_interval(_gnomonic(g, track), quat_fn, rotation_mode, t0, t1, bound)
+            if len(tk) > 2 and float(quat_angle(track[0], track[-1])) > math.radians(100.0):
+                plain = _fit_interval(g, quat_fn, rotation_mode, t0, t1, bound)   # wide arcs: the projection
+                if len(plain[0]) < len(tk):                                      # stretches their ends
+                    tk, vk, sk, err, tol = plain
+        else:
+            tk, vk, sk, err, tol = _fit_interval(g, quat_fn, rotation_mode, t0, t1, bound)
         worst, tol_used = max(worst, err), min(tol_used, tol)
         if frames:
             frames.extend(tk[1:]); values.extend(vk[1:]); s_in.extend(sk[1:]); s_out.extend(sk[1:])
