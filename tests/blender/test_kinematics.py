@@ -351,3 +351,43 @@ def test_python_api_builds_a_custom_chain_and_bakes_ik(clean_scene, keyanim):
     bpy.context.scene.frame_set(3)
     end = world_frames(obj)[-1, :3, 3]
     assert np.linalg.norm(end - np.array(target.location)) < 1e-5
+
+
+def test_envelope_skin_works_for_any_armature_with_connected_bones(clean_scene):
+    kin, arm = mods()
+    skinning = module("keyanim_addon.core.skinning")
+    data = bpy.data.armatures.new("Plain")
+    obj = bpy.data.objects.new("Plain", data)
+    bpy.context.scene.collection.objects.link(obj)
+    bpy.context.view_layer.objects.active = obj
+    bpy.ops.object.mode_set(mode="EDIT")
+    upper = data.edit_bones.new("Upper")
+    upper.head, upper.tail = (0, 0, 0), (0, 0, 1.0)
+    lower = data.edit_bones.new("Lower")
+    lower.head, lower.tail = (0, 0, 1.0), (0, 0.2, 1.5)
+    lower.parent, lower.use_connect = upper, True
+    bpy.ops.object.mode_set(mode="OBJECT")
+    pts = np.random.default_rng(5).uniform([-0.4, -0.4, -0.2], [0.4, 0.6, 1.8], size=(400, 3))
+    mesh = bpy.data.meshes.new("Cloud")
+    mesh.from_pydata(pts.tolist(), [], [])
+    cloud = bpy.data.objects.new("Cloud", mesh)
+    bpy.context.scene.collection.objects.link(cloud)
+    assert bpy.ops.keyanim.envelope_skin(mesh_name="Cloud", armature_name="Plain", radius=0.3,
+                                         distance=0.4) == {"FINISHED"}
+    bones, heads, tails = arm.deform_bones(obj)
+    lengths = np.linalg.norm(tails - heads, axis=1)
+    raw = skinning.envelope_weights(pts, heads, tails, 0.3 * lengths, 0.3 * lengths, 0.4 * lengths)
+    obj.pose.bones["Upper"].rotation_mode = "XYZ"
+    obj.pose.bones["Upper"].rotation_euler = (0.4, 0.0, 0.2)
+    obj.pose.bones["Lower"].rotation_quaternion = (0.9, 0.3, 0.0, 0.1)
+    bpy.context.view_layer.update()
+    rest = np.array([np.array(b.matrix_local) for b in bones])
+    pose = np.array([np.array(obj.pose.bones[b.name].matrix) for b in bones])
+    want = skinning.linear_blend_skin(pts, raw, pose @ np.linalg.inv(rest))
+    dg = bpy.context.evaluated_depsgraph_get()
+    ev = cloud.evaluated_get(dg)
+    got = np.array([v.co[:] for v in ev.to_mesh().vertices])
+    ev.to_mesh_clear()
+    err = np.abs(got - want).max()
+    print(f"connected bones: max |Blender - core| {err:.1e}, radii {[b.head_radius for b in bones]}")
+    assert err < 1e-5
