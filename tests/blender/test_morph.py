@@ -87,10 +87,13 @@ def render(scene: bpy.types.Scene, frame: int, path: str) -> np.ndarray:
         bpy.data.images.remove(img)
 
 
-@pytest.mark.parametrize("method", ["DISSOLVE", "FEATURE", "MESH"])
-def test_compositor_output_equals_the_core(morph_files, method):
+@pytest.mark.parametrize("method,warp_mode", [("DISSOLVE", "AUTO"), ("FEATURE", "AUTO"),
+                                              ("FEATURE", "BAKED"), ("MESH", "AUTO")])
+def test_compositor_output_equals_the_core(morph_files, method, warp_mode):
     tmp_path, s, t, specs = morph_files
-    assert add_morph(tmp_path, method) == {"FINISHED"}
+    assert add_morph(tmp_path, method, warp_mode=warp_mode) == {"FINISHED"}
+    in_nodes = method == "FEATURE" and warp_mode == "AUTO" and module("keyanim_addon.blender.nodes_morph_field").available()
+    assert (tmp_path / f"maps_{method}").exists() == (method != "DISSOLVE" and not in_nodes)
     scene = bpy.context.scene
     assert scene.frame_start == 1 and scene.frame_end == FRAMES
     assert scene.view_settings.view_transform == "Standard"
@@ -102,8 +105,8 @@ def test_compositor_output_equals_the_core(morph_files, method):
         w, d = float(warps[frame - 1]), float(dissolves[frame - 1])
         want = core().morph_frame(s, t, spec, w, d)
         err = np.abs(got - want)[..., :3].max()
-        # FEATURE and DISSOLVE measured <= 1.2e-7; MESH 8.3e-4 (one lookup at the composed
-        # two-pass position instead of two 1D resamplings), on Blender 4.3 and 5.0
+        # FEATURE (nodes on 5.x, baked maps) and DISSOLVE measured <= 1.5e-7; MESH 8.3e-4 (one
+        # lookup at the composed two-pass position instead of two 1D resamplings), 4.3 to 5.0
         assert err <= 1 / 255, (method, frame, err)
         (sx, sy), (tx, ty) = core().source_coords(spec, W, H, w)
         by_map = core().cross_dissolve(sample.bilinear(s, sx, sy), sample.bilinear(t, tx, ty), d)
@@ -126,6 +129,35 @@ def test_saved_blend_renders_the_same_without_keyanim(morph_files):
     finally:
         enable()
     assert np.array_equal(before, after)
+
+
+def test_feature_nodes_have_keyable_warp_and_lines(morph_files):
+    field = module("keyanim_addon.blender.nodes_morph_field")
+    tmp_path, s, t, specs = morph_files
+    if not field.available():
+        with pytest.raises(RuntimeError, match="cannot compute the warp in nodes"):
+            add_morph(tmp_path, "FEATURE", warp_mode="NODES")
+        return
+    assert add_morph(tmp_path, "FEATURE", warp_mode="NODES", warp_kind="LINEAR") == {"FINISHED"}
+    scene = bpy.context.scene
+    tree = module("keyanim_addon.blender.compat").compositor_tree(scene)
+    node = tree.nodes["KeyAnim Feature Morph"]
+    assert node.node_tree.name.startswith("KeyAnim Feature Morph")
+    warp_curve = module("keyanim_addon.blender.compat").find_fcurve(tree, node.inputs["Warp"].path_from_id("default_value"))
+    assert [tuple(k.co) for k in warp_curve.keyframe_points] == [(1.0, 0.0), (FRAMES, 1.0)]
+    # re-key the warp by hand (a user's own timing): the frame follows the core at that weight
+    warp_curve.keyframe_points[1].co.y = 0.5
+    spec = core().parse_spec(specs["FEATURE"])
+    got = render(scene, FRAMES, str(tmp_path / "half.exr"))
+    want = core().morph_frame(s, t, spec, 0.5, 1.0)
+    assert np.abs(got - want)[..., :3].max() < 1e-5
+    # move a line: the group input is the line, no re-bake
+    node.inputs["Line 1 Target Q"].default_value[0] += 4.0
+    moved = np.array(specs["FEATURE"]["target_lines"], float)
+    moved[0, 2] += 4.0
+    spec2 = core().parse_spec(dict(specs["FEATURE"], target_lines=moved.tolist()))
+    got = render(scene, FRAMES, str(tmp_path / "moved.exr"))
+    assert np.abs(got - core().morph_frame(s, t, spec2, 0.5, 1.0))[..., :3].max() < 1e-5
 
 
 def test_dissolve_is_keyed_with_the_kinegraph(morph_files):
