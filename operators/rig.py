@@ -1,8 +1,12 @@
-"""Kinematic chains and follow-through: DH armatures, IK baked to joint keys, spring and squash keys.
+"""Kinematics, skinning, dynamics and soft objects as native data (course sections 7-9).
 
 keyanim.add_dh_chain builds an armature from a Denavit-Hartenberg table; keyanim.solve_ik_to_keys bakes
-damped least-squares IK for a target object over a frame range into native joint keys. Listed in
-Add > Armature and Object > Animation; every property can be set from Python.
+damped least-squares IK for a target over a frame range into joint keys; keyanim.envelope_skin skins a
+mesh by bone envelopes; keyanim.bake_spring replaces an object's keyed location by a spring-mass-damper
+follow-through of it; keyanim.squash_stretch keys a volume-keeping scale from the keyed motion or a keyed
+factor. The last two back up the original keys on the action (re-bakes start from them,
+keyanim.restore_motion puts them back). Listed in Add > Armature and Object > Animation; every
+property can be set from Python.
 """
 
 from __future__ import annotations
@@ -47,7 +51,7 @@ FALLOFF_ITEMS = [
     ("LINEAR", "Linear (Vertex Groups)", "1 - (d - r) / D, written as normalized vertex-group weights"),
     ("SMOOTH", "Smooth (Vertex Groups)", "smoothstep of 1 - (d - r) / D, written as normalized vertex-group weights"),
 ]
-RECIPE_PROP = "keyanim_motion"
+RECIPES = {"location": "keyanim_spring", "scale": "keyanim_squash"}  # recipe custom property per channel
 UNREACHABLE_ITEMS = [
     ("WARN", "Warn", "Key the closest pose on unreachable frames and report them as a warning"),
     ("CANCEL", "Cancel", "Write nothing if any frame is unreachable"),
@@ -196,12 +200,20 @@ def original_keys(obj: bpy.types.Object, data_path: str, index: int) -> "keys.Ke
     return keys.read_keys(fcurve)
 
 
+def static_values(obj: bpy.types.Object, data_path: str) -> list[float]:
+    """The unkeyed values of a vector property before any bake (stored with the bake's recipe)."""
+    recipe = obj.get(RECIPES[data_path])
+    if recipe is not None and "static" in recipe:
+        return [float(v) for v in recipe["static"]]
+    return [float(v) for v in obj.path_resolve(data_path)]
+
+
 class Motion:
     """A keyed vector property (location, scale) read once and evaluated exactly as Blender does, with its
     derivative per frame (core.blending.BlenderChannel); unkeyed channels hold their current value."""
 
     def __init__(self, obj: bpy.types.Object, data_path: str) -> None:
-        static = obj.path_resolve(data_path)
+        static = static_values(obj, data_path)
         self.channels: list = []
         for i in range(3):
             data = original_keys(obj, data_path, i)
@@ -296,7 +308,8 @@ class KEYANIM_OT_bake_spring(_MotionOperator):
             dyn.check_spring(self.frequency, self.damping_ratio, self.gravity)
         except ValueError as exc:
             return self._fail(str(exc))
-        restored = obj.get(RECIPE_PROP) is not None
+        restored = RECIPES["location"] in obj
+        static = static_values(obj, "location")
         try:
             path = Motion(obj, "location")
         except ValueError as exc:
@@ -313,7 +326,8 @@ class KEYANIM_OT_bake_spring(_MotionOperator):
         except ValueError as exc:
             return self._fail(str(exc))
         write_channels(obj, "location", tk, vk, sk)
-        obj[RECIPE_PROP] = {"kind": "SPRING", "frequency": self.frequency, "damping_ratio": self.damping_ratio}
+        obj[RECIPES["location"]] = {"frequency": self.frequency, "damping_ratio": self.damping_ratio,
+                                    "frame_start": self.frame_start, "frame_end": self.frame_end, "static": static}
         offset = float(np.linalg.norm(xs[-1] - anchor(times[-1:])[0][0]))
         self.report({"INFO"}, f"{obj.name!r}: spring follow-through on frames {self.frame_start}-{self.frame_end}, "
                               f"{len(times) - 1} steps, {len(tk)} keys per axis{' (re-baked)' if restored else ''}; "
@@ -366,12 +380,14 @@ class KEYANIM_OT_squash_stretch(_MotionOperator):
             else:
                 s = squash.clamp_factor(self.factor(obj, frames), self.max_stretch)
             factors = squash.volume_scale(s, self.axis)
+            static = static_values(obj, "scale")
             base = Motion(obj, "scale").value(frames)
         except ValueError as exc:
             return self._fail(f"{obj.name!r}: {exc}")
         tk, vk, sk = kin.joint_keys(frames, base * factors, self.tolerance)
         write_channels(obj, "scale", tk, vk, sk)
-        obj[RECIPE_PROP + "_scale"] = {"kind": "SQUASH", "axis": self.axis, "source": self.source}
+        obj[RECIPES["scale"]] = {"axis": self.axis, "source": self.source, "frame_start": self.frame_start,
+                                 "frame_end": self.frame_end, "static": static}
         self.report({"INFO"}, f"{obj.name!r}: squash and stretch along {self.axis} on frames {self.frame_start}-"
                               f"{self.frame_end}: s in {s.min():.3g}..{s.max():.3g}, {len(tk)} keys per axis")
         return {"FINISHED"}
@@ -389,8 +405,15 @@ class KEYANIM_OT_restore_motion(_Operator):
         obj = bpy.data.objects.get(self.object_name) if self.object_name else context.active_object
         if obj is None:
             return self._fail(f"no object named {self.object_name!r}" if self.object_name else "no active object")
-        done = [path for path in ("location", "scale") if restore(obj, path)]
-        for prop in (RECIPE_PROP, RECIPE_PROP + "_scale"):
+        done = []
+        for path, prop in RECIPES.items():
+            static = static_values(obj, path)
+            if restore(obj, path):
+                done.append(path)
+                values = obj.path_resolve(path)
+                for i in range(3):
+                    if compat.find_fcurve(obj, path, i) is None:
+                        values[i] = static[i]
             if prop in obj:
                 del obj[prop]
         if not done:

@@ -186,10 +186,12 @@ def test_spring_bake_matches_the_core_simulation_and_restores(clean_scene, keyan
     dyn = module("keyanim_addon.core.dynamics")
     hermite_eval = module("keyanim_addon.core.hermite_fit").hermite_eval
     obj = keyed_cube(keyanim)
+    obj.location.z = 0.7  # not keyed: gravity makes the spring sag there
     original = keyanim.read_keys(obj, "location", 0)
     fps = bpy.context.scene.render.fps / bpy.context.scene.render.fps_base
-    assert bpy.ops.keyanim.bake_spring(object_name="Cube", frame_start=1, frame_end=72, frequency=1.5,
-                                       damping_ratio=0.2, tolerance=1e-4) == {"FINISHED"}
+    options = dict(object_name="Cube", frame_start=1, frame_end=72, frequency=1.5, damping_ratio=0.2,
+                   gravity=(0.0, 0.0, -2.0), tolerance=1e-4)
+    assert bpy.ops.keyanim.bake_spring(**options) == {"FINISHED"}
     kf, kv = np.array([1.0, 25.0, 72.0]), np.array([[0.0], [4.0], [4.0]])
 
     def anchor(t):
@@ -198,9 +200,9 @@ def test_spring_bake_matches_the_core_simulation_and_restores(clean_scene, keyan
         h = 1e-4
         v = (hermite_eval(f + h, kf, kv, np.zeros_like(kv))[:, 0] - hermite_eval(f - h, kf, kv, np.zeros_like(kv))[:, 0]) / (2 * h) * fps
         zero = np.zeros_like(x)
-        return np.stack([x, zero, zero], 1), np.stack([v, zero, zero], 1)
+        return np.stack([x, zero, zero + 0.7], 1), np.stack([v, zero, zero], 1)
 
-    times, xs, vs = dyn.follow_through(anchor, 0.0, 71 / fps, 1.5, 0.2)
+    times, xs, vs = dyn.follow_through(anchor, 0.0, 71 / fps, 1.5, 0.2, (0.0, 0.0, -2.0))
     dense = np.linspace(1, 72, 711)
     want = hermite_eval(dense, 1 + times * fps, xs, vs / fps)
     got = curve_values(obj, "location", dense)
@@ -209,14 +211,17 @@ def test_spring_bake_matches_the_core_simulation_and_restores(clean_scene, keyan
     print(f"spring bake: {n_keys} keys, max |Blender - core simulation| {err:.1e} over 711 subframes, "
           f"overshoot {got[:, 0].max() - 4:.3f}")
     assert err < 3e-4 and n_keys < 40
+    sag = 2.0 / (2 * np.pi * 1.5) ** 2
+    assert abs(got[-1, 2] - (0.7 - sag)) < 1e-3  # settles g / ω² below its place
     assert got[:, 0].max() > 4.05 and got[dense < 13, 0].max() < hermite_eval(np.array([13.0]), kf, kv, 0 * kv)[0, 0]
     first = keyanim.read_keys(obj, "location", 0).co.copy()
-    assert bpy.ops.keyanim.bake_spring(object_name="Cube", frame_start=1, frame_end=72, frequency=1.5,
-                                       damping_ratio=0.2, tolerance=1e-4) == {"FINISHED"}
+    bpy.context.scene.frame_set(60)  # the baked z now reads sagged: a re-bake must still start from 0.7
+    assert bpy.ops.keyanim.bake_spring(**options) == {"FINISHED"}
     assert np.array_equal(keyanim.read_keys(obj, "location", 0).co, first)  # re-bake starts from the original
     assert bpy.ops.keyanim.restore_motion(object_name="Cube") == {"FINISHED"}
     assert np.array_equal(keyanim.read_keys(obj, "location", 0).co, original.co)
-    assert len(keyanim.fcurves(obj)) == 1 and "keyanim_motion" not in obj
+    assert len(keyanim.fcurves(obj)) == 1 and "keyanim_spring" not in obj
+    assert abs(obj.location.z - 0.7) < 1e-7
 
 
 def test_squash_and_stretch_from_velocity_keeps_the_volume(clean_scene, keyanim):
