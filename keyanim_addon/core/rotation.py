@@ -446,6 +446,11 @@ def squad_controls(key_times: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np
 def squad(q0: np.ndarray, q1: np.ndarray, s0: np.ndarray, s1: np.ndarray, a: np.ndarray) -> np.ndarray:
     """Shoemake's squad: ``slerp(slerp(q0,q1,a), slerp(s0,s1,a), 2a(1-a))``."""
     q0, q1, s0, s1, a = _broadcast_quats(a, q0, q1, s0, s1)
+    return _squad_unit(q0, q1, s0, s1, a)
+
+
+def _squad_unit(q0: np.ndarray, q1: np.ndarray, s0: np.ndarray, s1: np.ndarray, a: np.ndarray) -> np.ndarray:
+    """Squad of unit quaternions of one shape, without input checks."""
     return _slerp_unit(_slerp_unit(q0, q1, a), _slerp_unit(s0, s1, a), 2.0 * a * (1.0 - a))
 
 
@@ -520,8 +525,8 @@ def interpolator(mode: str, key_times: np.ndarray, keys: np.ndarray, alpha: Alph
         if mode == "NLERP":
             return nlerp(q[idx], q[idx + 1], a)
         if mode == "SLERP":
-            return slerp(q[idx], q[idx + 1], a)
-        return squad(q[idx], q[idx + 1], s_out[idx], s_in[idx], a)
+            return _slerp_unit(q[idx], q[idx + 1], a)
+        return _squad_unit(q[idx], q[idx + 1], s_out[idx], s_in[idx], a)
     return quaternion
 
 
