@@ -187,7 +187,9 @@ def compose(original: keys.KeyData, recipes: Iterable[dict[str, Any]]) -> keys.K
     for hk, rows, seg_start in extra:
         parts_co.append(hk.co[rows]), parts_hl.append(hk.handle_left[rows]), parts_hr.append(hk.handle_right[rows])
         for name in parts_enum:
-            if name in hk.enums:
+            if name == "type":  # keys KeyAnim inserted show as Generated in the editors
+                parts_enum[name].append(np.full(len(rows), "GENERATED", dtype=object))
+            elif name in hk.enums:
                 parts_enum[name].append(np.array(hk.enums[name], dtype=object)[rows])
             else:
                 parts_enum[name].append(enums[name][seg_start])

@@ -119,6 +119,10 @@ def test_evaluate_matches_core(keyanim, clean_scene, kg, kind, kw) -> None:
         assert len(fc.keyframe_points) == len(FRAMES)
     if kind in ("HOLD", "JUMP"):
         assert {k.interpolation for k in fc.keyframe_points[:-1]} == {"CONSTANT"}
+    types = [k.type for k in fc.keyframe_points]
+    inserted = ~np.isin([k.co[0] for k in fc.keyframe_points], FRAMES)
+    assert all(ty == "GENERATED" for ty, new in zip(types, inserted) if new)
+    assert all(ty == "KEYFRAME" for ty, new in zip(types, inserted) if not new)
     if kind == "SPLINE" or kw.get("shape") in ("CUBIC", "DURATION"):
         assert {k.interpolation for k in fc.keyframe_points} == {"BEZIER"}
         assert {k.handle_left_type for k in fc.keyframe_points} == {"FREE"}
@@ -602,3 +606,31 @@ def test_in_a_real_editor_with_undo(keyanim, clean_scene, kg, space) -> None:
     obj = bpy.data.objects["Ball"]
     assert keys.read_keys(_fcurve(keyanim, obj)).to_dict() == original
     assert len(obj.animation_data.action.keyanim_kinegraphs) == 0
+
+
+def test_slots_of_one_action_are_separate(keyanim, clean_scene) -> None:
+    """Two objects animated by one layered action (4.4+): a kinegraph on one slot leaves the other alone."""
+    compat = importlib.import_module(f"{MODULE}.keyanim_addon.blender.compat")
+    if not compat.LAYERED_ACTIONS:
+        pytest.skip("Blender 4.3 actions have no slots")
+    a = _keyed_object("SlotA")
+    action = a.animation_data.action
+    b = bpy.data.objects.new("SlotB", None)
+    bpy.context.scene.collection.objects.link(b)
+    b.animation_data_create()
+    b.animation_data.action = action
+    b.animation_data.action_slot = action.slots.new(id_type="OBJECT", name="SlotB")
+    for f, v in zip(FRAMES, VALUES[::-1]):
+        b.location[0] = v
+        b.keyframe_insert("location", index=0, frame=float(f))
+    fb = _fcurve(keyanim, b)
+    t = _samples()
+    before_b = keyanim.evaluate(fb, t)
+    assert bpy.ops.keyanim.apply_kinegraph(object="SlotA", data_path="location", index=0, kind="HOLD") == {"FINISHED"}
+    assert np.array_equal(keyanim.evaluate(fb, t), before_b)
+    assert bpy.ops.keyanim.apply_kinegraph(object="SlotB", data_path="location", index=0, kind="LINEAR") == {"FINISHED"}
+    names = sorted(s.slot for s in action.keyanim_kinegraphs)
+    assert names == sorted({a.animation_data.action_slot.identifier, b.animation_data.action_slot.identifier})
+    assert bpy.ops.keyanim.remove_kinegraph(object="SlotB", data_path="location", index=0) == {"FINISHED"}
+    assert np.array_equal(keyanim.evaluate(fb, t), before_b)
+    assert len(action.keyanim_kinegraphs) == 1
