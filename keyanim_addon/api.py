@@ -146,6 +146,22 @@ def bake_ik(armature: str, target: str, frame_start: int, frame_end: int, **opti
                                      frame_end=frame_end, **options)
 
 
+def add_image_morph(method: str, source_image: str, target_image: str, **options) -> bpy.types.Node:
+    """Run keyanim.add_image_morph (FEATURE, MESH, DISSOLVE; rig= or spec_path=, frames=...); returns the group node."""
+    from .blender import compat
+
+    bpy.ops.keyanim.add_image_morph(method=method, source_image=source_image, target_image=target_image, **options)
+    tree = compat.compositor_tree(bpy.context.scene)
+    return tree.nodes[f"KeyAnim {dict(FEATURE='Feature Morph', MESH='Mesh Morph', DISSOLVE='Cross Dissolve')[method]}"]
+
+
+def morph_spec(rig: "str | bpy.types.Object") -> dict:
+    """The morph JSON (pixels, origin top-left, y down) of a feature or mesh rig, as scripts/morph.py reads it."""
+    from .blender import morph_rig
+
+    return morph_rig.spec_json(resolve_object(rig))
+
+
 def register() -> None:
     sys.modules[ALIAS] = sys.modules[__name__]
 

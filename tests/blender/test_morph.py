@@ -346,3 +346,16 @@ def test_command_line_bad_input_writes_nothing(morph_files, change, reason):
     assert result.returncode == 2, result.stdout + result.stderr
     assert reason in result.stderr
     assert not (tmp_path / "never").exists()
+
+
+def test_python_api(morph_files, keyanim):
+    tmp_path, _, _, specs = morph_files
+    node = keyanim.add_image_morph("DISSOLVE", str(tmp_path / "source.exr"), str(tmp_path / "target.exr"), frames=3)
+    assert node.node_tree.name == "KeyAnim Cross Dissolve"
+    bpy.ops.keyanim.add_morph_rig(method="FEATURE", source_image=str(tmp_path / "source.exr"),
+                                  target_image=str(tmp_path / "target.exr"),
+                                  spec_path=str(tmp_path / "FEATURE.json"), name="ApiRig")
+    spec = keyanim.morph_spec("ApiRig")
+    assert np.abs(np.array(spec["source_lines"]) - np.array(specs["FEATURE"]["source_lines"])).max() < 1e-4
+    with pytest.raises(RuntimeError, match="no object named"):
+        keyanim.add_image_morph("FEATURE", str(tmp_path / "source.exr"), str(tmp_path / "target.exr"), rig="Nope")
