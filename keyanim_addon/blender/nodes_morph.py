@@ -1,12 +1,13 @@
 """Compositor node groups "KeyAnim Feature Morph", "KeyAnim Mesh Morph", "KeyAnim Cross Dissolve".
 
-The cross-dissolve is computed in nodes (one Mix). The warps are baked: per frame, the core
-computes where every output pixel reads the source and the target image (Beier-Neely field or
-the composed Smythe two-pass mapping) and writes that as a float32 EXR UV map (R = u, G = v);
-the groups read the two map sequences with Map UV nodes (R = u, G = v, B = 1) and mix the warped images by the keyable
-Dissolve input. So the saved .blend renders on any Blender without KeyAnim and without Python.
-Beier-Neely with N lines in nodes would cost ~30 math nodes per line evaluated on whole images;
-the baked map costs one lookup per pixel whatever N.
+The cross-dissolve is computed in nodes (one Mix with a keyable Dissolve). On 5.x the feature morph
+is computed in nodes too (nodes_morph_field: keyable Warp, lines as inputs). The mesh morph, and
+the feature morph on 4.x, are baked: per frame the core computes where every output pixel reads
+the source and the target image (the composed Smythe two-pass mapping, or the Beier-Neely field)
+and writes it as a float32 EXR UV map (R = u, G = v, B = 1); the groups read the two map sequences
+with Map UV nodes (bilinear on 5.x; on 4.x, whose Map UV only has nearest and EWA filtering, four
+nearest taps mixed by the fractions computed in Math nodes) and mix the warped images by the
+keyable Dissolve input. So the saved .blend renders on any Blender without KeyAnim or Python.
 """
 from __future__ import annotations
 
