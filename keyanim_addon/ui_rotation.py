@@ -104,7 +104,7 @@ class KEYANIM_OT_rotation_speed_plot(bpy.types.Operator):
 
     bl_idname = "keyanim.rotation_speed_plot"
     bl_label = "Plot Angular Speed"
-    bl_options = {"REGISTER"}
+    bl_options = {"REGISTER", "UNDO"}
 
     object: StringProperty(name="Object", default="")
     bone: StringProperty(name="Bone", default="")

@@ -399,3 +399,14 @@ def test_non_unit_quaternion_keys_are_normalized_like_blender(clean_scene, rot):
     err = np.degrees(rot.quat_angle(_world_quats(rot, obj, ts), rot.slerp(Q0, q1, (ts - 1) / 20)))
     print(f"measured slerp of non-unit keys error {err.max():.2e}°")
     assert err.max() <= BOUND
+
+
+def test_speed_plot_rasterizes_curves_at_their_height(keyanim):
+    ui_rot = sys.modules[MODULE + ".keyanim_addon.ui_rotation"]
+    t = np.linspace(0.0, 10.0, 101)
+    img, top = ui_rot.rasterize(t, {"CURRENT": np.full(101, 2.0), "SLERP": np.full(101, 1.0)}, size=(100, 60))
+    assert top == pytest.approx(2.2)
+    rows = lambda colour: np.flatnonzero(np.all(np.abs(img[:, 50, :3] - colour) < 1e-6, axis=-1))
+    expect = lambda v: 4 + v / 2.2 * (60 - 2 * 4 - 1)                            # margin 4, bottom row 0
+    assert abs(rows(ui_rot.COLOURS["CURRENT"]).mean() - expect(2.0)) <= 1.0
+    assert abs(rows(ui_rot.COLOURS["SLERP"]).mean() - expect(1.0)) <= 1.0
