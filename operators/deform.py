@@ -129,6 +129,9 @@ class KEYANIM_OT_add_deformer(bpy.types.Operator):
                 return self._fail(f"the Origin object {origin.name!r} has zero scale: its frame is singular")
         axis = nodes_barr.DEFAULT_AXIS[self.type] if self.axis == "DEFAULT" else self.axis
         lower, upper = fitted_bounds(obj, origin, axis) if self.fit_bounds else (self.lower, self.upper)
+        if self.fit_bounds and not lower < upper:
+            return self._fail(f"{obj.name!r} has no extent along {axis} (lower bound = upper bound = {lower:.4g}): "
+                              "turn Fit Bounds off and give Lower and Upper")
         params = {"TAPER": {"slope": self.slope}, "TWIST": {"rate": self.rate},
                   "BEND": {"curvature": self.curvature, "center": self.center}}[self.type]
         try:

@@ -303,7 +303,7 @@ def _counts() -> tuple[int, int]:
     ("box", dict(type="TWIST", profile="0,0; 2,1"), "w in 0..1"),
     ("empty_mesh", dict(type="TWIST"), "empty geometry"),
     ("camera", dict(type="TWIST"), "cannot deform"),
-    ("flat", dict(type="TWIST"), "lower bound"),
+    ("flat", dict(type="TWIST"), "no extent along Z"),
 ])
 def test_bad_input_is_reported_and_changes_nothing(clean_scene, setup: str, kwargs: dict, reason: str) -> None:
     if setup == "box":
