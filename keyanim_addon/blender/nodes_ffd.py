@@ -1,7 +1,8 @@
 """Geometry-node groups "KeyAnim FFD" and "KeyAnim EFFD", and the mesh cages that drive them.
 
-The cage is a mesh object whose vertex order is the lattice index (first axis fastest) with
-integer attributes lattice_i/j/k. The FFD's rest box is kept apart from the cage, as modifier
+The FFD cage is a mesh object with integer point attributes lattice_i/j/k (created in lattice
+order, first axis fastest; the group finds each control point by these attributes, so reordering
+the vertices does no harm, and a cage without them switches the deformation off). The FFD's rest box is kept apart from the cage, as modifier
 inputs in the deformed object's space; the group evaluates the Bernstein sum of the cage's
 displacements, contracted one axis at a time so each point costs about (l+1)(m+1)(n+1) vector
 multiply-adds. The EFFD group reads the local coordinates that the core's Newton inversion stored
@@ -96,18 +97,39 @@ def _sample(b: Builder, geometry: Socket, value: Socket, index: Socket | int) ->
     return node.outputs[0]
 
 
-def _cage_value(b: Builder, geometry: Socket, value: Socket, index: int) -> Socket:
-    """A vector field's value at one cage point as a single value (Attribute Statistic over that point).
+def _cage_value(b: Builder, geometry: Socket, value: Socket, key: Socket, index: int) -> Socket:
+    """The value of a vector field at the cage point whose lattice index `key` is `index`, as a single value.
 
-    Sample Index with a constant index still yields a per-point field, about 1.5 ms per node on
-    a million points; the statistic is computed once on the cage.
+    Attribute Statistic over that one point: found by its stored lattice index, not its vertex
+    order, and computed once on the cage (a Sample Index with a constant index is still a
+    per-point field, about 1.5 ms per node on a million points).
     """
-    pick = b.node("FunctionNodeCompare", {2: b.node("GeometryNodeInputIndex").outputs[0], 3: index},
-                  data_type="INT", operation="EQUAL")
+    pick = b.node("FunctionNodeCompare", {0: key, 1: float(index), "Epsilon": 0.25}, data_type="FLOAT",
+                  operation="EQUAL")
     stat = b.node("GeometryNodeAttributeStatistic", {0: geometry, 1: pick.outputs[0]},
                   data_type="FLOAT_VECTOR", domain="POINT")
     b.set(_typed(stat.inputs, "Attribute", "VECTOR"), value)
     return _typed(stat.outputs, "Mean", "VECTOR")
+
+
+def _lattice_key(b: Builder, degrees: Sequence[int]) -> Socket:
+    """Each cage point's lattice index i + (l+1)(j + (m+1)k) from its lattice_i/j/k attributes (float)."""
+    i, j, k = (_named(b, name, "INT") for name in INDEX_ATTRIBUTES)
+    inner = b.math("MULTIPLY_ADD", k, float(degrees[1] + 1), j)
+    return b.math("MULTIPLY_ADD", inner, float(degrees[0] + 1), i)
+
+
+def _keys_valid(b: Builder, geometry: Socket, key: Socket, count: int, valid: Socket) -> Socket:
+    """1 when the cage's lattice indices run over 0..count-1 (min, max and sum agree), times `valid`."""
+    stat = b.node("GeometryNodeAttributeStatistic", {0: geometry}, data_type="FLOAT", domain="POINT")
+    b.set(_typed(stat.inputs, "Attribute", "VALUE"), key)
+    checks = [(_typed(stat.outputs, "Min", "VALUE"), 0.0), (_typed(stat.outputs, "Max", "VALUE"), count - 1.0),
+              (_typed(stat.outputs, "Sum", "VALUE"), count * (count - 1) / 2.0)]
+    for socket, expected in checks:
+        same = b.node("FunctionNodeCompare", {0: socket, 1: expected, "Epsilon": 0.25}, data_type="FLOAT",
+                      operation="EQUAL")
+        valid = b.math("MULTIPLY", valid, b.switch("FLOAT", same.outputs[0], 0.0, 1.0))
+    return valid
 
 
 def _typed(sockets, name: str, socket_type: str) -> Socket:
@@ -152,7 +174,10 @@ def ffd_group(degrees: Sequence[int]) -> bpy.types.NodeTree:
         add_input(tree, f"Axis {axis}", "NodeSocketVector", tuple(default), f"Rest box edge {axis} (object space)")
     b = Builder(tree)
     origin, axes = b.inp("Origin"), [b.inp(f"Axis {a}") for a in "STU"]
-    geometry, valid = _cage(b, (l + 1) * (m + 1) * (n + 1))
+    count = (l + 1) * (m + 1) * (n + 1)
+    geometry, valid = _cage(b, count)
+    key = _lattice_key(b, (l, m, n))
+    valid = _keys_valid(b, geometry, key, count, valid)
     # rest lattice point of each cage vertex from its stored indices: O + i/l S + j/m T + k/n U
     rest = origin
     for name_, axis, deg in zip(INDEX_ATTRIBUTES, axes, (l, m, n)):
@@ -183,7 +208,7 @@ def ffd_group(degrees: Sequence[int]) -> bpy.types.NodeTree:
         for j in range(m + 1):
             acc = None
             for k in range(n + 1):
-                d = _cage_value(b, geometry, delta, i + (l + 1) * (j + (m + 1) * k))
+                d = _cage_value(b, geometry, delta, key, i + (l + 1) * (j + (m + 1) * k))
                 acc = (b.vmath("SCALE", d, scale=bu[k]) if acc is None
                        else b.vmath("MULTIPLY_ADD", d, bu_vec[k], acc))
             over_b.append(acc)

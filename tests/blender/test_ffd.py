@@ -214,6 +214,39 @@ def test_cage_shape_key_animation_drives_the_deformation(clean_scene, ffd):
         assert np.abs(_evaluated(obj) - ref).max() / _size(src) < REL_TOL
 
 
+def test_reordered_cage_vertices_keep_their_lattice_points(clean_scene, ffd):
+    """The group finds control points by lattice_i/j/k, so sorting the cage's vertices changes nothing."""
+    import bmesh
+
+    core, nodes = ffd
+    obj = _sphere()
+    bpy.ops.keyanim.add_ffd(object=obj.name, resolution_u=3, resolution_v=2, resolution_w=4)
+    mod = obj.modifiers[nodes.FFD_MODIFIER]
+    cage = mod[_modifier_input(mod, "Cage")]
+    _move_cage(cage, np.random.default_rng(12), 0.2)
+    before = _evaluated(obj)
+    bm = bmesh.new()
+    bm.from_mesh(cage.data)
+    order = np.random.default_rng(0).permutation(len(bm.verts))
+    for vert, new_index in zip(bm.verts, order):
+        vert.index = int(new_index)
+    bm.verts.sort()
+    bm.to_mesh(cage.data)
+    bm.free()
+    keys = {a: np.empty(len(cage.data.vertices), dtype=np.int32) for a in nodes.INDEX_ATTRIBUTES}
+    for a, values in keys.items():
+        cage.data.attributes[a].data.foreach_get("value", values)
+    key = keys["lattice_i"] + 3 * (keys["lattice_j"] + 2 * keys["lattice_k"])
+    assert not np.array_equal(key, np.arange(len(key)))  # really reordered
+    control = np.empty((len(key), 3))
+    control[key] = _cage_in_object_space(cage, obj)
+    obj.update_tag()
+    got = _evaluated(obj)
+    ref = core.ffd(_source(obj), nodes.read_ffd_box(mod), control, (2, 1, 3))
+    assert np.abs(got - before).max() / _size(got) < REL_TOL
+    assert np.abs(got - ref).max() / _size(got) < REL_TOL
+
+
 def test_linear_2x2x2_matches_blenders_lattice_modifier(clean_scene, ffd):
     core, nodes = ffd
     obj = _sphere()
@@ -284,7 +317,11 @@ def test_bad_input_is_reported_and_changes_nothing(clean_scene, ffd):
     bpy.ops.keyanim.add_ffd(object=obj.name, resolution_u=3, resolution_v=3, resolution_w=3)
     cage = obj.modifiers[nodes.FFD_MODIFIER][_modifier_input(obj.modifiers[nodes.FFD_MODIFIER], "Cage")]
     other = _sphere("Other", (3.0, 0.0, 0.0))
+    _move_cage(cage, np.random.default_rng(8), 0.2)
+    assert np.abs(_evaluated(obj) - _source(obj)).max() > 0.02
     cage.data.attributes.remove(cage.data.attributes["lattice_j"])
+    obj.update_tag()
+    assert np.abs(_evaluated(obj) - _source(obj)).max() == 0.0  # a cage without indices switches it off
     with pytest.raises(RuntimeError, match="lacks the integer point attribute 'lattice_j'"):
         bpy.ops.keyanim.add_ffd(object=other.name, cage=cage.name)
     import bmesh
