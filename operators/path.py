@@ -265,7 +265,10 @@ def retime_plan(channels: Channels, frame_start: Optional[float], frame_end: Opt
     diagonal = _diagonal(path, f0, f1)
     if not diagonal > 0:
         raise ValueError("the path does not move between these frames (all keys coincide)")
-    motion = arclength.retime(path, f0, f1, arclength.speed_profile(speed, f1 - f0, **profile), method)
+    proxy, proxy_error = arclength.hermite_proxy(path, f0, f1)
+    if proxy_error > 1e-3 * position_tolerance * diagonal:
+        raise ValueError(f"the keyed path is too rough to retime (stand-in off by {proxy_error:.2g})")
+    motion = arclength.retime(proxy, f0, f1, arclength.speed_profile(speed, f1 - f0, **profile), method)
     fit = arclength.fit_retimed(motion, speed_tol=speed_tolerance, position_tol=position_tolerance * diagonal)
     return fit, f0, f1, diagonal
 

@@ -9,7 +9,7 @@ retimed motion as few Hermite knots as keep speed and position within their boun
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Callable, Optional, Protocol, Sequence
 
 import numpy as np
@@ -19,7 +19,7 @@ from . import hermite_fit, kinegraph
 METHODS = ("CHORDS", "GAUSS")
 SPEEDS = ("CONSTANT", "EASE", "KINEGRAPH")
 GAUSS_ORDER = 8
-_FINE = 16
+_FINE = 4
 _NODES, _WEIGHTS = np.polynomial.legendre.leggauss(GAUSS_ORDER)
 
 
@@ -45,9 +45,12 @@ def _gauss(curve: Curve, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return half * (_speed(curve, u.ravel()).reshape(u.shape) @ _WEIGHTS)
 
 
-def _breaks(curve: Curve, u0: float, u1: float) -> np.ndarray:
-    """u0, the curve's break parameters strictly inside (u0, u1), and u1."""
-    inner = np.asarray(curve.frames, dtype=np.float64)
+def _breaks(curve: Curve, u0: float, u1: float, smoothness: bool = False) -> np.ndarray:
+    """u0, the curve's break parameters strictly inside (u0, u1), and u1.
+
+    smoothness=True: every parameter where the curve's polynomial pieces join (a Proxy's knots), for integration.
+    """
+    inner = np.asarray(getattr(curve, "knots", curve.frames) if smoothness else curve.frames, dtype=np.float64)
     return np.concatenate([[u0], inner[(inner > u0) & (inner < u1)], [u1]])
 
 
@@ -61,6 +64,7 @@ class ArcLengthTable:
     error: float
     curve: Curve
     slopes: np.ndarray
+    newton: Optional[np.ndarray] = None
 
     @property
     def length(self) -> float:
@@ -91,15 +95,18 @@ class ArcLengthTable:
         """The parameter where the arc length reaches each s (inverse of s_of_u; clamped to [0, length]).
 
         CHORDS interpolates its table monotonically (PCHIP slopes), so the retimed motion stays C1; GAUSS
-        starts from a Hermite guess with slopes du/ds = 1/|Q'| and polishes by safeguarded Newton to 1e-12·L.
+        interpolates with slopes du/ds = 1/|Q'| and polishes by safeguarded Newton to 1e-12·L in the table
+        steps where the interpolation missed the arc length at the step's middle by more than 1e-11·L.
         """
         u, _, i, lo, hi = self._inverse(s)
         if self.method == "CHORDS":
             return u
         target = np.clip(np.asarray(s, dtype=np.float64), 0.0, self.length)
         tol = 1e-12 * max(self.length, np.finfo(float).tiny)
-        active = np.arange(len(u))
+        active = np.flatnonzero(self.newton[i]) if self.newton is not None else np.arange(len(u))
         for _ in range(40):
+            if len(active) == 0:
+                break
             ua, ia = u[active], i[active]
             err = self.s[ia] + _gauss(self.curve, self.u[ia], ua) - target[active]
             done = np.abs(err) <= tol
@@ -124,7 +131,7 @@ class ArcLengthTable:
 
 def _gauss_table(curve: Curve, u0: float, u1: float, rel_tol: float) -> ArcLengthTable:
     """Adaptive Gauss-Legendre: bisect every interval whose halves disagree with it by more than its share of tol."""
-    edges = _breaks(curve, u0, u1)
+    edges = _breaks(curve, u0, u1, smoothness=True)
     a, b = edges[:-1], edges[1:]
     whole = _gauss(curve, a, b)
     total = max(float(whole.sum()), np.finfo(float).tiny)
@@ -148,15 +155,24 @@ def _gauss_table(curve: Curve, u0: float, u1: float, rel_tol: float) -> ArcLengt
     a_all, b_all = (np.concatenate(x) for x in (accepted_a, accepted_b))
     order = np.argsort(a_all)
     coarse = np.concatenate([a_all[order], [b_all[order][-1]]])
-    # A finer table (16 steps per accepted interval) makes the inverse's first guess good to ~1e-9.
-    steps = np.linspace(0.0, 1.0, _FINE + 1)[:-1]
-    u = np.concatenate([(coarse[:-1, None] + np.diff(coarse)[:, None] * steps).ravel(), coarse[-1:]])
+    # A finer table (at least 4 steps per accepted interval, at most 1/8 of a frame each) makes the
+    # Hermite inverse so good that Newton is only needed where a check at the step middles says so.
+    counts = np.maximum(_FINE, np.ceil(np.diff(coarse) * 8)).astype(int)
+    start = np.repeat(coarse[:-1], counts)
+    step = np.repeat(np.diff(coarse) / counts, counts)
+    index = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
+    u = np.concatenate([start + step * index, coarse[-1:]])
     s = np.concatenate([[0.0], np.cumsum(_gauss(curve, u[:-1], u[1:]))])
     v = _speed(curve, u)
     mean = max(s[-1], np.finfo(float).tiny) / (u1 - u0)
     # Guess slopes 1/|Q'|, the mean slope where the path nearly stops (Newton does the rest).
     slopes = np.where(v > 1e-6 * mean, 1.0 / np.maximum(v, 1e-300), 1.0 / mean)
-    return ArcLengthTable("GAUSS", u, s, error, curve, slopes)
+    table = ArcLengthTable("GAUSS", u, s, error, curve, slopes, np.ones(len(u) - 1, dtype=bool))
+    middle = 0.5 * (s[:-1] + s[1:])
+    guess = table._inverse(middle)[0]
+    i = np.arange(len(u) - 1)
+    miss = np.abs(s[i] + _gauss(curve, u[i], guess) - middle)
+    return replace(table, newton=miss > 1e-11 * max(s[-1], np.finfo(float).tiny))
 
 
 def _chords(curve: Curve, u: np.ndarray) -> np.ndarray:
@@ -418,8 +434,8 @@ def fit_retimed(motion: Retiming, *, speed_tol: float = 0.005, position_tol: flo
 
     Knots sit wherever the motion passes an original key or the profile's acceleration jumps. Runs between
     velocity jumps (corners, stops) are fitted apart with hermite_fit, with one-sided slopes at their ends;
-    hermite_fit meets the position bound, then every interval whose measured speed error exceeds speed_tol
-    is split into ∛(error/bound) parts and the run is fitted again (up to 16 rounds).
+    hermite_fit meets the position bound, then every interval whose measured speed error exceeds 0.8·speed_tol
+    (a margin for float32 keys) is split into ∛(error/bound) parts and the run is fitted again (≤ 16 rounds).
     """
     if not (0 < speed_tol < 1 and position_tol > 0):
         raise ValueError("speed_tol must lie in (0, 1) and position_tol must be positive")
@@ -441,11 +457,11 @@ def fit_retimed(motion: Retiming, *, speed_tol: float = 0.005, position_tol: flo
             tk, vk, sk = hermite_fit.fit_hermite(motion.position, a, b, position_tol / 2 / np.sqrt(m), df=df,
                                                  knots=required, initial=start, max_knots=max_knots, samples=samples)
             speed_err, pos_err = _interval_errors(motion, tk, vk, sk, 4 * samples)
-            bad = (speed_err > speed_tol) | (pos_err > position_tol)
+            bad = (speed_err > 0.8 * speed_tol) | (pos_err > position_tol)
             if not bad.any():
                 break
             # Speed error of a cubic Hermite falls as h³: split each bad interval into enough parts at once.
-            ratio = np.maximum(speed_err / speed_tol, pos_err / position_tol)[bad]
+            ratio = np.maximum(speed_err / (0.8 * speed_tol), pos_err / position_tol)[bad]
             parts = np.clip(np.ceil(1.25 * np.cbrt(ratio)), 2, 64).astype(int)
             a_bad, h_bad = tk[:-1][bad], np.diff(tk)[bad]
             extra = np.concatenate([a_bad[k] + h_bad[k] * np.arange(1, n) / n for k, n in enumerate(parts)])
@@ -471,3 +487,44 @@ def measured_speed(frames: Sequence[float], positions: Sequence[Sequence[float]]
     if p.ndim != 2 or len(p) != len(f) or len(f) < 3:
         raise ValueError("need at least 3 samples of positions (k, m) at k frames")
     return np.linalg.norm(np.gradient(p, f, axis=0), axis=1)
+
+
+def hermite_proxy(curve: Curve, u0: float, u1: float, per_frame: int = 8) -> tuple[Curve, float]:
+    """A fast stand-in for a slow curve on [u0, u1]: cubic Hermite through exact values and one-sided slopes.
+
+    Samples `per_frame` per unit of u plus every break parameter (so corners stay corners); returns the
+    proxy and its max deviation from the curve, measured at every interval's quarter points.
+    """
+    from .blending import Segments
+
+    if per_frame < 1:
+        raise ValueError("per_frame must be at least 1")
+    n = max(2, int(np.ceil((u1 - u0) * per_frame)) + 1)
+    u = np.unique(np.concatenate([np.linspace(u0, u1, n), _breaks(curve, u0, u1)]))
+    h = np.diff(u)
+    values = curve.evaluate(u)
+    leaving = curve.derivative(u[:-1])
+    arriving = curve.derivative(u[1:] - np.minimum(1e-7, 1e-3 * h))
+    proxy = Proxy(Segments(u, values[:-1], values[1:], leaving, arriving), _breaks(curve, u0, u1))
+    q = (u[:-1, None] + h[:, None] * np.array([0.25, 0.5, 0.75])).ravel()
+    error = float(np.max(np.linalg.norm(proxy.evaluate(q) - curve.evaluate(q), axis=1)))
+    return proxy, error
+
+
+@dataclass(frozen=True)
+class Proxy:
+    """A Segments stand-in that reports only the original curve's break parameters as its `frames`."""
+
+    segments: "object"
+    frames: np.ndarray
+
+    @property
+    def knots(self) -> np.ndarray:
+        """Where the stand-in's cubic pieces join (its second derivative may jump there)."""
+        return self.segments.frames
+
+    def evaluate(self, u: Sequence[float]) -> np.ndarray:
+        return self.segments.evaluate(u)
+
+    def derivative(self, u: Sequence[float]) -> np.ndarray:
+        return self.segments.derivative(u)

@@ -448,7 +448,9 @@ class BlenderChannel:
                span: np.ndarray) -> np.ndarray:
         """The Bézier parameter s where frame(s) = f: safeguarded Newton (frame(s) is monotonic after correction)."""
         lo, hi = np.zeros_like(f), np.ones_like(f)
-        s = np.clip((f - x1) / span, 0.0, 1.0)
+        f, x2, x3, x4 = f - x1, x2 - x1, x3 - x1, x4 - x1
+        x1 = np.zeros_like(x1)
+        s = np.clip(f / span, 0.0, 1.0)
         for _ in range(60):
             x, dx = _cubic(x1, x2, x3, x4, s)
             err = x - f

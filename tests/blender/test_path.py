@@ -143,18 +143,20 @@ def test_partial_range_keeps_the_motion_outside(clean_scene, keyanim) -> None:
 @pytest.mark.parametrize("mode", ["LINEAR", "SINE", "QUADRATIC", "CUBIC", "HERMITE", "PARABOLIC", "CATMULL_ROM",
                                   "BEZIER", "BSPLINE"])
 def test_interpolate_path_written_exactly(clean_scene, keyanim, mode: str) -> None:
-    """Each mode: the evaluated world position at 20 subframes per frame equals the core curve (≤ 2e-6 of range)."""
+    """Each mode: the evaluated world position at 20 subframes per frame equals the core curve (≤ 2e-6 of range).
+
+    BEZIER with more than 4 keys is fitted: within its bound, 1e-4 of the keyed path's diagonal (measured 5e-4 abs).
+    """
     keyset = KEYS + [(70, (2.0, 0.0, 0.0))] if mode in ("QUADRATIC", "CUBIC") else KEYS
     obj = _keyed(keyset=keyset)
     blending = module("keyanim_addon.core.blending")
     frames = np.array([k for k, _ in keyset], float)
     values = np.array([v for _, v in keyset])
+    keyed = _path(obj).evaluate(np.linspace(frames[0], frames[-1], 4001))
     assert bpy.ops.keyanim.interpolate_path(object=obj.name, mode=mode) == {"FINISHED"}
     if mode == "BEZIER":
-        t = np.linspace(frames[0], frames[-1], 400)
         ref_fn = lambda f: blending.bezier(values, (f - frames[0]) / (frames[-1] - frames[0]))
-        diag = np.linalg.norm(np.ptp(ref_fn(t), axis=0))
-        tol = 1e-4 * diag + 2e-6 * 6
+        tol = 1e-4 * np.linalg.norm(np.ptp(keyed, axis=0)) + 2e-6 * 6
     else:
         seg = blending.path_segments(mode, frames, values, 0.0, "CENTRIPETAL")
         ref_fn = seg.evaluate
