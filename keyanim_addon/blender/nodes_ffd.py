@@ -355,22 +355,26 @@ def cage_positions(cage: bpy.types.Object) -> np.ndarray:
 
 
 def check_cage(cage: bpy.types.Object, degrees: Sequence[int]) -> None:
-    """Raise ValueError unless `cage` is a mesh with one vertex per lattice point in lattice order."""
+    """Raise ValueError unless `cage` is a mesh with one vertex per lattice point, each with its lattice_i/j/k."""
     if cage.type != "MESH":
         raise ValueError(f"cage {cage.name!r} is a {cage.type}, not a mesh")
-    expected = core.lattice_indices(tuple(degrees))
+    shape = tuple(d + 1 for d in degrees)
+    total = int(np.prod(shape))
     count = len(cage.data.vertices)
-    if count != len(expected):
-        size = "x".join(str(d + 1) for d in degrees)
-        raise ValueError(f"cage {cage.name!r} has {count} vertices, a {size} lattice needs {len(expected)}")
+    if count != total:
+        raise ValueError(f"cage {cage.name!r} has {count} vertices, a {'x'.join(map(str, shape))} lattice "
+                         f"needs {total}")
+    index = np.zeros((count, 3), dtype=np.int64)
     for axis, attr in enumerate(INDEX_ATTRIBUTES):
         layer = cage.data.attributes.get(attr)
         if layer is None or layer.domain != "POINT" or layer.data_type != "INT":
             raise ValueError(f"cage {cage.name!r} lacks the integer point attribute {attr!r}")
         values = np.empty(count, dtype=np.int32)
         layer.data.foreach_get("value", values)
-        if not np.array_equal(values, expected[:, axis]):
-            raise ValueError(f"cage {cage.name!r}: {attr} does not follow the lattice order (vertices reordered?)")
+        index[:, axis] = values
+    key = index[:, 0] + shape[0] * (index[:, 1] + shape[1] * index[:, 2])
+    if np.any((index < 0) | (index >= shape)) or not np.array_equal(np.sort(key), np.arange(total)):
+        raise ValueError(f"cage {cage.name!r}: lattice_i/j/k do not name every lattice point exactly once")
 
 
 def _set_inputs(mod: bpy.types.Modifier, values: dict) -> None:

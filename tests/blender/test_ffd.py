@@ -245,6 +245,16 @@ def test_reordered_cage_vertices_keep_their_lattice_points(clean_scene, ffd):
     ref = core.ffd(_source(obj), nodes.read_ffd_box(mod), control, (2, 1, 3))
     assert np.abs(got - before).max() / _size(got) < REL_TOL
     assert np.abs(got - ref).max() / _size(got) < REL_TOL
+    other = _sphere("Other", (3.0, 0.0, 0.0))
+    assert bpy.ops.keyanim.add_ffd(object=other.name, cage=cage.name) == {"FINISHED"}  # reordered is fine
+    values = keys["lattice_i"].copy()
+    values[key == 1] = 0  # two vertices now claim lattice point 0
+    cage.data.attributes["lattice_i"].data.foreach_set("value", values)
+    third = _sphere("Third", (-3.0, 0.0, 0.0))
+    with pytest.raises(RuntimeError, match="do not name every lattice point exactly once"):
+        bpy.ops.keyanim.add_ffd(object=third.name, cage=cage.name)
+    obj.update_tag()
+    assert np.abs(_evaluated(obj) - _source(obj)).max() == 0.0  # and playback switches it off
 
 
 def test_linear_2x2x2_matches_blenders_lattice_modifier(clean_scene, ffd):
