@@ -113,14 +113,24 @@ def test_image(width: int, height: int) -> np.ndarray:
     return (rgba * 255 + 0.5).astype(np.uint8)
 
 
-def compositor_timer(width: int, height: int, method: str, spec: morph.MorphSpec):
+def compositor_timer(width: int, height: int, spec: morph.MorphSpec, in_nodes: bool = False):
     """A function rendering one compositor frame of the morph group, or None without bpy."""
     try:
         import bpy  # noqa: F401
     except ImportError:
         return None
-    from keyanim_addon.blender import nodes_morph
-    return nodes_morph.benchmark_frame(width, height, spec)
+    from keyanim_addon.blender import nodes_morph, nodes_morph_field
+    if in_nodes and not nodes_morph_field.available():
+        return None
+    return nodes_morph.benchmark_frame(width, height, spec, in_nodes)
+
+
+def compositor_ms(width: int, height: int, spec: morph.MorphSpec, in_nodes: bool = False) -> str:
+    """The median compositor frame time as a table cell, '-' where it cannot run."""
+    timer = compositor_timer(width, height, spec, in_nodes)
+    if timer is None:
+        return "-"
+    return f"{statistics.median(timer() for _ in range(3)) * 1e3:.1f}"
 
 
 def main() -> int:
@@ -131,7 +141,7 @@ def main() -> int:
     args = parser.parse_args()
     lib = load_libmorph()
     sizes = [(512, 512)] if args.quick else [(512, 512), (1920, 1080)]
-    print(f"{'case':34} {'core ms':>9} {'libmorph ms':>12} {'ratio':>7} {'compositor ms':>14}")
+    print(f"{'case':40} {'core ms':>9} {'libmorph ms':>12} {'ratio':>7} {'compositor ms':>14}")
     for w, h in sizes:
         img8 = test_image(w, h)
         img = img8.astype(np.float32) / 255
@@ -141,25 +151,21 @@ def main() -> int:
             core = median_time(lambda: morph_mesh.mesh_warp(img, src, dst))
             ref = (median_time(lambda: libmorph_warp(lib, img8, src, dst, "bilinear"))
                    if lib else float("nan"))
-            comp = "-"
-            if args.compositor:
-                spec = morph.MorphSpec("MESH", src, dst)
-                timer = compositor_timer(w, h, "MESH", spec)
-                comp = f"{timer() * 1e3:14.1f}" if timer else "-"
-            print(f"{f'mesh warp {w}x{h} {n}x{n}':34} {core * 1e3:9.1f} {ref * 1e3:12.1f} "
+            comp = compositor_ms(w, h, morph.MorphSpec("MESH", src, dst)) if args.compositor else "-"
+            print(f"{f'mesh warp {w}x{h} {n}x{n}':40} {core * 1e3:9.1f} {ref * 1e3:12.1f} "
                   f"{core / ref:7.2f} {comp:>14}")
         for n in (10, 20):
             src, dst = random_lines(w, h, n)
             spec = morph.MorphSpec("FEATURE", src, dst)
             warp = median_time(lambda: morph_lines.feature_warp(img, src, dst))
             frame = median_time(lambda: morph.morph_frame(img, img, spec, 0.5, 0.5))
-            comp = "-"
-            if args.compositor:
-                timer = compositor_timer(w, h, "FEATURE", spec)
-                comp = f"{timer() * 1e3:14.1f}" if timer else "-"
-            print(f"{f'feature warp {w}x{h} {n} lines':34} {warp * 1e3:9.1f} {'-':>12} {'-':>7} {'-':>14}")
-            print(f"{f'feature morph frame {w}x{h} {n} lines':34} {frame * 1e3:9.1f} {'-':>12} "
-                  f"{'-':>7} {comp:>14}")
+            baked = compositor_ms(w, h, spec) if args.compositor else "-"
+            nodes = compositor_ms(w, h, spec, True) if args.compositor else "-"
+            print(f"{f'feature warp {w}x{h} {n} lines':40} {warp * 1e3:9.1f} {'-':>12} {'-':>7} {'-':>14}")
+            print(f"{f'feature morph frame {w}x{h} {n} lines, maps':40} {frame * 1e3:9.1f} {'-':>12} "
+                  f"{'-':>7} {baked:>14}")
+            print(f"{f'feature morph frame {w}x{h} {n} lines, nodes':40} {frame * 1e3:9.1f} {'-':>12} "
+                  f"{'-':>7} {nodes:>14}")
     if lib is None:
         print("libmorph not found (apt-get install libmorph): no reference column")
     return 0

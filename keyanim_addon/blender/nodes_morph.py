@@ -342,10 +342,16 @@ def setup_render(scene: bpy.types.Scene, width: int, height: int, frame_start: i
     scene.view_settings.gamma = 1.0
 
 
-def benchmark_frame(width: int, height: int, spec: morph.MorphSpec) -> Callable[[], float]:
-    """A function that renders one compositor frame of the spec's morph and returns seconds."""
+def benchmark_frame(width: int, height: int, spec: morph.MorphSpec,
+                    in_nodes: bool = False) -> Callable[[], float]:
+    """A function that renders one compositor frame of the spec's morph and returns seconds.
+
+    in_nodes: the feature warp computed by nodes (5.x) instead of read from baked maps.
+    """
     import tempfile
     import time
+
+    from . import nodes_morph_field
     scene = bpy.data.scenes.new("KeyAnim Morph Bench")
     tmp = tempfile.mkdtemp(prefix="keyanim_bench_")
     rng = np.random.default_rng(0)
@@ -354,8 +360,16 @@ def benchmark_frame(width: int, height: int, spec: morph.MorphSpec) -> Callable[
         img = bpy.data.images.new(f"bench {label}", width, height, float_buffer=True)
         img.pixels.foreach_set(rng.random(width * height * 4).astype(np.float32))
         imgs.append(img)
-    maps = bake_maps(spec, width, height, 2, tmp) if spec.method != "DISSOLVE" else None
-    node = add_morph_nodes(scene, spec.method, imgs[0], imgs[1], maps, 2, 1, spec.border)
+    group = None
+    maps = None
+    if in_nodes:
+        group = nodes_morph_field.build_group(len(spec.source), spec.border)
+    elif spec.method != "DISSOLVE":
+        maps = bake_maps(spec, width, height, 2, tmp)
+    node = add_morph_nodes(scene, spec.method, imgs[0], imgs[1], maps, 2, 1, spec.border, group=group)
+    if in_nodes:
+        nodes_morph_field.set_lines(node, spec.source, spec.target, height)
+        node.inputs["Warp"].default_value = 0.5
     node.inputs["Dissolve"].default_value = 0.5
     setup_render(scene, width, height, 1, 2)
     scene.render.filepath = os.path.join(tmp, "out_")
@@ -363,14 +377,11 @@ def benchmark_frame(width: int, height: int, spec: morph.MorphSpec) -> Callable[
 
     def run() -> float:
         """Render frame 1 (warm) and time frame 2."""
-        window = bpy.context.window
-        if window is not None:
-            window.scene = scene
         with bpy.context.temp_override(scene=scene):
             scene.frame_set(1)
-            bpy.ops.render.render(write_still=False, scene=scene.name)
+            bpy.ops.render.render(write_still=False)
             scene.frame_set(2)
             t0 = time.perf_counter()
-            bpy.ops.render.render(write_still=False, scene=scene.name)
+            bpy.ops.render.render(write_still=False)
             return time.perf_counter() - t0
     return run
