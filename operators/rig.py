@@ -16,7 +16,7 @@ import math
 
 import bpy
 import numpy as np
-from bpy.props import EnumProperty, FloatProperty, FloatVectorProperty, IntProperty, StringProperty
+from bpy.props import BoolProperty, EnumProperty, FloatProperty, FloatVectorProperty, IntProperty, StringProperty
 
 from ..keyanim_addon.blender import armature, compat, keys
 from ..keyanim_addon.core import blending
@@ -133,6 +133,9 @@ class KEYANIM_OT_solve_ik_to_keys(_Operator):
     tolerance: FloatProperty(name="Key Tolerance", default=1e-4, min=0.0, precision=6,
                              description="Largest joint deviation (radians / units) from the per-frame solution "
                                          "allowed to save keys (0: a key on every frame)")
+    match_rotation: BoolProperty(name="Match Rotation", default=False,
+                                 description="Also turn the chain's end frame (its x, y, z axes) to the target's "
+                                             "rotation (needs six degrees of freedom)")
     damping: FloatProperty(name="Damping", default=0.05, min=1e-6, max=10.0,
                            description="Initial damping λ of the least-squares steps, relative to the reach")
     on_unreachable: EnumProperty(name="Unreachable", items=UNREACHABLE_ITEMS, default="WARN")
@@ -155,7 +158,7 @@ class KEYANIM_OT_solve_ik_to_keys(_Operator):
         scene = context.scene
         frames = np.arange(self.frame_start, self.frame_end + 1)
         old_frame = scene.frame_current
-        targets = np.empty((len(frames), 3))
+        targets, turns = np.empty((len(frames), 3)), np.empty((len(frames), 3, 3))
         for k, f in enumerate(frames):
             scene.frame_set(int(f))
             if k == 0:
@@ -163,23 +166,28 @@ class KEYANIM_OT_solve_ik_to_keys(_Operator):
             base = np.array(obj.matrix_world, dtype=np.float64)
             world = np.append(np.array(target.matrix_world.translation, dtype=np.float64), 1.0)
             targets[k] = np.linalg.solve(base, world)[:3]
+            turns[k] = (np.array(obj.matrix_world.to_3x3().normalized(), dtype=np.float64).T
+                        @ np.array(target.matrix_world.to_3x3().normalized(), dtype=np.float64))
         scene.frame_set(old_frame)
         try:
-            res = kin.bake_ik(chain, targets, np.clip(q0, chain.lower, chain.upper), damping=self.damping)
+            turns = kin.orthonormalize(turns) if self.match_rotation else None
+            res = kin.bake_ik(chain, targets, np.clip(q0, chain.lower, chain.upper), orientations=turns,
+                              damping=self.damping)
             tk, vk, sk = kin.joint_keys(frames.astype(np.float64), res.q, self.tolerance)
         except ValueError as exc:
             return self._fail(str(exc))
         missed = frames[~res.reached]
+        worst = f"up to {res.error.max():.4g} away" + (
+            f", {math.degrees(res.angle_error.max()):.3g}° turned" if res.angle_error is not None else "")
         if len(missed) and self.on_unreachable == "CANCEL":
-            return self._fail(f"target unreachable on frames {frame_ranges(missed)} "
-                              f"(up to {res.error.max():.4g} away); nothing written")
+            return self._fail(f"target unreachable on frames {frame_ranges(missed)} ({worst}); nothing written")
         armature.key_joints(obj, chain, tk, vk, sk, (float(frames[0]), float(frames[-1])))
         scene.frame_set(old_frame)
         self.report({"INFO"}, f"baked IK for {target.name!r} on frames {frames[0]}-{frames[-1]} into {len(tk)} "
                               f"keys per joint of {obj.name!r}")
         if len(missed):
             self.report({"WARNING"}, f"target unreachable on frames {frame_ranges(missed)}: keyed the closest pose "
-                                     f"(up to {res.error.max():.4g} away)")
+                                     f"({worst})")
         return {"FINISHED"}
 
 

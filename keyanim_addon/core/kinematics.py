@@ -147,12 +147,14 @@ def jacobian(chain: DHChain, q: np.ndarray, base: Optional[np.ndarray] = None) -
 
 @dataclass(frozen=True)
 class IKResult:
-    """Joint values per target, remaining distance to each target, which reached it, iterations used."""
+    """Joint values per target, remaining distance and angle (radians, 0 without orientations) to each
+    target, which reached it, iterations used."""
 
     q: np.ndarray
     error: np.ndarray
     reached: np.ndarray
     iterations: np.ndarray
+    angle_error: Optional[np.ndarray] = None
 
 
 def _check_targets(targets: np.ndarray) -> np.ndarray:
@@ -166,6 +168,22 @@ def _check_targets(targets: np.ndarray) -> np.ndarray:
     return t
 
 
+def _check_orientations(orientations: Optional[np.ndarray], n: int) -> Optional[np.ndarray]:
+    """None, or (n, 3, 3) proper rotation matrices; ValueError otherwise."""
+    if orientations is None:
+        return None
+    r = np.asarray(orientations, dtype=np.float64)
+    if r.ndim == 2:
+        r = r[None]
+    if r.shape != (n, 3, 3) and r.shape != (1, 3, 3):
+        raise ValueError(f"orientations must be (N, 3, 3) rotation matrices for {n} targets, got {np.shape(orientations)}")
+    r = np.broadcast_to(r, (n, 3, 3))
+    if not np.isfinite(r).all() or np.abs(np.swapaxes(r, 1, 2) @ r - np.eye(3)).max() > 1e-5 \
+            or (np.linalg.det(r) <= 0).any():
+        raise ValueError("orientations must be rotation matrices (orthonormal, determinant +1)")
+    return r
+
+
 def _check_matrix(m: np.ndarray) -> np.ndarray:
     m = np.asarray(m, dtype=np.float64)
     if m.shape != (4, 4) or not np.isfinite(m).all():
@@ -173,21 +191,76 @@ def _check_matrix(m: np.ndarray) -> np.ndarray:
     return m
 
 
-def solve_ik(chain: DHChain, targets: np.ndarray, q0: Optional[np.ndarray] = None, *, damping: float = 0.05,
-             tol: float = 1e-6, max_iter: int = 300, max_step: float = 0.25, restarts: int = 2,
+def orthonormalize(m: np.ndarray) -> np.ndarray:
+    """The nearest rotation matrices (..., 3, 3) to nearly orthonormal ones (float32 input, for instance)."""
+    u, _, vt = np.linalg.svd(np.asarray(m, dtype=np.float64))
+    d = np.sign(np.linalg.det(u @ vt))
+    return u @ (np.eye(3) * np.stack([np.ones_like(d), np.ones_like(d), d], -1)[..., None, :]) @ vt
+
+
+def rotation_vector(m: np.ndarray) -> np.ndarray:
+    """Axis · angle (..., 3) of rotation matrices (..., 3, 3), angle in [0, π] (Shepperd's quaternion)."""
+    m = np.asarray(m, dtype=np.float64)
+    m00, m11, m22 = m[..., 0, 0], m[..., 1, 1], m[..., 2, 2]
+    tr = m00 + m11 + m22
+    a21, a02, a10 = m[..., 2, 1] - m[..., 1, 2], m[..., 0, 2] - m[..., 2, 0], m[..., 1, 0] - m[..., 0, 1]
+    s01, s02, s12 = m[..., 0, 1] + m[..., 1, 0], m[..., 0, 2] + m[..., 2, 0], m[..., 1, 2] + m[..., 2, 1]
+    big = np.argmax(np.stack([tr, m00, m11, m22], axis=-1), axis=-1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r = 0.5 * np.sqrt(np.maximum(np.stack([1 + tr, 1 + m00 - m11 - m22, 1 - m00 + m11 - m22,
+                                               1 - m00 - m11 + m22], axis=-1), 0.0))
+        f = 0.25 / r
+        cases = np.stack([
+            np.stack([r[..., 0], a21 * f[..., 0], a02 * f[..., 0], a10 * f[..., 0]], -1),
+            np.stack([a21 * f[..., 1], r[..., 1], s01 * f[..., 1], s02 * f[..., 1]], -1),
+            np.stack([a02 * f[..., 2], s01 * f[..., 2], r[..., 2], s12 * f[..., 2]], -1),
+            np.stack([a10 * f[..., 3], s02 * f[..., 3], s12 * f[..., 3], r[..., 3]], -1)], axis=-2)
+    quat = np.take_along_axis(cases, big[..., None, None], axis=-2)[..., 0, :]
+    quat = np.where(quat[..., :1] < 0, -quat, quat)
+    v = quat[..., 1:]
+    norm = np.linalg.norm(v, axis=-1, keepdims=True)
+    angle = 2.0 * np.arctan2(norm, quat[..., :1])
+    return np.where(norm > 0, v * (angle / np.where(norm > 0, norm, 1.0)), 2.0 * v)
+
+
+def _residual(chain: DHChain, frames: np.ndarray, t: np.ndarray, r: Optional[np.ndarray]) -> np.ndarray:
+    """Position error (N, 3), and with orientations the rotation error · reach appended: (N, 6)."""
+    e = t - frames[:, -1, :3, 3]
+    if r is None:
+        return e
+    rot = rotation_vector(r @ np.swapaxes(frames[:, -1, :3, :3], 1, 2))
+    return np.concatenate([e, chain.reach * rot], axis=1)
+
+
+def _jacobian(chain: DHChain, frames: np.ndarray, rows: int) -> np.ndarray:
+    """Position Jacobian (N, 3, n), with rows = 6 the angular rows · reach below it."""
+    z = frames[:, :-1, :3, 2]
+    lever = frames[:, -1:, :3, 3] - frames[:, :-1, :3, 3]
+    rev = chain.revolute[:, None]
+    jac = np.swapaxes(np.where(rev, np.cross(z, lever), z), 1, 2)
+    if rows == 3:
+        return jac
+    return np.concatenate([jac, np.swapaxes(np.where(rev, chain.reach * z, 0.0), 1, 2)], axis=1)
+
+
+def solve_ik(chain: DHChain, targets: np.ndarray, q0: Optional[np.ndarray] = None, *,
+             orientations: Optional[np.ndarray] = None, damping: float = 0.05, tol: float = 1e-6,
+             max_iter: int = 300, max_step: float = 0.25, restarts: int = 2,
              base: Optional[np.ndarray] = None) -> IKResult:
     """Joint values putting the end of the chain on each target (N, 3), all targets at once.
 
     Damped least squares Δq = Jᵀ (J Jᵀ + λ² I)⁻¹ e, each step scaled to at most max_step (radians, or
     max_step · reach for prismatic joints) and clamped to the joint limits. λ starts at damping · reach
     and adapts per target (Levenberg-Marquardt): halved after a step that brings the end closer, the
-    step refused and λ quadrupled otherwise. A target counts as reached when the remaining distance is
-    at most tol · reach; the others keep the closest pose found. Joints at a limit that the step would
-    push further are left out of that step (active set). A target left unreached (for instance from a
-    singular start such as the stretched rest pose) is tried again up to `restarts` times from nudged
-    starts, keeping the closest result.
+    step refused and λ quadrupled otherwise. With `orientations` (N, 3, 3) the end frame's rotation is
+    matched too: e gains the rotation vector of R_target · R_endᵀ times the reach (an angle counts as
+    the arc it moves at the reach). A target counts as reached when |e| is at most tol · reach; the
+    others keep the closest pose found. Joints at a limit that the step would push further are left
+    out of that step (active set). A target left unreached (for instance from a singular start such as
+    the stretched rest pose) is tried again up to `restarts` times from nudged starts.
     """
     t = _check_targets(targets)
+    r = _check_orientations(orientations, len(t))
     if not (damping > 0 and tol > 0 and max_iter >= 1 and max_step > 0):
         raise ValueError("damping, tol and max_step must be positive, max_iter at least 1")
     if restarts < 0:
@@ -195,7 +268,8 @@ def solve_ik(chain: DHChain, targets: np.ndarray, q0: Optional[np.ndarray] = Non
     reach = chain.reach
     q = np.zeros((len(t), chain.n)) if q0 is None else np.broadcast_to(chain.check_q(q0), (len(t), chain.n)).copy()
     q = np.clip(q, chain.lower, chain.upper)
-    q, err, iterations = _dls(chain, t, q, damping, tol, max_iter, max_step, base)
+    opts = (damping, tol, max_iter, max_step, base)
+    q, err, iterations = _dls(chain, t, r, q, *opts)
     unit = np.where(chain.revolute, 1.0, 0.1 * reach)
     for k in range(int(restarts)):
         idx = np.flatnonzero(err > tol * reach)
@@ -203,33 +277,36 @@ def solve_ik(chain: DHChain, targets: np.ndarray, q0: Optional[np.ndarray] = Non
             break
         nudge = 0.3 * (k + 1) * unit * np.where(np.arange(chain.n) % 2 == k % 2, 1.0, -1.0)
         start = np.clip(q[idx] + nudge, chain.lower, chain.upper)
-        q2, err2, it2 = _dls(chain, t[idx], start, damping, tol, max_iter, max_step, base)
+        q2, err2, it2 = _dls(chain, t[idx], None if r is None else r[idx], start, *opts)
         iterations[idx] += it2
         better = err2 < err[idx]
         q[idx[better]], err[idx[better]] = q2[better], err2[better]
-    return IKResult(q, err, err <= tol * reach, iterations)
+    frames = forward(chain, q, base)
+    distance = np.linalg.norm(t - frames[:, -1, :3, 3], axis=1)
+    angle = None if r is None else np.linalg.norm(rotation_vector(r @ np.swapaxes(frames[:, -1, :3, :3], 1, 2)), axis=1)
+    return IKResult(q, distance, err <= tol * reach, iterations, angle)
 
 
-def _dls(chain: DHChain, t: np.ndarray, q: np.ndarray, damping: float, tol: float, max_iter: int, max_step: float,
-         base: Optional[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The Levenberg-Marquardt iteration of solve_ik from starts q: final q, distances, iterations."""
+def _dls(chain: DHChain, t: np.ndarray, r: Optional[np.ndarray], q: np.ndarray, damping: float, tol: float,
+         max_iter: int, max_step: float, base: Optional[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The Levenberg-Marquardt iteration of solve_ik from starts q: final q, residual norms, iterations."""
     reach = chain.reach
+    rows = 3 if r is None else 6
     lam = np.full(len(t), damping * reach)
     lam_min, lam_max = 1e-6 * damping * reach, 1e6 * reach
     step_scale = np.where(chain.revolute, 1.0, reach) * max_step
     iterations = np.zeros(len(t), dtype=np.int64)
     frames = forward(chain, q, base)
-    err = np.linalg.norm(t - frames[:, -1, :3, 3], axis=1)
+    err = np.linalg.norm(_residual(chain, frames, t, r), axis=1)
     active = err > tol * reach
     for _ in range(int(max_iter)):
         idx = np.flatnonzero(active)
         if len(idx) == 0:
             break
         f = frames[idx]
-        e = t[idx] - f[:, -1, :3, 3]
-        z = f[:, :-1, :3, 2]
-        lever = f[:, -1:, :3, 3] - f[:, :-1, :3, 3]
-        jac = np.swapaxes(np.where(chain.revolute[:, None], np.cross(z, lever), z), 1, 2)
+        ri = None if r is None else r[idx]
+        e = _residual(chain, f, t[idx], ri)
+        jac = _jacobian(chain, f, rows)
         dq = _dls_step(jac, e, lam[idx])
         blocked = ((q[idx] <= chain.lower) & (dq < 0)) | ((q[idx] >= chain.upper) & (dq > 0))
         if blocked.any():
@@ -237,7 +314,7 @@ def _dls(chain: DHChain, t: np.ndarray, q: np.ndarray, damping: float, tol: floa
         ratio = np.max(np.abs(dq) / step_scale, axis=1, keepdims=True)
         new_q = np.clip(q[idx] + dq / np.maximum(ratio, 1.0), chain.lower, chain.upper)
         new_frames = forward(chain, new_q, base)
-        new_err = np.linalg.norm(t[idx] - new_frames[:, -1, :3, 3], axis=1)
+        new_err = np.linalg.norm(_residual(chain, new_frames, t[idx], ri), axis=1)
         better = new_err < err[idx]
         crawling = better & (err[idx] - new_err < 1e-3 * tol * reach)
         take = idx[better]
@@ -249,22 +326,26 @@ def _dls(chain: DHChain, t: np.ndarray, q: np.ndarray, damping: float, tol: floa
 
 
 def _dls_step(jac: np.ndarray, e: np.ndarray, lam: np.ndarray) -> np.ndarray:
-    """Jᵀ (J Jᵀ + λ² I)⁻¹ e for stacks of Jacobians (N, 3, n), errors (N, 3) and dampings (N,)."""
-    a = jac @ np.swapaxes(jac, 1, 2) + (lam ** 2)[:, None, None] * np.eye(3)
+    """Jᵀ (J Jᵀ + λ² I)⁻¹ e for stacks of Jacobians (N, m, n), errors (N, m) and dampings (N,)."""
+    a = jac @ np.swapaxes(jac, 1, 2) + (lam ** 2)[:, None, None] * np.eye(jac.shape[1])
     return (np.swapaxes(jac, 1, 2) @ np.linalg.solve(a, e[:, :, None]))[:, :, 0]
 
 
-def bake_ik(chain: DHChain, targets: np.ndarray, q0: Optional[np.ndarray] = None, **options) -> IKResult:
+def bake_ik(chain: DHChain, targets: np.ndarray, q0: Optional[np.ndarray] = None, *,
+            orientations: Optional[np.ndarray] = None, **options) -> IKResult:
     """solve_ik for a sequence of targets (frames), each warm-started from the previous solution."""
     t = _check_targets(targets)
+    r = _check_orientations(orientations, len(t))
     q = np.zeros(chain.n) if q0 is None else chain.check_q(q0)
     results = []
-    for target in t:
-        res = solve_ik(chain, target[None], q, **options)
+    for k, target in enumerate(t):
+        res = solve_ik(chain, target[None], q, orientations=None if r is None else r[k:k + 1], **options)
         q = res.q[0]
         results.append(res)
-    return IKResult(np.concatenate([r.q for r in results]), np.concatenate([r.error for r in results]),
-                    np.concatenate([r.reached for r in results]), np.concatenate([r.iterations for r in results]))
+    angle = None if r is None else np.concatenate([res.angle_error for res in results])
+    return IKResult(np.concatenate([res.q for res in results]), np.concatenate([res.error for res in results]),
+                    np.concatenate([res.reached for res in results]),
+                    np.concatenate([res.iterations for res in results]), angle)
 
 
 @dataclass(frozen=True)

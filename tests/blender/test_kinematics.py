@@ -396,3 +396,36 @@ def test_envelope_skin_works_for_any_armature_with_connected_bones(clean_scene):
     err = np.abs(got - want).max()
     print(f"connected bones: max |Blender - core| {err:.1e}, radii {[b.head_radius for b in bones]}")
     assert err < 1e-5
+
+
+def test_ik_bake_matches_position_and_rotation_of_a_six_axis_arm(clean_scene, keyanim):
+    kin, arm = mods()
+    obj = add_chain("ARM6", location=(0.3, -0.2, 0.1))
+    obj.rotation_euler = (0.0, 0.0, 0.4)
+    bpy.context.view_layer.update()
+    chain = arm.read_chain(obj)
+    frames = np.arange(1, 31, dtype=float)
+    s = (frames - 1) / 29
+    q = np.stack([0.3 + 0.5 * s, -0.4 + 0.3 * np.sin(3 * s), 0.2 * s, 0.6 - s, 0.8 * s - 0.2, 0.5 * np.cos(2 * s)], 1)
+    pose = np.array(obj.matrix_world) @ kin.forward(chain, q)[:, -1]
+    target = bpy.data.objects.new("Hand", None)
+    bpy.context.scene.collection.objects.link(target)
+    target.rotation_mode = "QUATERNION"
+    from mathutils import Matrix
+
+    for f, m in zip(frames, pose):
+        target.matrix_world = Matrix(m.tolist())
+        target.keyframe_insert("location", frame=f)
+        target.keyframe_insert("rotation_quaternion", frame=f)
+    assert bpy.ops.keyanim.solve_ik_to_keys(armature_name=obj.name, target="Hand", frame_start=1, frame_end=30,
+                                            match_rotation=True, tolerance=1e-5) == {"FINISHED"}
+    dist, angle = [], []
+    for f in range(1, 31):
+        bpy.context.scene.frame_set(f)
+        end = world_frames(obj)[-1]
+        want = np.array(target.matrix_world)
+        dist.append(np.linalg.norm(end[:3, 3] - want[:3, 3]))
+        angle.append(np.linalg.norm(kin.rotation_vector(want[:3, :3] @ end[:3, :3].T)))
+    print(f"6D IK bake ARM6, 30 frames: max distance {max(dist) / chain.reach:.1e} of the reach, "
+          f"max angle {math.degrees(max(angle)):.1e}°")
+    assert max(dist) <= 1e-4 * chain.reach and max(angle) <= 1e-4

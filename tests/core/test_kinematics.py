@@ -230,3 +230,44 @@ def test_rows_round_trip():
     again = kin.DHChain.from_rows(chain.to_rows())
     assert again.kinds == chain.kinds and np.array_equal(again.lower, chain.lower)
     assert np.array_equal(again.alpha, chain.alpha)
+
+
+def test_rotation_vector_matches_scipy_up_to_half_turns():
+    rotvecs = RNG.normal(size=(500, 3))
+    rotvecs *= (RNG.uniform(0, np.pi - 1e-6, 500) / np.linalg.norm(rotvecs, axis=1))[:, None]
+    rotvecs[:5] *= 1e-9  # tiny angles
+    rotvecs[5:10] *= (np.pi - 1e-9) / np.linalg.norm(rotvecs[5:10], axis=1)[:, None]  # half turns
+    got = kin.rotation_vector(Rotation.from_rotvec(rotvecs).as_matrix())
+    err = np.abs(got - rotvecs).max()
+    small = np.abs(got[:5] - rotvecs[:5]).max() / np.abs(rotvecs[:5]).max()
+    print(f"rotation_vector vs scipy rotvec, 500 rotations: max difference {err:.1e}, relative at 1e-9 rad {small:.1e}")
+    assert err < 1e-7 and small < 1e-6
+
+
+def puma() -> kin.DHChain:
+    """Six revolute joints with a spherical wrist (Corke's puma560 d, a, α)."""
+    return kin.DHChain.from_rows([
+        {"d": 0.67, "alpha": np.pi / 2}, {"a": 0.4318}, {"d": 0.15, "a": 0.0203, "alpha": -np.pi / 2},
+        {"d": 0.4318, "alpha": np.pi / 2}, {"alpha": -np.pi / 2}, {"d": 0.1}])
+
+
+def test_ik_matches_position_and_orientation_of_a_six_joint_arm():
+    chain = puma()
+    q_true = RNG.uniform(-1.2, 1.2, size=(100, 6))
+    frames = kin.forward(chain, q_true)[:, -1]
+    q0 = q_true + RNG.uniform(-0.5, 0.5, size=q_true.shape)
+    res = kin.solve_ik(chain, frames[:, :3, 3], q0, orientations=frames[:, :3, :3], tol=1e-8)
+    print(f"6D IK, 100 poses started ±0.5 rad off: {res.reached.sum()} reached, max position error "
+          f"{res.error[res.reached].max():.1e}, max angle {res.angle_error[res.reached].max():.1e} rad, "
+          f"median {np.median(res.iterations)} iterations")
+    assert res.reached.mean() >= 0.95
+    assert res.error[res.reached].max() <= 1e-8 * chain.reach and res.angle_error[res.reached].max() <= 1e-8
+    assert res.angle_error.shape == (100,)
+
+
+def test_orientations_are_checked():
+    chain = puma()
+    with pytest.raises(ValueError, match="rotation matrices"):
+        kin.solve_ik(chain, [[0.5, 0.2, 0.3]], orientations=np.diag([1.0, 1.0, -1.0]))
+    with pytest.raises(ValueError, match=r"\(N, 3, 3\)"):
+        kin.solve_ik(chain, [[0.5, 0.2, 0.3]], orientations=np.eye(4))
