@@ -15,7 +15,7 @@ Public API (stable):
 - ``knots``: frames that must be knots (e.g. original key frames); t0 and t1 always are.
 - ``initial``: extra starting knots that may be pruned (e.g. the breakpoints of a piecewise f).
 - Slopes are ``df(t)`` when given, else five-point finite differences with a step of 2% of the local
-  knot spacing (one-sided at t0, t1 and averaged from both sides at required knots, where f may only
+  knot spacing but at most 1e-4 of the span (one-sided at t0, t1 and averaged from both sides at required knots, where f may only
   be C1), recomputed as the knots get denser.
 - Raises ValueError on bad input or when ``max_knots`` knots cannot reach ``tol``.
 
@@ -64,8 +64,9 @@ def _gaps(t: np.ndarray) -> np.ndarray:
 
 
 def _numeric_slopes(f: Func, t: np.ndarray, t0: float, t1: float, required: np.ndarray, m: int) -> np.ndarray:
-    """Five-point finite-difference slopes at knots t (sorted), step 2% of the local knot spacing, inside [t0, t1]."""
-    h = np.maximum(0.02 * _gaps(t), 1e-9 * (t1 - t0))[:, None]
+    """Five-point finite-difference slopes at knots t (sorted), inside [t0, t1]; step 2% of the local knot
+    spacing, at most 1e-4 of the span (small enough not to straddle the breakpoints of a piecewise f)."""
+    h = np.clip(0.02 * _gaps(t), 1e-9 * (t1 - t0), 1e-4 * (t1 - t0))[:, None]
     k = np.arange(-2, 3)[None, :] * h
     ahead = k + 2 * h
 
