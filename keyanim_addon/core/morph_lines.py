@@ -108,31 +108,32 @@ def field_coords(x: np.ndarray, y: np.ndarray, dest_lines: np.ndarray,
     lp = (length ** params.p).astype(np.float32)
     f32 = np.float32
     xx, yy = np.meshgrid(x.astype(np.float32), y.astype(np.float32))
-    pts = np.stack([xx.ravel(), yy.ravel(), np.ones(xx.size, np.float32)], 1)
+    # (3, pixels) so that every per-line row below is contiguous
+    pts = np.stack([xx.ravel(), yy.ravel(), np.ones(xx.size, np.float32)], 0)
     n = dl.shape[0]
-    uv = pts @ to_uv
-    t = np.abs(uv[:, :n])
-    np.subtract(t, half, out=t)
+    uv = to_uv.T @ pts
+    t = np.abs(uv[:n], out=uv[:n])
+    np.subtract(t, half[:, None], out=t)
     np.maximum(t, f32(0.0), out=t)
     np.multiply(t, t, out=t)
-    v = uv[:, n:]
+    v = uv[n:]
     np.multiply(v, v, out=v)
     np.add(t, v, out=t)
     np.sqrt(t, out=t)
     np.add(t, f32(params.a), out=t)
-    np.divide(lp, t, out=t)
+    np.divide(lp[:, None], t, out=t)
     if params.b == 2.0:
         np.multiply(t, t, out=t)
     elif params.b != 1.0:
         np.power(t, f32(params.b), out=t)
-    wsum = t.sum(axis=1)
-    sums = t @ disp
+    wsum = t.sum(axis=0)
+    sums = disp.T @ t
     out = []
     for k in range(len(terms)):
-        c = sums[:, 6 * k:6 * k + 6]
-        dx = (c[:, 0] * pts[:, 0] + c[:, 1] * pts[:, 1] + c[:, 2]) / wsum
-        dy = (c[:, 3] * pts[:, 0] + c[:, 4] * pts[:, 1] + c[:, 5]) / wsum
-        out.append(((pts[:, 0] + dx).reshape(xx.shape), (pts[:, 1] + dy).reshape(xx.shape)))
+        c = sums[6 * k:6 * k + 6]
+        dx = (c[0] * pts[0] + c[1] * pts[1] + c[2]) / wsum
+        dy = (c[3] * pts[0] + c[4] * pts[1] + c[5]) / wsum
+        out.append(((pts[0] + dx).reshape(xx.shape), (pts[1] + dy).reshape(xx.shape)))
     return out
 
 

@@ -17,8 +17,9 @@ MAX_PIXELS = 1 << 27
 """Largest image (about 134 Mpixel) the core accepts; bigger ones are refused before allocating."""
 
 
-THREADS = max(1, min(4, os.cpu_count() or 1))
-"""Worker threads for blocks of rows (numpy releases the GIL inside its loops)."""
+THREADS = int(os.environ.get("KEYANIM_MORPH_THREADS", "1"))
+"""Worker threads for blocks of rows (numpy releases the GIL in its loops). 1 by default: the
+matrix products already use BLAS threads, and 2 threads measured no faster on 2 cores."""
 
 
 def for_blocks(work: Callable[[int], None], starts: Iterable[int]) -> None:
