@@ -128,31 +128,73 @@ def keys_for_mode(values: np.ndarray, rotation_mode: str, mode: str, order: str)
     return values if rotation_mode == "QUATERNION" else q
 
 
-def write_channel_keys(target: Target, fitted: rot.ChannelKeys, backup: bool = True) -> None:
-    """Splice fitted keys into the target's channels of the fitted mode (backing up the originals once)."""
+def write_channel_keys(target: Target, fitted: rot.ChannelKeys, backup: bool = True) -> list[str]:
+    """Splice fitted keys into the target's channels of the fitted mode (backing up the originals once).
+
+    Keys outside the fitted range keep their motion: where a border key's value changes to an
+    equivalent one (other quaternion sign, 2π turn, Euler twin), every key beyond it is mapped the same
+    way. Returns warnings for borders where no such map exists (the segment beyond then changes).
+    """
     path = target.path(fitted.rotation_mode)
     action = compat.ensure_action(target.obj)
     f0, f1 = float(fitted.frames[0]), float(fitted.frames[-1])
-    for c in range(fitted.values.shape[1]):
-        fcurve = compat.ensure_fcurve(target.obj, path, c, group=target.group)
+    m = fitted.values.shape[1]
+    curves = [compat.ensure_fcurve(target.obj, path, c, group=target.group) for c in range(m)]
+    existing = [keys.read_keys(fc) for fc in curves]
+    maps, warnings = [None, None], []
+    for side, (frame, value) in enumerate(((f0, fitted.values[0]), (f1, fitted.values[-1]))):
+        outside = [(d.frames < f0 - _FRAME_TOL) if side == 0 else (d.frames > f1 + _FRAME_TOL) for d in existing]
+        at = [np.flatnonzero(np.abs(d.frames - frame) <= _FRAME_TOL) for d in existing]
+        if not any(o.any() for o in outside) or not all(len(i) for i in at):
+            continue
+        stored = np.array([d.values[i[0]] for d, i in zip(existing, at)])
+        maps[side] = rot.equivalence_map(fitted.rotation_mode, stored, value)
+        if maps[side] is None:
+            warnings.append(f"the segment {'before' if side == 0 else 'after'} frame {frame:g} changes: "
+                            "its border key has no equivalent with the new value")
+    for c, fcurve in enumerate(curves):
         if backup:
             keys.backup_keys(fcurve, action, keys.fcurve_key(target.obj, fcurve))
         new = keys.hermite_keys(fitted.frames, fitted.values[:, c], fitted.slopes_in[:, c], fitted.slopes_out[:, c])
-        existing = keys.read_keys(fcurve)
-        _keep_outer_handles(existing, new, f0, f1)
-        keys.write_keys(fcurve, keys.splice_keys(existing, new, f0 - _FRAME_TOL, f1 + _FRAME_TOL))
+        old = _mapped_outside(existing[c], f0, f1, [None if mp is None else (mp[0][c], mp[1][c]) for mp in maps])
+        _keep_outer_handles(old, new, f0, f1)
+        keys.write_keys(fcurve, keys.splice_keys(old, new, f0 - _FRAME_TOL, f1 + _FRAME_TOL))
+    return warnings
+
+
+def _mapped_outside(data: keys.KeyData, f0: float, f1: float, maps: list) -> keys.KeyData:
+    """Keys with values and handle values before f0 / after f1 (borders included) mapped by scale·v + offset."""
+    out = keys.KeyData(data.co.copy(), data.handle_left.copy(), data.handle_right.copy(), data.enums, data.floats)
+    for side, mp in enumerate(maps):
+        if mp is None:
+            continue
+        sel = data.frames <= f0 + _FRAME_TOL if side == 0 else data.frames >= f1 - _FRAME_TOL
+        for arr in (out.co, out.handle_left, out.handle_right):
+            arr[sel, 1] = mp[0] * arr[sel, 1] + mp[1]
+    return out
 
 
 def _keep_outer_handles(existing: keys.KeyData, new: keys.KeyData, f0: float, f1: float) -> None:
-    """Give the border keys the outer handles they had, so the segments outside the range stay as they were."""
+    """Keep what the segments outside [f0, f1] depend on: the border keys' outer handles, the last key's mode.
+
+    The mode (interpolation, easing, back/amplitude/period) of the segment leaving the last key is
+    stored on that key; the other keys outside keep theirs through keys.splice_keys.
+    """
     if len(existing) == 0:
         return
     at0 = np.flatnonzero(np.abs(existing.frames - f0) <= _FRAME_TOL)
     at1 = np.flatnonzero(np.abs(existing.frames - f1) <= _FRAME_TOL)
+    first = int(at0[0]) if len(at0) else 0
+    new.floats = {name: np.full(len(new), values[first]) for name, values in existing.floats.items()}
     if len(at0) and np.any(existing.frames < f0 - _FRAME_TOL):
-        new.handle_left[0] = existing.handle_left[at0[0]]
+        new.handle_left[0] = existing.handle_left[first]
     if len(at1) and np.any(existing.frames > f1 + _FRAME_TOL):
-        new.handle_right[-1] = existing.handle_right[at1[0]]
+        last = int(at1[0])
+        new.handle_right[-1] = existing.handle_right[last]
+        for name in ("interpolation", "easing"):
+            new.enums[name][-1] = existing.enums[name][last]
+        for name in new.floats:
+            new.floats[name][-1] = existing.floats[name][last]
 
 
 def _forget_backups(target: Target, path: str) -> None:
@@ -237,7 +279,7 @@ class KEYANIM_OT_rotation_interpolation(_TargetProps, bpy.types.Operator):
         except ValueError as err:
             self.report({"ERROR"}, str(err))
             return {"CANCELLED"}
-        write_channel_keys(target, fitted)
+        warnings = write_channel_keys(target, fitted)
         target.owner[RECIPE_PROP] = {
             "mode": self.mode, "euler_order": info["order"], "kinegraph": self.kinegraph, "shape": self.shape,
             "slope_start": self.slope_start, "slope_end": self.slope_end, "shortest_arc": self.shortest_arc,
@@ -246,8 +288,10 @@ class KEYANIM_OT_rotation_interpolation(_TargetProps, bpy.types.Operator):
         }
         text = (f"{target.label}: {self.mode} over {info['keys']} keys -> {len(fitted.frames)} Bézier keys "
                 f"({fitted.rotation_mode}), max error {math.degrees(fitted.max_error):.4f}°")
+        if warnings:
+            text += "; " + "; ".join(warnings)
         _set_report(context, text)
-        self.report({"INFO"}, text)
+        self.report({"WARNING"} if warnings else {"INFO"}, text)
         return {"FINISHED"}
 
     def plan(self, target: Target) -> tuple[rot.ChannelKeys, dict]:

@@ -627,6 +627,44 @@ _ERROR_GAIN = {"QUATERNION": 2.0, "AXIS_ANGLE": 1.5}
 _SAFETY = 0.8
 
 
+def equivalence_map(rotation_mode: str, stored: np.ndarray, target: np.ndarray,
+                    tol: float = 1e-5) -> Optional[tuple[np.ndarray, np.ndarray]]:
+    """Per-channel ``(scale, offset)`` with ``target = scale·stored + offset`` that keeps every orientation.
+
+    Applied to all keys of a motion (values and handles) it leaves the motion unchanged: a uniform
+    quaternion scale (incl. −1), 2π turns and the twin (a+π, π−b, c+π) of Euler angles, a uniform
+    axis scale with the angle's sign and 2π turns for axis-angle. None if no such map reaches ``target``.
+    """
+    s = _finite(stored, "stored channels")
+    f = _finite(target, "target channels")
+    m = channel_count(rotation_mode)
+    if s.shape != (m,) or f.shape != (m,):
+        raise ValueError(f"need {m} channels for {rotation_mode}")
+    if rotation_mode == "QUATERNION":
+        c = float(f @ s) / max(float(s @ s), 1e-300)
+        if abs(c) > 1e-9 and np.max(np.abs(f - c * s)) <= tol * max(1.0, float(np.max(np.abs(f)))):
+            return np.full(4, c), np.zeros(4)
+        return None
+    if rotation_mode == "AXIS_ANGLE":
+        c = float(f[1:] @ s[1:]) / max(float(s[1:] @ s[1:]), 1e-300)
+        if abs(c) < 1e-9 or np.max(np.abs(f[1:] - c * s[1:])) > tol * max(1.0, float(np.max(np.abs(f[1:])))):
+            return None
+        sign = math.copysign(1.0, c)
+        turns = _TWO_PI * round((f[0] - sign * s[0]) / _TWO_PI)
+        if abs(f[0] - sign * s[0] - turns) > tol:
+            return None
+        return np.array([sign, c, c, c]), np.array([turns, 0.0, 0.0, 0.0])
+    j = _AXIS[check_order(rotation_mode)[1]]
+    twin_scale = np.ones(3)
+    twin_scale[j] = -1.0
+    for scale, offset in ((np.ones(3), np.zeros(3)), (twin_scale, np.full(3, math.pi))):
+        base = scale * s + offset
+        turns = _TWO_PI * np.round((f - base) / _TWO_PI)
+        if np.max(np.abs(f - base - turns)) <= tol:
+            return scale, offset + turns
+    return None
+
+
 def check_rotation_mode(rotation_mode: str) -> str:
     """Return ``rotation_mode`` if Blender knows it, else raise ValueError."""
     if rotation_mode not in ROTATION_MODES:

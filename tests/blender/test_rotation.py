@@ -343,17 +343,43 @@ def test_frame_range_and_tighter_bound(clean_scene, rot):
     frames, q = _four_keys(rot)
     obj = _empty()
     _key(obj, frames, q, "QUATERNION")
-    ts_first = _times(frames[0], frames[1])
-    before = _world_quats(rot, obj, ts_first)
+    compat = sys.modules[MODULE + ".keyanim_addon.blender.compat"]
+    for c in range(4):                                                            # last segment: LINEAR
+        compat.find_fcurve(obj, "rotation_quaternion", c).keyframe_points[2].interpolation = "LINEAR"
+    ts_first, ts_last = _times(frames[0], frames[1]), _times(frames[2], frames[3])
+    before_first, before_last = _world_quats(rot, obj, ts_first), _world_quats(rot, obj, ts_last)
     assert bpy.ops.keyanim.rotation_interpolation(object="R", mode="SLERP", use_frame_range=True,
-                                                  frame_start=frames[1], frame_end=frames[-1],
+                                                  frame_start=frames[1], frame_end=frames[2],
                                                   error_bound=0.01) == {"FINISHED"}
-    assert np.max(rot.quat_angle(_world_quats(rot, obj, ts_first), before)) < 1e-6   # outside the range: untouched
-    ts = _times(frames[1], frames[-1])
-    exact = rot.interpolate("SLERP", frames[1:], q[1:], ts)
+    assert np.max(rot.quat_angle(_world_quats(rot, obj, ts_first), before_first)) < 1e-6   # outside: untouched
+    assert np.max(rot.quat_angle(_world_quats(rot, obj, ts_last), before_last)) < 1e-6
+    ts = _times(frames[1], frames[2])
+    exact = rot.interpolate("SLERP", frames[1:3], q[1:3], ts)
     err = np.degrees(rot.quat_angle(_world_quats(rot, obj, ts), exact))
     print(f"measured slerp with 0.01° bound: error {err.max():.2e}°")
     assert err.max() <= 0.01
+
+
+@pytest.mark.parametrize("target", ["QUATERNION", "ZYX", "AXIS_ANGLE"])
+def test_frame_range_keeps_the_motion_outside_when_border_keys_change_representation(clean_scene, rot, target):
+    frames, q = _four_keys(rot)                                                   # q2 stored with the other sign
+    obj = _empty(mode=target)
+    values = q if target == "QUATERNION" else rot.to_mode(q, target)
+    if target == "ZYX":
+        values[2] = rot.euler_equivalent(values[2], "ZYX") + 2 * math.pi          # the twin, one turn on
+    if target == "AXIS_ANGLE":
+        values[2] = np.concatenate([[2 * math.pi - values[2, 0]], -values[2, 1:]])
+    _key(obj, frames, values, target)
+    ts_last = _times(frames[2], frames[3])
+    before = _world_quats(rot, obj, ts_last)
+    assert bpy.ops.keyanim.rotation_interpolation(object="R", mode="SLERP", use_frame_range=True,
+                                                  frame_start=frames[0], frame_end=frames[2]) == {"FINISHED"}
+    err = rot.quat_angle(_world_quats(rot, obj, ts_last), before)
+    print(f"measured {target} segment after the range: change {np.degrees(err.max()):.2e}°")
+    assert np.degrees(err.max()) < 5e-4                                            # float32 of angles ~10 rad
+    ts = _times(frames[0], frames[2])
+    exact = rot.interpolate("SLERP", frames[:3], rot.from_mode(values[:3], target), ts)
+    assert np.degrees(rot.quat_angle(_world_quats(rot, obj, ts), exact)).max() <= BOUND
 
 
 def test_convert_pose_bone(clean_scene, rot):

@@ -391,3 +391,22 @@ def test_axis_angle_fit_starting_at_the_identity_needs_no_extra_keys():
                                   np.vstack([q, rot.euler_to_quat(np.array([[0.1, 0.2, 0.3]]), "XYZ")]), t)
     fitted = rot.fit_rotation(f, np.array([0.0, 20.0, 30.0]), "AXIS_ANGLE")
     assert np.diff(fitted.frames).min() > 0.5                          # no cluster at the identity
+
+
+@pytest.mark.parametrize("mode", rot.ROTATION_MODES)
+def test_equivalence_map_keeps_every_orientation(mode):
+    q = _rand_quats(30)
+    ch = rot.to_mode(q, mode)
+    stored = ch[0]
+    if mode == "QUATERNION":
+        target = -stored
+    elif mode == "AXIS_ANGLE":
+        target = np.concatenate([[-stored[0] + 2 * math.pi], -0.5 * stored[1:]])
+    else:
+        target = rot.euler_equivalent(stored, mode) + np.array([2 * math.pi, 0.0, -2 * math.pi])
+    scale, offset = rot.equivalence_map(mode, stored, target)
+    mapped = scale * ch + offset
+    assert np.max(np.abs(mapped[0] - target)) < 1e-12
+    assert np.max(rot.quat_angle(rot.from_mode(mapped, mode), q)) < 1e-12     # the whole motion unchanged
+    other = rot.to_mode(q[1:2], mode)[0]
+    assert rot.equivalence_map(mode, stored, other) is None
