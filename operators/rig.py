@@ -16,8 +16,10 @@ import math
 
 import bpy
 import numpy as np
-from bpy.props import BoolProperty, EnumProperty, FloatProperty, FloatVectorProperty, IntProperty, StringProperty
+from bpy.props import (BoolProperty, EnumProperty, FloatProperty, FloatVectorProperty, IntProperty, PointerProperty,
+                       StringProperty)
 
+from ..keyanim_addon import props, ui
 from ..keyanim_addon.blender import armature, compat, keys
 from ..keyanim_addon.core import blending
 from ..keyanim_addon.core import dynamics as dyn
@@ -478,6 +480,67 @@ class KEYANIM_OT_envelope_skin(_Operator):
         return {"FINISHED"}
 
 
+class KeyAnimRigSettings(bpy.types.PropertyGroup):
+    """Sidebar settings of the rig tools: `Scene.keyanim.rig`."""
+
+    ik_target: PointerProperty(name="IK Target", type=bpy.types.Object,
+                               description="Object whose position (and rotation) the chain's end follows")
+    match_rotation: BoolProperty(name="Match Rotation", default=False,
+                                 description="Also turn the end frame to the target's rotation")
+
+
+class KEYANIM_PT_rig(bpy.types.Panel):
+    """The DH table of the active KeyAnim armature, IK bake, envelopes and the motion bakes."""
+
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = ui.CATEGORY
+    bl_label = "Rig and Motion"
+    bl_parent_id = ui.ROOT_PANELS["VIEW_3D"]
+
+    @classmethod
+    def poll(cls, context: bpy.types.Context) -> bool:
+        return context.active_object is not None and hasattr(context.scene, "keyanim")
+
+    def draw(self, context: bpy.types.Context) -> None:
+        layout, obj, scene = self.layout, context.active_object, context.scene
+        settings = scene.keyanim.rig
+        if armature.is_chain(obj):
+            box = layout.box()
+            grid = box.grid_flow(columns=6, even_columns=True, align=True)
+            for head in ("joint", "θ°", "d", "a", "α°", "q range"):
+                grid.label(text=head)
+            for i, row in enumerate(json.loads(obj.data[armature.DH_PROP])):
+                lo, hi = row.get("min", -math.inf), row.get("max", math.inf)
+                revolute = row["kind"] == kin.REVOLUTE
+                unit = math.degrees if revolute else float
+                grid.label(text=f"J{i + 1} {'R' if revolute else 'P'}")
+                for value in (math.degrees(row["theta"]), row["d"], row["a"], math.degrees(row["alpha"])):
+                    grid.label(text=f"{value:.4g}")
+                grid.label(text=f"{unit(lo):.3g}..{unit(hi):.3g}")
+            box.prop(settings, "ik_target")
+            box.prop(settings, "match_rotation")
+            row = box.row()
+            row.enabled = settings.ik_target is not None
+            op = row.operator(KEYANIM_OT_solve_ik_to_keys.bl_idname)
+            op.armature_name, op.frame_start, op.frame_end = obj.name, scene.frame_start, scene.frame_end
+            op.target = settings.ik_target.name if settings.ik_target else ""
+            op.match_rotation = settings.match_rotation
+        elif obj.type == "MESH":
+            arm = obj.find_armature() or next((m.object for m in obj.modifiers if m.type == "ARMATURE" and m.object),
+                                              None)
+            if arm is not None:
+                op = layout.operator(KEYANIM_OT_envelope_skin.bl_idname)
+                op.mesh_name, op.armature_name = obj.name, arm.name
+        col = layout.column(align=True)
+        for cls in (KEYANIM_OT_bake_spring, KEYANIM_OT_squash_stretch, KEYANIM_OT_restore_motion):
+            op = col.operator(cls.bl_idname)
+            op.object_name = obj.name
+            if cls is not KEYANIM_OT_restore_motion:
+                op.frame_start, op.frame_end = scene.frame_start, scene.frame_end
+        layout.operator(KEYANIM_OT_add_dh_chain.bl_idname, icon="CON_KINEMATIC")
+
+
 def draw_add_menu(menu: bpy.types.Menu, context: bpy.types.Context) -> None:
     """Add > Armature: KeyAnim DH Chain."""
     menu.layout.operator(KEYANIM_OT_add_dh_chain.bl_idname, text="KeyAnim DH Chain", icon="CON_KINEMATIC")
@@ -495,13 +558,14 @@ def draw_animation_menu(menu: bpy.types.Menu, context: bpy.types.Context) -> Non
 
 
 _CLASSES = (KEYANIM_OT_add_dh_chain, KEYANIM_OT_solve_ik_to_keys, KEYANIM_OT_bake_spring, KEYANIM_OT_squash_stretch,
-            KEYANIM_OT_restore_motion, KEYANIM_OT_envelope_skin)
+            KEYANIM_OT_restore_motion, KEYANIM_OT_envelope_skin, KeyAnimRigSettings, KEYANIM_PT_rig)
 _MENUS = (("VIEW3D_MT_armature_add", draw_add_menu), ("VIEW3D_MT_object_animation", draw_animation_menu))
 
 
 def register() -> None:
     for cls in _CLASSES:
         bpy.utils.register_class(cls)
+    props.attach("rig", KeyAnimRigSettings)
     for menu, func in _MENUS:
         getattr(bpy.types, menu).append(func)
 
@@ -509,5 +573,6 @@ def register() -> None:
 def unregister() -> None:
     for menu, func in reversed(_MENUS):
         getattr(bpy.types, menu).remove(func)
+    props.detach("rig")
     for cls in reversed(_CLASSES):
         bpy.utils.unregister_class(cls)

@@ -429,3 +429,53 @@ def test_ik_bake_matches_position_and_rotation_of_a_six_axis_arm(clean_scene, ke
     print(f"6D IK bake ARM6, 30 frames: max distance {max(dist) / chain.reach:.1e} of the reach, "
           f"max angle {math.degrees(max(angle)):.1e}°")
     assert max(dist) <= 1e-4 * chain.reach and max(angle) <= 1e-4
+
+
+class _Layout:
+    """A headless stand-in for UILayout: every drawn property and operator property must exist."""
+
+    def __init__(self) -> None:
+        self.drawn: list[str] = []
+        self.enabled = True
+
+    def row(self, **kw):
+        return self
+
+    column = box = grid_flow = row
+
+    def label(self, text: str = "", **kw) -> None:
+        self.drawn.append(text)
+
+    def prop(self, data, name: str, **kw) -> None:
+        assert name in data.bl_rna.properties, name
+        self.drawn.append(name)
+
+    def operator(self, idname: str, **kw):
+        category, name = idname.split(".")
+        rna = getattr(getattr(bpy.ops, category), name).get_rna_type()
+        drawn = self.drawn
+        drawn.append(idname)
+
+        class Props:
+            def __setattr__(self, key, value):
+                assert key in rna.properties, f"{idname} has no property {key}"
+                drawn.append(f"{key}={value}")
+
+        return Props()
+
+
+def test_sidebar_panel_draws_the_table_and_the_bakes(clean_scene):
+    from types import SimpleNamespace
+
+    rig = module("operators.rig")
+    obj = add_chain("SCARA")
+    target = bpy.data.objects.new("Aim", None)
+    bpy.context.scene.collection.objects.link(target)
+    bpy.context.scene.keyanim.rig.ik_target = target
+    layout = _Layout()
+    context = SimpleNamespace(active_object=obj, scene=bpy.context.scene)
+    rig.KEYANIM_PT_rig.draw(SimpleNamespace(layout=layout), context)
+    assert "J3 P" in layout.drawn and "-0.15..0.15" in layout.drawn and "-143..143" in layout.drawn
+    assert "keyanim.solve_ik_to_keys" in layout.drawn and "target=Aim" in layout.drawn
+    assert "keyanim.bake_spring" in layout.drawn and "keyanim.add_dh_chain" in layout.drawn
+    assert rig.KEYANIM_PT_rig.poll(context)
