@@ -1,12 +1,13 @@
 """Geometry-node groups "KeyAnim FFD" and "KeyAnim EFFD", and the mesh cages that drive them.
 
 The FFD cage is a mesh object with integer point attributes lattice_i/j/k (created in lattice
-order, first axis fastest; the group finds each control point by these attributes, so reordering
-the vertices does no harm, and a cage without them switches the deformation off). The FFD's rest box is kept apart from the cage, as modifier
-inputs in the deformed object's space; the group evaluates the Bernstein sum of the cage's
-displacements, contracted one axis at a time so each point costs about (l+1)(m+1)(n+1) vector
-multiply-adds. The EFFD group reads the local coordinates that the core's Newton inversion stored
-on the object (attributes keyanim_effd_cell, keyanim_effd_stu) and the cage's rest attribute.
+order, first axis fastest); the group finds each control point by these attributes, so reordering
+the vertices does no harm, and a cage without them switches the deformation off. The rest box is
+kept apart from the cage, as modifier inputs in the deformed object's space; the group evaluates
+the Bernstein sum of the cage's displacements, contracted one axis at a time, about
+(l+1)(m+1)(n+1) vector multiply-adds per point. The EFFD group reads the local coordinates that
+the core's Newton inversion stored on the object (attributes keyanim_effd_cell, keyanim_effd_stu)
+and the cage's rest attribute.
 """
 
 from __future__ import annotations
