@@ -453,3 +453,22 @@ def test_sidebar_panel_draws_the_modifier_inputs(clean_scene, ffd):
     panel_cls.draw(Fake(), Fake())
     texts = [kw.get("text") for name, _, kw in drawn if name == "prop"]
     assert texts == ["Cage", "Factor", "Use W Curve", "Extend"]
+
+
+def test_effd_non_converged_vertices_are_reported_and_stay(clean_scene, ffd, monkeypatch, capsys):
+    """With Newton cut to one step some vertices cannot be located: a warning, and they do not move."""
+    core, nodes = ffd
+    obj = _sphere()
+    full = core.effd_coordinates
+    monkeypatch.setattr(core, "effd_coordinates", lambda pts, lat: full(pts, lat, max_iter=1))
+    assert bpy.ops.keyanim.add_effd(object=obj.name, shape="CYLINDER") == {"FINISHED"}
+    assert "could not be located" in capsys.readouterr().out
+    cells = np.empty(len(obj.data.vertices), dtype=np.int32)
+    obj.data.attributes[nodes.CELL_ATTRIBUTE].data.foreach_get("value", cells)
+    mod = obj.modifiers[nodes.EFFD_MODIFIER]
+    cage = mod[_modifier_input(mod, "Cage")]
+    _move_cage(cage, np.random.default_rng(3), 0.2)
+    src, got = _source(obj), _evaluated(obj)
+    assert 0 < (cells < 0).sum() < len(cells)
+    assert np.array_equal(got[cells < 0], src[cells < 0].astype(np.float32))
+    assert np.abs(got[cells >= 0] - src[cells >= 0]).max() > 0.02
