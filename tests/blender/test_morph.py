@@ -9,7 +9,7 @@ import bpy
 import numpy as np
 import pytest
 
-from conftest import disable, enable, module
+from conftest import module
 
 W, H, FRAMES = 64, 48, 5
 
@@ -48,6 +48,17 @@ def mesh_spec() -> dict:
     t = g.copy()
     t[1:-1, 1:-1] += [[[3, -2], [-2, 2]], [[1, 3], [2, -3]]]
     return {"method": "mesh", "source_mesh": g.tolist(), "target_mesh": t.tolist()}
+
+
+@pytest.fixture(autouse=True)
+def _leave_compositor_off():
+    """Switch the scene's compositor off after each test, so other tests render their 3D scene."""
+    yield
+    scene = bpy.context.scene
+    if hasattr(scene, "compositing_node_group"):
+        scene.compositing_node_group = None
+    else:
+        scene.use_nodes = False
 
 
 @pytest.fixture
@@ -114,20 +125,44 @@ def test_compositor_output_equals_the_core(morph_files, method, warp_mode):
         assert np.all(np.abs(got[..., 3] - 1.0) < 1e-6)
 
 
-def test_saved_blend_renders_the_same_without_keyanim(morph_files):
+RENDER_SCRIPT = """
+import bpy, sys
+scene = bpy.context.scene
+assert not any(m.startswith("bl_ext.") and m.endswith("keyanim") for m in sys.modules), "KeyAnim is loaded"
+scene.render.image_settings.file_format = "OPEN_EXR"
+scene.render.image_settings.color_depth = "32"
+scene.frame_set(3)
+scene.render.filepath = sys.argv[-1]
+bpy.ops.render.render(write_still=True)
+"""
+
+
+def test_saved_blend_renders_the_same_without_keyanim(morph_files, tmp_path_factory):
+    import subprocess
+    import sys
+    from pathlib import Path
+
     tmp_path, *_ = morph_files
     assert add_morph(tmp_path, "FEATURE", dissolve_kind="EASE_IN_OUT", dissolve_shape="SINE") == {"FINISHED"}
     blend = str(tmp_path / "morph.blend")
-    bpy.ops.wm.save_as_mainfile(filepath=blend)
+    bpy.ops.wm.save_as_mainfile(filepath=blend, copy=True)
     before = render(bpy.context.scene, 3, str(tmp_path / "before.exr"))
-    disable()
-    try:
-        assert not hasattr(bpy.ops.keyanim, "add_image_morph") or \
-            "add_image_morph" not in dir(bpy.ops.keyanim)
-        bpy.ops.wm.open_mainfile(filepath=blend)
-        after = render(bpy.context.scene, 3, str(tmp_path / "after.exr"))
-    finally:
-        enable()
+    script = tmp_path / "render.py"
+    script.write_text(RENDER_SCRIPT)
+    after_path = str(tmp_path / "after.exr")
+    env = dict(os.environ, BLENDER_USER_RESOURCES=str(tmp_path_factory.mktemp("no-keyanim")))
+    binary = bpy.app.binary_path
+    if binary and "python" not in Path(binary).name:      # a Blender executable: factory settings
+        cmd = [binary, "-b", "--factory-startup", blend, "--python-exit-code", "1", "-P", str(script),
+               "--", after_path]
+    else:                                                 # the bpy wheel with an empty user folder
+        cmd = [sys.executable, "-c", f"import bpy; bpy.ops.wm.open_mainfile(filepath={blend!r}); "
+               f"exec(open({str(script)!r}).read())", after_path]
+    result = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=env)
+    assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
+    img = bpy.data.images.load(after_path, check_existing=False)
+    after = nodes().image_pixels(img)
+    bpy.data.images.remove(img)
     assert np.array_equal(before, after)
 
 
