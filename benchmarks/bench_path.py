@@ -139,6 +139,7 @@ def main(args: list[str]) -> int:
     parser = _runner.parser(__file__, "Arc-length retiming against a per-frame bake and Follow Path.")
     parser.add_argument("--frames", type=int, default=10000)
     parser.add_argument("--keys", type=int, default=200)
+    parser.add_argument("--chords", type=int, default=0, help="CHORDS samples (0: the operator's default)")
     parser.add_argument("--sub", type=int, default=50, help="samples per frame for the speed measurement")
     opts = parser.parse_args(args)
     bpy.ops.wm.read_factory_settings(use_empty=True)
@@ -146,7 +147,8 @@ def main(args: list[str]) -> int:
     scene = bpy.context.scene
     scene.frame_start, scene.frame_end = 1, opts.frames + 1
     f, pos = key_positions(opts.keys, opts.frames)
-    t = np.linspace(1, opts.frames + 1, opts.frames * opts.sub + 1)
+    # F-curves are evaluated at float32 frames: sample exactly there, or Δt is off by up to 1e-3 at frame 10,000.
+    t = np.linspace(1, opts.frames + 1, opts.frames * opts.sub + 1).astype(np.float32).astype(np.float64)
 
     original = keyed_object("Original", compat, f, pos)
     channels = path_ops.read_channels(bpy.context, original.name, "location", "retime")
@@ -158,7 +160,7 @@ def main(args: list[str]) -> int:
     for method in ("CHORDS", "GAUSS"):
         obj = keyed_object(f"Retimed {method}", compat, f, pos)
         start = time.perf_counter()
-        result = bpy.ops.keyanim.retime_by_arclength(object=obj.name, method=method)
+        result = bpy.ops.keyanim.retime_by_arclength(object=obj.name, method=method, chord_samples=opts.chords)
         elapsed = time.perf_counter() - start
         assert result == {"FINISHED"}, result
         sampled = fcurve_positions(obj, compat, keys, t)

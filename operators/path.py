@@ -12,7 +12,7 @@ from typing import Optional
 
 import bpy
 import numpy as np
-from bpy.props import BoolProperty, EnumProperty, FloatProperty, StringProperty
+from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
 
 from ..keyanim_addon.blender import compat, keys
 from ..keyanim_addon.core import arclength, blending
@@ -98,8 +98,8 @@ def read_channels(context: bpy.types.Context, object_name: str, data_path: str, 
         raise ValueError(f"no object named {object_name!r}" if object_name else "no active object")
     try:
         value = obj.path_resolve(data_path)
-        size = len(value)
-        float(value[0])
+        size = 1 if isinstance(value, float) else len(value)
+        float(value if isinstance(value, float) else value[0])
     except (ValueError, TypeError, AttributeError):
         raise ValueError(f"{obj.name!r} has no float vector property {data_path!r}") from None
     indices, curves, sources = [], [], []
@@ -251,7 +251,8 @@ def _join(base: keys.KeyData, new: keys.KeyData, f0: float, f1: float) -> keys.K
 
 
 def retime_plan(channels: Channels, frame_start: Optional[float], frame_end: Optional[float], speed: str,
-                method: str, speed_tolerance: float, position_tolerance: float, **profile) -> tuple[arclength.FittedMotion, float, float, float]:
+                method: str, speed_tolerance: float, position_tolerance: float, chord_samples: int = 0,
+                **profile) -> tuple[arclength.FittedMotion, float, float, float]:
     """The fitted retimed motion, the frame range and the path's bbox diagonal (ValueError on bad input)."""
     path = channels.path
     frames = path.frames
@@ -268,13 +269,88 @@ def retime_plan(channels: Channels, frame_start: Optional[float], frame_end: Opt
     proxy, proxy_error = arclength.hermite_proxy(path, f0, f1)
     if proxy_error > 1e-3 * position_tolerance * diagonal:
         raise ValueError(f"the keyed path is too rough to retime (stand-in off by {proxy_error:.2g})")
-    motion = arclength.retime(proxy, f0, f1, arclength.speed_profile(speed, f1 - f0, **profile), method)
+    samples = chord_samples or max(4096, int(8 * (f1 - f0)))
+    motion = arclength.retime(proxy, f0, f1, arclength.speed_profile(speed, f1 - f0, **profile), method,
+                              samples=samples)
     fit = arclength.fit_retimed(motion, speed_tol=speed_tolerance, position_tol=position_tolerance * diagonal)
     return fit, f0, f1, diagonal
 
 
+FOLLOW_SAMPLES = 2049
+
+
+def follow_path_offset(context: bpy.types.Context, object_name: str) -> Optional[tuple[Channels, bpy.types.Constraint]]:
+    """The keyed offset factor of the object's Follow Path constraint (Fixed Position), if its location is not keyed."""
+    obj = bpy.data.objects.get(object_name) if object_name else context.active_object
+    if obj is None or any(compat.find_fcurve(obj, "location", i) is not None for i in range(3)):
+        return None
+    for con in obj.constraints:
+        if con.type != "FOLLOW_PATH" or con.target is None:
+            continue
+        path = f'constraints["{bpy.utils.escape_identifier(con.name)}"].offset_factor'
+        fcurve = compat.find_fcurve(obj, path, 0)
+        if fcurve is None:
+            continue
+        if not con.use_fixed_location:
+            raise ValueError(f"Follow Path {con.name!r}: switch on Fixed Position to retime its keyed offset factor")
+        return read_channels(context, obj.name, path, "retime"), con
+    return None
+
+
+def sample_follow_path(context: bpy.types.Context, channels: Channels, con: bpy.types.Constraint,
+                       factors: np.ndarray) -> np.ndarray:
+    """World positions of the object at each offset factor (its F-curve muted meanwhile, everything restored)."""
+    obj, fcurve = channels.obj, channels.fcurves[0]
+    mute, value, frame = fcurve.mute, con.offset_factor, context.scene.frame_current
+    out = np.empty((len(factors), 3))
+    try:
+        fcurve.mute = True
+        for i, factor in enumerate(factors):
+            con.offset_factor = float(factor)
+            context.view_layer.update()
+            out[i] = obj.evaluated_get(context.evaluated_depsgraph_get()).matrix_world.translation
+    finally:
+        fcurve.mute = mute
+        con.offset_factor = value
+        context.scene.frame_set(frame)
+    return out
+
+
+def follow_path_plan(context: bpy.types.Context, channels: Channels, con: bpy.types.Constraint,
+                     frame_start: Optional[float], frame_end: Optional[float], speed: str, method: str,
+                     speed_tolerance: float, position_tolerance: float, **profile
+                     ) -> tuple[arclength.FittedMotion, float, float, float]:
+    """Retimed offset-factor keys so the object moves along the curve with the speed profile."""
+    channel = channels.path
+    frames = channel.frames
+    f0 = frames[0] if frame_start is None else float(frame_start)
+    f1 = frames[-1] if frame_end is None else float(frame_end)
+    if not f1 > f0 or f0 < frames[0] - _FRAME_TOL or f1 > frames[-1] + _FRAME_TOL:
+        raise ValueError(f"frames {f0:g}..{f1:g} are empty or lie outside the keys ({frames[0]:g}..{frames[-1]:g})")
+    f0, f1 = max(f0, frames[0]), min(f1, frames[-1])
+    offsets = channel.evaluate(np.linspace(f0, f1, 2001))[:, 0]
+    sign = 1.0 if offsets[-1] >= offsets[0] else -1.0
+    if np.any(np.diff(sign * offsets) < -1e-9):
+        raise ValueError("the offset factor goes back and forth between these frames: retime each direction apart")
+    lo, hi = sign * offsets[0], sign * offsets[-1]
+    if not hi > lo:
+        raise ValueError("the offset factor does not change between these frames")
+    q = np.linspace(lo, hi, FOLLOW_SAMPLES)
+    positions = sample_follow_path(context, channels, con, sign * q)
+    diagonal = float(np.linalg.norm(np.ptp(positions, axis=0)))
+    if not diagonal > 0:
+        raise ValueError("the object does not move along the curve between these frames")
+    curve = arclength.Proxy(blending.catmull_rom_segments(q, positions), np.array([lo, hi]))
+    motion = arclength.retime(curve, f0, f1, arclength.speed_profile(speed, f1 - f0, **profile), method,
+                              span=(lo, hi), samples=max(4096, 2 * FOLLOW_SAMPLES))
+    fit = arclength.fit_parameter(motion, speed_tol=speed_tolerance, position_tol=position_tolerance * diagonal)
+    signed = arclength.FittedMotion(fit.frames, sign * fit.values, sign * fit.slopes_in, sign * fit.slopes_out,
+                                    fit.speed_error, fit.position_error)
+    return signed, f0, f1, diagonal
+
+
 class KEYANIM_OT_retime_by_arclength(_Target, bpy.types.Operator):
-    """Retime a keyed path so the object moves at constant (or eased) speed along the same path"""
+    """Retime a keyed path (or a Follow Path offset factor) so the object moves at constant or eased speed along it"""
 
     bl_idname = "keyanim.retime_by_arclength"
     bl_label = "Retime by Arc Length"
@@ -297,14 +373,24 @@ class KEYANIM_OT_retime_by_arclength(_Target, bpy.types.Operator):
                                    description="Largest speed deviation from the profile, fraction of its peak speed")
     position_tolerance: FloatProperty(name="Position Tolerance", default=1e-4, min=1e-8, max=0.1, precision=6,
                                       description="Largest distance from the path, fraction of its bounding-box diagonal")
+    chord_samples: IntProperty(name="Chord Samples", default=0, min=0,
+                               description="CHORDS: samples along the path (0: 8 per frame, at least 4096)")
 
     def execute(self, context: bpy.types.Context) -> set[str]:
+        start = self.frame_start if self.use_frame_range else None
+        end = self.frame_end if self.use_frame_range else None
         try:
-            channels = read_channels(context, self.object, self.data_path, "retime")
-            fit, f0, f1, diagonal = retime_plan(
-                channels, self.frame_start if self.use_frame_range else None,
-                self.frame_end if self.use_frame_range else None, self.speed, self.method,
-                self.speed_tolerance, self.position_tolerance, **self.profile_options())
+            follow = follow_path_offset(context, self.object) if self.data_path == "location" else None
+            if follow is not None:
+                channels, con = follow
+                fit, f0, f1, diagonal = follow_path_plan(
+                    context, channels, con, start, end, self.speed, self.method, self.speed_tolerance,
+                    self.position_tolerance, **self.profile_options())
+            else:
+                channels = read_channels(context, self.object, self.data_path, "retime")
+                fit, f0, f1, diagonal = retime_plan(
+                    channels, start, end, self.speed, self.method, self.speed_tolerance, self.position_tolerance,
+                    self.chord_samples, **self.profile_options())
             new = [_join(source, keys.hermite_keys(fit.frames, fit.values[:, j], fit.slopes_in[:, j], fit.slopes_out[:, j]),
                          f0, f1) for j, source in enumerate(channels.sources)]
         except ValueError as err:
@@ -312,12 +398,13 @@ class KEYANIM_OT_retime_by_arclength(_Target, bpy.types.Operator):
             return {"CANCELLED"}
         _write(channels, new, "retime")
         channels.obj[RECIPE_RETIME] = {
-            "data_path": self.data_path, "speed": self.speed, "method": self.method, "frame_start": f0, "frame_end": f1,
+            "data_path": channels.data_path, "speed": self.speed, "method": self.method, "frame_start": f0, "frame_end": f1,
             "ease_in_frames": self.ease_in_frames, "ease_out_frames": self.ease_out_frames, "kinegraph": self.kinegraph,
             "shape": self.shape, "keys": len(fit.frames), "speed_error": fit.speed_error,
             "position_error": fit.position_error / diagonal,
         }
-        text = (f"{channels.obj.name}: {self.speed} speed over frames {f0:g}-{f1:g} with {len(fit.frames)} keys, "
+        text = (f"{channels.obj.name}: {self.speed} speed over frames {f0:g}-{f1:g} with {len(fit.frames)} keys"
+                f"{' on the Follow Path offset' if channels.data_path != self.data_path else ''}, "
                 f"speed within {fit.speed_error:.3%}, path within {fit.position_error / diagonal:.1e} of its size")
         _set_report(context, text)
         self.report({"INFO"}, text)

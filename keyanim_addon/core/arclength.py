@@ -358,9 +358,13 @@ class Retiming:
 
 
 def retime(curve: Curve, frame_start: float, frame_end: float, profile: SpeedProfile, method: str = "GAUSS",
-           *, samples: int = 4096) -> Retiming:
-    """Retiming of `curve` between two frames (the spatial path and both end frames kept) to follow `profile`."""
-    table = arc_length(curve, frame_start, frame_end, method, samples=samples)
+           *, samples: int = 4096, span: Optional[tuple[float, float]] = None) -> Retiming:
+    """Retiming of `curve` between two frames (the spatial path and both end frames kept) to follow `profile`.
+
+    The curve's parameter is the original frame, or runs over `span` (e.g. a Follow Path offset factor).
+    """
+    u0, u1 = (frame_start, frame_end) if span is None else span
+    table = arc_length(curve, u0, u1, method, samples=samples)
     T = np.linspace(0, 1, 257)
     a = profile.alpha(T)
     if abs(a[0]) > 1e-9 or abs(a[-1] - 1) > 1e-9 or np.any(np.diff(a) < -1e-12):
@@ -528,3 +532,43 @@ class Proxy:
 
     def derivative(self, u: Sequence[float]) -> np.ndarray:
         return self.segments.derivative(u)
+
+
+def fit_parameter(motion: Retiming, *, speed_tol: float = 0.005, position_tol: float = 1e-4,
+                  max_knots: int = 2000, samples: int = 24) -> FittedMotion:
+    """Hermite knots of the retimed *parameter* u(F) (one channel, e.g. a Follow Path offset factor).
+
+    The bound on u is position_tol / max |Q'|, so the position stays within position_tol; intervals whose
+    speed |Q'(u_fit)|·u_fit' misses the profile by more than 0.8·speed_tol are split, as in fit_retimed.
+    """
+    if not (0 < speed_tol < 1 and position_tol > 0):
+        raise ValueError("speed_tol must lie in (0, 1) and position_tol must be positive")
+    a, b = motion.frame_start, motion.frame_end
+    table = motion.table
+    steepest = float(np.max(_speed(table.curve, np.linspace(table.u[0], table.u[-1], 4097))))
+    tol = position_tol / 2 / max(steepest, np.finfo(float).tiny)
+
+    def du(t: np.ndarray) -> np.ndarray:
+        return (table.du_ds(motion.distance(t)) * motion.target_speed(t))[:, None]
+
+    required, start = motion.break_frames(), None
+    peak = np.max(motion.target_speed(np.linspace(a, b, 513)))
+    grid = np.linspace(0, 1, 4 * samples + 2)[1:-1]
+    for _ in range(16):
+        tk, vk, sk = hermite_fit.fit_hermite(lambda t: motion.parameter(t)[:, None], a, b, tol, df=du,
+                                             knots=required, initial=start, max_knots=max_knots, samples=samples)
+        fit = FittedMotion(tk, vk, sk, sk, 0.0, 0.0)
+        f = (tk[:-1, None] + np.diff(tk)[:, None] * grid).ravel()
+        u_fit = fit.evaluate(f)[:, 0]
+        speed = np.linalg.norm(table.curve.derivative(u_fit), axis=1) * np.abs(fit.derivative(f)[:, 0])
+        speed_err = (np.abs(speed - motion.target_speed(f)) / peak).reshape(len(tk) - 1, -1).max(axis=1)
+        pos_err = np.linalg.norm(table.curve.evaluate(u_fit) - motion.position(f), axis=1).reshape(len(tk) - 1, -1).max(axis=1)
+        bad = (speed_err > 0.8 * speed_tol) | (pos_err > position_tol)
+        if not bad.any():
+            return FittedMotion(tk, vk, sk, sk, float(speed_err.max()), float(pos_err.max()))
+        ratio = np.maximum(speed_err / (0.8 * speed_tol), pos_err / position_tol)[bad]
+        parts = np.clip(np.ceil(1.25 * np.cbrt(ratio)), 2, 64).astype(int)
+        a_bad, h_bad = tk[:-1][bad], np.diff(tk)[bad]
+        extra = np.concatenate([a_bad[k] + h_bad[k] * np.arange(1, n) / n for k, n in enumerate(parts)])
+        required, start = np.concatenate([required, extra]), tk
+    raise ValueError(f"cannot reach speed within {speed_tol:.2%} with at most {max_knots} knots")

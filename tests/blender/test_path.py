@@ -41,11 +41,17 @@ def _path(obj: bpy.types.Object):
 
 
 def _distance_to(points: np.ndarray, dense: np.ndarray) -> np.ndarray:
-    """Distance of each point to the nearest of a dense sampling of a curve."""
+    """Distance of each point to the polyline through a dense sampling of a curve (nearest vertex's two segments)."""
     out = np.empty(len(points))
     for i in range(0, len(points), 64):
         chunk = points[i:i + 64]
-        out[i:i + 64] = np.min(np.linalg.norm(chunk[:, None, :] - dense[None, :, :], axis=2), axis=1)
+        k = np.argmin(np.linalg.norm(chunk[:, None, :] - dense[None, :, :], axis=2), axis=1)
+        best = np.full(len(chunk), np.inf)
+        for a, b in ((np.maximum(k - 1, 0), k), (k, np.minimum(k + 1, len(dense) - 1))):
+            seg = dense[b] - dense[a]
+            w = np.clip(np.einsum("ij,ij->i", chunk - dense[a], seg) / np.maximum(np.einsum("ij,ij->i", seg, seg), 1e-300), 0, 1)
+            best = np.minimum(best, np.linalg.norm(chunk - dense[a] - w[:, None] * seg, axis=1))
+        out[i:i + 64] = best
     return out
 
 
@@ -250,3 +256,56 @@ def test_speed_graph_shows_constant_speed_after_retime(clean_scene, keyanim) -> 
     node, _, after = path_ops.speed_graph(obj)
     assert before > 0.3 and after < 0.01
     assert len(node.mapping.curves[0].points) == path_ops.GRAPH_POINTS
+
+
+def _follow_path_rig() -> tuple[bpy.types.Object, bpy.types.Object]:
+    """A 3D Bézier curve and an empty on it (Follow Path, Fixed Position), offset factor keyed 0 → 1 (eased)."""
+    data = bpy.data.curves.new("Track", "CURVE")
+    data.dimensions = "3D"
+    spline = data.splines.new("BEZIER")
+    points = [(0, 0, 0), (3, 1, 0), (4, 4, 1), (1, 5, 2), (-2, 3, 0.5)]
+    spline.bezier_points.add(len(points) - 1)
+    for bp, co in zip(spline.bezier_points, points):
+        bp.co = co
+        bp.handle_left_type = bp.handle_right_type = "AUTO"
+    track = bpy.data.objects.new("Track", data)
+    bpy.context.scene.collection.objects.link(track)
+    rider = bpy.data.objects.new("Rider", None)
+    bpy.context.scene.collection.objects.link(rider)
+    con = rider.constraints.new("FOLLOW_PATH")
+    con.target = track
+    con.use_fixed_location = True
+    for frame, value in ((1, 0.0), (61, 1.0)):
+        con.offset_factor = value
+        rider.keyframe_insert('constraints["Follow Path"].offset_factor', frame=frame)
+    return track, rider
+
+
+def test_follow_path_offset_retimed_to_constant_speed(clean_scene, keyanim) -> None:
+    """Follow Path (fixed position, eased offset keys): after the retime the world speed is constant within 0.5 %."""
+    _, rider = _follow_path_rig()
+    path_ops = module("operators.path")
+    t = np.arange(1 * SUB, 61 * SUB + 1) / SUB
+    q = SUB // 4
+
+    def deviation() -> float:
+        pos = _world(rider, t)
+        speed = np.linalg.norm(pos[2 * q:] - pos[:-2 * q], axis=1) / (2 * q / SUB)
+        length = np.sum(np.linalg.norm(np.diff(pos, axis=0), axis=1))
+        return float(np.max(np.abs(speed / (length / 60) - 1))), pos
+
+    before, _ = deviation()
+    assert bpy.ops.keyanim.retime_by_arclength(object=rider.name) == {"FINISHED"}
+    after, pos = deviation()
+    fc = module("keyanim_addon.blender.compat").find_fcurve(rider, 'constraints["Follow Path"].offset_factor', 0)
+    follow = path_ops.follow_path_offset(bpy.context, rider.name)
+    track = path_ops.sample_follow_path(bpy.context, follow[0], follow[1], np.linspace(0, 1, 4001))
+    diag = float(np.linalg.norm(np.ptp(track, axis=0)))
+    dist = float(np.max(_distance_to(pos[::5], track))) / diag
+    print(f"Follow Path: speed dev {before:.2%} -> {after:.3%}, {len(fc.keyframe_points)} keys, path {dist:.1e}")
+    assert before > 0.3
+    assert after <= 0.005
+    assert dist <= 1e-4
+    assert len(fc.keyframe_points) < 60
+    bpy.context.scene.frame_set(61)
+    assert np.allclose(rider.matrix_world.translation, track[-1], atol=1e-4)
