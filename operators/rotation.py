@@ -155,7 +155,8 @@ def write_channel_keys(target: Target, fitted: rot.ChannelKeys, backup: bool = T
     for c, fcurve in enumerate(curves):
         if backup:
             keys.backup_keys(fcurve, action, keys.fcurve_key(target.obj, fcurve))
-        new = keys.hermite_keys(fitted.frames, fitted.values[:, c], fitted.slopes_in[:, c], fitted.slopes_out[:, c])
+        new = keys.hermite_keys(fitted.frames, fitted.values[:, c], fitted.slopes_in[:, c], fitted.slopes_out[:, c],
+                                fitted.interpolation, fitted.easing)
         old = _mapped_outside(existing[c], f0, f1, [None if mp is None else (mp[0][c], mp[1][c]) for mp in maps])
         _keep_outer_handles(old, new, f0, f1)
         keys.write_keys(fcurve, keys.splice_keys(old, new, f0 - _FRAME_TOL, f1 + _FRAME_TOL))
@@ -286,8 +287,13 @@ class KEYANIM_OT_rotation_interpolation(_TargetProps, bpy.types.Operator):
             "frame_start": float(fitted.frames[0]), "frame_end": float(fitted.frames[-1]),
             "error_bound": self.error_bound,
         }
-        text = (f"{target.label}: {self.mode} over {info['keys']} keys -> {len(fitted.frames)} Bézier keys "
-                f"({fitted.rotation_mode}), max error {math.degrees(fitted.max_error):.4f}°")
+        if fitted.interpolation is not None:
+            modes = ", ".join(sorted(set(fitted.interpolation[:-1])))
+            text = (f"{target.label}: {self.mode} over {info['keys']} keys -> exact native keys "
+                    f"({fitted.rotation_mode}, {modes})")
+        else:
+            text = (f"{target.label}: {self.mode} over {info['keys']} keys -> {len(fitted.frames)} Bézier keys "
+                    f"({fitted.rotation_mode}), max error {math.degrees(fitted.max_error):.4f}°")
         if warnings:
             text += "; " + "; ".join(warnings)
         _set_report(context, text)
@@ -312,6 +318,11 @@ class KEYANIM_OT_rotation_interpolation(_TargetProps, bpy.types.Operator):
 
         quat_fn = rot.interpolator(self.mode, frames, src, alpha=alpha, order=order, shortest=shortest)
         quat_fn(frames)
+        native_mode = order if self.mode == "EULER" else rot.LINEAR_MODES.get(self.mode)
+        if native_mode == mode_now:
+            fitted = rot.native_keys(frames, rot.linear_keys(self.mode, src, order, shortest), mode_now,
+                                     self.kinegraph, shape=self.shape, m=self.slope_start, n=self.slope_end)
+            return fitted, {"order": order, "keys": len(frames)}
         channel_fn = None
         if self.mode == "EULER" and mode_now == order:
             channel_fn = rot.euler_interpolator(frames, src, alpha=alpha, order=order, shortest=shortest)

@@ -16,6 +16,7 @@ from typing import Callable, Optional
 
 import numpy as np
 
+from . import kinegraph
 from .hermite_fit import fit_hermite, hermite_eval
 
 EULER_ORDERS: tuple[str, ...] = ("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX")
@@ -494,15 +495,12 @@ def interpolator(mode: str, key_times: np.ndarray, keys: np.ndarray, alpha: Alph
         return lambda t: euler_to_quat(track(t), order)
     if mode in ("AXIS_FIXED", "AXIS_THEN_ANGLE"):
         _last(keys, 4, "axis-angle keys")
-        aa = np.concatenate([keys[:, :1], _unit_axis(keys[:, 1:])], axis=1)
-        if shortest:
-            aa = _shortest_axis_angle(aa)
         if mode == "AXIS_FIXED":
-            ref = aa[0, 1:]
-            if np.any(np.linalg.norm(np.cross(aa[:, 1:], ref), axis=-1) > axis_tol):
-                raise ValueError("AXIS_FIXED needs all keys on one rotation axis; use AXIS_THEN_ANGLE")
-            th_keys = aa[:, 0] * np.sign(aa[:, 1:] @ ref)
+            fixed = linear_keys(mode, keys, shortest=shortest, axis_tol=axis_tol)
+            th_keys, ref = fixed[:, 0], fixed[0, 1:]
         else:
+            aa = np.concatenate([keys[:, :1], _unit_axis(keys[:, 1:])], axis=1)
+            aa = _shortest_axis_angle(aa) if shortest else aa
             th_keys = aa[:, 0]
 
         def axis_angle(t: np.ndarray) -> np.ndarray:
@@ -735,11 +733,17 @@ class ChannelKeys:
     slopes_out: np.ndarray
     max_error: float
     tolerance: float
+    interpolation: Optional[tuple[str, ...]] = None
+    easing: Optional[tuple[str, ...]] = None
+    alpha: Optional[AlphaFn] = None
 
 
 def evaluate_channel_keys(keys: ChannelKeys, t: np.ndarray) -> np.ndarray:
-    """The channels the keys describe at times ``t`` (float64; each key interval is a cubic Hermite)."""
+    """The channels the keys describe at times ``t`` (float64): cubic Hermites, or α-blends for native keys."""
     t = np.asarray(t, dtype=np.float64)
+    if keys.alpha is not None:
+        idx, a = segment_parameter(keys.frames, t, keys.alpha)
+        return keys.values[idx] + a[:, None] * (keys.values[idx + 1] - keys.values[idx])
     i = np.clip(np.searchsorted(keys.frames, t, side="right") - 1, 0, len(keys.frames) - 2)
     out = np.empty((len(t), keys.values.shape[1]))
     for seg in np.unique(i):
@@ -920,3 +924,54 @@ def fit_rotation(quat_fn: QuatFn, key_times: np.ndarray, rotation_mode: str, bou
         prev = vk[-1]
     return ChannelKeys(rotation_mode, np.array(frames), np.array(values), np.array(s_in), np.array(s_out),
                        worst, tol_used)
+
+
+LINEAR_MODES = {"EULER": None, "AXIS_FIXED": "AXIS_ANGLE", "NLERP": "QUATERNION"}
+"""Modes whose channels are the keys blended by α: in these target modes they need no fitting."""
+
+
+def linear_keys(mode: str, keys: np.ndarray, order: str = "XYZ", shortest: bool = True,
+                axis_tol: float = 1e-6) -> np.ndarray:
+    """Key channels whose component-wise blend by α(T) is exactly the interpolation ``mode``.
+
+    EULER: the Euler angles (filtered), in ``order``; AXIS_FIXED: (signed angle, shared axis);
+    NLERP: the (hemisphere-fixed) unit quaternions, which Blender normalizes after blending.
+    """
+    if mode not in LINEAR_MODES:
+        raise ValueError(f"{mode} is not a component-wise blend of its keys")
+    keys = _finite(keys, "keys")
+    if mode == "EULER":
+        _last(keys, 3, "Euler keys")
+        return euler_filter(keys, check_order(order)) if shortest else keys.copy()
+    _last(keys, 4, "keys")
+    if mode == "NLERP":
+        q = quat_normalize(keys)
+        return hemisphere_fix(q) if shortest else q
+    aa = np.concatenate([keys[:, :1], _unit_axis(keys[:, 1:])], axis=1)
+    if shortest:
+        aa = _shortest_axis_angle(aa)
+    ref = aa[0, 1:]
+    if np.any(np.linalg.norm(np.cross(aa[:, 1:], ref), axis=-1) > axis_tol):
+        raise ValueError("AXIS_FIXED needs all keys on one rotation axis; use AXIS_THEN_ANGLE")
+    return np.concatenate([(aa[:, 0] * np.sign(aa[:, 1:] @ ref))[:, None], np.broadcast_to(ref, (len(aa), 3))], 1)
+
+
+def native_keys(key_times: np.ndarray, channels: np.ndarray, rotation_mode: str, kind: str, *,
+                shape: str = "QUADRATIC", m: float = 0.0, n: float = 0.0) -> ChannelKeys:
+    """Keys whose every interval blends the key channels by the kinegraph, in Blender's exact native form.
+
+    LINEAR, QUAD and SINE eases become Blender's own interpolation/easing modes, cubic kinegraphs one
+    Bézier segment per interval (kinegraph.plan_keys): no fitting, exact up to float32.
+    """
+    k = check_key_times(key_times)
+    ch = _finite(channels, "key channels")
+    if ch.shape != (len(k), channel_count(rotation_mode)):
+        raise ValueError(f"need {len(k)} keys of {channel_count(rotation_mode)} channels for {rotation_mode}")
+    plans = [kinegraph.plan_keys(k, ch[:, c], np.ones(len(k) - 1, dtype=bool), kind, shape=shape, m=m, n=n)
+             for c in range(ch.shape[1])]
+    if any(len(p.frames) != len(k) for p in plans):
+        raise ValueError(f"kinegraph {kind} with shape {shape} inserts keys: not a native blend")
+    return ChannelKeys(rotation_mode, k.copy(), np.stack([p.values for p in plans], 1),
+                       np.stack([p.slopes_in for p in plans], 1), np.stack([p.slopes_out for p in plans], 1),
+                       0.0, 0.0, tuple(plans[0].interpolation), tuple(plans[0].easing),
+                       lambda big_t: kinegraph.alpha(kind, big_t, shape=shape, m=m, n=n))

@@ -125,6 +125,10 @@ def test_every_mode_into_every_target_mode_within_bound(clean_scene, rot, mode, 
     err = np.degrees(rot.quat_angle(_world_quats(rot, obj, ts), exact))
     print(f"measured {mode}->{target} error {err.max():.2e}°")
     assert err.max() <= BOUND, f"{mode}->{target}: {err.max():.4f}°"
+    if (mode, target) in (("EULER", "XYZ"), ("EULER", "ZXY"), ("NLERP", "QUATERNION")):  # Blender's SINE easing
+        assert err.max() < 1e-3
+        fc = sys.modules[MODULE + ".keyanim_addon.blender.compat"].find_fcurve(obj, _owner_prop(target), 0)
+        assert [k.interpolation for k in fc.keyframe_points][:-1] == ["SINE"] * 3
 
 
 @pytest.mark.parametrize("target", ["QUATERNION", "XYZ", "AXIS_ANGLE"])
