@@ -26,6 +26,7 @@ PARTS = [
     "ffd",
     "morph",
     "kinematics",
+    "path",
 ]
 
 SPACING_X, SPACING_Y, COLUMNS = 12.0, 12.0, 3
