@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import ctypes
+import importlib.util
 import ctypes.util
 import statistics
 import sys
@@ -115,9 +116,7 @@ def test_image(width: int, height: int) -> np.ndarray:
 
 def compositor_timer(width: int, height: int, spec: morph.MorphSpec, in_nodes: bool = False):
     """A function rendering one compositor frame of the morph group, or None without bpy."""
-    try:
-        import bpy  # noqa: F401
-    except ImportError:
+    if importlib.util.find_spec("bpy") is None:
         return None
     from keyanim_addon.blender import nodes_morph, nodes_morph_field
     if in_nodes and not nodes_morph_field.available():

@@ -152,7 +152,6 @@ def mesh_warp(image: np.ndarray, source_mesh: np.ndarray, target_mesh: np.ndarra
     src, dst = check_mesh_pair(source_mesh, target_mesh, w, h)
     if np.array_equal(src, dst):
         return image.copy()
-    ex = np.arange(w + 1, dtype=np.float64)
     tmp = np.empty_like(image)
 
     def pass_x(r0: int) -> None:
