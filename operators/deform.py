@@ -181,11 +181,9 @@ class KEYANIM_PT_deformer_profile(bpy.types.Panel):
 
     def draw(self, context: bpy.types.Context) -> None:
         mod = active_deformer(context)
-        node = mod.node_group.nodes.get(nodes_barr.PROFILE_NODE)
         layout = self.layout
         layout.label(text=f"{mod.name}: f_w over w = 0..1 from Lower to Upper (Use Profile on)")
-        if node is not None:
-            layout.template_curve_mapping(node, "mapping")
+        layout.template_curve_mapping(nodes_barr.profile_node(mod.node_group), "mapping")
 
 
 def draw_menu(menu: bpy.types.Menu, context: bpy.types.Context) -> None:

@@ -187,28 +187,18 @@ def _bend(b: Builder, p, along, toward, t, clamped, coord, k):
     return b.vmath("MULTIPLY_ADD", toward, dz, b.vmath("MULTIPLY_ADD", along, dy, p))
 
 
-def build_group(kind: str, name: Optional[str] = None) -> bpy.types.NodeTree:
-    """A new node group for `kind` (TAPER, TWIST, BEND), named GROUP_NAMES[kind] unless `name` is given."""
-    if kind not in KINDS:
-        raise ValueError(f"deformer type must be one of {KINDS}, got {kind!r}")
-    tree = new_modifier_tree(name or GROUP_NAMES[kind])
-    tree[KIND_PROPERTY] = kind
-    _interface(tree, kind)
-    b = Builder(tree)
-    transform, inverse, identity = _origin_frame(b)
-    p_obj = b.node("GeometryNodeInputPosition").outputs[0]
+def _deformed(b: Builder, kind: str, p_obj, frame, along, k):
+    """The deformed object-space position of the points at `p_obj` (strength and falloff included)."""
+    transform, inverse, identity = frame
     local = b.node("FunctionNodeTransformPoint", {"Vector": p_obj, "Transform": inverse}).outputs[0]
     p = b.switch("VECTOR", identity, local, p_obj)
-    along = _axis_vector(b)
     t = b.vmath("DOT_PRODUCT", p, along)
     clamped, coord = _profile_coordinate(b, t)
-    k = None
     if kind == TAPER:
         q = _taper(b, p, along, coord)
     elif kind == TWIST:
         q = _twist(b, p, along, coord)
     else:
-        k = b.math("MULTIPLY", b.inp("Factor"), b.inp("Curvature"))
         q = _bend(b, p, along, _next_axis(b, along), t, clamped, coord, k)
     mix = b.node("ShaderNodeMix", data_type="VECTOR", clamp_factor=False)
     b.set(mix.inputs[0], _weight(b, t, clamped))
@@ -222,12 +212,80 @@ def build_group(kind: str, name: Optional[str] = None) -> bpy.types.NodeTree:
     plain = b.node("FunctionNodeBooleanMath", {0: full.outputs[0], 1: no_falloff}, operation="AND").outputs[0]
     mixed = b.switch("VECTOR", plain, mix.outputs[1], q)
     back = b.node("FunctionNodeTransformPoint", {"Vector": mixed, "Transform": transform}).outputs[0]
-    moved = b.node("GeometryNodeSetPosition", {"Geometry": b.inp("Geometry"),
-                                               "Position": b.switch("VECTOR", identity, back, mixed)})
-    result = moved.outputs[0]
-    if k is not None:
+    return b.switch("VECTOR", identity, back, mixed)
+
+
+_FIELD_INPUTS = (("Position", "NodeSocketVector"), ("Along", "NodeSocketVector"),
+                 ("Transform", "NodeSocketMatrix"), ("Inverse", "NodeSocketMatrix"), ("Identity", "NodeSocketBool"))
+
+
+def _field_group(kind: str, name: str) -> bpy.types.NodeTree:
+    """The inner group F(position) with the one Profile curve, used for points and both Bézier handles."""
+    tree = bpy.data.node_groups.new(name, "GeometryNodeTree")
+    for socket_name, socket_type in _FIELD_INPUTS:
+        add_input(tree, socket_name, socket_type)
+    for item in list(tree_inputs(kind)):
+        add_input(tree, item[0], item[1], **item[2])
+    tree.interface.new_socket("Position", in_out="OUTPUT", socket_type="NodeSocketVector")
+    b = Builder(tree)
+    k = b.math("MULTIPLY", b.inp("Factor"), b.inp("Curvature")) if kind == BEND else None
+    frame = (b.inp("Transform"), b.inp("Inverse"), b.inp("Identity"))
+    out = b.node("NodeGroupOutput")
+    b.set(out.inputs[0], _deformed(b, kind, b.inp("Position"), frame, b.inp("Along"), k))
+    b.arrange()
+    return tree
+
+
+def tree_inputs(kind: str):
+    """(name, socket type, properties) of the parameters the inner group takes from the modifier."""
+    yield "Factor", "NodeSocketFloat", {"default": 1.0}
+    for name, default, _ in PARAMETERS[kind]:
+        yield name, "NodeSocketFloat", {"default": default}
+    yield "Lower", "NodeSocketFloat", {"default": -1.0}
+    yield "Upper", "NodeSocketFloat", {"default": 1.0}
+    yield "Use Profile", "NodeSocketBool", {"default": False}
+    yield "Strength", "NodeSocketFloat", {"default": 1.0}
+    yield "Falloff", "NodeSocketFloat", {"default": 0.0}
+
+
+def build_group(kind: str, name: Optional[str] = None) -> bpy.types.NodeTree:
+    """A new node group for `kind` (TAPER, TWIST, BEND), named GROUP_NAMES[kind] unless `name` is given.
+
+    The deformation F lives in an inner group (with the Profile curve) used three times: Bézier
+    handles are deformed like points, each first set to F(h) - F(p) + p so that Set Position, which
+    moves free and aligned handles along with their point, leaves it at F(h).
+    """
+    if kind not in KINDS:
+        raise ValueError(f"deformer type must be one of {KINDS}, got {kind!r}")
+    tree = new_modifier_tree(name or GROUP_NAMES[kind])
+    tree[KIND_PROPERTY] = kind
+    _interface(tree, kind)
+    inner = _field_group(kind, f"{tree.name} Field")
+    b = Builder(tree)
+    transform, inverse, identity = _origin_frame(b)
+    along = _axis_vector(b)
+
+    def deformed(position):
+        node = b.node("GeometryNodeGroup", node_tree=inner)
+        for socket_name, value in (("Position", position), ("Along", along), ("Transform", transform),
+                                   ("Inverse", inverse), ("Identity", identity)):
+            b.set(node.inputs[socket_name], value)
+        for item in tree_inputs(kind):
+            b.set(node.inputs[item[0]], b.inp(item[0]))
+        return node.outputs[0]
+
+    p_obj = b.node("GeometryNodeInputPosition").outputs[0]
+    moved_p = deformed(p_obj)
+    handles = b.node("GeometryNodeInputCurveHandlePositions")
+    geometry = b.inp("Geometry")
+    for side in ("LEFT", "RIGHT"):
+        target = b.vmath("ADD", b.vmath("SUBTRACT", deformed(handles.outputs[side.title()]), moved_p), p_obj)
+        geometry = b.node("GeometryNodeSetCurveHandlePositions", {"Curve": geometry, "Position": target},
+                          mode=side).outputs[0]
+    result = b.node("GeometryNodeSetPosition", {"Geometry": geometry, "Position": moved_p}).outputs[0]
+    if kind == BEND:
         flat = b.node("FunctionNodeCompare", data_type="FLOAT", operation="EQUAL")
-        b.set(flat.inputs[0], k)
+        b.set(flat.inputs[0], b.math("MULTIPLY", b.inp("Factor"), b.inp("Curvature")))
         flat.inputs[1].default_value = 0.0
         flat.inputs["Epsilon"].default_value = 0.0
         result = b.switch("GEOMETRY", flat.outputs[0], result, b.inp("Geometry"))
@@ -238,12 +296,25 @@ def build_group(kind: str, name: Optional[str] = None) -> bpy.types.NodeTree:
     return tree
 
 
-def profile_mapping(tree: bpy.types.NodeTree) -> bpy.types.CurveMapping:
-    """The CurveMapping of the group's Profile node (f_w over w = 0..1)."""
-    node = tree.nodes.get(PROFILE_NODE)
+def field_group(tree: bpy.types.NodeTree) -> bpy.types.NodeTree:
+    """The inner group (the deformation and its Profile curve) of a KeyAnim deformer group."""
+    inner = next((n.node_tree for n in tree.nodes if n.bl_idname == "GeometryNodeGroup" and n.node_tree), None)
+    if inner is None:
+        raise ValueError(f"node group {tree.name!r} is not a KeyAnim deformer (no inner field group)")
+    return inner
+
+
+def profile_node(tree: bpy.types.NodeTree) -> bpy.types.Node:
+    """The Float Curve node f_w(w) that points and handles of a KeyAnim deformer group share."""
+    node = field_group(tree).nodes.get(PROFILE_NODE)
     if node is None:
         raise ValueError(f"node group {tree.name!r} has no {PROFILE_NODE!r} node: not a KeyAnim deformer")
-    return node.mapping
+    return node
+
+
+def profile_mapping(tree: bpy.types.NodeTree) -> bpy.types.CurveMapping:
+    """The CurveMapping of the group's Profile node (f_w over w = 0..1)."""
+    return profile_node(tree).mapping
 
 
 def set_profile(tree: bpy.types.NodeTree, points: Iterable[Sequence[float]], handle: str = "AUTO") -> None:

@@ -289,6 +289,64 @@ def test_bounds_typed_into_the_modifier_wrong_way_round_stay_finite(clean_scene,
         assert np.all(np.isfinite(evaluated(obj)))
 
 
+def _control_points(obj: bpy.types.Object, source: str) -> np.ndarray:
+    """Evaluated Bézier control points ("Position") or handles ("Left"/"Right"), stored as an attribute and
+    read back through a mesh (Set Position on a Bézier curve moves its handles, so it cannot read them)."""
+    tree = bpy.data.node_groups.new("Read " + source, "GeometryNodeTree")
+    tree.is_modifier = True
+    tree.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
+    tree.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+    nodes, links = tree.nodes, tree.links
+    inp, out = nodes.new("NodeGroupInput"), nodes.new("NodeGroupOutput")
+    value = (nodes.new("GeometryNodeInputPosition").outputs[0] if source == "Position" else
+             nodes.new("GeometryNodeInputCurveHandlePositions").outputs[source])
+    store = nodes.new("GeometryNodeStoreNamedAttribute")
+    store.data_type, store.domain = "FLOAT_VECTOR", "POINT"
+    store.inputs["Name"].default_value = "keyanim_read"
+    poly = nodes.new("GeometryNodeCurveSplineType")
+    poly.spline_type = "POLY"
+    mesh = nodes.new("GeometryNodeCurveToMesh")
+    links.new(inp.outputs[0], store.inputs["Geometry"])
+    links.new(value, store.inputs["Value"])
+    links.new(store.outputs[0], poly.inputs["Curve"])
+    links.new(poly.outputs[0], mesh.inputs["Curve"])
+    links.new(mesh.outputs[0], out.inputs[0])
+    reader = obj.modifiers.new("Read", "NODES")
+    reader.node_group = tree
+    try:
+        dg = bpy.context.evaluated_depsgraph_get()
+        dg.update()
+        ev = obj.evaluated_get(dg)
+        me = ev.to_mesh()
+        co = np.empty(len(me.vertices) * 3)
+        me.attributes["keyanim_read"].data.foreach_get("vector", co)
+        ev.to_mesh_clear()
+        return co.reshape(-1, 3)
+    finally:
+        obj.modifiers.remove(reader)
+
+
+def test_bezier_handles_are_deformed_like_points(clean_scene) -> None:
+    curve = bpy.data.curves.new("Path", "CURVE")
+    spline = curve.splines.new("BEZIER")
+    spline.bezier_points.add(6)
+    rng = np.random.default_rng(5)
+    co = np.column_stack([rng.uniform(-1, 1, 7), np.linspace(-2.0, 2.0, 7), rng.uniform(-1, 1, 7)])
+    left, right = co + rng.uniform(-0.3, 0.3, (7, 3)), co + rng.uniform(-0.3, 0.3, (7, 3))
+    for point, c, hl, hr in zip(spline.bezier_points, co, left, right):
+        point.handle_left_type = point.handle_right_type = "FREE"
+        point.co, point.handle_left, point.handle_right = c, hl, hr
+    obj = bpy.data.objects.new("Path", curve)
+    bpy.context.scene.collection.objects.link(obj)
+    keyanim_add(obj, "BEND", fit_bounds=False, lower=-1.0, upper=1.0, curvature=1.1, center=0.2)
+    scale = size(np.concatenate([co, left, right]))
+    for source, rest_points in (("Position", co), ("Left", left), ("Right", right)):
+        want = core_deform("BEND", rest_points, curvature=1.1, center=0.2, lower=-1.0, upper=1.0)
+        assert np.abs(want - rest_points).max() > 0.3
+        err = np.abs(_control_points(obj, source) - want).max() / scale
+        assert err <= 1e-5, (source, err)
+
+
 def _counts() -> tuple[int, int]:
     return len(bpy.data.node_groups), sum(len(o.modifiers) for o in bpy.data.objects)
 
@@ -344,7 +402,8 @@ def test_group_is_a_modifier_with_the_issue_inputs(clean_scene) -> None:
     assert common <= set(names["TAPER"]) and "Slope" in names["TAPER"]
     assert common <= set(names["TWIST"]) and "Rate" in names["TWIST"]
     assert common | {"Curvature", "Center"} <= set(names["BEND"])
-    assert all(g.is_modifier for g in bpy.data.node_groups)
+    assert all(g.is_modifier for g in bpy.data.node_groups if nb.KIND_PROPERTY in g)
+    assert sum(nb.KIND_PROPERTY in g for g in bpy.data.node_groups) == 3
     assert math.isclose(nb.build_group("TWIST").interface.items_tree["Rate"].default_value, math.pi / 4,
                         rel_tol=1e-6)
 
@@ -354,9 +413,10 @@ def test_group_links_are_valid_on_this_version(clean_scene, kind: str) -> None:
     """Every link joins two available sockets (a socket renamed or hidden in some version would show here)."""
     _, nb = _modules()
     tree = nb.build_group(kind)
-    assert len(tree.links) > 20
+    links = list(tree.links) + list(nb.field_group(tree).links)
+    assert len(links) > 40
     bad = [(link.from_node.name, link.from_socket.name, link.to_node.name, link.to_socket.name)
-           for link in tree.links if not (link.is_valid and link.from_socket.enabled and link.to_socket.enabled)]
+           for link in links if not (link.is_valid and link.from_socket.enabled and link.to_socket.enabled)]
     assert bad == []
 
 
@@ -382,7 +442,7 @@ def test_saved_file_plays_the_same_when_appended(clean_scene, tmp_path) -> None:
     bpy.context.scene.collection.objects.link(loaded)
     bpy.context.scene.frame_set(6)
     after = evaluated(loaded)
-    assert loaded.modifiers[-1].node_group.library is None and len(bpy.data.node_groups) == 1
+    assert loaded.modifiers[-1].node_group.library is None and len(bpy.data.node_groups) == 2  # with its inner
     assert np.abs(before - after).max() == 0.0
     assert np.abs(before - rest(loaded)).max() > 0.1
 
