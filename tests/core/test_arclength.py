@@ -186,3 +186,33 @@ def test_path_that_stops_and_starts_is_retimed_without_the_stop() -> None:
     f = np.linspace(0, 30, 1201)
     speed = np.linalg.norm(fit.derivative(f), axis=1)
     assert np.max(np.abs(speed / (motion.table.length / 30) - 1)) < 0.005
+
+
+def test_hermite_proxy_error_and_breaks() -> None:
+    """The stand-in keeps the curve's breaks as its frames and reports a deviation it really has (±10 %)."""
+    seg = _path()
+    proxy, err = al.hermite_proxy(seg, 0, 72, per_frame=2)
+    assert np.array_equal(proxy.frames, seg.frames)
+    f = np.linspace(0, 72, 72 * 50 + 1)
+    real = np.max(np.linalg.norm(proxy.evaluate(f) - seg.evaluate(f), axis=1))
+    # A cubic path is reproduced by its cubic stand-in up to the arriving slopes, read 1e-7 before each knot.
+    assert real < 1e-8 and err < 1e-8
+    circle = Analytic(2.0)
+    proxy, err = al.hermite_proxy(circle, 0, 1, per_frame=16)
+    u = np.linspace(0, 1, 20001)
+    real = np.max(np.linalg.norm(proxy.evaluate(u) - circle.evaluate(u), axis=1))
+    assert 0.9 * real <= err <= 1.1 * real and err < 1e-4
+
+
+def test_fit_parameter_constant_speed_along_a_sampled_curve() -> None:
+    """A Follow-Path-like curve in its own parameter p ∈ [0, 1]: fitted p(F) keeps speed within 0.5 % and position 1e-4."""
+    circle = Analytic(2.0)
+    p = np.linspace(0, 1, 2049)
+    curve = al.Proxy(b.catmull_rom_segments(p, circle.evaluate(p)), np.array([0.0, 1.0]))
+    motion = al.retime(curve, 1, 61, al.speed_profile("CONSTANT", 60), span=(0.0, 1.0))
+    fit = al.fit_parameter(motion, position_tol=1e-4 * 4)
+    f = np.linspace(1, 61, 6001)
+    pf = fit.evaluate(f)[:, 0]
+    speed = np.linalg.norm(circle.derivative(pf), axis=1) * np.abs(fit.derivative(f)[:, 0])
+    assert np.max(np.abs(speed / (4 * np.pi / 60) - 1)) < 0.005
+    assert len(fit.frames) < 60

@@ -285,3 +285,26 @@ def test_keyed_path_merges_channel_frames() -> None:
     path = b.KeyedPath((a, c))
     assert np.array_equal(path.frames, [0, 4, 10])
     assert np.allclose(path.evaluate([2.0, 7.0]), [[0.2, 1.0], [0.7, 1.0]])
+
+
+def test_split_blender_segment_keeps_the_curve() -> None:
+    """Splitting a Bézier segment at a frame (de Casteljau) gives two segments equal to the original (err < 1e-12)."""
+    co0, right0, left1, co1 = [0.0, 1.0], [4.0, 3.0], [7.0, -1.0], [10.0, 2.0]
+    whole = _channel([co0, co1], [[-1, 1], left1], [right0, [11, 2]])
+    r0, point, pl, pr, l1 = b.split_blender_segment(co0, right0, left1, co1, 3.7)
+    assert abs(point[0] - 3.7) < 1e-12 and abs(point[1] - whole.evaluate([3.7])[0]) < 1e-12
+    parts = _channel([co0, point, co1], [[-1, 1], pl, l1], [r0, pr, [11, 2]])
+    q = np.linspace(0, 10, 101)
+    assert np.max(np.abs(parts.evaluate(q) - whole.evaluate(q))) < 1e-12
+    with pytest.raises(ValueError, match="inside"):
+        b.split_blender_segment(co0, right0, left1, co1, 12.0)
+
+
+def test_bezier_curve_keys_fit_within_bound() -> None:
+    """7 keys (degree 6): fitted Hermite keys stay within the bound of the exact de Casteljau curve."""
+    tol = 1e-4
+    seg = b.bezier_curve_keys(FRAMES, VALUES, tol)
+    f = np.linspace(FRAMES[0], FRAMES[-1], 5001)
+    exact = b.bezier(VALUES, (f - FRAMES[0]) / (FRAMES[-1] - FRAMES[0]))
+    err = np.max(np.linalg.norm(seg.evaluate(f) - exact, axis=1))
+    assert err <= tol and len(seg.frames) < 40
