@@ -18,7 +18,8 @@ from typing import Iterator, Optional, Union
 import numpy as np
 
 from . import kinegraph
-from .morph_lines import FieldParams, check_line_pair, feature_warp_many, feature_source_coords
+from .morph_lines import (FieldParams, check_line_pair, feature_source_coords, feature_warp_many,
+                          subsample_offsets)
 from .morph_mesh import check_mesh_pair, mesh_source_coords, mesh_warp
 from .morph_sample import check_border, resize, to_float_image
 
@@ -112,14 +113,14 @@ def parse_spec(data: dict) -> MorphSpec:
     common = dict(warp=Kinegraph.from_json(data.get("warp")),
                   dissolve=Kinegraph.from_json(data.get("dissolve")),
                   border=check_border(data.get("border", "CLAMP")),
-                  supersample=int(data.get("supersample", 1)))
+                  supersample=_number(data, "supersample", 1, int))
+    subsample_offsets(common["supersample"])
     if method == "FEATURE":
         for key in ("source_lines", "target_lines"):
             if key not in data:
                 raise ValueError(f"a feature morph needs '{key}'")
         src, dst = check_line_pair(data["source_lines"], data["target_lines"])
-        params = FieldParams(float(data.get("a", 1.0)), float(data.get("b", 2.0)),
-                             float(data.get("p", 0.5)))
+        params = FieldParams(_number(data, "a", 1.0), _number(data, "b", 2.0), _number(data, "p", 0.5))
         return MorphSpec(method, src, dst, params, **common)
     if method == "MESH":
         for key in ("source_mesh", "target_mesh"):
@@ -131,6 +132,16 @@ def parse_spec(data: dict) -> MorphSpec:
             raise ValueError(f"meshes differ in size: source {src.shape[:2]}, target {dst.shape[:2]}")
         return MorphSpec(method, src, dst, **common)
     return MorphSpec(method, **common)
+
+
+def _number(data: dict, key: str, default: float, kind: type = float):
+    """data[key] as a number, or ValueError naming the key."""
+    value = data.get(key, default)
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f"{key!r} must be a number, got {value!r}")
+    if kind is int and value != int(value):
+        raise ValueError(f"{key!r} must be a whole number, got {value!r}")
+    return kind(value)
 
 
 def spec_to_json(spec: MorphSpec) -> dict:

@@ -334,6 +334,11 @@ def test_spec_json_round_trip():
     ({"method": "feature", "source_lines": [[1, 1, 9, 1]], "target_lines": [[0, 0, 5, 5]], "a": 0},
      "a must be > 0"),
     ({"method": "dissolve", "warp": {"kind": "BOUNCE"}}, "unknown kinegraph kind"),
+    ({"method": "feature", "source_lines": [[1, 1, 9, 1]], "target_lines": [[0, 0, 5, 5]], "b": "two"},
+     "'b' must be a number"),
+    ({"method": "dissolve", "supersample": 20}, "supersample must be an integer from 1 to 8"),
+    ({"method": "mesh", "source_mesh": [[[0, 0], [32, 0]], [[0, 32]]], "target_mesh": [[[0, 0]]]},
+     "inhomogeneous|differ in size|must be rows"),
 ])
 def test_bad_specs_are_refused_with_the_reason(data, reason):
     with pytest.raises(ValueError, match=reason):
