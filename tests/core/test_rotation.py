@@ -410,3 +410,25 @@ def test_equivalence_map_keeps_every_orientation(mode):
     assert np.max(rot.quat_angle(rot.from_mode(mapped, mode), q)) < 1e-12     # the whole motion unchanged
     other = rot.to_mode(q[1:2], mode)[0]
     assert rot.equivalence_map(mode, stored, other) is None
+
+
+@pytest.mark.parametrize("mode, target", [("EULER", "ZXY"), ("AXIS_FIXED", "AXIS_ANGLE"), ("NLERP", "QUATERNION")])
+@pytest.mark.parametrize("kind, shape", [("EASE_IN_OUT", "SINE"), ("EASE_IN", "QUADRATIC"), ("SPLINE", "CUBIC")])
+def test_native_keys_blend_the_keys_exactly(mode, target, kind, shape):
+    k = np.array([0.0, 7.0, 20.0])
+    q = _ref_quats()[:3]
+    q[1] *= -1
+    keys_in = {"EULER": rot.to_mode(q, "ZXY"), "NLERP": q,
+               "AXIS_FIXED": np.array([[0.3, 0, 0.6, 0.8], [2.9, 0, 0.6, 0.8], [-2.0, 0, -0.6, -0.8]])}[mode]
+    from keyanim_addon.core import kinegraph
+    alpha = lambda big_t: kinegraph.alpha(kind, big_t, shape=shape, m=0.5, n=2.0)
+    native = rot.native_keys(k, rot.linear_keys(mode, keys_in, "ZXY"), target, kind, shape=shape, m=0.5, n=2.0)
+    t = np.linspace(0, 20, 401)
+    exact = rot.interpolate(mode, k, keys_in, t, alpha=alpha, order="ZXY")
+    assert np.max(rot.quat_angle(rot.from_mode(rot.evaluate_channel_keys(native, t), target), exact)) < 1e-12
+    assert len(native.frames) == 3
+    if kind == "SPLINE":                                                # Bézier: the slopes carry the kinegraph
+        hermite = rot.ChannelKeys(target, native.frames, native.values, native.slopes_in, native.slopes_out, 0, 0)
+        assert np.max(np.abs(rot.evaluate_channel_keys(hermite, t) - rot.evaluate_channel_keys(native, t))) < 1e-12
+    else:
+        assert native.interpolation[:2] == ({"SINE": "SINE", "QUADRATIC": "QUAD"}[shape],) * 2
