@@ -198,10 +198,10 @@ def test_hermite_proxy_error_and_breaks() -> None:
     # A cubic path is reproduced by its cubic stand-in up to the arriving slopes, read 1e-7 before each knot.
     assert real < 1e-8 and err < 1e-8
     circle = Analytic(2.0)
-    proxy, err = al.hermite_proxy(circle, 0, 1, per_frame=16)
+    proxy, err = al.hermite_proxy(circle, 0, 1, per_frame=128)
     u = np.linspace(0, 1, 20001)
     real = np.max(np.linalg.norm(proxy.evaluate(u) - circle.evaluate(u), axis=1))
-    assert 0.9 * real <= err <= 1.1 * real and err < 1e-4
+    assert 0.9 * real <= err <= 1.1 * real and err < 1e-6
 
 
 def test_fit_parameter_constant_speed_along_a_sampled_curve() -> None:
