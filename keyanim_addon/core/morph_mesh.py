@@ -21,9 +21,6 @@ BORDER_TOLERANCE = 1e-3
 ROW_CHUNK = 64
 """Scanlines resampled at once: bounds the temporary memory of a pass."""
 
-POINT_CHUNK = 1 << 15
-"""Pixels whose composed source position is computed at once."""
-
 
 def pchip_slopes(xk: np.ndarray, yk: np.ndarray) -> np.ndarray:
     """Fritsch-Carlson slopes (B, n) of monotone cubic Hermite splines through knots (B, n)."""
@@ -178,26 +175,20 @@ def mesh_source_coords(width: int, height: int, source_mesh: np.ndarray,
                        target_mesh: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Source position (sx, sy), each (H, W) float32, that the two-pass warp reads for each pixel.
 
-    Composes the two 1D mappings: pixel (x, y) takes row y' = G_x(y) of the intermediate image,
-    which took column F_y'(x) of the source. One bilinear lookup at this position approximates
-    the two 1D resamplings; this is what the compositor's Map UV node reads.
+    Composes the two 1D mappings as the passes do: pixel (x, y) takes row y' = G_x(y) of the
+    intermediate image, whose rows j took column F_j(x) of the source; between two rows F is
+    interpolated linearly in y', as pass 2's linear resampling mixes them. One bilinear lookup at
+    this position stands for the two resamplings (what the compositor's Map UV node reads).
     """
     src, dst = check_mesh_pair(source_mesh, target_mesh, width, height)
     cols = np.arange(width) + 0.5
-    yi = pass_maps_y(src, dst, cols, np.arange(height) + 0.5).T
-    xs = np.empty(height * width, np.float32)
-    xq = np.tile(cols, height)
-    flat_y = yi.ravel()
-    step = POINT_CHUNK
-    for s in range(0, xs.size, step):
-        xs[s:s + step] = _pass_x_points(src, dst, flat_y[s:s + step], xq[s:s + step])
-    return xs.reshape(height, width), yi.astype(np.float32)
-
-
-def _pass_x_points(src: np.ndarray, dst: np.ndarray, ys: np.ndarray, xs: np.ndarray) -> np.ndarray:
-    """First-pass source x for individual points (xs[k], ys[k]) of the intermediate image."""
-    cols_y = src[:, :, 1].T
-    yq = np.broadcast_to(ys, (cols_y.shape[0], ys.size))
-    xs_at = pchip_eval(cols_y, src[:, :, 0].T, yq).T
-    xi_at = pchip_eval(cols_y, dst[:, :, 0].T, yq).T
-    return pchip_eval(xi_at, xs_at, xs[:, None])[:, 0]
+    rows = np.arange(height) + 0.5
+    yi = pass_maps_y(src, dst, cols, rows).T                       # (H, W) intermediate y
+    fx = pass_maps_x(src, dst, rows, cols)                         # (H, W) source x per row
+    fj = np.clip(yi - 0.5, 0.0, height - 1.0)
+    j0 = np.minimum(fj.astype(np.int64), max(height - 2, 0))
+    t = fj - j0
+    j1 = np.minimum(j0 + 1, height - 1)
+    xcol = np.arange(width)[None, :]
+    sx = fx[j0, xcol] * (1.0 - t) + fx[j1, xcol] * t
+    return sx.astype(np.float32), yi.astype(np.float32)
