@@ -384,3 +384,18 @@ def test_1080p_frame_with_20_lines_fits_in_bounded_memory():
     frame = img.nbytes                                      # 33 MB
     # two warped images and the dissolve result, plus the per-block temporaries
     assert peak < 3 * frame + 16 * 2**20                    # measured 3 frames + 3.8 MB
+
+
+@pytest.mark.parametrize("n,jitter,mean_px,max_px", [(4, 0.2, 0.02, 0.15), (16, 0.3, 0.04, 0.3)])
+def test_composed_mesh_map_follows_the_two_passes(n, jitter, mean_px, max_px):
+    """The one-lookup map the compositor reads against the two-pass warp of a coordinate ramp."""
+    w, h = 256, 192
+    bench = bench_module()
+    src = bench.grid(w, h, n)
+    dst = bench.jittered(src, jitter, seed=n)
+    two = morph_mesh.mesh_warp(ramp(h, w), src, dst)
+    sx, sy = morph_mesh.mesh_source_coords(w, h, src, dst)
+    err = np.maximum(np.abs(two[..., 0] - sx), np.abs(two[..., 1] - sy))[2:-2, 2:-2]
+    # differences come from pass 2 averaging compressed columns and mixing two resampled rows
+    assert err.mean() < mean_px        # measured 0.011 px (4x4), 0.019 px (16x16)
+    assert err.max() < max_px          # measured 0.083 px, 0.154 px
