@@ -252,8 +252,8 @@ def build_group(kind: str, name: Optional[str] = None) -> bpy.types.NodeTree:
     """A new node group for `kind` (TAPER, TWIST, BEND), named GROUP_NAMES[kind] unless `name` is given.
 
     The deformation F lives in an inner group (with the Profile curve) used three times: Bézier
-    handles are deformed like points, each first set to F(h) - F(p) + p so that Set Position, which
-    moves free and aligned handles along with their point, leaves it at F(h).
+    handles are made free (F does not keep them aligned) and deformed like points, each first set to
+    F(h) - F(p) + p so that Set Position, which moves free handles along with their point, leaves it at F(h).
     """
     if kind not in KINDS:
         raise ValueError(f"deformer type must be one of {KINDS}, got {kind!r}")
@@ -277,7 +277,8 @@ def build_group(kind: str, name: Optional[str] = None) -> bpy.types.NodeTree:
     p_obj = b.node("GeometryNodeInputPosition").outputs[0]
     moved_p = deformed(p_obj)
     handles = b.node("GeometryNodeInputCurveHandlePositions")
-    geometry = b.inp("Geometry")
+    geometry = b.node("GeometryNodeCurveSetHandles", {"Curve": b.inp("Geometry")}, handle_type="FREE",
+                      mode={"LEFT", "RIGHT"}).outputs[0]
     for side in ("LEFT", "RIGHT"):
         target = b.vmath("ADD", b.vmath("SUBTRACT", deformed(handles.outputs[side.title()]), moved_p), p_obj)
         geometry = b.node("GeometryNodeSetCurveHandlePositions", {"Curve": geometry, "Position": target},

@@ -326,7 +326,8 @@ def _control_points(obj: bpy.types.Object, source: str) -> np.ndarray:
         obj.modifiers.remove(reader)
 
 
-def test_bezier_handles_are_deformed_like_points(clean_scene) -> None:
+@pytest.mark.parametrize("handle_type", ["FREE", "ALIGNED", "AUTO"])
+def test_bezier_handles_are_deformed_like_points(clean_scene, handle_type: str) -> None:
     curve = bpy.data.curves.new("Path", "CURVE")
     spline = curve.splines.new("BEZIER")
     spline.bezier_points.add(6)
@@ -334,8 +335,10 @@ def test_bezier_handles_are_deformed_like_points(clean_scene) -> None:
     co = np.column_stack([rng.uniform(-1, 1, 7), np.linspace(-2.0, 2.0, 7), rng.uniform(-1, 1, 7)])
     left, right = co + rng.uniform(-0.3, 0.3, (7, 3)), co + rng.uniform(-0.3, 0.3, (7, 3))
     for point, c, hl, hr in zip(spline.bezier_points, co, left, right):
-        point.handle_left_type = point.handle_right_type = "FREE"
+        point.handle_left_type = point.handle_right_type = handle_type
         point.co, point.handle_left, point.handle_right = c, hl, hr
+    left = np.array([p.handle_left[:] for p in spline.bezier_points])  # as Blender keeps them (aligned, auto)
+    right = np.array([p.handle_right[:] for p in spline.bezier_points])
     obj = bpy.data.objects.new("Path", curve)
     bpy.context.scene.collection.objects.link(obj)
     keyanim_add(obj, "BEND", fit_bounds=False, lower=-1.0, upper=1.0, curvature=1.1, center=0.2)
