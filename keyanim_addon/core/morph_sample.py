@@ -96,8 +96,8 @@ def bilinear(image: np.ndarray, sx: np.ndarray, sy: np.ndarray, border: str = "C
         return _bilinear_transparent(image, fx, fy)
     fx = np.clip(fx, np.float32(0.0), np.float32(w - 1))
     fy = np.clip(fy, np.float32(0.0), np.float32(h - 1))
-    x0 = fx.astype(np.int32)
-    y0 = fy.astype(np.int32)
+    x0 = fx.astype(np.intp)
+    y0 = fy.astype(np.intp)
     tx = (fx - x0)[..., None]
     ty = (fy - y0)[..., None]
     flat = image.reshape(h * w, c)
