@@ -53,7 +53,7 @@ FALLOFF_ITEMS = [
     ("LINEAR", "Linear (Vertex Groups)", "1 - (d - r) / D, written as normalized vertex-group weights"),
     ("SMOOTH", "Smooth (Vertex Groups)", "smoothstep of 1 - (d - r) / D, written as normalized vertex-group weights"),
 ]
-RECIPES = {"location": "keyanim_spring", "scale": "keyanim_squash"}  # recipe custom property per channel
+RECIPES = {"location": "keyanim_location", "scale": "keyanim_scale"}  # the bake recipe per channel, with "kind"
 UNREACHABLE_ITEMS = [
     ("WARN", "Warn", "Key the closest pose on unreachable frames and report them as a warning"),
     ("CANCEL", "Cancel", "Write nothing if any frame is unreachable"),
@@ -336,7 +336,7 @@ class KEYANIM_OT_bake_spring(_MotionOperator):
         except ValueError as exc:
             return self._fail(str(exc))
         write_channels(obj, "location", tk, vk, sk)
-        obj[RECIPES["location"]] = {"frequency": self.frequency, "damping_ratio": self.damping_ratio,
+        obj[RECIPES["location"]] = {"kind": "SPRING", "frequency": self.frequency, "damping_ratio": self.damping_ratio,
                                     "frame_start": self.frame_start, "frame_end": self.frame_end, "static": static}
         offset = float(np.linalg.norm(xs[-1] - anchor(times[-1:])[0][0]))
         self.report({"INFO"}, f"{obj.name!r}: spring follow-through on frames {self.frame_start}-{self.frame_end}, "
@@ -396,10 +396,93 @@ class KEYANIM_OT_squash_stretch(_MotionOperator):
             return self._fail(f"{obj.name!r}: {exc}")
         tk, vk, sk = kin.joint_keys(frames, base * factors, self.tolerance)
         write_channels(obj, "scale", tk, vk, sk)
-        obj[RECIPES["scale"]] = {"axis": self.axis, "source": self.source, "frame_start": self.frame_start,
+        obj[RECIPES["scale"]] = {"kind": "SQUASH", "axis": self.axis, "source": self.source, "frame_start": self.frame_start,
                                  "frame_end": self.frame_end, "static": static}
         self.report({"INFO"}, f"{obj.name!r}: squash and stretch along {self.axis} on frames {self.frame_start}-"
                               f"{self.frame_end}: s in {s.min():.3g}..{s.max():.3g}, {len(tk)} keys per axis")
+        return {"FINISHED"}
+
+
+class KEYANIM_OT_bake_particles(_Operator):
+    """Key objects as particles under gravity, an attractor field, drag and springs between them"""
+
+    bl_idname = "keyanim.bake_particles"
+    bl_label = "Bake Particles"
+
+    objects: StringProperty(name="Objects", description="Comma-separated object names (empty: the selected "
+                            "objects); their order is the spring chain's")
+    frame_start: IntProperty(name="Start", default=1)
+    frame_end: IntProperty(name="End", default=120)
+    velocity: FloatVectorProperty(name="Velocity", size=3, subtype="VELOCITY",
+                                  description="Start velocity (units per second) of objects whose location is "
+                                              "not keyed at Start; keyed ones start with their keyed velocity")
+    gravity: FloatVectorProperty(name="Gravity", size=3, default=(0.0, 0.0, -9.81), subtype="ACCELERATION")
+    drag: FloatProperty(name="Drag", default=0.0, min=0.0, description="Linear drag, per second")
+    attractor: StringProperty(name="Attractor", description="Object whose position is the centre of an "
+                              "inverse-square field (optional)")
+    strength: FloatProperty(name="Strength", default=1.0, description="Field strength (units³/s²; negative "
+                            "repels): a = Strength · r / |r|³")
+    springs: BoolProperty(name="Chain Springs", default=False,
+                          description="Join consecutive objects by damped springs at their start distances")
+    stiffness: FloatProperty(name="Stiffness", default=200.0, min=0.0, description="Spring stiffness per unit "
+                             "mass (1/s²)")
+    spring_damping: FloatProperty(name="Spring Damping", default=1.0, min=0.0, description="Spring damping per "
+                                  "unit mass (1/s)")
+    pin_first: BoolProperty(name="Pin First", default=False, description="The first object stays where it is")
+    tolerance: FloatProperty(name="Key Tolerance", default=1e-4, min=1e-7, precision=6, subtype="DISTANCE")
+
+    def execute(self, context: bpy.types.Context) -> set[str]:
+        names = [n.strip() for n in self.objects.split(",") if n.strip()]
+        objs = [bpy.data.objects.get(n) for n in names] if names else list(context.selected_objects)
+        if not objs:
+            return self._fail("no objects to simulate (give Objects or select some)")
+        missing = [n for n, o in zip(names, objs) if o is None]
+        if missing:
+            return self._fail(f"no objects named {missing}")
+        parented = [o.name for o in objs if o.parent is not None]
+        if parented:
+            return self._fail(f"parented objects are not supported: {parented}")
+        if self.frame_end <= self.frame_start:
+            return self._fail(f"need frame_start < frame_end, got {self.frame_start}..{self.frame_end}")
+        centre = None
+        if self.attractor:
+            target = bpy.data.objects.get(self.attractor)
+            if target is None or target in objs:
+                return self._fail(f"the attractor {self.attractor!r} must be another existing object")
+            centre = np.array(target.matrix_world.translation, dtype=np.float64)
+        rate, at = fps(context.scene), np.array([float(self.frame_start)])
+        keyed = [any(compat.find_fcurve(o, "location", i) for i in range(3)) for o in objs]
+        pinned = np.zeros(len(objs), dtype=bool)
+        pinned[0] = self.pin_first
+        try:
+            motions = [Motion(o, "location") for o in objs]
+            start = np.array([m.value(at)[0] for m in motions])
+            v0 = np.array([m.slope(at)[0] * rate if k else np.array(self.velocity) for m, k in zip(motions, keyed)])
+            forces = [dyn.gravity(self.gravity), dyn.drag(self.drag)]
+            omega = 0.0
+            if centre is not None:
+                forces.append(dyn.point_field(centre, self.strength, softening=1e-3))
+                r_min = float(np.linalg.norm(start - centre, axis=1).min())
+                omega = max(omega, math.sqrt(abs(self.strength) / max(r_min, 1e-3) ** 3))
+            if self.springs and len(objs) > 1:
+                pairs = np.stack([np.arange(len(objs) - 1), np.arange(1, len(objs))], axis=1)
+                rest = np.linalg.norm(start[1:] - start[:-1], axis=1)
+                forces.append(dyn.springs(pairs, rest, self.stiffness, self.spring_damping, np.ones(len(objs))))
+                omega = max(omega, 2.0 * math.sqrt(self.stiffness) + self.spring_damping)
+            duration = (self.frame_end - self.frame_start) / rate
+            steps = max(dyn.steps_for(omega, duration), 4 * (self.frame_end - self.frame_start))
+            times, xs, vs = dyn.integrate(dyn.combine(*forces), start, v0, 0.0, duration, steps, pinned=pinned)
+            fits = [dyn.fit_trajectory(at[0] + times * rate, xs[:, k], vs[:, k] / rate, self.tolerance)
+                    for k in range(len(objs))]
+        except ValueError as exc:
+            return self._fail(str(exc))
+        for obj, (tk, vk, sk) in zip(objs, fits):
+            static = static_values(obj, "location")
+            write_channels(obj, "location", tk, vk, sk)
+            obj[RECIPES["location"]] = {"kind": "PARTICLES", "frame_start": self.frame_start,
+                                        "frame_end": self.frame_end, "static": static}
+        self.report({"INFO"}, f"baked {len(objs)} particles over frames {self.frame_start}-{self.frame_end} "
+                              f"({steps} RK4 steps), {max(len(f[0]) for f in fits)} keys per axis at most")
         return {"FINISHED"}
 
 
@@ -538,6 +621,8 @@ class KEYANIM_PT_rig(bpy.types.Panel):
             op.object_name = obj.name
             if cls is not KEYANIM_OT_restore_motion:
                 op.frame_start, op.frame_end = scene.frame_start, scene.frame_end
+        op = col.operator(KEYANIM_OT_bake_particles.bl_idname, text="Bake Selected as Particles")
+        op.frame_start, op.frame_end = scene.frame_start, scene.frame_end
         layout.operator(KEYANIM_OT_add_dh_chain.bl_idname, icon="CON_KINEMATIC")
 
 
@@ -553,12 +638,14 @@ def draw_animation_menu(menu: bpy.types.Menu, context: bpy.types.Context) -> Non
     layout.operator(KEYANIM_OT_solve_ik_to_keys.bl_idname, text="KeyAnim Bake IK to Joint Keys")
     layout.operator(KEYANIM_OT_bake_spring.bl_idname, text="KeyAnim Spring Follow-Through")
     layout.operator(KEYANIM_OT_squash_stretch.bl_idname, text="KeyAnim Squash and Stretch")
+    layout.operator(KEYANIM_OT_bake_particles.bl_idname, text="KeyAnim Bake Particles")
     layout.operator(KEYANIM_OT_restore_motion.bl_idname, text="KeyAnim Restore Keyed Motion")
     layout.operator(KEYANIM_OT_envelope_skin.bl_idname, text="KeyAnim Envelope Skin")
 
 
 _CLASSES = (KEYANIM_OT_add_dh_chain, KEYANIM_OT_solve_ik_to_keys, KEYANIM_OT_bake_spring, KEYANIM_OT_squash_stretch,
-            KEYANIM_OT_restore_motion, KEYANIM_OT_envelope_skin, KeyAnimRigSettings, KEYANIM_PT_rig)
+            KEYANIM_OT_bake_particles, KEYANIM_OT_restore_motion, KEYANIM_OT_envelope_skin, KeyAnimRigSettings,
+            KEYANIM_PT_rig)
 _MENUS = (("VIEW3D_MT_armature_add", draw_add_menu), ("VIEW3D_MT_object_animation", draw_animation_menu))
 
 

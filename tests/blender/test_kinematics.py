@@ -220,7 +220,7 @@ def test_spring_bake_matches_the_core_simulation_and_restores(clean_scene, keyan
     assert np.array_equal(keyanim.read_keys(obj, "location", 0).co, first)  # re-bake starts from the original
     assert bpy.ops.keyanim.restore_motion(object_name="Cube") == {"FINISHED"}
     assert np.array_equal(keyanim.read_keys(obj, "location", 0).co, original.co)
-    assert len(keyanim.fcurves(obj)) == 1 and "keyanim_spring" not in obj
+    assert len(keyanim.fcurves(obj)) == 1 and "keyanim_location" not in obj
     assert abs(obj.location.z - 0.7) < 1e-7
 
 
@@ -479,3 +479,80 @@ def test_sidebar_panel_draws_the_table_and_the_bakes(clean_scene):
     assert "keyanim.solve_ik_to_keys" in layout.drawn and "target=Aim" in layout.drawn
     assert "keyanim.bake_spring" in layout.drawn and "keyanim.add_dh_chain" in layout.drawn
     assert rig.KEYANIM_PT_rig.poll(context)
+
+
+def empty(name: str, location) -> bpy.types.Object:
+    obj = bpy.data.objects.new(name, None)
+    bpy.context.scene.collection.objects.link(obj)
+    obj.location = location
+    return obj
+
+
+def test_particles_under_gravity_follow_the_projectile_closed_form(clean_scene, keyanim):
+    fps = bpy.context.scene.render.fps / bpy.context.scene.render.fps_base
+    thrown = empty("Thrown", (0.0, 0.0, 1.0))
+    keyanim.write_hermite_keys(thrown, "location", 0, [1, 2], [0.0, 0.25], [0.25, 0.25])  # 6 units/s along x
+    still = empty("Dropped", (2.0, 0.0, 3.0))
+    assert bpy.ops.keyanim.bake_particles(objects="Thrown,Dropped", frame_start=1, frame_end=25,
+                                          velocity=(0.0, 1.0, 4.0)) == {"FINISHED"}
+    frames = np.linspace(1, 25, 241)
+    t = (frames - 1) / fps
+    g = np.array([0.0, 0.0, -9.81])
+    worst = 0.0
+    for obj, x0, v0 in ((thrown, [0, 0, 1.0], [0.25 * fps, 0, 0]), (still, [2.0, 0, 3.0], [0, 1.0, 4.0])):
+        want = np.array(x0) + np.outer(t, v0) + 0.5 * np.outer(t ** 2, g)
+        worst = max(worst, np.abs(curve_values(obj, "location", frames) - want).max())
+    n_keys = max(len(fc.keyframe_points) for fc in keyanim.fcurves(still))
+    print(f"particles: max |Blender - projectile closed form| {worst:.1e} at 241 subframes, {n_keys} keys per axis")
+    assert worst < 2e-4 and n_keys <= 4
+    assert bpy.ops.keyanim.restore_motion(object_name="Dropped") == {"FINISHED"}
+    assert not keyanim.fcurves(still) and tuple(still.location) == pytest.approx((2.0, 0.0, 3.0))
+
+
+def test_hanging_spring_chain_matches_the_core(clean_scene):
+    dyn = module("keyanim_addon.core.dynamics")
+    names = [f"Bead{i}" for i in range(4)]
+    start = np.array([[0.4 * i, 0.0, 2.0] for i in range(4)])
+    for n, x in zip(names, start):
+        empty(n, x)
+    assert bpy.ops.keyanim.bake_particles(objects=",".join(names), frame_start=1, frame_end=48, springs=True,
+                                          stiffness=300.0, spring_damping=2.0, pin_first=True,
+                                          drag=0.2) == {"FINISHED"}
+    fps = bpy.context.scene.render.fps / bpy.context.scene.render.fps_base
+    pinned = np.array([True, False, False, False])
+    acc = dyn.combine(dyn.gravity(), dyn.drag(0.2), dyn.springs([[0, 1], [1, 2], [2, 3]], 0.4, 300.0, 2.0,
+                                                                np.ones(4)), pinned=pinned)
+    times, xs, vs = dyn.integrate(acc, start, np.zeros_like(start), 0.0, 47 / fps, 4 * 47, pinned=pinned)
+    got = np.stack([curve_values(bpy.data.objects[n], "location", 1 + times * fps) for n in names], axis=1)
+    err = np.abs(got - xs).max()
+    print(f"hanging chain (4 beads, first pinned): max |Blender - core| {err:.1e}, lowest bead at z = "
+          f"{got[-1, :, 2].min():.3f}")
+    assert err < 2e-4 and np.allclose(got[:, 0], start[0], atol=1e-6) and got[-1, 3, 2] < 1.0
+
+
+def test_particle_orbits_an_attractor(clean_scene):
+    empty("Sun", (0.0, 0.0, 0.0))
+    planet = empty("Planet", (1.0, 0.0, 0.0))
+    fps = bpy.context.scene.render.fps / bpy.context.scene.render.fps_base
+    strength = (2 * np.pi * fps / 96) ** 2  # one circular orbit of radius 1 in 96 frames
+    assert bpy.ops.keyanim.bake_particles(objects="Planet", frame_start=1, frame_end=97, gravity=(0, 0, 0),
+                                          attractor="Sun", strength=strength,
+                                          velocity=(0.0, math.sqrt(strength), 0.0)) == {"FINISHED"}
+    radius = np.linalg.norm(curve_values(planet, "location", np.linspace(1, 97, 961)), axis=1)
+    end = curve_values(planet, "location", np.array([97.0]))[0]
+    print(f"orbit: radius within {np.abs(radius - 1).max():.1e} of 1, back at the start within "
+          f"{np.linalg.norm(end - [1, 0, 0]):.1e}")
+    assert np.abs(radius - 1).max() < 1e-3 and np.linalg.norm(end - [1, 0, 0]) < 1e-2
+
+
+def test_particle_bake_refuses_bad_input(clean_scene):
+    a = empty("A", (0, 0, 0))
+    with pytest.raises(RuntimeError, match="no objects named"):
+        bpy.ops.keyanim.bake_particles(objects="A,Nope")
+    with pytest.raises(RuntimeError, match="attractor"):
+        bpy.ops.keyanim.bake_particles(objects="A", attractor="A")
+    child = empty("Child", (1, 0, 0))
+    child.parent = a
+    with pytest.raises(RuntimeError, match="parented"):
+        bpy.ops.keyanim.bake_particles(objects="A,Child")
+    assert a.animation_data is None and child.animation_data is None
