@@ -39,8 +39,11 @@ def _target(context: bpy.types.Context, object_name: str = "", bone_name: str = 
 
 
 def speed_curves(target) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-    """Frames and angular speeds (degrees per frame): Blender's evaluation now, and each mode through the keys."""
-    from ..operators.rotation import keys_for_mode, read_rotation_keys
+    """Frames and angular speeds (degrees per frame): Blender's evaluation now, and each mode through the keys.
+
+    The modes use the timing of the last KeyAnim rotation recipe on the target (linear without one).
+    """
+    from ..operators.rotation import RECIPE_PROP, keys_for_mode, read_rotation_keys, timing
 
     mode_now = target.owner.rotation_mode
     frames_k, values = read_rotation_keys(target)
@@ -53,9 +56,12 @@ def speed_curves(target) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         ch.append(np.full(len(t), current[c]) if fcurve is None else keys.evaluate(fcurve, t))
     curves = {"CURRENT": rot.angular_speed(t, rot.from_mode(np.stack(ch, axis=1), mode_now))}
     order = mode_now if mode_now in rot.EULER_ORDERS else "XYZ"
+    recipe = target.owner.get(RECIPE_PROP)
+    alpha = None if recipe is None else timing(recipe["kinegraph"], recipe["shape"], recipe["slope_start"],
+                                               recipe["slope_end"])
     for mode in ("EULER", "NLERP", "SLERP", "SQUAD"):
         src = keys_for_mode(values, mode_now, mode, order)
-        curves[mode] = rot.angular_speed(t, rot.interpolate(mode, frames_k, src, t, order=order))
+        curves[mode] = rot.angular_speed(t, rot.interpolate(mode, frames_k, src, t, alpha=alpha, order=order))
     return t, {name: np.degrees(v) for name, v in curves.items()}
 
 

@@ -440,3 +440,18 @@ def test_speed_plot_rasterizes_curves_at_their_height(keyanim):
     expect = lambda v: 4 + v / 2.2 * (60 - 2 * 4 - 1)                            # margin 4, bottom row 0
     assert abs(rows(ui_rot.COLOURS["CURRENT"]).mean() - expect(2.0)) <= 1.0
     assert abs(rows(ui_rot.COLOURS["SLERP"]).mean() - expect(1.0)) <= 1.0
+
+
+def test_speed_curves_use_the_recipe_timing(clean_scene, rot):
+    frames, q = _four_keys(rot)
+    obj = _empty()
+    _key(obj, frames, q, "QUATERNION")
+    bpy.ops.keyanim.rotation_interpolation(object="R", mode="SQUAD", kinegraph="EASE_IN_OUT", shape="SINE")
+    ui_rot = sys.modules[MODULE + ".keyanim_addon.ui_rotation"]
+    ops_rot = sys.modules[MODULE + ".operators.rotation"]
+    t, curves = ui_rot.speed_curves(ops_rot.resolve_target(bpy.context, "R", ""))
+    at_keys = np.isin(t, frames)
+    assert curves["SLERP"][at_keys].max() < 0.05 * curves["SLERP"].max()          # eased: still at every key
+    gap = np.max(np.abs(curves["CURRENT"] - curves["SQUAD"])) / curves["SQUAD"].max()
+    print(f"measured squad speed: Blender vs core {gap:.2%} of the peak")
+    assert gap < 0.02
