@@ -50,11 +50,27 @@ def mesh_spec() -> dict:
     return {"method": "mesh", "source_mesh": g.tolist(), "target_mesh": t.tolist()}
 
 
+RENDER_SETTINGS = ("resolution_x", "resolution_y", "resolution_percentage", "filepath")
+
+
 @pytest.fixture(autouse=True)
-def _leave_compositor_off():
-    """Switch the scene's compositor off after each test, so other tests render their 3D scene."""
+def _leave_scene_as_found():
+    """Restore what the morph operators change (render size, frames, view, output) and switch the
+    compositor off after each test, so other tests render their 3D scene as before."""
+    scene = bpy.context.scene
+    r = scene.render
+    saved = ({k: getattr(r, k) for k in RENDER_SETTINGS}, scene.frame_start, scene.frame_end,
+             scene.frame_current, scene.view_settings.view_transform, r.image_settings.file_format,
+             r.image_settings.color_depth)
     yield
     scene = bpy.context.scene
+    for key, value in saved[0].items():
+        setattr(scene.render, key, value)
+    scene.frame_start, scene.frame_end = saved[1], saved[2]
+    scene.frame_set(saved[3])
+    scene.view_settings.view_transform = saved[4]
+    scene.render.image_settings.file_format = saved[5]
+    scene.render.image_settings.color_depth = saved[6]
     if hasattr(scene, "compositing_node_group"):
         scene.compositing_node_group = None
     else:
