@@ -4,7 +4,9 @@ A planar three-joint Denavit-Hartenberg arm (keyanim.add_dh_chain) wears an enve
 (keyanim.envelope_skin) and follows a target circling in its plane by IK baked into joint keys
 (keyanim.solve_ik_to_keys). A cube keyed to slide across and back gets a spring-mass-damper
 follow-through (keyanim.bake_spring); a ball keyed to bounce gets volume-keeping squash and stretch
-(keyanim.squash_stretch). Measured errors go into the summary.
+(keyanim.squash_stretch); a chain of beads hangs from a pinned one on springs (keyanim.bake_particles).
+Measured errors go into the summary; `kinematics_motion.png` in the output folder plots the keyed
+slide against its spring follow-through (top) and the ball's height against its stretch (bottom).
 """
 
 from __future__ import annotations
@@ -80,7 +82,37 @@ def _arm(demo, collection, origin) -> None:
               f"{demo.frame_end} frames, max end-target distance {worst:.1e} ({worst / chain.reach:.1e} of the reach)")
 
 
-def _spring(demo, collection, origin) -> None:
+PLOT_SIZE = (720, 300)
+GREY, ORANGE, GREEN = (0.6, 0.6, 0.6), (0.95, 0.55, 0.15), (0.3, 0.8, 0.35)
+
+
+def plot(path, rows: list[list[tuple[np.ndarray, np.ndarray, tuple]]], size: tuple[int, int] = PLOT_SIZE) -> None:
+    """Save a PNG with one panel per row; each curve (x, y, colour) scaled to its row's range."""
+    w, h = size
+    img = np.zeros((h, w, 4), dtype=np.float32)
+    img[..., :3], img[..., 3] = 0.08, 1.0
+    band = h // len(rows)
+    for r, curves in enumerate(rows):
+        lo = min(float(y.min()) for _, y, _ in curves)
+        hi = max(float(y.max()) for _, y, _ in curves)
+        bottom = h - (r + 1) * band + 6
+        img[bottom - 3, :, :3] = 0.3
+        for x, y, colour in curves:
+            px = np.interp(np.arange(w), [0, w - 1], [x[0], x[-1]])
+            yy = bottom + (np.interp(px, x, y) - lo) / max(hi - lo, 1e-12) * (band - 14)
+            yi = np.round(yy).astype(int)
+            for c in range(w):
+                a, b = sorted((yi[c], yi[max(c - 1, 0)]))
+                img[max(a - 1, 0):b + 2, c, :3] = colour
+    image = bpy.data.images.new("KeyAnim kinematics plot", w, h, alpha=True)
+    image.pixels.foreach_set(img.ravel())
+    image.filepath_raw = str(path)
+    image.file_format = "PNG"
+    image.save()
+    bpy.data.images.remove(image)
+
+
+def _spring(demo, collection, origin) -> list:
     bpy.ops.mesh.primitive_cube_add(size=0.5, location=origin)
     cube = bpy.context.active_object
     cube.name = "KeyAnim Spring Cube"
@@ -90,12 +122,17 @@ def _spring(demo, collection, origin) -> None:
     bpy.ops.keyanim.bake_spring(object_name=cube.name, frame_start=1, frame_end=demo.frame_end, frequency=1.2,
                                 damping_ratio=0.2)
     fc = next(c for c in demo.api.fcurves(cube) if c.data_path == "location" and c.array_index == 0)
-    x = demo.api.evaluate(fc, np.linspace(1, demo.frame_end, 4 * demo.frame_end))
+    frames = np.linspace(1, demo.frame_end, 4 * demo.frame_end)
+    x = demo.api.evaluate(fc, frames)
+    hermite_eval = _core(demo, "core.hermite_fit").hermite_eval
+    keyed = hermite_eval(frames, np.array([1.0, 25.0, 60.0, 84.0, float(demo.frame_end)]),
+                         origin[0] + np.array([[0.0], [2.0], [2.0], [0.0], [0.0]]), np.zeros((5, 1)))[:, 0]
     demo.note(f"dynamics: spring follow-through of a keyed slide, {len(fc.keyframe_points)} keys, "
               f"overshoot {x.max() - origin[0] - 2.0:.3f} beyond the keyed 2.0")
+    return [(frames, keyed, GREY), (frames, x, ORANGE)]
 
 
-def _ball(demo, collection, origin) -> None:
+def _ball(demo, collection, origin) -> list:
     sq = _core(demo, "core.squash")
     bpy.ops.mesh.primitive_uv_sphere_add(radius=0.35, location=origin)
     ball = bpy.context.active_object
@@ -110,13 +147,34 @@ def _ball(demo, collection, origin) -> None:
     curves = {fc.array_index: fc for fc in demo.api.fcurves(ball) if fc.data_path == "scale"}
     dense = np.linspace(frames[0], frames[-1], 8 * int(frames[-1]))
     scales = np.stack([demo.api.evaluate(curves[i], dense) for i in range(3)], axis=1)
+    height = demo.api.evaluate(next(c for c in demo.api.fcurves(ball) if c.data_path == "location"), dense)
     demo.note(f"soft objects: squash and stretch of a bouncing ball, stretch up to {scales[:, 2].max():.3f}, "
               f"volume within {np.abs(sq.volume_ratio(scales) - 1).max():.1e} at {len(dense)} subframes")
+    return [(dense, height, GREY), (dense, scales[:, 2], GREEN)]
+
+
+def _beads(demo, collection, origin) -> None:
+    names = []
+    for i in range(5):
+        bpy.ops.mesh.primitive_uv_sphere_add(radius=0.12, segments=12, ring_count=8,
+                                             location=(origin[0] + 0.45 * i, origin[1], origin[2]))
+        bead = bpy.context.active_object
+        bead.name = f"KeyAnim Bead {i}"
+        _move(bead, collection)
+        names.append(bead.name)
+    bpy.ops.keyanim.bake_particles(objects=",".join(names), frame_start=1, frame_end=demo.frame_end, springs=True,
+                                   stiffness=400.0, spring_damping=1.5, drag=0.3, pin_first=True)
+    low = min(demo.api.evaluate(next(c for c in demo.api.fcurves(bpy.data.objects[n]) if c.array_index == 2),
+                                np.arange(1, demo.frame_end + 1)).min() for n in names[1:])
+    demo.note(f"dynamics: five beads on springs hang from a pinned one and swing down to z = {low - origin[2]:.2f} "
+              "below it (particles, RK4)")
 
 
 def build(demo) -> None:
     collection, origin = demo.slot("kinematics")
     x, y, z = origin
     _arm(demo, collection, (x - 3.0, y, z - 0.6))
-    _spring(demo, collection, (x - 3.0, y, z + 3.4))
-    _ball(demo, collection, (x + 3.0, y, z - 1.1))
+    slide = _spring(demo, collection, (x - 3.0, y, z + 3.4))
+    bounce = _ball(demo, collection, (x + 3.0, y, z - 1.1))
+    _beads(demo, collection, (x + 0.6, y, z + 3.6))
+    plot(demo.output / "kinematics_motion.png", [slide, bounce])
