@@ -308,10 +308,6 @@ class KEYANIM_OT_rotation_interpolation(_TargetProps, bpy.types.Operator):
             order = mode_now if mode_now in rot.EULER_ORDERS else "XYZ"
         rng = (self.frame_start, self.frame_end) if self.use_frame_range else None
         frames, values = read_rotation_keys(target, rng)
-        if mode_now == "QUATERNION":
-            rot.quat_normalize(values)
-        elif mode_now == "AXIS_ANGLE":
-            rot.axis_angle_to_quat(values)
         alpha = timing(self.kinegraph, self.shape, self.slope_start, self.slope_end)
         src = keys_for_mode(values, mode_now, self.mode, order)
         shortest = self.shortest_arc
@@ -323,11 +319,7 @@ class KEYANIM_OT_rotation_interpolation(_TargetProps, bpy.types.Operator):
             fitted = rot.native_keys(frames, rot.linear_keys(self.mode, src, order, shortest), mode_now,
                                      self.kinegraph, shape=self.shape, m=self.slope_start, n=self.slope_end)
             return fitted, {"order": order, "keys": len(frames)}
-        channel_fn = None
-        if self.mode == "EULER" and mode_now == order:
-            channel_fn = rot.euler_interpolator(frames, src, alpha=alpha, order=order, shortest=shortest)
-        fitted = rot.fit_rotation(quat_fn, frames, mode_now, math.radians(self.error_bound),
-                                  channel_fn=channel_fn, start=values[0])
+        fitted = rot.fit_rotation(quat_fn, frames, mode_now, math.radians(self.error_bound), start=values[0])
         return fitted, {"order": order, "keys": len(frames)}
 
 
@@ -386,6 +378,7 @@ class KEYANIM_OT_convert_rotation_mode(_TargetProps, bpy.types.Operator):
         frames = np.unique(np.concatenate([keys.read_keys(fc).frames for fc in keyed]))
         if len(frames) < 2:
             raise ValueError(f"{target.label} needs at least two rotation keys to convert")
+        frames = np.union1d(frames[[0, -1]], np.concatenate([_kinks(keys.read_keys(fc)) for fc in keyed]))
 
         def quat_fn(t: np.ndarray) -> np.ndarray:
             t = np.atleast_1d(np.asarray(t, dtype=np.float64))
@@ -397,6 +390,22 @@ class KEYANIM_OT_convert_rotation_mode(_TargetProps, bpy.types.Operator):
         same_path = target.path(new) == path
         old_curves = [fc for fc in curves if fc is not None] if not same_path else []
         return rot.fit_rotation(quat_fn, frames, new, math.radians(self.error_bound)), old_curves
+
+
+def _kinks(data: keys.KeyData, tol: float = 1e-4) -> np.ndarray:
+    """Frames of keys where an F-curve is not C1 (broken handles, or a segment that is not BEZIER).
+
+    A conversion is fitted piecewise between these only: smooth stretches (auto or aligned handles,
+    e.g. a bake with a key per frame) are fitted as a whole, with as few keys as the bound allows.
+    """
+    if len(data) < 3:
+        return data.frames[:0]
+    co, left, right = data.co[1:-1], data.handle_left[1:-1], data.handle_right[1:-1]
+    slope_in = (co[:, 1] - left[:, 1]) / np.maximum(co[:, 0] - left[:, 0], 1e-9)
+    slope_out = (right[:, 1] - co[:, 1]) / np.maximum(right[:, 0] - co[:, 0], 1e-9)
+    bezier = np.array([i == "BEZIER" for i in data.enums["interpolation"]])
+    smooth = (np.abs(slope_in - slope_out) <= tol * np.maximum(1.0, np.abs(slope_in))) & bezier[:-2] & bezier[1:-1]
+    return data.frames[1:-1][~smooth]
 
 
 class KEYANIM_OT_rotation_restore(bpy.types.Operator):

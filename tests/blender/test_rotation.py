@@ -455,3 +455,17 @@ def test_speed_curves_use_the_recipe_timing(clean_scene, rot):
     gap = np.max(np.abs(curves["CURRENT"] - curves["SQUAD"])) / curves["SQUAD"].max()
     print(f"measured squad speed: Blender vs core {gap:.2%} of the peak")
     assert gap < 0.02
+
+
+def test_convert_a_bake_with_a_key_per_frame_needs_far_fewer_keys(clean_scene, rot):
+    obj = _empty(mode="XYZ")
+    frames = np.arange(1.0, 121.0)
+    e = np.stack([np.sin(frames / 15.0), 0.6 * np.cos(frames / 23.0), frames / 40.0], axis=1)
+    _key(obj, frames, e, "XYZ")                                                   # AUTO_CLAMPED: C1 at the keys
+    ts = _times(1, 120)
+    before = _world_quats(rot, obj, ts)
+    assert bpy.ops.keyanim.convert_rotation_mode(object="R", rotation_mode="QUATERNION") == {"FINISHED"}
+    n_keys = len(_fcurve_keys(obj, "rotation_quaternion", 1)[0])
+    err = np.degrees(rot.quat_angle(_world_quats(rot, obj, ts), before))
+    print(f"measured bake convert: {n_keys} keys for 120, error {err.max():.2e}°")
+    assert err.max() <= BOUND and n_keys < 40
