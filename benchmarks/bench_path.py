@@ -11,9 +11,11 @@ on a wobbly 3D loop, so its default speed varies a lot. Rows:
   handles, so a slightly different path) and an empty with Follow Path, fixed position, offset factor
   keyed linearly 0 → 1.
 Speed is measured from Blender's evaluation at --sub points per frame (central differences over one
-sample each side: ±1/50 frame by default, so tight turns are not cut), as the max deviation from the
-row's own constant target (path length / frames). Path deviation:
-max distance from the original keyed path, as a fraction of its bounding-box diagonal.
+sample each side, ±1/8 frame by default), as the max deviation from the row's own constant target (path
+length / frames). Blender evaluates F-curves in float32: near frame 10,000 a frame is resolved to about
+5e-4, which jitters positions by speed × 5e-4; a step of ±1/8 frame keeps that below 0.2 % of the speed
+(±1/50 frame shows ~1.9 % of pure float32 jitter), while still following the path's turns.
+Path deviation: max distance from the original keyed path, as a fraction of its bounding-box diagonal.
 """
 
 from __future__ import annotations
@@ -140,7 +142,7 @@ def main(args: list[str]) -> int:
     parser.add_argument("--frames", type=int, default=10000)
     parser.add_argument("--keys", type=int, default=200)
     parser.add_argument("--chords", type=int, default=0, help="CHORDS samples (0: the operator's default)")
-    parser.add_argument("--sub", type=int, default=50, help="samples per frame for the speed measurement")
+    parser.add_argument("--sub", type=int, default=8, help="samples per frame for the speed measurement")
     opts = parser.parse_args(args)
     bpy.ops.wm.read_factory_settings(use_empty=True)
     arclength, compat, keys, path_ops = _modules()

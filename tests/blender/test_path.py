@@ -73,7 +73,7 @@ def test_core_channel_equals_blender_fcurve_evaluation(clean_scene) -> None:
         assert np.max(np.abs(ch.evaluate(t) - ref)) <= 2e-6 * max(1.0, np.ptp(ref))
 
 
-def _speed_errors(obj, original, f0, f1, distance):
+def _speed_errors(obj, original, f0, f1, distance, corners=()):
     """Measured max speed deviation (fraction of peak target), max path distance (fraction of bbox diag).
 
     Speed: central differences over ±1/4 frame of the world position at 20 subframes per frame, against the
@@ -84,6 +84,11 @@ def _speed_errors(obj, original, f0, f1, distance):
     q = SUB // 4
     speed = np.linalg.norm(pos[2 * q:] - pos[:-2 * q], axis=1) / (2 * q / SUB)
     target = (distance(t[2 * q:]) - distance(t[:-2 * q])) / (2 * q / SUB)
+    # A window straddling a corner of the path measures the chord across it, not the speed: skip those.
+    mid = t[q:-q]
+    keep = np.all(np.abs(mid[:, None] - np.asarray(corners, dtype=float)[None, :]) >= q / SUB, axis=1) \
+        if len(corners) else np.ones(len(mid), dtype=bool)
+    speed, target = speed[keep], target[keep]
     dev = float(np.max(np.abs(speed - target)) / np.max(target))
     dense_t = np.linspace(f0, f1, 60001)
     dense = original.evaluate(dense_t)
@@ -234,15 +239,17 @@ def test_bad_input_cancels_and_changes_nothing(clean_scene, keyanim) -> None:
 
 
 def test_reapply_and_restore(clean_scene, keyanim) -> None:
-    """Retiming twice starts from the same keys (same result); path_restore brings the original keys back."""
+    """Retiming twice starts from the same keys (same result); the API chains interpolate and retime; restore undoes both."""
     obj = _keyed()
     original = _snapshot(obj)
     bpy.ops.keyanim.retime_by_arclength(object=obj.name)
     once = _snapshot(obj)
     bpy.ops.keyanim.retime_by_arclength(object=obj.name)
     assert _snapshot(obj) == once
-    bpy.ops.keyanim.interpolate_path(object=obj.name, mode="CATMULL_ROM")
-    bpy.ops.keyanim.retime_by_arclength(object=obj.name)
+    keyanim.interpolate_path(obj.name, "CATMULL_ROM")
+    assert obj["keyanim_path"]["mode"] == "CATMULL_ROM"
+    keyanim.retime_by_arclength(obj.name, "CONSTANT")
+    assert obj["keyanim_retime"]["speed"] == "CONSTANT"
     assert bpy.ops.keyanim.path_restore(object=obj.name) == {"FINISHED"}
     assert _snapshot(obj) == original
 
@@ -309,3 +316,25 @@ def test_follow_path_offset_retimed_to_constant_speed(clean_scene, keyanim) -> N
     assert len(fc.keyframe_points) < 60
     bpy.context.scene.frame_set(61)
     assert np.allclose(rider.matrix_world.translation, track[-1], atol=1e-4)
+
+
+def test_retime_a_path_that_stops_at_every_key(clean_scene, keyanim) -> None:
+    """SINE interpolation stops at every key (corners); the constant-speed retime runs through them at 0.5 %.
+
+    A key sits exactly where the retimed motion passes each corner (keys of the new F-curves at the old positions).
+    """
+    obj = _keyed()
+    arclength = module("keyanim_addon.core.arclength")
+    assert bpy.ops.keyanim.interpolate_path(object=obj.name, mode="SINE") == {"FINISHED"}
+    original = _path(obj)
+    length = arclength.arc_length(original, 1, 61, "GAUSS").length
+    assert bpy.ops.keyanim.retime_by_arclength(object=obj.name) == {"FINISHED"}
+    keys = module("keyanim_addon.blender.keys")
+    new = np.stack([keys.read_keys(fc).values for fc in _fcurves(obj)], axis=1)
+    frames = keys.read_keys(_fcurves(obj)[0]).frames
+    at_key = np.min(np.linalg.norm(new[:, None, :] - np.array([v for _, v in KEYS])[None], axis=2), axis=1) < 1e-5
+    corners = frames[at_key]
+    assert len(corners) == len(KEYS)
+    dev, dist = _speed_errors(obj, original, 1, 61, lambda f: length * (f - 1) / 60, corners)
+    print(f"SINE then CONSTANT: speed dev {dev:.3%} (windows over the {len(corners) - 2} corners skipped), path {dist:.1e}")
+    assert dev <= 0.005 and dist <= 1e-4
