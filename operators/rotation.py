@@ -240,6 +240,8 @@ class _TargetProps:
     bone: StringProperty(name="Bone", description="Pose bone to act on (empty: the object itself)", default="")
     error_bound: FloatProperty(name="Error Bound", description="Largest orientation error of the keys (degrees)",
                                default=0.05, min=1e-4, max=10.0, precision=4)
+    gimbal_margin: FloatProperty(name="Gimbal Warning", default=10.0, min=0.0, max=45.0,
+                                 description="Warn where the middle Euler angle comes this close to ±90° (degrees)")
 
     def invoke(self, context: bpy.types.Context, event) -> set[str]:
         """From the UI: fill in the active object or pose bone."""
@@ -294,6 +296,9 @@ class KEYANIM_OT_rotation_interpolation(_TargetProps, bpy.types.Operator):
         else:
             text = (f"{target.label}: {self.mode} over {info['keys']} keys -> {len(fitted.frames)} Bézier keys "
                     f"({fitted.rotation_mode}), max error {math.degrees(fitted.max_error):.4f}°")
+        near = gimbal_ranges(fitted, math.radians(self.gimbal_margin))
+        if near:
+            warnings.append("near gimbal lock at frames " + ", ".join(f"{a:g}-{b:g} ({c:.1f}°)" for a, b, c in near))
         if warnings:
             text += "; " + "; ".join(warnings)
         _set_report(context, text)
@@ -331,9 +336,6 @@ class KEYANIM_OT_convert_rotation_mode(_TargetProps, bpy.types.Operator):
     bl_options = {"REGISTER", "UNDO"}
 
     rotation_mode: EnumProperty(name="Rotation Mode", items=ROTATION_MODE_ITEMS, default="QUATERNION")
-    gimbal_margin: FloatProperty(name="Gimbal Warning", default=10.0, min=0.0, max=45.0,
-                                 description="Warn where the middle Euler angle comes this close to ±90° (degrees)")
-
     def execute(self, context: bpy.types.Context) -> set[str]:
         try:
             target = resolve_target(context, self.object, self.bone)

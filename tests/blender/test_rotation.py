@@ -222,6 +222,10 @@ def test_convert_warns_near_gimbal_lock(clean_scene, rot):
     assert found, report
     start, end, closest = map(float, found.groups())
     assert start < 15 < end and closest == pytest.approx(2.0, abs=0.1)          # the 88° key at frame 15
+    obj3 = _empty("T", mode="XYZ")
+    _key(obj3, [1, 15, 30], rot.to_mode(q, "XYZ"), "XYZ")
+    assert bpy.ops.keyanim.rotation_interpolation(object="T", mode="SLERP") == {"FINISHED"}
+    assert "gimbal lock at frames" in bpy.context.scene.keyanim.last_report
     obj2 = _empty("S", mode="QUATERNION")
     _key(obj2, [1, 30], q[[0, 2]], "QUATERNION")
     assert bpy.ops.keyanim.convert_rotation_mode(object="S", rotation_mode="XYZ") == {"FINISHED"}
