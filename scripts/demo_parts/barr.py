@@ -102,8 +102,9 @@ def _tube(path: np.ndarray, radius: np.ndarray, around: int = 16) -> np.ndarray:
 
 
 def key_there_and_back(demo, obj: bpy.types.Object, data_path: str, frames: tuple[int, int, int]) -> None:
-    """Key a factor 0 → 1 → 0 with zero slopes at the keys: an ease-in/ease-out kinegraph f_t(t)."""
+    """Key a factor 0 → 1 → 0 and time it with the course's sine ease-in/ease-out kinegraph: f_t(t)."""
     demo.api.write_hermite_keys(obj, data_path, 0, frames, (0.0, 1.0, 0.0), (0.0, 0.0, 0.0))
+    demo.api.apply_kinegraph(obj.name, data_path, "EASE_IN_OUT", index=0, shape="SINE")
 
 
 def keyanim_module(demo, name: str):
@@ -135,7 +136,7 @@ def build_spoon(demo, collection, origin) -> bpy.types.Object:
                                 curvature=theta0 / (upper - lower), profile=SPOON_PROFILE)
     key_there_and_back(demo, spoon, demo.api.deformer_input_path(mod, "Factor"), (1, demo.frame_end // 2,
                                                                                  demo.frame_end))
-    demo.note(f"barr spoon: KeyAnim Bend along z toward x (rotation about the v = y axis), Θ0 = 75°, f_Θw = Profile {SPOON_PROFILE!r}, f_Θt keyed 0→1→0")
+    demo.note(f"barr spoon: KeyAnim Bend along z toward x (rotation about the v = y axis), Θ0 = 75°, f_Θw = Profile {SPOON_PROFILE!r}, f_Θt keyed 0→1→0 with a sine ease kinegraph")
     return spoon
 
 
@@ -202,7 +203,7 @@ def build_kettle(demo, collection, origin) -> bpy.types.Object:
         changes.append((frame, volume(demo, kettle) / rest - 1.0))
     demo.scene.frame_set(frames[0])
     worst = max(abs(c) for _, c in changes)
-    demo.note(f"barr kettle: KeyAnim Taper s0 = {s0}, f_sw = Profile {BELLY_PROFILE!r}, f_st keyed 0→1→0; "
+    demo.note(f"barr kettle: KeyAnim Taper s0 = {s0}, f_sw = Profile {BELLY_PROFILE!r}, f_st keyed 0→1→0 with a sine ease kinegraph; "
               f"lattice squash z0 = {z0:.4f}, f_zw = min(w / {BELLY_TOP}, 1), f_zt keyed from the measured "
               f"volumes; without the squash the peak volume would change by {widened / rest - 1:+.2%}")
     demo.note("barr kettle volume change by frame: " + ", ".join(f"{f}: {c:+.5%}" for f, c in changes)
