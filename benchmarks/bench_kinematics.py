@@ -5,7 +5,8 @@
 FK: the core evaluates the 6-joint ARM6 chain for all poses in one vectorised call; Blender evaluates
 the same chain (the KeyAnim armature) pose by pose for the first `--blender-poses` of them (its cost
 per pose is constant): set the joint channels, update the view layer, read the pose-bone matrices.
-Both give the end frame; the table prints time per pose, the ratio and the largest difference. IK: a target circles in the plane of the PLANAR3 chain over `--frames` frames.
+Both give the end frame; the table prints time per pose, the ratio and the largest difference.
+IK: a target circles in the plane of the PLANAR3 chain over `--frames` frames.
 KeyAnim: keyanim.solve_ik_to_keys (LM-damped least squares, joint keys within 1e-4 rad). Blender:
 an IK constraint on the last bone (chain of 3, X/Y locked) baked with nla.bake (visual keying, one key
 per frame, constraint removed). Both results are then played back and the end's distance to the
@@ -14,7 +15,6 @@ target measured at every frame.
 
 from __future__ import annotations
 
-import argparse
 import math
 import os
 import sys
@@ -32,7 +32,8 @@ import _runner  # noqa: E402
 def _modules():
     api = _runner.load_keyanim()
     pkg = api.__name__.rsplit(".keyanim_addon", 1)[0]
-    return api, sys.modules[pkg + ".keyanim_addon.core.kinematics"], sys.modules[pkg + ".keyanim_addon.blender.armature"]
+    return (api, sys.modules[pkg + ".keyanim_addon.core.kinematics"],
+            sys.modules[pkg + ".keyanim_addon.blender.armature"])
 
 
 def bench_fk(kin, arm_mod, n_poses: int, n_blender: int) -> list[str]:
@@ -115,9 +116,9 @@ def bench_ik(api, kin, arm_mod, frames: int) -> list[str]:
     reach = arm_mod.read_chain(ours).reach
     rows.append(f"IK bake PLANAR3, {frames} frames | KeyAnim {t_ours:6.3f} s, {keys_ours} keys/channel, max end "
                 f"error {err_ours.max() / reach:.1e} of the reach")
-    rows.append(f"                            | Blender IK + nla.bake {t_theirs:6.3f} s, {keys_theirs} keys/channel, "
+    rows.append(f"{'':28s}| Blender IK + nla.bake {t_theirs:6.3f} s, {keys_theirs} keys/channel, "
                 f"max end error {err_theirs.max() / reach:.1e} of the reach")
-    rows.append(f"                            | time KeyAnim / Blender {t_ours / t_theirs:5.2f}x, keys Blender / KeyAnim "
+    rows.append(f"{'':28s}| time KeyAnim / Blender {t_ours / t_theirs:5.2f}x, keys Blender / KeyAnim "
                 f"{keys_theirs / keys_ours:4.1f}x, error Blender / KeyAnim {err_theirs.max() / err_ours.max():6.1f}x")
     return rows
 

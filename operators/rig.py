@@ -396,7 +396,8 @@ class KEYANIM_OT_squash_stretch(_MotionOperator):
             return self._fail(f"{obj.name!r}: {exc}")
         tk, vk, sk = kin.joint_keys(frames, base * factors, self.tolerance)
         write_channels(obj, "scale", tk, vk, sk)
-        obj[RECIPES["scale"]] = {"kind": "SQUASH", "axis": self.axis, "source": self.source, "frame_start": self.frame_start,
+        obj[RECIPES["scale"]] = {"kind": "SQUASH", "axis": self.axis, "source": self.source,
+                                 "frame_start": self.frame_start,
                                  "frame_end": self.frame_end, "static": static}
         self.report({"INFO"}, f"{obj.name!r}: squash and stretch along {self.axis} on frames {self.frame_start}-"
                               f"{self.frame_end}: s in {s.min():.3g}..{s.max():.3g}, {len(tk)} keys per axis")

@@ -160,7 +160,8 @@ def steps_for(omega: float, duration: float, min_steps: int = 1, max_h_omega: fl
     return max(int(min_steps), int(math.ceil(omega * duration / max_h_omega)))
 
 
-def check_spring(frequency: float, damping_ratio: float, gravity_accel: Sequence[float] = (0.0, 0.0, 0.0)) -> np.ndarray:
+def check_spring(frequency: float, damping_ratio: float,
+                 gravity_accel: Sequence[float] = (0.0, 0.0, 0.0)) -> np.ndarray:
     """ValueError unless frequency > 0 and damping ratio >= 0 are finite; the gravity as an array."""
     if not (frequency > 0 and math.isfinite(frequency)):
         raise ValueError(f"frequency must be positive and finite, got {frequency}")

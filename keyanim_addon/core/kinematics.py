@@ -176,7 +176,8 @@ def _check_orientations(orientations: Optional[np.ndarray], n: int) -> Optional[
     if r.ndim == 2:
         r = r[None]
     if r.shape != (n, 3, 3) and r.shape != (1, 3, 3):
-        raise ValueError(f"orientations must be (N, 3, 3) rotation matrices for {n} targets, got {np.shape(orientations)}")
+        raise ValueError(f"orientations must be (N, 3, 3) rotation matrices for {n} targets, "
+                         f"got {np.shape(orientations)}")
     r = np.broadcast_to(r, (n, 3, 3))
     if not np.isfinite(r).all() or np.abs(np.swapaxes(r, 1, 2) @ r - np.eye(3)).max() > 1e-5 \
             or (np.linalg.det(r) <= 0).any():

@@ -198,7 +198,8 @@ def test_spring_bake_matches_the_core_simulation_and_restores(clean_scene, keyan
         f = 1 + t * fps
         x = hermite_eval(f, kf, kv, np.zeros_like(kv))[:, 0]
         h = 1e-4
-        v = (hermite_eval(f + h, kf, kv, np.zeros_like(kv))[:, 0] - hermite_eval(f - h, kf, kv, np.zeros_like(kv))[:, 0]) / (2 * h) * fps
+        zero_slopes = np.zeros_like(kv)
+        v = (hermite_eval(f + h, kf, kv, zero_slopes)[:, 0] - hermite_eval(f - h, kf, kv, zero_slopes)[:, 0]) / (2 * h) * fps
         zero = np.zeros_like(x)
         return np.stack([x, zero, zero + 0.7], 1), np.stack([v, zero, zero], 1)
 
