@@ -79,6 +79,9 @@ def test_joint_limits_become_native_constraints(clean_scene):
     slide.location[index] = sign * 0.5  # past the 0.15 limit: the constraint holds it there
     after = world_frames(obj)[-1, :3, 3]
     assert abs(np.linalg.norm(after - before) - 0.15) < 1e-5
+    arm.set_pose(obj, chain, [3.0, -0.4, 0.0, 0.2])  # J1 past its 2.5 limit
+    held = world_frames(obj)
+    assert np.abs(held - kin.forward(chain, np.array([2.5, -0.4, 0.0, 0.2]))[1:]).max() < 1e-5
 
 
 def test_keyed_joint_motion_plays_back_as_core_fk(clean_scene):
