@@ -453,3 +453,16 @@ def test_saved_file_plays_the_same_when_appended(clean_scene, tmp_path) -> None:
 def keyanim_add(obj: bpy.types.Object, kind: str, **options) -> bpy.types.Modifier:
     assert bpy.ops.keyanim.add_deformer(type=kind, object_name=obj.name, **options) == {"FINISHED"}
     return obj.modifiers.active
+
+
+def test_api_and_active_object_defaults(clean_scene, keyanim) -> None:
+    barr, _ = _modules()
+    obj = box_points()
+    p = rest(obj)
+    bpy.context.view_layer.objects.active = obj
+    assert bpy.ops.keyanim.add_deformer(type="TWIST", rate=0.5) == {"FINISHED"}  # the active object
+    mod = keyanim.add_deformer(obj.name, "TAPER", slope=0.2, modifier_name="Second")
+    assert [m.name for m in obj.modifiers] == ["KeyAnim Twist", "Second"] and mod.name == "Second"
+    want = barr.taper(barr.twist(p, rate=0.5, lower=-2.5, upper=2.5), slope=0.2, lower=-2.5, upper=2.5)
+    assert np.abs(evaluated(obj) - want).max() / size(p) <= 1e-5
+    assert keyanim.deformer_input_path(mod, "Factor").startswith('modifiers["Second"]["Socket_')
