@@ -10,6 +10,7 @@ evenly spaced the Bézier's time is linear in its parameter, so Blender reproduc
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import lru_cache
 from typing import Any, Optional, Sequence
 
 import bpy
@@ -21,9 +22,28 @@ _ENUM_PROPS = ("interpolation", "easing", "handle_left_type", "handle_right_type
 _FLOAT_PROPS = ("back", "amplitude", "period")
 
 
+@lru_cache(maxsize=None)
 def _enum_values(prop: str) -> dict[str, int]:
     """Map enum names of a Keyframe property to the raw values foreach_get/set use."""
     return {item.identifier: item.value for item in bpy.types.Keyframe.bl_rna.properties[prop].enum_items}
+
+
+@lru_cache(maxsize=None)
+def _enum_names(prop: str) -> np.ndarray:
+    """Raw value -> enum name of a Keyframe property, as an array to index with raw values."""
+    values = _enum_values(prop)
+    table = np.empty(max(values.values()) + 1, dtype=object)
+    for name, raw in values.items():
+        table[raw] = name
+    return table
+
+
+def _names_to_raw(prop: str, names: Sequence) -> np.ndarray:
+    """Enum names (or raw values, as a .blend backup stores them) -> raw values."""
+    if len(names) and not isinstance(names[0], str):
+        return np.asarray(names, dtype=np.int32)
+    lookup = _enum_values(prop)
+    return np.array([lookup[n] for n in names], dtype=np.int32)
 
 
 @dataclass
@@ -48,12 +68,16 @@ class KeyData:
         return self.co[:, 1]
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain lists and strings, storable as an ID custom property and in a .blend."""
+        """Plain lists of numbers, storable as an ID custom property and in a .blend.
+
+        Enums are stored as Blender's raw values (those a .blend stores, stable across versions):
+        an IDProperty int array is far cheaper than a list of strings.
+        """
         return {
             "co": self.co.ravel().tolist(),
             "handle_left": self.handle_left.ravel().tolist(),
             "handle_right": self.handle_right.ravel().tolist(),
-            **{name: list(values) for name, values in self.enums.items()},
+            **{name: _names_to_raw(name, values).tolist() for name, values in self.enums.items()},
             **{name: values.tolist() for name, values in self.floats.items()},
         }
 
@@ -63,7 +87,8 @@ class KeyData:
         def arr(name: str) -> np.ndarray:
             return np.asarray(list(data[name]), dtype=np.float64).reshape(-1, 2)
 
-        enums = {name: [str(v) for v in data[name]] for name in _ENUM_PROPS if name in data}
+        enums = {name: _enum_names(name)[_names_to_raw(name, list(data[name]))].tolist()
+                 for name in _ENUM_PROPS if name in data}
         floats = {name: np.asarray(list(data[name]), dtype=np.float64) for name in _FLOAT_PROPS if name in data}
         return cls(arr("co"), arr("handle_left"), arr("handle_right"), enums, floats)
 
@@ -82,8 +107,7 @@ def read_keys(fcurve: bpy.types.FCurve) -> KeyData:
     for name in _ENUM_PROPS:
         buf = np.empty(n, dtype=np.int32)
         points.foreach_get(name, buf)
-        names = {v: k for k, v in _enum_values(name).items()}
-        enums[name] = [names[int(v)] for v in buf]
+        enums[name] = _enum_names(name)[buf].tolist()
     floats = {}
     for name in _FLOAT_PROPS:
         buf = np.empty(n, dtype=np.float32)
@@ -94,7 +118,12 @@ def read_keys(fcurve: bpy.types.FCurve) -> KeyData:
 
 def write_keys(fcurve: bpy.types.FCurve, keys: KeyData) -> None:
     """Replace every key of `fcurve` with `keys` (sorted by frame), exactly as given."""
-    order = np.argsort(keys.frames, kind="stable")
+    frames = keys.frames
+    order = None if np.all(frames[1:] >= frames[:-1]) else np.argsort(frames, kind="stable")
+
+    def sort(arr: np.ndarray) -> np.ndarray:
+        return arr if order is None else arr[order]
+
     points = fcurve.keyframe_points
     points.clear()
     n = len(keys)
@@ -103,15 +132,13 @@ def write_keys(fcurve: bpy.types.FCurve, keys: KeyData) -> None:
         return
     points.add(n)
     for name, arr in (("co", keys.co), ("handle_left", keys.handle_left), ("handle_right", keys.handle_right)):
-        points.foreach_set(name, np.ascontiguousarray(arr[order], dtype=np.float32).ravel())
+        points.foreach_set(name, np.ascontiguousarray(sort(arr), dtype=np.float32).ravel())
     for name in _ENUM_PROPS:
         if name in keys.enums:
-            lookup = _enum_values(name)
-            raw = np.array([lookup[keys.enums[name][i]] for i in order], dtype=np.int32)
-            points.foreach_set(name, raw)
+            points.foreach_set(name, sort(_names_to_raw(name, keys.enums[name])))
     for name in _FLOAT_PROPS:
         if name in keys.floats:
-            points.foreach_set(name, np.ascontiguousarray(keys.floats[name][order], dtype=np.float32))
+            points.foreach_set(name, np.ascontiguousarray(sort(keys.floats[name]), dtype=np.float32))
     fcurve.update()
 
 
@@ -185,14 +212,16 @@ def evaluate(fcurve: bpy.types.FCurve, frames: np.ndarray) -> np.ndarray:
 BACKUP_PROP = "keyanim_backup"
 
 
-def backup_keys(fcurve: bpy.types.FCurve, action: bpy.types.Action, key: str) -> None:
-    """Store the keys of `fcurve` on `action` under `key`, once: the first backup is the original."""
+def backup_keys(fcurve: bpy.types.FCurve, action: bpy.types.Action, key: str,
+                data: Optional[KeyData] = None) -> None:
+    """Store the keys of `fcurve` (or `data`, read from it already) on `action` under `key`, once:
+    the first backup is the original."""
     store = action.get(BACKUP_PROP)
     if store is None:
         action[BACKUP_PROP] = {}
         store = action[BACKUP_PROP]
     if key not in store:
-        store[key] = read_keys(fcurve).to_dict()
+        store[key] = (data if data is not None else read_keys(fcurve)).to_dict()
 
 
 def restore_keys(fcurve: bpy.types.FCurve, action: bpy.types.Action, key: str) -> bool:
