@@ -6,7 +6,10 @@ FK: the core evaluates the 6-joint ARM6 chain for all poses in one vectorised ca
 the same chain (the KeyAnim armature) pose by pose for the first `--blender-poses` of them (its cost
 per pose is constant): set the joint channels, update the view layer, read the pose-bone matrices.
 Both give the end frame; the table prints time per pose, the ratio and the largest difference.
-IK: a target circles in the plane of the PLANAR3 chain over `--frames` frames.
+Batch IK: the core solves IK for all `--poses` reachable ARM6 targets at once (started 0.3 rad off);
+Blender's IK constraint (chain of 6, the bones' IK locks leave each joint its one axis) solves the first
+`--blender-poses` of them one by one from the same start. IK bake: a target circles in the plane of
+the PLANAR3 chain over `--frames` frames.
 KeyAnim: keyanim.solve_ik_to_keys (LM-damped least squares, joint keys within 1e-4 rad). Blender:
 an IK constraint on the last bone (chain of 3, X/Y locked) baked with nla.bake (visual keying, one key
 per frame, constraint removed). Both results are then played back and the end's distance to the
@@ -63,6 +66,40 @@ def bench_fk(kin, arm_mod, n_poses: int, n_blender: int) -> list[str]:
     return [f"FK ARM6 | core {n_poses} poses {1e6 * per_core:8.2f} µs/pose | Blender {n_blender} poses "
             f"{1e6 * per_blender:8.2f} µs/pose | Blender / core {per_blender / per_core:7.1f}x | "
             f"max difference {err:.1e} of the reach"]
+
+
+def bench_batch_ik(kin, arm_mod, n_targets: int, n_blender: int) -> list[str]:
+    """Core IK for many ARM6 targets in one batched call vs Blender's IK constraint solving them one by one."""
+    bpy.ops.keyanim.add_dh_chain(name="Batch", preset="ARM6")
+    obj = bpy.data.objects["Batch"]
+    chain = arm_mod.read_chain(obj)
+    offset = kin.bone_layout(chain).offsets[-1]
+    q = np.clip(np.random.default_rng(1).uniform(-1.0, 1.0, size=(n_targets, chain.n)), chain.lower, chain.upper)
+    targets = kin.end_position(chain, q)
+    start = time.perf_counter()
+    res = kin.solve_ik(chain, targets, q + 0.3)
+    t_core = time.perf_counter() - start
+    target = bpy.data.objects.new("Batch Target", None)
+    bpy.context.scene.collection.objects.link(target)
+    con = obj.pose.bones[arm_mod.bone_name(chain.n - 1)].constraints.new("IK")
+    con.target, con.chain_count, con.iterations = target, chain.n, 500
+    n_blender = min(n_blender, n_targets)
+    errors = np.empty(n_blender)
+    start = time.perf_counter()
+    for k in range(n_blender):
+        arm_mod.set_pose(obj, chain, q[k] + 0.3)
+        target.location = targets[k]
+        bpy.context.view_layer.update()
+        end = np.array(obj.pose.bones[arm_mod.bone_name(chain.n - 1)].matrix) @ offset
+        errors[k] = np.linalg.norm(end[:3, 3] - targets[k])
+    t_blender = time.perf_counter() - start
+    reach = chain.reach
+    per_core, per_blender = t_core / n_targets, t_blender / n_blender
+    return [f"IK ARM6, started 0.3 rad off | core batch {n_targets} targets {1e6 * per_core:8.1f} µs/target, "
+            f"{res.reached.mean():.1%} reached, median error {np.median(res.error) / reach:.1e} of the reach",
+            f"{'':28s}| Blender IK constraint {n_blender} targets {1e6 * per_blender:8.1f} µs/target, median error "
+            f"{np.median(errors) / reach:.1e}, max {errors.max() / reach:.1e} | time Blender / core "
+            f"{per_blender / per_core:5.1f}x"]
 
 
 def _target(api, frames: int) -> bpy.types.Object:
@@ -133,7 +170,10 @@ def main(args: list[str]) -> int:
         raise ValueError("need at least one pose and two frames")
     bpy.ops.wm.read_factory_settings(use_empty=True)
     api, kin, arm_mod = _modules()
-    for row in bench_fk(kin, arm_mod, opts.poses, opts.blender_poses) + bench_ik(api, kin, arm_mod, opts.frames):
+    rows = bench_fk(kin, arm_mod, opts.poses, opts.blender_poses)
+    rows += bench_batch_ik(kin, arm_mod, opts.poses, opts.blender_poses)
+    rows += bench_ik(api, kin, arm_mod, opts.frames)
+    for row in rows:
         print(row)
     return 0
 
