@@ -88,7 +88,7 @@ def test_hermite_keys_are_exact_cubics(clean_scene, compat, keys):
     assert worst <= 1e-5 * value_range, f"max error {worst:.3g} of range {value_range}"
 
 
-def test_backup_restore_round_trip_through_save_and_reload(clean_scene, compat, keys):
+def test_backup_restore_round_trip_through_a_saved_blend(clean_scene, compat, keys):
     obj = _cube()
     for frame, value in ((1, 0.0), (5, 3.0), (17, -2.0)):
         obj.location.x = value
@@ -104,8 +104,12 @@ def test_backup_restore_round_trip_through_save_and_reload(clean_scene, compat, 
     keys.backup_keys(fcurve, action, name)
     path = Path(tempfile.mkdtemp()) / "backup.blend"
     bpy.ops.wm.save_as_mainfile(filepath=str(path), copy=True)
-    bpy.ops.wm.open_mainfile(filepath=str(path))
-    obj = bpy.data.objects["Cube"]
+    bpy.data.objects.remove(obj)
+    bpy.data.actions.remove(action)
+    with bpy.data.libraries.load(str(path), link=False) as (source, target):
+        target.objects = ["Cube"]
+    obj = target.objects[0]
+    bpy.context.scene.collection.objects.link(obj)
     fcurve = compat.find_fcurve(obj, "location", 0)
     assert len(fcurve.keyframe_points) == 2
     assert keys.restore_keys(fcurve, obj.animation_data.action, name)
