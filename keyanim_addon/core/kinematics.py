@@ -19,6 +19,7 @@ import numpy as np
 REVOLUTE, PRISMATIC = "REVOLUTE", "PRISMATIC"
 KINDS = (REVOLUTE, PRISMATIC)
 _EPS = 1e-9
+MIN_BONE = 1e-3  # links shorter than this fraction of the reach get a display-length bone (Blender drops tiny bones)
 
 
 @dataclass(frozen=True)
@@ -364,7 +365,8 @@ class BoneLayout:
 def bone_layout(chain: DHChain, display_length: Optional[float] = None) -> BoneLayout:
     """One bone per joint, its head on the joint axis z_{i-1}, pointing along a_i (else along d_i).
 
-    A joint without length (a_i = d_i = 0) gets a bone of display_length (default 0.1 · reach) along x_i.
+    A joint without length (|a_i| and |d_i| below MIN_BONE · reach) gets a bone of display_length (default
+    0.1 · reach) along x_i.
     """
     rest = forward(chain, np.zeros(chain.n))
     short = 0.1 * chain.reach if display_length is None else float(display_length)
@@ -376,9 +378,9 @@ def bone_layout(chain: DHChain, display_length: Optional[float] = None) -> BoneL
     for i in range(n):
         a, d = chain.a[i], chain.d[i]
         x_dir, z_dir = np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, 1.0])
-        if abs(a) > _EPS * chain.reach:
+        if abs(a) > MIN_BONE * chain.reach:
             c, y_axis, z_axis, length = d, np.sign(a) * x_dir, z_dir, abs(a)
-        elif abs(d) > _EPS * chain.reach:
+        elif abs(d) > MIN_BONE * chain.reach:
             c, y_axis, z_axis, length = 0.0, np.sign(d) * z_dir, x_dir, abs(d)
         else:
             c, y_axis, z_axis, length = 0.0, x_dir, z_dir, short

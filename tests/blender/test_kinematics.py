@@ -560,3 +560,20 @@ def test_particle_bake_refuses_bad_input(clean_scene):
     with pytest.raises(RuntimeError, match="parented"):
         bpy.ops.keyanim.bake_particles(objects="A,Child")
     assert a.animation_data is None and child.animation_data is None
+
+
+def test_custom_table_with_signs_tiny_and_zero_links_matches_core_fk(clean_scene):
+    kin, arm = mods()
+    rows = [{"theta": 0.3, "d": -0.4, "a": 0.7, "alpha": 1.1}, {"kind": "PRISMATIC", "a": -0.5, "alpha": -2.0},
+            {"alpha": 0.7}, {"d": 1e-6, "a": 2e-6, "theta": -1.0}, {"kind": "PRISMATIC", "d": -0.3, "theta": 2.0},
+            {"a": 0.2, "d": 0.1, "alpha": 3.0}]
+    assert bpy.ops.keyanim.add_dh_chain(name="Odd", preset="CUSTOM", table=json.dumps(rows)) == {"FINISHED"}
+    obj = bpy.data.objects["Odd"]
+    chain = arm.read_chain(obj)
+    assert len(obj.data.bones) == 6
+    worst = 0.0
+    for q in np.random.default_rng(4).uniform(-0.8, 0.8, size=(10, 6)):
+        arm.set_pose(obj, chain, q)
+        worst = max(worst, np.abs(world_frames(obj) - kin.forward(chain, q)[1:]).max())
+    print(f"odd custom table: max |Blender - core FK| {worst / chain.reach:.1e} of the reach")
+    assert worst <= 1e-5 * chain.reach

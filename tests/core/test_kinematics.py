@@ -271,3 +271,26 @@ def test_orientations_are_checked():
         kin.solve_ik(chain, [[0.5, 0.2, 0.3]], orientations=np.diag([1.0, 1.0, -1.0]))
     with pytest.raises(ValueError, match=r"\(N, 3, 3\)"):
         kin.solve_ik(chain, [[0.5, 0.2, 0.3]], orientations=np.eye(4))
+
+
+def random_chain(rng: np.random.Generator, n: int) -> kin.DHChain:
+    """Random kinds, signs and zero lengths (a = d = 0 joints included)."""
+    rows = []
+    for _ in range(n):
+        a, d = rng.choice([0.0, rng.uniform(-1, 1)]), rng.choice([0.0, rng.uniform(-1, 1)])
+        rows.append({"kind": rng.choice(kin.KINDS), "theta": rng.uniform(-3, 3), "d": d, "a": a,
+                     "alpha": rng.uniform(-3, 3)})
+    return kin.DHChain.from_rows(rows)
+
+
+def test_bone_layout_holds_for_random_tables():
+    rng = np.random.default_rng(21)
+    worst = 0.0
+    for _ in range(30):
+        chain = random_chain(rng, int(rng.integers(1, 8)))
+        layout = kin.bone_layout(chain)
+        for q in rng.uniform(-1, 1, size=(5, chain.n)):
+            pose = blender_pose(chain, layout, q)
+            worst = max(worst, np.abs(pose @ layout.offsets - kin.forward(chain, q)[1:]).max())
+    print(f"30 random tables: max |pose·E - F| = {worst:.1e}")
+    assert worst < 1e-12
