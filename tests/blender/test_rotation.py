@@ -473,3 +473,37 @@ def test_convert_a_bake_with_a_key_per_frame_needs_far_fewer_keys(clean_scene, r
     err = np.degrees(rot.quat_angle(_world_quats(rot, obj, ts), before))
     print(f"measured bake convert: {n_keys} keys for 120, error {err.max():.2e}°")
     assert err.max() <= BOUND and n_keys < 40
+
+
+def test_panel_draws_target_tools_and_picture(clean_scene, rot):
+    """The panel's draw runs headless against a recording layout: target, recipe, tools, picture, legend."""
+    frames, q = _four_keys(rot)
+    obj = _empty()
+    _key(obj, frames, q, "QUATERNION")
+    bpy.ops.keyanim.rotation_interpolation(object="R", mode="SQUAD")
+    bpy.ops.keyanim.rotation_speed_plot(object="R")
+    drawn = []
+
+    class Layout:
+        def __getattr__(self, name):
+            def record(*args, **kwargs):
+                drawn.append((name, args, kwargs))
+                return self
+            return record
+
+    class Fake:
+        layout = Layout()
+        mode = "OBJECT"
+        active_object = obj
+        active_pose_bone = None
+
+    bpy.types.KEYANIM_PT_rotation.draw(Fake(), Fake())
+    labels = [kw.get("text", "") for name, _, kw in drawn if name == "label"]
+    assert labels[0] == "R: QUATERNION" and labels[1].startswith("Keys from SQUAD")
+    assert [a[0] for name, a, _ in drawn if name in ("operator", "operator_menu_enum")] == [
+        "keyanim.rotation_interpolation", "keyanim.convert_rotation_mode", "keyanim.rotation_restore",
+        "keyanim.rotation_speed_plot"]
+    icons = [kw["icon_value"] for name, _, kw in drawn if name == "template_icon"]
+    ui_rot = sys.modules[MODULE + ".keyanim_addon.ui_rotation"]
+    assert icons == [bpy.data.images[ui_rot.IMAGE_NAME].preview.icon_id]
+    assert sum("white: current" == t for t in labels) == 1
