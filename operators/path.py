@@ -182,10 +182,8 @@ class KEYANIM_OT_interpolate_path(_Target, bpy.types.Operator):
             frames = path.frames
             merged = any(len(s) != len(frames) for s in channels.sources)
             values = path.evaluate(frames)
-            if self.mode == "BEZIER":
-                segments = blending.bezier_curve_keys(frames, values, self.error_bound * _diagonal(path, frames[0], frames[-1]))
-            else:
-                segments = blending.path_segments(self.mode, frames, values, self.tension, self.parametrization)
+            tol = self.error_bound * _diagonal(path, frames[0], frames[-1])
+            segments = blending.path_segments(self.mode, frames, values, self.tension, self.parametrization, tol)
         except ValueError as err:
             self.report({"ERROR"}, str(err))
             return {"CANCELLED"}

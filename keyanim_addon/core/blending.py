@@ -316,35 +316,33 @@ def bspline_segments(frames: Sequence[float], values: Sequence[Sequence[float]])
     return Segments(f, ends[:-1].copy(), ends[1:].copy(), tangent[:-1] / h, tangent[1:] / h)
 
 
-def bezier_curve_segments(frames: Sequence[float], values: Sequence[Sequence[float]], knots: int = 0) -> Segments:
-    """Hermite data of the single Bézier curve whose control polygon is all keys, timed from the first to the last key.
+def bezier_curve_segments(frames: Sequence[float], values: Sequence[Sequence[float]]) -> Segments:
+    """Hermite data of the single Bézier curve of at most 4 keys (cubic: one exact segment), timed first to last key.
 
-    For at most 4 keys the curve is cubic: one exact segment. Otherwise the data at `knots` + 1 evenly
-    spaced frames (default: the key frames) samples the degree-n curve; fit it to a bound with hermite_fit.
+    Fewer than 4 keys are degree-elevated; more keys make a curve of higher degree: use bezier_curve_keys.
     """
     f, v = _keys(frames, values)
-    if len(v) <= 4:
-        elevated = v
-        while len(elevated) < 4:
-            n = len(elevated)
-            i = np.arange(1, n)[:, None] / n
-            elevated = np.vstack([elevated[0], i * elevated[:-1] + (1 - i) * elevated[1:], elevated[-1]])
-        span = f[-1] - f[0]
-        return Segments(f[[0, -1]], elevated[[0]], elevated[[-1]],
-                        3 * (elevated[[1]] - elevated[[0]]) / span, 3 * (elevated[[3]] - elevated[[2]]) / span)
-    knot_frames = f if knots <= 0 else np.linspace(f[0], f[-1], knots + 1)
-    t = (knot_frames - f[0]) / (f[-1] - f[0])
-    p = bezier(v, t)
-    d = bezier_derivative(v, t) / (f[-1] - f[0])
-    return Segments(knot_frames, p[:-1], p[1:], d[:-1], d[1:])
+    if len(v) > 4:
+        raise ValueError(f"a Bézier curve of {len(v)} keys has degree {len(v) - 1}: fit it with bezier_curve_keys")
+    elevated = v
+    while len(elevated) < 4:
+        n = len(elevated)
+        i = np.arange(1, n)[:, None] / n
+        elevated = np.vstack([elevated[0], i * elevated[:-1] + (1 - i) * elevated[1:], elevated[-1]])
+    span = f[-1] - f[0]
+    return Segments(f[[0, -1]], elevated[[0]], elevated[[-1]],
+                    3 * (elevated[[1]] - elevated[[0]]) / span, 3 * (elevated[[3]] - elevated[[2]]) / span)
 
 
 MODES = ("LINEAR", "SINE", "QUADRATIC", "CUBIC", "HERMITE", "PARABOLIC", "CATMULL_ROM", "BEZIER", "BSPLINE")
 
 
 def path_segments(mode: str, frames: Sequence[float], values: Sequence[Sequence[float]],
-                  tension: float = 0.0, parametrization: str = "UNIFORM") -> Segments:
-    """The Segments of one interpolation `mode` through (or near) the keys: the operator's single entry."""
+                  tension: float = 0.0, parametrization: str = "UNIFORM", tol: float = 1e-6) -> Segments:
+    """The Segments of one interpolation `mode` through (or near) the keys: the operator's single entry.
+
+    Every mode is exact except BEZIER with more than 4 keys, which is fitted within `tol` (absolute).
+    """
     if mode == "LINEAR":
         return linear_segments(frames, values)
     if mode == "SINE":
@@ -360,7 +358,7 @@ def path_segments(mode: str, frames: Sequence[float], values: Sequence[Sequence[
     if mode == "CATMULL_ROM":
         return catmull_rom_segments(frames, values, parametrization)
     if mode == "BEZIER":
-        return bezier_curve_segments(frames, values)
+        return bezier_curve_keys(frames, values, tol)
     if mode == "BSPLINE":
         return bspline_segments(frames, values)
     raise ValueError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")

@@ -263,6 +263,13 @@ def test_speed_graph_shows_constant_speed_after_retime(clean_scene, keyanim) -> 
     node, _, after = path_ops.speed_graph(obj)
     assert before > 0.3 and after < 0.01
     assert len(node.mapping.curves[0].points) == path_ops.GRAPH_POINTS
+    ys = [p.location[1] for p in node.mapping.curves[0].points]
+    assert min(ys[2:-2]) > 0.99 and max(ys) <= 1.0
+    assert hasattr(bpy.types, "KEYANIM_PT_path")
+    settings = bpy.context.scene.keyanim.path
+    assert (settings.mode, settings.speed, settings.method) == ("CATMULL_ROM", "CONSTANT", "GAUSS")
+    menu = bpy.types.VIEW3D_MT_object_animation._dyn_ui_initialize()
+    assert any(getattr(f, "__module__", "").endswith("operators.path") for f in menu)
 
 
 def _follow_path_rig() -> tuple[bpy.types.Object, bpy.types.Object]:
