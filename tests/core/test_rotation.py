@@ -432,3 +432,15 @@ def test_native_keys_blend_the_keys_exactly(mode, target, kind, shape):
         assert np.max(np.abs(rot.evaluate_channel_keys(hermite, t) - rot.evaluate_channel_keys(native, t))) < 1e-12
     else:
         assert native.interpolation[:2] == ({"SINE": "SINE", "QUADRATIC": "QUAD"}[shape],) * 2
+
+
+@pytest.mark.parametrize("order", ORDERS)
+def test_euler_compatible_matches_mathutils_to_euler_with_compat(order):
+    mu = _mathutils()
+    e = RNG.uniform(-1.4, 1.4, (40, 3))
+    ref = rot.euler_equivalent(e, order) + 2 * math.pi * RNG.integers(-2, 3, (40, 3)) + RNG.normal(0, 0.05, (40, 3))
+    m = rot.euler_to_matrix(e, order)
+    ours = rot.euler_compatible(rot.matrix_to_euler(m, order), ref, order)
+    for n in range(40):
+        theirs = np.array(mu.Matrix(m[n].tolist()).to_euler(order, mu.Euler(ref[n], order)))
+        assert np.max(np.abs(ours[n] - theirs)) < 2e-5                   # mathutils is float32: measured 1.1e-6
