@@ -134,7 +134,9 @@ def _gauss_table(curve: Curve, u0: float, u1: float, rel_tol: float) -> ArcLengt
     edges = _breaks(curve, u0, u1, smoothness=True)
     a, b = edges[:-1], edges[1:]
     whole = _gauss(curve, a, b)
-    total = max(float(whole.sum()), np.finfo(float).tiny)
+    if not whole.sum() > 0:
+        raise ValueError("the path has zero length between these frames (all keys coincide)")
+    total = float(whole.sum())
     accepted_a, accepted_b, accepted_v = [], [], []
     error = 0.0
     for _ in range(60):
