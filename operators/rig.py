@@ -179,14 +179,15 @@ class KEYANIM_OT_solve_ik_to_keys(_Operator):
         except ValueError as exc:
             return self._fail(str(exc))
         missed = frames[~res.reached]
-        worst = f"up to {res.error.max():.4g} away" + (
-            f", {math.degrees(res.angle_error.max()):.3g}° turned" if res.angle_error is not None else "")
+        off = ~res.reached if len(missed) else np.ones(len(frames), dtype=bool)
+        worst = f"up to {res.error[off].max():.4g} away" + (
+            f", {math.degrees(res.angle_error[off].max()):.3g}° turned" if res.angle_error is not None else "")
         if len(missed) and self.on_unreachable == "CANCEL":
             return self._fail(f"target unreachable on frames {frame_ranges(missed)} ({worst}); nothing written")
         armature.key_joints(obj, chain, tk, vk, sk, (float(frames[0]), float(frames[-1])))
         scene.frame_set(old_frame)
         self.report({"INFO"}, f"baked IK for {target.name!r} on frames {frames[0]}-{frames[-1]} into {len(tk)} "
-                              f"keys per joint of {obj.name!r}")
+                              f"keys per joint of {obj.name!r} (solved {worst})")
         if len(missed):
             self.report({"WARNING"}, f"target unreachable on frames {frame_ranges(missed)}: keyed the closest pose "
                                      f"({worst})")
