@@ -271,7 +271,8 @@ class KEYANIM_OT_rotation_interpolation(_TargetProps, bpy.types.Operator):
     shortest_arc: BoolProperty(name="Shortest Arc", default=True,
                                description="Turn each key interval the short way (hemisphere fix, Euler filter)")
     use_frame_range: BoolProperty(name="Use Frame Range", default=False,
-                                  description="Only the keys between Start and End (else all keys)")
+                                  description="Only the keys between Start and End (else all keys; giving "
+                                  "frame_start or frame_end from a script limits the range too)")
     frame_start: FloatProperty(name="Start", default=1.0)
     frame_end: FloatProperty(name="End", default=250.0)
 
@@ -311,7 +312,11 @@ class KEYANIM_OT_rotation_interpolation(_TargetProps, bpy.types.Operator):
         order = self.euler_order
         if order == "TARGET":
             order = mode_now if mode_now in rot.EULER_ORDERS else "XYZ"
-        rng = (self.frame_start, self.frame_end) if self.use_frame_range else None
+        start_set = self.use_frame_range or self.properties.is_property_set("frame_start")
+        end_set = self.use_frame_range or self.properties.is_property_set("frame_end")
+        rng = None
+        if start_set or end_set:
+            rng = (self.frame_start if start_set else -math.inf, self.frame_end if end_set else math.inf)
         frames, values = read_rotation_keys(target, rng)
         alpha = timing(self.kinegraph, self.shape, self.slope_start, self.slope_end)
         src = keys_for_mode(values, mode_now, self.mode, order)

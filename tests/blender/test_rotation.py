@@ -380,8 +380,7 @@ def test_frame_range_keeps_the_motion_outside_when_border_keys_change_representa
     _key(obj, frames, values, target)
     ts_last = _times(frames[2], frames[3])
     before = _world_quats(rot, obj, ts_last)
-    assert bpy.ops.keyanim.rotation_interpolation(object="R", mode="SLERP", use_frame_range=True,
-                                                  frame_start=frames[0], frame_end=frames[2]) == {"FINISHED"}
+    assert bpy.ops.keyanim.rotation_interpolation(object="R", mode="SLERP", frame_end=frames[2]) == {"FINISHED"}
     err = rot.quat_angle(_world_quats(rot, obj, ts_last), before)
     print(f"measured {target} segment after the range: change {np.degrees(err.max()):.2e}°")
     assert np.degrees(err.max()) < 5e-4                                            # float32 of angles ~10 rad
