@@ -52,6 +52,34 @@ def mix_node(tree: bpy.types.NodeTree) -> tuple:
     return node, node.inputs[0], node.inputs[1], node.inputs[2], node.outputs[0]
 
 
+def mix_rgba(tree: bpy.types.NodeTree, factor, a, b, location=(0, 0)) -> bpy.types.NodeSocket:
+    """a·(1 - f) + b·f in all four channels (the compositor's Mix keeps A's alpha, so alpha is
+    mixed apart with Math nodes and put back with Set Alpha, Replace Alpha)."""
+    x, y = location
+    mix, f, ma, mb, color = mix_node(tree)
+    mix.location = (x, y)
+    for sock, value in ((f, factor), (ma, a), (mb, b)):
+        tree.links.new(value, sock)
+    alphas = []
+    for k, image in enumerate((a, b)):
+        sep = tree.nodes.new("CompositorNodeSeparateColor")
+        sep.location = (x - 200, y - 150 - 60 * k)
+        sep.hide = True
+        tree.links.new(image, sep.inputs[0])
+        alphas.append(sep.outputs["Alpha"])
+    diff = _math(tree, "SUBTRACT", alphas[1], alphas[0], (x, y - 150))
+    alpha = _math(tree, "MULTIPLY_ADD", diff, factor, (x + 150, y - 150), alphas[0])
+    node = tree.nodes.new("CompositorNodeSetAlpha")
+    node.location = (x + 300, y)
+    if "Type" in node.inputs:
+        node.inputs["Type"].default_value = "Replace Alpha"
+    else:
+        node.mode = "REPLACE_ALPHA"
+    tree.links.new(color, node.inputs["Image"])
+    tree.links.new(alpha, node.inputs["Alpha"])
+    return node.outputs["Image"]
+
+
 def native_bilinear() -> bool:
     """True if Map UV can interpolate bilinearly (5.x); 4.x offers only nearest and EWA filtering."""
     return "filter_type" not in bpy.types.CompositorNodeMapUV.bl_rna.properties
@@ -97,8 +125,7 @@ def _taps_1d(tree: bpy.types.NodeTree, coord, size, border: str, location) -> tu
 
     p = coord·size - 1/2, i = floor(p) (at most size - 2 for CLAMP, so the far tap stays inside),
     t = p - i; the taps are (i + 1/4) / size and (i + 5/4) / size: a quarter pixel in, so that
-    4.x's nearest lookup, which rounds u·size (pixel centres at integers), picks pixel i and i + 1
-    whether it floors or rounds.
+    the nearest lookup picks pixel i and i + 1 whether it rounds u·size (4.3) or truncates it.
     """
     x, y = location
     p = _math(tree, "MULTIPLY_ADD", coord, size, (x, y), -0.5)
@@ -107,9 +134,18 @@ def _taps_1d(tree: bpy.types.NodeTree, coord, size, border: str, location) -> tu
         last = _math(tree, "SUBTRACT", size, 2.0, (x + 150, y - 120))
         i = _math(tree, "MINIMUM", i, last, (x + 300, y))
     t = _math(tree, "SUBTRACT", p, i, (x + 450, y))
-    near = _math(tree, "DIVIDE", _math(tree, "ADD", i, 0.25, (x + 450, y - 120)), size, (x + 600, y))
-    far = _math(tree, "DIVIDE", _math(tree, "ADD", i, 1.25, (x + 450, y - 240)), size, (x + 600, y - 120))
-    return near, far, t
+    i1 = _math(tree, "ADD", i, 1.0, (x + 300, y - 240))
+    taps = []
+    for k, index in enumerate((i, i1)):
+        offset = 0.25
+        if border != "CLAMP":
+            # a tap left of the image: a quarter pixel further out, so that a lookup that
+            # truncates toward zero (4.4+) does not land on pixel 0
+            offset = _math(tree, "SUBTRACT", 0.25, _math(tree, "LESS_THAN", index, 0.0, (x + 450, y - 360 - 120 * k)),
+                           (x + 600, y - 360 - 120 * k))
+        coord = _math(tree, "ADD", index, offset, (x + 450, y - 120 - 120 * k))
+        taps.append(_math(tree, "DIVIDE", coord, size, (x + 600, y - 120 * k)))
+    return taps[0], taps[1], t
 
 
 def _bilinear_taps(tree: bpy.types.NodeTree, image, uv, width, height, border: str,
@@ -127,20 +163,9 @@ def _bilinear_taps(tree: bpy.types.NodeTree, image, uv, width, height, border: s
         tree.links.new(image, node.inputs["Image"])
         tree.links.new(_combine(tree, u, v, (-650, y0 + 150 - 100 * k)), node.inputs["UV"])
         taps.append(node.outputs["Image"])
-    rows = []
-    for k, (left, right) in enumerate(((taps[0], taps[1]), (taps[2], taps[3]))):
-        mix, f, a, b, result = mix_node(tree)
-        mix.location = (-250, y0 + 100 - 150 * k)
-        tree.links.new(tx, f)
-        tree.links.new(left, a)
-        tree.links.new(right, b)
-        rows.append(result)
-    mix, f, a, b, result = mix_node(tree)
-    mix.location = (-50, y0)
-    tree.links.new(ty, f)
-    tree.links.new(rows[0], a)
-    tree.links.new(rows[1], b)
-    return result
+    rows = [mix_rgba(tree, tx, left, right, (-250, y0 + 100 - 250 * k))
+            for k, (left, right) in enumerate(((taps[0], taps[1]), (taps[2], taps[3])))]
+    return mix_rgba(tree, ty, rows[0], rows[1], (100, y0))
 
 
 def group_name(method: str, border: str = "CLAMP") -> str:
@@ -179,8 +204,7 @@ def build_group(method: str, border: str = "CLAMP") -> bpy.types.NodeTree:
     tree[MAP_LAYOUT_PROPERTY] = "TAPS" if taps else "UV"
     gin = tree.nodes.new("NodeGroupInput")
     gout = tree.nodes.new("NodeGroupOutput")
-    gin.location, gout.location = (-1100, 0), (400, 0)
-    mix, f, a, b, result = mix_node(tree)
+    gin.location = (-1100, 0)
     sources = [gin.outputs["Source"], gin.outputs["Target"]]
     if taps:
         for k, (image, uv) in enumerate(zip(sources, ("Source Map", "Target Map"))):
@@ -194,11 +218,9 @@ def build_group(method: str, border: str = "CLAMP") -> bpy.types.NodeTree:
             tree.links.new(image, node.inputs["Image"])
             tree.links.new(gin.outputs[uv], node.inputs["UV"])
             sources[k] = node.outputs["Image"]
-    tree.links.new(gin.outputs["Dissolve"], f)
-    tree.links.new(sources[0], a)
-    tree.links.new(sources[1], b)
+    result = mix_rgba(tree, gin.outputs["Dissolve"], sources[0], sources[1], (400, 0))
     tree.links.new(result, gout.inputs["Image"])
-    mix.location = (150, 0)
+    gout.location = (900, 0)
     return tree
 
 

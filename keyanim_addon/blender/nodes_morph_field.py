@@ -169,12 +169,8 @@ def build_group(lines: int, border: str = "CLAMP") -> bpy.types.NodeTree:
         tree.links.new(image, node.inputs["Image"])
         tree.links.new(uv, node.inputs["UV"])
         warped.append(node.outputs["Image"])
-    mix, f, a, b, result = nodes_morph.mix_node(tree)
-    mix.location = (g.x + 550, 0)
-    tree.links.new(gin.outputs["Dissolve"], f)
-    tree.links.new(warped[0], a)
-    tree.links.new(warped[1], b)
-    gout.location = (g.x + 800, 0)
+    result = nodes_morph.mix_rgba(tree, gin.outputs["Dissolve"], warped[0], warped[1], (g.x + 700, 0))
+    gout.location = (g.x + 1100, 0)
     tree.links.new(result, gout.inputs["Image"])
     return tree
 

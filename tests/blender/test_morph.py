@@ -410,3 +410,22 @@ def test_python_api(morph_files, keyanim):
     assert np.abs(np.array(spec["source_lines"]) - np.array(specs["FEATURE"]["source_lines"])).max() < 1e-4
     with pytest.raises(RuntimeError, match="no object named"):
         keyanim.add_image_morph("FEATURE", str(tmp_path / "source.exr"), str(tmp_path / "target.exr"), rig="Nope")
+
+
+@pytest.mark.parametrize("method,warp_mode", [("FEATURE", "AUTO"), ("FEATURE", "BAKED"), ("MESH", "AUTO")])
+def test_transparent_border_equals_the_core(morph_files, method, warp_mode):
+    tmp_path, s, t, specs = morph_files
+    spec = dict(specs[method], border="transparent")
+    if method == "FEATURE":                           # read 6 px to the right: the right edge clears
+        spec["target_lines"] = (np.array(spec["source_lines"]) - [6, 0, 6, 0]).tolist()
+    (tmp_path / f"{method}.json").write_text(json.dumps(spec))
+    assert add_morph(tmp_path, method, warp_mode=warp_mode) == {"FINISHED"}
+    parsed = core().parse_spec(spec)
+    _, warps, dissolves = core().sequence_weights(parsed, FRAMES)
+    got = render(bpy.context.scene, 3, str(tmp_path / "clear.exr"))
+    want = core().morph_frame(s, t, parsed, float(warps[2]), float(dissolves[2]))
+    # all four channels mixed as the core does (premultiplied), also where the warp reads outside
+    bad = np.argwhere(np.abs(got - want).max(-1) > 1 / 255)
+    assert bad.size == 0, (len(bad), bad[:3].tolist())
+    if method == "FEATURE":                           # the source half is cleared, not edge-extended
+        assert got[:, -2:, 3].max() < 0.75
