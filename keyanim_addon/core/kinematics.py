@@ -109,6 +109,12 @@ class DHChain:
         return q
 
 
+def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """u × v over the last axis (np.cross without its per-call overhead)."""
+    return np.stack([u[..., 1] * v[..., 2] - u[..., 2] * v[..., 1], u[..., 2] * v[..., 0] - u[..., 0] * v[..., 2],
+                     u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]], axis=-1)
+
+
 def dh_matrix(theta: np.ndarray, d: np.ndarray, a: np.ndarray, alpha: np.ndarray) -> np.ndarray:
     """Rot_z(θ)·Trans_z(d)·Trans_x(a)·Rot_x(α), broadcast over the inputs: (..., 4, 4)."""
     theta, d, a, alpha = (np.asarray(x, dtype=np.float64) for x in (theta, d, a, alpha))
@@ -142,7 +148,7 @@ def jacobian(chain: DHChain, q: np.ndarray, base: Optional[np.ndarray] = None) -
     frames = forward(chain, q, base)
     z = frames[..., :-1, :3, 2]
     lever = frames[..., -1:, :3, 3] - frames[..., :-1, :3, 3]
-    columns = np.where(chain.revolute[:, None], np.cross(z, lever), z)
+    columns = np.where(chain.revolute[:, None], _cross(z, lever), z)
     return np.swapaxes(columns, -1, -2)
 
 
@@ -239,7 +245,7 @@ def _jacobian(chain: DHChain, frames: np.ndarray, rows: int) -> np.ndarray:
     z = frames[:, :-1, :3, 2]
     lever = frames[:, -1:, :3, 3] - frames[:, :-1, :3, 3]
     rev = chain.revolute[:, None]
-    jac = np.swapaxes(np.where(rev, np.cross(z, lever), z), 1, 2)
+    jac = np.swapaxes(np.where(rev, _cross(z, lever), z), 1, 2)
     if rows == 3:
         return jac
     return np.concatenate([jac, np.swapaxes(np.where(rev, chain.reach * z, 0.0), 1, 2)], axis=1)
