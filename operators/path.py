@@ -404,8 +404,12 @@ class KEYANIM_OT_retime_by_arclength(_Target, bpy.types.Operator):
         text = (f"{channels.obj.name}: {self.speed} speed over frames {f0:g}-{f1:g} with {len(fit.frames)} keys"
                 f"{' on the Follow Path offset' if channels.data_path != self.data_path else ''}, "
                 f"speed within {fit.speed_error:.3%}, path within {fit.position_error / diagonal:.1e} of its size")
+        if fit.speed_error > self.speed_tolerance:
+            text += f" (over the {self.speed_tolerance:.2%} bound: the CHORDS table is too coarse, use GAUSS or more samples)"
+            self.report({"WARNING"}, text)
+        else:
+            self.report({"INFO"}, text)
         _set_report(context, text)
-        self.report({"INFO"}, text)
         return {"FINISHED"}
 
     def profile_options(self) -> dict:

@@ -323,6 +323,9 @@ def test_follow_path_offset_retimed_to_constant_speed(clean_scene, keyanim) -> N
     assert len(fc.keyframe_points) < 60
     bpy.context.scene.frame_set(61)
     assert np.allclose(rider.matrix_world.translation, track[-1], atol=1e-4)
+    rider.constraints["Follow Path"].use_fixed_location = False
+    with pytest.raises(RuntimeError, match="Fixed Position"):
+        bpy.ops.keyanim.retime_by_arclength(object=rider.name)
 
 
 def test_retime_a_path_that_stops_at_every_key(clean_scene, keyanim) -> None:
@@ -345,3 +348,12 @@ def test_retime_a_path_that_stops_at_every_key(clean_scene, keyanim) -> None:
     dev, dist = _speed_errors(obj, original, 1, 61, lambda f: length * (f - 1) / 60, corners)
     print(f"SINE then CONSTANT: speed dev {dev:.3%} (windows over the {len(corners) - 2} corners skipped), path {dist:.1e}")
     assert dev <= 0.005 and dist <= 1e-4
+
+
+def test_coarse_chords_report_their_speed_error(clean_scene, keyanim) -> None:
+    """CHORDS with 16 samples cannot time the path to 0.5 %: the keys are written, the recipe holds the real error."""
+    obj = _keyed()
+    assert bpy.ops.keyanim.retime_by_arclength(object=obj.name, method="CHORDS", chord_samples=16) == {"FINISHED"}
+    recipe = obj["keyanim_retime"]
+    assert recipe["speed_error"] > 0.005
+    assert "over the" in bpy.context.scene.keyanim.last_report
