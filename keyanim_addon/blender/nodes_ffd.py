@@ -155,11 +155,12 @@ def _own_copy(template: bpy.types.NodeTree, name: str) -> bpy.types.NodeTree:
     """A modifier's own copy of a template group, so its factor curve can be edited on its own."""
     tree = template.copy()
     tree.name = name
+    tree.use_fake_user = False
     return tree
 
 
 def ffd_group(degrees: Sequence[int]) -> bpy.types.NodeTree:
-    """The FFD template group for one lattice resolution (hidden name), built on first use."""
+    """The FFD template group for one lattice resolution (hidden name, kept in the file), built on first use."""
     l, m, n = core.lattice_shape(tuple(degrees))
     l, m, n = l - 1, m - 1, n - 1
     name = "." + ffd_group_name((l, m, n)) + " template"
@@ -168,6 +169,7 @@ def ffd_group(degrees: Sequence[int]) -> bpy.types.NodeTree:
         return tree
     tree = new_modifier_tree(name)
     tree[GROUP_KEY] = ffd_group_name((l, m, n))
+    tree.use_fake_user = True  # building costs seconds (Blender's node creation is superlinear): keep it
     _common_inputs(tree)
     add_input(tree, "Extend", "NodeSocketBool", False, "Move points outside the box with the nearest face")
     add_input(tree, "Origin", "NodeSocketVector", (0.0, 0.0, 0.0), "Rest box corner (object space)")
@@ -255,6 +257,7 @@ def effd_group(lattice: core.CellLattice) -> bpy.types.NodeTree:
         return tree
     tree = new_modifier_tree(name)
     tree[GROUP_KEY] = effd_group_name(lattice.kind, lattice.degrees, lattice.sectors)
+    tree.use_fake_user = True
     _common_inputs(tree)
     b = Builder(tree)
     info = b.node("GeometryNodeObjectInfo", {"Object": b.inp("Cage")}, transform_space="RELATIVE")

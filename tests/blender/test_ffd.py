@@ -427,7 +427,7 @@ def test_remove_restores_the_objects_and_deletes_the_cage(clean_scene, ffd):
     assert cage.name in bpy.data.objects  # B still reads it
     assert bpy.ops.keyanim.remove_ffd(object="B") == {"FINISHED"}
     assert not [o for o in bpy.data.objects if "Cage" in o.name]
-    assert not [g for g in bpy.data.node_groups if g.users]
+    assert not [g.name for g in bpy.data.node_groups if g.users and not g.name.startswith(".")]  # templates stay
     with pytest.raises(RuntimeError, match="none of the objects has a KeyAnim FFD"):
         bpy.ops.keyanim.remove_ffd(object="B")
 
