@@ -12,6 +12,7 @@ motion: x'' = -ω0² (x - a(t)) - 2ζω0 (x' - a'(t)) + g, with ω0 = 2π·frequ
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Callable, Optional, Sequence
 
 import numpy as np
@@ -112,11 +113,71 @@ def combine(*accels: Accel, pinned: Optional[np.ndarray] = None) -> Accel:
     return accel
 
 
+@dataclass(frozen=True)
+class Plane:
+    """A collider: the half-space behind the plane through `point` with unit `normal` is solid.
+
+    A particle found behind it after a step is rewound to the moment it crossed (its normal motion over
+    the step taken as uniformly accelerated), its normal velocity reversed and scaled by `restitution`,
+    then moved on for the rest of the step; its tangential velocity is scaled by (1 - `friction`).
+    Exact for a constant normal acceleration such as gravity on a level floor.
+    """
+
+    point: Sequence[float] = (0.0, 0.0, 0.0)
+    normal: Sequence[float] = (0.0, 0.0, 1.0)
+    restitution: float = 0.8
+    friction: float = 0.0
+
+    def __post_init__(self) -> None:
+        n = _vec3(self.normal, "normal")
+        if not np.linalg.norm(n) > 0:
+            raise ValueError("the plane normal must not be zero")
+        object.__setattr__(self, "normal", n / np.linalg.norm(n))
+        object.__setattr__(self, "point", _vec3(self.point, "point"))
+        if not (0 <= self.restitution <= 1 and 0 <= self.friction <= 1):
+            raise ValueError("restitution and friction must be within 0..1")
+
+    def apply(self, x0: np.ndarray, v0: np.ndarray, x1: np.ndarray, v1: np.ndarray,
+              h: float) -> tuple[np.ndarray, np.ndarray]:
+        """Positions and velocities (N, 3) at the end of a step of length h from (x0, v0) to (x1, v1)."""
+        n = self.normal
+        d1 = (x1 - self.point) @ n
+        hit = d1 < 0
+        if not hit.any():
+            return x1, v1
+        x, v = x1.copy(), v1.copy()
+        d0 = np.maximum((x0[hit] - self.point) @ n, 0.0)
+        u0, u1 = v0[hit] @ n, v1[hit] @ n
+        acc = (u1 - u0) / h
+        tau = _first_root(0.5 * acc, u0, d0, h)
+        ui = u0 + acc * tau
+        rest = h - tau
+        u_out = np.where(ui < 0, -self.restitution * ui, ui)
+        depth = np.maximum(u_out * rest + 0.5 * acc * rest ** 2, 0.0)
+        tangential = v1[hit] - u1[:, None] * n
+        x[hit] += (depth - d1[hit])[:, None] * n
+        v[hit] = (1.0 - self.friction) * tangential + (u_out + acc * rest)[:, None] * n
+        return x, v
+
+
+def _first_root(a: np.ndarray, b: np.ndarray, c: np.ndarray, h: float) -> np.ndarray:
+    """The first t in [0, h] with a t² + b t + c = 0 (c ≥ 0 before, negative at h); h if none is found."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        disc = np.sqrt(np.maximum(b * b - 4 * a * c, 0.0))
+        q = -0.5 * (b + np.copysign(disc, b))
+        roots = np.stack([np.where(q != 0, c / q, np.inf), np.where(a != 0, q / a, np.inf)], axis=-1)
+    roots = np.where((roots >= 0) & (roots <= h), roots, np.inf).min(axis=-1)
+    linear = np.where(b < 0, -c / np.where(b < 0, b, -1.0), h)
+    return np.clip(np.where(np.isfinite(roots), roots, linear), 0.0, h)
+
+
 def integrate(accel: Accel, x0: np.ndarray, v0: np.ndarray, t0: float, t1: float, steps: int,
-              method: str = "RK4", pinned: Optional[np.ndarray] = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+              method: str = "RK4", pinned: Optional[np.ndarray] = None,
+              colliders: Sequence[Plane] = ()) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Times (steps+1,), positions and velocities (steps+1, N, 3) from t0 to t1 in equal steps.
 
-    Pinned particles keep their start position and velocity zero.
+    Pinned particles keep their start position and velocity zero; after each step every collider
+    pushes the particles behind it back out.
     """
     x, v = _state(x0, "positions"), _state(v0, "velocities")
     if x.shape != v.shape:
@@ -147,6 +208,9 @@ def integrate(accel: Accel, x0: np.ndarray, v0: np.ndarray, t0: float, t1: float
         else:
             v = v + h * a(t, x, v)
             x = x + h * v
+        for plane in colliders:
+            x, v = plane.apply(xs[s], vs[s], x, v, h)
+            x[pin], v[pin] = xs[0][pin], 0.0
         if not (np.isfinite(x).all() and np.isfinite(v).all()):
             raise ValueError(f"the simulation diverged at t = {t + h:.6g} s: use more steps")
         xs[s + 1], vs[s + 1] = x, v

@@ -171,3 +171,32 @@ def test_fit_trajectory_keeps_the_bound_with_few_keys():
     err = np.abs(hermite_eval(dense, tk, vk, sk) - hermite_eval(dense, frames, xs, slopes)).max()
     print(f"fit_trajectory: {len(times)} samples -> {len(tk)} keys, max deviation {err:.1e}")
     assert err <= 1.05e-4 and len(tk) < len(times) / 5
+
+
+def test_ball_bouncing_on_a_floor_matches_the_closed_form():
+    g, height, e = 9.81, 2.0, 0.8
+    floor = dyn.Plane((0, 0, 0), (0, 0, 1), restitution=e)
+    times, xs, vs = dyn.integrate(dyn.gravity((0, 0, -g)), [[0.0, 0.0, height]], [[0.5, 0.0, 0.0]], 0.0, 3.0, 72,
+                                  colliders=[floor])  # 24 steps per second: impacts fall inside steps
+    z, vz = xs[:, 0, 2], vs[:, 0, 2]
+    v1 = math.sqrt(2 * g * height)
+    impacts = v1 / g + np.cumsum([0.0] + [2 * e ** k * v1 / g for k in range(1, 6)])  # closed-form impact times
+    bounces = np.searchsorted(impacts, times)
+    reach = z + vz ** 2 / (2 * g)  # the apex each state is heading for
+    err = np.abs(reach - e ** (2 * bounces) * height).max()
+    print(f"bounce at 24 steps/s, {bounces.max()} impacts: apex heights H·e^2k kept within {err:.1e}, "
+          f"lowest z {z.min():.2f}")
+    assert err < 1e-12 and z.min() >= 0.0
+    assert np.allclose(xs[:, 0, 0], 0.5 * times, atol=1e-12)  # no friction: the slide goes on
+
+
+def test_friction_and_plane_checks():
+    floor = dyn.Plane((0, 0, 1.0), (0, 0, 2.0), restitution=0.0, friction=1.0)
+    before = np.array([[0.0, 0.0, 1.2], [0.0, 0.0, 1.8]])
+    x, v = floor.apply(before, np.array([[1.0, 0.0, -3.0]] * 2), np.array([[0.1, 0.0, 0.9], [0.1, 0.0, 1.5]]),
+                       np.array([[1.0, 0.0, -3.0]] * 2), 0.1)
+    assert np.allclose(x[0], [0.1, 0, 1.0]) and np.allclose(v[0], 0.0) and np.allclose(v[1], [1.0, 0.0, -3.0])
+    with pytest.raises(ValueError, match="not be zero"):
+        dyn.Plane(normal=(0, 0, 0))
+    with pytest.raises(ValueError, match="within 0..1"):
+        dyn.Plane(restitution=1.5)
