@@ -263,14 +263,15 @@ def restore(obj: bpy.types.Object, data_path: str) -> bool:
     return found
 
 
-def write_channels(obj: bpy.types.Object, data_path: str, tk: np.ndarray, vk: np.ndarray, sk: np.ndarray) -> None:
+def write_channels(obj: bpy.types.Object, data_path: str, tk: np.ndarray, vk: np.ndarray, sk: np.ndarray,
+                   sk_out: "np.ndarray | None" = None) -> None:
     """Back up the three channels once, then key them with the original keys outside tk[0]..tk[-1] and the
-    Hermite keys inside."""
+    Hermite keys inside (slopes sk arriving at each key, sk_out leaving it: default the same)."""
     for i in range(3):
         original = original_keys(obj, data_path, i)
         fcurve = compat.ensure_fcurve(obj, data_path, i, group="Object Transforms")
         keys.backup_keys(fcurve, obj.animation_data.action, keys.fcurve_key(obj, fcurve))
-        new = keys.hermite_keys(tk, vk[:, i], sk[:, i])
+        new = keys.hermite_keys(tk, vk[:, i], sk[:, i], None if sk_out is None else sk_out[:, i])
         keys.write_keys(fcurve, new if original is None else keys.splice_keys(original, new, float(tk[0]),
                                                                                float(tk[-1])))
 
@@ -431,6 +432,13 @@ class KEYANIM_OT_bake_particles(_Operator):
     spring_damping: FloatProperty(name="Spring Damping", default=1.0, min=0.0, description="Spring damping per "
                                   "unit mass (1/s)")
     pin_first: BoolProperty(name="Pin First", default=False, description="The first object stays where it is")
+    floor: BoolProperty(name="Floor", default=False, description="Collide with a level floor (keys break at "
+                        "the impacts)")
+    floor_height: FloatProperty(name="Floor Height", default=0.0, subtype="DISTANCE")
+    restitution: FloatProperty(name="Restitution", default=0.8, min=0.0, max=1.0,
+                               description="Share of the normal speed kept at an impact (1: no loss)")
+    friction: FloatProperty(name="Friction", default=0.0, min=0.0, max=1.0,
+                            description="Share of the sliding speed lost at an impact")
     tolerance: FloatProperty(name="Key Tolerance", default=1e-4, min=1e-7, precision=6, subtype="DISTANCE")
 
     def execute(self, context: bpy.types.Context) -> set[str]:
@@ -473,18 +481,27 @@ class KEYANIM_OT_bake_particles(_Operator):
                 omega = max(omega, 2.0 * math.sqrt(self.stiffness) + self.spring_damping)
             duration = (self.frame_end - self.frame_start) / rate
             steps = max(dyn.steps_for(omega, duration), 4 * (self.frame_end - self.frame_start))
-            times, xs, vs = dyn.integrate(dyn.combine(*forces), start, v0, 0.0, duration, steps, pinned=pinned)
-            fits = [dyn.fit_trajectory(at[0] + times * rate, xs[:, k], vs[:, k] / rate, self.tolerance)
+            floor = [dyn.Plane((0.0, 0.0, self.floor_height), (0.0, 0.0, 1.0), self.restitution, self.friction)]
+            if self.floor and (start[~pinned, 2] < self.floor_height).any():
+                raise ValueError(f"objects start below the floor at z = {self.floor_height:g}")
+            impacts: list = []
+            times, xs, vs = dyn.integrate(dyn.combine(*forces), start, v0, 0.0, duration, steps, pinned=pinned,
+                                          colliders=floor if self.floor else (), impacts=impacts)
+            frames = at[0] + times * rate
+            fits = [dyn.fit_with_breaks(frames, xs[:, k], vs[:, k] / rate, self.tolerance,
+                                        [(at[0] + t * rate, p, vi / rate, vo / rate)
+                                         for i, t, p, vi, vo in impacts if i == k])
                     for k in range(len(objs))]
         except ValueError as exc:
             return self._fail(str(exc))
-        for obj, (tk, vk, sk) in zip(objs, fits):
+        for obj, (tk, vk, sk, sk_out) in zip(objs, fits):
             static = static_values(obj, "location")
-            write_channels(obj, "location", tk, vk, sk)
+            write_channels(obj, "location", tk, vk, sk, sk_out)
             obj[RECIPES["location"]] = {"kind": "PARTICLES", "frame_start": self.frame_start,
                                         "frame_end": self.frame_end, "static": static}
         self.report({"INFO"}, f"baked {len(objs)} particles over frames {self.frame_start}-{self.frame_end} "
-                              f"({steps} RK4 steps), {max(len(f[0]) for f in fits)} keys per axis at most")
+                              f"({steps} RK4 steps, {len(impacts)} impacts), {max(len(f[0]) for f in fits)} keys "
+                              "per axis at most")
         return {"FINISHED"}
 
 

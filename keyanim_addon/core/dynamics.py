@@ -140,11 +140,17 @@ class Plane:
     def apply(self, x0: np.ndarray, v0: np.ndarray, x1: np.ndarray, v1: np.ndarray,
               h: float) -> tuple[np.ndarray, np.ndarray]:
         """Positions and velocities (N, 3) at the end of a step of length h from (x0, v0) to (x1, v1)."""
+        x, v, _ = self.resolve(x0, v0, x1, v1, h)
+        return x, v
+
+    def resolve(self, x0: np.ndarray, v0: np.ndarray, x1: np.ndarray, v1: np.ndarray,
+                h: float) -> tuple[np.ndarray, np.ndarray, Optional["Impacts"]]:
+        """Like apply, and the impacts of the step (None if nothing hit)."""
         n = self.normal
         d1 = (x1 - self.point) @ n
         hit = d1 < 0
         if not hit.any():
-            return x1, v1
+            return x1, v1, None
         x, v = x1.copy(), v1.copy()
         d0 = np.maximum((x0[hit] - self.point) @ n, 0.0)
         u0, u1 = v0[hit] @ n, v1[hit] @ n
@@ -157,7 +163,24 @@ class Plane:
         tangential = v1[hit] - u1[:, None] * n
         x[hit] += (depth - d1[hit])[:, None] * n
         v[hit] = (1.0 - self.friction) * tangential + (u_out + acc * rest)[:, None] * n
-        return x, v
+        w = (tau / h)[:, None]
+        t0_, t1_ = x0[hit] - (d0[:, None] * n), x1[hit] - (d1[hit][:, None] * n)
+        at = t0_ + w * (t1_ - t0_)
+        vt = (v0[hit] - u0[:, None] * n) + w * (tangential - (v0[hit] - u0[:, None] * n))
+        v_in = vt + ui[:, None] * n
+        v_out = (1.0 - self.friction) * vt + u_out[:, None] * n
+        return x, v, Impacts(np.flatnonzero(hit), tau, at, v_in, v_out)
+
+
+@dataclass(frozen=True)
+class Impacts:
+    """Particles that hit a collider within one step: indices, time into the step, where, velocity in and out."""
+
+    index: np.ndarray
+    tau: np.ndarray
+    position: np.ndarray
+    velocity_in: np.ndarray
+    velocity_out: np.ndarray
 
 
 def _first_root(a: np.ndarray, b: np.ndarray, c: np.ndarray, h: float) -> np.ndarray:
@@ -172,12 +195,13 @@ def _first_root(a: np.ndarray, b: np.ndarray, c: np.ndarray, h: float) -> np.nda
 
 
 def integrate(accel: Accel, x0: np.ndarray, v0: np.ndarray, t0: float, t1: float, steps: int,
-              method: str = "RK4", pinned: Optional[np.ndarray] = None,
-              colliders: Sequence[Plane] = ()) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+              method: str = "RK4", pinned: Optional[np.ndarray] = None, colliders: Sequence[Plane] = (),
+              impacts: Optional[list] = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Times (steps+1,), positions and velocities (steps+1, N, 3) from t0 to t1 in equal steps.
 
     Pinned particles keep their start position and velocity zero; after each step every collider
-    pushes the particles behind it back out.
+    pushes the particles behind it back out. Each impact is appended to `impacts` (if a list is given)
+    as (particle, time, position, velocity in, velocity out).
     """
     x, v = _state(x0, "positions"), _state(v0, "velocities")
     if x.shape != v.shape:
@@ -209,8 +233,13 @@ def integrate(accel: Accel, x0: np.ndarray, v0: np.ndarray, t0: float, t1: float
             v = v + h * a(t, x, v)
             x = x + h * v
         for plane in colliders:
-            x, v = plane.apply(xs[s], vs[s], x, v, h)
+            x, v, hits = plane.resolve(xs[s], vs[s], x, v, h)
             x[pin], v[pin] = xs[0][pin], 0.0
+            if hits is not None and impacts is not None:
+                for k, i in enumerate(hits.index):
+                    if not pin[i]:
+                        impacts.append((int(i), float(t + hits.tau[k]), hits.position[k], hits.velocity_in[k],
+                                        hits.velocity_out[k]))
         if not (np.isfinite(x).all() and np.isfinite(v).all()):
             raise ValueError(f"the simulation diverged at t = {t + h:.6g} s: use more steps")
         xs[s + 1], vs[s + 1] = x, v
@@ -278,3 +307,32 @@ def fit_trajectory(frames: np.ndarray, positions: np.ndarray, slopes: np.ndarray
     step = max(1, len(frames) // 16)
     return fit_hermite(lambda t: hermite_eval(t, frames, x, s), frames[0], frames[-1], tol,
                        initial=frames[::step])
+
+
+def fit_with_breaks(frames: np.ndarray, positions: np.ndarray, slopes: np.ndarray, tol: float,
+                    breaks: Sequence[tuple[float, np.ndarray, np.ndarray, np.ndarray]] = (),
+                    min_gap: float = 0.02) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """fit_trajectory split at breaks (frame, position, slope in, slope out), e.g. impacts: key frames,
+    values, slopes in and slopes out; at a break the slopes differ, samples closer than min_gap frames
+    to a break are dropped (Blender merges keys that close)."""
+    frames = np.asarray(frames, dtype=np.float64)
+    x, s = np.asarray(positions, dtype=np.float64), np.asarray(slopes, dtype=np.float64)
+    cuts = sorted((float(f), np.asarray(p, float), np.asarray(a, float), np.asarray(b, float))
+                  for f, p, a, b in breaks if frames[0] + min_gap < f < frames[-1] - min_gap)
+    edges = [(frames[0], x[0], s[0], s[0])] + cuts + [(frames[-1], x[-1], s[-1], s[-1])]
+    tk, vk, s_in, s_out = [], [], [], []
+    for (fa, xa, _, out_a), (fb, xb, in_b, _) in zip(edges[:-1], edges[1:]):
+        inside = (frames > fa + min_gap) & (frames < fb - min_gap)
+        seg_f = np.concatenate([[fa], frames[inside], [fb]])
+        seg_x = np.concatenate([xa[None], x[inside], xb[None]])
+        seg_s = np.concatenate([out_a[None], s[inside], in_b[None]])
+        kf, kv, ks = fit_trajectory(seg_f, seg_x, seg_s, tol)
+        if tk:
+            s_out[-1] = ks[0]
+            kf, kv, ks = kf[1:], kv[1:], ks[1:]
+        tk.extend(kf)
+        vk.extend(kv)
+        s_in.extend(ks)
+        s_out.extend(ks)
+    return np.array(tk), np.array(vk), np.array(s_in), np.array(s_out)
+

@@ -577,3 +577,26 @@ def test_custom_table_with_signs_tiny_and_zero_links_matches_core_fk(clean_scene
         worst = max(worst, np.abs(world_frames(obj) - kin.forward(chain, q)[1:]).max())
     print(f"odd custom table: max |Blender - core FK| {worst / chain.reach:.1e} of the reach")
     assert worst <= 1e-5 * chain.reach
+
+
+def test_particle_bounces_on_the_floor_with_broken_keys(clean_scene, keyanim):
+    ball = empty("Bouncer", (0.0, 0.0, 2.0))
+    fps = bpy.context.scene.render.fps / bpy.context.scene.render.fps_base
+    assert bpy.ops.keyanim.bake_particles(objects="Bouncer", frame_start=1, frame_end=61, velocity=(0.6, 0, 0),
+                                          floor=True, restitution=0.7) == {"FINISHED"}
+    g, e = 9.81, 0.7
+    v1 = math.sqrt(2 * g * 2.0)
+    hits = v1 / g + np.cumsum([0.0] + [2 * e ** k * v1 / g for k in range(1, 8)])
+    frames = np.linspace(1, 61, 1201)
+    t = (frames - 1) / fps
+    k = np.searchsorted(hits, t)
+    since = t - np.where(k == 0, 0.0, hits[np.maximum(k - 1, 0)])
+    want_z = np.where(k == 0, 2.0, 0.0) + np.where(k == 0, 0.0, e ** k * v1) * since - 0.5 * g * since ** 2
+    got = curve_values(ball, "location", frames)
+    err = max(np.abs(got[:, 2] - want_z).max(), np.abs(got[:, 0] - 0.6 * t).max())
+    z_keys = keyanim.read_keys(ball, "location", 2)
+    print(f"floor bounce: {len(z_keys)} z keys, max |Blender - closed form| {err:.1e} at 1201 subframes, "
+          f"lowest z {got[:, 2].min():.1e}")
+    assert err < 2e-4 and len(z_keys) <= 8 and got[:, 2].min() > -1e-4
+    with pytest.raises(RuntimeError, match="below the floor"):
+        bpy.ops.keyanim.bake_particles(objects="Bouncer", floor=True, floor_height=5.0)

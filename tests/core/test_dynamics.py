@@ -200,3 +200,35 @@ def test_friction_and_plane_checks():
         dyn.Plane(normal=(0, 0, 0))
     with pytest.raises(ValueError, match="within 0..1"):
         dyn.Plane(restitution=1.5)
+
+
+def broken_hermite(t, tk, vk, s_in, s_out):
+    """Piecewise cubic Hermite with slope s_out[i] leaving key i and s_in[i+1] arriving at key i+1."""
+    i = np.clip(np.searchsorted(tk, t, side="right") - 1, 0, len(tk) - 2)
+    h = (tk[i + 1] - tk[i])[:, None]
+    u = ((t - tk[i]) / (tk[i + 1] - tk[i]))[:, None]
+    return ((2 * u ** 3 - 3 * u ** 2 + 1) * vk[i] + (u ** 3 - 2 * u ** 2 + u) * h * s_out[i]
+            + (-2 * u ** 3 + 3 * u ** 2) * vk[i + 1] + (u ** 3 - u ** 2) * h * s_in[i + 1])
+
+
+def test_bouncing_ball_keys_break_at_the_impacts_and_follow_the_parabolas():
+    g, height, e, fps = 9.81, 2.0, 0.7, 24.0
+    impacts = []
+    times, xs, vs = dyn.integrate(dyn.gravity((0, 0, -g)), [[0.0, 0.0, height]], [[0.6, 0.0, 0.0]], 0.0, 2.5, 240,
+                                  colliders=[dyn.Plane(restitution=e)], impacts=impacts)
+    breaks = [(1 + t * fps, p, vi / fps, vo / fps) for _, t, p, vi, vo in impacts]
+    tk, vk, s_in, s_out = dyn.fit_with_breaks(1 + times * fps, xs[:, 0], vs[:, 0] / fps, 1e-4, breaks)
+    v1 = math.sqrt(2 * g * height)
+    hits = v1 / g + np.cumsum([0.0] + [2 * e ** k * v1 / g for k in range(1, 8)])
+    t = np.linspace(0, 2.5, 5001)
+    k = np.searchsorted(hits, t)
+    start = np.where(k == 0, 0.0, hits[np.maximum(k - 1, 0)])
+    up = np.where(k == 0, 0.0, e ** k * v1)
+    z0 = np.where(k == 0, height, 0.0)
+    want_z = z0 + up * (t - start) - 0.5 * g * (t - start) ** 2
+    got = broken_hermite(1 + t * fps, tk, vk, s_in, s_out)
+    err = max(np.abs(got[:, 2] - want_z).max(), np.abs(got[:, 0] - 0.6 * t).max())
+    print(f"bouncing ball: {len(impacts)} impacts at {[round(i[1], 4) for i in impacts]} s "
+          f"(closed form {np.round(hits[:len(impacts)], 4).tolist()}), {len(tk)} keys, max error {err:.1e}")
+    assert np.allclose([i[1] for i in impacts], hits[:len(impacts)], atol=1e-9)
+    assert err < 1.5e-4 and len(tk) < 30
