@@ -221,13 +221,15 @@ def static_values(obj: bpy.types.Object, data_path: str) -> list[float]:
 
 class Motion:
     """A keyed vector property (location, scale) read once and evaluated exactly as Blender does, with its
-    derivative per frame (core.blending.BlenderChannel); unkeyed channels hold their current value."""
+    derivative per frame (core.blending.BlenderChannel); unkeyed channels hold their value. `original`:
+    the keys from before any KeyAnim bake of this property (else its keys as they are now)."""
 
-    def __init__(self, obj: bpy.types.Object, data_path: str) -> None:
-        static = static_values(obj, data_path)
+    def __init__(self, obj: bpy.types.Object, data_path: str, original: bool = True) -> None:
+        static = static_values(obj, data_path) if original else [float(v) for v in obj.path_resolve(data_path)]
         self.channels: list = []
         for i in range(3):
-            data = original_keys(obj, data_path, i)
+            fcurve = compat.find_fcurve(obj, data_path, i)
+            data = original_keys(obj, data_path, i) if original or fcurve is None else keys.read_keys(fcurve)
             if data is None or not len(data):
                 self.channels.append(float(static[i]))
                 continue
@@ -386,7 +388,7 @@ class KEYANIM_OT_squash_stretch(_MotionOperator):
         try:
             if self.source == "VELOCITY":
                 direction = np.array(obj.matrix_basis.to_3x3().normalized().col[squash.axis_index(self.axis)])
-                path, rate = Motion(obj, "location"), fps(context.scene)
+                path, rate = Motion(obj, "location", original=False), fps(context.scene)
                 s = squash.stretch_from_velocity(path.slope(frames, before=True) * rate, direction, self.gain,
                                                  self.max_stretch, velocity_after=path.slope(frames) * rate)
             else:

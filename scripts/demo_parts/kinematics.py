@@ -3,8 +3,8 @@
 A planar three-joint Denavit-Hartenberg arm (keyanim.add_dh_chain) wears an envelope-skinned tube
 (keyanim.envelope_skin) and follows a target circling in its plane by IK baked into joint keys
 (keyanim.solve_ik_to_keys). A cube keyed to slide across and back gets a spring-mass-damper
-follow-through (keyanim.bake_spring); a ball keyed to bounce gets volume-keeping squash and stretch
-(keyanim.squash_stretch); a chain of beads hangs from a pinned one on springs (keyanim.bake_particles).
+follow-through (keyanim.bake_spring); a bouncing ball gets volume-keeping squash and stretch
+(keyanim.squash_stretch) after it was dropped on a floor as a particle; a chain of beads hangs from a pinned one on springs (keyanim.bake_particles).
 Measured errors go into the summary; `kinematics_motion.png` in the output folder plots the keyed
 slide against its spring follow-through (top) and the ball's height against its stretch (bottom).
 """
@@ -138,17 +138,19 @@ def _ball(demo, collection, origin) -> list:
     ball = bpy.context.active_object
     ball.name = "KeyAnim Squash Ball"
     _move(ball, collection)
-    frames = np.arange(1, demo.frame_end + 1, 20, dtype=float)
-    heights = origin[2] + np.where(np.arange(len(frames)) % 2 == 0, 2.2, 0.35)
-    slope = np.where(np.arange(len(frames)) % 2 == 0, 0.0, 0.2)
-    demo.api.write_hermite_keys(ball, "location", 2, frames, heights, -slope, slope)
-    bpy.ops.keyanim.squash_stretch(object_name=ball.name, frame_start=int(frames[0]), frame_end=int(frames[-1]),
-                                   axis="Z", gain=0.12, max_stretch=1.6)
+    ball.location.z = origin[2] + 2.2
+    bpy.ops.keyanim.bake_particles(objects=ball.name, frame_start=1, frame_end=demo.frame_end, floor=True,
+                                   floor_height=origin[2] + 0.35, restitution=0.85)
+    frames = np.array([1.0, float(demo.frame_end)])
+    bpy.ops.keyanim.squash_stretch(object_name=ball.name, frame_start=1, frame_end=demo.frame_end, axis="Z",
+                                   gain=0.12, max_stretch=1.6)
     curves = {fc.array_index: fc for fc in demo.api.fcurves(ball) if fc.data_path == "scale"}
     dense = np.linspace(frames[0], frames[-1], 8 * int(frames[-1]))
     scales = np.stack([demo.api.evaluate(curves[i], dense) for i in range(3)], axis=1)
-    height = demo.api.evaluate(next(c for c in demo.api.fcurves(ball) if c.data_path == "location"), dense)
-    demo.note(f"soft objects: squash and stretch of a bouncing ball, stretch up to {scales[:, 2].max():.3f}, "
+    z_curve = next(c for c in demo.api.fcurves(ball) if c.data_path == "location" and c.array_index == 2)
+    height = demo.api.evaluate(z_curve, dense)
+    demo.note(f"soft objects: a ball dropped on a floor (bake_particles, {len(z_curve.keyframe_points)} z keys "
+              f"broken at the impacts) with squash and stretch, stretch up to {scales[:, 2].max():.3f}, "
               f"volume within {np.abs(sq.volume_ratio(scales) - 1).max():.1e} at {len(dense)} subframes")
     return [(dense, height, GREY), (dense, scales[:, 2], GREEN)]
 
