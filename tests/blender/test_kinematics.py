@@ -600,3 +600,17 @@ def test_particle_bounces_on_the_floor_with_broken_keys(clean_scene, keyanim):
     assert err < 2e-4 and len(z_keys) <= 8 and got[:, 2].min() > -1e-4
     with pytest.raises(RuntimeError, match="below the floor"):
         bpy.ops.keyanim.bake_particles(objects="Bouncer", floor=True, floor_height=5.0)
+
+
+def test_squash_reads_the_motion_a_particle_bake_made(clean_scene, keyanim):
+    ball = empty("Dropped Ball", (0.0, 0.0, 2.0))
+    bpy.ops.keyanim.bake_particles(objects=ball.name, frame_start=1, frame_end=40, floor=True)
+    assert bpy.ops.keyanim.squash_stretch(object_name=ball.name, frame_start=1, frame_end=40, gain=0.1,
+                                          max_stretch=3.0) == {"FINISHED"}
+    fps = bpy.context.scene.render.fps / bpy.context.scene.render.fps_base
+    impact = 1 + math.sqrt(2 * 2.0 / 9.81) * fps
+    s = curve_values(ball, "scale", np.array([1.0, impact]))[:, 2]
+    speed = math.sqrt(2 * 9.81 * 2.0)  # arriving; it leaves with 0.8 of it (the speed jumps, so does s)
+    print(f"squash after a particle bake: s at the impact {s[1]:.4f}, between {1 + 0.08 * speed:.4f} (leaving) "
+          f"and {1 + 0.1 * speed:.4f} (arriving)")
+    assert abs(s[0] - 1.0) < 1e-4 and 1 + 0.08 * speed - 1e-3 < s[1] < 1 + 0.1 * speed + 1e-3
