@@ -14,6 +14,7 @@ split it. Bad input exits with status 2 and the reason, before anything is writt
 
 from __future__ import annotations
 
+import importlib
 import os
 import shutil
 import sys
@@ -132,9 +133,9 @@ def main(args: list[str]) -> int:
 
     api = _runner.load_keyanim()
     base = api.__name__.rsplit(".", 1)[0]
-    core = sys.modules.get(base + ".core.morph") or __import__(base + ".core.morph", fromlist=["x"])
-    sample = sys.modules[base + ".core.morph_sample"]
-    rig = __import__(base + ".blender.morph_rig", fromlist=["x"])
+    core = importlib.import_module(base + ".core.morph")
+    sample = importlib.import_module(base + ".core.morph_sample")
+    rig = importlib.import_module(base + ".blender.morph_rig")
 
     spec = core.parse_spec(rig.read_json(opts.spec))
     numbers, _, _ = core.sequence_weights(spec, opts.frames, opts.frame_start,
