@@ -56,7 +56,7 @@ def _breaks(curve: Curve, u0: float, u1: float, smoothness: bool = False) -> np.
 
 @dataclass(frozen=True)
 class ArcLengthTable:
-    """s = A(u) on [u[0], u[-1]] as a table (slopes: du/ds at its entries); Gauss (GAUSS) or linear (CHORDS) between."""
+    """s = A(u) as a table: Gauss between entries (GAUSS; slopes du/ds) or a monotone cubic through chord sums (CHORDS; ds/du = |Q'|)."""
 
     method: str
     u: np.ndarray
@@ -74,9 +74,39 @@ class ArcLengthTable:
         """Arc length from u[0] to each u."""
         q = np.clip(np.asarray(u, dtype=np.float64), self.u[0], self.u[-1])
         if self.method == "CHORDS":
-            return np.interp(q, self.u, self.s)
+            i = np.clip(np.searchsorted(self.u, q, side="right") - 1, 0, len(self.u) - 2)
+            h = self.u[i + 1] - self.u[i]
+            t = (q - self.u[i]) / h
+            t2, t3 = t * t, t * t * t
+            return ((2 * t3 - 3 * t2 + 1) * self.s[i] + (t3 - 2 * t2 + t) * self.slopes[i] * h
+                    + (3 * t2 - 2 * t3) * self.s[i + 1] + (t3 - t2) * self.slopes[i + 1] * h)
         i = np.clip(np.searchsorted(self.u, q, side="right") - 1, 0, len(self.u) - 2)
         return self.s[i] + _gauss(self.curve, self.u[i], q)
+
+    def _chord_inverse(self, s: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
+        """CHORDS: invert the monotone cubic s(u) through the table (PCHIP slopes ds/du): u and du/ds.
+
+        s(u) is smooth even where the path stops (there it is flat, u(s) is not), so this stays accurate.
+        """
+        target = np.clip(np.asarray(s, dtype=np.float64), 0.0, self.length)
+        i = np.clip(np.searchsorted(self.s, target, side="right") - 1, 0, len(self.u) - 2)
+        h = self.u[i + 1] - self.u[i]
+        s0, s1, m0, m1 = self.s[i], self.s[i + 1], self.slopes[i] * h, self.slopes[i + 1] * h
+        lo, hi = np.zeros_like(target), np.ones_like(target)
+        t = np.where(s1 > s0, (target - s0) / np.where(s1 > s0, s1 - s0, 1.0), 0.0)
+        for _ in range(60):
+            t2, t3 = t * t, t * t * t
+            value = (2 * t3 - 3 * t2 + 1) * s0 + (t3 - 2 * t2 + t) * m0 + (3 * t2 - 2 * t3) * s1 + (t3 - t2) * m1
+            slope = (6 * t2 - 6 * t) * (s0 - s1) + (3 * t2 - 4 * t + 1) * m0 + (3 * t2 - 2 * t) * m1
+            err = value - target
+            if np.all(np.abs(err) <= 1e-13 * max(self.length, np.finfo(float).tiny)):
+                break
+            lo, hi = np.where(err < 0, t, lo), np.where(err > 0, t, hi)
+            step = t - np.divide(err, slope, out=np.full_like(t, -1.0), where=slope > 0)
+            t = np.where((step > lo) & (step < hi), step, 0.5 * (lo + hi))
+        t2 = t * t
+        slope = ((6 * t2 - 6 * t) * (s0 - s1) + (3 * t2 - 4 * t + 1) * m0 + (3 * t2 - 2 * t) * m1) / h
+        return self.u[i] + t * h, np.divide(1.0, slope, out=np.full_like(slope, np.inf), where=slope > 0)
 
     def _inverse(self, s: Sequence[float]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Cubic Hermite interpolation of u(s) in the table: u, du/ds, table index and the bracket [lo, hi]."""
@@ -94,13 +124,13 @@ class ArcLengthTable:
     def u_of_s(self, s: Sequence[float]) -> np.ndarray:
         """The parameter where the arc length reaches each s (inverse of s_of_u; clamped to [0, length]).
 
-        CHORDS interpolates its table monotonically (PCHIP slopes), so the retimed motion stays C1; GAUSS
-        interpolates with slopes du/ds = 1/|Q'| and polishes by safeguarded Newton to 1e-12·L in the table
-        steps where the interpolation missed the arc length at the step's middle by more than 1e-11·L.
+        CHORDS inverts its monotone cubic s(u) (so the retimed motion stays C1, also where the path stops);
+        GAUSS interpolates with slopes du/ds = 1/|Q'| and polishes by safeguarded Newton to 1e-12·L in the
+        table steps where the interpolation missed the arc length at the step's middle by more than 1e-11·L.
         """
-        u, _, i, lo, hi = self._inverse(s)
         if self.method == "CHORDS":
-            return u
+            return self._chord_inverse(s)[0]
+        u, _, i, lo, hi = self._inverse(s)
         target = np.clip(np.asarray(s, dtype=np.float64), 0.0, self.length)
         tol = 1e-12 * max(self.length, np.finfo(float).tiny)
         active = np.flatnonzero(self.newton[i]) if self.newton is not None else np.arange(len(u))
@@ -124,7 +154,7 @@ class ArcLengthTable:
     def du_ds(self, s: Sequence[float]) -> np.ndarray:
         """Derivative of u(s): 1/|Q'(u)| for GAUSS (exact), the interpolant's slope for CHORDS."""
         if self.method == "CHORDS":
-            return self._inverse(s)[1]
+            return self._chord_inverse(s)[1]
         v = _speed(self.curve, self.u_of_s(s))
         return np.divide(1.0, v, out=np.zeros_like(v), where=v > 0)
 
@@ -204,7 +234,11 @@ def _chord_table(curve: Curve, u0: float, u1: float, samples: int) -> ArcLengthT
     error = abs(s[-1] - coarse[-1]) / 3.0
     keep = np.concatenate([[True], np.diff(s) > 0])
     u, s = u[keep], s[keep]
-    return ArcLengthTable("CHORDS", u, s, error, curve, kinegraph.pchip_slopes(s, u))
+    # Slopes ds/du: the exact speed |Q'| (so the timing is right where the path slows to a stop), kept
+    # within Fritsch-Carlson's 3·(chord slope) on both sides so the cubic stays monotone.
+    delta = np.diff(s) / np.diff(u)
+    limit = 3 * np.minimum(np.concatenate([delta[:1], delta]), np.concatenate([delta, delta[-1:]]))
+    return ArcLengthTable("CHORDS", u, s, error, curve, np.minimum(_speed(curve, u), limit))
 
 
 def arc_length(curve: Curve, u0: float, u1: float, method: str = "GAUSS", *, rel_tol: float = 1e-12,
@@ -320,7 +354,16 @@ class Retiming:
             u = self._one_sided(u, side)
         d = self.table.curve.derivative(u)
         if self.table.method == "CHORDS":
-            return d * (self.table.du_ds(self.distance(f)) * self.target_speed(f))[:, None]
+            rate = self.table.du_ds(self.distance(f))
+            scale = self.table.length / (self.table.u[-1] - self.table.u[0])
+            stuck = ~(rate * scale < 1e6) | (np.linalg.norm(d, axis=1) <= 1e-9 * scale)
+            chord_v = d * (np.where(stuck, 0.0, rate) * self.target_speed(f))[:, None]
+            if stuck.any():
+                direction = self._chord_direction(f[stuck], side or 1.0)
+                norm = np.linalg.norm(direction, axis=1, keepdims=True)
+                chord_v[stuck] = np.divide(direction, norm, out=np.zeros_like(direction), where=norm > 0) \
+                    * self.target_speed(f[stuck])[:, None]
+            return chord_v
         norm = np.linalg.norm(d, axis=1)
         scale = self.table.length / (self.table.u[-1] - self.table.u[0])
         chord = norm <= 1e-9 * scale
@@ -422,6 +465,21 @@ def _interval_errors(motion: Retiming, tk: np.ndarray, vk: np.ndarray, sk: np.nd
     return speed.reshape(-1, samples).max(axis=1), pos.reshape(-1, samples).max(axis=1)
 
 
+def _min_step(a: float, b: float) -> float:
+    """Shortest key interval Blender keeps: FCurve.update() merges keys closer than 0.01 frame; frames are float32."""
+    return max(0.02, 2e-6 * max(abs(a), abs(b)))
+
+
+def _spaced(a: float, inner: np.ndarray, b: float) -> np.ndarray:
+    """a, the sorted inner frames at least _min_step from each other and from a and b, and b."""
+    step = _min_step(a, b)
+    kept = [a]
+    for f in np.sort(inner):
+        if f - kept[-1] >= step and b - f >= step:
+            kept.append(float(f))
+    return np.array(kept + [b])
+
+
 def _runs(motion: Retiming, edges: np.ndarray) -> list[tuple[float, float, np.ndarray]]:
     """Split [start, end] at the break frames where the velocity jumps (a corner or a stop); keep smooth ones as knots."""
     inner = edges[1:-1]
@@ -441,12 +499,12 @@ def fit_retimed(motion: Retiming, *, speed_tol: float = 0.005, position_tol: flo
     Knots sit wherever the motion passes an original key or the profile's acceleration jumps. Runs between
     velocity jumps (corners, stops) are fitted apart with hermite_fit, with one-sided slopes at their ends;
     hermite_fit meets the position bound, then every interval whose measured speed error exceeds 0.8·speed_tol
-    (a margin for float32 keys) is split into ∛(error/bound) parts and the run is fitted again (≤ 16 rounds).
+    (a margin for float32 keys) is split into ∛(error/bound) parts and the run is fitted again (≤ 16 rounds);
+    intervals near the shortest Blender keeps (_min_step, 0.02 frame) are not split: the reported error says so.
     """
     if not (0 < speed_tol < 1 and position_tol > 0):
         raise ValueError("speed_tol must lie in (0, 1) and position_tol must be positive")
-    edges = np.concatenate([[motion.frame_start], motion.break_frames(), [motion.frame_end]])
-    edges = edges[np.concatenate([[True], np.diff(edges) > 1e-9])]
+    edges = _spaced(motion.frame_start, motion.break_frames(), motion.frame_end)
     m = motion.table.curve.evaluate(edges[:1]).shape[1]
     frames, values, s_in, s_out = [edges[:1]], [motion.position(edges[:1])], [], [np.zeros((1, m))]
     worst_speed, worst_pos = 0.0, 0.0
@@ -463,13 +521,13 @@ def fit_retimed(motion: Retiming, *, speed_tol: float = 0.005, position_tol: flo
             tk, vk, sk = hermite_fit.fit_hermite(motion.position, a, b, position_tol / 2 / np.sqrt(m), df=df,
                                                  knots=required, initial=start, max_knots=max_knots, samples=samples)
             speed_err, pos_err = _interval_errors(motion, tk, vk, sk, 4 * samples)
-            bad = (speed_err > 0.8 * speed_tol) | (pos_err > position_tol)
+            bad = ((speed_err > 0.8 * speed_tol) | (pos_err > position_tol)) & (np.diff(tk) > 2 * _min_step(a, b))
             if not bad.any():
                 break
             # Speed error of a cubic Hermite falls as h³: split each bad interval into enough parts at once.
             ratio = np.maximum(speed_err / (0.8 * speed_tol), pos_err / position_tol)[bad]
-            parts = np.clip(np.ceil(1.25 * np.cbrt(ratio)), 2, 64).astype(int)
             a_bad, h_bad = tk[:-1][bad], np.diff(tk)[bad]
+            parts = np.clip(np.minimum(np.ceil(1.25 * np.cbrt(ratio)), h_bad // _min_step(a, b)), 2, 64).astype(int)
             extra = np.concatenate([a_bad[k] + h_bad[k] * np.arange(1, n) / n for k, n in enumerate(parts)])
             required, start = np.concatenate([required, extra]), tk
         else:
@@ -553,7 +611,7 @@ def fit_parameter(motion: Retiming, *, speed_tol: float = 0.005, position_tol: f
     def du(t: np.ndarray) -> np.ndarray:
         return (table.du_ds(motion.distance(t)) * motion.target_speed(t))[:, None]
 
-    required, start = motion.break_frames(), None
+    required, start = _spaced(a, motion.break_frames(), b)[1:-1], None
     peak = np.max(motion.target_speed(np.linspace(a, b, 513)))
     grid = np.linspace(0, 1, 4 * samples + 2)[1:-1]
     for _ in range(16):
@@ -565,12 +623,12 @@ def fit_parameter(motion: Retiming, *, speed_tol: float = 0.005, position_tol: f
         speed = np.linalg.norm(table.curve.derivative(u_fit), axis=1) * np.abs(fit.derivative(f)[:, 0])
         speed_err = (np.abs(speed - motion.target_speed(f)) / peak).reshape(len(tk) - 1, -1).max(axis=1)
         pos_err = np.linalg.norm(table.curve.evaluate(u_fit) - motion.position(f), axis=1).reshape(len(tk) - 1, -1).max(axis=1)
-        bad = (speed_err > 0.8 * speed_tol) | (pos_err > position_tol)
+        bad = ((speed_err > 0.8 * speed_tol) | (pos_err > position_tol)) & (np.diff(tk) > 2 * _min_step(a, b))
         if not bad.any():
             return FittedMotion(tk, vk, sk, sk, float(speed_err.max()), float(pos_err.max()))
         ratio = np.maximum(speed_err / (0.8 * speed_tol), pos_err / position_tol)[bad]
-        parts = np.clip(np.ceil(1.25 * np.cbrt(ratio)), 2, 64).astype(int)
         a_bad, h_bad = tk[:-1][bad], np.diff(tk)[bad]
+        parts = np.clip(np.minimum(np.ceil(1.25 * np.cbrt(ratio)), h_bad // _min_step(a, b)), 2, 64).astype(int)
         extra = np.concatenate([a_bad[k] + h_bad[k] * np.arange(1, n) / n for k, n in enumerate(parts)])
         required, start = np.concatenate([required, extra]), tk
     raise ValueError(f"cannot reach speed within {speed_tol:.2%} with at most {max_knots} knots")
