@@ -28,6 +28,16 @@ def _modules(demo):
             sys.modules[pkg + ".keyanim_addon.blender.nodes_morph"])
 
 
+def _show_strip(demo, collection, origin, rig) -> None:
+    """Planes of the rendered frames in a row behind the rig: source, in-betweens, target."""
+    for k, frame in enumerate(STRIP):
+        img = bpy.data.images.load(str(demo.output / f"morph_{frame:04d}.png"), check_existing=False)
+        img.pack()
+        plane = rig.image_plane(img, f"Morph Frame {frame}", 0.0, collection)
+        plane.location = (origin[0] - 2.6 + 1.05 * k, origin[1] - 1.0, origin[2] + 0.1)
+        plane.rotation_euler = (1.5708, 0.0, 0.0)
+
+
 def build(demo) -> None:
     collection, origin = demo.slot("morph")
     core, nodes = _modules(demo)
@@ -43,7 +53,7 @@ def build(demo) -> None:
         for coll in list(obj.users_collection):
             coll.objects.unlink(obj)
         collection.objects.link(obj)
-        obj.location = (origin[0] - 0.5, origin[1], origin[2] + 0.2)
+        obj.location = (origin[0] - 1.0, origin[1] + 1.5, origin[2] + 0.2)
         obj.rotation_euler = (1.5708, 0.0, 0.0)               # stand the planes up
         obj.scale = (2.0, 2.0, 2.0)
     scene = bpy.data.scenes.get("KeyAnim Morph") or bpy.data.scenes.new("KeyAnim Morph")
@@ -70,6 +80,7 @@ def build(demo) -> None:
         bpy.data.images.remove(img)
         want = core.morph_frame(s, t, spec, float(warps[frame - 1]), float(dissolves[frame - 1]))
         worst = max(worst, float(np.abs(got - np.clip(want, 0, 1))[..., :3].max()))
+    _show_strip(demo, collection, origin, rig)
     # the compositor blends in scene-linear light, the core here in the JPEGs' sRGB values
     demo.note(f"morph: astronaut -> cat, {len(spec.source)} line pairs, {FRAMES} frames in scene "
               f"'KeyAnim Morph'; rendered frames {STRIP} differ from the core (sRGB values) by at most "
