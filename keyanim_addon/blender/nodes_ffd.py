@@ -4,8 +4,8 @@ The FFD cage is a mesh object with integer point attributes lattice_i/j/k (creat
 order, first axis fastest); the group finds each control point by these attributes, so reordering
 the vertices does no harm, and a cage without them switches the deformation off. The rest box is
 kept apart from the cage, as modifier inputs in the deformed object's space; the group evaluates
-the Bernstein sum of the cage's displacements, contracted one axis at a time, about
-(l+1)(m+1)(n+1) vector multiply-adds per point. The EFFD group reads the local coordinates that
+the Bernstein sum of the cage's displacements in a repeat zone over the (i, j) rows with the k
+terms unrolled, about (l+1)(m+1)(n+2) vector multiply-adds per point. The EFFD group reads the local coordinates that
 the core's Newton inversion stored on the object (attributes keyanim_effd_cell, keyanim_effd_stu)
 and the cage's rest attribute.
 """
@@ -98,14 +98,15 @@ def _sample(b: Builder, geometry: Socket, value: Socket, index: Socket | int) ->
     return node.outputs[0]
 
 
-def _cage_value(b: Builder, geometry: Socket, value: Socket, key: Socket, index: int) -> Socket:
+def _cage_value(b: Builder, geometry: Socket, value: Socket, key: Socket, index: "int | Socket") -> Socket:
     """The value of a vector field at the cage point whose lattice index `key` is `index`, as a single value.
 
     Attribute Statistic over that one point: found by its stored lattice index, not its vertex
     order, and computed once on the cage (a Sample Index with a constant index is still a
     per-point field, about 1.5 ms per node on a million points).
     """
-    pick = b.node("FunctionNodeCompare", {0: key, 1: float(index), "Epsilon": 0.25}, data_type="FLOAT",
+    pick = b.node("FunctionNodeCompare", {0: key, 1: index if isinstance(index, Socket) else float(index),
+                                          "Epsilon": 0.25}, data_type="FLOAT",
                   operation="EQUAL")
     stat = b.node("GeometryNodeAttributeStatistic", {0: geometry, 1: pick.outputs[0]},
                   data_type="FLOAT_VECTOR", domain="POINT")
@@ -159,6 +160,44 @@ def _own_copy(template: bpy.types.NodeTree, name: str) -> bpy.types.NodeTree:
     return tree
 
 
+def _pick(b: Builder, index: Socket, fields: list) -> Socket:
+    """Index Switch over float fields by a single-value index (only the chosen field is used)."""
+    node = b.node("GeometryNodeIndexSwitch", data_type="FLOAT")
+    while len(node.index_switch_items) < len(fields):
+        node.index_switch_items.new()
+    b.set(node.inputs["Index"], index)
+    for item, field in enumerate(fields):
+        b.set(node.inputs[item + 1], field)
+    return node.outputs[0]
+
+
+def _rows_in_zone(b: Builder, geometry: Socket, delta: Socket, key: Socket, bs: list, bt: list, bu: list
+                  ) -> Socket:
+    """sum_ijk bs_i bt_j bu_k D_ijk as a repeat zone over the (i, j) rows, the k terms unrolled inside.
+
+    The node count grows with the degree along w only, so any resolution builds in a moment (9x9x9:
+    0.6 s, 215 nodes; unrolled, 4x4x4 took 3-7 s for 322 nodes, Blender's node creation being
+    superlinear); the iterations expand into one field that evaluates as fast as the unrolled sum.
+    """
+    l, m, n = len(bs) - 1, len(bt) - 1, len(bu) - 1
+    bu_vec = [_as_vector(b, w) for w in bu]
+    start, end = b.node("GeometryNodeRepeatInput"), b.node("GeometryNodeRepeatOutput")
+    start.pair_with_output(end)
+    end.repeat_items.new("VECTOR", "Offset")
+    start.inputs["Iterations"].default_value = (l + 1) * (m + 1)
+    row = start.outputs["Iteration"]
+    i = b.math("FLOORED_MODULO", row, float(l + 1))
+    j = b.math("FLOOR", b.math("DIVIDE", b.math("ADD", row, 0.5), float(l + 1)))
+    acc = None
+    for k in range(n + 1):
+        index = b.math("ADD", row, float((l + 1) * (m + 1) * k))
+        d = _cage_value(b, geometry, delta, key, index)
+        acc = b.vmath("SCALE", d, scale=bu[k]) if acc is None else b.vmath("MULTIPLY_ADD", d, bu_vec[k], acc)
+    weight = b.math("MULTIPLY", _pick(b, i, bs), _pick(b, j, bt))
+    b.set(end.inputs["Offset"], b.vmath("MULTIPLY_ADD", acc, _as_vector(b, weight), start.outputs["Offset"]))
+    return end.outputs["Offset"]
+
+
 def ffd_group(degrees: Sequence[int]) -> bpy.types.NodeTree:
     """The FFD template group for one lattice resolution (hidden name, kept in the file), built on first use."""
     l, m, n = core.lattice_shape(tuple(degrees))
@@ -169,7 +208,7 @@ def ffd_group(degrees: Sequence[int]) -> bpy.types.NodeTree:
         return tree
     tree = new_modifier_tree(name)
     tree[GROUP_KEY] = ffd_group_name((l, m, n))
-    tree.use_fake_user = True  # building costs seconds (Blender's node creation is superlinear): keep it
+    tree.use_fake_user = True  # kept in the file: copies for further modifiers take milliseconds
     _common_inputs(tree)
     add_input(tree, "Extend", "NodeSocketBool", False, "Move points outside the box with the nearest face")
     add_input(tree, "Origin", "NodeSocketVector", (0.0, 0.0, 0.0), "Rest box corner (object space)")
@@ -203,25 +242,7 @@ def ffd_group(degrees: Sequence[int]) -> bpy.types.NodeTree:
     region = b.switch("FLOAT", b.inp("Extend"), inside, 1.0)
     weight = b.math("MULTIPLY", _factor(b, coords[2], valid), region)
     bs, bt, bu = (_bernstein(b, x, d) for x, d in zip(coords, (l, m, n)))
-    bu_vec = [_as_vector(b, w) for w in bu]
-    bt_vec = [_as_vector(b, w) for w in bt]
-    over_a = []
-    for i in range(l + 1):
-        over_b = []
-        for j in range(m + 1):
-            acc = None
-            for k in range(n + 1):
-                d = _cage_value(b, geometry, delta, key, i + (l + 1) * (j + (m + 1) * k))
-                acc = (b.vmath("SCALE", d, scale=bu[k]) if acc is None
-                       else b.vmath("MULTIPLY_ADD", d, bu_vec[k], acc))
-            over_b.append(acc)
-        acc = b.vmath("SCALE", over_b[0], scale=bt[0])
-        for j in range(1, m + 1):
-            acc = b.vmath("MULTIPLY_ADD", over_b[j], bt_vec[j], acc)
-        over_a.append(acc)
-    offset = b.vmath("SCALE", over_a[0], scale=bs[0])
-    for i in range(1, l + 1):
-        offset = b.vmath("MULTIPLY_ADD", over_a[i], _as_vector(b, bs[i]), offset)
+    offset = _rows_in_zone(b, geometry, delta, key, bs, bt, bu)
     _finish(b, offset, weight)
     _layout(tree)
     return tree

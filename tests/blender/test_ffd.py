@@ -77,7 +77,7 @@ def _modifier_input(mod, name: str):
     return ident
 
 
-@pytest.mark.parametrize("resolution", [(4, 4, 4), (2, 3, 5)])
+@pytest.mark.parametrize("resolution", [(4, 4, 4), (2, 3, 5), (9, 9, 9)])
 def test_ffd_modifier_matches_core(clean_scene, ffd, resolution):
     core, nodes = ffd
     obj = _sphere()
@@ -93,7 +93,7 @@ def test_ffd_modifier_matches_core(clean_scene, ffd, resolution):
     degrees = tuple(r - 1 for r in resolution)
     ref = core.ffd(src, nodes.read_ffd_box(mod), _cage_in_object_space(cage, obj), degrees)
     err = np.abs(_evaluated(obj) - ref).max() / _size(src)
-    assert np.abs(ref - src).max() > 0.05  # the cage really deforms the object
+    assert np.abs(ref - src).max() > 0.02  # the cage really deforms (random jiggles average out at 9x9x9)
     print(f"FFD {resolution} GN vs core: {err:.2e} of the object size")
     assert err < REL_TOL, f"GN vs core: {err:.2e} of the object size"
 
