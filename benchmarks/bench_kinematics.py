@@ -32,7 +32,8 @@ import numpy as np  # noqa: E402
 import _runner  # noqa: E402
 
 
-def _modules():
+def _modules() -> tuple:
+    """KeyAnim's API, core.kinematics and blender.armature of the loaded extension."""
     api = _runner.load_keyanim()
     pkg = api.__name__.rsplit(".keyanim_addon", 1)[0]
     return (api, sys.modules[pkg + ".keyanim_addon.core.kinematics"],
@@ -103,6 +104,7 @@ def bench_batch_ik(kin, arm_mod, n_targets: int, n_blender: int) -> list[str]:
 
 
 def _target(api, frames: int) -> bpy.types.Object:
+    """An empty keyed to circle once in the XY plane over the frames."""
     target = bpy.data.objects.new("IK Target", None)
     bpy.context.scene.collection.objects.link(target)
     keys = np.linspace(1, frames, 9)
@@ -114,6 +116,7 @@ def _target(api, frames: int) -> bpy.types.Object:
 
 
 def _end_errors(kin, arm_mod, obj, target, frames: int) -> np.ndarray:
+    """Distance of the chain's end to the target at every frame, as Blender plays the keys."""
     chain = arm_mod.read_chain(obj)
     offset = kin.bone_layout(chain).offsets[-1]
     out = np.empty(frames)

@@ -92,6 +92,7 @@ class _Operator(bpy.types.Operator):
     bl_options = {"REGISTER", "UNDO"}
 
     def _fail(self, reason: str) -> set[str]:
+        """Report `reason` as an error and cancel."""
         self.report({"ERROR"}, reason)
         return {"CANCELLED"}
 

@@ -23,6 +23,7 @@ METHODS = ("RK4", "SYMPLECTIC_EULER")
 
 
 def _vec3(value: Sequence[float], name: str) -> np.ndarray:
+    """A finite 3-vector; ValueError naming `name` otherwise."""
     arr = np.asarray(value, dtype=np.float64)
     if arr.shape != (3,) or not np.isfinite(arr).all():
         raise ValueError(f"{name} must be a finite 3-vector, got {value!r}")
@@ -30,6 +31,7 @@ def _vec3(value: Sequence[float], name: str) -> np.ndarray:
 
 
 def _state(x: np.ndarray, name: str) -> np.ndarray:
+    """Finite (N, 3) vectors (a copy); ValueError naming `name` otherwise."""
     arr = np.array(x, dtype=np.float64)
     if arr.ndim == 1:
         arr = arr[None]

@@ -56,10 +56,12 @@ class DHChain:
 
     @property
     def n(self) -> int:
+        """Number of joints."""
         return len(self.kinds)
 
     @property
     def revolute(self) -> np.ndarray:
+        """Which joints are revolute (n,)."""
         return np.array([k == REVOLUTE for k in self.kinds])
 
     @property
@@ -165,6 +167,7 @@ class IKResult:
 
 
 def _check_targets(targets: np.ndarray) -> np.ndarray:
+    """Targets as a finite (N, 3) array; ValueError otherwise."""
     t = np.asarray(targets, dtype=np.float64)
     if t.ndim == 1:
         t = t[None]
@@ -193,6 +196,7 @@ def _check_orientations(orientations: Optional[np.ndarray], n: int) -> Optional[
 
 
 def _check_matrix(m: np.ndarray) -> np.ndarray:
+    """A finite 4x4 base matrix; ValueError otherwise."""
     m = np.asarray(m, dtype=np.float64)
     if m.shape != (4, 4) or not np.isfinite(m).all():
         raise ValueError(f"base must be a finite 4x4 matrix, got shape {m.shape}")

@@ -19,6 +19,7 @@ THRESHOLD = 1e-4  # Blender's contrib_threshold
 
 
 def _points(points: np.ndarray, name: str) -> np.ndarray:
+    """Finite (N, 3) points; ValueError naming `name` otherwise."""
     p = np.asarray(points, dtype=np.float64)
     if p.ndim != 2 or p.shape[1] != 3 or not np.isfinite(p).all():
         raise ValueError(f"{name} must be finite (N, 3) points, got shape {p.shape}")

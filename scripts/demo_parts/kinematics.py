@@ -18,12 +18,14 @@ import bpy
 import numpy as np
 
 
-def _core(demo, name: str):
+def _core(demo, name: str) -> object:
+    """A module of the installed KeyAnim, e.g. _core(demo, "core.kinematics")."""
     pkg = demo.api.__name__.rsplit(".keyanim_addon", 1)[0]
     return sys.modules[f"{pkg}.keyanim_addon.{name}"]
 
 
 def _move(obj: bpy.types.Object, collection: bpy.types.Collection) -> None:
+    """Put `obj` into `collection` only."""
     for coll in obj.users_collection:
         coll.objects.unlink(obj)
     collection.objects.link(obj)
@@ -48,6 +50,7 @@ def _tube(name: str, arm: bpy.types.Object, radius: float = 0.16, rings: int = 1
 
 
 def _arm(demo, collection, origin) -> None:
+    """The PLANAR3 arm with its skin and baked IK toward a circling target."""
     kin, arm_mod = _core(demo, "core.kinematics"), _core(demo, "blender.armature")
     bpy.ops.keyanim.add_dh_chain(name="KeyAnim DH Arm", preset="PLANAR3", location=origin)
     arm = bpy.data.objects["KeyAnim DH Arm"]
@@ -113,6 +116,7 @@ def plot(path, rows: list[list[tuple[np.ndarray, np.ndarray, tuple]]], size: tup
 
 
 def _spring(demo, collection, origin) -> list:
+    """A cube keyed to slide there and back, with spring follow-through; returns its plot curves."""
     bpy.ops.mesh.primitive_cube_add(size=0.5, location=origin)
     cube = bpy.context.active_object
     cube.name = "KeyAnim Spring Cube"
@@ -133,6 +137,7 @@ def _spring(demo, collection, origin) -> list:
 
 
 def _ball(demo, collection, origin) -> list:
+    """A ball dropped on a floor as a particle, then squashed and stretched; returns its plot curves."""
     sq = _core(demo, "core.squash")
     bpy.ops.mesh.primitive_uv_sphere_add(radius=0.35, location=origin)
     ball = bpy.context.active_object
@@ -156,6 +161,7 @@ def _ball(demo, collection, origin) -> list:
 
 
 def _beads(demo, collection, origin) -> None:
+    """Five beads on springs hanging from the first (pinned)."""
     names = []
     for i in range(5):
         bpy.ops.mesh.primitive_uv_sphere_add(radius=0.12, segments=12, ring_count=8,
@@ -173,6 +179,7 @@ def _beads(demo, collection, origin) -> None:
 
 
 def build(demo) -> None:
+    """Add the kinematics, dynamics and soft-object part to the demo scene."""
     collection, origin = demo.slot("kinematics")
     x, y, z = origin
     _arm(demo, collection, (x - 3.0, y, z - 0.6))
