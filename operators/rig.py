@@ -52,6 +52,7 @@ FALLOFF_ITEMS = [
     ("QUADRATIC", "Quadratic (Native Envelopes)", "1 - ((d - r) / D)²: Blender's own bone envelopes deform"),
     ("LINEAR", "Linear (Vertex Groups)", "1 - (d - r) / D, written as normalized vertex-group weights"),
     ("SMOOTH", "Smooth (Vertex Groups)", "smoothstep of 1 - (d - r) / D, written as normalized vertex-group weights"),
+    ("NEAREST", "Direct Assignment (Vertex Groups)", "Each vertex wholly to its nearest bone (rigid segments)"),
 ]
 RECIPES = {"location": "keyanim_location", "scale": "keyanim_scale"}  # the bake recipe per channel, with "kind"
 UNREACHABLE_ITEMS = [
@@ -567,8 +568,9 @@ class KEYANIM_OT_envelope_skin(_Operator):
         to_arm = np.linalg.solve(np.array(arm.matrix_world), np.array(mesh.matrix_world))
         points = co.reshape(-1, 3) @ to_arm[:3, :3].T + to_arm[:3, 3]
         try:
-            raw = skinning.envelope_weights(points, heads, tails, self.radius * lengths, self.radius * lengths,
-                                            self.distance * lengths, 1.0, self.falloff)
+            raw = skinning.nearest_bone_weights(points, heads, tails) if self.falloff == "NEAREST" else \
+                skinning.envelope_weights(points, heads, tails, self.radius * lengths, self.radius * lengths,
+                                          self.distance * lengths, 1.0, self.falloff)
             weights, used = skinning.normalize(raw)
         except ValueError as exc:
             return self._fail(str(exc))

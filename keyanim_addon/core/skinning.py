@@ -4,7 +4,8 @@ A bone is the segment head-tail with an inner radius r (interpolated from the he
 radius along the segment; past the ends the vertex is measured from the head or tail sphere). Inside r
 the weight is 1; over the falloff distance D beyond it it drops to 0:
 QUADRATIC 1 - ((d - r) / D)² (what Blender's envelopes use), LINEAR 1 - (d - r) / D, SMOOTH the
-smoothstep of 1 - (d - r) / D. Weights are scaled by each bone's weight and normalized per vertex;
+smoothstep of 1 - (d - r) / D. Direct assignment (the course's other option) gives each vertex wholly
+to its nearest bone. Weights are scaled by each bone's weight and normalized per vertex;
 vertices whose total stays below `threshold` are not deformed (as in Blender's Armature modifier).
 """
 
@@ -68,6 +69,14 @@ def envelope_weights(points: np.ndarray, heads: np.ndarray, tails: np.ndarray, h
         fall = x * x * (3.0 - 2.0 * x)
     fall = np.where(beyond < 0, 1.0, np.where(x > 0, fall, 0.0))
     return fall * w
+
+
+def nearest_bone_weights(points: np.ndarray, heads: np.ndarray, tails: np.ndarray) -> np.ndarray:
+    """Direct assignment (N, B): weight 1 for the bone segment nearest each point, 0 for the others."""
+    d, _ = segment_distance(points, heads, tails)
+    out = np.zeros_like(d)
+    out[np.arange(len(d)), np.argmin(d, axis=1)] = 1.0
+    return out
 
 
 def normalize(weights: np.ndarray, threshold: float = THRESHOLD) -> tuple[np.ndarray, np.ndarray]:

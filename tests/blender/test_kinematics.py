@@ -308,7 +308,7 @@ def tube_along(obj: bpy.types.Object, name: str = "Skin") -> bpy.types.Object:
     return skin
 
 
-@pytest.mark.parametrize("falloff", ["QUADRATIC", "SMOOTH"])
+@pytest.mark.parametrize("falloff", ["QUADRATIC", "SMOOTH", "NEAREST"])
 def test_envelope_skin_deforms_as_core_linear_blend_skinning(clean_scene, falloff):
     kin, arm = mods()
     skinning = module("keyanim_addon.core.skinning")
@@ -320,7 +320,8 @@ def test_envelope_skin_deforms_as_core_linear_blend_skinning(clean_scene, fallof
     co = np.array([v.co[:] for v in skin.data.vertices])
     bones, heads, tails = arm.deform_bones(obj)
     lengths = np.linalg.norm(tails - heads, axis=1)
-    raw = skinning.envelope_weights(co, heads, tails, 0.2 * lengths, 0.2 * lengths, 0.4 * lengths, 1.0, falloff)
+    raw = skinning.nearest_bone_weights(co, heads, tails) if falloff == "NEAREST" else skinning.envelope_weights(
+        co, heads, tails, 0.2 * lengths, 0.2 * lengths, 0.4 * lengths, 1.0, falloff)
     rest = np.array([np.array(b.matrix_local) for b in bones])
     worst = 0.0
     for q in ([0.6, -0.9, 0.4], [-0.3, 1.2, -1.0]):
@@ -335,7 +336,8 @@ def test_envelope_skin_deforms_as_core_linear_blend_skinning(clean_scene, fallof
         worst = max(worst, np.abs(got - want).max())
     print(f"envelope skin {falloff}: max |Blender vertex - core LBS| {worst / chain.reach:.1e} of the reach")
     assert worst <= 1e-5 * chain.reach
-    assert np.allclose(got[-1], co[-1])  # outside every envelope: stays
+    if falloff != "NEAREST":
+        assert np.allclose(got[-1], co[-1])  # outside every envelope: stays
 
 
 def test_envelope_skin_refuses_bad_input(clean_scene):

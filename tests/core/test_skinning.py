@@ -59,6 +59,12 @@ def test_other_falloffs_are_monotone_between_the_radii(falloff):
     assert abs(mid - 0.5) < 1e-9
 
 
+def test_direct_assignment_picks_the_nearest_segment():
+    pts = np.array([[0.5, 0.1, 0.0], [1.1, 0.9, 0.0], [-2.0, 0.0, 0.0], [1.0, 0.4, 0.0]])
+    w = sk.nearest_bone_weights(pts, [[0, 0, 0], [1, 0, 0]], [[1, 0, 0], [1, 1, 0]])
+    assert np.array_equal(w, [[1, 0], [0, 1], [1, 0], [0, 1]])
+
+
 def test_normalize_and_the_threshold():
     w, used = sk.normalize(np.array([[0.2, 0.6], [0.0, 0.0], [5e-5, 0.0]]))
     assert np.allclose(w[0], [0.25, 0.75]) and list(used) == [True, False, False] and not w[2].any()
