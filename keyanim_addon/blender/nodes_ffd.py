@@ -254,23 +254,25 @@ def effd_group_name(kind: str, degrees: Sequence[int], sectors: int) -> str:
     return f"{EFFD_MODIFIER} {kind} {size}" + (f" s{sectors}" if kind == "CYLINDER" else "")
 
 
-def _effd_index(b: Builder, lattice: core.CellLattice, cell: Socket, a: int, bb: int, c: int,
-                ring: dict[int, Socket]) -> Socket | int:
-    """Cage index of cell-local control point (a, bb, c) for the point's cell (see core's cage order)."""
+def _effd_row_indices(b: Builder, lattice: core.CellLattice, cell: Socket, a: Socket, bb: Socket) -> list:
+    """Cage indices of the cell-local control points (a, bb, c), c = 0..n, for the point's cell.
+
+    a and bb are the repeat zone's single values, cell a per-point field; see core's cage orders.
+    """
     l, m, n = lattice.degrees
     if lattice.kind == "JOINED":
-        const = a + (2 * l + 1) * (bb + (m + 1) * c)
-        return b.math("MULTIPLY_ADD", cell, float(l), float(const))
-    if a == 0:
-        return c
-    if bb not in ring:  # angular column of this cell, wrapping around the cylinder
-        ring[bb] = b.math("MODULO", b.math("MULTIPLY_ADD", cell, 3.0, float(bb)), float(3 * lattice.sectors))
-    const = n + 1 + (a - 1) + l * 3 * lattice.sectors * c
-    return b.math("MULTIPLY_ADD", ring[bb], float(l), float(const))
+        width = 2 * l + 1
+        base = b.math("MULTIPLY_ADD", cell, float(l), b.math("MULTIPLY_ADD", bb, float(width), a))
+        return [b.math("ADD", base, float(width * (m + 1) * c)) for c in range(n + 1)]
+    around = 3 * lattice.sectors
+    ring = b.math("MODULO", b.math("MULTIPLY_ADD", cell, 3.0, bb), float(around))  # wraps around the axis
+    rim = b.math("MULTIPLY_ADD", ring, float(l), b.math("ADD", a, float(n)))
+    on_axis = b.math("LESS_THAN", a, 0.5)
+    return [b.switch("FLOAT", on_axis, b.math("ADD", rim, float(l * around * c)), float(c)) for c in range(n + 1)]
 
 
 def effd_group(lattice: core.CellLattice) -> bpy.types.NodeTree:
-    """The EFFD template group for one lattice layout (Bernstein sum over the point's cell), built on first use."""
+    """The EFFD template group for one layout: the Bernstein sum over the point's cell, rows in a repeat zone."""
     l, m, n = lattice.degrees
     name = "." + effd_group_name(lattice.kind, lattice.degrees, lattice.sectors) + " template"
     tree = bpy.data.node_groups.get(name)
@@ -300,22 +302,20 @@ def effd_group(lattice: core.CellLattice) -> bpy.types.NodeTree:
     weight = b.math("MULTIPLY", _factor(b, coords[2], valid), located)
     bs, bt, bu = (_bernstein(b, x, d) for x, d in zip(coords, (l, m, n)))
     bu_vec = [_as_vector(b, w) for w in bu]
-    bt_vec = [_as_vector(b, w) for w in bt]
-    ring: dict[int, Socket] = {}
-    offset = None
-    for i in range(l + 1):
-        over_b = None
-        for j in range(m + 1):
-            acc = None
-            for k in range(n + 1):
-                d = _sample(b, geometry, delta, _effd_index(b, lattice, cell, i, j, k, ring))
-                acc = (b.vmath("SCALE", d, scale=bu[k]) if acc is None
-                       else b.vmath("MULTIPLY_ADD", d, bu_vec[k], acc))
-            over_b = (b.vmath("SCALE", acc, scale=bt[j]) if over_b is None
-                      else b.vmath("MULTIPLY_ADD", acc, bt_vec[j], over_b))
-        offset = (b.vmath("SCALE", over_b, scale=bs[i]) if offset is None
-                  else b.vmath("MULTIPLY_ADD", over_b, _as_vector(b, bs[i]), offset))
-    _finish(b, offset, weight)
+    start, end = b.node("GeometryNodeRepeatInput"), b.node("GeometryNodeRepeatOutput")
+    start.pair_with_output(end)
+    end.repeat_items.new("VECTOR", "Offset")
+    start.inputs["Iterations"].default_value = (l + 1) * (m + 1)
+    row = start.outputs["Iteration"]
+    i = b.math("FLOORED_MODULO", row, float(l + 1))
+    j = b.math("FLOOR", b.math("DIVIDE", b.math("ADD", row, 0.5), float(l + 1)))
+    acc = None
+    for k, index in enumerate(_effd_row_indices(b, lattice, cell, i, j)):
+        d = _sample(b, geometry, delta, index)
+        acc = b.vmath("SCALE", d, scale=bu[k]) if acc is None else b.vmath("MULTIPLY_ADD", d, bu_vec[k], acc)
+    weight_row = b.math("MULTIPLY", _pick(b, i, bs), _pick(b, j, bt))
+    b.set(end.inputs["Offset"], b.vmath("MULTIPLY_ADD", acc, _as_vector(b, weight_row), start.outputs["Offset"]))
+    _finish(b, end.outputs["Offset"], weight)
     _layout(tree)
     return tree
 

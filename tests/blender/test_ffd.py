@@ -357,12 +357,15 @@ def test_degenerate_box_is_rejected(clean_scene, ffd):
         core.Box([0, 0, 0], [[1, 0, 0], [0, 0, 0], [0, 0, 1]])
 
 
-@pytest.mark.parametrize("shape, axis", [("CYLINDER", "Z"), ("JOINED", "Z"), ("CYLINDER", "X"), ("JOINED", "Y")])
-def test_effd_modifier_matches_core(clean_scene, ffd, shape, axis):
+@pytest.mark.parametrize("shape, axis, res, sectors", [
+    ("CYLINDER", "Z", (2, 3, 4), 5), ("JOINED", "Z", (2, 3, 4), 5), ("CYLINDER", "X", (2, 3, 4), 5),
+    ("JOINED", "Y", (2, 3, 4), 5), ("CYLINDER", "Y", (4, 4, 6), 7), ("JOINED", "X", (4, 3, 5), 5)])
+def test_effd_modifier_matches_core(clean_scene, ffd, shape, axis, res, sectors):
     core, nodes = ffd
     obj = _sphere()
-    result = bpy.ops.keyanim.add_effd(object=obj.name, shape=shape, axis=axis, resolution_u=2, resolution_v=3,
-                                      resolution_w=4, sectors=5, padding=0.05)
+    result = bpy.ops.keyanim.add_effd(object=obj.name, shape=shape, axis=axis, resolution_u=res[0],
+                                      resolution_v=res[1], resolution_w=res[2], sectors=sectors,
+                                      padding=0.05)
     assert result == {"FINISHED"}
     mod = obj.modifiers[nodes.EFFD_MODIFIER]
     cage = mod[_modifier_input(mod, "Cage")]
@@ -382,7 +385,7 @@ def test_effd_modifier_matches_core(clean_scene, ffd, shape, axis):
     ref = core.effd(src, lattice, _source(cage), coords=coords)
     assert np.abs(ref - src).max() > 0.05
     err = np.abs(_evaluated(obj) - ref).max() / _size(src)
-    print(f"EFFD {shape} {axis} GN vs core: {err:.2e}")
+    print(f"EFFD {shape} {axis} {res} GN vs core: {err:.2e}")
     assert err < REL_TOL, f"EFFD {shape} GN vs core: {err:.2e}"
 
 
