@@ -24,6 +24,8 @@ class KeyAnimPathSettings(PropertyGroup):
     speed: EnumProperty(name="Speed", items=op_path.SPEED_ITEMS, default="CONSTANT")
     ease_in_frames: FloatProperty(name="Ease In", default=10.0, min=0.0)
     ease_out_frames: FloatProperty(name="Ease Out", default=10.0, min=0.0)
+    kinegraph: EnumProperty(name="Kinegraph", items=op_path.KINEGRAPH_ITEMS, default="EASE_IN_OUT")
+    shape: EnumProperty(name="Ease Shape", items=op_path.SHAPE_ITEMS, default="SINE")
     method: EnumProperty(name="Method", items=op_path.METHOD_ITEMS, default="GAUSS")
     speed_tolerance: FloatProperty(name="Speed Tolerance", default=0.005, min=1e-5, max=0.5, precision=4)
 
@@ -61,11 +63,16 @@ class KEYANIM_PT_path(Panel):
             row = box.row(align=True)
             row.prop(settings, "ease_in_frames")
             row.prop(settings, "ease_out_frames")
+        if settings.speed == "KINEGRAPH":
+            row = box.row(align=True)
+            row.prop(settings, "kinegraph", text="")
+            row.prop(settings, "shape", text="")
         box.prop(settings, "method")
         box.prop(settings, "speed_tolerance")
         op = box.operator("keyanim.retime_by_arclength")
         op.object, op.speed, op.method = obj.name, settings.speed, settings.method
         op.ease_in_frames, op.ease_out_frames = settings.ease_in_frames, settings.ease_out_frames
+        op.kinegraph, op.shape = settings.kinegraph, settings.shape
         op.speed_tolerance = settings.speed_tolerance
         layout.operator("keyanim.path_restore").object = obj.name
 
