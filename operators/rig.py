@@ -453,6 +453,8 @@ class KEYANIM_OT_bake_particles(_Operator):
         missing = [n for n, o in zip(names, objs) if o is None]
         if missing:
             return self._fail(f"no objects named {missing}")
+        if len(set(objs)) != len(objs):
+            return self._fail("each object may be listed once")
         parented = [o.name for o in objs if o.parent is not None]
         if parented:
             return self._fail(f"parented objects are not supported: {parented}")
@@ -465,7 +467,7 @@ class KEYANIM_OT_bake_particles(_Operator):
                 return self._fail(f"the attractor {self.attractor!r} must be another existing object")
             centre = np.array(target.matrix_world.translation, dtype=np.float64)
         rate, at = fps(context.scene), np.array([float(self.frame_start)])
-        keyed = [any(compat.find_fcurve(o, "location", i) for i in range(3)) for o in objs]
+        keyed = [any(len(original_keys(o, "location", i) or ()) for i in range(3)) for o in objs]
         pinned = np.zeros(len(objs), dtype=bool)
         pinned[0] = self.pin_first
         try:

@@ -511,6 +511,11 @@ def test_particles_under_gravity_follow_the_projectile_closed_form(clean_scene, 
     n_keys = max(len(fc.keyframe_points) for fc in keyanim.fcurves(still))
     print(f"particles: max |Blender - projectile closed form| {worst:.1e} at 241 subframes, {n_keys} keys per axis")
     assert worst < 2e-4 and n_keys <= 4
+    first = [keyanim.read_keys(still, "location", i).co.copy() for i in range(3)]
+    bpy.context.scene.frame_set(20)
+    assert bpy.ops.keyanim.bake_particles(objects="Thrown,Dropped", frame_start=1, frame_end=25,
+                                          velocity=(0.0, 1.0, 4.0)) == {"FINISHED"}
+    assert all(np.array_equal(keyanim.read_keys(still, "location", i).co, first[i]) for i in range(3))
     assert bpy.ops.keyanim.restore_motion(object_name="Dropped") == {"FINISHED"}
     assert not keyanim.fcurves(still) and tuple(still.location) == pytest.approx((2.0, 0.0, 3.0))
 
@@ -555,6 +560,8 @@ def test_particle_bake_refuses_bad_input(clean_scene):
     a = empty("A", (0, 0, 0))
     with pytest.raises(RuntimeError, match="no objects named"):
         bpy.ops.keyanim.bake_particles(objects="A,Nope")
+    with pytest.raises(RuntimeError, match="listed once"):
+        bpy.ops.keyanim.bake_particles(objects="A,A")
     with pytest.raises(RuntimeError, match="attractor"):
         bpy.ops.keyanim.bake_particles(objects="A", attractor="A")
     child = empty("Child", (1, 0, 0))
