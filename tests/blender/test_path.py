@@ -357,3 +357,18 @@ def test_coarse_chords_report_their_speed_error(clean_scene, keyanim) -> None:
     recipe = obj["keyanim_retime"]
     assert recipe["speed_error"] > 0.005
     assert "over the" in bpy.context.scene.keyanim.last_report
+
+
+def test_retime_kinegraph_quadratic_ease(clean_scene, keyanim) -> None:
+    """KINEGRAPH EASE_IN_OUT QUADRATIC (course's corrected formula, kink at T = ½): distance L·α(T) within 0.5 %."""
+    kinegraph = module("keyanim_addon.core.kinegraph")
+    arclength = module("keyanim_addon.core.arclength")
+    obj = _keyed()
+    original = _path(obj)
+    length = arclength.arc_length(original, 1, 61, "GAUSS").length
+    assert bpy.ops.keyanim.retime_by_arclength(object=obj.name, speed="KINEGRAPH", kinegraph="EASE_IN_OUT",
+                                               shape="QUADRATIC") == {"FINISHED"}
+    dev, dist = _speed_errors(obj, original, 1, 61, lambda f: length * kinegraph.alpha(
+        "EASE_IN_OUT", (f - 1) / 60, shape="QUADRATIC"))
+    print(f"KINEGRAPH quadratic ease: speed dev {dev:.3%} of peak, path {dist:.1e}")
+    assert dev <= 0.005 and dist <= 1e-4
