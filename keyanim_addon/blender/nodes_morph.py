@@ -332,7 +332,10 @@ def add_morph_nodes(scene: bpy.types.Scene, method: str, source: bpy.types.Image
     src = image_node(tree, source, f"{name} Source", (-400, 300))
     tgt = image_node(tree, target, f"{name} Target", (-400, 0))
     tree.links.new(src.outputs["Image"], node.inputs["Source"])
-    tree.links.new(tgt.outputs["Image"], node.inputs["Target"])
+    target_out = tgt.outputs["Image"]
+    if tuple(target.size) != tuple(source.size):
+        target_out = _to_render_size(tree, target_out, (-200, 0))
+    tree.links.new(target_out, node.inputs["Target"])
     for k, (label, path) in enumerate(zip(("Source Map", "Target Map"), maps or ())):
         img = sequence_image(path, frames)
         mnode = image_node(tree, img, f"{name} {label}", (-400, -300 - 250 * k), frames, frame_start)
@@ -347,6 +350,20 @@ def add_morph_nodes(scene: bpy.types.Scene, method: str, source: bpy.types.Image
                    and not any(s.is_linked for s in n.outputs)]:
         tree.nodes.remove(unused)
     return node
+
+
+def _to_render_size(tree: bpy.types.NodeTree, image, location) -> bpy.types.NodeSocket:
+    """A Scale node stretching an image to the render size (the source's): a target of another size."""
+    node = tree.nodes.new("CompositorNodeScale")
+    node.location = location
+    if "Type" in node.inputs:
+        node.inputs["Type"].default_value = "Render Size"
+        node.inputs["Frame Type"].default_value = "Stretch"
+    else:
+        node.space = "RENDER_SIZE"
+        node.frame_method = "STRETCH"
+    tree.links.new(image, node.inputs["Image"])
+    return node.outputs[0]
 
 
 def setup_render(scene: bpy.types.Scene, width: int, height: int, frame_start: int,

@@ -429,3 +429,21 @@ def test_transparent_border_equals_the_core(morph_files, method, warp_mode):
     assert bad.size == 0, (len(bad), bad[:3].tolist())
     if method == "FEATURE":                           # the source half is cleared, not edge-extended
         assert got[:, -2:, 3].max() < 0.75
+
+
+@pytest.mark.parametrize("method", ["DISSOLVE", "FEATURE"])
+def test_target_of_another_size_is_resampled(morph_files, method):
+    tmp_path, s, _, specs = morph_files
+    y, x = np.mgrid[0:96, 0:128] / 80.0                  # the target at twice the size, smooth
+    big = np.stack([0.5 + 0.3 * np.cos(2 * x - y), 0.3 + 0.3 * y, 0.6 - 0.2 * x * y, np.ones_like(x)], -1)
+    nodes().write_exr(str(tmp_path / "target.exr"), big.astype(np.float32))
+    assert add_morph(tmp_path, method) == {"FINISHED"}
+    spec = core().parse_spec(specs[method])
+    S, T, message = core().match_images(s, big.astype(np.float32))
+    assert "128x96 resampled to the source's 64x48" in message
+    _, warps, dissolves = core().sequence_weights(spec, FRAMES)
+    got = render(bpy.context.scene, FRAMES, str(tmp_path / "big.exr"))
+    want = core().morph_frame(S, T, spec, float(warps[-1]), float(dissolves[-1]))
+    assert got.shape == (H, W, 4)
+    # Blender scales bilinearly, the core averages areas: close on a smooth picture
+    assert np.abs(got - want)[1:-1, 1:-1, :3].max() < 2 / 255
