@@ -270,6 +270,16 @@ def test_squash_from_a_keyed_factor(clean_scene, keyanim):
     at = curve_values(obj, "scale", np.array([1.0, 10.0, 20.0]))
     assert np.allclose(at[:, 1], [1.0, 0.6, 1.4], atol=2e-5)
     assert np.allclose(at[:, 0], 1 / np.sqrt([1.0, 0.6, 1.4]), atol=2e-5) and np.allclose(at[:, 0], at[:, 2])
+    first = [module("keyanim_addon.blender.keys").read_keys(fc).co.copy()
+             for fc in keyanim.fcurves(obj) if fc.data_path == "scale"]
+    bpy.context.scene.frame_set(10)  # the scale now reads squashed: a re-bake must start from the original
+    assert bpy.ops.keyanim.squash_stretch(object_name="Jelly", frame_start=1, frame_end=20, axis="Y",
+                                          source="FACTOR", tolerance=1e-5) == {"FINISHED"}
+    again = [module("keyanim_addon.blender.keys").read_keys(fc).co for fc in keyanim.fcurves(obj)
+             if fc.data_path == "scale"]
+    assert all(np.array_equal(a, b) for a, b in zip(first, again))
+    assert bpy.ops.keyanim.restore_motion(object_name="Jelly") == {"FINISHED"}
+    assert tuple(obj.scale) == pytest.approx((1.0, 1.0, 1.0))
 
 
 def test_motion_bakes_refuse_bad_input_before_writing(clean_scene, keyanim):
