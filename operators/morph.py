@@ -165,9 +165,8 @@ class KEYANIM_OT_add_image_morph(bpy.types.Operator):
             self.report({"ERROR"}, "this Blender's compositor cannot compute the warp in nodes: use Baked Maps")
             return {"CANCELLED"}
         if spec.supersample != 1:
-            self.report({"ERROR"}, "supersampling is a command-line option: the compositor samples once per "
-                                   "pixel (set supersample to 1)")
-            return {"CANCELLED"}
+            self.report({"WARNING"}, "supersample applies to the command line only: the compositor samples "
+                                     "once per pixel")
         name = f"KeyAnim {nodes_morph.GROUP_NAMES[spec.method].split(' ', 1)[1]}"
         maps = None
         if in_nodes:
