@@ -42,6 +42,8 @@ def _targets(context: bpy.types.Context, names: str) -> list[bpy.types.Object]:
             raise ValueError(f"{obj.name!r} is a {obj.type}, the FFD deforms meshes")
         if len(obj.data.vertices) == 0:
             raise ValueError(f"{obj.name!r} has no vertices")
+        if "keyanim_ffd" in obj or "keyanim_effd" in obj:
+            raise ValueError(f"{obj.name!r} is a KeyAnim cage: deselect it (a cage cannot deform itself)")
     return found
 
 

@@ -327,6 +327,8 @@ def test_bad_input_is_reported_and_changes_nothing(clean_scene, ffd):
     # a cage that lost a vertex or its index attributes
     bpy.ops.keyanim.add_ffd(object=obj.name, resolution_u=3, resolution_v=3, resolution_w=3)
     cage = obj.modifiers[nodes.FFD_MODIFIER][_modifier_input(obj.modifiers[nodes.FFD_MODIFIER], "Cage")]
+    with pytest.raises(RuntimeError, match="is a KeyAnim cage"):
+        bpy.ops.keyanim.add_ffd(object=f"{obj.name},{cage.name}")
     other = _sphere("Other", (3.0, 0.0, 0.0))
     _move_cage(cage, np.random.default_rng(8), 0.2)
     assert np.abs(_evaluated(obj) - _source(obj)).max() > 0.02
