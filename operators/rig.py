@@ -55,6 +55,7 @@ FALLOFF_ITEMS = [
     ("NEAREST", "Direct Assignment (Vertex Groups)", "Each vertex wholly to its nearest bone (rigid segments)"),
 ]
 RECIPES = {"location": "keyanim_location", "scale": "keyanim_scale"}  # the bake recipe per channel, with "kind"
+IK_RECIPE = "keyanim_ik"
 UNREACHABLE_ITEMS = [
     ("WARN", "Warn", "Key the closest pose on unreachable frames and report them as a warning"),
     ("CANCEL", "Cancel", "Write nothing if any frame is unreachable"),
@@ -162,11 +163,12 @@ class KEYANIM_OT_solve_ik_to_keys(_Operator):
         scene = context.scene
         frames = np.arange(self.frame_start, self.frame_end + 1)
         old_frame = scene.frame_current
+        recipe = obj.get(IK_RECIPE)
+        static = list(recipe["static_q"]) if recipe is not None else armature.current_q(obj, chain).tolist()
+        q0 = armature.original_q(obj, chain, self.frame_start, static)
         targets, turns = np.empty((len(frames), 3)), np.empty((len(frames), 3, 3))
         for k, f in enumerate(frames):
             scene.frame_set(int(f))
-            if k == 0:
-                q0 = armature.current_q(obj, chain)
             base = np.array(obj.matrix_world, dtype=np.float64)
             world = np.append(np.array(target.matrix_world.translation, dtype=np.float64), 1.0)
             targets[k] = np.linalg.solve(base, world)[:3]
@@ -187,6 +189,8 @@ class KEYANIM_OT_solve_ik_to_keys(_Operator):
         if len(missed) and self.on_unreachable == "CANCEL":
             return self._fail(f"target unreachable on frames {frame_ranges(missed)} ({worst}); nothing written")
         armature.key_joints(obj, chain, tk, vk, sk, (float(frames[0]), float(frames[-1])))
+        obj[IK_RECIPE] = {"target": target.name, "frame_start": self.frame_start, "frame_end": self.frame_end,
+                          "match_rotation": self.match_rotation, "tolerance": self.tolerance, "static_q": static}
         scene.frame_set(old_frame)
         self.report({"INFO"}, f"baked IK for {target.name!r} on frames {frames[0]}-{frames[-1]} into {len(tk)} "
                               f"keys per joint of {obj.name!r} (solved {worst})")
@@ -199,18 +203,6 @@ class KEYANIM_OT_solve_ik_to_keys(_Operator):
 def fps(scene: bpy.types.Scene) -> float:
     """Frames per second of the scene."""
     return scene.render.fps / scene.render.fps_base
-
-
-def original_keys(obj: bpy.types.Object, data_path: str, index: int) -> "keys.KeyData | None":
-    """The keys of one channel before any KeyAnim bake (its backup if there is one), or None if unkeyed."""
-    fcurve = compat.find_fcurve(obj, data_path, index)
-    if fcurve is None:
-        return None
-    store = obj.animation_data.action.get(keys.BACKUP_PROP)
-    name = keys.fcurve_key(obj, fcurve)
-    if store is not None and name in store:
-        return keys.KeyData.from_dict(store[name])
-    return keys.read_keys(fcurve)
 
 
 def static_values(obj: bpy.types.Object, data_path: str) -> list[float]:
@@ -231,7 +223,10 @@ class Motion:
         self.channels: list = []
         for i in range(3):
             fcurve = compat.find_fcurve(obj, data_path, i)
-            data = original_keys(obj, data_path, i) if original or fcurve is None else keys.read_keys(fcurve)
+            if original or fcurve is None:
+                data = armature.original_keys(obj, data_path, i)
+            else:
+                data = keys.read_keys(fcurve)
             if data is None or not len(data):
                 self.channels.append(float(static[i]))
                 continue
@@ -272,7 +267,7 @@ def write_channels(obj: bpy.types.Object, data_path: str, tk: np.ndarray, vk: np
     """Back up the three channels once, then key them with the original keys outside tk[0]..tk[-1] and the
     Hermite keys inside (slopes sk arriving at each key, sk_out leaving it: default the same)."""
     for i in range(3):
-        original = original_keys(obj, data_path, i)
+        original = armature.original_keys(obj, data_path, i)
         fcurve = compat.ensure_fcurve(obj, data_path, i, group="Object Transforms")
         keys.backup_keys(fcurve, obj.animation_data.action, keys.fcurve_key(obj, fcurve))
         new = keys.hermite_keys(tk, vk[:, i], sk[:, i], None if sk_out is None else sk_out[:, i])
@@ -467,7 +462,7 @@ class KEYANIM_OT_bake_particles(_Operator):
                 return self._fail(f"the attractor {self.attractor!r} must be another existing object")
             centre = np.array(target.matrix_world.translation, dtype=np.float64)
         rate, at = fps(context.scene), np.array([float(self.frame_start)])
-        keyed = [any(len(original_keys(o, "location", i) or ()) for i in range(3)) for o in objs]
+        keyed = [any(len(armature.original_keys(o, "location", i) or ()) for i in range(3)) for o in objs]
         pinned = np.zeros(len(objs), dtype=bool)
         pinned[0] = self.pin_first
         try:
@@ -512,7 +507,7 @@ class KEYANIM_OT_bake_particles(_Operator):
 
 
 class KEYANIM_OT_restore_motion(_Operator):
-    """Put back the location and scale keys a spring or squash bake replaced"""
+    """Put back the keys an IK, spring, particle or squash bake replaced"""
 
     bl_idname = "keyanim.restore_motion"
     bl_label = "Restore Keyed Motion"
@@ -524,6 +519,16 @@ class KEYANIM_OT_restore_motion(_Operator):
         if obj is None:
             return self._fail(f"no object named {self.object_name!r}" if self.object_name else "no active object")
         done = []
+        if armature.is_chain(obj) and armature.restore_joints(obj, armature.read_chain(obj)):
+            done.append("joint")
+            static = obj[IK_RECIPE]["static_q"] if IK_RECIPE in obj else None
+            if static is not None:
+                chain = armature.read_chain(obj)
+                keyed = [compat.find_fcurve(obj, p, i) is not None for p, i, _ in armature.joint_channels(obj, chain)]
+                q = np.where(keyed, armature.current_q(obj, chain), static)
+                armature.set_pose(obj, chain, q)
+        if IK_RECIPE in obj:
+            del obj[IK_RECIPE]
         for path, prop in RECIPES.items():
             static = static_values(obj, path)
             if restore(obj, path):
@@ -535,7 +540,7 @@ class KEYANIM_OT_restore_motion(_Operator):
             if prop in obj:
                 del obj[prop]
         if not done:
-            return self._fail(f"{obj.name!r} has no keys backed up by a KeyAnim spring or squash bake")
+            return self._fail(f"{obj.name!r} has no keys backed up by a KeyAnim IK, spring, particle or squash bake")
         self.report({"INFO"}, f"{obj.name!r}: restored the original {' and '.join(done)} keys")
         return {"FINISHED"}
 

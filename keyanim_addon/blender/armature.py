@@ -16,6 +16,7 @@ import bpy
 import numpy as np
 from mathutils import Matrix
 
+from ..core import blending
 from ..core import kinematics as kin
 from . import compat, keys
 
@@ -141,11 +142,40 @@ def current_q(obj: bpy.types.Object, chain: kin.DHChain) -> np.ndarray:
     return q
 
 
+def original_keys(obj: bpy.types.Object, data_path: str, index: int) -> "keys.KeyData | None":
+    """The keys of one channel before any KeyAnim bake (its backup if there is one), or None if unkeyed."""
+    fcurve = compat.find_fcurve(obj, data_path, index)
+    if fcurve is None:
+        return None
+    store = obj.animation_data.action.get(keys.BACKUP_PROP)
+    name = keys.fcurve_key(obj, fcurve)
+    if store is not None and name in store:
+        return keys.KeyData.from_dict(store[name])
+    return keys.read_keys(fcurve)
+
+
+def original_q(obj: bpy.types.Object, chain: kin.DHChain, frame: float, static: Sequence[float]) -> np.ndarray:
+    """Joint values at `frame` from the joint keys before any KeyAnim bake; `static` where a joint was unkeyed."""
+    q = np.array(static, dtype=np.float64)
+    for i, (path, index, sign) in enumerate(joint_channels(obj, chain)):
+        data = original_keys(obj, path, index)
+        if data is None or not len(data):
+            continue
+        if len(data) == 1:
+            q[i] = sign * data.values[0]
+            continue
+        channel = blending.BlenderChannel(data.co, data.handle_left, data.handle_right,
+                                          tuple(data.enums["interpolation"]), tuple(data.enums["easing"]))
+        q[i] = sign * channel.evaluate(np.array([float(frame)]))[0]
+    return q
+
+
 def key_joints(obj: bpy.types.Object, chain: kin.DHChain, frames: np.ndarray, q: np.ndarray,
                slopes: np.ndarray, frame_range: Optional[tuple[float, float]] = None) -> list[bpy.types.FCurve]:
     """Key each joint's channel with the cubic Hermite through (frame, q, dq/dframe), exactly.
 
-    Keys already inside `frame_range` (default: the frames given) are replaced, others kept.
+    The channels are backed up once (restore_joints puts them back); inside `frame_range` (default: the
+    frames given) the original keys are replaced, outside they are kept.
     """
     frames = np.asarray(frames, dtype=np.float64)
     q, slopes = np.asarray(q, dtype=np.float64), np.asarray(slopes, dtype=np.float64)
@@ -154,11 +184,26 @@ def key_joints(obj: bpy.types.Object, chain: kin.DHChain, frames: np.ndarray, q:
     lo, hi = frame_range or (float(frames[0]), float(frames[-1]))
     curves = []
     for i, (path, index, sign) in enumerate(joint_channels(obj, chain)):
+        original = original_keys(obj, path, index)
         fcurve = compat.ensure_fcurve(obj, path, index, group=bone_name(i))
+        keys.backup_keys(fcurve, obj.animation_data.action, keys.fcurve_key(obj, fcurve))
         new = keys.hermite_keys(frames, sign * q[:, i], sign * slopes[:, i])
-        keys.write_keys(fcurve, keys.splice_keys(keys.read_keys(fcurve), new, lo, hi))
+        keys.write_keys(fcurve, new if original is None else keys.splice_keys(original, new, lo, hi))
         curves.append(fcurve)
     return curves
+
+
+def restore_joints(obj: bpy.types.Object, chain: kin.DHChain) -> bool:
+    """Put back the joint keys backed up by key_joints (empty F-curves left behind are removed)."""
+    action = obj.animation_data.action if obj.animation_data else None
+    found = False
+    for path, index, _ in joint_channels(obj, chain):
+        fcurve = compat.find_fcurve(obj, path, index) if action else None
+        if fcurve is not None and keys.restore_keys(fcurve, action, keys.fcurve_key(obj, fcurve)):
+            found = True
+            if not len(fcurve.keyframe_points):
+                compat.remove_fcurve(obj, fcurve)
+    return found
 
 
 def pose_matrices(obj: bpy.types.Object) -> np.ndarray:

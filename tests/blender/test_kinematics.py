@@ -127,6 +127,14 @@ def test_ik_bake_follows_the_target_at_every_frame(clean_scene, keyanim):
     print(f"IK bake 49 frames: {key_counts} keys per joint, max end-target distance {worst:.1e} of the reach")
     assert len(key_counts) == 3 and max(key_counts) <= 30
     assert worst <= chain.n * 1e-4  # each joint within 1e-4 rad of the per-frame solution, lever <= reach
+    first = [keyanim.read_keys(obj, *ch[:2]).co.copy() for ch in arm.joint_channels(obj, chain)]
+    bpy.context.scene.frame_set(30)
+    assert bpy.ops.keyanim.solve_ik_to_keys(armature_name="Chain", target="Target", frame_start=1, frame_end=49,
+                                            tolerance=1e-4) == {"FINISHED"}
+    again = [keyanim.read_keys(obj, *ch[:2]).co for ch in arm.joint_channels(obj, chain)]
+    assert all(np.array_equal(a, b) for a, b in zip(first, again))  # re-bake: same start, same keys
+    assert bpy.ops.keyanim.restore_motion(object_name="Chain") == {"FINISHED"}
+    assert not keyanim.fcurves(obj) and np.allclose(arm.current_q(obj, chain), 0.0) and "keyanim_ik" not in obj
 
 
 def test_unreachable_target_warns_or_cancels(clean_scene, keyanim):
