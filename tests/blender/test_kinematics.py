@@ -210,7 +210,8 @@ def test_spring_bake_matches_the_core_simulation_and_restores(clean_scene, keyan
         x = hermite_eval(f, kf, kv, np.zeros_like(kv))[:, 0]
         h = 1e-4
         zero_slopes = np.zeros_like(kv)
-        v = (hermite_eval(f + h, kf, kv, zero_slopes)[:, 0] - hermite_eval(f - h, kf, kv, zero_slopes)[:, 0]) / (2 * h) * fps
+        ahead, behind = hermite_eval(f + h, kf, kv, zero_slopes), hermite_eval(f - h, kf, kv, zero_slopes)
+        v = (ahead - behind)[:, 0] / (2 * h) * fps
         zero = np.zeros_like(x)
         return np.stack([x, zero, zero + 0.7], 1), np.stack([v, zero, zero], 1)
 
