@@ -19,7 +19,7 @@ from . import hermite_fit, kinegraph
 METHODS = ("CHORDS", "GAUSS")
 SPEEDS = ("CONSTANT", "EASE", "KINEGRAPH")
 GAUSS_ORDER = 8
-_FINE = 4
+_FINE = 1
 _NODES, _WEIGHTS = np.polynomial.legendre.leggauss(GAUSS_ORDER)
 
 
@@ -557,7 +557,8 @@ def hermite_proxy(curve: Curve, u0: float, u1: float, per_frame: int = 8) -> tup
     """A fast stand-in for a slow curve on [u0, u1]: cubic Hermite through exact values and one-sided slopes.
 
     Samples `per_frame` per unit of u plus every break parameter (so corners stay corners); returns the
-    proxy and its max deviation from the curve, measured at every interval's quarter points.
+    proxy and its max deviation from the curve, measured at every interval's middle (where the error of a
+    cubic Hermite with exact end data peaks).
     """
     from .blending import Segments
 
@@ -570,7 +571,7 @@ def hermite_proxy(curve: Curve, u0: float, u1: float, per_frame: int = 8) -> tup
     leaving = curve.derivative(u[:-1])
     arriving = curve.derivative(u[1:] - np.minimum(1e-7, 1e-3 * h))
     proxy = Proxy(Segments(u, values[:-1], values[1:], leaving, arriving), _breaks(curve, u0, u1))
-    q = (u[:-1, None] + h[:, None] * np.array([0.25, 0.5, 0.75])).ravel()
+    q = u[:-1] + 0.5 * h
     error = float(np.max(np.linalg.norm(proxy.evaluate(q) - curve.evaluate(q), axis=1)))
     return proxy, error
 
