@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .morph_sample import check_border, for_blocks, resample_rows
+from .morph_sample import check_border, for_blocks, resample_planes
 
 BORDER_TOLERANCE = 1e-3
 """How far (pixels) a boundary control point may lie from the image border."""
@@ -149,26 +149,27 @@ def mesh_warp(image: np.ndarray, source_mesh: np.ndarray, target_mesh: np.ndarra
     src, dst = check_mesh_pair(source_mesh, target_mesh, w, h)
     if np.array_equal(src, dst):
         return image.copy()
-    tmp = np.empty_like(image)
+    planes = np.ascontiguousarray(np.moveaxis(image, 2, 0))          # (C, H, W)
+    tmp = np.empty_like(planes)
 
     def pass_x(r0: int) -> None:
         """Resample the scanlines r0 .. r0 + ROW_CHUNK in x."""
         rows = np.arange(r0, min(h, r0 + ROW_CHUNK)) + 0.5
         maps = pass_maps_x(src, dst, rows, np.arange(w + 1, dtype=np.float64))
-        tmp[r0:r0 + rows.size] = resample_rows(image[r0:r0 + rows.size], maps, mode)
+        tmp[:, r0:r0 + rows.size] = resample_planes(planes[:, r0:r0 + rows.size], maps, mode)
 
     for_blocks(pass_x, range(0, h, ROW_CHUNK))
-    cols_img = np.ascontiguousarray(tmp.transpose(1, 0, 2))
+    cols_img = np.ascontiguousarray(tmp.transpose(0, 2, 1))            # (C, W, H)
     out = np.empty_like(cols_img)
 
     def pass_y(c0: int) -> None:
         """Resample the columns c0 .. c0 + ROW_CHUNK in y."""
         cols = np.arange(c0, min(w, c0 + ROW_CHUNK)) + 0.5
         maps = pass_maps_y(src, dst, cols, np.arange(h + 1, dtype=np.float64))
-        out[c0:c0 + cols.size] = resample_rows(cols_img[c0:c0 + cols.size], maps, mode)
+        out[:, c0:c0 + cols.size] = resample_planes(cols_img[:, c0:c0 + cols.size], maps, mode)
 
     for_blocks(pass_y, range(0, w, ROW_CHUNK))
-    return np.ascontiguousarray(out.transpose(1, 0, 2))
+    return np.ascontiguousarray(out.transpose(2, 1, 0))
 
 
 def mesh_source_coords(width: int, height: int, source_mesh: np.ndarray,

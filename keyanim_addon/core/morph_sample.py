@@ -138,52 +138,63 @@ def _bilinear_transparent(image: np.ndarray, fx: np.ndarray, fy: np.ndarray) -> 
 def resample_rows(rows: np.ndarray, edges: np.ndarray, border: str = "CLAMP") -> np.ndarray:
     """Resample rows (B, n, C) so output pixel k averages the source over [edges[k], edges[k+1]].
 
+    See resample_planes; this is the same on interleaved channels.
+    """
+    planes = np.ascontiguousarray(np.moveaxis(rows, 2, 0))
+    return np.ascontiguousarray(np.moveaxis(resample_planes(planes, edges, border), 0, 2))
+
+
+def resample_planes(planes: np.ndarray, edges: np.ndarray, border: str = "CLAMP") -> np.ndarray:
+    """Resample rows of channel planes (C, B, n) to (C, B, m), output pixel k averaging the
+    source over [edges[:, k], edges[:, k + 1]] (source pixel coordinates, edges (B, m + 1)).
+
     The source is read as piecewise constant (each pixel a unit cell) and averaged over the
     mapped pixel, widened to one pixel about its mapped centre where the warp stretches: a unit
     window over unit cells is linear interpolation, so stretching and translation sample
     linearly and compression averages the covered area (antialiasing, as in Fant's resampler).
-    edges is (B, m + 1) in source pixel coordinates.
+    Channels lead so that every operation runs along long contiguous rows.
     """
     mode = check_border(border)
-    b, n, c = rows.shape
+    c, b, n = planes.shape
     m = edges.shape[1] - 1
-    # one gather fetches both the prefix sum before a cell and the cell's value
-    table = np.zeros((b, n + 1, 2 * c), np.float32)
-    table[:, 1:n, :c] = np.cumsum(rows[:, :-1], axis=1, dtype=np.float64)
-    table[:, n, :c] = table[:, n - 1, :c] + rows[:, -1]
-    table[:, :n, c:] = rows
-    table = table.reshape(b * (n + 1), 2 * c)
+    prefix = np.zeros((c, b, n + 1), np.float32)
+    prefix[:, :, 1:] = np.cumsum(planes, axis=2, dtype=np.float64)
+    values = np.concatenate([planes, np.zeros((c, b, 1), np.float32)], axis=2)
     e = edges.astype(np.float32)
     xc = np.clip(e, np.float32(0.0), np.float32(n))
-    k = np.minimum(xc.astype(np.int32), n)
-    got = np.take(table, (k + (np.arange(b) * (n + 1))[:, None]).ravel(), axis=0).reshape(b, m + 1, 2 * c)
-    at_edges = got[..., :c] + (xc - k)[..., None] * got[..., c:]
+    k = np.minimum(xc.astype(np.intp), n)
+    idx = (k + (np.arange(b) * (n + 1))[:, None]).ravel()
+    frac = (xc - k).ravel()
+    at_edges = np.take(prefix.reshape(c, -1), idx, axis=1)
+    at_edges += np.take(values.reshape(c, -1), idx, axis=1) * frac
+    at_edges = at_edges.reshape(c, b, m + 1)
     if mode == "CLAMP":
-        at_edges += np.minimum(e, np.float32(0.0))[..., None] * rows[:, :1, :]
-        at_edges += np.maximum(e - np.float32(n), np.float32(0.0))[..., None] * rows[:, -1:, :]
+        at_edges += np.minimum(e, np.float32(0.0)) * planes[:, :, :1]
+        at_edges += np.maximum(e - np.float32(n), np.float32(0.0)) * planes[:, :, -1:]
     width = np.diff(e, axis=1)
     narrow = np.abs(width) <= 1.0
-    area = np.diff(at_edges, axis=1) / np.where(narrow, np.float32(1.0), width)[..., None]
-    lin = _linear(rows, (e[:, :-1] + e[:, 1:]) * np.float32(0.5), mode)
-    return np.where(narrow[..., None], lin, area)
+    area = np.diff(at_edges, axis=2)
+    area /= np.where(narrow, np.float32(1.0), width)
+    lin = _linear_planes(planes, (e[:, :-1] + e[:, 1:]) * np.float32(0.5), mode)
+    return np.where(narrow, lin, area)
 
 
-def _linear(rows: np.ndarray, pos: np.ndarray, mode: str) -> np.ndarray:
-    """Linearly interpolate rows (B, n, C) at continuous positions pos (B, m)."""
-    b, n, c = rows.shape
+def _linear_planes(planes: np.ndarray, pos: np.ndarray, mode: str) -> np.ndarray:
+    """Linearly interpolate rows of planes (C, B, n) at continuous positions pos (B, m)."""
+    c, b, n = planes.shape
     if mode == "TRANSPARENT":
-        rows = np.pad(rows, ((0, 0), (1, 1), (0, 0)))
+        planes = np.pad(planes, ((0, 0), (0, 0), (1, 1)))
         f = pos + np.float32(0.5)
         n += 2
     else:
         f = pos - np.float32(0.5)
     f = np.clip(f, np.float32(0.0), np.float32(n - 1))
-    k0 = f.astype(np.int32)
-    t = (f - k0)[..., None]
+    k0 = f.astype(np.intp)
+    t = f - k0
     idx = (k0 + (np.arange(b) * n)[:, None]).ravel()
-    flat = rows.reshape(b * n, c)
-    v0 = np.take(flat, idx, axis=0).reshape(b, -1, c)
-    v1 = np.take(flat, idx + (k0 < n - 1).ravel(), axis=0).reshape(b, -1, c)
+    flat = planes.reshape(c, b * n)
+    v0 = np.take(flat, idx, axis=1).reshape(c, b, -1)
+    v1 = np.take(flat, idx + (k0 < n - 1).ravel(), axis=1).reshape(c, b, -1)
     return v0 + (v1 - v0) * t
 
 
