@@ -15,6 +15,7 @@ from .operators import deform as op_deform
 from .operators import path as op_path
 from .keyanim_addon import ui_path
 from .operators import morph as op_morph
+from .keyanim_addon import ui_morph
 from .operators import rig as op_rig
 
 VERSION = (0, 1, 0)
@@ -33,6 +34,7 @@ _MODULES = (
     op_path,
     ui_path,
     op_morph,
+    ui_morph,
     op_rig,
 )
 

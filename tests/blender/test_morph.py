@@ -447,3 +447,9 @@ def test_target_of_another_size_is_resampled(morph_files, method):
     assert got.shape == (H, W, 4)
     # Blender scales bilinearly, the core averages areas: close on a smooth picture
     assert np.abs(got - want)[1:-1, 1:-1, :3].max() < 2 / 255
+
+
+def test_panel_is_registered_in_the_compositor_tab(keyanim):
+    panel = bpy.types.KEYANIM_PT_morph
+    assert panel.bl_space_type == "NODE_EDITOR" and panel.bl_category == "KeyAnim"
+    assert module("keyanim_addon.ui_morph").active_morph_node(bpy.context) is None   # no node editor here

@@ -1,0 +1,66 @@
+"""The Image Morph panel (KeyAnim tab of the compositor): add morphs and rigs, key the active morph.
+
+The operators need explicit images and a rig, so the buttons open their dialogs; the panel shows
+the active KeyAnim morph node's Warp and Dissolve (keyable: hover and press I) and the rig's export.
+"""
+
+from __future__ import annotations
+
+import bpy
+from bpy.types import Panel
+
+from . import ui
+from .blender import nodes_morph
+
+
+def active_morph_node(context: bpy.types.Context):
+    """The compositor's active node if it is a KeyAnim morph group node, else None."""
+    tree = getattr(context.space_data, "edit_tree", None)
+    node = tree.nodes.active if tree is not None else None
+    group = getattr(node, "node_tree", None)
+    if group is None or nodes_morph.METHOD_PROPERTY not in group:
+        return None
+    return node
+
+
+class KEYANIM_PT_morph(Panel):
+    """Image morphs: cross-dissolve, feature lines, mesh warp."""
+
+    bl_space_type = "NODE_EDITOR"
+    bl_region_type = "UI"
+    bl_category = ui.CATEGORY
+    bl_label = "Image Morph"
+    bl_parent_id = ui.ROOT_PANELS["NODE_EDITOR"]
+
+    @classmethod
+    def poll(cls, context: bpy.types.Context) -> bool:
+        return getattr(context.space_data, "tree_type", "") == "CompositorNodeTree"
+
+    def draw(self, context: bpy.types.Context) -> None:
+        layout = self.layout
+        col = layout.column(align=True)
+        col.operator_menu_enum("keyanim.add_image_morph", "method", text="Add Image Morph")
+        col.operator_menu_enum("keyanim.add_morph_rig", "method", text="Add Morph Rig")
+        col.operator("keyanim.export_morph_rig", text="Export Rig as JSON")
+        node = active_morph_node(context)
+        if node is None:
+            layout.label(text="Select a KeyAnim morph node to key it")
+            return
+        box = layout.box()
+        box.label(text=node.node_tree.name, icon="NODETREE")
+        for name in ("Warp", "Dissolve", "a", "b", "p"):
+            if name in node.inputs and not node.inputs[name].is_linked:
+                box.prop(node.inputs[name], "default_value", text=name)
+
+
+CLASSES = (KEYANIM_PT_morph,)
+
+
+def register() -> None:
+    for cls in CLASSES:
+        bpy.utils.register_class(cls)
+
+
+def unregister() -> None:
+    for cls in reversed(CLASSES):
+        bpy.utils.unregister_class(cls)
