@@ -56,6 +56,11 @@ FALLOFF_ITEMS = [
 ]
 RECIPES = {"location": "keyanim_location", "scale": "keyanim_scale"}  # the bake recipe per channel, with "kind"
 IK_RECIPE = "keyanim_ik"
+POSTURE_ITEMS = [
+    ("NONE", "Free", "Redundant joints go wherever the least-squares steps take them from the previous frame"),
+    ("START", "Start Pose", "Among the reaching poses, the one nearest the chain's pose at Start (before baking)"),
+    ("REST", "Rest Pose", "Among the reaching poses, the one nearest the rest pose (all joint values 0)"),
+]
 UNREACHABLE_ITEMS = [
     ("WARN", "Warn", "Key the closest pose on unreachable frames and report them as a warning"),
     ("CANCEL", "Cancel", "Write nothing if any frame is unreachable"),
@@ -143,6 +148,7 @@ class KEYANIM_OT_solve_ik_to_keys(_Operator):
                                              "rotation (needs six degrees of freedom)")
     damping: FloatProperty(name="Damping", default=0.05, min=1e-6, max=10.0,
                            description="Initial damping λ of the least-squares steps, relative to the reach")
+    posture: EnumProperty(name="Posture", items=POSTURE_ITEMS, default="NONE")
     on_unreachable: EnumProperty(name="Unreachable", items=UNREACHABLE_ITEMS, default="WARN")
 
     def execute(self, context: bpy.types.Context) -> set[str]:
@@ -177,8 +183,9 @@ class KEYANIM_OT_solve_ik_to_keys(_Operator):
         scene.frame_set(old_frame)
         try:
             turns = kin.orthonormalize(turns) if self.match_rotation else None
-            res = kin.bake_ik(chain, targets, np.clip(q0, chain.lower, chain.upper), orientations=turns,
-                              damping=self.damping)
+            q0 = np.clip(q0, chain.lower, chain.upper)
+            preferred = {"NONE": None, "START": q0, "REST": np.zeros(chain.n)}[self.posture]
+            res = kin.bake_ik(chain, targets, q0, orientations=turns, damping=self.damping, preferred=preferred)
             tk, vk, sk = kin.joint_keys(frames.astype(np.float64), res.q, self.tolerance)
         except ValueError as exc:
             return self._fail(str(exc))
@@ -190,7 +197,8 @@ class KEYANIM_OT_solve_ik_to_keys(_Operator):
             return self._fail(f"target unreachable on frames {frame_ranges(missed)} ({worst}); nothing written")
         armature.key_joints(obj, chain, tk, vk, sk, (float(frames[0]), float(frames[-1])))
         obj[IK_RECIPE] = {"target": target.name, "frame_start": self.frame_start, "frame_end": self.frame_end,
-                          "match_rotation": self.match_rotation, "tolerance": self.tolerance, "static_q": static}
+                          "match_rotation": self.match_rotation, "tolerance": self.tolerance,
+                          "posture": self.posture, "static_q": static}
         scene.frame_set(old_frame)
         self.report({"INFO"}, f"baked IK for {target.name!r} on frames {frames[0]}-{frames[-1]} into {len(tk)} "
                               f"keys per joint of {obj.name!r} (solved {worst})")

@@ -258,7 +258,7 @@ def _jacobian(chain: DHChain, frames: np.ndarray, rows: int) -> np.ndarray:
 def solve_ik(chain: DHChain, targets: np.ndarray, q0: Optional[np.ndarray] = None, *,
              orientations: Optional[np.ndarray] = None, damping: float = 0.05, tol: float = 1e-6,
              max_iter: int = 300, max_step: float = 0.25, restarts: int = 2,
-             base: Optional[np.ndarray] = None) -> IKResult:
+             preferred: Optional[np.ndarray] = None, base: Optional[np.ndarray] = None) -> IKResult:
     """Joint values putting the end of the chain on each target (N, 3), all targets at once.
 
     Damped least squares Δq = Jᵀ (J Jᵀ + λ² I)⁻¹ e, each step scaled to at most max_step (radians, or
@@ -270,6 +270,10 @@ def solve_ik(chain: DHChain, targets: np.ndarray, q0: Optional[np.ndarray] = Non
     others keep the closest pose found. Joints at a limit that the step would push further are left
     out of that step (active set). A target left unreached (for instance from a singular start such as
     the stretched rest pose) is tried again up to `restarts` times from nudged starts.
+
+    `preferred` joint values (n,) or (N, n) are the extra constraint a redundant chain needs: once a target
+    is reached, the joints move in the null space of J toward them (gradient projection, the end kept
+    within tol), so the result is the reaching pose nearest `preferred` (locally).
     """
     t = _check_targets(targets)
     r = _check_orientations(orientations, len(t))
@@ -293,6 +297,12 @@ def solve_ik(chain: DHChain, targets: np.ndarray, q0: Optional[np.ndarray] = Non
         iterations[idx] += it2
         better = err2 < err[idx]
         q[idx[better]], err[idx[better]] = q2[better], err2[better]
+    if preferred is not None:
+        pref = np.broadcast_to(chain.check_q(preferred), q.shape)
+        done = err <= tol * reach
+        if done.any():
+            q[done], err[done] = _posture(chain, t[done], None if r is None else r[done], q[done], pref[done],
+                                          tol, max_iter, base)
     frames = forward(chain, q, base)
     distance = np.linalg.norm(t - frames[:, -1, :3, 3], axis=1)
     angle = None if r is None else np.linalg.norm(rotation_vector(r @ np.swapaxes(frames[:, -1, :3, :3], 1, 2)), axis=1)
@@ -335,6 +345,46 @@ def _dls(chain: DHChain, t: np.ndarray, r: Optional[np.ndarray], q: np.ndarray, 
         iterations[idx] += 1
         active[idx] = (err[idx] > tol * reach) & (lam[idx] < lam_max) & ~crawling
     return q, err, iterations
+
+
+def _posture(chain: DHChain, t: np.ndarray, r: Optional[np.ndarray], q: np.ndarray, pref: np.ndarray, tol: float,
+             max_iter: int, base: Optional[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """Move reached poses toward `pref` in the null space of J, each step projected back onto the target."""
+    reach = chain.reach
+    scale = np.where(chain.revolute, 1.0, 1.0 / reach)  # posture distance in radians and reach units
+    err = np.linalg.norm(_residual(chain, forward(chain, q, base), t, r), axis=1)
+    cost = np.sum(((q - pref) * scale) ** 2, axis=1)
+    alpha = np.full(len(q), 0.5)
+    active = np.ones(len(q), dtype=bool)
+    for _ in range(int(max_iter)):
+        idx = np.flatnonzero(active)
+        if len(idx) == 0:
+            break
+        ri = None if r is None else r[idx]
+        pinv, jac, _ = _pseudo_inverse(chain, q[idx], t[idx], ri, base)
+        pull = ((np.eye(chain.n) - pinv @ jac) @ (pref[idx] - q[idx])[:, :, None])[:, :, 0]
+        cand = np.clip(q[idx] + alpha[idx, None] * pull, chain.lower, chain.upper)
+        for _ in range(6):
+            pinv_c, _, e_c = _pseudo_inverse(chain, cand, t[idx], ri, base)
+            cand = np.clip(cand + (pinv_c @ e_c[:, :, None])[:, :, 0], chain.lower, chain.upper)
+        new_err = np.linalg.norm(_residual(chain, forward(chain, cand, base), t[idx], ri), axis=1)
+        new_cost = np.sum(((cand - pref[idx]) * scale) ** 2, axis=1)
+        good = (new_err <= np.maximum(tol * reach, err[idx])) & (new_cost < cost[idx])
+        take = idx[good]
+        q[take], err[take], cost[take] = cand[good], new_err[good], new_cost[good]
+        alpha[idx] = np.where(good, np.minimum(alpha[idx] * 1.5, 1.0), alpha[idx] * 0.25)
+        active[idx] = (np.linalg.norm(pull * scale, axis=1) > 1e-10) & (alpha[idx] > 1e-8)
+    return q, err
+
+
+def _pseudo_inverse(chain: DHChain, q: np.ndarray, t: np.ndarray, r: Optional[np.ndarray],
+                    base: Optional[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Slightly damped pseudo-inverse Jᵀ (J Jᵀ + μ² I)⁻¹, the Jacobian and the residual at poses q."""
+    frames = forward(chain, q, base)
+    jac = _jacobian(chain, frames, 3 if r is None else 6)
+    jt = np.swapaxes(jac, 1, 2)
+    pinv = jt @ np.linalg.inv(jac @ jt + (1e-6 * chain.reach) ** 2 * np.eye(jac.shape[1]))
+    return pinv, jac, _residual(chain, frames, t, r)
 
 
 def _dls_step(jac: np.ndarray, e: np.ndarray, lam: np.ndarray) -> np.ndarray:

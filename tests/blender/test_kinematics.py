@@ -642,3 +642,33 @@ def test_squash_reads_the_motion_a_particle_bake_made(clean_scene, keyanim):
     print(f"squash after a particle bake: s at the impact {s[1]:.4f}, between {1 + 0.08 * speed:.4f} (leaving) "
           f"and {1 + 0.1 * speed:.4f} (arriving)")
     assert abs(s[0] - 1.0) < 1e-4 and 1 + 0.08 * speed - 1e-3 < s[1] < 1 + 0.1 * speed + 1e-3
+
+
+def test_ik_bake_with_a_preferred_posture_stays_near_it(clean_scene, keyanim):
+    kin, arm = mods()
+    obj = add_chain("PLANAR3")
+    chain = arm.read_chain(obj)
+    start = np.array([0.4, 0.6, 0.5])
+    arm.set_pose(obj, chain, start)
+    target = empty("Aim", (0, 0, 0))
+    t = np.linspace(0, 1, 7)
+    keyanim.write_hermite_keys(target, "location", 0, 1 + 36 * t, 1.2 + 0.5 * np.cos(2 * np.pi * t),
+                               -0.5 * 2 * np.pi / 36 * np.sin(2 * np.pi * t))
+    keyanim.write_hermite_keys(target, "location", 1, 1 + 36 * t, 1.2 + 0.5 * np.sin(2 * np.pi * t),
+                               0.5 * 2 * np.pi / 36 * np.cos(2 * np.pi * t))
+    spread = {}
+    for posture in ("NONE", "REST"):
+        assert bpy.ops.keyanim.solve_ik_to_keys(armature_name=obj.name, target="Aim", frame_start=1, frame_end=37,
+                                                posture=posture, tolerance=1e-5) == {"FINISHED"}
+        q, dist = [], []
+        for f in range(1, 38):
+            bpy.context.scene.frame_set(f)
+            q.append(arm.current_q(obj, chain))
+            dist.append(np.linalg.norm(world_frames(obj)[-1, :3, 3] - np.array(target.matrix_world.translation)))
+        spread[posture] = np.linalg.norm(np.array(q), axis=1)
+        assert max(dist) < 1e-4 * chain.reach
+        bpy.ops.keyanim.restore_motion(object_name=obj.name)
+        arm.set_pose(obj, chain, start)
+    print(f"posture: mean distance from the rest pose {spread['NONE'].mean():.3f} rad free, "
+          f"{spread['REST'].mean():.3f} rad with posture REST")
+    assert np.all(spread["REST"] <= spread["NONE"] + 1e-4) and spread["REST"].mean() < spread["NONE"].mean() - 5e-3

@@ -294,3 +294,24 @@ def test_bone_layout_holds_for_random_tables():
             worst = max(worst, np.abs(pose @ layout.offsets - kin.forward(chain, q)[1:]).max())
     print(f"30 random tables: max |pose·E - F| = {worst:.1e}")
     assert worst < 1e-12
+
+
+def test_preferred_pose_resolves_redundancy_like_constrained_least_squares():
+    from scipy.optimize import minimize
+
+    chain = kin.DHChain.from_rows([{"a": 1.0}, {"a": 0.8}, {"a": 0.5}, {"a": 0.4}])
+    pref = np.array([0.3, 0.3, 0.3, 0.3])
+    targets = np.array([[1.5, 1.2, 0.0], [0.4, 1.7, 0.0], [-0.8, 1.0, 0.0], [2.0, 0.2, 0.0]])
+    start = np.array([0.9, -0.5, 0.4, 0.2])
+    res = kin.solve_ik(chain, targets, start, preferred=pref, tol=1e-9)
+    plain = kin.solve_ik(chain, targets, start, tol=1e-9)
+    worst = 0.0
+    for k, target in enumerate(targets):  # SLSQP from the same reaching pose the posture phase starts from
+        ref = minimize(lambda q: np.sum((q - pref) ** 2), plain.q[k], method="SLSQP", tol=1e-14,
+                       constraints={"type": "eq", "fun": lambda q: kin.end_position(chain, q)[:2] - target[:2]})
+        worst = max(worst, np.abs(res.q[k] - ref.x).max())
+    moved = np.abs(res.q - plain.q).max()
+    print(f"preferred pose: all reached {res.reached.all()}, joints moved up to {moved:.2f} rad toward it, "
+          f"max |q - SLSQP| {worst:.1e} rad")
+    assert res.reached.all() and worst < 1e-5 and moved > 0.1
+    assert np.all(np.sum((res.q - pref) ** 2, 1) < np.sum((plain.q - pref) ** 2, 1))
