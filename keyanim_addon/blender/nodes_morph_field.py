@@ -5,8 +5,10 @@ frame; the field is the same in any mirrored frame): the in-between line P = mix
 Q = mix(Qs, Qt, Warp); u = (X - P)·d / |d|², v = (X - P)·perp(d) / |d| with d = Q - P and
 perp(d) = z × d; each image's line gives X' = P' + u d' + v perp(d') / |d'|; dist = sqrt(v² +
 (|d| max(|u - 1/2| - 1/2, 0))²); weight = (|d|^p / (a + dist))^b. The weighted mean displacement
-moves X to the position a bilinear Map UV reads. About 50 nodes per line pair; 4.x has neither
-vector math nor pixel coordinates in the compositor and reads baked maps instead.
+moves X to the position a bilinear Map UV reads. Per line, what depends only on the lines is built
+from single values (once per frame), and X' - X = X·m + t per axis, so a line pair costs 25
+per-pixel nodes. 4.x has neither vector math nor pixel coordinates in the compositor and reads
+baked maps instead.
 """
 from __future__ import annotations
 
@@ -53,13 +55,13 @@ class _Graph:
             self._feed(node.inputs["Scale"], scale)
         return node.outputs["Value" if op in ("DOT_PRODUCT", "LENGTH") else "Vector"]
 
-    def num(self, op: str, a, b=None) -> bpy.types.NodeSocket:
-        """A Math node."""
+    def num(self, op: str, a, b=None, c=None) -> bpy.types.NodeSocket:
+        """A Math node (c: the third input of MULTIPLY_ADD)."""
         node = self._place(self.tree.nodes.new("ShaderNodeMath"))
         node.operation = op
-        self._feed(node.inputs[0], a)
-        if b is not None:
-            self._feed(node.inputs[1], b)
+        for sock, value in zip(node.inputs, (a, b, c)):
+            if value is not None:
+                self._feed(sock, value)
         return node.outputs[0]
 
     def mix_vec(self, factor, a, b) -> bpy.types.NodeSocket:
@@ -88,14 +90,36 @@ def _line_inputs(iface, i: int) -> None:
             sock.description = f"{end} end of line {i + 1} over the {side.lower()} image, pixels, y up"
 
 
-def _displacement(g: _Graph, p, q, u, v) -> tuple:
-    """X' - X pieces for one image's line: u (Q - P) + v perp(Q - P) / |Q - P| + P."""
-    d = g.vec("SUBTRACT", q, p)
-    perp = g.vec("CROSS_PRODUCT", Z, d)
-    length = g.vec("LENGTH", d)
-    along = g.vec("SCALE", d, scale=u)
-    across = g.vec("SCALE", perp, scale=g.num("DIVIDE", v, length))
-    return g.vec("ADD", g.vec("ADD", along, across), p)
+def _combine(g: _Graph, x, y, z) -> bpy.types.NodeSocket:
+    """The vector (x, y, z) from sockets or numbers."""
+    node = g._place(g.tree.nodes.new("ShaderNodeCombineXYZ"))
+    for sock, value in zip(node.inputs, (x, y, z)):
+        g._feed(sock, value)
+    return node.outputs[0]
+
+
+def _displacement_terms(g: _Graph, p2, q2, length, e, n, cu0, cv) -> list:
+    """X' - X = X·m + t per axis for one image's line P'Q' (single-value m, t; X' as in the docstring).
+
+    With u = (X·e + cu0) / L and v = X·n + cv: X' = P' + u (Q'-P') + v n' = P' + (X·e + cu0) s e'
+    + (X·n + cv) n', s = |Q'-P'| / L, e' and n' the unit vectors along and across P'Q'.
+    """
+    d2 = g.vec("SUBTRACT", q2, p2)
+    e2 = g.vec("NORMALIZE", d2)
+    n2 = g.vec("CROSS_PRODUCT", Z, e2)
+    s = g.num("DIVIDE", g.vec("LENGTH", d2), length)
+    parts = []
+    for vec in (e2, n2, p2):
+        sep = g._place(g.tree.nodes.new("ShaderNodeSeparateXYZ"))
+        g._feed(sep.inputs[0], vec)
+        parts.append(sep.outputs)
+    terms = []
+    for axis, unit in enumerate(((1.0, 0.0, 0.0), (0.0, 1.0, 0.0))):
+        se = g.num("MULTIPLY", s, parts[0][axis])
+        m = g.vec("SUBTRACT", g.vec("ADD", g.vec("SCALE", e, scale=se), g.vec("SCALE", n, scale=parts[1][axis])), unit)
+        t = g.num("MULTIPLY_ADD", cv, parts[1][axis], g.num("MULTIPLY_ADD", cu0, se, parts[2][axis]))
+        terms.append((m, t))
+    return terms
 
 
 def build_group(lines: int, border: str = "CLAMP") -> bpy.types.NodeTree:
@@ -132,38 +156,45 @@ def build_group(lines: int, border: str = "CLAMP") -> bpy.types.NodeTree:
     x = g.vec("ADD", coords.outputs["Pixel"], (0.5, 0.5, 0.0))          # pixel centres
     warp = gin.outputs["Warp"]
     wsum = None
-    sums = [None, None]
+    sums = [[None, None], [None, None]]                                 # per image: x, y
     for i in range(lines):
         g.column()
         ends = {f"{s} {e}": gin.outputs[f"Line {i + 1} {s} {e}"] for s in ("Source", "Target") for e in "PQ"}
+        # per line constants (single values: evaluated once per frame, not per pixel)
         p = g.mix_vec(warp, ends["Source P"], ends["Target P"])
         q = g.mix_vec(warp, ends["Source Q"], ends["Target Q"])
-        d = g.vec("SUBTRACT", q, p)
-        rel = g.vec("SUBTRACT", x, p)
-        length = g.vec("LENGTH", d)
-        u = g.num("DIVIDE", g.vec("DOT_PRODUCT", rel, d), g.vec("DOT_PRODUCT", d, d))
-        v = g.num("DIVIDE", g.vec("DOT_PRODUCT", rel, g.vec("CROSS_PRODUCT", Z, d)), length)
-        over = g.num("MAXIMUM", g.num("SUBTRACT", g.num("ABSOLUTE", g.num("SUBTRACT", u, 0.5)), 0.5), 0.0)
-        over = g.num("MULTIPLY", over, length)
-        dist = g.num("SQRT", g.num("ADD", g.num("MULTIPLY", v, v), g.num("MULTIPLY", over, over)))
-        weight = g.num("DIVIDE", g.num("POWER", length, gin.outputs["p"]), g.num("ADD", gin.outputs["a"], dist))
-        weight = g.num("POWER", weight, gin.outputs["b"])
+        length = g.vec("LENGTH", g.vec("SUBTRACT", q, p))
+        e = g.vec("NORMALIZE", g.vec("SUBTRACT", q, p))
+        n = g.vec("CROSS_PRODUCT", Z, e)
+        half = g.num("MULTIPLY", length, 0.5)
+        cu0 = g.num("MULTIPLY", g.vec("DOT_PRODUCT", p, e), -1.0)          # -(P·e)
+        cv = g.num("MULTIPLY", g.vec("DOT_PRODUCT", p, n), -1.0)           # -(P·n)
+        lp = g.num("POWER", length, gin.outputs["p"])
+        # per pixel: distance along the line from its middle, across it, and the weight
+        uc = g.num("SUBTRACT", g.num("ADD", g.vec("DOT_PRODUCT", x, e), cu0), half)
+        over = g.num("MAXIMUM", g.num("SUBTRACT", g.num("ABSOLUTE", uc), half), 0.0)
+        v = g.num("ADD", g.vec("DOT_PRODUCT", x, n), cv)
+        dist = g.vec("LENGTH", _combine(g, over, v, 0.0))
+        weight = g.num("POWER", g.num("DIVIDE", lp, g.num("ADD", gin.outputs["a"], dist)), gin.outputs["b"])
         wsum = weight if wsum is None else g.num("ADD", wsum, weight)
         for k, side in enumerate(("Source", "Target")):
-            moved = _displacement(g, ends[f"{side} P"], ends[f"{side} Q"], u, v)
-            term = g.vec("SCALE", g.vec("SUBTRACT", moved, x), scale=weight)
-            sums[k] = term if sums[k] is None else g.vec("ADD", sums[k], term)
+            for axis, (m, t) in enumerate(_displacement_terms(g, ends[f"{side} P"], ends[f"{side} Q"],
+                                                              length, e, n, cu0, cv)):
+                disp = g.num("ADD", g.vec("DOT_PRODUCT", x, m), t)          # X'_axis - X_axis
+                acc = sums[k][axis]
+                sums[k][axis] = g.num("MULTIPLY", disp, weight) if acc is None else \
+                    g.num("MULTIPLY_ADD", disp, weight, acc)
     g.column()
-    size = nodes_morph._new_node(tree, ("ShaderNodeCombineXYZ",))
-    size.location = (g.x, 300)
-    tree.links.new(gin.outputs["Width"], size.inputs["X"])
-    tree.links.new(gin.outputs["Height"], size.inputs["Y"])
-    size.inputs["Z"].default_value = 1.0
+    xs = nodes_morph._new_node(tree, ("ShaderNodeSeparateXYZ",))
+    xs.location = (g.x, 500)
+    tree.links.new(x, xs.inputs[0])
     inv = g.num("DIVIDE", 1.0, wsum)
     warped = []
     for k, image in enumerate((gin.outputs["Source"], gin.outputs["Target"])):
-        pos = g.vec("ADD", x, g.vec("SCALE", sums[k], scale=inv))
-        uv = g.vec("ADD", g.vec("DIVIDE", pos, size.outputs[0]), Z)       # Map UV needs z = 1
+        pos = [g.num("MULTIPLY_ADD", sums[k][axis], inv, xs.outputs[axis]) for axis in range(2)]
+        u = g.num("DIVIDE", pos[0], gin.outputs["Width"])
+        vv = g.num("DIVIDE", pos[1], gin.outputs["Height"])
+        uv = _combine(g, u, vv, 1.0)                                     # Map UV needs z = 1
         node = nodes_morph.map_uv_node(tree, border)
         node.location = (g.x + 300, 200 - 300 * k)
         tree.links.new(image, node.inputs["Image"])
