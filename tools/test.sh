@@ -9,6 +9,16 @@ set -uo pipefail
 cd "$(dirname "$0")/.."
 ROOT="$PWD"
 bash tools/setup_env.sh --bpy45 || { echo "FAILED: could not set up the virtual environments" >&2; exit 1; }
+# Debian's libmorph (xmorph) is the independent reference of the two-pass mesh warp test.
+if ! ldconfig -p 2>/dev/null | grep -q libmorph; then
+  if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
+    mkdir -p build
+    { apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libmorph; } >build/libmorph-install.log 2>&1 \
+      || echo "WARNING: could not install libmorph (see build/libmorph-install.log): its reference test will be SKIPPED" >&2
+  else
+    echo "WARNING: libmorph is not installed and cannot be (not root): its reference test will be SKIPPED" >&2
+  fi
+fi
 rm -rf build/test && mkdir -p build/test
 .venv/bin/python scripts/build.py --output-dir build/test/dist || { echo "FAILED: extension build" >&2; exit 1; }
 export KEYANIM_ZIP
