@@ -1,6 +1,6 @@
 """FFD benchmark: the "KeyAnim FFD" geometry-node modifier against Blender's Lattice modifier.
 
-Run with a Python that has bpy: `/tmp/setup/v50/bin/python benchmarks/bench_ffd.py [--runs 7]`.
+Run with a Python that has bpy: `.venv/bin/python benchmarks/bench_ffd.py [--runs 7]`.
 Both deform the same 1,002,001-vertex grid with a 4x4x4 lattice (64 control points, the Lattice
 modifier with its default B-spline interpolation), in the same process; each time is the minimum
 of the runs of one re-evaluation of that object alone. Peak memory is measured in a fresh child

@@ -1,7 +1,7 @@
 """Image morph benchmark: the numpy core and the compositor against Debian's libmorph (xmorph).
 
 Run with `python benchmarks/bench_morph.py` (core and libmorph) or with a Python that has bpy
-(`/tmp/setup/v50/bin/python benchmarks/bench_morph.py --compositor`) to time the compositor too.
+(`.venv/bin/python benchmarks/bench_morph.py --compositor`) to time the compositor too.
 Per-frame times are the median of a few runs on the same mesh / lines; ratio = ours / libmorph.
 """
 from __future__ import annotations
