@@ -90,28 +90,41 @@ def bilinear(image: np.ndarray, sx: np.ndarray, sy: np.ndarray, border: str = "C
     """
     mode = check_border(border)
     h, w, c = image.shape
-    fx = np.asarray(sx, np.float32) - np.float32(0.5)
-    fy = np.asarray(sy, np.float32) - np.float32(0.5)
+    f32 = np.float32
+    fx = np.subtract(sx, f32(0.5), dtype=f32)
+    fy = np.subtract(sy, f32(0.5), dtype=f32)
     if mode == "TRANSPARENT":
         return _bilinear_transparent(image, fx, fy)
-    fx = np.clip(fx, np.float32(0.0), np.float32(w - 1))
-    fy = np.clip(fy, np.float32(0.0), np.float32(h - 1))
-    x0 = fx.astype(np.intp)
-    y0 = fy.astype(np.intp)
-    tx = (fx - x0)[..., None]
-    ty = (fy - y0)[..., None]
+    # everything in float32 and int32 (H * W < 2**31): an int64 or float64 operand would
+    # promote the lerps to float64
+    np.clip(fx, f32(0.0), f32(w - 1), out=fx)
+    np.clip(fy, f32(0.0), f32(h - 1), out=fy)
+    shape = fx.shape
+    fx = fx.ravel()
+    fy = fy.ravel()
+    x0 = fx.astype(np.int32)
+    y0 = fy.astype(np.int32)
+    tx = (fx - x0.astype(f32))[:, None]
+    ty = (fy - y0.astype(f32))[:, None]
     flat = image.reshape(h * w, c)
-    i00 = (y0 * w + x0).ravel()
-    i10 = (np.minimum(y0 + 1, h - 1) * w + x0).ravel()
-    dx = (x0 < w - 1).ravel()
-    shape = fx.shape + (c,)
-    a = np.take(flat, i00, axis=0).reshape(shape)
-    b = np.take(flat, i00 + dx, axis=0).reshape(shape)
-    top = a + (b - a) * tx
-    a = np.take(flat, i10, axis=0).reshape(shape)
-    b = np.take(flat, i10 + dx, axis=0).reshape(shape)
-    bottom = a + (b - a) * tx
-    return top + (bottom - top) * ty
+    i00 = y0 * np.int32(w)
+    i00 += x0
+    i10 = i00 + (y0 < h - 1).astype(np.int32) * np.int32(w)
+    dx = (x0 < w - 1).astype(np.int32)
+    top = np.take(flat, i00, axis=0)
+    tmp = np.take(flat, i00 + dx, axis=0)
+    tmp -= top
+    tmp *= tx
+    top += tmp
+    bottom = np.take(flat, i10, axis=0)
+    np.take(flat, i10 + dx, axis=0, out=tmp)
+    tmp -= bottom
+    tmp *= tx
+    bottom += tmp
+    bottom -= top
+    bottom *= ty
+    top += bottom
+    return top.reshape(shape + (c,))
 
 
 def _bilinear_transparent(image: np.ndarray, fx: np.ndarray, fy: np.ndarray) -> np.ndarray:
