@@ -9,6 +9,7 @@ line weighs (|Q - P|^p / (a + dist))^b and X reads the image at the weighted mea
 """
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass
 
 import numpy as np
@@ -86,55 +87,96 @@ def _affine_terms(dst: np.ndarray, src: np.ndarray) -> np.ndarray:
     return np.stack([u, v, xp, yp], 1)
 
 
-def field_coords(x: np.ndarray, y: np.ndarray, dest_lines: np.ndarray,
-                 source_line_sets: list[np.ndarray], params: FieldParams) -> list:
-    """Source positions for pixels at x (W,) on rows y (R,), one (sx, sy) per source line set.
+class FieldPlan:
+    """What a warp's field needs that depends only on the lines: built once per warp, not per block.
 
     The weights depend only on the destination lines, so several warps toward the same
-    in-between shape (source and target image of a morph) share them. u, v and the weighted
-    sums of the per-line displacements are matrix products (BLAS); the weights are float32
-    element-wise passes over a (pixels, lines) block.
+    in-between shape (source and target image of a morph) share them. Per line, the signed
+    distance along the line from its middle (u·L - L/2) and v, and the weighted sums of the
+    per-line displacements, are matrix products (BLAS); the weights are float32 element-wise
+    passes over a (lines, pixels) block, in work arrays reused from block to block.
     """
-    dl = dest_lines
-    length = np.hypot(dl[:, 2] - dl[:, 0], dl[:, 3] - dl[:, 1])
-    terms = [_affine_terms(dl, s) for s in source_line_sets]
-    # columns: u·L - L/2 (signed distance along the line from its middle) and v, per line
-    along = terms[0][:, 0] * length[:, None]
-    along[:, 2] -= length / 2
-    to_uv = np.concatenate([along, terms[0][:, 1]], 0).T.astype(np.float32)
-    disp = np.concatenate([np.concatenate([t[:, 2], t[:, 3]], 1) for t in terms], 1)
-    disp = disp.astype(np.float32)
-    half = (length / 2).astype(np.float32)
-    lp = (length ** params.p).astype(np.float32)
-    f32 = np.float32
-    xx, yy = np.meshgrid(x.astype(np.float32), y.astype(np.float32))
-    # (3, pixels) so that every per-line row below is contiguous
-    pts = np.stack([xx.ravel(), yy.ravel(), np.ones(xx.size, np.float32)], 0)
-    n = dl.shape[0]
-    uv = to_uv.T @ pts
-    t = np.abs(uv[:n], out=uv[:n])
-    np.subtract(t, half[:, None], out=t)
-    np.maximum(t, f32(0.0), out=t)
-    np.multiply(t, t, out=t)
-    v = uv[n:]
-    np.multiply(v, v, out=v)
-    np.add(t, v, out=t)
-    np.sqrt(t, out=t)
-    np.add(t, f32(params.a), out=t)
-    np.divide(lp[:, None], t, out=t)
-    if params.b == 2.0:
+
+    def __init__(self, dest_lines: np.ndarray, source_line_sets: list, params: FieldParams) -> None:
+        """Precompute the per-line affine terms and the weight constants."""
+        dl = dest_lines
+        length = np.hypot(dl[:, 2] - dl[:, 0], dl[:, 3] - dl[:, 1])
+        terms = [_affine_terms(dl, s) for s in source_line_sets]
+        along = terms[0][:, 0] * length[:, None]
+        along[:, 2] -= length / 2
+        self.uv = np.concatenate([along, terms[0][:, 1]], 0)          # (2n, 3) float64
+        self.uv32 = self.uv.astype(np.float32)
+        disp = np.concatenate([np.concatenate([t[:, 2], t[:, 3]], 1) for t in terms], 1)
+        self.disp_t = np.ascontiguousarray(disp.T.astype(np.float32))  # (6k, n)
+        self.half = (length / 2).astype(np.float32)[:, None, None]
+        self.lp = (length ** params.p).astype(np.float32)[:, None, None]
+        self.params = params
+        self.n = dl.shape[0]
+        self.count = len(terms)
+        self._local = threading.local()
+
+    def _buffers(self, r: int, w: int) -> tuple:
+        """This thread's (2n, r, w) and (6k, r * w) float32 work arrays, reused block after block
+        (fresh large temporaries cost page faults)."""
+        bufs = getattr(self._local, "bufs", None)
+        if bufs is None or bufs[0].shape[1:] != (r, w):
+            bufs = (np.empty((2 * self.n, r, w), np.float32),
+                    np.empty((self.disp_t.shape[0], r * w), np.float32))
+            self._local.bufs = bufs
+        return bufs
+
+    def coords(self, x: np.ndarray, y: np.ndarray) -> list:
+        """Source positions for pixels at x (W,) on rows y (R,), one (sx, sy) per source line set."""
+        f32 = np.float32
+        n = self.n
+        x64 = np.asarray(x, np.float64)
+        y64 = np.asarray(y, np.float64)
+        uv, sums = self._buffers(y64.size, x64.size)
+        pts = np.empty((3, y64.size, x64.size), f32)                    # (3, pixels)
+        pts[0] = x64
+        pts[1] = y64[:, None]
+        pts[2] = 1
+        np.matmul(self.uv32, pts.reshape(3, -1), out=uv.reshape(2 * n, -1))
+        t = np.abs(uv[:n], out=uv[:n])
+        np.subtract(t, self.half, out=t)
+        np.maximum(t, f32(0.0), out=t)
         np.multiply(t, t, out=t)
-    elif params.b != 1.0:
-        np.power(t, f32(params.b), out=t)
-    wsum = t.sum(axis=0)
-    sums = disp.T @ t
-    out = []
-    for k in range(len(terms)):
-        c = sums[6 * k:6 * k + 6]
-        dx = (c[0] * pts[0] + c[1] * pts[1] + c[2]) / wsum
-        dy = (c[3] * pts[0] + c[4] * pts[1] + c[5]) / wsum
-        out.append(((pts[0] + dx).reshape(xx.shape), (pts[1] + dy).reshape(xx.shape)))
-    return out
+        v = uv[n:]
+        np.multiply(v, v, out=v)
+        np.add(t, v, out=t)
+        np.sqrt(t, out=t)
+        np.add(t, f32(self.params.a), out=t)
+        np.divide(self.lp, t, out=t)
+        b = self.params.b
+        if b == 2.0:
+            np.multiply(t, t, out=t)
+        elif b != 1.0:
+            np.power(t, f32(b), out=t)
+        shape = t.shape[1:]
+        flat = t.reshape(n, -1)
+        wsum = flat.sum(axis=0).reshape(shape)
+        sums = np.matmul(self.disp_t, flat, out=sums).reshape((-1,) + shape)
+        xs = x64.astype(f32)
+        ys = y64.astype(f32)[:, None]
+        out = []
+        for k in range(self.count):
+            c = sums[6 * k:6 * k + 6]
+            pair = []
+            for c0, c1, c2, base in ((c[0], c[1], c[2], xs), (c[3], c[4], c[5], ys)):
+                d = c0 * xs
+                d += c1 * ys
+                d += c2
+                d /= wsum
+                d += base
+                pair.append(d)
+            out.append(tuple(pair))
+        return out
+
+
+def field_coords(x: np.ndarray, y: np.ndarray, dest_lines: np.ndarray,
+                 source_line_sets: list[np.ndarray], params: FieldParams) -> list:
+    """Source positions for pixels at x (W,) on rows y (R,), one (sx, sy) per source line set."""
+    return FieldPlan(dest_lines, source_line_sets, params).coords(x, y)
 
 
 def row_blocks(height: int, width: int) -> range:
@@ -159,14 +201,14 @@ def feature_warp_many(images: list, dest_lines: np.ndarray, source_line_sets: li
     outs = [np.zeros_like(img) for img in images]
     step = max(1, CHUNK_PIXELS // max(w, 1))
     scale = np.float32(1.0 / offsets.size ** 2)
+    plan = FieldPlan(dest_lines, source_line_sets, params)
 
     def block(r0: int) -> None:
         """Warp the rows r0 .. r0 + step of every image."""
         rows = np.arange(r0, min(h, r0 + step))
         for oy in offsets:
             for ox in offsets:
-                coords = field_coords(np.arange(w) + 0.5 + ox, rows + 0.5 + oy, dest_lines,
-                                      source_line_sets, params)
+                coords = plan.coords(np.arange(w) + 0.5 + ox, rows + 0.5 + oy)
                 for out, img, (sx, sy) in zip(outs, images, coords):
                     sample = bilinear(img, sx, sy, mode)
                     if offsets.size == 1:
@@ -193,11 +235,12 @@ def feature_source_coords(width: int, height: int, source_lines: np.ndarray,
     sx = np.empty((height, width), np.float32)
     sy = np.empty((height, width), np.float32)
     step = max(1, CHUNK_PIXELS // max(width, 1))
+    plan = FieldPlan(dst, [src], params)
 
     def block(r0: int) -> None:
         """Fill the rows r0 .. r0 + step."""
         rows = np.arange(r0, min(height, r0 + step))
-        (bx, by), = field_coords(np.arange(width) + 0.5, rows + 0.5, dst, [src], params)
+        (bx, by), = plan.coords(np.arange(width) + 0.5, rows + 0.5)
         sx[rows[0]:rows[-1] + 1] = bx
         sy[rows[0]:rows[-1] + 1] = by
 
