@@ -8,7 +8,7 @@ so that re-applying starts from them and keyanim.path_restore puts them back.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
-from typing import Optional
+from typing import Callable, NamedTuple, Optional
 
 import bpy
 import numpy as np
@@ -212,6 +212,8 @@ def _join(base: keys.KeyData, new: keys.KeyData, f0: float, f1: float) -> keys.K
     new = replace(new, handle_left=new.handle_left.copy(), handle_right=new.handle_right.copy(),
                   enums={k: list(v) for k, v in new.enums.items()})
     frames = base.frames
+    # Split from the original handles (both edges may fall in one segment) and keep only the outer side of each.
+    right_before, left_before = base.handle_right.copy(), base.handle_left.copy()
     for edge, first in ((f0, True), (f1, False)):
         k = int(np.argmin(np.abs(frames - edge)))
         j = 0 if first else len(new) - 1
@@ -229,8 +231,11 @@ def _join(base: keys.KeyData, new: keys.KeyData, f0: float, f1: float) -> keys.K
         kind = base.enums["interpolation"][i]
         if kind == "BEZIER":
             right, _, left, right_new, left_next = blending.split_blender_segment(
-                base.co[i], base.handle_right[i], base.handle_left[i + 1], base.co[i + 1], edge)
-            base.handle_right[i], base.handle_left[i + 1] = right, left_next
+                base.co[i], right_before[i], left_before[i + 1], base.co[i + 1], edge)
+            if first:
+                base.handle_right[i] = right
+            else:
+                base.handle_left[i + 1] = left_next
             base.enums["handle_right_type"][i] = base.enums["handle_left_type"][i + 1] = "FREE"
             if base.enums["handle_left_type"][i] in ("AUTO", "AUTO_CLAMPED", "VECTOR"):
                 base.enums["handle_left_type"][i] = "FREE"
@@ -275,64 +280,181 @@ def retime_plan(channels: Channels, frame_start: Optional[float], frame_end: Opt
 
 
 FOLLOW_SAMPLES = 2049
+RECIPE_FOLLOW = "keyanim_follow"
 
 
-def follow_path_offset(context: bpy.types.Context, object_name: str) -> Optional[tuple[Channels, bpy.types.Constraint]]:
-    """The keyed offset factor of the object's Follow Path constraint (Fixed Position), if its location is not keyed."""
+class FollowPath(NamedTuple):
+    """A Follow Path rider to retime through its constraint's offset factor.
+
+    `factor(frames)` is the curve-time factor the constraint uses now: the keyed offset factor (Fixed Position),
+    or (eval_time - offset) / path_duration of the curve's path animation (Fixed Position off, to be switched on).
+    `exact`: channels.sources[0] reproduces that factor exactly, so a part of the range can be retimed.
+    """
+
+    channels: Channels
+    con: bpy.types.Constraint
+    factor: Callable[[np.ndarray], np.ndarray]
+    switch: bool = False
+    exact: bool = True
+    note: str = ""
+
+
+def _constraint_path(con: bpy.types.Constraint, prop: str) -> str:
+    return f'constraints["{bpy.utils.escape_identifier(con.name)}"].{prop}'
+
+
+def _affine(data: keys.KeyData, scale: float, shift: float) -> keys.KeyData:
+    """The keys of `data` with every value v mapped to scale·v + shift (exact for Blender's interpolations)."""
+    def map_(arr: np.ndarray) -> np.ndarray:
+        out = arr.copy()
+        out[:, 1] = scale * out[:, 1] + shift
+        return out
+    enums = {k: list(v) for k, v in data.enums.items()}
+    for side in ("handle_left_type", "handle_right_type"):   # the handles as they are, never recomputed
+        enums[side] = ["FREE"] * len(data)
+    return replace(data, co=map_(data.co), handle_left=map_(data.handle_left), handle_right=map_(data.handle_right),
+                   enums=enums,
+                   floats={k: v.copy() for k, v in data.floats.items()})
+
+
+def _path_time(context: bpy.types.Context, obj: bpy.types.Object, con: bpy.types.Constraint) -> FollowPath:
+    """Fixed Position off: the factor (eval_time - offset) / path_duration as Blender's constraint evaluates it."""
+    curve = con.target.data
+    if not isinstance(curve, bpy.types.Curve):
+        raise ValueError(f"Follow Path {con.name!r}: its target {con.target.name!r} is not a curve")
+    duration = float(curve.path_duration)
+    if not duration > 0:
+        raise ValueError(f"Follow Path {con.name!r}: the curve's path duration is {duration:g} frames")
+    eval_fc = compat.find_fcurve(curve, "eval_time", 0)
+    offset_fc = compat.find_fcurve(obj, _constraint_path(con, "offset"), 0)
+    eval_fc = eval_fc if eval_fc is not None and not eval_fc.mute and (len(eval_fc.keyframe_points) or len(eval_fc.modifiers)) else None
+    offset_fc = offset_fc if offset_fc is not None and not offset_fc.mute and (len(offset_fc.keyframe_points) or len(offset_fc.modifiers)) else None
+    if eval_fc is None and offset_fc is None:
+        raise ValueError(f"Follow Path {con.name!r} (Fixed Position off): the curve {curve.name!r} has no path "
+                         "animation (Evaluation Time not keyed, see Animate Path) and the offset is not keyed")
+    eval_const, offset_const = float(curve.eval_time), float(con.offset)
+    cyclic = any(s.use_cyclic_u for s in curve.splines[:1])
+    clamp = curve.use_path_clamp and not cyclic
+
+    def raw(frames: np.ndarray) -> np.ndarray:
+        frames = np.asarray(frames, dtype=np.float64)
+        e = keys.evaluate(eval_fc, frames) if eval_fc is not None else np.full(len(frames), eval_const)
+        o = keys.evaluate(offset_fc, frames) if offset_fc is not None else np.full(len(frames), offset_const)
+        return (e - o) / duration
+
+    def factor(frames: np.ndarray) -> np.ndarray:
+        t = raw(frames)
+        return (np.clip(t, 0.0, 1.0) if clamp else t)[:, None]
+
+    keyed = [fc for fc in (eval_fc, offset_fc) if fc is not None and len(fc.keyframe_points) >= 2]
+    source, exact = None, False
+    if len(keyed) == 1 and not keyed[0].modifiers and (eval_fc is None or offset_fc is None) and not clamp:
+        data = keys.read_keys(keyed[0])
+        source = (_affine(data, 1 / duration, -offset_const / duration) if keyed[0] is eval_fc
+                  else _affine(data, -1 / duration, eval_const / duration))
+        exact = True
+    if source is None:
+        scene = context.scene
+        frames = [float(f) for fc in keyed for f in keys.read_keys(fc).frames]
+        if frames:
+            f0, f1 = min(frames), max(frames)
+        else:
+            # Path animation without keys (Animate Path: a Generator modifier): the frames where the rider is on the curve.
+            f = np.linspace(scene.frame_start, scene.frame_end, 4 * (scene.frame_end - scene.frame_start) + 1)
+            t = raw(f)
+            sign = 1.0 if t[-1] >= t[0] else -1.0
+            if np.any(np.diff(sign * t) < -1e-9):
+                raise ValueError("the curve time goes back and forth over the scene's frames: retime each direction apart")
+            inside = (t >= -1e-9) & (t <= 1 + 1e-9)
+            if not np.any(inside) or not np.ptp(t) > 0:
+                raise ValueError(f"the rider does not move along the curve within the scene's frames "
+                                 f"{scene.frame_start}-{scene.frame_end}")
+            st = sign * t
+            lo, hi = max(st[0], min(sign * 0.0, sign * 1.0)), min(st[-1], max(sign * 0.0, sign * 1.0))
+            f0, f1 = float(np.interp(lo, st, f)), float(np.interp(hi, st, f))
+        if not f1 > f0:
+            raise ValueError(f"Follow Path {con.name!r}: the path animation spans no frames")
+        v = factor(np.array([f0, f1]))[:, 0]
+        slope = (v[1] - v[0]) / (f1 - f0)
+        source = keys.hermite_keys([f0, f1], v, [slope, slope], interpolation=["LINEAR", "LINEAR"])
+    channels = Channels(obj, _constraint_path(con, "offset_factor"), [0], [], [source])
+    note = "" if exact or keyed else f" (outside frames {f0:g}-{f1:g} it now rests at the curve's ends)"
+    return FollowPath(channels, con, factor, switch=True, exact=exact, note=note)
+
+
+def follow_path_offset(context: bpy.types.Context, object_name: str) -> Optional[FollowPath]:
+    """The object's Follow Path to retime, if its location is not keyed.
+
+    Fixed Position on: its keyed offset factor. Fixed Position off: the curve's path animation and the offset
+    in frames, retimed by switching on Fixed Position with a keyed offset factor (ValueError if nothing moves it).
+    """
     obj = bpy.data.objects.get(object_name) if object_name else context.active_object
     if obj is None or any(compat.find_fcurve(obj, "location", i) is not None for i in range(3)):
         return None
     for con in obj.constraints:
-        if con.type != "FOLLOW_PATH" or con.target is None:
-            continue
-        path = f'constraints["{bpy.utils.escape_identifier(con.name)}"].offset_factor'
-        fcurve = compat.find_fcurve(obj, path, 0)
-        if fcurve is None:
+        if con.type != "FOLLOW_PATH" or con.target is None or con.mute:
             continue
         if not con.use_fixed_location:
-            raise ValueError(f"Follow Path {con.name!r}: switch on Fixed Position to retime its keyed offset factor")
-        return read_channels(context, obj.name, path, "retime"), con
+            return _path_time(context, obj, con)
+        path = _constraint_path(con, "offset_factor")
+        if compat.find_fcurve(obj, path, 0) is None:
+            continue
+        channels = read_channels(context, obj.name, path, "retime")
+        return FollowPath(channels, con, lambda f, c=channels.path: c.evaluate(np.asarray(f, dtype=np.float64)))
     return None
 
 
 def sample_follow_path(context: bpy.types.Context, channels: Channels, con: bpy.types.Constraint,
                        factors: np.ndarray) -> np.ndarray:
-    """World positions of the object at each offset factor (its F-curve muted meanwhile, everything restored)."""
-    obj, fcurve = channels.obj, channels.fcurves[0]
-    mute, value, frame = fcurve.mute, con.offset_factor, context.scene.frame_current
+    """World positions of the object at each offset factor (Fixed Position on and its F-curve muted meanwhile,
+    everything restored)."""
+    obj = channels.obj
+    fcurve = compat.find_fcurve(obj, channels.data_path, 0)
+    mute = fcurve.mute if fcurve is not None else False
+    value, fixed, frame = con.offset_factor, con.use_fixed_location, context.scene.frame_current
     out = np.empty((len(factors), 3))
     try:
-        fcurve.mute = True
+        if fcurve is not None:
+            fcurve.mute = True
+        con.use_fixed_location = True
         for i, factor in enumerate(factors):
             con.offset_factor = float(factor)
             context.view_layer.update()
             out[i] = obj.evaluated_get(context.evaluated_depsgraph_get()).matrix_world.translation
     finally:
-        fcurve.mute = mute
+        if fcurve is not None:
+            fcurve.mute = mute
+        con.use_fixed_location = fixed
         con.offset_factor = value
         context.scene.frame_set(frame)
     return out
 
 
-def follow_path_plan(context: bpy.types.Context, channels: Channels, con: bpy.types.Constraint,
+def follow_path_plan(context: bpy.types.Context, follow: FollowPath,
                      frame_start: Optional[float], frame_end: Optional[float], speed: str, method: str,
                      speed_tolerance: float, position_tolerance: float, **profile
                      ) -> tuple[arclength.FittedMotion, float, float, float]:
     """Retimed offset-factor keys so the object moves along the curve with the speed profile."""
-    channel = channels.path
-    frames = channel.frames
+    channels, con = follow.channels, follow.con
+    frames = channels.path.frames
     f0 = frames[0] if frame_start is None else float(frame_start)
     f1 = frames[-1] if frame_end is None else float(frame_end)
     if not f1 > f0 or f0 < frames[0] - _FRAME_TOL or f1 > frames[-1] + _FRAME_TOL:
         raise ValueError(f"frames {f0:g}..{f1:g} are empty or lie outside the keys ({frames[0]:g}..{frames[-1]:g})")
     f0, f1 = max(f0, frames[0]), min(f1, frames[-1])
-    offsets = channel.evaluate(np.linspace(f0, f1, 2001))[:, 0]
+    if not follow.exact and (f0 > frames[0] + _FRAME_TOL or f1 < frames[-1] - _FRAME_TOL):
+        raise ValueError(f"with Fixed Position off KeyAnim retimes the whole path animation ({frames[0]:g}-"
+                         f"{frames[-1]:g}); retime that first, then a part of it")
+    offsets = follow.factor(np.linspace(f0, f1, 2001))[:, 0]
+    what = "offset factor" if not follow.switch else "curve time"
+    if not np.all(np.isfinite(offsets)):
+        raise ValueError(f"the {what} is not a number between these frames")
     sign = 1.0 if offsets[-1] >= offsets[0] else -1.0
     if np.any(np.diff(sign * offsets) < -1e-9):
-        raise ValueError("the offset factor goes back and forth between these frames: retime each direction apart")
+        raise ValueError(f"the {what} goes back and forth between these frames: retime each direction apart")
     lo, hi = sign * offsets[0], sign * offsets[-1]
     if not hi > lo:
-        raise ValueError("the offset factor does not change between these frames")
+        raise ValueError(f"the {what} does not change between these frames")
     q = np.linspace(lo, hi, FOLLOW_SAMPLES)
     positions = sample_follow_path(context, channels, con, sign * q)
     diagonal = float(np.linalg.norm(np.ptp(positions, axis=0)))
@@ -347,8 +469,70 @@ def follow_path_plan(context: bpy.types.Context, channels: Channels, con: bpy.ty
     return signed, f0, f1, diagonal
 
 
+def switch_to_fixed(follow: FollowPath) -> str:
+    """Switch the constraint to Fixed Position with a (new or reused) offset-factor F-curve; remember how to undo it."""
+    obj, con = follow.channels.obj, follow.con
+    path = follow.channels.data_path
+    fcurve = compat.find_fcurve(obj, path, 0)
+    record = {"constraint": con.name, "offset_factor": float(con.offset_factor),
+              "had_action": obj.animation_data is not None and obj.animation_data.action is not None,
+              "had_fcurve": fcurve is not None}
+    if fcurve is not None:
+        record["keys"] = keys.read_keys(fcurve).to_dict()
+        record["mute"] = fcurve.mute
+        if obj.get(RECIPE_RETIME) is not None:
+            record["recipe"] = obj[RECIPE_RETIME].to_dict()
+        # Backups of an earlier Fixed Position retime describe other keys now: the record restores these.
+        store = obj.animation_data.action.get(keys.BACKUP_PROP)
+        for stage in ("interpolate", "retime"):
+            name = backup_name(obj, fcurve, stage)
+            if store is not None and name in store:
+                del store[name]
+    else:
+        fcurve = compat.ensure_fcurve(obj, path, 0)
+    fcurve.mute = False
+    con.use_fixed_location = True
+    if obj.get(RECIPE_FOLLOW) is None:     # switched before (and back by hand): the first record is the original
+        obj[RECIPE_FOLLOW] = record
+    follow.channels.fcurves[:] = [fcurve]
+    return (f"Follow Path {con.name!r} switched to Fixed Position, the motion of the curve's path animation "
+            "moved onto a keyed Offset Factor")
+
+
+def unswitch_fixed(obj: bpy.types.Object) -> bool:
+    """Undo switch_to_fixed (after the offset-factor keys were restored): Fixed Position off, F-curve as before."""
+    record = obj.get(RECIPE_FOLLOW)
+    if record is None:
+        return False
+    record = record.to_dict()   # a plain copy: the IDProperty is freed by the del below
+    con = obj.constraints.get(record["constraint"])
+    if con is not None:
+        path = _constraint_path(con, "offset_factor")
+        fcurve = compat.find_fcurve(obj, path, 0)
+        if fcurve is not None:
+            if record["had_fcurve"]:
+                keys.write_keys(fcurve, keys.KeyData.from_dict(record["keys"]))
+                fcurve.mute = bool(record["mute"])
+                if "recipe" in record:
+                    obj[RECIPE_RETIME] = record["recipe"]
+            else:
+                compat.remove_fcurve(obj, fcurve)
+        con.use_fixed_location = False
+        con.offset_factor = float(record["offset_factor"])
+    del obj[RECIPE_FOLLOW]
+    anim = obj.animation_data
+    if not record["had_action"] and anim is not None and anim.action is not None:
+        action = anim.action
+        store = action.get(keys.BACKUP_PROP)
+        if not len(compat.fcurves(obj)) and (store is None or not len(store)):
+            obj.animation_data_clear()
+            if action.users == 0:
+                bpy.data.actions.remove(action)
+    return True
+
+
 class KEYANIM_OT_retime_by_arclength(_Target, bpy.types.Operator):
-    """Retime a keyed path (or a Follow Path offset factor) so the object moves at constant or eased speed along it"""
+    """Retime a keyed path (or a Follow Path rider: its offset factor or its curve's path animation) so the object moves at constant or eased speed along it"""
 
     bl_idname = "keyanim.retime_by_arclength"
     bl_label = "Retime by Arc Length"
@@ -380,9 +564,9 @@ class KEYANIM_OT_retime_by_arclength(_Target, bpy.types.Operator):
         try:
             follow = follow_path_offset(context, self.object) if self.data_path == "location" else None
             if follow is not None:
-                channels, con = follow
+                channels = follow.channels
                 fit, f0, f1, diagonal = follow_path_plan(
-                    context, channels, con, start, end, self.speed, self.method, self.speed_tolerance,
+                    context, follow, start, end, self.speed, self.method, self.speed_tolerance,
                     self.position_tolerance, **self.profile_options())
             else:
                 channels = read_channels(context, self.object, self.data_path, "retime")
@@ -394,6 +578,7 @@ class KEYANIM_OT_retime_by_arclength(_Target, bpy.types.Operator):
         except ValueError as err:
             self.report({"ERROR"}, str(err))
             return {"CANCELLED"}
+        switched = switch_to_fixed(follow) + (follow.note or "") + "; " if follow is not None and follow.switch else ""
         _write(channels, new, "retime")
         channels.obj[RECIPE_RETIME] = {
             "data_path": channels.data_path, "speed": self.speed, "method": self.method, "frame_start": f0, "frame_end": f1,
@@ -401,7 +586,7 @@ class KEYANIM_OT_retime_by_arclength(_Target, bpy.types.Operator):
             "shape": self.shape, "keys": len(fit.frames), "speed_error": fit.speed_error,
             "position_error": fit.position_error / diagonal,
         }
-        text = (f"{channels.obj.name}: {self.speed} speed over frames {f0:g}-{f1:g} with {len(fit.frames)} keys"
+        text = (f"{channels.obj.name}: {switched}{self.speed} speed over frames {f0:g}-{f1:g} with {len(fit.frames)} keys"
                 f"{' on the Follow Path offset' if channels.data_path != self.data_path else ''}, "
                 f"speed within {fit.speed_error:.3%}, path within {fit.position_error / diagonal:.1e} of its size")
         if fit.speed_error > self.speed_tolerance:
@@ -426,8 +611,18 @@ class KEYANIM_OT_path_restore(_Target, bpy.types.Operator):
     bl_options = {"REGISTER", "UNDO"}
 
     def execute(self, context: bpy.types.Context) -> set[str]:
+        data_path = self.data_path
+        obj = bpy.data.objects.get(self.object) if self.object else context.active_object
+        if data_path == "location" and obj is not None and not any(
+                compat.find_fcurve(obj, "location", i) is not None for i in range(3)):
+            # A Follow Path rider: its retime lives on the constraint's offset factor.
+            for con in obj.constraints:
+                path = _constraint_path(con, "offset_factor")
+                if con.type == "FOLLOW_PATH" and compat.find_fcurve(obj, path, 0) is not None:
+                    data_path = path
+                    break
         try:
-            channels = read_channels(context, self.object, self.data_path, "interpolate")
+            channels = read_channels(context, self.object, data_path, "interpolate")
         except ValueError as err:
             self.report({"ERROR"}, str(err))
             return {"CANCELLED"}
@@ -438,11 +633,13 @@ class KEYANIM_OT_path_restore(_Target, bpy.types.Operator):
             later = (keys.restore_keys if not first else _drop)(fcurve, action, backup_name(channels.obj, fcurve, "retime"))
             restored += bool(first or later)
         if not restored:
-            self.report({"ERROR"}, f"{channels.obj.name} has no KeyAnim path backup for {self.data_path}")
+            self.report({"ERROR"}, f"{channels.obj.name} has no KeyAnim path backup for {data_path}")
             return {"CANCELLED"}
         channels.obj.pop(RECIPE_INTERPOLATE, None)
         channels.obj.pop(RECIPE_RETIME, None)
-        self.report({"INFO"}, f"{channels.obj.name}: restored {restored} channels of {self.data_path}")
+        unswitched = unswitch_fixed(channels.obj) if channels.obj.get(RECIPE_FOLLOW) is not None else False
+        self.report({"INFO"}, f"{channels.obj.name}: restored {restored} channels of {data_path}"
+                              + (" (Follow Path back to Fixed Position off)" if unswitched else ""))
         return {"FINISHED"}
 
 

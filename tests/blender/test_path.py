@@ -324,7 +324,7 @@ def test_follow_path_offset_retimed_to_constant_speed(clean_scene, keyanim) -> N
     bpy.context.scene.frame_set(61)
     assert np.allclose(rider.matrix_world.translation, track[-1], atol=1e-4)
     rider.constraints["Follow Path"].use_fixed_location = False
-    with pytest.raises(RuntimeError, match="Fixed Position"):
+    with pytest.raises(RuntimeError, match="no path animation"):
         bpy.ops.keyanim.retime_by_arclength(object=rider.name)
 
 
@@ -372,3 +372,271 @@ def test_retime_kinegraph_quadratic_ease(clean_scene, keyanim) -> None:
         "EASE_IN_OUT", (f - 1) / 60, shape="QUADRATIC"))
     print(f"KINEGRAPH quadratic ease: speed dev {dev:.3%} of peak, path {dist:.1e}")
     assert dev <= 0.005 and dist <= 1e-4
+
+
+def _track(name: str = "Track") -> bpy.types.Object:
+    """The 3D Bézier curve of the Follow Path tests (AUTO handles: uneven parametrization)."""
+    data = bpy.data.curves.new(name, "CURVE")
+    data.dimensions = "3D"
+    spline = data.splines.new("BEZIER")
+    points = [(0, 0, 0), (3, 1, 0), (4, 4, 1), (1, 5, 2), (-2, 3, 0.5)]
+    spline.bezier_points.add(len(points) - 1)
+    for bp, co in zip(spline.bezier_points, points):
+        bp.co = co
+        bp.handle_left_type = bp.handle_right_type = "AUTO"
+    track = bpy.data.objects.new(name, data)
+    bpy.context.scene.collection.objects.link(track)
+    return track
+
+
+def _rider(track: bpy.types.Object, name: str = "Rider", offset: float = 0.0) -> bpy.types.Object:
+    """An empty on the track, Follow Path with Fixed Position off (Blender's default)."""
+    rider = bpy.data.objects.new(name, None)
+    bpy.context.scene.collection.objects.link(rider)
+    con = rider.constraints.new("FOLLOW_PATH")
+    con.target = track
+    con.offset = offset
+    return rider
+
+
+def _state(rider: bpy.types.Object, track: bpy.types.Object) -> dict:
+    """What a retime may change and a restore must give back exactly."""
+    keys = module("keyanim_addon.blender.keys")
+    compat = module("keyanim_addon.blender.compat")
+    bpy.context.scene.frame_set(1)      # animated properties hold their value at one frame
+    con = rider.constraints["Follow Path"]
+    out = {"fixed": con.use_fixed_location, "factor": con.offset_factor, "offset": con.offset,
+           "anim": rider.animation_data is not None, "props": sorted(rider.keys())}
+    for owner, path in ((rider, 'constraints["Follow Path"].offset_factor'), (rider, 'constraints["Follow Path"].offset'),
+                        (track.data, "eval_time")):
+        fc = compat.find_fcurve(owner, path, 0)
+        out[path] = None if fc is None else (keys.read_keys(fc).to_dict(), [m.type for m in fc.modifiers])
+    return out
+
+
+def _rider_speed(rider: bpy.types.Object, f0: float, f1: float) -> tuple[float, np.ndarray]:
+    """Max deviation of the measured world speed (±1/4 frame, 20 subframes) from constant length/(f1 - f0)."""
+    t = np.arange(f0 * SUB, f1 * SUB + 1) / SUB
+    q = SUB // 4
+    pos = _world(rider, t)
+    speed = np.linalg.norm(pos[2 * q:] - pos[:-2 * q], axis=1) / (2 * q / SUB)
+    length = np.sum(np.linalg.norm(np.diff(pos, axis=0), axis=1))
+    return float(np.max(np.abs(speed / (length / (f1 - f0)) - 1))), pos
+
+
+def _rider_profile(rider: bpy.types.Object, f0: float, f1: float, alpha) -> tuple[float, np.ndarray]:
+    """Max deviation of the measured world speed from L·dα/dF (same differences), fraction of the peak target."""
+    t = np.arange(f0 * SUB, f1 * SUB + 1) / SUB
+    q = SUB // 4
+    pos = _world(rider, t)
+    speed = np.linalg.norm(pos[2 * q:] - pos[:-2 * q], axis=1) / (2 * q / SUB)
+    length = np.sum(np.linalg.norm(np.diff(pos, axis=0), axis=1))
+    target = length * (alpha(t[2 * q:]) - alpha(t[:-2 * q])) / (2 * q / SUB)
+    return float(np.max(np.abs(speed - target)) / np.max(target)), pos
+
+
+def _track_samples(rider: bpy.types.Object, lo: float = 0.0, hi: float = 1.0) -> np.ndarray:
+    path_ops = module("operators.path")
+    follow = path_ops.follow_path_offset(bpy.context, rider.name)
+    return path_ops.sample_follow_path(bpy.context, follow.channels, follow.con, np.linspace(lo, hi, 4001))
+
+
+def _factor_fcurve(rider):
+    return module("keyanim_addon.blender.compat").find_fcurve(rider, 'constraints["Follow Path"].offset_factor', 0)
+
+
+def test_follow_path_semantics_without_fixed_position(clean_scene, keyanim) -> None:
+    """Fixed Position off: the rider sits where Fixed Position with factor (eval_time - offset)/path_duration puts it."""
+    track = _track()
+    rider = _rider(track, offset=7.0)
+    track.data.path_duration = 80
+    track.data.eval_time = 0.0
+    track.data.keyframe_insert("eval_time", frame=1)
+    track.data.eval_time = 95.0
+    track.data.keyframe_insert("eval_time", frame=61)
+    path_ops = module("operators.path")
+    follow = path_ops.follow_path_offset(bpy.context, rider.name)
+    assert follow.switch and follow.exact
+    t = np.arange(1 * SUB, 61 * SUB + 1, 7) / SUB
+    pos = _world(rider, t)
+    factor = follow.factor(t)[:, 0]
+    assert factor.min() < 0 and factor.max() > 1        # past both ends: Blender extrapolates, so does the factor
+    ref = np.array([path_ops.sample_follow_path(bpy.context, follow.channels, follow.con, [f])[0] for f in factor])
+    print(f"Follow Path (eval_time - offset)/path_duration: max |Blender - factor| = {np.max(np.abs(pos - ref)):.1e}")
+    assert np.max(np.abs(pos - ref)) <= 1e-5
+    track.data.use_path_clamp = True
+    follow = path_ops.follow_path_offset(bpy.context, rider.name)
+    pos = _world(rider, t)
+    factor = follow.factor(t)[:, 0]
+    assert factor.min() == 0 and factor.max() == 1
+    ref = np.array([path_ops.sample_follow_path(bpy.context, follow.channels, follow.con, [f])[0] for f in factor])
+    assert np.max(np.abs(pos - ref)) <= 1e-5
+
+
+def test_follow_path_eval_time_keys_retimed_and_restored(clean_scene, keyanim) -> None:
+    """Fixed Position off, the curve's Evaluation Time keyed 0 → 100 (eased): switched to Fixed Position with a keyed
+    offset factor, constant speed within 0.5 %, on the curve, fewer keys than frames; restore gives everything back."""
+    track = _track()
+    rider = _rider(track)
+    for frame, value in ((1, 0.0), (61, 100.0)):
+        track.data.eval_time = value
+        track.data.keyframe_insert("eval_time", frame=frame)
+    original = _state(rider, track)
+    before, _ = _rider_speed(rider, 1, 61)
+    assert bpy.ops.keyanim.retime_by_arclength(object=rider.name) == {"FINISHED"}
+    report = bpy.context.scene.keyanim.last_report
+    assert "Fixed Position" in report
+    con = rider.constraints["Follow Path"]
+    assert con.use_fixed_location
+    after, pos = _rider_speed(rider, 1, 61)
+    track_pts = _track_samples(rider)
+    diag = float(np.linalg.norm(np.ptp(track_pts, axis=0)))
+    dist = float(np.max(_distance_to(pos[::5], track_pts))) / diag
+    n = len(_factor_fcurve(rider).keyframe_points)
+    print(f"Follow Path eval_time keys: speed dev {before:.2%} -> {after:.3%}, {n} keys, path {dist:.1e}; {report}")
+    assert before > 0.3 and after <= 0.005 and dist <= 1e-4 and n < 60
+    assert np.allclose(pos[0], track_pts[0], atol=1e-4) and np.allclose(pos[-1], track_pts[-1], atol=1e-4)
+    once = _state(rider, track)
+    assert bpy.ops.keyanim.retime_by_arclength(object=rider.name) == {"FINISHED"}   # re-apply: same keys
+    assert _state(rider, track) == once
+    eased = bpy.ops.keyanim.retime_by_arclength(object=rider.name, speed="EASE", ease_in_frames=12, ease_out_frames=8)
+    assert eased == {"FINISHED"}
+    assert bpy.ops.keyanim.path_restore(object=rider.name) == {"FINISHED"}
+    assert _state(rider, track) == original
+    _, back = _rider_speed(rider, 1, 61)
+    assert np.max(np.abs(back - _rider_speed_positions_reference(track, rider))) <= 1e-6
+
+
+def _rider_speed_positions_reference(track, rider):
+    """The same positions recomputed from scratch (the restore left nothing behind that moves the rider)."""
+    return _world(rider, np.arange(1 * SUB, 61 * SUB + 1) / SUB)
+
+
+def test_follow_path_animate_path_shared_curve(clean_scene, keyanim) -> None:
+    """Animate Path (a Generator modifier on eval_time, no keys) on a curve two riders follow: the retimed rider
+    eases in and out (12/8 frames) over the frames it is on the curve; the other rider and the curve are untouched.
+
+    (Blender's path is resampled by length, so a linear eval_time already moves at constant speed.)"""
+    track = _track()
+    rider = _rider(track)
+    other = _rider(track, "Other", offset=20.0)
+    con = rider.constraints["Follow Path"]
+    bpy.context.view_layer.objects.active = rider
+    with bpy.context.temp_override(object=rider, active_object=rider, constraint=con):
+        assert bpy.ops.constraint.followpath_path_animate(constraint=con.name, owner="OBJECT") == {"FINISHED"}
+    eval_fc = module("keyanim_addon.blender.compat").find_fcurve(track.data, "eval_time", 0)
+    assert len(eval_fc.keyframe_points) == 0 and eval_fc.modifiers[0].type == "GENERATOR"
+    f0 = bpy.context.scene.frame_start
+    f1 = f0 + track.data.path_duration * (eval_fc.evaluate(f0 + 1) - eval_fc.evaluate(f0)) ** -1
+    original = _state(rider, track)
+    t_other = np.arange(1 * SUB, 150 * SUB + 1, 3) / SUB
+    other_before = _world(other, t_other)
+    kinegraph = module("keyanim_addon.core.kinegraph")
+    profile = lambda f: kinegraph.ease_duration_profile(f - f0, 12, 8, f1 - f0)
+    before, _ = _rider_profile(rider, f0, f1, profile)
+    assert bpy.ops.keyanim.retime_by_arclength(object=rider.name, speed="EASE", ease_in_frames=12,
+                                               ease_out_frames=8) == {"FINISHED"}
+    recipe = rider["keyanim_retime"]
+    assert abs(recipe["frame_start"] - f0) < 1e-3 and abs(recipe["frame_end"] - f1) < 1e-3
+    after, pos = _rider_profile(rider, f0, f1, profile)
+    track_pts = _track_samples(rider)
+    diag = float(np.linalg.norm(np.ptp(track_pts, axis=0)))
+    dist = float(np.max(_distance_to(pos[::5], track_pts))) / diag
+    n = len(_factor_fcurve(rider).keyframe_points)
+    print(f"Follow Path Animate Path, EASE 12/8: frames {f0:g}-{f1:g}, speed dev from the profile {before:.2%} -> "
+          f"{after:.3%} of peak, {n} keys, path {dist:.1e}")
+    assert before > 0.1 and after <= 0.005 and dist <= 1e-4 and n < f1 - f0
+    assert np.max(np.abs(_world(other, t_other) - other_before)) == 0
+    assert not other.constraints["Follow Path"].use_fixed_location
+    assert bpy.ops.keyanim.path_restore(object=rider.name) == {"FINISHED"}
+    assert _state(rider, track) == original
+
+
+def test_follow_path_keyed_offset_partial_range(clean_scene, keyanim) -> None:
+    """Fixed Position off, no path animation, the offset (frames) keyed 0, -30, -100: retiming 10..50 keeps the motion
+    outside (≤ 1e-5) and is constant speed inside; restore gives the offset keys and settings back."""
+    track = _track()
+    rider = _rider(track)
+    con = rider.constraints["Follow Path"]
+    for frame, value in ((1, 0.0), (25, -30.0), (61, -100.0)):
+        con.offset = value
+        rider.keyframe_insert('constraints["Follow Path"].offset', frame=frame)
+    original = _state(rider, track)
+    outside = np.concatenate([np.linspace(1, 10, 91), np.linspace(50, 61, 111)])
+    before_out = _world(rider, outside)
+    assert bpy.ops.keyanim.retime_by_arclength(object=rider.name, use_frame_range=True, frame_start=10,
+                                               frame_end=50) == {"FINISHED"}
+    assert con.use_fixed_location
+    moved = float(np.max(np.abs(_world(rider, outside) - before_out)))
+    after, _ = _rider_speed(rider, 10, 50)
+    print(f"Follow Path keyed offset, frames 10-50: speed dev {after:.3%}, outside moved {moved:.1e}")
+    assert after <= 0.005 and moved <= 1e-5
+    assert bpy.ops.keyanim.path_restore(object=rider.name) == {"FINISHED"}
+    assert _state(rider, track) == original
+
+
+def test_follow_path_bad_input_changes_nothing(clean_scene, keyanim) -> None:
+    """No path animation and no keyed offset; a curve time that goes back and forth; part of a Generator-driven
+    range: ERROR, CANCELLED, nothing changed."""
+    track = _track()
+    still = _rider(track, "Still")
+    state = _state(still, track)
+    with pytest.raises(RuntimeError, match="no path animation"):
+        bpy.ops.keyanim.retime_by_arclength(object=still.name)
+    assert _state(still, track) == state
+    for frame, value in ((1, 0.0), (30, 80.0), (61, 20.0)):
+        track.data.eval_time = value
+        track.data.keyframe_insert("eval_time", frame=frame)
+    state = _state(still, track)
+    with pytest.raises(RuntimeError, match="back and forth"):
+        bpy.ops.keyanim.retime_by_arclength(object=still.name)
+    assert _state(still, track) == state
+    fc = module("keyanim_addon.blender.compat").find_fcurve(track.data, "eval_time", 0)
+    fc.keyframe_points[2].co = (61.0, 100.0)
+    fc.update()
+    both = _rider(track, "Both")
+    both.constraints["Follow Path"].offset = 0.0
+    both.keyframe_insert('constraints["Follow Path"].offset', frame=1)
+    both.constraints["Follow Path"].offset = 5.0
+    both.keyframe_insert('constraints["Follow Path"].offset', frame=61)
+    state = _state(both, track)
+    with pytest.raises(RuntimeError, match="whole path animation"):
+        bpy.ops.keyanim.retime_by_arclength(object=both.name, use_frame_range=True, frame_start=10, frame_end=50)
+    assert _state(both, track) == state
+
+
+def test_follow_path_switch_keeps_inert_offset_factor_keys(clean_scene, keyanim) -> None:
+    """A rider retimed with Fixed Position, then switched off and put on a curve with keyed Evaluation Time: the
+    retime moves the path animation onto the offset factor (not the stale backup), restore gives the old keys back."""
+    track, rider = _follow_path_rig()
+    assert bpy.ops.keyanim.retime_by_arclength(object=rider.name) == {"FINISHED"}
+    con = rider.constraints["Follow Path"]
+    con.use_fixed_location = False
+    track.data.eval_time = 0.0
+    track.data.keyframe_insert("eval_time", frame=1)
+    track.data.eval_time = 100.0
+    track.data.keyframe_insert("eval_time", frame=61)
+    original = _state(rider, track)
+    before, _ = _rider_speed(rider, 1, 61)
+    assert bpy.ops.keyanim.retime_by_arclength(object=rider.name) == {"FINISHED"}
+    once = _state(rider, track)
+    assert bpy.ops.keyanim.retime_by_arclength(object=rider.name) == {"FINISHED"}
+    assert _state(rider, track) == once
+    after, _ = _rider_speed(rider, 1, 61)
+    print(f"Follow Path over inert offset-factor keys: speed dev {before:.2%} -> {after:.3%}")
+    assert before > 0.3 and after <= 0.005
+    assert bpy.ops.keyanim.path_restore(object=rider.name) == {"FINISHED"}
+    assert _state(rider, track) == original
+
+
+def test_partial_range_inside_one_segment(clean_scene, keyanim) -> None:
+    """Both ends of the range inside one Bézier segment (keys at 1 and 61 only, retime 10..50): outside unchanged."""
+    obj = _keyed(keyset=[(1, (0.0, 0.0, 0.0)), (61, (4.0, 3.0, 1.0))])
+    keys = module("keyanim_addon.blender.keys")
+    outside = np.concatenate([np.linspace(1, 10, 91), np.linspace(50, 61, 111)])
+    before = np.stack([keys.evaluate(fc, outside) for fc in _fcurves(obj)], axis=1)
+    assert bpy.ops.keyanim.retime_by_arclength(object=obj.name, use_frame_range=True, frame_start=10,
+                                               frame_end=50) == {"FINISHED"}
+    after = np.stack([keys.evaluate(fc, outside) for fc in _fcurves(obj)], axis=1)
+    print(f"one segment, frames 10-50: outside moved {np.max(np.abs(after - before)):.1e}")
+    assert np.max(np.abs(after - before)) <= 1e-5
