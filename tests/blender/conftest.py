@@ -8,7 +8,6 @@ runner sets BLENDER_USER_RESOURCES and KEYANIM_ZIP before Blender starts).
 from __future__ import annotations
 
 import importlib
-import importlib.util
 import os
 import subprocess
 import sys
@@ -32,7 +31,7 @@ def _zip_path() -> Path:
     env = os.environ.get("KEYANIM_ZIP")
     if env:
         return Path(env)
-    if "python" in Path(sys.executable).name and importlib.util.find_spec("bpy") is not None:
+    if not bpy.app.binary_path:  # the bpy wheel: its Python can run Blender's extension builder
         out = ROOT / "build" / "dev-dist"
         subprocess.run([sys.executable, str(ROOT / "scripts" / "build.py"), "--output-dir", str(out)],
                        check=True, capture_output=True)
@@ -40,7 +39,8 @@ def _zip_path() -> Path:
         return Path(os.environ["KEYANIM_ZIP"])
     zips = sorted((ROOT / "dist").glob("keyanim-*.zip"), key=lambda p: p.stat().st_mtime)
     if not zips:
-        pytest.exit("no dist/keyanim-*.zip: build it first (python scripts/build.py)", returncode=2)
+        pytest.exit("no dist/keyanim-*.zip: build it first (.venv/bin/python scripts/build.py)", returncode=2)
+    print(f"installing {zips[-1]} (a Blender executable cannot build it; set KEYANIM_ZIP to choose)")
     return zips[-1]
 
 
