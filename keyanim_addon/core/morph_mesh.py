@@ -62,25 +62,35 @@ def pchip_eval(xk: np.ndarray, yk: np.ndarray, xq: np.ndarray) -> np.ndarray:
     xq = np.asarray(xq, np.float64)
     b, n = xk.shape
     m = pchip_slopes(xk, yk)
+    # one table of n + 1 pieces per spline, each y = c0 + c1 d + c2 d² + c3 d³ with d = x - base:
+    # piece 0 the linear continuation below the first knot, 1 .. n-1 the cubics, n the linear
+    # continuation above the last knot; a query's piece is the number of knots <= it
+    h = np.diff(xk, axis=1)
+    delta = np.diff(yk, axis=1) / h
+    m0, m1 = m[:, :-1], m[:, 1:]
+    zero = np.zeros((b, 1))
+    table = np.stack([
+        np.concatenate([xk[:, :1], xk[:, :-1], xk[:, -1:]], 1),
+        np.concatenate([yk[:, :1], yk[:, :-1], yk[:, -1:]], 1),
+        np.concatenate([m[:, :1], m0, m[:, -1:]], 1),
+        np.concatenate([zero, (3 * delta - 2 * m0 - m1) / h, zero], 1),
+        np.concatenate([zero, (m0 + m1 - 2 * delta) / (h * h), zero], 1)], -1).reshape(-1, 5)
     lo = xk.min()
     span = xk.max() - lo + 1.0 + np.abs(xq).max() * 2
     offset = (np.arange(b) * span)[:, None]
     keys = (xk - lo + offset).ravel()
     seg = np.searchsorted(keys, (xq - lo + offset).ravel(), side="right").reshape(b, -1)
-    seg = np.clip(seg - (np.arange(b) * n)[:, None] - 1, 0, n - 2)
-    rows = np.arange(b)[:, None]
-    x0, x1 = xk[rows, seg], xk[rows, seg + 1]
-    y0, y1 = yk[rows, seg], yk[rows, seg + 1]
-    m0, m1 = m[rows, seg], m[rows, seg + 1]
-    h = x1 - x0
-    t = (xq - x0) / h
-    inside = (t >= 0) & (t <= 1)
-    t2, t3 = t * t, t * t * t
-    cubic = ((2 * t3 - 3 * t2 + 1) * y0 + (t3 - 2 * t2 + t) * h * m0
-             + (-2 * t3 + 3 * t2) * y1 + (t3 - t2) * h * m1)
-    below = y0 + (xq - x0) * m0
-    above = y1 + (xq - x1) * m1
-    return np.where(inside, cubic, np.where(t < 0, below, above))
+    seg += np.arange(b)[:, None]              # r * n + p knots precede → row r * (n + 1) + p
+    coef = np.take(table, seg.ravel(), axis=0)
+    coef = coef.reshape(seg.shape + (5,))
+    d = xq - coef[..., 0]
+    y = coef[..., 4] * d
+    y += coef[..., 3]
+    y *= d
+    y += coef[..., 2]
+    y *= d
+    y += coef[..., 1]
+    return y
 
 
 def check_mesh(mesh: np.ndarray, width: int, height: int, name: str = "mesh") -> np.ndarray:

@@ -170,45 +170,62 @@ def resample_planes(planes: np.ndarray, edges: np.ndarray, border: str = "CLAMP"
     mode = check_border(border)
     c, b, n = planes.shape
     m = edges.shape[1] - 1
-    prefix = np.zeros((c, b, n + 1), np.float32)
+    f32 = np.float32
+    # float32 and int32 throughout: an int64 or float64 operand would promote every pass
+    prefix = np.empty((c, b, n + 1), np.float32)
+    prefix[:, :, 0] = 0.0
     prefix[:, :, 1:] = np.cumsum(planes, axis=2, dtype=np.float64)
-    values = np.concatenate([planes, np.zeros((c, b, 1), np.float32)], axis=2)
-    e = edges.astype(np.float32)
-    xc = np.clip(e, np.float32(0.0), np.float32(n))
-    k = np.minimum(xc.astype(np.intp), n)
-    idx = (k + (np.arange(b) * (n + 1))[:, None]).ravel()
-    frac = (xc - k).ravel()
+    values = np.empty((c, b, n + 1), np.float32)
+    values[:, :, :n] = planes
+    values[:, :, n] = 0.0
+    e = np.asarray(edges, f32)
+    xc = np.clip(e, f32(0.0), f32(n))
+    k = np.minimum(xc.astype(np.int32), np.int32(n))
+    frac = (xc - k.astype(f32)).ravel()
+    k += (np.arange(b, dtype=np.int32) * np.int32(n + 1))[:, None]
+    idx = k.ravel()
     at_edges = np.take(prefix.reshape(c, -1), idx, axis=1)
-    at_edges += np.take(values.reshape(c, -1), idx, axis=1) * frac
+    vals = np.take(values.reshape(c, -1), idx, axis=1)
+    vals *= frac
+    at_edges += vals
     at_edges = at_edges.reshape(c, b, m + 1)
     if mode == "CLAMP":
-        at_edges += np.minimum(e, np.float32(0.0)) * planes[:, :, :1]
-        at_edges += np.maximum(e - np.float32(n), np.float32(0.0)) * planes[:, :, -1:]
+        at_edges += np.minimum(e, f32(0.0)) * planes[:, :, :1]
+        at_edges += np.maximum(e - f32(n), f32(0.0)) * planes[:, :, -1:]
     width = np.diff(e, axis=1)
     narrow = np.abs(width) <= 1.0
     area = np.diff(at_edges, axis=2)
-    area /= np.where(narrow, np.float32(1.0), width)
-    lin = _linear_planes(planes, (e[:, :-1] + e[:, 1:]) * np.float32(0.5), mode)
-    return np.where(narrow, lin, area)
+    area /= np.where(narrow, f32(1.0), width)
+    centre = e[:, :-1] + e[:, 1:]
+    centre *= f32(0.5)
+    lin = _linear_planes(planes, centre, mode)
+    np.copyto(area, lin, where=narrow)
+    return area
 
 
 def _linear_planes(planes: np.ndarray, pos: np.ndarray, mode: str) -> np.ndarray:
     """Linearly interpolate rows of planes (C, B, n) at continuous positions pos (B, m)."""
     c, b, n = planes.shape
+    f32 = np.float32
     if mode == "TRANSPARENT":
         planes = np.pad(planes, ((0, 0), (0, 0), (1, 1)))
-        f = pos + np.float32(0.5)
+        f = pos + f32(0.5)
         n += 2
     else:
-        f = pos - np.float32(0.5)
-    f = np.clip(f, np.float32(0.0), np.float32(n - 1))
-    k0 = f.astype(np.intp)
-    t = f - k0
-    idx = (k0 + (np.arange(b) * n)[:, None]).ravel()
+        f = pos - f32(0.5)
+    f = np.clip(f, f32(0.0), f32(n - 1))
+    k0 = f.astype(np.int32)
+    t = f - k0.astype(f32)
+    step = (k0 < n - 1).ravel().astype(np.int32)
+    k0 += (np.arange(b, dtype=np.int32) * np.int32(n))[:, None]
+    idx = k0.ravel()
     flat = planes.reshape(c, b * n)
     v0 = np.take(flat, idx, axis=1).reshape(c, b, -1)
-    v1 = np.take(flat, idx + (k0 < n - 1).ravel(), axis=1).reshape(c, b, -1)
-    return v0 + (v1 - v0) * t
+    v1 = np.take(flat, idx + step, axis=1).reshape(c, b, -1)
+    v1 -= v0
+    v1 *= t
+    v1 += v0
+    return v1
 
 
 def resize(image: np.ndarray, height: int, width: int) -> np.ndarray:
