@@ -226,6 +226,13 @@ def morph_frame(source: np.ndarray, target: np.ndarray, spec: MorphSpec, w: floa
             raise ValueError(f"{name} weight must lie in [0, 1], got {value}")
     h, wd = source.shape[:2]
     spec.check(wd, h)
+    if spec.method == "FEATURE":
+        if source.shape != target.shape:
+            raise ValueError(f"cross-dissolve needs equal image shapes, got {source.shape} and "
+                             f"{target.shape}")
+        # the dissolve fused into the warp's blocks: same arithmetic as cross_dissolve
+        return feature_warp_many([source, target], spec.shape_at(w), [spec.source, spec.target],
+                                 spec.params, spec.border, spec.supersample, dissolve=d)[0]
     ws, wt = warp_pair(source, target, spec, w)
     return cross_dissolve(ws, wt, d)
 
