@@ -11,6 +11,8 @@ interpolation where the mapping stretches, area averaging where it compresses (a
 """
 from __future__ import annotations
 
+from typing import Optional
+
 import numpy as np
 
 from .morph_sample import check_border, for_blocks, resample_planes
@@ -52,10 +54,13 @@ def _edge_slope(h0: np.ndarray, h1: np.ndarray, d0: np.ndarray, d1: np.ndarray) 
     return np.where(flip, 3 * d0, d)
 
 
-def pchip_eval(xk: np.ndarray, yk: np.ndarray, xq: np.ndarray) -> np.ndarray:
+def pchip_eval(xk: np.ndarray, yk: np.ndarray, xq: np.ndarray,
+               grid: Optional[tuple] = None) -> np.ndarray:
     """Evaluate B monotone cubic Hermite splines (knots (B, n), increasing x) at xq (B, m).
 
-    Outside the knots the spline continues linearly with its end slope.
+    Outside the knots the spline continues linearly with its end slope. grid=(start, count)
+    says that every row of xq is start + arange(count): the pieces are then found by counting
+    (a cumulative sum) instead of a search.
     """
     xk = np.asarray(xk, np.float64)
     yk = np.asarray(yk, np.float64)
@@ -74,22 +79,31 @@ def pchip_eval(xk: np.ndarray, yk: np.ndarray, xq: np.ndarray) -> np.ndarray:
         np.concatenate([yk[:, :1], yk[:, :-1], yk[:, -1:]], 1),
         np.concatenate([m[:, :1], m0, m[:, -1:]], 1),
         np.concatenate([zero, (3 * delta - 2 * m0 - m1) / h, zero], 1),
-        np.concatenate([zero, (m0 + m1 - 2 * delta) / (h * h), zero], 1)], -1).reshape(-1, 5)
-    lo = xk.min()
-    span = xk.max() - lo + 1.0 + np.abs(xq).max() * 2
-    offset = (np.arange(b) * span)[:, None]
-    keys = (xk - lo + offset).ravel()
-    seg = np.searchsorted(keys, (xq - lo + offset).ravel(), side="right").reshape(b, -1)
-    seg += np.arange(b)[:, None]              # r * n + p knots precede → row r * (n + 1) + p
-    coef = np.take(table, seg.ravel(), axis=0)
-    coef = coef.reshape(seg.shape + (5,))
-    d = xq - coef[..., 0]
-    y = coef[..., 4] * d
-    y += coef[..., 3]
+        np.concatenate([zero, (m0 + m1 - 2 * delta) / (h * h), zero], 1)]).reshape(5, -1)
+    if grid is None:
+        lo = xk.min()
+        span = xk.max() - lo + 1.0 + np.abs(xq).max() * 2
+        offset = (np.arange(b) * span)[:, None]
+        keys = (xk - lo + offset).ravel()
+        seg = np.searchsorted(keys, (xq - lo + offset).ravel(), side="right").reshape(b, -1)
+        seg += np.arange(b)[:, None]          # r * n + p knots precede → row r * (n + 1) + p
+    else:
+        start, count = grid
+        # query i is past knot j from i = ceil(x_j - start) on: count those starts
+        first = np.clip(np.ceil(xk - start), 0, count).astype(np.intp)
+        first += (np.arange(b) * (count + 1))[:, None]
+        seg = np.bincount(first.ravel(), minlength=b * (count + 1)).reshape(b, count + 1)
+        seg = np.cumsum(seg[:, :count], axis=1)
+        seg += (np.arange(b) * (n + 1))[:, None]
+    seg = seg.ravel()
+    base, c0, c1, c2, c3 = (np.take(table[k], seg).reshape(xq.shape) for k in range(5))
+    d = xq - base
+    y = c3 * d
+    y += c2
     y *= d
-    y += coef[..., 2]
+    y += c1
     y *= d
-    y += coef[..., 1]
+    y += c0
     return y
 
 
@@ -132,7 +146,7 @@ def pass_maps_x(src: np.ndarray, dst: np.ndarray, rows: np.ndarray,
     xs_at = pchip_eval(cols_y, src[:, :, 0].T, ys).T
     xi_at = pchip_eval(cols_y, dst[:, :, 0].T, ys).T
     _check_monotone(xi_at, "vertical splines of the intermediate mesh cross on a scanline")
-    return pchip_eval(xi_at, xs_at, np.broadcast_to(xq, (rows.size, xq.size)))
+    return pchip_eval(xi_at, xs_at, np.broadcast_to(xq, (rows.size, xq.size)), _grid(xq))
 
 
 def pass_maps_y(src: np.ndarray, dst: np.ndarray, cols: np.ndarray, yq: np.ndarray) -> np.ndarray:
@@ -142,7 +156,15 @@ def pass_maps_y(src: np.ndarray, dst: np.ndarray, cols: np.ndarray, yq: np.ndarr
     yi_at = pchip_eval(rows_x, src[:, :, 1], xs).T
     yd_at = pchip_eval(rows_x, dst[:, :, 1], xs).T
     _check_monotone(yd_at, "horizontal splines of the target mesh cross on a column")
-    return pchip_eval(yd_at, yi_at, np.broadcast_to(yq, (cols.size, yq.size)))
+    return pchip_eval(yd_at, yi_at, np.broadcast_to(yq, (cols.size, yq.size)), _grid(yq))
+
+
+def _grid(q: np.ndarray) -> Optional[tuple]:
+    """(start, count) if q is start + arange(count) (what the passes query), else None."""
+    q = np.asarray(q, np.float64)
+    if q.ndim == 1 and q.size > 1 and np.all(np.diff(q) == 1.0):
+        return float(q[0]), q.size
+    return None
 
 
 def _check_monotone(knots: np.ndarray, what: str) -> None:
