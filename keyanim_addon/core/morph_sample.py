@@ -168,6 +168,7 @@ def resample_planes(planes: np.ndarray, edges: np.ndarray, border: str = "CLAMP"
     Channels lead so that every operation runs along long contiguous rows.
     """
     mode = check_border(border)
+    planes = np.ascontiguousarray(planes, np.float32)       # once: np.take would copy per call
     c, b, n = planes.shape
     m = edges.shape[1] - 1
     f32 = np.float32
@@ -175,23 +176,24 @@ def resample_planes(planes: np.ndarray, edges: np.ndarray, border: str = "CLAMP"
     prefix = np.empty((c, b, n + 1), np.float32)
     prefix[:, :, 0] = 0.0
     prefix[:, :, 1:] = np.cumsum(planes, axis=2, dtype=np.float64)
-    values = np.empty((c, b, n + 1), np.float32)
-    values[:, :, :n] = planes
-    values[:, :, n] = 0.0
     e = np.asarray(edges, f32)
     xc = np.clip(e, f32(0.0), f32(n))
     k = np.minimum(xc.astype(np.int32), np.int32(n))
-    frac = (xc - k.astype(f32)).ravel()
-    k += (np.arange(b, dtype=np.int32) * np.int32(n + 1))[:, None]
-    idx = k.ravel()
+    frac = (xc - k.astype(f32)).ravel()                     # 0 where k = n
+    row = np.arange(b, dtype=np.int32)[:, None]
+    idx = (k + row * np.int32(n + 1)).ravel()
     at_edges = np.take(prefix.reshape(c, -1), idx, axis=1)
-    vals = np.take(values.reshape(c, -1), idx, axis=1)
+    np.minimum(k, np.int32(n - 1), out=k)                   # cell k (its value times 0 at k = n)
+    k += row * np.int32(n)
+    vals = np.take(planes.reshape(c, -1), k.ravel(), axis=1)
     vals *= frac
     at_edges += vals
     at_edges = at_edges.reshape(c, b, m + 1)
-    if mode == "CLAMP":
-        at_edges += np.minimum(e, f32(0.0)) * planes[:, :, :1]
-        at_edges += np.maximum(e - f32(n), f32(0.0)) * planes[:, :, -1:]
+    if mode == "CLAMP":            # the edge pixels continue outside [0, n] (rarely needed)
+        if e.min() < 0.0:
+            at_edges += np.minimum(e, f32(0.0)) * planes[:, :, :1]
+        if e.max() > n:
+            at_edges += np.maximum(e - f32(n), f32(0.0)) * planes[:, :, -1:]
     width = np.diff(e, axis=1)
     narrow = np.abs(width) <= 1.0
     area = np.diff(at_edges, axis=2)
