@@ -138,7 +138,7 @@ class FieldPlan:
         pts[0] = x64
         pts[1] = y64[:, None]
         pts[2] = 1
-        np.matmul(self.uv32, pts.reshape(3, -1), out=uv.reshape(2 * n, -1))
+        np.einsum("jk,kp->jp", self.uv32, pts.reshape(3, -1), out=uv.reshape(2 * n, -1))
         t = np.abs(uv[:n], out=uv[:n])
         np.subtract(t, self.half, out=t)
         np.maximum(t, f32(0.0), out=t)
@@ -157,7 +157,7 @@ class FieldPlan:
         shape = t.shape[1:]
         flat = t.reshape(n, -1)
         wsum = flat.sum(axis=0).reshape(shape)
-        sums = np.matmul(self.disp_t, flat, out=sums).reshape((-1,) + shape)
+        sums = np.einsum("jk,kp->jp", self.disp_t, flat, out=sums).reshape((-1,) + shape)
         xs = x64.astype(f32)
         ys = y64.astype(f32)[:, None]
         out = []

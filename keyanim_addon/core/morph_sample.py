@@ -17,9 +17,11 @@ MAX_PIXELS = 1 << 27
 """Largest image (about 134 Mpixel) the core accepts; bigger ones are refused before allocating."""
 
 
-THREADS = int(os.environ.get("KEYANIM_MORPH_THREADS", "1"))
-"""Worker threads for blocks of rows (numpy releases the GIL in its loops). 1 by default: the
-matrix products already use BLAS threads, and 2 threads measured no faster on 2 cores."""
+THREADS = int(os.environ.get("KEYANIM_MORPH_THREADS", str(min(os.cpu_count() or 1, 8))))
+"""Worker threads for blocks of rows (numpy releases the GIL in its element-wise loops, np.take
+and np.einsum). One per core by default (at most 8): 2 threads make a 1080p feature frame 1.7x
+and a mesh warp 1.2x faster on 2 idle cores. The products are np.einsum, not BLAS matmul, so
+that BLAS's own threads do not compete with these (that made 2 threads 3x slower)."""
 
 
 def for_blocks(work: Callable[[int], None], starts: Iterable[int]) -> None:
