@@ -20,8 +20,9 @@ from .morph_sample import check_border, for_blocks, resample_planes
 BORDER_TOLERANCE = 1e-3
 """How far (pixels) a boundary control point may lie from the image border."""
 
-ROW_CHUNK = 64
-"""Scanlines resampled at once: bounds the temporary memory of a pass."""
+ROW_CHUNK = 128
+"""Scanlines resampled at once: bounds the temporary memory of a pass (about 40 MB per thread at
+1080p; 64 and 256 measured 10-30 % slower at 512² and 1080p)."""
 
 
 def pchip_slopes(xk: np.ndarray, yk: np.ndarray) -> np.ndarray:
