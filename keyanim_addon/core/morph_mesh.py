@@ -182,27 +182,29 @@ def mesh_warp(image: np.ndarray, source_mesh: np.ndarray, target_mesh: np.ndarra
     src, dst = check_mesh_pair(source_mesh, target_mesh, w, h)
     if np.array_equal(src, dst):
         return image.copy()
-    planes = np.ascontiguousarray(np.moveaxis(image, 2, 0))          # (C, H, W)
-    tmp = np.empty_like(planes)
+    # the layout changes (H, W, C) → (C, rows, W) and (C, H, W) → (C, cols, H) → (H, W, C) are
+    # done per block, inside the threads, instead of as three whole-image transposes
+    tmp = np.empty((c, h, w), image.dtype)                           # (C, H, W) after pass 1
+    out = np.empty_like(image)
 
     def pass_x(r0: int) -> None:
         """Resample the scanlines r0 .. r0 + ROW_CHUNK in x."""
         rows = np.arange(r0, min(h, r0 + ROW_CHUNK)) + 0.5
         maps = pass_maps_x(src, dst, rows, np.arange(w + 1, dtype=np.float64))
-        tmp[:, r0:r0 + rows.size] = resample_planes(planes[:, r0:r0 + rows.size], maps, mode)
+        block = np.moveaxis(image[r0:r0 + rows.size], 2, 0)
+        tmp[:, r0:r0 + rows.size] = resample_planes(block, maps, mode)
 
     for_blocks(pass_x, range(0, h, ROW_CHUNK))
-    cols_img = np.ascontiguousarray(tmp.transpose(0, 2, 1))            # (C, W, H)
-    out = np.empty_like(cols_img)
 
     def pass_y(c0: int) -> None:
         """Resample the columns c0 .. c0 + ROW_CHUNK in y."""
         cols = np.arange(c0, min(w, c0 + ROW_CHUNK)) + 0.5
         maps = pass_maps_y(src, dst, cols, np.arange(h + 1, dtype=np.float64))
-        out[:, c0:c0 + cols.size] = resample_planes(cols_img[:, c0:c0 + cols.size], maps, mode)
+        block = tmp[:, :, c0:c0 + cols.size].transpose(0, 2, 1)
+        out[:, c0:c0 + cols.size] = resample_planes(block, maps, mode).transpose(2, 1, 0)
 
     for_blocks(pass_y, range(0, w, ROW_CHUNK))
-    return np.ascontiguousarray(out.transpose(2, 1, 0))
+    return out
 
 
 def mesh_source_coords(width: int, height: int, source_mesh: np.ndarray,
