@@ -6,9 +6,10 @@ weight: I = S_warped·(1 - d) + T_warped·d. Warp and dissolve follow their own 
 The spec is the JSON of the command line and the Blender rigs (see `parse_spec`).
 
 Memory: the warps and the dissolve work in blocks of rows, so their temporaries stay at a few
-MiB whatever the line count; a frame needs the two input images, the two warped images and
-the output, 5 x H x W x C x 4 bytes (1920x1080 RGBA: 166 MB; measured peak of `morph_frame`
-beyond its inputs: 3 frames + 4 MB).
+MiB whatever the line count. A feature frame warps and dissolves each block in one go, so it
+needs the two input images and the output (measured peak of `morph_frame` beyond its inputs at
+1080p RGBA with 20 lines: 1 frame + 10 MB with two threads); a mesh frame also holds the two
+warped images.
 """
 from __future__ import annotations
 
