@@ -171,6 +171,18 @@ def _pick(b: Builder, index: Socket, fields: list) -> Socket:
     return node.outputs[0]
 
 
+def _row_repeat(b: Builder, l: int, m: int) -> tuple:
+    """A repeat zone over the (l+1)(m+1) lattice rows: its input and output nodes, the row index and i, j."""
+    start, end = b.node("GeometryNodeRepeatInput"), b.node("GeometryNodeRepeatOutput")
+    start.pair_with_output(end)
+    end.repeat_items.new("VECTOR", "Offset")
+    start.inputs["Iterations"].default_value = (l + 1) * (m + 1)
+    row = start.outputs["Iteration"]
+    i = b.math("FLOORED_MODULO", row, float(l + 1))
+    j = b.math("FLOOR", b.math("DIVIDE", b.math("ADD", row, 0.5), float(l + 1)))
+    return start, end, row, i, j
+
+
 def _rows_in_zone(b: Builder, geometry: Socket, delta: Socket, key: Socket, bs: list, bt: list, bu: list
                   ) -> Socket:
     """sum_ijk bs_i bt_j bu_k D_ijk as a repeat zone over the (i, j) rows, the k terms unrolled inside.
@@ -181,13 +193,7 @@ def _rows_in_zone(b: Builder, geometry: Socket, delta: Socket, key: Socket, bs: 
     """
     l, m, n = len(bs) - 1, len(bt) - 1, len(bu) - 1
     bu_vec = [_as_vector(b, w) for w in bu]
-    start, end = b.node("GeometryNodeRepeatInput"), b.node("GeometryNodeRepeatOutput")
-    start.pair_with_output(end)
-    end.repeat_items.new("VECTOR", "Offset")
-    start.inputs["Iterations"].default_value = (l + 1) * (m + 1)
-    row = start.outputs["Iteration"]
-    i = b.math("FLOORED_MODULO", row, float(l + 1))
-    j = b.math("FLOOR", b.math("DIVIDE", b.math("ADD", row, 0.5), float(l + 1)))
+    start, end, row, i, j = _row_repeat(b, l, m)
     acc = None
     for k in range(n + 1):
         index = b.math("ADD", row, float((l + 1) * (m + 1) * k))
@@ -302,13 +308,7 @@ def effd_group(lattice: core.CellLattice) -> bpy.types.NodeTree:
     weight = b.math("MULTIPLY", _factor(b, coords[2], valid), located)
     bs, bt, bu = (_bernstein(b, x, d) for x, d in zip(coords, (l, m, n)))
     bu_vec = [_as_vector(b, w) for w in bu]
-    start, end = b.node("GeometryNodeRepeatInput"), b.node("GeometryNodeRepeatOutput")
-    start.pair_with_output(end)
-    end.repeat_items.new("VECTOR", "Offset")
-    start.inputs["Iterations"].default_value = (l + 1) * (m + 1)
-    row = start.outputs["Iteration"]
-    i = b.math("FLOORED_MODULO", row, float(l + 1))
-    j = b.math("FLOOR", b.math("DIVIDE", b.math("ADD", row, 0.5), float(l + 1)))
+    start, end, _row, i, j = _row_repeat(b, l, m)
     acc = None
     for k, index in enumerate(_effd_row_indices(b, lattice, cell, i, j)):
         d = _sample(b, geometry, delta, index)
