@@ -52,14 +52,19 @@ def check_order(order: str) -> str:
     return order
 
 
+def _normalized(v: np.ndarray, size: int, name: str, zero_message: str) -> np.ndarray:
+    """Finite vectors of length ``size`` along the last axis, scaled to unit length; zero raises."""
+    v = _finite(v, name)
+    _last(v, size, name)
+    n = np.linalg.norm(v, axis=-1, keepdims=True)
+    if np.any(n < 1e-12):
+        raise ValueError(zero_message)
+    return v / n
+
+
 def quat_normalize(q: np.ndarray) -> np.ndarray:
     """Unit quaternions from ``q`` (as Blender normalizes before building a matrix); zero/NaN raise."""
-    q = _finite(q, "quaternion")
-    _last(q, 4, "quaternion")
-    n = np.linalg.norm(q, axis=-1, keepdims=True)
-    if np.any(n < 1e-12):
-        raise ValueError("zero quaternion: it describes no rotation")
-    return q / n
+    return _normalized(q, 4, "quaternion", "zero quaternion: it describes no rotation")
 
 
 # ---------------------------------------------------------------- quaternion algebra
@@ -164,12 +169,7 @@ def matrix_to_quat(m: np.ndarray) -> np.ndarray:
 
 def _unit_axis(axis: np.ndarray) -> np.ndarray:
     """Normalized rotation axes; a zero axis raises ValueError."""
-    axis = _finite(axis, "rotation axis")
-    _last(axis, 3, "rotation axis")
-    n = np.linalg.norm(axis, axis=-1, keepdims=True)
-    if np.any(n < 1e-12):
-        raise ValueError("zero rotation axis in axis-angle: it describes no rotation")
-    return axis / n
+    return _normalized(axis, 3, "rotation axis", "zero rotation axis in axis-angle: it describes no rotation")
 
 
 def rodrigues(axis_angle: np.ndarray, r: np.ndarray) -> np.ndarray:
