@@ -5,6 +5,11 @@ A morph frame warps the source image S and the target image T toward the same in
 weight: I = S_warped·(1 - d) + T_warped·d. Warp and dissolve follow their own kinegraphs.
 The spec is the JSON of the command line and the Blender rigs (see `parse_spec`).
 
+Colour: the images are premultiplied (colour times alpha). With blend_space "FILE" the frame
+functions warp and mix the values as given (linear float images, or encoded values on purpose);
+with "LINEAR" they take sRGB-encoded images (the values of 8/16-bit files), decode them to linear
+light (core.colour), warp and mix there as Blender's compositor does, and encode the result again.
+
 Memory: the warps and the dissolve work in blocks of rows, so their temporaries stay at a few
 MiB whatever the line count. A feature frame warps and dissolves each block in one go, so it
 needs the two input images and the output (measured peak of `morph_frame` beyond its inputs at
@@ -18,13 +23,14 @@ from typing import Iterator, Optional, Union
 
 import numpy as np
 
-from . import kinegraph
+from . import colour, kinegraph
 from .morph_lines import (FieldParams, check_line_pair, feature_source_coords, feature_warp_many,
                           subsample_offsets)
 from .morph_mesh import check_mesh_pair, mesh_source_coords, mesh_warp
 from .morph_sample import check_border, resize, to_float_image
 
 METHODS = ("FEATURE", "MESH", "DISSOLVE")
+BLEND_SPACES = ("FILE", "LINEAR")
 KINEGRAPH_KEYS = ("kind", "shape", "m", "n", "jump_at", "samples")
 
 
@@ -219,14 +225,30 @@ def warp_pair(source: np.ndarray, target: np.ndarray, spec: MorphSpec,
             mesh_warp(target, spec.target, mid, spec.border))
 
 
+def check_blend_space(space: str) -> str:
+    """The blend space in upper case, or ValueError naming the allowed ones."""
+    mode = str(space).upper()
+    if mode not in BLEND_SPACES:
+        raise ValueError(f"blend space must be one of {tuple(s.lower() for s in BLEND_SPACES)}, not {space!r}")
+    return mode
+
+
 def morph_frame(source: np.ndarray, target: np.ndarray, spec: MorphSpec, w: float,
-                d: float) -> np.ndarray:
-    """One in-between image: warp weight w, dissolve weight d (both in [0, 1])."""
+                d: float, blend_space: str = "FILE") -> np.ndarray:
+    """One in-between image: warp weight w, dissolve weight d (both in [0, 1]).
+
+    Premultiplied images in, premultiplied out. blend_space "LINEAR": the images hold sRGB-encoded
+    colour, which is decoded to linear light for the warp and the mix and encoded again after
+    (what the compositor renders from 8-bit files); "FILE": the values are mixed as they are.
+    """
     for name, value in (("warp", w), ("dissolve", d)):
         if not (np.isfinite(value) and 0.0 <= value <= 1.0):
             raise ValueError(f"{name} weight must lie in [0, 1], got {value}")
     h, wd = source.shape[:2]
     spec.check(wd, h)
+    if check_blend_space(blend_space) == "LINEAR":
+        s, t = (colour.decode_image(img, premultiplied=True) for img in (source, target))
+        return colour.encode_image(morph_frame(s, t, spec, w, d), premultiplied=True)
     if spec.method == "FEATURE":
         if source.shape != target.shape:
             raise ValueError(f"cross-dissolve needs equal image shapes, got {source.shape} and "
@@ -250,13 +272,21 @@ def sequence_weights(spec: MorphSpec, frames: int, first: int = 1,
 
 
 def morph_sequence(source: np.ndarray, target: np.ndarray, spec: MorphSpec, frames: int,
-                   first: int = 1, last: Optional[int] = None) -> Iterator[tuple[int, np.ndarray]]:
-    """Yield (frame number, image) for frames first..last of an N-frame morph S → T."""
+                   first: int = 1, last: Optional[int] = None,
+                   blend_space: str = "FILE") -> Iterator[tuple[int, np.ndarray]]:
+    """Yield (frame number, image) for frames first..last of an N-frame morph S → T.
+
+    blend_space as for morph_frame; with "LINEAR" the images are decoded once, each frame encoded.
+    """
     numbers, ws, ds = sequence_weights(spec, frames, first, last)
     h, wd = source.shape[:2]
     spec.check(wd, h)
+    linear = check_blend_space(blend_space) == "LINEAR"
+    if linear:
+        source, target = (colour.decode_image(img, premultiplied=True) for img in (source, target))
     for n, w, d in zip(numbers, ws, ds):
-        yield int(n), morph_frame(source, target, spec, float(w), float(d))
+        image = morph_frame(source, target, spec, float(w), float(d))
+        yield int(n), colour.encode_image(image, premultiplied=True) if linear else image
 
 
 def source_coords(spec: MorphSpec, width: int, height: int, w: float) -> tuple:
