@@ -1,7 +1,7 @@
 """Morph two images into a frame sequence or a video, headless.
 
     python scripts/morph.py SOURCE TARGET --spec SPEC.json --frames N --output DIR
-        [--format PNG|EXR|FFMPEG] [--frame-start A --frame-end B]
+        [--format PNG|EXR|FFMPEG] [--frame-start A --frame-end B] [--blend-space linear|file]
     blender -b -P scripts/morph.py -- SOURCE TARGET --spec SPEC.json ...
 
 Frame 1 is the source, frame N the target. SPEC.json is the morph JSON (pixel coordinates, origin
@@ -9,7 +9,9 @@ top-left, y down): {"method": "feature", "a": 1, "b": 2, "p": 0.5, "source_lines
 y1], ...], "target_lines": [...]}, {"method": "mesh", "source_mesh": [[[x, y], ...], ...],
 "target_mesh": [...]} or {"method": "dissolve"}, with optional "warp" and "dissolve" kinegraphs.
 --frame-start/--frame-end render part of the sequence (frames keep their numbers), so a farm can
-split it. Bad input exits with status 2 and the reason, before anything is written.
+split it. --blend-space linear (the default) morphs in linear light as Blender's compositor does,
+so the frames equal what the .blend renders; file mixes the files' own values. Bad input exits
+with status 2 and the reason, before anything is written.
 """
 
 from __future__ import annotations
@@ -41,8 +43,14 @@ def progress(done: int, total: int, started: float, stream=sys.stderr) -> None:
     stream.flush()
 
 
-def read_image(path: str, max_pixels: int):
-    """Pixels (H, W, 4) float32, top row first, as stored (8/16-bit: display values 0..1)."""
+def read_image(path: str, max_pixels: int, blend_space: str, colour):
+    """Pixels (H, W, 4) float32, premultiplied, top row first, in the blend space; and is_float.
+
+    Blender hands 8-bit files as their stored (sRGB-encoded, straight) values and float buffers
+    (EXR, and 16-bit PNG/TIFF, which it decodes on load) as premultiplied linear light. LINEAR
+    decodes the first, FILE encodes the second again when the file itself is sRGB (16-bit), so
+    that both morph the file's own values.
+    """
     import bpy
     import numpy as np
 
@@ -61,19 +69,31 @@ def read_image(path: str, max_pixels: int):
                              f"the morph handles in memory")
         buf = np.empty(w * h * 4, np.float32)
         img.pixels.foreach_get(buf)
-        return buf.reshape(h, w, 4)[::-1].copy(), bool(img.is_float)
+        pixels = buf.reshape(h, w, 4)[::-1].copy()
+        srgb_file = img.colorspace_settings.name == "sRGB" and not img.colorspace_settings.is_data
+        if not img.is_float:                              # straight, the stored values
+            if srgb_file and blend_space == "LINEAR":
+                pixels = colour.decode_image(pixels)
+            pixels[..., :3] *= pixels[..., 3:]
+        elif srgb_file and blend_space == "FILE":         # 16-bit sRGB decoded by Blender
+            pixels = colour.encode_image(pixels, premultiplied=True)
+        return pixels, bool(img.is_float)
     finally:
         bpy.data.images.remove(img)
 
 
-def write_image(path: str, pixels, fmt: str) -> None:
-    """Write (H, W, 4) float32 pixels (top row first) as 8-bit RGBA PNG or full-float EXR."""
+def write_image(path: str, pixels, fmt: str, encode, unpremultiply) -> None:
+    """Write (H, W, 4) premultiplied float32 pixels (top row first) as 8-bit RGBA PNG (straight
+    colour, `encode`d first) or full-float EXR (premultiplied, as Blender writes renders)."""
     import bpy
     import numpy as np
 
     h, w, _ = pixels.shape
     is_float = fmt == "EXR"
-    img = bpy.data.images.new("KeyAnim morph frame", w, h, alpha=True, float_buffer=is_float)
+    if not is_float:
+        pixels = encode(unpremultiply(pixels))
+    # an EXR as data: Image.save() of a colour float image runs a colour transform on the values
+    img = bpy.data.images.new("KeyAnim morph frame", w, h, alpha=True, float_buffer=is_float, is_data=is_float)
     try:
         img.pixels.foreach_set(np.ascontiguousarray(pixels[::-1], np.float32).ravel())
         img.filepath_raw = path
@@ -128,6 +148,11 @@ def main(args: list[str]) -> int:
     parser.add_argument("--format", default="PNG", type=str.upper, choices=FORMATS)
     parser.add_argument("--frame-start", type=int, default=1, help="first frame to write (1..N)")
     parser.add_argument("--frame-end", type=int, default=None, help="last frame to write (default N)")
+    parser.add_argument("--blend-space", default="linear", type=str.lower, choices=("linear", "file"),
+                        help="linear (default): warp and mix in linear light like Blender's compositor, so "
+                             "the frames equal what the .blend renders (8/16-bit sRGB files are decoded, "
+                             "PNG frames encoded again, EXR frames stay linear); file: mix the values "
+                             "stored in the files")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     opts = parser.parse_args(args)
 
@@ -135,18 +160,20 @@ def main(args: list[str]) -> int:
     base = api.__name__.rsplit(".", 1)[0]
     core = importlib.import_module(base + ".core.morph")
     sample = importlib.import_module(base + ".core.morph_sample")
+    colour = importlib.import_module(base + ".core.colour")
+    space = core.check_blend_space(opts.blend_space)
+    encode = colour.encode_image if space == "LINEAR" else (lambda image: image)
     rig = importlib.import_module(base + ".blender.morph_rig")
 
     spec = core.parse_spec(rig.read_json(opts.spec))
     numbers, _, _ = core.sequence_weights(spec, opts.frames, opts.frame_start,
                                           opts.frame_end or opts.frames)
-    source, source_float = read_image(opts.source, sample.MAX_PIXELS)
-    target, _ = read_image(opts.target, sample.MAX_PIXELS)
-    s, t, message = core.match_images(source, target)
+    source, source_float = read_image(opts.source, sample.MAX_PIXELS, space, colour)
+    target, _ = read_image(opts.target, sample.MAX_PIXELS, space, colour)
+    s, t, message = core.match_images(source, target)        # premultiplied: resampled right
     if message:
         print(f"note: {message}", file=sys.stderr)
     spec.check(s.shape[1], s.shape[0])
-    s, t = sample.premultiply(s), sample.premultiply(t)
 
     out = Path(opts.output)
     out.mkdir(parents=True, exist_ok=True)
@@ -158,7 +185,8 @@ def main(args: list[str]) -> int:
         for k, (n, image) in enumerate(core.morph_sequence(s, t, spec, opts.frames, opts.frame_start,
                                                            opts.frame_end or opts.frames)):
             ext = "exr" if file_fmt == "EXR" else "png"
-            write_image(os.path.join(frames_dir, f"frame_{n:04d}.{ext}"), sample.unpremultiply(image), file_fmt)
+            write_image(os.path.join(frames_dir, f"frame_{n:04d}.{ext}"), image, file_fmt, encode,
+                        sample.unpremultiply)
             if not opts.quiet:
                 progress(k + 1, total, started)
         if opts.format == "FFMPEG":

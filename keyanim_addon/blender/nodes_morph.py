@@ -368,11 +368,13 @@ def _to_render_size(tree: bpy.types.NodeTree, image, location) -> bpy.types.Node
 
 def setup_render(scene: bpy.types.Scene, width: int, height: int, frame_start: int,
                  frames: int) -> None:
-    """Render settings that reproduce the images: their size, the frame range, Standard view."""
+    """Render settings that reproduce the images: their size, the frame range, Standard view,
+    no dither noise on 8-bit output (so an 8-bit frame 1 is the source image byte for byte)."""
     r = scene.render
     r.resolution_x, r.resolution_y, r.resolution_percentage = width, height, 100
     r.pixel_aspect_x = r.pixel_aspect_y = 1.0
     r.use_compositing = True
+    r.dither_intensity = 0.0
     scene.frame_start = frame_start
     scene.frame_end = frame_start + frames - 1
     scene.view_settings.view_transform = "Standard"

@@ -4,8 +4,9 @@ The two photographs (public domain / CC0, see demo_data/morph/LICENSE.txt) stand
 the demo scene with the feature rig over them (a mesh whose edges are the seven line pairs, with
 Source and Target shape keys). A second scene, "KeyAnim Morph", holds the compositor: the
 "KeyAnim Feature Morph" group reading the baked UV maps, the dissolve keyed linearly and the warp
-eased in and out. Five of its frames are rendered to the demo folder and compared with the core
-(which here blends the JPEGs' sRGB values, while the compositor blends in scene-linear light).
+eased in and out. Five of its frames are rendered to the demo folder (8-bit PNG, Standard view) and
+compared with the core morphing the same JPEGs in linear light, as the compositor and
+scripts/morph.py do (blend_space="LINEAR": the sRGB values decoded, mixed, encoded again).
 """
 
 from __future__ import annotations
@@ -78,10 +79,11 @@ def build(demo) -> None:
         img = bpy.data.images.load(scene.render.filepath, check_existing=False)
         got = nodes.image_pixels(img)
         bpy.data.images.remove(img)
-        want = core.morph_frame(s, t, spec, float(warps[frame - 1]), float(dissolves[frame - 1]))
+        want = core.morph_frame(s, t, spec, float(warps[frame - 1]), float(dissolves[frame - 1]),
+                                blend_space="LINEAR")              # the photographs are opaque
         worst = max(worst, float(np.abs(got - np.clip(want, 0, 1))[..., :3].max()))
     _show_strip(demo, collection, origin, rig)
-    # the compositor blends in scene-linear light, the core here in the JPEGs' sRGB values
+    # both in linear light; the PNG frames hold 8-bit values, so 0.5/255 is rounding
     demo.note(f"morph: astronaut -> cat, {len(spec.source)} line pairs, {FRAMES} frames in scene "
-              f"'KeyAnim Morph'; rendered frames {STRIP} differ from the core (sRGB values) by at most "
-              f"{worst * 255:.1f}/255")
+              f"'KeyAnim Morph'; rendered frames {STRIP} differ from the core (linear light, as "
+              f"scripts/morph.py) by at most {worst * 255:.2f}/255")

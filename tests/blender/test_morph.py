@@ -50,7 +50,7 @@ def mesh_spec() -> dict:
     return {"method": "mesh", "source_mesh": g.tolist(), "target_mesh": t.tolist()}
 
 
-RENDER_SETTINGS = ("resolution_x", "resolution_y", "resolution_percentage", "filepath")
+RENDER_SETTINGS = ("resolution_x", "resolution_y", "resolution_percentage", "filepath", "dither_intensity")
 
 
 @pytest.fixture(autouse=True)
@@ -367,8 +367,16 @@ def test_command_line_writes_the_sequence(morph_files):
     assert np.abs(_read_png(out / "frame_0005.png") - t8).max() < 1e-6     # frame N the target
     spec = core().parse_spec(specs["FEATURE"])
     _, w, d = core().sequence_weights(spec, 5)
-    want = core().morph_frame(s8.astype(np.float32), t8.astype(np.float32), spec, float(w[2]), float(d[2]))
+    want = core().morph_frame(s8.astype(np.float32), t8.astype(np.float32), spec, float(w[2]), float(d[2]),
+                              blend_space="LINEAR")                    # the default: linear light
     assert np.abs(_read_png(out / "frame_0003.png") - want).max() <= 1 / 255 + 1e-6   # 8-bit rounding
+    values = tmp_path / "values"                   # --blend-space file mixes the stored values
+    result = _script(str(tmp_path / "s.png"), str(tmp_path / "t.png"), "--spec", str(tmp_path / "FEATURE.json"),
+                     "--frames", "5", "--output", str(values), "--frame-start", "3", "--frame-end", "3",
+                     "--blend-space", "file", "--quiet")
+    assert result.returncode == 0, result.stderr
+    want = core().morph_frame(s8.astype(np.float32), t8.astype(np.float32), spec, float(w[2]), float(d[2]))
+    assert np.abs(_read_png(values / "frame_0003.png") - want).max() <= 1 / 255 + 1e-6
     part = tmp_path / "part"
     result = _script(str(tmp_path / "s.png"), str(tmp_path / "t.png"), "--spec", str(tmp_path / "FEATURE.json"),
                      "--frames", "5", "--output", str(part), "--frame-start", "3", "--frame-end", "4",
@@ -453,3 +461,135 @@ def test_panel_is_registered_in_the_compositor_tab(keyanim):
     panel = bpy.types.KEYANIM_PT_morph
     assert panel.bl_space_type == "NODE_EDITOR" and panel.bl_category == "KeyAnim"
     assert module("keyanim_addon.ui_morph").active_morph_node(bpy.context) is None   # no node editor here
+
+
+# ---------------------------------------------------------------- colour: 8-bit sRGB files
+
+
+def colour():
+    """The installed extension's sRGB transfer functions."""
+    return module("keyanim_addon.core.colour")
+
+
+def _compositor_of(scene, image) -> None:
+    """The scene's compositor showing one image, render size the image's, Standard view, no dither."""
+    compat = module("keyanim_addon.blender.compat")
+    tree = compat.compositor_tree(scene)
+    tree.nodes.clear()
+    node = tree.nodes.new("CompositorNodeImage")
+    node.image = image
+    tree.links.new(node.outputs["Image"], compat.compositor_output_socket(tree))
+    nodes().setup_render(scene, image.size[0], image.size[1], 1, 2)
+
+
+def test_srgb_transfer_functions_match_blenders_colour_management(tmp_path, clean_scene):
+    scene = bpy.context.scene
+    ramp = np.zeros((4, 256, 4), np.float32)                 # every 8-bit value in R, G and B
+    ramp[..., 0] = np.arange(256) / 255
+    ramp[..., 1] = ramp[:, ::-1, 0]
+    ramp[..., 2] = (np.arange(256) * 7 % 256) / 255
+    ramp[..., 3] = 1.0
+    _png(tmp_path / "ramp.png", ramp)
+    img = bpy.data.images.load(str(tmp_path / "ramp.png"))
+    assert img.colorspace_settings.name == "sRGB" and not img.is_float
+    _compositor_of(scene, img)
+    # decode: what the compositor reads from the 8-bit file (scene-linear, EXR output)
+    got = render(scene, 1, str(tmp_path / "ramp.exr"))
+    want = colour().decode_image(ramp)
+    # measured 2.4e-5 (at 255/255) on 5.0.1 and 4.5, whose OCIO uses a fast power function,
+    # 7.5e-7 on Debian's 4.3 (ours is within 1.9e-7 of the closed form in float64)
+    assert np.abs(got - want).max() < 5e-5, np.abs(got - want).max()
+    # encode: the Standard view writes the linear values back to the same bytes (8-bit PNG)
+    scene.render.image_settings.file_format = "PNG"
+    scene.render.image_settings.color_depth = "8"
+    scene.render.filepath = str(tmp_path / "ramp_out.png")
+    bpy.ops.render.render(write_still=True)
+    assert np.abs(_read_png(tmp_path / "ramp_out.png") - ramp).max() < 1e-6       # exactly the bytes
+    # encode a float linear ramp: Blender's bytes are round(255 * linear_to_srgb(x)) (at most one
+    # level apart, at rounding ties)
+    lin = np.zeros((4, 1024, 4), np.float32)
+    lin[..., :3] = (np.arange(1024, dtype=np.float32) / 1023)[None, :, None] ** 2.2
+    lin[..., 3] = 1.0
+    nodes().write_exr(str(tmp_path / "lin.exr"), lin)
+    float_img = bpy.data.images.load(str(tmp_path / "lin.exr"))
+    float_img.colorspace_settings.name = "Linear Rec.709"      # scene-linear colour, not data
+    _compositor_of(scene, float_img)
+    scene.render.image_settings.file_format = "PNG"
+    scene.render.filepath = str(tmp_path / "lin_out.png")
+    bpy.ops.render.render(write_still=True)
+    bytes_got = np.round(_read_png(tmp_path / "lin_out.png")[..., :3] * 255)
+    bytes_want = np.round(colour().linear_to_srgb(lin[..., :3]) * 255)
+    off = np.abs(bytes_got - bytes_want)
+    assert off.max() <= 1 and off.mean() < 0.02, (off.max(), off.mean())       # measured 0 on 4.3, 4.5, 5.0.1
+
+
+def _srgb_pictures(tmp_path, alpha: bool = False):
+    """pictures() as 8-bit sRGB PNG files (straight alpha) and as the core reads them (premultiplied)."""
+    s, t = pictures()
+    s[..., :3] = s[..., :3] ** 1.6                             # darker darks: the spaces differ more
+    if alpha:
+        y, x = np.mgrid[0:H, 0:W]
+        t[..., 3] = 0.35 + 0.65 * x / (W - 1)
+    s8, t8 = (np.round(p * 255).astype(np.float32) / 255 for p in (s, t))
+    _png(tmp_path / "s.png", s8)
+    _png(tmp_path / "t.png", t8)
+    sample = module("keyanim_addon.core.morph_sample")
+    return sample.premultiply(s8), sample.premultiply(t8)
+
+
+@pytest.mark.parametrize("method,warp_mode,alpha", [("DISSOLVE", "AUTO", True), ("FEATURE", "AUTO", False),
+                                                    ("FEATURE", "BAKED", True), ("MESH", "AUTO", False)])
+def test_8bit_srgb_frames_equal_the_core_in_linear_light(morph_files, method, warp_mode, alpha):
+    tmp_path, _, _, specs = morph_files
+    S, T = _srgb_pictures(tmp_path, alpha)
+    assert add_morph(tmp_path, method, warp_mode=warp_mode, source_image=str(tmp_path / "s.png"),
+                     target_image=str(tmp_path / "t.png")) == {"FINISHED"}
+    spec = core().parse_spec(specs[method])
+    _, warps, dissolves = core().sequence_weights(spec, FRAMES)
+    w, d = float(warps[2]), float(dissolves[2])
+    got = render(bpy.context.scene, 3, str(tmp_path / "mid.exr"))            # linear, premultiplied
+    want = core().morph_frame(S, T, spec, w, d, blend_space="LINEAR")        # sRGB, premultiplied
+    in_linear = np.abs(got - colour().decode_image(want, premultiplied=True)).max()
+    encoded = np.abs(colour().encode_image(got, premultiplied=True) - want)[..., :3].max()
+    # measured in linear light: dissolve 1.1e-5, feature 1.4e-5 (Blender's 8-bit decode) on 5.0.1
+    # and 4.5, 4.2e-7 on 4.3; mesh 1.2e-3 (its one composed lookup, as with float images);
+    # sRGB-encoded: dissolve and feature <= 7.9e-6 (4.3: 2.7e-6), mesh 8.9e-4
+    assert in_linear <= 1 / 255 and encoded <= 1 / 255, (in_linear * 255, encoded * 255)
+    # the stored values mixed as they are (the old command line) differ visibly: measured 38-40/255
+    values = core().morph_frame(S, T, spec, w, d)
+    assert np.abs(colour().encode_image(got, premultiplied=True) - values)[..., :3].max() > 20 / 255
+
+
+def test_command_line_frames_equal_the_rendered_blend(morph_files):
+    tmp_path, _, _, specs = morph_files
+    _srgb_pictures(tmp_path, alpha=True)
+    assert add_morph(tmp_path, "FEATURE", source_image=str(tmp_path / "s.png"),
+                     target_image=str(tmp_path / "t.png")) == {"FINISHED"}
+    scene = bpy.context.scene
+    scene.render.image_settings.file_format = "PNG"
+    scene.render.image_settings.color_depth = "8"
+    scene.render.image_settings.color_mode = "RGBA"
+    out = tmp_path / "cli"
+    result = _script(str(tmp_path / "s.png"), str(tmp_path / "t.png"), "--spec", str(tmp_path / "FEATURE.json"),
+                     "--frames", str(FRAMES), "--output", str(out), "--quiet")
+    assert result.returncode == 0, result.stderr
+    for frame in (1, 3, FRAMES):
+        scene.frame_set(frame)
+        scene.render.filepath = str(tmp_path / f"blend_{frame}.png")
+        bpy.ops.render.render(write_still=True)
+        rendered = _read_png(tmp_path / f"blend_{frame}.png")
+        cli = _read_png(out / f"frame_{frame:04d}.png")
+        levels = np.round(np.abs(rendered - cli) * 255)
+        # measured: frame 3 at most 1 level (rounding ties) in 0.07 % of the channels on 5.0.1 and
+        # 4.5, 0 on 4.3; frames 1 and N 0
+        assert levels.max() <= 1 and levels.mean() < 0.05, (frame, levels.max(), levels.mean())
+    exr = tmp_path / "cli_exr"                       # EXR frames: linear and premultiplied, as rendered
+    result = _script(str(tmp_path / "s.png"), str(tmp_path / "t.png"), "--spec", str(tmp_path / "FEATURE.json"),
+                     "--frames", str(FRAMES), "--output", str(exr), "--format", "EXR", "--quiet",
+                     "--frame-start", "3", "--frame-end", "3")
+    assert result.returncode == 0, result.stderr
+    img = bpy.data.images.load(str(exr / "frame_0003.exr"), check_existing=False)
+    cli = nodes().image_pixels(img)
+    bpy.data.images.remove(img)
+    got = render(scene, 3, str(tmp_path / "blend_3.exr"))
+    assert np.abs(got - cli).max() < 1e-4, np.abs(got - cli).max()          # measured 1.1e-5 (4.3: 4e-7)
