@@ -10,7 +10,7 @@ import bpy
 from bpy.types import Panel
 
 from . import ui
-from .blender import nodes_morph
+from .blender import morph_timing, nodes_morph
 
 
 def active_morph_node(context: bpy.types.Context):
@@ -51,6 +51,9 @@ class KEYANIM_PT_morph(Panel):
         for name in ("Warp", "Dissolve", "a", "b", "p"):
             if name in node.inputs and not node.inputs[name].is_linked:
                 box.prop(node.inputs[name], "default_value", text=name)
+        tree = context.space_data.edit_tree
+        if any(morph_timing.has_backup(tree, node, name) for name in morph_timing.INPUTS):
+            box.operator("keyanim.restore_morph_timing", icon="LOOP_BACK").node = node.name
 
 
 CLASSES = (KEYANIM_PT_morph,)

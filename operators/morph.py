@@ -10,9 +10,10 @@ import os
 import tempfile
 
 import bpy
-from bpy.props import EnumProperty, IntProperty, StringProperty
+from bpy.props import BoolProperty, EnumProperty, IntProperty, StringProperty
 
-from ..keyanim_addon.blender import compat, kinegraph_stack, morph_rig, nodes_morph, nodes_morph_field
+from ..keyanim_addon.blender import (compat, kinegraph_stack, morph_rig, morph_timing, nodes_morph,
+                                     nodes_morph_field)
 from ..keyanim_addon.core import kinegraph, morph, morph_sample
 
 METHOD_ITEMS = [
@@ -67,7 +68,7 @@ def key_input(tree: bpy.types.NodeTree, node: bpy.types.Node, name: str, timing:
     path = sock.path_from_id("default_value")
     old = compat.find_fcurve(tree, path)
     if old is not None:
-        compat.remove_fcurve(tree, old)
+        morph_timing.drop(tree, old)                 # with its kinegraph stack: a fresh start
     end = frame_start + frames - 1
     fcurve = compat.ensure_fcurve(tree, path)
     fcurve.keyframe_points.insert(frame_start, 0.0)
@@ -113,6 +114,26 @@ class KEYANIM_OT_add_image_morph(bpy.types.Operator):
     border: EnumProperty(name="Border", items=BORDER_ITEMS, default="SPEC")
     warp_mode: EnumProperty(name="Warp", items=WARP_ITEMS, default="AUTO",
                             description="How a feature morph's warp reaches the compositor")
+    keep_timing: BoolProperty(name="Keep Edited Timing", default=True,
+                              description="On a re-run keep Warp and Dissolve keys edited or re-timed since "
+                                          "KeyAnim wrote them (off: re-key them, the old keys are backed up "
+                                          "for Restore Morph Timing)")
+
+    def time_input(self, tree: bpy.types.NodeTree, node: bpy.types.Node, name: str,
+                   timing: morph.Kinegraph, done: dict) -> None:
+        """Key one input from 0 to 1, unless it holds an animation that is not KeyAnim's own."""
+        fcurve = morph_timing.find(tree, node, name)
+        if fcurve is not None and (len(fcurve.keyframe_points) or len(fcurve.modifiers)) \
+                and not morph_timing.written_by_keyanim(node, name, fcurve):
+            if self.keep_timing:
+                done["kept"].append(name)
+                return
+            morph_timing.back_up(tree, fcurve)
+            done["backed up"].append(name)
+        if fcurve is not None:
+            morph_timing.drop(tree, fcurve)
+        fcurve = key_input(tree, node, name, timing, self.frame_start, self.frames)
+        morph_timing.remember(node, name, fcurve)
 
     def spec_data(self) -> dict:
         """The morph JSON from the rig or the spec file (nothing for a dissolve)."""
@@ -169,16 +190,16 @@ class KEYANIM_OT_add_image_morph(bpy.types.Operator):
                                      "once per pixel")
         name = f"KeyAnim {nodes_morph.GROUP_NAMES[spec.method].split(' ', 1)[1]}"
         maps = None
+        done = {"kept": [], "backed up": [], "dropped": []}
         if in_nodes:
             group = nodes_morph_field.find_group(len(spec.source), spec.border) or \
                 nodes_morph_field.build_group(len(spec.source), spec.border)
             node = nodes_morph.add_morph_nodes(scene, spec.method, source, target, None, self.frames,
-                                               self.frame_start, spec.border, name, group)
+                                               self.frame_start, spec.border, name, group, done["dropped"])
             nodes_morph_field.set_lines(node, spec.source, spec.target, height)
             for key, value in (("a", spec.params.a), ("b", spec.params.b), ("p", spec.params.p)):
                 node.inputs[key].default_value = value
-            tree = compat.compositor_tree(scene)
-            key_input(tree, node, "Warp", spec.warp, self.frame_start, self.frames)
+            self.time_input(compat.compositor_tree(scene), node, "Warp", spec.warp, done)
         elif spec.method != "DISSOLVE":
             wm = context.window_manager
             wm.progress_begin(0, self.frames)
@@ -192,13 +213,23 @@ class KEYANIM_OT_add_image_morph(bpy.types.Operator):
                 wm.progress_end()
         if not in_nodes:
             node = nodes_morph.add_morph_nodes(scene, spec.method, source, target, maps, self.frames,
-                                               self.frame_start, spec.border, name)
-        key_input(compat.compositor_tree(scene), node, "Dissolve", spec.dissolve, self.frame_start, self.frames)
+                                               self.frame_start, spec.border, name, None, done["dropped"])
+        self.time_input(compat.compositor_tree(scene), node, "Dissolve", spec.dissolve, done)
         nodes_morph.setup_render(scene, width, height, self.frame_start, self.frames)
         note = ""
         if tuple(target.size) != tuple(source.size):
             note = f"; target {target.size[0]}x{target.size[1]} resampled to the source's {width}x{height}"
-        self.report({"INFO"}, f"{name}: {self.frames} frames from {self.frame_start}{note}")
+        if done["kept"]:
+            note += (f"; kept your keys on {', '.join(done['kept'])} (Keep Edited Timing off re-keys "
+                     f"them)")
+        if done["backed up"]:
+            note += (f"; re-keyed {', '.join(done['backed up'])}, your keys are backed up "
+                     f"(Restore Morph Timing puts them back)")
+        if done["dropped"]:
+            note += (f"; the new group has no {', '.join(done['dropped'])} input: its keys are backed "
+                     f"up and removed")
+        self.report({"WARNING"} if done["backed up"] or done["dropped"] else {"INFO"},
+                    f"{name}: {self.frames} frames from {self.frame_start}{note}")
         return {"FINISHED"}
 
     def invoke(self, context: bpy.types.Context, event) -> set[str]:
@@ -220,6 +251,33 @@ class KEYANIM_OT_add_image_morph(bpy.types.Operator):
         layout.prop(self, "border")
         if self.method == "FEATURE":
             layout.prop(self, "warp_mode")
+        layout.prop(self, "keep_timing")
+
+
+class KEYANIM_OT_restore_morph_timing(bpy.types.Operator):
+    """Put back the Warp and Dissolve keys that a re-run of KeyAnim Image Morph replaced"""
+
+    bl_idname = "keyanim.restore_morph_timing"
+    bl_label = "Restore Morph Timing"
+    bl_options = {"REGISTER", "UNDO"}
+
+    node: StringProperty(name="Node", description="Morph group node in the scene's compositor "
+                                                  "(default: the active node)")
+
+    def execute(self, context: bpy.types.Context) -> set[str]:
+        tree = compat.compositor_tree(context.scene, create=False)
+        node = None
+        if tree is not None:
+            node = tree.nodes.get(self.node) if self.node else tree.nodes.active
+        if node is None or node.bl_idname != "CompositorNodeGroup":
+            self.report({"ERROR"}, f"no morph group node {self.node!r} in the scene's compositor")
+            return {"CANCELLED"}
+        if not any(morph_timing.has_backup(tree, node, name) for name in morph_timing.INPUTS):
+            self.report({"ERROR"}, f"{node.name} has no backed-up Warp or Dissolve keys")
+            return {"CANCELLED"}
+        restored = [name for name in morph_timing.INPUTS if morph_timing.restore(tree, node, name)]
+        self.report({"INFO"}, f"{node.name}: restored the keys of {', '.join(restored)}")
+        return {"FINISHED"}
 
 
 class KEYANIM_OT_add_morph_rig(bpy.types.Operator):
@@ -326,7 +384,8 @@ def _export_menu(self, context: bpy.types.Context) -> None:
     self.layout.operator(KEYANIM_OT_export_morph_rig.bl_idname)
 
 
-CLASSES = (KEYANIM_OT_add_image_morph, KEYANIM_OT_add_morph_rig, KEYANIM_OT_export_morph_rig)
+CLASSES = (KEYANIM_OT_add_image_morph, KEYANIM_OT_restore_morph_timing, KEYANIM_OT_add_morph_rig,
+           KEYANIM_OT_export_morph_rig)
 MENUS = (("NODE_MT_category_compositor_transform", _node_menu), ("VIEW3D_MT_mesh_add", _mesh_menu),
          ("TOPBAR_MT_file_export", _export_menu))
 

@@ -18,7 +18,7 @@ import bpy
 import numpy as np
 
 from ..core import morph
-from . import compat
+from . import compat, morph_timing
 
 GROUP_NAMES = {"FEATURE": "KeyAnim Feature Morph", "MESH": "KeyAnim Mesh Morph",
                "DISSOLVE": "KeyAnim Cross Dissolve"}
@@ -175,10 +175,22 @@ def group_name(method: str, border: str = "CLAMP") -> str:
     return GROUP_NAMES[method] + (" (Transparent)" if border == "TRANSPARENT" and method != "DISSOLVE" else "")
 
 
+def find_group(method: str, border: str = "CLAMP") -> Optional[bpy.types.NodeTree]:
+    """The map-reading (or dissolve) group of a method, or None. The node-computed feature group
+    (nodes_morph_field) has the same name, made unique by Blender: it is not this one."""
+    name = group_name(method, border)
+    for tree in bpy.data.node_groups:
+        suffix = tree.name[len(name):]
+        if MAP_LAYOUT_PROPERTY in tree and tree.name.startswith(name) and (
+                not suffix or (suffix[0] == "." and suffix[1:].isdigit())):
+            return tree
+    return None
+
+
 def build_group(method: str, border: str = "CLAMP") -> bpy.types.NodeTree:
     """Create or rebuild the node group of a method (FEATURE, MESH or DISSOLVE)."""
     name = group_name(method, border)
-    tree = bpy.data.node_groups.get(name)
+    tree = find_group(method, border)
     if tree is None:
         tree = bpy.data.node_groups.new(name, "CompositorNodeTree")
     tree.nodes.clear()
@@ -311,24 +323,39 @@ def image_node(tree: bpy.types.NodeTree, image: bpy.types.Image, name: str, loca
 def add_morph_nodes(scene: bpy.types.Scene, method: str, source: bpy.types.Image,
                     target: bpy.types.Image, maps: Optional[Sequence[str]], frames: int,
                     frame_start: int, border: str = "CLAMP", name: str = "KeyAnim Morph",
-                    group: Optional[bpy.types.NodeTree] = None) -> bpy.types.Node:
+                    group: Optional[bpy.types.NodeTree] = None,
+                    dropped: Optional[list] = None) -> bpy.types.Node:
     """Add image nodes and a morph group node to the scene's compositor, wired to its output.
 
     `group` defaults to the method's map-reading group; `maps` (None for a dissolve or a group
-    that computes its warp) are the first files of the two baked map sequences.
+    that computes its warp) are the first files of the two baked map sequences. A group node of
+    that name from an earlier run is kept, so the animation of its inputs stays (following each
+    input by name if the group changed); animated inputs the new group lacks are backed up,
+    removed and their names appended to `dropped`.
     """
     fresh = compat.compositor_tree(scene, create=False) is None
     tree = compat.compositor_tree(scene)
     if fresh:
         tree.nodes.clear()                          # 4.x fills a new tree with Render Layers etc.
     if group is None:
-        group = bpy.data.node_groups.get(group_name(method, border)) or build_group(method, border)
-    for old in [n for n in tree.nodes if n.name.startswith(name)]:
+        group = find_group(method, border) or build_group(method, border)
+    node = tree.nodes.get(name)
+    if node is not None and node.bl_idname != "CompositorNodeGroup":
+        node = None
+    # removing a node removes the animation of its inputs: the group node stays
+    for old in [n for n in tree.nodes if n.name.startswith(name) and n != node]:
         tree.nodes.remove(old)
-    node = tree.nodes.new("CompositorNodeGroup")
-    node.node_tree = group
+    if node is None:
+        node = tree.nodes.new("CompositorNodeGroup")
+        node.node_tree = group
+        node.location = (100, 0)
+    else:
+        before = morph_timing.input_paths(node)
+        node.node_tree = group
+        lost = morph_timing.follow(tree, node, before)
+        if dropped is not None:
+            dropped.extend(lost)
     node.name = node.label = name
-    node.location = (100, 0)
     src = image_node(tree, source, f"{name} Source", (-400, 300))
     tgt = image_node(tree, target, f"{name} Target", (-400, 0))
     tree.links.new(src.outputs["Image"], node.inputs["Source"])

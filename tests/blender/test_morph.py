@@ -593,3 +593,133 @@ def test_command_line_frames_equal_the_rendered_blend(morph_files):
     bpy.data.images.remove(img)
     got = render(scene, 3, str(tmp_path / "blend_3.exr"))
     assert np.abs(got - cli).max() < 1e-4, np.abs(got - cli).max()          # measured 1.1e-5 (4.3: 4e-7)
+
+
+# ---------------------------------------------------------------- re-running add_image_morph
+
+
+def _key_state(fcurve) -> dict:
+    """Everything about an F-curve's keys, as arrays (for bit-for-bit comparisons)."""
+    data = module("keyanim_addon.blender.keys").read_keys(fcurve)
+    state = {"co": data.co, "handle_left": data.handle_left, "handle_right": data.handle_right,
+             "extrapolation": fcurve.extrapolation, "path": fcurve.data_path}
+    state.update({k: np.asarray(v) for k, v in data.enums.items()})
+    state.update(data.floats)
+    return state
+
+
+def _same(a: dict, b: dict) -> bool:
+    return a.keys() == b.keys() and all(np.array_equal(a[k], b[k]) for k in a if k != "path")
+
+
+def _retime(tree, node, name: str) -> None:
+    """What an animator does: a kinegraph (ease in) on the input's keys, then a key moved by hand."""
+    timing = module("keyanim_addon.blender.morph_timing")
+    stack = module("keyanim_addon.blender.kinegraph_stack")
+    compat = module("keyanim_addon.blender.compat")
+    fcurve = timing.find(tree, node, name)
+    action = tree.animation_data.action
+    slot = compat.fcurve_slot_identifiers(action).get(fcurve.as_pointer(), "")
+    recipe = {"kind": "EASE_IN", "shape": "CUBIC", "slopes": "EXPLICIT", "slope_start": 0.0, "slope_end": 0.0,
+              "tension": 0.0, "ease_in_frames": 0.0, "ease_out_frames": 0.0, "jump_at": 0.5, "tolerance": 1e-4,
+              "frame_start": 1.0, "frame_end": float(FRAMES), "mute": False, "sketch": []}
+    stack.apply(action, slot, fcurve, [recipe])
+    fcurve.keyframe_points.insert(3, 0.8 if name == "Dissolve" else 0.1)
+
+
+def _morph_node(method: str):
+    tree = module("keyanim_addon.blender.compat").compositor_tree(bpy.context.scene)
+    return tree, tree.nodes[f"KeyAnim {dict(FEATURE='Feature Morph', MESH='Mesh Morph', DISSOLVE='Cross Dissolve')[method]}"]
+
+
+@pytest.mark.parametrize("method", ["FEATURE", "MESH", "DISSOLVE"])
+def test_rerun_keeps_edited_warp_and_dissolve_keys(morph_files, method):
+    timing = module("keyanim_addon.blender.morph_timing")
+    tmp_path, _, _, specs = morph_files
+    assert add_morph(tmp_path, method, dissolve_kind="EASE_IN_OUT", dissolve_shape="SINE") == {"FINISHED"}
+    tree, node = _morph_node(method)
+    names = [n for n in ("Warp", "Dissolve") if n in node.inputs]
+    for name in names:
+        _retime(tree, node, name)
+    edited = {name: _key_state(timing.find(tree, node, name)) for name in names}
+    # a re-run (after editing the rig, with another length) keeps them bit for bit
+    assert add_morph(tmp_path, method, frames=FRAMES + 2) == {"FINISHED"}
+    tree, node = _morph_node(method)
+    for name in names:
+        assert _same(_key_state(timing.find(tree, node, name)), edited[name]), name
+    assert bpy.context.scene.frame_end == FRAMES + 2
+    # bad input changes nothing
+    (tmp_path / "bad.json").write_text(json.dumps({"method": method.lower(), "source_lines": [[5, 5, 5, 5]],
+                                                   "target_lines": [[1, 1, 9, 9]]}))
+    if method != "DISSOLVE":
+        with pytest.raises(RuntimeError):
+            add_morph(tmp_path, method, spec_path=str(tmp_path / "bad.json"), keep_timing=False)
+    with pytest.raises(RuntimeError, match="neither an image"):
+        add_morph(tmp_path, method, source_image=str(tmp_path / "nope.png"), keep_timing=False)
+    tree, node = _morph_node(method)
+    for name in names:
+        assert _same(_key_state(timing.find(tree, node, name)), edited[name]), name
+    # told to re-key: fresh 0 -> 1 keys, the edited ones backed up and restored bit for bit
+    assert add_morph(tmp_path, method, keep_timing=False, dissolve_kind="LINEAR", warp_kind="LINEAR") == {"FINISHED"}
+    for name in names:
+        assert [tuple(k.co) for k in timing.find(tree, node, name).keyframe_points] == [(1.0, 0.0), (FRAMES, 1.0)]
+        assert timing.has_backup(tree, node, name)
+    with pytest.raises(RuntimeError, match="no morph group node"):
+        bpy.ops.keyanim.restore_morph_timing(node="Nope")
+    assert bpy.ops.keyanim.restore_morph_timing(node=node.name) == {"FINISHED"}
+    for name in names:
+        assert _same(_key_state(timing.find(tree, node, name)), edited[name]), name
+        assert not timing.has_backup(tree, node, name)
+    with pytest.raises(RuntimeError, match="no backed-up"):
+        bpy.ops.keyanim.restore_morph_timing(node=node.name)
+
+
+def test_rerun_rekeys_its_own_keys(morph_files):
+    timing = module("keyanim_addon.blender.morph_timing")
+    tmp_path, *_ = morph_files
+    assert add_morph(tmp_path, "DISSOLVE", dissolve_kind="EASE_IN_OUT", dissolve_shape="SINE") == {"FINISHED"}
+    assert add_morph(tmp_path, "DISSOLVE", frames=9, dissolve_kind="EASE_IN_OUT", dissolve_shape="SINE") == {"FINISHED"}
+    tree, node = _morph_node("DISSOLVE")
+    fcurve = timing.find(tree, node, "Dissolve")
+    frames = np.linspace(1, 9, 33)
+    got = np.array([fcurve.evaluate(f) for f in frames])
+    assert np.abs(got - (1 - np.cos(np.pi * (frames - 1) / 8)) / 2).max() < 1e-5     # the new length
+    assert not timing.has_backup(tree, node, "Dissolve")
+
+
+def test_rerun_with_another_group_moves_the_keys_by_input_name(morph_files):
+    field = module("keyanim_addon.blender.nodes_morph_field")
+    timing = module("keyanim_addon.blender.morph_timing")
+    if not field.available():
+        pytest.skip("the feature warp is computed in nodes on 5.x only")
+    tmp_path, *_ = morph_files
+    assert add_morph(tmp_path, "FEATURE", warp_mode="NODES") == {"FINISHED"}
+    tree, node = _morph_node("FEATURE")
+    for name in ("Warp", "Dissolve"):
+        _retime(tree, node, name)
+    dissolve = _key_state(timing.find(tree, node, "Dissolve"))
+    warp = _key_state(timing.find(tree, node, "Warp"))
+    old_path = dissolve["path"]
+    assert add_morph(tmp_path, "FEATURE", warp_mode="BAKED") == {"FINISHED"}
+    tree, node = _morph_node("FEATURE")
+    assert "Warp" not in node.inputs
+    moved = timing.find(tree, node, "Dissolve")
+    assert moved.data_path != old_path and _same(_key_state(moved), dissolve)
+    got = render(bpy.context.scene, 3, str(tmp_path / "moved.exr"))
+    assert np.isfinite(got).all()
+    assert node.inputs["Dissolve"].path_from_id("default_value") == moved.data_path
+    # the Warp keys went with the node-computed group: backed up and removed, not left on another input
+    on_node = [fc.data_path for fc in module("keyanim_addon.blender.compat").fcurves(tree)
+               if fc.data_path.startswith(f'nodes["{node.name}"]')]
+    assert on_node == [moved.data_path]
+    backups = tree.animation_data.action[module("keyanim_addon.blender.keys").BACKUP_PROP]
+    assert any(module("keyanim_addon.blender.keys").KeyData.from_dict(backups[k]).co.shape == (3, 2)
+               for k in backups.keys())                  # 0, the key at 3, 1
+    # and back: the Dissolve keys follow again, Warp is keyed afresh and its old keys restore
+    assert add_morph(tmp_path, "FEATURE", warp_mode="NODES") == {"FINISHED"}
+    tree, node = _morph_node("FEATURE")
+    assert _same(_key_state(timing.find(tree, node, "Dissolve")), dissolve)
+    assert len(timing.find(tree, node, "Warp").keyframe_points) == 2
+    assert bpy.ops.keyanim.restore_morph_timing(node=node.name) == {"FINISHED"}
+    assert _same(_key_state(timing.find(tree, node, "Warp")), warp)
+    assert _same(_key_state(timing.find(tree, node, "Dissolve")), dissolve)
