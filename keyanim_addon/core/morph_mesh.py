@@ -6,23 +6,33 @@ column must be monotone in y and every row monotone in x (no folds).
 
 The splines through the mesh lines are monotone cubic Hermite splines (Fritsch-Carlson slopes,
 the same as scipy's PchipInterpolator): they never overshoot between control points, so a
-monotone mesh gives monotone 1D mappings. Each pass resamples with `resample_rows`: linear
-interpolation where the mapping stretches, area averaging where it compresses (antialiasing).
+monotone mesh gives monotone 1D mappings. Each pass resamples every output pixel with a box
+filter over its mapped interval (morph_sample.box_taps): linear interpolation where the mapping
+stretches, area averaging where it compresses (antialiasing).
 """
 from __future__ import annotations
 
+import threading
 from typing import Optional
 
 import numpy as np
 
-from .morph_sample import check_border, for_blocks, resample_planes
+from .morph_sample import box_taps, check_border, for_blocks, gather_taps, resample_planes
 
 BORDER_TOLERANCE = 1e-3
 """How far (pixels) a boundary control point may lie from the image border."""
 
-ROW_CHUNK = 128
-"""Scanlines resampled at once: bounds the temporary memory of a pass (about 40 MB per thread at
-1080p; 64 and 256 measured 10-30 % slower at 512² and 1080p)."""
+ROW_BLOCK = 64
+"""Output lines resampled at once: bounds a pass's temporary memory (about 10 MB per thread at
+1080p); 32 and 128 measured slower at 512² and 1080p."""
+
+MAX_TAPS = 8
+"""Widest filter done as weighted taps; a block that compresses more than MAX_TAPS - 1 source
+pixels into one falls back to prefix-sum area resampling (resample_planes)."""
+
+PAD_LOW, PAD_HIGH = 2, MAX_TAPS + 1
+"""Border pixels added before and after each line: the maps stay within the image (its boundary
+points are fixed) and a window widens by half a pixel, so taps never read beyond these."""
 
 
 def pchip_slopes(xk: np.ndarray, yk: np.ndarray) -> np.ndarray:
@@ -71,16 +81,7 @@ def pchip_eval(xk: np.ndarray, yk: np.ndarray, xq: np.ndarray,
     # one table of n + 1 pieces per spline, each y = c0 + c1 d + c2 d² + c3 d³ with d = x - base:
     # piece 0 the linear continuation below the first knot, 1 .. n-1 the cubics, n the linear
     # continuation above the last knot; a query's piece is the number of knots <= it
-    h = np.diff(xk, axis=1)
-    delta = np.diff(yk, axis=1) / h
-    m0, m1 = m[:, :-1], m[:, 1:]
-    zero = np.zeros((b, 1))
-    table = np.stack([
-        np.concatenate([xk[:, :1], xk[:, :-1], xk[:, -1:]], 1),
-        np.concatenate([yk[:, :1], yk[:, :-1], yk[:, -1:]], 1),
-        np.concatenate([m[:, :1], m0, m[:, -1:]], 1),
-        np.concatenate([zero, (3 * delta - 2 * m0 - m1) / h, zero], 1),
-        np.concatenate([zero, (m0 + m1 - 2 * delta) / (h * h), zero], 1)]).reshape(5, -1)
+    table = _pieces(xk, yk, m).reshape(5, -1)
     if grid is None:
         lo = xk.min()
         span = xk.max() - lo + 1.0 + np.abs(xq).max() * 2
@@ -106,6 +107,57 @@ def pchip_eval(xk: np.ndarray, yk: np.ndarray, xq: np.ndarray,
     y *= d
     y += c0
     return y
+
+
+def _pieces(xk: np.ndarray, yk: np.ndarray, m: np.ndarray) -> np.ndarray:
+    """The (5, B, n + 1) table [base, c0, c1, c2, c3] of pchip_eval's pieces (slopes m)."""
+    h = np.diff(xk, axis=1)
+    delta = np.diff(yk, axis=1) / h
+    m0, m1 = m[:, :-1], m[:, 1:]
+    zero = np.zeros((xk.shape[0], 1))
+    return np.stack([
+        np.concatenate([xk[:, :1], xk[:, :-1], xk[:, -1:]], 1),
+        np.concatenate([yk[:, :1], yk[:, :-1], yk[:, -1:]], 1),
+        np.concatenate([m[:, :1], m0, m[:, -1:]], 1),
+        np.concatenate([zero, (3 * delta - 2 * m0 - m1) / h, zero], 1),
+        np.concatenate([zero, (m0 + m1 - 2 * delta) / (h * h), zero], 1)])
+
+
+class GridSplines:
+    """B monotone cubic Hermite splines (knots (B, n)) evaluated in float32 on integer grids.
+
+    The warp's hot path: each line's pieces cover runs of consecutive grid points, so the piece
+    coefficients are repeated run by run (np.repeat) instead of searched or gathered. Positions
+    carry float32 rounding (about 1e-4 px at 2000 px), far below what the resampling resolves.
+    """
+
+    def __init__(self, xk: np.ndarray, yk: np.ndarray) -> None:
+        self.knots = xk
+        self.pieces = xk.shape[1] + 1
+        self.coef = np.ascontiguousarray(_pieces(xk, yk, pchip_slopes(xk, yk)), np.float32)
+
+    def runs(self, start: float, count: int, lines: slice = slice(None)) -> np.ndarray:
+        """How many of the grid points start .. start + count - 1 fall in each piece (b, n + 1)."""
+        first = np.clip(np.ceil(self.knots[lines] - start), 0, count).astype(np.intp)
+        return np.diff(first, axis=1, prepend=0, append=count)
+
+    def grid(self, start: float, count: int, lines: slice = slice(None),
+             runs: Optional[np.ndarray] = None) -> np.ndarray:
+        """Values (b, count) of the splines `lines` at start, start + 1, ..., float32."""
+        if runs is None:
+            runs = self.runs(start, count, lines)
+        b = runs.shape[0]
+        runs = runs.reshape(-1)
+        base, c0, c1, c2, c3 = (np.repeat(self.coef[k, lines].reshape(-1), runs).reshape(b, count)
+                                for k in range(5))
+        np.subtract(np.arange(start, start + count, dtype=np.float32), base, out=base)
+        c3 *= base
+        c3 += c2
+        c3 *= base
+        c3 += c1
+        c3 *= base
+        c3 += c0
+        return c3
 
 
 def check_mesh(mesh: np.ndarray, width: int, height: int, name: str = "mesh") -> np.ndarray:
@@ -139,24 +191,40 @@ def check_mesh_pair(source: np.ndarray, target: np.ndarray, width: int, height: 
     return src, dst
 
 
-def pass_maps_x(src: np.ndarray, dst: np.ndarray, rows: np.ndarray,
-                xq: np.ndarray) -> np.ndarray:
-    """First pass: source x for intermediate x positions xq (m,) on the scanlines rows (k,)."""
+def scanline_knots(src: np.ndarray, dst: np.ndarray, rows: np.ndarray) -> tuple:
+    """Pass 1's spline knots on scanlines rows (k,): intermediate x and source x, each (k, cols).
+
+    The intermediate mesh takes x from the destination and y from the source mesh, so its
+    vertical splines cross scanline y where the source mesh's columns do.
+    """
     cols_y = src[:, :, 1].T
     ys = np.broadcast_to(rows, (cols_y.shape[0], rows.size))
     xs_at = pchip_eval(cols_y, src[:, :, 0].T, ys).T
     xi_at = pchip_eval(cols_y, dst[:, :, 0].T, ys).T
     _check_monotone(xi_at, "vertical splines of the intermediate mesh cross on a scanline")
-    return pchip_eval(xi_at, xs_at, np.broadcast_to(xq, (rows.size, xq.size)), _grid(xq))
+    return xi_at, xs_at
 
 
-def pass_maps_y(src: np.ndarray, dst: np.ndarray, cols: np.ndarray, yq: np.ndarray) -> np.ndarray:
-    """Second pass: intermediate y for destination y positions yq (m,) on the columns cols (k,)."""
+def column_knots(src: np.ndarray, dst: np.ndarray, cols: np.ndarray) -> tuple:
+    """Pass 2's spline knots on columns cols (k,): destination y and intermediate y, (k, rows)."""
     rows_x = dst[:, :, 0]
     xs = np.broadcast_to(cols, (rows_x.shape[0], cols.size))
     yi_at = pchip_eval(rows_x, src[:, :, 1], xs).T
     yd_at = pchip_eval(rows_x, dst[:, :, 1], xs).T
     _check_monotone(yd_at, "horizontal splines of the target mesh cross on a column")
+    return yd_at, yi_at
+
+
+def pass_maps_x(src: np.ndarray, dst: np.ndarray, rows: np.ndarray,
+                xq: np.ndarray) -> np.ndarray:
+    """First pass: source x for intermediate x positions xq (m,) on the scanlines rows (k,)."""
+    xi_at, xs_at = scanline_knots(src, dst, rows)
+    return pchip_eval(xi_at, xs_at, np.broadcast_to(xq, (rows.size, xq.size)), _grid(xq))
+
+
+def pass_maps_y(src: np.ndarray, dst: np.ndarray, cols: np.ndarray, yq: np.ndarray) -> np.ndarray:
+    """Second pass: intermediate y for destination y positions yq (m,) on the columns cols (k,)."""
+    yd_at, yi_at = column_knots(src, dst, cols)
     return pchip_eval(yd_at, yi_at, np.broadcast_to(yq, (cols.size, yq.size)), _grid(yq))
 
 
@@ -174,36 +242,82 @@ def _check_monotone(knots: np.ndarray, what: str) -> None:
         raise ValueError(f"folded mesh: {what}")
 
 
+def _pad_lines(dest: np.ndarray, mode: str) -> None:
+    """Fill the PAD_LOW / PAD_HIGH border entries of lines along axis 1 of dest: edge copies
+    (CLAMP) or zeros (TRANSPARENT)."""
+    inner = slice(PAD_LOW, dest.shape[1] - PAD_HIGH)
+    if mode == "CLAMP":
+        dest[:, :PAD_LOW] = dest[:, PAD_LOW:PAD_LOW + 1]
+        dest[:, inner.stop:] = dest[:, inner.stop - 1:inner.stop]
+    else:
+        dest[:, :PAD_LOW] = 0.0
+        dest[:, inner.stop:] = 0.0
+
+
 def mesh_warp(image: np.ndarray, source_mesh: np.ndarray, target_mesh: np.ndarray,
               border: str = "CLAMP") -> np.ndarray:
-    """Warp image so that its source_mesh features move to target_mesh (two passes, x then y)."""
+    """Warp image so that its source_mesh features move to target_mesh (two passes, x then y).
+
+    Both passes run on blocks of ROW_BLOCK output rows in the image's own (H, W, C) layout:
+    pass 1 reads along each source row, pass 2 down the columns of the intermediate image, each
+    output pixel a box filter over its mapped interval (box_taps, gather_taps).
+    """
     mode = check_border(border)
     h, w, c = image.shape
     src, dst = check_mesh_pair(source_mesh, target_mesh, w, h)
     if np.array_equal(src, dst):
         return image.copy()
-    # the layout changes (H, W, C) → (C, rows, W) and (C, H, W) → (C, cols, H) → (H, W, C) are
-    # done per block, inside the threads, instead of as three whole-image transposes
-    tmp = np.empty((c, h, w), image.dtype)                           # (C, H, W) after pass 1
-    out = np.empty_like(image)
+    image = np.asarray(image, np.float32)
+    split_x = GridSplines(*scanline_knots(src, dst, np.arange(h) + 0.5))
+    runs_x = split_x.runs(0.0, w + 1)
+    split_y = GridSplines(*column_knots(src, dst, np.arange(w) + 0.5))
+    wide = PAD_LOW + w + PAD_HIGH
+    tmp = np.empty((PAD_LOW + h + PAD_HIGH, w, c), np.float32)      # pass 1, padded in y
+    out = np.empty((h, w, c), np.float32)
+    tmp_flat = tmp.reshape(-1, c)
 
     def pass_x(r0: int) -> None:
-        """Resample the scanlines r0 .. r0 + ROW_CHUNK in x."""
-        rows = np.arange(r0, min(h, r0 + ROW_CHUNK)) + 0.5
-        maps = pass_maps_x(src, dst, rows, np.arange(w + 1, dtype=np.float64))
-        block = np.moveaxis(image[r0:r0 + rows.size], 2, 0)
-        tmp[:, r0:r0 + rows.size] = resample_planes(block, maps, mode)
+        """Resample source rows r0 .. r0 + ROW_BLOCK along x into tmp."""
+        r1 = min(h, r0 + ROW_BLOCK)
+        edges = split_x.grid(0.0, w + 1, slice(r0, r1), runs_x[r0:r1])   # (rows, w + 1)
+        cell, weights = box_taps(edges[:, :-1], edges[:, 1:])
+        dest = tmp_flat[(PAD_LOW + r0) * w:(PAD_LOW + r1) * w]
+        if weights.shape[0] > MAX_TAPS:
+            planes = np.moveaxis(image[r0:r1], 2, 0)
+            dest[:] = resample_planes(planes, edges, mode).transpose(1, 2, 0).reshape(-1, c)
+            return
+        rows = np.empty((r1 - r0, wide, c), np.float32)
+        rows[:, PAD_LOW:PAD_LOW + w] = image[r0:r1]
+        _pad_lines(rows, mode)
+        first = np.clip(cell, -PAD_LOW, w).astype(np.int32)
+        first += (np.arange(r1 - r0, dtype=np.int32) * np.int32(wide) + np.int32(PAD_LOW))[:, None]
+        gather_taps(rows.reshape(-1, c), first, 1, weights, dest)
 
-    for_blocks(pass_x, range(0, h, ROW_CHUNK))
+    for_blocks(pass_x, range(0, h, ROW_BLOCK))
+    _pad_lines(tmp.transpose(1, 0, 2), mode)
+    column = np.arange(w, dtype=np.int32) + np.int32(PAD_LOW * w)
+    columns = []                                       # the fallback's (C, W, H) copy of tmp
+    lock = threading.Lock()
 
-    def pass_y(c0: int) -> None:
-        """Resample the columns c0 .. c0 + ROW_CHUNK in y."""
-        cols = np.arange(c0, min(w, c0 + ROW_CHUNK)) + 0.5
-        maps = pass_maps_y(src, dst, cols, np.arange(h + 1, dtype=np.float64))
-        block = tmp[:, :, c0:c0 + cols.size].transpose(0, 2, 1)
-        out[:, c0:c0 + cols.size] = resample_planes(block, maps, mode).transpose(2, 1, 0)
+    def pass_y(r0: int) -> None:
+        """Resample output rows r0 .. r0 + ROW_BLOCK down the columns of tmp."""
+        r1 = min(h, r0 + ROW_BLOCK)
+        edges = split_y.grid(float(r0), r1 - r0 + 1)                   # (w, rows + 1)
+        down = np.ascontiguousarray(edges.T)
+        cell, weights = box_taps(down[:-1], down[1:])
+        dest = out[r0:r1].reshape(-1, c)
+        if weights.shape[0] > MAX_TAPS:
+            with lock:
+                if not columns:
+                    columns.append(np.ascontiguousarray(tmp[PAD_LOW:PAD_LOW + h].transpose(2, 1, 0)))
+            dest[:] = resample_planes(columns[0], edges, mode).transpose(2, 1, 0).reshape(-1, c)
+            return
+        first = np.clip(cell, -PAD_LOW, h).astype(np.int32)
+        first *= np.int32(w)
+        first += column
+        gather_taps(tmp_flat, first, w, weights, dest)
 
-    for_blocks(pass_y, range(0, w, ROW_CHUNK))
+    for_blocks(pass_y, range(0, h, ROW_BLOCK))
     return out
 
 

@@ -150,6 +150,55 @@ def _bilinear_transparent(image: np.ndarray, fx: np.ndarray, fy: np.ndarray) -> 
     return out
 
 
+def box_taps(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """First source cell (float32, the shape of lo) and tap weights (K, lo.size) of box windows.
+
+    Output pixel i averages the source, read as unit cells, over [lo[i], hi[i]] (hi >= lo), widened
+    to one pixel about its centre where the window is narrower: the same filter as
+    resample_planes (linear interpolation where a warp stretches, area averaging where it
+    compresses), written as K weighted taps on consecutive cells, K = ceil(widest window) + 1.
+    """
+    f32 = np.float32
+    width = np.subtract(hi, lo, dtype=f32)
+    np.maximum(width, f32(1.0), out=width)
+    start = np.add(hi, lo, dtype=f32)
+    start -= width
+    start *= f32(0.5)
+    cell = np.floor(start)
+    part = cell + f32(1.0)
+    part -= start                                            # share of the first cell, (0, 1]
+    inv = np.divide(f32(1.0), width)
+    taps = int(np.ceil(width.max())) + 1
+    inv = inv.reshape(-1)
+    part = part.reshape(-1)
+    rest = width.reshape(-1)
+    weights = np.empty((taps, rest.size), f32)
+    np.multiply(part, inv, out=weights[0])
+    rest -= part
+    for j in range(1, taps - 1):
+        np.minimum(rest, f32(1.0), out=part)
+        rest -= part
+        np.multiply(part, inv, out=weights[j])
+    np.multiply(rest, inv, out=weights[taps - 1])            # what is left is at most one cell
+    return cell, weights
+
+
+def gather_taps(source: np.ndarray, first: np.ndarray, step: int, weights: np.ndarray,
+                out: np.ndarray) -> None:
+    """out (M, C) = sum over taps j of weights[j] * source[first + j * step] (source (N, C)).
+
+    One gather of whole pixels (16-byte chunks for RGBA float32) and one np.einsum: the fastest
+    numpy way found to apply per-pixel weights to interleaved channels.
+    """
+    taps, m = weights.shape
+    index = np.empty((taps, m), np.int32)
+    index[0] = first.reshape(-1)
+    for j in range(1, taps):
+        np.add(index[0], np.int32(j * step), out=index[j])
+    values = np.take(source, index, axis=0)
+    np.einsum("kmc,km->mc", values, weights, out=out)
+
+
 def resample_rows(rows: np.ndarray, edges: np.ndarray, border: str = "CLAMP") -> np.ndarray:
     """Resample rows (B, n, C) so output pixel k averages the source over [edges[k], edges[k+1]].
 

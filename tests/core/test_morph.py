@@ -268,6 +268,65 @@ def test_two_pass_agrees_with_libmorph():
     assert np.array_equal(bench.libmorph_warp(lib, img8, src, src, "bilinear"), img8)
 
 
+def prefix_sum_two_pass(image: np.ndarray, src: np.ndarray, dst: np.ndarray, border: str) -> np.ndarray:
+    """The two passes written the other way: float64 maps (pass_maps_x / pass_maps_y) and
+    prefix-sum area resampling (resample_planes) on whole lines, no blocks and no taps."""
+    h, w, c = image.shape
+    maps_x = morph_mesh.pass_maps_x(src, dst, np.arange(h) + 0.5, np.arange(w + 1.0))
+    tmp = morph_sample.resample_planes(np.moveaxis(image, 2, 0), maps_x, border)     # (C, H, W)
+    maps_y = morph_mesh.pass_maps_y(src, dst, np.arange(w) + 0.5, np.arange(h + 1.0))
+    out = morph_sample.resample_planes(tmp.transpose(0, 2, 1), maps_y, border)       # (C, W, H)
+    return out.transpose(2, 1, 0)
+
+
+@pytest.mark.parametrize("border", ["CLAMP", "TRANSPARENT"])
+@pytest.mark.parametrize("n,jitter", [(5, 0.3), (9, 0.45)])
+def test_blocked_tap_warp_equals_the_prefix_sum_two_pass(border, n, jitter):
+    """mesh_warp's box-filter taps in blocks against whole-line prefix-sum resampling."""
+    img = morph_sample.to_float_image(photo_like(150, 200, seed=n))
+    bench = bench_module()
+    src = bench.grid(200, 150, n)
+    dst = bench.jittered(src, jitter, seed=n)
+    got = morph_mesh.mesh_warp(img, src, dst, border)
+    want = prefix_sum_two_pass(img, src, dst, border)
+    # both round positions and sums to float32 (ulp 1.5e-5 at 200 px); on this noise picture
+    assert np.abs(got - want).max() < 1e-4               # measured 2.9e-5 to 3.3e-5, mean 1.8e-6
+
+
+def test_strong_compression_falls_back_to_prefix_sums(monkeypatch):
+    """A mesh column squeezed 8x needs more than MAX_TAPS taps: those blocks use resample_planes."""
+    h, w = 96, 240
+    img = morph_sample.to_float_image(photo_like(h, w, seed=9))
+    src = bench_module().grid(w, h, 4)                    # columns at x = 0, 80, 160, 240
+    dst = src.copy()
+    dst[1:-1, 1, 0] = 150.0                               # 80 source px land in 10 target px
+    dst[1:-1, 1, 1] += 7.0
+    maps = morph_mesh.pass_maps_x(src, dst, np.arange(h) + 0.5, np.arange(w + 1.0))
+    assert np.diff(maps, axis=1).max() > morph_mesh.MAX_TAPS   # measured 11.0 source px per pixel
+    calls = []
+
+    def counted(*args):
+        calls.append(args[1].shape)
+        return morph_sample.resample_planes(*args)
+
+    monkeypatch.setattr(morph_mesh, "resample_planes", counted)
+    for border in ("CLAMP", "TRANSPARENT"):
+        got = morph_mesh.mesh_warp(img, src, dst, border)
+        want = prefix_sum_two_pass(img, src, dst, border)
+        assert np.abs(got - want).max() < 1e-4           # measured 2.4e-5, 2.5e-5 (float32 positions)
+    # every pass-1 block (64 + 32 rows) falls back, in both runs; pass 2 (7 px shifts) does not
+    assert sorted(calls) == [(32, w + 1)] * 2 + [(64, w + 1)] * 2
+    # the same down the columns: pass 2's blocks that cross the squeezed rows fall back
+    tall = morph_sample.to_float_image(photo_like(w, h, seed=10))          # 240 rows, 96 columns
+    src = bench_module().grid(h, w, 4)                                     # rows at y = 0, 80, 160
+    dst = src.copy()
+    dst[1, 1:-1, 1] = 150.0
+    calls.clear()
+    got = morph_mesh.mesh_warp(tall, src, dst)
+    assert np.abs(got - prefix_sum_two_pass(tall, src, dst, "CLAMP")).max() < 1e-4   # measured 2.6e-5
+    assert calls and all(shape[0] == h for shape in calls)                 # (columns, rows + 1)
+
+
 # ---------------------------------------------------------------- sequences and input
 
 def test_sequence_ends_are_the_images_and_weights_follow_kinegraphs():
