@@ -19,7 +19,6 @@ ENCODED_TOE = 0.04045
 """Largest encoded value on the linear toe (decode: value / 12.92)."""
 LINEAR_TOE = 0.0031308
 """Largest linear value on the linear toe (encode: value * 12.92)."""
-ENCODINGS = ("SRGB", "LINEAR")
 
 _f32 = np.float32
 
