@@ -17,9 +17,13 @@ import numpy as np
 
 from .morph_sample import bilinear, check_border, for_blocks
 
-CHUNK_PIXELS = 1 << 14
-"""Pixels per block of rows: a (pixels, lines) float32 block of 20 lines is 1.25 MiB (8192 and
-4096 measured 5-15 % slower, 32768 no faster at 1080p)."""
+CHUNK_PIXELS = 24576
+"""Pixels per block of rows: a (lines, pixels) float32 array of 20 lines is 1.9 MiB. Same-run
+medians of a morph frame: 16384 px 36.5 / 337 ms (512² 10 lines / 1080p 20 lines), 24576 px
+29.9 / 320 ms, 32768 px 34.0 / 309 ms."""
+
+ROW_PAD = 16
+"""Floats between the field's two per-line work arrays (see FieldPlan._buffers)."""
 
 MIN_LINE_LENGTH = 1e-3
 """Lines shorter than this (pixels) are rejected as zero-length."""
@@ -118,11 +122,19 @@ class FieldPlan:
         self._local = threading.local()
 
     def _buffers(self, r: int, w: int) -> tuple:
-        """This thread's (2n, r, w) and (6k, r * w) float32 work arrays, reused block after block
-        (fresh large temporaries cost page faults)."""
+        """This thread's float32 work arrays, reused block after block (fresh large temporaries
+        cost page faults): distance along and across each line, (n, r, w) each, and the (6k, r * w)
+        weighted sums.
+
+        The two (n, r, w) arrays are ROW_PAD floats more than a multiple of 4 KiB apart: at an
+        exact multiple the CPU mistakes the loads of one for the stores to the other (4K
+        aliasing), which made t += v 2.8x slower.
+        """
         bufs = getattr(self._local, "bufs", None)
         if bufs is None or bufs[0].shape[1:] != (r, w):
-            bufs = (np.empty((2 * self.n, r, w), np.float32),
+            size = self.n * r * w
+            both = np.empty(2 * size + ROW_PAD, np.float32)
+            bufs = (both[:size].reshape(self.n, r, w), both[size + ROW_PAD:].reshape(self.n, r, w),
                     np.empty((self.disp_t.shape[0], r * w), np.float32))
             self._local.bufs = bufs
         return bufs
@@ -133,17 +145,17 @@ class FieldPlan:
         n = self.n
         x64 = np.asarray(x, np.float64)
         y64 = np.asarray(y, np.float64)
-        uv, sums = self._buffers(y64.size, x64.size)
+        t, v, sums = self._buffers(y64.size, x64.size)
         pts = np.empty((3, y64.size, x64.size), f32)                    # (3, pixels)
         pts[0] = x64
         pts[1] = y64[:, None]
         pts[2] = 1
-        np.einsum("jk,kp->jp", self.uv32, pts.reshape(3, -1), out=uv.reshape(2 * n, -1))
-        t = np.abs(uv[:n], out=uv[:n])
+        np.einsum("jk,kp->jp", self.uv32[:n], pts.reshape(3, -1), out=t.reshape(n, -1))
+        np.einsum("jk,kp->jp", self.uv32[n:], pts.reshape(3, -1), out=v.reshape(n, -1))
+        np.abs(t, out=t)
         np.subtract(t, self.half, out=t)
         np.maximum(t, f32(0.0), out=t)
         np.multiply(t, t, out=t)
-        v = uv[n:]
         np.multiply(v, v, out=v)
         np.add(t, v, out=t)
         np.sqrt(t, out=t)

@@ -431,7 +431,7 @@ def test_bad_images_are_refused():
         morph_sample.to_float_image(np.zeros((4, 4, 7), np.uint8))
 
 
-def test_1080p_frame_with_20_lines_fits_in_bounded_memory():
+def test_1080p_frames_fit_in_bounded_memory():
     h, w = 1080, 1920
     img = np.zeros((h, w, 4), np.float32)
     src, dst = bench_module().random_lines(w, h, 20)
@@ -441,8 +441,15 @@ def test_1080p_frame_with_20_lines_fits_in_bounded_memory():
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
     frame = img.nbytes                                      # 33 MB
-    # two warped images and the dissolve result, plus the per-block temporaries
-    assert peak < 3 * frame + 16 * 2**20                    # measured 3 frames + 3.8 MB
+    # the result and the per-block temporaries of two threads: the warps are dissolved per block
+    assert peak < frame + 24 * 2**20                        # measured 1 frame + 15.3 MB
+    mesh = bench_module().grid(w, h, 16)
+    tracemalloc.start()
+    morph_mesh.mesh_warp(img, mesh, bench_module().jittered(mesh, 0.3))
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    # the pass-1 image and the result, plus the spline tables and two threads' blocks
+    assert peak < 2 * frame + 56 * 2**20                    # measured 2 frames + 38.4 MB
 
 
 @pytest.mark.parametrize("n,jitter,mean_px,max_px", [(4, 0.2, 0.02, 0.15), (16, 0.3, 0.04, 0.3)])
