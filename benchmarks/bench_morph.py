@@ -2,14 +2,16 @@
 
 Run with `python benchmarks/bench_morph.py` (core and libmorph) or with a Python that has bpy
 (`.venv/bin/python benchmarks/bench_morph.py --compositor`) to time the compositor too.
-Per-frame times are the median of a few runs on the same mesh / lines; ratio = ours / libmorph.
+Per-frame times are the median of a few runs on the same mesh / lines; ratio = ours / libmorph,
+the median over pairs of alternating runs.
 """
 from __future__ import annotations
 
 import argparse
 import ctypes
-import importlib.util
 import ctypes.util
+import importlib.util
+import os
 import statistics
 import sys
 import time
@@ -21,7 +23,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from keyanim_addon.core import morph, morph_lines, morph_mesh  # noqa: E402
+from keyanim_addon.core import morph, morph_lines, morph_mesh, morph_sample  # noqa: E402
 
 KERNELS = ("near_neighbor", "bilinear", "lanczos")
 
@@ -94,6 +96,25 @@ def random_lines(width: int, height: int, n: int, seed: int = 0) -> tuple[np.nda
     return src, dst
 
 
+def paired_times(fn: Callable[[], object], ref: Callable[[], object],
+                 repeat: int = 7) -> tuple[float, float, float]:
+    """Median times of fn and ref run alternately (ABAB...) after a warm-up, and the median of
+    the per-pair ratios fn / ref: the load of a shared machine drifts, a pair sees the same."""
+    fn()
+    ref()
+    ours, theirs = [], []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        t1 = time.perf_counter()
+        ref()
+        t2 = time.perf_counter()
+        ours.append(t1 - t0)
+        theirs.append(t2 - t1)
+    ratios = [a / b for a, b in zip(ours, theirs)]
+    return statistics.median(ours), statistics.median(theirs), statistics.median(ratios)
+
+
 def median_time(fn: Callable[[], object], repeat: int = 3) -> float:
     """Median wall time of fn() over `repeat` runs after one warm-up, in seconds."""
     fn()
@@ -140,6 +161,9 @@ def main() -> int:
     args = parser.parse_args()
     lib = load_libmorph()
     sizes = [(512, 512)] if args.quick else [(512, 512), (1920, 1080)]
+    print(f"morph threads {morph_sample.THREADS}, load average {os.getloadavg()[0]:.2f}; mesh ratio "
+          f"= median of core / libmorph (bilinear kernel) over alternating runs, target <= 1; "
+          f"feature frame targets 512x512 10 lines <= 50 ms, 1920x1080 20 lines <= 300 ms")
     print(f"{'case':40} {'core ms':>9} {'libmorph ms':>12} {'ratio':>7} {'compositor ms':>14}")
     for w, h in sizes:
         img8 = test_image(w, h)
@@ -147,12 +171,14 @@ def main() -> int:
         for n in (8, 16):
             src = grid(w, h, n)
             dst = jittered(src, 0.25)
-            core = median_time(lambda: morph_mesh.mesh_warp(img, src, dst))
-            ref = (median_time(lambda: libmorph_warp(lib, img8, src, dst, "bilinear"))
-                   if lib else float("nan"))
+            warp = lambda: morph_mesh.mesh_warp(img, src, dst)        # noqa: E731
+            if lib:
+                core, ref, ratio = paired_times(warp, lambda: libmorph_warp(lib, img8, src, dst))
+            else:
+                core, ref, ratio = median_time(warp), float("nan"), float("nan")
             comp = compositor_ms(w, h, morph.MorphSpec("MESH", src, dst)) if args.compositor else "-"
             print(f"{f'mesh warp {w}x{h} {n}x{n}':40} {core * 1e3:9.1f} {ref * 1e3:12.1f} "
-                  f"{core / ref:7.2f} {comp:>14}")
+                  f"{ratio:7.2f} {comp:>14}")
         for n in (10, 20):
             src, dst = random_lines(w, h, n)
             spec = morph.MorphSpec("FEATURE", src, dst)
