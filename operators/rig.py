@@ -20,7 +20,7 @@ from bpy.props import (BoolProperty, EnumProperty, FloatProperty, FloatVectorPro
                        StringProperty)
 
 from ..keyanim_addon import props, ui
-from ..keyanim_addon.blender import armature, compat, keys
+from ..keyanim_addon.blender import armature, compat, keys, squash_motion
 from ..keyanim_addon.core import blending
 from ..keyanim_addon.core import dynamics as dyn
 from ..keyanim_addon.core import kinematics as kin
@@ -43,7 +43,9 @@ PRESET_ITEMS = [
     ("ARM6", "6-Axis Arm", "A PUMA-like arm: six revolute joints with a spherical wrist"),
     ("CUSTOM", "Custom Table", "The JSON rows given in Table"),
 ]
-AXIS_ITEMS = [(a, a, f"Local {a} axis") for a in squash.AXES]
+AXIS_ITEMS = [(a, a, f"Local {a} axis") for a in squash.AXES] + [
+    ("MOTION", "Motion", "Along the velocity: a KeyAnim Squash geometry-nodes modifier with keyed Factor and "
+     "Direction (the object's scale keys stay as they are)")]
 SOURCE_ITEMS = [
     ("VELOCITY", "Velocity", "Stretch by the speed along the axis: s = 1 + Gain · |v · axis| (units per second)"),
     ("FACTOR", "Factor", "s from a keyed property of the object (Factor Path), e.g. [\"squash\"]"),
@@ -390,6 +392,8 @@ class KEYANIM_OT_squash_stretch(_MotionOperator):
             return self._fail(f"{obj.name!r} has no keyed location to take the speed from")
         frames = np.linspace(self.frame_start, self.frame_end,
                              (self.frame_end - self.frame_start) * self.samples_per_frame + 1)
+        if self.axis == "MOTION":
+            return self.along_motion(context, obj, frames)
         try:
             if self.source == "VELOCITY":
                 direction = np.array(obj.matrix_basis.to_3x3().normalized().col[squash.axis_index(self.axis)])
@@ -403,13 +407,36 @@ class KEYANIM_OT_squash_stretch(_MotionOperator):
             base = Motion(obj, "scale").value(frames)
         except ValueError as exc:
             return self._fail(f"{obj.name!r}: {exc}")
-        tk, vk, sk = kin.joint_keys(frames, base * factors, self.tolerance)
+        tk, vk, sk = kin.joint_keys(frames, base * factors, self.tolerance, squash_motion.MIN_KEY_GAP)
         write_channels(obj, "scale", tk, vk, sk)
         obj[RECIPES["scale"]] = {"kind": "SQUASH", "axis": self.axis, "source": self.source,
                                  "frame_start": self.frame_start,
                                  "frame_end": self.frame_end, "static": static}
         self.report({"INFO"}, f"{obj.name!r}: squash and stretch along {self.axis} on frames {self.frame_start}-"
                               f"{self.frame_end}: s in {s.min():.3g}..{s.max():.3g}, {len(tk)} keys per axis")
+        return {"FINISHED"}
+
+
+    def along_motion(self, context: bpy.types.Context, obj: bpy.types.Object, frames: np.ndarray) -> set[str]:
+        """Key Factor and Direction of a KeyAnim Squash modifier from the keyed location (and factor)."""
+        if not any(compat.find_fcurve(obj, "location", i) for i in range(3)):
+            return self._fail(f"{obj.name!r} has no keyed location to take the motion direction from")
+        try:
+            path, rate = Motion(obj, "location", original=False), fps(context.scene)
+            before, after = path.slope(frames, before=True) * rate, path.slope(frames) * rate
+            if self.source == "VELOCITY":
+                s = squash.stretch_from_speed(np.linalg.norm(before, axis=1), self.gain, self.max_stretch,
+                                              np.linalg.norm(after, axis=1))
+            else:
+                s = squash.clamp_factor(self.factor(obj, frames), self.max_stretch)
+            velocity = np.where(np.linalg.norm(after, axis=1)[:, None] > 0, after, before)
+            directions = squash_motion.object_directions(obj, frames, velocity)
+        except (ValueError, np.linalg.LinAlgError) as exc:
+            return self._fail(f"{obj.name!r}: {exc}")
+        count = squash_motion.bake(obj, frames, s, directions, self.tolerance)
+        self.report({"INFO"}, f"{obj.name!r}: squash and stretch along the motion on frames {self.frame_start}-"
+                              f"{self.frame_end} (modifier {squash_motion.GROUP!r}): s in {s.min():.3g}.."
+                              f"{s.max():.3g}, {count} keys per channel")
         return {"FINISHED"}
 
 
@@ -537,6 +564,7 @@ class KEYANIM_OT_restore_motion(_Operator):
                 armature.set_pose(obj, chain, q)
         if IK_RECIPE in obj:
             del obj[IK_RECIPE]
+        removed = squash_motion.remove(obj)
         for path, prop in RECIPES.items():
             static = static_values(obj, path)
             if restore(obj, path):
@@ -547,9 +575,11 @@ class KEYANIM_OT_restore_motion(_Operator):
                         values[i] = static[i]
             if prop in obj:
                 del obj[prop]
-        if not done:
+        if not done and not removed:
             return self._fail(f"{obj.name!r} has no keys backed up by a KeyAnim IK, spring, particle or squash bake")
-        self.report({"INFO"}, f"{obj.name!r}: restored the original {' and '.join(done)} keys")
+        parts = [f"restored the original {' and '.join(done)} keys"] if done else []
+        parts += [f"removed the {squash_motion.GROUP!r} modifier and its keys"] if removed else []
+        self.report({"INFO"}, f"{obj.name!r}: {'; '.join(parts)}")
         return {"FINISHED"}
 
 

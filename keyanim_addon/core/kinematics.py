@@ -456,11 +456,14 @@ def bone_layout(chain: DHChain, display_length: Optional[float] = None) -> BoneL
     return BoneLayout(matrices, lengths, axis, sign, offsets)
 
 
-def joint_keys(frames: np.ndarray, q: np.ndarray, tol: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def joint_keys(frames: np.ndarray, q: np.ndarray, tol: float = 0.0,
+               min_gap: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Key frames, values and slopes (per frame) for joint values q (F, n) sampled at frames (F,).
 
     tol = 0: a key on every frame, slopes by second-order central differences. tol > 0: as few keys as
-    keep the C1 cubic Hermite within tol (per joint, radians or length) of that every-frame curve.
+    keep the C1 cubic Hermite within tol (per joint, radians or length) of that every-frame curve; if
+    that puts two keys closer than min_gap (Blender merges keys closer than 0.01 frame), a key on every
+    frame instead.
     """
     frames = np.asarray(frames, dtype=np.float64)
     q = np.asarray(q, dtype=np.float64)
@@ -478,4 +481,7 @@ def joint_keys(frames: np.ndarray, q: np.ndarray, tol: float = 0.0) -> tuple[np.
     def every_frame(t: np.ndarray) -> np.ndarray:
         return hermite_eval(t, frames, q, slopes)
 
-    return fit_hermite(every_frame, frames[0], frames[-1], tol, initial=frames[::8])
+    tk, vk, sk = fit_hermite(every_frame, frames[0], frames[-1], tol, initial=frames[::8])
+    if len(tk) > 1 and np.diff(tk).min() < min_gap:
+        return frames, q, slopes
+    return tk, vk, sk

@@ -315,3 +315,16 @@ def test_preferred_pose_resolves_redundancy_like_constrained_least_squares():
           f"max |q - SLSQP| {worst:.1e} rad")
     assert res.reached.all() and worst < 1e-5 and moved > 0.1
     assert np.all(np.sum((res.q - pref) ** 2, 1) < np.sum((plain.q - pref) ** 2, 1))
+
+
+def test_joint_keys_fall_back_to_every_frame_rather_than_keys_blender_would_merge():
+    """A kink between samples makes the fit bisect down to keys 1/64 frame apart; Blender merges keys closer
+    than 0.01 frame, so with min_gap the keys are the samples themselves (which the curve passes through)."""
+    frames = np.linspace(1, 21, 81)
+    q = np.abs(frames - 10.9)[:, None]
+    tk, vk, sk = kin.joint_keys(frames, q, 1e-5)
+    assert np.diff(tk).min() < 0.02                                 # measured 0.0156
+    tk, vk, sk = kin.joint_keys(frames, q, 1e-5, min_gap=0.02)
+    assert np.array_equal(tk, frames) and np.array_equal(vk, q)
+    smooth = np.sin(frames / 3)[:, None]
+    assert len(kin.joint_keys(frames, smooth, 1e-3, min_gap=0.02)[0]) < 20   # no kink: still sparse (measured 9)

@@ -45,3 +45,36 @@ def test_factor_is_clamped_both_ways():
 def test_bad_input_raises_value_error(call, reason):
     with pytest.raises(ValueError, match=reason):
         call()
+
+
+def test_squash_along_a_direction_keeps_the_volume_and_is_the_axis_scale_rotated():
+    rng = np.random.default_rng(3)
+    d = np.array([1.0, -2.0, 0.5])
+    e = d / np.linalg.norm(d)
+    # an orthonormal frame with e as its Z axis: squash_along = R diag(1/√s, 1/√s, s) R^T
+    a = np.cross(e, [1.0, 0.0, 0.0])
+    a /= np.linalg.norm(a)
+    rot = np.stack([a, np.cross(e, a), e], 1)
+    pts = rng.normal(size=(50, 3))
+    for s in (0.4, 1.0, 2.5):
+        want = pts @ rot @ np.diag(squash.volume_scale(s, "Z")) @ rot.T
+        assert np.abs(squash.squash_along(pts, s, d) - want).max() < 1e-14      # measured 4.4e-16
+        jac = np.stack([squash.squash_along(np.eye(3)[k:k + 1], s, d)[0] for k in range(3)], 1)
+        assert abs(np.linalg.det(jac) - 1.0) < 1e-14                              # the volume is kept
+    moved = squash.squash_along(pts, 2.0, d, pivot=[1.0, 2.0, 3.0])
+    assert np.allclose(squash.squash_along([[1.0, 2.0, 3.0]], 2.0, d, [1.0, 2.0, 3.0]), [[1.0, 2.0, 3.0]])
+    assert np.allclose(moved - [1.0, 2.0, 3.0], squash.squash_along(pts - [1.0, 2.0, 3.0], 2.0, d))
+
+
+def test_motion_directions_are_unit_sign_consistent_and_fill_the_stops():
+    v = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, -3.0], [0.0, 0.0, -1.0], [0.0, 0.0, 0.0],
+                  [0.0, 0.0, 2.0], [4.0, 0.0, 4.0]])
+    d = squash.motion_directions(v)
+    assert np.allclose(np.linalg.norm(d, axis=1), 1.0)
+    # the bounce (-z to +z) keeps one sign; the stops take their nearest moving neighbour's direction
+    assert np.allclose(d[:5], [[0, 0, -1]] * 5)
+    assert np.allclose(d[5], -np.array([1.0, 0.0, 1.0]) / np.sqrt(2))
+    with pytest.raises(ValueError, match="does not move"):
+        squash.motion_directions(np.zeros((4, 3)))
+    with pytest.raises(ValueError, match="non-zero"):
+        squash.squash_along(np.zeros((1, 3)), 2.0, [0.0, 0.0, 0.0])
