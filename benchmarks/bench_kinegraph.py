@@ -8,6 +8,12 @@ in the same editor, and against setting `interpolation`/`easing` of every key in
 (`foreach_set` + `fcurve.update()`). Playback: `scene.frame_set` over 100 frames with the keys each
 method wrote, against the plain Bézier keys before either (ratio should be about 1). Minimum of the
 repeats; one run prints all. Needs the bpy wheel (a window whose area can become a Graph Editor).
+
+    python benchmarks/bench_kinegraph.py --baseline /tmp/old/keyanim_old
+
+also times an older copy of the extension (e.g. `git archive HEAD~3 keyanim_addon operators __init__.py`
+unpacked into a directory), registered in turn with the checkout's in the same process, each repeat
+alternating the two, and prints the speed-up.
 """
 
 from __future__ import annotations
@@ -29,6 +35,23 @@ PKG = os.path.basename(ROOT)
 compat = importlib.import_module(f"{PKG}.keyanim_addon.blender.compat")
 kstack = importlib.import_module(f"{PKG}.keyanim_addon.blender.kinegraph_stack")
 ops_kg = importlib.import_module(f"{PKG}.operators.kinegraph")
+
+
+def implementation(directory: str) -> tuple:
+    """(kinegraph_stack, operators.kinegraph) of the extension package in `directory`."""
+    sys.path.insert(0, os.path.dirname(os.path.abspath(directory)))
+    pkg = os.path.basename(os.path.abspath(directory))
+    return (importlib.import_module(f"{pkg}.keyanim_addon.blender.kinegraph_stack"),
+            importlib.import_module(f"{pkg}.operators.kinegraph"))
+
+
+def use(impl: tuple, current: list) -> None:
+    """Register `impl` in place of the implementation registered now (same operator and property names)."""
+    for module in reversed(current):
+        module.unregister()
+    current[:] = impl
+    for module in impl:
+        module.register()
 
 
 def scene(n_curves: int, n_keys: int) -> tuple[bpy.types.Object, list]:
@@ -132,10 +155,14 @@ def main() -> None:
     parser.add_argument("--keys", type=int, default=100)
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--frames", type=int, default=100)
+    parser.add_argument("--baseline", help="directory of an older copy of the extension to time alternately")
     args = parser.parse_args()
     obj, curves = scene(args.curves, args.keys)
-    kstack.register()
-    ops_kg.register()
+    impls = {"": (kstack, ops_kg)}
+    if args.baseline:
+        impls["baseline "] = implementation(args.baseline)
+    current: list = []
+    use(impls[""], current)
     select_all(curves)
     obj.select_set(True)
     bpy.context.view_layer.objects.active = obj
@@ -154,31 +181,40 @@ def main() -> None:
         native_bezier(curves)
         keep("native", timed(native_quad, curves))
         native_bezier(curves)
-        for label, kw in VARIANTS:
-            keep(label, timed(keyanim, editor, **kw))
-            keep("play " + label, playback(args.frames))
-            keep("remove " + label, timed(keyanim_remove, editor))
+        for tag, impl in impls.items():
+            use(impl, current)
+            for label, kw in VARIANTS:
+                keep(tag + label, timed(keyanim, editor, **kw))
+                if not tag:
+                    keep("play " + label, playback(args.frames))
+                keep(tag + "remove " + label, timed(keyanim_remove, editor))
     n = args.curves * args.keys
     print(f"\nKinegraphs on {args.curves} F-curves x {args.keys} keys ({n} keys), Blender {bpy.app.version_string}, "
           f"min of {args.repeat}")
     ref = best["operator"]
-    print(f"{'apply':58s} {'time s':>8s} {'vs Blender':>10s}")
-    print(f"{'Blender: graph.interpolation_type QUAD + easing_type':58s} {ref:8.3f} {1.0:10.2f}")
-    print(f"{'Blender data API: interpolation+easing foreach_set':58s} {best['native']:8.3f} "
+    print(f"{'apply':66s} {'time s':>8s} {'vs Blender':>10s}")
+    print(f"{'Blender: graph.interpolation_type QUAD + easing_type':66s} {ref:8.3f} {1.0:10.2f}")
+    print(f"{'Blender data API: interpolation+easing foreach_set':66s} {best['native']:8.3f} "
           f"{best['native'] / ref:10.2f}")
     for label, _ in VARIANTS:
-        print(f"{'KeyAnim: ' + label:58s} {best[label]:8.3f} {best[label] / ref:10.2f}")
-        print(f"{'KeyAnim: remove (restore original keys)':58s} {best['remove ' + label]:8.3f} "
+        print(f"{'KeyAnim: ' + label:66s} {best[label]:8.3f} {best[label] / ref:10.2f}")
+        print(f"{'KeyAnim: remove (restore original keys)':66s} {best['remove ' + label]:8.3f} "
               f"{best['remove ' + label] / ref:10.2f}")
-    print(f"\n{'playback, ' + str(args.frames) + ' frames (frame_set)':58s} {'time s':>8s} {'vs Bézier':>10s}")
+    if args.baseline:
+        print(f"\n{'against the baseline (same process, alternating)':66s} {'baseline':>8s} {'speed-up':>10s}")
+        for label, _ in VARIANTS:
+            for name in (label, "remove " + label):
+                print(f"{'KeyAnim: ' + name:66s} {best['baseline ' + name]:8.3f} "
+                      f"{best['baseline ' + name] / best[name]:10.2f}")
+    print(f"\n{'playback, ' + str(args.frames) + ' frames (frame_set)':66s} {'time s':>8s} {'vs Bézier':>10s}")
     base = best["play plain"]
-    print(f"{'plain Bézier keys (AUTO_CLAMPED)':58s} {base:8.3f} {1.0:10.2f}")
-    print(f"{'Blender QUAD easing':58s} {best['play native']:8.3f} {best['play native'] / base:10.2f}")
+    print(f"{'plain Bézier keys (AUTO_CLAMPED)':66s} {base:8.3f} {1.0:10.2f}")
+    print(f"{'Blender QUAD easing':66s} {best['play native']:8.3f} {best['play native'] / base:10.2f}")
     for label, _ in VARIANTS:
         t = best["play " + label]
-        print(f"{'KeyAnim: ' + label:58s} {t:8.3f} {t / base:10.2f}")
-    ops_kg.unregister()
-    kstack.unregister()
+        print(f"{'KeyAnim: ' + label:66s} {t:8.3f} {t / base:10.2f}")
+    for module in reversed(current):
+        module.unregister()
 
 
 if __name__ == "__main__":

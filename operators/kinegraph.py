@@ -85,12 +85,6 @@ def check_fcurve(fcurve: bpy.types.FCurve, owners: list[bpy.types.ID]) -> None:
         raise ValueError(f"F-curve {name} has {'no keys' if n == 0 else 'only one key'}: a kinegraph needs 2")
 
 
-def _original(action: bpy.types.Action, slot: str, fcurve: bpy.types.FCurve) -> keys.KeyData:
-    """The F-curve's original keys: the backup if KeyAnim changed it, else its current keys."""
-    key = kstack.stack_key(slot, fcurve.data_path, fcurve.array_index)
-    return kstack.original_keys(action, key) or keys.read_keys(fcurve)
-
-
 def _runs(mask: np.ndarray, frames: np.ndarray) -> list[tuple[float, float]]:
     """Frame ranges of the contiguous runs of True segments."""
     edges = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
@@ -139,24 +133,51 @@ def selected_targets(context: bpy.types.Context) -> list[Target]:
     return targets
 
 
-def plan(targets: list[Target], recipe: dict[str, Any]) -> list[tuple[list[dict[str, Any]], keys.KeyData, Any]]:
-    """Per target: new recipes, the keys they give and its stack (or None); ValueError on any failure, no writes."""
-    planned = []
+@dataclass
+class Planned:
+    """What applying a kinegraph to one Target writes: its new recipes, the composed keys, its stack (or None)
+    and, on the first kinegraph of the F-curve, the original keys to back up."""
+
+    recipes: list[dict[str, Any]]
+    composed: keys.KeyData
+    stack: Any
+    original: Optional[keys.KeyData]
+
+
+def stacks_by_name(action: bpy.types.Action, cache: dict[int, dict[str, Any]]) -> dict[str, Any]:
+    """The action's kinegraph stacks by name, built once per action (the collection's get() is a linear search)."""
+    ptr = action.as_pointer()
+    if ptr not in cache:
+        cache[ptr] = {stack.name: stack for stack in action.keyanim_kinegraphs}
+    return cache[ptr]
+
+
+def plan(targets: list[Target], recipe: dict[str, Any]) -> list[Planned]:
+    """Per target what to write, composed for all targets at once; ValueError on any failure, no writes."""
+    cache: dict[int, dict[str, Any]] = {}
+    news, originals, recipe_lists, stacks, backups = [], [], [], [], []
     for target in targets:
-        check_fcurve(target.fcurve, compat.slot_users(target.action, target.slot))
-        original = _original(target.action, target.slot, target.fcurve)
-        stack = kstack.find_stack(target.action, target.slot, target.fcurve.data_path, target.fcurve.array_index)
-        if kstack.edited(target.fcurve, stack):
-            raise ValueError(f"F-curve {target.fcurve.data_path}[{target.fcurve.array_index}]: {kstack.EDITED}")
-        recipes = [kstack.recipe_of(layer) for layer in stack.layers] if stack else []
+        fc = target.fcurve
+        check_fcurve(fc, compat.slot_users(target.action, target.slot))
+        key = kstack.stack_key(target.slot, fc.data_path, fc.array_index)
+        stack = stacks_by_name(target.action, cache).get(key)
+        if kstack.edited(fc, stack):
+            raise ValueError(f"F-curve {fc.data_path}[{fc.array_index}]: {kstack.EDITED}")
+        stored = kstack.original_keys(target.action, key, raw=True)
+        original = stored if stored else keys.read_keys_raw(fc)
         new = []
         for lo, hi in target.ranges:
             if not kstack.segments_in(original.frames, lo, hi).any():
-                raise ValueError(f"F-curve {target.fcurve.data_path}[{target.fcurve.array_index}] has no key "
+                raise ValueError(f"F-curve {fc.data_path}[{fc.array_index}] has no key "
                                  f"segment inside frames {lo:g}..{hi:g}")
             new.append({**recipe, "frame_start": lo, "frame_end": hi})
-        planned.append((new, kstack.compose(original, recipes + new), stack))
-    return planned
+        news.append(new)
+        originals.append(original)
+        recipe_lists.append(([kstack.recipe_of(layer) for layer in stack.layers] if stack else []) + new)
+        stacks.append(stack)
+        backups.append(None if stored else original)
+    composed = kstack.compose_many(originals, recipe_lists)
+    return [Planned(*row) for row in zip(news, composed, stacks, backups)]
 
 
 class _Target:
@@ -244,8 +265,9 @@ class KEYANIM_OT_apply_kinegraph(_Target, Operator):
         except ValueError as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
-        for target, (recipes, composed, stack) in zip(targets, planned):
-            kstack.apply(target.action, target.slot, target.fcurve, recipes, composed, stack)
+        # F-curves with a stack first: adding a stack may move the others in memory
+        for target, p in sorted(zip(targets, planned), key=lambda row: row[1].stack is None):
+            kstack.apply(target.action, target.slot, target.fcurve, p.recipes, p.composed, p.stack, p.original)
         text = f"kinegraph {self.kind.lower()} on {len(targets)} F-curve(s)"
         if hasattr(context.scene, "keyanim"):
             context.scene.keyanim.last_report = text
@@ -270,21 +292,29 @@ class KEYANIM_OT_remove_kinegraph(_Target, Operator):
         except ValueError as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
-        targets = [t for t in targets if kstack.find_stack(t.action, t.slot, t.fcurve.data_path, t.fcurve.array_index)]
-        if not targets:
+        cache: dict[int, dict[str, Any]] = {}
+        found = []
+        for t in targets:
+            stack = stacks_by_name(t.action, cache).get(kstack.stack_key(t.slot, t.fcurve.data_path,
+                                                                         t.fcurve.array_index))
+            if stack is not None:
+                found.append((t, stack))
+        if not found:
             self.report({"ERROR"}, "no KeyAnim kinegraph on these F-curves")
             return {"CANCELLED"}
-        spans = [(min(r[0] for r in t.ranges), max(r[1] for r in t.ranges)) for t in targets]
-        for target, (lo, hi) in zip(targets, spans):
-            stack = kstack.find_stack(target.action, target.slot, target.fcurve.data_path, target.fcurve.array_index)
+        spans = [(min(r[0] for r in t.ranges), max(r[1] for r in t.ranges)) for t, _ in found]
+        for (target, stack), (lo, hi) in zip(found, spans):
             keeps = any(not kstack.overlaps(layer, lo, hi) for layer in stack.layers)
             if self.restore and keeps and kstack.edited(target.fcurve, stack):
                 self.report({"ERROR"}, f"F-curve {target.fcurve.data_path}[{target.fcurve.array_index}]: "
                             f"{kstack.EDITED}")
                 return {"CANCELLED"}
-        removed = 0
-        for target, (lo, hi) in zip(targets, spans):
-            removed += kstack.remove(target.action, target.slot, target.fcurve, lo, hi, self.restore)
+        by_action: dict[int, tuple[bpy.types.Action, list]] = {}
+        for (target, stack), (lo, hi) in zip(found, spans):
+            entry = by_action.setdefault(target.action.as_pointer(), (target.action, []))
+            entry[1].append((target.fcurve, stack, lo, hi))
+        removed = sum(kstack.remove_many(action, items, self.restore) for action, items in by_action.values())
+        targets = [t for t, _ in found]
         self.report({"INFO"}, f"removed {removed} kinegraph(s) from {len(targets)} F-curve(s)")
         return {"FINISHED"}
 

@@ -40,10 +40,17 @@ def _enum_names(prop: str) -> np.ndarray:
 
 def _names_to_raw(prop: str, names: Sequence) -> np.ndarray:
     """Enum names (or raw values, as a .blend backup stores them) -> raw values."""
+    if isinstance(names, np.ndarray) and names.dtype == np.int32:
+        return names
     if len(names) and not isinstance(names[0], str):
         return np.asarray(names, dtype=np.int32)
     lookup = _enum_values(prop)
     return np.array([lookup[n] for n in names], dtype=np.int32)
+
+
+def enum_raw(prop: str, names: Sequence) -> np.ndarray:
+    """Raw values (int32) of a Keyframe enum property, from names or raw values."""
+    return _names_to_raw(prop, names)
 
 
 @dataclass
@@ -81,16 +88,41 @@ class KeyData:
             **{name: values.tolist() for name, values in self.floats.items()},
         }
 
+    def to_arrays(self) -> dict[str, np.ndarray]:
+        """The fields as float32/int32 numpy arrays: what a backup stores (one ID property array per field,
+        set through the buffer protocol; exact, since Blender keeps keys in float32)."""
+        def f32(values: np.ndarray) -> np.ndarray:
+            return np.ascontiguousarray(values, dtype=np.float32).ravel()
+
+        return {
+            "co": f32(self.co), "handle_left": f32(self.handle_left), "handle_right": f32(self.handle_right),
+            **{name: _names_to_raw(name, values) for name, values in self.enums.items()},
+            **{name: f32(values) for name, values in self.floats.items()},
+        }
+
     @classmethod
     def from_dict(cls, data: Any) -> "KeyData":
-        """Inverse of to_dict (accepts the IDPropertyGroup Blender hands back)."""
-        def arr(name: str) -> np.ndarray:
-            return np.asarray(list(data[name]), dtype=np.float64).reshape(-1, 2)
+        """Inverse of to_dict and to_arrays (accepts the IDPropertyGroup Blender hands back)."""
+        keys = cls.from_dict_raw(data)
+        keys.enums = {name: _enum_names(name)[raw].tolist() for name, raw in keys.enums.items()}
+        return keys
 
-        enums = {name: _enum_names(name)[_names_to_raw(name, list(data[name]))].tolist()
-                 for name in _ENUM_PROPS if name in data}
-        floats = {name: np.asarray(list(data[name]), dtype=np.float64) for name in _FLOAT_PROPS if name in data}
+    @classmethod
+    def from_dict_raw(cls, data: Any) -> "KeyData":
+        """from_dict with enums left as Blender's raw values (int32 arrays, as write_keys takes them)."""
+        def arr(name: str) -> np.ndarray:
+            return np.asarray(data[name], dtype=np.float64).reshape(-1, 2)
+
+        enums = {name: _stored_enum(name, data[name]) for name in _ENUM_PROPS if name in data}
+        floats = {name: np.asarray(data[name], dtype=np.float64) for name in _FLOAT_PROPS if name in data}
         return cls(arr("co"), arr("handle_left"), arr("handle_right"), enums, floats)
+
+
+def _stored_enum(prop: str, values: Any) -> np.ndarray:
+    """Raw values of a stored enum field: an ID property int array (read by the buffer protocol), or names."""
+    if len(values) and isinstance(values[0], str):
+        return _names_to_raw(prop, list(values))
+    return np.asarray(values, dtype=np.int32)
 
 
 def read_keys(fcurve: bpy.types.FCurve) -> KeyData:
@@ -114,6 +146,25 @@ def read_keys(fcurve: bpy.types.FCurve) -> KeyData:
         points.foreach_get(name, buf)
         floats[name] = buf.astype(np.float64)
     return KeyData(vec("co"), vec("handle_left"), vec("handle_right"), enums, floats)
+
+
+def read_keys_raw(fcurve: bpy.types.FCurve) -> KeyData:
+    """read_keys with enums as Blender's raw values (int32 arrays): no per-key name look-up."""
+    points = fcurve.keyframe_points
+    n = len(points)
+    vec = np.empty((3, 2 * n), dtype=np.float32)
+    for row, name in zip(vec, ("co", "handle_left", "handle_right")):
+        points.foreach_get(name, row)
+    vec = vec.astype(np.float64).reshape(3, n, 2)
+    enums = {}
+    for name in _ENUM_PROPS:
+        enums[name] = np.empty(n, dtype=np.int32)
+        points.foreach_get(name, enums[name])
+    flt = np.empty((len(_FLOAT_PROPS), n), dtype=np.float32)
+    for row, name in zip(flt, _FLOAT_PROPS):
+        points.foreach_get(name, row)
+    flt = flt.astype(np.float64)
+    return KeyData(vec[0], vec[1], vec[2], enums, dict(zip(_FLOAT_PROPS, flt)))
 
 
 def write_keys(fcurve: bpy.types.FCurve, keys: KeyData) -> None:
@@ -221,7 +272,7 @@ def backup_keys(fcurve: bpy.types.FCurve, action: bpy.types.Action, key: str,
         action[BACKUP_PROP] = {}
         store = action[BACKUP_PROP]
     if key not in store:
-        store[key] = (data if data is not None else read_keys(fcurve)).to_dict()
+        store[key] = (data if data is not None else read_keys_raw(fcurve)).to_arrays()
 
 
 def restore_keys(fcurve: bpy.types.FCurve, action: bpy.types.Action, key: str) -> bool:
@@ -229,7 +280,7 @@ def restore_keys(fcurve: bpy.types.FCurve, action: bpy.types.Action, key: str) -
     store = action.get(BACKUP_PROP)
     if store is None or key not in store:
         return False
-    write_keys(fcurve, KeyData.from_dict(store[key]))
+    write_keys(fcurve, KeyData.from_dict_raw(store[key]))
     del store[key]
     return True
 

@@ -13,7 +13,7 @@ handles never move a segment outside the range.
 from __future__ import annotations
 
 import hashlib
-from typing import Any, Iterable, Optional
+from typing import Any, Iterable, Optional, Sequence
 
 import bpy
 import numpy as np
@@ -143,61 +143,163 @@ def segments_in(frames: np.ndarray, frame_start: float, frame_end: float) -> np.
 
 
 def compose(original: keys.KeyData, recipes: Iterable[dict[str, Any]]) -> keys.KeyData:
-    """The keys that `recipes` make of `original` (ValueError from the core if a recipe is bad)."""
-    recipes = list(recipes)
-    f, v = original.frames, original.values
-    n = len(f)
-    owner = np.full(max(n - 1, 0), -1)
-    for li, recipe in enumerate(recipes):
-        if not recipe.get("mute") and n > 1:
-            owner[segments_in(f, recipe["frame_start"], recipe["frame_end"])] = li
-    co, hl, hr = original.co.copy(), original.handle_left.copy(), original.handle_right.copy()
-    enums = {name: np.array(values, dtype=object) for name, values in original.enums.items()}
-    floats = {name: values.copy() for name, values in original.floats.items()}
-    left_new = np.zeros(n, dtype=bool)
-    right_new = np.zeros(n, dtype=bool)
-    extra: list[tuple[keys.KeyData, np.ndarray, np.ndarray]] = []
-    for li in np.unique(owner[owner >= 0]):
-        recipe = recipes[li]
-        plan = kinegraph.plan_keys(f, v, owner == li, recipe["kind"], **_core_kwargs(recipe))
-        hk = keys.hermite_keys(plan.frames, plan.values, plan.slopes_in, plan.slopes_out,
-                               plan.interpolation, plan.easing)
+    """The keys that `recipes` make of `original` (ValueError from the core if a recipe is bad); enums raw."""
+    return compose_many([original], [recipes])[0]
+
+
+def _signature(recipe: dict[str, Any]) -> tuple:
+    """What the core's plan depends on in a recipe (all but its frame range): equal ones are planned together."""
+    return (recipe["kind"], recipe["shape"], recipe["slopes"], recipe["slope_start"], recipe["slope_end"],
+            recipe["tension"], recipe["jump_at"], recipe["ease_in_frames"], recipe["ease_out_frames"],
+            recipe["tolerance"], tuple(tuple(map(float, p)) for p in recipe.get("sketch") or ()))
+
+
+def compose_many(originals: Sequence[keys.KeyData],
+                 recipe_lists: Sequence[Iterable[dict[str, Any]]]) -> list[keys.KeyData]:
+    """compose() of many F-curves at once: their keys concatenated, one core call per distinct recipe."""
+    recipe_lists = [list(r) for r in recipe_lists]
+    out: list[Optional[keys.KeyData]] = [None] * len(originals)
+    groups: dict[tuple, list[int]] = {}
+    for i, kd in enumerate(originals):
+        if len(kd) < 2:  # no segment: nothing to plan
+            out[i] = keys.KeyData(kd.co.copy(), kd.handle_left.copy(), kd.handle_right.copy(),
+                                  {k: keys.enum_raw(k, e) for k, e in kd.enums.items()},
+                                  {k: e.copy() for k, e in kd.floats.items()})
+        else:
+            groups.setdefault((tuple(kd.enums), tuple(kd.floats)), []).append(i)
+    for members in groups.values():
+        done = _compose_group([originals[i] for i in members], [recipe_lists[i] for i in members])
+        for i, kd in zip(members, done):
+            out[i] = kd
+    return out
+
+
+def _owners(f: np.ndarray, cid: np.ndarray, recipe_lists: list[list[dict[str, Any]]]
+            ) -> tuple[np.ndarray, list[dict[str, Any]]]:
+    """Per segment of the concatenated keys, the recipe (index into the returned distinct recipes) that acts
+    on it, -1 for none; the later recipe of an F-curve wins, segments between F-curves belong to none."""
+    ids: dict[tuple, int] = {}
+    distinct: list[dict[str, Any]] = []
+    owner = np.full(len(f) - 1, -1)
+    same = cid[:-1] == cid[1:]
+    for li in range(max(map(len, recipe_lists), default=0)):
+        lo = np.full(len(recipe_lists), np.nan)
+        hi = np.full(len(recipe_lists), np.nan)
+        rid = np.full(len(recipe_lists), -1)
+        for c, recipes in enumerate(recipe_lists):
+            if li < len(recipes) and not recipes[li].get("mute"):
+                recipe = recipes[li]
+                sig = _signature(recipe)
+                if sig not in ids:
+                    ids[sig] = len(distinct)
+                    distinct.append(recipe)
+                rid[c], lo[c], hi[c] = ids[sig], recipe["frame_start"], recipe["frame_end"]
+        seg_curve = cid[:-1]
+        inside = segments_in(f, lo[seg_curve], hi[seg_curve]) & same & (rid[seg_curve] >= 0)
+        owner[inside] = rid[seg_curve][inside]
+    return owner, distinct
+
+
+def _hermite_handles(plan: kinegraph.KeyPlan) -> tuple[np.ndarray, np.ndarray]:
+    """Left and right handles of the plan's keys at 1/3 of their neighbouring intervals (as keys.hermite_keys)."""
+    f, v = plan.frames, plan.values
+    h = np.diff(f)
+    h_left = np.concatenate([[h[0]], h]) / 3.0
+    h_right = np.concatenate([h, [h[-1]]]) / 3.0
+    return (np.stack([f - h_left, v - plan.slopes_in * h_left], axis=1),
+            np.stack([f + h_right, v + plan.slopes_out * h_right], axis=1))
+
+
+def _compose_group(originals: list[keys.KeyData], recipe_lists: list[list[dict[str, Any]]]) -> list[keys.KeyData]:
+    """compose_many for F-curves of at least 2 keys with the same enum and float fields."""
+    counts = np.array([len(kd) for kd in originals])
+    cid = np.repeat(np.arange(len(originals)), counts)
+    co = np.concatenate([kd.co for kd in originals])
+    hl = np.concatenate([kd.handle_left for kd in originals])
+    hr = np.concatenate([kd.handle_right for kd in originals])
+    names = list(originals[0].enums)
+    enums = {name: np.concatenate([keys.enum_raw(name, kd.enums[name]) for kd in originals]) for name in names}
+    floats = {name: np.concatenate([kd.floats[name] for kd in originals]) for name in originals[0].floats}
+    f, v = co[:, 0], co[:, 1]
+    owner, distinct = _owners(f, cid, recipe_lists)
+    new_hl, new_hr = hl.copy(), hr.copy()
+    out_enums = {name: values.copy() for name, values in enums.items()}
+    touched = np.zeros(len(f), dtype=bool)
+    extra: list[dict[str, np.ndarray]] = []
+    for g in np.unique(owner[owner >= 0]):
+        recipe = distinct[g]
+        mask = owner == g
+        members = np.unique(cid[:-1][mask])
+        rows = np.arange(len(f)) if len(members) == len(originals) else np.flatnonzero(np.isin(cid, members))
+        sub = rows[:-1][np.diff(rows) == 1]  # segments whose both keys are among the rows
+        seg = np.zeros(len(rows) - 1, dtype=bool)
+        seg[np.diff(rows) == 1] = mask[sub]
+        starts = np.flatnonzero(np.concatenate([[True], cid[rows][1:] != cid[rows][:-1]]))
+        plan = kinegraph.plan_keys(f[rows], v[rows], seg, recipe["kind"], starts=starts, **_core_kwargs(recipe))
+        p_hl, p_hr = _hermite_handles(plan)
+        interp = keys.enum_raw("interpolation", plan.interpolation)
+        easing = keys.enum_raw("easing", plan.easing)
         pos = np.flatnonzero(plan.source >= 0)
-        left = np.zeros(n, dtype=bool)
-        left[1:] = owner == li
-        right = np.zeros(n, dtype=bool)
-        right[:-1] = owner == li
-        hl[left] = hk.handle_left[pos[left]]
-        hr[right] = hk.handle_right[pos[right]]
-        enums["interpolation"][right] = np.array(hk.enums["interpolation"], dtype=object)[pos[right]]
-        enums["easing"][right] = np.array(hk.enums["easing"], dtype=object)[pos[right]]
-        left_new |= left
-        right_new |= right
+        left = np.concatenate([[False], seg])
+        right = np.concatenate([seg, [False]])
+        new_hl[rows[left]] = p_hl[pos[left]]
+        new_hr[rows[right]] = p_hr[pos[right]]
+        for name, raw in (("interpolation", interp), ("easing", easing)):
+            if name in out_enums:
+                out_enums[name][rows[right]] = raw[pos[right]]
+        touched[rows[left | right]] = True
         inserted = np.flatnonzero(plan.source < 0)
         if len(inserted):
             # inserted key j belongs to the segment of the last original key before it
-            seg_start = np.maximum.accumulate(np.where(plan.source >= 0, plan.source, -1))[inserted]
-            extra.append((hk, inserted, seg_start))
-    touched = left_new | right_new
-    enums["handle_left_type"][touched] = "FREE"
-    enums["handle_right_type"][touched] = "FREE"
-    parts_co, parts_hl, parts_hr = [co], [hl], [hr]
-    parts_enum = {name: [vals] for name, vals in enums.items()}
-    parts_float = {name: [vals] for name, vals in floats.items()}
-    for hk, rows, seg_start in extra:
-        parts_co.append(hk.co[rows]), parts_hl.append(hk.handle_left[rows]), parts_hr.append(hk.handle_right[rows])
+            seg_start = rows[np.maximum.accumulate(np.where(plan.source >= 0, plan.source, -1))[inserted]]
+            extra.append(dict(co=np.stack([plan.frames, plan.values], axis=1)[inserted], hl=p_hl[inserted],
+                              hr=p_hr[inserted], interpolation=interp[inserted], easing=easing[inserted],
+                              seg_start=seg_start))
+    free = keys.enum_raw("handle_left_type", ["FREE"])[0]
+    for name in ("handle_left_type", "handle_right_type"):
+        if name in out_enums:
+            out_enums[name][touched] = free
+    return _split(co, new_hl, new_hr, out_enums, floats, cid, extra, len(originals))
+
+
+def _split(co: np.ndarray, hl: np.ndarray, hr: np.ndarray, enums: dict[str, np.ndarray],
+           floats: dict[str, np.ndarray], cid: np.ndarray, extra: list[dict[str, np.ndarray]],
+           n_curves: int) -> list[keys.KeyData]:
+    """Per F-curve: its keys, then the keys inserted into its segments (in plan order)."""
+    generated = keys.enum_raw("type", ["GENERATED"])[0]
+    free = keys.enum_raw("handle_left_type", ["FREE"])[0]
+    parts_co, parts_hl, parts_hr, parts_cid = [co], [hl], [hr], [cid]
+    parts_enum = {name: [values] for name, values in enums.items()}
+    parts_float = {name: [values] for name, values in floats.items()}
+    for e in extra:
+        start = e["seg_start"]
+        parts_co.append(e["co"]), parts_hl.append(e["hl"]), parts_hr.append(e["hr"]), parts_cid.append(cid[start])
         for name in parts_enum:
             if name == "type":  # keys KeyAnim inserted show as Generated in the editors
-                parts_enum[name].append(np.full(len(rows), "GENERATED", dtype=object))
-            elif name in hk.enums:
-                parts_enum[name].append(np.array(hk.enums[name], dtype=object)[rows])
+                parts_enum[name].append(np.full(len(start), generated, dtype=np.int32))
+            elif name in ("interpolation", "easing"):
+                parts_enum[name].append(e[name])
+            elif name in ("handle_left_type", "handle_right_type"):
+                parts_enum[name].append(np.full(len(start), free, dtype=np.int32))
             else:
-                parts_enum[name].append(enums[name][seg_start])
+                parts_enum[name].append(enums[name][start])
         for name in parts_float:
-            parts_float[name].append(floats[name][seg_start])
-    out_enums = {name: list(np.concatenate(p)) for name, p in parts_enum.items()}
-    return keys.KeyData(np.concatenate(parts_co), np.concatenate(parts_hl), np.concatenate(parts_hr),
-                        out_enums, {name: np.concatenate(p) for name, p in parts_float.items()})
+            parts_float[name].append(floats[name][start])
+    rows_cid = np.concatenate(parts_cid)
+    order = np.argsort(rows_cid, kind="stable")
+    bounds = np.concatenate([[0], np.cumsum(np.bincount(rows_cid, minlength=n_curves))])
+
+    def cat(parts: list[np.ndarray]) -> np.ndarray:
+        return np.concatenate(parts)[order]
+
+    all_co, all_hl, all_hr = cat(parts_co), cat(parts_hl), cat(parts_hr)
+    all_enum = {name: cat(p) for name, p in parts_enum.items()}
+    all_float = {name: cat(p) for name, p in parts_float.items()}
+    out = []
+    for a, b in zip(bounds[:-1], bounds[1:]):
+        out.append(keys.KeyData(all_co[a:b], all_hl[a:b], all_hr[a:b], {k: x[a:b] for k, x in all_enum.items()},
+                                {k: x[a:b] for k, x in all_float.items()}))
+    return out
 
 
 def find_stack(action: bpy.types.Action, slot: str, data_path: str, index: int) -> Optional[KeyAnimKinegraphStack]:
@@ -211,12 +313,12 @@ def fcurve_of(action: bpy.types.Action, stack: KeyAnimKinegraphStack) -> Optiona
     return curves.find(stack.data_path, index=stack.array_index) if curves else None
 
 
-def original_keys(action: bpy.types.Action, key: str) -> Optional[keys.KeyData]:
-    """The backed-up original keys of one F-curve, or None."""
+def original_keys(action: bpy.types.Action, key: str, raw: bool = False) -> Optional[keys.KeyData]:
+    """The backed-up original keys of one F-curve (enums as names, or raw values), or None."""
     store = action.get(keys.BACKUP_PROP)
     if store is None or key not in store:
         return None
-    return keys.KeyData.from_dict(store[key])
+    return (keys.KeyData.from_dict_raw if raw else keys.KeyData.from_dict)(store[key])
 
 
 def fingerprint(fcurve: bpy.types.FCurve) -> str:
@@ -248,7 +350,7 @@ def _write(fcurve: bpy.types.FCurve, stack: KeyAnimKinegraphStack, result: keys.
 def regenerate(action: bpy.types.Action, stack: KeyAnimKinegraphStack) -> bool:
     """Recompose one F-curve from its original keys and its recipes; False (with stack.error) on failure."""
     fcurve = fcurve_of(action, stack)
-    original = original_keys(action, stack.name)
+    original = original_keys(action, stack.name, raw=True)
     if fcurve is None or original is None:
         stack.error = "the F-curve or its original keys are gone"
         return False
@@ -279,14 +381,16 @@ _LOOK_UP: Any = object()
 
 
 def apply(action: bpy.types.Action, slot: str, fcurve: bpy.types.FCurve, recipes: list[dict[str, Any]],
-          composed: Optional[keys.KeyData] = None, stack: Any = _LOOK_UP) -> KeyAnimKinegraphStack:
+          composed: Optional[keys.KeyData] = None, stack: Any = _LOOK_UP,
+          original: Optional[keys.KeyData] = None) -> KeyAnimKinegraphStack:
     """Add `recipes` (one per frame range) to the F-curve's stack, dropping recipes they cover, and write its keys.
 
-    `composed` is what compose() gives for the new stack and `stack` the F-curve's stack or None, if the
-    caller has them already (saves a second pass and a linear name look-up per F-curve).
+    `composed` is what compose() gives for the new stack, `stack` the F-curve's stack or None and `original`
+    its current keys, if the caller has them already (saves a second pass, a linear name look-up and a
+    second read per F-curve).
     """
     key = stack_key(slot, fcurve.data_path, fcurve.array_index)
-    keys.backup_keys(fcurve, action, key)
+    keys.backup_keys(fcurve, action, key, original)
     if stack is _LOOK_UP:
         stack = action.keyanim_kinegraphs.get(key)
     if stack is None:
@@ -325,6 +429,34 @@ def remove(action: bpy.types.Action, slot: str, fcurve: bpy.types.FCurve, frame_
     stack = action.keyanim_kinegraphs.get(key)
     if stack is None:
         return 0
+    removed, drop = _strip(action, key, fcurve, stack, frame_start, frame_end, restore)
+    if drop:
+        action.keyanim_kinegraphs.remove(action.keyanim_kinegraphs.find(key))
+    return removed
+
+
+def remove_many(action: bpy.types.Action, items: list[tuple[bpy.types.FCurve, KeyAnimKinegraphStack, float, float]],
+                restore: bool = True) -> int:
+    """remove() for many F-curves of one action, given their stacks: emptied stacks are dropped at the end,
+    from the last, so that no stack moves in the collection while the others are still in use."""
+    removed, gone = 0, []
+    for fcurve, stack, lo, hi in items:
+        count, drop = _strip(action, stack.name, fcurve, stack, lo, hi, restore)
+        removed += count
+        if drop:
+            gone.append(stack.name)
+    if gone:
+        coll = action.keyanim_kinegraphs
+        index = {stack.name: i for i, stack in enumerate(coll)}
+        for i in sorted((index[name] for name in gone), reverse=True):
+            coll.remove(i)
+    return removed
+
+
+def _strip(action: bpy.types.Action, key: str, fcurve: bpy.types.FCurve, stack: KeyAnimKinegraphStack,
+           frame_start: Optional[float], frame_end: Optional[float], restore: bool) -> tuple[int, bool]:
+    """Remove the stack's recipes overlapping the range and regenerate or restore the keys; (how many were
+    removed, whether the stack is now to be dropped)."""
     removed = 0
     for i in reversed(range(len(stack.layers))):
         layer = stack.layers[i]
@@ -333,15 +465,14 @@ def remove(action: bpy.types.Action, slot: str, fcurve: bpy.types.FCurve, frame_
             removed += 1
     if len(stack.layers) and restore:
         regenerate(action, stack)
-        return removed
+        return removed, False
     if restore:
         keys.restore_keys(fcurve, action, key)
     else:
         store = action.get(keys.BACKUP_PROP)
         if store is not None and key in store:
             del store[key]
-    action.keyanim_kinegraphs.remove(action.keyanim_kinegraphs.find(key))
-    return removed
+    return removed, True
 
 
 _CLASSES = (KeyAnimSketchPoint, KeyAnimKinegraph, KeyAnimKinegraphStack)

@@ -359,15 +359,39 @@ def _segment_forms(kind: str, L: np.ndarray, **kw) -> tuple[np.ndarray, ...]:
     return rep(form.T), rep(form.alpha), rep(form.slope_in), rep(form.slope_out), keep, form.interpolation, form.easing
 
 
+def _curve_starts(starts: Optional[Sequence[int]], n: int) -> np.ndarray:
+    """Validated first-key indices of the F-curves in a concatenated key array ([0] for one F-curve)."""
+    if starts is None:
+        return np.zeros(1, dtype=np.intp)
+    first = np.asarray(starts, dtype=np.intp).ravel()
+    if len(first) == 0 or first[0] != 0 or np.any(np.diff(first) <= 0) or first[-1] >= max(n, 1):
+        raise ValueError("starts must begin at 0 and increase strictly inside the keys")
+    return first
+
+
+def _auto_slopes_curves(f: np.ndarray, v: np.ndarray, tension: float, first: np.ndarray) -> np.ndarray:
+    """auto_slopes of each F-curve of a concatenated key array (one-sided at every F-curve's ends)."""
+    last = np.append(first[1:], len(f)) - 1
+    s = np.empty_like(v)
+    s[1:-1] = (v[2:] - v[:-2]) / (f[2:] - f[:-2])
+    s[first] = (v[first + 1] - v[first]) / (f[first + 1] - f[first])
+    s[last] = (v[last] - v[last - 1]) / (f[last] - f[last - 1])
+    return (1.0 - tension) * s
+
+
 def plan_keys(frames: Sequence[float], values: Sequence[float], segments: Sequence[bool], kind: str, *,
               shape: str = "QUADRATIC", slopes: str = "EXPLICIT", m: float = 0.0, n: float = 0.0,
               tension: float = 0.0, jump_at: float = 0.5, samples=None, ease_in_frames: float = 0.0,
-              ease_out_frames: float = 0.0, tol: float = DEFAULT_TOL) -> KeyPlan:
+              ease_out_frames: float = 0.0, tol: float = DEFAULT_TOL,
+              starts: Optional[Sequence[int]] = None) -> KeyPlan:
     """Keys of an F-curve whose segments flagged in `segments` (N-1 bools) follow the kinegraph.
 
     `source[k]` is the original key index of new key k (-1 for inserted keys); `changed_in`/`changed_out`
     say whether the handle arriving at/leaving key k (and for out also its interpolation) is new.
     SPLINE with slopes='AUTO' uses `auto_slopes` over all keys of the F-curve (value space).
+    `starts` plans many F-curves in one call (no per-curve Python loop): the indices where each F-curve's
+    keys begin in the concatenated `frames`/`values` (first 0); segments between F-curves must be False,
+    and AUTO slopes are one-sided at each F-curve's ends, as for each F-curve alone.
     """
     f = np.asarray(frames, dtype=np.float64)
     v = np.asarray(values, dtype=np.float64)
@@ -377,14 +401,19 @@ def plan_keys(frames: Sequence[float], values: Sequence[float], segments: Sequen
         raise ValueError(f"unknown slope control {slopes!r}; expected EXPLICIT or AUTO")
     if f.ndim != 1 or len(f) == 0:
         raise ValueError("the F-curve has no keys")
-    if len(f) < 2:
+    first = _curve_starts(starts, len(f))
+    if len(f) < 2 or np.any(np.diff(np.append(first, len(f))) < 2):
         raise ValueError("a kinegraph needs at least 2 keys (one segment)")
     if v.shape != f.shape or seg.shape != (len(f) - 1,):
         raise ValueError("frames, values (N) and segments (N-1) do not match")
     if not (np.isfinite(f).all() and np.isfinite(v).all()):
         raise ValueError("key frames and values must be finite")
-    if np.any(np.diff(f) <= 0):
+    within = np.ones(len(f) - 1, dtype=bool)
+    within[first[1:] - 1] = False
+    if np.any(np.diff(f)[within] <= 0):
         raise ValueError("key frames must be strictly increasing")
+    if seg[~within].any():
+        raise ValueError("a segment cannot join two F-curves")
     if not seg.any():
         raise ValueError("no key segment selected (select at least 2 neighbouring keys)")
     tension = _finite("tension", tension)
@@ -399,7 +428,7 @@ def plan_keys(frames: Sequence[float], values: Sequence[float], segments: Sequen
     s_out_k = np.zeros(N)
     s_in_k = np.zeros(N)
     if kind == "SPLINE" and slopes == "AUTO":
-        s_auto = auto_slopes(f, v, tension)
+        s_auto = auto_slopes(f, v, tension) if len(first) == 1 else _auto_slopes_curves(f, v, tension, first)
         s_out_k[idx], s_in_k[idx + 1] = s_auto[idx], s_auto[idx + 1]
     else:
         s_out_k[idx] = sl_out[:, 0] * scale[:, 0]

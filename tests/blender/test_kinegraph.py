@@ -634,3 +634,51 @@ def test_slots_of_one_action_are_separate(keyanim, clean_scene) -> None:
     assert bpy.ops.keyanim.remove_kinegraph(object="SlotB", data_path="location", index=0) == {"FINISHED"}
     assert np.array_equal(keyanim.evaluate(fb, t), before_b)
     assert len(action.keyanim_kinegraphs) == 1
+
+
+def test_old_format_backup_still_restores_bit_for_bit(keyanim, clean_scene) -> None:
+    """Backups are float32/int32 ID property arrays now; a file from before (lists of doubles, raw enums) must
+    still regenerate the same keys and restore the original keys exactly."""
+    keys = _mod("keyanim_addon.blender.keys")
+    obj = _keyed_object("OldFile")
+    fc = _fcurve(keyanim, obj)
+    fc.keyframe_points[2].handle_left_type = "VECTOR"  # a non-default field, to see it come back
+    fc.update()
+    original = keys.read_keys(fc).to_dict()
+    _apply(obj, "EASE_IN_OUT", shape="DURATION", ease_in_frames=2.0, ease_out_frames=3.0)
+    applied = keys.read_keys(fc).to_dict()
+    store = obj.animation_data.action[keys.BACKUP_PROP]
+    name = obj.animation_data.action.keyanim_kinegraphs[0].name
+    assert store[name]["co"].typecode == "f" and store[name]["interpolation"].typecode == "i"
+    store[name] = original  # the old format: what KeyData.to_dict wrote
+    assert store[name]["co"].typecode == "d"
+    _apply(obj, "EASE_IN_OUT", shape="DURATION", ease_in_frames=2.0, ease_out_frames=3.0)
+    assert keys.read_keys(fc).to_dict() == applied
+    assert bpy.ops.keyanim.remove_kinegraph(object="OldFile", data_path="location", index=0) == {"FINISHED"}
+    assert keys.read_keys(fc).to_dict() == original
+
+
+def test_many_fcurves_in_one_call_equal_one_by_one(keyanim, clean_scene) -> None:
+    """The operator composes all its F-curves at once (one core call per distinct recipe): the three channels
+    of location in one call get bit for bit the keys of three separate calls, and come back exactly."""
+    keys = _mod("keyanim_addon.blender.keys")
+    objs = []
+    for name in ("Together", "Apart"):
+        obj = bpy.data.objects.new(name, None)
+        bpy.context.scene.collection.objects.link(obj)
+        for c in range(3):
+            for f, v in zip(FRAMES + 2 * c, np.roll(VALUES, c) * (c + 1)):
+                obj.location[c] = v
+                obj.keyframe_insert("location", index=c, frame=float(f))
+        objs.append(obj)
+    original = [keys.read_keys(_fcurve(keyanim, objs[0], index=c)).to_dict() for c in range(3)]
+    kw = dict(kind="EASE_IN_OUT", shape="DURATION", ease_in_frames=1.5, ease_out_frames=2.5)
+    assert bpy.ops.keyanim.apply_kinegraph(object="Together", data_path="location", index=-1, **kw) == {"FINISHED"}
+    for c in range(3):
+        assert bpy.ops.keyanim.apply_kinegraph(object="Apart", data_path="location", index=c, **kw) == {"FINISHED"}
+    for c in range(3):
+        together = keys.read_keys(_fcurve(keyanim, objs[0], index=c)).to_dict()
+        assert together == keys.read_keys(_fcurve(keyanim, objs[1], index=c)).to_dict()
+        assert len(together["co"]) > len(original[c]["co"])  # the durations inserted keys
+    assert bpy.ops.keyanim.remove_kinegraph(object="Together", data_path="location", index=-1) == {"FINISHED"}
+    assert [keys.read_keys(_fcurve(keyanim, objs[0], index=c)).to_dict() for c in range(3)] == original

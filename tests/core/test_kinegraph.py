@@ -251,6 +251,44 @@ def test_plan_keys_auto_slopes_is_cardinal_spline() -> None:
     assert np.abs(got - ref(t)).max() < 1e-13
 
 
+@pytest.mark.parametrize("kind, kw", [
+    ("SPLINE", dict(slopes="AUTO", tension=0.25)),
+    ("EASE_IN_OUT", dict(shape="DURATION", ease_in_frames=1.0, ease_out_frames=1.5)),
+    ("JUMP", dict(jump_at=0.3)),
+    ("EASE_IN", dict(shape="SINE")),
+])
+def test_plan_keys_of_many_fcurves_at_once_equals_each_alone(kind: str, kw: dict) -> None:
+    """`starts`: three F-curves (2, 5 and 4 keys, frames restarting) planned in one call give bit for bit the
+    plans of each F-curve alone, inserted keys included (AUTO slopes one-sided at every F-curve's ends)."""
+    rng = np.random.default_rng(11)
+    curves = [np.cumsum(rng.uniform(4.0, 9.0, n)) for n in (2, 5, 4)]
+    values = [rng.normal(size=len(c)) for c in curves]
+    segs = [np.array([True]), np.array([True, False, True, True]), np.array([False, True, True])]
+    alone = [kg.plan_keys(f, v, s, kind, **kw) for f, v, s in zip(curves, values, segs)]
+    seg = np.concatenate([np.append(s, False) for s in segs])[:-1]
+    many = kg.plan_keys(np.concatenate(curves), np.concatenate(values), seg, kind, starts=[0, 2, 7], **kw)
+    for name in ("frames", "values", "slopes_in", "slopes_out", "changed_in", "changed_out"):
+        assert np.array_equal(getattr(many, name), np.concatenate([getattr(p, name) for p in alone])), name
+    assert many.interpolation == [x for p in alone for x in p.interpolation]
+    assert many.easing == [x for p in alone for x in p.easing]
+    want_source = np.concatenate([np.where(p.source >= 0, p.source + o, -1) for p, o in zip(alone, (0, 2, 7))])
+    assert np.array_equal(many.source, want_source)
+    assert (many.source < 0).sum() > 0 or kind in ("SPLINE", "EASE_IN")  # JUMP and DURATION insert keys
+
+
+@pytest.mark.parametrize("starts, reason", [
+    ([0, 1], "at least 2 keys"), ([1], "begin at 0"), ([0, 2, 2], "increase strictly"), ([0, 4], "inside"),
+])
+def test_plan_keys_starts_checked(starts, reason: str) -> None:
+    with pytest.raises(ValueError, match=reason):
+        kg.plan_keys([0.0, 1.0, 0.5, 2.0], [0.0, 1.0, 0.0, 1.0], [True, False, True], "LINEAR", starts=starts)
+
+
+def test_plan_keys_segment_across_fcurves_refused() -> None:
+    with pytest.raises(ValueError, match="cannot join two F-curves"):
+        kg.plan_keys([0.0, 1.0, 0.5, 2.0], [0.0, 1.0, 0.0, 1.0], [True, True, True], "LINEAR", starts=[0, 2])
+
+
 @pytest.mark.parametrize("call, reason", [
     (lambda: kg.alpha("WOBBLE", T), "unknown kinegraph kind"),
     (lambda: kg.alpha("EASE_IN", T, shape="ELASTIC"), "unknown ease shape"),
