@@ -15,6 +15,7 @@ from bpy.props import StringProperty
 from . import ui
 from .blender import compat, keys
 from .core import rotation as rot
+from .core.rotation_timing import Timing
 
 IMAGE_NAME = "KeyAnim Angular Speed"
 SIZE = (360, 180)
@@ -43,7 +44,7 @@ def speed_curves(target) -> tuple[np.ndarray, dict[str, np.ndarray]]:
 
     The modes use the timing of the last KeyAnim rotation recipe on the target (linear without one).
     """
-    from ..operators.rotation import RECIPE_PROP, keys_for_mode, read_rotation_keys, timing
+    from ..operators.rotation import RECIPE_PROP, keys_for_mode, read_rotation_keys
 
     mode_now = target.owner.rotation_mode
     frames_k, values = read_rotation_keys(target)
@@ -57,8 +58,7 @@ def speed_curves(target) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     curves = {"CURRENT": rot.angular_speed(t, rot.from_mode(np.stack(ch, axis=1), mode_now))}
     order = mode_now if mode_now in rot.EULER_ORDERS else "XYZ"
     recipe = target.owner.get(RECIPE_PROP)
-    alpha = None if recipe is None else timing(recipe["kinegraph"], recipe["shape"], recipe["slope_start"],
-                                               recipe["slope_end"])
+    alpha = None if recipe is None else Timing.from_recipe(recipe)
     for mode in ("EULER", "NLERP", "SLERP", "SQUAD"):
         src = keys_for_mode(values, mode_now, mode, order)
         curves[mode] = rot.angular_speed(t, rot.interpolate(mode, frames_k, src, t, alpha=alpha, order=order))

@@ -8,18 +8,20 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Callable, Optional
+from typing import Optional
 
 import bpy
 import numpy as np
-from bpy.props import BoolProperty, EnumProperty, FloatProperty, StringProperty
+from bpy.props import BoolProperty, CollectionProperty, EnumProperty, FloatProperty, StringProperty
 
 from ..keyanim_addon.blender import compat, keys
 from ..keyanim_addon.core import kinegraph
 from ..keyanim_addon.core import rotation as rot
+from ..keyanim_addon.core.rotation_timing import Timing
 
 RECIPE_PROP = "keyanim_rotation"
 _FRAME_TOL = 1e-3
+_FLOAT32_MAX = float(np.finfo(np.float32).max)
 
 MODE_ITEMS = [
     ("EULER", "Euler", "Interpolate the three Euler angles component-wise"),
@@ -38,13 +40,25 @@ ROTATION_MODE_ITEMS = [
 ORDER_ITEMS = [("TARGET", "Target's Order", "The target's Euler order (XYZ if it is not in an Euler mode)")] + [
     (o, o, f"{o} Euler") for o in rot.EULER_ORDERS]
 TIMING_ITEMS = [
+    ("HOLD", "Hold", "Keep each key's orientation until the next key (CONSTANT keys, exact)"),
     ("LINEAR", "Linear", "Constant rate between keys"),
     ("EASE_IN", "Ease In", "Slow in"),
     ("EASE_OUT", "Ease Out", "Slow out"),
     ("EASE_IN_OUT", "Ease In and Out", "Slow in and slow out"),
     ("SPLINE", "Spline", "Cubic kinegraph with start slope m and end slope n"),
+    ("JUMP", "Jump", "Hold, then jump to the next key's orientation at Jump At (CONSTANT keys, exact)"),
+    ("SKETCHED", "Sketched", "The sketch curve (Kinegraph panel, or sketch samples) times each interval"),
 ]
-SHAPE_ITEMS = [("QUADRATIC", "Quadratic", ""), ("SINE", "Sine", ""), ("CUBIC", "Cubic", "")]
+SHAPE_ITEMS = [("QUADRATIC", "Quadratic", ""), ("SINE", "Sine", ""), ("CUBIC", "Cubic", ""),
+               ("DURATION", "Durations", "Accelerate over the ease-in frames, turn at constant speed, "
+                "decelerate over the ease-out frames")]
+
+
+class KeyAnimRotationSketchSample(bpy.types.PropertyGroup):
+    """One (T, α) sample of a sketched rotation timing passed to the operator."""
+
+    t: FloatProperty(name="T")
+    a: FloatProperty(name="Alpha")
 
 
 @dataclass
@@ -212,10 +226,17 @@ def _forget_backups(target: Target, path: str) -> None:
         del target.owner[RECIPE_PROP]
 
 
-def timing(kind: str, shape: str, m: float, n: float) -> Callable[[np.ndarray], np.ndarray]:
-    """The kinegraph α(T) that times every key interval."""
-    kinegraph.alpha(kind, np.array([0.5]), shape=shape, m=m, n=n)
-    return lambda big_t: kinegraph.alpha(kind, big_t, shape=shape, m=m, n=n)
+def timing(kind: str, shape: str = "QUADRATIC", m: float = 0.0, n: float = 0.0, **more) -> Timing:
+    """The kinegraph α(T) that times every key interval (ValueError for unknown kinds or non-finite values)."""
+    values = {"slope m": m, "slope n": n, **{name: more[name] for name in ("jump_at", "ease_in_frames",
+                                                                           "ease_out_frames") if name in more}}
+    for name, value in values.items():
+        if not math.isfinite(value) or abs(value) >= _FLOAT32_MAX:  # Blender stores ±inf as ±FLT_MAX
+            raise ValueError(f"{name} must be finite, got {value:g}")
+    out = Timing(kind, shape, float(m), float(n), **more)
+    if not out.durations:
+        kinegraph.alpha(kind, np.array([0.5]), **out.options())
+    return out
 
 
 def gimbal_ranges(fitted: rot.ChannelKeys, margin: float, per_frame: int = 4) -> list[tuple[float, float, float]]:
@@ -266,6 +287,14 @@ class KEYANIM_OT_rotation_interpolation(_TargetProps, bpy.types.Operator):
     kinegraph: EnumProperty(name="Timing", items=TIMING_ITEMS, default="LINEAR",
                             description="Kinegraph α(T) that times every key interval")
     shape: EnumProperty(name="Ease Shape", items=SHAPE_ITEMS, default="SINE")
+    ease_in_frames: FloatProperty(name="Ease In Frames", default=0.0, soft_min=0.0,
+                                  description="DURATION eases: frames to accelerate at the start of every interval")
+    ease_out_frames: FloatProperty(name="Ease Out Frames", default=0.0, soft_min=0.0,
+                                   description="DURATION eases: frames to decelerate at the end of every interval")
+    jump_at: FloatProperty(name="Jump At", default=0.5, soft_min=0.0, soft_max=1.0,
+                           description="JUMP: where in every interval the orientation jumps, 0..1")
+    sketch: CollectionProperty(type=KeyAnimRotationSketchSample, options={"SKIP_SAVE"},
+                               description="SKETCHED: (T, α) samples; empty: the Kinegraph panel's sketch curve")
     slope_start: FloatProperty(name="Start Slope m", default=0.0, description="SPLINE kinegraph slope at the first key")
     slope_end: FloatProperty(name="End Slope n", default=0.0, description="SPLINE kinegraph slope at the second key")
     shortest_arc: BoolProperty(name="Shortest Arc", default=True,
@@ -276,21 +305,49 @@ class KEYANIM_OT_rotation_interpolation(_TargetProps, bpy.types.Operator):
     frame_start: FloatProperty(name="Start", default=1.0)
     frame_end: FloatProperty(name="End", default=250.0)
 
+    def draw(self, context: bpy.types.Context) -> None:
+        """Redo panel: the timing's own settings only."""
+        layout = self.layout
+        layout.use_property_split = True
+        for name in ("object", "bone", "mode", "euler_order", "kinegraph"):
+            layout.prop(self, name)
+        if self.kinegraph in {"EASE_IN", "EASE_OUT", "EASE_IN_OUT"}:
+            layout.prop(self, "shape")
+            if self.shape == "DURATION":
+                if self.kinegraph != "EASE_OUT":
+                    layout.prop(self, "ease_in_frames")
+                if self.kinegraph != "EASE_IN":
+                    layout.prop(self, "ease_out_frames")
+        elif self.kinegraph == "SPLINE":
+            layout.prop(self, "slope_start")
+            layout.prop(self, "slope_end")
+        elif self.kinegraph == "JUMP":
+            layout.prop(self, "jump_at")
+        elif self.kinegraph == "SKETCHED" and not len(self.sketch):
+            layout.label(text="Timing: the Kinegraph panel's sketch curve", icon="INFO")
+        for name in ("shortest_arc", "error_bound", "gimbal_margin", "use_frame_range"):
+            layout.prop(self, name)
+        if self.use_frame_range:
+            layout.prop(self, "frame_start")
+            layout.prop(self, "frame_end")
+
     def execute(self, context: bpy.types.Context) -> set[str]:
         try:
             target = resolve_target(context, self.object, self.bone)
-            fitted, info = self.plan(target)
+            fitted, info = self.plan(target, context)
         except ValueError as err:
             self.report({"ERROR"}, str(err))
             return {"CANCELLED"}
         warnings = write_channel_keys(target, fitted)
         target.owner[RECIPE_PROP] = {
-            "mode": self.mode, "euler_order": info["order"], "kinegraph": self.kinegraph, "shape": self.shape,
-            "slope_start": self.slope_start, "slope_end": self.slope_end, "shortest_arc": self.shortest_arc,
-            "frame_start": float(fitted.frames[0]), "frame_end": float(fitted.frames[-1]),
-            "error_bound": self.error_bound,
+            "mode": self.mode, "euler_order": info["order"], **info["timing"].recipe(),
+            "shortest_arc": self.shortest_arc, "frame_start": float(fitted.frames[0]),
+            "frame_end": float(fitted.frames[-1]), "error_bound": self.error_bound,
         }
-        if fitted.interpolation is not None:
+        if info["timing"].kind == "SKETCHED":
+            text = (f"{target.label}: {self.mode} over {info['keys']} keys -> {len(fitted.frames)} keys with the "
+                    f"sketched timing ({fitted.rotation_mode}), max error {math.degrees(fitted.max_error):.4f}°")
+        elif fitted.interpolation is not None:
             modes = ", ".join(sorted(set(fitted.interpolation[:-1])))
             text = (f"{target.label}: {self.mode} over {info['keys']} keys -> exact native keys "
                     f"({fitted.rotation_mode}, {modes})")
@@ -306,7 +363,7 @@ class KEYANIM_OT_rotation_interpolation(_TargetProps, bpy.types.Operator):
         self.report({"WARNING"} if warnings else {"INFO"}, text)
         return {"FINISHED"}
 
-    def plan(self, target: Target) -> tuple[rot.ChannelKeys, dict]:
+    def plan(self, target: Target, context: bpy.types.Context) -> tuple[rot.ChannelKeys, dict]:
         """Read, interpolate and fit without writing anything (ValueError on bad input)."""
         mode_now = target.owner.rotation_mode
         order = self.euler_order
@@ -318,19 +375,41 @@ class KEYANIM_OT_rotation_interpolation(_TargetProps, bpy.types.Operator):
         if start_set or end_set:
             rng = (self.frame_start if start_set else -math.inf, self.frame_end if end_set else math.inf)
         frames, values = read_rotation_keys(target, rng)
-        alpha = timing(self.kinegraph, self.shape, self.slope_start, self.slope_end)
+        when = self.timing(context).check(np.diff(frames))
         src = keys_for_mode(values, mode_now, self.mode, order)
         shortest = self.shortest_arc
+        bound = math.radians(self.error_bound)
+        info = {"order": order, "keys": len(frames), "timing": when}
 
-        quat_fn = rot.interpolator(self.mode, frames, src, alpha=alpha, order=order, shortest=shortest)
+        quat_fn = rot.interpolator(self.mode, frames, src, alpha=when, order=order, shortest=shortest)
         quat_fn(frames)
         native_mode = order if self.mode == "EULER" else rot.LINEAR_MODES.get(self.mode)
+        check_fn = quat_fn if when.kind == "SKETCHED" else None
         if native_mode == mode_now:
-            fitted = rot.native_keys(frames, rot.linear_keys(self.mode, src, order, shortest), mode_now,
-                                     self.kinegraph, shape=self.shape, m=self.slope_start, n=self.slope_end)
-            return fitted, {"order": order, "keys": len(frames)}
-        fitted = rot.fit_rotation(quat_fn, frames, mode_now, math.radians(self.error_bound), start=values[0])
-        return fitted, {"order": order, "keys": len(frames)}
+            channels = rot.linear_keys(self.mode, src, order, shortest)
+            return rot.native_keys(frames, channels, mode_now, timing=when, quat_fn=check_fn, bound=bound), info
+        if when.stepped:                       # held orientations: the keys themselves in the target's mode
+            channels = rot.stepped_channels(quat_fn, frames, mode_now, values[0])
+            return rot.native_keys(frames, channels, mode_now, timing=when), info
+        direct = None
+        if mode_now == "AXIS_ANGLE" and self.mode == "AXIS_THEN_ANGLE":
+            direct = rot.axis_angle_interpolator(self.mode, frames, src, alpha=when, shortest=shortest)
+        return rot.fit_rotation(quat_fn, frames, mode_now, bound, channel_fn=direct, start=values[0]), info
+
+    def timing(self, context: bpy.types.Context) -> Timing:
+        """The timing from the properties (SKETCHED: the given samples, else the Kinegraph panel's sketch)."""
+        samples = [(p.t, p.a) for p in self.sketch]
+        if self.kinegraph == "SKETCHED" and not samples:
+            from ..keyanim_addon import ui_kinegraph
+
+            samples = ui_kinegraph.sketch_samples(context.scene)
+            if not samples:
+                raise ValueError("SKETCHED timing needs a sketch: draw one in the Kinegraph panel or pass "
+                                 "sketch=[{'t': T, 'a': alpha}, ...]")
+        sketch = (np.array([p[0] for p in samples]), np.array([p[1] for p in samples])) if samples else None
+        return timing(self.kinegraph, self.shape, self.slope_start, self.slope_end, jump_at=self.jump_at,
+                      ease_in_frames=self.ease_in_frames, ease_out_frames=self.ease_out_frames,
+                      samples=sketch if self.kinegraph == "SKETCHED" else None)
 
 
 class KEYANIM_OT_convert_rotation_mode(_TargetProps, bpy.types.Operator):
@@ -458,7 +537,8 @@ def _menu(self, context: bpy.types.Context) -> None:
     layout.operator(KEYANIM_OT_rotation_restore.bl_idname, text="KeyAnim Restore Rotation Keys")
 
 
-CLASSES = (KEYANIM_OT_rotation_interpolation, KEYANIM_OT_convert_rotation_mode, KEYANIM_OT_rotation_restore)
+CLASSES = (KeyAnimRotationSketchSample, KEYANIM_OT_rotation_interpolation, KEYANIM_OT_convert_rotation_mode,
+           KEYANIM_OT_rotation_restore)
 
 
 def register() -> None:

@@ -18,6 +18,7 @@ import numpy as np
 
 from . import kinegraph
 from .hermite_fit import fit_hermite, hermite_eval
+from .rotation_timing import Timing
 
 EULER_ORDERS: tuple[str, ...] = ("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX")
 MODES: tuple[str, ...] = ("EULER", "AXIS_FIXED", "AXIS_THEN_ANGLE", "NLERP", "SLERP", "SQUAD")
@@ -373,7 +374,10 @@ def segment_parameter(key_times: np.ndarray, t: np.ndarray,
     t = _finite(t, "times")
     idx = np.clip(np.searchsorted(k, t, side="right") - 1, 0, len(k) - 2)
     big_t = np.clip((t - k[idx]) / (k[idx + 1] - k[idx]), 0.0, 1.0)
-    a = big_t if alpha is None else np.asarray(alpha(big_t), dtype=np.float64)
+    if isinstance(alpha, Timing):
+        a = alpha.at(big_t, k[idx + 1] - k[idx])
+    else:
+        a = big_t if alpha is None else np.asarray(alpha(big_t), dtype=np.float64)
     if a.shape != big_t.shape or not np.all(np.isfinite(a)):
         raise ValueError("kinegraph returned values of the wrong shape or NaN")
     return idx, a
@@ -494,24 +498,8 @@ def interpolator(mode: str, key_times: np.ndarray, keys: np.ndarray, alpha: Alph
         track = euler_interpolator(k, keys, alpha, order, shortest)
         return lambda t: euler_to_quat(track(t), order)
     if mode in ("AXIS_FIXED", "AXIS_THEN_ANGLE"):
-        _last(keys, 4, "axis-angle keys")
-        if mode == "AXIS_FIXED":
-            fixed = linear_keys(mode, keys, shortest=shortest, axis_tol=axis_tol)
-            th_keys, ref = fixed[:, 0], fixed[0, 1:]
-        else:
-            aa = np.concatenate([keys[:, :1], _unit_axis(keys[:, 1:])], axis=1)
-            aa = _shortest_axis_angle(aa) if shortest else aa
-            th_keys = aa[:, 0]
-
-        def axis_angle(t: np.ndarray) -> np.ndarray:
-            idx, a = segment_parameter(k, t, alpha)
-            if mode == "AXIS_FIXED":
-                axis = np.broadcast_to(ref, a.shape + (3,))
-            else:
-                axis = _slerp_vec(aa[idx, 1:], aa[idx + 1, 1:], a)
-            th = th_keys[idx] + a * (th_keys[idx + 1] - th_keys[idx])
-            return axis_angle_to_quat(np.concatenate([th[..., None], axis], axis=-1))
-        return axis_angle
+        track = axis_angle_interpolator(mode, k, keys, alpha, shortest, axis_tol)
+        return lambda t: axis_angle_to_quat(track(t))
     _last(keys, 4, "quaternion keys")
     q = quat_normalize(keys)
     if shortest:
@@ -526,6 +514,38 @@ def interpolator(mode: str, key_times: np.ndarray, keys: np.ndarray, alpha: Alph
             return _slerp_unit(q[idx], q[idx + 1], a)
         return _squad_unit(q[idx], q[idx + 1], s_out[idx], s_in[idx], a)
     return quaternion
+
+
+def axis_angle_interpolator(mode: str, key_times: np.ndarray, keys: np.ndarray, alpha: AlphaFn | None = None,
+                            shortest: bool = True, axis_tol: float = 1e-6) -> Callable[[np.ndarray], np.ndarray]:
+    """The function t ↦ axis-angle channels (θ, unit axis) of AXIS_FIXED / AXIS_THEN_ANGLE, continuous in t.
+
+    These are the channels an axis-angle target is fitted in directly (no conversion, no identity case).
+    """
+    if mode not in ("AXIS_FIXED", "AXIS_THEN_ANGLE"):
+        raise ValueError(f"{mode} does not interpolate axis-angle keys")
+    k = check_key_times(key_times)
+    keys = _finite(keys, "keys")
+    _last(keys, 4, "axis-angle keys")
+    if len(keys) != len(k):
+        raise ValueError(f"need one key per key time: {len(k)} times, {len(keys)} keys")
+    if mode == "AXIS_FIXED":
+        fixed = linear_keys(mode, keys, shortest=shortest, axis_tol=axis_tol)
+        th_keys, ref = fixed[:, 0], fixed[0, 1:]
+    else:
+        aa = np.concatenate([keys[:, :1], _unit_axis(keys[:, 1:])], axis=1)
+        aa = _shortest_axis_angle(aa) if shortest else aa
+        th_keys = aa[:, 0]
+
+    def channels(t: np.ndarray) -> np.ndarray:
+        idx, a = segment_parameter(k, t, alpha)
+        if mode == "AXIS_FIXED":
+            axis = np.broadcast_to(ref, a.shape + (3,))
+        else:
+            axis = _slerp_vec(aa[idx, 1:], aa[idx + 1, 1:], a)
+        th = th_keys[idx] + a * (th_keys[idx + 1] - th_keys[idx])
+        return np.concatenate([th[..., None], axis], axis=-1)
+    return channels
 
 
 def interpolate(mode: str, key_times: np.ndarray, keys: np.ndarray, t: np.ndarray,
@@ -698,33 +718,12 @@ def compatible_channels(q: np.ndarray, rotation_mode: str, reference: np.ndarray
     return euler_compatible(matrix_to_euler(quat_to_matrix(q), rotation_mode), ref, rotation_mode)
 
 
-def _filtered(channels: np.ndarray, rotation_mode: str) -> np.ndarray:
-    """Continuity-filtered channel track (first axis = time)."""
-    if rotation_mode == "QUATERNION":
-        return hemisphere_fix(channels)
-    if rotation_mode == "AXIS_ANGLE":
-        return axis_angle_filter(channels)
-    return euler_filter(channels, rotation_mode)
-
-
-def _reference_track(quat_fn: QuatFn, rotation_mode: str, t0: float, t1: float, start: np.ndarray,
-                     per_frame: float) -> tuple[np.ndarray, np.ndarray]:
-    """Dense continuous channel samples on [t0, t1] starting next to ``start``; denser where channels jump."""
-    n = max(33, int(math.ceil(per_frame * (t1 - t0))) + 1)
-    for _ in range(8):
-        t = np.linspace(t0, t1, n)
-        first = compatible_channels(quat_fn(t[:1]), rotation_mode, start[None])
-        raw = to_mode(quat_fn(t), rotation_mode) if rotation_mode != "QUATERNION" else quat_normalize(quat_fn(t))
-        track = _filtered(np.concatenate([first, raw[1:]]), rotation_mode)
-        if np.max(np.abs(np.diff(track, axis=0))) < 0.25:
-            return t, track
-        n = 2 * n - 1
-    return t, track
-
-
 @dataclass(frozen=True)
 class ChannelKeys:
-    """Bézier key data for the channels of one rotation mode, and the orientation error it reaches."""
+    """Key data for the channels of one rotation mode, and the orientation error it reaches.
+
+    ``interpolation``/``easing`` (one per key, for the segment leaving it) are None for Bézier keys.
+    """
 
     rotation_mode: str
     frames: np.ndarray
@@ -735,23 +734,39 @@ class ChannelKeys:
     tolerance: float
     interpolation: Optional[tuple[str, ...]] = None
     easing: Optional[tuple[str, ...]] = None
-    alpha: Optional[AlphaFn] = None
+
+
+_EASED = {"QUAD": "QUADRATIC", "SINE": "SINE"}
 
 
 def evaluate_channel_keys(keys: ChannelKeys, t: np.ndarray) -> np.ndarray:
-    """The channels the keys describe at times ``t`` (float64): cubic Hermites, or α-blends for native keys."""
-    t = np.asarray(t, dtype=np.float64)
-    if keys.alpha is not None:
-        idx, a = segment_parameter(keys.frames, t, keys.alpha)
-        return keys.values[idx] + a[:, None] * (keys.values[idx + 1] - keys.values[idx])
-    i = np.clip(np.searchsorted(keys.frames, t, side="right") - 1, 0, len(keys.frames) - 2)
-    out = np.empty((len(t), keys.values.shape[1]))
-    for seg in np.unique(i):
-        sel = i == seg
-        tk = keys.frames[seg:seg + 2]
-        vk = keys.values[seg:seg + 2]
-        sk = np.stack([keys.slopes_out[seg], keys.slopes_in[seg + 1]])
-        out[sel] = hermite_eval(t[sel], tk, vk, sk)
+    """The channels the keys describe at times ``t`` (float64), as Blender plays them.
+
+    BEZIER segments are the cubic Hermites of the slopes, CONSTANT holds the left key, LINEAR and
+    the QUAD/SINE eases blend the two keys; constant outside the keys.
+    """
+    f = keys.frames
+    t = np.clip(np.asarray(t, dtype=np.float64), f[0], f[-1])
+    i = np.clip(np.searchsorted(f, t, side="right") - 1, 0, len(f) - 2)
+    h = (f[i + 1] - f[i])[:, None]
+    u = ((t - f[i])[:, None]) / h
+    v0, v1 = keys.values[i], keys.values[i + 1]
+    u2, u3 = u * u, u * u * u
+    out = ((2 * u3 - 3 * u2 + 1) * v0 + (u3 - 2 * u2 + u) * h * keys.slopes_out[i]
+           + (-2 * u3 + 3 * u2) * v1 + (u3 - u2) * h * keys.slopes_in[i + 1])
+    if keys.interpolation is None:
+        return out
+    interp = np.asarray(keys.interpolation, dtype=object)[i]
+    easing = np.asarray(keys.easing, dtype=object)[i]
+    out = np.where((interp == "CONSTANT")[:, None], v0, out)
+    out[t >= f[-1]] = keys.values[-1]
+    out = np.where((interp == "LINEAR")[:, None], v0 + u * (v1 - v0), out)
+    for mode, shape in _EASED.items():
+        for ease in kinegraph.EASES:
+            sel = (interp == mode) & (easing == ease)
+            if np.any(sel):
+                a = kinegraph.alpha(ease, u[sel, 0], shape=shape)[:, None]
+                out[sel] = v0[sel] + a * (v1[sel] - v0[sel])
     return out
 
 
@@ -766,26 +781,6 @@ def _check_error(quat_fn: QuatFn, rotation_mode: str, tk: np.ndarray, vk: np.nda
     t = np.concatenate([(tk[:-1, None] + np.diff(tk)[:, None] * u).ravel(), tk[-1:]])
     got = from_mode(hermite_eval(t, tk, vk, sk), rotation_mode)
     return float(np.max(quat_angle(got, quat_fn(t))))
-
-
-def _identity_axis_limit(g: Callable[[np.ndarray], np.ndarray], t0: float,
-                         t1: float) -> Callable[[np.ndarray], np.ndarray]:
-    """Axis-angle channels whose axis at the identity (angle 0, axis undefined) is its limit from inside [t0, t1].
-
-    A motion that starts or ends at the rest orientation then has continuous axis channels there,
-    instead of a jump to whichever axis the identity happened to be stored with.
-    """
-    step = 1e-4 * (t1 - t0)
-
-    def limited(t: np.ndarray) -> np.ndarray:
-        t = np.asarray(t, dtype=np.float64)
-        ch = np.array(g(t), dtype=np.float64)
-        still = np.abs(np.sin(0.5 * ch[:, 0])) < 1e-7
-        if np.any(still):
-            near = np.where(t[still] + step <= t1, t[still] + step, t[still] - step)
-            ch[still, 1:] = np.asarray(g(near), dtype=np.float64)[:, 1:]
-        return ch
-    return limited
 
 
 def _gnomonic(g: Callable[[np.ndarray], np.ndarray], track: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
@@ -874,54 +869,166 @@ def _fit_interval(g: Callable[[np.ndarray], np.ndarray], quat_fn: QuatFn, rotati
     return (*best, tol)
 
 
+UNIFORM_CAP = 400
+"""Most even pieces tried per interval before the interval is left to the adaptive fit."""
+ADAPTIVE_FROM = 12
+"""Intervals that need more even pieces than this are fitted adaptively too, and the fewer keys win."""
+
+
+def _reference(quat_fn: QuatFn, k: np.ndarray, rotation_mode: str, start: np.ndarray,
+               per_frame: float) -> tuple[np.ndarray, np.ndarray]:
+    """Dense continuous channel samples over all key intervals (keys included), starting next to ``start``."""
+    counts = np.maximum(33, np.ceil(per_frame * np.diff(k)).astype(int) + 1)
+    for _ in range(8):
+        t = np.concatenate([k[:1]] + [np.linspace(a, b, c)[1:] for a, b, c in zip(k[:-1], k[1:], counts)])
+        track = to_mode(quat_fn(t), rotation_mode, reference=start)
+        if np.max(np.abs(np.diff(track, axis=0))) < 0.25:
+            break
+        counts = 2 * counts - 1
+    return t, track
+
+
+def _channel_function(quat_fn: QuatFn, k: np.ndarray, rotation_mode: str, tr: np.ndarray,
+                      track: np.ndarray) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
+    """Channels of ``quat_fn`` at (t, interval), each the equivalent nearest the reference track.
+
+    Axis-angle channels take the limit axis where the rotation passes the identity (axis undefined),
+    from inside the interval, so a motion from the rest pose has continuous axis channels.
+    """
+    m = track.shape[1]
+    length = np.diff(k)
+
+    def plain(t: np.ndarray) -> np.ndarray:
+        ref = np.stack([np.interp(t, tr, track[:, c]) for c in range(m)], axis=-1)
+        return compatible_channels(quat_fn(t), rotation_mode, ref)
+
+    def channels(t: np.ndarray, seg: np.ndarray) -> np.ndarray:
+        t = np.asarray(t, dtype=np.float64)
+        ch = plain(t)
+        if rotation_mode == "AXIS_ANGLE":
+            still = np.abs(np.sin(0.5 * ch[:, 0])) < 1e-7
+            if np.any(still):
+                s = seg[still]
+                step = 1e-4 * length[s]
+                near = np.where(t[still] + step <= k[s + 1], t[still] + step, t[still] - step)
+                ch[still, 1:] = plain(near)[:, 1:]
+        return ch
+    return channels
+
+
+def _gnomonic_all(g: Callable[[np.ndarray, np.ndarray], np.ndarray], k: np.ndarray, tr: np.ndarray,
+                  track: np.ndarray) -> tuple[Callable[[np.ndarray, np.ndarray], np.ndarray], np.ndarray]:
+    """``_gnomonic`` for every interval at once, and which intervals span wide arcs (> 100°)."""
+    at = np.searchsorted(tr, k)
+    q0, q1 = track[at[:-1]], track[at[1:]]
+    mid = q0 + q1
+    norm = np.linalg.norm(mid, axis=-1)
+    mid = mid / np.maximum(norm, 1e-300)[:, None]
+    seg = np.clip(np.searchsorted(k, tr, side="right") - 1, 0, len(k) - 2)
+    lowest = np.minimum.reduceat(np.einsum("ij,ij->i", track, mid[seg]), at[:-1])
+    ok = (norm >= 1e-6) & (lowest >= 0.25)
+    scale = np.einsum("ij,ij->i", q0, mid)
+
+    def projected(t: np.ndarray, s: np.ndarray) -> np.ndarray:
+        q = g(t, s)
+        factor = np.where(ok[s], scale[s] / np.einsum("ij,ij->i", q, mid[s]), 1.0)
+        return q * factor[:, None]
+    return projected, quat_angle(q0, q1) > math.radians(100.0)
+
+
+def _fit_adaptive(g: Callable[[np.ndarray], np.ndarray], quat_fn: QuatFn, rotation_mode: str, t0: float, t1: float,
+                  bound: float, track: Optional[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, float]:
+    """One interval fitted on its own (adaptive and even knots; quaternions also projected, fewer keys win)."""
+    if track is None or rotation_mode != "QUATERNION":
+        return _fit_interval(g, quat_fn, rotation_mode, t0, t1, bound)
+    fit = _fit_interval(_gnomonic(g, track), quat_fn, rotation_mode, t0, t1, bound)
+    if len(fit[0]) > 2 and float(quat_angle(track[0], track[-1])) > math.radians(100.0):
+        plain = _fit_interval(g, quat_fn, rotation_mode, t0, t1, bound)
+        if len(plain[0]) < len(fit[0]):
+            fit = plain
+    return fit
+
+
+def _uniform(g: Callable[[np.ndarray, np.ndarray], np.ndarray], quat_fn: QuatFn, rotation_mode: str, k: np.ndarray,
+             limit: float, projected: bool, tr: np.ndarray, track: np.ndarray):
+    """Even-piece fits of every interval in one vectorised batch (quaternions: projected, wide arcs both ways)."""
+    from .rotation_fit import Batch, fit_uniform
+
+    cap = np.clip(np.floor(np.diff(k) / MIN_KEY_SPACING).astype(int), 1, UNIFORM_CAP)
+    batch = Batch(quat_fn, rotation_mode, k, from_mode)
+    if not projected:
+        return fit_uniform(g, batch, limit, cap)
+    gn, wide = _gnomonic_all(g, k, tr, track)
+    fit = fit_uniform(gn, batch, limit, cap)
+    again = np.flatnonzero(wide & (fit.pieces != 1))
+    if len(again):
+        plain = fit_uniform(g, batch, limit, cap, only=again)
+        for i in again:
+            if plain.pieces[i] and (not fit.pieces[i] or plain.pieces[i] < fit.pieces[i]):
+                fit.pieces[i], fit.errors[i] = plain.pieces[i], plain.errors[i]
+                fit.knots[i], fit.values[i], fit.slopes[i] = plain.knots[i], plain.values[i], plain.slopes[i]
+    return fit
+
+
 def fit_rotation(quat_fn: QuatFn, key_times: np.ndarray, rotation_mode: str, bound: float = math.radians(0.05),
                  channel_fn: Optional[Callable[[np.ndarray], np.ndarray]] = None,
-                 start: Optional[np.ndarray] = None, per_frame: float = 8.0) -> ChannelKeys:
+                 start: Optional[np.ndarray] = None, per_frame: float = 8.0, method: str = "UNIFORM") -> ChannelKeys:
     """As few Bézier keys in ``rotation_mode`` as keep the orientation within ``bound`` radians of ``quat_fn``.
 
     Each interval between ``key_times`` is fitted on its own (C1 inside, the slope may break at the
     keys, where slerp and friends only are C0); the channels are made continuous (Euler filter,
     hemisphere, axis flips), starting next to ``start``. ``channel_fn`` gives the channels directly
     (e.g. the Euler track of component-wise interpolation) instead of converting ``quat_fn``. The
-    orientation error is checked in float64 at 40 samples per frame (at least 40 per fitted
-    interval) and the channel tolerance halved until it holds.
+    orientation error is checked in float64 at 40 samples per frame (at least 40 per interval).
+    ``method`` UNIFORM fits even pieces on all intervals in one vectorised batch (rotation_fit) and
+    leaves only intervals needing more than ADAPTIVE_FROM pieces to the adaptive fit too; ADAPTIVE
+    fits every interval adaptively (slower, kept as the reference and the fallback).
     """
     k = check_key_times(key_times)
     m = channel_count(rotation_mode)
     if not (math.isfinite(bound) and bound > 0.0):
         raise ValueError(f"error bound must be positive, got {bound}")
+    if method not in ("UNIFORM", "ADAPTIVE"):
+        raise ValueError(f"unknown fit method {method!r}; expected UNIFORM or ADAPTIVE")
     prev = None if start is None else _finite(start, "start channels").reshape(m)
     if prev is None:
         q0 = quat_normalize(quat_fn(k[:1]))
         prev = (to_mode(q0, rotation_mode) if channel_fn is None else np.asarray(channel_fn(k[:1]), float))[0]
+    tr = track = None
+    if channel_fn is None:
+        tr, track = _reference(quat_fn, k, rotation_mode, prev, per_frame)
+        g2 = _channel_function(quat_fn, k, rotation_mode, tr, track)
+    else:
+        g2 = lambda t, seg: channel_fn(t)  # noqa: E731
+    uniform = None
+    if method == "UNIFORM":
+        uniform = _uniform(g2, quat_fn, rotation_mode, k, 0.95 * bound,
+                           channel_fn is None and rotation_mode == "QUATERNION", tr, track)
     frames, values, s_in, s_out = [], [], [], []
     worst, tol_used = 0.0, channel_tolerance(rotation_mode, bound)
-    for t0, t1 in zip(k[:-1], k[1:]):
-        if channel_fn is None:
-            tr, track = _reference_track(quat_fn, rotation_mode, t0, t1, prev, per_frame)
-
-            def g(t: np.ndarray, tr=tr, track=track) -> np.ndarray:
-                ref = np.stack([np.interp(t, tr, track[:, c]) for c in range(m)], axis=-1)
-                return compatible_channels(quat_fn(t), rotation_mode, ref)
-            if rotation_mode == "AXIS_ANGLE":
-                g = _identity_axis_limit(g, t0, t1)
-        else:
-            g = channel_fn
-        if channel_fn is None and rotation_mode == "QUATERNION":
-            tk, vk, sk, err, tol = _fit_interval(_gnomonic(g, track), quat_fn, rotation_mode, t0, t1, bound)
-            if len(tk) > 2 and float(quat_angle(track[0], track[-1])) > math.radians(100.0):
-                plain = _fit_interval(g, quat_fn, rotation_mode, t0, t1, bound)   # wide arcs: the projection
-                if len(plain[0]) < len(tk):                                      # stretches their ends
-                    tk, vk, sk, err, tol = plain
-        else:
-            tk, vk, sk, err, tol = _fit_interval(g, quat_fn, rotation_mode, t0, t1, bound)
+    for i, (t0, t1) in enumerate(zip(k[:-1], k[1:])):
+        pieces = 0 if uniform is None else int(uniform.pieces[i])
+        fit = None
+        if pieces:
+            fit = (uniform.knots[i], uniform.values[i], uniform.slopes[i], float(uniform.errors[i]), tol_used)
+        if not pieces or pieces > ADAPTIVE_FROM:
+            g = lambda t, i=i: g2(t, np.full(len(np.atleast_1d(t)), i))  # noqa: E731
+            part = None if track is None else track[np.searchsorted(tr, t0):np.searchsorted(tr, t1) + 1]
+            try:
+                adaptive = _fit_adaptive(g, quat_fn, rotation_mode, t0, t1, bound, part)
+            except ValueError:
+                if fit is None:
+                    raise
+            else:
+                if fit is None or len(adaptive[0]) < len(fit[0]):
+                    fit = adaptive
+        tk, vk, sk, err, tol = fit
         worst, tol_used = max(worst, err), min(tol_used, tol)
         if frames:
             frames.extend(tk[1:]); values.extend(vk[1:]); s_in.extend(sk[1:]); s_out.extend(sk[1:])
         else:
             frames.extend(tk); values.extend(vk); s_in.extend(sk); s_out.extend(sk)
         s_out[-len(tk)] = sk[0]
-        prev = vk[-1]
     return ChannelKeys(rotation_mode, np.array(frames), np.array(values), np.array(s_in), np.array(s_out),
                        worst, tol_used)
 
@@ -956,22 +1063,78 @@ def linear_keys(mode: str, keys: np.ndarray, order: str = "XYZ", shortest: bool 
     return np.concatenate([(aa[:, 0] * np.sign(aa[:, 1:] @ ref))[:, None], np.broadcast_to(ref, (len(aa), 3))], 1)
 
 
-def native_keys(key_times: np.ndarray, channels: np.ndarray, rotation_mode: str, kind: str, *,
-                shape: str = "QUADRATIC", m: float = 0.0, n: float = 0.0) -> ChannelKeys:
-    """Keys whose every interval blends the key channels by the kinegraph, in Blender's exact native form.
+def _sample_times(frames: np.ndarray, per_frame: float = 40.0) -> np.ndarray:
+    """Error-check times: ``per_frame`` per frame, at least 40 per interval, the keys included."""
+    parts = [frames[:1]]
+    for a, b in zip(frames[:-1], frames[1:]):
+        n = max(40, int(math.ceil(per_frame * (b - a))))
+        parts.append(np.linspace(a, b, n + 1)[1:])
+    return np.concatenate(parts)
 
-    LINEAR, QUAD and SINE eases become Blender's own interpolation/easing modes, cubic kinegraphs one
-    Bézier segment per interval (kinegraph.plan_keys): no fitting, exact up to float32.
+
+def native_error(keys: ChannelKeys, quat_fn: QuatFn, key_times: np.ndarray) -> float:
+    """Largest orientation error (radians, float64) of keys against ``quat_fn`` at 40 points per frame.
+
+    Times within 1e-6 frame of a CONSTANT step inside a key interval (a jump) are left out: there the
+    two sides differ by the whole step, and which one a sample takes is float round-off.
+    """
+    t = _sample_times(np.asarray(key_times, dtype=np.float64))
+    if keys.interpolation is not None:
+        steps = keys.frames[:-1][np.asarray(keys.interpolation[:-1]) == "CONSTANT"]
+        inserted = steps[~np.isin(steps, key_times)]
+        if len(inserted):
+            near = np.abs(t[:, None] - inserted[None, :]).min(axis=1) < 1e-6
+            t = t[~near]
+    got = from_mode(evaluate_channel_keys(keys, t), keys.rotation_mode)
+    return float(np.max(quat_angle(got, quat_fn(t))))
+
+
+def native_keys(key_times: np.ndarray, channels: np.ndarray, rotation_mode: str, kind: str = "LINEAR", *,
+                shape: str = "QUADRATIC", m: float = 0.0, n: float = 0.0, timing: Optional[Timing] = None,
+                quat_fn: Optional[QuatFn] = None, bound: float = math.radians(0.05)) -> ChannelKeys:
+    """Keys whose every interval blends the key channels by the kinegraph, in Blender's native form.
+
+    LINEAR, QUAD and SINE eases become Blender's own interpolation/easing; HOLD and JUMP CONSTANT
+    keys (JUMP with one more key per interval at the jump); cubic and spline kinegraphs and ease
+    durations Bézier segments (kinegraph.plan_keys): exact up to float32. SKETCHED is α fitted by
+    plan_keys; its α tolerance is halved until the orientation error against ``quat_fn`` stays within
+    95 % of ``bound``. With ``quat_fn`` the reached error is measured (``native_error``).
+    Raises ValueError when inserted keys would lie closer than MIN_KEY_SPACING (Blender merges them).
     """
     k = check_key_times(key_times)
     ch = _finite(channels, "key channels")
     if ch.shape != (len(k), channel_count(rotation_mode)):
         raise ValueError(f"need {len(k)} keys of {channel_count(rotation_mode)} channels for {rotation_mode}")
-    plans = [kinegraph.plan_keys(k, ch[:, c], np.ones(len(k) - 1, dtype=bool), kind, shape=shape, m=m, n=n)
-             for c in range(ch.shape[1])]
-    if any(len(p.frames) != len(k) for p in plans):
-        raise ValueError(f"kinegraph {kind} with shape {shape} inserts keys: not a native blend")
-    return ChannelKeys(rotation_mode, k.copy(), np.stack([p.values for p in plans], 1),
-                       np.stack([p.slopes_in for p in plans], 1), np.stack([p.slopes_out for p in plans], 1),
-                       0.0, 0.0, tuple(plans[0].interpolation), tuple(plans[0].easing),
-                       lambda big_t: kinegraph.alpha(kind, big_t, shape=shape, m=m, n=n))
+    timing = (timing or Timing(kind, shape, m, n)).check(np.diff(k))
+    if timing.kind == "SKETCHED" and quat_fn is None:
+        raise ValueError("a SKETCHED timing needs quat_fn to bound the orientation error")
+    tol = kinegraph.DEFAULT_TOL
+    for _ in range(12):
+        plans = [kinegraph.plan_keys(k, ch[:, c], np.ones(len(k) - 1, dtype=bool), timing.kind, tol=tol,
+                                     **timing.options()) for c in range(ch.shape[1])]
+        frames = plans[0].frames
+        if np.min(np.diff(frames)) < MIN_KEY_SPACING:
+            raise ValueError(f"{timing.kind.lower()} timing puts keys closer than {MIN_KEY_SPACING:g} frame "
+                             "(Blender would merge them): move the jump or ease durations away from the keys")
+        out = ChannelKeys(rotation_mode, frames, np.stack([p.values for p in plans], 1),
+                          np.stack([p.slopes_in for p in plans], 1), np.stack([p.slopes_out for p in plans], 1),
+                          0.0, tol, tuple(plans[0].interpolation), tuple(plans[0].easing))
+        if quat_fn is None:
+            return out
+        err = native_error(out, quat_fn, k)
+        out = ChannelKeys(out.rotation_mode, out.frames, out.values, out.slopes_in, out.slopes_out, err, tol,
+                          out.interpolation, out.easing)
+        if timing.kind != "SKETCHED" or err <= 0.95 * bound:
+            return out
+        tol *= 0.5
+    raise ValueError(f"cannot fit the sketched timing within {math.degrees(bound):g}°")
+
+
+def stepped_channels(quat_fn: QuatFn, key_times: np.ndarray, rotation_mode: str, start: np.ndarray) -> np.ndarray:
+    """Key orientations of ``quat_fn`` as continuous channels of a rotation mode, the first next to ``start``.
+
+    For HOLD and JUMP timings, whose motion is the keys themselves held: any interpolation mode gives
+    the same CONSTANT keys.
+    """
+    k = check_key_times(key_times)
+    return to_mode(quat_fn(k), check_rotation_mode(rotation_mode), reference=_finite(start, "start channels"))

@@ -506,3 +506,130 @@ def test_panel_draws_target_tools_and_picture(clean_scene, rot):
     ui_rot = sys.modules[MODULE + ".keyanim_addon.ui_rotation"]
     assert icons == [bpy.data.images[ui_rot.IMAGE_NAME].preview.icon_id]
     assert sum("white: current" == t for t in labels) == 1
+
+
+# ------------------------------------------------------------ timings: hold, jump, sketch, ease durations
+
+def _timing(rot):
+    return sys.modules[MODULE + ".keyanim_addon.core.rotation_timing"].Timing
+
+
+def _channel_interpolations(obj, target: str) -> set[str]:
+    compat = sys.modules[MODULE + ".keyanim_addon.blender.compat"]
+    out = set()
+    for c in range(rot_channels(target)):
+        fc = compat.find_fcurve(obj, _owner_prop(target), c)
+        out |= {k.interpolation for k in fc.keyframe_points[:-1]}
+    return out
+
+
+def rot_channels(target: str) -> int:
+    return 3 if target not in ("QUATERNION", "AXIS_ANGLE") else 4
+
+
+@pytest.mark.parametrize("target", ["QUATERNION", "XYZ", "AXIS_ANGLE"])
+@pytest.mark.parametrize("kind", ["HOLD", "JUMP"])
+def test_hold_and_jump_are_exact_constant_keys(clean_scene, rot, kind, target):
+    frames, q = _four_keys(rot)
+    obj = _empty(mode=target)
+    values = rot.to_mode(q, target) if target != "QUATERNION" else q
+    _key(obj, frames, values, target)
+    result = bpy.ops.keyanim.rotation_interpolation(object="R", mode="SQUAD", kinegraph=kind, jump_at=0.37)
+    assert result == {"FINISHED"}
+    assert _channel_interpolations(obj, target) == {"CONSTANT"}
+    fc = sys.modules[MODULE + ".keyanim_addon.blender.compat"].find_fcurve(obj, _owner_prop(target), 0)
+    jumps = frames[:-1] + 0.37 * np.diff(frames)
+    assert len(fc.keyframe_points) == (len(frames) if kind == "HOLD" else 2 * len(frames) - 1)
+    ts = _times(frames[0], frames[-1])
+    ts = ts[np.abs(ts[:, None] - jumps[None, :]).min(axis=1) > 1e-3]       # not on a jump (float32 frames)
+    timing = _timing(rot)(kind, jump_at=0.37)
+    exact = rot.interpolate("SQUAD", frames, rot.from_mode(values, target), ts, alpha=timing)
+    err = np.degrees(rot.quat_angle(_world_quats(rot, obj, ts), exact))
+    print(f"measured {kind}->{target} error {err.max():.2e}°")
+    assert err.max() < 1e-3                                               # float32 keys: measured ≤ 4e-5°
+
+
+@pytest.mark.parametrize("mode, target", [("SLERP", "QUATERNION"), ("SQUAD", "XYZ"), ("NLERP", "QUATERNION"),
+                                          ("AXIS_THEN_ANGLE", "AXIS_ANGLE"), ("EULER", "XYZ")])
+def test_ease_durations_in_frames_within_bound(clean_scene, rot, mode, target):
+    frames, q = _four_keys(rot)
+    obj = _empty(mode=target)
+    values = rot.to_mode(q, target) if target != "QUATERNION" else q
+    _key(obj, frames, values, target)
+    result = bpy.ops.keyanim.rotation_interpolation(object="R", mode=mode, kinegraph="EASE_IN_OUT", shape="DURATION",
+                                                    ease_in_frames=2.0, ease_out_frames=3.5)
+    assert result == {"FINISHED"}
+    src = {"EULER": values, "AXIS_THEN_ANGLE": values}.get(mode, rot.from_mode(values, target))
+    timing = _timing(rot)("EASE_IN_OUT", "DURATION", ease_in_frames=2.0, ease_out_frames=3.5)
+    ts = _times(frames[0], frames[-1])
+    exact = rot.interpolate(mode, frames, src, ts, alpha=timing, order="XYZ")
+    err = np.degrees(rot.quat_angle(_world_quats(rot, obj, ts), exact))
+    print(f"measured durations {mode}->{target} error {err.max():.2e}°")
+    assert err.max() <= BOUND
+    if (mode, target) in (("NLERP", "QUATERNION"), ("EULER", "XYZ")):     # native Bézier phases: exact
+        assert err.max() < 1e-3
+    recipe = obj[sys.modules[MODULE + ".operators.rotation"].RECIPE_PROP]
+    assert (recipe["shape"], recipe["ease_in_frames"], recipe["ease_out_frames"]) == ("DURATION", 2.0, 3.5)
+
+
+SKETCH = [(0.0, 0.0), (0.25, 0.05), (0.5, 0.6), (0.75, 0.7), (1.0, 1.0)]
+
+
+@pytest.mark.parametrize("mode, target", [("SLERP", "QUATERNION"), ("SQUAD", "ZXY"), ("NLERP", "QUATERNION"),
+                                          ("EULER", "XYZ")])
+def test_sketched_timing_within_bound(clean_scene, rot, mode, target):
+    frames, q = _four_keys(rot)
+    obj = _empty(mode=target)
+    values = rot.to_mode(q, target) if target != "QUATERNION" else q
+    _key(obj, frames, values, target)
+    sketch = [{"name": "", "t": t, "a": a} for t, a in SKETCH]
+    result = bpy.ops.keyanim.rotation_interpolation(object="R", mode=mode, kinegraph="SKETCHED", sketch=sketch)
+    assert result == {"FINISHED"}
+    order = target if target in rot.EULER_ORDERS else "XYZ"
+    src = values if mode == "EULER" else rot.from_mode(values, target)
+    timing = _timing(rot)("SKETCHED", samples=(np.array([s[0] for s in SKETCH]), np.array([s[1] for s in SKETCH])))
+    ts = _times(frames[0], frames[-1])
+    exact = rot.interpolate(mode, frames, src, ts, alpha=timing, order=order)
+    err = np.degrees(rot.quat_angle(_world_quats(rot, obj, ts), exact))
+    print(f"measured sketched {mode}->{target} error {err.max():.2e}°")
+    assert err.max() <= BOUND
+    recipe = obj[sys.modules[MODULE + ".operators.rotation"].RECIPE_PROP]
+    assert list(recipe["sketch_a"]) == pytest.approx([s[1] for s in SKETCH])
+
+
+@pytest.mark.parametrize("options, reason", [
+    ({"kinegraph": "EASE_IN_OUT", "shape": "DURATION", "ease_in_frames": 4.0, "ease_out_frames": 4.0},
+     "longer than the segment"),
+    ({"kinegraph": "EASE_IN", "shape": "DURATION", "ease_in_frames": -1.0}, "negative"),
+    ({"kinegraph": "JUMP", "jump_at": 1.0}, "strictly between"),
+    ({"kinegraph": "JUMP", "jump_at": 0.0005}, "closer than"),
+    ({"kinegraph": "SKETCHED", "sketch": [{"name": "", "t": 0.0, "a": 0.0}, {"name": "", "t": 0.0, "a": 1.0}]},
+     "strictly increasing"),
+    ({"kinegraph": "SKETCHED"}, "needs a sketch"),
+    ({"kinegraph": "SPLINE", "slope_start": math.inf}, "finite"),
+])
+def test_timing_bad_input_is_reported_and_changes_nothing(clean_scene, rot, options, reason):
+    frames, q = _four_keys(rot)
+    obj = _empty()
+    _key(obj, frames, q, "QUATERNION")
+    before = _fcurve_keys(obj, "rotation_quaternion", 4)
+    with pytest.raises(RuntimeError, match=reason):
+        bpy.ops.keyanim.rotation_interpolation(object="R", mode="SLERP", **options)
+    after = _fcurve_keys(obj, "rotation_quaternion", 4)
+    assert all(np.array_equal(a, b) for a, b in zip(before, after))
+    assert "keyanim_rotation" not in obj
+
+
+def test_speed_curves_use_ease_durations_from_the_recipe(clean_scene, rot):
+    frames, q = _four_keys(rot)
+    obj = _empty()
+    _key(obj, frames, q, "QUATERNION")
+    bpy.ops.keyanim.rotation_interpolation(object="R", mode="SLERP", kinegraph="EASE_IN_OUT", shape="DURATION",
+                                           ease_in_frames=2.0, ease_out_frames=2.0)
+    ui_rot = sys.modules[MODULE + ".keyanim_addon.ui_rotation"]
+    t, curves = ui_rot.speed_curves(sys.modules[MODULE + ".operators.rotation"].resolve_target(bpy.context, "R", ""))
+    gap = np.max(np.abs(curves["CURRENT"] - curves["SLERP"])) / curves["SLERP"].max()
+    print(f"measured slerp with durations: Blender vs core {gap:.2%} of the peak")
+    assert gap < 0.02
+    cruise = (t > frames[0] + 2.5) & (t < frames[1] - 2.5)                 # constant speed between the eases
+    assert np.ptp(curves["SLERP"][cruise]) < 1e-6 * curves["SLERP"].max()

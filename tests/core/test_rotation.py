@@ -444,3 +444,153 @@ def test_euler_compatible_matches_mathutils_to_euler_with_compat(order):
     for n in range(40):
         theirs = np.array(mu.Matrix(m[n].tolist()).to_euler(order, mu.Euler(ref[n], order)))
         assert np.max(np.abs(ours[n] - theirs)) < 2e-5                   # mathutils is float32: measured 1.1e-6
+
+
+# ------------------------------------------------------------ timings: hold, jump, sketch, ease durations
+
+from keyanim_addon.core import kinegraph as _kg  # noqa: E402
+from keyanim_addon.core.rotation_timing import Timing  # noqa: E402
+
+K3 = np.array([0.0, 10.0, 24.0, 33.0])
+
+
+def _duration_alpha(f: np.ndarray, n_in: float, n_out: float, length: float) -> np.ndarray:
+    """Closed form: accelerate uniformly over n_in frames, cruise, decelerate over n_out (continuous speed)."""
+    v = 1.0 / (length - 0.5 * (n_in + n_out))
+    return np.where(f < n_in, 0.5 * v * f * f / n_in,
+                    np.where(f > length - n_out, 1.0 - 0.5 * v * (length - f) ** 2 / n_out, v * (f - 0.5 * n_in)))
+
+
+def test_ease_durations_time_slerp_in_frames_per_interval():
+    q = _ref_quats()[:4]
+    timing = Timing("EASE_IN_OUT", "DURATION", ease_in_frames=3.0, ease_out_frames=4.0)
+    t = np.linspace(0.0, 33.0, 3301)
+    got = rot.interpolate("SLERP", K3, q, t, alpha=timing)
+    qf = rot.hemisphere_fix(q)
+    idx = np.clip(np.searchsorted(K3, t, side="right") - 1, 0, 2)
+    length = np.diff(K3)[idx]
+    want = _duration_alpha(t - K3[idx], 3.0, 4.0, length)
+    turned = rot.quat_angle(qf[idx], got) / rot.quat_angle(qf[idx], qf[idx + 1])
+    assert np.max(np.abs(turned - want)) < 1e-9                          # measured 5e-15
+
+
+def test_hold_and_jump_native_keys_are_the_keys_held():
+    q = _ref_quats()[:4]
+    for kind, jump in (("HOLD", 1.0), ("JUMP", 0.37)):
+        timing = Timing(kind, jump_at=0.37)
+        f = rot.interpolator("SLERP", K3, q, alpha=timing)
+        ch = rot.stepped_channels(f, K3, "XYZ", rot.to_mode(q[:1], "XYZ")[0])
+        keys = rot.native_keys(K3, ch, "XYZ", timing=timing)
+        jumps = K3[:-1] + jump * np.diff(K3)
+        want_frames = K3 if kind == "HOLD" else np.sort(np.concatenate([K3, jumps]))
+        assert np.allclose(keys.frames, want_frames, atol=1e-12)
+        assert set(keys.interpolation[:-1]) == {"CONSTANT"}
+        t = np.linspace(0.0, 33.0, 33 * 24 + 1)
+        t = t[np.abs(t[:, None] - jumps[None, :]).min(axis=1) > 1e-6]
+        i = np.clip(np.searchsorted(jumps, t, side="right") if kind == "JUMP" else
+                    np.searchsorted(K3, t, side="right") - 1, 0, 3)
+        exact = rot.hemisphere_fix(q)[i]                                  # held key (JUMP: after its jump)
+        err = rot.quat_angle(rot.from_mode(rot.evaluate_channel_keys(keys, t), "XYZ"), exact)
+        assert err.max() < 1e-12
+
+
+@pytest.mark.parametrize("mode, target", [("EULER", "ZXY"), ("AXIS_FIXED", "AXIS_ANGLE"), ("NLERP", "QUATERNION")])
+def test_ease_duration_native_keys_are_exact(mode, target):
+    q = _ref_quats()[:4]
+    keys_in = {"EULER": rot.to_mode(q, "ZXY"), "NLERP": q,
+               "AXIS_FIXED": np.array([[0.3, 0, 0.6, 0.8], [2.9, 0, 0.6, 0.8], [-2.0, 0, -0.6, -0.8],
+                                       [1.0, 0, 0.6, 0.8]])}[mode]
+    timing = Timing("EASE_IN_OUT", "DURATION", ease_in_frames=2.5, ease_out_frames=5.0)
+    native = rot.native_keys(K3, rot.linear_keys(mode, keys_in, "ZXY"), target, timing=timing)
+    t = np.linspace(0, 33, 3301)
+    exact = rot.interpolate(mode, K3, keys_in, t, alpha=timing, order="ZXY")
+    assert np.max(rot.quat_angle(rot.from_mode(rot.evaluate_channel_keys(native, t), target), exact)) < 1e-12
+    assert len(native.frames) == 4 + 2 * 3                               # two phase keys per interval
+
+
+SKETCH = (np.linspace(0.0, 1.0, 9), np.array([0.0, 0.02, 0.1, 0.35, 0.5, 0.55, 0.7, 0.95, 1.0]))
+
+
+def test_sketched_native_keys_stay_within_the_bound():
+    q = _ref_quats()[:4]
+    timing = Timing("SKETCHED", samples=SKETCH)
+    f = rot.interpolator("NLERP", K3, q, alpha=timing)
+    native = rot.native_keys(K3, rot.linear_keys("NLERP", q), "QUATERNION", timing=timing, quat_fn=f)
+    t = np.linspace(0, 33, 33 * 50 + 1)
+    err = np.degrees(rot.quat_angle(rot.from_mode(rot.evaluate_channel_keys(native, t), "QUATERNION"), f(t)))
+    assert err.max() <= 0.05                                            # measured 0.0076°
+    assert math.degrees(native.max_error) == pytest.approx(err.max(), abs=2e-3)
+    with pytest.raises(ValueError, match="needs quat_fn"):
+        rot.native_keys(K3, rot.linear_keys("NLERP", q), "QUATERNION", timing=timing)
+
+
+@pytest.mark.parametrize("timing", [Timing("SKETCHED", samples=SKETCH),
+                                    Timing("EASE_IN", "DURATION", ease_in_frames=4.0),
+                                    Timing("EASE_IN_OUT", "DURATION", ease_in_frames=2.0, ease_out_frames=3.0)])
+@pytest.mark.parametrize("target", ["QUATERNION", "XYZ", "AXIS_ANGLE"])
+def test_fit_rotation_with_sketch_and_durations_stays_within_bound(timing, target):
+    q = _ref_quats()[:4]
+    f = rot.interpolator("SQUAD", K3, q, alpha=timing)
+    fitted = rot.fit_rotation(f, K3, target)
+    t = np.linspace(0, 33, 33 * 50 + 1)
+    err = np.degrees(rot.quat_angle(rot.from_mode(rot.evaluate_channel_keys(fitted, t), target), f(t)))
+    assert err.max() <= 0.05                                            # measured 0.006-0.047°
+    assert len(fitted.frames) < 60
+
+
+@pytest.mark.parametrize("mode, target", [("SLERP", "QUATERNION"), ("SQUAD", "QUATERNION"),
+                                          ("AXIS_THEN_ANGLE", "AXIS_ANGLE"), ("SQUAD", "ZXY")])
+def test_uniform_fit_matches_the_adaptive_fit(mode, target):
+    rng = np.random.default_rng(11)
+    k = np.cumsum(np.concatenate([[1.0], rng.integers(5, 60, 12)])).astype(float)
+    q = rot.hemisphere_fix(_rand_quats(13))
+    src = rot.to_mode(q, "AXIS_ANGLE") if mode == "AXIS_THEN_ANGLE" else q
+    f = rot.interpolator(mode, k, src)
+    direct = rot.axis_angle_interpolator(mode, k, src) if target == "AXIS_ANGLE" else None
+    t = np.linspace(k[0], k[-1], int(k[-1] - k[0]) * 50 + 1)
+    fits = {m: rot.fit_rotation(f, k, target, channel_fn=direct, method=m) for m in ("UNIFORM", "ADAPTIVE")}
+    for m, fit in fits.items():
+        err = np.degrees(rot.quat_angle(rot.from_mode(rot.evaluate_channel_keys(fit, t), target), f(t)))
+        assert err.max() <= 0.05, m                                     # measured 0.03-0.048°
+        assert np.diff(fit.frames).min() >= rot.MIN_KEY_SPACING
+    print(mode, target, {m: len(fit.frames) for m, fit in fits.items()})
+    assert len(fits["UNIFORM"].frames) <= 1.1 * len(fits["ADAPTIVE"].frames)
+
+
+def test_axis_angle_interpolator_gives_the_interpolated_channels():
+    k = np.array([0.0, 10.0, 20.0])
+    aa = np.array([[0.3, 1.0, 0, 0], [2.0, 0, 1.0, 0], [-1.0, 0, 0, 1.0]])
+    t = np.linspace(0, 20, 201)
+    ch = rot.axis_angle_interpolator("AXIS_THEN_ANGLE", k, aa)(t)
+    assert np.max(rot.quat_angle(rot.axis_angle_to_quat(ch), rot.interpolate("AXIS_THEN_ANGLE", k, aa, t))) < 1e-14
+    assert np.max(np.abs(np.diff(ch, axis=0))) < 0.05                   # continuous channels
+    assert np.allclose(np.linalg.norm(ch[:, 1:], axis=1), 1.0)
+
+
+@pytest.mark.parametrize("call, reason", [
+    (lambda: rot.native_keys(K3, rot.linear_keys("NLERP", _ref_quats()[:4]), "QUATERNION",
+                             timing=Timing("EASE_IN_OUT", "DURATION", ease_in_frames=6.0, ease_out_frames=4.0)),
+     "longer than the segment"),
+    (lambda: rot.interpolate("SLERP", K3, _ref_quats()[:4], np.array([1.0]),
+                             alpha=Timing("EASE_IN", "DURATION", ease_in_frames=-1.0)), "negative"),
+    (lambda: rot.native_keys(K3, rot.linear_keys("NLERP", _ref_quats()[:4]), "QUATERNION",
+                             timing=Timing("JUMP", jump_at=1.0)), "strictly between"),
+    (lambda: rot.native_keys(K3, rot.linear_keys("NLERP", _ref_quats()[:4]), "QUATERNION",
+                             timing=Timing("JUMP", jump_at=0.001)), "closer than"),
+    (lambda: rot.native_keys(K3, rot.linear_keys("NLERP", _ref_quats()[:4]), "QUATERNION",
+                             timing=Timing("SKETCHED", samples=([0.0, 0.5, 0.5], [0.0, 1.0, 1.0])),
+                             quat_fn=lambda t: t), "strictly increasing"),
+    (lambda: rot.fit_rotation(lambda t: rot.interpolate("SLERP", K3, _ref_quats()[:4], t), K3, "QUATERNION",
+                              method="FAST"), "unknown fit method"),
+])
+def test_timing_bad_input_raises_with_reason(call, reason):
+    with pytest.raises(ValueError, match=reason):
+        call()
+
+
+def test_timing_recipe_round_trip():
+    timing = Timing("SKETCHED", "SINE", 0.5, 2.0, 0.3, SKETCH, 1.0, 2.0)
+    back = Timing.from_recipe(timing.recipe())
+    assert back.kind == "SKETCHED" and back.jump_at == 0.3 and back.ease_out_frames == 2.0
+    assert np.array_equal(back.samples[0], SKETCH[0]) and np.array_equal(back.samples[1], SKETCH[1])
+    assert np.array_equal(back(np.linspace(0, 1, 11)), timing(np.linspace(0, 1, 11)))
