@@ -85,10 +85,18 @@ def check_fcurve(fcurve: bpy.types.FCurve, owners: list[bpy.types.ID]) -> None:
         raise ValueError(f"F-curve {name} has {'no keys' if n == 0 else 'only one key'}: a kinegraph needs 2")
 
 
-def _runs(mask: np.ndarray, frames: np.ndarray) -> list[tuple[float, float]]:
-    """Frame ranges of the contiguous runs of True segments."""
-    edges = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
-    return [(float(frames[a]), float(frames[b])) for a, b in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1))]
+def _runs(masks: list[np.ndarray], frames: list[np.ndarray]) -> list[list[tuple[float, float]]]:
+    """Per F-curve, the frame ranges of the contiguous runs of True segments (masks padded with one False,
+    so that the F-curves can be handled in one pass)."""
+    mask = np.concatenate(masks).astype(np.int8)
+    f = np.concatenate(frames).tolist()
+    edges = np.diff(np.concatenate([[0], mask, [0]]))
+    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    curve = np.searchsorted(np.cumsum([len(m) for m in masks]), starts, side="right")
+    runs: list[list[tuple[float, float]]] = [[] for _ in masks]
+    for c, a, b in zip(curve.tolist(), starts.tolist(), ends.tolist()):
+        runs[c].append((f[a], f[b]))
+    return runs
 
 
 def explicit_targets(id_type: str, name: str, data_path: str, index: int, frame_start: float,
@@ -111,23 +119,28 @@ def selected_targets(context: bpy.types.Context) -> list[Target]:
     if curves is None:
         raise ValueError("no animation editor here: run from the Graph Editor or Dope Sheet, or give object "
                          "and data_path")
-    targets, slot_maps = [], {}
+    found, masks, frames, slot_maps = [], [], [], {}
     for fc in curves:
-        n = len(fc.keyframe_points)
+        points = fc.keyframe_points
+        n = len(points)
         if n < 2 or not isinstance(fc.id_data, bpy.types.Action):  # drivers and NLA control curves: not ours
             continue
         sel = np.zeros(n, dtype=bool)
-        fc.keyframe_points.foreach_get("select_control_point", sel)
-        if sel.sum() < 2:
+        points.foreach_get("select_control_point", sel)
+        pairs = sel[:-1] & sel[1:]
+        if not pairs.any():
             continue
+        co = np.empty(2 * n, dtype=np.float32)
+        points.foreach_get("co", co)
+        found.append(fc)
+        masks.append(np.append(pairs, False))
+        frames.append(co[0::2])
+    targets = []
+    for fc, runs in zip(found, _runs(masks, frames) if found else []):
         action = fc.id_data
         if action.name not in slot_maps:
             slot_maps[action.name] = compat.fcurve_slot_identifiers(action)
-        co = np.empty(2 * n)
-        fc.keyframe_points.foreach_get("co", co)
-        runs = _runs(sel[:-1] & sel[1:], co[0::2])
-        if runs:
-            targets.append(Target(action, slot_maps[action.name].get(fc.as_pointer(), ""), fc, runs))
+        targets.append(Target(action, slot_maps[action.name].get(fc.as_pointer(), ""), fc, runs))
     if not targets:
         raise ValueError("no key segment selected: select at least two neighbouring keys of an F-curve")
     return targets
@@ -155,10 +168,14 @@ def stacks_by_name(action: bpy.types.Action, cache: dict[int, dict[str, Any]]) -
 def plan(targets: list[Target], recipe: dict[str, Any]) -> list[Planned]:
     """Per target what to write, composed for all targets at once; ValueError on any failure, no writes."""
     cache: dict[int, dict[str, Any]] = {}
+    users: dict[tuple[int, str], list[bpy.types.ID]] = {}
     news, originals, recipe_lists, stacks, backups = [], [], [], [], []
     for target in targets:
         fc = target.fcurve
-        check_fcurve(fc, compat.slot_users(target.action, target.slot))
+        slot = (target.action.as_pointer(), target.slot)
+        if slot not in users:
+            users[slot] = compat.slot_users(target.action, target.slot)
+        check_fcurve(fc, users[slot])
         key = kstack.stack_key(target.slot, fc.data_path, fc.array_index)
         stack = stacks_by_name(target.action, cache).get(key)
         if kstack.edited(fc, stack):

@@ -44,8 +44,7 @@ def _names_to_raw(prop: str, names: Sequence) -> np.ndarray:
         return names
     if len(names) and not isinstance(names[0], str):
         return np.asarray(names, dtype=np.int32)
-    lookup = _enum_values(prop)
-    return np.array([lookup[n] for n in names], dtype=np.int32)
+    return np.fromiter(map(_enum_values(prop).__getitem__, names), dtype=np.int32, count=len(names))
 
 
 def enum_raw(prop: str, names: Sequence) -> np.ndarray:

@@ -237,8 +237,8 @@ def _compose_group(originals: list[keys.KeyData], recipe_lists: list[list[dict[s
         starts = np.flatnonzero(np.concatenate([[True], cid[rows][1:] != cid[rows][:-1]]))
         plan = kinegraph.plan_keys(f[rows], v[rows], seg, recipe["kind"], starts=starts, **_core_kwargs(recipe))
         p_hl, p_hr = _hermite_handles(plan)
-        interp = keys.enum_raw("interpolation", plan.interpolation)
-        easing = keys.enum_raw("easing", plan.easing)
+        interp = keys.enum_raw("interpolation", plan.interpolations)[plan.mode]
+        easing = keys.enum_raw("easing", plan.easings)[plan.mode]
         pos = np.flatnonzero(plan.source >= 0)
         left = np.concatenate([[False], seg])
         right = np.concatenate([seg, [False]])
@@ -286,11 +286,11 @@ def _split(co: np.ndarray, hl: np.ndarray, hr: np.ndarray, enums: dict[str, np.n
         for name in parts_float:
             parts_float[name].append(floats[name][start])
     rows_cid = np.concatenate(parts_cid)
-    order = np.argsort(rows_cid, kind="stable")
+    order = np.argsort(rows_cid, kind="stable") if extra else None
     bounds = np.concatenate([[0], np.cumsum(np.bincount(rows_cid, minlength=n_curves))])
 
     def cat(parts: list[np.ndarray]) -> np.ndarray:
-        return np.concatenate(parts)[order]
+        return parts[0] if order is None else np.concatenate(parts)[order]
 
     all_co, all_hl, all_hr = cat(parts_co), cat(parts_hl), cat(parts_hr)
     all_enum = {name: cat(p) for name, p in parts_enum.items()}

@@ -331,11 +331,22 @@ class KeyPlan:
     values: np.ndarray
     slopes_in: np.ndarray
     slopes_out: np.ndarray
-    interpolation: list[str]
-    easing: list[str]
     source: np.ndarray
     changed_in: np.ndarray
     changed_out: np.ndarray
+    mode: np.ndarray  # per key, index into interpolations/easings of the segment the key starts
+    interpolations: tuple[str, ...]
+    easings: tuple[str, ...]
+
+    @property
+    def interpolation(self) -> list[str]:
+        """Blender interpolation of the segment each key starts."""
+        return list(np.array(self.interpolations, dtype=object)[self.mode])
+
+    @property
+    def easing(self) -> list[str]:
+        """Blender easing of the segment each key starts."""
+        return list(np.array(self.easings, dtype=object)[self.mode])
 
 
 def _segment_forms(kind: str, L: np.ndarray, **kw) -> tuple[np.ndarray, ...]:
@@ -433,9 +444,8 @@ def plan_keys(frames: Sequence[float], values: Sequence[float], segments: Sequen
     else:
         s_out_k[idx] = sl_out[:, 0] * scale[:, 0]
         s_in_k[idx + 1] = sl_in[:, -1] * scale[:, 0]
-    interp_k = np.full(N, "BEZIER", dtype=object)
-    ease_k = np.full(N, "AUTO", dtype=object)
-    interp_k[idx], ease_k[idx] = interp[0], ease[0]
+    mode_k = np.zeros(N, dtype=np.intp)  # 0: BEZIER/AUTO (unchanged segments), 1 + i: piece i of the form
+    mode_k[idx] = 1
     ch_in = np.concatenate([[False], seg])
     ch_out = np.concatenate([seg, [False]])
     # inner knots of every selected segment, flattened where kept
@@ -453,8 +463,7 @@ def plan_keys(frames: Sequence[float], values: Sequence[float], segments: Sequen
     return KeyPlan(
         frames=cat(f, in_f), values=cat(v, in_v),
         slopes_in=cat(s_in_k, sl_in[:, 1:-1][inner] * sc), slopes_out=cat(s_out_k, sl_out[:, 1:-1][inner] * sc),
-        interpolation=list(cat(interp_k, np.array(interp, dtype=object)[j] if n_inner else np.array([], dtype=object))),
-        easing=list(cat(ease_k, np.array(ease, dtype=object)[j] if n_inner else np.array([], dtype=object))),
         source=cat(np.arange(N), np.full(n_inner, -1)),
         changed_in=cat(ch_in, np.ones(n_inner, dtype=bool)), changed_out=cat(ch_out, np.ones(n_inner, dtype=bool)),
+        mode=cat(mode_k, 1 + j), interpolations=("BEZIER",) + tuple(interp), easings=("AUTO",) + tuple(ease),
     )
