@@ -110,10 +110,11 @@ class KeyData:
     def from_dict_raw(cls, data: Any) -> "KeyData":
         """from_dict with enums left as Blender's raw values (int32 arrays, as write_keys takes them)."""
         def arr(name: str) -> np.ndarray:
-            return np.asarray(data[name], dtype=np.float64).reshape(-1, 2)
+            return np.array(data[name], dtype=np.float64).reshape(-1, 2)
 
+        # np.array copies: a view by the buffer protocol would outlive the ID property once it is deleted
         enums = {name: _stored_enum(name, data[name]) for name in _ENUM_PROPS if name in data}
-        floats = {name: np.asarray(data[name], dtype=np.float64) for name in _FLOAT_PROPS if name in data}
+        floats = {name: np.array(data[name], dtype=np.float64) for name in _FLOAT_PROPS if name in data}
         return cls(arr("co"), arr("handle_left"), arr("handle_right"), enums, floats)
 
 
@@ -121,7 +122,7 @@ def _stored_enum(prop: str, values: Any) -> np.ndarray:
     """Raw values of a stored enum field: an ID property int array (read by the buffer protocol), or names."""
     if len(values) and isinstance(values[0], str):
         return _names_to_raw(prop, list(values))
-    return np.asarray(values, dtype=np.int32)
+    return np.array(values, dtype=np.int32)
 
 
 def read_keys(fcurve: bpy.types.FCurve) -> KeyData:

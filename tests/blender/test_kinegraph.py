@@ -682,3 +682,23 @@ def test_many_fcurves_in_one_call_equal_one_by_one(keyanim, clean_scene) -> None
         assert len(together["co"]) > len(original[c]["co"])  # the durations inserted keys
     assert bpy.ops.keyanim.remove_kinegraph(object="Together", data_path="location", index=-1) == {"FINISHED"}
     assert [keys.read_keys(_fcurve(keyanim, objs[0], index=c)).to_dict() for c in range(3)] == original
+
+
+@pytest.mark.parametrize("stored", ["arrays", "lists"])
+def test_backup_read_is_a_copy(keyanim, clean_scene, stored: str) -> None:
+    """KeyData read from a backup must not be a view of the ID property (reading by the buffer protocol):
+    the backup is deleted right after a restore, and other features keep what they read."""
+    keys = _mod("keyanim_addon.blender.keys")
+    obj = _keyed_object("Probe")
+    fc = _fcurve(keyanim, obj)
+    action = obj.animation_data.action
+    want = keys.read_keys(fc).to_dict()
+    if stored == "arrays":
+        keys.backup_keys(fc, action, "probe")
+    else:
+        action[keys.BACKUP_PROP] = {"probe": want}
+    entry = action[keys.BACKUP_PROP]["probe"]
+    got = keys.KeyData.from_dict(entry)
+    raw = keys.KeyData.from_dict_raw(entry)
+    entry["co"][0], entry["interpolation"][0], entry["back"][0] = 99.0, 5, 9.0  # edit the stored arrays in place
+    assert got.to_dict() == want and raw.to_dict() == want
