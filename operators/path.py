@@ -16,6 +16,7 @@ from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, St
 
 from ..keyanim_addon.blender import compat, keys
 from ..keyanim_addon.core import arclength, blending
+from . import path_follow
 
 RECIPE_INTERPOLATE = "keyanim_path"
 RECIPE_RETIME = "keyanim_retime"
@@ -318,26 +319,43 @@ def _affine(data: keys.KeyData, scale: float, shift: float) -> keys.KeyData:
 
 
 def _path_time(context: bpy.types.Context, obj: bpy.types.Object, con: bpy.types.Constraint) -> FollowPath:
-    """Fixed Position off: the factor (eval_time - offset) / path_duration as Blender's constraint evaluates it."""
+    """Fixed Position off: the factor (eval_time - offset) / path_duration as Blender's constraint evaluates it.
+
+    A driver on Evaluation Time or on the offset overrides its keys: it is evaluated per frame (8 samples a frame,
+    through the depsgraph, so what the user sees), and only the whole range can then be retimed.
+    """
     curve = con.target.data
     if not isinstance(curve, bpy.types.Curve):
         raise ValueError(f"Follow Path {con.name!r}: its target {con.target.name!r} is not a curve")
     duration = float(curve.path_duration)
     if not duration > 0:
         raise ValueError(f"Follow Path {con.name!r}: the curve's path duration is {duration:g} frames")
-    eval_fc = compat.find_fcurve(curve, "eval_time", 0)
-    offset_fc = compat.find_fcurve(obj, _constraint_path(con, "offset"), 0)
+    offset_path = _constraint_path(con, "offset")
+    eval_drv, offset_drv = path_follow.driver(curve, "eval_time"), path_follow.driver(obj, offset_path)
+    eval_fc = None if eval_drv is not None else compat.find_fcurve(curve, "eval_time", 0)
+    offset_fc = None if offset_drv is not None else compat.find_fcurve(obj, offset_path, 0)
     eval_fc = eval_fc if eval_fc is not None and not eval_fc.mute and (len(eval_fc.keyframe_points) or len(eval_fc.modifiers)) else None
     offset_fc = offset_fc if offset_fc is not None and not offset_fc.mute and (len(offset_fc.keyframe_points) or len(offset_fc.modifiers)) else None
-    if eval_fc is None and offset_fc is None:
+    driven = eval_drv is not None or offset_drv is not None
+    if eval_fc is None and offset_fc is None and not driven:
         raise ValueError(f"Follow Path {con.name!r} (Fixed Position off): the curve {curve.name!r} has no path "
                          "animation (Evaluation Time not keyed, see Animate Path) and the offset is not keyed")
     eval_const, offset_const = float(curve.eval_time), float(con.offset)
-    cyclic = any(s.use_cyclic_u for s in curve.splines[:1])
+    cyclic = path_follow.is_cyclic(curve)
     clamp = curve.use_path_clamp and not cyclic
+    scene = context.scene
+    if driven:
+        reads = [lambda d: float(curve.evaluated_get(d).eval_time),
+                 lambda d: float(obj.evaluated_get(d).constraints[con.name].offset)]
+        grid, (e_s, o_s) = path_follow.sampled_values(context, reads, scene.frame_start, scene.frame_end)
+        for drv, what in ((eval_drv, f"{curve.name!r} Evaluation Time"), (offset_drv, f"{con.name!r} Offset")):
+            if drv is not None:     # is_valid is only known once Blender has tried to evaluate it
+                path_follow.check_driver(drv, what)
 
     def raw(frames: np.ndarray) -> np.ndarray:
         frames = np.asarray(frames, dtype=np.float64)
+        if driven:
+            return (np.interp(frames, grid, e_s) - np.interp(frames, grid, o_s)) / duration
         e = keys.evaluate(eval_fc, frames) if eval_fc is not None else np.full(len(frames), eval_const)
         o = keys.evaluate(offset_fc, frames) if offset_fc is not None else np.full(len(frames), offset_const)
         return (e - o) / duration
@@ -346,7 +364,7 @@ def _path_time(context: bpy.types.Context, obj: bpy.types.Object, con: bpy.types
         t = raw(frames)
         return (np.clip(t, 0.0, 1.0) if clamp else t)[:, None]
 
-    keyed = [fc for fc in (eval_fc, offset_fc) if fc is not None and len(fc.keyframe_points) >= 2]
+    keyed = [] if driven else [fc for fc in (eval_fc, offset_fc) if fc is not None and len(fc.keyframe_points) >= 2]
     source, exact = None, False
     if len(keyed) == 1 and not keyed[0].modifiers and (eval_fc is None or offset_fc is None) and not clamp:
         data = keys.read_keys(keyed[0])
@@ -354,31 +372,36 @@ def _path_time(context: bpy.types.Context, obj: bpy.types.Object, con: bpy.types
                   else _affine(data, -1 / duration, eval_const / duration))
         exact = True
     if source is None:
-        scene = context.scene
         frames = [float(f) for fc in keyed for f in keys.read_keys(fc).frames]
         if frames:
             f0, f1 = min(frames), max(frames)
         else:
-            # Path animation without keys (Animate Path: a Generator modifier): the frames where the rider is on the curve.
+            # Path animation without keys (Animate Path's Generator, a driver): the frames the rider is on the curve
+            # (a cyclic curve: the whole scene, the curve time wraps).
             f = np.linspace(scene.frame_start, scene.frame_end, 4 * (scene.frame_end - scene.frame_start) + 1)
             t = raw(f)
             sign = 1.0 if t[-1] >= t[0] else -1.0
             if np.any(np.diff(sign * t) < -1e-9):
                 raise ValueError("the curve time goes back and forth over the scene's frames: retime each direction apart")
-            inside = (t >= -1e-9) & (t <= 1 + 1e-9)
+            inside = np.ones(len(t), bool) if cyclic else (t >= -1e-9) & (t <= 1 + 1e-9)
             if not np.any(inside) or not np.ptp(t) > 0:
                 raise ValueError(f"the rider does not move along the curve within the scene's frames "
                                  f"{scene.frame_start}-{scene.frame_end}")
             st = sign * t
-            lo, hi = max(st[0], min(sign * 0.0, sign * 1.0)), min(st[-1], max(sign * 0.0, sign * 1.0))
-            f0, f1 = float(np.interp(lo, st, f)), float(np.interp(hi, st, f))
+            if cyclic:
+                f0, f1 = float(f[0]), float(f[-1])
+            else:
+                lo, hi = max(st[0], min(sign * 0.0, sign * 1.0)), min(st[-1], max(sign * 0.0, sign * 1.0))
+                f0, f1 = float(np.interp(lo, st, f)), float(np.interp(hi, st, f))
         if not f1 > f0:
             raise ValueError(f"Follow Path {con.name!r}: the path animation spans no frames")
         v = factor(np.array([f0, f1]))[:, 0]
         slope = (v[1] - v[0]) / (f1 - f0)
         source = keys.hermite_keys([f0, f1], v, [slope, slope], interpolation=["LINEAR", "LINEAR"])
     channels = Channels(obj, _constraint_path(con, "offset_factor"), [0], [], [source])
-    note = "" if exact or keyed else f" (outside frames {f0:g}-{f1:g} it now rests at the curve's ends)"
+    note = "" if exact or keyed else f" (outside frames {f0:g}-{f1:g} it now rests where it is at those frames)"
+    if driven:
+        note += "; the driver's values over the scene were used: the rider no longer follows the driver"
     return FollowPath(channels, con, factor, switch=True, exact=exact, note=note)
 
 
@@ -389,11 +412,20 @@ def follow_path_offset(context: bpy.types.Context, object_name: str) -> Optional
     in frames, retimed by switching on Fixed Position with a keyed offset factor (ValueError if nothing moves it).
     """
     obj = bpy.data.objects.get(object_name) if object_name else context.active_object
-    if obj is None or any(compat.find_fcurve(obj, "location", i) is not None for i in range(3)):
+    if obj is None:
         return None
-    for con in obj.constraints:
-        if con.type != "FOLLOW_PATH" or con.target is None or con.mute:
-            continue
+    riding = [c for c in obj.constraints if c.type == "FOLLOW_PATH" and c.target is not None and not c.mute]
+    if any(compat.find_fcurve(obj, "location", i) is not None for i in range(3)):
+        if any(c.influence > 0 or compat.find_fcurve(obj, _constraint_path(c, "influence"), 0) is not None
+               for c in riding):
+            raise ValueError(f"{obj.name!r} has keyed location and an active Follow Path: its world motion blends "
+                             "both, which KeyAnim does not retime (mute the constraint or remove the location keys)")
+        return None
+    for con in riding:
+        path_follow.check_influence(obj, con, _constraint_path)
+        if path_follow.driver(obj, _constraint_path(con, "offset_factor")) is not None:
+            raise ValueError(f"Follow Path {con.name!r}: its Offset Factor is driven, and the driver would override "
+                             "retimed keys (remove the driver, or drive Evaluation Time with Fixed Position off)")
         if not con.use_fixed_location:
             return _path_time(context, obj, con)
         path = _constraint_path(con, "offset_factor")
@@ -413,6 +445,8 @@ def sample_follow_path(context: bpy.types.Context, channels: Channels, con: bpy.
     mute = fcurve.mute if fcurve is not None else False
     value, fixed, frame = con.offset_factor, con.use_fixed_location, context.scene.frame_current
     out = np.empty((len(factors), 3))
+    # Setting offset_factor clamps to 0..1; keyed it is not clamped, and a cyclic curve wraps it (measured 1e-6).
+    factors = path_follow.wrap(factors, path_follow.is_cyclic(con.target.data))
     try:
         if fcurve is not None:
             fcurve.mute = True
@@ -455,6 +489,10 @@ def follow_path_plan(context: bpy.types.Context, follow: FollowPath,
     lo, hi = sign * offsets[0], sign * offsets[-1]
     if not hi > lo:
         raise ValueError(f"the {what} does not change between these frames")
+    if not path_follow.is_cyclic(con.target.data) and (offsets.min() < -1e-6 or offsets.max() > 1 + 1e-6):
+        raise ValueError(f"the {what} runs from {offsets[0]:.4g} to {offsets[-1]:.4g}, past the ends of the open curve "
+                         f"{con.target.name!r}, where Blender extends it in a straight line: retime the frames the "
+                         "rider is on the curve (or make the curve cyclic)")
     q = np.linspace(lo, hi, FOLLOW_SAMPLES)
     positions = sample_follow_path(context, channels, con, sign * q)
     diagonal = float(np.linalg.norm(np.ptp(positions, axis=0)))

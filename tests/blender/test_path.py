@@ -640,3 +640,136 @@ def test_partial_range_inside_one_segment(clean_scene, keyanim) -> None:
     after = np.stack([keys.evaluate(fc, outside) for fc in _fcurves(obj)], axis=1)
     print(f"one segment, frames 10-50: outside moved {np.max(np.abs(after - before)):.1e}")
     assert np.max(np.abs(after - before)) <= 1e-5
+
+
+def _cyclic_track() -> bpy.types.Object:
+    track = _track("Loop")
+    track.data.splines[0].use_cyclic_u = True
+    return track
+
+
+def _driven_state(rider, track) -> dict:
+    """_state plus the drivers and the influence (the retime must leave both alone)."""
+    out = _state(rider, track)
+    for owner in (rider, track.data):
+        anim = owner.animation_data
+        out[owner.name + " drivers"] = [] if anim is None else [
+            (d.data_path, d.driver.expression, d.mute) for d in anim.drivers]
+    out["influence"] = rider.constraints["Follow Path"].influence
+    out["location"] = tuple(rider.location)
+    return out
+
+
+def test_follow_path_cyclic_curve_wraps(clean_scene, keyanim) -> None:
+    """A cyclic curve, Evaluation Time keyed 0 → 250 over frames 1-101 (2.5 laps, auto-clamped keys): retimed to EASE
+    12/8, the offset factor runs past 1 (Blender evaluates it unclamped and wraps it) and the world speed follows the
+    profile across the seams; restore gives everything back.
+    The same keys on the open curve (past its ends) are refused, nothing changed."""
+    track = _cyclic_track()
+    rider = _rider(track)
+    for frame, value in ((1, 0.0), (101, 250.0)):
+        track.data.eval_time = value
+        track.data.keyframe_insert("eval_time", frame=frame)
+    original = _state(rider, track)
+    kinegraph = module("keyanim_addon.core.kinegraph")
+    profile = lambda f: kinegraph.ease_duration_profile(f - 1, 12, 8, 100)
+    before, _ = _rider_profile(rider, 1, 101, profile)
+    assert bpy.ops.keyanim.retime_by_arclength(object=rider.name, speed="EASE", ease_in_frames=12,
+                                               ease_out_frames=8) == {"FINISHED"}
+    fc = _factor_fcurve(rider)
+    top = max(k.co[1] for k in fc.keyframe_points)
+    after, pos = _rider_profile(rider, 1, 101, profile)
+    track_pts = _track_samples(rider)
+    diag = float(np.linalg.norm(np.ptp(track_pts, axis=0)))
+    dist = float(np.max(_distance_to(pos[::5], track_pts))) / diag
+    print(f"Follow Path cyclic, 2.5 laps, EASE 12/8: speed dev from the profile {before:.2%} -> {after:.3%} of peak, "
+          f"{len(fc.keyframe_points)} keys, "
+          f"factor up to {top:.4g}, path {dist:.1e}")
+    assert before > 0.1 and after <= 0.005 and dist <= 1e-4 and abs(top - 2.5) < 1e-6 and len(fc.keyframe_points) > 2
+    assert bpy.ops.keyanim.path_restore(object=rider.name) == {"FINISHED"}
+    assert _state(rider, track) == original
+    track.data.splines[0].use_cyclic_u = False
+    state = _state(rider, track)
+    with pytest.raises(RuntimeError, match="past the ends"):
+        bpy.ops.keyanim.retime_by_arclength(object=rider.name)
+    assert _state(rider, track) == state
+
+
+def test_follow_path_driver_on_eval_time(clean_scene, keyanim) -> None:
+    """Evaluation Time driven by frame²/40 (a simple expression, no Python): evaluated per frame as Blender does, the
+    rider retimed to constant speed over the scene frames it is on the curve; driver untouched; restore exact.
+    An invalid driver (unknown name) is refused, nothing changed."""
+    scene = bpy.context.scene
+    scene.frame_start, scene.frame_end = 1, 61
+    track = _track()
+    rider = _rider(track)
+    drv = track.data.driver_add("eval_time")
+    drv.driver.type = "SCRIPTED"
+    drv.driver.expression = "frame * frame / 40"
+    original = _driven_state(rider, track)
+    before, _ = _rider_speed(rider, 1, 61)
+    assert bpy.ops.keyanim.retime_by_arclength(object=rider.name) == {"FINISHED"}
+    assert "driver" in scene.keyanim.last_report
+    assert rider.constraints["Follow Path"].use_fixed_location
+    recipe = rider["keyanim_retime"]
+    after, pos = _rider_speed(rider, recipe["frame_start"], recipe["frame_end"])
+    track_pts = _track_samples(rider)
+    diag = float(np.linalg.norm(np.ptp(track_pts, axis=0)))
+    dist = float(np.max(_distance_to(pos[::5], track_pts))) / diag
+    n = len(_factor_fcurve(rider).keyframe_points)
+    print(f"Follow Path driven eval_time: frames {recipe['frame_start']:g}-{recipe['frame_end']:g}, speed dev "
+          f"{before:.2%} -> {after:.3%}, {n} keys, path {dist:.1e}")
+    assert before > 0.3 and after <= 0.005 and dist <= 1e-4
+    # The driver reaches the curve's end (eval 100) at frame sqrt(4000) = 63.2 > 61: the range is the scene's.
+    assert abs(recipe["frame_start"] - 1) < 1e-6 and abs(recipe["frame_end"] - 61) < 1e-6
+    assert bpy.ops.keyanim.path_restore(object=rider.name) == {"FINISHED"}
+    assert _driven_state(rider, track) == original
+    drv.driver.expression = "no_such_name * 2"
+    broken = _rider(track, "Broken")
+    state = _driven_state(broken, track)
+    with pytest.raises(RuntimeError, match="driver .* is invalid"):
+        bpy.ops.keyanim.retime_by_arclength(object=broken.name)
+    assert _driven_state(broken, track) == state
+
+
+def test_follow_path_influence_blend(clean_scene, keyanim) -> None:
+    """Influence 0.4, own location (1, 2, 3): the world position is the blend; the retime measures it and keeps the
+    blend (constant world speed, influence and location untouched); keyed influence and keyed location refused."""
+    track, rider = _follow_path_rig()
+    con = rider.constraints["Follow Path"]
+    rider.location = (1.0, 2.0, 3.0)
+    con.influence = 0.4
+    original = _driven_state(rider, track)
+    before, _ = _rider_speed(rider, 1, 61)
+    assert bpy.ops.keyanim.retime_by_arclength(object=rider.name) == {"FINISHED"}
+    after, pos = _rider_speed(rider, 1, 61)
+    factors = _factor_fcurve(rider).evaluate
+    u = np.array([factors(f) for f in np.arange(1 * SUB, 61 * SUB + 1, 40) / SUB])
+    con.influence = 1.0
+    full = _track_samples(rider)
+    ends = np.array([np.interp(x, np.linspace(0, 1, len(full)), full[:, k]) for x in u for k in range(3)]).reshape(-1, 3)
+    con.influence = 0.4
+    blend = float(np.max(np.abs(pos[::40] - (0.6 * np.array([1.0, 2.0, 3.0]) + 0.4 * ends))))
+    print(f"Follow Path influence 0.4: speed dev {before:.2%} -> {after:.3%}, |world - blend| {blend:.1e}")
+    assert before > 0.3 and after <= 0.005 and blend <= 2e-3
+    assert con.influence == pytest.approx(0.4) and tuple(rider.location) == (1.0, 2.0, 3.0)
+    assert bpy.ops.keyanim.path_restore(object=rider.name) == {"FINISHED"}
+    assert _driven_state(rider, track) == original
+    rider.keyframe_insert('constraints["Follow Path"].influence', frame=1)
+    state = _driven_state(rider, track)
+    with pytest.raises(RuntimeError, match="influence is animated"):
+        bpy.ops.keyanim.retime_by_arclength(object=rider.name)
+    assert _driven_state(rider, track) == state
+    module("keyanim_addon.blender.compat").remove_fcurve(
+        rider, _fcurve_of(rider, 'constraints["Follow Path"].influence'))
+    rider.keyframe_insert("location", frame=1)
+    rider.location = (2.0, 2.0, 3.0)
+    rider.keyframe_insert("location", frame=61)
+    state = _driven_state(rider, track)
+    with pytest.raises(RuntimeError, match="blends"):
+        bpy.ops.keyanim.retime_by_arclength(object=rider.name)
+    assert _driven_state(rider, track) == state
+
+
+def _fcurve_of(obj, path):
+    return module("keyanim_addon.blender.compat").find_fcurve(obj, path, 0)
