@@ -1,6 +1,6 @@
 """Rotation interpolation over 10,000 frames and 100 keys, per mode, against a native per-frame bake.
 
-    python benchmarks/bench_rotation.py [--frames 10000] [--keys 100] [--sub 4]
+    python benchmarks/bench_rotation.py [--frames 10000] [--keys 100] [--sub 4] [--repeat 2]
 
 KeyAnim: `keyanim.rotation_interpolation` (fitted Bézier keys, 0.05° bound). Native: what Blender
 offers for a motion it cannot interpolate itself, a bake: one key per frame holding the exact
@@ -8,13 +8,16 @@ orientation (written in bulk with `foreach_set`, AUTO_CLAMPED handles, as `nla.b
 Both are evaluated by Blender (`FCurve.evaluate`, then normalized as Blender builds the matrix) at
 `--sub` points per frame and compared with the core's exact interpolation. One run prints the table;
 the ratios are bake / KeyAnim for keys and error (higher is better for KeyAnim) and KeyAnim / bake
-for time.
+for time. A second table times the core fit of the fitted modes both ways in this process,
+alternating `--repeat` times (median): ADAPTIVE, each interval on its own (the fit before the batch),
+against UNIFORM, even pieces on all intervals in one vectorised batch (what the operator uses).
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import statistics
 import sys
 import time
 
@@ -73,18 +76,45 @@ def _blender_quats(rot, compat, keys, obj, path: str, mode: str, t: np.ndarray) 
     return rot.from_mode(ch, mode)
 
 
+def _fit_compare(rot, frames: np.ndarray, rng, repeat: int) -> None:
+    """Core fit time, keys and float64 error (40 per frame) of ADAPTIVE against UNIFORM, alternating."""
+    print(f"\ncore fit, ADAPTIVE (before) vs UNIFORM (after), median of {repeat} alternating runs")
+    print(f"{'mode':<16}{'adaptive s':>11}{'keys':>6}{'err °':>8}{'uniform s':>11}{'keys':>6}{'err °':>8}{'speed-up':>10}")
+    for mode in ("AXIS_THEN_ANGLE", "SLERP", "SQUAD"):
+        target = TARGET[mode]
+        values = _key_values(rot, mode, len(frames), rng)
+        src = values if target == "AXIS_ANGLE" else rot.from_mode(values, target)
+        quat_fn = rot.interpolator(mode, frames, src)
+        direct = rot.axis_angle_interpolator(mode, frames, src) if target == "AXIS_ANGLE" else None
+        times = {"ADAPTIVE": [], "UNIFORM": []}
+        fits = {}
+        for _ in range(repeat):
+            for method in times:
+                start = time.perf_counter()
+                fits[method] = rot.fit_rotation(quat_fn, frames, target, start=values[0], method=method,
+                                                channel_fn=direct if method == "UNIFORM" else None)
+                times[method].append(time.perf_counter() - start)
+        row = f"{mode:<16}"
+        for method in times:
+            row += (f"{statistics.median(times[method]):>11.2f}{len(fits[method].frames):>6}"
+                    f"{np.degrees(fits[method].max_error):>8.4f}")
+        print(row + f"{statistics.median(times['ADAPTIVE']) / statistics.median(times['UNIFORM']):>10.1f}")
+
+
 def main(args: list[str]) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=10000)
     parser.add_argument("--keys", type=int, default=100)
     parser.add_argument("--sub", type=int, default=4, help="evaluation points per frame")
+    parser.add_argument("--repeat", type=int, default=2, help="alternating runs of the fit comparison")
     opts = parser.parse_args(args)
     rot, compat, keys = _modules()
     rng = np.random.default_rng(5)
     frames = np.round(np.linspace(1.0, 1.0 + opts.frames, opts.keys))
     t = np.linspace(frames[0], frames[-1], int(frames[-1] - frames[0]) * opts.sub + 1)
     bake_frames = np.arange(frames[0], frames[-1] + 1.0)
-    print(f"rotation interpolation: {opts.frames} frames, {opts.keys} keys, errors at {opts.sub} points per frame")
+    print(f"rotation interpolation: {opts.frames} frames, {opts.keys} keys, errors at {opts.sub} points per frame, "
+          f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs")
     print(f"{'mode':<16}{'target':<11}{'keys':>7}{'time s':>9}{'max err °':>11}"
           f"{'bake keys':>11}{'bake s':>8}{'bake err °':>12}{'keys ratio':>12}{'err ratio':>11}{'time ratio':>12}")
     for mode in ("EULER", "AXIS_FIXED", "AXIS_THEN_ANGLE", "NLERP", "SLERP", "SQUAD"):
@@ -108,6 +138,8 @@ def main(args: list[str]) -> int:
         print(f"{mode:<16}{target:<11}{n_ours:>7}{ours_s:>9.2f}{err_ours:>11.4f}{len(bake_frames):>11}{bake_s:>8.2f}"
               f"{err_bake:>12.4f}{len(bake_frames) / n_ours:>12.1f}{err_bake / max(err_ours, 1e-12):>11.2f}"
               f"{ours_s / bake_s:>12.1f}")
+    if opts.repeat > 0:
+        _fit_compare(rot, frames, rng, opts.repeat)
     return 0
 
 

@@ -405,7 +405,7 @@ class KEYANIM_OT_rotation_interpolation(_TargetProps, bpy.types.Operator):
             samples = ui_kinegraph.sketch_samples(context.scene)
             if not samples:
                 raise ValueError("SKETCHED timing needs a sketch: draw one in the Kinegraph panel or pass "
-                                 "sketch=[{'t': T, 'a': alpha}, ...]")
+                                 "sketch=[{'name': '', 't': T, 'a': alpha}, ...]")
         sketch = (np.array([p[0] for p in samples]), np.array([p[1] for p in samples])) if samples else None
         return timing(self.kinegraph, self.shape, self.slope_start, self.slope_end, jump_at=self.jump_at,
                       ease_in_frames=self.ease_in_frames, ease_out_frames=self.ease_out_frames,

@@ -952,10 +952,10 @@ def _fit_adaptive(g: Callable[[np.ndarray], np.ndarray], quat_fn: QuatFn, rotati
 def _uniform(g: Callable[[np.ndarray, np.ndarray], np.ndarray], quat_fn: QuatFn, rotation_mode: str, k: np.ndarray,
              limit: float, projected: bool, tr: np.ndarray, track: np.ndarray):
     """Even-piece fits of every interval in one vectorised batch (quaternions: projected, wide arcs both ways)."""
-    from .rotation_fit import Batch, fit_uniform
+    from .rotation_fit import batches, fit_uniform
 
     cap = np.clip(np.floor(np.diff(k) / MIN_KEY_SPACING).astype(int), 1, UNIFORM_CAP)
-    batch = Batch(quat_fn, rotation_mode, k, from_mode)
+    batch = batches(quat_fn, rotation_mode, k, from_mode)
     if not projected:
         return fit_uniform(g, batch, limit, cap)
     gn, wide = _gnomonic_all(g, k, tr, track)

@@ -3,10 +3,11 @@
 The interval-by-interval adaptive fit (rotation._fit_interval) calls the interpolation hundreds of
 times on small arrays; here each pass evaluates all intervals in one call. Per interval the number of
 even pieces grows from one (by the error ratio, Hermite error ∝ h⁴) until the orientation error
-holds, then is bisected down to the fewest that pass. The error is the float64 angle between the
-Hermite channels (as Blender builds the orientation from them) and the exact orientation, at 40
-fixed points per frame (at least 40 per interval, at least 20 per piece, so pieces stay ≥ 0.5 frame
-long here), the check of the adaptive fit.
+holds, then is bisected down to the fewest that pass; this search samples 10 points per frame. The
+result is then checked as the adaptive fit checks it: the float64 angle between the Hermite channels
+(as Blender builds the orientation from them) and the exact orientation at 40 fixed points per frame
+(at least 40 per interval, at least 20 per piece, so pieces stay ≥ 0.5 frame long here); intervals
+that fail get one more piece until they pass.
 """
 from __future__ import annotations
 
@@ -18,6 +19,8 @@ import numpy as np
 
 SAMPLES_PER_FRAME = 40
 MIN_SAMPLES = 40
+SEARCH_PER_FRAME = 10
+SEARCH_MIN_SAMPLES = 16
 MIN_PIECE_SAMPLES = 20
 """Fewest error samples per piece: intervals that need shorter pieces are left to the adaptive fit."""
 STEP = 0.01
@@ -59,13 +62,14 @@ def _angles(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 class Batch:
     """Fixed error samples and exact orientations of the key intervals, and one fit pass over any subset."""
 
-    def __init__(self, quat_fn: QuatFn, rotation_mode: str, k: np.ndarray, from_mode: Callable):
+    def __init__(self, quat_fn: QuatFn, rotation_mode: str, k: np.ndarray, from_mode: Callable,
+                 per_frame: int = SAMPLES_PER_FRAME, least: int = MIN_SAMPLES):
         self.channels: ChannelFn = lambda t, seg: None
         self.mode, self.from_mode = rotation_mode, from_mode
         self.a, self.b = k[:-1], k[1:]
         self.length = np.diff(k)
         self.h = np.minimum(STEP, self.length / 16.0)
-        ns = np.maximum(MIN_SAMPLES, np.ceil(SAMPLES_PER_FRAME * self.length).astype(int))
+        ns = np.maximum(least, np.ceil(per_frame * self.length).astype(int))
         self.ns = ns + 1                                        # both ends of every interval
         self.s_start = np.concatenate([[0], np.cumsum(self.ns)[:-1]])
         seg, j = self._ragged(self.ns)
@@ -119,17 +123,25 @@ class Batch:
         return np.maximum.reduceat(ang, np.concatenate([[0], np.cumsum(counts)[:-1]]))
 
 
-def fit_uniform(channels: ChannelFn, batch: "Batch", limit: float, cap: np.ndarray,
+def batches(quat_fn: QuatFn, rotation_mode: str, key_times: np.ndarray, from_mode: Callable) -> tuple["Batch", "Batch"]:
+    """The search and the check sample grids of the key intervals, with their exact orientations."""
+    k = np.asarray(key_times, dtype=np.float64)
+    return (Batch(quat_fn, rotation_mode, k, from_mode, SEARCH_PER_FRAME, SEARCH_MIN_SAMPLES),
+            Batch(quat_fn, rotation_mode, k, from_mode))
+
+
+def fit_uniform(channels: ChannelFn, grids: tuple["Batch", "Batch"], limit: float, cap: np.ndarray,
                 only: np.ndarray | None = None) -> UniformFit:
     """Fewest even pieces per interval (at most ``cap``) whose orientation error stays within ``limit`` rad.
 
-    ``batch`` holds the intervals and exact orientations (reusable for other channel functions);
-    ``only`` restricts the work to some intervals (the others get 0 pieces).
+    ``grids`` (from ``batches``) hold the intervals and exact orientations, reusable for other channel
+    functions; ``only`` restricts the work to some intervals (the others get 0 pieces).
     """
+    batch, check = grids
     K = len(batch.length)
-    batch.channels = channels
+    batch.channels = check.channels = channels
     todo = np.arange(K) if only is None else np.asarray(only, dtype=int)
-    cap = np.maximum(1, np.minimum(np.asarray(cap, dtype=int), (batch.ns - 1) // MIN_PIECE_SAMPLES))
+    cap = np.maximum(1, np.minimum(np.asarray(cap, dtype=int), (check.ns - 1) // MIN_PIECE_SAMPLES))
     best = np.zeros(K, dtype=int)
     best_err = np.full(K, math.inf)
     lo = np.ones(K, dtype=int)
@@ -158,6 +170,16 @@ def fit_uniform(channels: ChannelFn, batch: "Batch", limit: float, cap: np.ndarr
         best[active[ok]], best_err[active[ok]] = n[active[ok]], err[ok]
         lo[active[~ok]] = n[active[~ok]] + 1
         active = active[lo[active] < best[active]]
+    active = todo[best[todo] > 0]
+    while len(active):                                          # the check at 40 points per frame
+        _, _, v, s = check.knots(active, best[active])
+        err = check.errors(active, best[active], v, s)
+        best_err[active] = err
+        bad = active[err > limit]
+        best[bad[best[bad] >= cap[bad]]] = 0
+        bad = bad[best[bad] > 0]
+        best[bad] += 1
+        active = bad
     done = todo[best[todo] > 0]
     knots, values, slopes = [None] * K, [None] * K, [None] * K
     if len(done):

@@ -471,7 +471,7 @@ def test_ease_durations_time_slerp_in_frames_per_interval():
     length = np.diff(K3)[idx]
     want = _duration_alpha(t - K3[idx], 3.0, 4.0, length)
     turned = rot.quat_angle(qf[idx], got) / rot.quat_angle(qf[idx], qf[idx + 1])
-    assert np.max(np.abs(turned - want)) < 1e-9                          # measured 5e-15
+    assert np.max(np.abs(turned - want)) < 1e-9                          # measured 4e-16
 
 
 def test_hold_and_jump_native_keys_are_the_keys_held():
@@ -518,7 +518,7 @@ def test_sketched_native_keys_stay_within_the_bound():
     native = rot.native_keys(K3, rot.linear_keys("NLERP", q), "QUATERNION", timing=timing, quat_fn=f)
     t = np.linspace(0, 33, 33 * 50 + 1)
     err = np.degrees(rot.quat_angle(rot.from_mode(rot.evaluate_channel_keys(native, t), "QUATERNION"), f(t)))
-    assert err.max() <= 0.05                                            # measured 0.0076°
+    assert err.max() <= 0.05                        # measured 5e-14°: the PCHIP sketch is piecewise cubic
     assert math.degrees(native.max_error) == pytest.approx(err.max(), abs=2e-3)
     with pytest.raises(ValueError, match="needs quat_fn"):
         rot.native_keys(K3, rot.linear_keys("NLERP", q), "QUATERNION", timing=timing)
@@ -534,7 +534,7 @@ def test_fit_rotation_with_sketch_and_durations_stays_within_bound(timing, targe
     fitted = rot.fit_rotation(f, K3, target)
     t = np.linspace(0, 33, 33 * 50 + 1)
     err = np.degrees(rot.quat_angle(rot.from_mode(rot.evaluate_channel_keys(fitted, t), target), f(t)))
-    assert err.max() <= 0.05                                            # measured 0.006-0.047°
+    assert err.max() <= 0.05                                            # measured 0.025-0.047°
     assert len(fitted.frames) < 60
 
 
@@ -551,7 +551,7 @@ def test_uniform_fit_matches_the_adaptive_fit(mode, target):
     fits = {m: rot.fit_rotation(f, k, target, channel_fn=direct, method=m) for m in ("UNIFORM", "ADAPTIVE")}
     for m, fit in fits.items():
         err = np.degrees(rot.quat_angle(rot.from_mode(rot.evaluate_channel_keys(fit, t), target), f(t)))
-        assert err.max() <= 0.05, m                                     # measured 0.03-0.048°
+        assert err.max() <= 0.05, m
         assert np.diff(fit.frames).min() >= rot.MIN_KEY_SPACING
     print(mode, target, {m: len(fit.frames) for m, fit in fits.items()})
     assert len(fits["UNIFORM"].frames) <= 1.1 * len(fits["ADAPTIVE"].frames)
