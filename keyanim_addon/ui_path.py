@@ -74,6 +74,12 @@ class KEYANIM_PT_path(Panel):
         op.ease_in_frames, op.ease_out_frames = settings.ease_in_frames, settings.ease_out_frames
         op.kinegraph, op.shape = settings.kinegraph, settings.shape
         op.speed_tolerance = settings.speed_tolerance
+        if any(c.type == "FOLLOW_PATH" and not c.use_fixed_location for c in obj.constraints):
+            curve_op = box.operator("keyanim.retime_by_arclength", text="Retime on Curve (All Riders)")
+            for name in ("object", "speed", "method", "ease_in_frames", "ease_out_frames", "kinegraph", "shape",
+                         "speed_tolerance"):
+                setattr(curve_op, name, getattr(op, name))
+            curve_op.follow_target = "CURVE"
         layout.operator("keyanim.path_restore").object = obj.name
 
         box = layout.box()

@@ -16,7 +16,7 @@ from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, St
 
 from ..keyanim_addon.blender import compat, keys
 from ..keyanim_addon.core import arclength, blending
-from . import path_follow
+from . import path_curve, path_follow
 
 RECIPE_INTERPOLATE = "keyanim_path"
 RECIPE_RETIME = "keyanim_retime"
@@ -50,6 +50,12 @@ METHOD_ITEMS = [
 KINEGRAPH_ITEMS = [
     ("LINEAR", "Linear", ""), ("EASE_IN", "Ease In", ""), ("EASE_OUT", "Ease Out", ""),
     ("EASE_IN_OUT", "Ease In and Out", ""), ("SPLINE", "Spline", "Cubic with start slope m and end slope n"),
+]
+FOLLOW_TARGET_ITEMS = [
+    ("RIDER", "Rider's Offset Factor", "Follow Path without Fixed Position: switch this constraint to Fixed Position "
+     "and key its Offset Factor (the curve and its other riders unchanged)"),
+    ("CURVE", "Curve's Evaluation Time", "Follow Path without Fixed Position: key the curve's Evaluation Time "
+     "(moves every rider of the curve; its F-modifiers are muted)"),
 ]
 SHAPE_ITEMS = [("QUADRATIC", "Quadratic", ""), ("SINE", "Sine", ""), ("CUBIC", "Cubic", "")]
 
@@ -318,6 +324,11 @@ def _affine(data: keys.KeyData, scale: float, shift: float) -> keys.KeyData:
                    floats={k: v.copy() for k, v in data.floats.items()})
 
 
+def _modifiers(fcurve: bpy.types.FCurve) -> bool:
+    """Whether an F-modifier acts on the F-curve (muted ones do not: a retime onto Evaluation Time mutes them)."""
+    return any(not m.mute for m in fcurve.modifiers)
+
+
 def _path_time(context: bpy.types.Context, obj: bpy.types.Object, con: bpy.types.Constraint) -> FollowPath:
     """Fixed Position off: the factor (eval_time - offset) / path_duration as Blender's constraint evaluates it.
 
@@ -334,8 +345,8 @@ def _path_time(context: bpy.types.Context, obj: bpy.types.Object, con: bpy.types
     eval_drv, offset_drv = path_follow.driver(curve, "eval_time"), path_follow.driver(obj, offset_path)
     eval_fc = None if eval_drv is not None else compat.find_fcurve(curve, "eval_time", 0)
     offset_fc = None if offset_drv is not None else compat.find_fcurve(obj, offset_path, 0)
-    eval_fc = eval_fc if eval_fc is not None and not eval_fc.mute and (len(eval_fc.keyframe_points) or len(eval_fc.modifiers)) else None
-    offset_fc = offset_fc if offset_fc is not None and not offset_fc.mute and (len(offset_fc.keyframe_points) or len(offset_fc.modifiers)) else None
+    eval_fc = eval_fc if eval_fc is not None and not eval_fc.mute and (len(eval_fc.keyframe_points) or _modifiers(eval_fc)) else None
+    offset_fc = offset_fc if offset_fc is not None and not offset_fc.mute and (len(offset_fc.keyframe_points) or _modifiers(offset_fc)) else None
     driven = eval_drv is not None or offset_drv is not None
     if eval_fc is None and offset_fc is None and not driven:
         raise ValueError(f"Follow Path {con.name!r} (Fixed Position off): the curve {curve.name!r} has no path "
@@ -366,7 +377,7 @@ def _path_time(context: bpy.types.Context, obj: bpy.types.Object, con: bpy.types
 
     keyed = [] if driven else [fc for fc in (eval_fc, offset_fc) if fc is not None and len(fc.keyframe_points) >= 2]
     source, exact = None, False
-    if len(keyed) == 1 and not keyed[0].modifiers and (eval_fc is None or offset_fc is None) and not clamp:
+    if len(keyed) == 1 and not _modifiers(keyed[0]) and (eval_fc is None or offset_fc is None) and not clamp:
         data = keys.read_keys(keyed[0])
         source = (_affine(data, 1 / duration, -offset_const / duration) if keyed[0] is eval_fc
                   else _affine(data, -1 / duration, eval_const / duration))
@@ -595,12 +606,20 @@ class KEYANIM_OT_retime_by_arclength(_Target, bpy.types.Operator):
                                       description="Largest distance from the path, fraction of its bounding-box diagonal")
     chord_samples: IntProperty(name="Chord Samples", default=0, min=0,
                                description="CHORDS: samples along the path (0: 8 per frame, at least 4096)")
+    follow_target: EnumProperty(name="Write On", items=FOLLOW_TARGET_ITEMS, default="RIDER",
+                                description="Follow Path without Fixed Position: where the retimed curve time goes")
 
     def execute(self, context: bpy.types.Context) -> set[str]:
         start = self.frame_start if self.use_frame_range else None
         end = self.frame_end if self.use_frame_range else None
         try:
             follow = follow_path_offset(context, self.object) if self.data_path == "location" else None
+            curve = None
+            if self.follow_target == "CURVE":
+                if follow is None or not follow.switch:
+                    raise ValueError("Write On Curve's Evaluation Time needs a Follow Path rider without Fixed "
+                                     "Position whose location is not keyed")
+                curve = path_curve.check(follow.channels.obj, follow.con, _constraint_path(follow.con, "offset"))
             if follow is not None:
                 channels = follow.channels
                 fit, f0, f1, diagonal = follow_path_plan(
@@ -616,16 +635,24 @@ class KEYANIM_OT_retime_by_arclength(_Target, bpy.types.Operator):
         except ValueError as err:
             self.report({"ERROR"}, str(err))
             return {"CANCELLED"}
-        switched = switch_to_fixed(follow) + (follow.note or "") + "; " if follow is not None and follow.switch else ""
-        _write(channels, new, "retime")
+        if curve is not None:
+            path_curve.write_eval_time(curve, _affine(new[0], curve.path_duration, follow.con.offset))
+            others = len(path_curve.riders(curve)) - 1
+            switched = (f"keys on {curve.name!r} Evaluation Time"
+                        + (f" (they move {others} other rider{'s' if others != 1 else ''} too)" if others else "")
+                        + "; ")
+        else:
+            switched = switch_to_fixed(follow) + (follow.note or "") + "; " if follow is not None and follow.switch else ""
+            _write(channels, new, "retime")
         channels.obj[RECIPE_RETIME] = {
             "data_path": channels.data_path, "speed": self.speed, "method": self.method, "frame_start": f0, "frame_end": f1,
             "ease_in_frames": self.ease_in_frames, "ease_out_frames": self.ease_out_frames, "kinegraph": self.kinegraph,
             "shape": self.shape, "keys": len(fit.frames), "speed_error": fit.speed_error,
+            "follow_target": self.follow_target if follow is not None else "",
             "position_error": fit.position_error / diagonal,
         }
         text = (f"{channels.obj.name}: {switched}{self.speed} speed over frames {f0:g}-{f1:g} with {len(fit.frames)} keys"
-                f"{' on the Follow Path offset' if channels.data_path != self.data_path else ''}, "
+                f"{' on the Follow Path offset' if channels.data_path != self.data_path and curve is None else ''}, "
                 f"speed within {fit.speed_error:.3%}, path within {fit.position_error / diagonal:.1e} of its size")
         if fit.speed_error > self.speed_tolerance:
             text += f" (over the {self.speed_tolerance:.2%} bound: the CHORDS table is too coarse, use GAUSS or more samples)"
@@ -651,6 +678,12 @@ class KEYANIM_OT_path_restore(_Target, bpy.types.Operator):
     def execute(self, context: bpy.types.Context) -> set[str]:
         data_path = self.data_path
         obj = bpy.data.objects.get(self.object) if self.object else context.active_object
+        curve = _retimed_curve(obj) if data_path == "location" else None
+        if curve is not None:
+            path_curve.restore_eval_time(curve)
+            obj.pop(RECIPE_RETIME, None)
+            self.report({"INFO"}, f"{obj.name}: restored the Evaluation Time of {curve.name!r}")
+            return {"FINISHED"}
         if data_path == "location" and obj is not None and not any(
                 compat.find_fcurve(obj, "location", i) is not None for i in range(3)):
             # A Follow Path rider: its retime lives on the constraint's offset factor.
@@ -679,6 +712,16 @@ class KEYANIM_OT_path_restore(_Target, bpy.types.Operator):
         self.report({"INFO"}, f"{channels.obj.name}: restored {restored} channels of {data_path}"
                               + (" (Follow Path back to Fixed Position off)" if unswitched else ""))
         return {"FINISHED"}
+
+
+def _retimed_curve(obj: Optional[bpy.types.Object]) -> Optional[bpy.types.Curve]:
+    """The curve whose Evaluation Time holds this rider's retime (and the record to undo it), if any."""
+    if obj is None or obj.get(RECIPE_FOLLOW) is not None:
+        return None
+    for con in obj.constraints:
+        if con.type == "FOLLOW_PATH" and con.target is not None and path_curve.RECIPE_CURVE in con.target.data:
+            return con.target.data
+    return None
 
 
 def _drop(fcurve: bpy.types.FCurve, action: bpy.types.Action, name: str) -> bool:

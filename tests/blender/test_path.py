@@ -695,12 +695,13 @@ def test_follow_path_cyclic_curve_wraps(clean_scene, keyanim) -> None:
     assert _state(rider, track) == state
 
 
-def test_follow_path_driver_on_eval_time(clean_scene, keyanim) -> None:
+def test_follow_path_driver_on_eval_time(clean_scene, keyanim, request) -> None:
     """Evaluation Time driven by frame²/40 (a simple expression, no Python): evaluated per frame as Blender does, the
     rider retimed to constant speed over the scene frames it is on the curve; driver untouched; restore exact.
     An invalid driver (unknown name) is refused, nothing changed."""
     scene = bpy.context.scene
     scene.frame_start, scene.frame_end = 1, 61
+    request.addfinalizer(lambda: setattr(scene, "frame_end", 250))     # the default, which later tests assume
     track = _track()
     rider = _rider(track)
     drv = track.data.driver_add("eval_time")
@@ -773,3 +774,83 @@ def test_follow_path_influence_blend(clean_scene, keyanim) -> None:
 
 def _fcurve_of(obj, path):
     return module("keyanim_addon.blender.compat").find_fcurve(obj, path, 0)
+
+
+def _eval_state(track) -> dict:
+    """The curve's Evaluation Time animation, its modifiers' mute flags included."""
+    compat = module("keyanim_addon.blender.compat")
+    fc = compat.find_fcurve(track.data, "eval_time", 0)
+    return {"value": track.data.eval_time, "anim": track.data.animation_data is not None,
+            "action": track.data.animation_data is not None and track.data.animation_data.action is not None,
+            "fcurve": None if fc is None else (module("keyanim_addon.blender.keys").read_keys(fc).to_dict(),
+                                               fc.mute, [(m.type, m.mute) for m in fc.modifiers]),
+            "props": sorted(track.data.keys())}
+
+
+def test_follow_path_retime_on_curve_eval_time(clean_scene, keyanim) -> None:
+    """follow_target CURVE on Animate Path (Generator, shared by two riders): keys on Evaluation Time, the Generator
+    muted, the rider eases 12/8 within 0.5 % of the profile, Fixed Position stays off, the other rider moves with it;
+    re-apply gives the same keys; restore gives the curve, both riders and their motion back exactly."""
+    track = _track()
+    rider = _rider(track)
+    other = _rider(track, "Other", offset=20.0)
+    con = rider.constraints["Follow Path"]
+    bpy.context.view_layer.objects.active = rider
+    with bpy.context.temp_override(object=rider, active_object=rider, constraint=con):
+        assert bpy.ops.constraint.followpath_path_animate(constraint=con.name, owner="OBJECT") == {"FINISHED"}
+    eval_fc = module("keyanim_addon.blender.compat").find_fcurve(track.data, "eval_time", 0)
+    f0 = bpy.context.scene.frame_start
+    f1 = f0 + track.data.path_duration * (eval_fc.evaluate(f0 + 1) - eval_fc.evaluate(f0)) ** -1
+    original, curve_before = (_state(rider, track), _state(other, track)), _eval_state(track)
+    t_other = np.arange(1 * SUB, 150 * SUB + 1, 3) / SUB
+    other_before = _world(other, t_other)
+    kinegraph = module("keyanim_addon.core.kinegraph")
+    profile = lambda f: kinegraph.ease_duration_profile(f - f0, 12, 8, f1 - f0)
+    before, _ = _rider_profile(rider, f0, f1, profile)
+    options = {"object": rider.name, "speed": "EASE", "ease_in_frames": 12, "ease_out_frames": 8,
+               "follow_target": "CURVE"}
+    assert bpy.ops.keyanim.retime_by_arclength(**options) == {"FINISHED"}
+    report = bpy.context.scene.keyanim.last_report
+    assert "Evaluation Time" in report and "1 other rider" in report
+    assert not con.use_fixed_location and _factor_fcurve(rider) is None
+    assert len(eval_fc.keyframe_points) >= 2 and all(m.mute for m in eval_fc.modifiers)
+    after, pos = _rider_profile(rider, f0, f1, profile)
+    track_pts = _track_samples(rider)
+    diag = float(np.linalg.norm(np.ptp(track_pts, axis=0)))
+    dist = float(np.max(_distance_to(pos[::5], track_pts))) / diag
+    moved = float(np.max(np.abs(_world(other, t_other) - other_before)))
+    once = [tuple(k.co) for k in eval_fc.keyframe_points]
+    assert bpy.ops.keyanim.retime_by_arclength(**options) == {"FINISHED"}
+    again = float(np.max(np.abs(np.array(once) - np.array([tuple(k.co) for k in eval_fc.keyframe_points]))))
+    print(f"Follow Path on Evaluation Time, EASE 12/8: speed dev from the profile {before:.2%} -> {after:.3%} of "
+          f"peak, {len(once)} keys, path {dist:.1e}, other rider moved {moved:.2g}, re-apply changed keys {again:.1e}")
+    assert before > 0.1 and after <= 0.005 and dist <= 1e-4 and moved > 0.1 and again <= 1e-4
+    assert bpy.ops.keyanim.path_restore(object=rider.name) == {"FINISHED"}
+    assert (_state(rider, track), _state(other, track)) == original and _eval_state(track) == curve_before
+    assert np.max(np.abs(_world(other, t_other) - other_before)) == 0
+
+
+def test_follow_path_retime_on_curve_refused(clean_scene, keyanim) -> None:
+    """follow_target CURVE refused, nothing changed: Fixed Position on, a keyed Offset, a driven Evaluation Time."""
+    track, fixed = _follow_path_rig()
+    state = (_driven_state(fixed, track), _eval_state(track))
+    with pytest.raises(RuntimeError, match="Fixed Position"):
+        bpy.ops.keyanim.retime_by_arclength(object=fixed.name, follow_target="CURVE")
+    assert (_driven_state(fixed, track), _eval_state(track)) == state
+    rider = _rider(track, "Keyed Offset")
+    rcon = rider.constraints["Follow Path"]
+    for frame, value in ((1, 0.0), (61, -100.0)):
+        rcon.offset = value
+        rider.keyframe_insert('constraints["Follow Path"].offset', frame=frame)
+    state = (_driven_state(rider, track), _eval_state(track))
+    with pytest.raises(RuntimeError, match="Offset is animated"):
+        bpy.ops.keyanim.retime_by_arclength(object=rider.name, follow_target="CURVE")
+    assert (_driven_state(rider, track), _eval_state(track)) == state
+    loose = _rider(track, "Driven")
+    drv = track.data.driver_add("eval_time")
+    drv.driver.type = "SCRIPTED"
+    drv.driver.expression = "frame"
+    state = (_driven_state(loose, track), _eval_state(track))
+    with pytest.raises(RuntimeError, match="driven"):
+        bpy.ops.keyanim.retime_by_arclength(object=loose.name, follow_target="CURVE")
+    assert (_driven_state(loose, track), _eval_state(track)) == state
