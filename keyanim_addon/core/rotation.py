@@ -415,6 +415,24 @@ def _slerp_unit(q0: np.ndarray, q1: np.ndarray, a: np.ndarray) -> np.ndarray:
     return out / np.sqrt(np.sum(out * out, axis=-1, keepdims=True))
 
 
+def _arcs(q0: np.ndarray, q1: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per pair of unit quaternions: the 4D angle ω and 1/sin ω (0 where the arc is too short to divide)."""
+    om = np.arccos(np.clip(np.sum(q0 * q1, axis=-1), -1.0, 1.0))
+    so = np.sin(om)
+    return om, np.where(so < 1e-9, 0.0, 1.0 / np.where(so < 1e-9, 1.0, so))
+
+
+def _slerp_arcs(q0: np.ndarray, q1: np.ndarray, om: np.ndarray, inv: np.ndarray, a: np.ndarray) -> np.ndarray:
+    """``_slerp_unit`` with the arcs (``_arcs``) computed once per key pair instead of per sample."""
+    a = a[..., None]
+    om, inv = om[..., None], inv[..., None]
+    small = inv == 0.0
+    w0 = np.where(small, 1.0 - a, np.sin((1.0 - a) * om) * inv)
+    w1 = np.where(small, a, np.sin(a * om) * inv)
+    out = w0 * q0 + w1 * q1
+    return out / np.sqrt(np.sum(out * out, axis=-1, keepdims=True))
+
+
 def slerp(q0: np.ndarray, q1: np.ndarray, a: np.ndarray) -> np.ndarray:
     """Spherical linear interpolation along the great arc from ``q0`` to ``q1`` (no sign flip here)."""
     q0, q1, a = _broadcast_quats(a, q0, q1)
@@ -505,14 +523,18 @@ def interpolator(mode: str, key_times: np.ndarray, keys: np.ndarray, alpha: Alph
     if shortest:
         q = hemisphere_fix(q)
     s_out, s_in = squad_controls(k, q) if mode == "SQUAD" else (None, None)
+    arcs = _arcs(q[:-1], q[1:])
+    ctrl = _arcs(s_out, s_in) if mode == "SQUAD" else None
 
     def quaternion(t: np.ndarray) -> np.ndarray:
         idx, a = segment_parameter(k, t, alpha)
         if mode == "NLERP":
             return nlerp(q[idx], q[idx + 1], a)
+        path = _slerp_arcs(q[idx], q[idx + 1], arcs[0][idx], arcs[1][idx], a)
         if mode == "SLERP":
-            return _slerp_unit(q[idx], q[idx + 1], a)
-        return _squad_unit(q[idx], q[idx + 1], s_out[idx], s_in[idx], a)
+            return path
+        inner = _slerp_arcs(s_out[idx], s_in[idx], ctrl[0][idx], ctrl[1][idx], a)
+        return _slerp_unit(path, inner, 2.0 * a * (1.0 - a))
     return quaternion
 
 

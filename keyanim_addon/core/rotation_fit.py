@@ -74,7 +74,7 @@ class Batch:
         self.s_start = np.concatenate([[0], np.cumsum(self.ns)[:-1]])
         seg, j = self._ragged(self.ns)
         u = j / ns[seg]
-        self.s_u = u
+        self.s_u, self.s_seg = u, seg
         ts = np.where(j == ns[seg], self.b[seg], self.a[seg] + self.length[seg] * u)
         self.exact = np.asarray(quat_fn(ts), dtype=np.float64)
         self.exact = self.exact / np.sqrt(np.einsum("ij,ij->i", self.exact, self.exact))[:, None]
@@ -105,22 +105,26 @@ class Batch:
         return t, seg, values, slopes
 
     def errors(self, idx: np.ndarray, n: np.ndarray, values: np.ndarray, slopes: np.ndarray) -> np.ndarray:
-        """Max orientation error (rad) per interval of the Hermite through the knots of ``knots``."""
-        counts = self.ns[idx]
-        seg_local, j = self._ragged(counts, np.arange(len(idx)))
-        sample = self.s_start[idx][seg_local] + j
+        """Max orientation error (rad) per interval (``idx`` ascending) of the Hermite through ``knots``' knots.
+
+        The pieces are evaluated as cubics in the local parameter w (Horner), one gather per sample.
+        """
+        if len(idx) == len(self.length):
+            sample, local = slice(None), self.s_seg
+        else:
+            sample = np.flatnonzero(np.isin(self.s_seg, idx))
+            local = np.searchsorted(idx, self.s_seg[sample])
         u = self.s_u[sample]
-        nn = n[seg_local]
+        nn = n[local]
         p = np.minimum((u * nn).astype(int), nn - 1)
-        k_start = np.concatenate([[0], np.cumsum(n + 1)[:-1]])
-        base = k_start[seg_local] + p
+        base = np.concatenate([[0], np.cumsum(n + 1)[:-1]])[local] + p
         w = (u * nn - p)[:, None]
-        hp = (self.length[idx] / n)[seg_local][:, None]
-        w2, w3 = w * w, w * w * w
-        ch = ((2 * w3 - 3 * w2 + 1) * values[base] + (w3 - 2 * w2 + w) * hp * slopes[base]
-              + (-2 * w3 + 3 * w2) * values[base + 1] + (w3 - w2) * hp * slopes[base + 1])
+        h = np.repeat(self.length[idx] / n, n + 1)[:-1, None]
+        v0, v1, d0, d1 = values[:-1], values[1:], h * slopes[:-1], h * slopes[1:]
+        coef = np.stack([v0, d0, 3.0 * (v1 - v0) - 2.0 * d0 - d1, 2.0 * (v0 - v1) + d0 + d1], axis=1)[base]
+        ch = ((coef[:, 3] * w + coef[:, 2]) * w + coef[:, 1]) * w + coef[:, 0]
         ang = _angles(_to_quat(ch, self.mode, self.from_mode), self.exact[sample])
-        return np.maximum.reduceat(ang, np.concatenate([[0], np.cumsum(counts)[:-1]]))
+        return np.maximum.reduceat(ang, np.concatenate([[0], np.cumsum(self.ns[idx])[:-1]]))
 
 
 def batches(quat_fn: QuatFn, rotation_mode: str, key_times: np.ndarray, from_mode: Callable) -> tuple["Batch", "Batch"]:
