@@ -594,3 +594,17 @@ def test_timing_recipe_round_trip():
     assert back.kind == "SKETCHED" and back.jump_at == 0.3 and back.ease_out_frames == 2.0
     assert np.array_equal(back.samples[0], SKETCH[0]) and np.array_equal(back.samples[1], SKETCH[1])
     assert np.array_equal(back(np.linspace(0, 1, 11)), timing(np.linspace(0, 1, 11)))
+
+
+@pytest.mark.parametrize("timing", [Timing("EASE_IN_OUT", "SINE"),
+                                    Timing("EASE_IN_OUT", "DURATION", ease_in_frames=2.0, ease_out_frames=3.0)])
+def test_squad_timed_to_start_and_end_at_rest_is_still_at_every_key(timing):
+    q = _ref_quats()[:4]
+    f = rot.interpolator("SQUAD", K3, q, alpha=timing)
+    h = 1e-4
+    t = np.linspace(0, 33, 3301)
+    mean = float(np.mean(rot.angular_speed(t, f(t))))
+    for key in K3[1:-1]:
+        for side in (-1.0, 1.0):
+            speed = float(rot.quat_angle(f(np.array([key + side * h])), f(np.array([key])))[0]) / h
+            assert speed < 1e-3 * mean                                  # both sides at rest: C1 at the key
