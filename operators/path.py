@@ -7,6 +7,7 @@ so that re-applying starts from them and keyanim.path_restore puts them back.
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass, replace
 from typing import Callable, NamedTuple, Optional
 
@@ -21,6 +22,7 @@ from . import path_curve, path_follow
 RECIPE_INTERPOLATE = "keyanim_path"
 RECIPE_RETIME = "keyanim_retime"
 _FRAME_TOL = 1e-4
+MAX_ID_NAME = 63
 
 MODE_ITEMS = [
     ("LINEAR", "Linear", "Straight lines between keys, constant speed per segment"),
@@ -84,8 +86,15 @@ def _channel(data: keys.KeyData) -> blending.BlenderChannel:
 
 
 def backup_name(obj: bpy.types.Object, fcurve: bpy.types.FCurve, stage: str) -> str:
-    """Backup key of one F-curve for one stage ('interpolate' or 'retime')."""
-    return f"{keys.fcurve_key(obj, fcurve)}|{stage}"
+    """Backup key of one F-curve for one stage ('interpolate' or 'retime').
+
+    ID property names hold at most 63 bytes (a Follow Path offset factor on an object named 'Driven Offset' is 64):
+    longer ones become a digest of the full name, still one per F-curve and stage.
+    """
+    name = f"{keys.fcurve_key(obj, fcurve)}|{stage}"
+    if len(name.encode()) <= MAX_ID_NAME:
+        return name
+    return f"#{hashlib.sha1(name.encode()).hexdigest()}|{stage}"
 
 
 def _stored(obj: bpy.types.Object, fcurve: bpy.types.FCurve, stage: str) -> Optional[keys.KeyData]:
@@ -574,7 +583,10 @@ def unswitch_fixed(obj: bpy.types.Object) -> bool:
         action = anim.action
         store = action.get(keys.BACKUP_PROP)
         if not len(compat.fcurves(obj)) and (store is None or not len(store)):
-            obj.animation_data_clear()
+            if len(anim.drivers):       # the user's drivers live on the animation data too: keep them
+                anim.action = None
+            else:
+                obj.animation_data_clear()
             if action.users == 0:
                 bpy.data.actions.remove(action)
     return True

@@ -854,3 +854,48 @@ def test_follow_path_retime_on_curve_refused(clean_scene, keyanim) -> None:
     with pytest.raises(RuntimeError, match="driven"):
         bpy.ops.keyanim.retime_by_arclength(object=loose.name, follow_target="CURVE")
     assert (_driven_state(loose, track), _eval_state(track)) == state
+
+
+def test_follow_path_cyclic_animate_path_and_driven_offset(clean_scene, keyanim, request) -> None:
+    """A cyclic curve under Animate Path (path duration 40, scene 1-121: 3 laps) is retimed over the whole scene, not
+    clamped to one lap; a rider whose Offset is driven (-frame²/120) is evaluated through the driver. Both within
+    0.5 % (EASE 12/8 of the profile, CONSTANT), restore exact."""
+    scene = bpy.context.scene
+    scene.frame_start, scene.frame_end = 1, 121
+    request.addfinalizer(lambda: setattr(scene, "frame_end", 250))
+    track = _cyclic_track()
+    track.data.path_duration = 40
+    rider = _rider(track)
+    con = rider.constraints["Follow Path"]
+    bpy.context.view_layer.objects.active = rider
+    with bpy.context.temp_override(object=rider, active_object=rider, constraint=con):
+        assert bpy.ops.constraint.followpath_path_animate(constraint=con.name, owner="OBJECT") == {"FINISHED"}
+    original = _state(rider, track)
+    kinegraph = module("keyanim_addon.core.kinegraph")
+    profile = lambda f: kinegraph.ease_duration_profile(f - 1, 12, 8, 120)
+    assert bpy.ops.keyanim.retime_by_arclength(object=rider.name, speed="EASE", ease_in_frames=12,
+                                               ease_out_frames=8) == {"FINISHED"}
+    recipe = rider["keyanim_retime"]
+    top = max(k.co[1] for k in _factor_fcurve(rider).keyframe_points)
+    after, _ = _rider_profile(rider, 1, 121, profile)
+    print(f"Follow Path cyclic Animate Path: frames {recipe['frame_start']:g}-{recipe['frame_end']:g}, factor up to "
+          f"{top:.4g}, EASE 12/8 speed dev {after:.3%} of peak")
+    assert recipe["frame_start"] == 1 and recipe["frame_end"] == 121 and abs(top - 3.0) < 1e-4 and after <= 0.005
+    assert bpy.ops.keyanim.path_restore(object=rider.name) == {"FINISHED"}
+    assert _state(rider, track) == original
+    plain = _track("Plain")
+    driven = _rider(plain, "Driven Offset")
+    drv = driven.driver_add('constraints["Follow Path"].offset')
+    drv.driver.type = "SCRIPTED"
+    drv.driver.expression = "-frame * frame / 150"
+    original = _driven_state(driven, plain)
+    before, _ = _rider_speed(driven, 1, 121)
+    assert bpy.ops.keyanim.retime_by_arclength(object=driven.name) == {"FINISHED"}
+    recipe = driven["keyanim_retime"]
+    after, _ = _rider_speed(driven, recipe["frame_start"], recipe["frame_end"])
+    print(f"Follow Path driven offset: frames {recipe['frame_start']:g}-{recipe['frame_end']:g}, speed dev "
+          f"{before:.2%} -> {after:.3%}")
+    # -offset/100 reaches 1 at frame sqrt(15000) = 122.5 > 121: the range is the scene's.
+    assert after <= 0.005 and before > 0.3 and recipe["frame_end"] == 121
+    assert bpy.ops.keyanim.path_restore(object=driven.name) == {"FINISHED"}
+    assert _driven_state(driven, plain) == original
