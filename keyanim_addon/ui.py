@@ -1,7 +1,7 @@
 """The KeyAnim tab in the sidebars of the 3D View, Graph Editor, Dope Sheet and node editors.
 
 Each editor gets one root panel `KEYANIM_PT_<editor>`; features add their panels to the same tab
-(`bl_category = CATEGORY`), or as sub-panels with `bl_parent_id` set to a root panel's idname.
+(mixin `SidebarPanel`), or as sub-panels of a root panel (mixins `View3DPanel`, `NodePanel`).
 """
 
 from __future__ import annotations
@@ -23,9 +23,14 @@ def _draw_root(panel: Panel, context: bpy.types.Context) -> None:
         layout.label(text=report, icon="INFO")
 
 
-class _RootPanel:
+class SidebarPanel:
+    """Mixin of a panel in the KeyAnim tab of an editor's sidebar (the class sets bl_space_type and bl_label)."""
+
     bl_region_type = "UI"
     bl_category = CATEGORY
+
+
+class _RootPanel(SidebarPanel):
     bl_label = "KeyAnim"
     keyanim_hint = ""
 
@@ -59,6 +64,20 @@ ROOT_PANELS = {
     "DOPESHEET_EDITOR": KEYANIM_PT_dopesheet.__name__,
     "NODE_EDITOR": KEYANIM_PT_node.__name__,
 }
+
+
+class View3DPanel(SidebarPanel):
+    """Mixin of a sub-panel of the 3D View's KeyAnim panel."""
+
+    bl_space_type = "VIEW_3D"
+    bl_parent_id = ROOT_PANELS["VIEW_3D"]
+
+
+class NodePanel(SidebarPanel):
+    """Mixin of a sub-panel of the node editors' KeyAnim panel."""
+
+    bl_space_type = "NODE_EDITOR"
+    bl_parent_id = ROOT_PANELS["NODE_EDITOR"]
 
 register, unregister = bpy.utils.register_classes_factory(
     (KEYANIM_PT_view3d, KEYANIM_PT_graph, KEYANIM_PT_dopesheet, KEYANIM_PT_node)

@@ -201,10 +201,8 @@ def active_stack(context: bpy.types.Context):
     return action, kstack.find_stack(action, slot, fcurve.data_path, fcurve.array_index)
 
 
-class KEYANIM_PT_kinegraph(Panel):
+class KEYANIM_PT_kinegraph(ui.SidebarPanel, Panel):
     bl_space_type = "GRAPH_EDITOR"
-    bl_region_type = "UI"
-    bl_category = ui.CATEGORY
     bl_label = "Kinegraph"
 
     def draw(self, context: bpy.types.Context) -> None:

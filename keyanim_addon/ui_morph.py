@@ -23,14 +23,10 @@ def active_morph_node(context: bpy.types.Context):
     return node
 
 
-class KEYANIM_PT_morph(Panel):
+class KEYANIM_PT_morph(ui.NodePanel, Panel):
     """Image morphs: cross-dissolve, feature lines, mesh warp."""
 
-    bl_space_type = "NODE_EDITOR"
-    bl_region_type = "UI"
-    bl_category = ui.CATEGORY
     bl_label = "Image Morph"
-    bl_parent_id = ui.ROOT_PANELS["NODE_EDITOR"]
 
     @classmethod
     def poll(cls, context: bpy.types.Context) -> bool:

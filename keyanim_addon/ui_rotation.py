@@ -129,14 +129,10 @@ class KEYANIM_OT_rotation_speed_plot(bpy.types.Operator):
         return {"FINISHED"}
 
 
-class KEYANIM_PT_rotation(bpy.types.Panel):
+class KEYANIM_PT_rotation(ui.View3DPanel, bpy.types.Panel):
     """Rotation interpolation and mode conversion for the active object or pose bone"""
 
-    bl_space_type = "VIEW_3D"
-    bl_region_type = "UI"
-    bl_category = ui.CATEGORY
     bl_label = "Rotation"
-    bl_parent_id = ui.ROOT_PANELS["VIEW_3D"]
     bl_options = {"DEFAULT_CLOSED"}
 
     def draw(self, context: bpy.types.Context) -> None:

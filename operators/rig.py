@@ -641,14 +641,10 @@ class KeyAnimRigSettings(bpy.types.PropertyGroup):
                                  description="Also turn the end frame to the target's rotation")
 
 
-class KEYANIM_PT_rig(bpy.types.Panel):
+class KEYANIM_PT_rig(ui.View3DPanel, bpy.types.Panel):
     """The DH table of the active KeyAnim armature, IK bake, envelopes and the motion bakes."""
 
-    bl_space_type = "VIEW_3D"
-    bl_region_type = "UI"
-    bl_category = ui.CATEGORY
     bl_label = "Rig and Motion"
-    bl_parent_id = ui.ROOT_PANELS["VIEW_3D"]
 
     @classmethod
     def poll(cls, context: bpy.types.Context) -> bool:
