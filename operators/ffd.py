@@ -18,7 +18,7 @@ from ..keyanim_addon.core import ffd as core
 AXIS_ITEMS = [("X", "X", "Local X axis"), ("Y", "Y", "Local Y axis"), ("Z", "Z", "Local Z axis")]
 SHAPE_ITEMS = [
     ("CYLINDER", "Cylinder", "Coquillart's cylindrical lattice: cubic wedge cells around the axis"),
-    ("JOINED", "Joined Boxes", "Two box lattices sharing a face along the axis (continuous across the join)"),
+    ("JOINED", "Joined Boxes", "Two box lattices sharing a face along the axis (C1 across the join: Smooth Join)"),
 ]
 
 
@@ -252,13 +252,74 @@ def _menu(self, context: bpy.types.Context) -> None:
                               icon="MOD_LATTICE")
 
 
-CLASSES = (KEYANIM_OT_add_ffd, KEYANIM_OT_add_effd, KEYANIM_OT_remove_ffd, KEYANIM_PT_ffd)
+class KEYANIM_OT_effd_recompute(bpy.types.Operator):
+    """Recompute the EFFD local coordinates of objects whose mesh changed since the EFFD was added"""
+
+    bl_idname = "keyanim.effd_recompute"
+    bl_label = "Recompute EFFD Coordinates"
+    bl_options = {"REGISTER", "UNDO"}
+
+    object: StringProperty(name="Objects", description="Objects to refresh, comma separated (empty: the selection)")
+
+    def execute(self, context: bpy.types.Context) -> set[str]:
+        try:
+            jobs = []
+            for obj in _targets(context, self.object):
+                mod = obj.modifiers.get(nodes_ffd.EFFD_MODIFIER)
+                if mod is None or mod.node_group is None:
+                    raise ValueError(f"{obj.name!r} has no KeyAnim EFFD modifier")
+                cage = mod[input_identifier(mod.node_group, "Cage")]
+                if cage is None:
+                    raise ValueError(f"the KeyAnim EFFD modifier of {obj.name!r} has no cage")
+                lattice = nodes_ffd.cage_lattice(cage)
+                jobs.append((obj, core.effd_coordinates(nodes_ffd.mesh_positions(obj, cage), lattice)))
+        except (ValueError, KeyError) as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        for obj, coords in jobs:
+            nodes_ffd.store_effd_coordinates(obj, coords)
+            obj.update_tag()
+        failed = sum(len(coords.failed) for _, coords in jobs)
+        if failed:
+            self.report({"WARNING"}, f"{failed} vertices could not be located in the lattice; they stay in place")
+        else:
+            self.report({"INFO"}, f"EFFD coordinates recomputed for {len(jobs)} object(s)")
+        return {"FINISHED"}
+
+
+def draw_effd_status(self, context: bpy.types.Context) -> None:
+    """Appended to the FFD panel: say when the active object's EFFD coordinates or cage no longer fit."""
+    obj = context.object
+    if obj is None or obj.type != "MESH" or obj.modifiers.get(nodes_ffd.EFFD_MODIFIER) is None:
+        return
+    mod = obj.modifiers[nodes_ffd.EFFD_MODIFIER]
+    problems = [nodes_ffd.effd_stale(obj)]
+    try:
+        cage = mod[input_identifier(mod.node_group, "Cage")]
+        if cage is not None:
+            nodes_ffd.cage_lattice(cage)
+    except (ValueError, KeyError) as exc:
+        problems.append(str(exc))
+    problems = [p for p in problems if p]
+    if not problems:
+        return
+    col = self.layout.column()
+    col.alert = True
+    col.label(text="EFFD does not fit:", icon="ERROR")
+    for problem in problems:
+        col.label(text=problem)
+    col.operator(KEYANIM_OT_effd_recompute.bl_idname, icon="FILE_REFRESH").object = obj.name
+
+
+CLASSES = (KEYANIM_OT_add_ffd, KEYANIM_OT_add_effd, KEYANIM_OT_remove_ffd, KEYANIM_OT_effd_recompute,
+           KEYANIM_PT_ffd)
 MENUS = ("OBJECT_MT_modifier_add_deform", "VIEW3D_MT_object")
 
 
 def register() -> None:
     for cls in CLASSES:
         bpy.utils.register_class(cls)
+    KEYANIM_PT_ffd.append(draw_effd_status)
     for menu in MENUS:
         if hasattr(bpy.types, menu):
             getattr(bpy.types, menu).append(_menu)
@@ -268,5 +329,6 @@ def unregister() -> None:
     for menu in MENUS:
         if hasattr(bpy.types, menu):
             getattr(bpy.types, menu).remove(_menu)
+    KEYANIM_PT_ffd.remove(draw_effd_status)
     for cls in reversed(CLASSES):
         bpy.utils.unregister_class(cls)

@@ -7,11 +7,14 @@ kept apart from the cage, as modifier inputs in the deformed object's space; the
 the Bernstein sum of the cage's displacements in a repeat zone over the (i, j) rows with the k
 terms unrolled, about (l+1)(m+1)(n+2) vector multiply-adds per point. The EFFD group reads the local coordinates that
 the core's Newton inversion stored on the object (attributes keyanim_effd_cell, keyanim_effd_stu)
-and the cage's rest attribute.
+and the cage's rest attribute; it sorts the cage by its lattice_index attribute, and for joined boxes
+derives the shared face from its neighbour rows (Smooth Join: C1 across the join, as core.join_c1).
+A cage that does not fit switches the deformation off and shows a Warning on the modifier.
 """
 
 from __future__ import annotations
 
+import zlib
 from math import comb
 from typing import Sequence
 
@@ -26,9 +29,15 @@ FFD_MODIFIER = "KeyAnim FFD"
 EFFD_MODIFIER = "KeyAnim EFFD"
 INDEX_ATTRIBUTES = ("lattice_i", "lattice_j", "lattice_k")
 REST_ATTRIBUTE = "keyanim_rest"
+LATTICE_INDEX_ATTRIBUTE = "lattice_index"  # EFFD cage: each vertex's index in the core's cage order
 CELL_ATTRIBUTE = "keyanim_effd_cell"
 STU_ATTRIBUTE = "keyanim_effd_stu"
+DELTA_ATTRIBUTE = "keyanim_effd_delta"  # stored on the group's sorted copy of the cage only
+REST_SIGNATURE = "keyanim_effd_rest"  # mesh custom property: vertex count and checksum the coordinates are for
 GROUP_KEY = "keyanim_ffd_group"  # custom property: which layout a group was built for
+GROUP_VERSION_KEY = "keyanim_ffd_version"
+GROUP_VERSION = 2  # 2: cage read by lattice index (EFFD), Smooth Join, warnings on a broken cage
+CAGE_WARNING = "KeyAnim: the cage does not match the lattice (vertex count or lattice indices); not deformed"
 GN_FACE_TOLERANCE = 1e-5  # float32 projection noise is ~1e-7 of the box; keep faces inside
 
 Socket = bpy.types.NodeSocket
@@ -41,7 +50,7 @@ def ffd_group_name(degrees: Sequence[int]) -> str:
 
 def _common_inputs(tree: bpy.types.NodeTree) -> None:
     """Cage, Factor and the optional factor curve over w, shared by FFD and EFFD."""
-    add_input(tree, "Cage", "NodeSocketObject", description="Mesh cage whose vertex order is the lattice index")
+    add_input(tree, "Cage", "NodeSocketObject", description="Mesh cage; its points carry their lattice indices")
     add_input(tree, "Factor", "NodeSocketFloat", 1.0, "Scales the displacement (key it to animate)",
               min_value=-10.0, max_value=10.0)
     add_input(tree, "Use W Curve", "NodeSocketBool", False, "Weight the displacement by the Float Curve over w")
@@ -134,6 +143,33 @@ def _keys_valid(b: Builder, geometry: Socket, key: Socket, count: int, valid: So
     return valid
 
 
+def _warn_unless(b: Builder, valid: Socket, message: str) -> Socket:
+    """`valid` (1/0) passed through a Warning node, which shows `message` on the modifier when it is 0."""
+    bad = b.math("LESS_THAN", valid, 0.5)
+    node = b.node("GeometryNodeWarning", {"Show": bad, "Message": message}, warning_type="ERROR")
+    return b.switch("FLOAT", node.outputs["Show"], 1.0, 0.0)
+
+
+def _template(name: str) -> str:
+    """Hidden name of a group's template; the version keeps older files' templates from being reused."""
+    return f".{name} template v{GROUP_VERSION}"
+
+
+def _new_template(name: str) -> bpy.types.NodeTree:
+    """An empty template group for `name`, tagged with its layout and version, kept in the file."""
+    tree = new_modifier_tree(_template(name))
+    tree[GROUP_KEY] = name
+    tree[GROUP_VERSION_KEY] = GROUP_VERSION
+    tree.use_fake_user = True  # kept in the file: copies for further modifiers take milliseconds
+    return tree
+
+
+def _current(mod: bpy.types.Modifier, name: str) -> bool:
+    """Whether a modifier's group is the current version of the group `name`."""
+    tree = mod.node_group
+    return tree is not None and tree.get(GROUP_KEY) == name and tree.get(GROUP_VERSION_KEY) == GROUP_VERSION
+
+
 def _typed(sockets, name: str, socket_type: str) -> Socket:
     """The socket called `name` of `socket_type` (4.3 nodes keep one socket per data type)."""
     return next(s for s in sockets if s.name == name and s.type == socket_type)
@@ -208,13 +244,10 @@ def ffd_group(degrees: Sequence[int]) -> bpy.types.NodeTree:
     """The FFD template group for one lattice resolution (hidden name, kept in the file), built on first use."""
     l, m, n = core.lattice_shape(tuple(degrees))
     l, m, n = l - 1, m - 1, n - 1
-    name = "." + ffd_group_name((l, m, n)) + " template"
-    tree = bpy.data.node_groups.get(name)
+    tree = bpy.data.node_groups.get(_template(ffd_group_name((l, m, n))))
     if tree is not None:
         return tree
-    tree = new_modifier_tree(name)
-    tree[GROUP_KEY] = ffd_group_name((l, m, n))
-    tree.use_fake_user = True  # kept in the file: copies for further modifiers take milliseconds
+    tree = _new_template(ffd_group_name((l, m, n)))
     _common_inputs(tree)
     add_input(tree, "Extend", "NodeSocketBool", False, "Move points outside the box with the nearest face")
     add_input(tree, "Origin", "NodeSocketVector", (0.0, 0.0, 0.0), "Rest box corner (object space)")
@@ -225,7 +258,7 @@ def ffd_group(degrees: Sequence[int]) -> bpy.types.NodeTree:
     count = (l + 1) * (m + 1) * (n + 1)
     geometry, valid = _cage(b, count)
     key = _lattice_key(b, (l, m, n))
-    valid = _keys_valid(b, geometry, key, count, valid)
+    valid = _warn_unless(b, _keys_valid(b, geometry, key, count, valid), CAGE_WARNING)
     # rest lattice point of each cage vertex from its stored indices: O + i/l S + j/m T + k/n U
     rest = origin
     for name_, axis, deg in zip(INDEX_ATTRIBUTES, axes, (l, m, n)):
@@ -277,30 +310,84 @@ def _effd_row_indices(b: Builder, lattice: core.CellLattice, cell: Socket, a: So
     return [b.switch("FLOAT", on_axis, b.math("ADD", rim, float(l * around * c)), float(c)) for c in range(n + 1)]
 
 
+def _sorted_cage(b: Builder, count: int) -> tuple[Socket, Socket, Socket]:
+    """The EFFD cage sorted into lattice order by its lattice_index attribute, its Object Info, and a 1/0 flag.
+
+    The flag is 1 when the cage has `count` points whose indices, sorted, are exactly 0..count-1
+    (a missing attribute reads 0 everywhere and fails); otherwise a Warning node says so.
+    """
+    info = b.node("GeometryNodeObjectInfo", {"Object": b.inp("Cage")}, transform_space="RELATIVE")
+    key = _named(b, LATTICE_INDEX_ATTRIBUTE, "INT")
+    ordered = b.node("GeometryNodeSortElements", {"Geometry": info.outputs["Geometry"], "Sort Weight": key},
+                     domain="POINT").outputs[0]
+    size = b.node("GeometryNodeAttributeDomainSize", {0: ordered}, component="MESH")
+    ok = b.node("FunctionNodeCompare", {2: size.outputs["Point Count"], 3: count}, data_type="INT",
+                operation="EQUAL")
+    misplaced = b.math("ABSOLUTE", b.math("SUBTRACT", key, b.node("GeometryNodeInputIndex").outputs[0]))
+    stat = b.node("GeometryNodeAttributeStatistic", {0: ordered}, data_type="FLOAT", domain="POINT")
+    b.set(_typed(stat.inputs, "Attribute", "VALUE"), misplaced)
+    in_order = b.math("LESS_THAN", _typed(stat.outputs, "Max", "VALUE"), 0.5)
+    valid = b.math("MULTIPLY", b.switch("FLOAT", ok.outputs[0], 0.0, 1.0), in_order)
+    return ordered, info, _warn_unless(b, valid, CAGE_WARNING)
+
+
+def _smooth_join(b: Builder, cage: Socket, delta: Socket, lattice: core.CellLattice) -> Socket:
+    """Cage displacements with the shared face of a JOINED lattice set for C1 (core.join_c1), if Smooth Join.
+
+    Evaluated on the (sorted) cage's points only: a face point takes h_b/(h_a+h_b) of its left
+    neighbour's displacement plus h_a/(h_a+h_b) of its right one, h = rest spacing across the join.
+    Rest face points lie on the line between their neighbours, so this is join_c1 of the positions.
+    """
+    width = 2 * lattice.degrees[0] + 1
+    index = b.node("GeometryNodeInputIndex").outputs[0]
+    column = b.math("FLOORED_MODULO", index, float(width))
+    on_face = b.node("FunctionNodeCompare", {0: column, 1: float(lattice.degrees[0]), "Epsilon": 0.25},
+                     data_type="FLOAT", operation="EQUAL").outputs[0]
+    use = b.node("FunctionNodeBooleanMath", {0: on_face, 1: b.inp("Smooth Join")}, operation="AND").outputs[0]
+    rest = _named(b, REST_ATTRIBUTE, "FLOAT_VECTOR")
+    left, right = b.math("SUBTRACT", index, 1.0), b.math("ADD", index, 1.0)
+    h_a = b.vmath("DISTANCE", rest, _sample(b, cage, rest, left))
+    h_b = b.vmath("DISTANCE", rest, _sample(b, cage, rest, right))
+    total = b.math("ADD", h_a, h_b)
+    blend = b.vmath("MULTIPLY_ADD", _sample(b, cage, delta, left), _as_vector(b, b.math("DIVIDE", h_b, total)),
+                    b.vmath("SCALE", _sample(b, cage, delta, right), scale=b.math("DIVIDE", h_a, total)))
+    node = b.node("GeometryNodeSwitch", input_type="VECTOR")
+    b.set(node.inputs["Switch"], use)
+    b.set(node.inputs["False"], delta)
+    b.set(node.inputs["True"], blend)
+    return node.outputs[0]
+
+
 def effd_group(lattice: core.CellLattice) -> bpy.types.NodeTree:
-    """The EFFD template group for one layout: the Bernstein sum over the point's cell, rows in a repeat zone."""
+    """The EFFD template group for one layout: the Bernstein sum over the point's cell, rows in a repeat zone.
+
+    The cage is sorted by its lattice_index attribute first, so its vertex order does not matter;
+    its displacements (with the join made C1 for JOINED and Smooth Join on) are stored on it once.
+    """
     l, m, n = lattice.degrees
-    name = "." + effd_group_name(lattice.kind, lattice.degrees, lattice.sectors) + " template"
-    tree = bpy.data.node_groups.get(name)
+    name = effd_group_name(lattice.kind, lattice.degrees, lattice.sectors)
+    tree = bpy.data.node_groups.get(_template(name))
     if tree is not None:
         return tree
-    tree = new_modifier_tree(name)
-    tree[GROUP_KEY] = effd_group_name(lattice.kind, lattice.degrees, lattice.sectors)
-    tree.use_fake_user = True
+    tree = _new_template(name)
     _common_inputs(tree)
+    if lattice.kind == "JOINED":
+        add_input(tree, "Smooth Join", "NodeSocketBool", True, "Keep the deformation's slope continuous (C1) "
+                  "across the join: the shared face follows its neighbour rows, its own cage points are ignored")
     b = Builder(tree)
-    info = b.node("GeometryNodeObjectInfo", {"Object": b.inp("Cage")}, transform_space="RELATIVE")
-    geometry = info.outputs["Geometry"]
-    size = b.node("GeometryNodeAttributeDomainSize", {0: geometry}, component="MESH")
-    ok = b.node("FunctionNodeCompare", {2: size.outputs["Point Count"], 3: len(lattice.points)},
-                data_type="INT", operation="EQUAL")
-    valid = b.switch("FLOAT", ok.outputs[0], 0.0, 1.0)
+    cage, info, valid = _sorted_cage(b, len(lattice.points))
     # rest points are stored in the cage's own space: carry them into the object's space like positions
     rest = _named(b, REST_ATTRIBUTE, "FLOAT_VECTOR")
     scaled = b.vmath("MULTIPLY", rest, info.outputs["Scale"])
     rotated = b.node("FunctionNodeRotateVector", {0: scaled, 1: info.outputs["Rotation"]}).outputs[0]
     rest_obj = b.vmath("ADD", rotated, info.outputs["Location"])
     delta = b.vmath("SUBTRACT", b.node("GeometryNodeInputPosition").outputs[0], rest_obj)
+    if lattice.kind == "JOINED":
+        delta = _smooth_join(b, cage, delta, lattice)
+    store = b.node("GeometryNodeStoreNamedAttribute", {"Geometry": cage, "Name": DELTA_ATTRIBUTE},
+                   data_type="FLOAT_VECTOR", domain="POINT")
+    b.set(_typed(store.inputs, "Value", "VECTOR"), delta)
+    cage, delta = store.outputs[0], _named(b, DELTA_ATTRIBUTE, "FLOAT_VECTOR")
     cell = _named(b, CELL_ATTRIBUTE, "INT")
     stu = b.node("ShaderNodeSeparateXYZ", {0: _named(b, STU_ATTRIBUTE, "FLOAT_VECTOR")})
     coords = [stu.outputs[i] for i in range(3)]
@@ -311,7 +398,7 @@ def effd_group(lattice: core.CellLattice) -> bpy.types.NodeTree:
     start, end, _row, i, j = _row_repeat(b, l, m)
     acc = None
     for k, index in enumerate(_effd_row_indices(b, lattice, cell, i, j)):
-        d = _sample(b, geometry, delta, index)
+        d = _sample(b, cage, delta, index)
         acc = b.vmath("SCALE", d, scale=bu[k]) if acc is None else b.vmath("MULTIPLY_ADD", d, bu_vec[k], acc)
     weight_row = b.math("MULTIPLY", _pick(b, i, bs), _pick(b, j, bt))
     b.set(end.inputs["Offset"], b.vmath("MULTIPLY_ADD", acc, _as_vector(b, weight_row), start.outputs["Offset"]))
@@ -422,7 +509,7 @@ def add_ffd_modifier(obj: bpy.types.Object, cage: bpy.types.Object, factor: floa
     check_cage(cage, degrees)
     local = object_box(obj, cage, box)
     mod = obj.modifiers.get(FFD_MODIFIER) or obj.modifiers.new(FFD_MODIFIER, "NODES")
-    if mod.node_group is None or mod.node_group.get(GROUP_KEY) != ffd_group_name(degrees):
+    if not _current(mod, ffd_group_name(degrees)):
         mod.node_group = _own_copy(ffd_group(degrees), ffd_group_name(degrees))
     values = {"Cage": cage, "Factor": float(factor), "Extend": bool(extend), "Origin": local.origin.tolist()}
     values.update({f"Axis {a}": local.axes[i].tolist() for i, a in enumerate("STU")})
@@ -446,28 +533,78 @@ def new_effd_cage(name: str, lattice: core.CellLattice, matrix, collection) -> b
                 if e[0] != e[1]:
                     edges.add(tuple(sorted(map(int, e))))
     cage = new_cage(name, lattice.points, np.array(sorted(edges)), matrix, collection)
+    cage.data.attributes.new(LATTICE_INDEX_ATTRIBUTE, "INT", "POINT").data.foreach_set(
+        "value", np.arange(len(lattice.points), dtype=np.int32))
     cage["keyanim_effd"] = {"kind": lattice.kind, "degrees": list(lattice.degrees), "sectors": lattice.sectors,
                             "cells": lattice.cells.ravel().tolist()}
     return cage
 
 
+def effd_cage_order(cage: bpy.types.Object, count: int) -> np.ndarray:
+    """Each EFFD cage vertex's lattice index (its lattice_index attribute); ValueError unless a permutation of 0..count-1."""
+    layer = cage.data.attributes.get(LATTICE_INDEX_ATTRIBUTE)
+    if layer is None or layer.domain != "POINT" or layer.data_type != "INT":
+        raise ValueError(f"cage {cage.name!r} lacks the integer point attribute {LATTICE_INDEX_ATTRIBUTE!r} "
+                         "(made before KeyAnim stored it: add a new EFFD)")
+    vertices = len(cage.data.vertices)
+    if vertices != count:
+        raise ValueError(f"cage {cage.name!r} has {vertices} vertices, its lattice needs {count}")
+    order = np.empty(vertices, dtype=np.int32)
+    layer.data.foreach_get("value", order)
+    if not np.array_equal(np.sort(order), np.arange(count)):
+        raise ValueError(f"cage {cage.name!r}: {LATTICE_INDEX_ATTRIBUTE} does not name every lattice point "
+                         "exactly once")
+    return order.astype(np.int64)
+
+
+def in_lattice_order(values: np.ndarray, order: np.ndarray) -> np.ndarray:
+    """Per-vertex rows rearranged so that row p belongs to lattice point p."""
+    out = np.empty_like(values)
+    out[order] = values
+    return out
+
+
 def cage_lattice(cage: bpy.types.Object) -> core.CellLattice:
-    """The EFFD lattice of a cage: layout from its recipe, rest points from its rest attribute."""
+    """The EFFD lattice of a cage: layout from its recipe, rest points (lattice order) from its rest attribute."""
     recipe = cage.get("keyanim_effd")
     if recipe is None or cage.type != "MESH":
         raise ValueError(f"{cage.name!r} is not a KeyAnim EFFD cage (no keyanim_effd recipe)")
     degrees = tuple(int(d) for d in recipe["degrees"])
     cells = np.array(recipe["cells"], dtype=np.int64).reshape((-1,) + tuple(d + 1 for d in degrees))
     layer = cage.data.attributes.get(REST_ATTRIBUTE)
-    count = len(cage.data.vertices)
     if layer is None:
         raise ValueError(f"cage {cage.name!r} lacks its {REST_ATTRIBUTE!r} attribute")
-    if cells.max() >= count:
-        raise ValueError(f"cage {cage.name!r} has {count} vertices, its lattice needs {cells.max() + 1}")
-    rest = np.empty(count * 3, dtype=np.float32)
+    order = effd_cage_order(cage, int(cells.max()) + 1)
+    rest = np.empty(len(order) * 3, dtype=np.float32)
     layer.data.foreach_get("vector", rest)
-    return core.CellLattice(str(recipe["kind"]), rest.reshape(-1, 3).astype(np.float64), cells, degrees,
-                            int(recipe["sectors"]))
+    rest = in_lattice_order(rest.reshape(-1, 3).astype(np.float64), order)
+    return core.CellLattice(str(recipe["kind"]), rest, cells, degrees, int(recipe["sectors"]))
+
+
+def effd_cage_control(cage: bpy.types.Object) -> np.ndarray:
+    """The EFFD cage's current vertex positions (cage space) in lattice order."""
+    co = cage_positions(cage)
+    return in_lattice_order(co, effd_cage_order(cage, len(co)))
+
+
+def rest_signature(obj: bpy.types.Object) -> dict:
+    """Vertex count and a CRC-32 of the float32 rest positions of obj's mesh (what EFFD coordinates are for)."""
+    co = np.empty(len(obj.data.vertices) * 3, dtype=np.float32)
+    obj.data.vertices.foreach_get("co", co)
+    return {"count": len(obj.data.vertices), "crc32": f"{zlib.crc32(co.tobytes()):08x}"}  # ID ints are 32-bit
+
+
+def effd_stale(obj: bpy.types.Object) -> str:
+    """Why obj's stored EFFD coordinates no longer fit its mesh ('' if they do, or if it has none)."""
+    stored = obj.data.get(REST_SIGNATURE) if obj.type == "MESH" else None
+    if stored is None:
+        return ""
+    now = rest_signature(obj)
+    if int(stored["count"]) != now["count"]:
+        return f"the mesh has {now['count']} vertices, the EFFD coordinates are for {int(stored['count'])}"
+    if str(stored["crc32"]) != now["crc32"]:
+        return "the mesh's rest positions changed since the EFFD coordinates were computed"
+    return ""
 
 
 def store_effd_coordinates(obj: bpy.types.Object, coords: core.EffdCoordinates) -> None:
@@ -480,6 +617,7 @@ def store_effd_coordinates(obj: bpy.types.Object, coords: core.EffdCoordinates) 
     mesh.attributes.new(CELL_ATTRIBUTE, "INT", "POINT").data.foreach_set("value", cell)
     mesh.attributes.new(STU_ATTRIBUTE, "FLOAT_VECTOR", "POINT").data.foreach_set(
         "vector", coords.stu.astype(np.float32).ravel())
+    mesh[REST_SIGNATURE] = rest_signature(obj)
 
 
 def add_effd_modifier(obj: bpy.types.Object, cage: bpy.types.Object, lattice: core.CellLattice,
@@ -487,7 +625,7 @@ def add_effd_modifier(obj: bpy.types.Object, cage: bpy.types.Object, lattice: co
     """Add (or refresh) the "KeyAnim EFFD" NODES modifier on obj (coordinates must be stored first)."""
     mod = obj.modifiers.get(EFFD_MODIFIER) or obj.modifiers.new(EFFD_MODIFIER, "NODES")
     name = effd_group_name(lattice.kind, lattice.degrees, lattice.sectors)
-    if mod.node_group is None or mod.node_group.get(GROUP_KEY) != name:
+    if not _current(mod, name):
         mod.node_group = _own_copy(effd_group(lattice), name)
     _set_inputs(mod, {"Cage": cage, "Factor": float(factor)})
     return mod
@@ -527,6 +665,8 @@ def remove_ffd(obj: bpy.types.Object) -> set[bpy.types.Object]:
     for name in (CELL_ATTRIBUTE, STU_ATTRIBUTE):
         if obj.type == "MESH" and obj.data.attributes.get(name) is not None:
             obj.data.attributes.remove(obj.data.attributes[name])
+    if obj.type == "MESH" and REST_SIGNATURE in obj.data:
+        del obj.data[REST_SIGNATURE]
     return cages
 
 

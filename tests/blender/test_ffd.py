@@ -385,11 +385,210 @@ def test_effd_modifier_matches_core(clean_scene, ffd, shape, axis, res, sectors)
         assert np.ptp(np.delete(line, a, axis=1), axis=0).max() < 1e-6 and np.ptp(line[:, a]) > 0.5
     assert np.abs(_evaluated(obj) - src).max() < 1e-6 * _size(src)
     _move_cage(cage, np.random.default_rng(4), 0.15)
-    ref = core.effd(src, lattice, _source(cage), coords=coords)
+    control = nodes.effd_cage_control(cage)
+    # joined boxes: Smooth Join (default on) sets the shared face as core.join_c1 does
+    ref = core.effd(src, lattice, core.join_c1(lattice, control) if shape == "JOINED" else control, coords=coords)
     assert np.abs(ref - src).max() > 0.05
     err = np.abs(_evaluated(obj) - ref).max() / _size(src)
     print(f"EFFD {shape} {axis} {res} GN vs core: {err:.2e}")
     assert err < REL_TOL, f"EFFD {shape} GN vs core: {err:.2e}"
+    if shape == "JOINED":  # Smooth Join off: the cage's own face points, C0 only
+        mod[_modifier_input(mod, "Smooth Join")] = False
+        obj.update_tag()
+        ref = core.effd(src, lattice, control, coords=coords)
+        err = np.abs(_evaluated(obj) - ref).max() / _size(src)
+        print(f"EFFD {shape} {axis} {res} Smooth Join off, GN vs core: {err:.2e}")
+        assert err < REL_TOL
+
+
+def _add_loose_vertices(obj: bpy.types.Object, points: np.ndarray) -> np.ndarray:
+    """Append loose vertices at `points` (object space) to obj's mesh; return their indices."""
+    import bmesh
+
+    bm = bmesh.new()
+    bm.from_mesh(obj.data)
+    first = len(bm.verts)
+    for p in points:
+        bm.verts.new(p.tolist())
+    bm.to_mesh(obj.data)
+    bm.free()
+    return np.arange(first, first + len(points))
+
+
+def _kink(f: np.ndarray, h: float) -> float:
+    """Largest jump between the one-sided second-order slopes at the middle sample of rows of 5 (step h)."""
+    left = (3 * f[:, 2] - 4 * f[:, 1] + f[:, 0]) / (2 * h)
+    right = (-3 * f[:, 2] + 4 * f[:, 3] - f[:, 4]) / (2 * h)
+    return float(np.abs(left - right).max())
+
+
+@pytest.mark.parametrize("axis, res", [("X", (2, 3, 4)), ("Z", (4, 3, 5))])
+def test_effd_smooth_join_is_c1_across_the_join(clean_scene, ffd, axis, res):
+    """One-sided finite-difference slopes of the evaluated mesh agree across the join face with Smooth Join.
+
+    Measured on bpy 5.0.1 (h = 0.01, float32 evaluation): slope jump 8.9e-6 (X, linear across the
+    join) and 6.5e-5 (Z, quartic: the float64 core's own finite-difference jump there is 6.4e-5,
+    h^2 truncation) with Smooth Join, 0.27 and 0.42 without.
+    """
+    core, nodes = ffd
+    obj = _sphere()
+    a = "XYZ".index(axis)
+    h, rng = 0.01, np.random.default_rng(21)
+    # 12 lines of 5 points across the join plane (the operator splits the fitted box in half along the axis)
+    offsets = np.zeros((12, 3))
+    offsets[:, [c for c in range(3) if c != a]] = rng.uniform(-0.5, 0.5, (12, 2))
+    steps = np.zeros((5, 3))
+    steps[:, a] = h * np.arange(-2, 3)
+    lines = (offsets[:, None, :] + steps[None]).reshape(-1, 3)
+    picked = _add_loose_vertices(obj, lines)
+    assert bpy.ops.keyanim.add_effd(object=obj.name, shape="JOINED", axis=axis, resolution_u=res[0],
+                                    resolution_v=res[1], resolution_w=res[2], padding=0.05) == {"FINISHED"}
+    mod = obj.modifiers[nodes.EFFD_MODIFIER]
+    cage = mod[_modifier_input(mod, "Cage")]
+    lattice = nodes.cage_lattice(cage)
+    face = lattice.points[lattice.cells[0, -1]].reshape(-1, 3)[:, a]
+    assert np.ptp(face) < 1e-6 and abs(face.mean()) < 1e-6  # the join is the plane through the origin
+    _move_cage(cage, np.random.default_rng(5), 0.15)  # every cage point, the join face too
+    src = _source(obj)
+    coords = core.effd_coordinates(src, lattice)
+    assert (coords.cell[picked] >= 0).all()
+    ref = core.effd(src, lattice, core.join_c1(lattice, nodes.effd_cage_control(cage)), coords=coords)
+    got = _evaluated(obj)
+    err = np.abs(got - ref).max() / _size(src)
+    smooth = _kink(got[picked].reshape(12, 5, 3), h)
+    core_kink = _kink(ref[picked].reshape(12, 5, 3), h)
+    mod[_modifier_input(mod, "Smooth Join")] = False
+    obj.update_tag()
+    rough = _kink(_evaluated(obj)[picked].reshape(12, 5, 3), h)
+    print(f"EFFD JOINED {axis} {res}: GN vs join_c1 core {err:.2e}, slope jump smooth {smooth:.2e} "
+          f"(core {core_kink:.2e}), Smooth Join off {rough:.2e}")
+    assert err < REL_TOL
+    assert smooth < 1e-3 and core_kink < 1e-3  # float32 noise ~2e-5 / h^2 truncation
+    assert smooth < core_kink + 1e-4  # no more than the float64 core's truncation plus float32 noise
+    assert rough > 0.05
+
+
+def test_effd_reordered_cage_is_read_by_lattice_index(clean_scene, ffd):
+    """The EFFD group sorts the cage by lattice_index: reordering its vertices changes nothing; a broken
+    index switches the deformation off with a warning on the modifier, and the operator refuses it."""
+    import bmesh
+
+    core, nodes = ffd
+    obj = _sphere()
+    assert bpy.ops.keyanim.add_effd(object=obj.name, shape="JOINED", resolution_u=3) == {"FINISHED"}
+    mod = obj.modifiers[nodes.EFFD_MODIFIER]
+    cage = mod[_modifier_input(mod, "Cage")]
+    lattice = nodes.cage_lattice(cage)
+    _move_cage(cage, np.random.default_rng(13), 0.15)
+    control = _source(cage)  # still in lattice order
+    before = _evaluated(obj)
+    bm = bmesh.new()
+    bm.from_mesh(cage.data)
+    for vert, new_index in zip(bm.verts, np.random.default_rng(1).permutation(len(bm.verts))):
+        vert.index = int(new_index)
+    bm.verts.sort()
+    bm.to_mesh(cage.data)
+    bm.free()
+    order = np.empty(len(cage.data.vertices), dtype=np.int32)
+    cage.data.attributes[nodes.LATTICE_INDEX_ATTRIBUTE].data.foreach_get("value", order)
+    assert not np.array_equal(order, np.arange(len(order)))  # really reordered
+    assert np.array_equal(nodes.effd_cage_control(cage), control)
+    obj.update_tag()
+    got = _evaluated(obj)
+    src = _source(obj)
+    ref = core.effd(src, lattice, core.join_c1(lattice, control))
+    print(f"EFFD reordered cage: change {np.abs(got - before).max():.2e}, "
+          f"vs core {np.abs(got - ref).max() / _size(src):.2e}")
+    assert np.abs(got - before).max() / _size(src) < 1e-6
+    assert np.abs(got - ref).max() / _size(src) < REL_TOL
+    assert not [w for w in mod.node_warnings if w.message == nodes.CAGE_WARNING]
+    other = _sphere("Other", (3.0, 0.0, 0.0))
+    assert bpy.ops.keyanim.add_effd(object=other.name, cage=cage.name) == {"FINISHED"}
+    broken = order.copy()
+    broken[order == 1] = 0  # two vertices claim lattice point 0
+    cage.data.attributes[nodes.LATTICE_INDEX_ATTRIBUTE].data.foreach_set("value", broken)
+    cage.data.update()
+    obj.update_tag()
+    assert np.abs(_evaluated(obj) - src).max() == 0.0
+    messages = [w.message for w in mod.node_warnings]
+    print(f"modifier warnings: {messages}")
+    assert nodes.CAGE_WARNING in messages
+    third = _sphere("Third", (-3.0, 0.0, 0.0))
+    with pytest.raises(RuntimeError, match="does not name every lattice point exactly once"):
+        bpy.ops.keyanim.add_effd(object=third.name, cage=cage.name)
+    cage.data.attributes.remove(cage.data.attributes[nodes.LATTICE_INDEX_ATTRIBUTE])
+    with pytest.raises(RuntimeError, match="lacks the integer point attribute 'lattice_index'"):
+        bpy.ops.keyanim.add_effd(object=third.name, cage=cage.name)
+    assert len(third.modifiers) == 0
+    obj.update_tag()
+    assert np.abs(_evaluated(obj) - src).max() == 0.0  # a cage without indices: switched off too
+
+
+def test_effd_stale_coordinates_are_detected_and_recomputed(clean_scene, ffd):
+    """Editing the deformed mesh after add_effd: the panel says so and offers Recompute, which fixes it."""
+    import bmesh
+
+    core, nodes = ffd
+    ops = sys.modules[MODULE + ".operators.ffd"]
+    obj = _sphere()
+    assert bpy.ops.keyanim.add_effd(object=obj.name, shape="CYLINDER") == {"FINISHED"}
+    mod = obj.modifiers[nodes.EFFD_MODIFIER]
+    mod[_modifier_input(mod, "Factor")] = 0.5
+    cage = mod[_modifier_input(mod, "Cage")]
+    _move_cage(cage, np.random.default_rng(7), 0.15)
+    assert nodes.effd_stale(obj) == ""
+    drawn = []
+
+    class Layout:
+        alert = False
+
+        def __getattr__(self, name):
+            def record(*args, **kwargs):
+                drawn.append((name, kwargs))
+                return self
+            return record
+
+    class Fake:
+        layout = Layout()
+        object = obj
+
+    ops.draw_effd_status(Fake(), Fake())
+    assert drawn == []  # nothing to say
+    co = _source(obj)
+    co[:40] *= 0.8  # the user scales part of the mesh in Edit Mode
+    obj.data.vertices.foreach_set("co", co.astype(np.float32).ravel())
+    obj.data.update()
+    assert "rest positions changed" in nodes.effd_stale(obj)
+    ops.draw_effd_status(Fake(), Fake())
+    assert ("operator", {"icon": "FILE_REFRESH"}) in drawn
+    assert any("rest positions changed" in str(kw) for name, kw in drawn if name == "label")
+    lattice = nodes.cage_lattice(cage)
+    control = nodes.effd_cage_control(cage)
+    stale = core.effd(co, lattice, control, factor=0.5,
+                      coords=core.effd_coordinates(co * np.where(np.arange(len(co)) < 40, 1.25, 1.0)[:, None],
+                                                   lattice))
+    fresh = core.effd(co, lattice, control, factor=0.5)
+    assert np.abs(_evaluated(obj) - stale).max() / _size(co) < REL_TOL  # old coordinates: wrong deformation
+    assert np.abs(fresh - stale).max() > 0.01
+    assert bpy.ops.keyanim.effd_recompute(object=obj.name) == {"FINISHED"}
+    assert nodes.effd_stale(obj) == "" and mod[_modifier_input(mod, "Factor")] == 0.5
+    err = np.abs(_evaluated(obj) - fresh).max() / _size(co)
+    print(f"EFFD after recompute vs core: {err:.2e}")
+    assert err < REL_TOL
+    bm = bmesh.new()
+    bm.from_mesh(obj.data)
+    bm.verts.ensure_lookup_table()
+    bm.verts.remove(bm.verts[3])
+    bm.to_mesh(obj.data)
+    bm.free()
+    assert nodes.effd_stale(obj) == f"the mesh has {len(co) - 1} vertices, the EFFD coordinates are for {len(co)}"
+    assert bpy.ops.keyanim.effd_recompute(object=obj.name) == {"FINISHED"}
+    assert nodes.effd_stale(obj) == ""
+    plain = _sphere("Plain", (3.0, 0.0, 0.0))
+    with pytest.raises(RuntimeError, match="has no KeyAnim EFFD modifier"):
+        bpy.ops.keyanim.effd_recompute(object=f"{obj.name},{plain.name}")
+    assert bpy.ops.keyanim.remove_ffd(object=obj.name) == {"FINISHED"}
+    assert nodes.REST_SIGNATURE not in obj.data
 
 
 def test_effd_folded_cage_is_rejected(clean_scene, ffd):
