@@ -300,7 +300,7 @@ def _follow_path_rig() -> tuple[bpy.types.Object, bpy.types.Object]:
 def test_follow_path_offset_retimed_to_constant_speed(clean_scene, keyanim) -> None:
     """Follow Path (fixed position, eased offset keys): after the retime the world speed is constant within 0.5 %."""
     _, rider = _follow_path_rig()
-    path_ops = module("operators.path")
+    rider_ops = module("operators.path_rider")
     t = np.arange(1 * SUB, 61 * SUB + 1) / SUB
     q = SUB // 4
 
@@ -314,8 +314,8 @@ def test_follow_path_offset_retimed_to_constant_speed(clean_scene, keyanim) -> N
     assert bpy.ops.keyanim.retime_by_arclength(object=rider.name) == {"FINISHED"}
     after, pos = deviation()
     fc = module("keyanim_addon.blender.compat").find_fcurve(rider, 'constraints["Follow Path"].offset_factor', 0)
-    follow = path_ops.follow_path_offset(bpy.context, rider.name)
-    track = path_ops.sample_follow_path(bpy.context, follow[0], follow[1], np.linspace(0, 1, 4001))
+    follow = rider_ops.follow_path_offset(bpy.context, rider.name)
+    track = rider_ops.sample_follow_path(bpy.context, follow[0], follow[1], np.linspace(0, 1, 4001))
     diag = float(np.linalg.norm(np.ptp(track, axis=0)))
     dist = float(np.max(_distance_to(pos[::5], track))) / diag
     print(f"Follow Path: speed dev {before:.2%} -> {after:.3%}, {len(fc.keyframe_points)} keys, path {dist:.1e}")
@@ -438,9 +438,9 @@ def _rider_profile(rider: bpy.types.Object, f0: float, f1: float, alpha) -> tupl
 
 
 def _track_samples(rider: bpy.types.Object, lo: float = 0.0, hi: float = 1.0) -> np.ndarray:
-    path_ops = module("operators.path")
-    follow = path_ops.follow_path_offset(bpy.context, rider.name)
-    return path_ops.sample_follow_path(bpy.context, follow.channels, follow.con, np.linspace(lo, hi, 4001))
+    rider_ops = module("operators.path_rider")
+    follow = rider_ops.follow_path_offset(bpy.context, rider.name)
+    return rider_ops.sample_follow_path(bpy.context, follow.channels, follow.con, np.linspace(lo, hi, 4001))
 
 
 def _factor_fcurve(rider):
@@ -456,22 +456,22 @@ def test_follow_path_semantics_without_fixed_position(clean_scene, keyanim) -> N
     track.data.keyframe_insert("eval_time", frame=1)
     track.data.eval_time = 95.0
     track.data.keyframe_insert("eval_time", frame=61)
-    path_ops = module("operators.path")
-    follow = path_ops.follow_path_offset(bpy.context, rider.name)
+    rider_ops = module("operators.path_rider")
+    follow = rider_ops.follow_path_offset(bpy.context, rider.name)
     assert follow.switch and follow.exact
     t = np.arange(1 * SUB, 61 * SUB + 1, 7) / SUB
     pos = _world(rider, t)
     factor = follow.factor(t)[:, 0]
     assert factor.min() < 0 and factor.max() > 1        # past both ends: Blender extrapolates, so does the factor
-    ref = np.array([path_ops.sample_follow_path(bpy.context, follow.channels, follow.con, [f])[0] for f in factor])
+    ref = np.array([rider_ops.sample_follow_path(bpy.context, follow.channels, follow.con, [f])[0] for f in factor])
     print(f"Follow Path (eval_time - offset)/path_duration: max |Blender - factor| = {np.max(np.abs(pos - ref)):.1e}")
     assert np.max(np.abs(pos - ref)) <= 1e-5
     track.data.use_path_clamp = True
-    follow = path_ops.follow_path_offset(bpy.context, rider.name)
+    follow = rider_ops.follow_path_offset(bpy.context, rider.name)
     pos = _world(rider, t)
     factor = follow.factor(t)[:, 0]
     assert factor.min() == 0 and factor.max() == 1
-    ref = np.array([path_ops.sample_follow_path(bpy.context, follow.channels, follow.con, [f])[0] for f in factor])
+    ref = np.array([rider_ops.sample_follow_path(bpy.context, follow.channels, follow.con, [f])[0] for f in factor])
     assert np.max(np.abs(pos - ref)) <= 1e-5
 
 
