@@ -1,6 +1,6 @@
 """What moves a Follow Path rider besides keys: drivers, a cyclic curve, the constraint's influence.
 
-Helpers of operators/path.py's Follow Path retime, kept apart so that module keeps to the operators.
+Helpers of the Follow Path retime (path_rider, path_curve), each about one thing Blender does to a rider.
 """
 
 from __future__ import annotations
