@@ -79,6 +79,7 @@ class NodePanel(SidebarPanel):
     bl_space_type = "NODE_EDITOR"
     bl_parent_id = ROOT_PANELS["NODE_EDITOR"]
 
+
 register, unregister = bpy.utils.register_classes_factory(
     (KEYANIM_PT_view3d, KEYANIM_PT_graph, KEYANIM_PT_dopesheet, KEYANIM_PT_node)
 )

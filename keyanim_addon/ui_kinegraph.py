@@ -201,6 +201,30 @@ def active_stack(context: bpy.types.Context):
     return action, kstack.find_stack(action, slot, fcurve.data_path, fcurve.array_index)
 
 
+def draw_kind_fields(layout: bpy.types.UILayout, data: Any, panel: bool = False) -> None:
+    """The fields `data.kind` uses (ease shape and lengths, slopes or tension, jump point), for the Kinegraph panel
+    and the apply operator's redo panel; `panel` adds the preview length and shows both ease lengths."""
+    kind = data.kind
+    if kind in kinegraph.EASES:
+        layout.prop(data, "shape")
+        if data.shape == "DURATION":
+            if panel or kind != "EASE_OUT":
+                layout.prop(data, "ease_in_frames")
+            if panel or kind != "EASE_IN":
+                layout.prop(data, "ease_out_frames")
+            if panel:
+                layout.prop(data, "preview_frames")
+    elif kind == "SPLINE":
+        layout.prop(data, "slopes")
+        if data.slopes == "EXPLICIT":
+            layout.prop(data, "slope_start")
+            layout.prop(data, "slope_end")
+        else:
+            layout.prop(data, "tension")
+    elif kind == "JUMP":
+        layout.prop(data, "jump_at")
+
+
 class KEYANIM_PT_kinegraph(ui.SidebarPanel, Panel):
     bl_space_type = "GRAPH_EDITOR"
     bl_label = "Kinegraph"
@@ -217,22 +241,8 @@ class KEYANIM_PT_kinegraph(ui.SidebarPanel, Panel):
         col = layout.column()
         col.use_property_split = True
         col.prop(settings, "kind")
-        if settings.kind in kinegraph.EASES:
-            col.prop(settings, "shape")
-            if settings.shape == "DURATION":
-                col.prop(settings, "ease_in_frames")
-                col.prop(settings, "ease_out_frames")
-                col.prop(settings, "preview_frames")
-        elif settings.kind == "SPLINE":
-            col.prop(settings, "slopes")
-            if settings.slopes == "EXPLICIT":
-                col.prop(settings, "slope_start")
-                col.prop(settings, "slope_end")
-            else:
-                col.prop(settings, "tension")
-        elif settings.kind == "JUMP":
-            col.prop(settings, "jump_at")
-        elif settings.kind == "SKETCHED":
+        draw_kind_fields(col, settings, panel=True)
+        if settings.kind == "SKETCHED":
             group = bpy.data.node_groups.get(SKETCH_GROUP)
             node = next((n for n in group.nodes if n.bl_idname == "ShaderNodeFloatCurve"), None) if group else None
             if node is not None:

@@ -12,6 +12,7 @@ import numpy as np
 from bpy.props import BoolProperty, CollectionProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
 from bpy.types import Operator, PropertyGroup
 
+from ..keyanim_addon import ui_kinegraph
 from ..keyanim_addon.blender import compat, keys
 from ..keyanim_addon.blender import kinegraph_stack as kstack
 
@@ -255,23 +256,8 @@ class KEYANIM_OT_apply_kinegraph(_Target, Operator):
         layout = self.layout
         layout.use_property_split = True
         layout.prop(self, "kind")
-        if self.kind in {"EASE_IN", "EASE_OUT", "EASE_IN_OUT"}:
-            layout.prop(self, "shape")
-            if self.shape == "DURATION":
-                if self.kind != "EASE_OUT":
-                    layout.prop(self, "ease_in_frames")
-                if self.kind != "EASE_IN":
-                    layout.prop(self, "ease_out_frames")
-        elif self.kind == "SPLINE":
-            layout.prop(self, "slopes")
-            if self.slopes == "EXPLICIT":
-                layout.prop(self, "slope_start")
-                layout.prop(self, "slope_end")
-            else:
-                layout.prop(self, "tension")
-        elif self.kind == "JUMP":
-            layout.prop(self, "jump_at")
-        elif self.kind == "SKETCHED":
+        ui_kinegraph.draw_kind_fields(layout, self)
+        if self.kind == "SKETCHED":
             layout.prop(self, "tolerance")
 
     def execute(self, context: bpy.types.Context) -> set[str]:
