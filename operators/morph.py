@@ -90,7 +90,22 @@ def key_input(tree: bpy.types.NodeTree, node: bpy.types.Node, name: str, timing:
     return fcurve
 
 
-class KEYANIM_OT_add_image_morph(bpy.types.Operator):
+class _ImagePairDialog:
+    """Mixin of the morph operators that open as a dialog whose first rows are Method, Source and Target."""
+
+    def invoke(self, context: bpy.types.Context, event) -> set[str]:
+        return context.window_manager.invoke_props_dialog(self)
+
+    def draw_images(self) -> bpy.types.UILayout:
+        """Draw Method, Source and Target (images picked from this file); returns the layout for the rest."""
+        layout = self.layout
+        layout.prop(self, "method")
+        layout.prop_search(self, "source_image", bpy.data, "images")
+        layout.prop_search(self, "target_image", bpy.data, "images")
+        return layout
+
+
+class KEYANIM_OT_add_image_morph(_ImagePairDialog, bpy.types.Operator):
     """Add a KeyAnim image morph (feature, mesh or cross-dissolve) to the scene's compositor"""
 
     bl_idname = "keyanim.add_image_morph"
@@ -232,14 +247,8 @@ class KEYANIM_OT_add_image_morph(bpy.types.Operator):
                     f"{name}: {self.frames} frames from {self.frame_start}{note}")
         return {"FINISHED"}
 
-    def invoke(self, context: bpy.types.Context, event) -> set[str]:
-        return context.window_manager.invoke_props_dialog(self)
-
     def draw(self, context: bpy.types.Context) -> None:
-        layout = self.layout
-        layout.prop(self, "method")
-        layout.prop_search(self, "source_image", bpy.data, "images")
-        layout.prop_search(self, "target_image", bpy.data, "images")
+        layout = self.draw_images()
         if self.method != "DISSOLVE":
             layout.prop_search(self, "rig", bpy.data, "objects")
             layout.prop(self, "spec_path")
@@ -280,7 +289,7 @@ class KEYANIM_OT_restore_morph_timing(bpy.types.Operator):
         return {"FINISHED"}
 
 
-class KEYANIM_OT_add_morph_rig(bpy.types.Operator):
+class KEYANIM_OT_add_morph_rig(_ImagePairDialog, bpy.types.Operator):
     """Add a morph rig (feature lines or control grid) over planes showing the two images"""
 
     bl_idname = "keyanim.add_morph_rig"
@@ -323,14 +332,8 @@ class KEYANIM_OT_add_morph_rig(bpy.types.Operator):
         self.report({"INFO"}, f"{obj.name}: edit the Source and Target shape keys")
         return {"FINISHED"}
 
-    def invoke(self, context: bpy.types.Context, event) -> set[str]:
-        return context.window_manager.invoke_props_dialog(self)
-
     def draw(self, context: bpy.types.Context) -> None:
-        layout = self.layout
-        layout.prop(self, "method")
-        layout.prop_search(self, "source_image", bpy.data, "images")
-        layout.prop_search(self, "target_image", bpy.data, "images")
+        layout = self.draw_images()
         if self.method == "MESH":
             layout.prop(self, "rows")
             layout.prop(self, "cols")
