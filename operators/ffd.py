@@ -287,12 +287,11 @@ class KEYANIM_OT_effd_recompute(bpy.types.Operator):
         return {"FINISHED"}
 
 
-def draw_effd_status(self, context: bpy.types.Context) -> None:
-    """Appended to the FFD panel: say when the active object's EFFD coordinates or cage no longer fit."""
-    obj = context.object
-    if obj is None or obj.type != "MESH" or obj.modifiers.get(nodes_ffd.EFFD_MODIFIER) is None:
-        return
-    mod = obj.modifiers[nodes_ffd.EFFD_MODIFIER]
+def effd_problems(obj: bpy.types.Object | None) -> list[str]:
+    """Why the EFFD of obj does not fit any more: stale coordinates, a broken cage (empty: it fits)."""
+    mod = obj.modifiers.get(nodes_ffd.EFFD_MODIFIER) if obj is not None and obj.type == "MESH" else None
+    if mod is None or mod.node_group is None:
+        return []
     problems = [nodes_ffd.effd_stale(obj)]
     try:
         cage = mod[input_identifier(mod.node_group, "Cage")]
@@ -300,26 +299,38 @@ def draw_effd_status(self, context: bpy.types.Context) -> None:
             nodes_ffd.cage_lattice(cage)
     except (ValueError, KeyError) as exc:
         problems.append(str(exc))
-    problems = [p for p in problems if p]
-    if not problems:
-        return
-    col = self.layout.column()
-    col.alert = True
-    col.label(text="EFFD does not fit:", icon="ERROR")
-    for problem in problems:
-        col.label(text=problem)
-    col.operator(KEYANIM_OT_effd_recompute.bl_idname, icon="FILE_REFRESH").object = obj.name
+    return [p for p in problems if p]
+
+
+class KEYANIM_PT_ffd_status(bpy.types.Panel):
+    """Under the FFD panel, only when the active object's EFFD no longer fits: why, and a Recompute button."""
+
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = ui.CATEGORY
+    bl_label = "EFFD Does Not Fit"
+    bl_parent_id = getattr(KEYANIM_PT_ffd, "bl_idname", KEYANIM_PT_ffd.__name__)
+
+    @classmethod
+    def poll(cls, context: bpy.types.Context) -> bool:
+        return bool(effd_problems(context.object))
+
+    def draw(self, context: bpy.types.Context) -> None:
+        col = self.layout.column()
+        col.alert = True
+        for problem in effd_problems(context.object):
+            col.label(text=problem, icon="ERROR")
+        col.operator(KEYANIM_OT_effd_recompute.bl_idname, icon="FILE_REFRESH").object = context.object.name
 
 
 CLASSES = (KEYANIM_OT_add_ffd, KEYANIM_OT_add_effd, KEYANIM_OT_remove_ffd, KEYANIM_OT_effd_recompute,
-           KEYANIM_PT_ffd)
+           KEYANIM_PT_ffd, KEYANIM_PT_ffd_status)
 MENUS = ("OBJECT_MT_modifier_add_deform", "VIEW3D_MT_object")
 
 
 def register() -> None:
     for cls in CLASSES:
         bpy.utils.register_class(cls)
-    KEYANIM_PT_ffd.append(draw_effd_status)
     for menu in MENUS:
         if hasattr(bpy.types, menu):
             getattr(bpy.types, menu).append(_menu)
@@ -329,6 +340,5 @@ def unregister() -> None:
     for menu in MENUS:
         if hasattr(bpy.types, menu):
             getattr(bpy.types, menu).remove(_menu)
-    KEYANIM_PT_ffd.remove(draw_effd_status)
     for cls in reversed(CLASSES):
         bpy.utils.unregister_class(cls)

@@ -552,14 +552,15 @@ def test_effd_stale_coordinates_are_detected_and_recomputed(clean_scene, ffd):
         layout = Layout()
         object = obj
 
-    ops.draw_effd_status(Fake(), Fake())
-    assert drawn == []  # nothing to say
+    panel = ops.KEYANIM_PT_ffd_status
+    assert not panel.poll(Fake())  # nothing to say: the panel is hidden
     co = _source(obj)
     co[:40] *= 0.8  # the user scales part of the mesh in Edit Mode
     obj.data.vertices.foreach_set("co", co.astype(np.float32).ravel())
     obj.data.update()
     assert "rest positions changed" in nodes.effd_stale(obj)
-    ops.draw_effd_status(Fake(), Fake())
+    assert panel.poll(Fake())
+    panel.draw(Fake(), Fake())
     assert ("operator", {"icon": "FILE_REFRESH"}) in drawn
     assert any("rest positions changed" in str(kw) for name, kw in drawn if name == "label")
     lattice = nodes.cage_lattice(cage)
