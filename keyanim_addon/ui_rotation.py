@@ -7,13 +7,13 @@ animator sees how Euler, nlerp, slerp and squad differ in speed.
 
 from __future__ import annotations
 
-
 import bpy
 import numpy as np
 from bpy.props import StringProperty
 
 from . import ui
 from .blender import compat, keys
+from .blender.rotation_read import RECIPE_PROP, Target, keys_for_mode, read_rotation_keys, resolve_target
 from .core import rotation as rot
 from .core.rotation_timing import Timing
 
@@ -30,22 +30,18 @@ COLOUR_NAMES = {"CURRENT": "white", "EULER": "red", "NLERP": "blue", "SLERP": "o
 PER_FRAME = 8
 
 
-def _target(context: bpy.types.Context, object_name: str = "", bone_name: str = ""):
+def _target(context: bpy.types.Context, object_name: str = "", bone_name: str = "") -> Target:
     """The panel's target: the named object/bone, else the active pose bone in Pose Mode or the active object."""
-    from ..operators.rotation import resolve_target
-
     if not object_name and context.mode == "POSE" and context.active_pose_bone is not None:
         bone_name = context.active_pose_bone.name
     return resolve_target(context, object_name, bone_name)
 
 
-def speed_curves(target) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+def speed_curves(target: Target) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """Frames and angular speeds (degrees per frame): Blender's evaluation now, and each mode through the keys.
 
     The modes use the timing of the last KeyAnim rotation recipe on the target (linear without one).
     """
-    from ..operators.rotation import RECIPE_PROP, keys_for_mode, read_rotation_keys
-
     mode_now = target.owner.rotation_mode
     frames_k, values = read_rotation_keys(target)
     t = np.linspace(frames_k[0], frames_k[-1], int((frames_k[-1] - frames_k[0]) * PER_FRAME) + 1)
@@ -143,7 +139,7 @@ class KEYANIM_PT_rotation(ui.View3DPanel, bpy.types.Panel):
             layout.label(text=str(err), icon="INFO")
             return
         layout.label(text=f"{target.label}: {target.owner.rotation_mode}", icon="ORIENTATION_GIMBAL")
-        recipe = target.owner.get("keyanim_rotation")
+        recipe = target.owner.get(RECIPE_PROP)
         if recipe is not None:
             layout.label(text=f"Keys from {recipe['mode']} ({recipe['kinegraph'].lower()})")
         col = layout.column(align=True)
