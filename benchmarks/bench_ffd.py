@@ -3,7 +3,9 @@
 Run with a Python that has bpy: `.venv/bin/python benchmarks/bench_ffd.py [--runs 7]`.
 Both deform the same 1,002,001-vertex grid with a 4x4x4 lattice (64 control points, the Lattice
 modifier with its default B-spline interpolation), in the same process; each time is the minimum
-of the runs of one re-evaluation of that object alone. Peak memory is measured in a fresh child
+of the runs of one re-evaluation of that object alone. The "KeyAnim EFFD" of two joined 4x4x4 box
+lattices (112 points, a cubic cell per point as for the FFD) runs in the same loop with Smooth Join
+on and off (its coordinates by the core's Newton inversion take a few seconds to set up). Peak memory is measured in a fresh child
 process per method: the rise of the peak resident set (VmHWM) over the resident set during the
 scene's first evaluation (re-evaluations of a live modifier reuse the memory the last one freed).
 """
@@ -23,6 +25,7 @@ sys.path.insert(0, str(ROOT))
 import bpy  # noqa: E402
 
 from keyanim_addon.blender import nodes_ffd  # noqa: E402
+from keyanim_addon.blender.nodetree import input_identifier  # noqa: E402
 from keyanim_addon.core import ffd as core  # noqa: E402
 
 GRID = 1001  # vertices per side: 1,002,001 in all
@@ -95,6 +98,28 @@ def _scene() -> tuple[bpy.types.Object, bpy.types.Object]:
     return ours, native
 
 
+def _effd_scene() -> bpy.types.Object:
+    """The grid with a "KeyAnim EFFD" of two joined 4x4x4 boxes split along x, its cage jiggled."""
+    obj = _grid("KeyAnim EFFD grid")
+    points = nodes_ffd.mesh_positions(obj)
+    box = core.fit_box(points, 0.05)
+    half = core.Box(box.origin, box.axes * np.array([[0.5], [1.0], [1.0]]))
+    lattice = core.joined_lattice(half, float(half.axes[0, 0]), DEGREES)
+    cage = nodes_ffd.new_effd_cage("Bench EFFD Cage", lattice, obj.matrix_world.copy(), bpy.context.scene.collection)
+    jiggle = np.random.default_rng(2).normal(scale=0.1, size=lattice.points.shape)
+    cage.data.vertices.foreach_set("co", (lattice.points + jiggle).astype(np.float32).ravel())
+    nodes_ffd.store_effd_coordinates(obj, core.effd_coordinates(points, lattice))
+    nodes_ffd.add_effd_modifier(obj, cage, lattice)
+    return obj
+
+
+def _smooth_join(obj: bpy.types.Object, on: bool) -> bpy.types.Object:
+    """Set the EFFD's Smooth Join input; return the object."""
+    mod = obj.modifiers[nodes_ffd.EFFD_MODIFIER]
+    mod[input_identifier(mod.node_group, "Smooth Join")] = on
+    return obj
+
+
 def _peak_child(method: str) -> float:
     """Peak MB of the first evaluation of one method, measured in a fresh process."""
     out = subprocess.run([sys.executable, __file__, "--peak", method], capture_output=True, text=True, check=True)
@@ -115,15 +140,19 @@ def main(argv: list[str] | None = None) -> int:
         other.modifiers[0].show_viewport = False
         print("PEAK", _evaluate(ours if args.peak == "ours" else native)[1])
         return 0
-    for obj in (ours, native):  # warm up: build caches, evaluate once
-        _evaluate(obj)
-    times = {"KeyAnim FFD": [], "Lattice modifier": []}
+    effd = _effd_scene()
+    methods = {"KeyAnim FFD": lambda: ours, "Lattice modifier": lambda: native,
+               "EFFD smooth join": lambda: _smooth_join(effd, True),
+               "EFFD plain join": lambda: _smooth_join(effd, False)}
+    for pick in methods.values():  # warm up: build caches, evaluate once
+        _evaluate(pick())
+    times = {name: [] for name in methods}
     for _ in range(args.runs):
-        for name, obj in (("KeyAnim FFD", ours), ("Lattice modifier", native)):
-            times[name].append(_evaluate(obj)[0])
+        for name, pick in methods.items():
+            times[name].append(_evaluate(pick())[0])
     peaks = {"KeyAnim FFD": _peak_child("ours"), "Lattice modifier": _peak_child("native")}
     moved = {}
-    for name, obj in (("KeyAnim FFD", ours), ("Lattice modifier", native)):
+    for name, obj in (("KeyAnim FFD", ours), ("Lattice modifier", native), ("EFFD plain join", effd)):
         ev = obj.evaluated_get(bpy.context.evaluated_depsgraph_get())
         mesh = ev.to_mesh()
         co = np.empty(len(mesh.vertices) * 3, dtype=np.float32)
@@ -136,10 +165,11 @@ def main(argv: list[str] | None = None) -> int:
           f"min of {args.runs}")
     print(f"{'method':<18} {'time ms':>9} {'Mvert/s':>8} {'peak MB':>8} {'max move':>9}")
     for name in times:
-        print(f"{name:<18} {best[name] * 1e3:9.1f} {verts / best[name] / 1e6:8.1f} {peaks[name]:8.1f} "
-              f"{moved[name]:9.3f}")
-    ratio = best["KeyAnim FFD"] / best["Lattice modifier"]
-    print(f"ratio KeyAnim FFD / Lattice modifier: {ratio:.2f}x (target <= 1.5x)")
+        peak = f"{peaks[name]:8.1f}" if name in peaks else f"{'-':>8}"
+        move = f"{moved[name]:9.3f}" if name in moved else f"{'-':>9}"
+        print(f"{name:<18} {best[name] * 1e3:9.1f} {verts / best[name] / 1e6:8.1f} {peak} {move}")
+    for name in ("KeyAnim FFD", "EFFD smooth join", "EFFD plain join"):
+        print(f"ratio {name} / Lattice modifier: {best[name] / best['Lattice modifier']:.2f}x (target <= 1.5x)")
     return 0
 
 

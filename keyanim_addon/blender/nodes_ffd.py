@@ -541,7 +541,7 @@ def new_effd_cage(name: str, lattice: core.CellLattice, matrix, collection) -> b
 
 
 def effd_cage_order(cage: bpy.types.Object, count: int) -> np.ndarray:
-    """Each EFFD cage vertex's lattice index (its lattice_index attribute); ValueError unless a permutation of 0..count-1."""
+    """Each EFFD cage vertex's lattice index (lattice_index attribute); ValueError unless a permutation of 0..count-1."""
     layer = cage.data.attributes.get(LATTICE_INDEX_ATTRIBUTE)
     if layer is None or layer.domain != "POINT" or layer.data_type != "INT":
         raise ValueError(f"cage {cage.name!r} lacks the integer point attribute {LATTICE_INDEX_ATTRIBUTE!r} "

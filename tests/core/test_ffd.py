@@ -249,6 +249,24 @@ def test_join_is_c0_always_and_c1_after_join_c1():
     assert gap < 1e-8 and kink < 1e-3
 
 
+def test_join_c1_is_the_displacement_blend_the_node_group_uses():
+    """join_c1 keeps the rest lattice and acts on displacements alone: the face gets h_b/(h_a+h_b) of
+    its left neighbour's displacement plus h_a/(h_a+h_b) of its right one (unequal boxes), and applying
+    it twice changes nothing. The "KeyAnim EFFD" group blends cage displacements this way."""
+    box = rotated_box()
+    lat = F.joined_lattice(box, 0.7, (3, 2, 2))
+    assert np.abs(F.join_c1(lat, lat.points) - lat.points).max() < 1e-13
+    delta = RNG.normal(scale=0.2, size=lat.points.shape)
+    smooth = F.join_c1(lat, lat.points + delta)
+    face, left, right = lat.cells[0, 3].ravel(), lat.cells[0, 2].ravel(), lat.cells[1, 1].ravel()
+    h_a, h_b = np.linalg.norm(box.axes[0]) / 3, 0.7 / 3
+    blend = (h_b * delta[left] + h_a * delta[right]) / (h_a + h_b)
+    assert np.abs(smooth[face] - lat.points[face] - blend).max() < 1e-13
+    others = np.setdiff1d(np.arange(len(delta)), face)
+    assert np.array_equal(smooth[others], (lat.points + delta)[others])
+    assert np.abs(F.join_c1(lat, smooth) - smooth).max() < 1e-13
+
+
 def test_folded_cell_is_rejected():
     lat = F.cylinder_lattice([0, 0, 0], 1.0, 1.0, sectors=4)
     bad = lat.points.copy()
