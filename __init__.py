@@ -16,6 +16,9 @@ from .operators import path as op_path
 from .keyanim_addon import ui_path
 from .operators import morph as op_morph
 from .keyanim_addon import ui_morph
+from .operators import rig_chain as op_rig_chain
+from .operators import rig_motion as op_rig_motion
+from .operators import rig_skin as op_rig_skin
 from .operators import rig as op_rig
 
 VERSION = (0, 1, 0)
@@ -35,6 +38,9 @@ _MODULES = (
     ui_path,
     op_morph,
     ui_morph,
+    op_rig_chain,
+    op_rig_motion,
+    op_rig_skin,
     op_rig,
 )
 
