@@ -256,6 +256,22 @@ def test_reordered_cage_vertices_keep_their_lattice_points(clean_scene, ffd):
         bpy.ops.keyanim.add_ffd(object=third.name, cage=cage.name)
     obj.update_tag()
     assert np.abs(_evaluated(obj) - _source(obj)).max() == 0.0  # and playback switches it off
+    assert nodes.CAGE_WARNING in [w.message for w in mod.node_warnings]  # and says so on the modifier
+
+
+def test_group_of_an_older_version_is_replaced(clean_scene, ffd):
+    """A modifier whose group an older KeyAnim built (say, an EFFD reading the cage by vertex order) gets
+    the current group when the operator runs again with its cage; the modifier's inputs are rewritten."""
+    core, nodes = ffd
+    obj = _sphere()
+    assert bpy.ops.keyanim.add_effd(object=obj.name, shape="JOINED") == {"FINISHED"}
+    mod = obj.modifiers[nodes.EFFD_MODIFIER]
+    cage = mod[_modifier_input(mod, "Cage")]
+    old = mod.node_group
+    old[nodes.GROUP_VERSION_KEY] = nodes.GROUP_VERSION - 1
+    assert bpy.ops.keyanim.add_effd(object=obj.name, cage=cage.name) == {"FINISHED"}
+    assert mod.node_group != old and mod.node_group[nodes.GROUP_VERSION_KEY] == nodes.GROUP_VERSION
+    assert mod[_modifier_input(mod, "Cage")] == cage
 
 
 def test_linear_2x2x2_matches_blenders_lattice_modifier(clean_scene, ffd):
