@@ -52,14 +52,4 @@ class KEYANIM_PT_morph(ui.NodePanel, Panel):
             box.operator("keyanim.restore_morph_timing", icon="LOOP_BACK").node = node.name
 
 
-CLASSES = (KEYANIM_PT_morph,)
-
-
-def register() -> None:
-    for cls in CLASSES:
-        bpy.utils.register_class(cls)
-
-
-def unregister() -> None:
-    for cls in reversed(CLASSES):
-        bpy.utils.unregister_class(cls)
+register, unregister = bpy.utils.register_classes_factory((KEYANIM_PT_morph,))

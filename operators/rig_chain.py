@@ -173,14 +173,7 @@ class KEYANIM_OT_solve_ik_to_keys(RigOperator):
                                      f"({worst})")
         return {"FINISHED"}
 
+
 _CLASSES = (KEYANIM_OT_add_dh_chain, KEYANIM_OT_solve_ik_to_keys)
 
-
-def register() -> None:
-    for cls in _CLASSES:
-        bpy.utils.register_class(cls)
-
-
-def unregister() -> None:
-    for cls in reversed(_CLASSES):
-        bpy.utils.unregister_class(cls)
+register, unregister = bpy.utils.register_classes_factory(_CLASSES)

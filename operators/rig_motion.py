@@ -400,15 +400,8 @@ class KEYANIM_OT_restore_motion(RigOperator):
         self.report({"INFO"}, f"{obj.name!r}: {'; '.join(parts)}")
         return {"FINISHED"}
 
+
 _CLASSES = (KEYANIM_OT_bake_spring, KEYANIM_OT_squash_stretch, KEYANIM_OT_bake_particles,
             KEYANIM_OT_restore_motion)
 
-
-def register() -> None:
-    for cls in _CLASSES:
-        bpy.utils.register_class(cls)
-
-
-def unregister() -> None:
-    for cls in reversed(_CLASSES):
-        bpy.utils.unregister_class(cls)
+register, unregister = bpy.utils.register_classes_factory(_CLASSES)

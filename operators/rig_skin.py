@@ -67,14 +67,7 @@ class KEYANIM_OT_envelope_skin(RigOperator):
                                      "and will not move: raise Radius or Falloff")
         return {"FINISHED"}
 
+
 _CLASSES = (KEYANIM_OT_envelope_skin,)
 
-
-def register() -> None:
-    for cls in _CLASSES:
-        bpy.utils.register_class(cls)
-
-
-def unregister() -> None:
-    for cls in reversed(_CLASSES):
-        bpy.utils.unregister_class(cls)
+register, unregister = bpy.utils.register_classes_factory(_CLASSES)
