@@ -4,7 +4,8 @@
 Measured on bpy 5.0.1 (errors relative to the object's bounding-box diagonal, float32 round-off):
 FFD 4x4x4 6.1e-8, 2x3x5 6.5e-8, 9x9x9 5.8e-8, rotated box with extend + factor + w curve 5.4e-8,
 2x2x2 vs the Lattice modifier 1.4e-7, EFFD cylinder 5.0e-8 (4x4x6: 5.4e-8), joined boxes 4.7e-8
-(4x3x5: 4.9e-8); Blender 4.3 and bpy 4.5 stay below 1.6e-7.
+(4x3x5: 4.9e-8; Smooth Join on, against core.join_c1 + effd); Blender 4.3 and bpy 4.5 stay below 1.6e-7.
+Smooth Join: one-sided slopes across the join agree to 8.9e-6 / 6.5e-5 (0.27 / 0.42 with it off).
 """
 
 from __future__ import annotations
