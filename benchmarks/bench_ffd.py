@@ -168,8 +168,9 @@ def main(argv: list[str] | None = None) -> int:
         peak = f"{peaks[name]:8.1f}" if name in peaks else f"{'-':>8}"
         move = f"{moved[name]:9.3f}" if name in moved else f"{'-':>9}"
         print(f"{name:<18} {best[name] * 1e3:9.1f} {verts / best[name] / 1e6:8.1f} {peak} {move}")
-    for name in ("KeyAnim FFD", "EFFD smooth join", "EFFD plain join"):
-        print(f"ratio {name} / Lattice modifier: {best[name] / best['Lattice modifier']:.2f}x (target <= 1.5x)")
+    for name, note in (("KeyAnim FFD", "target <= 1.5x"), ("EFFD smooth join", "no target"),
+                       ("EFFD plain join", "no target")):
+        print(f"ratio {name} / Lattice modifier: {best[name] / best['Lattice modifier']:.2f}x ({note})")
     return 0
 
 
