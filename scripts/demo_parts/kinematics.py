@@ -4,7 +4,9 @@ A planar three-joint Denavit-Hartenberg arm (keyanim.add_dh_chain) wears an enve
 (keyanim.envelope_skin) and follows a target circling in its plane by IK baked into joint keys
 (keyanim.solve_ik_to_keys). A cube keyed to slide across and back gets a spring-mass-damper
 follow-through (keyanim.bake_spring); a bouncing ball gets volume-keeping squash and stretch
-(keyanim.squash_stretch) after it was dropped on a floor as a particle; a chain of beads hangs from a pinned one on springs (keyanim.bake_particles).
+(keyanim.squash_stretch) after it was dropped on a floor as a particle; a ball hopping along x is
+squashed along its motion (axis MOTION, a KeyAnim Squash modifier); a chain of beads hangs from a pinned
+one on springs (keyanim.bake_particles).
 Measured errors go into the summary; `kinematics_motion.png` in the output folder plots the keyed
 slide against its spring follow-through (top) and the ball's height against its stretch (bottom).
 """
@@ -14,6 +16,7 @@ from __future__ import annotations
 import math
 import sys
 
+import bmesh
 import bpy
 import numpy as np
 
@@ -160,6 +163,38 @@ def _ball(demo, collection, origin) -> list:
     return [(dense, height, GREY), (dense, scales[:, 2], GREEN)]
 
 
+def _hopper(demo, collection, origin) -> None:
+    """A ball hopping along x, squashed and stretched along its motion (axis MOTION: a KeyAnim Squash modifier)."""
+    bpy.ops.mesh.primitive_uv_sphere_add(radius=0.3, location=origin)
+    ball = bpy.context.active_object
+    ball.name = "KeyAnim Hopping Ball"
+    _move(ball, collection)
+    end = float(demo.frame_end)
+    impacts = np.linspace(1.0, end, 4)
+    rise = 4.0 * 0.9 / (impacts[1] - impacts[0])              # slope at an impact for a 0.9 high hop
+    demo.api.write_hermite_keys(ball, "location", 0, [1.0, end], [origin[0] - 1.5, origin[0] + 1.5],
+                                [3.0 / (end - 1.0)] * 2)
+    demo.api.write_hermite_keys(ball, "location", 2, impacts, [origin[2]] * 4, [rise, -rise, -rise, -rise],
+                                [rise, rise, rise, -rise])
+    bpy.ops.keyanim.squash_stretch(object_name=ball.name, frame_start=1, frame_end=demo.frame_end, axis="MOTION",
+                                   gain=0.15, max_stretch=1.6)
+    bm = bmesh.new()
+    bm.from_mesh(ball.data)
+    rest, worst = bm.calc_volume(), 0.0
+    bm.free()
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    for frame in range(1, demo.frame_end + 1, 3):
+        bpy.context.scene.frame_set(frame)
+        evaluated = ball.evaluated_get(depsgraph)
+        bm = bmesh.new()
+        bm.from_mesh(evaluated.to_mesh())
+        worst = max(worst, abs(bm.calc_volume() / rest - 1.0))
+        bm.free()
+        evaluated.to_mesh_clear()
+    demo.note(f"soft objects: a ball hopping along x, squashed along its motion (KeyAnim Squash modifier, keyed "
+              f"Factor and Direction), volume within {worst:.1e} at every third frame")
+
+
 def _beads(demo, collection, origin) -> None:
     """Five beads on springs hanging from the first (pinned)."""
     names = []
@@ -185,5 +220,6 @@ def build(demo) -> None:
     _arm(demo, collection, (x - 3.0, y, z - 0.6))
     slide = _spring(demo, collection, (x - 3.0, y, z + 3.4))
     bounce = _ball(demo, collection, (x + 3.0, y, z - 1.1))
+    _hopper(demo, collection, (x + 0.6, y, z - 1.1))
     _beads(demo, collection, (x + 0.6, y, z + 3.6))
     plot(demo.output / "kinematics_motion.png", [slide, bounce])
