@@ -93,3 +93,23 @@ def clean_scene(keyanim):
         for item in list(collection):
             collection.remove(item)
     return bpy.context.scene
+
+
+_EXIT = {}
+
+
+def pytest_sessionfinish(session, exitstatus) -> None:
+    """Remember the session's exit status for pytest_unconfigure."""
+    _EXIT["status"] = int(exitstatus)
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_unconfigure(config) -> None:
+    """Under the bpy wheel, leave without the interpreter's teardown once pytest has written its
+    reports: the bpy 4.5 wheel can hang there for good after renders (seen in a full run: all 352
+    tests passed, then the process sat in the exit sequence), which would stall CI."""
+    if bpy.app.binary_path or "status" not in _EXIT:
+        return
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(_EXIT["status"])
