@@ -73,3 +73,6 @@ def test_readme_api_example_runs(clean_scene, keyanim, tmp_path, monkeypatch, in
     assert "KeyAnim Cross Dissolve" in tree.nodes
     chain = bpy.data.objects["DH Chain"]
     assert chain.type == "ARMATURE" and chain.animation_data is not None
+    squash = cube.modifiers.get("KeyAnim Squash")
+    assert squash is not None and squash.node_group.name.startswith("KeyAnim Squash")
+    assert sum(fc.data_path.startswith('modifiers["KeyAnim Squash"]') for fc in keyanim.fcurves(cube)) == 4
