@@ -30,14 +30,10 @@ class KeyAnimPathSettings(PropertyGroup):
     speed_tolerance: FloatProperty(name="Speed Tolerance", default=0.005, min=1e-5, max=0.5, precision=4)
 
 
-class KEYANIM_PT_path(Panel):
+class KEYANIM_PT_path(ui.View3DPanel, Panel):
     """Interpolation modes, arc-length retiming and the speed picture for the active object's location."""
 
-    bl_space_type = "VIEW_3D"
-    bl_region_type = "UI"
-    bl_category = ui.CATEGORY
     bl_label = "Path"
-    bl_parent_id = ui.ROOT_PANELS["VIEW_3D"]
 
     @classmethod
     def poll(cls, context: bpy.types.Context) -> bool:

@@ -214,14 +214,10 @@ class KEYANIM_OT_remove_ffd(bpy.types.Operator):
         return {"FINISHED"}
 
 
-class KEYANIM_PT_ffd(bpy.types.Panel):
+class KEYANIM_PT_ffd(ui.View3DPanel, bpy.types.Panel):
     """KeyAnim sidebar: add an FFD or EFFD to the selection, and the active object's FFD inputs."""
 
-    bl_space_type = "VIEW_3D"
-    bl_region_type = "UI"
-    bl_category = ui.CATEGORY
     bl_label = "Free-Form Deformation"
-    bl_parent_id = ui.ROOT_PANELS["VIEW_3D"]
     bl_options = {"DEFAULT_CLOSED"}
 
     def draw(self, context: bpy.types.Context) -> None:
@@ -302,12 +298,10 @@ def effd_problems(obj: bpy.types.Object | None) -> list[str]:
     return [p for p in problems if p]
 
 
-class KEYANIM_PT_ffd_status(bpy.types.Panel):
+class KEYANIM_PT_ffd_status(ui.SidebarPanel, bpy.types.Panel):
     """Under the FFD panel, only when the active object's EFFD no longer fits: why, and a Recompute button."""
 
     bl_space_type = "VIEW_3D"
-    bl_region_type = "UI"
-    bl_category = ui.CATEGORY
     bl_label = "EFFD Does Not Fit"
     bl_parent_id = getattr(KEYANIM_PT_ffd, "bl_idname", KEYANIM_PT_ffd.__name__)
 
