@@ -1,0 +1,348 @@
+"""Screenshots of KeyAnim's UI for the docs (docs/img/ui_*.png): a docs tool, not part of CI or the tests.
+
+Runs with Blender's GUI (not -b), the extension installed and enabled:
+
+    blender --enable-event-simulate --python scripts/screenshots.py -- --output docs/img
+
+On a machine without a display, under a virtual X server with Mesa's software OpenGL (llvmpipe,
+OpenGL 4.5), e.g. in the Debian Blender 4.3 chroot of ../shared/tools/debian-blender:
+
+    R=/var/cache/debian-blender/trixie
+    chroot $R apt-get install -y --no-install-recommends xvfb xauth x11-apps mesa-utils libgl1-mesa-dri
+    mkdir -p $R/work/main && (mountpoint -q $R/work/main || mount --bind /work/main $R/work/main)
+    .venv/bin/python scripts/build.py --output-dir build/dist-shot
+    chroot $R /bin/bash -c 'cd /work/main && export BLENDER_USER_RESOURCES=$PWD/build/u-shot &&
+        blender -b --command extension install-file -r user_default --enable build/dist-shot/keyanim-*.zip &&
+        xvfb-run -a -s "-screen 0 1600x1000x24" blender --enable-event-simulate --python scripts/screenshots.py -- --output docs/img'
+
+Each shot arranges the default Layout screen (Graph Editor, Properties, compositor, 3D View),
+waits for the window to draw, captures the window and writes the cropped area as an RGB PNG.
+Capture: Blender's screen.screenshot; under Xvfb with llvmpipe its front-buffer read gives an
+all-black picture (Blender 4.3.2, Mesa 25.0.7), so an all-black capture falls back to `xwd -root`
+(package x11-apps), which reads what the X server shows. Blender quits when all shots are written.
+--enable-event-simulate is needed because the sidebar tab (Region.active_panel_category, read-only in
+4.3), the menu hover, the area borders and the node zoom are driven by simulated input. Positions
+(MENU_ROWS, FFD_HEADER, the crops) are for a 1600x1000 window at UI scale 1 with Blender 4.3's
+factory Layout: check every picture after a run.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import struct
+import subprocess
+import sys
+import tempfile
+import zlib
+from pathlib import Path
+from typing import Iterator
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import _runner  # noqa: E402
+
+import bpy  # noqa: E402
+import numpy as np  # noqa: E402
+
+DATA = Path(__file__).resolve().parent / "demo_data" / "morph"
+SETTLE = 1.5  # seconds between arranging a shot and capturing it: llvmpipe needs ~0.3 s a redraw
+FRAMES = (1.0, 40.0, 70.0, 120.0)
+HEIGHTS = (0.0, 2.5, 0.0, 2.5)
+MENU_ROWS = 384
+FFD_HEADER = (980, 205)
+NODE_ZOOM_STEPS = 2  # px from the Key menu's first item to its KeyAnim Kinegraph item (Blender 4.3, UI scale 1)
+
+
+def write_png(pixels: np.ndarray, path: Path) -> None:
+    """Write top-down uint8 RGB pixels as a PNG (zlib level 9), without Blender's colour management."""
+    height, width, _ = pixels.shape
+    raw = b"".join(b"\0" + pixels[y].tobytes() for y in range(height))
+
+    def chunk(tag: bytes, data: bytes) -> bytes:
+        return struct.pack(">I", len(data)) + tag + data + struct.pack(">I", zlib.crc32(tag + data) & 0xFFFFFFFF)
+
+    header = struct.pack(">IIBBBBB", width, height, 8, 2, 0, 0, 0)
+    path.write_bytes(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header) + chunk(b"IDAT", zlib.compress(raw, 9))
+                     + chunk(b"IEND", b""))
+
+
+def read_xwd(path: Path) -> np.ndarray:
+    """Top-down uint8 RGB pixels of a 24/32-bit TrueColor XWD dump (what `xwd -root` writes under Xvfb)."""
+    data = path.read_bytes()
+    header = struct.unpack(">25I", data[:100])
+    size, depth, width, height, bits, line, colours = header[0], header[3], header[4], header[5], header[11], \
+        header[12], header[19]
+    if depth != 24 or bits != 32:
+        raise ValueError(f"{path}: XWD depth {depth}, {bits} bits per pixel; need a 24-bit screen, 32 bits a pixel")
+    start = size + 12 * colours
+    rows = np.frombuffer(data[start:start + line * height], np.uint8).reshape(height, line)
+    return np.ascontiguousarray(rows[:, :width * 4].reshape(height, width, 4)[:, :, 2::-1])
+
+
+def capture_window(window: bpy.types.Window, mode: str) -> np.ndarray:
+    """The window's pixels, top-down uint8 RGB: Blender's screenshot, or the X server's (xwd) if that is black."""
+    with tempfile.TemporaryDirectory() as tmp:
+        if mode in ("auto", "blender"):
+            path = Path(tmp) / "window.png"
+            with bpy.context.temp_override(window=window):
+                bpy.ops.screen.screenshot(filepath=str(path))
+            image = bpy.data.images.load(str(path), check_existing=False)
+            w, h = image.size
+            flat = np.empty(w * h * 4, np.float32)
+            image.pixels.foreach_get(flat)
+            bpy.data.images.remove(image)
+            pixels = np.round(flat.reshape(h, w, 4)[::-1, :, :3] * 255).astype(np.uint8)
+            if pixels.any() or mode == "blender":
+                return pixels
+        path = Path(tmp) / "root.xwd"
+        subprocess.run(["xwd", "-root", "-silent", "-out", str(path)], check=True)
+        pixels = read_xwd(path)
+    return pixels[:window.height, :window.width]
+
+
+def crop(pixels: np.ndarray, window: bpy.types.Window, x: int, y: int, width: int, height: int) -> np.ndarray:
+    """The window rectangle (Blender's coordinates: x right, y up from the bottom left) out of top-down pixels."""
+    top = window.height - (y + height)
+    return pixels[max(top, 0):top + height, max(x, 0):x + width]
+
+
+def region(area: bpy.types.Area, kind: str) -> bpy.types.Region:
+    return next(r for r in area.regions if r.type == kind)
+
+
+def biggest_area(screen: bpy.types.Screen) -> bpy.types.Area:
+    return max(screen.areas, key=lambda a: a.width * a.height)
+
+
+def show_sidebar(window: bpy.types.Window, area: bpy.types.Area, category: str = "KeyAnim") -> Iterator[float]:
+    """Open the area's sidebar (N) and turn its tabs with Ctrl+Wheel until `category` shows (read-only in RNA)."""
+    area.spaces.active.show_region_ui = True
+    yield SETTLE
+    sidebar = region(area, "UI")
+    seen = []
+    for _ in range(20):
+        seen.append(sidebar.active_panel_category)
+        if seen[-1] == category:
+            return
+        # over the tab strip at the sidebar's right edge, where Ctrl+Wheel cannot change a field
+        window.event_simulate("WHEELDOWNMOUSE", "PRESS", x=sidebar.x + sidebar.width - 8,
+                              y=sidebar.y + sidebar.height - 60, ctrl=True)
+        yield 0.3
+    raise RuntimeError(f"no sidebar tab {category!r} in {area.type}; saw {seen}")
+
+
+def build_scene(api) -> dict:
+    """A ball keyed on z with an eased kinegraph, a bent spoon, an FFD kettle, a feature morph in the compositor."""
+    from demo_parts import barr  # scripts/ is on sys.path (above)
+
+    scene = bpy.context.scene
+    for obj in list(bpy.data.objects):
+        if obj.type == "MESH":
+            bpy.data.objects.remove(obj)
+    scene.frame_start, scene.frame_end = 1, 120
+
+    bpy.ops.mesh.primitive_uv_sphere_add(radius=0.4, location=(-3.0, 0.0, 0.0))
+    ball = bpy.context.active_object
+    ball.name = "Ball"
+    for frame, height in zip(FRAMES, HEIGHTS):
+        ball.location.z = height
+        ball.keyframe_insert("location", index=2, frame=frame)
+    api.apply_kinegraph("Ball", "location", "EASE_IN_OUT", index=2, shape="SINE",
+                        frame_start=FRAMES[0], frame_end=FRAMES[-1])
+    settings = scene.keyanim.kinegraph
+    settings.kind, settings.shape = "EASE_IN_OUT", "SINE"
+    bpy.ops.keyanim.kinegraph_preview()
+
+    spoon = bpy.data.objects.new("Spoon", barr.spoon_mesh())
+    scene.collection.objects.link(spoon)
+    lower, upper, theta0 = 0.35, 1.0, math.radians(75.0)
+    api.add_deformer(spoon, "BEND", axis="Z", fit_bounds=False, lower=lower, upper=upper, center=lower,
+                     curvature=theta0 / (upper - lower), profile=barr.SPOON_PROFILE)
+
+    bpy.ops.mesh.primitive_cylinder_add(radius=0.8, depth=1.6, vertices=32, location=(0.0, 6.0, 0.8))
+    kettle = bpy.context.active_object
+    kettle.name = "Kettle"
+    cage = api.add_ffd("Kettle", resolution=(3, 3, 3))
+    verts = cage.data.vertices  # the cage is a mesh: widen its top layer, the kettle flares out
+    top = max(v.co.z for v in verts)
+    cx, cy = (sum(v.co.x for v in verts) / len(verts), sum(v.co.y for v in verts) / len(verts))
+    for v in verts:
+        if abs(v.co.z - top) < 1e-6:
+            v.co.x, v.co.y = cx + 1.6 * (v.co.x - cx), cy + 1.6 * (v.co.y - cy)
+    cage.data.update()
+
+    morph = bpy.data.scenes.new("KeyAnim Morph")  # its own scene: its keyed inputs stay out of the Graph Editor
+    with bpy.context.temp_override(scene=morph):
+        api.add_image_morph("FEATURE", str(DATA / "astronaut.jpg"), str(DATA / "cat.jpg"),
+                            spec_path=str(DATA / "astronaut_cat.json"), frames=25,
+                            map_directory=str(Path(tempfile.gettempdir()) / "keyanim-shot-maps"))
+    return {"ball": ball, "spoon": spoon, "kettle": kettle, "cage": cage, "morph": morph}
+
+
+def drag(window: bpy.types.Window, start: tuple[int, int], end: tuple[int, int]) -> Iterator[float]:
+    """A simulated left-button drag, e.g. of the border between two areas."""
+    window.event_simulate("MOUSEMOVE", "NOTHING", x=start[0], y=start[1])
+    yield 0.2
+    window.event_simulate("LEFTMOUSE", "PRESS", x=start[0], y=start[1])
+    yield 0.2
+    for k in range(1, 6):
+        window.event_simulate("MOUSEMOVE", "NOTHING", x=start[0] + (end[0] - start[0]) * k // 5,
+                              y=start[1] + (end[1] - start[1]) * k // 5)
+        yield 0.1
+    window.event_simulate("LEFTMOUSE", "RELEASE", x=end[0], y=end[1])
+    yield SETTLE
+
+
+def frame_right(area: bpy.types.Area, obj: bpy.types.Object, size: float, shift: float, lift: float = 0.0) -> None:
+    """Aim a 3D View at `obj`, `size` units wide, the object moved `shift` of the width right and `lift` of it up
+    (the view is set directly, so the framing does not depend on view3d.view_selected run from a timer)."""
+    from mathutils import Vector
+
+    space = area.spaces.active
+    view = space.region_3d
+    view.view_distance = size * space.lens / 72.0  # 36 mm sensor and the viewport's zoom 2: `size` wide
+    offset = view.view_rotation @ Vector((shift * size, lift * size, 0.0))
+    view.view_location = obj.matrix_world.translation - offset
+
+
+def select_only(window: bpy.types.Window, obj: bpy.types.Object) -> None:
+    layer = window.view_layer
+    for other in layer.objects:
+        other.select_set(False, view_layer=layer)
+    obj.select_set(True, view_layer=layer)
+    layer.objects.active = obj
+
+
+def shots(window: bpy.types.Window, api, out: Path, mode: str) -> Iterator[float]:
+    """Arrange, wait, capture, for each picture; yields the seconds to wait before the next step."""
+    screen = window.screen
+    smooth = bpy.context.preferences.view.smooth_view
+    bpy.context.preferences.view.smooth_view = 0  # views jump at once, so a shot never catches them moving
+    main = biggest_area(screen)
+    props = next(a for a in screen.areas if a.type == "PROPERTIES")
+    with bpy.context.temp_override(window=window, screen=screen, area=main, region=region(main, "WINDOW")):
+        objects = build_scene(api)
+    yield SETTLE
+
+    def save(name: str, x: int, y: int, width: int, height: int) -> None:
+        pixels = crop(capture_window(window, mode), window, x, y, width, height)
+        path = out / f"ui_{name}.png"
+        write_png(pixels, path)
+        print(f"screenshots: wrote {path} ({pixels.shape[1]}x{pixels.shape[0]}, {path.stat().st_size // 1024} KB)")
+
+    # Graph Editor: the eased ball's z curve, the KeyAnim tab's Kinegraph panel with its preview.
+    select_only(window, objects["ball"])
+    main.ui_type = "FCURVES"
+    yield from show_sidebar(window, main)
+    yield SETTLE
+    graph = region(main, "WINDOW")
+    with bpy.context.temp_override(window=window, area=main, region=graph):
+        bpy.ops.graph.view_all()
+        x, y = graph.view2d.view_to_region(FRAMES[1], HEIGHTS[1], clip=False)
+        bpy.ops.graph.clickselect(mouse_x=x, mouse_y=y, deselect_all=True)
+    yield SETTLE
+    save("graph_kinegraph", main.x, main.y, main.width, main.height)
+
+    # The Key menu, hovered onto KeyAnim's entry so that its kinds show. The menu opens with its first
+    # item under the cursor; KeyAnim Kinegraph is 18 rows (MENU_ROWS px at the default UI scale) below.
+    header = region(main, "HEADER")
+    top = window.height - (header.y + header.height)
+    cursor = (main.x + 300, header.y + header.height // 2)
+    window.event_simulate("MOUSEMOVE", "NOTHING", x=cursor[0], y=cursor[1])
+    yield 0.3
+    with bpy.context.temp_override(window=window, area=main, region=header):
+        bpy.ops.wm.call_menu(name="GRAPH_MT_key")
+    yield SETTLE
+    window.event_simulate("MOUSEMOVE", "NOTHING", x=cursor[0] - 60, y=cursor[1] - MENU_ROWS)
+    yield SETTLE
+    save("graph_key_menu", main.x, window.height - top - 580, 560, 610)
+    window.event_simulate("ESC", "PRESS")
+    yield 0.3
+    window.event_simulate("ESC", "PRESS")
+    yield SETTLE
+
+    # Properties > Modifiers, widened and heightened: the spoon's Bend modifier and KeyAnim's profile panel.
+    select_only(window, objects["spoon"])
+    main.ui_type = "VIEW_3D"
+    props.spaces.active.context = "MODIFIER"
+    outliner = next(a for a in screen.areas if a.type == "OUTLINER")
+    yield from drag(window, (props.x - 2, props.y + props.height // 2), (props.x - 160, props.y + props.height // 2))
+    yield from drag(window, (props.x + props.width // 2, outliner.y - 2), (props.x + props.width // 2, outliner.y + 160))
+    yield SETTLE
+    bottom = 150  # crops off the timeline and the modifier's Warnings sub-panel (Blender 4.3: "Input geometry has
+    # unsupported type: Mesh", from the group's curve-handle nodes; the mesh deforms correctly)
+    frame_right(main, objects["spoon"], 11.0, 0.25, -0.03)
+    yield SETTLE
+    save("modifier_bend", props.x - 360, props.y + bottom, props.width + 360, props.height - bottom)
+
+    # 3D View: the KeyAnim sidebar with the kettle's FFD.
+    select_only(window, objects["kettle"])
+    yield from show_sidebar(window, main)
+    frame_right(main, objects["kettle"], 14.0, 0.025, 0.06)
+    # Ctrl+click the Free-Form Deformation header (FFD_HEADER px from the area's top left at this window size
+    # and UI scale) to open it.
+    x, y = main.x + FFD_HEADER[0], main.y + main.height - FFD_HEADER[1]
+    window.event_simulate("MOUSEMOVE", "NOTHING", x=x, y=y)
+    yield 0.3
+    window.event_simulate("LEFTMOUSE", "PRESS", x=x, y=y, ctrl=True)
+    window.event_simulate("LEFTMOUSE", "RELEASE", x=x, y=y, ctrl=True)
+    yield SETTLE
+    save("view3d_ffd", main.x + main.width - 820, main.y + main.height - 450, 820, 450)
+
+    # Compositor (the morph's own scene): the feature morph group and the Image Morph panel.
+    window.scene = objects["morph"]
+    main.ui_type = "CompositorNodeTree"
+    yield from show_sidebar(window, main)
+    node_region = region(main, "WINDOW")
+    tree = getattr(objects["morph"], "compositing_node_group", None) or objects["morph"].node_tree  # 5.x, 4.x
+    for node in tree.nodes:
+        node.select = node.name.startswith("KeyAnim")
+    tree.nodes.active = next(n for n in tree.nodes if n.name.startswith("KeyAnim"))
+    # zoom in with the wheel over the nodes: node.view_all and a simulated Home did not change the zoom here
+    x, y = node_region.x + node_region.width // 2, node_region.y + node_region.height // 2
+    window.event_simulate("MOUSEMOVE", "NOTHING", x=x, y=y)
+    yield 0.3
+    for _ in range(NODE_ZOOM_STEPS):
+        window.event_simulate("WHEELUPMOUSE", "PRESS", x=x, y=y)
+        yield 0.3
+    yield SETTLE
+    save("compositor_morph", main.x, main.y + 150, main.width, main.height - 150)
+    bpy.context.preferences.view.smooth_view = smooth
+
+
+def main(args: list[str]) -> int:
+    parser = _runner.parser(__file__, "Screenshots of KeyAnim's UI (needs Blender's GUI).")
+    parser.add_argument("--output", type=Path, default=Path("docs/img"), help="folder for ui_*.png")
+    parser.add_argument("--capture", choices=("auto", "blender", "xwd"), default="auto",
+                        help="auto: Blender's screenshot, xwd if it is all black")
+    opts = parser.parse_args(args)
+    if bpy.app.background:
+        raise ValueError("screenshots need Blender's GUI: run without -b (under xvfb-run on a machine without a display)")
+    if not bpy.app.use_event_simulate:
+        raise ValueError("start Blender with --enable-event-simulate (the sidebar tabs are switched by simulated Ctrl+Wheel)")
+    api = _runner.load_keyanim()
+    out = opts.output.resolve()
+    out.mkdir(parents=True, exist_ok=True)
+    steps: list[Iterator[float]] = []
+
+    def tick() -> float | None:
+        try:
+            if not steps:
+                bpy.ops.wm.read_homefile()  # closes the splash screen
+                steps.append(shots(bpy.context.window_manager.windows[0], api, out, opts.capture))
+            return next(steps[0])
+        except StopIteration:
+            bpy.ops.wm.quit_blender()
+        except Exception:
+            import traceback
+
+            traceback.print_exc()
+            os._exit(1)
+        return None
+
+    bpy.app.timers.register(tick, first_interval=SETTLE, persistent=True)
+    return 0
+
+
+if __name__ == "__main__":
+    _runner.run(main)
