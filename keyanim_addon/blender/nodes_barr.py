@@ -277,12 +277,17 @@ def build_group(kind: str, name: Optional[str] = None) -> bpy.types.NodeTree:
     p_obj = b.node("GeometryNodeInputPosition").outputs[0]
     moved_p = deformed(p_obj)
     handles = b.node("GeometryNodeInputCurveHandlePositions")
-    geometry = b.node("GeometryNodeCurveSetHandles", {"Curve": b.inp("Geometry")}, handle_type="FREE",
-                      mode={"LEFT", "RIGHT"}).outputs[0]
+    curve = b.node("GeometryNodeCurveSetHandles", {"Curve": b.inp("Geometry")}, handle_type="FREE",
+                   mode={"LEFT", "RIGHT"}).outputs[0]
     for side in ("LEFT", "RIGHT"):
         target = b.vmath("ADD", b.vmath("SUBTRACT", deformed(handles.outputs[side.title()]), moved_p), p_obj)
-        geometry = b.node("GeometryNodeSetCurveHandlePositions", {"Curve": geometry, "Position": target},
-                          mode=side).outputs[0]
+        curve = b.node("GeometryNodeSetCurveHandlePositions", {"Curve": curve, "Position": target},
+                       mode=side).outputs[0]
+    # the handle nodes run only when there are curves (a lazy Switch): fed a mesh alone they put an
+    # "unsupported type" note in the modifier panel
+    curves = b.node("GeometryNodeAttributeDomainSize", {"Geometry": b.inp("Geometry")}, component="CURVE")
+    geometry = b.switch("GEOMETRY", b.math("GREATER_THAN", curves.outputs["Point Count"], 0.0),
+                        b.inp("Geometry"), curve)
     result = b.node("GeometryNodeSetPosition", {"Geometry": geometry, "Position": moved_p}).outputs[0]
     if kind == BEND:
         flat = b.node("FunctionNodeCompare", data_type="FLOAT", operation="EQUAL")

@@ -258,6 +258,16 @@ def test_point_cloud_geometry_is_deformed(clean_scene) -> None:
     assert np.abs(got - want).max() / size(p) <= 1e-5
 
 
+@pytest.mark.parametrize("kind", ["TAPER", "TWIST", "BEND"])
+def test_a_mesh_gets_no_note_in_the_modifier_panel(clean_scene, kind: str) -> None:
+    """The Bézier-handle nodes see only the curve component: fed the mesh they noted "Input geometry
+    has unsupported type: Mesh" on every deformer (4.3, 4.5 and 5.0.1 alike)."""
+    obj = box_points()
+    bpy.ops.keyanim.add_deformer(type=kind, object_name=obj.name)
+    evaluated(obj)
+    assert [(w.type, w.message) for w in obj.modifiers[-1].node_warnings] == []
+
+
 def test_hair_curves_object_is_deformed(clean_scene) -> None:
     curves = bpy.data.hair_curves.new("Hair")
     curves.add_curves([12] * 6)
