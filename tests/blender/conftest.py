@@ -92,7 +92,12 @@ def clean_scene(keyanim):
                        bpy.data.curves, bpy.data.armatures, bpy.data.images, bpy.data.lattices):
         for item in list(collection):
             collection.remove(item)
-    return bpy.context.scene
+    scene = bpy.context.scene
+    # a morph sets the scene's range to its frames: put Blender's defaults back so that a test's
+    # frame range does not depend on which tests ran before it
+    scene.frame_start, scene.frame_end = 1, 250
+    scene.frame_set(1)
+    return scene
 
 
 _EXIT = {}
