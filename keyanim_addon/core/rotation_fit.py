@@ -1,6 +1,6 @@
 """Fit rotation channels on every key interval at once with evenly spaced knots (vectorised over intervals).
 
-The interval-by-interval adaptive fit (rotation._fit_interval) calls the interpolation hundreds of
+The interval-by-interval adaptive fit (rotation_bezier._fit_interval) calls the interpolation hundreds of
 times on small arrays; here each pass evaluates all intervals in one call. Per interval the number of
 even pieces grows from one (by the error ratio, Hermite error ∝ h⁴) until the orientation error
 holds, then is bisected down to the fewest that pass; this search samples 10 points per frame. The
@@ -24,7 +24,7 @@ SEARCH_MIN_SAMPLES = 16
 MIN_PIECE_SAMPLES = 20
 """Fewest error samples per piece: intervals that need shorter pieces are left to the adaptive fit."""
 STEP = 0.01
-"""Finite-difference step (frames) of the knot slopes, as rotation._slopes."""
+"""Finite-difference step (frames) of the knot slopes, as rotation_bezier._slopes."""
 
 ChannelFn = Callable[[np.ndarray, np.ndarray], np.ndarray]
 """(times (n,), interval index (n,)) -> channels (n, m), continuous inside each interval."""
