@@ -188,7 +188,14 @@ class KEYANIM_UL_kinegraphs(UIList):
     def draw_item(self, context, layout, data, item, icon, active_data, active_propname, index=0):
         row = layout.row(align=True)
         row.prop(item, "mute", text="", emboss=False, icon="HIDE_ON" if item.mute else "HIDE_OFF")
-        row.label(text=f"{item.kind.replace('_', ' ').title()}  {item.frame_start:g}–{item.frame_end:g}")
+        row.label(text=f"{item.kind.replace('_', ' ').title()}  {range_label(item.frame_start, item.frame_end)}")
+
+
+def range_label(frame_start: float, frame_end: float) -> str:
+    """A recipe's frame range as the stack lists it: "1–120", or "all keys" for the unbounded default."""
+    if frame_start <= -kstack.WHOLE_RANGE and frame_end >= kstack.WHOLE_RANGE:
+        return "all keys"
+    return f"{frame_start:g}–{frame_end:g}"
 
 
 def active_stack(context: bpy.types.Context):
@@ -270,9 +277,12 @@ def draw_stack(layout: bpy.types.UILayout, context: bpy.types.Context) -> None:
         layer = stack.layers[stack.active]
         col = box.column()
         col.use_property_split = True
-        for name in ("kind", "shape", "slopes", "slope_start", "slope_end", "tension", "ease_in_frames",
-                     "ease_out_frames", "jump_at", "tolerance", "frame_start", "frame_end"):
-            col.prop(layer, name)
+        col.prop(layer, "kind")
+        draw_kind_fields(col, layer)
+        if layer.kind == "SKETCHED":
+            col.prop(layer, "tolerance")
+        col.prop(layer, "frame_start")
+        col.prop(layer, "frame_end")
 
 
 class KEYANIM_PT_kinegraph_stack(Panel):

@@ -24,7 +24,7 @@ ID_TYPES = {
 ID_ITEMS = [(k, k.replace("_", " ").title(), f"bpy.data.{v[0]}" + (f"[...].{v[1]}" if v[1] else ""))
             for k, v in ID_TYPES.items()]
 NUMERIC = {"FloatProperty", "IntProperty"}
-WHOLE = 1.0e7
+WHOLE = kstack.WHOLE_RANGE
 FLOAT32_MAX = float(np.finfo(np.float32).max)
 
 

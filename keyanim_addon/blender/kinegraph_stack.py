@@ -24,6 +24,8 @@ from ..core import kinegraph
 from . import compat, keys
 
 MAX_KEY = 63  # ID property names are limited to 63 characters
+WHOLE_RANGE = 1.0e7
+"""The frame range a recipe gets when it covers all of an F-curve's keys (no range given)."""
 RECIPE_FIELDS = ("kind", "shape", "slopes", "slope_start", "slope_end", "tension", "ease_in_frames",
                  "ease_out_frames", "jump_at", "tolerance", "frame_start", "frame_end", "mute")
 

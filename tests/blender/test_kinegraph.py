@@ -507,7 +507,8 @@ def test_panels_menus_and_redo_draw(keyanim, clean_scene) -> None:
     assert "mapping" in _drawn_for(ui_kg, context, settings, "SKETCHED")
     layout = _Layout()
     ui_kg.KEYANIM_PT_kinegraph_stack.draw(SimpleNamespace(layout=layout), context)
-    assert "slope_start" in layout.drawn and ui_kg.KEYANIM_PT_kinegraph_stack.bl_category == "Modifiers"
+    assert "tension" in layout.drawn and "slope_start" not in layout.drawn   # AUTO slopes: tension, no m, n
+    assert ui_kg.KEYANIM_PT_kinegraph_stack.bl_category == "Modifiers"
     ops_mod.menu_draw(SimpleNamespace(layout=_Layout()), context)
     for preset in ui_kg.PRESETS:
         assert bpy.ops.keyanim.kinegraph_preset(preset=preset) == {"FINISHED"}
@@ -702,3 +703,28 @@ def test_backup_read_is_a_copy(keyanim, clean_scene, stored: str) -> None:
     raw = keys.KeyData.from_dict_raw(entry)
     entry["co"][0], entry["interpolation"][0], entry["back"][0] = 99.0, 5, 9.0  # edit the stored arrays in place
     assert got.to_dict() == want and raw.to_dict() == want
+
+
+@pytest.mark.parametrize("kind, kw, fields", [
+    ("EASE_IN_OUT", {"shape": "SINE"}, ["shape"]),
+    ("SPLINE", {"slopes": "AUTO", "tension": 0.2}, ["slopes", "tension"]),
+    ("JUMP", {"jump_at": 0.3}, ["jump_at"]),
+    ("SKETCHED", {"sketch": SKETCH, "tolerance": 1e-5}, ["tolerance"]),
+    ("HOLD", {}, []),
+])
+def test_stack_panel_shows_the_recipe_kinds_own_fields(keyanim, clean_scene, kind, kw, fields) -> None:
+    ui_kinegraph = importlib.import_module(f"{MODULE}.keyanim_addon.ui_kinegraph")
+    obj = _keyed_object()
+    assert _apply(obj, kind, **kw) == {"FINISHED"}
+    layout = _Layout()
+    ui_kinegraph.draw_stack(layout, SimpleNamespace(active_editable_fcurve=_fcurve(keyanim, obj)))
+    shown = layout.drawn[layout.drawn.index("active") + 1:]              # after the recipe list
+    assert [name for name in shown if not name.startswith("label:")] == ["kind", *fields, "frame_start", "frame_end"]
+
+
+def test_stack_lists_an_unbounded_recipe_as_all_keys(keyanim) -> None:
+    ui_kinegraph = importlib.import_module(f"{MODULE}.keyanim_addon.ui_kinegraph")
+    whole = importlib.import_module(f"{MODULE}.keyanim_addon.blender.kinegraph_stack").WHOLE_RANGE
+    assert ui_kinegraph.range_label(-whole, whole) == "all keys"
+    assert ui_kinegraph.range_label(1.0, 120.0) == "1–120"
+    assert ui_kinegraph.range_label(-whole, 40.0) == f"{-whole:g}–40"
