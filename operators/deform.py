@@ -182,7 +182,9 @@ class KEYANIM_PT_deformer_profile(bpy.types.Panel):
     def draw(self, context: bpy.types.Context) -> None:
         mod = active_deformer(context)
         layout = self.layout
-        layout.label(text=f"{mod.name}: f_w over w = 0..1 from Lower to Upper (Use Profile on)")
+        col = layout.column(align=True)
+        col.label(text=f"{mod.name}: profile f_w(w)")
+        col.label(text="w = 0..1 from Lower to Upper; used with Use Profile")
         layout.template_curve_mapping(nodes_barr.profile_node(mod.node_group), "mapping")
 
 

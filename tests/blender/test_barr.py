@@ -184,6 +184,33 @@ def test_profile_panel_polls_for_the_active_keyanim_modifier(clean_scene) -> Non
     assert obj.modifiers.active.name.startswith("KeyAnim Taper") and panel.poll(bpy.context)
 
 
+def test_profile_panel_draws_the_curve_under_labels_that_fit(clean_scene) -> None:
+    """The Modifiers-tab profile panel: the group's Profile curve widget, and labels short enough for a
+    Properties editor of normal width (the old single line was cut off)."""
+    from types import SimpleNamespace
+
+    class Layout:
+        def __init__(self):
+            self.labels, self.curves = [], []
+
+        def column(self, **_kw):
+            return self
+
+        def label(self, text="", **_kw):
+            self.labels.append(text)
+
+        def template_curve_mapping(self, data, name, **_kw):
+            self.curves.append((data, name))
+
+    obj = box_points()
+    bpy.ops.keyanim.add_deformer(type="BEND", object_name=obj.name)
+    layout = Layout()
+    bpy.types.KEYANIM_PT_deformer_profile.draw(SimpleNamespace(layout=layout), SimpleNamespace(object=obj))
+    nodes_barr = _modules()[1]
+    assert layout.curves == [(nodes_barr.profile_node(obj.modifiers[-1].node_group), "mapping")]
+    assert layout.labels and max(len(text) for text in layout.labels) <= 52
+
+
 @pytest.mark.parametrize("limits", [(0.0, 1.0), (0.2, 0.7)])
 @pytest.mark.parametrize("kind", ["TWIST", "BEND", "TAPER"])
 def test_agrees_with_simple_deform(clean_scene, kind: str, limits: tuple[float, float]) -> None:
