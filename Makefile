@@ -32,7 +32,7 @@ bench: env
 	for b in benchmarks/bench_*.py; do $(PY) $$b || exit 1; done
 
 # The docs' UI pictures (docs/img/ui_*.png): Blender 4.3's GUI under Xvfb in the Debian chroot
-# (root needed; see scripts/screenshots.py). Look at every picture before committing it.
+# (root needed; see tools/screenshots.py). Look at every picture before committing it.
 CHROOT := /var/cache/debian-blender/trixie
 screenshots: env
 	bash ../shared/tools/debian-blender path >/dev/null
@@ -41,4 +41,4 @@ screenshots: env
 	$(PY) scripts/build.py --output-dir build/dist-shot
 	chroot $(CHROOT) /bin/bash -c 'cd $(CURDIR) && export BLENDER_USER_RESOURCES=$$PWD/build/u-shot && \
 	  blender -b --command extension install-file -r user_default --enable build/dist-shot/keyanim-*.zip && \
-	  xvfb-run -a -s "-screen 0 1600x1000x24" blender --enable-event-simulate --python scripts/screenshots.py -- --output docs/img'
+	  xvfb-run -a -s "-screen 0 1600x1000x24" blender --enable-event-simulate --python tools/screenshots.py -- --output docs/img'

@@ -1,8 +1,9 @@
-"""Screenshots of KeyAnim's UI for the docs (docs/img/ui_*.png): a docs tool, not part of CI or the tests.
+"""Screenshots of KeyAnim's UI for the docs (docs/img/ui_*.png): a docs tool, not part of CI or the tests, and
+in tools/ rather than scripts/ because it needs Blender's GUI (`make screenshots` runs it).
 
 Runs with Blender's GUI (not -b), the extension installed and enabled:
 
-    blender --enable-event-simulate --python scripts/screenshots.py -- --output docs/img
+    blender --enable-event-simulate --python tools/screenshots.py -- --output docs/img
 
 On a machine without a display, under a virtual X server with Mesa's software OpenGL (llvmpipe,
 OpenGL 4.5), e.g. in the Debian Blender 4.3 chroot of ../shared/tools/debian-blender:
@@ -13,7 +14,7 @@ OpenGL 4.5), e.g. in the Debian Blender 4.3 chroot of ../shared/tools/debian-ble
     .venv/bin/python scripts/build.py --output-dir build/dist-shot
     chroot $R /bin/bash -c 'cd /work/main && export BLENDER_USER_RESOURCES=$PWD/build/u-shot &&
         blender -b --command extension install-file -r user_default --enable build/dist-shot/keyanim-*.zip &&
-        xvfb-run -a -s "-screen 0 1600x1000x24" blender --enable-event-simulate --python scripts/screenshots.py -- --output docs/img'
+        xvfb-run -a -s "-screen 0 1600x1000x24" blender --enable-event-simulate --python tools/screenshots.py -- --output docs/img'
 
 Each shot arranges the default Layout screen (Graph Editor, Properties, compositor, 3D View),
 waits for the window to draw, captures the window and writes the cropped area as an RGB PNG.
@@ -38,13 +39,13 @@ import zlib
 from pathlib import Path
 from typing import Iterator
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "scripts"))
 import _runner  # noqa: E402
 
 import bpy  # noqa: E402
 import numpy as np  # noqa: E402
 
-DATA = Path(__file__).resolve().parent / "demo_data" / "morph"
+DATA = Path(__file__).resolve().parents[1] / "scripts" / "demo_data" / "morph"
 SETTLE = 1.5  # seconds between arranging a shot and capturing it: llvmpipe needs ~0.3 s a redraw
 FRAMES = (1.0, 40.0, 70.0, 120.0)
 HEIGHTS = (0.0, 2.5, 0.0, 2.5)
