@@ -2,7 +2,8 @@
 
 The keys include a 170° step and a key stored with the opposite quaternion sign. "native" is what
 Blender does with those keys (component-wise, the long way round); the others are KeyAnim's
-re-interpolations, each written as Bézier keys in the arrow's own rotation mode. The angular speed of
+re-interpolations, each written as Bézier keys in the arrow's own rotation mode; two more arrows are
+timed by kinegraphs (slerp with a jump, squad with 6-frame eases). The angular speed of
 every mode is drawn into docs-style picture `rotation_speed.png` in the demo's output folder.
 """
 
@@ -14,7 +15,11 @@ import sys
 import bpy
 import numpy as np
 
-MODES = ("NATIVE", "EULER", "AXIS_THEN_ANGLE", "NLERP", "SLERP", "SQUAD")
+MODES = ("NATIVE", "EULER", "AXIS_THEN_ANGLE", "NLERP", "SLERP", "SQUAD", "SLERP", "SQUAD")
+TIMINGS = {6: ("slerp jump", dict(kinegraph="JUMP", jump_at=0.5)),
+           7: ("squad ease 6+6", dict(kinegraph="EASE_IN_OUT", shape="DURATION", ease_in_frames=6.0,
+                                       ease_out_frames=6.0))}
+"""Arrows 6 and 7: a mode with a kinegraph timing (every key interval timed by it)."""
 ROTATION_MODE = {"NATIVE": "QUATERNION", "EULER": "XYZ", "AXIS_THEN_ANGLE": "AXIS_ANGLE",
                  "NLERP": "QUATERNION", "SLERP": "QUATERNION", "SQUAD": "QUATERNION"}
 
@@ -56,8 +61,12 @@ def build(demo) -> None:
     frames, q = key_orientations(rot)
     demo.frame_end = max(demo.frame_end, int(frames[-1]))
     for i, mode in enumerate(MODES):
-        location = (origin[0] - 2.25 + 1.5 * (i % 4), origin[1], origin[2] + (0.0 if i < 4 else 2.2))
-        obj = _arrow(f"Rotation {mode.lower()}", collection, location)
+        # the upper row (slerp, squad and the two timed arrows) sits two columns left, clear of the label of
+        # the part behind
+        column = i % 4 if i < 4 else {4: -2, 5: -1, 6: -4, 7: -3}[i]
+        location = (origin[0] - 2.25 + 1.5 * column, origin[1], origin[2] + (0.0 if i < 4 else 2.2))
+        name, options = TIMINGS.get(i, (mode.lower().replace("_", " "), {}))
+        obj = _arrow(f"Rotation {name}", collection, location)
         rmode = ROTATION_MODE[mode]
         obj.rotation_mode = rmode
         values = q if rmode == "QUATERNION" else rot.to_mode(q, rmode)
@@ -65,8 +74,8 @@ def build(demo) -> None:
         for f, v in zip(frames, values):
             setattr(obj, prop, v)
             obj.keyframe_insert(prop, frame=float(f))
-        label = bpy.data.objects.new(f"Rotation label {mode.lower()}", bpy.data.curves.new(mode, "FONT"))
-        label.data.body = mode.lower().replace("_", " ")
+        label = bpy.data.objects.new(f"Rotation label {name}", bpy.data.curves.new(mode, "FONT"))
+        label.data.body = name.replace(" ", "\n", 1) if i in TIMINGS else name
         label.data.size = 0.3
         label.data.align_x = "CENTER"
         label.location = (location[0], location[1], location[2] - 0.9)
@@ -74,10 +83,10 @@ def build(demo) -> None:
         collection.objects.link(label)
         if mode == "NATIVE":
             continue
-        result = bpy.ops.keyanim.rotation_interpolation(object=obj.name, mode=mode)
+        result = bpy.ops.keyanim.rotation_interpolation(object=obj.name, mode=mode, **options)
         if result != {"FINISHED"}:
-            raise ValueError(f"rotation demo: {mode} failed")
-        demo.note(f"rotation {mode}: {demo.scene.keyanim.last_report}")
+            raise ValueError(f"rotation demo: {name} failed")
+        demo.note(f"rotation {name}: {demo.scene.keyanim.last_report}")
     native = bpy.data.objects["Rotation native"]
     t, curves = ui_rot.speed_curves(ops_rot.resolve_target(bpy.context, native.name, ""))
     demo.note("rotation: native component-wise keys peak at "
