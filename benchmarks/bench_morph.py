@@ -179,6 +179,13 @@ def main() -> int:
             comp = compositor_ms(w, h, morph.MorphSpec("MESH", src, dst)) if args.compositor else "-"
             print(f"{f'mesh warp {w}x{h} {n}x{n}':40} {core * 1e3:9.1f} {ref * 1e3:12.1f} "
                   f"{ratio:7.2f} {comp:>14}")
+            if lib and morph_sample.THREADS > 1:     # libmorph runs on one thread: the like-for-like figure
+                threads, morph_sample.THREADS = morph_sample.THREADS, 1
+                try:
+                    core, ref, ratio = paired_times(warp, lambda: libmorph_warp(lib, img8, src, dst))
+                finally:
+                    morph_sample.THREADS = threads
+                print(f"{f'  the same on one thread':40} {core * 1e3:9.1f} {ref * 1e3:12.1f} {ratio:7.2f} {'-':>14}")
         for n in (10, 20):
             src, dst = random_lines(w, h, n)
             spec = morph.MorphSpec("FEATURE", src, dst)
