@@ -22,8 +22,8 @@ Capture: Blender's screen.screenshot; under Xvfb with llvmpipe its front-buffer 
 all-black picture (Blender 4.3.2, Mesa 25.0.7), so an all-black capture falls back to `xwd -root`
 (package x11-apps), which reads what the X server shows. Blender quits when all shots are written.
 --enable-event-simulate is needed because the sidebar tab (Region.active_panel_category, read-only in
-4.3), the menu hover, the area borders and the node zoom are driven by simulated input. Positions
-(MENU_ROWS, FFD_HEADER, the crops) are for a 1600x1000 window at UI scale 1 with Blender 4.3's
+4.3), the menu hover, the area borders, the sidebar panels and the node zoom are driven by simulated input. Positions
+(MENU_ROWS, FFD_HEADER, PANEL_HEADERS, the crops) are for a 1600x1000 window at UI scale 1 with Blender 4.3's
 factory Layout: check every picture after a run.
 """
 
@@ -43,6 +43,7 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(
 import _runner  # noqa: E402
 
 import bpy  # noqa: E402
+from mathutils import Euler  # noqa: E402
 import numpy as np  # noqa: E402
 
 DATA = Path(__file__).resolve().parents[1] / "scripts" / "demo_data" / "morph"
@@ -52,6 +53,14 @@ HEIGHTS = (0.0, 2.5, 0.0, 2.5)
 MENU_ROWS = 384
 FFD_HEADER = (980, 205)
 NODE_ZOOM_STEPS = 2  # px from the Key menu's first item to its KeyAnim Kinegraph item (Blender 4.3, UI scale 1)
+PANEL_HEADERS = {"Rotation": 179, "FFD": 205, "Path": 231, "Rig": 257}
+"""px from the 3D View's top to the KeyAnim tab's sub-panel headers, all of them closed (1600x1000, UI scale 1)"""
+PATH_KEYS = ((1, (-1.6, 0.0, 0.0)), (12, (-0.6, 0.0, 1.4)), (40, (0.9, 0.0, 1.1)), (52, (1.5, 0.0, -0.2)),
+             (95, (0.2, 0.0, -1.0)), (120, (-1.2, 0.0, -0.6)))
+"""The path demo's six location keys at uneven frames (scripts/demo_parts/path.py): the default timing speeds up
+and slows down along them"""
+ELSEWHERE = (40.0, 0.0, 0.0)  # where the objects of the path, rotation and rig shots stand, away from the others
+PATH_CENTRE = (ELSEWHERE[0] - 0.05, 0.0, 0.2)  # the middle of PATH_KEYS' bounding box
 
 
 def write_png(pixels: np.ndarray, path: Path) -> None:
@@ -180,6 +189,82 @@ def build_scene(api) -> dict:
     return {"ball": ball, "spoon": spoon, "kettle": kettle, "cage": cage, "morph": morph}
 
 
+def hide_all(objects: list[bpy.types.Object]) -> None:
+    """Hide the first shots' objects in the viewport (they stay in the file, the new ones stand elsewhere)."""
+    for obj in objects:
+        obj.hide_set(True)
+
+
+def build_path() -> bpy.types.Object:
+    """A ball keyed along the path demo's curvy path (default timing), its speed graph and native motion path."""
+    origin = np.array(ELSEWHERE)
+    bpy.ops.mesh.primitive_uv_sphere_add(radius=0.2, segments=16, ring_count=8, location=tuple(origin))
+    ball = bpy.context.active_object
+    ball.name = "Path Ball"
+    for frame, loc in PATH_KEYS:
+        ball.location = tuple(origin + np.array(loc))
+        ball.keyframe_insert("location", frame=frame)
+    viz = ball.animation_visualization.motion_path
+    viz.frame_start, viz.frame_end = PATH_KEYS[0][0], PATH_KEYS[-1][0]
+    with bpy.context.temp_override(active_object=ball, selected_objects=[ball], selected_editable_objects=[ball]):
+        bpy.ops.object.paths_calculate(range="MANUAL")
+    bpy.ops.keyanim.path_speed_graph(object=ball.name)
+    bpy.context.scene.frame_set(30)
+    return ball
+
+
+def build_arrow(api) -> bpy.types.Object:
+    """A cone with the rotation demo's four quaternion keys, re-keyed as squad with 6+6-frame eases, its plot."""
+    from demo_parts import rotation as demo_rotation
+
+    rot = sys.modules[api.__name__.rsplit(".keyanim_addon", 1)[0] + ".keyanim_addon.core.rotation"]
+    bpy.ops.mesh.primitive_cone_add(vertices=16, radius1=0.35, depth=0.9, location=(ELSEWHERE[0] + 15.0, 0.0, 0.0))
+    arrow = bpy.context.active_object
+    arrow.name = "Rotation Arrow"
+    arrow.rotation_mode = "QUATERNION"
+    for frame, q in zip(*demo_rotation.key_orientations(rot)):
+        arrow.rotation_quaternion = q
+        arrow.keyframe_insert("rotation_quaternion", frame=float(frame))
+    bpy.ops.keyanim.rotation_interpolation(object=arrow.name, mode="SQUAD", kinegraph="EASE_IN_OUT",
+                                           shape="DURATION", ease_in_frames=6.0, ease_out_frames=6.0)
+    bpy.ops.keyanim.rotation_speed_plot(object=arrow.name)
+    bpy.context.scene.frame_set(20)  # between the first two keys: the arrow tilted
+    return arrow
+
+
+def build_arm() -> bpy.types.Object:
+    """A PLANAR3 DH chain facing the front view, posed by IK baked toward a target (the Rig panel's IK Target)."""
+    base = np.array(ELSEWHERE) + (30.0, 0.0, 0.0)
+    bpy.ops.keyanim.add_dh_chain(name="KeyAnim DH Arm", preset="PLANAR3", location=tuple(base))
+    arm = bpy.data.objects["KeyAnim DH Arm"]
+    arm.rotation_euler = (math.pi / 2, 0.0, 0.0)  # the chain's XY plane faces the front view
+    target = bpy.data.objects.new("KeyAnim IK Target", None)
+    target.empty_display_type, target.empty_display_size = "SPHERE", 0.15
+    target.location = tuple(base + (1.4, 0.0, 1.2))
+    bpy.context.scene.collection.objects.link(target)
+    bpy.context.scene.keyanim.rig.ik_target = target
+    bpy.ops.keyanim.solve_ik_to_keys(armature_name=arm.name, target=target.name, frame_start=1, frame_end=120)
+    return arm
+
+
+def front_view(override: dict) -> None:
+    """Front Orthographic (looking along +Y): the path and the DH chain lie in the XZ plane."""
+    with bpy.context.temp_override(**override):
+        bpy.ops.view3d.view_axis(type="FRONT")
+
+
+def toggle_panels(window: bpy.types.Window, area: bpy.types.Area, *names: str) -> Iterator[float]:
+    """Click the headers of KeyAnim sub-panels in turn (a click toggles one; Ctrl does not close a sub-panel's
+    siblings); each header is where PANEL_HEADERS says, so every panel above it must be closed by then."""
+    for name in names:
+        x, y = area.x + FFD_HEADER[0], area.y + area.height - PANEL_HEADERS[name]
+        window.event_simulate("MOUSEMOVE", "NOTHING", x=x, y=y)
+        yield 0.3
+        window.event_simulate("LEFTMOUSE", "PRESS", x=x, y=y)
+        window.event_simulate("LEFTMOUSE", "RELEASE", x=x, y=y)
+        yield SETTLE
+
+
 def drag(window: bpy.types.Window, start: tuple[int, int], end: tuple[int, int]) -> Iterator[float]:
     """A simulated left-button drag, e.g. of the border between two areas."""
     window.event_simulate("MOUSEMOVE", "NOTHING", x=start[0], y=start[1])
@@ -194,16 +279,18 @@ def drag(window: bpy.types.Window, start: tuple[int, int], end: tuple[int, int])
     yield SETTLE
 
 
-def frame_right(area: bpy.types.Area, obj: bpy.types.Object, size: float, shift: float, lift: float = 0.0) -> None:
-    """Aim a 3D View at `obj`, `size` units wide, the object moved `shift` of the width right and `lift` of it up
-    (the view is set directly, so the framing does not depend on view3d.view_selected run from a timer)."""
+def frame_right(area: bpy.types.Area, obj: bpy.types.Object, size: float, shift: float, lift: float = 0.0,
+                centre=None) -> None:
+    """Aim a 3D View at `obj` (or the point `centre`), `size` units wide, moved `shift` of the width right and
+    `lift` of it up (the view is set directly, so the framing does not depend on view3d.view_selected run from
+    a timer)."""
     from mathutils import Vector
 
     space = area.spaces.active
     view = space.region_3d
     view.view_distance = size * space.lens / 72.0  # 36 mm sensor and the viewport's zoom 2: `size` wide
     offset = view.view_rotation @ Vector((shift * size, lift * size, 0.0))
-    view.view_location = obj.matrix_world.translation - offset
+    view.view_location = (obj.matrix_world.translation if centre is None else Vector(centre)) - offset
 
 
 def select_only(window: bpy.types.Window, obj: bpy.types.Object) -> None:
@@ -291,6 +378,7 @@ def shots(window: bpy.types.Window, api, out: Path, mode: str) -> Iterator[float
     save("view3d_ffd", main.x + main.width - 820, main.y + main.height - 450, 820, 450)
 
     # Compositor (the morph's own scene): the feature morph group and the Image Morph panel.
+    home = window.scene
     window.scene = objects["morph"]
     main.ui_type = "CompositorNodeTree"
     yield from show_sidebar(window, main)
@@ -308,6 +396,40 @@ def shots(window: bpy.types.Window, api, out: Path, mode: str) -> Iterator[float
         yield 0.3
     yield SETTLE
     save("compositor_morph", main.x, main.y + 150, main.width, main.height - 150)
+
+    # 3D View again (the first scene), sidebar KeyAnim: the Path, Rotation and Rig panels, each open alone.
+    window.scene = home
+    main.ui_type = "VIEW_3D"
+    hide_all([objects[k] for k in ("ball", "spoon", "kettle", "cage")])
+    override = dict(window=window, screen=screen, area=main, region=region(main, "WINDOW"))
+    with bpy.context.temp_override(**override):
+        ball = build_path()
+    select_only(window, ball)  # Path and Rig show only with an active object
+    # open after the FFD shot: FFD, Path, Rig; close them all, then open Path alone
+    yield from toggle_panels(window, main, "FFD", "Path", "Rig")
+    front_view(override)
+    frame_right(main, ball, 8.5, -0.11, 0.1, centre=PATH_CENTRE)
+    yield from toggle_panels(window, main, "Path")
+    save("view3d_path", main.x, main.y, main.width, main.height)
+
+    with bpy.context.temp_override(**override):
+        arrow = build_arrow(api)
+    select_only(window, arrow)
+    view = main.spaces.active.region_3d
+    view.view_rotation = Euler((math.radians(70.0), 0.0, math.radians(35.0))).to_quaternion()
+    view.view_perspective = "PERSP"
+    frame_right(main, arrow, 5.0, -0.11, 0.1)
+    yield from toggle_panels(window, main, "Path", "Rotation")
+    save("view3d_rotation", main.x, main.y + main.height - 780, main.width, 780)  # down to the panels' end
+
+    with bpy.context.temp_override(**override):
+        arm = build_arm()
+    select_only(window, arm)
+    front_view(override)
+    reach = tuple(np.array(arm.matrix_world.translation) + (0.75, 0.0, 0.55))  # the middle of base and target
+    frame_right(main, arm, 5.0, -0.12, 0.1, centre=reach)
+    yield from toggle_panels(window, main, "Rotation", "Rig")
+    save("view3d_rig", main.x, main.y + main.height - 620, main.width, 620)
     bpy.context.preferences.view.smooth_view = smooth
 
 
