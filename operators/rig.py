@@ -32,6 +32,15 @@ class KeyAnimRigSettings(bpy.types.PropertyGroup):
                                  description="Also turn the end frame to the target's rotation")
 
 
+def limits_label(lo: float, hi: float) -> str:
+    """A joint's range for the narrow sidebar table: "±149" when symmetric, "free" without limits."""
+    if math.isinf(lo) and math.isinf(hi):
+        return "free"
+    if lo == -hi:
+        return f"±{hi:.3g}"
+    return f"{lo:.3g}..{hi:.3g}"
+
+
 class KEYANIM_PT_rig(ui.View3DPanel, bpy.types.Panel):
     """The DH table of the active KeyAnim armature, IK bake, envelopes and the motion bakes."""
 
@@ -46,8 +55,8 @@ class KEYANIM_PT_rig(ui.View3DPanel, bpy.types.Panel):
         settings = scene.keyanim.rig
         if armature.is_chain(obj):
             box = layout.box()
-            grid = box.grid_flow(columns=6, even_columns=True, align=True)
-            for head in ("joint", "θ°", "d", "a", "α°", "q range"):
+            grid = box.grid_flow(row_major=True, columns=6, even_columns=False, align=True)
+            for head in ("joint", "θ°", "d", "a", "α°", "range"):
                 grid.label(text=head)
             for i, row in enumerate(json.loads(obj.data[armature.DH_PROP])):
                 lo, hi = row.get("min", -math.inf), row.get("max", math.inf)
@@ -56,7 +65,7 @@ class KEYANIM_PT_rig(ui.View3DPanel, bpy.types.Panel):
                 grid.label(text=f"J{i + 1} {'R' if revolute else 'P'}")
                 for value in (math.degrees(row["theta"]), row["d"], row["a"], math.degrees(row["alpha"])):
                     grid.label(text=f"{value:.4g}")
-                grid.label(text=f"{unit(lo):.3g}..{unit(hi):.3g}")
+                grid.label(text=limits_label(unit(lo), unit(hi)))
             box.prop(settings, "ik_target")
             box.prop(settings, "match_rotation")
             row = box.row()

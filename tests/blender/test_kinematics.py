@@ -466,7 +466,11 @@ class _Layout:
     def row(self, **kw):
         return self
 
-    column = box = grid_flow = row
+    column = box = row
+
+    def grid_flow(self, **kw):
+        self.flow = kw
+        return self
 
     def label(self, text: str = "", **kw) -> None:
         self.drawn.append(text)
@@ -500,7 +504,11 @@ def test_sidebar_panel_draws_the_table_and_the_bakes(clean_scene):
     layout = _Layout()
     context = SimpleNamespace(active_object=obj, scene=bpy.context.scene)
     rig.KEYANIM_PT_rig.draw(SimpleNamespace(layout=layout), context)
-    assert "J3 P" in layout.drawn and "-0.15..0.15" in layout.drawn and "-143..143" in layout.drawn
+    assert "J3 P" in layout.drawn and "±0.15" in layout.drawn and "±143" in layout.drawn
+    # the table is drawn row by row, so the grid must fill rows first (column-major mixed headings and values)
+    assert layout.flow["row_major"] is True and layout.flow["columns"] == 6
+    assert layout.drawn[:7] == ["joint", "θ°", "d", "a", "α°", "range", "J1 R"]
+    assert rig.limits_label(-1.0, 2.0) == "-1..2" and rig.limits_label(-math.inf, math.inf) == "free"
     assert "keyanim.solve_ik_to_keys" in layout.drawn and "target=Aim" in layout.drawn
     assert "keyanim.bake_spring" in layout.drawn and "keyanim.add_dh_chain" in layout.drawn
     assert rig.KEYANIM_PT_rig.poll(context)
