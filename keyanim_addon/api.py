@@ -80,9 +80,9 @@ def add_deformer(obj: "str | bpy.types.Object", kind: str, **options) -> bpy.typ
 
 def deformer_input_path(modifier: bpy.types.Modifier, name: str) -> str:
     """Data path of a KeyAnim deformer input (e.g. "Factor") on its object, to key it with a kinegraph."""
-    from .blender import nodes_barr
+    from .blender import nodetree
 
-    return nodes_barr.input_path(modifier, name)
+    return nodetree.input_path(modifier, name)
 
 
 def apply_kinegraph(id_name: str, data_path: str, kind: str, index: int = -1, samples=None, **options) -> None:

@@ -80,15 +80,7 @@ class Motion:
 
 def restore(obj: bpy.types.Object, data_path: str) -> bool:
     """Put back the keys of a vector property backed up by a bake; empty F-curves left behind are removed."""
-    action = obj.animation_data.action if obj.animation_data else None
-    found = False
-    for i in range(3):
-        fcurve = compat.find_fcurve(obj, data_path, i) if action else None
-        if fcurve is not None and keys.restore_keys(fcurve, action, keys.fcurve_key(obj, fcurve)):
-            found = True
-            if not len(fcurve.keyframe_points):
-                compat.remove_fcurve(obj, fcurve)
-    return found
+    return keys.restore_channels(obj, [(data_path, i) for i in range(3)])
 
 
 def write_channels(obj: bpy.types.Object, data_path: str, tk: np.ndarray, vk: np.ndarray, sk: np.ndarray,

@@ -195,15 +195,7 @@ def key_joints(obj: bpy.types.Object, chain: kin.DHChain, frames: np.ndarray, q:
 
 def restore_joints(obj: bpy.types.Object, chain: kin.DHChain) -> bool:
     """Put back the joint keys backed up by key_joints (empty F-curves left behind are removed)."""
-    action = obj.animation_data.action if obj.animation_data else None
-    found = False
-    for path, index, _ in joint_channels(obj, chain):
-        fcurve = compat.find_fcurve(obj, path, index) if action else None
-        if fcurve is not None and keys.restore_keys(fcurve, action, keys.fcurve_key(obj, fcurve)):
-            found = True
-            if not len(fcurve.keyframe_points):
-                compat.remove_fcurve(obj, fcurve)
-    return found
+    return keys.restore_channels(obj, [(path, index) for path, index, _ in joint_channels(obj, chain)])
 
 
 def pose_matrices(obj: bpy.types.Object) -> np.ndarray:

@@ -11,12 +11,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from functools import lru_cache
-from typing import Any, Optional, Sequence
+from typing import Any, Iterable, Optional, Sequence
 
 import bpy
 import numpy as np
 
-from .compat import action_slot_key
+from .compat import action_slot_key, find_fcurve, remove_fcurve
 
 _ENUM_PROPS = ("interpolation", "easing", "handle_left_type", "handle_right_type", "type")
 _FLOAT_PROPS = ("back", "amplitude", "period")
@@ -283,6 +283,20 @@ def restore_keys(fcurve: bpy.types.FCurve, action: bpy.types.Action, key: str) -
     write_keys(fcurve, KeyData.from_dict_raw(store[key]))
     del store[key]
     return True
+
+
+def restore_channels(id_data: bpy.types.ID, channels: Iterable[tuple[str, int]]) -> bool:
+    """Put back the backed-up keys of the F-curves (data path, index) of id_data; F-curves left without keys
+    are removed. False if none had a backup."""
+    action = id_data.animation_data.action if id_data.animation_data else None
+    found = False
+    for data_path, index in channels:
+        fcurve = find_fcurve(id_data, data_path, index) if action else None
+        if fcurve is not None and restore_keys(fcurve, action, fcurve_key(id_data, fcurve)):
+            found = True
+            if not len(fcurve.keyframe_points):
+                remove_fcurve(id_data, fcurve)
+    return found
 
 
 def fcurve_key(id_data: bpy.types.ID, fcurve: bpy.types.FCurve) -> str:

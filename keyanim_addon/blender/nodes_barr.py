@@ -13,7 +13,7 @@ from typing import Any, Iterable, Optional, Sequence
 
 import bpy
 
-from .nodetree import Builder, add_input, input_identifier, new_modifier_tree
+from .nodetree import Builder, add_input, input_identifier, input_path, new_modifier_tree  # noqa: F401 (input_path: deformer API)
 
 TAPER, TWIST, BEND = "TAPER", "TWIST", "BEND"
 KINDS: tuple[str, ...] = (TAPER, TWIST, BEND)
@@ -372,9 +372,3 @@ def set_strength_attribute(modifier: bpy.types.Modifier, name: str) -> None:
     modifier[identifier + "_use_attribute"] = True
     modifier[identifier + "_attribute_name"] = name
     modifier.id_data.update_tag()
-
-
-def input_path(modifier: bpy.types.Modifier, name: str) -> str:
-    """The data path (on the object) of a modifier input, for keying it, e.g. Factor with a kinegraph."""
-    identifier = input_identifier(modifier.node_group, name)
-    return f'modifiers["{bpy.utils.escape_identifier(modifier.name)}"]["{identifier}"]'

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import bpy
 
-from .nodetree import Builder, add_input, input_identifier, new_modifier_tree
+from .nodetree import Builder, add_input, new_modifier_tree
 
 GROUP_NAME = "KeyAnim Squash"
 MODIFIER_NAME = "KeyAnim Squash"
@@ -55,9 +55,3 @@ def ensure_modifier(obj: bpy.types.Object) -> bpy.types.Modifier:
         modifier = obj.modifiers.new(MODIFIER_NAME, "NODES")
         modifier.node_group = group()
     return modifier
-
-
-def input_path(modifier: bpy.types.Modifier, name: str) -> str:
-    """The object data path of the modifier input `name` (Factor, Direction, Pivot), for keying it."""
-    identifier = input_identifier(modifier.node_group, name)
-    return f'modifiers["{bpy.utils.escape_identifier(modifier.name)}"]["{identifier}"]'

@@ -44,6 +44,12 @@ def input_identifier(tree: bpy.types.NodeTree, name: str) -> str:
     raise KeyError(f"node group {tree.name!r} has no input {name!r}")
 
 
+def input_path(modifier: bpy.types.Modifier, name: str) -> str:
+    """The data path (on the object) of a NODES modifier's group input `name`, for keying it."""
+    identifier = input_identifier(modifier.node_group, name)
+    return f'modifiers["{bpy.utils.escape_identifier(modifier.name)}"]["{identifier}"]'
+
+
 class Builder:
     """Adds nodes left to right and links or sets their inputs."""
 

@@ -8,7 +8,7 @@ import numpy as np
 
 from ..core import kinematics as kin
 from ..core import squash
-from . import compat, keys, nodes_squash
+from . import compat, keys, nodes_squash, nodetree
 
 RECIPE = "keyanim_squash"
 GROUP = "KeyAnim Squash"
@@ -45,8 +45,8 @@ def bake(obj: bpy.types.Object, frames: np.ndarray, s: np.ndarray, directions: n
     an earlier bake replaced) within `tolerance`; returns the number of keys per channel."""
     tk, vk, sk = kin.joint_keys(frames, np.column_stack([s, directions]), tolerance, MIN_KEY_GAP)
     modifier = nodes_squash.ensure_modifier(obj)
-    channels = [(nodes_squash.input_path(modifier, "Factor"), 0)]
-    channels += [(nodes_squash.input_path(modifier, "Direction"), i) for i in range(3)]
+    channels = [(nodetree.input_path(modifier, "Factor"), 0)]
+    channels += [(nodetree.input_path(modifier, "Direction"), i) for i in range(3)]
     for column, (path, index) in enumerate(channels):
         fcurve = compat.ensure_fcurve(obj, path, index, group=GROUP)
         keys.write_keys(fcurve, keys.hermite_keys(tk, vk[:, column], sk[:, column]))
