@@ -40,8 +40,19 @@ stage core .venv/bin/python -m pytest -p no:pytest-blender -p no:cacheprovider t
 stage bpy-5.0 .venv/bin/python -m pytest -p no:pytest-blender -p no:cacheprovider tests/blender "$@"
 stage bpy-4.5 .venv-bpy45/bin/python -m pytest -p no:cacheprovider tests/blender "$@"
 
-SHARED_BLENDER="$ROOT/../shared/tools/debian-blender"
-if BLENDER_43="$(bash "$SHARED_BLENDER" path 2>build/test/debian-blender.log | tail -n 1)" && [ -x "$BLENDER_43" ]; then
+# Blender 4.3 comes from ../shared/tools/debian-blender (KEYANIM_SHARED moves ../shared); a checkout
+# elsewhere uses the wrapper that tool left on this machine (its default place), if there is one.
+SHARED_BLENDER="${KEYANIM_SHARED:-$ROOT/../shared}/tools/debian-blender"
+WRAPPER_43="$(dirname "${DEBIAN_BLENDER_ROOT:-/var/cache/debian-blender/trixie}")/blender"
+if [ -f "$SHARED_BLENDER" ]; then
+  BLENDER_43="$(bash "$SHARED_BLENDER" path 2>build/test/debian-blender.log | tail -n 1)"
+elif [ -x "$WRAPPER_43" ]; then
+  BLENDER_43="$WRAPPER_43"
+else
+  echo "no $SHARED_BLENDER and no $WRAPPER_43" >build/test/debian-blender.log
+  BLENDER_43=""
+fi
+if [ -n "$BLENDER_43" ] && [ -x "$BLENDER_43" ]; then
   stage blender-4.3 .venv/bin/python -m pytest -p no:cacheprovider -W ignore::DeprecationWarning \
     --blender-executable "$BLENDER_43" tests/blender "$@"
 else
