@@ -15,12 +15,16 @@ from typing import Optional
 
 import numpy as np
 
-from .morph_sample import bilinear, check_border, for_blocks
+from .morph_sample import Scratch, bilinear, check_border, for_blocks
 
 CHUNK_PIXELS = 24576
 """Pixels per block of rows: a (lines, pixels) float32 array of 20 lines is 1.9 MiB. Same-run
 medians of a morph frame: 16384 px 36.5 / 337 ms (512² 10 lines / 1080p 20 lines), 24576 px
 29.9 / 320 ms, 32768 px 34.0 / 309 ms."""
+
+SUM_TILE = 6144
+"""Pixels per np.einsum of the weighted sums: the (lines, tile) weights and (sums, tile) results
+stay in the core's cache (the whole-block product was 1.2x slower at 20 lines)."""
 
 ROW_PAD = 16
 """Floats between the field's two per-line work arrays (see FieldPlan._buffers)."""
@@ -169,7 +173,10 @@ class FieldPlan:
         shape = t.shape[1:]
         flat = t.reshape(n, -1)
         wsum = flat.sum(axis=0).reshape(shape)
-        sums = np.einsum("jk,kp->jp", self.disp_t, flat, out=sums).reshape((-1,) + shape)
+        for p0 in range(0, flat.shape[1], SUM_TILE):
+            cols = slice(p0, p0 + SUM_TILE)
+            np.einsum("jk,kp->jp", self.disp_t, flat[:, cols], out=sums[:, cols])
+        sums = sums.reshape((-1,) + shape)
         xs = x64.astype(f32)
         ys = y64.astype(f32)[:, None]
         out = []
@@ -216,6 +223,7 @@ def feature_warp_many(images: list, dest_lines: np.ndarray, source_line_sets: li
     """
     mode = check_border(border)
     offsets = subsample_offsets(supersample)
+    images = [np.asarray(img, np.float32) for img in images]
     h, w, _ = images[0].shape
     fused = dissolve is not None
     if fused and len(images) != 2:
@@ -226,26 +234,37 @@ def feature_warp_many(images: list, dest_lines: np.ndarray, source_line_sets: li
     plan = FieldPlan(dest_lines, source_line_sets, params)
     tau = np.float32(dissolve if fused else 0.0)
     keep = np.float32(1.0) - tau
+    scratch = Scratch()
 
     def block(r0: int) -> None:
         """Warp the rows r0 .. r0 + step of every image."""
         rows = np.arange(r0, min(h, r0 + step))
+        sl = slice(rows[0], rows[-1] + 1)
+        single = offsets.size == 1
+        # one subsample writes straight into the output rows (contiguous in a C-order image)
+        targets = ([outs[0][sl], scratch.get("other", outs[0][sl].shape)] if fused
+                   else [out[sl] for out in outs])
         acc = [None] * len(images)
         for oy in offsets:
             for ox in offsets:
                 coords = plan.coords(np.arange(w) + 0.5 + ox, rows + 0.5 + oy)
                 for k, (img, (sx, sy)) in enumerate(zip(images, coords)):
-                    sample = bilinear(img, sx, sy, mode)
-                    if offsets.size == 1:
-                        acc[k] = sample
-                    elif acc[k] is None:
+                    if single:
+                        acc[k] = bilinear(img, sx, sy, mode, targets[k], scratch)
+                        continue
+                    sample = bilinear(img, sx, sy, mode, scratch=scratch)
+                    if acc[k] is None:
                         acc[k] = sample * scale
                     else:
                         acc[k] += sample * scale
-        sl = slice(rows[0], rows[-1] + 1)
         if fused:
-            outs[0][sl] = acc[0] * keep + acc[1] * tau
-        else:
+            first, second = acc
+            first *= keep
+            second *= tau
+            first += second
+            if not single:
+                outs[0][sl] = first
+        elif not single:
             for out, blk in zip(outs, acc):
                 out[sl] = blk
 

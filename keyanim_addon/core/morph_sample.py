@@ -7,6 +7,7 @@ x to the right, y down: pixel (row j, column i) covers [i, i+1) x [j, j+1), its 
 from __future__ import annotations
 
 import os
+import threading
 from concurrent.futures import ThreadPoolExecutor
 from typing import Callable, Iterable
 
@@ -84,49 +85,101 @@ def unpremultiply(image: np.ndarray) -> np.ndarray:
     return out
 
 
-def bilinear(image: np.ndarray, sx: np.ndarray, sy: np.ndarray, border: str = "CLAMP") -> np.ndarray:
+class Scratch:
+    """Per-thread work arrays reused from block to block, by name.
+
+    A fresh (pixels, 4) float32 temporary of a 23,000-pixel block is freshly mapped memory whose
+    page faults took about half the time of a bilinear lookup; reused arrays stay in cache. The
+    arrays live as long as the Scratch and the thread: make one per warp, not per module.
+    """
+
+    def __init__(self) -> None:
+        """An empty store per thread."""
+        self._local = threading.local()
+
+    def get(self, name: str, shape: tuple, dtype=np.float32) -> np.ndarray:
+        """This thread's array `name` of the given shape and dtype (contents undefined)."""
+        store = self._local.__dict__.setdefault("arrays", {})
+        arr = store.get(name)
+        if arr is None or arr.shape != shape or arr.dtype != dtype:
+            arr = store[name] = np.empty(shape, dtype)
+        return arr
+
+
+def bilinear(image: np.ndarray, sx: np.ndarray, sy: np.ndarray, border: str = "CLAMP",
+             out: np.ndarray | None = None, scratch: Scratch | None = None) -> np.ndarray:
     """Sample an (H, W, C) image bilinearly at continuous positions sx, sy (any equal shapes).
 
     CLAMP repeats the edge pixels outside the image; TRANSPARENT reads zeros there (for
     premultiplied RGBA: transparent black), fading over the half pixel beyond the edge centres.
+    `out` (C-contiguous float32, sx.shape + (C,)) receives the result instead of a new array;
+    `scratch` lends the work arrays (a warp's blocks reuse them).
     """
     mode = check_border(border)
+    image = np.ascontiguousarray(image, np.float32)
     h, w, c = image.shape
     f32 = np.float32
-    fx = np.subtract(sx, f32(0.5), dtype=f32)
-    fy = np.subtract(sy, f32(0.5), dtype=f32)
+    i32 = np.int32
     if mode == "TRANSPARENT":
-        return _bilinear_transparent(image, fx, fy)
+        result = _bilinear_transparent(image, np.subtract(sx, f32(0.5), dtype=f32),
+                                       np.subtract(sy, f32(0.5), dtype=f32))
+        if out is None:
+            return result
+        out[...] = result
+        return out
+    shape = np.shape(sx)
+    p = int(np.prod(shape))
+    if out is None:
+        out = np.empty(shape + (c,), f32)
+    elif out.shape != shape + (c,) or out.dtype != f32 or not out.flags.c_contiguous:
+        raise ValueError(f"out must be a C-contiguous float32 array of shape {shape + (c,)}")
     # everything in float32 and int32 (H * W < 2**31): an int64 or float64 operand would
     # promote the lerps to float64
-    np.clip(fx, f32(0.0), f32(w - 1), out=fx)
-    np.clip(fy, f32(0.0), f32(h - 1), out=fy)
-    shape = fx.shape
-    fx = fx.ravel()
-    fy = fy.ravel()
-    x0 = fx.astype(np.int32)
-    y0 = fy.astype(np.int32)
-    tx = (fx - x0.astype(f32))[:, None]
-    ty = (fy - y0.astype(f32))[:, None]
-    flat = image.reshape(h * w, c)
-    i00 = y0 * np.int32(w)
+    get = (scratch or Scratch()).get
+    fx, fy, fx0 = get("fx", (p,)), get("fy", (p,)), get("fx0", (p,))
+    x0, y0 = get("x0", (p,), i32), get("y0", (p,), i32)
+    i00, i10, step = get("i00", (p,), i32), get("i10", (p,), i32), get("step", (p,), i32)
+    wx, wy = get("wx", (p, c)), get("wy", (p, c))
+    tmp, bottom = get("tmp", (p, c)), get("bottom", (p, c))
+    top = out.reshape(p, c)
+    for f, pos, size, corner in ((fx, sx, w, x0), (fy, sy, h, y0)):
+        np.subtract(np.reshape(pos, -1), f32(0.5), out=f)
+        np.maximum(f, f32(0.0), out=f)
+        np.minimum(f, f32(size - 1), out=f)
+        np.floor(f, out=fx0)
+        corner[...] = fx0
+        f -= fx0
+    # each weight repeated over the channels: a (p, 1) operand broadcast over 4 channels runs
+    # numpy's inner loop 4 elements at a time, 4x slower than contiguous (p, 4) multiplies
+    for k in range(c):
+        wx[:, k] = fx
+        wy[:, k] = fy
+    np.multiply(y0, i32(w), out=i00)
     i00 += x0
-    i10 = i00 + (y0 < h - 1).astype(np.int32) * np.int32(w)
-    dx = (x0 < w - 1).astype(np.int32)
-    top = np.take(flat, i00, axis=0)
-    tmp = np.take(flat, i00 + dx, axis=0)
+    np.less(y0, i32(h - 1), out=i10, casting="unsafe")
+    i10 *= i32(w)
+    i10 += i00
+    flat = image.reshape(h * w, c)
+    # the indices lie inside the image; mode="clip" only because np.take buffers `out` in
+    # its default mode (2x slower)
+    np.less(x0, i32(w - 1), out=step, casting="unsafe")
+    step += i00
+    np.take(flat, i00, axis=0, out=top, mode="clip")
+    np.take(flat, step, axis=0, out=tmp, mode="clip")
     tmp -= top
-    tmp *= tx
+    tmp *= wx
     top += tmp
-    bottom = np.take(flat, i10, axis=0)
-    np.take(flat, i10 + dx, axis=0, out=tmp)
+    step -= i00
+    step += i10
+    np.take(flat, i10, axis=0, out=bottom, mode="clip")
+    np.take(flat, step, axis=0, out=tmp, mode="clip")
     tmp -= bottom
-    tmp *= tx
+    tmp *= wx
     bottom += tmp
     bottom -= top
-    bottom *= ty
+    bottom *= wy
     top += bottom
-    return top.reshape(shape + (c,))
+    return out
 
 
 def _bilinear_transparent(image: np.ndarray, fx: np.ndarray, fy: np.ndarray) -> np.ndarray:

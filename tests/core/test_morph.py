@@ -442,7 +442,7 @@ def test_1080p_frames_fit_in_bounded_memory():
     tracemalloc.stop()
     frame = img.nbytes                                      # 33 MB
     # the result and the per-block temporaries of two threads: the warps are dissolved per block
-    assert peak < frame + 24 * 2**20                        # measured 1 frame + 15.3 MB
+    assert peak < frame + 24 * 2**20                        # measured 1 frame + 15.7 MB
     mesh = bench_module().grid(w, h, 16)
     tracemalloc.start()
     morph_mesh.mesh_warp(img, mesh, bench_module().jittered(mesh, 0.3))
