@@ -108,8 +108,20 @@ def draw_animation_menu(menu: bpy.types.Menu, context: bpy.types.Context) -> Non
     layout.operator(KEYANIM_OT_envelope_skin.bl_idname, text="KeyAnim Envelope Skin")
 
 
+def draw_modifier_menu(menu: bpy.types.Menu, context: bpy.types.Context) -> None:
+    """Add Modifier > Deform: the KeyAnim Squash modifier keyed from the active mesh's motion."""
+    obj = context.object
+    if obj is None or obj.type != "MESH":
+        return
+    op = menu.layout.operator(KEYANIM_OT_squash_stretch.bl_idname, text="KeyAnim Squash along Motion",
+                              icon="MOD_SIMPLEDEFORM")
+    op.object_name, op.axis = obj.name, "MOTION"
+    op.frame_start, op.frame_end = context.scene.frame_start, context.scene.frame_end
+
+
 _CLASSES = (KeyAnimRigSettings, KEYANIM_PT_rig)
-_MENUS = (("VIEW3D_MT_armature_add", draw_add_menu), ("VIEW3D_MT_object_animation", draw_animation_menu))
+_MENUS = (("VIEW3D_MT_armature_add", draw_add_menu), ("VIEW3D_MT_object_animation", draw_animation_menu),
+          ("OBJECT_MT_modifier_add_deform", draw_modifier_menu))
 
 
 def register() -> None:

@@ -664,14 +664,54 @@ def test_rerun_keeps_edited_warp_and_dissolve_keys(morph_files, method):
     for name in names:
         assert [tuple(k.co) for k in timing.find(tree, node, name).keyframe_points] == [(1.0, 0.0), (FRAMES, 1.0)]
         assert timing.has_backup(tree, node, name)
+    assert _panel_buttons(tree, node)["keyanim.restore_morph_timing"] == [("node", node.name)]
     with pytest.raises(RuntimeError, match="no morph group node"):
         bpy.ops.keyanim.restore_morph_timing(node="Nope")
     assert bpy.ops.keyanim.restore_morph_timing(node=node.name) == {"FINISHED"}
     for name in names:
         assert _same(_key_state(timing.find(tree, node, name)), edited[name]), name
         assert not timing.has_backup(tree, node, name)
+    assert "keyanim.restore_morph_timing" not in _panel_buttons(tree, node)
     with pytest.raises(RuntimeError, match="no backed-up"):
         bpy.ops.keyanim.restore_morph_timing(node=node.name)
+
+
+def _panel_buttons(tree, node) -> dict:
+    """The Image Morph panel drawn for `node` active in `tree`: {operator: [(property, value), ...]}."""
+    from types import SimpleNamespace
+
+    buttons: dict = {}
+
+    class Layout:
+        def column(self, **kw):
+            return self
+
+        box = column
+
+        def label(self, **kw):
+            pass
+
+        def prop(self, data, name, **kw):
+            assert name in data.bl_rna.properties, name
+
+        def operator_menu_enum(self, idname, prop, **kw):
+            buttons.setdefault(idname, [])
+
+        def operator(self, idname, **kw):
+            calls = buttons.setdefault(idname, [])
+
+            class Props:
+                def __setattr__(self, key, value):
+                    calls.append((key, value))
+
+            return Props()
+
+    tree.nodes.active = node
+    context = SimpleNamespace(space_data=SimpleNamespace(edit_tree=tree, tree_type="CompositorNodeTree"))
+    panel = module("keyanim_addon.ui_morph").KEYANIM_PT_morph
+    assert panel.poll(context)
+    panel.draw(SimpleNamespace(layout=Layout()), context)
+    return buttons
 
 
 def test_rerun_rekeys_its_own_keys(morph_files):

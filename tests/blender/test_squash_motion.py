@@ -141,3 +141,37 @@ def test_squash_along_the_motion_refuses_what_does_not_move(clean_scene, keyanim
         bpy.ops.keyanim.squash_stretch(object_name="Still", axis="MOTION", frame_start=1, frame_end=20)
     assert not len(obj.modifiers) and "keyanim_squash" not in obj
     assert not any(fc.data_path.startswith("modifiers[") for fc in module("keyanim_addon.blender.compat").fcurves(obj))
+
+
+def test_add_modifier_menu_offers_the_squash_along_the_motion(clean_scene, keyanim):
+    """Add Modifier > Deform lists "KeyAnim Squash along Motion" for a mesh, set up for the scene's frames; the
+    entry's settings bake the modifier."""
+    from types import SimpleNamespace
+
+    rig = module("operators.rig")
+    funcs = getattr(bpy.types.OBJECT_MT_modifier_add_deform.draw, "_draw_funcs", [])
+    assert rig.draw_modifier_menu in funcs
+    obj = ball(keyanim)
+    scene = bpy.context.scene
+    scene.frame_start, scene.frame_end = 1, 21
+    drawn = []
+
+    class Layout:
+        def operator(self, idname, **kw):
+            props = SimpleNamespace()
+            drawn.append((idname, kw.get("text"), props))
+            return props
+
+    rig.draw_modifier_menu(SimpleNamespace(layout=Layout()), SimpleNamespace(object=obj, scene=scene))
+    (idname, text, props), = drawn
+    assert idname == "keyanim.squash_stretch" and text == "KeyAnim Squash along Motion"
+    assert vars(props) == {"object_name": obj.name, "axis": "MOTION", "frame_start": 1, "frame_end": 21}
+    assert set(vars(props)) <= set(bpy.ops.keyanim.squash_stretch.get_rna_type().properties.keys())
+    assert bpy.ops.keyanim.squash_stretch(**vars(props), gain=GAIN) == {"FINISHED"}
+    assert any(m.type == "NODES" and m.node_group and m.node_group.name.startswith("KeyAnim Squash")
+               for m in obj.modifiers)
+    drawn.clear()
+    rig.draw_modifier_menu(SimpleNamespace(layout=Layout()), SimpleNamespace(object=None, scene=scene))
+    empty = bpy.data.objects.new("Empty", None)
+    rig.draw_modifier_menu(SimpleNamespace(layout=Layout()), SimpleNamespace(object=empty, scene=scene))
+    assert drawn == []
