@@ -26,6 +26,8 @@ sys.path.insert(0, str(ROOT))
 from keyanim_addon.core import morph, morph_lines, morph_mesh, morph_sample  # noqa: E402
 
 KERNELS = ("near_neighbor", "bilinear", "lanczos")
+FRAME_TARGETS = {(512, 512, 10): 50.0, (1920, 1080, 20): 300.0}
+"""The issue's feature morph frame targets in ms, by (width, height, lines)."""
 
 
 def load_libmorph() -> Optional[ctypes.CDLL]:
@@ -145,12 +147,19 @@ def compositor_timer(width: int, height: int, spec: morph.MorphSpec, in_nodes: b
     return nodes_morph.benchmark_frame(width, height, spec, in_nodes)
 
 
-def compositor_ms(width: int, height: int, spec: morph.MorphSpec, in_nodes: bool = False) -> str:
-    """The median compositor frame time as a table cell, '-' where it cannot run."""
+def compositor_seconds(width: int, height: int, spec: morph.MorphSpec,
+                       in_nodes: bool = False) -> Optional[float]:
+    """The median compositor frame time, None where it cannot run."""
     timer = compositor_timer(width, height, spec, in_nodes)
     if timer is None:
-        return "-"
-    return f"{statistics.median(timer() for _ in range(3)) * 1e3:.1f}"
+        return None
+    return statistics.median(timer() for _ in range(3))
+
+
+def compositor_ms(width: int, height: int, spec: morph.MorphSpec, in_nodes: bool = False) -> str:
+    """The median compositor frame time as a table cell, '-' where it cannot run."""
+    seconds = compositor_seconds(width, height, spec, in_nodes)
+    return "-" if seconds is None else f"{seconds * 1e3:.1f}"
 
 
 def main() -> int:
@@ -163,8 +172,10 @@ def main() -> int:
     sizes = [(512, 512)] if args.quick else [(512, 512), (1920, 1080)]
     print(f"morph threads {morph_sample.THREADS}, load average {os.getloadavg()[0]:.2f}; mesh ratio "
           f"= median of core / libmorph (bilinear kernel) over alternating runs, target <= 1; "
+          f"feature frame ratio = core / compositor with baked maps (with --compositor); "
           f"feature frame targets 512x512 10 lines <= 50 ms, 1920x1080 20 lines <= 300 ms")
-    print(f"{'case':40} {'core ms':>9} {'libmorph ms':>12} {'ratio':>7} {'compositor ms':>14}")
+    print(f"{'case':40} {'core ms':>9} {'libmorph ms':>12} {'ratio':>7} {'compositor ms':>14}"
+          + ("  (compositor: baked maps / field in nodes)" if args.compositor else ""))
     for w, h in sizes:
         img8 = test_image(w, h)
         img = img8.astype(np.float32) / 255
@@ -189,15 +200,18 @@ def main() -> int:
         for n in (10, 20):
             src, dst = random_lines(w, h, n)
             spec = morph.MorphSpec("FEATURE", src, dst)
-            warp = median_time(lambda: morph_lines.feature_warp(img, src, dst))
-            frame = median_time(lambda: morph.morph_frame(img, img, spec, 0.5, 0.5))
-            baked = compositor_ms(w, h, spec) if args.compositor else "-"
-            nodes = compositor_ms(w, h, spec, True) if args.compositor else "-"
+            warp = median_time(lambda: morph_lines.feature_warp(img, src, dst), 5)
+            frame = median_time(lambda: morph.morph_frame(img, img, spec, 0.5, 0.5), 7)
+            comp, ratio = "-", "-"
+            if args.compositor:
+                maps = compositor_seconds(w, h, spec)
+                comp = f"{'-' if maps is None else f'{maps * 1e3:.1f}'} / {compositor_ms(w, h, spec, True)}"
+                ratio = "-" if maps is None else f"{frame / maps:.2f}"
+            limit = FRAME_TARGETS.get((w, h, n))
+            verdict = "" if limit is None else f"  target <= {limit:g} ms: {'met' if frame * 1e3 <= limit else 'NOT met'}"
             print(f"{f'feature warp {w}x{h} {n} lines':40} {warp * 1e3:9.1f} {'-':>12} {'-':>7} {'-':>14}")
-            print(f"{f'feature morph frame {w}x{h} {n} lines, maps':40} {frame * 1e3:9.1f} {'-':>12} "
-                  f"{'-':>7} {baked:>14}")
-            print(f"{f'feature morph frame {w}x{h} {n} lines, nodes':40} {frame * 1e3:9.1f} {'-':>12} "
-                  f"{'-':>7} {nodes:>14}")
+            print(f"{f'feature morph frame {w}x{h} {n} lines':40} {frame * 1e3:9.1f} {'-':>12} "
+                  f"{ratio:>7} {comp:>14}{verdict}")
     if lib is None:
         print("libmorph not found (apt-get install libmorph): no reference column")
     return 0
