@@ -6,21 +6,60 @@ Each editor gets one root panel `KEYANIM_PT_<editor>`; features add their panels
 
 from __future__ import annotations
 
+import textwrap
+
 import bpy
 from bpy.types import Panel
 
 CATEGORY = "KeyAnim"
+REPORT_LINES = 4            # the most lines of the last report a root panel shows ("…" after the cut)
+REPORT_CHAR_PX = 6.0        # per character at UI scale 1: the UI font's mean advance at 11 px is 5.3-5.5 px
+REPORT_MARGIN_PX = 44       # panel padding on both sides and the icon column, at UI scale 1
+SIDEBAR_PX = 290            # Blender's default sidebar width, for drawing without a region (headless)
+REPORT_MIN_CHARS = 12        # never fewer per line, however narrow the region
+
+
+def report(operator: bpy.types.Operator, context: bpy.types.Context, text: str, level: str = "INFO") -> None:
+    """Report an operator's outcome to Blender and keep it as the line the KeyAnim root panels show."""
+    operator.report({level}, text)
+    scene = getattr(context, "scene", None)
+    if scene is not None and hasattr(scene, "keyanim"):
+        scene.keyanim.last_report = text
+
+
+def ui_scale(context: bpy.types.Context) -> float:
+    """The interface scale the sidebar is drawn at (Resolution Scale and the display's DPI); 1 when unknown."""
+    prefs = getattr(context, "preferences", None)
+    if prefs is None:
+        return 1.0
+    # system.ui_scale is 0 in background mode, where no window has set it
+    return float(prefs.system.ui_scale) or float(prefs.view.ui_scale) or 1.0
+
+
+def report_chars(context: bpy.types.Context) -> int:
+    """How many characters of a report fit on one line of the region being drawn (the default sidebar without one)."""
+    region = getattr(context, "region", None)
+    scale = ui_scale(context)
+    width = region.width / scale if region is not None and region.width > 0 else SIDEBAR_PX
+    return max(REPORT_MIN_CHARS, int((width - REPORT_MARGIN_PX) / REPORT_CHAR_PX))
+
+
+def wrap_report(text: str, chars: int) -> list[str]:
+    """`text` split by words into lines of at most `chars` characters, at most REPORT_LINES of them."""
+    return textwrap.wrap(text, chars, max_lines=REPORT_LINES, placeholder=" …", break_on_hyphens=False)
 
 
 def _draw_root(panel: Panel, context: bpy.types.Context) -> None:
-    """What every root panel shows: which KeyAnim tools live in this editor."""
+    """What every root panel shows: which KeyAnim tools live in this editor, and the last report wrapped to fit."""
     layout = panel.layout
     col = layout.column(align=True)
     for line in panel.keyanim_hint.split("\n"):
         col.label(text=line)
     report = context.scene.keyanim.last_report if hasattr(context.scene, "keyanim") else ""
     if report:
-        layout.label(text=report, icon="INFO")
+        col = layout.column(align=True)
+        for i, line in enumerate(wrap_report(report, report_chars(context))):
+            col.label(text=line, icon="INFO" if i == 0 else "BLANK1")
 
 
 class SidebarPanel:

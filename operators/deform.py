@@ -12,6 +12,7 @@ import bpy
 import numpy as np
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, StringProperty
 
+from ..keyanim_addon import ui
 from ..keyanim_addon.blender import nodes_barr
 from ..keyanim_addon.core import barr
 
@@ -154,7 +155,7 @@ class KEYANIM_OT_add_deformer(bpy.types.Operator):
         if self.strength_attribute:
             nodes_barr.set_strength_attribute(mod, self.strength_attribute)
         obj.modifiers.active = mod
-        self.report({"INFO"}, f"added {mod.name!r} to {obj.name!r} (axis {axis}, {lower:.4g}..{upper:.4g})")
+        ui.report(self, context, f"added {mod.name!r} to {obj.name!r} (axis {axis}, {lower:.4g}..{upper:.4g})")
         return {"FINISHED"}
 
 

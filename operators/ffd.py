@@ -113,7 +113,7 @@ class KEYANIM_OT_add_ffd(_FfdBase, bpy.types.Operator):
                                           targets[0].matrix_world.copy(), _collection(targets[0], context))
         for obj in targets:
             nodes_ffd.add_ffd_modifier(obj, cage, self.factor, self.extend)
-        self.report({"INFO"}, f"FFD cage {cage.name!r} drives {len(targets)} object(s)")
+        ui.report(self, context, f"FFD cage {cage.name!r} drives {len(targets)} object(s)")
         return {"FINISHED"}
 
 
@@ -179,10 +179,10 @@ class KEYANIM_OT_add_effd(_FfdBase, bpy.types.Operator):
             nodes_ffd.add_effd_modifier(obj, cage, lattice, self.factor)
         failed = sum(len(co.failed) for co in coords)
         if failed:
-            self.report({"WARNING"}, f"{failed} vertices could not be located in the lattice (Newton did not "
-                        "converge); they stay in place")
+            ui.report(self, context, f"{failed} vertices could not be located in the lattice (Newton did not "
+                                     "converge); they stay in place", "WARNING")
         else:
-            self.report({"INFO"}, f"EFFD cage {cage.name!r} drives {len(targets)} object(s)")
+            ui.report(self, context, f"EFFD cage {cage.name!r} drives {len(targets)} object(s)")
         return {"FINISHED"}
 
 
@@ -210,7 +210,7 @@ class KEYANIM_OT_remove_ffd(bpy.types.Operator):
         for obj in targets:
             cages |= nodes_ffd.remove_ffd(obj)
         removed = nodes_ffd.delete_unused_cages(cages) if self.delete_cage else 0
-        self.report({"INFO"}, f"removed the FFD from {len(targets)} object(s), {removed} cage(s) deleted")
+        ui.report(self, context, f"removed the FFD from {len(targets)} object(s), {removed} cage(s) deleted")
         return {"FINISHED"}
 
 
@@ -277,9 +277,10 @@ class KEYANIM_OT_effd_recompute(bpy.types.Operator):
             obj.update_tag()
         failed = sum(len(coords.failed) for _, coords in jobs)
         if failed:
-            self.report({"WARNING"}, f"{failed} vertices could not be located in the lattice; they stay in place")
+            ui.report(self, context, f"{failed} vertices could not be located in the lattice; they stay in place",
+                      "WARNING")
         else:
-            self.report({"INFO"}, f"EFFD coordinates recomputed for {len(jobs)} object(s)")
+            ui.report(self, context, f"EFFD coordinates recomputed for {len(jobs)} object(s)")
         return {"FINISHED"}
 
 

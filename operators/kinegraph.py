@@ -12,7 +12,7 @@ import numpy as np
 from bpy.props import BoolProperty, CollectionProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
 from bpy.types import Operator, PropertyGroup
 
-from ..keyanim_addon import ui_kinegraph
+from ..keyanim_addon import ui, ui_kinegraph
 from ..keyanim_addon.blender import compat, keys
 from ..keyanim_addon.blender import kinegraph_stack as kstack
 
@@ -272,9 +272,7 @@ class KEYANIM_OT_apply_kinegraph(_Target, Operator):
         for target, p in sorted(zip(targets, planned), key=lambda row: row[1].stack is None):
             kstack.apply(target.action, target.slot, target.fcurve, p.recipes, p.composed, p.stack, p.original)
         text = f"kinegraph {self.kind.lower()} on {len(targets)} F-curve(s)"
-        if hasattr(context.scene, "keyanim"):
-            context.scene.keyanim.last_report = text
-        self.report({"INFO"}, text)
+        ui.report(self, context, text)
         return {"FINISHED"}
 
 
@@ -318,7 +316,7 @@ class KEYANIM_OT_remove_kinegraph(_Target, Operator):
             entry[1].append((target.fcurve, stack, lo, hi))
         removed = sum(kstack.remove_many(action, items, self.restore) for action, items in by_action.values())
         targets = [t for t, _ in found]
-        self.report({"INFO"}, f"removed {removed} kinegraph(s) from {len(targets)} F-curve(s)")
+        ui.report(self, context, f"removed {removed} kinegraph(s) from {len(targets)} F-curve(s)")
         return {"FINISHED"}
 
 

@@ -12,6 +12,7 @@ import tempfile
 import bpy
 from bpy.props import BoolProperty, EnumProperty, IntProperty, StringProperty
 
+from ..keyanim_addon import ui
 from ..keyanim_addon.blender import (compat, kinegraph_stack, morph_rig, morph_timing, nodes_morph,
                                      nodes_morph_field)
 from ..keyanim_addon.core import kinegraph, morph, morph_sample
@@ -201,8 +202,8 @@ class KEYANIM_OT_add_image_morph(_ImagePairDialog, bpy.types.Operator):
             self.report({"ERROR"}, "this Blender's compositor cannot compute the warp in nodes: use Baked Maps")
             return {"CANCELLED"}
         if spec.supersample != 1:
-            self.report({"WARNING"}, "supersample applies to the command line only: the compositor samples "
-                                     "once per pixel")
+            ui.report(self, context, "supersample applies to the command line only: the compositor samples "
+                                     "once per pixel", "WARNING")
         name = f"KeyAnim {nodes_morph.GROUP_NAMES[spec.method].split(' ', 1)[1]}"
         maps = None
         done = {"kept": [], "backed up": [], "dropped": []}
@@ -243,8 +244,8 @@ class KEYANIM_OT_add_image_morph(_ImagePairDialog, bpy.types.Operator):
         if done["dropped"]:
             note += (f"; the new group has no {', '.join(done['dropped'])} input: its keys are backed "
                      f"up and removed")
-        self.report({"WARNING"} if done["backed up"] or done["dropped"] else {"INFO"},
-                    f"{name}: {self.frames} frames from {self.frame_start}{note}")
+        ui.report(self, context, f"{name}: {self.frames} frames from {self.frame_start}{note}",
+                  "WARNING" if done["backed up"] or done["dropped"] else "INFO")
         return {"FINISHED"}
 
     def draw(self, context: bpy.types.Context) -> None:
@@ -285,7 +286,7 @@ class KEYANIM_OT_restore_morph_timing(bpy.types.Operator):
             self.report({"ERROR"}, f"{node.name} has no backed-up Warp or Dissolve keys")
             return {"CANCELLED"}
         restored = [name for name in morph_timing.INPUTS if morph_timing.restore(tree, node, name)]
-        self.report({"INFO"}, f"{node.name}: restored the keys of {', '.join(restored)}")
+        ui.report(self, context, f"{node.name}: restored the keys of {', '.join(restored)}")
         return {"FINISHED"}
 
 
@@ -329,7 +330,7 @@ class KEYANIM_OT_add_morph_rig(_ImagePairDialog, bpy.types.Operator):
         obj = morph_rig.create_rig(data, width, height, self.name, coll, (source.name, target.name))
         if context.view_layer:
             context.view_layer.objects.active = obj
-        self.report({"INFO"}, f"{obj.name}: edit the Source and Target shape keys")
+        ui.report(self, context, f"{obj.name}: edit the Source and Target shape keys")
         return {"FINISHED"}
 
     def draw(self, context: bpy.types.Context) -> None:
@@ -360,7 +361,7 @@ class KEYANIM_OT_export_morph_rig(bpy.types.Operator):
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
         count = len(data.get("source_lines", data.get("source_mesh", [])))
-        self.report({"INFO"}, f"wrote {data['method']} spec ({count} lines/rows) to {self.filepath}")
+        ui.report(self, context, f"wrote {data['method']} spec ({count} lines/rows) to {self.filepath}")
         return {"FINISHED"}
 
     def invoke(self, context: bpy.types.Context, event) -> set[str]:

@@ -14,6 +14,7 @@ import bpy
 import numpy as np
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
 
+from ..keyanim_addon import ui
 from ..keyanim_addon.blender import compat, keys
 from ..keyanim_addon.core import arclength, blending
 from . import path_curve
@@ -66,11 +67,6 @@ def _diagonal(path: blending.KeyedPath, f0: float, f1: float) -> float:
     frames = path.frames
     f = np.concatenate([np.linspace(f0, f1, 4001), frames[(frames >= f0) & (frames <= f1)]])
     return float(np.linalg.norm(np.ptp(path.evaluate(f), axis=0)))
-
-
-def _set_report(context: bpy.types.Context, text: str) -> None:
-    if hasattr(context.scene, "keyanim"):
-        context.scene.keyanim.last_report = text
 
 
 def _write(channels: Channels, new: list[keys.KeyData], stage: str) -> None:
@@ -145,8 +141,7 @@ class KEYANIM_OT_interpolate_path(_Target, bpy.types.Operator):
                                             "parametrization": self.parametrization, "keys": n}
         text = (f"{channels.obj.name}: {self.data_path} {self.mode} through {len(frames)} keys -> {n} Bézier keys"
                 + (" (channels keyed at different frames were merged)" if merged else ""))
-        _set_report(context, text)
-        self.report({"INFO"}, text)
+        ui.report(self, context, text)
         return {"FINISHED"}
 
 
@@ -300,10 +295,7 @@ class KEYANIM_OT_retime_by_arclength(_Target, bpy.types.Operator):
                 f"speed within {fit.speed_error:.3%}, path within {fit.position_error / diagonal:.1e} of its size")
         if fit.speed_error > self.speed_tolerance:
             text += f" (over the {self.speed_tolerance:.2%} bound: the CHORDS table is too coarse, use GAUSS or more samples)"
-            self.report({"WARNING"}, text)
-        else:
-            self.report({"INFO"}, text)
-        _set_report(context, text)
+        ui.report(self, context, text, "WARNING" if fit.speed_error > self.speed_tolerance else "INFO")
         return {"FINISHED"}
 
     def profile_options(self) -> dict:
@@ -326,7 +318,7 @@ class KEYANIM_OT_path_restore(_Target, bpy.types.Operator):
         if curve is not None:
             path_curve.restore_eval_time(curve)
             obj.pop(RECIPE_RETIME, None)
-            self.report({"INFO"}, f"{obj.name}: restored the Evaluation Time of {curve.name!r}")
+            ui.report(self, context, f"{obj.name}: restored the Evaluation Time of {curve.name!r}")
             return {"FINISHED"}
         if data_path == "location" and obj is not None and not any(
                 compat.find_fcurve(obj, "location", i) is not None for i in range(3)):
@@ -353,8 +345,8 @@ class KEYANIM_OT_path_restore(_Target, bpy.types.Operator):
         channels.obj.pop(RECIPE_INTERPOLATE, None)
         channels.obj.pop(RECIPE_RETIME, None)
         unswitched = unswitch_fixed(channels.obj) if channels.obj.get(RECIPE_FOLLOW) is not None else False
-        self.report({"INFO"}, f"{channels.obj.name}: restored {restored} channels of {data_path}"
-                              + (" (Follow Path back to Fixed Position off)" if unswitched else ""))
+        ui.report(self, context, f"{channels.obj.name}: restored {restored} channels of {data_path}"
+                                 + (" (Follow Path back to Fixed Position off)" if unswitched else ""))
         return {"FINISHED"}
 
 
@@ -446,7 +438,7 @@ class KEYANIM_OT_path_speed_graph(_Target, bpy.types.Operator):
             self.report({"ERROR"}, str(err))
             return {"CANCELLED"}
         obj["keyanim_speed"] = {"peak": peak, "spread": spread}
-        self.report({"INFO"}, f"{obj.name}: peak speed {peak:.4g} per frame, spread {spread:.2%}")
+        ui.report(self, context, f"{obj.name}: peak speed {peak:.4g} per frame, spread {spread:.2%}")
         return {"FINISHED"}
 
 

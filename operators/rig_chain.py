@@ -11,6 +11,7 @@ import bpy
 import numpy as np
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, FloatVectorProperty, IntProperty, StringProperty
 
+from ..keyanim_addon import ui
 from ..keyanim_addon.blender import armature
 from ..keyanim_addon.core import kinematics as kin
 from .rig_base import RigOperator
@@ -92,7 +93,7 @@ class KEYANIM_OT_add_dh_chain(RigOperator):
             return self._fail(str(exc))
         obj = armature.build_chain(context, self.name, chain, context.collection, self.display_length or None)
         obj.location = self.location
-        self.report({"INFO"}, f"added {obj.name!r}: {chain.n} joints, reach {chain.reach:.4g}")
+        ui.report(self, context, f"added {obj.name!r}: {chain.n} joints, reach {chain.reach:.4g}")
         return {"FINISHED"}
 
 
@@ -166,11 +167,11 @@ class KEYANIM_OT_solve_ik_to_keys(RigOperator):
                           "match_rotation": self.match_rotation, "tolerance": self.tolerance,
                           "posture": self.posture, "static_q": static}
         scene.frame_set(old_frame)
-        self.report({"INFO"}, f"baked IK for {target.name!r} on frames {frames[0]}-{frames[-1]} into {len(tk)} "
-                              f"keys per joint of {obj.name!r} (solved {worst})")
+        ui.report(self, context, f"baked IK for {target.name!r} on frames {frames[0]}-{frames[-1]} into {len(tk)} "
+                                 f"keys per joint of {obj.name!r} (solved {worst})")
         if len(missed):
-            self.report({"WARNING"}, f"target unreachable on frames {frame_ranges(missed)}: keyed the closest pose "
-                                     f"({worst})")
+            ui.report(self, context, f"target unreachable on frames {frame_ranges(missed)}: keyed the closest pose "
+                                     f"({worst})", "WARNING")
         return {"FINISHED"}
 
 

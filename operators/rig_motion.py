@@ -11,6 +11,7 @@ import bpy
 import numpy as np
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, FloatVectorProperty, IntProperty, StringProperty
 
+from ..keyanim_addon import ui
 from ..keyanim_addon.blender import armature, compat, keys, squash_motion
 from ..keyanim_addon.core import blending
 from ..keyanim_addon.core import dynamics as dyn
@@ -161,9 +162,10 @@ class KEYANIM_OT_bake_spring(_MotionOperator):
         obj[RECIPES["location"]] = {"kind": "SPRING", "frequency": self.frequency, "damping_ratio": self.damping_ratio,
                                     "frame_start": self.frame_start, "frame_end": self.frame_end, "static": static}
         offset = float(np.linalg.norm(xs[-1] - anchor(times[-1:])[0][0]))
-        self.report({"INFO"}, f"{obj.name!r}: spring follow-through on frames {self.frame_start}-{self.frame_end}, "
-                              f"{len(times) - 1} steps, {len(tk)} keys per axis{' (re-baked)' if restored else ''}; "
-                              f"still {offset:.3g} from the keyed path at the end")
+        ui.report(self, context, f"{obj.name!r}: spring follow-through on frames {self.frame_start}-"
+                                 f"{self.frame_end}, {len(times) - 1} steps, {len(tk)} keys per axis"
+                                 f"{' (re-baked)' if restored else ''}; still {offset:.3g} from the keyed path "
+                                 "at the end")
         return {"FINISHED"}
 
 
@@ -223,8 +225,8 @@ class KEYANIM_OT_squash_stretch(_MotionOperator):
         obj[RECIPES["scale"]] = {"kind": "SQUASH", "axis": self.axis, "source": self.source,
                                  "frame_start": self.frame_start,
                                  "frame_end": self.frame_end, "static": static}
-        self.report({"INFO"}, f"{obj.name!r}: squash and stretch along {self.axis} on frames {self.frame_start}-"
-                              f"{self.frame_end}: s in {s.min():.3g}..{s.max():.3g}, {len(tk)} keys per axis")
+        ui.report(self, context, f"{obj.name!r}: squash and stretch along {self.axis} on frames {self.frame_start}-"
+                                 f"{self.frame_end}: s in {s.min():.3g}..{s.max():.3g}, {len(tk)} keys per axis")
         return {"FINISHED"}
 
     def along_motion(self, context: bpy.types.Context, obj: bpy.types.Object, frames: np.ndarray) -> set[str]:
@@ -244,9 +246,9 @@ class KEYANIM_OT_squash_stretch(_MotionOperator):
         except (ValueError, np.linalg.LinAlgError) as exc:
             return self._fail(f"{obj.name!r}: {exc}")
         count = squash_motion.bake(obj, frames, s, directions, self.tolerance)
-        self.report({"INFO"}, f"{obj.name!r}: squash and stretch along the motion on frames {self.frame_start}-"
-                              f"{self.frame_end} (modifier {squash_motion.GROUP!r}): s in {s.min():.3g}.."
-                              f"{s.max():.3g}, {count} keys per channel")
+        ui.report(self, context, f"{obj.name!r}: squash and stretch along the motion on frames {self.frame_start}-"
+                                 f"{self.frame_end} (modifier {squash_motion.GROUP!r}): s in {s.min():.3g}.."
+                                 f"{s.max():.3g}, {count} keys per channel")
         return {"FINISHED"}
 
 
@@ -345,9 +347,9 @@ class KEYANIM_OT_bake_particles(RigOperator):
             write_channels(obj, "location", tk, vk, sk, sk_out)
             obj[RECIPES["location"]] = {"kind": "PARTICLES", "frame_start": self.frame_start,
                                         "frame_end": self.frame_end, "static": static}
-        self.report({"INFO"}, f"baked {len(objs)} particles over frames {self.frame_start}-{self.frame_end} "
-                              f"({steps} RK4 steps, {len(impacts)} impacts), {max(len(f[0]) for f in fits)} keys "
-                              "per axis at most")
+        ui.report(self, context, f"baked {len(objs)} particles over frames {self.frame_start}-{self.frame_end} "
+                                 f"({steps} RK4 steps, {len(impacts)} impacts), {max(len(f[0]) for f in fits)} keys "
+                                 "per axis at most")
         return {"FINISHED"}
 
 
@@ -389,7 +391,7 @@ class KEYANIM_OT_restore_motion(RigOperator):
             return self._fail(f"{obj.name!r} has no keys backed up by a KeyAnim IK, spring, particle or squash bake")
         parts = [f"restored the original {' and '.join(done)} keys"] if done else []
         parts += [f"removed the {squash_motion.GROUP!r} modifier and its keys"] if removed else []
-        self.report({"INFO"}, f"{obj.name!r}: {'; '.join(parts)}")
+        ui.report(self, context, f"{obj.name!r}: {'; '.join(parts)}")
         return {"FINISHED"}
 
 

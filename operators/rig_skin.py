@@ -7,6 +7,7 @@ import bpy
 import numpy as np
 from bpy.props import EnumProperty, FloatProperty, StringProperty
 
+from ..keyanim_addon import ui
 from ..keyanim_addon.blender import armature
 from ..keyanim_addon.core import skinning
 from .rig_base import RigOperator
@@ -60,11 +61,11 @@ class KEYANIM_OT_envelope_skin(RigOperator):
         else:
             armature.write_vertex_groups(mesh, [b.name for b in bones], weights)
         armature.armature_modifier(mesh, arm, envelopes=self.falloff == "QUADRATIC")
-        self.report({"INFO"}, f"{mesh.name!r} skinned to {len(bones)} bones of {arm.name!r}; "
-                              f"{int(used.sum())} of {len(points)} vertices inside an envelope")
+        ui.report(self, context, f"{mesh.name!r} skinned to {len(bones)} bones of {arm.name!r}; "
+                                 f"{int(used.sum())} of {len(points)} vertices inside an envelope")
         if not used.all():
-            self.report({"WARNING"}, f"{int((~used).sum())} vertices of {mesh.name!r} lie outside every envelope "
-                                     "and will not move: raise Radius or Falloff")
+            ui.report(self, context, f"{int((~used).sum())} vertices of {mesh.name!r} lie outside every envelope "
+                                     "and will not move: raise Radius or Falloff", "WARNING")
         return {"FINISHED"}
 
 

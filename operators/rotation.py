@@ -13,6 +13,7 @@ import bpy
 import numpy as np
 from bpy.props import BoolProperty, CollectionProperty, EnumProperty, FloatProperty, StringProperty
 
+from ..keyanim_addon import ui
 from ..keyanim_addon.blender import compat, keys
 from ..keyanim_addon.blender.rotation_read import FRAME_TOL as _FRAME_TOL
 from ..keyanim_addon.blender.rotation_read import (RECIPE_PROP, Target, keys_for_mode, read_rotation_keys,
@@ -167,12 +168,6 @@ def gimbal_ranges(fitted: rot.ChannelKeys, margin: float, per_frame: int = 4) ->
     return rot.near_gimbal_lock(t, rot.evaluate_channel_keys(fitted, t), fitted.rotation_mode, margin)
 
 
-def _set_report(context: bpy.types.Context, text: str) -> None:
-    """Show the outcome in the KeyAnim tab too."""
-    if hasattr(context.scene, "keyanim"):
-        context.scene.keyanim.last_report = text
-
-
 class _TargetProps:
     """Target and error-bound properties shared by the rotation operators, and the UI's invoke."""
 
@@ -278,8 +273,7 @@ class KEYANIM_OT_rotation_interpolation(_TargetProps, bpy.types.Operator):
             warnings.append("near gimbal lock at frames " + ", ".join(f"{a:g}-{b:g} ({c:.1f}°)" for a, b, c in near))
         if warnings:
             text += "; " + "; ".join(warnings)
-        _set_report(context, text)
-        self.report({"WARNING"} if warnings else {"INFO"}, text)
+        ui.report(self, context, text, "WARNING" if warnings else "INFO")
         return {"FINISHED"}
 
     def plan(self, target: Target, context: bpy.types.Context) -> tuple[rot.ChannelKeys, dict]:
@@ -347,7 +341,7 @@ class KEYANIM_OT_convert_rotation_mode(_TargetProps, bpy.types.Operator):
             self.report({"ERROR"}, str(err))
             return {"CANCELLED"}
         if plan is None:
-            self.report({"INFO"}, f"{target.label} already uses {self.rotation_mode}")
+            ui.report(self, context, f"{target.label} already uses {self.rotation_mode}")
             return {"FINISHED"}
         fitted, old_curves = plan
         _forget_backups(target, target.path(target.owner.rotation_mode))
@@ -361,10 +355,7 @@ class KEYANIM_OT_convert_rotation_mode(_TargetProps, bpy.types.Operator):
         if near:
             spans = ", ".join(f"{a:g}-{b:g} ({c:.1f}°)" for a, b, c in near)
             text += f"; near gimbal lock at frames {spans}"
-            self.report({"WARNING"}, text)
-        else:
-            self.report({"INFO"}, text)
-        _set_report(context, text)
+        ui.report(self, context, text, "WARNING" if near else "INFO")
         return {"FINISHED"}
 
     def plan(self, target: Target) -> Optional[tuple[rot.ChannelKeys, list[bpy.types.FCurve]]]:
@@ -441,7 +432,7 @@ class KEYANIM_OT_rotation_restore(bpy.types.Operator):
             return {"CANCELLED"}
         if RECIPE_PROP in target.owner:
             del target.owner[RECIPE_PROP]
-        self.report({"INFO"}, f"{target.label}: restored {restored} rotation channels")
+        ui.report(self, context, f"{target.label}: restored {restored} rotation channels")
         return {"FINISHED"}
 
 
