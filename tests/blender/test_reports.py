@@ -1,0 +1,208 @@
+"""The report line of the KeyAnim root panels (Scene.keyanim.last_report): every operator's outcome lands there,
+errors leave it and the data alone, and the panel wraps it to the sidebar's width."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import blf
+import bpy
+import numpy as np
+import pytest
+
+from conftest import module
+
+STALE = "an older, unrelated report"
+FONT_PX = 11          # Blender's UI font size at UI scale 1
+TEXT_MARGIN_PX = 40   # what a sidebar panel keeps for its padding and the icon column, at UI scale 1
+
+
+@pytest.fixture
+def stale(clean_scene):
+    """The scene with an older report on its KeyAnim line, which the next operation must replace."""
+    clean_scene.keyanim.last_report = STALE
+    return clean_scene
+
+
+@pytest.fixture
+def render_as_found():
+    """Put back what an image morph sets up (render size, frames, view, compositor) for the tests after this one."""
+    scene = bpy.context.scene
+    r, view = scene.render, scene.view_settings
+    saved = (r.resolution_x, r.resolution_y, r.resolution_percentage, r.pixel_aspect_x, r.pixel_aspect_y,
+             r.use_compositing, r.dither_intensity, view.view_transform, view.look, view.exposure, view.gamma)
+    yield
+    (r.resolution_x, r.resolution_y, r.resolution_percentage, r.pixel_aspect_x, r.pixel_aspect_y,
+     r.use_compositing, r.dither_intensity, view.view_transform, view.look, view.exposure, view.gamma) = saved
+    scene.frame_start, scene.frame_end = 1, 250
+    if hasattr(scene, "compositing_node_group"):
+        scene.compositing_node_group = None
+    else:
+        scene.use_nodes = False
+
+
+def _mesh(name: str, points: np.ndarray) -> bpy.types.Object:
+    mesh = bpy.data.meshes.new(name)
+    mesh.from_pydata(points.tolist(), [], [])
+    obj = bpy.data.objects.new(name, mesh)
+    bpy.context.scene.collection.objects.link(obj)
+    bpy.context.view_layer.objects.active = obj
+    return obj
+
+
+def _box(name: str) -> bpy.types.Object:
+    """A vertex grid over -1..1 on every axis."""
+    axis = np.linspace(-1.0, 1.0, 5)
+    return _mesh(name, np.stack(np.meshgrid(axis, axis, axis, indexing="ij"), axis=-1).reshape(-1, 3))
+
+
+def _keyed(keyanim, name: str, axis: int = 0) -> bpy.types.Object:
+    """A mesh object whose location eases from 0 to 4 (and on to 3) along `axis` over frames 1-40."""
+    obj = _mesh(name, np.zeros((1, 3)))
+    keyanim.write_hermite_keys(obj, "location", axis, [1, 20, 40], [0.0, 4.0, 3.0], [0.0, 0.0, 0.0])
+    return obj
+
+
+def test_spring_bake_reports_after_a_rotation_report(stale, keyanim):
+    """The case seen in the sidebar: a rotation report, then a spring bake, which used to leave the rotation's line."""
+    rotating = bpy.data.objects.new("Turner", None)
+    stale.collection.objects.link(rotating)
+    rotating.rotation_mode = "XYZ"
+    for frame, z in ((1, 0.0), (20, 1.5)):
+        rotating.rotation_euler.z = z
+        rotating.keyframe_insert("rotation_euler", frame=frame)
+    assert bpy.ops.keyanim.convert_rotation_mode(object="Turner", rotation_mode="QUATERNION") == {"FINISHED"}
+    assert stale.keyanim.last_report.startswith("Turner: converted to QUATERNION")
+    _keyed(keyanim, "Springy")
+    assert bpy.ops.keyanim.bake_spring(object_name="Springy", frame_start=3, frame_end=36) == {"FINISHED"}
+    report = stale.keyanim.last_report
+    assert report.startswith("'Springy': spring follow-through on frames 3-36,") and "QUATERNION" not in report
+
+
+def test_squash_bake_reports(stale, keyanim):
+    _keyed(keyanim, "Squashy", axis=2)
+    assert bpy.ops.keyanim.squash_stretch(object_name="Squashy", frame_start=2, frame_end=30, axis="Y",
+                                          gain=0.1) == {"FINISHED"}
+    assert stale.keyanim.last_report.startswith("'Squashy': squash and stretch along Y on frames 2-30:")
+
+
+def test_dh_chain_add_reports(stale):
+    assert bpy.ops.keyanim.add_dh_chain(name="Reporter Arm", preset="PLANAR2") == {"FINISHED"}
+    assert stale.keyanim.last_report == "added 'Reporter Arm': 2 joints, reach 1.8"     # a = 1 and 0.8
+
+
+def test_deformer_add_reports(stale):
+    _box("Twisty")
+    assert bpy.ops.keyanim.add_deformer(type="TWIST", object_name="Twisty", axis="X", fit_bounds=False,
+                                        lower=-0.75, upper=0.5) == {"FINISHED"}
+    assert stale.keyanim.last_report == "added 'KeyAnim Twist' to 'Twisty' (axis X, -0.75..0.5)"
+
+
+def test_ffd_add_reports(stale):
+    _box("Blobby")
+    assert bpy.ops.keyanim.add_ffd(object="Blobby", resolution_u=3, resolution_v=2, resolution_w=4) == {"FINISHED"}
+    cages = [o.name for o in bpy.data.objects if o.name != "Blobby"]
+    assert cages == ["Blobby FFD Cage 3x2x4"]
+    assert stale.keyanim.last_report == "FFD cage 'Blobby FFD Cage 3x2x4' drives 1 object(s)"
+
+
+def test_image_morph_add_reports(stale, render_as_found):
+    for name in ("From", "To"):
+        bpy.data.images.new(name, 8, 6)
+    assert bpy.ops.keyanim.add_image_morph(method="DISSOLVE", source_image="From", target_image="To", frames=7,
+                                           frame_start=3) == {"FINISHED"}
+    assert stale.keyanim.last_report.startswith("KeyAnim Cross Dissolve: 7 frames from 3")
+
+
+def test_errors_change_neither_the_data_nor_the_report(stale, keyanim):
+    """Bad input is refused before any write: no keys, no modifier, no node group, and the line keeps the last
+    successful outcome (Blender shows the error itself)."""
+    still = _mesh("Still", np.zeros((1, 3)))
+    groups = set(bpy.data.node_groups.keys())
+    with pytest.raises(RuntimeError, match="no keyed location"):
+        bpy.ops.keyanim.bake_spring(object_name="Still")
+    bpy.context.scene.collection.objects.link(bpy.data.objects.new("Nothing", None))
+    with pytest.raises(RuntimeError, match="cannot deform 'Nothing'"):
+        bpy.ops.keyanim.add_deformer(type="BEND", object_name="Nothing")
+    _box("Box")
+    with pytest.raises(RuntimeError, match="at least two"):
+        bpy.ops.keyanim.add_deformer(type="TAPER", object_name="Box", profile="0,1")
+    with pytest.raises(RuntimeError, match="outside 1..8"):
+        bpy.ops.keyanim.add_ffd(object="Box", resolution_u=12)
+    assert still.animation_data is None and "keyanim_location" not in still
+    assert not bpy.data.objects["Box"].modifiers and set(bpy.data.node_groups.keys()) == groups
+    assert sorted(o.name for o in bpy.data.objects) == ["Box", "Nothing", "Still"]
+    assert stale.keyanim.last_report == STALE
+
+
+class _Layout:
+    """Stands in for a panel's UILayout: records the labels drawn."""
+
+    def __init__(self) -> None:
+        self.labels: list[tuple[str, str]] = []
+
+    def column(self, align: bool = False) -> "_Layout":
+        return self
+
+    def label(self, text: str = "", icon: str = "NONE") -> None:
+        self.labels.append((text, icon))
+
+
+def _report_lines(scene: bpy.types.Scene, width: int | None, scale: float = 1.0) -> list[tuple[str, str]]:
+    """The report labels the 3D View's root panel draws in a sidebar `width` px wide (None: no region)."""
+    ui = module("keyanim_addon.ui")
+    layout = _Layout()
+    prefs = SimpleNamespace(system=SimpleNamespace(ui_scale=scale), view=SimpleNamespace(ui_scale=scale))
+    context = SimpleNamespace(scene=scene, preferences=prefs,
+                              region=None if width is None else SimpleNamespace(width=width))
+    ui.KEYANIM_PT_view3d.draw(SimpleNamespace(layout=layout, keyanim_hint=ui.KEYANIM_PT_view3d.keyanim_hint),
+                              context)
+    hint = ui.KEYANIM_PT_view3d.keyanim_hint.split("\n")
+    assert [text for text, _ in layout.labels[:len(hint)]] == hint
+    return layout.labels[len(hint):]
+
+
+def _text_px(line: str, scale: float) -> float:
+    blf.size(0, FONT_PX * scale)
+    return blf.dimensions(0, line)[0]
+
+
+REPORT = ("'Springy': spring follow-through on frames 3-36, 141 steps, 28 keys per axis; "
+          "still 0.00123 from the keyed path at the end")
+
+
+@pytest.mark.parametrize("width,scale", [(300, 1.0), (600, 2.0), (None, 1.0), (520, 1.0)])
+def test_root_panel_wraps_the_report_to_the_sidebar(clean_scene, width, scale):
+    """Several labels, the first with the INFO icon, each fitting the sidebar's text area at its UI scale; the
+    words read back as the report."""
+    clean_scene.keyanim.last_report = REPORT
+    lines = _report_lines(clean_scene, width, scale)
+    texts = [text for text, _ in lines]
+    assert 2 <= len(lines) <= 4
+    assert [icon for _, icon in lines] == ["INFO"] + ["BLANK1"] * (len(lines) - 1)
+    room = (width or 290) - TEXT_MARGIN_PX * scale            # 290: Blender's default sidebar width
+    widths = [_text_px(t, scale) for t in texts]
+    assert max(widths) <= room, (widths, room)
+    assert " ".join(texts).split() == REPORT.split()
+
+
+def test_report_lines_follow_width_and_scale(clean_scene):
+    """The same sidebar at twice the UI scale wraps like one half as wide; a wider one needs fewer lines."""
+    clean_scene.keyanim.last_report = REPORT
+    narrow = _report_lines(clean_scene, 300)
+    assert _report_lines(clean_scene, 600, 2.0) == narrow
+    assert len(_report_lines(clean_scene, 520)) < len(narrow)
+
+
+def test_a_report_too_long_for_the_panel_is_cut_with_an_ellipsis(clean_scene):
+    clean_scene.keyanim.last_report = REPORT + "; " + REPORT
+    texts = [text for text, _ in _report_lines(clean_scene, 150)]
+    assert len(texts) == 4 and texts[-1].endswith("…")
+    shown = " ".join(texts)[:-1].split()
+    assert shown == REPORT.split()[:len(shown)]
+    assert max(_text_px(t, 1.0) for t in texts) <= 150 - TEXT_MARGIN_PX
+
+
+def test_no_report_draws_no_line(clean_scene):
+    clean_scene.keyanim.last_report = ""
+    assert _report_lines(clean_scene, 300) == []
