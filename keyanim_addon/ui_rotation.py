@@ -121,7 +121,7 @@ class KEYANIM_OT_rotation_speed_plot(bpy.types.Operator):
         update_image(t, curves)
         peak = {k: float(np.max(v)) for k, v in curves.items()}
         text = ", ".join(f"{k.lower()} {v:.2f}" for k, v in peak.items())
-        self.report({"INFO"}, f"peak angular speed (°/frame): {text}")
+        ui.report(self, context, f"peak angular speed (°/frame): {text}")
         return {"FINISHED"}
 
 

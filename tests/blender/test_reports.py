@@ -114,6 +114,17 @@ def test_image_morph_add_reports(stale, render_as_found):
     assert stale.keyanim.last_report.startswith("KeyAnim Cross Dissolve: 7 frames from 3")
 
 
+def test_rotation_speed_plot_reports(stale):
+    spinner = bpy.data.objects.new("Spinner", None)
+    stale.collection.objects.link(spinner)
+    spinner.rotation_mode = "QUATERNION"
+    for frame, q in ((1, (1.0, 0.0, 0.0, 0.0)), (11, (0.0, 0.0, 0.0, 1.0))):
+        spinner.rotation_quaternion = q
+        spinner.keyframe_insert("rotation_quaternion", frame=frame)
+    assert bpy.ops.keyanim.rotation_speed_plot(object="Spinner") == {"FINISHED"}
+    assert stale.keyanim.last_report.startswith("peak angular speed (°/frame): current ")
+
+
 def test_errors_change_neither_the_data_nor_the_report(stale, keyanim):
     """Bad input is refused before any write: no keys, no modifier, no node group, and the line keeps the last
     successful outcome (Blender shows the error itself)."""
