@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from conftest import MODULE
+from layout_stub import Layout
 
 CURVED = "0,0.1; 0.3,0.9; 0.6,0.4; 1,1.2"
 LOWER, UPPER = -0.9, 1.1
@@ -189,26 +190,15 @@ def test_profile_panel_draws_the_curve_under_labels_that_fit(clean_scene) -> Non
     Properties editor of normal width (the old single line was cut off)."""
     from types import SimpleNamespace
 
-    class Layout:
-        def __init__(self):
-            self.labels, self.curves = [], []
-
-        def column(self, **_kw):
-            return self
-
-        def label(self, text="", **_kw):
-            self.labels.append(text)
-
-        def template_curve_mapping(self, data, name, **_kw):
-            self.curves.append((data, name))
-
     obj = box_points()
     bpy.ops.keyanim.add_deformer(type="BEND", object_name=obj.name)
     layout = Layout()
     bpy.types.KEYANIM_PT_deformer_profile.draw(SimpleNamespace(layout=layout), SimpleNamespace(object=obj))
     nodes_barr = _modules()[1]
-    assert layout.curves == [(nodes_barr.profile_node(obj.modifiers[-1].node_group), "mapping")]
-    assert layout.labels and max(len(text) for text in layout.labels) <= 52
+    curves = [item.args for item in layout.of("template_curve_mapping")]
+    assert curves == [(nodes_barr.profile_node(obj.modifiers[-1].node_group), "mapping")]
+    labels = layout.labels()
+    assert labels and max(len(text) for text in labels) <= 52
 
 
 @pytest.mark.parametrize("limits", [(0.0, 1.0), (0.2, 0.7)])

@@ -11,6 +11,7 @@ Smooth Join: one-sided slopes across the join agree to 8.9e-6 / 6.5e-5 (0.27 / 0
 from __future__ import annotations
 
 import sys
+from types import SimpleNamespace
 
 import bpy
 import numpy as np
@@ -18,6 +19,7 @@ import pytest
 from mathutils import Matrix
 
 from conftest import MODULE
+from layout_stub import Layout
 
 REL_TOL = 1e-5  # of the object size; float32 evaluation reaches ~1e-7
 
@@ -554,32 +556,19 @@ def test_effd_stale_coordinates_are_detected_and_recomputed(clean_scene, ffd):
     cage = mod[_modifier_input(mod, "Cage")]
     _move_cage(cage, np.random.default_rng(7), 0.15)
     assert nodes.effd_stale(obj) == ""
-    drawn = []
-
-    class Layout:
-        alert = False
-
-        def __getattr__(self, name):
-            def record(*args, **kwargs):
-                drawn.append((name, kwargs))
-                return self
-            return record
-
-    class Fake:
-        layout = Layout()
-        object = obj
-
+    context = SimpleNamespace(object=obj)
     panel = ops.KEYANIM_PT_ffd_status
-    assert not panel.poll(Fake())  # nothing to say: the panel is hidden
+    assert not panel.poll(context)  # nothing to say: the panel is hidden
     co = _source(obj)
     co[:40] *= 0.8  # the user scales part of the mesh in Edit Mode
     obj.data.vertices.foreach_set("co", co.astype(np.float32).ravel())
     obj.data.update()
     assert "rest positions changed" in nodes.effd_stale(obj)
-    assert panel.poll(Fake())
-    panel.draw(Fake(), Fake())
-    assert ("operator", {"icon": "FILE_REFRESH"}) in drawn
-    assert any("rest positions changed" in str(kw) for name, kw in drawn if name == "label")
+    assert panel.poll(context)
+    layout = Layout()
+    panel.draw(SimpleNamespace(layout=layout), context)
+    assert any(b.kwargs == {"icon": "FILE_REFRESH"} for b in layout.buttons())
+    assert any("rest positions changed" in str(item.kwargs) for item in layout.of("label"))
     lattice = nodes.cage_lattice(cage)
     control = nodes.effd_cage_control(cage)
     stale = core.effd(co, lattice, control, factor=0.5,
@@ -660,22 +649,9 @@ def test_sidebar_panel_draws_the_modifier_inputs(clean_scene, ffd):
     obj = _sphere()
     bpy.ops.keyanim.add_ffd(object=obj.name)
     panel_cls = bpy.types.KEYANIM_PT_ffd
-    drawn = []
-
-    class Layout:
-        def __getattr__(self, name):
-            def record(*args, **kwargs):
-                drawn.append((name, args, kwargs))
-                return self
-            return record
-
-    class Fake:
-        layout = Layout()
-        object = obj
-
-    panel_cls.draw(Fake(), Fake())
-    texts = [kw.get("text") for name, _, kw in drawn if name == "prop"]
-    assert texts == ["Cage", "Factor", "Use W Curve", "Extend"]
+    layout = Layout()
+    panel_cls.draw(SimpleNamespace(layout=layout), SimpleNamespace(object=obj))
+    assert [item.text for item in layout.of("prop")] == ["Cage", "Factor", "Use W Curve", "Extend"]
 
 
 def test_effd_non_converged_vertices_are_reported_and_stay(clean_scene, ffd, monkeypatch, capsys):

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from conftest import MODULE
+from layout_stub import Layout
 
 FRAMES = np.array([1.0, 11.0, 21.0, 41.0, 48.0])  # unequal spacing on purpose
 VALUES = np.array([0.0, 2.0, 2.5, -1.0, 3.0])
@@ -427,63 +428,6 @@ def test_plays_the_same_without_keyanim(keyanim, clean_scene, kg) -> None:
     assert np.array_equal(with_keyanim, without)
 
 
-class _Layout:
-    """Stands in for a UILayout headless: checks that every drawn property and operator exists."""
-
-    def __init__(self) -> None:
-        self.drawn: list[str] = []
-        self.use_property_split = False
-
-    def _check(self, data, name: str) -> None:
-        rna = data.bl_rna if hasattr(data, "bl_rna") else data.rna
-        assert name in rna.properties, f"{name} is not a property of {rna.identifier}"
-        self.drawn.append(name)
-
-    def row(self, **kw):
-        return self
-
-    column = box = row
-
-    def label(self, **kw) -> None:
-        self.drawn.append("label:" + kw.get("text", ""))
-
-    def separator(self, **kw) -> None:
-        pass
-
-    def menu(self, idname: str, **kw) -> None:
-        assert hasattr(bpy.types, idname)
-
-    def template_icon(self, **kw) -> None:
-        self.drawn.append("icon")
-
-    def prop(self, data, name: str, **kw) -> None:
-        self._check(data, name)
-
-    def template_curve_mapping(self, data, name: str, **kw) -> None:
-        self._check(data, name)
-
-    def template_list(self, list_type, list_id, data, prop, active_data, active_prop, **kw) -> None:
-        assert hasattr(bpy.types, list_type)
-        self._check(data, prop)
-        self._check(active_data, active_prop)
-
-    def operator(self, idname: str, **kw):
-        module, name = idname.split(".")
-        rna = getattr(getattr(bpy.ops, module), name).get_rna_type()
-        layout = self
-
-        class _Props:
-            def __setattr__(self, key, value):
-                assert key in rna.properties, f"{idname} has no property {key}"
-                layout.drawn.append(f"{idname}.{key}")
-
-        return _Props()
-
-    def operator_menu_enum(self, idname: str, prop: str, **kw) -> None:
-        module, name = idname.split(".")
-        assert prop in getattr(getattr(bpy.ops, module), name).get_rna_type().properties
-
-
 def test_panels_menus_and_redo_draw(keyanim, clean_scene) -> None:
     """Every branch of the sidebar panels, the Key menu entry and the redo panel draws existing properties."""
     ui_kg = importlib.import_module(f"{MODULE}.keyanim_addon.ui_kinegraph")
@@ -498,28 +442,30 @@ def test_panels_menus_and_redo_draw(keyanim, clean_scene) -> None:
         settings.kind = kind
         for shape, slopes in (("QUADRATIC", "EXPLICIT"), ("DURATION", "AUTO")):
             settings.shape, settings.slopes = shape, slopes
-            layout = _Layout()
+            layout = Layout()
             ui_kg.KEYANIM_PT_kinegraph.draw(SimpleNamespace(layout=layout), context)
-            assert "keyanim.apply_kinegraph.kind" in layout.drawn and "layers" in layout.drawn
-            op_self = SimpleNamespace(layout=_Layout(), rna=op_rna, kind=kind, shape=shape, slopes=slopes)
+            assert any("kind" in b.props for b in layout.buttons("keyanim.apply_kinegraph"))
+            assert "layers" in layout.names("template_list")
+            op_self = SimpleNamespace(layout=Layout(), bl_rna=op_rna, kind=kind, shape=shape, slopes=slopes)
             ops_mod.KEYANIM_OT_apply_kinegraph.draw(op_self, context)
-            assert "kind" in op_self.layout.drawn
+            assert "kind" in op_self.layout.names("prop")
     assert "mapping" in _drawn_for(ui_kg, context, settings, "SKETCHED")
-    layout = _Layout()
+    layout = Layout()
     ui_kg.KEYANIM_PT_kinegraph_stack.draw(SimpleNamespace(layout=layout), context)
-    assert "tension" in layout.drawn and "slope_start" not in layout.drawn   # AUTO slopes: tension, no m, n
+    assert "tension" in layout.names("prop") and "slope_start" not in layout.names()   # AUTO slopes: tension, no m, n
     assert ui_kg.KEYANIM_PT_kinegraph_stack.bl_category == "Modifiers"
-    ops_mod.menu_draw(SimpleNamespace(layout=_Layout()), context)
+    ops_mod.menu_draw(SimpleNamespace(layout=Layout()), context)
     for preset in ui_kg.PRESETS:
         assert bpy.ops.keyanim.kinegraph_preset(preset=preset) == {"FINISHED"}
     assert settings.kind == "HOLD"
 
 
 def _drawn_for(ui_kg, context, settings, kind: str) -> list[str]:
+    """The properties, operators and templates the Kinegraph panel draws for `kind`."""
     settings.kind = kind
-    layout = _Layout()
+    layout = Layout()
     ui_kg.KEYANIM_PT_kinegraph.draw(SimpleNamespace(layout=layout), context)
-    return layout.drawn
+    return layout.names()
 
 
 def test_keys_edited_by_hand_are_not_thrown_away(keyanim, clean_scene) -> None:
@@ -716,10 +662,11 @@ def test_stack_panel_shows_the_recipe_kinds_own_fields(keyanim, clean_scene, kin
     ui_kinegraph = importlib.import_module(f"{MODULE}.keyanim_addon.ui_kinegraph")
     obj = _keyed_object()
     assert _apply(obj, kind, **kw) == {"FINISHED"}
-    layout = _Layout()
+    layout = Layout()
     ui_kinegraph.draw_stack(layout, SimpleNamespace(active_editable_fcurve=_fcurve(keyanim, obj)))
-    shown = layout.drawn[layout.drawn.index("active") + 1:]              # after the recipe list
-    assert [name for name in shown if not name.startswith("label:")] == ["kind", *fields, "frame_start", "frame_end"]
+    (recipes,) = layout.of("template_list")
+    shown = layout.drawn[layout.drawn.index(recipes) + 1:]              # after the recipe list
+    assert [item.name for item in shown if item.name] == ["kind", *fields, "frame_start", "frame_end"]
 
 
 def test_stack_lists_an_unbounded_recipe_as_all_keys(keyanim) -> None:

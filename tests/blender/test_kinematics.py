@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from conftest import module
+from layout_stub import Layout
 
 PRESETS = ["PLANAR2", "PLANAR3", "SCARA", "ARM6"]
 
@@ -456,43 +457,6 @@ def test_ik_bake_matches_position_and_rotation_of_a_six_axis_arm(clean_scene, ke
     assert max(dist) <= 1e-4 * chain.reach and max(angle) <= 1e-4
 
 
-class _Layout:
-    """A headless stand-in for UILayout: every drawn property and operator property must exist."""
-
-    def __init__(self) -> None:
-        self.drawn: list[str] = []
-        self.enabled = True
-
-    def row(self, **kw):
-        return self
-
-    column = box = row
-
-    def grid_flow(self, **kw):
-        self.flow = kw
-        return self
-
-    def label(self, text: str = "", **kw) -> None:
-        self.drawn.append(text)
-
-    def prop(self, data, name: str, **kw) -> None:
-        assert name in data.bl_rna.properties, name
-        self.drawn.append(name)
-
-    def operator(self, idname: str, **kw):
-        category, name = idname.split(".")
-        rna = getattr(getattr(bpy.ops, category), name).get_rna_type()
-        drawn = self.drawn
-        drawn.append(idname)
-
-        class Props:
-            def __setattr__(self, key, value):
-                assert key in rna.properties, f"{idname} has no property {key}"
-                drawn.append(f"{key}={value}")
-
-        return Props()
-
-
 def test_sidebar_panel_draws_the_table_and_the_bakes(clean_scene):
     from types import SimpleNamespace
 
@@ -501,16 +465,20 @@ def test_sidebar_panel_draws_the_table_and_the_bakes(clean_scene):
     target = bpy.data.objects.new("Aim", None)
     bpy.context.scene.collection.objects.link(target)
     bpy.context.scene.keyanim.rig.ik_target = target
-    layout = _Layout()
+    layout = Layout()
     context = SimpleNamespace(active_object=obj, scene=bpy.context.scene)
     rig.KEYANIM_PT_rig.draw(SimpleNamespace(layout=layout), context)
-    assert "J3 P" in layout.drawn and "±0.15" in layout.drawn and "±143" in layout.drawn
+    labels = layout.labels()
+    assert "J3 P" in labels and "±0.15" in labels and "±143" in labels
     # the table is drawn row by row, so the grid must fill rows first (column-major mixed headings and values)
-    assert layout.flow["row_major"] is True and layout.flow["columns"] == 6
-    assert layout.drawn[:7] == ["joint", "θ°", "d", "a", "α°", "range", "J1 R"]
+    (flow,) = layout.of("grid_flow")
+    assert flow.kwargs["row_major"] is True and flow.kwargs["columns"] == 6
+    content = [item for item in layout.drawn if item.kind in ("label", "prop", "operator")]
+    assert [(item.kind, item.text) for item in content[:7]] == [
+        ("label", text) for text in ("joint", "θ°", "d", "a", "α°", "range", "J1 R")]
     assert rig.limits_label(-1.0, 2.0) == "-1..2" and rig.limits_label(-math.inf, math.inf) == "free"
-    assert "keyanim.solve_ik_to_keys" in layout.drawn and "target=Aim" in layout.drawn
-    assert "keyanim.bake_spring" in layout.drawn and "keyanim.add_dh_chain" in layout.drawn
+    assert any(b.props.get("target") == "Aim" for b in layout.buttons("keyanim.solve_ik_to_keys"))
+    assert {"keyanim.bake_spring", "keyanim.add_dh_chain"} <= set(layout.names("operator"))
     assert rig.KEYANIM_PT_rig.poll(context)
 
 

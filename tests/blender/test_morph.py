@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from conftest import module
+from layout_stub import Layout
 
 W, H, FRAMES = 64, 48, 5
 
@@ -680,37 +681,15 @@ def _panel_buttons(tree, node) -> dict:
     """The Image Morph panel drawn for `node` active in `tree`: {operator: [(property, value), ...]}."""
     from types import SimpleNamespace
 
-    buttons: dict = {}
-
-    class Layout:
-        def column(self, **kw):
-            return self
-
-        box = column
-
-        def label(self, **kw):
-            pass
-
-        def prop(self, data, name, **kw):
-            assert name in data.bl_rna.properties, name
-
-        def operator_menu_enum(self, idname, prop, **kw):
-            buttons.setdefault(idname, [])
-
-        def operator(self, idname, **kw):
-            calls = buttons.setdefault(idname, [])
-
-            class Props:
-                def __setattr__(self, key, value):
-                    calls.append((key, value))
-
-            return Props()
-
     tree.nodes.active = node
     context = SimpleNamespace(space_data=SimpleNamespace(edit_tree=tree, tree_type="CompositorNodeTree"))
     panel = module("keyanim_addon.ui_morph").KEYANIM_PT_morph
     assert panel.poll(context)
-    panel.draw(SimpleNamespace(layout=Layout()), context)
+    layout = Layout()
+    panel.draw(SimpleNamespace(layout=layout), context)
+    buttons: dict = {}
+    for item in layout.of("operator_menu_enum", "operator"):
+        buttons.setdefault(item.name, []).extend(item.props.items())
     return buttons
 
 

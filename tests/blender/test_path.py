@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from conftest import module
+from layout_stub import Layout
 
 SUB = 20
 KEYS = [(1, (0.0, 0.0, 0.0)), (9, (3.0, 1.0, 0.0)), (25, (5.0, 4.0, 1.0)), (34, (2.0, 6.0, 2.0)),
@@ -903,21 +904,6 @@ def test_follow_path_cyclic_animate_path_and_driven_offset(clean_scene, keyanim,
     assert _driven_state(driven, plain) == original
 
 
-class _Layout:
-    """Stands in for a UILayout: records the operator buttons drawn and the properties set on them."""
-
-    def __init__(self, log: list) -> None:
-        self.log = log
-
-    def operator(self, idname: str, text: str = "", **_) -> "types.SimpleNamespace":
-        button = types.SimpleNamespace()
-        self.log.append((idname, text, button))
-        return button
-
-    def __getattr__(self, name: str):
-        return lambda *args, **kwargs: self
-
-
 def test_path_panel_offers_the_curve_retime_for_a_rider(clean_scene, keyanim) -> None:
     """The Path panel draws 'Retime on Curve (All Riders)' (follow_target CURVE, the panel's settings) only for a
     Follow Path rider without Fixed Position, and running that button's settings does what it says."""
@@ -929,17 +915,17 @@ def test_path_panel_offers_the_curve_retime_for_a_rider(clean_scene, keyanim) ->
         track.data.keyframe_insert("eval_time", frame=frame)
     bpy.context.view_layer.objects.active = rider
     bpy.context.scene.keyanim.path.speed = "EASE"
-    log: list = []
-    ui_path.KEYANIM_PT_path.draw(types.SimpleNamespace(layout=_Layout(log)), bpy.context)
-    curve_buttons = [b for idname, text, b in log if text == "Retime on Curve (All Riders)"]
+    layout = Layout()
+    ui_path.KEYANIM_PT_path.draw(types.SimpleNamespace(layout=layout), bpy.context)
+    curve_buttons = [b for b in layout.buttons() if b.text == "Retime on Curve (All Riders)"]
     assert len(curve_buttons) == 1
-    settings = vars(curve_buttons[0])
+    settings = curve_buttons[0].props
     assert settings["follow_target"] == "CURVE" and settings["object"] == rider.name and settings["speed"] == "EASE"
     assert bpy.ops.keyanim.retime_by_arclength(**settings) == {"FINISHED"}
     assert not rider.constraints["Follow Path"].use_fixed_location and _factor_fcurve(rider) is None
     assert bpy.ops.keyanim.path_restore(object=rider.name) == {"FINISHED"}
     rider.constraints["Follow Path"].use_fixed_location = True
-    log.clear()
-    ui_path.KEYANIM_PT_path.draw(types.SimpleNamespace(layout=_Layout(log)), bpy.context)
-    assert not [b for idname, text, b in log if text == "Retime on Curve (All Riders)"]
-    assert any(idname == "keyanim.retime_by_arclength" for idname, text, b in log)
+    layout = Layout()
+    ui_path.KEYANIM_PT_path.draw(types.SimpleNamespace(layout=layout), bpy.context)
+    assert not [b for b in layout.buttons() if b.text == "Retime on Curve (All Riders)"]
+    assert layout.buttons("keyanim.retime_by_arclength")

@@ -7,12 +7,14 @@ from __future__ import annotations
 
 import math
 import sys
+from types import SimpleNamespace
 
 import bpy
 import numpy as np
 import pytest
 
 from conftest import MODULE
+from layout_stub import Layout
 
 SUB = 24                       # subframes per frame
 BOUND = 0.05                   # degrees
@@ -481,28 +483,15 @@ def test_panel_draws_target_tools_and_picture(clean_scene, rot):
     _key(obj, frames, q, "QUATERNION")
     bpy.ops.keyanim.rotation_interpolation(object="R", mode="SQUAD")
     bpy.ops.keyanim.rotation_speed_plot(object="R")
-    drawn = []
-
-    class Layout:
-        def __getattr__(self, name):
-            def record(*args, **kwargs):
-                drawn.append((name, args, kwargs))
-                return self
-            return record
-
-    class Fake:
-        layout = Layout()
-        mode = "OBJECT"
-        active_object = obj
-        active_pose_bone = None
-
-    bpy.types.KEYANIM_PT_rotation.draw(Fake(), Fake())
-    labels = [kw.get("text", "") for name, _, kw in drawn if name == "label"]
+    layout = Layout()
+    context = SimpleNamespace(mode="OBJECT", active_object=obj, active_pose_bone=None)
+    bpy.types.KEYANIM_PT_rotation.draw(SimpleNamespace(layout=layout), context)
+    labels = layout.labels()
     assert labels[0] == "R: QUATERNION" and labels[1].startswith("Keys from SQUAD")
-    assert [a[0] for name, a, _ in drawn if name in ("operator", "operator_menu_enum")] == [
+    assert layout.names("operator", "operator_menu_enum") == [
         "keyanim.rotation_interpolation", "keyanim.convert_rotation_mode", "keyanim.rotation_restore",
         "keyanim.rotation_speed_plot"]
-    icons = [kw["icon_value"] for name, _, kw in drawn if name == "template_icon"]
+    icons = [item.kwargs["icon_value"] for item in layout.of("template_icon")]
     ui_rot = sys.modules[MODULE + ".keyanim_addon.ui_rotation"]
     assert icons == [bpy.data.images[ui_rot.IMAGE_NAME].preview.icon_id]
     assert sum("white: current" == t for t in labels) == 1

@@ -11,6 +11,7 @@ import pytest
 from mathutils import Euler
 
 from conftest import module
+from layout_stub import Layout
 
 GAIN = 0.08
 BOUNCE = 11.0
@@ -154,24 +155,17 @@ def test_add_modifier_menu_offers_the_squash_along_the_motion(clean_scene, keyan
     obj = ball(keyanim)
     scene = bpy.context.scene
     scene.frame_start, scene.frame_end = 1, 21
-    drawn = []
-
-    class Layout:
-        def operator(self, idname, **kw):
-            props = SimpleNamespace()
-            drawn.append((idname, kw.get("text"), props))
-            return props
-
-    rig.draw_modifier_menu(SimpleNamespace(layout=Layout()), SimpleNamespace(object=obj, scene=scene))
-    (idname, text, props), = drawn
-    assert idname == "keyanim.squash_stretch" and text == "KeyAnim Squash along Motion"
-    assert vars(props) == {"object_name": obj.name, "axis": "MOTION", "frame_start": 1, "frame_end": 21}
-    assert set(vars(props)) <= set(bpy.ops.keyanim.squash_stretch.get_rna_type().properties.keys())
-    assert bpy.ops.keyanim.squash_stretch(**vars(props), gain=GAIN) == {"FINISHED"}
+    layout = Layout()
+    rig.draw_modifier_menu(SimpleNamespace(layout=layout), SimpleNamespace(object=obj, scene=scene))
+    (entry,) = layout.buttons()
+    assert entry.name == "keyanim.squash_stretch" and entry.text == "KeyAnim Squash along Motion"
+    assert entry.props == {"object_name": obj.name, "axis": "MOTION", "frame_start": 1, "frame_end": 21}
+    assert set(entry.props) <= set(bpy.ops.keyanim.squash_stretch.get_rna_type().properties.keys())
+    assert bpy.ops.keyanim.squash_stretch(**entry.props, gain=GAIN) == {"FINISHED"}
     assert any(m.type == "NODES" and m.node_group and m.node_group.name.startswith("KeyAnim Squash")
                for m in obj.modifiers)
-    drawn.clear()
-    rig.draw_modifier_menu(SimpleNamespace(layout=Layout()), SimpleNamespace(object=None, scene=scene))
+    layout = Layout()
+    rig.draw_modifier_menu(SimpleNamespace(layout=layout), SimpleNamespace(object=None, scene=scene))
     empty = bpy.data.objects.new("Empty", None)
-    rig.draw_modifier_menu(SimpleNamespace(layout=Layout()), SimpleNamespace(object=empty, scene=scene))
-    assert drawn == []
+    rig.draw_modifier_menu(SimpleNamespace(layout=layout), SimpleNamespace(object=empty, scene=scene))
+    assert layout.drawn == []
