@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from conftest import module
+from layout_stub import Layout
 
 STALE = "an older, unrelated report"
 FONT_PX = 11          # Blender's UI font size at UI scale 1
@@ -146,31 +147,19 @@ def test_errors_change_neither_the_data_nor_the_report(stale, keyanim):
     assert stale.keyanim.last_report == STALE
 
 
-class _Layout:
-    """Stands in for a panel's UILayout: records the labels drawn."""
-
-    def __init__(self) -> None:
-        self.labels: list[tuple[str, str]] = []
-
-    def column(self, align: bool = False) -> "_Layout":
-        return self
-
-    def label(self, text: str = "", icon: str = "NONE") -> None:
-        self.labels.append((text, icon))
-
-
 def _report_lines(scene: bpy.types.Scene, width: int | None, scale: float = 1.0) -> list[tuple[str, str]]:
     """The report labels the 3D View's root panel draws in a sidebar `width` px wide (None: no region)."""
     ui = module("keyanim_addon.ui")
-    layout = _Layout()
+    layout = Layout()
     prefs = SimpleNamespace(system=SimpleNamespace(ui_scale=scale), view=SimpleNamespace(ui_scale=scale))
     context = SimpleNamespace(scene=scene, preferences=prefs,
                               region=None if width is None else SimpleNamespace(width=width))
     ui.KEYANIM_PT_view3d.draw(SimpleNamespace(layout=layout, keyanim_hint=ui.KEYANIM_PT_view3d.keyanim_hint),
                               context)
     hint = ui.KEYANIM_PT_view3d.keyanim_hint.split("\n")
-    assert [text for text, _ in layout.labels[:len(hint)]] == hint
-    return layout.labels[len(hint):]
+    labels = [(d.text, d.icon or "NONE") for d in layout.of("label")]
+    assert [text for text, _ in labels[:len(hint)]] == hint
+    return labels[len(hint):]
 
 
 def _text_px(line: str, scale: float) -> float:
