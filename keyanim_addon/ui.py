@@ -6,17 +6,16 @@ Each editor gets one root panel `KEYANIM_PT_<editor>`; features add their panels
 
 from __future__ import annotations
 
-import textwrap
-
+import blf
 import bpy
 from bpy.types import Panel
 
 CATEGORY = "KeyAnim"
 REPORT_LINES = 4            # the most lines of the last report a root panel shows ("…" after the cut)
-REPORT_CHAR_PX = 6.0        # per character at UI scale 1: the UI font's mean advance at 11 px is 5.3-5.5 px
-REPORT_MARGIN_PX = 44       # panel padding on both sides and the icon column, at UI scale 1
+REPORT_FONT_PX = 11         # the UI font's size at UI scale 1, for measuring a report line
+REPORT_MARGIN_PX = 76       # what a line cannot use of the region at UI scale 1: the tab strip, the panel's
+#                             padding and the icon column (measured on Blender 4.3's sidebar: 206 of 282 px)
 SIDEBAR_PX = 290            # Blender's default sidebar width, for drawing without a region (headless)
-REPORT_MIN_CHARS = 12        # never fewer per line, however narrow the region
 
 
 def report(operator: bpy.types.Operator, context: bpy.types.Context, text: str, level: str = "INFO") -> None:
@@ -36,17 +35,34 @@ def ui_scale(context: bpy.types.Context) -> float:
     return float(prefs.system.ui_scale) or float(prefs.view.ui_scale) or 1.0
 
 
-def report_chars(context: bpy.types.Context) -> int:
-    """How many characters of a report fit on one line of the region being drawn (the default sidebar without one)."""
+def report_room(context: bpy.types.Context) -> float:
+    """px at UI scale 1 a report line may take in the region being drawn (the default sidebar without one)."""
     region = getattr(context, "region", None)
-    scale = ui_scale(context)
-    width = region.width / scale if region is not None and region.width > 0 else SIDEBAR_PX
-    return max(REPORT_MIN_CHARS, int((width - REPORT_MARGIN_PX) / REPORT_CHAR_PX))
+    width = region.width / ui_scale(context) if region is not None and region.width > 0 else SIDEBAR_PX
+    return max(4 * REPORT_FONT_PX, width - REPORT_MARGIN_PX)
 
 
-def wrap_report(text: str, chars: int) -> list[str]:
-    """`text` split by words into lines of at most `chars` characters, at most REPORT_LINES of them."""
-    return textwrap.wrap(text, chars, max_lines=REPORT_LINES, placeholder=" …", break_on_hyphens=False)
+def text_px(text: str) -> float:
+    """Width of `text` in the UI font at UI scale 1 (blf: the font Blender draws labels with)."""
+    blf.size(0, REPORT_FONT_PX)
+    return blf.dimensions(0, text)[0]
+
+
+def wrap_report(text: str, room: float) -> list[str]:
+    """`text` split by words into lines no wider than `room` px (a longer word stands alone), at most
+    REPORT_LINES of them, the last ending with "…" when the text is cut."""
+    lines: list[str] = []
+    for word in text.split():
+        if lines and text_px(lines[-1] + " " + word) <= room:
+            lines[-1] += " " + word
+        else:
+            lines.append(word)
+    if len(lines) > REPORT_LINES:
+        lines = lines[:REPORT_LINES]
+        while " " in lines[-1] and text_px(lines[-1] + " …") > room:
+            lines[-1] = lines[-1].rsplit(" ", 1)[0]
+        lines[-1] += " …"
+    return lines
 
 
 def _draw_root(panel: Panel, context: bpy.types.Context) -> None:
@@ -58,7 +74,7 @@ def _draw_root(panel: Panel, context: bpy.types.Context) -> None:
     report = context.scene.keyanim.last_report if hasattr(context.scene, "keyanim") else ""
     if report:
         col = layout.column(align=True)
-        for i, line in enumerate(wrap_report(report, report_chars(context))):
+        for i, line in enumerate(wrap_report(report, report_room(context))):
             col.label(text=line, icon="INFO" if i == 0 else "BLANK1")
 
 

@@ -37,6 +37,7 @@ import sys
 import tempfile
 import zlib
 from pathlib import Path
+from types import SimpleNamespace
 from typing import Iterator
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "scripts"))
@@ -54,7 +55,9 @@ MENU_ROWS = 384
 FFD_HEADER = (980, 205)
 NODE_ZOOM_STEPS = 2  # px from the Key menu's first item to its KeyAnim Kinegraph item (Blender 4.3, UI scale 1)
 PANEL_HEADERS = {"Rotation": 179, "FFD": 205, "Path": 231, "Rig": 257}
-"""px from the 3D View's top to the KeyAnim tab's sub-panel headers, all of them closed (1600x1000, UI scale 1)"""
+"""px from the 3D View's top to the KeyAnim tab's sub-panel headers, all of them closed (1600x1000, UI scale 1),
+with a one-line report in the root panel; each further report line moves them down by REPORT_ROW"""
+REPORT_ROW = 20  # px of a label row at UI scale 1
 PATH_KEYS = ((1, (-1.6, 0.0, 0.0)), (12, (-0.6, 0.0, 1.4)), (40, (0.9, 0.0, 1.1)), (52, (1.5, 0.0, -0.2)),
              (95, (0.2, 0.0, -1.0)), (120, (-1.2, 0.0, -0.6)))
 """The path demo's six location keys at uneven frames (scripts/demo_parts/path.py): the default timing speeds up
@@ -159,6 +162,7 @@ def build_scene(api) -> dict:
         ball.keyframe_insert("location", index=2, frame=frame)
     api.apply_kinegraph("Ball", "location", "EASE_IN_OUT", index=2, shape="SINE",
                         frame_start=FRAMES[0], frame_end=FRAMES[-1])
+    reports = {"kinegraph": scene.keyanim.last_report}
     settings = scene.keyanim.kinegraph
     settings.kind, settings.shape = "EASE_IN_OUT", "SINE"
     bpy.ops.keyanim.kinegraph_preview()
@@ -173,6 +177,7 @@ def build_scene(api) -> dict:
     kettle = bpy.context.active_object
     kettle.name = "Kettle"
     cage = api.add_ffd("Kettle", resolution=(3, 3, 3))
+    reports["ffd"] = scene.keyanim.last_report
     verts = cage.data.vertices  # the cage is a mesh: widen its top layer, the kettle flares out
     top = max(v.co.z for v in verts)
     cx, cy = (sum(v.co.x for v in verts) / len(verts), sum(v.co.y for v in verts) / len(verts))
@@ -186,7 +191,7 @@ def build_scene(api) -> dict:
         api.add_image_morph("FEATURE", str(DATA / "astronaut.jpg"), str(DATA / "cat.jpg"),
                             spec_path=str(DATA / "astronaut_cat.json"), frames=25,
                             map_directory=str(Path(tempfile.gettempdir()) / "keyanim-shot-maps"))
-    return {"ball": ball, "spoon": spoon, "kettle": kettle, "cage": cage, "morph": morph}
+    return {"ball": ball, "spoon": spoon, "kettle": kettle, "cage": cage, "morph": morph, "reports": reports}
 
 
 def hide_all(objects: list[bpy.types.Object]) -> None:
@@ -253,11 +258,20 @@ def front_view(override: dict) -> None:
         bpy.ops.view3d.view_axis(type="FRONT")
 
 
-def toggle_panels(window: bpy.types.Window, area: bpy.types.Area, *names: str) -> Iterator[float]:
+def report_shift(area: bpy.types.Area, ui) -> int:
+    """px the root panel's report lines beyond the first push the sub-panels down in this area's sidebar
+    (`ui`: the installed extension's keyanim_addon.ui, which wraps the report)."""
+    text = bpy.context.scene.keyanim.last_report
+    context = SimpleNamespace(region=region(area, "UI"), preferences=bpy.context.preferences)
+    lines = len(ui.wrap_report(text, ui.report_room(context))) if text else 1
+    return (max(lines, 1) - 1) * REPORT_ROW
+
+
+def toggle_panels(window: bpy.types.Window, area: bpy.types.Area, *names: str, shift: int = 0) -> Iterator[float]:
     """Click the headers of KeyAnim sub-panels in turn (a click toggles one; Ctrl does not close a sub-panel's
-    siblings); each header is where PANEL_HEADERS says, so every panel above it must be closed by then."""
+    siblings); each header is where PANEL_HEADERS says (plus `shift`), so every panel above it must be closed."""
     for name in names:
-        x, y = area.x + FFD_HEADER[0], area.y + area.height - PANEL_HEADERS[name]
+        x, y = area.x + FFD_HEADER[0], area.y + area.height - PANEL_HEADERS[name] - shift
         window.event_simulate("MOUSEMOVE", "NOTHING", x=x, y=y)
         yield 0.3
         window.event_simulate("LEFTMOUSE", "PRESS", x=x, y=y)
@@ -304,6 +318,7 @@ def select_only(window: bpy.types.Window, obj: bpy.types.Object) -> None:
 def shots(window: bpy.types.Window, api, out: Path, mode: str) -> Iterator[float]:
     """Arrange, wait, capture, for each picture; yields the seconds to wait before the next step."""
     screen = window.screen
+    ui = sys.modules[api.__name__.rsplit(".keyanim_addon", 1)[0] + ".keyanim_addon.ui"]
     smooth = bpy.context.preferences.view.smooth_view
     bpy.context.preferences.view.smooth_view = 0  # views jump at once, so a shot never catches them moving
     main = biggest_area(screen)
@@ -318,8 +333,10 @@ def shots(window: bpy.types.Window, api, out: Path, mode: str) -> Iterator[float
         write_png(pixels, path)
         print(f"screenshots: wrote {path} ({pixels.shape[1]}x{pixels.shape[0]}, {path.stat().st_size // 1024} KB)")
 
-    # Graph Editor: the eased ball's z curve, the KeyAnim tab's Kinegraph panel with its preview.
+    # Graph Editor: the eased ball's z curve, the KeyAnim tab's Kinegraph panel with its preview, and the
+    # kinegraph's report as if it had just been applied (each shot shows the report of its own operation)
     select_only(window, objects["ball"])
+    bpy.context.scene.keyanim.last_report = objects["reports"]["kinegraph"]
     main.ui_type = "FCURVES"
     yield from show_sidebar(window, main)
     yield SETTLE
@@ -365,17 +382,19 @@ def shots(window: bpy.types.Window, api, out: Path, mode: str) -> Iterator[float
 
     # 3D View: the KeyAnim sidebar with the kettle's FFD.
     select_only(window, objects["kettle"])
+    bpy.context.scene.keyanim.last_report = objects["reports"]["ffd"]
     yield from show_sidebar(window, main)
     frame_right(main, objects["kettle"], 14.0, 0.025, 0.06)
     # Ctrl+click the Free-Form Deformation header (FFD_HEADER px from the area's top left at this window size
     # and UI scale) to open it.
-    x, y = main.x + FFD_HEADER[0], main.y + main.height - FFD_HEADER[1]
+    shift = report_shift(main, ui)
+    x, y = main.x + FFD_HEADER[0], main.y + main.height - FFD_HEADER[1] - shift
     window.event_simulate("MOUSEMOVE", "NOTHING", x=x, y=y)
     yield 0.3
     window.event_simulate("LEFTMOUSE", "PRESS", x=x, y=y, ctrl=True)
     window.event_simulate("LEFTMOUSE", "RELEASE", x=x, y=y, ctrl=True)
     yield SETTLE
-    save("view3d_ffd", main.x + main.width - 820, main.y + main.height - 450, 820, 450)
+    save("view3d_ffd", main.x + main.width - 820, main.y + main.height - 450 - shift, 820, 450 + shift)
 
     # Compositor (the morph's own scene): the feature morph group and the Image Morph panel.
     home = window.scene
@@ -406,10 +425,10 @@ def shots(window: bpy.types.Window, api, out: Path, mode: str) -> Iterator[float
         ball = build_path()
     select_only(window, ball)  # Path and Rig show only with an active object
     # open after the FFD shot: FFD, Path, Rig; close them all, then open Path alone
-    yield from toggle_panels(window, main, "FFD", "Path", "Rig")
+    yield from toggle_panels(window, main, "FFD", "Path", "Rig", shift=report_shift(main, ui))
     front_view(override)
     frame_right(main, ball, 8.5, -0.11, 0.1, centre=PATH_CENTRE)
-    yield from toggle_panels(window, main, "Path")
+    yield from toggle_panels(window, main, "Path", shift=report_shift(main, ui))
     save("view3d_path", main.x, main.y, main.width, main.height)
 
     with bpy.context.temp_override(**override):
@@ -419,8 +438,9 @@ def shots(window: bpy.types.Window, api, out: Path, mode: str) -> Iterator[float
     view.view_rotation = Euler((math.radians(70.0), 0.0, math.radians(35.0))).to_quaternion()
     view.view_perspective = "PERSP"
     frame_right(main, arrow, 5.0, -0.11, 0.1)
-    yield from toggle_panels(window, main, "Path", "Rotation")
-    save("view3d_rotation", main.x, main.y + main.height - 780, main.width, 780)  # down to the panels' end
+    shift = report_shift(main, ui)
+    yield from toggle_panels(window, main, "Path", "Rotation", shift=shift)
+    save("view3d_rotation", main.x, main.y + main.height - 780 - shift, main.width, 780 + shift)  # to the panels' end
 
     with bpy.context.temp_override(**override):
         arm = build_arm()
@@ -428,8 +448,9 @@ def shots(window: bpy.types.Window, api, out: Path, mode: str) -> Iterator[float
     front_view(override)
     reach = tuple(np.array(arm.matrix_world.translation) + (0.75, 0.0, 0.55))  # the middle of base and target
     frame_right(main, arm, 5.0, -0.12, 0.1, centre=reach)
-    yield from toggle_panels(window, main, "Rotation", "Rig")
-    save("view3d_rig", main.x, main.y + main.height - 620, main.width, 620)
+    shift = report_shift(main, ui)
+    yield from toggle_panels(window, main, "Rotation", "Rig", shift=shift)
+    save("view3d_rig", main.x, main.y + main.height - 620 - shift, main.width, 620 + shift)
     bpy.context.preferences.view.smooth_view = smooth
 
 
