@@ -13,11 +13,12 @@ stretches, area averaging where it compresses (antialiasing).
 from __future__ import annotations
 
 import threading
+from concurrent.futures import ThreadPoolExecutor
 from typing import Optional
 
 import numpy as np
 
-from .morph_sample import box_taps, check_border, for_blocks, gather_taps, resample_planes
+from .morph_sample import box_taps, check_border, for_blocks, gather_taps, resample_planes, worker_pool
 
 BORDER_TOLERANCE = 1e-3
 """How far (pixels) a boundary control point may lie from the image border."""
@@ -268,9 +269,23 @@ def mesh_warp(image: np.ndarray, source_mesh: np.ndarray, target_mesh: np.ndarra
     if np.array_equal(src, dst):
         return image.copy()
     image = np.asarray(image, np.float32)
+    with worker_pool() as pool:
+        return _two_passes(image, src, dst, mode, pool)
+
+
+def _two_passes(image: np.ndarray, src: np.ndarray, dst: np.ndarray, mode: str,
+                pool: Optional[ThreadPoolExecutor]) -> np.ndarray:
+    """mesh_warp's two passes on the pool's threads; pass 2's splines are set up beside pass 1."""
+    h, w, c = image.shape
+
+    def setup_y() -> GridSplines:
+        """Pass 2's splines (ValueError for a mesh whose splines cross)."""
+        return GridSplines(*column_knots(src, dst, np.arange(w) + 0.5))
+
+    later = pool.submit(setup_y) if pool is not None else None
     split_x = GridSplines(*scanline_knots(src, dst, np.arange(h) + 0.5))
     runs_x = split_x.runs(0.0, w + 1)
-    split_y = GridSplines(*column_knots(src, dst, np.arange(w) + 0.5))
+    split_y = setup_y() if later is None else None
     wide = PAD_LOW + w + PAD_HIGH
     tmp = np.empty((PAD_LOW + h + PAD_HIGH, w, c), np.float32)      # pass 1, padded in y
     out = np.empty((h, w, c), np.float32)
@@ -293,7 +308,9 @@ def mesh_warp(image: np.ndarray, source_mesh: np.ndarray, target_mesh: np.ndarra
         first += (np.arange(r1 - r0, dtype=np.int32) * np.int32(wide) + np.int32(PAD_LOW))[:, None]
         gather_taps(rows.reshape(-1, c), first, 1, weights, dest)
 
-    for_blocks(pass_x, range(0, h, ROW_BLOCK))
+    for_blocks(pass_x, range(0, h, ROW_BLOCK), pool)
+    if later is not None:
+        split_y = later.result()
     _pad_lines(tmp.transpose(1, 0, 2), mode)
     column = np.arange(w, dtype=np.int32) + np.int32(PAD_LOW * w)
     columns = []                                       # the fallback's (C, W, H) copy of tmp
@@ -317,7 +334,7 @@ def mesh_warp(image: np.ndarray, source_mesh: np.ndarray, target_mesh: np.ndarra
         first += column
         gather_taps(tmp_flat, first, w, weights, dest)
 
-    for_blocks(pass_y, range(0, h, ROW_BLOCK))
+    for_blocks(pass_y, range(0, h, ROW_BLOCK), pool)
     return out
 
 

@@ -9,7 +9,8 @@ from __future__ import annotations
 import os
 import threading
 from concurrent.futures import ThreadPoolExecutor
-from typing import Callable, Iterable
+from contextlib import contextmanager
+from typing import Callable, Iterable, Iterator, Optional
 
 import numpy as np
 
@@ -25,15 +26,32 @@ and a mesh warp 1.2x faster on 2 idle cores. The products are np.einsum, not BLA
 that BLAS's own threads do not compete with these (that made 2 threads 3x slower)."""
 
 
-def for_blocks(work: Callable[[int], None], starts: Iterable[int]) -> None:
-    """Run work(start) for every block start, on THREADS threads; blocks must write disjoint rows."""
+@contextmanager
+def worker_pool() -> Iterator[Optional[ThreadPoolExecutor]]:
+    """THREADS worker threads for several for_blocks calls in a row (None with one thread): one
+    pool instead of one per pass, and room for set-up work beside a pass (see mesh_warp)."""
+    if THREADS == 1:
+        yield None
+        return
+    with ThreadPoolExecutor(THREADS) as pool:
+        yield pool
+
+
+def for_blocks(work: Callable[[int], None], starts: Iterable[int],
+               pool: Optional[ThreadPoolExecutor] = None) -> None:
+    """Run work(start) for every block start, on THREADS threads (those of `pool` if given);
+    blocks must write disjoint rows."""
     starts = list(starts)
     if THREADS == 1 or len(starts) < 2:
         for s in starts:
             work(s)
         return
-    with ThreadPoolExecutor(THREADS) as pool:
+    if pool is not None:
         for _ in pool.map(work, starts):
+            pass
+        return
+    with ThreadPoolExecutor(THREADS) as own:
+        for _ in own.map(work, starts):
             pass
 
 
