@@ -18,7 +18,8 @@ from .core import rotation as rot
 from .core.rotation_timing import Timing
 
 IMAGE_NAME = "KeyAnim Angular Speed"
-SIZE = (360, 180)
+SIZE = (240, 240)
+"""The plot's pixels: square, because the panel draws it as an icon, which is square."""
 COLOURS = {
     "CURRENT": (1.0, 1.0, 1.0),
     "EULER": (0.95, 0.35, 0.3),
@@ -96,9 +97,18 @@ def update_image(t: np.ndarray, curves: dict[str, np.ndarray]) -> bpy.types.Imag
     image.update()
     image["keyanim_speed_top"] = top
     image["keyanim_frames"] = (float(t[0]), float(t[-1]))
+    # the picture as its own full-size preview: the panel's icon would otherwise show a 128 px thumbnail
     image.preview_ensure()
-    image.preview.reload()
+    image.preview.image_size = SIZE
+    image.preview.image_pixels_float.foreach_set(pixels.ravel())
     return image
+
+
+def plot_scale(context: bpy.types.Context) -> float:
+    """The icon scale (in UI units of 20 px) at which the plot fills the sidebar's width."""
+    region = getattr(context, "region", None)
+    width = region.width / ui.ui_scale(context) if region is not None and region.width > 0 else ui.SIDEBAR_PX
+    return max(6.0, (width - ui.REPORT_MARGIN_PX + 20) / 20)
 
 
 class KEYANIM_OT_rotation_speed_plot(bpy.types.Operator):
@@ -149,7 +159,7 @@ class KEYANIM_PT_rotation(ui.View3DPanel, bpy.types.Panel):
         layout.operator(KEYANIM_OT_rotation_speed_plot.bl_idname, icon="GRAPH")
         image = bpy.data.images.get(IMAGE_NAME)
         if image is not None and image.preview is not None:
-            layout.template_icon(icon_value=image.preview.icon_id, scale=9.0)
+            layout.template_icon(icon_value=image.preview.icon_id, scale=plot_scale(context))
             top = image.get("keyanim_speed_top", 0.0)
             span = image.get("keyanim_frames", (0.0, 0.0))
             layout.label(text=f"0-{top:.2f}°/frame over frames {span[0]:g}-{span[1]:g}")

@@ -440,7 +440,7 @@ def shots(window: bpy.types.Window, api, out: Path, mode: str) -> Iterator[float
     frame_right(main, arrow, 5.0, -0.11, 0.1)
     shift = report_shift(main, ui)
     yield from toggle_panels(window, main, "Path", "Rotation", shift=shift)
-    save("view3d_rotation", main.x, main.y + main.height - 780 - shift, main.width, 780 + shift)  # to the panels' end
+    save("view3d_rotation", main.x, main.y + main.height - 840 - shift, main.width, 840 + shift)  # to the panels' end
 
     with bpy.context.temp_override(**override):
         arm = build_arm()

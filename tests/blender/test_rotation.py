@@ -309,6 +309,12 @@ def test_speed_plot_shows_constant_slerp_speed(clean_scene, rot, keyanim):
     px = px.reshape(image.size[1], image.size[0], 4)
     white = np.all(px[..., :3] > 0.99, axis=-1)
     assert white.any(axis=0).mean() > 0.95                                          # the current curve spans the plot
+    # the panel's icon is the plot itself at full size, not a 128 px thumbnail of it
+    preview = image.preview
+    assert tuple(preview.image_size) == ui_rot.SIZE
+    shown = np.empty(len(px.ravel()), dtype=np.float32)
+    preview.image_pixels_float.foreach_get(shown)
+    assert np.abs(shown - px.ravel()).max() <= 0.5 / 255 + 1e-6                   # 8-bit preview pixels
 
 
 def test_shortest_arc_off_reproduces_blenders_long_way(clean_scene, rot):
@@ -494,6 +500,12 @@ def test_panel_draws_target_tools_and_picture(clean_scene, rot):
     icons = [item.kwargs["icon_value"] for item in layout.of("template_icon")]
     ui_rot = sys.modules[MODULE + ".keyanim_addon.ui_rotation"]
     assert icons == [bpy.data.images[ui_rot.IMAGE_NAME].preview.icon_id]
+    # the picture fills the sidebar: 11.7 UI units of 20 px in a 290 px sidebar (234 px), twice that at twice the width
+    scale = layout.of("template_icon")[0].kwargs["scale"]
+    assert 20 * scale == pytest.approx(290 - 56)
+    wide = SimpleNamespace(region=SimpleNamespace(width=580), preferences=bpy.context.preferences)
+    ui = sys.modules[MODULE + ".keyanim_addon.ui"]
+    assert 20 * ui_rot.plot_scale(wide) == pytest.approx(580 / ui.ui_scale(wide) - 56)
     assert sum("white: current" == t for t in labels) == 1
 
 
