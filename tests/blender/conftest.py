@@ -49,6 +49,16 @@ def module(name: str):
     return importlib.import_module(f"{MODULE}.{name}")
 
 
+def point_object(name: str, points) -> bpy.types.Object:
+    """A mesh object of loose vertices at `points` (N, 3), linked to the scene and made active."""
+    mesh = bpy.data.meshes.new(name)
+    mesh.from_pydata([tuple(map(float, p)) for p in points], [], [])
+    obj = bpy.data.objects.new(name, mesh)
+    bpy.context.scene.collection.objects.link(obj)
+    bpy.context.view_layer.objects.active = obj
+    return obj
+
+
 def _raise(exc: BaseException) -> None:
     raise exc
 

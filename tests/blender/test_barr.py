@@ -10,7 +10,7 @@ import bpy
 import numpy as np
 import pytest
 
-from conftest import MODULE
+from conftest import MODULE, point_object
 from layout_stub import Layout
 
 CURVED = "0,0.1; 0.3,0.9; 0.6,0.4; 1,1.2"
@@ -26,13 +26,7 @@ def _modules():
 def box_points(obj_name: str = "Box") -> bpy.types.Object:
     """A vertex lattice over -1.5..1.5 x -2..2 x -2.5..2.5: points inside and outside -0.9..1.1 on each axis."""
     axes = [np.linspace(-1.5, 1.5, 9), np.linspace(-2.0, 2.0, 13), np.linspace(-2.5, 2.5, 17)]
-    pts = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
-    mesh = bpy.data.meshes.new(obj_name)
-    mesh.from_pydata(pts.tolist(), [], [])
-    obj = bpy.data.objects.new(obj_name, mesh)
-    bpy.context.scene.collection.objects.link(obj)
-    bpy.context.view_layer.objects.active = obj
-    return obj
+    return point_object(obj_name, np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3))
 
 
 def rest(obj: bpy.types.Object) -> np.ndarray:

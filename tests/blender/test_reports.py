@@ -10,7 +10,7 @@ import bpy
 import numpy as np
 import pytest
 
-from conftest import module
+from conftest import module, point_object
 from layout_stub import Layout
 
 STALE = "an older, unrelated report"
@@ -42,24 +42,15 @@ def render_as_found():
         scene.use_nodes = False
 
 
-def _mesh(name: str, points: np.ndarray) -> bpy.types.Object:
-    mesh = bpy.data.meshes.new(name)
-    mesh.from_pydata(points.tolist(), [], [])
-    obj = bpy.data.objects.new(name, mesh)
-    bpy.context.scene.collection.objects.link(obj)
-    bpy.context.view_layer.objects.active = obj
-    return obj
-
-
 def _box(name: str) -> bpy.types.Object:
     """A vertex grid over -1..1 on every axis."""
     axis = np.linspace(-1.0, 1.0, 5)
-    return _mesh(name, np.stack(np.meshgrid(axis, axis, axis, indexing="ij"), axis=-1).reshape(-1, 3))
+    return point_object(name, np.stack(np.meshgrid(axis, axis, axis, indexing="ij"), axis=-1).reshape(-1, 3))
 
 
 def _keyed(keyanim, name: str, axis: int = 0) -> bpy.types.Object:
     """A mesh object whose location eases from 0 to 4 (and on to 3) along `axis` over frames 1-40."""
-    obj = _mesh(name, np.zeros((1, 3)))
+    obj = point_object(name, np.zeros((1, 3)))
     keyanim.write_hermite_keys(obj, "location", axis, [1, 20, 40], [0.0, 4.0, 3.0], [0.0, 0.0, 0.0])
     return obj
 
@@ -129,7 +120,7 @@ def test_rotation_speed_plot_reports(stale):
 def test_errors_change_neither_the_data_nor_the_report(stale, keyanim):
     """Bad input is refused before any write: no keys, no modifier, no node group, and the line keeps the last
     successful outcome (Blender shows the error itself)."""
-    still = _mesh("Still", np.zeros((1, 3)))
+    still = point_object("Still", np.zeros((1, 3)))
     groups = set(bpy.data.node_groups.keys())
     with pytest.raises(RuntimeError, match="no keyed location"):
         bpy.ops.keyanim.bake_spring(object_name="Still")
