@@ -24,8 +24,13 @@ BORDER_TOLERANCE = 1e-3
 """How far (pixels) a boundary control point may lie from the image border."""
 
 ROW_BLOCK = 64
-"""Output lines resampled at once: bounds a pass's temporary memory (about 10 MB per thread at
-1080p); 32 and 128 measured slower at 512² and 1080p."""
+BLOCK_PIXELS = 65536
+"""Output lines resampled at once: ROW_BLOCK, or more on images narrower than BLOCK_PIXELS /
+ROW_BLOCK, so that a block has at least BLOCK_PIXELS pixels: a block's ~60 numpy calls hold the
+interpreter, which on small images costs more than the bigger blocks' temporaries (same-run
+medians at 512²: 8x8 mesh 64 rows 18.6-22.6 ms, 128 rows 16.1-20.5 ms; 16x16 21.1-24.5 and
+19.6-23.6 ms). Bounds a pass's temporary memory (about 10 MB per thread at 1080p, where 32- and
+128-row blocks measured slower)."""
 
 MAX_TAPS = 8
 """Widest filter done as weighted taps; a block that compresses more than MAX_TAPS - 1 source
@@ -255,11 +260,16 @@ def _pad_lines(dest: np.ndarray, mode: str) -> None:
         dest[:, inner.stop:] = 0.0
 
 
+def block_rows(width: int) -> int:
+    """Output lines per block of a pass over an image `width` pixels wide (see BLOCK_PIXELS)."""
+    return max(ROW_BLOCK, BLOCK_PIXELS // max(width, 1))
+
+
 def mesh_warp(image: np.ndarray, source_mesh: np.ndarray, target_mesh: np.ndarray,
               border: str = "CLAMP") -> np.ndarray:
     """Warp image so that its source_mesh features move to target_mesh (two passes, x then y).
 
-    Both passes run on blocks of ROW_BLOCK output rows in the image's own (H, W, C) layout:
+    Both passes run on blocks of output rows (block_rows) in the image's own (H, W, C) layout:
     pass 1 reads along each source row, pass 2 down the columns of the intermediate image, each
     output pixel a box filter over its mapped interval (box_taps, gather_taps).
     """
@@ -287,13 +297,14 @@ def _two_passes(image: np.ndarray, src: np.ndarray, dst: np.ndarray, mode: str,
     runs_x = split_x.runs(0.0, w + 1)
     split_y = setup_y() if later is None else None
     wide = PAD_LOW + w + PAD_HIGH
+    step = block_rows(w)
     tmp = np.empty((PAD_LOW + h + PAD_HIGH, w, c), np.float32)      # pass 1, padded in y
     out = np.empty((h, w, c), np.float32)
     tmp_flat = tmp.reshape(-1, c)
 
     def pass_x(r0: int) -> None:
-        """Resample source rows r0 .. r0 + ROW_BLOCK along x into tmp."""
-        r1 = min(h, r0 + ROW_BLOCK)
+        """Resample source rows r0 .. r0 + step along x into tmp."""
+        r1 = min(h, r0 + step)
         edges = split_x.grid(0.0, w + 1, slice(r0, r1), runs_x[r0:r1])   # (rows, w + 1)
         cell, weights = box_taps(edges[:, :-1], edges[:, 1:])
         dest = tmp_flat[(PAD_LOW + r0) * w:(PAD_LOW + r1) * w]
@@ -308,7 +319,7 @@ def _two_passes(image: np.ndarray, src: np.ndarray, dst: np.ndarray, mode: str,
         first += (np.arange(r1 - r0, dtype=np.int32) * np.int32(wide) + np.int32(PAD_LOW))[:, None]
         gather_taps(rows.reshape(-1, c), first, 1, weights, dest)
 
-    for_blocks(pass_x, range(0, h, ROW_BLOCK), pool)
+    for_blocks(pass_x, range(0, h, step), pool)
     if later is not None:
         split_y = later.result()
     _pad_lines(tmp.transpose(1, 0, 2), mode)
@@ -317,8 +328,8 @@ def _two_passes(image: np.ndarray, src: np.ndarray, dst: np.ndarray, mode: str,
     lock = threading.Lock()
 
     def pass_y(r0: int) -> None:
-        """Resample output rows r0 .. r0 + ROW_BLOCK down the columns of tmp."""
-        r1 = min(h, r0 + ROW_BLOCK)
+        """Resample output rows r0 .. r0 + step down the columns of tmp."""
+        r1 = min(h, r0 + step)
         edges = split_y.grid(float(r0), r1 - r0 + 1)                   # (w, rows + 1)
         down = np.ascontiguousarray(edges.T)
         cell, weights = box_taps(down[:-1], down[1:])
@@ -334,7 +345,7 @@ def _two_passes(image: np.ndarray, src: np.ndarray, dst: np.ndarray, mode: str,
         first += column
         gather_taps(tmp_flat, first, w, weights, dest)
 
-    for_blocks(pass_y, range(0, h, ROW_BLOCK), pool)
+    for_blocks(pass_y, range(0, h, step), pool)
     return out
 
 

@@ -310,6 +310,8 @@ def test_strong_compression_falls_back_to_prefix_sums(monkeypatch):
         return morph_sample.resample_planes(*args)
 
     monkeypatch.setattr(morph_mesh, "resample_planes", counted)
+    monkeypatch.setattr(morph_mesh, "BLOCK_PIXELS", 0)    # blocks of ROW_BLOCK = 64 rows however narrow
+    assert morph_mesh.block_rows(w) == 64
     for border in ("CLAMP", "TRANSPARENT"):
         got = morph_mesh.mesh_warp(img, src, dst, border)
         want = prefix_sum_two_pass(img, src, dst, border)
@@ -325,6 +327,19 @@ def test_strong_compression_falls_back_to_prefix_sums(monkeypatch):
     got = morph_mesh.mesh_warp(tall, src, dst)
     assert np.abs(got - prefix_sum_two_pass(tall, src, dst, "CLAMP")).max() < 1e-4   # measured 2.6e-5
     assert calls and all(shape[0] == h for shape in calls)                 # (columns, rows + 1)
+
+
+def test_narrow_images_get_taller_blocks_with_the_same_result(monkeypatch):
+    """Images narrower than BLOCK_PIXELS / ROW_BLOCK are warped in blocks of BLOCK_PIXELS pixels (fewer numpy
+    calls); the block height does not change a pixel."""
+    assert morph_mesh.block_rows(1920) == morph_mesh.ROW_BLOCK == 64
+    assert morph_mesh.block_rows(512) == 128 and morph_mesh.block_rows(100) == 655
+    img = morph_sample.to_float_image(photo_like(200, 300, seed=12))
+    src = bench_module().grid(300, 200, 6)
+    dst = bench_module().jittered(src, 0.3, seed=4)
+    tall = morph_mesh.mesh_warp(img, src, dst)                            # 218-row blocks: one per pass
+    monkeypatch.setattr(morph_mesh, "BLOCK_PIXELS", 0)
+    assert np.array_equal(morph_mesh.mesh_warp(img, src, dst), tall)      # 64-row blocks
 
 
 # ---------------------------------------------------------------- sequences and input
