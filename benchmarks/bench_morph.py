@@ -3,7 +3,7 @@
 Run with `python benchmarks/bench_morph.py` (core and libmorph) or with a Python that has bpy
 (`.venv/bin/python benchmarks/bench_morph.py --compositor`) to time the compositor too.
 Per-frame times are the median of a few runs on the same mesh / lines; ratio = ours / libmorph,
-the median over pairs of alternating runs.
+the median over alternating rounds of a few runs of each (see paired_times).
 """
 from __future__ import annotations
 
@@ -99,21 +99,31 @@ def random_lines(width: int, height: int, n: int, seed: int = 0) -> tuple[np.nda
 
 
 def paired_times(fn: Callable[[], object], ref: Callable[[], object],
-                 repeat: int = 7) -> tuple[float, float, float]:
-    """Median times of fn and ref run alternately (ABAB...) after a warm-up, and the median of
-    the per-pair ratios fn / ref: the load of a shared machine drifts, a pair sees the same."""
+                 repeat: int = 7, block: int = 3) -> tuple[float, float, float]:
+    """Median times of fn and ref and the median of the per-round ratios fn / ref.
+
+    Each round runs fn `block` times, then ref `block` times, and keeps the median of each block
+    after its first run: the rounds alternate, so the drifting load of a shared machine is seen by
+    both, and each side is timed in its own steady state, as a sequence of frames runs. Run
+    interleaved one by one, each side ran in the other's wake (libmorph's 512² warp took 17-20 ms
+    after its own runs and up to 32 ms right after our two-thread warp).
+    """
     fn()
     ref()
-    ours, theirs = [], []
+    ours, theirs, ratios = [], [], []
     for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        t1 = time.perf_counter()
-        ref()
-        t2 = time.perf_counter()
-        ours.append(t1 - t0)
-        theirs.append(t2 - t1)
-    ratios = [a / b for a, b in zip(ours, theirs)]
+        medians = []
+        for f in (fn, ref):
+            f()
+            times = []
+            for _ in range(block - 1):
+                t0 = time.perf_counter()
+                f()
+                times.append(time.perf_counter() - t0)
+            medians.append(statistics.median(times))
+        ours.append(medians[0])
+        theirs.append(medians[1])
+        ratios.append(medians[0] / medians[1])
     return statistics.median(ours), statistics.median(theirs), statistics.median(ratios)
 
 
@@ -171,7 +181,7 @@ def main() -> int:
     lib = load_libmorph()
     sizes = [(512, 512)] if args.quick else [(512, 512), (1920, 1080)]
     print(f"morph threads {morph_sample.THREADS}, load average {os.getloadavg()[0]:.2f}; mesh ratio "
-          f"= median of core / libmorph (bilinear kernel) over alternating runs, target <= 1; "
+          f"= median of core / libmorph (bilinear kernel) over rounds of 3 runs each, target <= 1; "
           f"feature frame ratio = core / compositor with baked maps (with --compositor); "
           f"feature frame targets 512x512 10 lines <= 50 ms, 1920x1080 20 lines <= 300 ms")
     print(f"{'case':40} {'core ms':>9} {'libmorph ms':>12} {'ratio':>7} {'compositor ms':>14}"
