@@ -2,10 +2,11 @@
 
 Run with a Python that has bpy: `.venv/bin/python benchmarks/bench_ffd.py [--runs 7]`.
 Both deform the same 1,002,001-vertex grid with a 4x4x4 lattice (64 control points, the Lattice
-modifier with its default B-spline interpolation), in the same process; each time is the minimum
-of the runs of one re-evaluation of that object alone. The "KeyAnim EFFD" of two joined 4x4x4 box
-lattices (112 points, a cubic cell per point as for the FFD) runs in the same loop with Smooth Join
-on and off (its coordinates by the core's Newton inversion take a few seconds to set up). Peak memory is measured in a fresh child
+modifier with its default B-spline interpolation), in the same process; each time is the median of
+one re-evaluation of that object alone over alternating rounds of a few re-evaluations of each method
+(timing.py), each ratio the median of the rounds' ratios to the Lattice modifier. The "KeyAnim EFFD"
+of two joined 4x4x4 box lattices (112 points, a cubic cell per point as for the FFD) runs in the same
+rounds with Smooth Join on and off (its coordinates by the core's Newton inversion take a few seconds to set up). Peak memory is measured in a fresh child
 process per method: the rise of the peak resident set (VmHWM) over the resident set during the
 scene's first evaluation (re-evaluations of a live modifier reuse the memory the last one freed).
 """
@@ -21,12 +22,14 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import bpy  # noqa: E402
 
 from keyanim_addon.blender import nodes_ffd  # noqa: E402
 from keyanim_addon.blender.nodetree import input_identifier  # noqa: E402
 from keyanim_addon.core import ffd as core  # noqa: E402
+from timing import compared_times  # noqa: E402
 
 GRID = 1001  # vertices per side: 1,002,001 in all
 DEGREES = (3, 3, 3)
@@ -72,6 +75,20 @@ def _evaluate(obj: bpy.types.Object) -> tuple[float, float]:
     dg.update()
     seconds = time.perf_counter() - start
     return seconds, (_kb("VmHWM") - before) / 1024.0
+
+
+def _reevaluate() -> None:
+    """One update of the depsgraph: re-evaluates the object tagged by the setup."""
+    bpy.context.evaluated_depsgraph_get().update()
+
+
+def _tag(obj: bpy.types.Object, smooth_join: bool | None = None):
+    """A setup tagging obj for re-evaluation (and setting the EFFD's Smooth Join first, if given)."""
+    def setup() -> None:
+        if smooth_join is not None:
+            _smooth_join(obj, smooth_join)
+        obj.update_tag()
+    return setup
 
 
 def _scene() -> tuple[bpy.types.Object, bpy.types.Object]:
@@ -128,7 +145,7 @@ def _peak_child(method: str) -> float:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--runs", type=int, default=7, help="evaluations per method (the minimum is kept)")
+    parser.add_argument("--runs", type=int, default=7, help="alternating rounds of evaluations (the median is kept)")
     parser.add_argument("--peak", choices=("ours", "native"), help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.runs < 5:
@@ -141,15 +158,9 @@ def main(argv: list[str] | None = None) -> int:
         print("PEAK", _evaluate(ours if args.peak == "ours" else native)[1])
         return 0
     effd = _effd_scene()
-    methods = {"KeyAnim FFD": lambda: ours, "Lattice modifier": lambda: native,
-               "EFFD smooth join": lambda: _smooth_join(effd, True),
-               "EFFD plain join": lambda: _smooth_join(effd, False)}
-    for pick in methods.values():  # warm up: build caches, evaluate once
-        _evaluate(pick())
-    times = {name: [] for name in methods}
-    for _ in range(args.runs):
-        for name, pick in methods.items():
-            times[name].append(_evaluate(pick())[0])
+    setups = {"KeyAnim FFD": _tag(ours), "EFFD smooth join": _tag(effd, True), "EFFD plain join": _tag(effd, False)}
+    pairs = compared_times(dict.fromkeys(setups, _reevaluate), _reevaluate, args.runs, setups=setups,
+                           setup_ref=_tag(native))
     peaks = {"KeyAnim FFD": _peak_child("ours"), "Lattice modifier": _peak_child("native")}
     moved = {}
     for name, obj in (("KeyAnim FFD", ours), ("Lattice modifier", native), ("EFFD plain join", effd)):
@@ -159,18 +170,19 @@ def main(argv: list[str] | None = None) -> int:
         mesh.vertices.foreach_get("co", co)
         ev.to_mesh_clear()
         moved[name] = float(np.abs(co.reshape(-1, 3) - nodes_ffd.mesh_positions(obj)).max())
-    best = {name: min(t) for name, t in times.items()}
+    best = {name: pair.ours for name, pair in pairs.items()}
+    best["Lattice modifier"] = pairs["KeyAnim FFD"].theirs
     verts = len(ours.data.vertices)
     print(f"FFD benchmark: {verts:,} vertices, 4x4x4 lattice (64 points), Blender {bpy.app.version_string}, "
-          f"min of {args.runs}")
+          f"median of {args.runs} alternating rounds of 3")
     print(f"{'method':<18} {'time ms':>9} {'Mvert/s':>8} {'peak MB':>8} {'max move':>9}")
-    for name in times:
+    for name in ("KeyAnim FFD", "Lattice modifier", "EFFD smooth join", "EFFD plain join"):
         peak = f"{peaks[name]:8.1f}" if name in peaks else f"{'-':>8}"
         move = f"{moved[name]:9.3f}" if name in moved else f"{'-':>9}"
         print(f"{name:<18} {best[name] * 1e3:9.1f} {verts / best[name] / 1e6:8.1f} {peak} {move}")
     for name, note in (("KeyAnim FFD", "target <= 1.5x"), ("EFFD smooth join", "no target"),
                        ("EFFD plain join", "no target")):
-        print(f"ratio {name} / Lattice modifier: {best[name] / best['Lattice modifier']:.2f}x ({note})")
+        print(f"ratio {name} / Lattice modifier: {pairs[name].ratio:.2f}x ({note})")
     return 0
 
 

@@ -6,30 +6,34 @@ Apply: KeyAnim's operator on every key segment, from a Graph Editor with every k
 against Blender's own `graph.interpolation_type(type='QUAD')` + `graph.easing_type(type='EASE_IN_OUT')`
 in the same editor, and against setting `interpolation`/`easing` of every key in bulk from Python
 (`foreach_set` + `fcurve.update()`). Playback: `scene.frame_set` over 100 frames with the keys each
-method wrote, against the plain Bézier keys before either (ratio should be about 1). Minimum of the
-repeats; one run prints all. Needs the bpy wheel (a window whose area can become a Graph Editor).
+method wrote, against the plain Bézier keys before either (ratio should be about 1). Each time is the
+median over alternating rounds of a few calls of each (timing.py), each ratio the median of the rounds'
+ratios, and every timed call starts from the keys it needs (plain Bézier, or the kinegraph to remove),
+put back untimed; one run prints all. Needs the bpy wheel (a window whose area can become a Graph Editor).
 
     python benchmarks/bench_kinegraph.py --baseline /tmp/old/keyanim_old
 
 also times an older copy of the extension (e.g. `git archive HEAD~3 keyanim_addon operators __init__.py`
-unpacked into a directory), registered in turn with the checkout's in the same process, each repeat
-alternating the two, and prints the speed-up.
+unpacked into a directory), registered in turn with the checkout's in the same process, in alternating
+rounds, and prints the speed-up.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
-import math
 import os
 import sys
-import time
+from typing import Callable
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.dirname(ROOT))
+sys.path.insert(0, os.path.join(ROOT, "benchmarks"))
 
 import bpy  # noqa: E402
 import numpy as np  # noqa: E402
+
+from timing import compared_times, paired_times  # noqa: E402
 
 PKG = os.path.basename(ROOT)
 compat = importlib.import_module(f"{PKG}.keyanim_addon.blender.compat")
@@ -104,11 +108,16 @@ def native_quad(curves: list) -> None:
 
 
 def native_bezier(curves: list) -> None:
-    """Back to plain Bézier (undo the native variant)."""
-    bez = bpy.types.Keyframe.bl_rna.properties["interpolation"].enum_items["BEZIER"].value
+    """Back to the plain Bézier keys of scene(), every key selected (undo the native variants)."""
+    enum = bpy.types.Keyframe.bl_rna.properties
+    bez = enum["interpolation"].enum_items["BEZIER"].value
+    auto = enum["easing"].enum_items["AUTO"].value
     for fc in curves:
-        fc.keyframe_points.foreach_set("interpolation", np.full(len(fc.keyframe_points), bez, dtype=np.int32))
+        n = len(fc.keyframe_points)
+        fc.keyframe_points.foreach_set("interpolation", np.full(n, bez, dtype=np.int32))
+        fc.keyframe_points.foreach_set("easing", np.full(n, auto, dtype=np.int32))
         fc.update()
+    select_all(curves)
 
 
 def select_all(curves: list) -> None:
@@ -126,19 +135,11 @@ def keyanim_remove(editor: dict) -> None:
         assert bpy.ops.keyanim.remove_kinegraph() == {"FINISHED"}
 
 
-def timed(fn, *args, **kw) -> float:
-    start = time.perf_counter()
-    fn(*args, **kw)
-    return time.perf_counter() - start
-
-
-def playback(frames: int) -> float:
-    """Wall time of frame_set over `frames` frames (depsgraph evaluates every F-curve)."""
+def playback(frames: int) -> None:
+    """frame_set over `frames` frames (depsgraph evaluates every F-curve)."""
     sc = bpy.context.scene
-    start = time.perf_counter()
     for f in range(1, frames + 1):
         sc.frame_set(f)
-    return time.perf_counter() - start
 
 
 VARIANTS = (
@@ -149,11 +150,53 @@ VARIANTS = (
 )
 
 
+class Keys:
+    """What the F-curves hold now ("plain", "operator", "native" or a variant's label, written by which
+    implementation), and the untimed setups that bring them to what a timed call must start from."""
+
+    def __init__(self, editor: dict, curves: list, impls: dict, current: list) -> None:
+        self.editor, self.curves, self.impls, self.current = editor, curves, impls, current
+        self.state, self.writer, self.registered = "plain", "", ""
+
+    def register(self, tag: str) -> None:
+        if tag != self.registered:
+            use(self.impls[tag], self.current)
+            self.registered = tag
+
+    def to(self, state: str, tag: str = "") -> None:
+        """Bring the keys to `state` (a variant applied by implementation `tag`), registering `tag`."""
+        if (state, tag) != (self.state, self.writer if state != "plain" else tag):
+            if self.state in ("operator", "native"):
+                native_bezier(self.curves)
+            elif self.state != "plain":
+                self.register(self.writer)
+                keyanim_remove(self.editor)
+                select_all(self.curves)
+            self.state = "plain"
+            self.register(tag)
+            if state == "operator":
+                blender_operator(self.editor)
+            elif state != "plain":
+                keyanim(self.editor, **dict(VARIANTS)[state])
+            self.state, self.writer = state, tag
+        self.register(tag)
+
+    def setup(self, state: str, tag: str = "") -> Callable[[], None]:
+        return lambda: self.to(state, tag)
+
+    def step(self, fn: Callable[[], None], state: str, tag: str = "") -> Callable[[], None]:
+        """fn, noting the keys it leaves (`state`, written by `tag`)."""
+        def run() -> None:
+            fn()
+            self.state, self.writer = state, tag
+        return run
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--curves", type=int, default=1000)
     parser.add_argument("--keys", type=int, default=100)
-    parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--repeat", type=int, default=5, help="alternating rounds of 3 calls of each")
     parser.add_argument("--frames", type=int, default=100)
     parser.add_argument("--baseline", help="directory of an older copy of the extension to time alternately")
     args = parser.parse_args()
@@ -169,50 +212,48 @@ def main() -> None:
     editor = graph_editor()
     with bpy.context.temp_override(**editor):
         assert len(bpy.context.editable_fcurves) == len(curves)
-    best = {}
-
-    def keep(name: str, t: float) -> None:
-        best[name] = min(best.get(name, math.inf), t)
-
-    for _ in range(args.repeat):
-        keep("play plain", playback(args.frames))
-        keep("operator", timed(blender_operator, editor))
-        keep("play native", playback(args.frames))
-        native_bezier(curves)
-        keep("native", timed(native_quad, curves))
-        native_bezier(curves)
-        for tag, impl in impls.items():
-            use(impl, current)
-            for label, kw in VARIANTS:
-                keep(tag + label, timed(keyanim, editor, **kw))
-                if not tag:
-                    keep("play " + label, playback(args.frames))
-                keep(tag + "remove " + label, timed(keyanim_remove, editor))
+    keys = Keys(editor, curves, impls, current)
+    applies, setups = {"native": keys.step(lambda: native_quad(curves), "native")}, {"native": keys.setup("plain")}
+    for tag in impls:
+        for label, kw in VARIANTS:
+            applies[tag + label] = keys.step(lambda kw=kw: keyanim(editor, **kw), label, tag)
+            setups[tag + label] = keys.setup("plain", tag)
+            applies[tag + "remove " + label] = keys.step(lambda: keyanim_remove(editor), "plain", tag)
+            setups[tag + "remove " + label] = keys.setup(label, tag)
+    current_only = {name: fn for name, fn in applies.items() if not name.startswith("baseline ")}
+    pairs = compared_times(current_only, keys.step(lambda: blender_operator(editor), "operator"), args.repeat,
+                           setups=setups, setup_ref=keys.setup("plain"))
+    speedups = {name: paired_times(applies["baseline " + name], applies[name], args.repeat,
+                                   setup=setups["baseline " + name], setup_ref=setups[name])
+                for label, _ in VARIANTS for name in (label, "remove " + label)} if args.baseline else {}
+    play = lambda: playback(args.frames)  # noqa: E731
+    plays = compared_times({"native": play, **{label: play for label, _ in VARIANTS}}, play, args.repeat,
+                           setups={"native": keys.setup("operator"),
+                                   **{label: keys.setup(label) for label, _ in VARIANTS}},
+                           setup_ref=keys.setup("plain"))
+    keys.to("plain")
     n = args.curves * args.keys
     print(f"\nKinegraphs on {args.curves} F-curves x {args.keys} keys ({n} keys), Blender {bpy.app.version_string}, "
-          f"min of {args.repeat}")
-    ref = best["operator"]
+          f"median of {args.repeat} alternating rounds of 3")
+    ref = pairs["native"].theirs
     print(f"{'apply':66s} {'time s':>8s} {'vs Blender':>10s}")
     print(f"{'Blender: graph.interpolation_type QUAD + easing_type':66s} {ref:8.3f} {1.0:10.2f}")
-    print(f"{'Blender data API: interpolation+easing foreach_set':66s} {best['native']:8.3f} "
-          f"{best['native'] / ref:10.2f}")
+    print(f"{'Blender data API: interpolation+easing foreach_set':66s} {pairs['native'].ours:8.3f} "
+          f"{pairs['native'].ratio:10.2f}")
     for label, _ in VARIANTS:
-        print(f"{'KeyAnim: ' + label:66s} {best[label]:8.3f} {best[label] / ref:10.2f}")
-        print(f"{'KeyAnim: remove (restore original keys)':66s} {best['remove ' + label]:8.3f} "
-              f"{best['remove ' + label] / ref:10.2f}")
+        print(f"{'KeyAnim: ' + label:66s} {pairs[label].ours:8.3f} {pairs[label].ratio:10.2f}")
+        print(f"{'KeyAnim: remove (restore original keys)':66s} {pairs['remove ' + label].ours:8.3f} "
+              f"{pairs['remove ' + label].ratio:10.2f}")
     if args.baseline:
         print(f"\n{'against the baseline (same process, alternating)':66s} {'baseline':>8s} {'speed-up':>10s}")
         for label, _ in VARIANTS:
             for name in (label, "remove " + label):
-                print(f"{'KeyAnim: ' + name:66s} {best['baseline ' + name]:8.3f} "
-                      f"{best['baseline ' + name] / best[name]:10.2f}")
+                print(f"{'KeyAnim: ' + name:66s} {speedups[name].ours:8.3f} {speedups[name].ratio:10.2f}")
     print(f"\n{'playback, ' + str(args.frames) + ' frames (frame_set)':66s} {'time s':>8s} {'vs Bézier':>10s}")
-    base = best["play plain"]
-    print(f"{'plain Bézier keys (AUTO_CLAMPED)':66s} {base:8.3f} {1.0:10.2f}")
-    print(f"{'Blender QUAD easing':66s} {best['play native']:8.3f} {best['play native'] / base:10.2f}")
+    print(f"{'plain Bézier keys (AUTO_CLAMPED)':66s} {plays['native'].theirs:8.3f} {1.0:10.2f}")
+    print(f"{'Blender QUAD easing':66s} {plays['native'].ours:8.3f} {plays['native'].ratio:10.2f}")
     for label, _ in VARIANTS:
-        t = best["play " + label]
-        print(f"{'KeyAnim: ' + label:66s} {t:8.3f} {t / base:10.2f}")
+        print(f"{'KeyAnim: ' + label:66s} {plays[label].ours:8.3f} {plays[label].ratio:10.2f}")
     for module in reversed(current):
         module.unregister()
 

@@ -14,6 +14,8 @@ KeyAnim: keyanim.solve_ik_to_keys (LM-damped least squares, joint keys within 1e
 an IK constraint on the last bone (chain of 3, X/Y locked) baked with nla.bake (visual keying, one key
 per frame, constraint removed). Both results are then played back and the end's distance to the
 target measured at every frame.
+Each time is the median over alternating rounds of a few runs of each side (timing.py), each ratio the
+median of the rounds' ratios; each bake starts from a fresh, unkeyed chain in its rest pose.
 """
 
 from __future__ import annotations
@@ -21,15 +23,19 @@ from __future__ import annotations
 import math
 import os
 import sys
-import time
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.join(ROOT, "scripts"))
+sys.path.insert(0, os.path.join(ROOT, "benchmarks"))
 
 import bpy  # noqa: E402
 import numpy as np  # noqa: E402
 
 import _runner  # noqa: E402
+from timing import drop_action, paired_times  # noqa: E402
+
+REPEAT = 5
+"""Alternating rounds per comparison (odd, so that 1 / the median ratio is the median of the inverse ratios)."""
 
 
 def _modules() -> tuple:
@@ -48,24 +54,28 @@ def bench_fk(kin, arm_mod, n_poses: int, n_blender: int) -> list[str]:
     offsets = kin.bone_layout(chain).offsets
     q = np.random.default_rng(0).uniform(-1.0, 1.0, size=(n_poses, chain.n)) * np.where(chain.revolute, 1, 0.1)
     q = np.clip(q, chain.lower, chain.upper)
-    start = time.perf_counter()
-    core_end = kin.forward(chain, q)[:, -1]
-    t_core = time.perf_counter() - start
     n_blender = min(n_blender, n_poses)
-    blender_end = np.empty_like(core_end[:n_blender])
-    start = time.perf_counter()
-    channels = [(obj.pose.bones[arm_mod.bone_name(i)], "rotation_euler" if chain.revolute[i] else "location", index,
-                 sign) for i, (_, index, sign) in enumerate(arm_mod.joint_channels(obj, chain))]
-    for k in range(n_blender):
-        for i, (pbone, prop, index, sign) in enumerate(channels):
-            getattr(pbone, prop)[index] = sign * q[k, i]
-        bpy.context.view_layer.update()
-        blender_end[k] = np.array(obj.pose.bones[arm_mod.bone_name(chain.n - 1)].matrix) @ offsets[-1]
-    t_blender = time.perf_counter() - start
-    err = np.abs(blender_end - core_end[:n_blender]).max() / chain.reach
-    per_core, per_blender = t_core / n_poses, t_blender / n_blender
+    out = {}
+
+    def core() -> None:
+        out["core"] = kin.forward(chain, q)[:, -1]
+
+    def blender() -> None:
+        blender_end = np.empty((n_blender, 4, 4))
+        channels = [(obj.pose.bones[arm_mod.bone_name(i)], "rotation_euler" if chain.revolute[i] else "location",
+                     index, sign) for i, (_, index, sign) in enumerate(arm_mod.joint_channels(obj, chain))]
+        for k in range(n_blender):
+            for i, (pbone, prop, index, sign) in enumerate(channels):
+                getattr(pbone, prop)[index] = sign * q[k, i]
+            bpy.context.view_layer.update()
+            blender_end[k] = np.array(obj.pose.bones[arm_mod.bone_name(chain.n - 1)].matrix) @ offsets[-1]
+        out["blender"] = blender_end
+
+    pair = paired_times(core, blender, REPEAT)
+    err = np.abs(out["blender"] - out["core"][:n_blender]).max() / chain.reach
+    per_core, per_blender = pair.ours / n_poses, pair.theirs / n_blender
     return [f"FK ARM6 | core {n_poses} poses {1e6 * per_core:8.2f} µs/pose | Blender {n_blender} poses "
-            f"{1e6 * per_blender:8.2f} µs/pose | Blender / core {per_blender / per_core:7.1f}x | "
+            f"{1e6 * per_blender:8.2f} µs/pose | Blender / core {n_poses / n_blender / pair.ratio:7.1f}x | "
             f"max difference {err:.1e} of the reach"]
 
 
@@ -77,30 +87,33 @@ def bench_batch_ik(kin, arm_mod, n_targets: int, n_blender: int) -> list[str]:
     offset = kin.bone_layout(chain).offsets[-1]
     q = np.clip(np.random.default_rng(1).uniform(-1.0, 1.0, size=(n_targets, chain.n)), chain.lower, chain.upper)
     targets = kin.end_position(chain, q)
-    start = time.perf_counter()
-    res = kin.solve_ik(chain, targets, q + 0.3)
-    t_core = time.perf_counter() - start
     target = bpy.data.objects.new("Batch Target", None)
     bpy.context.scene.collection.objects.link(target)
     con = obj.pose.bones[arm_mod.bone_name(chain.n - 1)].constraints.new("IK")
     con.target, con.chain_count, con.iterations = target, chain.n, 500
     n_blender = min(n_blender, n_targets)
     errors = np.empty(n_blender)
-    start = time.perf_counter()
-    for k in range(n_blender):
-        arm_mod.set_pose(obj, chain, q[k] + 0.3)
-        target.location = targets[k]
-        bpy.context.view_layer.update()
-        end = np.array(obj.pose.bones[arm_mod.bone_name(chain.n - 1)].matrix) @ offset
-        errors[k] = np.linalg.norm(end[:3, 3] - targets[k])
-    t_blender = time.perf_counter() - start
-    reach = chain.reach
-    per_core, per_blender = t_core / n_targets, t_blender / n_blender
+    out = {}
+
+    def core() -> None:
+        out["res"] = kin.solve_ik(chain, targets, q + 0.3)
+
+    def blender() -> None:
+        for k in range(n_blender):
+            arm_mod.set_pose(obj, chain, q[k] + 0.3)
+            target.location = targets[k]
+            bpy.context.view_layer.update()
+            end = np.array(obj.pose.bones[arm_mod.bone_name(chain.n - 1)].matrix) @ offset
+            errors[k] = np.linalg.norm(end[:3, 3] - targets[k])
+
+    pair = paired_times(core, blender, REPEAT, block=2)
+    res, reach = out["res"], chain.reach
+    per_core, per_blender = pair.ours / n_targets, pair.theirs / n_blender
     return [f"IK ARM6, started 0.3 rad off | core batch {n_targets} targets {1e6 * per_core:8.1f} µs/target, "
             f"{res.reached.mean():.1%} reached, median error {np.median(res.error) / reach:.1e} of the reach",
             f"{'':28s}| Blender IK constraint {n_blender} targets {1e6 * per_blender:8.1f} µs/target, median error "
             f"{np.median(errors) / reach:.1e}, max {errors.max() / reach:.1e} | time Blender / core "
-            f"{per_blender / per_core:5.1f}x"]
+            f"{n_targets / n_blender / pair.ratio:5.1f}x"]
 
 
 def _target(api, frames: int) -> bpy.types.Object:
@@ -127,38 +140,57 @@ def _end_errors(kin, arm_mod, obj, target, frames: int) -> np.ndarray:
     return out
 
 
+def _fresh(arm_mod, obj: bpy.types.Object, target: bpy.types.Object, constrained: bool) -> None:
+    """Put obj back as add_dh_chain made it: object mode, no keys (the action removed), rest pose, frame 1;
+    with `constrained`, the last bone's IK constraint (chain of 3, X/Y locked) on the target, obj alone
+    selected and in pose mode, ready for nla.bake."""
+    if bpy.context.object is not None and bpy.context.object.mode != "OBJECT":
+        bpy.ops.object.mode_set(mode="OBJECT")
+    drop_action(obj)
+    chain = arm_mod.read_chain(obj)
+    arm_mod.set_pose(obj, chain, np.zeros(chain.n))
+    bpy.context.scene.frame_set(1)
+    if constrained:
+        last = obj.pose.bones[arm_mod.bone_name(2)]
+        if not last.constraints:
+            con = last.constraints.new("IK")
+            con.target, con.chain_count, con.iterations = target, 3, 500
+        for other in bpy.context.view_layer.objects:
+            other.select_set(other is obj)
+        bpy.context.view_layer.objects.active = obj
+        bpy.ops.object.mode_set(mode="POSE")
+
+
 def bench_ik(api, kin, arm_mod, frames: int) -> list[str]:
     """keyanim.solve_ik_to_keys vs an IK constraint baked by nla.bake, same chain and target."""
     target = _target(api, frames)
     rows = []
     bpy.ops.keyanim.add_dh_chain(name="IK KeyAnim", preset="PLANAR3")
     ours = bpy.data.objects["IK KeyAnim"]
-    start = time.perf_counter()
-    bpy.ops.keyanim.solve_ik_to_keys(armature_name=ours.name, target=target.name, frame_start=1, frame_end=frames)
-    t_ours = time.perf_counter() - start
-    err_ours = _end_errors(kin, arm_mod, ours, target, frames)
-    keys_ours = max(len(fc.keyframe_points) for fc in api.fcurves(ours))
-
     bpy.ops.keyanim.add_dh_chain(name="IK Blender", preset="PLANAR3")
     theirs = bpy.data.objects["IK Blender"]
-    last = theirs.pose.bones[arm_mod.bone_name(2)]
-    con = last.constraints.new("IK")
-    con.target, con.chain_count, con.iterations = target, 3, 500
-    bpy.context.view_layer.objects.active = theirs
-    bpy.ops.object.mode_set(mode="POSE")
-    start = time.perf_counter()
-    bpy.ops.nla.bake(frame_start=1, frame_end=frames, only_selected=False, visual_keying=True,
-                     clear_constraints=True, bake_types={"POSE"})
-    t_theirs = time.perf_counter() - start
+
+    def solve() -> None:
+        bpy.ops.keyanim.solve_ik_to_keys(armature_name=ours.name, target=target.name, frame_start=1,
+                                         frame_end=frames)
+
+    def bake() -> None:
+        bpy.ops.nla.bake(frame_start=1, frame_end=frames, only_selected=False, visual_keying=True,
+                         clear_constraints=True, bake_types={"POSE"})
+
+    pair = paired_times(solve, bake, REPEAT, setup=lambda: _fresh(arm_mod, ours, target, False),
+                        setup_ref=lambda: _fresh(arm_mod, theirs, target, True))
     bpy.ops.object.mode_set(mode="OBJECT")
+    err_ours = _end_errors(kin, arm_mod, ours, target, frames)
+    keys_ours = max(len(fc.keyframe_points) for fc in api.fcurves(ours))
     err_theirs = _end_errors(kin, arm_mod, theirs, target, frames)
     keys_theirs = max(len(fc.keyframe_points) for fc in api.fcurves(theirs))
     reach = arm_mod.read_chain(ours).reach
-    rows.append(f"IK bake PLANAR3, {frames} frames | KeyAnim {t_ours:6.3f} s, {keys_ours} keys/channel, max end "
+    rows.append(f"IK bake PLANAR3, {frames} frames | KeyAnim {pair.ours:6.3f} s, {keys_ours} keys/channel, max end "
                 f"error {err_ours.max() / reach:.1e} of the reach")
-    rows.append(f"{'':28s}| Blender IK + nla.bake {t_theirs:6.3f} s, {keys_theirs} keys/channel, "
+    rows.append(f"{'':28s}| Blender IK + nla.bake {pair.theirs:6.3f} s, {keys_theirs} keys/channel, "
                 f"max end error {err_theirs.max() / reach:.1e} of the reach")
-    rows.append(f"{'':28s}| time KeyAnim / Blender {t_ours / t_theirs:5.2f}x, keys Blender / KeyAnim "
+    rows.append(f"{'':28s}| time KeyAnim / Blender {pair.ratio:5.2f}x, keys Blender / KeyAnim "
                 f"{keys_theirs / keys_ours:4.1f}x, error Blender / KeyAnim {err_theirs.max() / err_ours.max():6.1f}x")
     return rows
 

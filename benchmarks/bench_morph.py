@@ -3,7 +3,7 @@
 Run with `python benchmarks/bench_morph.py` (core and libmorph) or with a Python that has bpy
 (`.venv/bin/python benchmarks/bench_morph.py --compositor`) to time the compositor too.
 Per-frame times are the median of a few runs on the same mesh / lines; ratio = ours / libmorph,
-the median over alternating rounds of a few runs of each (see paired_times).
+the median over alternating rounds of a few runs of each (see timing.py).
 """
 from __future__ import annotations
 
@@ -14,16 +14,17 @@ import importlib.util
 import os
 import statistics
 import sys
-import time
 from pathlib import Path
-from typing import Callable, Optional
+from typing import Optional
 
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from keyanim_addon.core import morph, morph_lines, morph_mesh, morph_sample  # noqa: E402
+from timing import median_time, paired_times  # noqa: E402
 
 KERNELS = ("near_neighbor", "bilinear", "lanczos")
 FRAME_TARGETS = {(512, 512, 10): 50.0, (1920, 1080, 20): 300.0}
@@ -98,46 +99,6 @@ def random_lines(width: int, height: int, n: int, seed: int = 0) -> tuple[np.nda
     return src, dst
 
 
-def paired_times(fn: Callable[[], object], ref: Callable[[], object],
-                 repeat: int = 7, block: int = 3) -> tuple[float, float, float]:
-    """Median times of fn and ref and the median of the per-round ratios fn / ref.
-
-    Each round runs fn `block` times, then ref `block` times, and keeps the median of each block
-    after its first run: the rounds alternate, so the drifting load of a shared machine is seen by
-    both, and each side is timed in its own steady state, as a sequence of frames runs. Run
-    interleaved one by one, each side ran in the other's wake (libmorph's 512² warp took 17-20 ms
-    after its own runs and up to 32 ms right after our two-thread warp).
-    """
-    fn()
-    ref()
-    ours, theirs, ratios = [], [], []
-    for _ in range(repeat):
-        medians = []
-        for f in (fn, ref):
-            f()
-            times = []
-            for _ in range(block - 1):
-                t0 = time.perf_counter()
-                f()
-                times.append(time.perf_counter() - t0)
-            medians.append(statistics.median(times))
-        ours.append(medians[0])
-        theirs.append(medians[1])
-        ratios.append(medians[0] / medians[1])
-    return statistics.median(ours), statistics.median(theirs), statistics.median(ratios)
-
-
-def median_time(fn: Callable[[], object], repeat: int = 3) -> float:
-    """Median wall time of fn() over `repeat` runs after one warm-up, in seconds."""
-    fn()
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
-
-
 def test_image(width: int, height: int) -> np.ndarray:
     """A smooth RGBA uint8 test picture with some edges."""
     y, x = np.mgrid[0:height, 0:width] / max(width, height)
@@ -194,7 +155,8 @@ def main() -> int:
             dst = jittered(src, 0.25)
             warp = lambda: morph_mesh.mesh_warp(img, src, dst)        # noqa: E731
             if lib:
-                core, ref, ratio = paired_times(warp, lambda: libmorph_warp(lib, img8, src, dst))
+                pair = paired_times(warp, lambda: libmorph_warp(lib, img8, src, dst))
+                core, ref, ratio = pair.ours, pair.theirs, pair.ratio
             else:
                 core, ref, ratio = median_time(warp), float("nan"), float("nan")
             comp = compositor_ms(w, h, morph.MorphSpec("MESH", src, dst)) if args.compositor else "-"
@@ -203,10 +165,11 @@ def main() -> int:
             if lib and morph_sample.THREADS > 1:     # libmorph runs on one thread: the like-for-like figure
                 threads, morph_sample.THREADS = morph_sample.THREADS, 1
                 try:
-                    core, ref, ratio = paired_times(warp, lambda: libmorph_warp(lib, img8, src, dst))
+                    pair = paired_times(warp, lambda: libmorph_warp(lib, img8, src, dst))
                 finally:
                     morph_sample.THREADS = threads
-                print(f"{f'  the same on one thread':40} {core * 1e3:9.1f} {ref * 1e3:12.1f} {ratio:7.2f} {'-':>14}")
+                print(f"{f'  the same on one thread':40} {pair.ours * 1e3:9.1f} {pair.theirs * 1e3:12.1f} "
+                      f"{pair.ratio:7.2f} {'-':>14}")
         for n in (10, 20):
             src, dst = random_lines(w, h, n)
             spec = morph.MorphSpec("FEATURE", src, dst)

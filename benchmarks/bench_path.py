@@ -16,6 +16,9 @@ length / frames). Blender evaluates F-curves in float32: near frame 10,000 a fra
 5e-4, which jitters positions by speed × 5e-4; a step of ±1/8 frame keeps that below 0.2 % of the speed
 (±1/50 frame shows ~1.9 % of pure float32 jitter), while still following the path's turns.
 Path deviation: max distance from the original keyed path, as a fraction of its bounding-box diagonal.
+Times: the retimes and the bake are timed in --repeat alternating rounds of two runs each (the first
+dropped, timing.py), each run from the original keys (retimes) or with no baked object (bake), put back
+untimed; the GAUSS / bake ratio is the median of the rounds' ratios. Follow Path's set-up is timed once.
 """
 
 from __future__ import annotations
@@ -27,11 +30,13 @@ import time
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.join(ROOT, "scripts"))
+sys.path.insert(0, os.path.join(ROOT, "benchmarks"))
 
 import bpy  # noqa: E402
 import numpy as np  # noqa: E402
 
 import _runner  # noqa: E402
+from timing import compared_times, drop_action  # noqa: E402
 
 
 def _modules():
@@ -56,6 +61,13 @@ def keyed_object(name: str, compat, f: np.ndarray, pos: np.ndarray) -> bpy.types
     """An empty whose location has Blender's default keys at (f, pos)."""
     obj = bpy.data.objects.new(name, None)
     bpy.context.scene.collection.objects.link(obj)
+    rekey(obj, compat, f, pos)
+    return obj
+
+
+def rekey(obj: bpy.types.Object, compat, f: np.ndarray, pos: np.ndarray) -> None:
+    """Give obj's location Blender's default keys at (f, pos) in a new action, dropping the old one."""
+    drop_action(obj)
     for c in range(3):
         fc = compat.ensure_fcurve(obj, "location", c)
         fc.keyframe_points.add(len(f))
@@ -64,7 +76,6 @@ def keyed_object(name: str, compat, f: np.ndarray, pos: np.ndarray) -> bpy.types
         for name_ in ("handle_left_type", "handle_right_type"):
             fc.keyframe_points.foreach_set(name_, np.full(len(f), _enum("AUTO_CLAMPED", name_), np.int32))
         fc.update()
-    return obj
 
 
 def _enum(value: str, prop: str = "interpolation") -> int:
@@ -143,6 +154,7 @@ def main(args: list[str]) -> int:
     parser.add_argument("--keys", type=int, default=200)
     parser.add_argument("--chords", type=int, default=0, help="CHORDS samples (0: the operator's default)")
     parser.add_argument("--sub", type=int, default=8, help="samples per frame for the speed measurement")
+    parser.add_argument("--repeat", type=int, default=3, help="alternating rounds of the timing")
     opts = parser.parse_args(args)
     bpy.ops.wm.read_factory_settings(use_empty=True)
     arclength, compat, keys, path_ops = _modules()
@@ -159,31 +171,44 @@ def main(args: list[str]) -> int:
     default_err, _ = speed_error(t, fcurve_positions(original, compat, keys, t), opts.sub)
     rows = [("Blender default (keys as keyed)", 0.0, opts.keys, default_err, 0.0)]
 
-    for method in ("CHORDS", "GAUSS"):
-        obj = keyed_object(f"Retimed {method}", compat, f, pos)
-        start = time.perf_counter()
-        result = bpy.ops.keyanim.retime_by_arclength(object=obj.name, method=method, chord_samples=opts.chords)
-        elapsed = time.perf_counter() - start
+    retimed = {method: keyed_object(f"Retimed {method}", compat, f, pos) for method in ("CHORDS", "GAUSS")}
+
+    def retime(method: str) -> None:
+        result = bpy.ops.keyanim.retime_by_arclength(object=retimed[method].name, method=method,
+                                                     chord_samples=opts.chords)
         assert result == {"FINISHED"}, result
+
+    def bake() -> None:
+        motion = arclength.retime(channels.path, 1, opts.frames + 1, arclength.speed_profile("CONSTANT", opts.frames))
+        baked_pos = motion.position(per_frame)
+        baked = bpy.data.objects.new("Baked", None)
+        scene.collection.objects.link(baked)
+        for c in range(3):
+            fc = compat.ensure_fcurve(baked, "location", c)
+            fc.keyframe_points.add(len(per_frame))
+            fc.keyframe_points.foreach_set("co", np.stack([per_frame, baked_pos[:, c]], 1).astype(np.float32).ravel())
+            for name in ("handle_left_type", "handle_right_type"):
+                fc.keyframe_points.foreach_set(name, np.full(len(per_frame), _enum("AUTO_CLAMPED", name), np.int32))
+            fc.update()
+
+    def unbake() -> None:
+        baked = bpy.data.objects.get("Baked")
+        if baked is not None:
+            drop_action(baked)
+            bpy.data.objects.remove(baked)
+
+    per_frame = np.arange(1, opts.frames + 2, dtype=np.float64)
+    pairs = compared_times({method: lambda m=method: retime(m) for method in retimed}, bake, opts.repeat, block=2,
+                           setups={method: lambda m=method: rekey(retimed[m], compat, f, pos) for method in retimed},
+                           setup_ref=unbake)
+    for method, obj in retimed.items():
+        elapsed = pairs[method].ours
         sampled = fcurve_positions(obj, compat, keys, t)
         err, _ = speed_error(t, sampled, opts.sub)
         n = len(compat.find_fcurve(obj, "location", 0).keyframe_points)
         rows.append((f"KeyAnim {method}", elapsed, n, err, path_deviation(sampled, dense, diag)))
 
-    start = time.perf_counter()
-    motion = arclength.retime(channels.path, 1, opts.frames + 1, arclength.speed_profile("CONSTANT", opts.frames))
-    per_frame = np.arange(1, opts.frames + 2, dtype=np.float64)
-    baked_pos = motion.position(per_frame)
-    baked = bpy.data.objects.new("Baked", None)
-    scene.collection.objects.link(baked)
-    for c in range(3):
-        fc = compat.ensure_fcurve(baked, "location", c)
-        fc.keyframe_points.add(len(per_frame))
-        fc.keyframe_points.foreach_set("co", np.stack([per_frame, baked_pos[:, c]], 1).astype(np.float32).ravel())
-        for name in ("handle_left_type", "handle_right_type"):
-            fc.keyframe_points.foreach_set(name, np.full(len(per_frame), _enum("AUTO_CLAMPED", name), np.int32))
-        fc.update()
-    bake_time = time.perf_counter() - start
+    bake_time, baked = pairs["GAUSS"].theirs, bpy.data.objects["Baked"]
     sampled = fcurve_positions(baked, compat, keys, t)
     err, _ = speed_error(t, sampled, opts.sub)
     rows.append(("per-frame bake (exact positions)", bake_time, len(per_frame), err, path_deviation(sampled, dense, diag)))
@@ -198,7 +223,7 @@ def main(args: list[str]) -> int:
     for name, sec, n, e, dev in rows:
         print(f"{name:36s} {sec:8.2f} {n:7d} {e:13.3%} {dev:14.2e}")
     gauss, bake, fp = rows[2], rows[3], rows[4]
-    print(f"\nratios: bake keys / GAUSS keys = {bake[2] / gauss[2]:.1f}; GAUSS time / bake time = {gauss[1] / bake[1]:.1f}; "
+    print(f"\nratios: bake keys / GAUSS keys = {bake[2] / gauss[2]:.1f}; GAUSS time / bake time = {pairs['GAUSS'].ratio:.1f}; "
           f"Follow Path speed error / GAUSS speed error = {fp[3] / max(gauss[3], 1e-12):.1f}; "
           f"default speed error / GAUSS = {rows[0][3] / max(gauss[3], 1e-12):.0f}")
     return 0

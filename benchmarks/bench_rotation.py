@@ -8,8 +8,10 @@ orientation (written in bulk with `foreach_set`, AUTO_CLAMPED handles, as `nla.b
 Both are evaluated by Blender (`FCurve.evaluate`, then normalized as Blender builds the matrix) at
 `--sub` points per frame and compared with the core's exact interpolation. One run prints the table;
 the ratios are bake / KeyAnim for keys and error (higher is better for KeyAnim) and KeyAnim / bake
-for time. A second table times the core fit of the fitted modes both ways in this process,
-alternating `--repeat` times (median): ADAPTIVE, each interval on its own (the fit before the batch),
+for time, timed in alternating rounds of a few runs of each (timing.py; each run from the linear keys,
+or with no baked object, put back untimed) and the median of the rounds' ratios. A second table times
+the core fit of the fitted modes both ways in this process, in `--repeat` alternating rounds of two runs
+each, the first dropped (median): ADAPTIVE, each interval on its own (the fit before the batch),
 against UNIFORM, even pieces on all intervals in one vectorised batch (what the operator uses).
 """
 
@@ -17,17 +19,17 @@ from __future__ import annotations
 
 import argparse
 import os
-import statistics
 import sys
-import time
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.join(ROOT, "scripts"))
+sys.path.insert(0, os.path.join(ROOT, "benchmarks"))
 
 import bpy  # noqa: E402
 import numpy as np  # noqa: E402
 
 import _runner  # noqa: E402
+from timing import drop_action, paired_times  # noqa: E402
 
 TARGET = {"EULER": "XYZ", "AXIS_FIXED": "AXIS_ANGLE", "AXIS_THEN_ANGLE": "AXIS_ANGLE",
           "NLERP": "QUATERNION", "SLERP": "QUATERNION", "SQUAD": "QUATERNION"}
@@ -57,6 +59,12 @@ def _object(compat, name: str, mode: str, frames: np.ndarray, values: np.ndarray
     """An empty with rotation keys (bulk foreach_set) in the given rotation mode."""
     obj = bpy.data.objects.new(name, None)
     bpy.context.scene.collection.objects.link(obj)
+    return obj, _key(compat, obj, mode, frames, values, interpolation)
+
+
+def _key(compat, obj, mode: str, frames: np.ndarray, values: np.ndarray, interpolation: str = "LINEAR") -> str:
+    """Give obj rotation keys in the mode in a new action (the old one dropped); return their data path."""
+    drop_action(obj)
     obj.rotation_mode = mode
     path = {"QUATERNION": "rotation_quaternion", "AXIS_ANGLE": "rotation_axis_angle"}.get(mode, "rotation_euler")
     interp = bpy.types.Keyframe.bl_rna.properties["interpolation"].enum_items[interpolation].value
@@ -66,7 +74,7 @@ def _object(compat, name: str, mode: str, frames: np.ndarray, values: np.ndarray
         fc.keyframe_points.foreach_set("co", np.stack([frames, values[:, c]], 1).ravel().astype(np.float32))
         fc.keyframe_points.foreach_set("interpolation", np.full(len(frames), interp, dtype=np.int32))
         fc.update()
-    return obj, path
+    return path
 
 
 def _blender_quats(rot, compat, keys, obj, path: str, mode: str, t: np.ndarray) -> np.ndarray:
@@ -78,7 +86,7 @@ def _blender_quats(rot, compat, keys, obj, path: str, mode: str, t: np.ndarray) 
 
 def _fit_compare(rot, frames: np.ndarray, rng, repeat: int) -> None:
     """Core fit time, keys and float64 error (40 per frame) of ADAPTIVE against UNIFORM, alternating."""
-    print(f"\ncore fit, ADAPTIVE (before) vs UNIFORM (after), median of {repeat} alternating runs")
+    print(f"\ncore fit, ADAPTIVE (before) vs UNIFORM (after), median of {repeat} alternating rounds")
     print(f"{'mode':<16}{'adaptive s':>11}{'keys':>6}{'err °':>8}{'uniform s':>11}{'keys':>6}{'err °':>8}{'speed-up':>10}")
     for mode in ("AXIS_THEN_ANGLE", "SLERP", "SQUAD"):
         target = TARGET[mode]
@@ -86,19 +94,17 @@ def _fit_compare(rot, frames: np.ndarray, rng, repeat: int) -> None:
         src = values if target == "AXIS_ANGLE" else rot.from_mode(values, target)
         quat_fn = rot.interpolator(mode, frames, src)
         direct = rot.axis_angle_interpolator(mode, frames, src) if target == "AXIS_ANGLE" else None
-        times = {"ADAPTIVE": [], "UNIFORM": []}
         fits = {}
-        for _ in range(repeat):
-            for method in times:
-                start = time.perf_counter()
-                fits[method] = rot.fit_rotation(quat_fn, frames, target, start=values[0], method=method,
-                                                channel_fn=direct if method == "UNIFORM" else None)
-                times[method].append(time.perf_counter() - start)
+
+        def fit(method: str) -> None:
+            fits[method] = rot.fit_rotation(quat_fn, frames, target, start=values[0], method=method,
+                                            channel_fn=direct if method == "UNIFORM" else None)
+
+        pair = paired_times(lambda: fit("ADAPTIVE"), lambda: fit("UNIFORM"), repeat, block=2)
         row = f"{mode:<16}"
-        for method in times:
-            row += (f"{statistics.median(times[method]):>11.2f}{len(fits[method].frames):>6}"
-                    f"{np.degrees(fits[method].max_error):>8.4f}")
-        print(row + f"{statistics.median(times['ADAPTIVE']) / statistics.median(times['UNIFORM']):>10.1f}")
+        for method, seconds in (("ADAPTIVE", pair.ours), ("UNIFORM", pair.theirs)):
+            row += f"{seconds:>11.2f}{len(fits[method].frames):>6}{np.degrees(fits[method].max_error):>8.4f}"
+        print(row + f"{pair.ratio:>10.1f}")
 
 
 def main(args: list[str]) -> int:
@@ -106,7 +112,8 @@ def main(args: list[str]) -> int:
     parser.add_argument("--frames", type=int, default=10000)
     parser.add_argument("--keys", type=int, default=100)
     parser.add_argument("--sub", type=int, default=4, help="evaluation points per frame")
-    parser.add_argument("--repeat", type=int, default=2, help="alternating runs of the fit comparison")
+    parser.add_argument("--repeat", type=int, default=2, help="alternating rounds of the fit comparison")
+    parser.add_argument("--rounds", type=int, default=5, help="alternating rounds of the KeyAnim / bake timing")
     opts = parser.parse_args(args)
     rot, compat, keys = _modules()
     rng = np.random.default_rng(5)
@@ -123,21 +130,30 @@ def main(args: list[str]) -> int:
         obj, path = _object(compat, f"K_{mode}", target, frames, values)
         src = values if mode in ("EULER", "AXIS_FIXED", "AXIS_THEN_ANGLE") else rot.from_mode(values, target)
         exact = rot.interpolate(mode, frames, src, t, order="XYZ")
-        start = time.perf_counter()
-        result = bpy.ops.keyanim.rotation_interpolation(object=obj.name, mode=mode)
-        ours_s = time.perf_counter() - start
-        assert result == {"FINISHED"}
+
+        def ours() -> None:
+            assert bpy.ops.keyanim.rotation_interpolation(object=obj.name, mode=mode) == {"FINISHED"}
+
+        def native() -> None:
+            exact_frames = rot.interpolate(mode, frames, src, bake_frames, order="XYZ")
+            baked = rot.to_mode(exact_frames, target, reference=values[0])
+            _object(compat, f"B_{mode}", target, bake_frames, baked, interpolation="BEZIER")
+
+        def unbake() -> None:
+            old = bpy.data.objects.get(f"B_{mode}")
+            if old is not None:
+                drop_action(old)
+                bpy.data.objects.remove(old)
+
+        pair = paired_times(ours, native, opts.rounds, setup=lambda: _key(compat, obj, target, frames, values),
+                            setup_ref=unbake)
+        ours_s, bake_s, bake = pair.ours, pair.theirs, bpy.data.objects[f"B_{mode}"]
         n_ours = len(compat.find_fcurve(obj, path, 0).keyframe_points)
         err_ours = np.degrees(rot.quat_angle(_blender_quats(rot, compat, keys, obj, path, target, t), exact)).max()
-        start = time.perf_counter()
-        exact_frames = rot.interpolate(mode, frames, src, bake_frames, order="XYZ")
-        baked = rot.to_mode(exact_frames, target, reference=values[0])
-        bake, _ = _object(compat, f"B_{mode}", target, bake_frames, baked, interpolation="BEZIER")
-        bake_s = time.perf_counter() - start
         err_bake = np.degrees(rot.quat_angle(_blender_quats(rot, compat, keys, bake, path, target, t), exact)).max()
         print(f"{mode:<16}{target:<11}{n_ours:>7}{ours_s:>9.2f}{err_ours:>11.4f}{len(bake_frames):>11}{bake_s:>8.2f}"
               f"{err_bake:>12.4f}{len(bake_frames) / n_ours:>12.1f}{err_bake / max(err_ours, 1e-12):>11.2f}"
-              f"{ours_s / bake_s:>12.1f}")
+              f"{pair.ratio:>12.1f}")
     if opts.repeat > 0:
         _fit_compare(rot, frames, rng, opts.repeat)
     return 0
