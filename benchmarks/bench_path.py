@@ -23,7 +23,6 @@ untimed; the GAUSS / bake ratio is the median of the rounds' ratios. Follow Path
 
 from __future__ import annotations
 
-import argparse
 import os
 import sys
 import time
