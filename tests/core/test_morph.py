@@ -329,6 +329,24 @@ def test_strong_compression_falls_back_to_prefix_sums(monkeypatch):
     assert calls and all(shape[0] == h for shape in calls)                 # (columns, rows + 1)
 
 
+@pytest.mark.parametrize("threads", [1, 3])
+def test_thread_count_changes_no_pixel(monkeypatch, threads):
+    """One thread runs every block (and pass 2's spline set-up) in the caller; three share a pool: both give
+    exactly the default's result, for a mesh warp and a feature frame."""
+    img = morph_sample.to_float_image(photo_like(150, 260, seed=13))
+    other = morph_sample.to_float_image(photo_like(150, 260, seed=14))
+    src = bench_module().grid(260, 150, 5)
+    dst = bench_module().jittered(src, 0.3, seed=6)
+    src_lines, dst_lines = bench_module().random_lines(260, 150, 6, seed=2)
+    spec = morph.MorphSpec("FEATURE", src_lines, dst_lines)
+    mesh_default = morph_mesh.mesh_warp(img, src, dst)
+    frame_default = morph.morph_frame(img, other, spec, 0.4, 0.7)
+    monkeypatch.setattr(morph_sample, "THREADS", threads)
+    monkeypatch.setattr(morph_mesh, "BLOCK_PIXELS", 0)                   # 3 blocks of 64 rows, not one
+    assert np.array_equal(morph_mesh.mesh_warp(img, src, dst), mesh_default)
+    assert np.array_equal(morph.morph_frame(img, other, spec, 0.4, 0.7), frame_default)
+
+
 def test_narrow_images_get_taller_blocks_with_the_same_result(monkeypatch):
     """Images narrower than BLOCK_PIXELS / ROW_BLOCK are warped in blocks of BLOCK_PIXELS pixels (fewer numpy
     calls); the block height does not change a pixel."""
