@@ -402,6 +402,21 @@ def _rider(track: bpy.types.Object, name: str = "Rider", offset: float = 0.0) ->
     return rider
 
 
+def _animate_path(rider: bpy.types.Object) -> bpy.types.FCurve:
+    """Blender's Animate Path on the rider's Follow Path (a Generator on the curve's eval_time); its F-curve."""
+    con = rider.constraints["Follow Path"]
+    bpy.context.view_layer.objects.active = rider
+    with bpy.context.temp_override(object=rider, active_object=rider, constraint=con):
+        assert bpy.ops.constraint.followpath_path_animate(constraint=con.name, owner="OBJECT") == {"FINISHED"}
+    return module("keyanim_addon.blender.compat").find_fcurve(con.target.data, "eval_time", 0)
+
+
+def _generator_frames(track: bpy.types.Object, eval_fc: bpy.types.FCurve) -> tuple[float, float]:
+    """The frames over which Animate Path's Generator takes eval_time through the curve's path duration."""
+    f0 = bpy.context.scene.frame_start
+    return f0, f0 + track.data.path_duration * (eval_fc.evaluate(f0 + 1) - eval_fc.evaluate(f0)) ** -1
+
+
 def _state(rider: bpy.types.Object, track: bpy.types.Object) -> dict:
     """What a retime may change and a restore must give back exactly."""
     keys = module("keyanim_addon.blender.keys")
@@ -523,14 +538,9 @@ def test_follow_path_animate_path_shared_curve(clean_scene, keyanim) -> None:
     track = _track()
     rider = _rider(track)
     other = _rider(track, "Other", offset=20.0)
-    con = rider.constraints["Follow Path"]
-    bpy.context.view_layer.objects.active = rider
-    with bpy.context.temp_override(object=rider, active_object=rider, constraint=con):
-        assert bpy.ops.constraint.followpath_path_animate(constraint=con.name, owner="OBJECT") == {"FINISHED"}
-    eval_fc = module("keyanim_addon.blender.compat").find_fcurve(track.data, "eval_time", 0)
+    eval_fc = _animate_path(rider)
     assert len(eval_fc.keyframe_points) == 0 and eval_fc.modifiers[0].type == "GENERATOR"
-    f0 = bpy.context.scene.frame_start
-    f1 = f0 + track.data.path_duration * (eval_fc.evaluate(f0 + 1) - eval_fc.evaluate(f0)) ** -1
+    f0, f1 = _generator_frames(track, eval_fc)
     original = _state(rider, track)
     t_other = np.arange(1 * SUB, 150 * SUB + 1, 3) / SUB
     other_before = _world(other, t_other)
@@ -797,13 +807,8 @@ def test_follow_path_retime_on_curve_eval_time(clean_scene, keyanim) -> None:
     track = _track()
     rider = _rider(track)
     other = _rider(track, "Other", offset=20.0)
-    con = rider.constraints["Follow Path"]
-    bpy.context.view_layer.objects.active = rider
-    with bpy.context.temp_override(object=rider, active_object=rider, constraint=con):
-        assert bpy.ops.constraint.followpath_path_animate(constraint=con.name, owner="OBJECT") == {"FINISHED"}
-    eval_fc = module("keyanim_addon.blender.compat").find_fcurve(track.data, "eval_time", 0)
-    f0 = bpy.context.scene.frame_start
-    f1 = f0 + track.data.path_duration * (eval_fc.evaluate(f0 + 1) - eval_fc.evaluate(f0)) ** -1
+    eval_fc = _animate_path(rider)
+    f0, f1 = _generator_frames(track, eval_fc)
     original, curve_before = (_state(rider, track), _state(other, track)), _eval_state(track)
     t_other = np.arange(1 * SUB, 150 * SUB + 1, 3) / SUB
     other_before = _world(other, t_other)
@@ -815,7 +820,7 @@ def test_follow_path_retime_on_curve_eval_time(clean_scene, keyanim) -> None:
     assert bpy.ops.keyanim.retime_by_arclength(**options) == {"FINISHED"}
     report = bpy.context.scene.keyanim.last_report
     assert "Evaluation Time" in report and "1 other rider" in report
-    assert not con.use_fixed_location and _factor_fcurve(rider) is None
+    assert not rider.constraints["Follow Path"].use_fixed_location and _factor_fcurve(rider) is None
     assert len(eval_fc.keyframe_points) >= 2 and all(m.mute for m in eval_fc.modifiers)
     after, pos = _rider_profile(rider, f0, f1, profile)
     track_pts = _track_samples(rider)
@@ -869,10 +874,7 @@ def test_follow_path_cyclic_animate_path_and_driven_offset(clean_scene, keyanim,
     track = _cyclic_track()
     track.data.path_duration = 40
     rider = _rider(track)
-    con = rider.constraints["Follow Path"]
-    bpy.context.view_layer.objects.active = rider
-    with bpy.context.temp_override(object=rider, active_object=rider, constraint=con):
-        assert bpy.ops.constraint.followpath_path_animate(constraint=con.name, owner="OBJECT") == {"FINISHED"}
+    _animate_path(rider)
     original = _state(rider, track)
     kinegraph = module("keyanim_addon.core.kinegraph")
     profile = lambda f: kinegraph.ease_duration_profile(f - 1, 12, 8, 120)
