@@ -35,11 +35,15 @@ def ui_scale(context: bpy.types.Context) -> float:
     return float(prefs.system.ui_scale) or float(prefs.view.ui_scale) or 1.0
 
 
-def report_room(context: bpy.types.Context) -> float:
-    """px at UI scale 1 a report line may take in the region being drawn (the default sidebar without one)."""
+def region_px(context: bpy.types.Context) -> float:
+    """Width at UI scale 1 of the region being drawn (the default sidebar's without one)."""
     region = getattr(context, "region", None)
-    width = region.width / ui_scale(context) if region is not None and region.width > 0 else SIDEBAR_PX
-    return max(4 * REPORT_FONT_PX, width - REPORT_MARGIN_PX)
+    return region.width / ui_scale(context) if region is not None and region.width > 0 else SIDEBAR_PX
+
+
+def report_room(context: bpy.types.Context) -> float:
+    """px at UI scale 1 a report line may take in the region being drawn."""
+    return max(4 * REPORT_FONT_PX, region_px(context) - REPORT_MARGIN_PX)
 
 
 def text_px(text: str) -> float:

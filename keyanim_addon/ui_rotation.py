@@ -106,9 +106,7 @@ def update_image(t: np.ndarray, curves: dict[str, np.ndarray]) -> bpy.types.Imag
 
 def plot_scale(context: bpy.types.Context) -> float:
     """The icon scale (in UI units of 20 px) at which the plot fills the sidebar's width."""
-    region = getattr(context, "region", None)
-    width = region.width / ui.ui_scale(context) if region is not None and region.width > 0 else ui.SIDEBAR_PX
-    return max(6.0, (width - ui.REPORT_MARGIN_PX + 20) / 20)
+    return max(6.0, (ui.region_px(context) - ui.REPORT_MARGIN_PX + 20) / 20)
 
 
 class KEYANIM_OT_rotation_speed_plot(bpy.types.Operator):
