@@ -235,15 +235,15 @@ def feature_warp_many(images: list, dest_lines: np.ndarray, source_line_sets: li
     tau = np.float32(dissolve if fused else 0.0)
     keep = np.float32(1.0) - tau
     scratch = Scratch()
+    single = offsets.size == 1
 
     def block(r0: int) -> None:
         """Warp the rows r0 .. r0 + step of every image."""
         rows = np.arange(r0, min(h, r0 + step))
         sl = slice(rows[0], rows[-1] + 1)
-        single = offsets.size == 1
-        # one subsample writes straight into the output rows (contiguous in a C-order image)
-        targets = ([outs[0][sl], scratch.get("other", outs[0][sl].shape)] if fused
-                   else [out[sl] for out in outs])
+        if single:      # one subsample writes straight into the output rows (contiguous in C order)
+            targets = ([outs[0][sl], scratch.get("other", outs[0][sl].shape)] if fused
+                       else [out[sl] for out in outs])
         acc = [None] * len(images)
         for oy in offsets:
             for ox in offsets:

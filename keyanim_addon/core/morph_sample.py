@@ -9,7 +9,7 @@ from __future__ import annotations
 import os
 import threading
 from concurrent.futures import ThreadPoolExecutor
-from contextlib import contextmanager
+from contextlib import contextmanager, nullcontext
 from typing import Callable, Iterable, Iterator, Optional
 
 import numpy as np
@@ -46,12 +46,8 @@ def for_blocks(work: Callable[[int], None], starts: Iterable[int],
         for s in starts:
             work(s)
         return
-    if pool is not None:
-        for _ in pool.map(work, starts):
-            pass
-        return
-    with ThreadPoolExecutor(THREADS) as own:
-        for _ in own.map(work, starts):
+    with nullcontext(pool) if pool is not None else ThreadPoolExecutor(THREADS) as workers:
+        for _ in workers.map(work, starts):
             pass
 
 
@@ -156,7 +152,8 @@ def bilinear(image: np.ndarray, sx: np.ndarray, sy: np.ndarray, border: str = "C
     get = (scratch or Scratch()).get
     fx, fy, fx0 = get("fx", (p,)), get("fy", (p,)), get("fx0", (p,))
     x0, y0 = get("x0", (p,), i32), get("y0", (p,), i32)
-    i00, i10, step = get("i00", (p,), i32), get("i10", (p,), i32), get("step", (p,), i32)
+    i00, i10 = get("i00", (p,), i32), get("i10", (p,), i32)
+    dx, right = get("dx", (p,), i32), get("right", (p,), i32)
     wx, wy = get("wx", (p, c)), get("wy", (p, c))
     tmp, bottom = get("tmp", (p, c)), get("bottom", (p, c))
     top = out.reshape(p, c)
@@ -180,17 +177,14 @@ def bilinear(image: np.ndarray, sx: np.ndarray, sy: np.ndarray, border: str = "C
     flat = image.reshape(h * w, c)
     # the indices lie inside the image; mode="clip" only because np.take buffers `out` in
     # its default mode (2x slower)
-    np.less(x0, i32(w - 1), out=step, casting="unsafe")
-    step += i00
+    np.less(x0, i32(w - 1), out=dx, casting="unsafe")              # 0 at the right edge
     np.take(flat, i00, axis=0, out=top, mode="clip")
-    np.take(flat, step, axis=0, out=tmp, mode="clip")
+    np.take(flat, np.add(i00, dx, out=right), axis=0, out=tmp, mode="clip")
     tmp -= top
     tmp *= wx
     top += tmp
-    step -= i00
-    step += i10
     np.take(flat, i10, axis=0, out=bottom, mode="clip")
-    np.take(flat, step, axis=0, out=tmp, mode="clip")
+    np.take(flat, np.add(i10, dx, out=right), axis=0, out=tmp, mode="clip")
     tmp -= bottom
     tmp *= wx
     bottom += tmp
