@@ -35,7 +35,7 @@ PRESET_ITEMS = [
 ]
 IK_RECIPE = "keyanim_ik"
 POSTURE_ITEMS = [
-    ("NONE", "Free", "Redundant joints go wherever the least-squares steps take them from the previous frame"),
+    ("NONE", "Free", "Redundant joints go wherever the least-squares steps take them from their start (near the neighbouring frames' pose)"),
     ("START", "Start Pose", "Among the reaching poses, the one nearest the chain's pose at Start (before baking)"),
     ("REST", "Rest Pose", "Among the reaching poses, the one nearest the rest pose (all joint values 0)"),
 ]

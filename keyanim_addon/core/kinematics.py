@@ -16,6 +16,8 @@ from typing import Optional, Sequence
 
 import numpy as np
 
+from .hermite_fit import fit_hermite, hermite_eval
+
 REVOLUTE, PRISMATIC = "REVOLUTE", "PRISMATIC"
 KINDS = (REVOLUTE, PRISMATIC)
 _EPS = 1e-9
@@ -393,21 +395,65 @@ def _dls_step(jac: np.ndarray, e: np.ndarray, lam: np.ndarray) -> np.ndarray:
     return (np.swapaxes(jac, 1, 2) @ np.linalg.solve(a, e[:, :, None]))[:, :, 0]
 
 
+BAKE_STRIDE = 16
+"""Frames between the ones bake_ik solves one after another; the frames between are solved in one batch."""
+
+BAKE_JUMP = 0.25
+"""Largest joint change from one frame to the next (radians, or reach for prismatic joints) that bake_ik accepts
+from a batch-solved stretch; a larger one (another branch of the solutions) makes it solve that stretch frame by
+frame."""
+
+
 def bake_ik(chain: DHChain, targets: np.ndarray, q0: Optional[np.ndarray] = None, *,
-            orientations: Optional[np.ndarray] = None, **options) -> IKResult:
-    """solve_ik for a sequence of targets (frames), each warm-started from the previous solution."""
+            orientations: Optional[np.ndarray] = None, stride: int = BAKE_STRIDE, **options) -> IKResult:
+    """solve_ik for a sequence of targets (frames), each warm-started from the previous solution.
+
+    Warm starts keep a chain on one branch from frame to frame. To pay solve_ik's per-call cost once per `stride`
+    frames instead of once per frame, every stride-th frame is solved from the one before it in sequence, and all
+    frames between in one batch, each started on the C1 cubic through those solutions (a redundant chain's free
+    joints then move smoothly, as with frame-to-frame warm starts). A stretch whose joints then step by more than
+    BAKE_JUMP from one frame to the next, or that misses a target although both its ends reached theirs, is solved
+    frame by frame and the frames after it again; stride = 1 is frame by frame everywhere.
+    """
     t = _check_targets(targets)
     r = _check_orientations(orientations, len(t))
-    q = np.zeros(chain.n) if q0 is None else chain.check_q(q0)
-    results = []
-    for k, target in enumerate(t):
-        res = solve_ik(chain, target[None], q, orientations=None if r is None else r[k:k + 1], **options)
-        q = res.q[0]
-        results.append(res)
-    angle = None if r is None else np.concatenate([res.angle_error for res in results])
-    return IKResult(np.concatenate([res.q for res in results]), np.concatenate([res.error for res in results]),
-                    np.concatenate([res.reached for res in results]),
-                    np.concatenate([res.iterations for res in results]), angle)
+    if not (isinstance(stride, (int, np.integer)) and stride >= 1):
+        raise ValueError(f"stride must be a positive integer, got {stride!r}")
+    n = len(t)
+    q_all, error = np.empty((n, chain.n)), np.empty(n)
+    reached, iterations = np.empty(n, dtype=bool), np.zeros(n, dtype=np.int64)
+    angle = None if r is None else np.empty(n)
+    unit = np.where(chain.revolute, 1.0, chain.reach)
+
+    def solve(idx: np.ndarray, start: np.ndarray) -> None:
+        """solve_ik on frames idx from start ((n,) or one row per frame), kept as their result."""
+        res = solve_ik(chain, t[idx], start, orientations=None if r is None else r[idx], **options)
+        q_all[idx], error[idx], reached[idx] = res.q, res.error, res.reached
+        iterations[idx] += res.iterations
+        if angle is not None:
+            angle[idx] = res.angle_error
+
+    solve(np.array([0]), np.zeros(chain.n) if q0 is None else chain.check_q(q0))
+    first = 0
+    while first < n - 1:
+        ends = np.append(np.arange(first, n - 1, int(stride)), n - 1)
+        for a, b in zip(ends[:-1], ends[1:]):
+            solve(np.array([b]), q_all[a])
+        inner = np.setdiff1d(np.arange(first, n), ends)
+        if len(inner):
+            q_ends = q_all[ends]
+            slopes = np.gradient(q_ends, ends, axis=0, edge_order=2 if len(ends) > 2 else 1)
+            solve(inner, hermite_eval(inner.astype(np.float64), ends.astype(np.float64), q_ends, slopes))
+        first = n - 1
+        for a, b in zip(ends[:-1], ends[1:]):
+            step = np.max(np.abs(np.diff(q_all[a:b + 1], axis=0)) / unit)
+            if step > BAKE_JUMP or (reached[a] and reached[b] and not reached[a + 1:b].all()):
+                iterations[a + 1:] = 0
+                for k in range(a + 1, b + 1):
+                    solve(np.array([k]), q_all[k - 1])
+                first = b
+                break
+    return IKResult(q_all, error, reached, iterations, angle)
 
 
 @dataclass(frozen=True)
@@ -476,8 +522,6 @@ def joint_keys(frames: np.ndarray, q: np.ndarray, tol: float = 0.0,
     slopes = np.gradient(q, frames, axis=0, edge_order=2 if len(frames) > 2 else 1)
     if tol == 0:
         return frames, q, slopes
-    from .hermite_fit import fit_hermite, hermite_eval
-
     def every_frame(t: np.ndarray) -> np.ndarray:
         return hermite_eval(t, frames, q, slopes)
 

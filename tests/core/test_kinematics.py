@@ -148,6 +148,47 @@ def test_bake_ik_is_continuous_along_a_smooth_path():
     assert res.reached.all() and jump < 0.1
 
 
+def test_bake_ik_in_stretches_is_as_smooth_as_frame_by_frame():
+    """Batch-solved stretches started on a cubic through every 16th frame's solution: all frames reached, steps
+    and second differences (kinks the Hermite keys would have to follow) no larger than with per-frame warm
+    starts, and the joint keys about as many."""
+    chain = arm6()
+    q0 = np.array([0.2, -0.3, 0.0, 0.5, 0.4, 0.0])
+    path = circle_path(chain, q0, 0.06)
+    batched = kin.bake_ik(chain, path, q0=q0, tol=1e-8)
+    serial = kin.bake_ik(chain, path, q0=q0, tol=1e-8, stride=1)
+    frames = np.arange(120.0)
+    rows = []
+    for res in (batched, serial):
+        keys = len(kin.joint_keys(frames, res.q, 1e-4)[0])
+        rows.append((np.abs(np.diff(res.q, axis=0)).max(), np.abs(np.diff(res.q, 2, axis=0)).max(), keys))
+    print(f"stride 16 / 1: max step {rows[0][0]:.4f} / {rows[1][0]:.4f}, max second difference "
+          f"{rows[0][1]:.4f} / {rows[1][1]:.4f}, keys {rows[0][2]} / {rows[1][2]}")
+    assert batched.reached.all() and serial.reached.all()
+    assert batched.error.max() <= 1e-8 * chain.reach
+    assert rows[0][0] <= 1.05 * rows[1][0] and rows[0][1] <= 1.05 * rows[1][1]
+    assert rows[0][2] <= rows[1][2] + 3
+
+
+def test_bake_ik_solves_a_stretch_that_jumps_frame_by_frame(monkeypatch):
+    """With no joint step accepted from a batch, every stretch falls back to per-frame warm starts, and the frames
+    after it are baked again from there: exactly the frame-by-frame bake."""
+    chain = arm6()
+    q0 = np.array([0.2, -0.3, 0.0, 0.5, 0.4, 0.0])
+    path = circle_path(chain, q0, 0.06)[:50]
+    serial = kin.bake_ik(chain, path, q0=q0, stride=1)
+    monkeypatch.setattr(kin, "BAKE_JUMP", 0.0)
+    fallback = kin.bake_ik(chain, path, q0=q0)
+    for name in ("q", "error", "reached", "iterations"):
+        assert np.array_equal(getattr(fallback, name), getattr(serial, name)), name
+
+
+def test_bake_ik_rejects_a_stride_below_one():
+    chain = planar()
+    with pytest.raises(ValueError, match="stride"):
+        kin.bake_ik(chain, np.array([[1.0, 0.5, 0.0], [1.1, 0.5, 0.0]]), stride=0)
+
+
 def test_bake_ik_flags_the_frames_a_path_leaves_the_workspace():
     chain = arm6()
     q0 = np.array([0.2, -0.3, 0.0, 0.5, 0.4, 0.0])
