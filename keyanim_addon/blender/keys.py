@@ -167,8 +167,17 @@ def read_keys_raw(fcurve: bpy.types.FCurve) -> KeyData:
     return KeyData(vec[0], vec[1], vec[2], enums, dict(zip(_FLOAT_PROPS, flt)))
 
 
-def write_keys(fcurve: bpy.types.FCurve, keys: KeyData) -> None:
-    """Replace every key of `fcurve` with `keys` (sorted by frame), exactly as given."""
+_SELECT_PROPS = ("select_control_point", "select_left_handle", "select_right_handle")
+
+
+def write_keys(fcurve: bpy.types.FCurve, keys: KeyData, current: Optional[KeyData] = None) -> None:
+    """Replace every key of `fcurve` with `keys` (sorted by frame), exactly as given, keeping the selection.
+
+    Keys at the frames and values the F-curve has already are changed in place, only in the fields that differ
+    from `current` (the F-curve's keys as read, if the caller has them): their selection stays as it is. Otherwise
+    the keys are rewritten; a key at a frame that had one keeps that key's selection, a new key takes that of
+    the keys on both sides of it (selected only between two selected keys) or of its one neighbour.
+    """
     frames = keys.frames
     order = None if np.all(frames[1:] >= frames[:-1]) else np.argsort(frames, kind="stable")
 
@@ -176,21 +185,55 @@ def write_keys(fcurve: bpy.types.FCurve, keys: KeyData) -> None:
         return arr if order is None else arr[order]
 
     points = fcurve.keyframe_points
-    points.clear()
-    n = len(keys)
-    if n == 0:
+    n, old_n = len(keys), len(points)
+    co = np.ascontiguousarray(sort(keys.co), dtype=np.float32).ravel()
+    if current is not None and len(current) == old_n:
+        old_co = np.ascontiguousarray(current.co, dtype=np.float32).ravel()
+    else:
+        old_co = np.empty(2 * old_n, dtype=np.float32)
+        points.foreach_get("co", old_co)
+        current = None
+    fields = [(name, np.ascontiguousarray(sort(arr), dtype=np.float32).ravel(),
+               None if current is None else getattr(current, name))
+              for name, arr in (("handle_left", keys.handle_left), ("handle_right", keys.handle_right))]
+    fields += [(name, sort(_names_to_raw(name, keys.enums[name])),
+                None if current is None or name not in current.enums else _names_to_raw(name, current.enums[name]))
+               for name in _ENUM_PROPS if name in keys.enums]
+    fields += [(name, np.ascontiguousarray(sort(keys.floats[name]), dtype=np.float32),
+                None if current is None or name not in current.floats else current.floats[name])
+               for name in _FLOAT_PROPS if name in keys.floats]
+    if n and n == old_n and co.tobytes() == old_co.tobytes():
+        for name, arr, before in fields:          # bytes: a cheaper test than np.array_equal on 100 keys
+            if before is None or arr.tobytes() != np.ascontiguousarray(before, dtype=arr.dtype).tobytes():
+                points.foreach_set(name, arr)
         fcurve.update()
         return
-    points.add(n)
-    for name, arr in (("co", keys.co), ("handle_left", keys.handle_left), ("handle_right", keys.handle_right)):
-        points.foreach_set(name, np.ascontiguousarray(sort(arr), dtype=np.float32).ravel())
-    for name in _ENUM_PROPS:
-        if name in keys.enums:
-            points.foreach_set(name, sort(_names_to_raw(name, keys.enums[name])))
-    for name in _FLOAT_PROPS:
-        if name in keys.floats:
-            points.foreach_set(name, np.ascontiguousarray(sort(keys.floats[name]), dtype=np.float32))
+    selection = _carried_selection(points, old_co[0::2], co[0::2]) if old_n and n else None
+    points.clear()
+    if n:
+        points.add(n)
+        points.foreach_set("co", co)
+        for name, arr, _ in fields:
+            points.foreach_set(name, arr)
+        if selection is not None:
+            for name, flags in zip(_SELECT_PROPS, selection):
+                if not flags.all():                     # added keys are selected already
+                    points.foreach_set(name, flags)
     fcurve.update()
+
+
+def _carried_selection(points: Any, old_frames: np.ndarray, new_frames: np.ndarray) -> np.ndarray:
+    """Selection flags (3, new keys) for keys at new_frames, carried over from the keys at old_frames (sorted)."""
+    old = np.empty((len(_SELECT_PROPS), len(old_frames)), dtype=bool)
+    for row, name in zip(old, _SELECT_PROPS):
+        points.foreach_get(name, row)
+    right = np.searchsorted(old_frames, new_frames)
+    left = np.clip(right - 1, 0, len(old_frames) - 1)
+    right = np.clip(right, 0, len(old_frames) - 1)
+    exact = old_frames[right] == new_frames
+    both = old[:, left] & old[:, right]
+    # C order: foreach_set takes the buffer only if contiguous (a strided row goes key by key, 60x slower)
+    return np.ascontiguousarray(np.where(exact, old[:, right], both))
 
 
 def hermite_keys(

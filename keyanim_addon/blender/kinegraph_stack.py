@@ -342,10 +342,12 @@ def edited(fcurve: bpy.types.FCurve, stack: Optional[KeyAnimKinegraphStack]) -> 
     return stack is not None and bool(stack.written) and fingerprint(fcurve) != stack.written
 
 
-def _write(fcurve: bpy.types.FCurve, stack: KeyAnimKinegraphStack, result: keys.KeyData) -> None:
-    """Write the composed keys and remember their fingerprint."""
+def _write(fcurve: bpy.types.FCurve, stack: KeyAnimKinegraphStack, result: keys.KeyData,
+           current: Optional[keys.KeyData] = None) -> None:
+    """Write the composed keys (only what differs from `current`, the keys as read, if given) and remember
+    their fingerprint."""
     stack.error = ""
-    keys.write_keys(fcurve, result)
+    keys.write_keys(fcurve, result, current)
     stack.written = fingerprint(fcurve)
 
 
@@ -407,7 +409,7 @@ def apply(action: bpy.types.Action, slot: str, fcurve: bpy.types.FCurve, recipes
         _fill(stack.layers.add(), recipe)
     stack.active = len(stack.layers) - 1
     if composed is not None:
-        _write(fcurve, stack, composed)
+        _write(fcurve, stack, composed, original)
     elif not regenerate(action, stack):
         raise ValueError(stack.error)
     return stack

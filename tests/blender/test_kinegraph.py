@@ -280,6 +280,50 @@ def test_selected_keys_mode(keyanim, clean_scene, kg) -> None:
     assert np.abs(keyanim.evaluate(fx, t) - before).max() == 0.0
 
 
+def _selection(fc) -> np.ndarray:
+    """(keys, 3) select flags of control point, left and right handle."""
+    out = np.empty((3, len(fc.keyframe_points)), dtype=bool)
+    for row, name in zip(out, ("select_control_point", "select_left_handle", "select_right_handle")):
+        fc.keyframe_points.foreach_get(name, row)
+    return out.T
+
+
+@pytest.mark.parametrize("kw", [dict(kind="EASE_IN_OUT", shape="QUADRATIC"), dict(kind="SPLINE", slopes="AUTO"),
+                                dict(kind="EASE_IN_OUT", shape="DURATION", ease_in_frames=2.0, ease_out_frames=2.0)],
+                         ids=["same-keys", "new-handles", "new-keys"])
+def test_apply_and_remove_keep_the_key_selection(keyanim, clean_scene, kw) -> None:
+    """The keys a kinegraph was applied to stay selected, the others unselected, as after Blender's own Key menu
+    operators (so that a second kinegraph on the selection reaches the same segments); keys it adds are selected
+    between selected keys; removing it gives back every key's selection."""
+    obj = _keyed_object()
+    fc = _fcurve(keyanim, obj)
+    chosen = np.array([False, True, True, True, False])
+    fc.keyframe_points.foreach_set("select_control_point", chosen)
+    fc.keyframe_points.foreach_set("select_left_handle", chosen)
+    fc.keyframe_points.foreach_set("select_right_handle", np.zeros(5, dtype=bool))
+    before = _selection(fc)
+    with bpy.context.temp_override(editable_fcurves=[fc]):
+        assert bpy.ops.keyanim.apply_kinegraph(**kw) == {"FINISHED"}
+    frames = np.array([key.co[0] for key in fc.keyframe_points])
+    after = _selection(fc)
+    old = np.isin(frames, FRAMES)
+    assert np.array_equal(after[old], before)
+    added = ~old
+    if kw.get("shape") == "DURATION":
+        assert added.sum() == 4                           # two ease keys in each selected segment
+    inside = (frames > 11) & (frames < 41)
+    assert np.array_equal(after[added, 0], inside[added]) and not after[added & ~inside].any()
+    with bpy.context.temp_override(editable_fcurves=[fc]):
+        assert bpy.ops.keyanim.apply_kinegraph(kind="LINEAR") == {"FINISHED"}
+    t = _samples()
+    linear = np.interp(t, FRAMES, VALUES)
+    between = (t >= 11) & (t <= 41)
+    assert np.abs(keyanim.evaluate(fc, t)[between] - linear[between]).max() < 1e-5
+    with bpy.context.temp_override(editable_fcurves=[fc]):
+        assert bpy.ops.keyanim.remove_kinegraph() == {"FINISHED"}
+    assert np.array_equal(_selection(fc), before)
+
+
 def _bad(call) -> str:
     with pytest.raises(RuntimeError) as info:
         call()
