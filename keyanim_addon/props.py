@@ -12,7 +12,12 @@ class KeyAnimSettings(PropertyGroup):
 
     last_report: StringProperty(
         name="Last Report",
-        description="What the last KeyAnim operation did",
+        description="What the last KeyAnim operation did, a line per report it made",
+        default="",
+    )
+    last_report_levels: StringProperty(
+        name="Last Report Levels",
+        description="INFO, WARNING or ERROR for each line of the last report",
         default="",
     )
 

@@ -18,12 +18,27 @@ REPORT_MARGIN_PX = 76       # what a line cannot use of the region at UI scale 1
 SIDEBAR_PX = 290            # Blender's default sidebar width, for drawing without a region (headless)
 
 
+REPORT_ICONS = {"INFO": "INFO", "WARNING": "ERROR", "ERROR": "CANCEL"}
+"""The icon Blender's own report banner gives each report level."""
+
+_reporter: list = [None]
+"""The operator that reported last (compared by identity only: it may have finished since)."""
+
+
 def report(operator: bpy.types.Operator, context: bpy.types.Context, text: str, level: str = "INFO") -> None:
-    """Report an operator's outcome to Blender and keep it as the line the KeyAnim root panels show."""
+    """Report an operator's outcome to Blender and keep it as what the KeyAnim root panels show: every report
+    of one operator run, a line each (an IK bake's summary and its warning), replaced by the next run's."""
     operator.report({level}, text)
     scene = getattr(context, "scene", None)
-    if scene is not None and hasattr(scene, "keyanim"):
-        scene.keyanim.last_report = text
+    if scene is None or not hasattr(scene, "keyanim"):
+        return
+    settings = scene.keyanim
+    if _reporter[0] is operator and settings.last_report:
+        settings.last_report += "\n" + text
+        settings.last_report_levels += "\n" + level
+    else:
+        settings.last_report, settings.last_report_levels = text, level
+    _reporter[0] = operator
 
 
 def ui_scale(context: bpy.types.Context) -> float:
@@ -75,11 +90,14 @@ def _draw_root(panel: Panel, context: bpy.types.Context) -> None:
     col = layout.column(align=True)
     for line in panel.keyanim_hint.split("\n"):
         col.label(text=line)
-    report = context.scene.keyanim.last_report if hasattr(context.scene, "keyanim") else ""
-    if report:
+    settings = getattr(context.scene, "keyanim", None)
+    if settings is not None and settings.last_report:
         col = layout.column(align=True)
-        for i, line in enumerate(wrap_report(report, report_room(context))):
-            col.label(text=line, icon="INFO" if i == 0 else "BLANK1")
+        levels = settings.last_report_levels.split("\n")
+        for k, text in enumerate(settings.last_report.split("\n")):
+            icon = REPORT_ICONS.get(levels[k] if k < len(levels) else "INFO", "INFO")
+            for i, line in enumerate(wrap_report(text, report_room(context))):
+                col.label(text=line, icon=icon if i == 0 else "BLANK1")
 
 
 class SidebarPanel:

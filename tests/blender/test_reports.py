@@ -117,6 +117,30 @@ def test_rotation_speed_plot_reports(stale):
     assert stale.keyanim.last_report.startswith("peak angular speed (°/frame): current ")
 
 
+def test_every_report_of_one_run_is_kept_and_the_next_run_replaces_them(stale):
+    """An IK bake that misses its target reports its summary and a warning: both stay, a line each with Blender's
+    icon for its level (INFO, ERROR for a warning), until the next operation's report replaces them."""
+    assert bpy.ops.keyanim.add_dh_chain(name="Short Arm", preset="PLANAR2") == {"FINISHED"}
+    far = bpy.data.objects.new("Far Target", None)
+    stale.collection.objects.link(far)
+    far.location = (5.0, 0.0, 0.0)                                  # the reach is 1.8
+    assert bpy.ops.keyanim.solve_ik_to_keys(armature_name="Short Arm", target="Far Target", frame_start=1,
+                                            frame_end=4) == {"FINISHED"}
+    summary, warning = stale.keyanim.last_report.split("\n")
+    assert summary.startswith("baked IK for 'Far Target' on frames 1-4")
+    assert warning.startswith("target unreachable on frames 1-4")
+    assert stale.keyanim.last_report_levels == "INFO\nWARNING"
+    lines = _report_lines(stale, 600)
+    icons = [icon for _, icon in lines]
+    first_warning = next(i for i, (text, _) in enumerate(lines) if text.startswith("target unreachable"))
+    assert icons[0] == "INFO" and icons[first_warning] == "ERROR"
+    assert set(icons) - {"BLANK1"} == {"INFO", "ERROR"}
+    assert " ".join(text for text, _ in lines).split() == (summary + " " + warning).split()
+    assert bpy.ops.keyanim.add_dh_chain(name="Second Arm", preset="PLANAR2") == {"FINISHED"}
+    assert stale.keyanim.last_report == "added 'Second Arm': 2 joints, reach 1.8"
+    assert stale.keyanim.last_report_levels == "INFO"
+
+
 def test_errors_change_neither_the_data_nor_the_report(stale, keyanim):
     """Bad input is refused before any write: no keys, no modifier, no node group, and the line keeps the last
     successful outcome (Blender shows the error itself)."""
