@@ -22,6 +22,14 @@ SHAPE_ITEMS = [
 ]
 
 
+def _cage(name: str) -> bpy.types.Object:
+    """The cage object called `name`; ValueError if there is none."""
+    cage = bpy.data.objects.get(name)
+    if cage is None:
+        raise ValueError(f"no cage named {name!r}")
+    return cage
+
+
 def _targets(context: bpy.types.Context, names: str) -> list[bpy.types.Object]:
     """Objects named in `names` (comma separated) or the selected ones, active first; ValueError if unusable."""
     if names.strip():
@@ -96,9 +104,7 @@ class KEYANIM_OT_add_ffd(_FfdBase, bpy.types.Operator):
         try:
             targets = _targets(context, self.object)
             if self.cage:
-                cage = bpy.data.objects.get(self.cage)
-                if cage is None:
-                    raise ValueError(f"no cage named {self.cage!r}")
+                cage = _cage(self.cage)
                 _, degrees = nodes_ffd.cage_box(cage)
                 nodes_ffd.check_cage(cage, degrees)
             else:
@@ -160,9 +166,7 @@ class KEYANIM_OT_add_effd(_FfdBase, bpy.types.Operator):
         try:
             targets = _targets(context, self.object)
             if self.cage:
-                cage = bpy.data.objects.get(self.cage)
-                if cage is None:
-                    raise ValueError(f"no cage named {self.cage!r}")
+                cage = _cage(self.cage)
                 lattice = nodes_ffd.cage_lattice(cage)
                 space = cage
             else:

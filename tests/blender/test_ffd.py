@@ -339,6 +339,8 @@ def test_bad_input_is_reported_and_changes_nothing(clean_scene, ffd):
         bpy.ops.keyanim.add_ffd(object=obj.name, resolution_v=1)
     with pytest.raises(RuntimeError, match="no object named"):
         bpy.ops.keyanim.add_ffd(object="Nope")
+    with pytest.raises(RuntimeError, match="no cage named 'Gone'"):
+        bpy.ops.keyanim.add_ffd(object=obj.name, cage="Gone")
     bpy.ops.object.empty_add()
     with pytest.raises(RuntimeError, match="deforms meshes"):
         bpy.ops.keyanim.add_ffd(object=bpy.context.active_object.name)
@@ -622,6 +624,8 @@ def test_effd_bad_input_is_reported(clean_scene, ffd):
         bpy.ops.keyanim.add_effd(object=obj.name, shape="JOINED", resolution_v=10)
     with pytest.raises(RuntimeError, match="not a KeyAnim EFFD cage"):
         bpy.ops.keyanim.add_effd(object=obj.name, cage=obj.name)
+    with pytest.raises(RuntimeError, match="no cage named 'Gone'"):
+        bpy.ops.keyanim.add_effd(object=obj.name, cage="Gone")
     assert len(obj.modifiers) == 0 and len(bpy.data.objects) == 1
     assert obj.data.attributes.get("keyanim_effd_cell") is None
 
