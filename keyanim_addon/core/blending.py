@@ -10,6 +10,7 @@ F-curve keys (handles anywhere) so that the path a user keyed can be measured ex
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Optional, Sequence
 
 import numpy as np
@@ -144,25 +145,30 @@ class Segments:
         h = self.frames[idx + 1] - self.frames[idx]
         return idx, (f - self.frames[idx]) / h, h
 
+    @cached_property
+    def _columns(self) -> np.ndarray:
+        """p0, p1, v0, v1 as (4, m, n): a frame's segment data is one gather, and each dimension a long row
+        (a (k,) weight broadcast over (k, m) rows runs numpy's inner loop m elements at a time)."""
+        return np.ascontiguousarray(np.stack([self.p0.T, self.p1.T, self.v0.T, self.v1.T]))
+
     def evaluate(self, frames: Sequence[float]) -> np.ndarray:
         """Values (k, m) at the given frames."""
         idx, t, h = self.locate(frames)
-        p0, p1 = self.p0[idx], self.p1[idx]
+        p0, p1, v0, v1 = np.take(self._columns, idx, axis=2)
         if self.easing == "SINE":
-            return p0 + (p1 - p0) * ((1 - np.cos(np.pi * t)) / 2)[:, None]
+            return (p0 + (p1 - p0) * ((1 - np.cos(np.pi * t)) / 2)).T
         t2, t3 = t * t, t * t * t
-        return ((2 * t3 - 3 * t2 + 1)[:, None] * p0 + (-2 * t3 + 3 * t2)[:, None] * p1
-                + ((t3 - 2 * t2 + t) * h)[:, None] * self.v0[idx] + ((t3 - t2) * h)[:, None] * self.v1[idx])
+        return ((2 * t3 - 3 * t2 + 1) * p0 + (-2 * t3 + 3 * t2) * p1
+                + ((t3 - 2 * t2 + t) * h) * v0 + ((t3 - t2) * h) * v1).T
 
     def derivative(self, frames: Sequence[float]) -> np.ndarray:
         """d(value)/d(frame), (k, m), exact."""
         idx, t, h = self.locate(frames)
-        p0, p1 = self.p0[idx], self.p1[idx]
+        p0, p1, v0, v1 = np.take(self._columns, idx, axis=2)
         if self.easing == "SINE":
-            return (p1 - p0) * (np.pi * np.sin(np.pi * t) / (2 * h))[:, None]
+            return ((p1 - p0) * (np.pi * np.sin(np.pi * t) / (2 * h))).T
         t2 = t * t
-        return (((6 * t2 - 6 * t) / h)[:, None] * (p0 - p1) + (3 * t2 - 4 * t + 1)[:, None] * self.v0[idx]
-                + (3 * t2 - 2 * t)[:, None] * self.v1[idx])
+        return (((6 * t2 - 6 * t) / h) * (p0 - p1) + (3 * t2 - 4 * t + 1) * v0 + (3 * t2 - 2 * t) * v1).T
 
 
 def _keys(frames: Sequence[float], values: Sequence[Sequence[float]], minimum: int = 2) -> tuple[np.ndarray, np.ndarray]:
@@ -377,9 +383,27 @@ def key_slopes(segments: Segments) -> tuple[np.ndarray, np.ndarray, np.ndarray, 
 
 def _cubic(p0: np.ndarray, p1: np.ndarray, p2: np.ndarray, p3: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Value and d/ds of the cubic Bézier with control values p0..p3 at parameter s (all broadcast)."""
-    r = 1 - s
-    value = r**3 * p0 + 3 * s * r**2 * p1 + 3 * s**2 * r * p2 + s**3 * p3
-    slope = 3 * (r**2 * (p1 - p0) + 2 * s * r * (p2 - p1) + s**2 * (p3 - p2))
+    a, b, c = _power_basis(p0, p1, p2, p3)
+    return _horner(p0, a, b, c, s)
+
+
+def _power_basis(p0: np.ndarray, p1: np.ndarray, p2: np.ndarray, p3: np.ndarray) -> tuple:
+    """(a, b, c) with the Bézier p0..p3 = p0 + a s + b s² + c s³."""
+    return 3 * (p1 - p0), 3 * (p2 - 2 * p1 + p0), p3 - p0 + 3 * (p1 - p2)
+
+
+def _horner(p0: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """p0 + a s + b s² + c s³ and its d/ds, by Horner's rule (8 array operations instead of about 30)."""
+    value = c * s
+    value += b
+    value *= s
+    value += a
+    slope = 3 * c * s
+    slope += 2 * b
+    slope *= s
+    slope += a
+    value *= s
+    value += p0
     return value, slope
 
 
@@ -446,11 +470,12 @@ class BlenderChannel:
                span: np.ndarray) -> np.ndarray:
         """The Bézier parameter s where frame(s) = f: safeguarded Newton (frame(s) is monotonic after correction)."""
         lo, hi = np.zeros_like(f), np.ones_like(f)
-        f, x2, x3, x4 = f - x1, x2 - x1, x3 - x1, x4 - x1
-        x1 = np.zeros_like(x1)
+        f = f - x1
+        zero = np.zeros_like(x1)
+        a, b, c = _power_basis(zero, x2 - x1, x3 - x1, x4 - x1)
         s = np.clip(f / span, 0.0, 1.0)
         for _ in range(60):
-            x, dx = _cubic(x1, x2, x3, x4, s)
+            x, dx = _horner(zero, a, b, c, s)
             err = x - f
             if np.all(np.abs(err) <= 1e-13 * span):
                 break
