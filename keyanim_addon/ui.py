@@ -6,6 +6,9 @@ Each editor gets one root panel `KEYANIM_PT_<editor>`; features add their panels
 
 from __future__ import annotations
 
+from contextlib import contextmanager
+from typing import Callable, Iterator
+
 import blf
 import bpy
 from bpy.types import Panel
@@ -39,6 +42,25 @@ def report(operator: bpy.types.Operator, context: bpy.types.Context, text: str, 
     else:
         settings.last_report, settings.last_report_levels = text, level
     _reporter[0] = operator
+
+
+def no_progress(done: int) -> None:
+    """A progress callback that shows nothing (the default of the long computations' `step` arguments)."""
+
+
+@contextmanager
+def progress(context: bpy.types.Context, steps: int) -> Iterator[Callable[[int], None]]:
+    """Blender's progress indicator over `steps` steps of a long operation (the counter at the mouse cursor; nothing
+    without a window manager): yields update(done), and ends the indicator however the operation ends."""
+    wm = getattr(context, "window_manager", None)
+    if wm is None:
+        yield no_progress
+        return
+    wm.progress_begin(0, steps)
+    try:
+        yield wm.progress_update
+    finally:
+        wm.progress_end()
 
 
 def ui_scale(context: bpy.types.Context) -> float:

@@ -217,16 +217,13 @@ class KEYANIM_OT_add_image_morph(_ImagePairDialog, bpy.types.Operator):
                 node.inputs[key].default_value = value
             self.time_input(compat.compositor_tree(scene), node, "Warp", spec.warp, done)
         elif spec.method != "DISSOLVE":
-            wm = context.window_manager
-            wm.progress_begin(0, self.frames)
             try:
-                maps = nodes_morph.bake_maps(spec, width, height, self.frames, self.directory(name),
-                                             lambda i, n: wm.progress_update(i))
+                with ui.progress(context, self.frames) as step:
+                    maps = nodes_morph.bake_maps(spec, width, height, self.frames, self.directory(name),
+                                                 lambda i, n: step(i))
             except (OSError, RuntimeError) as exc:
                 self.report({"ERROR"}, f"cannot write the UV maps: {exc}")
                 return {"CANCELLED"}
-            finally:
-                wm.progress_end()
         if not in_nodes:
             node = nodes_morph.add_morph_nodes(scene, spec.method, source, target, maps, self.frames,
                                                self.frame_start, spec.border, name, None, done["dropped"])

@@ -8,7 +8,7 @@ so that re-applying starts from them and keyanim.path_restore puts them back.
 from __future__ import annotations
 
 from dataclasses import replace
-from typing import Optional
+from typing import Callable, Optional
 
 import bpy
 import numpy as np
@@ -193,10 +193,16 @@ def _join(base: keys.KeyData, new: keys.KeyData, f0: float, f1: float) -> keys.K
     return keys.splice_keys(base, new, f0 - FRAME_TOL, f1 + FRAME_TOL)
 
 
+RETIME_STEPS = 3
+"""Stages of a retime the progress indicator counts: the stand-in curve, the arc-length table, the key fit."""
+
+
 def retime_plan(channels: Channels, frame_start: Optional[float], frame_end: Optional[float], speed: str,
                 method: str, speed_tolerance: float, position_tolerance: float, chord_samples: int = 0,
+                step: Callable[[int], None] = ui.no_progress,
                 **profile) -> tuple[arclength.FittedMotion, float, float, float]:
-    """The fitted retimed motion, the frame range and the path's bbox diagonal (ValueError on bad input)."""
+    """The fitted retimed motion, the frame range and the path's bbox diagonal (ValueError on bad input); `step`
+    hears of its RETIME_STEPS stages as they end."""
     path = channels.path
     frames = path.frames
     f0 = frames[0] if frame_start is None else float(frame_start)
@@ -212,10 +218,13 @@ def retime_plan(channels: Channels, frame_start: Optional[float], frame_end: Opt
     proxy, proxy_error = arclength.hermite_proxy(path, f0, f1)
     if proxy_error > 1e-3 * position_tolerance * diagonal:
         raise ValueError(f"the keyed path is too rough to retime (stand-in off by {proxy_error:.2g})")
+    step(1)
     samples = chord_samples or max(4096, int(8 * (f1 - f0)))
     motion = arclength.retime(proxy, f0, f1, arclength.speed_profile(speed, f1 - f0, **profile), method,
                               samples=samples)
+    step(2)
     fit = arclength.fit_retimed(motion, speed_tol=speed_tolerance, position_tol=position_tolerance * diagonal)
+    step(RETIME_STEPS)
     return fit, f0, f1, diagonal
 
 
@@ -266,9 +275,10 @@ class KEYANIM_OT_retime_by_arclength(_Target, bpy.types.Operator):
                     self.position_tolerance, **self.profile_options())
             else:
                 channels = read_channels(context, self.object, self.data_path, "retime")
-                fit, f0, f1, diagonal = retime_plan(
-                    channels, start, end, self.speed, self.method, self.speed_tolerance, self.position_tolerance,
-                    self.chord_samples, **self.profile_options())
+                with ui.progress(context, RETIME_STEPS) as step:
+                    fit, f0, f1, diagonal = retime_plan(
+                        channels, start, end, self.speed, self.method, self.speed_tolerance,
+                        self.position_tolerance, self.chord_samples, step, **self.profile_options())
             new = [_join(source, keys.hermite_keys(fit.frames, fit.values[:, j], fit.slopes_in[:, j], fit.slopes_out[:, j]),
                          f0, f1) for j, source in enumerate(channels.sources)]
         except ValueError as err:

@@ -140,22 +140,26 @@ class KEYANIM_OT_solve_ik_to_keys(RigOperator):
         static = list(recipe["static_q"]) if recipe is not None else armature.current_q(obj, chain).tolist()
         q0 = armature.original_q(obj, chain, self.frame_start, static)
         targets, turns = np.empty((len(frames), 3)), np.empty((len(frames), 3, 3))
-        for k, f in enumerate(frames):
-            scene.frame_set(int(f))
-            base = np.array(obj.matrix_world, dtype=np.float64)
-            world = np.append(np.array(target.matrix_world.translation, dtype=np.float64), 1.0)
-            targets[k] = np.linalg.solve(base, world)[:3]
-            turns[k] = (np.array(obj.matrix_world.to_3x3().normalized(), dtype=np.float64).T
-                        @ np.array(target.matrix_world.to_3x3().normalized(), dtype=np.float64))
-        scene.frame_set(old_frame)
-        try:
-            turns = kin.orthonormalize(turns) if self.match_rotation else None
-            q0 = np.clip(q0, chain.lower, chain.upper)
-            preferred = {"NONE": None, "START": q0, "REST": np.zeros(chain.n)}[self.posture]
-            res = kin.bake_ik(chain, targets, q0, orientations=turns, damping=self.damping, preferred=preferred)
-            tk, vk, sk = kin.joint_keys(frames.astype(np.float64), res.q, self.tolerance)
-        except ValueError as exc:
-            return self._fail(str(exc))
+        with ui.progress(context, len(frames) + 2) as step:     # every frame sampled, the solve, the key fit
+            for k, f in enumerate(frames):
+                scene.frame_set(int(f))
+                base = np.array(obj.matrix_world, dtype=np.float64)
+                world = np.append(np.array(target.matrix_world.translation, dtype=np.float64), 1.0)
+                targets[k] = np.linalg.solve(base, world)[:3]
+                turns[k] = (np.array(obj.matrix_world.to_3x3().normalized(), dtype=np.float64).T
+                            @ np.array(target.matrix_world.to_3x3().normalized(), dtype=np.float64))
+                step(k + 1)
+            scene.frame_set(old_frame)
+            try:
+                turns = kin.orthonormalize(turns) if self.match_rotation else None
+                q0 = np.clip(q0, chain.lower, chain.upper)
+                preferred = {"NONE": None, "START": q0, "REST": np.zeros(chain.n)}[self.posture]
+                res = kin.bake_ik(chain, targets, q0, orientations=turns, damping=self.damping, preferred=preferred)
+                step(len(frames) + 1)
+                tk, vk, sk = kin.joint_keys(frames.astype(np.float64), res.q, self.tolerance)
+                step(len(frames) + 2)
+            except ValueError as exc:
+                return self._fail(str(exc))
         missed = frames[~res.reached]
         off = ~res.reached if len(missed) else np.ones(len(frames), dtype=bool)
         worst = f"up to {res.error[off].max():.4g} away" + (

@@ -1,8 +1,10 @@
 """The report line of the KeyAnim root panels (Scene.keyanim.last_report): every operator's outcome lands there,
-errors leave it and the data alone, and the panel wraps it to the sidebar's width."""
+errors leave it and the data alone, and the panel wraps it to the sidebar's width. And the progress indicator of
+the long operations."""
 
 from __future__ import annotations
 
+from contextlib import contextmanager
 from types import SimpleNamespace
 
 import blf
@@ -221,3 +223,69 @@ def test_a_report_too_long_for_the_panel_is_cut_with_an_ellipsis(clean_scene):
 def test_no_report_draws_no_line(clean_scene):
     clean_scene.keyanim.last_report = ""
     assert _report_lines(clean_scene, 300) == []
+
+
+class _WindowManager:
+    """Records what a window manager's progress functions are asked to show."""
+
+    def __init__(self) -> None:
+        self.calls: list[tuple] = []
+
+    def progress_begin(self, lo: int, hi: int) -> None:
+        self.calls.append(("begin", lo, hi))
+
+    def progress_update(self, value: int) -> None:
+        self.calls.append(("update", value))
+
+    def progress_end(self) -> None:
+        self.calls.append(("end",))
+
+
+def test_progress_counts_the_steps_and_always_ends():
+    ui = module("keyanim_addon.ui")
+    wm = _WindowManager()
+    with ui.progress(SimpleNamespace(window_manager=wm), 3) as step:
+        for k in (1, 2, 3):
+            step(k)
+    assert wm.calls == [("begin", 0, 3), ("update", 1), ("update", 2), ("update", 3), ("end",)]
+    wm.calls.clear()
+    with pytest.raises(ValueError):
+        with ui.progress(SimpleNamespace(window_manager=wm), 5) as step:
+            step(1)
+            raise ValueError("bad input found half-way")
+    assert wm.calls == [("begin", 0, 5), ("update", 1), ("end",)]
+    with ui.progress(SimpleNamespace(), 2) as step:            # no window manager: nothing to show
+        step(1)
+
+
+@pytest.fixture
+def progress_log(monkeypatch):
+    """Every (steps, [updates]) the operators show through ui.progress during the test."""
+    ui = module("keyanim_addon.ui")
+    log: list[tuple[int, list[int]]] = []
+
+    @contextmanager
+    def recorded(context, steps):
+        done: list[int] = []
+        log.append((steps, done))
+        yield done.append
+
+    monkeypatch.setattr(ui, "progress", recorded)
+    return log
+
+
+def test_long_bakes_show_their_progress(stale, keyanim, progress_log):
+    """The IK bake counts every sampled frame, the solve and the key fit; the arc-length retime its three stages;
+    each indicator climbs to its end."""
+    assert bpy.ops.keyanim.add_dh_chain(name="Progress Arm", preset="PLANAR2") == {"FINISHED"}
+    goal = bpy.data.objects.new("Goal", None)
+    stale.collection.objects.link(goal)
+    goal.location = (1.2, 0.4, 0.0)
+    assert bpy.ops.keyanim.solve_ik_to_keys(armature_name="Progress Arm", target="Goal", frame_start=1,
+                                            frame_end=12) == {"FINISHED"}
+    mover = _keyed(keyanim, "Mover")
+    keyanim.write_hermite_keys(mover, "location", 1, [1, 20, 40], [0.0, 1.0, 3.0], [0.0, 0.0, 0.0])
+    assert bpy.ops.keyanim.retime_by_arclength(object="Mover") == {"FINISHED"}
+    assert [steps for steps, _ in progress_log] == [12 + 2, 3]
+    for steps, done in progress_log:
+        assert done == list(range(1, steps + 1))
