@@ -20,13 +20,11 @@ from .core.rotation_timing import Timing
 IMAGE_NAME = "KeyAnim Angular Speed"
 SIZE = (240, 240)
 """The plot's pixels: square, because the panel draws it as an icon, which is square."""
-COLOURS = {
-    "CURRENT": (1.0, 1.0, 1.0),
-    "EULER": (0.95, 0.35, 0.3),
-    "NLERP": (0.35, 0.6, 1.0),
-    "SLERP": (1.0, 0.7, 0.2),
-    "SQUAD": (0.4, 0.9, 0.45),
-}
+COLOUR_TAGS = {"EULER": 1, "NLERP": 5, "SLERP": 2, "SQUAD": 4}
+"""Each mode's Blender colour tag (red, blue, orange, green): the legend shows the tag's icon as its swatch."""
+TAG_COLOURS = {1: (0.8, 0.353, 0.322), 2: (0.8, 0.541, 0.282), 4: (0.361, 0.6, 0.361), 5: (0.318, 0.624, 0.8)}
+"""The default theme's colours of those tags (the same in 4.3 and 5.0)."""
+COLOURS = {"CURRENT": (1.0, 1.0, 1.0), **{mode: TAG_COLOURS[tag] for mode, tag in COLOUR_TAGS.items()}}
 COLOUR_NAMES = {"CURRENT": "white", "EULER": "red", "NLERP": "blue", "SLERP": "orange", "SQUAD": "green"}
 PER_FRAME = 8
 
@@ -163,7 +161,9 @@ class KEYANIM_PT_rotation(ui.View3DPanel, bpy.types.Panel):
             layout.label(text=f"0-{top:.2f}°/frame over frames {span[0]:g}-{span[1]:g}")
             legend = layout.column(align=True)
             for name, colour in COLOUR_NAMES.items():
-                legend.label(text=f"{colour}: {name.lower()}")
+                tag = COLOUR_TAGS.get(name)
+                legend.label(text=f"{colour}: {name.lower()}",
+                             icon="BLANK1" if tag is None else compat.colour_tag_icon(tag))
 
 
 register, unregister = bpy.utils.register_classes_factory((KEYANIM_OT_rotation_speed_plot, KEYANIM_PT_rotation))

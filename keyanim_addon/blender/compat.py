@@ -171,3 +171,11 @@ def slot_users(action: bpy.types.Action, slot_identifier: str) -> list[bpy.types
             if anim_data is not None and anim_data.action == action:
                 found.append(id_data)
     return found
+
+
+def colour_tag_icon(tag: int) -> str:
+    """The UI icon of Blender's colour tag 1-9 (red, orange, yellow, green, blue, violet, pink, brown, grey):
+    STRIP_COLOR_0n from 4.4 on, SEQUENCE_COLOR_0n in 4.3."""
+    icons = bpy.types.UILayout.bl_rna.functions["label"].parameters["icon"].enum_items
+    name = f"STRIP_COLOR_{tag:02d}"
+    return name if name in icons else f"SEQUENCE_COLOR_{tag:02d}"

@@ -15,6 +15,8 @@ import sys
 import bpy
 import numpy as np
 
+DOCS_SIZE = (360, 180)
+"""The docs picture of the angular speeds: wider than the panel's square one, to read the curves by."""
 MODES = ("NATIVE", "EULER", "AXIS_THEN_ANGLE", "NLERP", "SLERP", "SQUAD", "SLERP", "SQUAD")
 TIMINGS = {6: ("slerp jump", dict(kinegraph="JUMP", jump_at=0.5)),
            7: ("squad ease 6+6", dict(kinegraph="EASE_IN_OUT", shape="DURATION", ease_in_frames=6.0,
@@ -91,7 +93,11 @@ def build(demo) -> None:
     t, curves = ui_rot.speed_curves(ops_rot.resolve_target(bpy.context, native.name, ""))
     demo.note("rotation: native component-wise keys peak at "
               f"{curves['CURRENT'].max():.1f}°/frame; slerp {curves['SLERP'].max():.1f}, squad {curves['SQUAD'].max():.1f}")
-    image = ui_rot.update_image(t, curves)
+    ui_rot.update_image(t, curves)                       # the panel's picture, as an animator sees it
+    pixels, _ = ui_rot.rasterize(t, curves, DOCS_SIZE)
+    image = bpy.data.images.new("KeyAnim Angular Speed (docs)", *DOCS_SIZE, alpha=True)
+    image.pixels.foreach_set(pixels.ravel())
     image.filepath_raw = str(demo.output / "rotation_speed.png")
     image.file_format = "PNG"
     image.save()
+    bpy.data.images.remove(image)

@@ -507,6 +507,16 @@ def test_panel_draws_target_tools_and_picture(clean_scene, rot):
     ui = sys.modules[MODULE + ".keyanim_addon.ui"]
     assert 20 * ui_rot.plot_scale(wide) == pytest.approx(580 / ui.ui_scale(wide) - 56)
     assert sum("white: current" == t for t in labels) == 1
+    # the legend's swatches: Blender's colour-tag icons, whose default theme colours the curves are drawn in
+    compat = sys.modules[MODULE + ".keyanim_addon.blender.compat"]
+    swatches = {d.text: d.icon for d in layout.of("label") if ":" in d.text and d.text.split(":")[0] in
+                ("white", "red", "blue", "orange", "green")}
+    theme = bpy.context.preferences.themes[0].strip_color
+    for mode, tag in ui_rot.COLOUR_TAGS.items():
+        icon = swatches[f"{ui_rot.COLOUR_NAMES[mode]}: {mode.lower()}"]
+        assert icon == compat.colour_tag_icon(tag) and icon.endswith(f"_{tag:02d}")
+        assert np.allclose(ui_rot.COLOURS[mode], tuple(theme[tag - 1].color), atol=1e-3)
+    assert swatches["white: current"] == "BLANK1"
 
 
 # ------------------------------------------------------------ timings: hold, jump, sketch, ease durations
