@@ -59,6 +59,26 @@ def point_object(name: str, points) -> bpy.types.Object:
     return obj
 
 
+def armature_object(name: str, bones: list) -> bpy.types.Object:
+    """An armature object `name` (and armature data of that name), linked to the scene and made active, with
+    `bones` made in Edit Mode: (bone name, head, tail[, roll[, parent name]]), a bone with a parent connected
+    to it. Back in Object Mode on return."""
+    data = bpy.data.armatures.new(name)
+    obj = bpy.data.objects.new(name, data)
+    bpy.context.scene.collection.objects.link(obj)
+    bpy.context.view_layer.objects.active = obj
+    bpy.ops.object.mode_set(mode="EDIT")
+    for bone_name, head, tail, *rest in bones:
+        bone = data.edit_bones.new(bone_name)
+        bone.head, bone.tail = head, tail
+        if rest:
+            bone.roll = rest[0]
+        if len(rest) > 1:
+            bone.parent, bone.use_connect = data.edit_bones[rest[1]], True
+    bpy.ops.object.mode_set(mode="OBJECT")
+    return obj
+
+
 def _raise(exc: BaseException) -> None:
     raise exc
 

@@ -13,7 +13,7 @@ import bpy
 import numpy as np
 import pytest
 
-from conftest import MODULE
+from conftest import MODULE, armature_object
 from layout_stub import Layout
 
 FRAMES = np.array([1.0, 11.0, 21.0, 41.0, 48.0])  # unequal spacing on purpose
@@ -533,14 +533,7 @@ def test_keys_edited_by_hand_are_not_thrown_away(keyanim, clean_scene) -> None:
 
 
 def test_pose_bone_channel(keyanim, clean_scene, kg) -> None:
-    arm = bpy.data.armatures.new("KgRig")
-    obj = bpy.data.objects.new("KgRig", arm)
-    bpy.context.scene.collection.objects.link(obj)
-    bpy.context.view_layer.objects.active = obj
-    bpy.ops.object.mode_set(mode="EDIT")
-    bone = arm.edit_bones.new("Arm")
-    bone.head, bone.tail = (0, 0, 0), (0, 0, 1)
-    bpy.ops.object.mode_set(mode="OBJECT")
+    obj = armature_object("KgRig", [("Arm", (0, 0, 0), (0, 0, 1))])
     pbone = obj.pose.bones["Arm"]
     for f, v in ((1, 0.0), (13, 1.2), (30, -0.4)):
         pbone.rotation_euler[0] = v

@@ -10,7 +10,7 @@ import bpy
 import numpy as np
 import pytest
 
-from conftest import module
+from conftest import armature_object, module
 from layout_stub import Layout
 
 PRESETS = ["PLANAR2", "PLANAR3", "SCARA", "ARM6"]
@@ -387,17 +387,8 @@ def test_python_api_builds_a_custom_chain_and_bakes_ik(clean_scene, keyanim):
 def test_envelope_skin_works_for_any_armature_with_connected_bones(clean_scene):
     kin, arm = mods()
     skinning = module("keyanim_addon.core.skinning")
-    data = bpy.data.armatures.new("Plain")
-    obj = bpy.data.objects.new("Plain", data)
-    bpy.context.scene.collection.objects.link(obj)
-    bpy.context.view_layer.objects.active = obj
-    bpy.ops.object.mode_set(mode="EDIT")
-    upper = data.edit_bones.new("Upper")
-    upper.head, upper.tail = (0, 0, 0), (0, 0, 1.0)
-    lower = data.edit_bones.new("Lower")
-    lower.head, lower.tail = (0, 0, 1.0), (0, 0.2, 1.5)
-    lower.parent, lower.use_connect = upper, True
-    bpy.ops.object.mode_set(mode="OBJECT")
+    obj = armature_object("Plain", [("Upper", (0, 0, 0), (0, 0, 1.0)),
+                                    ("Lower", (0, 0, 1.0), (0, 0.2, 1.5), 0.0, "Upper")])
     pts = np.random.default_rng(5).uniform([-0.4, -0.4, -0.2], [0.4, 0.6, 1.8], size=(400, 3))
     mesh = bpy.data.meshes.new("Cloud")
     mesh.from_pydata(pts.tolist(), [], [])

@@ -13,7 +13,7 @@ import bpy
 import numpy as np
 import pytest
 
-from conftest import MODULE
+from conftest import MODULE, armature_object
 from layout_stub import Layout
 
 SUB = 24                       # subframes per frame
@@ -147,14 +147,7 @@ def test_few_keys_for_moderate_motion(clean_scene, rot, mode, target):
 
 
 def test_axis_fixed_on_pose_bone(clean_scene, rot):
-    arm = bpy.data.armatures.new("Rig")
-    obj = bpy.data.objects.new("Rig", arm)
-    bpy.context.scene.collection.objects.link(obj)
-    bpy.context.view_layer.objects.active = obj
-    bpy.ops.object.mode_set(mode="EDIT")
-    eb = arm.edit_bones.new("Arm")
-    eb.head, eb.tail, eb.roll = (0, 0, 0), (0.3, 1.0, 0.2), 0.4
-    bpy.ops.object.mode_set(mode="OBJECT")
+    obj = armature_object("Rig", [("Arm", (0, 0, 0), (0.3, 1.0, 0.2), 0.4)])
     pb = obj.pose.bones["Arm"]
     pb.rotation_mode = "AXIS_ANGLE"
     frames = np.array([1.0, 9.0, 20.0])
@@ -171,13 +164,7 @@ def test_axis_fixed_on_pose_bone(clean_scene, rot):
 
 
 def test_squad_on_pose_bone_quaternion(clean_scene, rot):
-    arm = bpy.data.armatures.new("Rig")
-    obj = bpy.data.objects.new("Rig", arm)
-    bpy.context.scene.collection.objects.link(obj)
-    bpy.context.view_layer.objects.active = obj
-    bpy.ops.object.mode_set(mode="EDIT")
-    arm.edit_bones.new("Spine").tail = (0, 0, 1)
-    bpy.ops.object.mode_set(mode="OBJECT")
+    obj = armature_object("Rig", [("Spine", (0, 0, 0), (0, 0, 1))])
     pb = obj.pose.bones["Spine"]
     frames, q = _four_keys(rot)
     _key(pb, frames, q, "QUATERNION")
@@ -398,13 +385,7 @@ def test_frame_range_keeps_the_motion_outside_when_border_keys_change_representa
 
 
 def test_convert_pose_bone(clean_scene, rot):
-    arm = bpy.data.armatures.new("Rig")
-    obj = bpy.data.objects.new("Rig", arm)
-    bpy.context.scene.collection.objects.link(obj)
-    bpy.context.view_layer.objects.active = obj
-    bpy.ops.object.mode_set(mode="EDIT")
-    arm.edit_bones.new("Neck").tail = (0, 0.2, 1)
-    bpy.ops.object.mode_set(mode="OBJECT")
+    obj = armature_object("Rig", [("Neck", (0, 0, 0), (0, 0.2, 1))])
     pb = obj.pose.bones["Neck"]
     frames, q = _four_keys(rot)
     _key(pb, frames, q, "QUATERNION")
