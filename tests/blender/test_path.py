@@ -277,16 +277,7 @@ def test_speed_graph_shows_constant_speed_after_retime(clean_scene, keyanim) -> 
 
 def _follow_path_rig() -> tuple[bpy.types.Object, bpy.types.Object]:
     """A 3D Bézier curve and an empty on it (Follow Path, Fixed Position), offset factor keyed 0 → 1 (eased)."""
-    data = bpy.data.curves.new("Track", "CURVE")
-    data.dimensions = "3D"
-    spline = data.splines.new("BEZIER")
-    points = [(0, 0, 0), (3, 1, 0), (4, 4, 1), (1, 5, 2), (-2, 3, 0.5)]
-    spline.bezier_points.add(len(points) - 1)
-    for bp, co in zip(spline.bezier_points, points):
-        bp.co = co
-        bp.handle_left_type = bp.handle_right_type = "AUTO"
-    track = bpy.data.objects.new("Track", data)
-    bpy.context.scene.collection.objects.link(track)
+    track = _track()
     rider = bpy.data.objects.new("Rider", None)
     bpy.context.scene.collection.objects.link(rider)
     con = rider.constraints.new("FOLLOW_PATH")
