@@ -178,33 +178,21 @@ def write_keys(fcurve: bpy.types.FCurve, keys: KeyData, current: Optional[KeyDat
     the keys are rewritten; a key at a frame that had one keeps that key's selection, a new key takes that of
     the keys on both sides of it (selected only between two selected keys) or of its one neighbour.
     """
-    frames = keys.frames
-    order = None if np.all(frames[1:] >= frames[:-1]) else np.argsort(frames, kind="stable")
-
-    def sort(arr: np.ndarray) -> np.ndarray:
-        return arr if order is None else arr[order]
-
+    if np.any(keys.frames[1:] < keys.frames[:-1]):
+        keys = _reordered(keys, np.argsort(keys.frames, kind="stable"))
+    arrays = keys.to_arrays()
+    co = arrays["co"]
+    fields = [(name, arrays[name]) for name in _FIELD_ORDER if name in arrays]
     points = fcurve.keyframe_points
     n, old_n = len(keys), len(points)
-    co = np.ascontiguousarray(sort(keys.co), dtype=np.float32).ravel()
-    if current is not None and len(current) == old_n:
-        old_co = np.ascontiguousarray(current.co, dtype=np.float32).ravel()
-    else:
+    before = current.to_arrays() if current is not None and len(current) == old_n else {}
+    old_co = before.get("co")
+    if old_co is None:
         old_co = np.empty(2 * old_n, dtype=np.float32)
         points.foreach_get("co", old_co)
-        current = None
-    fields = [(name, np.ascontiguousarray(sort(arr), dtype=np.float32).ravel(),
-               None if current is None else getattr(current, name))
-              for name, arr in (("handle_left", keys.handle_left), ("handle_right", keys.handle_right))]
-    fields += [(name, sort(_names_to_raw(name, keys.enums[name])),
-                None if current is None or name not in current.enums else _names_to_raw(name, current.enums[name]))
-               for name in _ENUM_PROPS if name in keys.enums]
-    fields += [(name, np.ascontiguousarray(sort(keys.floats[name]), dtype=np.float32),
-                None if current is None or name not in current.floats else current.floats[name])
-               for name in _FLOAT_PROPS if name in keys.floats]
     if n and n == old_n and co.tobytes() == old_co.tobytes():
-        for name, arr, before in fields:          # bytes: a cheaper test than np.array_equal on 100 keys
-            if before is None or arr.tobytes() != np.ascontiguousarray(before, dtype=arr.dtype).tobytes():
+        for name, arr in fields:                    # bytes: a cheaper test than np.array_equal on 100 keys
+            if name not in before or arr.tobytes() != before[name].tobytes():
                 points.foreach_set(name, arr)
         fcurve.update()
         return
@@ -213,13 +201,24 @@ def write_keys(fcurve: bpy.types.FCurve, keys: KeyData, current: Optional[KeyDat
     if n:
         points.add(n)
         points.foreach_set("co", co)
-        for name, arr, _ in fields:
+        for name, arr in fields:
             points.foreach_set(name, arr)
         if selection is not None:
             for name, flags in zip(_SELECT_PROPS, selection):
                 if not flags.all():                     # added keys are selected already
                     points.foreach_set(name, flags)
     fcurve.update()
+
+
+_FIELD_ORDER = ("handle_left", "handle_right") + _ENUM_PROPS + _FLOAT_PROPS
+"""The fields write_keys sets after co, in this order."""
+
+
+def _reordered(keys: KeyData, order: np.ndarray) -> KeyData:
+    """`keys` with every field in the key order `order`."""
+    return KeyData(keys.co[order], keys.handle_left[order], keys.handle_right[order],
+                   {name: np.asarray(values)[order] for name, values in keys.enums.items()},
+                   {name: np.asarray(values)[order] for name, values in keys.floats.items()})
 
 
 def _carried_selection(points: Any, old_frames: np.ndarray, new_frames: np.ndarray) -> np.ndarray:
