@@ -13,7 +13,7 @@ from typing import Any, Iterable, Optional, Sequence
 
 import bpy
 
-from .nodetree import Builder, add_input, input_identifier, input_path, new_modifier_tree  # noqa: F401 (input_path: deformer API)
+from .nodetree import Builder, add_input, input_identifier, new_modifier_tree
 
 TAPER, TWIST, BEND = "TAPER", "TWIST", "BEND"
 KINDS: tuple[str, ...] = (TAPER, TWIST, BEND)

@@ -18,6 +18,11 @@ LOWER, UPPER = -0.9, 1.1
 PARAMS = {"TAPER": {"slope": 0.45}, "TWIST": {"rate": 1.3}, "BEND": {"curvature": 0.9, "center": 0.3}}
 
 
+def _input_path(modifier, name: str) -> str:
+    """The object data path of a deformer input (blender.nodetree.input_path, where every KeyAnim modifier's lives)."""
+    return sys.modules[MODULE + ".keyanim_addon.blender.nodetree"].input_path(modifier, name)
+
+
 def _modules():
     """The installed extension's core.barr and blender.nodes_barr."""
     return (sys.modules[MODULE + ".keyanim_addon.core.barr"], sys.modules[MODULE + ".keyanim_addon.blender.nodes_barr"])
@@ -139,7 +144,7 @@ def test_fit_bounds_and_keyed_factor_as_time_factor(clean_scene) -> None:
     mod = obj.modifiers[-1]
     assert mod[nb.input_identifier(mod.node_group, "Lower")] == pytest.approx(-2.5)
     assert mod[nb.input_identifier(mod.node_group, "Upper")] == pytest.approx(2.5)
-    path = nb.input_path(mod, "Factor")
+    path = _input_path(mod, "Factor")
     for frame, value in ((1, 0.0), (21, 1.0)):
         mod[nb.input_identifier(mod.node_group, "Factor")] = value
         obj.keyframe_insert(path, frame=frame)
@@ -449,7 +454,7 @@ def test_saved_file_plays_the_same_when_appended(clean_scene, tmp_path) -> None:
     _, nb = _modules()
     obj = box_points()
     mod = keyanim_add(obj, "BEND", curvature=0.8, profile=CURVED)
-    path = nb.input_path(mod, "Factor")
+    path = _input_path(mod, "Factor")
     for frame, value in ((1, 0.2), (11, 1.0)):
         mod[nb.input_identifier(mod.node_group, "Factor")] = value
         obj.keyframe_insert(path, frame=frame)
