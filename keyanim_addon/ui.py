@@ -115,10 +115,11 @@ def _draw_root(panel: Panel, context: bpy.types.Context) -> None:
     settings = getattr(context.scene, "keyanim", None)
     if settings is not None and settings.last_report:
         col = layout.column(align=True)
+        room = report_room(context)
         levels = settings.last_report_levels.split("\n")
         for k, text in enumerate(settings.last_report.split("\n")):
             icon = REPORT_ICONS.get(levels[k] if k < len(levels) else "INFO", "INFO")
-            for i, line in enumerate(wrap_report(text, report_room(context))):
+            for i, line in enumerate(wrap_report(text, room)):
                 col.label(text=line, icon=icon if i == 0 else "BLANK1")
 
 

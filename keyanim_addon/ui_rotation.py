@@ -21,11 +21,12 @@ IMAGE_NAME = "KeyAnim Angular Speed"
 SIZE = (240, 240)
 """The plot's pixels: square, because the panel draws it as an icon, which is square."""
 COLOUR_TAGS = {"EULER": 1, "NLERP": 5, "SLERP": 2, "SQUAD": 4}
-"""Each mode's Blender colour tag (red, blue, orange, green): the legend shows the tag's icon as its swatch."""
-TAG_COLOURS = {1: (0.8, 0.353, 0.322), 2: (0.8, 0.541, 0.282), 4: (0.361, 0.6, 0.361), 5: (0.318, 0.624, 0.8)}
-"""The default theme's colours of those tags (the same in 4.3 and 5.0)."""
-COLOURS = {"CURRENT": (1.0, 1.0, 1.0), **{mode: TAG_COLOURS[tag] for mode, tag in COLOUR_TAGS.items()}}
-COLOUR_NAMES = {"CURRENT": "white", "EULER": "red", "NLERP": "blue", "SLERP": "orange", "SQUAD": "green"}
+"""Each mode's Blender colour tag: the legend shows the tag's icon as its swatch."""
+TAGS = {1: ("red", (0.8, 0.353, 0.322)), 2: ("orange", (0.8, 0.541, 0.282)), 4: ("green", (0.361, 0.6, 0.361)),
+        5: ("blue", (0.318, 0.624, 0.8))}
+"""Name and default theme colour (the same in 4.3 and 5.0) of those tags."""
+COLOURS = {"CURRENT": (1.0, 1.0, 1.0), **{mode: TAGS[tag][1] for mode, tag in COLOUR_TAGS.items()}}
+COLOUR_NAMES = {"CURRENT": "white", **{mode: TAGS[tag][0] for mode, tag in COLOUR_TAGS.items()}}
 PER_FRAME = 8
 
 

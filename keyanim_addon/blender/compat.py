@@ -8,6 +8,7 @@ Animation: 4.3 keeps F-curves on `Action.fcurves`; 4.4+ keeps them in a channelb
 
 from __future__ import annotations
 
+from functools import lru_cache
 from typing import Iterable, Optional
 
 import bpy
@@ -173,6 +174,7 @@ def slot_users(action: bpy.types.Action, slot_identifier: str) -> list[bpy.types
     return found
 
 
+@lru_cache(maxsize=None)
 def colour_tag_icon(tag: int) -> str:
     """The UI icon of Blender's colour tag 1-9 (red, orange, yellow, green, blue, violet, pink, brown, grey):
     STRIP_COLOR_0n from 4.4 on, SEQUENCE_COLOR_0n in 4.3."""
