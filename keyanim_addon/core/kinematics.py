@@ -522,6 +522,7 @@ def joint_keys(frames: np.ndarray, q: np.ndarray, tol: float = 0.0,
     slopes = np.gradient(q, frames, axis=0, edge_order=2 if len(frames) > 2 else 1)
     if tol == 0:
         return frames, q, slopes
+
     def every_frame(t: np.ndarray) -> np.ndarray:
         return hermite_eval(t, frames, q, slopes)
 
