@@ -14,6 +14,7 @@ import importlib.util
 import os
 import statistics
 import sys
+from dataclasses import replace
 from pathlib import Path
 from typing import Optional
 
@@ -23,7 +24,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-from keyanim_addon.core import morph, morph_lines, morph_mesh, morph_sample  # noqa: E402
+from keyanim_addon.core import morph, morph_adaptive, morph_lines, morph_mesh, morph_sample  # noqa: E402
 from timing import median_time, paired_times  # noqa: E402
 
 KERNELS = ("near_neighbor", "bilinear", "lanczos")
@@ -133,6 +134,16 @@ def compositor_ms(width: int, height: int, spec: morph.MorphSpec, in_nodes: bool
     return "-" if seconds is None else f"{seconds * 1e3:.1f}"
 
 
+def field_accuracy(spec: morph.MorphSpec, width: int, height: int) -> str:
+    """How far the adaptive field of a spec lies from the exact one, and how much of it is exact."""
+    plan = morph_lines.FieldPlan(spec.shape_at(0.5), [spec.source, spec.target], spec.params)
+    field = morph_adaptive.AdaptiveField(plan, width, height, 0.5, 0.5, spec.tolerance)
+    got = np.concatenate([field.rows(r, min(height, r + 64)).copy() for r in range(0, height, 64)], 1)
+    want = np.concatenate([np.stack(p) for p in plan.coords(np.arange(width) + 0.5, np.arange(height) + 0.5)])
+    return (f"largest position error {np.abs(got - want).max():.5f} px (tolerance {spec.tolerance:.5f}); "
+            f"{field.exact_share:.0%} of the pixels computed exactly")
+
+
 def main() -> int:
     """Print the table; return 0."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -173,8 +184,11 @@ def main() -> int:
         for n in (10, 20):
             src, dst = random_lines(w, h, n)
             spec = morph.MorphSpec("FEATURE", src, dst)
+            exact = replace(spec, tolerance=0.0)
             warp = median_time(lambda: morph_lines.feature_warp(img, src, dst), 5)
-            frame = median_time(lambda: morph.morph_frame(img, img, spec, 0.5, 0.5), 7)
+            pair = paired_times(lambda: morph.morph_frame(img, img, spec, 0.5, 0.5),
+                                lambda: morph.morph_frame(img, img, exact, 0.5, 0.5))
+            frame = pair.ours
             comp, ratio = "-", "-"
             if args.compositor:
                 maps = compositor_seconds(w, h, spec)
@@ -182,9 +196,13 @@ def main() -> int:
                 ratio = "-" if maps is None else f"{frame / maps:.2f}"
             limit = FRAME_TARGETS.get((w, h, n))
             verdict = "" if limit is None else f"  target <= {limit:g} ms: {'met' if frame * 1e3 <= limit else 'NOT met'}"
-            print(f"{f'feature warp {w}x{h} {n} lines':40} {warp * 1e3:9.1f} {'-':>12} {'-':>7} {'-':>14}")
+            print(f"{f'feature warp {w}x{h} {n} lines':40} {warp * 1e3:9.1f} {'-':>12} {'-':>7} {'-':>14}"
+                  f"  field exact at every pixel")
             print(f"{f'feature morph frame {w}x{h} {n} lines':40} {frame * 1e3:9.1f} {'-':>12} "
                   f"{ratio:>7} {comp:>14}{verdict}")
+            print(f"{'  its field, measured':40} {field_accuracy(spec, w, h)}")
+            print(f"{'  the same, field exact at every pixel':40} {pair.theirs * 1e3:9.1f} {'-':>12} "
+                  f"{'-':>7} {'-':>14}  adaptive / exact {pair.ratio:.2f}")
     if lib is None:
         print("libmorph not found (apt-get install libmorph): no reference column")
     return 0

@@ -24,6 +24,7 @@ from typing import Iterator, Optional, Union
 import numpy as np
 
 from . import colour, kinegraph
+from .morph_adaptive import DEFAULT_TOLERANCE, check_tolerance
 from .morph_lines import (FieldParams, check_line_pair, feature_source_coords, feature_warp_many,
                           subsample_offsets)
 from .morph_mesh import check_mesh_pair, mesh_source_coords, mesh_warp
@@ -89,6 +90,7 @@ class MorphSpec:
     dissolve: Kinegraph = Kinegraph()
     border: str = "CLAMP"
     supersample: int = 1
+    tolerance: float = DEFAULT_TOLERANCE
 
     def check(self, width: int, height: int) -> None:
         """Raise ValueError if the correspondences do not suit a width x height image."""
@@ -110,7 +112,8 @@ def parse_spec(data: dict) -> MorphSpec:
     {"method": "feature", "a": 1, "b": 2, "p": 0.5, "source_lines": [[x0, y0, x1, y1], ...],
     "target_lines": [...]}, {"method": "mesh", "source_mesh": [[[x, y], ...], ...],
     "target_mesh": [...]} or {"method": "dissolve"}; optional "warp" and "dissolve" kinegraphs,
-    "border" (clamp or transparent) and "supersample" (1..8).
+    "border" (clamp or transparent), "supersample" (1..8) and "tolerance" (pixels of position
+    error the feature field may have, default 1/512; 0 computes it exactly at every pixel).
     """
     if not isinstance(data, dict):
         raise ValueError("the morph spec must be a JSON object")
@@ -120,7 +123,8 @@ def parse_spec(data: dict) -> MorphSpec:
     common = dict(warp=Kinegraph.from_json(data.get("warp")),
                   dissolve=Kinegraph.from_json(data.get("dissolve")),
                   border=check_border(data.get("border", "CLAMP")),
-                  supersample=_number(data, "supersample", 1, int))
+                  supersample=_number(data, "supersample", 1, int),
+                  tolerance=check_tolerance(_number(data, "tolerance", DEFAULT_TOLERANCE)))
     subsample_offsets(common["supersample"])
     if method == "FEATURE":
         for key in ("source_lines", "target_lines"):
@@ -155,7 +159,7 @@ def spec_to_json(spec: MorphSpec) -> dict:
     """The JSON form of a spec (what parse_spec reads back)."""
     out = {"method": spec.method.lower(), "warp": spec.warp.to_json(),
            "dissolve": spec.dissolve.to_json(), "border": spec.border.lower(),
-           "supersample": spec.supersample}
+           "supersample": spec.supersample, "tolerance": spec.tolerance}
     if spec.method == "FEATURE":
         out.update(a=spec.params.a, b=spec.params.b, p=spec.params.p,
                    source_lines=np.asarray(spec.source).tolist(),
@@ -219,7 +223,8 @@ def warp_pair(source: np.ndarray, target: np.ndarray, spec: MorphSpec,
     mid = spec.shape_at(w)
     if spec.method == "FEATURE":
         ws, wt = feature_warp_many([source, target], mid, [spec.source, spec.target],
-                                   spec.params, spec.border, spec.supersample)
+                                   spec.params, spec.border, spec.supersample,
+                                   tolerance=spec.tolerance)
         return ws, wt
     return (mesh_warp(source, spec.source, mid, spec.border),
             mesh_warp(target, spec.target, mid, spec.border))
@@ -255,7 +260,8 @@ def morph_frame(source: np.ndarray, target: np.ndarray, spec: MorphSpec, w: floa
                              f"{target.shape}")
         # the dissolve fused into the warp's blocks: same arithmetic as cross_dissolve
         return feature_warp_many([source, target], spec.shape_at(w), [spec.source, spec.target],
-                                 spec.params, spec.border, spec.supersample, dissolve=d)[0]
+                                 spec.params, spec.border, spec.supersample, dissolve=d,
+                                 tolerance=spec.tolerance)[0]
     ws, wt = warp_pair(source, target, spec, w)
     return cross_dissolve(ws, wt, d)
 
@@ -302,7 +308,7 @@ def source_coords(spec: MorphSpec, width: int, height: int, w: float) -> tuple:
         return (x, y), (x.copy(), y.copy())
     mid = spec.shape_at(w)
     if spec.method == "FEATURE":
-        return (feature_source_coords(width, height, spec.source, mid, spec.params),
-                feature_source_coords(width, height, spec.target, mid, spec.params))
+        return (feature_source_coords(width, height, spec.source, mid, spec.params, spec.tolerance),
+                feature_source_coords(width, height, spec.target, mid, spec.params, spec.tolerance))
     return (mesh_source_coords(width, height, spec.source, mid),
             mesh_source_coords(width, height, spec.target, mid))

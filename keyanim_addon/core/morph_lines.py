@@ -15,7 +15,8 @@ from typing import Optional
 
 import numpy as np
 
-from .morph_sample import Scratch, bilinear, check_border, for_blocks
+from .morph_adaptive import SPACING, AdaptiveField, check_tolerance
+from .morph_sample import Scratch, bilinear, check_border, for_blocks, worker_pool
 
 CHUNK_PIXELS = 24576
 """Pixels per block of rows: a (lines, pixels) float32 array of 20 lines is 1.9 MiB. Same-run
@@ -28,6 +29,9 @@ stay in the core's cache (the whole-block product was 1.2x slower at 20 lines)."
 
 ROW_PAD = 16
 """Floats between the field's two per-line work arrays (see FieldPlan._buffers)."""
+
+POINT_CHUNK = 8192
+"""Points per pass of FieldPlan.points (the scattered pixels an adaptive field computes exactly)."""
 
 MIN_LINE_LENGTH = 1e-3
 """Lines shorter than this (pixels) are rejected as zero-length."""
@@ -121,6 +125,7 @@ class FieldPlan:
         self.half = (length / 2).astype(np.float32)[:, None, None]
         self.lp = (length ** params.p).astype(np.float32)[:, None, None]
         self.params = params
+        self.dest_lines = dl
         self.n = dl.shape[0]
         self.count = len(terms)
         self._local = threading.local()
@@ -128,34 +133,60 @@ class FieldPlan:
     def _buffers(self, r: int, w: int) -> tuple:
         """This thread's float32 work arrays, reused block after block (fresh large temporaries
         cost page faults): distance along and across each line, (n, r, w) each, and the (6k, r * w)
-        weighted sums.
+        weighted sums; views of the largest ones this thread needed so far.
 
         The two (n, r, w) arrays are ROW_PAD floats more than a multiple of 4 KiB apart: at an
         exact multiple the CPU mistakes the loads of one for the stores to the other (4K
         aliasing), which made t += v 2.8x slower.
         """
-        bufs = getattr(self._local, "bufs", None)
-        if bufs is None or bufs[0].shape[1:] != (r, w):
-            size = self.n * r * w
-            both = np.empty(2 * size + ROW_PAD, np.float32)
-            bufs = (both[:size].reshape(self.n, r, w), both[size + ROW_PAD:].reshape(self.n, r, w),
-                    np.empty((self.disp_t.shape[0], r * w), np.float32))
-            self._local.bufs = bufs
-        return bufs
+        size = self.n * r * w
+        store = getattr(self._local, "store", None)
+        rows = self.disp_t.shape[0]
+        if store is None or store[1].size < rows * r * w:
+            store = self._local.store = (np.empty(2 * size + ROW_PAD, np.float32),
+                                         np.empty(rows * r * w, np.float32))
+        both, sums = store
+        return (both[:size].reshape(self.n, r, w),
+                both[size + ROW_PAD:2 * size + ROW_PAD].reshape(self.n, r, w),
+                sums[:rows * r * w].reshape(rows, r * w))
 
     def coords(self, x: np.ndarray, y: np.ndarray) -> list:
         """Source positions for pixels at x (W,) on rows y (R,), one (sx, sy) per source line set."""
-        f32 = np.float32
-        n = self.n
+        sums = self.grid(x, y)
+        return [(sums[2 * k], sums[2 * k + 1]) for k in range(self.count)]
+
+    def grid(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Source positions for pixels at x (W,) on rows y (R,): (2 * sets, R, W), rows sx, sy."""
         x64 = np.asarray(x, np.float64)
         y64 = np.asarray(y, np.float64)
-        t, v, sums = self._buffers(y64.size, x64.size)
-        pts = np.empty((3, y64.size, x64.size), f32)                    # (3, pixels)
+        pts = np.empty((3, y64.size, x64.size), np.float32)
         pts[0] = x64
         pts[1] = y64[:, None]
         pts[2] = 1
-        np.einsum("jk,kp->jp", self.uv32[:n], pts.reshape(3, -1), out=t.reshape(n, -1))
-        np.einsum("jk,kp->jp", self.uv32[n:], pts.reshape(3, -1), out=v.reshape(n, -1))
+        return self._field(pts.reshape(3, -1), (y64.size, x64.size),
+                           x64.astype(np.float32), y64.astype(np.float32)[:, None])
+
+    def points(self, px: np.ndarray, py: np.ndarray) -> np.ndarray:
+        """Source positions at scattered points (px, py flat): (2 * sets, P), rows sx, sy per set."""
+        size = px.size
+        out = np.empty((2 * self.count, size), np.float32)
+        for p0 in range(0, size, POINT_CHUNK):
+            m = min(POINT_CHUNK, size - p0)
+            pts = np.empty((3, m), np.float32)
+            pts[0] = px[p0:p0 + m]
+            pts[1] = py[p0:p0 + m]
+            pts[2] = 1
+            out[:, p0:p0 + m] = self._field(pts, (1, m), pts[0], pts[1]).reshape(2 * self.count, m)
+        return out
+
+    def _field(self, pts: np.ndarray, shape: tuple, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
+        """Source positions (2 * sets,) + shape at the points pts (3, P) = (x, y, 1), which are
+        the pixels xs, ys broadcast to shape (R, W)."""
+        f32 = np.float32
+        n = self.n
+        t, v, sums = self._buffers(*shape)
+        np.einsum("jk,kp->jp", self.uv32[:n], pts, out=t.reshape(n, -1))
+        np.einsum("jk,kp->jp", self.uv32[n:], pts, out=v.reshape(n, -1))
         np.abs(t, out=t)
         np.subtract(t, self.half, out=t)
         np.maximum(t, f32(0.0), out=t)
@@ -170,27 +201,22 @@ class FieldPlan:
             np.multiply(t, t, out=t)
         elif b != 1.0:
             np.power(t, f32(b), out=t)
-        shape = t.shape[1:]
         flat = t.reshape(n, -1)
         wsum = flat.sum(axis=0).reshape(shape)
         for p0 in range(0, flat.shape[1], SUM_TILE):
             cols = slice(p0, p0 + SUM_TILE)
             np.einsum("jk,kp->jp", self.disp_t, flat[:, cols], out=sums[:, cols])
         sums = sums.reshape((-1,) + shape)
-        xs = x64.astype(f32)
-        ys = y64.astype(f32)[:, None]
-        out = []
+        out = np.empty((2 * self.count,) + shape, f32)
         for k in range(self.count):
             c = sums[6 * k:6 * k + 6]
-            pair = []
-            for c0, c1, c2, base in ((c[0], c[1], c[2], xs), (c[3], c[4], c[5], ys)):
-                d = c0 * xs
+            for axis, (c0, c1, c2, base) in enumerate(((c[0], c[1], c[2], xs), (c[3], c[4], c[5], ys))):
+                d = out[2 * k + axis]
+                np.multiply(c0, xs, out=d)
                 d += c1 * ys
                 d += c2
                 d /= wsum
                 d += base
-                pair.append(d)
-            out.append(tuple(pair))
         return out
 
 
@@ -198,11 +224,6 @@ def field_coords(x: np.ndarray, y: np.ndarray, dest_lines: np.ndarray,
                  source_line_sets: list[np.ndarray], params: FieldParams) -> list:
     """Source positions for pixels at x (W,) on rows y (R,), one (sx, sy) per source line set."""
     return FieldPlan(dest_lines, source_line_sets, params).coords(x, y)
-
-
-def row_blocks(height: int, width: int) -> range:
-    """Row starts of blocks of about CHUNK_PIXELS pixels (at least one row each)."""
-    return range(0, height, max(1, CHUNK_PIXELS // max(width, 1)))
 
 
 def subsample_offsets(supersample: int) -> np.ndarray:
@@ -214,10 +235,12 @@ def subsample_offsets(supersample: int) -> np.ndarray:
 
 def feature_warp_many(images: list, dest_lines: np.ndarray, source_line_sets: list,
                       params: FieldParams, border: str = "CLAMP",
-                      supersample: int = 1, dissolve: Optional[float] = None) -> list[np.ndarray]:
+                      supersample: int = 1, dissolve: Optional[float] = None,
+                      tolerance: float = 0.0) -> list[np.ndarray]:
     """Warp each image (H, W, C) from its source lines to the shared dest_lines.
 
-    With `dissolve` = τ (two images) the two warps are cross-dissolved block by block,
+    tolerance > 0 computes the field adaptively, within that many pixels of the exact field
+    (see morph_adaptive); 0 computes it exactly at every pixel. With `dissolve` = τ (two images) the two warps are cross-dissolved block by block,
     S·(1 - τ) + T·τ exactly as `morph.cross_dissolve` computes it, and the list holds only the
     result: the warped images are never stored whole (two image writes and reads fewer).
     """
@@ -229,9 +252,10 @@ def feature_warp_many(images: list, dest_lines: np.ndarray, source_line_sets: li
     if fused and len(images) != 2:
         raise ValueError("a fused dissolve needs exactly two images")
     outs = [np.empty_like(images[0])] if fused else [np.empty_like(img) for img in images]
-    step = max(1, CHUNK_PIXELS // max(w, 1))
+    step = block_rows(w, tolerance)
     scale = np.float32(1.0 / offsets.size ** 2)
     plan = FieldPlan(dest_lines, source_line_sets, params)
+    fields = {}
     tau = np.float32(dissolve if fused else 0.0)
     keep = np.float32(1.0) - tau
     scratch = Scratch()
@@ -247,7 +271,8 @@ def feature_warp_many(images: list, dest_lines: np.ndarray, source_line_sets: li
         acc = [None] * len(images)
         for oy in offsets:
             for ox in offsets:
-                coords = plan.coords(np.arange(w) + 0.5 + ox, rows + 0.5 + oy)
+                coords = (_pairs(fields[oy, ox].rows(rows[0], rows[-1] + 1)) if fields
+                          else plan.coords(np.arange(w) + 0.5 + ox, rows + 0.5 + oy))
                 for k, (img, (sx, sy)) in enumerate(zip(images, coords)):
                     if single:
                         acc[k] = bilinear(img, sx, sy, mode, targets[k], scratch)
@@ -268,33 +293,58 @@ def feature_warp_many(images: list, dest_lines: np.ndarray, source_line_sets: li
             for out, blk in zip(outs, acc):
                 out[sl] = blk
 
-    for_blocks(block, row_blocks(h, w))
+    with worker_pool() as pool:
+        if check_tolerance(tolerance) > 0:
+            fields = {(oy, ox): AdaptiveField(plan, w, h, 0.5 + ox, 0.5 + oy, tolerance, pool)
+                      for oy in offsets for ox in offsets}
+        for_blocks(block, range(0, h, step), pool)
     return outs
+
+
+def block_rows(width: int, tolerance: float) -> int:
+    """Rows per block of about CHUNK_PIXELS pixels; a multiple of the adaptive field's node
+    spacing when it is used."""
+    step = max(1, CHUNK_PIXELS // max(width, 1))
+    return max(SPACING, step - step % SPACING) if tolerance > 0 else step
+
+
+def _pairs(planes: np.ndarray) -> list:
+    """(2 * sets, ...) planes as one (sx, sy) pair per line set."""
+    return [(planes[k], planes[k + 1]) for k in range(0, len(planes), 2)]
 
 
 def feature_warp(image: np.ndarray, source_lines: np.ndarray, target_lines: np.ndarray,
                  params: FieldParams = FieldParams(), border: str = "CLAMP",
-                 supersample: int = 1) -> np.ndarray:
-    """Warp image so that its source_lines move onto target_lines."""
+                 supersample: int = 1, tolerance: float = 0.0) -> np.ndarray:
+    """Warp image so that its source_lines move onto target_lines (tolerance: see
+    feature_warp_many)."""
     src, dst = check_line_pair(source_lines, target_lines)
-    return feature_warp_many([image], dst, [src], params, border, supersample)[0]
+    return feature_warp_many([image], dst, [src], params, border, supersample,
+                             tolerance=tolerance)[0]
 
 
 def feature_source_coords(width: int, height: int, source_lines: np.ndarray,
-                          target_lines: np.ndarray, params: FieldParams) -> tuple:
-    """The (sx, sy) source position, each (H, W) float32, read for every target pixel centre."""
+                          target_lines: np.ndarray, params: FieldParams,
+                          tolerance: float = 0.0) -> tuple:
+    """The (sx, sy) source position, each (H, W) float32, read for every target pixel centre
+    (tolerance: see feature_warp_many)."""
     src, dst = check_line_pair(source_lines, target_lines)
     sx = np.empty((height, width), np.float32)
     sy = np.empty((height, width), np.float32)
-    step = max(1, CHUNK_PIXELS // max(width, 1))
+    step = block_rows(width, tolerance)
     plan = FieldPlan(dst, [src], params)
+    field = None
 
     def block(r0: int) -> None:
         """Fill the rows r0 .. r0 + step."""
         rows = np.arange(r0, min(height, r0 + step))
-        (bx, by), = plan.coords(np.arange(width) + 0.5, rows + 0.5)
+        (bx, by), = (_pairs(field.rows(rows[0], rows[-1] + 1)) if field is not None
+                     else plan.coords(np.arange(width) + 0.5, rows + 0.5))
         sx[rows[0]:rows[-1] + 1] = bx
         sy[rows[0]:rows[-1] + 1] = by
 
-    for_blocks(block, row_blocks(height, width))
+    with worker_pool() as pool:
+        if check_tolerance(tolerance) > 0:
+            field = AdaptiveField(plan, width, height, 0.5, 0.5, tolerance, pool)
+        for_blocks(block, range(0, height, step), pool)
     return sx, sy

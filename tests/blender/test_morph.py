@@ -125,7 +125,8 @@ def test_compositor_output_equals_the_core(morph_files, method, warp_mode):
     scene = bpy.context.scene
     assert scene.frame_start == 1 and scene.frame_end == FRAMES
     assert scene.view_settings.view_transform == "Standard"
-    spec = core().parse_spec(specs[method])
+    # nodes compute the field exactly; baked maps hold the core's adaptive field (the spec's tolerance)
+    spec = core().parse_spec(dict(specs[method], tolerance=0.0) if in_nodes else specs[method])
     numbers, warps, dissolves = core().sequence_weights(spec, FRAMES)
     sample = module("keyanim_addon.core.morph_sample")
     for frame in (1, 2, 3, FRAMES):
@@ -199,7 +200,7 @@ def test_feature_nodes_have_keyable_warp_and_lines(morph_files):
     assert [tuple(k.co) for k in warp_curve.keyframe_points] == [(1.0, 0.0), (FRAMES, 1.0)]
     # re-key the warp by hand (a user's own timing): the frame follows the core at that weight
     warp_curve.keyframe_points[1].co.y = 0.5
-    spec = core().parse_spec(specs["FEATURE"])
+    spec = core().parse_spec(dict(specs["FEATURE"], tolerance=0.0))       # nodes: the exact field
     got = render(scene, FRAMES, str(tmp_path / "half.exr"))
     want = core().morph_frame(s, t, spec, 0.5, 1.0)
     assert np.abs(got - want)[..., :3].max() < 1e-5
@@ -207,7 +208,7 @@ def test_feature_nodes_have_keyable_warp_and_lines(morph_files):
     node.inputs["Line 1 Target Q"].default_value[0] += 4.0
     moved = np.array(specs["FEATURE"]["target_lines"], float)
     moved[0, 2] += 4.0
-    spec2 = core().parse_spec(dict(specs["FEATURE"], target_lines=moved.tolist()))
+    spec2 = core().parse_spec(dict(specs["FEATURE"], target_lines=moved.tolist(), tolerance=0.0))
     got = render(scene, FRAMES, str(tmp_path / "moved.exr"))
     assert np.abs(got - core().morph_frame(s, t, spec2, 0.5, 1.0))[..., :3].max() < 1e-5
 
@@ -273,6 +274,7 @@ def test_rig_imports_and_exports_the_json(morph_files, method):
     for key in keys:
         # shape keys store float32 in units of the image height: 48 px * 6e-8
         assert np.abs(np.array(back[key]) - np.array(specs[method][key])).max() < 1e-4
+    assert back["tolerance"] == core().parse_spec(specs[method]).tolerance      # the field's setting too
     # the rig drives the morph: move a target point, the baked map follows
     rig.data.shape_keys.key_blocks["Target"].data[1].co.x += 2.0 / H
     assert bpy.ops.keyanim.add_image_morph(method=method, rig="Rig", source_image=str(tmp_path / "source.exr"),

@@ -468,14 +468,16 @@ def test_1080p_frames_fit_in_bounded_memory():
     h, w = 1080, 1920
     img = np.zeros((h, w, 4), np.float32)
     src, dst = bench_module().random_lines(w, h, 20)
-    spec = morph.MorphSpec("FEATURE", src, dst)
-    tracemalloc.start()
-    morph.morph_frame(img, img, spec, 0.5, 0.5)
-    _, peak = tracemalloc.get_traced_memory()
-    tracemalloc.stop()
     frame = img.nbytes                                      # 33 MB
-    # the result and the per-block temporaries of two threads: the warps are dissolved per block
-    assert peak < frame + 24 * 2**20                        # measured 1 frame + 15.7 MB
+    # the result and the per-block temporaries of two threads: the warps are dissolved per block;
+    # the adaptive field adds its node rows (8.4 MB) and the list of exactly computed pixels
+    for tolerance, bound, measured in ((0.0, 24, 16.1), (morph.DEFAULT_TOLERANCE, 40, 32.8)):
+        spec = morph.MorphSpec("FEATURE", src, dst, tolerance=tolerance)
+        tracemalloc.start()
+        morph.morph_frame(img, img, spec, 0.5, 0.5)
+        _, peak = tracemalloc.get_traced_memory()
+        tracemalloc.stop()
+        assert peak < frame + bound * 2**20, (tolerance, measured, (peak - frame) / 2**20)
     mesh = bench_module().grid(w, h, 16)
     tracemalloc.start()
     morph_mesh.mesh_warp(img, mesh, bench_module().jittered(mesh, 0.3))

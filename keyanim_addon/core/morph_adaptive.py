@@ -1,0 +1,180 @@
+"""The Beier-Neely field computed exactly on a node grid and interpolated where that is accurate.
+
+Where each pixel reads the source is computed exactly every SPACING pixels (one node more beyond
+every edge) and interpolated between the nodes by separable four-point Lagrange cubics. A cell
+of SPACING x SPACING pixels keeps the interpolation only when both hold:
+- the fourth differences of the nodes about it (centred on its nodes, over its 4 tap rows and
+  columns), times ERROR_FACTOR, sum (x plus y, largest coordinate) to at most the tolerance;
+- no line passes within NEAR_CELLS cells of it (on a line the field has a kink and changes
+  within a few pixels, between the nodes).
+Every pixel of any other cell is computed exactly. For a smooth field the four-point error is at
+most Δ⁴/43 (mid-cell); ERROR_FACTOR 1/12 kept the largest error of the interpolated cells at
+0.38-0.68 of the tolerance over 8 line sets (3 to 40 lines, 512² to 1080p, a from 0.01 to 5, b
+from 1 to 8, p from 0 to 1), measured against the exact field pixel by pixel. Catmull-Rom
+cubics needed twice the exact cells for the same margin (their error is third order).
+
+Why it is safe for the image: a position error of e pixels per coordinate moves a bilinear
+sample by at most 2e times the largest step between neighbouring pixels, so the default
+tolerance of 1/512 keeps every output value within 1/256 of the exact warp for images in [0, 1].
+"""
+from __future__ import annotations
+
+import threading
+from concurrent.futures import ThreadPoolExecutor
+from typing import Optional
+
+import numpy as np
+
+from numpy.lib.stride_tricks import sliding_window_view
+
+from .morph_sample import for_blocks
+
+SPACING = 4
+"""Pixels between the nodes (1080p, 20 lines: 6.5 % of the pixels are nodes, 14 % computed
+exactly; spacing 8 needed most cells exact)."""
+
+ERROR_FACTOR = 1.0 / 12
+"""Interpolation error estimate per unit of fourth difference of the node values."""
+
+NEAR_CELLS = 1.0
+"""Cells within this many cell widths of a line are computed exactly."""
+
+DEFAULT_TOLERANCE = 1.0 / 512
+"""Pixels of position error allowed per coordinate (0: the exact field everywhere)."""
+
+MAX_TOLERANCE = 1.0
+
+
+def check_tolerance(tolerance: float) -> float:
+    """The tolerance as a float, or ValueError when it is not a number in [0, MAX_TOLERANCE]."""
+    if isinstance(tolerance, bool) or not isinstance(tolerance, (int, float, np.floating)):
+        raise ValueError(f"tolerance must be a number of pixels, got {tolerance!r}")
+    tol = float(tolerance)
+    if not (np.isfinite(tol) and 0.0 <= tol <= MAX_TOLERANCE):
+        raise ValueError(f"tolerance must lie in [0, {MAX_TOLERANCE}] pixels (0 = exact), got {tolerance}")
+    return tol
+
+
+def cubic_weights(t: np.ndarray) -> np.ndarray:
+    """The four-point Lagrange tap weights (4, n) float32 of nodes -1, 0, 1, 2 at fractions t in
+    [0, 1) of the cell between nodes 0 and 1."""
+    t = np.asarray(t, np.float64)
+    return np.stack([-t * (t - 1) * (t - 2) / 6, (t + 1) * (t - 1) * (t - 2) / 2,
+                     -(t + 1) * t * (t - 2) / 2, (t + 1) * t * (t - 1) / 6]).astype(np.float32)
+
+
+def near_cells(lines: np.ndarray, cells: tuple[int, int], x0: float, y0: float,
+               reach: float) -> np.ndarray:
+    """(rows, cols) bools: cells of SPACING pixels (the first pixel at x0, y0) that some segment
+    passes within `reach` pixels of (measured from the cell's nearest pixel, conservatively)."""
+    g = SPACING
+    rows, cols = cells
+    out = np.zeros(cells, bool)
+    centre = (g - 1) / 2.0
+    reach = reach + centre * np.sqrt(2.0)
+    for x1, y1, x2, y2 in np.asarray(lines, np.float64):
+        lo_x = int(np.floor((min(x1, x2) - reach - x0 - centre) / g))
+        hi_x = int(np.ceil((max(x1, x2) + reach - x0 - centre) / g))
+        lo_y = int(np.floor((min(y1, y2) - reach - y0 - centre) / g))
+        hi_y = int(np.ceil((max(y1, y2) + reach - y0 - centre) / g))
+        cx = np.arange(max(lo_x, 0), min(hi_x, cols - 1) + 1)
+        cy = np.arange(max(lo_y, 0), min(hi_y, rows - 1) + 1)
+        if not (cx.size and cy.size):
+            continue
+        px = (x0 + cx * g + centre)[None, :] - x1
+        py = (y0 + cy * g + centre)[:, None] - y1
+        dx, dy = x2 - x1, y2 - y1
+        s = np.clip((px * dx + py * dy) / (dx * dx + dy * dy), 0.0, 1.0)
+        near = np.hypot(px - s * dx, py - s * dy) <= reach
+        out[cy[0]:cy[-1] + 1, cx[0]:cx[-1] + 1] |= near
+    return out
+
+
+class AdaptiveField:
+    """The source positions of a width x height grid of pixels at x0 + i, y0 + j, for a FieldPlan.
+
+    Built once per frame (nodes, their x-interpolated rows and the cells to compute exactly);
+    `rows` then gives any band of output rows, from several threads at once.
+    """
+
+    def __init__(self, plan, width: int, height: int, x0: float, y0: float, tolerance: float,
+                 pool: Optional[ThreadPoolExecutor] = None) -> None:
+        """Compute the nodes and decide, cell by cell, where the interpolation is accurate."""
+        g = SPACING
+        self.plan, self.width, self.height, self.x0, self.y0 = plan, width, height, x0, y0
+        ncx, ncy = -(-width // g), -(-height // g)
+        gx = x0 + (np.arange(ncx + 5) - 2.0) * g        # cell c lies between nodes c + 2 and c + 3
+        gy = y0 + (np.arange(ncy + 5) - 2.0) * g
+        planes = 2 * plan.count
+        nodes = np.empty((planes, gy.size, gx.size), np.float32)
+        self.node_rows = np.empty((planes, gy.size, width), np.float32)
+        weights_x = cubic_weights(np.arange(g) / g)
+        step = max(1, 24576 // gx.size)
+
+        def node_block(r0: int) -> None:
+            """Nodes of rows r0 .. r0 + step, and their interpolation along x."""
+            sl = slice(r0, min(gy.size, r0 + step))
+            nodes[:, sl] = plan.grid(gx, gy[sl])
+            # per cell the 4 nodes times the (4, g) tap weights: a matmul on a window view
+            taps = sliding_window_view(nodes[:, sl, 1:], 4, axis=2)[:, :, :ncx]
+            row = np.matmul(taps, weights_x).reshape(planes, -1, ncx * g)
+            self.node_rows[:, sl] = row[:, :, :width]
+
+        for_blocks(node_block, range(0, gy.size, step), pool)
+        # per cell the fourth differences centred on its two nodes, over the 4 tap rows (columns)
+        fourth_x = np.abs(np.diff(nodes, 4, axis=2)).max(axis=0)     # (ncy + 5, ncx + 1)
+        fourth_x = np.maximum(fourth_x[:, :-1], fourth_x[:, 1:])
+        fourth_y = np.abs(np.diff(nodes, 4, axis=1)).max(axis=0)     # (ncy + 1, ncx + 5)
+        fourth_y = np.maximum(fourth_y[:-1], fourth_y[1:])
+        est = np.maximum.reduce([fourth_x[1 + k:1 + k + ncy] for k in range(4)])
+        est += np.maximum.reduce([fourth_y[:, 1 + k:1 + k + ncx] for k in range(4)])
+        exact = est * ERROR_FACTOR > tolerance
+        exact |= near_cells(plan.dest_lines, (ncy, ncx), x0, y0, NEAR_CELLS * g)
+        self.exact = exact
+        # the pixels of the exact cells, cell row by cell row, inside the image
+        cy, cx = (c.astype(np.int32) for c in np.nonzero(exact))
+        py = ((cy * np.int32(g))[:, None] + np.repeat(np.arange(g, dtype=np.int32), g)).ravel()
+        px = ((cx * np.int32(g))[:, None] + np.tile(np.arange(g, dtype=np.int32), g)).ravel()
+        inside = (py < height) & (px < width)
+        self._exact_y, self._exact_x = py[inside], px[inside]
+        self._cell_starts = np.searchsorted(self._exact_y, np.arange(ncy + 1) * g)
+        self._local = threading.local()
+        self._weights_y = cubic_weights(np.arange(g) / g)[:, :, None]
+
+    @property
+    def exact_share(self) -> float:
+        """The share of cells computed exactly."""
+        return float(self.exact.mean())
+
+    def rows(self, j0: int, j1: int) -> np.ndarray:
+        """Source positions of the pixel rows j0 .. j1 (j0 a multiple of SPACING):
+        (2 * sets, j1 - j0, width), per line set sx then sy. The array is this thread's, valid
+        until its next call."""
+        g = SPACING
+        c0, c1 = j0 // g, -(-j1 // g)
+        rows = self.node_rows
+        shape = (rows.shape[0], c1 - c0, g, self.width)
+        out, tmp = self._work(shape)
+        np.multiply(rows[:, c0 + 1:c1 + 1, None], self._weights_y[0], out=out)
+        for k in range(1, 4):
+            np.multiply(rows[:, c0 + 1 + k:c1 + 1 + k, None], self._weights_y[k], out=tmp)
+            out += tmp
+        out = out.reshape(shape[0], -1, self.width)[:, :j1 - j0]
+        first, last = self._cell_starts[c0], self._cell_starts[c1]
+        if last > first:
+            py, px = self._exact_y[first:last], self._exact_x[first:last]
+            if j1 % g and j1 < self.height:
+                keep = py < j1
+                py, px = py[keep], px[keep]
+            values = self.plan.points(self.x0 + px, self.y0 + py)
+            flat = (py - j0) * self.width + px
+            for plane, value in zip(out, values):
+                np.put(plane, flat, value)
+        return out
+
+    def _work(self, shape: tuple) -> tuple[np.ndarray, np.ndarray]:
+        """This thread's two interpolation arrays of `shape` (reused: fresh ones cost page faults)."""
+        work = getattr(self._local, "work", None)
+        if work is None or work[0].shape != shape:
+            work = self._local.work = (np.empty(shape, np.float32), np.empty(shape, np.float32))
+        return work
