@@ -25,8 +25,9 @@ from typing import Optional
 
 import numpy as np
 
-from numpy.lib.stride_tricks import sliding_window_view
+from numpy.lib.stride_tricks import as_strided, sliding_window_view
 
+from . import morph_sample
 from .morph_sample import for_blocks
 
 SPACING = 4
@@ -43,6 +44,9 @@ DEFAULT_TOLERANCE = 1.0 / 512
 """Pixels of position error allowed per coordinate (0: the exact field everywhere)."""
 
 MAX_TOLERANCE = 1.0
+
+EXACT_CHUNK = 24576
+"""Pixels per pass of the exactly computed ones (as many as a block of rows of the warp)."""
 
 
 def check_tolerance(tolerance: float) -> float:
@@ -90,6 +94,11 @@ def near_cells(lines: np.ndarray, cells: tuple[int, int], x0: float, y0: float,
     return out
 
 
+def _share(count: int, most: int) -> int:
+    """Items per block: at most `most`, and few enough that every thread gets two blocks."""
+    return max(1, min(most, -(-count // (2 * morph_sample.THREADS))))
+
+
 class AdaptiveField:
     """The source positions of a width x height grid of pixels at x0 + i, y0 + j, for a FieldPlan.
 
@@ -109,7 +118,7 @@ class AdaptiveField:
         nodes = np.empty((planes, gy.size, gx.size), np.float32)
         self.node_rows = np.empty((planes, gy.size, width), np.float32)
         weights_x = cubic_weights(np.arange(g) / g)
-        step = max(1, 24576 // gx.size)
+        step = _share(gy.size, max(1, EXACT_CHUNK // gx.size))
 
         def node_block(r0: int) -> None:
             """Nodes of rows r0 .. r0 + step, and their interpolation along x."""
@@ -138,8 +147,20 @@ class AdaptiveField:
         inside = (py < height) & (px < width)
         self._exact_y, self._exact_x = py[inside], px[inside]
         self._cell_starts = np.searchsorted(self._exact_y, np.arange(ncy + 1) * g)
+        # computed here in large chunks, not block by block: fewer, longer numpy calls share
+        # the threads better (each call holds the interpreter lock while it starts)
+        self._exact_values = np.empty((planes, self._exact_y.size), np.float32)
+
+        chunk = _share(self._exact_y.size, EXACT_CHUNK)
+
+        def exact_chunk(p0: int) -> None:
+            """The exact field at the listed pixels p0 .. p0 + chunk."""
+            sl = slice(p0, p0 + chunk)
+            self._exact_values[:, sl] = plan.points(x0 + self._exact_x[sl], y0 + self._exact_y[sl])
+
+        for_blocks(exact_chunk, range(0, self._exact_y.size, chunk), pool)
         self._local = threading.local()
-        self._weights_y = cubic_weights(np.arange(g) / g)[:, :, None]
+        self._weights_y = np.ascontiguousarray(cubic_weights(np.arange(g) / g).T)   # (g, 4)
 
     @property
     def exact_share(self) -> float:
@@ -152,29 +173,29 @@ class AdaptiveField:
         until its next call."""
         g = SPACING
         c0, c1 = j0 // g, -(-j1 // g)
-        rows = self.node_rows
+        rows = self.node_rows[:, c0 + 1:]
         shape = (rows.shape[0], c1 - c0, g, self.width)
-        out, tmp = self._work(shape)
-        np.multiply(rows[:, c0 + 1:c1 + 1, None], self._weights_y[0], out=out)
-        for k in range(1, 4):
-            np.multiply(rows[:, c0 + 1 + k:c1 + 1 + k, None], self._weights_y[k], out=tmp)
-            out += tmp
+        # per cell row the (g, 4) tap weights times its 4 node rows: a matmul on a window view
+        # (BLAS, single-threaded at this size), 1.5x faster than four broadcast passes
+        s0, s1, s2 = rows.strides
+        taps = as_strided(rows, (shape[0], shape[1], 4, self.width), (s0, s1, s1, s2), writeable=False)
+        out = np.matmul(self._weights_y, taps, out=self._work(shape))
         out = out.reshape(shape[0], -1, self.width)[:, :j1 - j0]
         first, last = self._cell_starts[c0], self._cell_starts[c1]
         if last > first:
             py, px = self._exact_y[first:last], self._exact_x[first:last]
+            values = self._exact_values[:, first:last]
             if j1 % g and j1 < self.height:
                 keep = py < j1
-                py, px = py[keep], px[keep]
-            values = self.plan.points(self.x0 + px, self.y0 + py)
+                py, px, values = py[keep], px[keep], values[:, keep]
             flat = (py - j0) * self.width + px
             for plane, value in zip(out, values):
                 np.put(plane, flat, value)
         return out
 
-    def _work(self, shape: tuple) -> tuple[np.ndarray, np.ndarray]:
-        """This thread's two interpolation arrays of `shape` (reused: fresh ones cost page faults)."""
+    def _work(self, shape: tuple) -> np.ndarray:
+        """This thread's interpolation array of `shape` (reused: fresh ones cost page faults)."""
         work = getattr(self._local, "work", None)
-        if work is None or work[0].shape != shape:
-            work = self._local.work = (np.empty(shape, np.float32), np.empty(shape, np.float32))
+        if work is None or work.shape != shape:
+            work = self._local.work = np.empty(shape, np.float32)
         return work

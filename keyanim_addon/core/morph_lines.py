@@ -30,7 +30,7 @@ stay in the core's cache (the whole-block product was 1.2x slower at 20 lines)."
 ROW_PAD = 16
 """Floats between the field's two per-line work arrays (see FieldPlan._buffers)."""
 
-POINT_CHUNK = 8192
+POINT_CHUNK = 24576
 """Points per pass of FieldPlan.points (the scattered pixels an adaptive field computes exactly)."""
 
 MIN_LINE_LENGTH = 1e-3
