@@ -13,7 +13,7 @@ light (core.colour), warp and mix there as Blender's compositor does, and encode
 Memory: the warps and the dissolve work in blocks of rows, so their temporaries stay at a few
 MiB whatever the line count. A feature frame warps and dissolves each block in one go, so it
 needs the two input images and the output (measured peak of `morph_frame` beyond its inputs at
-1080p RGBA with 20 lines: 1 frame + 32.8 MB with two threads and the adaptive field, 15.7 MB
+1080p RGBA with 20 lines: 1 frame + 41.3 MB with two threads and the adaptive field, 16.1 MB
 with the exact one); a mesh frame also holds the two warped images.
 """
 from __future__ import annotations

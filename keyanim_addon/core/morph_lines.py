@@ -23,6 +23,13 @@ CHUNK_PIXELS = 24576
 medians of a morph frame: 16384 px 36.5 / 337 ms (512² 10 lines / 1080p 20 lines), 24576 px
 29.9 / 320 ms, 32768 px 34.0 / 309 ms."""
 
+ADAPTIVE_CHUNK_PIXELS = 65536
+"""Pixels per block with the adaptive field, whose blocks mostly interpolate and look up: fewer,
+longer numpy calls lose less to the interpreter lock. Same-run medians of a 1080p 20-line frame,
+two threads: 24576 px 253-296 ms, 61440 px 199-201 ms, 92160 px 197-219 ms; 512², 10 lines:
+32-34 ms against 29-30 ms (65536 px). The exact field gains nothing from larger blocks (its
+(lines, pixels) arrays leave the cache: 333 against 335-352 ms)."""
+
 SUM_TILE = 6144
 """Pixels per np.einsum of the weighted sums: the (lines, tile) weights and (sums, tile) results
 stay in the core's cache (the whole-block product was 1.2x slower at 20 lines)."""
@@ -302,10 +309,12 @@ def feature_warp_many(images: list, dest_lines: np.ndarray, source_line_sets: li
 
 
 def block_rows(width: int, tolerance: float) -> int:
-    """Rows per block of about CHUNK_PIXELS pixels; a multiple of the adaptive field's node
-    spacing when it is used."""
-    step = max(1, CHUNK_PIXELS // max(width, 1))
-    return max(SPACING, step - step % SPACING) if tolerance > 0 else step
+    """Rows per block of about CHUNK_PIXELS pixels, or ADAPTIVE_CHUNK_PIXELS in a multiple of the
+    node spacing with the adaptive field."""
+    if tolerance > 0:
+        step = max(1, ADAPTIVE_CHUNK_PIXELS // max(width, 1))
+        return max(SPACING, step - step % SPACING)
+    return max(1, CHUNK_PIXELS // max(width, 1))
 
 
 def _pairs(planes: np.ndarray) -> list:

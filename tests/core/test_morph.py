@@ -470,8 +470,9 @@ def test_1080p_frames_fit_in_bounded_memory():
     src, dst = bench_module().random_lines(w, h, 20)
     frame = img.nbytes                                      # 33 MB
     # the result and the per-block temporaries of two threads: the warps are dissolved per block;
-    # the adaptive field adds its node rows (8.4 MB) and the list of exactly computed pixels
-    for tolerance, bound, measured in ((0.0, 24, 16.1), (morph.DEFAULT_TOLERANCE, 40, 32.8)):
+    # the adaptive field adds its node rows (8.4 MB), the list of exactly computed pixels and
+    # blocks 2.5x as large
+    for tolerance, bound, measured in ((0.0, 24, 16.1), (morph.DEFAULT_TOLERANCE, 48, 41.3)):
         spec = morph.MorphSpec("FEATURE", src, dst, tolerance=tolerance)
         tracemalloc.start()
         morph.morph_frame(img, img, spec, 0.5, 0.5)
