@@ -172,6 +172,8 @@ class AdaptiveField:
         (2 * sets, j1 - j0, width), per line set sx then sy. The array is this thread's, valid
         until its next call."""
         g = SPACING
+        if j0 % g or not 0 <= j0 < j1 <= self.height:
+            raise ValueError(f"rows {j0}..{j1} must start on a multiple of {g} inside 0..{self.height}")
         c0, c1 = j0 // g, -(-j1 // g)
         rows = self.node_rows[:, c0 + 1:]
         shape = (rows.shape[0], c1 - c0, g, self.width)

@@ -115,6 +115,18 @@ def test_supersampled_and_baked_maps_use_the_same_adaptive_field():
     assert not np.array_equal(sx, ex)                 # it did interpolate
 
 
+def test_rows_start_on_a_cell_row():
+    """A band of rows is interpolated cell row by cell row: one starting inside a cell is refused."""
+    src, dst = random_lines(64, 40, 2, 1)
+    plan = morph_lines.FieldPlan(0.5 * (src + dst), [src, dst], morph_lines.FieldParams())
+    field = morph_adaptive.AdaptiveField(plan, 64, 40, 0.5, 0.5, TOL)
+    whole = field.rows(0, 40).copy()
+    assert np.array_equal(field.rows(8, 13), whole[:, 8:13])
+    for j0, j1 in ((2, 10), (8, 41), (12, 12)):
+        with pytest.raises(ValueError, match="multiple of 4"):
+            field.rows(j0, j1)
+
+
 @pytest.mark.parametrize("bad", [-0.1, float("nan"), 2.0, True, "fine"])
 def test_bad_tolerances_are_refused_with_the_reason(bad):
     with pytest.raises(ValueError, match="tolerance"):
