@@ -94,6 +94,19 @@ def near_cells(lines: np.ndarray, cells: tuple[int, int], x0: float, y0: float,
     return out
 
 
+def estimate_error(nodes: np.ndarray, ncy: int, ncx: int) -> np.ndarray:
+    """Per cell (ncy, ncx) the sum over x and y of the largest fourth difference of the node
+    values (planes, ncy + 5, ncx + 5) centred on the cell's two nodes, over its 4 tap rows
+    (columns): ERROR_FACTOR times it estimates the interpolation error."""
+    fourth_x = np.abs(np.diff(nodes, 4, axis=2)).max(axis=0)     # (ncy + 5, ncx + 1)
+    fourth_x = np.maximum(fourth_x[:, :-1], fourth_x[:, 1:])
+    fourth_y = np.abs(np.diff(nodes, 4, axis=1)).max(axis=0)     # (ncy + 1, ncx + 5)
+    fourth_y = np.maximum(fourth_y[:-1], fourth_y[1:])
+    est = np.maximum.reduce([fourth_x[1 + k:1 + k + ncy] for k in range(4)])
+    est += np.maximum.reduce([fourth_y[:, 1 + k:1 + k + ncx] for k in range(4)])
+    return est
+
+
 def _share(count: int, most: int) -> int:
     """Items per block: at most `most`, and few enough that every thread gets two blocks."""
     return max(1, min(most, -(-count // (2 * morph_sample.THREADS))))
@@ -108,12 +121,25 @@ class AdaptiveField:
 
     def __init__(self, plan, width: int, height: int, x0: float, y0: float, tolerance: float,
                  pool: Optional[ThreadPoolExecutor] = None) -> None:
-        """Compute the nodes and decide, cell by cell, where the interpolation is accurate."""
+        """Compute the nodes, decide cell by cell where the interpolation is accurate enough, and
+        compute the other cells' pixels."""
         g = SPACING
         self.plan, self.width, self.height, self.x0, self.y0 = plan, width, height, x0, y0
-        ncx, ncy = -(-width // g), -(-height // g)
-        gx = x0 + (np.arange(ncx + 5) - 2.0) * g        # cell c lies between nodes c + 2 and c + 3
-        gy = y0 + (np.arange(ncy + 5) - 2.0) * g
+        nodes = self._nodes(pool)
+        ncy, ncx = -(-height // g), -(-width // g)
+        self.exact = estimate_error(nodes, ncy, ncx) * ERROR_FACTOR > tolerance
+        self.exact |= near_cells(plan.dest_lines, (ncy, ncx), x0, y0, NEAR_CELLS * g)
+        self._exact_pixels(pool)
+        self._local = threading.local()
+        self._weights_y = np.ascontiguousarray(cubic_weights(np.arange(g) / g).T)   # (g, 4)
+
+    def _nodes(self, pool: Optional[ThreadPoolExecutor]) -> np.ndarray:
+        """The exact field at the nodes (2 * sets, ncy + 5, ncx + 5); sets node_rows, the nodes
+        interpolated along x to every pixel column."""
+        g, plan, width = SPACING, self.plan, self.width
+        ncx, ncy = -(-width // g), -(-self.height // g)
+        gx = self.x0 + (np.arange(ncx + 5) - 2.0) * g     # cell c lies between nodes c + 2 and c + 3
+        gy = self.y0 + (np.arange(ncy + 5) - 2.0) * g
         planes = 2 * plan.count
         nodes = np.empty((planes, gy.size, gx.size), np.float32)
         self.node_rows = np.empty((planes, gy.size, width), np.float32)
@@ -130,37 +156,30 @@ class AdaptiveField:
             self.node_rows[:, sl] = row[:, :, :width]
 
         for_blocks(node_block, range(0, gy.size, step), pool)
-        # per cell the fourth differences centred on its two nodes, over the 4 tap rows (columns)
-        fourth_x = np.abs(np.diff(nodes, 4, axis=2)).max(axis=0)     # (ncy + 5, ncx + 1)
-        fourth_x = np.maximum(fourth_x[:, :-1], fourth_x[:, 1:])
-        fourth_y = np.abs(np.diff(nodes, 4, axis=1)).max(axis=0)     # (ncy + 1, ncx + 5)
-        fourth_y = np.maximum(fourth_y[:-1], fourth_y[1:])
-        est = np.maximum.reduce([fourth_x[1 + k:1 + k + ncy] for k in range(4)])
-        est += np.maximum.reduce([fourth_y[:, 1 + k:1 + k + ncx] for k in range(4)])
-        exact = est * ERROR_FACTOR > tolerance
-        exact |= near_cells(plan.dest_lines, (ncy, ncx), x0, y0, NEAR_CELLS * g)
-        self.exact = exact
-        # the pixels of the exact cells, cell row by cell row, inside the image
-        cy, cx = (c.astype(np.int32) for c in np.nonzero(exact))
+        return nodes
+
+    def _exact_pixels(self, pool: Optional[ThreadPoolExecutor]) -> None:
+        """List the pixels of the exact cells, cell row by cell row, and compute the field there.
+
+        Up front in large chunks, not block by block: fewer, longer numpy calls share the threads
+        better (each call holds the interpreter lock while it starts)."""
+        g = SPACING
+        cy, cx = (c.astype(np.int32) for c in np.nonzero(self.exact))
         py = ((cy * np.int32(g))[:, None] + np.repeat(np.arange(g, dtype=np.int32), g)).ravel()
         px = ((cx * np.int32(g))[:, None] + np.tile(np.arange(g, dtype=np.int32), g)).ravel()
-        inside = (py < height) & (px < width)
+        inside = (py < self.height) & (px < self.width)
         self._exact_y, self._exact_x = py[inside], px[inside]
-        self._cell_starts = np.searchsorted(self._exact_y, np.arange(ncy + 1) * g)
-        # computed here in large chunks, not block by block: fewer, longer numpy calls share
-        # the threads better (each call holds the interpreter lock while it starts)
-        self._exact_values = np.empty((planes, self._exact_y.size), np.float32)
-
+        self._cell_starts = np.searchsorted(self._exact_y, np.arange(self.exact.shape[0] + 1) * g)
+        self._exact_values = np.empty((2 * self.plan.count, self._exact_y.size), np.float32)
         chunk = _share(self._exact_y.size, EXACT_CHUNK)
 
         def exact_chunk(p0: int) -> None:
             """The exact field at the listed pixels p0 .. p0 + chunk."""
             sl = slice(p0, p0 + chunk)
-            self._exact_values[:, sl] = plan.points(x0 + self._exact_x[sl], y0 + self._exact_y[sl])
+            self._exact_values[:, sl] = self.plan.points(self.x0 + self._exact_x[sl],
+                                                         self.y0 + self._exact_y[sl])
 
         for_blocks(exact_chunk, range(0, self._exact_y.size, chunk), pool)
-        self._local = threading.local()
-        self._weights_y = np.ascontiguousarray(cubic_weights(np.arange(g) / g).T)   # (g, 4)
 
     @property
     def exact_share(self) -> float:

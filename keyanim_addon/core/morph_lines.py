@@ -247,9 +247,10 @@ def feature_warp_many(images: list, dest_lines: np.ndarray, source_line_sets: li
     """Warp each image (H, W, C) from its source lines to the shared dest_lines.
 
     tolerance > 0 computes the field adaptively, within that many pixels of the exact field
-    (see morph_adaptive); 0 computes it exactly at every pixel. With `dissolve` = τ (two images) the two warps are cross-dissolved block by block,
-    S·(1 - τ) + T·τ exactly as `morph.cross_dissolve` computes it, and the list holds only the
-    result: the warped images are never stored whole (two image writes and reads fewer).
+    (see morph_adaptive); 0 computes it exactly at every pixel. With `dissolve` = τ (two images)
+    the two warps are cross-dissolved block by block, S·(1 - τ) + T·τ exactly as
+    `morph.cross_dissolve` computes it, and the list holds only the result: the warped images are
+    never stored whole (two image writes and reads fewer).
     """
     mode = check_border(border)
     offsets = subsample_offsets(supersample)

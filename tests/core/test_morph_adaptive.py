@@ -115,6 +115,40 @@ def test_supersampled_and_baked_maps_use_the_same_adaptive_field():
     assert not np.array_equal(sx, ex)                 # it did interpolate
 
 
+class PolynomialPlan:
+    """A stand-in FieldPlan whose field is sx = x + c (x - 50)⁴, sy = y (a line far off)."""
+
+    count = 1
+    dest_lines = np.array([[-500.0, -500.0, -400.0, -500.0]])
+
+    def __init__(self, c: float) -> None:
+        self.c = c
+
+    def grid(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        sx = np.broadcast_to(x + self.c * (x - 50.0) ** 4, (y.size, x.size))
+        return np.stack([sx, np.broadcast_to(y[:, None], (y.size, x.size))]).astype(np.float32)
+
+    def points(self, px: np.ndarray, py: np.ndarray) -> np.ndarray:
+        return np.stack([px + self.c * (px - 50.0) ** 4, py]).astype(np.float32)
+
+
+def test_the_estimate_bounds_the_four_point_error_of_a_quartic():
+    """For x⁴ the fourth difference at spacing h is 24 c h⁴ and the four-point Lagrange error
+    at mid-cell 0.5625 c h⁴ (closed form): the estimate, ERROR_FACTOR x 24 c h⁴, covers it."""
+    c, h = 1e-4, morph_adaptive.SPACING
+    field = morph_adaptive.AdaptiveField(PolynomialPlan(c), 100, 12, 0.5, 0.5, 1.0)
+    assert not field.exact.any()                                 # the loose tolerance: all interpolated
+    got = field.rows(0, 12)[0]
+    x = np.arange(100) + 0.5
+    err = np.abs(got - (x + c * (x - 50.0) ** 4)).max()
+    assert err == pytest.approx(0.5625 * c * h ** 4, rel=0.02)    # measured within 0.23 %
+    assert morph_adaptive.ERROR_FACTOR * 24 * c * h ** 4 > 2.5 * err   # measured 3.5x
+    strict = morph_adaptive.AdaptiveField(PolynomialPlan(c), 100, 12, 0.5, 0.5, 0.9 * err)
+    assert strict.exact.all()                                    # below the error: all exact
+    # float32 of up to 675 px: measured 2.5e-5
+    assert np.abs(strict.rows(0, 12)[0] - (x + c * (x - 50.0) ** 4)).max() < 1e-4
+
+
 def test_rows_start_on_a_cell_row():
     """A band of rows is interpolated cell row by cell row: one starting inside a cell is refused."""
     src, dst = random_lines(64, 40, 2, 1)
