@@ -23,6 +23,22 @@ def active_morph_node(context: bpy.types.Context):
     return node
 
 
+def restorable_node(context: bpy.types.Context):
+    """The active KeyAnim morph node if a re-run backed up its Warp or Dissolve keys, else None."""
+    node = active_morph_node(context)
+    tree = getattr(context.space_data, "edit_tree", None)
+    if node is None or not any(morph_timing.has_backup(tree, node, n) for n in morph_timing.INPUTS):
+        return None
+    return node
+
+
+def draw_restore_timing(layout: bpy.types.UILayout, context: bpy.types.Context) -> None:
+    """The Restore Morph Timing button for the active morph node, while it has a backup."""
+    node = restorable_node(context)
+    if node is not None:
+        layout.operator("keyanim.restore_morph_timing", icon="LOOP_BACK").node = node.name
+
+
 class KEYANIM_PT_morph(ui.NodePanel, Panel):
     """Image morphs: cross-dissolve, feature lines, mesh warp."""
 
@@ -47,9 +63,7 @@ class KEYANIM_PT_morph(ui.NodePanel, Panel):
         for name in ("Warp", "Dissolve", "a", "b", "p"):
             if name in node.inputs and not node.inputs[name].is_linked:
                 box.prop(node.inputs[name], "default_value", text=name)
-        tree = context.space_data.edit_tree
-        if any(morph_timing.has_backup(tree, node, name) for name in morph_timing.INPUTS):
-            box.operator("keyanim.restore_morph_timing", icon="LOOP_BACK").node = node.name
+        draw_restore_timing(box, context)
 
 
 register, unregister = bpy.utils.register_classes_factory((KEYANIM_PT_morph,))

@@ -12,7 +12,7 @@ import tempfile
 import bpy
 from bpy.props import BoolProperty, EnumProperty, IntProperty, StringProperty
 
-from ..keyanim_addon import ui
+from ..keyanim_addon import ui, ui_morph
 from ..keyanim_addon.blender import (compat, kinegraph_stack, morph_rig, morph_timing, nodes_morph,
                                      nodes_morph_field)
 from ..keyanim_addon.core import kinegraph, morph, morph_sample
@@ -375,6 +375,14 @@ def _node_menu(self, context: bpy.types.Context) -> None:
     self.layout.operator_menu_enum(KEYANIM_OT_add_image_morph.bl_idname, "method", text="KeyAnim Image Morph")
 
 
+def _node_edit_menu(self, context: bpy.types.Context) -> None:
+    """Compositor Node menu and right-click menu: Restore Morph Timing for the active morph node
+    while a re-run has backed up its keys."""
+    if ui_morph.restorable_node(context) is not None:
+        self.layout.separator()
+        ui_morph.draw_restore_timing(self.layout, context)
+
+
 def _mesh_menu(self, context: bpy.types.Context) -> None:
     """3D View Add ▸ Mesh: morph rigs."""
     self.layout.operator_menu_enum(KEYANIM_OT_add_morph_rig.bl_idname, "method", text="KeyAnim Morph Rig")
@@ -387,7 +395,8 @@ def _export_menu(self, context: bpy.types.Context) -> None:
 
 CLASSES = (KEYANIM_OT_add_image_morph, KEYANIM_OT_restore_morph_timing, KEYANIM_OT_add_morph_rig,
            KEYANIM_OT_export_morph_rig)
-MENUS = (("NODE_MT_category_compositor_transform", _node_menu), ("VIEW3D_MT_mesh_add", _mesh_menu),
+MENUS = (("NODE_MT_category_compositor_transform", _node_menu), ("NODE_MT_node", _node_edit_menu),
+         ("NODE_MT_context_menu", _node_edit_menu), ("VIEW3D_MT_mesh_add", _mesh_menu),
          ("TOPBAR_MT_file_export", _export_menu))
 
 

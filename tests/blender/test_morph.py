@@ -668,6 +668,7 @@ def test_rerun_keeps_edited_warp_and_dissolve_keys(morph_files, method):
         assert [tuple(k.co) for k in timing.find(tree, node, name).keyframe_points] == [(1.0, 0.0), (FRAMES, 1.0)]
         assert timing.has_backup(tree, node, name)
     assert _panel_buttons(tree, node)["keyanim.restore_morph_timing"] == [("node", node.name)]
+    assert _node_menu_buttons(tree, node) == [("keyanim.restore_morph_timing", [("node", node.name)])]
     with pytest.raises(RuntimeError, match="no morph group node"):
         bpy.ops.keyanim.restore_morph_timing(node="Nope")
     assert bpy.ops.keyanim.restore_morph_timing(node=node.name) == {"FINISHED"}
@@ -675,8 +676,26 @@ def test_rerun_keeps_edited_warp_and_dissolve_keys(morph_files, method):
         assert _same(_key_state(timing.find(tree, node, name)), edited[name]), name
         assert not timing.has_backup(tree, node, name)
     assert "keyanim.restore_morph_timing" not in _panel_buttons(tree, node)
+    assert _node_menu_buttons(tree, node) == []
     with pytest.raises(RuntimeError, match="no backed-up"):
         bpy.ops.keyanim.restore_morph_timing(node=node.name)
+
+
+def _node_menu_buttons(tree, node) -> list:
+    """The KeyAnim entries of the compositor's Node and right-click menus for `node` active in
+    `tree`: [(operator, [(property, value), ...]), ...], the same in both menus."""
+    from types import SimpleNamespace
+
+    tree.nodes.active = node
+    context = SimpleNamespace(space_data=SimpleNamespace(edit_tree=tree, tree_type="CompositorNodeTree"))
+    drawn = []
+    for menu, draw in module("operators.morph").MENUS:
+        if menu in ("NODE_MT_node", "NODE_MT_context_menu"):
+            layout = Layout()
+            draw(SimpleNamespace(layout=layout), context)
+            drawn.append([(item.name, list(item.props.items())) for item in layout.of("operator")])
+    assert len(drawn) == 2 and drawn[0] == drawn[1]
+    return drawn[0]
 
 
 def _panel_buttons(tree, node) -> dict:
