@@ -763,3 +763,29 @@ def test_rerun_with_another_group_moves_the_keys_by_input_name(morph_files):
     assert bpy.ops.keyanim.restore_morph_timing(node=node.name) == {"FINISHED"}
     assert _same(_key_state(timing.find(tree, node, "Warp")), warp)
     assert _same(_key_state(timing.find(tree, node, "Dissolve")), dissolve)
+
+
+def test_adaptive_field_changes_the_demo_photos_8_bit_frames_by_at_most_one_level(keyanim):
+    """In linear light the adaptive field's bound (2 x 1/512) holds before the sRGB encoding, whose
+    slope near black is 12.92; on real photographs the encoded 8-bit frames stay within rounding."""
+    import importlib.util
+    from dataclasses import replace
+
+    from conftest import ROOT
+    spec_file = importlib.util.spec_from_file_location("morph_cli", ROOT / "scripts" / "morph.py")
+    cli = importlib.util.module_from_spec(spec_file)
+    spec_file.loader.exec_module(cli)
+    colour = module("keyanim_addon.core.colour")
+    data = ROOT / "scripts" / "demo_data" / "morph"
+    s, _ = cli.read_image(str(data / "astronaut.jpg"), 1 << 27, "LINEAR", colour)
+    t, _ = cli.read_image(str(data / "cat.jpg"), 1 << 27, "LINEAR", colour)
+    spec = core().parse_spec(json.loads((data / "astronaut_cat.json").read_text()))
+    exact = replace(spec, tolerance=0.0)
+    levels = []
+    for w in (0.25, 0.5, 0.75):
+        got, want = (np.round(colour.encode_image(core().morph_frame(s, t, sp, w, w), premultiplied=True) * 255)
+                     for sp in (spec, exact))
+        levels.append(np.abs(got - want))
+    levels = np.stack(levels)
+    assert levels.max() <= 1 and (levels > 0).mean() < 1e-3       # measured 1 level in 0.007 %
+    assert levels.max() > 0                                          # the adaptive field did differ
