@@ -142,19 +142,20 @@ class FieldPlan:
         cost page faults): distance along and across each line, (n, r, w) each, and the (6k, r * w)
         weighted sums; views of the largest ones this thread needed so far.
 
-        The two (n, r, w) arrays are ROW_PAD floats more than a multiple of 4 KiB apart: at an
-        exact multiple the CPU mistakes the loads of one for the stores to the other (4K
-        aliasing), which made t += v 2.8x slower.
+        The two (n, r, w) arrays start ROW_PAD (or 2 ROW_PAD) floats beyond the end of the first,
+        never an exact multiple of 4 KiB apart: there the CPU mistakes the loads of one for the
+        stores to the other (4K aliasing), which made t += v 2.8x slower.
         """
         size = self.n * r * w
         store = getattr(self._local, "store", None)
         rows = self.disp_t.shape[0]
         if store is None or store[1].size < rows * r * w:
-            store = self._local.store = (np.empty(2 * size + ROW_PAD, np.float32),
+            store = self._local.store = (np.empty(2 * size + 2 * ROW_PAD, np.float32),
                                          np.empty(rows * r * w, np.float32))
         both, sums = store
+        gap = ROW_PAD if (size + ROW_PAD) % 1024 else 2 * ROW_PAD      # 1024 floats = 4 KiB
         return (both[:size].reshape(self.n, r, w),
-                both[size + ROW_PAD:2 * size + ROW_PAD].reshape(self.n, r, w),
+                both[size + gap:2 * size + gap].reshape(self.n, r, w),
                 sums[:rows * r * w].reshape(rows, r * w))
 
     def coords(self, x: np.ndarray, y: np.ndarray) -> list:
