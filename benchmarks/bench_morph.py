@@ -3,7 +3,9 @@
 Run with `python benchmarks/bench_morph.py` (core and libmorph) or with a Python that has bpy
 (`.venv/bin/python benchmarks/bench_morph.py --compositor`) to time the compositor too.
 Per-frame times are the median of a few runs on the same mesh / lines; ratio = ours / libmorph,
-the median over alternating rounds of a few runs of each (see timing.py).
+the median over alternating rounds of a few runs of each (see timing.py). The feature morph frame
+(adaptive field, the default tolerance) alternates in the same way with the frame of the exact
+field, and its field is measured against the exact one pixel by pixel.
 """
 from __future__ import annotations
 
