@@ -183,8 +183,8 @@ class AdaptiveField:
 
     @property
     def exact_share(self) -> float:
-        """The share of cells computed exactly."""
-        return float(self.exact.mean())
+        """The share of the pixels computed exactly."""
+        return self._exact_y.size / (self.width * self.height)
 
     def rows(self, j0: int, j1: int) -> np.ndarray:
         """Source positions of the pixel rows j0 .. j1 (j0 a multiple of SPACING):

@@ -48,7 +48,7 @@ def test_adaptive_field_stays_within_the_tolerance(width, height, n, seed, a, b,
     got, want, field = fields(width, height, src, dst, morph_lines.FieldParams(a, b, p))
     err = np.abs(got - want).max()
     assert err <= TOL, err / TOL                     # measured 0.36-0.62 of the tolerance
-    assert 0.0 < field.exact_share < 0.6             # measured 19-50 % of the cells exact
+    assert 0.0 < field.exact_share < 0.6             # measured 19-51 % of the pixels exact
 
 
 def test_a_larger_tolerance_computes_fewer_cells_exactly():
