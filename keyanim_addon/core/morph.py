@@ -25,7 +25,7 @@ import numpy as np
 
 from . import colour, kinegraph
 from .morph_adaptive import DEFAULT_TOLERANCE, check_tolerance
-from .morph_lines import (FieldParams, check_line_pair, feature_source_coords, feature_warp_many,
+from .morph_lines import (FieldParams, check_line_pair, feature_source_coords_many, feature_warp_many,
                           subsample_offsets)
 from .morph_mesh import check_mesh_pair, mesh_source_coords, mesh_warp
 from .morph_sample import check_border, resize, to_float_image
@@ -308,7 +308,7 @@ def source_coords(spec: MorphSpec, width: int, height: int, w: float) -> tuple:
         return (x, y), (x.copy(), y.copy())
     mid = spec.shape_at(w)
     if spec.method == "FEATURE":
-        return (feature_source_coords(width, height, spec.source, mid, spec.params, spec.tolerance),
-                feature_source_coords(width, height, spec.target, mid, spec.params, spec.tolerance))
+        return tuple(feature_source_coords_many(width, height, [spec.source, spec.target], mid,
+                                                spec.params, spec.tolerance))
     return (mesh_source_coords(width, height, spec.source, mid),
             mesh_source_coords(width, height, spec.target, mid))

@@ -340,22 +340,29 @@ def feature_source_coords(width: int, height: int, source_lines: np.ndarray,
     """The (sx, sy) source position, each (H, W) float32, read for every target pixel centre
     (tolerance: see feature_warp_many)."""
     src, dst = check_line_pair(source_lines, target_lines)
-    sx = np.empty((height, width), np.float32)
-    sy = np.empty((height, width), np.float32)
+    return feature_source_coords_many(width, height, [src], dst, params, tolerance)[0]
+
+
+def feature_source_coords_many(width: int, height: int, source_line_sets: list,
+                               dest_lines: np.ndarray, params: FieldParams,
+                               tolerance: float = 0.0) -> list:
+    """feature_source_coords for several source line sets toward the same dest_lines, one (sx, sy)
+    each: the weights, which depend only on dest_lines, are computed once for all."""
+    dst = check_lines(dest_lines, "target lines")
+    sets = [check_line_pair(src, dst)[0] for src in source_line_sets]
+    maps = np.empty((2 * len(sets), height, width), np.float32)
     step = block_rows(width, tolerance)
-    plan = FieldPlan(dst, [src], params)
+    plan = FieldPlan(dst, sets, params)
     field = None
 
     def block(r0: int) -> None:
         """Fill the rows r0 .. r0 + step."""
-        rows = np.arange(r0, min(height, r0 + step))
-        (bx, by), = (_pairs(field.rows(rows[0], rows[-1] + 1)) if field is not None
-                     else plan.coords(np.arange(width) + 0.5, rows + 0.5))
-        sx[rows[0]:rows[-1] + 1] = bx
-        sy[rows[0]:rows[-1] + 1] = by
+        r1 = min(height, r0 + step)
+        maps[:, r0:r1] = (field.rows(r0, r1) if field is not None
+                          else plan.grid(np.arange(width) + 0.5, np.arange(r0, r1) + 0.5))
 
     with worker_pool() as pool:
         if check_tolerance(tolerance) > 0:
             field = AdaptiveField(plan, width, height, 0.5, 0.5, tolerance, pool)
         for_blocks(block, range(0, height, step), pool)
-    return sx, sy
+    return _pairs(maps)

@@ -174,3 +174,16 @@ def test_the_tolerance_travels_through_the_json():
     spec = morph.parse_spec(dict(data, tolerance=0))
     assert spec.tolerance == 0.0
     assert morph.parse_spec(morph.spec_to_json(spec)).tolerance == 0.0
+
+
+def test_baked_maps_reproduce_the_core_frame_bit_for_bit():
+    """The maps the compositor reads (source_coords) come from the same two-warp field as the
+    frame: looked up and dissolved, they give the core's frame exactly."""
+    rng = np.random.default_rng(21)
+    s = morph_sample.to_float_image(rng.integers(0, 256, (150, 230, 4), np.uint8))
+    t = morph_sample.to_float_image(rng.integers(0, 256, (150, 230, 4), np.uint8))
+    src, dst = random_lines(230, 150, 7, 22)
+    spec = morph.MorphSpec("FEATURE", src, dst)
+    (sx, sy), (tx, ty) = morph.source_coords(spec, 230, 150, 0.4)
+    by_maps = morph.cross_dissolve(morph_sample.bilinear(s, sx, sy), morph_sample.bilinear(t, tx, ty), 0.7)
+    assert np.array_equal(by_maps, morph.morph_frame(s, t, spec, 0.4, 0.7))
