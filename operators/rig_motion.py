@@ -333,13 +333,18 @@ class KEYANIM_OT_bake_particles(RigOperator):
             if self.floor and (start[~pinned, 2] < self.floor_height).any():
                 raise ValueError(f"objects start below the floor at z = {self.floor_height:g}")
             impacts: list = []
-            times, xs, vs = dyn.integrate(dyn.combine(*forces), start, v0, 0.0, duration, steps, pinned=pinned,
-                                          colliders=floor if self.floor else (), impacts=impacts)
-            frames = at[0] + times * rate
-            fits = [dyn.fit_with_breaks(frames, xs[:, k], vs[:, k] / rate, self.tolerance,
-                                        [(at[0] + t * rate, p, vi / rate, vo / rate)
-                                         for i, t, p, vi, vo in impacts if i == k])
-                    for k in range(len(objs))]
+            with ui.progress(context, len(objs) + 1) as step:        # the integration, then each object's fit
+                times, xs, vs = dyn.integrate(dyn.combine(*forces), start, v0, 0.0, duration, steps,
+                                              pinned=pinned, colliders=floor if self.floor else (),
+                                              impacts=impacts)
+                step(1)
+                frames = at[0] + times * rate
+                fits = []
+                for k in range(len(objs)):
+                    fits.append(dyn.fit_with_breaks(frames, xs[:, k], vs[:, k] / rate, self.tolerance,
+                                                    [(at[0] + t * rate, p, vi / rate, vo / rate)
+                                                     for i, t, p, vi, vo in impacts if i == k]))
+                    step(k + 2)
         except ValueError as exc:
             return self._fail(str(exc))
         for obj, (tk, vk, sk, sk_out) in zip(objs, fits):

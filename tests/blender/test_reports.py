@@ -241,7 +241,7 @@ class _WindowManager:
         self.calls.append(("end",))
 
 
-def test_progress_counts_the_steps_and_always_ends():
+def test_progress_counts_the_steps_and_always_ends(keyanim):
     ui = module("keyanim_addon.ui")
     wm = _WindowManager()
     with ui.progress(SimpleNamespace(window_manager=wm), 3) as step:
@@ -276,7 +276,7 @@ def progress_log(monkeypatch):
 
 def test_long_bakes_show_their_progress(stale, keyanim, progress_log):
     """The IK bake counts every sampled frame, the solve and the key fit; the arc-length retime its three stages;
-    each indicator climbs to its end."""
+    the particle bake the integration and each object's key fit; each indicator climbs to its end."""
     assert bpy.ops.keyanim.add_dh_chain(name="Progress Arm", preset="PLANAR2") == {"FINISHED"}
     goal = bpy.data.objects.new("Goal", None)
     stale.collection.objects.link(goal)
@@ -286,6 +286,9 @@ def test_long_bakes_show_their_progress(stale, keyanim, progress_log):
     mover = _keyed(keyanim, "Mover")
     keyanim.write_hermite_keys(mover, "location", 1, [1, 20, 40], [0.0, 1.0, 3.0], [0.0, 0.0, 0.0])
     assert bpy.ops.keyanim.retime_by_arclength(object="Mover") == {"FINISHED"}
-    assert [steps for steps, _ in progress_log] == [12 + 2, 3]
+    for name in ("Ball A", "Ball B"):
+        stale.collection.objects.link(bpy.data.objects.new(name, None))
+    assert bpy.ops.keyanim.bake_particles(objects="Ball A,Ball B", frame_start=1, frame_end=10) == {"FINISHED"}
+    assert [steps for steps, _ in progress_log] == [12 + 2, 3, 2 + 1]
     for steps, done in progress_log:
         assert done == list(range(1, steps + 1))
