@@ -255,6 +255,7 @@ def feature_warp_many(images: list, dest_lines: np.ndarray, source_line_sets: li
     """
     mode = check_border(border)
     offsets = subsample_offsets(supersample)
+    tolerance = check_tolerance(tolerance)
     images = [np.asarray(img, np.float32) for img in images]
     h, w, _ = images[0].shape
     fused = dissolve is not None
@@ -280,8 +281,7 @@ def feature_warp_many(images: list, dest_lines: np.ndarray, source_line_sets: li
         acc = [None] * len(images)
         for oy in offsets:
             for ox in offsets:
-                coords = (_pairs(fields[oy, ox].rows(rows[0], rows[-1] + 1)) if fields
-                          else plan.coords(np.arange(w) + 0.5 + ox, rows + 0.5 + oy))
+                coords = _pairs(fields[oy, ox].rows(rows[0], rows[-1] + 1))
                 for k, (img, (sx, sy)) in enumerate(zip(images, coords)):
                     if single:
                         acc[k] = bilinear(img, sx, sy, mode, targets[k], scratch)
@@ -303,11 +303,32 @@ def feature_warp_many(images: list, dest_lines: np.ndarray, source_line_sets: li
                 out[sl] = blk
 
     with worker_pool() as pool:
-        if check_tolerance(tolerance) > 0:
-            fields = {(oy, ox): AdaptiveField(plan, w, h, 0.5 + ox, 0.5 + oy, tolerance, pool)
-                      for oy in offsets for ox in offsets}
+        fields = {(oy, ox): band_field(plan, w, h, 0.5 + ox, 0.5 + oy, tolerance, pool)
+                  for oy in offsets for ox in offsets}
         for_blocks(block, range(0, h, step), pool)
     return outs
+
+
+class ExactField:
+    """The exact field of a FieldPlan on the pixels x0 + i, y0 + j of a width-wide grid, band by
+    band of rows: AdaptiveField's interface for tolerance 0."""
+
+    def __init__(self, plan: FieldPlan, width: int, x0: float, y0: float) -> None:
+        """Keep the plan and the grid's pixel columns."""
+        self.plan, self.xs, self.y0 = plan, np.arange(width) + x0, y0
+
+    def rows(self, j0: int, j1: int) -> np.ndarray:
+        """Source positions of the pixel rows j0 .. j1: (2 * sets, j1 - j0, width)."""
+        return self.plan.grid(self.xs, np.arange(j0, j1) + self.y0)
+
+
+def band_field(plan: FieldPlan, width: int, height: int, x0: float, y0: float, tolerance: float,
+               pool=None):
+    """The field a warp reads band by band: adaptive for tolerance > 0 (its nodes and exact pixels
+    computed now, on `pool`), else exact at every pixel."""
+    if tolerance > 0:
+        return AdaptiveField(plan, width, height, x0, y0, tolerance, pool)
+    return ExactField(plan, width, x0, y0)
 
 
 def block_rows(width: int, tolerance: float) -> int:
@@ -350,19 +371,17 @@ def feature_source_coords_many(width: int, height: int, source_line_sets: list,
     each: the weights, which depend only on dest_lines, are computed once for all."""
     dst = check_lines(dest_lines, "target lines")
     sets = [check_line_pair(src, dst)[0] for src in source_line_sets]
+    tolerance = check_tolerance(tolerance)
     maps = np.empty((2 * len(sets), height, width), np.float32)
     step = block_rows(width, tolerance)
     plan = FieldPlan(dst, sets, params)
-    field = None
-
-    def block(r0: int) -> None:
-        """Fill the rows r0 .. r0 + step."""
-        r1 = min(height, r0 + step)
-        maps[:, r0:r1] = (field.rows(r0, r1) if field is not None
-                          else plan.grid(np.arange(width) + 0.5, np.arange(r0, r1) + 0.5))
-
     with worker_pool() as pool:
-        if check_tolerance(tolerance) > 0:
-            field = AdaptiveField(plan, width, height, 0.5, 0.5, tolerance, pool)
+        field = band_field(plan, width, height, 0.5, 0.5, tolerance, pool)
+
+        def block(r0: int) -> None:
+            """Fill the rows r0 .. r0 + step."""
+            r1 = min(height, r0 + step)
+            maps[:, r0:r1] = field.rows(r0, r1)
+
         for_blocks(block, range(0, height, step), pool)
     return _pairs(maps)
