@@ -1,6 +1,6 @@
 """The Beier-Neely field computed exactly on a node grid and interpolated where that is accurate.
 
-Where each pixel reads the source is computed exactly every SPACING pixels (one node more beyond
+Where each pixel reads the source is computed exactly every SPACING pixels (two nodes more beyond
 every edge) and interpolated between the nodes by separable four-point Lagrange cubics. A cell
 of SPACING x SPACING pixels keeps the interpolation only when both hold:
 - the fourth differences of the nodes about it (centred on its nodes, over its 4 tap rows and
@@ -24,7 +24,6 @@ from concurrent.futures import ThreadPoolExecutor
 from typing import Optional
 
 import numpy as np
-
 from numpy.lib.stride_tricks import as_strided, sliding_window_view
 
 from . import morph_sample
@@ -44,6 +43,7 @@ DEFAULT_TOLERANCE = 1.0 / 512
 """Pixels of position error allowed per coordinate (0: the exact field everywhere)."""
 
 MAX_TOLERANCE = 1.0
+"""The largest tolerance accepted, in pixels (beyond it the bound on the image says little)."""
 
 EXACT_CHUNK = 24576
 """Pixels per pass of the exactly computed ones (as many as a block of rows of the warp)."""
@@ -125,8 +125,8 @@ class AdaptiveField:
         compute the other cells' pixels."""
         g = SPACING
         self.plan, self.width, self.height, self.x0, self.y0 = plan, width, height, x0, y0
+        ncy, ncx = self.cells = -(-height // g), -(-width // g)
         nodes = self._nodes(pool)
-        ncy, ncx = -(-height // g), -(-width // g)
         self.exact = estimate_error(nodes, ncy, ncx) * ERROR_FACTOR > tolerance
         self.exact |= near_cells(plan.dest_lines, (ncy, ncx), x0, y0, NEAR_CELLS * g)
         self._exact_pixels(pool)
@@ -137,7 +137,7 @@ class AdaptiveField:
         """The exact field at the nodes (2 * sets, ncy + 5, ncx + 5); sets node_rows, the nodes
         interpolated along x to every pixel column."""
         g, plan, width = SPACING, self.plan, self.width
-        ncx, ncy = -(-width // g), -(-self.height // g)
+        ncy, ncx = self.cells
         gx = self.x0 + (np.arange(ncx + 5) - 2.0) * g     # cell c lies between nodes c + 2 and c + 3
         gy = self.y0 + (np.arange(ncy + 5) - 2.0) * g
         planes = 2 * plan.count
@@ -169,7 +169,7 @@ class AdaptiveField:
         px = ((cx * np.int32(g))[:, None] + np.tile(np.arange(g, dtype=np.int32), g)).ravel()
         inside = (py < self.height) & (px < self.width)
         self._exact_y, self._exact_x = py[inside], px[inside]
-        self._cell_starts = np.searchsorted(self._exact_y, np.arange(self.exact.shape[0] + 1) * g)
+        self._cell_starts = np.searchsorted(self._exact_y, np.arange(self.cells[0] + 1) * g)
         self._exact_values = np.empty((2 * self.plan.count, self._exact_y.size), np.float32)
         chunk = _share(self._exact_y.size, EXACT_CHUNK)
 
