@@ -32,10 +32,14 @@ def restorable_node(context: bpy.types.Context):
     return node
 
 
-def draw_restore_timing(layout: bpy.types.UILayout, context: bpy.types.Context) -> None:
-    """The Restore Morph Timing button for the active morph node, while it has a backup."""
+def draw_restore_timing(layout: bpy.types.UILayout, context: bpy.types.Context,
+                        separated: bool = False) -> None:
+    """The Restore Morph Timing button for the active morph node, while it has a backup (after a
+    separator if `separated`, as in a menu)."""
     node = restorable_node(context)
     if node is not None:
+        if separated:
+            layout.separator()
         layout.operator("keyanim.restore_morph_timing", icon="LOOP_BACK").node = node.name
 
 

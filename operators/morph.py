@@ -378,9 +378,7 @@ def _node_menu(self, context: bpy.types.Context) -> None:
 def _node_edit_menu(self, context: bpy.types.Context) -> None:
     """Compositor Node menu and right-click menu: Restore Morph Timing for the active morph node
     while a re-run has backed up its keys."""
-    if ui_morph.restorable_node(context) is not None:
-        self.layout.separator()
-        ui_morph.draw_restore_timing(self.layout, context)
+    ui_morph.draw_restore_timing(self.layout, context, separated=True)
 
 
 def _mesh_menu(self, context: bpy.types.Context) -> None:
