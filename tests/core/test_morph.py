@@ -2,18 +2,16 @@
 and Debian's libmorph (xmorph) as references. Measured errors are stated next to each bound."""
 from __future__ import annotations
 
-import importlib.util
 import math
 import tracemalloc
-from pathlib import Path
 
 import numpy as np
 import pytest
 from scipy.interpolate import PchipInterpolator
 
 from keyanim_addon.core import morph, morph_lines, morph_mesh, morph_sample
+from morph_bench import bench_module
 
-ROOT = Path(__file__).resolve().parents[2]
 TRAPZ = getattr(np, "trapezoid", None) or np.trapz
 
 
@@ -27,14 +25,6 @@ def ramp(h: int, w: int) -> np.ndarray:
     """Float image whose channels are x, y (pixel centres) and a constant: bilinear is exact on it."""
     y, x = np.mgrid[0:h, 0:w].astype(np.float32) + 0.5
     return np.stack([x, y, np.full_like(x, 3.0)], -1)
-
-
-def bench_module():
-    """benchmarks/bench_morph.py, which holds the libmorph ctypes binding."""
-    spec = importlib.util.spec_from_file_location("bench_morph", ROOT / "benchmarks" / "bench_morph.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
 
 
 # ---------------------------------------------------------------- identity and dissolve

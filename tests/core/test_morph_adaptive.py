@@ -2,24 +2,18 @@
 computes exactly, and what that means for the warped images. Measured errors beside each bound."""
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import numpy as np
 import pytest
 
 from keyanim_addon.core import morph, morph_adaptive, morph_lines, morph_sample
+from morph_bench import bench_module
 
-ROOT = Path(__file__).resolve().parents[2]
 TOL = morph_adaptive.DEFAULT_TOLERANCE
 
 
 def random_lines(width: int, height: int, n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
     """The benchmark's random line pairs (benchmarks/bench_morph.py)."""
-    spec = importlib.util.spec_from_file_location("bench_morph", ROOT / "benchmarks" / "bench_morph.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod.random_lines(width, height, n, seed)
+    return bench_module().random_lines(width, height, n, seed)
 
 
 def fields(width: int, height: int, src: np.ndarray, dst: np.ndarray, params: morph_lines.FieldParams,
