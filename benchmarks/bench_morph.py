@@ -140,9 +140,10 @@ def field_accuracy(spec: morph.MorphSpec, width: int, height: int) -> str:
     """How far the adaptive field of a spec lies from the exact one, and how much of it is exact."""
     plan = morph_lines.FieldPlan(spec.shape_at(0.5), [spec.source, spec.target], spec.params)
     field = morph_adaptive.AdaptiveField(plan, width, height, 0.5, 0.5, spec.tolerance)
-    got = np.concatenate([field.rows(r, min(height, r + 64)).copy() for r in range(0, height, 64)], 1)
-    want = np.concatenate([np.stack(p) for p in plan.coords(np.arange(width) + 0.5, np.arange(height) + 0.5)])
-    return (f"largest position error {np.abs(got - want).max():.5f} px (tolerance {spec.tolerance:.5f}); "
+    exact = morph_lines.ExactField(plan, width, 0.5, 0.5)
+    error = max(float(np.abs(field.rows(r, min(height, r + 64)) - exact.rows(r, min(height, r + 64))).max())
+                for r in range(0, height, 64))          # in bands: the whole 1080p field at once takes 0.5 GB
+    return (f"largest position error {error:.5f} px (tolerance {spec.tolerance:.5f}); "
             f"{field.exact_share:.0%} of the pixels computed exactly")
 
 
