@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+from types import SimpleNamespace
 
 import bpy
 import numpy as np
@@ -681,13 +682,16 @@ def test_rerun_keeps_edited_warp_and_dissolve_keys(morph_files, method):
         bpy.ops.keyanim.restore_morph_timing(node=node.name)
 
 
+def _compositor_context(tree, node) -> SimpleNamespace:
+    """A compositor editor's drawing context with `node` active in `tree`."""
+    tree.nodes.active = node
+    return SimpleNamespace(space_data=SimpleNamespace(edit_tree=tree, tree_type="CompositorNodeTree"))
+
+
 def _node_menu_buttons(tree, node) -> list:
     """The KeyAnim entries of the compositor's Node and right-click menus for `node` active in
     `tree`: [(operator, [(property, value), ...]), ...], the same in both menus."""
-    from types import SimpleNamespace
-
-    tree.nodes.active = node
-    context = SimpleNamespace(space_data=SimpleNamespace(edit_tree=tree, tree_type="CompositorNodeTree"))
+    context = _compositor_context(tree, node)
     drawn = []
     for menu, draw in module("operators.morph").MENUS:
         if menu in ("NODE_MT_node", "NODE_MT_context_menu"):
@@ -700,10 +704,7 @@ def _node_menu_buttons(tree, node) -> list:
 
 def _panel_buttons(tree, node) -> dict:
     """The Image Morph panel drawn for `node` active in `tree`: {operator: [(property, value), ...]}."""
-    from types import SimpleNamespace
-
-    tree.nodes.active = node
-    context = SimpleNamespace(space_data=SimpleNamespace(edit_tree=tree, tree_type="CompositorNodeTree"))
+    context = _compositor_context(tree, node)
     panel = module("keyanim_addon.ui_morph").KEYANIM_PT_morph
     assert panel.poll(context)
     layout = Layout()
