@@ -4,28 +4,29 @@ register() and unregister() wire the parts together in `_MODULES` order (and unw
 each part registers its own classes, properties and menu entries and removes them again.
 """
 
-from .keyanim_addon import api, props, ui
-from .keyanim_addon import ui_rotation
-from .operators import rotation as op_rotation
-from .keyanim_addon import ui_kinegraph
-from .keyanim_addon.blender import kinegraph_stack
+from .keyanim_addon import VERSION, api
+from .keyanim_addon.blender import kinegraph as kinegraph_stack
+from .keyanim_addon.ui import base as ui_base
+from .keyanim_addon.ui import deform as ui_deform
+from .keyanim_addon.ui import kinegraph as ui_kinegraph
+from .keyanim_addon.ui import kinematics as ui_kinematics
+from .keyanim_addon.ui import morph as ui_morph
+from .keyanim_addon.ui import path as ui_path
+from .keyanim_addon.ui import props
+from .keyanim_addon.ui import rotation as ui_rotation
+from .operators import dynamics as op_dynamics
 from .operators import kinegraph as op_kinegraph
-from .operators import ffd as op_ffd
-from .operators import deform as op_deform
-from .operators import path as op_path
-from .keyanim_addon import ui_path
 from .operators import morph as op_morph
-from .keyanim_addon import ui_morph
-from .operators import rig_chain as op_rig_chain
-from .operators import rig_motion as op_rig_motion
-from .operators import rig_skin as op_rig_skin
-from .operators import rig as op_rig
-
-VERSION = (0, 1, 0)
+from .operators import path as op_path
+from .operators import rotation as op_rotation
+from .operators.deform import barr as op_barr
+from .operators.deform import ffd as op_ffd
+from .operators.kinematics import chain as op_chain
+from .operators.kinematics import skinning as op_skinning
 
 _MODULES = (
     props,
-    ui,
+    ui_base,
     api,
     op_rotation,
     ui_rotation,
@@ -33,16 +34,18 @@ _MODULES = (
     op_kinegraph,
     ui_kinegraph,
     op_ffd,
-    op_deform,
+    op_barr,
+    ui_deform,
     op_path,
     ui_path,
     op_morph,
     ui_morph,
-    op_rig_chain,
-    op_rig_motion,
-    op_rig_skin,
-    op_rig,
+    op_chain,
+    op_dynamics,
+    op_skinning,
+    ui_kinematics,
 )
+"""In course order within each layer's needs: the settings root first, each topic's operators before its UI."""
 
 
 def register() -> None:

@@ -21,7 +21,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 import bpy  # noqa: E402
 
-from keyanim_addon.blender import nodes_barr  # noqa: E402
+from keyanim_addon.blender.deform import barr as nodes_barr  # noqa: E402
 from timing import paired_times  # noqa: E402
 
 CASES = (

@@ -26,9 +26,9 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import bpy  # noqa: E402
 
-from keyanim_addon.blender import nodes_ffd  # noqa: E402
+from keyanim_addon.blender.deform import ffd as nodes_ffd  # noqa: E402
 from keyanim_addon.blender.nodetree import input_identifier  # noqa: E402
-from keyanim_addon.core import ffd as core  # noqa: E402
+from keyanim_addon.core.deform import ffd as core  # noqa: E402
 from timing import compared_times  # noqa: E402
 
 GRID = 1001  # vertices per side: 1,002,001 in all

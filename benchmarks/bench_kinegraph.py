@@ -37,7 +37,7 @@ from timing import compared_times, paired_times  # noqa: E402
 
 PKG = os.path.basename(ROOT)
 compat = importlib.import_module(f"{PKG}.keyanim_addon.blender.compat")
-kstack = importlib.import_module(f"{PKG}.keyanim_addon.blender.kinegraph_stack")
+kstack = importlib.import_module(f"{PKG}.keyanim_addon.blender.kinegraph")
 ops_kg = importlib.import_module(f"{PKG}.operators.kinegraph")
 
 
@@ -45,7 +45,7 @@ def implementation(directory: str) -> tuple:
     """(kinegraph_stack, operators.kinegraph) of the extension package in `directory`."""
     sys.path.insert(0, os.path.dirname(os.path.abspath(directory)))
     pkg = os.path.basename(os.path.abspath(directory))
-    return (importlib.import_module(f"{pkg}.keyanim_addon.blender.kinegraph_stack"),
+    return (importlib.import_module(f"{pkg}.keyanim_addon.blender.kinegraph"),
             importlib.import_module(f"{pkg}.operators.kinegraph"))
 
 

@@ -42,8 +42,8 @@ def _modules() -> tuple:
     """KeyAnim's API, core.kinematics and blender.armature of the loaded extension."""
     api = _runner.load_keyanim()
     pkg = api.__name__.rsplit(".keyanim_addon", 1)[0]
-    return (api, sys.modules[pkg + ".keyanim_addon.core.kinematics"],
-            sys.modules[pkg + ".keyanim_addon.blender.armature"])
+    return (api, sys.modules[pkg + ".keyanim_addon.core.kinematics.dh"],
+            sys.modules[pkg + ".keyanim_addon.blender.kinematics"])
 
 
 def bench_fk(kin, arm_mod, n_poses: int, n_blender: int) -> list[str]:

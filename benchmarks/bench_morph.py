@@ -26,7 +26,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-from keyanim_addon.core import morph, morph_adaptive, morph_lines, morph_mesh, morph_sample  # noqa: E402
+from keyanim_addon.core.morph import (frames as morph, adaptive as morph_adaptive, lines as morph_lines,
+    mesh as morph_mesh, sample as morph_sample)  # noqa: E402
 from timing import median_time, paired_times  # noqa: E402
 
 KERNELS = ("near_neighbor", "bilinear", "lanczos")
@@ -115,10 +116,10 @@ def compositor_timer(width: int, height: int, spec: morph.MorphSpec, in_nodes: b
     """A function rendering one compositor frame of the morph group, or None without bpy."""
     if importlib.util.find_spec("bpy") is None:
         return None
-    from keyanim_addon.blender import nodes_morph, nodes_morph_field
-    if in_nodes and not nodes_morph_field.available():
+    from keyanim_addon.blender.morph import bench, field
+    if in_nodes and not field.available():
         return None
-    return nodes_morph.benchmark_frame(width, height, spec, in_nodes)
+    return bench.benchmark_frame(width, height, spec, in_nodes)
 
 
 def compositor_seconds(width: int, height: int, spec: morph.MorphSpec,

@@ -42,7 +42,7 @@ def _modules():
     api = _runner.load_keyanim()
     pkg = api.__name__.rsplit(".keyanim_addon", 1)[0]
     return tuple(sys.modules[f"{pkg}.{name}"] for name in (
-        "keyanim_addon.core.arclength", "keyanim_addon.blender.compat", "keyanim_addon.blender.keys",
+        "keyanim_addon.core.path.arclength", "keyanim_addon.blender.compat", "keyanim_addon.blender.keys",
         "operators.path"))
 
 

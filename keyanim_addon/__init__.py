@@ -1,1 +1,6 @@
-"""KeyAnim's library: the bpy-free core, the Blender-side writers, settings, panels and the Python API."""
+"""KeyAnim's library, in layers: `core/` (the maths, bpy-free), `blender/` (reading and writing Blender data),
+`ui/` (panels, menus, the settings root) and `api.py` (the Python API); the operators live beside it in
+`operators/`, between the writers and the UI."""
+
+VERSION = (0, 1, 0)
+"""The extension's version (blender_manifest.toml says the same; a test checks it)."""

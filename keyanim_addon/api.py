@@ -19,7 +19,7 @@ ALIAS = "keyanim"
 
 def version() -> tuple[int, int, int]:
     """The version of the enabled KeyAnim extension."""
-    from .. import VERSION
+    from . import VERSION
 
     return VERSION
 
@@ -174,7 +174,7 @@ def add_image_morph(method: str, source_image: str, target_image: str, **options
 
 def morph_spec(rig: "str | bpy.types.Object") -> dict:
     """The morph JSON (pixels, origin top-left, y down) of a feature or mesh rig, as scripts/morph.py reads it."""
-    from .blender import morph_rig
+    from .blender.morph import rig as morph_rig
 
     return morph_rig.spec_json(resolve_object(rig))
 

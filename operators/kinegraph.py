@@ -12,9 +12,10 @@ import numpy as np
 from bpy.props import BoolProperty, CollectionProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
 from bpy.types import Operator, PropertyGroup
 
-from ..keyanim_addon import ui, ui_kinegraph
 from ..keyanim_addon.blender import compat, keys
-from ..keyanim_addon.blender import kinegraph_stack as kstack
+from ..keyanim_addon.blender import kinegraph as kstack
+from ..keyanim_addon.core.kinegraph import graphs as kinegraph
+from . import base
 
 ID_TYPES = {
     "OBJECT": ("objects", None), "MATERIAL": ("materials", None), "MATERIAL_NODES": ("materials", "node_tree"),
@@ -218,6 +219,30 @@ class _Target:
         return selected_targets(context)
 
 
+def draw_kind_fields(layout: bpy.types.UILayout, data: Any, panel: bool = False) -> None:
+    """The fields `data.kind` uses (ease shape and lengths, slopes or tension, jump point), for the Kinegraph panel
+    and the apply operator's redo panel; `panel` adds the preview length and shows both ease lengths."""
+    kind = data.kind
+    if kind in kinegraph.EASES:
+        layout.prop(data, "shape")
+        if data.shape == "DURATION":
+            if panel or kind != "EASE_OUT":
+                layout.prop(data, "ease_in_frames")
+            if panel or kind != "EASE_IN":
+                layout.prop(data, "ease_out_frames")
+            if panel:
+                layout.prop(data, "preview_frames")
+    elif kind == "SPLINE":
+        layout.prop(data, "slopes")
+        if data.slopes == "EXPLICIT":
+            layout.prop(data, "slope_start")
+            layout.prop(data, "slope_end")
+        else:
+            layout.prop(data, "tension")
+    elif kind == "JUMP":
+        layout.prop(data, "jump_at")
+
+
 class KEYANIM_OT_apply_kinegraph(_Target, Operator):
     """Apply a kinegraph to the selected key segments (or an explicit target), as native keys"""
 
@@ -247,16 +272,15 @@ class KEYANIM_OT_apply_kinegraph(_Target, Operator):
                 raise ValueError(f"{name} must be finite, got {recipe[name]:g}")
         recipe["sketch"] = [(p.t, p.a) for p in self.sketch]
         if self.kind == "SKETCHED" and not recipe["sketch"]:
-            from ..keyanim_addon import ui_kinegraph
 
-            recipe["sketch"] = ui_kinegraph.sketch_samples(context.scene)
+            recipe["sketch"] = kstack.sketch_samples(context.scene)
         return recipe
 
     def draw(self, context: bpy.types.Context) -> None:
         layout = self.layout
         layout.use_property_split = True
         layout.prop(self, "kind")
-        ui_kinegraph.draw_kind_fields(layout, self)
+        draw_kind_fields(layout, self)
         if self.kind == "SKETCHED":
             layout.prop(self, "tolerance")
 
@@ -272,7 +296,7 @@ class KEYANIM_OT_apply_kinegraph(_Target, Operator):
         for target, p in sorted(zip(targets, planned), key=lambda row: row[1].stack is None):
             kstack.apply(target.action, target.slot, target.fcurve, p.recipes, p.composed, p.stack, p.original)
         text = f"kinegraph {self.kind.lower()} on {len(targets)} F-curve(s)"
-        ui.report(self, context, text)
+        base.report(self, context, text)
         return {"FINISHED"}
 
 
@@ -316,31 +340,11 @@ class KEYANIM_OT_remove_kinegraph(_Target, Operator):
             entry[1].append((target.fcurve, stack, lo, hi))
         removed = sum(kstack.remove_many(action, items, self.restore) for action, items in by_action.values())
         targets = [t for t, _ in found]
-        ui.report(self, context, f"removed {removed} kinegraph(s) from {len(targets)} F-curve(s)")
+        base.report(self, context, f"removed {removed} kinegraph(s) from {len(targets)} F-curve(s)")
         return {"FINISHED"}
 
 
-def menu_draw(menu: bpy.types.Menu, context: bpy.types.Context) -> None:
-    """Key menu entries (Graph Editor and Dope Sheet)."""
-    layout = menu.layout
-    layout.separator()
-    layout.operator_menu_enum(KEYANIM_OT_apply_kinegraph.bl_idname, "kind", text="KeyAnim Kinegraph")
-    layout.operator(KEYANIM_OT_remove_kinegraph.bl_idname, text="Remove KeyAnim Kinegraph")
-
-
 _CLASSES = (KeyAnimSketchSample, KEYANIM_OT_apply_kinegraph, KEYANIM_OT_remove_kinegraph)
-_MENUS = ("GRAPH_MT_key", "DOPESHEET_MT_key")
 
 
-def register() -> None:
-    for cls in _CLASSES:
-        bpy.utils.register_class(cls)
-    for name in _MENUS:
-        getattr(bpy.types, name).append(menu_draw)
-
-
-def unregister() -> None:
-    for name in _MENUS:
-        getattr(bpy.types, name).remove(menu_draw)
-    for cls in reversed(_CLASSES):
-        bpy.utils.unregister_class(cls)
+register, unregister = bpy.utils.register_classes_factory(_CLASSES)

@@ -1,8 +1,8 @@
 """Image morph operators: add a morph to the compositor, create/import/export morph rigs.
 
 The maths (Beier-Neely field, Smythe two-pass mapping, kinegraph timing) is in core.morph; the
-node groups, the baked UV maps and the rigs are written by keyanim_addon.blender.nodes_morph and
-keyanim_addon.blender.morph_rig.
+node groups, the baked UV maps and the rigs are written by keyanim_addon.blender.morph.nodes and
+keyanim_addon.blender.morph.rig.
 """
 from __future__ import annotations
 
@@ -12,10 +12,12 @@ import tempfile
 import bpy
 from bpy.props import BoolProperty, EnumProperty, IntProperty, StringProperty
 
-from ..keyanim_addon import ui, ui_morph
-from ..keyanim_addon.blender import (compat, kinegraph_stack, morph_rig, morph_timing, nodes_morph,
-                                     nodes_morph_field)
-from ..keyanim_addon.core import kinegraph, morph, morph_sample
+from ..keyanim_addon.blender import compat, kinegraph as kinegraph_stack
+from ..keyanim_addon.blender.morph import (rig as morph_rig, timing as morph_timing, nodes as nodes_morph,
+    field as nodes_morph_field)
+from ..keyanim_addon.core.kinegraph import graphs as kinegraph
+from ..keyanim_addon.core.morph import frames as morph, sample as morph_sample
+from . import base
 
 METHOD_ITEMS = [
     ("FEATURE", "Feature Morph", "Beier-Neely field morph from feature line pairs (a feature rig)"),
@@ -202,7 +204,7 @@ class KEYANIM_OT_add_image_morph(_ImagePairDialog, bpy.types.Operator):
             self.report({"ERROR"}, "this Blender's compositor cannot compute the warp in nodes: use Baked Maps")
             return {"CANCELLED"}
         if spec.supersample != 1:
-            ui.report(self, context, "supersample applies to the command line only: the compositor samples "
+            base.report(self, context, "supersample applies to the command line only: the compositor samples "
                                      "once per pixel", "WARNING")
         name = f"KeyAnim {nodes_morph.GROUP_NAMES[spec.method].split(' ', 1)[1]}"
         maps = None
@@ -218,7 +220,7 @@ class KEYANIM_OT_add_image_morph(_ImagePairDialog, bpy.types.Operator):
             self.time_input(compat.compositor_tree(scene), node, "Warp", spec.warp, done)
         elif spec.method != "DISSOLVE":
             try:
-                with ui.progress(context, self.frames) as step:
+                with base.progress(context, self.frames) as step:
                     maps = nodes_morph.bake_maps(spec, width, height, self.frames, self.directory(name),
                                                  lambda i, n: step(i))
             except (OSError, RuntimeError) as exc:
@@ -241,7 +243,7 @@ class KEYANIM_OT_add_image_morph(_ImagePairDialog, bpy.types.Operator):
         if done["dropped"]:
             note += (f"; the new group has no {', '.join(done['dropped'])} input: its keys are backed "
                      f"up and removed")
-        ui.report(self, context, f"{name}: {self.frames} frames from {self.frame_start}{note}",
+        base.report(self, context, f"{name}: {self.frames} frames from {self.frame_start}{note}",
                   "WARNING" if done["backed up"] or done["dropped"] else "INFO")
         return {"FINISHED"}
 
@@ -283,7 +285,7 @@ class KEYANIM_OT_restore_morph_timing(bpy.types.Operator):
             self.report({"ERROR"}, f"{node.name} has no backed-up Warp or Dissolve keys")
             return {"CANCELLED"}
         restored = [name for name in morph_timing.INPUTS if morph_timing.restore(tree, node, name)]
-        ui.report(self, context, f"{node.name}: restored the keys of {', '.join(restored)}")
+        base.report(self, context, f"{node.name}: restored the keys of {', '.join(restored)}")
         return {"FINISHED"}
 
 
@@ -327,7 +329,7 @@ class KEYANIM_OT_add_morph_rig(_ImagePairDialog, bpy.types.Operator):
         obj = morph_rig.create_rig(data, width, height, self.name, coll, (source.name, target.name))
         if context.view_layer:
             context.view_layer.objects.active = obj
-        ui.report(self, context, f"{obj.name}: edit the Source and Target shape keys")
+        base.report(self, context, f"{obj.name}: edit the Source and Target shape keys")
         return {"FINISHED"}
 
     def draw(self, context: bpy.types.Context) -> None:
@@ -358,7 +360,7 @@ class KEYANIM_OT_export_morph_rig(bpy.types.Operator):
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
         count = len(data.get("source_lines", data.get("source_mesh", [])))
-        ui.report(self, context, f"wrote {data['method']} spec ({count} lines/rows) to {self.filepath}")
+        base.report(self, context, f"wrote {data['method']} spec ({count} lines/rows) to {self.filepath}")
         return {"FINISHED"}
 
     def invoke(self, context: bpy.types.Context, event) -> set[str]:
@@ -367,48 +369,8 @@ class KEYANIM_OT_export_morph_rig(bpy.types.Operator):
         return {"RUNNING_MODAL"}
 
 
-def _node_menu(self, context: bpy.types.Context) -> None:
-    """Compositor Add ▸ Transform: the three morph groups."""
-    if getattr(context.space_data, "tree_type", "") != "CompositorNodeTree":
-        return
-    self.layout.separator()
-    self.layout.operator_menu_enum(KEYANIM_OT_add_image_morph.bl_idname, "method", text="KeyAnim Image Morph")
-
-
-def _node_edit_menu(self, context: bpy.types.Context) -> None:
-    """Compositor Node menu and right-click menu: Restore Morph Timing for the active morph node
-    while a re-run has backed up its keys."""
-    ui_morph.draw_restore_timing(self.layout, context, separated=True)
-
-
-def _mesh_menu(self, context: bpy.types.Context) -> None:
-    """3D View Add ▸ Mesh: morph rigs."""
-    self.layout.operator_menu_enum(KEYANIM_OT_add_morph_rig.bl_idname, "method", text="KeyAnim Morph Rig")
-
-
-def _export_menu(self, context: bpy.types.Context) -> None:
-    """File ▸ Export: the morph JSON."""
-    self.layout.operator(KEYANIM_OT_export_morph_rig.bl_idname)
-
-
 CLASSES = (KEYANIM_OT_add_image_morph, KEYANIM_OT_restore_morph_timing, KEYANIM_OT_add_morph_rig,
            KEYANIM_OT_export_morph_rig)
-MENUS = (("NODE_MT_category_compositor_transform", _node_menu), ("NODE_MT_node", _node_edit_menu),
-         ("NODE_MT_context_menu", _node_edit_menu), ("VIEW3D_MT_mesh_add", _mesh_menu),
-         ("TOPBAR_MT_file_export", _export_menu))
 
 
-def register() -> None:
-    for cls in CLASSES:
-        bpy.utils.register_class(cls)
-    for menu, draw in MENUS:
-        if hasattr(bpy.types, menu):
-            getattr(bpy.types, menu).append(draw)
-
-
-def unregister() -> None:
-    for menu, draw in MENUS:
-        if hasattr(bpy.types, menu):
-            getattr(bpy.types, menu).remove(draw)
-    for cls in reversed(CLASSES):
-        bpy.utils.unregister_class(cls)
+register, unregister = bpy.utils.register_classes_factory(CLASSES)

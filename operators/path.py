@@ -14,13 +14,13 @@ import bpy
 import numpy as np
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
 
-from ..keyanim_addon import ui
 from ..keyanim_addon.blender import compat, keys
-from ..keyanim_addon.core import arclength, blending
-from . import path_curve
-from .path_channels import FRAME_TOL, RECIPE_RETIME, Channels, backup_name, read_channels
-from .path_rider import (RECIPE_FOLLOW, affine, constraint_path, follow_path_offset, follow_path_plan, switch_to_fixed,
-                         unswitch_fixed)
+from ..keyanim_addon.core.path import arclength, blending
+from ..keyanim_addon.blender.path import curve as path_curve
+from ..keyanim_addon.blender.path.channels import FRAME_TOL, RECIPE_RETIME, Channels, backup_name, read_channels
+from ..keyanim_addon.blender.path.rider import (RECIPE_FOLLOW, affine, constraint_path, follow_path_offset,
+    follow_path_plan, switch_to_fixed, unswitch_fixed)
+from . import base
 
 RECIPE_INTERPOLATE = "keyanim_path"
 
@@ -141,7 +141,7 @@ class KEYANIM_OT_interpolate_path(_Target, bpy.types.Operator):
                                             "parametrization": self.parametrization, "keys": n}
         text = (f"{channels.obj.name}: {self.data_path} {self.mode} through {len(frames)} keys -> {n} Bézier keys"
                 + (" (channels keyed at different frames were merged)" if merged else ""))
-        ui.report(self, context, text)
+        base.report(self, context, text)
         return {"FINISHED"}
 
 
@@ -199,7 +199,7 @@ RETIME_STEPS = 3
 
 def retime_plan(channels: Channels, frame_start: Optional[float], frame_end: Optional[float], speed: str,
                 method: str, speed_tolerance: float, position_tolerance: float, chord_samples: int = 0,
-                step: Callable[[int], None] = ui.no_progress,
+                step: Callable[[int], None] = base.no_progress,
                 **profile) -> tuple[arclength.FittedMotion, float, float, float]:
     """The fitted retimed motion, the frame range and the path's bbox diagonal (ValueError on bad input); `step`
     hears of its RETIME_STEPS stages as they end."""
@@ -275,7 +275,7 @@ class KEYANIM_OT_retime_by_arclength(_Target, bpy.types.Operator):
                     self.position_tolerance, **self.profile_options())
             else:
                 channels = read_channels(context, self.object, self.data_path, "retime")
-                with ui.progress(context, RETIME_STEPS) as step:
+                with base.progress(context, RETIME_STEPS) as step:
                     fit, f0, f1, diagonal = retime_plan(
                         channels, start, end, self.speed, self.method, self.speed_tolerance,
                         self.position_tolerance, self.chord_samples, step, **self.profile_options())
@@ -305,7 +305,7 @@ class KEYANIM_OT_retime_by_arclength(_Target, bpy.types.Operator):
                 f"speed within {fit.speed_error:.3%}, path within {fit.position_error / diagonal:.1e} of its size")
         if fit.speed_error > self.speed_tolerance:
             text += f" (over the {self.speed_tolerance:.2%} bound: the CHORDS table is too coarse, use GAUSS or more samples)"
-        ui.report(self, context, text, "WARNING" if fit.speed_error > self.speed_tolerance else "INFO")
+        base.report(self, context, text, "WARNING" if fit.speed_error > self.speed_tolerance else "INFO")
         return {"FINISHED"}
 
     def profile_options(self) -> dict:
@@ -328,7 +328,7 @@ class KEYANIM_OT_path_restore(_Target, bpy.types.Operator):
         if curve is not None:
             path_curve.restore_eval_time(curve)
             obj.pop(RECIPE_RETIME, None)
-            ui.report(self, context, f"{obj.name}: restored the Evaluation Time of {curve.name!r}")
+            base.report(self, context, f"{obj.name}: restored the Evaluation Time of {curve.name!r}")
             return {"FINISHED"}
         if data_path == "location" and obj is not None and not any(
                 compat.find_fcurve(obj, "location", i) is not None for i in range(3)):
@@ -355,7 +355,7 @@ class KEYANIM_OT_path_restore(_Target, bpy.types.Operator):
         channels.obj.pop(RECIPE_INTERPOLATE, None)
         channels.obj.pop(RECIPE_RETIME, None)
         unswitched = unswitch_fixed(channels.obj) if channels.obj.get(RECIPE_FOLLOW) is not None else False
-        ui.report(self, context, f"{channels.obj.name}: restored {restored} channels of {data_path}"
+        base.report(self, context, f"{channels.obj.name}: restored {restored} channels of {data_path}"
                                  + (" (Follow Path back to Fixed Position off)" if unswitched else ""))
         return {"FINISHED"}
 
@@ -376,17 +376,6 @@ def _drop(fcurve: bpy.types.FCurve, action: bpy.types.Action, name: str) -> bool
     if store is not None and name in store:
         del store[name]
     return False
-
-
-def _menu(self, context: bpy.types.Context) -> None:
-    """Object > Animation: the path tools."""
-    layout = self.layout
-    layout.separator()
-    layout.operator_menu_enum(KEYANIM_OT_interpolate_path.bl_idname, "mode", text="KeyAnim Interpolate Path")
-    layout.operator_menu_enum(KEYANIM_OT_retime_by_arclength.bl_idname, "speed", text="KeyAnim Retime by Arc Length")
-    layout.operator(KEYANIM_OT_path_restore.bl_idname, text="KeyAnim Restore Path Keys")
-
-
 
 
 GRAPH_GROUP = ".KeyAnim Path Speed"
@@ -448,7 +437,7 @@ class KEYANIM_OT_path_speed_graph(_Target, bpy.types.Operator):
             self.report({"ERROR"}, str(err))
             return {"CANCELLED"}
         obj["keyanim_speed"] = {"peak": peak, "spread": spread}
-        ui.report(self, context, f"{obj.name}: peak speed {peak:.4g} per frame, spread {spread:.2%}")
+        base.report(self, context, f"{obj.name}: peak speed {peak:.4g} per frame, spread {spread:.2%}")
         return {"FINISHED"}
 
 
@@ -456,13 +445,4 @@ _CLASSES = (KEYANIM_OT_interpolate_path, KEYANIM_OT_retime_by_arclength, KEYANIM
             KEYANIM_OT_path_speed_graph)
 
 
-def register() -> None:
-    for cls in _CLASSES:
-        bpy.utils.register_class(cls)
-    bpy.types.VIEW3D_MT_object_animation.append(_menu)
-
-
-def unregister() -> None:
-    bpy.types.VIEW3D_MT_object_animation.remove(_menu)
-    for cls in reversed(_CLASSES):
-        bpy.utils.unregister_class(cls)
+register, unregister = bpy.utils.register_classes_factory(_CLASSES)

@@ -13,14 +13,14 @@ import bpy
 import numpy as np
 from bpy.props import BoolProperty, CollectionProperty, EnumProperty, FloatProperty, StringProperty
 
-from ..keyanim_addon import ui
 from ..keyanim_addon.blender import compat, keys
-from ..keyanim_addon.blender.rotation_read import FRAME_TOL as _FRAME_TOL
-from ..keyanim_addon.blender.rotation_read import (RECIPE_PROP, Target, keys_for_mode, read_rotation_keys,
-                                                   resolve_target)
-from ..keyanim_addon.core import kinegraph
+from ..keyanim_addon.blender import kinegraph as kstack
+from ..keyanim_addon.blender.rotation import FRAME_TOL as _FRAME_TOL
+from ..keyanim_addon.blender.rotation import RECIPE_PROP, Target, keys_for_mode, read_rotation_keys, resolve_target
+from ..keyanim_addon.core.kinegraph import graphs as kinegraph
 from ..keyanim_addon.core import rotation as rot
-from ..keyanim_addon.core.rotation_timing import Timing
+from ..keyanim_addon.core.rotation.timing import Timing
+from . import base
 
 _FLOAT32_MAX = float(np.finfo(np.float32).max)
 
@@ -273,7 +273,7 @@ class KEYANIM_OT_rotation_interpolation(_TargetProps, bpy.types.Operator):
             warnings.append("near gimbal lock at frames " + ", ".join(f"{a:g}-{b:g} ({c:.1f}°)" for a, b, c in near))
         if warnings:
             text += "; " + "; ".join(warnings)
-        ui.report(self, context, text, "WARNING" if warnings else "INFO")
+        base.report(self, context, text, "WARNING" if warnings else "INFO")
         return {"FINISHED"}
 
     def plan(self, target: Target, context: bpy.types.Context) -> tuple[rot.ChannelKeys, dict]:
@@ -313,9 +313,8 @@ class KEYANIM_OT_rotation_interpolation(_TargetProps, bpy.types.Operator):
         """The timing from the properties (SKETCHED: the given samples, else the Kinegraph panel's sketch)."""
         samples = [(p.t, p.a) for p in self.sketch]
         if self.kinegraph == "SKETCHED" and not samples:
-            from ..keyanim_addon import ui_kinegraph
 
-            samples = ui_kinegraph.sketch_samples(context.scene)
+            samples = kstack.sketch_samples(context.scene)
             if not samples:
                 raise ValueError("SKETCHED timing needs a sketch: draw one in the Kinegraph panel or pass "
                                  "sketch=[{'name': '', 't': T, 'a': alpha}, ...]")
@@ -341,7 +340,7 @@ class KEYANIM_OT_convert_rotation_mode(_TargetProps, bpy.types.Operator):
             self.report({"ERROR"}, str(err))
             return {"CANCELLED"}
         if plan is None:
-            ui.report(self, context, f"{target.label} already uses {self.rotation_mode}")
+            base.report(self, context, f"{target.label} already uses {self.rotation_mode}")
             return {"FINISHED"}
         fitted, old_curves = plan
         _forget_backups(target, target.path(target.owner.rotation_mode))
@@ -355,7 +354,7 @@ class KEYANIM_OT_convert_rotation_mode(_TargetProps, bpy.types.Operator):
         if near:
             spans = ", ".join(f"{a:g}-{b:g} ({c:.1f}°)" for a, b, c in near)
             text += f"; near gimbal lock at frames {spans}"
-        ui.report(self, context, text, "WARNING" if near else "INFO")
+        base.report(self, context, text, "WARNING" if near else "INFO")
         return {"FINISHED"}
 
     def plan(self, target: Target) -> Optional[tuple[rot.ChannelKeys, list[bpy.types.FCurve]]]:
@@ -432,32 +431,12 @@ class KEYANIM_OT_rotation_restore(bpy.types.Operator):
             return {"CANCELLED"}
         if RECIPE_PROP in target.owner:
             del target.owner[RECIPE_PROP]
-        ui.report(self, context, f"{target.label}: restored {restored} rotation channels")
+        base.report(self, context, f"{target.label}: restored {restored} rotation channels")
         return {"FINISHED"}
-
-
-def _menu(self, context: bpy.types.Context) -> None:
-    """Object/Pose > Animation entries."""
-    layout = self.layout
-    layout.separator()
-    layout.operator_menu_enum(KEYANIM_OT_rotation_interpolation.bl_idname, "mode",
-                              text="KeyAnim Rotation Interpolation")
-    layout.operator_menu_enum(KEYANIM_OT_convert_rotation_mode.bl_idname, "rotation_mode",
-                              text="KeyAnim Convert Rotation Mode")
-    layout.operator(KEYANIM_OT_rotation_restore.bl_idname, text="KeyAnim Restore Rotation Keys")
 
 
 CLASSES = (KeyAnimRotationSketchSample, KEYANIM_OT_rotation_interpolation, KEYANIM_OT_convert_rotation_mode,
            KEYANIM_OT_rotation_restore)
 
 
-def register() -> None:
-    for cls in CLASSES:
-        bpy.utils.register_class(cls)
-    bpy.types.VIEW3D_MT_object_animation.append(_menu)
-
-
-def unregister() -> None:
-    bpy.types.VIEW3D_MT_object_animation.remove(_menu)
-    for cls in reversed(CLASSES):
-        bpy.utils.unregister_class(cls)
+register, unregister = bpy.utils.register_classes_factory(CLASSES)

@@ -158,12 +158,12 @@ def main(args: list[str]) -> int:
 
     api = _runner.load_keyanim()
     base = api.__name__.rsplit(".", 1)[0]
-    core = importlib.import_module(base + ".core.morph")
-    sample = importlib.import_module(base + ".core.morph_sample")
-    colour = importlib.import_module(base + ".core.colour")
+    core = importlib.import_module(base + ".core.morph.frames")
+    sample = importlib.import_module(base + ".core.morph.sample")
+    colour = importlib.import_module(base + ".core.common.colour")
     space = core.check_blend_space(opts.blend_space)
     encode = colour.encode_image if space == "LINEAR" else (lambda image: image)
-    rig = importlib.import_module(base + ".blender.morph_rig")
+    rig = importlib.import_module(base + ".blender.morph.rig")
 
     spec = core.parse_spec(rig.read_json(opts.spec))
     numbers, _, _ = core.sequence_weights(spec, opts.frames, opts.frame_start,

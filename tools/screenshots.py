@@ -260,7 +260,7 @@ def front_view(override: dict) -> None:
 
 def report_shift(area: bpy.types.Area, ui) -> int:
     """px the root panel's report lines beyond the first push the sub-panels down in this area's sidebar
-    (`ui`: the installed extension's keyanim_addon.ui, which wraps the report)."""
+    (`ui`: the installed extension's keyanim_addon.ui.base, which wraps the report)."""
     text = bpy.context.scene.keyanim.last_report
     context = SimpleNamespace(region=region(area, "UI"), preferences=bpy.context.preferences)
     lines = len(ui.wrap_report(text, ui.report_room(context))) if text else 1
@@ -318,7 +318,7 @@ def select_only(window: bpy.types.Window, obj: bpy.types.Object) -> None:
 def shots(window: bpy.types.Window, api, out: Path, mode: str) -> Iterator[float]:
     """Arrange, wait, capture, for each picture; yields the seconds to wait before the next step."""
     screen = window.screen
-    ui = sys.modules[api.__name__.rsplit(".keyanim_addon", 1)[0] + ".keyanim_addon.ui"]
+    ui = sys.modules[api.__name__.rsplit(".keyanim_addon", 1)[0] + ".keyanim_addon.ui.base"]
     smooth = bpy.context.preferences.view.smooth_view
     bpy.context.preferences.view.smooth_view = 0  # views jump at once, so a shot never catches them moving
     main = biggest_area(screen)

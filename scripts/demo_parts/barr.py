@@ -108,7 +108,7 @@ def key_there_and_back(demo, obj: bpy.types.Object, data_path: str, frames: tupl
 
 
 def keyanim_module(demo, name: str):
-    """A module of the loaded KeyAnim extension, e.g. "core.barr" (the package the API lives in)."""
+    """A module of the loaded KeyAnim extension, e.g. "core.deform.barr" (the package the API lives in)."""
     return import_module(demo.api.__name__.rsplit(".", 1)[0] + "." + name)
 
 
@@ -124,7 +124,7 @@ def volume(demo, obj: bpy.types.Object) -> float:
     tris = np.empty(len(mesh.loop_triangles) * 3, dtype=np.int64)
     mesh.loop_triangles.foreach_get("vertices", tris)
     ev.to_mesh_clear()
-    return keyanim_module(demo, "core.barr").signed_volume(co.reshape(-1, 3), tris.reshape(-1, 3))
+    return keyanim_module(demo, "core.deform.barr").signed_volume(co.reshape(-1, 3), tris.reshape(-1, 3))
 
 
 def build_spoon(demo, collection, origin) -> bpy.types.Object:
@@ -178,7 +178,7 @@ def build_kettle(demo, collection, origin) -> bpy.types.Object:
     height = kettle.dimensions.z
     mod = demo.api.add_deformer(kettle, "TAPER", fit_bounds=False, lower=0.0, upper=height, slope=s0 / height,
                                 profile=BELLY_PROFILE)
-    nodes_barr = keyanim_module(demo, "blender.nodes_barr")
+    nodes_barr = keyanim_module(demo, "blender.deform.barr")
     lattice = squash_lattice(collection, kettle)
     squash = lattice.data.shape_keys.key_blocks["Squash"]
     trial = -0.1

@@ -95,7 +95,7 @@ def _save_picture(panels: list[np.ndarray], path) -> None:
 
 def build(demo) -> None:
     collection, origin = demo.slot("kinegraph")
-    kg = import_module(demo.api.__name__.rsplit(".", 1)[0] + ".core.kinegraph")
+    kg = import_module(demo.api.__name__.rsplit(".", 1)[0] + ".core.kinegraph.graphs")
     material = bpy.data.materials.new("Kinegraph Ball")
     material.diffuse_color = (0.95, 0.5, 0.1, 1.0)
     frames, heights = np.array(FRAMES), np.array(HEIGHTS)

@@ -22,7 +22,7 @@ import numpy as np
 
 
 def _core(demo, name: str) -> object:
-    """A module of the installed KeyAnim, e.g. _core(demo, "core.kinematics")."""
+    """A module of the installed KeyAnim, e.g. _core(demo, "core.kinematics.dh")."""
     pkg = demo.api.__name__.rsplit(".keyanim_addon", 1)[0]
     return sys.modules[f"{pkg}.keyanim_addon.{name}"]
 
@@ -54,7 +54,7 @@ def _tube(name: str, arm: bpy.types.Object, radius: float = 0.16, rings: int = 1
 
 def _arm(demo, collection, origin) -> None:
     """The PLANAR3 arm with its skin and baked IK toward a circling target."""
-    kin, arm_mod = _core(demo, "core.kinematics"), _core(demo, "blender.armature")
+    kin, arm_mod = _core(demo, "core.kinematics.dh"), _core(demo, "blender.kinematics")
     bpy.ops.keyanim.add_dh_chain(name="KeyAnim DH Arm", preset="PLANAR3", location=origin)
     arm = bpy.data.objects["KeyAnim DH Arm"]
     _move(arm, collection)
@@ -131,7 +131,7 @@ def _spring(demo, collection, origin) -> list:
     fc = next(c for c in demo.api.fcurves(cube) if c.data_path == "location" and c.array_index == 0)
     frames = np.linspace(1, demo.frame_end, 4 * demo.frame_end)
     x = demo.api.evaluate(fc, frames)
-    hermite_eval = _core(demo, "core.hermite_fit").hermite_eval
+    hermite_eval = _core(demo, "core.common.hermite_fit").hermite_eval
     keyed = hermite_eval(frames, np.array([1.0, 25.0, 60.0, 84.0, float(demo.frame_end)]),
                          origin[0] + np.array([[0.0], [2.0], [2.0], [0.0], [0.0]]), np.zeros((5, 1)))[:, 0]
     demo.note(f"dynamics: spring follow-through of a keyed slide, {len(fc.keyframe_points)} keys, "
@@ -141,7 +141,7 @@ def _spring(demo, collection, origin) -> list:
 
 def _ball(demo, collection, origin) -> list:
     """A ball dropped on a floor as a particle, then squashed and stretched; returns its plot curves."""
-    sq = _core(demo, "core.squash")
+    sq = _core(demo, "core.dynamics.squash")
     bpy.ops.mesh.primitive_uv_sphere_add(radius=0.35, location=origin)
     ball = bpy.context.active_object
     ball.name = "KeyAnim Squash Ball"

@@ -25,8 +25,8 @@ STRIP = (1, 7, 13, 19, 25)
 def _modules(demo):
     """The extension's morph core and compositor writer (same package as the demo's API)."""
     pkg = demo.api.__name__.rsplit(".keyanim_addon", 1)[0]
-    return (sys.modules[pkg + ".keyanim_addon.core.morph"],
-            sys.modules[pkg + ".keyanim_addon.blender.nodes_morph"])
+    return (sys.modules[pkg + ".keyanim_addon.core.morph.frames"],
+            sys.modules[pkg + ".keyanim_addon.blender.morph.nodes"])
 
 
 def _show_strip(demo, collection, origin, rig) -> None:

@@ -28,7 +28,7 @@ ROTATION_MODE = {"NATIVE": "QUATERNION", "EULER": "XYZ", "AXIS_THEN_ANGLE": "AXI
 
 def _rot_core(demo):
     pkg = demo.api.__name__.rsplit(".keyanim_addon", 1)[0]
-    return sys.modules[pkg + ".keyanim_addon.core.rotation"], sys.modules[pkg + ".keyanim_addon.ui_rotation"], \
+    return sys.modules[pkg + ".keyanim_addon.core.rotation"], sys.modules[pkg + ".keyanim_addon.ui.rotation"], \
         sys.modules[pkg + ".operators.rotation"]
 
 

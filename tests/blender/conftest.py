@@ -45,7 +45,7 @@ def _zip_path() -> Path:
 
 
 def module(name: str):
-    """A module of the installed extension, e.g. module("keyanim_addon.core.kinegraph")."""
+    """A module of the installed extension, e.g. module("keyanim_addon.core.kinegraph.graphs")."""
     return importlib.import_module(f"{MODULE}.{name}")
 
 

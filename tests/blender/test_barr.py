@@ -10,8 +10,8 @@ import bpy
 import numpy as np
 import pytest
 
-from conftest import MODULE, point_object
-from layout_stub import Layout
+from .conftest import MODULE, point_object
+from .layout_stub import Layout
 
 CURVED = "0,0.1; 0.3,0.9; 0.6,0.4; 1,1.2"
 LOWER, UPPER = -0.9, 1.1
@@ -25,7 +25,7 @@ def _input_path(modifier, name: str) -> str:
 
 def _modules():
     """The installed extension's core.barr and blender.nodes_barr."""
-    return (sys.modules[MODULE + ".keyanim_addon.core.barr"], sys.modules[MODULE + ".keyanim_addon.blender.nodes_barr"])
+    return (sys.modules[MODULE + ".keyanim_addon.core.deform.barr"], sys.modules[MODULE + ".keyanim_addon.blender.deform.barr"])
 
 
 def box_points(obj_name: str = "Box") -> bpy.types.Object:
@@ -420,7 +420,7 @@ def test_bad_input_is_reported_and_changes_nothing(clean_scene, setup: str, kwar
 
 def test_listed_in_add_modifier_deform_menu(keyanim) -> None:
     funcs = getattr(bpy.types.OBJECT_MT_modifier_add_deform.draw, "_draw_funcs", [])
-    assert any(f.__module__ == MODULE + ".operators.deform" for f in funcs)
+    assert any(f.__module__ == MODULE + ".keyanim_addon.ui.deform" for f in funcs)
 
 
 def test_group_is_a_modifier_with_the_issue_inputs(clean_scene) -> None:

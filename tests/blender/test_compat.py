@@ -12,7 +12,7 @@ import bpy
 import numpy as np
 import pytest
 
-from conftest import MODULE
+from .conftest import MODULE
 
 
 @pytest.fixture

@@ -18,8 +18,8 @@ import numpy as np
 import pytest
 from mathutils import Matrix
 
-from conftest import MODULE
-from layout_stub import Layout
+from .conftest import MODULE
+from .layout_stub import Layout
 
 REL_TOL = 1e-5  # of the object size; float32 evaluation reaches ~1e-7
 
@@ -27,7 +27,7 @@ REL_TOL = 1e-5  # of the object size; float32 evaluation reaches ~1e-7
 @pytest.fixture
 def ffd(keyanim):
     """The installed extension's core.ffd and blender.nodes_ffd modules."""
-    return sys.modules[MODULE + ".keyanim_addon.core.ffd"], sys.modules[MODULE + ".keyanim_addon.blender.nodes_ffd"]
+    return sys.modules[MODULE + ".keyanim_addon.core.deform.ffd"], sys.modules[MODULE + ".keyanim_addon.blender.deform.ffd"]
 
 
 def _sphere(name: str = "Blob", location=(0.0, 0.0, 0.0)) -> bpy.types.Object:
@@ -550,7 +550,7 @@ def test_effd_stale_coordinates_are_detected_and_recomputed(clean_scene, ffd):
     import bmesh
 
     core, nodes = ffd
-    ops = sys.modules[MODULE + ".operators.ffd"]
+    ops = sys.modules[MODULE + ".operators.deform.ffd"]
     obj = _sphere()
     assert bpy.ops.keyanim.add_effd(object=obj.name, shape="CYLINDER") == {"FINISHED"}
     mod = obj.modifiers[nodes.EFFD_MODIFIER]
@@ -559,7 +559,7 @@ def test_effd_stale_coordinates_are_detected_and_recomputed(clean_scene, ffd):
     _move_cage(cage, np.random.default_rng(7), 0.15)
     assert nodes.effd_stale(obj) == ""
     context = SimpleNamespace(object=obj)
-    panel = ops.KEYANIM_PT_ffd_status
+    panel = sys.modules[MODULE + ".keyanim_addon.ui.deform"].KEYANIM_PT_ffd_status
     assert not panel.poll(context)  # nothing to say: the panel is hidden
     co = _source(obj)
     co[:40] *= 0.8  # the user scales part of the mesh in Edit Mode

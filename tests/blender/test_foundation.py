@@ -11,7 +11,7 @@ import bpy
 import numpy as np
 import pytest
 
-from conftest import MODULE, ROOT, disable, enable
+from .conftest import MODULE, ROOT, disable, enable
 
 
 def _menu_draw_funcs() -> dict[str, list[str]]:
@@ -86,7 +86,7 @@ def test_register_unregister_register_leaves_nothing_behind(keyanim):
 
 
 def test_sidebar_tab_in_every_editor(keyanim):
-    ui = sys.modules[MODULE + ".keyanim_addon.ui"]
+    ui = sys.modules[MODULE + ".keyanim_addon.ui.base"]
     for space, idname in ui.ROOT_PANELS.items():
         panel = getattr(bpy.types, idname)
         assert panel.bl_space_type == space

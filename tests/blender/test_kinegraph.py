@@ -13,8 +13,8 @@ import bpy
 import numpy as np
 import pytest
 
-from conftest import MODULE, armature_object
-from layout_stub import Layout
+from .conftest import MODULE, armature_object
+from .layout_stub import Layout
 
 FRAMES = np.array([1.0, 11.0, 21.0, 41.0, 48.0])  # unequal spacing on purpose
 VALUES = np.array([0.0, 2.0, 2.5, -1.0, 3.0])
@@ -30,12 +30,12 @@ def _mod(name: str):
 
 @pytest.fixture
 def kg(keyanim):
-    return _mod("keyanim_addon.core.kinegraph")
+    return _mod("keyanim_addon.core.kinegraph.graphs")
 
 
 @pytest.fixture
 def stack_mod(keyanim):
-    return _mod("keyanim_addon.blender.kinegraph_stack")
+    return _mod("keyanim_addon.blender.kinegraph")
 
 
 def _keyed_object(name: str = "Ball", frames=FRAMES, values=VALUES, data_path="location", index=0):
@@ -376,15 +376,15 @@ def test_bad_input_changes_nothing(keyanim, clean_scene) -> None:
 
 
 def test_menu_entries_and_redo_options(keyanim) -> None:
-    ops_mod = importlib.import_module(f"{MODULE}.operators.kinegraph")
+    ui_kg = importlib.import_module(f"{MODULE}.keyanim_addon.ui.kinegraph")
     for menu in (bpy.types.GRAPH_MT_key, bpy.types.DOPESHEET_MT_key):
-        assert ops_mod.menu_draw in menu.draw._draw_funcs
+        assert ui_kg.menu_draw in menu.draw._draw_funcs
     for op in (bpy.types.KEYANIM_OT_apply_kinegraph, bpy.types.KEYANIM_OT_remove_kinegraph):
         assert {"REGISTER", "UNDO"} <= set(op.bl_options)
 
 
 def test_preview_picture_follows_core(keyanim, clean_scene, kg) -> None:
-    ui_kg = importlib.import_module(f"{MODULE}.keyanim_addon.ui_kinegraph")
+    ui_kg = importlib.import_module(f"{MODULE}.keyanim_addon.ui.kinegraph")
     settings = bpy.context.scene.keyanim.kinegraph
     settings.kind = "SPLINE"
     settings.slope_start, settings.slope_end = 0.0, -1.0  # overshoots above 1
@@ -404,7 +404,7 @@ def test_preview_picture_follows_core(keyanim, clean_scene, kg) -> None:
 
 
 def test_sketch_from_the_curve_widget(keyanim, clean_scene, kg) -> None:
-    ui_kg = importlib.import_module(f"{MODULE}.keyanim_addon.ui_kinegraph")
+    ui_kg = importlib.import_module(f"{MODULE}.keyanim_addon.ui.kinegraph")
     bpy.context.scene.keyanim.kinegraph.kind = "SKETCHED"  # creates the curve widget's node
     samples = ui_kg.sketch_samples(bpy.context.scene)
     assert len(samples) == ui_kg.SKETCH_SAMPLES and samples[0] == (0.0, 0.0) and abs(samples[-1][1] - 1) < 1e-6
@@ -450,7 +450,7 @@ def test_api_wrapper_sketch(keyanim, clean_scene, kg) -> None:
 
 def test_plays_the_same_without_keyanim(keyanim, clean_scene, kg) -> None:
     """The written keys are plain Blender data: with the extension disabled the file evaluates identically."""
-    from conftest import disable, enable
+    from .conftest import disable, enable
 
     obj = _keyed_object("Portable")
     _apply(obj, "EASE_IN_OUT", shape="DURATION", ease_in_frames=3.0, ease_out_frames=2.0)
@@ -474,7 +474,7 @@ def test_plays_the_same_without_keyanim(keyanim, clean_scene, kg) -> None:
 
 def test_panels_menus_and_redo_draw(keyanim, clean_scene) -> None:
     """Every branch of the sidebar panels, the Key menu entry and the redo panel draws existing properties."""
-    ui_kg = importlib.import_module(f"{MODULE}.keyanim_addon.ui_kinegraph")
+    ui_kg = importlib.import_module(f"{MODULE}.keyanim_addon.ui.kinegraph")
     ops_mod = importlib.import_module(f"{MODULE}.operators.kinegraph")
     obj = _keyed_object()
     _apply(obj, "SPLINE", slopes="AUTO")
@@ -498,7 +498,7 @@ def test_panels_menus_and_redo_draw(keyanim, clean_scene) -> None:
     ui_kg.KEYANIM_PT_kinegraph_stack.draw(SimpleNamespace(layout=layout), context)
     assert "tension" in layout.names("prop") and "slope_start" not in layout.names()   # AUTO slopes: tension, no m, n
     assert ui_kg.KEYANIM_PT_kinegraph_stack.bl_category == "Modifiers"
-    ops_mod.menu_draw(SimpleNamespace(layout=Layout()), context)
+    ui_kg.menu_draw(SimpleNamespace(layout=Layout()), context)
     for preset in ui_kg.PRESETS:
         assert bpy.ops.keyanim.kinegraph_preset(preset=preset) == {"FINISHED"}
     assert settings.kind == "HOLD"
@@ -696,7 +696,7 @@ def test_backup_read_is_a_copy(keyanim, clean_scene, stored: str) -> None:
     ("HOLD", {}, []),
 ])
 def test_stack_panel_shows_the_recipe_kinds_own_fields(keyanim, clean_scene, kind, kw, fields) -> None:
-    ui_kinegraph = importlib.import_module(f"{MODULE}.keyanim_addon.ui_kinegraph")
+    ui_kinegraph = importlib.import_module(f"{MODULE}.keyanim_addon.ui.kinegraph")
     obj = _keyed_object()
     assert _apply(obj, kind, **kw) == {"FINISHED"}
     layout = Layout()
@@ -707,8 +707,8 @@ def test_stack_panel_shows_the_recipe_kinds_own_fields(keyanim, clean_scene, kin
 
 
 def test_stack_lists_an_unbounded_recipe_as_all_keys(keyanim) -> None:
-    ui_kinegraph = importlib.import_module(f"{MODULE}.keyanim_addon.ui_kinegraph")
-    whole = importlib.import_module(f"{MODULE}.keyanim_addon.blender.kinegraph_stack").WHOLE_RANGE
+    ui_kinegraph = importlib.import_module(f"{MODULE}.keyanim_addon.ui.kinegraph")
+    whole = importlib.import_module(f"{MODULE}.keyanim_addon.blender.kinegraph").WHOLE_RANGE
     assert ui_kinegraph.range_label(-whole, whole) == "all keys"
     assert ui_kinegraph.range_label(1.0, 120.0) == "1–120"
     assert ui_kinegraph.range_label(-whole, 40.0) == f"{-whole:g}–40"

@@ -10,14 +10,14 @@ import bpy
 import numpy as np
 import pytest
 
-from conftest import armature_object, module
-from layout_stub import Layout
+from .conftest import armature_object, module
+from .layout_stub import Layout
 
 PRESETS = ["PLANAR2", "PLANAR3", "SCARA", "ARM6"]
 
 
 def mods():
-    return module("keyanim_addon.core.kinematics"), module("keyanim_addon.blender.armature")
+    return module("keyanim_addon.core.kinematics.dh"), module("keyanim_addon.blender.kinematics")
 
 
 def add_chain(preset: str = "PLANAR3", name: str = "Chain", **options) -> bpy.types.Object:
@@ -94,7 +94,7 @@ def test_keyed_joint_motion_plays_back_as_core_fk(clean_scene):
                   [-0.3, 0.6, -0.5, -0.7, 0.9, -0.4], [0.1, 0.1, 0.1, 0.1, 0.1, 0.1]])
     slopes = np.gradient(q, frames, axis=0)
     arm.key_joints(obj, chain, frames, q, slopes)
-    hermite_eval = module("keyanim_addon.core.hermite_fit").hermite_eval
+    hermite_eval = module("keyanim_addon.core.common.hermite_fit").hermite_eval
     worst = 0.0
     for f in np.linspace(1, 31, 61):
         bpy.context.scene.frame_set(int(f), subframe=float(f - int(f)))
@@ -195,8 +195,8 @@ def curve_values(obj: bpy.types.Object, data_path: str, frames: np.ndarray) -> n
 
 
 def test_spring_bake_matches_the_core_simulation_and_restores(clean_scene, keyanim):
-    dyn = module("keyanim_addon.core.dynamics")
-    hermite_eval = module("keyanim_addon.core.hermite_fit").hermite_eval
+    dyn = module("keyanim_addon.core.dynamics.particles")
+    hermite_eval = module("keyanim_addon.core.common.hermite_fit").hermite_eval
     obj = keyed_cube(keyanim)
     obj.location.z = 0.7  # not keyed: gravity makes the spring sag there
     original = keyanim.read_keys(obj, "location", 0)
@@ -239,8 +239,8 @@ def test_spring_bake_matches_the_core_simulation_and_restores(clean_scene, keyan
 
 
 def test_squash_and_stretch_from_velocity_keeps_the_volume(clean_scene, keyanim):
-    sq = module("keyanim_addon.core.squash")
-    hermite_eval = module("keyanim_addon.core.hermite_fit").hermite_eval
+    sq = module("keyanim_addon.core.dynamics.squash")
+    hermite_eval = module("keyanim_addon.core.common.hermite_fit").hermite_eval
     obj = bpy.data.objects.new("Ball", bpy.data.meshes.new("Ball"))
     bpy.context.scene.collection.objects.link(obj)
     obj.scale = (1.5, 1.5, 1.5)
@@ -331,7 +331,7 @@ def tube_along(obj: bpy.types.Object, name: str = "Skin") -> bpy.types.Object:
 @pytest.mark.parametrize("falloff", ["QUADRATIC", "SMOOTH", "NEAREST"])
 def test_envelope_skin_deforms_as_core_linear_blend_skinning(clean_scene, falloff):
     kin, arm = mods()
-    skinning = module("keyanim_addon.core.skinning")
+    skinning = module("keyanim_addon.core.kinematics.skinning")
     obj = add_chain("PLANAR3")
     skin = tube_along(obj)
     assert bpy.ops.keyanim.envelope_skin(mesh_name="Skin", armature_name="Chain", radius=0.2, distance=0.4,
@@ -386,7 +386,7 @@ def test_python_api_builds_a_custom_chain_and_bakes_ik(clean_scene, keyanim):
 
 def test_envelope_skin_works_for_any_armature_with_connected_bones(clean_scene):
     kin, arm = mods()
-    skinning = module("keyanim_addon.core.skinning")
+    skinning = module("keyanim_addon.core.kinematics.skinning")
     obj = armature_object("Plain", [("Upper", (0, 0, 0), (0, 0, 1.0)),
                                     ("Lower", (0, 0, 1.0), (0, 0.2, 1.5), 0.0, "Upper")])
     pts = np.random.default_rng(5).uniform([-0.4, -0.4, -0.2], [0.4, 0.6, 1.8], size=(400, 3))
@@ -451,7 +451,7 @@ def test_ik_bake_matches_position_and_rotation_of_a_six_axis_arm(clean_scene, ke
 def test_sidebar_panel_draws_the_table_and_the_bakes(clean_scene):
     from types import SimpleNamespace
 
-    rig = module("operators.rig")
+    rig = module("keyanim_addon.ui.kinematics")
     obj = add_chain("SCARA")
     target = bpy.data.objects.new("Aim", None)
     bpy.context.scene.collection.objects.link(target)
@@ -507,7 +507,7 @@ def test_particles_under_gravity_follow_the_projectile_closed_form(clean_scene, 
 
 
 def test_hanging_spring_chain_matches_the_core(clean_scene):
-    dyn = module("keyanim_addon.core.dynamics")
+    dyn = module("keyanim_addon.core.dynamics.particles")
     names = [f"Bead{i}" for i in range(4)]
     start = np.array([[0.4 * i, 0.0, 2.0] for i in range(4)])
     for n, x in zip(names, start):

@@ -10,20 +10,20 @@ import bpy
 import numpy as np
 import pytest
 
-from conftest import module
-from layout_stub import Layout
+from .conftest import module
+from .layout_stub import Layout
 
 W, H, FRAMES = 64, 48, 5
 
 
 def core():
     """The installed extension's core morph module."""
-    return module("keyanim_addon.core.morph")
+    return module("keyanim_addon.core.morph.frames")
 
 
 def nodes():
     """The installed extension's compositor writer."""
-    return module("keyanim_addon.blender.nodes_morph")
+    return module("keyanim_addon.blender.morph.nodes")
 
 
 def pictures() -> tuple[np.ndarray, np.ndarray]:
@@ -121,7 +121,7 @@ def render(scene: bpy.types.Scene, frame: int, path: str) -> np.ndarray:
 def test_compositor_output_equals_the_core(morph_files, method, warp_mode):
     tmp_path, s, t, specs = morph_files
     assert add_morph(tmp_path, method, warp_mode=warp_mode) == {"FINISHED"}
-    in_nodes = method == "FEATURE" and warp_mode == "AUTO" and module("keyanim_addon.blender.nodes_morph_field").available()
+    in_nodes = method == "FEATURE" and warp_mode == "AUTO" and module("keyanim_addon.blender.morph.field").available()
     assert (tmp_path / f"maps_{method}").exists() == (method != "DISSOLVE" and not in_nodes)
     scene = bpy.context.scene
     assert scene.frame_start == 1 and scene.frame_end == FRAMES
@@ -129,7 +129,7 @@ def test_compositor_output_equals_the_core(morph_files, method, warp_mode):
     # nodes compute the field exactly; baked maps hold the core's adaptive field (the spec's tolerance)
     spec = core().parse_spec(dict(specs[method], tolerance=0.0) if in_nodes else specs[method])
     numbers, warps, dissolves = core().sequence_weights(spec, FRAMES)
-    sample = module("keyanim_addon.core.morph_sample")
+    sample = module("keyanim_addon.core.morph.sample")
     for frame in (1, 2, 3, FRAMES):
         got = render(scene, frame, str(tmp_path / f"out_{method}_{frame}.exr"))
         w, d = float(warps[frame - 1]), float(dissolves[frame - 1])
@@ -186,7 +186,7 @@ def test_saved_blend_renders_the_same_without_keyanim(morph_files, tmp_path_fact
 
 
 def test_feature_nodes_have_keyable_warp_and_lines(morph_files):
-    field = module("keyanim_addon.blender.nodes_morph_field")
+    field = module("keyanim_addon.blender.morph.field")
     tmp_path, s, t, specs = morph_files
     if not field.available():
         with pytest.raises(RuntimeError, match="cannot compute the warp in nodes"):
@@ -281,7 +281,7 @@ def test_rig_imports_and_exports_the_json(morph_files, method):
     assert bpy.ops.keyanim.add_image_morph(method=method, rig="Rig", source_image=str(tmp_path / "source.exr"),
                                            target_image=str(tmp_path / "target.exr"), frames=3,
                                            map_directory=str(tmp_path / "rigmaps")) == {"FINISHED"}
-    moved = module("keyanim_addon.blender.morph_rig").spec_json(rig)
+    moved = module("keyanim_addon.blender.morph.rig").spec_json(rig)
     if method == "FEATURE":                       # vertex 1 is the end point of line 0
         assert abs(moved["target_lines"][0][2] - specs[method]["target_lines"][0][2] - 2.0) < 1e-4
     else:                                         # vertex 1 is row 0, column 1
@@ -302,7 +302,7 @@ def test_mesh_rig_with_changed_vertex_count_is_refused(morph_files):
 
 
 def test_menu_entries(keyanim):
-    op = module("operators.morph")
+    op = module("keyanim_addon.ui.morph")
     for menu, draw in op.MENUS:
         funcs = getattr(getattr(bpy.types, menu).draw, "_draw_funcs", [])
         assert draw in funcs, menu
@@ -327,7 +327,7 @@ def _script(*args: str):
     import sys
     from pathlib import Path
 
-    from conftest import ROOT
+    from .conftest import ROOT
     path = str(ROOT / "scripts" / "morph.py")
     binary = bpy.app.binary_path
     if binary and "python" not in Path(binary).name:
@@ -464,7 +464,7 @@ def test_target_of_another_size_is_resampled(morph_files, method):
 def test_panel_is_registered_in_the_compositor_tab(keyanim):
     panel = bpy.types.KEYANIM_PT_morph
     assert panel.bl_space_type == "NODE_EDITOR" and panel.bl_category == "KeyAnim"
-    assert module("keyanim_addon.ui_morph").active_morph_node(bpy.context) is None   # no node editor here
+    assert module("keyanim_addon.ui.morph").active_morph_node(bpy.context) is None   # no node editor here
 
 
 # ---------------------------------------------------------------- colour: 8-bit sRGB files
@@ -472,7 +472,7 @@ def test_panel_is_registered_in_the_compositor_tab(keyanim):
 
 def colour():
     """The installed extension's sRGB transfer functions."""
-    return module("keyanim_addon.core.colour")
+    return module("keyanim_addon.core.common.colour")
 
 
 def _compositor_of(scene, image) -> None:
@@ -537,7 +537,7 @@ def _srgb_pictures(tmp_path, alpha: bool = False):
     s8, t8 = (np.round(p * 255).astype(np.float32) / 255 for p in (s, t))
     _png(tmp_path / "s.png", s8)
     _png(tmp_path / "t.png", t8)
-    sample = module("keyanim_addon.core.morph_sample")
+    sample = module("keyanim_addon.core.morph.sample")
     return sample.premultiply(s8), sample.premultiply(t8)
 
 
@@ -618,8 +618,8 @@ def _same(a: dict, b: dict) -> bool:
 
 def _retime(tree, node, name: str) -> None:
     """What an animator does: a kinegraph (ease in) on the input's keys, then a key moved by hand."""
-    timing = module("keyanim_addon.blender.morph_timing")
-    stack = module("keyanim_addon.blender.kinegraph_stack")
+    timing = module("keyanim_addon.blender.morph.timing")
+    stack = module("keyanim_addon.blender.kinegraph")
     compat = module("keyanim_addon.blender.compat")
     fcurve = timing.find(tree, node, name)
     action = tree.animation_data.action
@@ -638,7 +638,7 @@ def _morph_node(method: str):
 
 @pytest.mark.parametrize("method", ["FEATURE", "MESH", "DISSOLVE"])
 def test_rerun_keeps_edited_warp_and_dissolve_keys(morph_files, method):
-    timing = module("keyanim_addon.blender.morph_timing")
+    timing = module("keyanim_addon.blender.morph.timing")
     tmp_path, _, _, specs = morph_files
     assert add_morph(tmp_path, method, dissolve_kind="EASE_IN_OUT", dissolve_shape="SINE") == {"FINISHED"}
     tree, node = _morph_node(method)
@@ -693,7 +693,7 @@ def _node_menu_buttons(tree, node) -> list:
     `tree`: [(operator, [(property, value), ...]), ...], the same in both menus."""
     context = _compositor_context(tree, node)
     drawn = []
-    for menu, draw in module("operators.morph").MENUS:
+    for menu, draw in module("keyanim_addon.ui.morph").MENUS:
         if menu in ("NODE_MT_node", "NODE_MT_context_menu"):
             layout = Layout()
             draw(SimpleNamespace(layout=layout), context)
@@ -705,7 +705,7 @@ def _node_menu_buttons(tree, node) -> list:
 def _panel_buttons(tree, node) -> dict:
     """The Image Morph panel drawn for `node` active in `tree`: {operator: [(property, value), ...]}."""
     context = _compositor_context(tree, node)
-    panel = module("keyanim_addon.ui_morph").KEYANIM_PT_morph
+    panel = module("keyanim_addon.ui.morph").KEYANIM_PT_morph
     assert panel.poll(context)
     layout = Layout()
     panel.draw(SimpleNamespace(layout=layout), context)
@@ -716,7 +716,7 @@ def _panel_buttons(tree, node) -> dict:
 
 
 def test_rerun_rekeys_its_own_keys(morph_files):
-    timing = module("keyanim_addon.blender.morph_timing")
+    timing = module("keyanim_addon.blender.morph.timing")
     tmp_path, *_ = morph_files
     assert add_morph(tmp_path, "DISSOLVE", dissolve_kind="EASE_IN_OUT", dissolve_shape="SINE") == {"FINISHED"}
     assert add_morph(tmp_path, "DISSOLVE", frames=9, dissolve_kind="EASE_IN_OUT", dissolve_shape="SINE") == {"FINISHED"}
@@ -729,8 +729,8 @@ def test_rerun_rekeys_its_own_keys(morph_files):
 
 
 def test_rerun_with_another_group_moves_the_keys_by_input_name(morph_files):
-    field = module("keyanim_addon.blender.nodes_morph_field")
-    timing = module("keyanim_addon.blender.morph_timing")
+    field = module("keyanim_addon.blender.morph.field")
+    timing = module("keyanim_addon.blender.morph.timing")
     if not field.available():
         pytest.skip("the feature warp is computed in nodes on 5.x only")
     tmp_path, *_ = morph_files
@@ -772,11 +772,11 @@ def test_adaptive_field_changes_the_demo_photos_8_bit_frames_by_at_most_one_leve
     import importlib.util
     from dataclasses import replace
 
-    from conftest import ROOT
+    from .conftest import ROOT
     spec_file = importlib.util.spec_from_file_location("morph_cli", ROOT / "scripts" / "morph.py")
     cli = importlib.util.module_from_spec(spec_file)
     spec_file.loader.exec_module(cli)
-    colour = module("keyanim_addon.core.colour")
+    colour = module("keyanim_addon.core.common.colour")
     data = ROOT / "scripts" / "demo_data" / "morph"
     s, _ = cli.read_image(str(data / "astronaut.jpg"), 1 << 27, "LINEAR", colour)
     t, _ = cli.read_image(str(data / "cat.jpg"), 1 << 27, "LINEAR", colour)

@@ -8,8 +8,8 @@ import bpy
 import numpy as np
 import pytest
 
-from conftest import module
-from layout_stub import Layout
+from .conftest import module
+from .layout_stub import Layout
 
 SUB = 20
 KEYS = [(1, (0.0, 0.0, 0.0)), (9, (3.0, 1.0, 0.0)), (25, (5.0, 4.0, 1.0)), (34, (2.0, 6.0, 2.0)),
@@ -66,7 +66,7 @@ def test_core_channel_equals_blender_fcurve_evaluation(clean_scene) -> None:
     """BlenderChannel (float64) agrees with FCurve.evaluate on auto-clamped keys to float32 (≤ 2e-6 of range)."""
     obj = _keyed()
     keys = module("keyanim_addon.blender.keys")
-    blending = module("keyanim_addon.core.blending")
+    blending = module("keyanim_addon.core.path.blending")
     t = np.linspace(1, 61, 60 * SUB + 1)
     for fc in _fcurves(obj):
         data = keys.read_keys(fc)
@@ -103,7 +103,7 @@ def _speed_errors(obj, original, f0, f1, distance, corners=()):
 def test_retime_constant_speed_default_bound(clean_scene, keyanim) -> None:
     """CONSTANT: measured speed within 0.5 % of L/(frames), path within 1e-4 of its diagonal, fewer keys than frames."""
     obj = _keyed()
-    arclength = module("keyanim_addon.core.arclength")
+    arclength = module("keyanim_addon.core.path.arclength")
     original = _path(obj)
     length = arclength.arc_length(original, 1, 61, "GAUSS").length
     assert bpy.ops.keyanim.retime_by_arclength(object=obj.name, speed="CONSTANT") == {"FINISHED"}
@@ -120,8 +120,8 @@ def test_retime_constant_speed_default_bound(clean_scene, keyanim) -> None:
 
 def test_retime_ease_durations_follow_kinegraph_profile(clean_scene, keyanim) -> None:
     """EASE 12 in / 8 out: speed = L·dα/dF of kinegraph.ease_duration_profile within 0.5 % of the peak (GAUSS and CHORDS)."""
-    kinegraph = module("keyanim_addon.core.kinegraph")
-    arclength = module("keyanim_addon.core.arclength")
+    kinegraph = module("keyanim_addon.core.kinegraph.graphs")
+    arclength = module("keyanim_addon.core.path.arclength")
     for method in ("GAUSS", "CHORDS"):
         for item in list(bpy.data.objects):
             bpy.data.objects.remove(item)
@@ -143,7 +143,7 @@ def test_partial_range_keeps_the_motion_outside(clean_scene, keyanim) -> None:
     keys = module("keyanim_addon.blender.keys")
     outside = np.concatenate([np.linspace(1, 5, 41), np.linspace(40, 61, 211)])
     before = np.stack([keys.evaluate(fc, outside) for fc in _fcurves(obj)], axis=1)
-    arclength = module("keyanim_addon.core.arclength")
+    arclength = module("keyanim_addon.core.path.arclength")
     original = _path(obj)
     length = arclength.arc_length(original, 5, 40, "GAUSS").length
     assert bpy.ops.keyanim.retime_by_arclength(object=obj.name, use_frame_range=True, frame_start=5,
@@ -163,7 +163,7 @@ def test_interpolate_path_written_exactly(clean_scene, keyanim, mode: str) -> No
     """
     keyset = KEYS + [(70, (2.0, 0.0, 0.0))] if mode in ("QUADRATIC", "CUBIC") else KEYS
     obj = _keyed(keyset=keyset)
-    blending = module("keyanim_addon.core.blending")
+    blending = module("keyanim_addon.core.path.blending")
     frames = np.array([k for k, _ in keyset], float)
     values = np.array([v for _, v in keyset])
     keyed = _path(obj).evaluate(np.linspace(frames[0], frames[-1], 4001))
@@ -272,7 +272,7 @@ def test_speed_graph_shows_constant_speed_after_retime(clean_scene, keyanim) -> 
     settings = bpy.context.scene.keyanim.path
     assert (settings.mode, settings.speed, settings.method) == ("CATMULL_ROM", "CONSTANT", "GAUSS")
     menu = bpy.types.VIEW3D_MT_object_animation._dyn_ui_initialize()
-    assert any(getattr(f, "__module__", "").endswith("operators.path") for f in menu)
+    assert any(getattr(f, "__module__", "").endswith("keyanim_addon.ui.path") for f in menu)
 
 
 def _follow_path_rig() -> tuple[bpy.types.Object, bpy.types.Object]:
@@ -292,7 +292,7 @@ def _follow_path_rig() -> tuple[bpy.types.Object, bpy.types.Object]:
 def test_follow_path_offset_retimed_to_constant_speed(clean_scene, keyanim) -> None:
     """Follow Path (fixed position, eased offset keys): after the retime the world speed is constant within 0.5 %."""
     _, rider = _follow_path_rig()
-    rider_ops = module("operators.path_rider")
+    rider_ops = module("keyanim_addon.blender.path.rider")
     t = np.arange(1 * SUB, 61 * SUB + 1) / SUB
     q = SUB // 4
 
@@ -328,7 +328,7 @@ def test_retime_a_path_that_stops_at_every_key(clean_scene, keyanim) -> None:
     A key sits exactly where the retimed motion passes each corner (keys of the new F-curves at the old positions).
     """
     obj = _keyed()
-    arclength = module("keyanim_addon.core.arclength")
+    arclength = module("keyanim_addon.core.path.arclength")
     assert bpy.ops.keyanim.interpolate_path(object=obj.name, mode="SINE") == {"FINISHED"}
     original = _path(obj)
     length = arclength.arc_length(original, 1, 61, "GAUSS").length
@@ -355,8 +355,8 @@ def test_coarse_chords_report_their_speed_error(clean_scene, keyanim) -> None:
 
 def test_retime_kinegraph_quadratic_ease(clean_scene, keyanim) -> None:
     """KINEGRAPH EASE_IN_OUT QUADRATIC (course's corrected formula, kink at T = ½): distance L·α(T) within 0.5 %."""
-    kinegraph = module("keyanim_addon.core.kinegraph")
-    arclength = module("keyanim_addon.core.arclength")
+    kinegraph = module("keyanim_addon.core.kinegraph.graphs")
+    arclength = module("keyanim_addon.core.path.arclength")
     obj = _keyed()
     original = _path(obj)
     length = arclength.arc_length(original, 1, 61, "GAUSS").length
@@ -445,7 +445,7 @@ def _rider_profile(rider: bpy.types.Object, f0: float, f1: float, alpha) -> tupl
 
 
 def _track_samples(rider: bpy.types.Object, lo: float = 0.0, hi: float = 1.0) -> np.ndarray:
-    rider_ops = module("operators.path_rider")
+    rider_ops = module("keyanim_addon.blender.path.rider")
     follow = rider_ops.follow_path_offset(bpy.context, rider.name)
     return rider_ops.sample_follow_path(bpy.context, follow.channels, follow.con, np.linspace(lo, hi, 4001))
 
@@ -463,7 +463,7 @@ def test_follow_path_semantics_without_fixed_position(clean_scene, keyanim) -> N
     track.data.keyframe_insert("eval_time", frame=1)
     track.data.eval_time = 95.0
     track.data.keyframe_insert("eval_time", frame=61)
-    rider_ops = module("operators.path_rider")
+    rider_ops = module("keyanim_addon.blender.path.rider")
     follow = rider_ops.follow_path_offset(bpy.context, rider.name)
     assert follow.switch and follow.exact
     t = np.arange(1 * SUB, 61 * SUB + 1, 7) / SUB
@@ -535,7 +535,7 @@ def test_follow_path_animate_path_shared_curve(clean_scene, keyanim) -> None:
     original = _state(rider, track)
     t_other = np.arange(1 * SUB, 150 * SUB + 1, 3) / SUB
     other_before = _world(other, t_other)
-    kinegraph = module("keyanim_addon.core.kinegraph")
+    kinegraph = module("keyanim_addon.core.kinegraph.graphs")
     profile = lambda f: kinegraph.ease_duration_profile(f - f0, 12, 8, f1 - f0)
     before, _ = _rider_profile(rider, f0, f1, profile)
     assert bpy.ops.keyanim.retime_by_arclength(object=rider.name, speed="EASE", ease_in_frames=12,
@@ -675,7 +675,7 @@ def test_follow_path_cyclic_curve_wraps(clean_scene, keyanim) -> None:
         track.data.eval_time = value
         track.data.keyframe_insert("eval_time", frame=frame)
     original = _state(rider, track)
-    kinegraph = module("keyanim_addon.core.kinegraph")
+    kinegraph = module("keyanim_addon.core.kinegraph.graphs")
     profile = lambda f: kinegraph.ease_duration_profile(f - 1, 12, 8, 100)
     before, _ = _rider_profile(rider, 1, 101, profile)
     assert bpy.ops.keyanim.retime_by_arclength(object=rider.name, speed="EASE", ease_in_frames=12,
@@ -803,7 +803,7 @@ def test_follow_path_retime_on_curve_eval_time(clean_scene, keyanim) -> None:
     original, curve_before = (_state(rider, track), _state(other, track)), _eval_state(track)
     t_other = np.arange(1 * SUB, 150 * SUB + 1, 3) / SUB
     other_before = _world(other, t_other)
-    kinegraph = module("keyanim_addon.core.kinegraph")
+    kinegraph = module("keyanim_addon.core.kinegraph.graphs")
     profile = lambda f: kinegraph.ease_duration_profile(f - f0, 12, 8, f1 - f0)
     before, _ = _rider_profile(rider, f0, f1, profile)
     options = {"object": rider.name, "speed": "EASE", "ease_in_frames": 12, "ease_out_frames": 8,
@@ -867,7 +867,7 @@ def test_follow_path_cyclic_animate_path_and_driven_offset(clean_scene, keyanim,
     rider = _rider(track)
     _animate_path(rider)
     original = _state(rider, track)
-    kinegraph = module("keyanim_addon.core.kinegraph")
+    kinegraph = module("keyanim_addon.core.kinegraph.graphs")
     profile = lambda f: kinegraph.ease_duration_profile(f - 1, 12, 8, 120)
     assert bpy.ops.keyanim.retime_by_arclength(object=rider.name, speed="EASE", ease_in_frames=12,
                                                ease_out_frames=8) == {"FINISHED"}
@@ -900,7 +900,7 @@ def test_follow_path_cyclic_animate_path_and_driven_offset(clean_scene, keyanim,
 def test_path_panel_offers_the_curve_retime_for_a_rider(clean_scene, keyanim) -> None:
     """The Path panel draws 'Retime on Curve (All Riders)' (follow_target CURVE, the panel's settings) only for a
     Follow Path rider without Fixed Position, and running that button's settings does what it says."""
-    ui_path = module("keyanim_addon.ui_path")
+    ui_path = module("keyanim_addon.ui.path")
     track = _track()
     rider = _rider(track)
     for frame, value in ((1, 0.0), (61, 100.0)):

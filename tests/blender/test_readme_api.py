@@ -9,7 +9,7 @@ import bpy
 import numpy as np
 import pytest
 
-from conftest import ROOT
+from .conftest import ROOT
 
 
 def _readme_blocks() -> list[str]:

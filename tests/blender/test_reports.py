@@ -12,8 +12,8 @@ import bpy
 import numpy as np
 import pytest
 
-from conftest import module, point_object
-from layout_stub import Layout
+from .conftest import module, point_object
+from .layout_stub import Layout
 
 STALE = "an older, unrelated report"
 FONT_PX = 11          # Blender's UI font size at UI scale 1
@@ -166,7 +166,7 @@ def test_errors_change_neither_the_data_nor_the_report(stale, keyanim):
 
 def _report_lines(scene: bpy.types.Scene, width: int | None, scale: float = 1.0) -> list[tuple[str, str]]:
     """The report labels the 3D View's root panel draws in a sidebar `width` px wide (None: no region)."""
-    ui = module("keyanim_addon.ui")
+    ui = module("keyanim_addon.ui.base")
     layout = Layout()
     prefs = SimpleNamespace(system=SimpleNamespace(ui_scale=scale), view=SimpleNamespace(ui_scale=scale))
     context = SimpleNamespace(scene=scene, preferences=prefs,
@@ -242,7 +242,7 @@ class _WindowManager:
 
 
 def test_progress_counts_the_steps_and_always_ends(keyanim):
-    ui = module("keyanim_addon.ui")
+    ui = module("operators.base")
     wm = _WindowManager()
     with ui.progress(SimpleNamespace(window_manager=wm), 3) as step:
         for k in (1, 2, 3):
@@ -260,8 +260,8 @@ def test_progress_counts_the_steps_and_always_ends(keyanim):
 
 @pytest.fixture
 def progress_log(monkeypatch):
-    """Every (steps, [updates]) the operators show through ui.progress during the test."""
-    ui = module("keyanim_addon.ui")
+    """Every (steps, [updates]) the operators show through operators.base.progress during the test."""
+    ui = module("operators.base")
     log: list[tuple[int, list[int]]] = []
 
     @contextmanager

@@ -13,8 +13,8 @@ import bpy
 import numpy as np
 import pytest
 
-from conftest import MODULE, armature_object
-from layout_stub import Layout
+from .conftest import MODULE, armature_object
+from .layout_stub import Layout
 
 SUB = 24                       # subframes per frame
 BOUND = 0.05                   # degrees
@@ -279,7 +279,7 @@ def test_speed_plot_shows_constant_slerp_speed(clean_scene, rot, keyanim):
     obj = _empty()
     _key(obj, frames, q, "QUATERNION")
     bpy.ops.keyanim.rotation_interpolation(object="R", mode="SLERP")
-    ui_rot = sys.modules[MODULE + ".keyanim_addon.ui_rotation"]
+    ui_rot = sys.modules[MODULE + ".keyanim_addon.ui.rotation"]
     ops_rot = sys.modules[MODULE + ".operators.rotation"]
     t, curves = ui_rot.speed_curves(ops_rot.resolve_target(bpy.context, "R", ""))
     inside = (t > frames[1] + 0.5) & (t < frames[2] - 0.5)
@@ -339,7 +339,7 @@ def test_api_spline_timing_and_explicit_euler_order(clean_scene, rot, keyanim):
 
 def test_menu_entries_in_object_and_pose_animation_menu(keyanim):
     funcs = getattr(bpy.types.VIEW3D_MT_object_animation.draw, "_draw_funcs", [])
-    assert any(f.__module__ == MODULE + ".operators.rotation" for f in funcs)
+    assert any(f.__module__ == MODULE + ".keyanim_addon.ui.rotation" for f in funcs)
 
 
 def test_frame_range_and_tighter_bound(clean_scene, rot):
@@ -424,7 +424,7 @@ def test_non_unit_quaternion_keys_are_normalized_like_blender(clean_scene, rot):
 
 
 def test_speed_plot_rasterizes_curves_at_their_height(keyanim):
-    ui_rot = sys.modules[MODULE + ".keyanim_addon.ui_rotation"]
+    ui_rot = sys.modules[MODULE + ".keyanim_addon.ui.rotation"]
     t = np.linspace(0.0, 10.0, 101)
     img, top = ui_rot.rasterize(t, {"CURRENT": np.full(101, 2.0), "SLERP": np.full(101, 1.0)}, size=(100, 60))
     assert top == pytest.approx(2.2)
@@ -439,7 +439,7 @@ def test_speed_curves_use_the_recipe_timing(clean_scene, rot):
     obj = _empty()
     _key(obj, frames, q, "QUATERNION")
     bpy.ops.keyanim.rotation_interpolation(object="R", mode="SQUAD", kinegraph="EASE_IN_OUT", shape="SINE")
-    ui_rot = sys.modules[MODULE + ".keyanim_addon.ui_rotation"]
+    ui_rot = sys.modules[MODULE + ".keyanim_addon.ui.rotation"]
     ops_rot = sys.modules[MODULE + ".operators.rotation"]
     t, curves = ui_rot.speed_curves(ops_rot.resolve_target(bpy.context, "R", ""))
     at_keys = np.isin(t, frames)
@@ -479,13 +479,13 @@ def test_panel_draws_target_tools_and_picture(clean_scene, rot):
         "keyanim.rotation_interpolation", "keyanim.convert_rotation_mode", "keyanim.rotation_restore",
         "keyanim.rotation_speed_plot"]
     icons = [item.kwargs["icon_value"] for item in layout.of("template_icon")]
-    ui_rot = sys.modules[MODULE + ".keyanim_addon.ui_rotation"]
+    ui_rot = sys.modules[MODULE + ".keyanim_addon.ui.rotation"]
     assert icons == [bpy.data.images[ui_rot.IMAGE_NAME].preview.icon_id]
     # the picture fills the sidebar: 11.7 UI units of 20 px in a 290 px sidebar (234 px), twice that at twice the width
     scale = layout.of("template_icon")[0].kwargs["scale"]
     assert 20 * scale == pytest.approx(290 - 56)
     wide = SimpleNamespace(region=SimpleNamespace(width=580), preferences=bpy.context.preferences)
-    ui = sys.modules[MODULE + ".keyanim_addon.ui"]
+    ui = sys.modules[MODULE + ".keyanim_addon.ui.base"]
     assert 20 * ui_rot.plot_scale(wide) == pytest.approx(580 / ui.ui_scale(wide) - 56)
     assert sum("white: current" == t for t in labels) == 1
     # the legend's swatches: Blender's colour-tag icons, whose default theme colours the curves are drawn in
@@ -503,7 +503,7 @@ def test_panel_draws_target_tools_and_picture(clean_scene, rot):
 # ------------------------------------------------------------ timings: hold, jump, sketch, ease durations
 
 def _timing(rot):
-    return sys.modules[MODULE + ".keyanim_addon.core.rotation_timing"].Timing
+    return sys.modules[MODULE + ".keyanim_addon.core.rotation.timing"].Timing
 
 
 def _channel_interpolations(obj, target: str) -> set[str]:
@@ -618,7 +618,7 @@ def test_speed_curves_use_ease_durations_from_the_recipe(clean_scene, rot):
     _key(obj, frames, q, "QUATERNION")
     bpy.ops.keyanim.rotation_interpolation(object="R", mode="SLERP", kinegraph="EASE_IN_OUT", shape="DURATION",
                                            ease_in_frames=2.0, ease_out_frames=2.0)
-    ui_rot = sys.modules[MODULE + ".keyanim_addon.ui_rotation"]
+    ui_rot = sys.modules[MODULE + ".keyanim_addon.ui.rotation"]
     t, curves = ui_rot.speed_curves(sys.modules[MODULE + ".operators.rotation"].resolve_target(bpy.context, "R", ""))
     gap = np.max(np.abs(curves["CURRENT"] - curves["SLERP"])) / curves["SLERP"].max()
     print(f"measured slerp with durations: Blender vs core {gap:.2%} of the peak")

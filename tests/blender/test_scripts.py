@@ -11,7 +11,7 @@ from pathlib import Path
 import bpy
 import pytest
 
-from conftest import ROOT
+from .conftest import ROOT
 
 
 def _command(script: str, *args: str) -> list[str]:

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 from mathutils import Euler
 
-from conftest import module
-from layout_stub import Layout
+from .conftest import module
+from .layout_stub import Layout
 
 GAIN = 0.08
 BOUNCE = 11.0
@@ -57,7 +57,7 @@ def volume(points: np.ndarray, faces: list) -> float:
 
 def location(frame: float) -> np.ndarray:
     """The keyed location of ball() in float64, from its Hermite keys (core.hermite_fit.hermite_eval)."""
-    hermite_eval = module("keyanim_addon.core.hermite_fit").hermite_eval
+    hermite_eval = module("keyanim_addon.core.common.hermite_fit").hermite_eval
     t = np.array([frame])
     x = hermite_eval(t, np.array([1.0, 21.0]), np.array([[0.0], [4.0]]), np.array([[0.0], [0.0]]))[0, 0]
     if frame < BOUNCE:
@@ -70,7 +70,7 @@ def location(frame: float) -> np.ndarray:
 def expected(obj: bpy.types.Object, rest: np.ndarray, frame: float) -> np.ndarray:
     """core.squash_along with s = 1 + GAIN · |v| and d the object-space velocity direction, v differenced
     from the keyed curves in float64 (the operator reads Blender's key slopes instead)."""
-    sq = module("keyanim_addon.core.squash")
+    sq = module("keyanim_addon.core.dynamics.squash")
     h = 1e-5
     fps = bpy.context.scene.render.fps / bpy.context.scene.render.fps_base
     v = (location(frame + h) - location(frame - h)) / (2 * h) * fps
@@ -149,7 +149,7 @@ def test_add_modifier_menu_offers_the_squash_along_the_motion(clean_scene, keyan
     entry's settings bake the modifier."""
     from types import SimpleNamespace
 
-    rig = module("operators.rig")
+    rig = module("keyanim_addon.ui.kinematics")
     funcs = getattr(bpy.types.OBJECT_MT_modifier_add_deform.draw, "_draw_funcs", [])
     assert rig.draw_modifier_menu in funcs
     obj = ball(keyanim)

@@ -7,9 +7,9 @@ import pytest
 from scipy.integrate import quad
 from scipy.special import ellipe
 
-from keyanim_addon.core import arclength as al
-from keyanim_addon.core import blending as b
-from keyanim_addon.core import kinegraph
+from keyanim_addon.core.path import arclength as al
+from keyanim_addon.core.path import blending as b
+from keyanim_addon.core.kinegraph import graphs as kinegraph
 
 
 class Analytic:

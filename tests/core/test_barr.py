@@ -7,7 +7,7 @@ import pytest
 from scipy.spatial import ConvexHull
 from scipy.spatial.transform import Rotation
 
-from keyanim_addon.core import barr
+from keyanim_addon.core.deform import barr
 
 RNG = np.random.default_rng(6)
 POINTS = RNG.uniform(-2.0, 2.0, size=(500, 3))

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from scipy.interpolate import BPoly, BSpline, CubicHermiteSpline
 
-from keyanim_addon.core import blending as b
-from keyanim_addon.core import kinegraph
+from keyanim_addon.core.path import blending as b
+from keyanim_addon.core.kinegraph import graphs as kinegraph
 
 RNG = np.random.default_rng(4)
 T = np.linspace(0.0, 1.0, 101)

@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from keyanim_addon.core import colour, morph, morph_sample
+from keyanim_addon.core.common import colour
+from keyanim_addon.core.morph import frames as morph, sample as morph_sample
 
 
 def closed_form_decode(v: np.ndarray) -> np.ndarray:

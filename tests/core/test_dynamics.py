@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from keyanim_addon.core import dynamics as dyn
+from keyanim_addon.core.dynamics import particles as dyn
 
 
 def oscillator(t: np.ndarray, x0: float, v0: float, omega: float, zeta: float) -> np.ndarray:
@@ -165,7 +165,7 @@ def test_fit_trajectory_keeps_the_bound_with_few_keys():
     times, xs, vs = dyn.follow_through(anchor, 0.0, 4.0, freq, zeta)
     frames, slopes = 1 + 24 * times, vs / 24
     tk, vk, sk = dyn.fit_trajectory(frames, xs, slopes, 1e-4)
-    from keyanim_addon.core.hermite_fit import hermite_eval
+    from keyanim_addon.core.common.hermite_fit import hermite_eval
 
     dense = np.linspace(frames[0], frames[-1], 4001)
     err = np.abs(hermite_eval(dense, tk, vk, sk) - hermite_eval(dense, frames, xs, slopes)).max()

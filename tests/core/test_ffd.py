@@ -5,7 +5,7 @@ import pytest
 from scipy.interpolate import BPoly
 from scipy.spatial.transform import Rotation
 
-from keyanim_addon.core import ffd as F
+from keyanim_addon.core.deform import ffd as F
 
 RNG = np.random.default_rng(7)
 

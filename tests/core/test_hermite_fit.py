@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.interpolate import CubicHermiteSpline
 
-from keyanim_addon.core.hermite_fit import fit_hermite
+from keyanim_addon.core.common.hermite_fit import fit_hermite
 
 
 def _vec(t: np.ndarray) -> np.ndarray:

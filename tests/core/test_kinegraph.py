@@ -7,7 +7,7 @@ import pytest
 from scipy.integrate import quad
 from scipy.interpolate import CubicHermiteSpline, PchipInterpolator
 
-from keyanim_addon.core import kinegraph as kg
+from keyanim_addon.core.kinegraph import graphs as kg
 
 T = np.linspace(0.0, 1.0, 2001)
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from keyanim_addon.core import kinematics as kin
+from keyanim_addon.core.kinematics import dh as kin
 
 RNG = np.random.default_rng(7)
 

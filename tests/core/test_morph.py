@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from scipy.interpolate import PchipInterpolator
 
-from keyanim_addon.core import morph, morph_lines, morph_mesh, morph_sample
-from morph_bench import bench_module
+from keyanim_addon.core.morph import frames as morph, lines as morph_lines, mesh as morph_mesh, sample as morph_sample
+from .morph_bench import bench_module
 
 TRAPZ = getattr(np, "trapezoid", None) or np.trapz
 

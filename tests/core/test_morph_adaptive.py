@@ -5,8 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from keyanim_addon.core import morph, morph_adaptive, morph_lines, morph_sample
-from morph_bench import bench_module
+from keyanim_addon.core.morph import (frames as morph, adaptive as morph_adaptive, lines as morph_lines,
+    sample as morph_sample)
+from .morph_bench import bench_module
 
 TOL = morph_adaptive.DEFAULT_TOLERANCE
 

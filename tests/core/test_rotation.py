@@ -420,7 +420,7 @@ def test_native_keys_blend_the_keys_exactly(mode, target, kind, shape):
     q[1] *= -1
     keys_in = {"EULER": rot.to_mode(q, "ZXY"), "NLERP": q,
                "AXIS_FIXED": np.array([[0.3, 0, 0.6, 0.8], [2.9, 0, 0.6, 0.8], [-2.0, 0, -0.6, -0.8]])}[mode]
-    from keyanim_addon.core import kinegraph
+    from keyanim_addon.core.kinegraph import graphs as kinegraph
     alpha = lambda big_t: kinegraph.alpha(kind, big_t, shape=shape, m=0.5, n=2.0)
     native = rot.native_keys(k, rot.linear_keys(mode, keys_in, "ZXY"), target, kind, shape=shape, m=0.5, n=2.0)
     t = np.linspace(0, 20, 401)
@@ -448,8 +448,8 @@ def test_euler_compatible_matches_mathutils_to_euler_with_compat(order):
 
 # ------------------------------------------------------------ timings: hold, jump, sketch, ease durations
 
-from keyanim_addon.core import kinegraph as _kg  # noqa: E402
-from keyanim_addon.core.rotation_timing import Timing  # noqa: E402
+from keyanim_addon.core.kinegraph import graphs as _kg  # noqa: E402
+from keyanim_addon.core.rotation.timing import Timing  # noqa: E402
 
 K3 = np.array([0.0, 10.0, 24.0, 33.0])
 

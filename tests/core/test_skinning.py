@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from keyanim_addon.core import skinning as sk
+from keyanim_addon.core.kinematics import skinning as sk
 
 RNG = np.random.default_rng(11)
 

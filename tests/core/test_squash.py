@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from keyanim_addon.core import squash
+from keyanim_addon.core.dynamics import squash
 
 
 def test_volume_scale_keeps_the_volume_on_every_axis():

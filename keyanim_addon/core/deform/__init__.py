@@ -1,0 +1,12 @@
+"""Deformations (course sections 10 to 12): Barr's taper, twist and bend, Sederberg-Parry FFD and Coquillart's
+extended FFD, with profile and factor curves.
+
+Modules:
+- ``barr``: Barr's global deformations (taper, twist, bend) with profiles, strength and falloff: the float64
+  reference. Public: axis_index, taper_twist_frame, bend_frame, normalized, profile_coordinate, falloff_weight,
+  taper, twist, bend, check_parameters, signed_volume.
+- ``ffd``: Free-form deformation: Sederberg-Parry Bernstein FFD and Coquillart's extended FFD (numpy only). Public:
+  bernstein, bernstein_derivative, lattice_shape, lattice_indices, Box, box_from_bounds, fit_box, lattice_points,
+  local_coordinates, inside_mask, bezier_volume, ffd, elevate, CellLattice, cylinder_lattice, joined_lattice,
+  join_c1, check_cells, EffdCoordinates, effd_coordinates, effd.
+"""

@@ -1,0 +1,314 @@
+"""Image morphing (course section 1): cross-dissolve, feature and mesh warps, whole sequences.
+
+A morph frame warps the source image S and the target image T toward the same in-between shape
+(lines or mesh interpolated with the warp weight) and cross-dissolves them with the dissolve
+weight: I = S_warped·(1 - d) + T_warped·d. Warp and dissolve follow their own kinegraphs.
+The spec is the JSON of the command line and the Blender rigs (see `parse_spec`).
+
+Colour: the images are premultiplied (colour times alpha). With blend_space "FILE" the frame
+functions warp and mix the values as given (linear float images, or encoded values on purpose);
+with "LINEAR" they take sRGB-encoded images (the values of 8/16-bit files), decode them to linear
+light (core.colour), warp and mix there as Blender's compositor does, and encode the result again.
+
+Memory: the warps and the dissolve work in blocks of rows, so their temporaries stay at a few
+MiB whatever the line count. A feature frame warps and dissolves each block in one go, so it
+needs the two input images and the output (measured peak of `morph_frame` beyond its inputs at
+1080p RGBA with 20 lines: 1 frame + 41.3 MB with two threads and the adaptive field, 16.1 MB
+with the exact one); a mesh frame also holds the two warped images.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Iterator, Optional, Union
+
+import numpy as np
+
+from ..common import colour
+from ..kinegraph import graphs as kinegraph
+from .adaptive import DEFAULT_TOLERANCE, check_tolerance
+from .lines import FieldParams, check_line_pair, feature_source_coords_many, feature_warp_many, subsample_offsets
+from .mesh import check_mesh_pair, mesh_source_coords, mesh_warp
+from .sample import check_border, resize, to_float_image
+
+METHODS = ("FEATURE", "MESH", "DISSOLVE")
+BLEND_SPACES = ("FILE", "LINEAR")
+KINEGRAPH_KEYS = ("kind", "shape", "m", "n", "jump_at", "samples")
+
+
+@dataclass(frozen=True)
+class Kinegraph:
+    """A kinegraph spec (see core.kinegraph.alpha) mapping normalized time to a weight."""
+
+    kind: str = "LINEAR"
+    options: dict = field(default_factory=dict)
+
+    def __call__(self, t: np.ndarray) -> np.ndarray:
+        """Weight in [0, 1] at normalized times t."""
+        return kinegraph.alpha(self.kind, t, **self.options)
+
+    @staticmethod
+    def from_json(data: Optional[Union[str, dict]]) -> "Kinegraph":
+        """Build from "LINEAR" or {"kind": ..., "shape": ..., "m": ..., "samples": [[T, a], ...]}."""
+        if data is None:
+            return Kinegraph()
+        if isinstance(data, str):
+            data = {"kind": data}
+        if not isinstance(data, dict) or "kind" not in data:
+            raise ValueError(f"a kinegraph is a kind name or an object with a 'kind', got {data!r}")
+        unknown = set(data) - set(KINEGRAPH_KEYS)
+        if unknown:
+            raise ValueError(f"unknown kinegraph keys {sorted(unknown)}; allowed {KINEGRAPH_KEYS}")
+        opts = {k: v for k, v in data.items() if k != "kind"}
+        if "shape" in opts:
+            opts["shape"] = str(opts["shape"]).upper()
+        if "samples" in opts:
+            pts = np.asarray(opts["samples"], np.float64)
+            if pts.ndim != 2 or pts.shape[1] != 2:
+                raise ValueError("kinegraph samples must be a list of [T, alpha] pairs")
+            opts["samples"] = (pts[:, 0], pts[:, 1])
+        kg = Kinegraph(str(data["kind"]).upper(), opts)
+        kg(np.array([0.0, 1.0]))
+        return kg
+
+    def to_json(self) -> dict:
+        """The JSON form that from_json reads back."""
+        out = {"kind": self.kind}
+        for key, value in self.options.items():
+            out[key] = np.column_stack(value).tolist() if key == "samples" else value
+        return out
+
+
+@dataclass(frozen=True)
+class MorphSpec:
+    """Everything but the images: method, correspondences, field parameters, timing, borders."""
+
+    method: str
+    source: Optional[np.ndarray] = None
+    target: Optional[np.ndarray] = None
+    params: FieldParams = FieldParams()
+    warp: Kinegraph = Kinegraph()
+    dissolve: Kinegraph = Kinegraph()
+    border: str = "CLAMP"
+    supersample: int = 1
+    tolerance: float = DEFAULT_TOLERANCE
+
+    def check(self, width: int, height: int) -> None:
+        """Raise ValueError if the correspondences do not suit a width x height image."""
+        if self.method == "FEATURE":
+            check_line_pair(self.source, self.target)
+        elif self.method == "MESH":
+            check_mesh_pair(self.source, self.target, width, height)
+
+    def shape_at(self, w: float) -> Optional[np.ndarray]:
+        """The in-between lines or mesh at warp weight w (endpoints interpolated linearly)."""
+        if self.method == "DISSOLVE":
+            return None
+        return (1.0 - w) * np.asarray(self.source, np.float64) + w * np.asarray(self.target, np.float64)
+
+
+def parse_spec(data: dict) -> MorphSpec:
+    """Read the morph JSON (pixel coordinates, origin top-left, y down) into a MorphSpec.
+
+    {"method": "feature", "a": 1, "b": 2, "p": 0.5, "source_lines": [[x0, y0, x1, y1], ...],
+    "target_lines": [...]}, {"method": "mesh", "source_mesh": [[[x, y], ...], ...],
+    "target_mesh": [...]} or {"method": "dissolve"}; optional "warp" and "dissolve" kinegraphs,
+    "border" (clamp or transparent), "supersample" (1..8) and "tolerance" (pixels of position
+    error the feature field may have, default 1/512; 0 computes it exactly at every pixel).
+    """
+    if not isinstance(data, dict):
+        raise ValueError("the morph spec must be a JSON object")
+    method = str(data.get("method", "")).upper()
+    if method not in METHODS:
+        raise ValueError(f"method must be one of feature, mesh, dissolve, got {data.get('method')!r}")
+    common = dict(warp=Kinegraph.from_json(data.get("warp")),
+                  dissolve=Kinegraph.from_json(data.get("dissolve")),
+                  border=check_border(data.get("border", "CLAMP")),
+                  supersample=_number(data, "supersample", 1, int),
+                  tolerance=check_tolerance(_number(data, "tolerance", DEFAULT_TOLERANCE)))
+    subsample_offsets(common["supersample"])
+    if method == "FEATURE":
+        for key in ("source_lines", "target_lines"):
+            if key not in data:
+                raise ValueError(f"a feature morph needs '{key}'")
+        src, dst = check_line_pair(data["source_lines"], data["target_lines"])
+        params = FieldParams(_number(data, "a", 1.0), _number(data, "b", 2.0), _number(data, "p", 0.5))
+        return MorphSpec(method, src, dst, params, **common)
+    if method == "MESH":
+        for key in ("source_mesh", "target_mesh"):
+            if key not in data:
+                raise ValueError(f"a mesh morph needs '{key}'")
+        src = np.asarray(data["source_mesh"], np.float64)
+        dst = np.asarray(data["target_mesh"], np.float64)
+        if src.shape != dst.shape:
+            raise ValueError(f"meshes differ in size: source {src.shape[:2]}, target {dst.shape[:2]}")
+        return MorphSpec(method, src, dst, **common)
+    return MorphSpec(method, **common)
+
+
+def _number(data: dict, key: str, default: float, kind: type = float):
+    """data[key] as a number, or ValueError naming the key."""
+    value = data.get(key, default)
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f"{key!r} must be a number, got {value!r}")
+    if kind is int and value != int(value):
+        raise ValueError(f"{key!r} must be a whole number, got {value!r}")
+    return kind(value)
+
+
+def spec_to_json(spec: MorphSpec) -> dict:
+    """The JSON form of a spec (what parse_spec reads back)."""
+    out = {"method": spec.method.lower(), "warp": spec.warp.to_json(),
+           "dissolve": spec.dissolve.to_json(), "border": spec.border.lower(),
+           "supersample": spec.supersample, "tolerance": spec.tolerance}
+    if spec.method == "FEATURE":
+        out.update(a=spec.params.a, b=spec.params.b, p=spec.params.p,
+                   source_lines=np.asarray(spec.source).tolist(),
+                   target_lines=np.asarray(spec.target).tolist())
+    elif spec.method == "MESH":
+        out.update(source_mesh=np.asarray(spec.source).tolist(),
+                   target_mesh=np.asarray(spec.target).tolist())
+    return out
+
+
+def cross_dissolve(source: np.ndarray, target: np.ndarray, tau: float) -> np.ndarray:
+    """I = S·(1 - τ) + T·τ (course section 1), float32."""
+    if source.shape != target.shape:
+        raise ValueError(f"cross-dissolve needs equal image shapes, got {source.shape} and {target.shape}")
+    tau32 = np.float32(tau)
+    keep = np.float32(1.0) - tau32
+    out = np.empty(source.shape, np.float32)
+    for r in range(0, source.shape[0], 64):
+        out[r:r + 64] = source[r:r + 64] * keep + target[r:r + 64] * tau32
+    return out
+
+
+def frame_times(frame: np.ndarray, frames: int) -> np.ndarray:
+    """Normalized time of frame numbers 1..frames: frame 1 is 0 (source), frame N is 1 (target)."""
+    if int(frames) < 2:
+        raise ValueError(f"a morph sequence needs at least 2 frames, got {frames}")
+    return (np.asarray(frame, np.float64) - 1.0) / (int(frames) - 1.0)
+
+
+def match_images(source: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndarray, str]:
+    """Both images as float32 with equal size and channels; the target resampled if needed."""
+    s = to_float_image(source)
+    t = to_float_image(target)
+    message = ""
+    if s.shape[:2] != t.shape[:2]:
+        message = (f"target {t.shape[1]}x{t.shape[0]} resampled to the source's "
+                   f"{s.shape[1]}x{s.shape[0]}")
+        t = resize(t, s.shape[0], s.shape[1])
+    c = max(s.shape[2], t.shape[2])
+    return _channels(s, c), _channels(t, c), message
+
+
+def _channels(img: np.ndarray, c: int) -> np.ndarray:
+    """Expand gray to RGB and add an opaque alpha so both images have c channels."""
+    if img.shape[2] == c:
+        return img
+    if img.shape[2] in (1, 2) and c >= 3:
+        gray = np.repeat(img[:, :, :1], 3, axis=2)
+        alpha = img[:, :, 1:2] if img.shape[2] == 2 else np.ones_like(img[:, :, :1])
+        img = np.concatenate([gray, alpha], axis=2) if c == 4 else gray
+    if img.shape[2] < c:
+        img = np.concatenate([img, np.ones(img.shape[:2] + (c - img.shape[2],), np.float32)], axis=2)
+    return img
+
+
+def warp_pair(source: np.ndarray, target: np.ndarray, spec: MorphSpec,
+              w: float) -> tuple[np.ndarray, np.ndarray]:
+    """S and T both warped to the in-between shape at warp weight w."""
+    if spec.method == "DISSOLVE":
+        return source, target
+    mid = spec.shape_at(w)
+    if spec.method == "FEATURE":
+        ws, wt = feature_warp_many([source, target], mid, [spec.source, spec.target],
+                                   spec.params, spec.border, spec.supersample,
+                                   tolerance=spec.tolerance)
+        return ws, wt
+    return (mesh_warp(source, spec.source, mid, spec.border),
+            mesh_warp(target, spec.target, mid, spec.border))
+
+
+def check_blend_space(space: str) -> str:
+    """The blend space in upper case, or ValueError naming the allowed ones."""
+    mode = str(space).upper()
+    if mode not in BLEND_SPACES:
+        raise ValueError(f"blend space must be one of {tuple(s.lower() for s in BLEND_SPACES)}, not {space!r}")
+    return mode
+
+
+def morph_frame(source: np.ndarray, target: np.ndarray, spec: MorphSpec, w: float,
+                d: float, blend_space: str = "FILE") -> np.ndarray:
+    """One in-between image: warp weight w, dissolve weight d (both in [0, 1]).
+
+    Premultiplied images in, premultiplied out. blend_space "LINEAR": the images hold sRGB-encoded
+    colour, which is decoded to linear light for the warp and the mix and encoded again after
+    (what the compositor renders from 8-bit files); "FILE": the values are mixed as they are.
+    """
+    for name, value in (("warp", w), ("dissolve", d)):
+        if not (np.isfinite(value) and 0.0 <= value <= 1.0):
+            raise ValueError(f"{name} weight must lie in [0, 1], got {value}")
+    h, wd = source.shape[:2]
+    spec.check(wd, h)
+    if check_blend_space(blend_space) == "LINEAR":
+        s, t = (colour.decode_image(img, premultiplied=True) for img in (source, target))
+        return colour.encode_image(morph_frame(s, t, spec, w, d), premultiplied=True)
+    if spec.method == "FEATURE":
+        if source.shape != target.shape:
+            raise ValueError(f"cross-dissolve needs equal image shapes, got {source.shape} and "
+                             f"{target.shape}")
+        # the dissolve fused into the warp's blocks: same arithmetic as cross_dissolve
+        return feature_warp_many([source, target], spec.shape_at(w), [spec.source, spec.target],
+                                 spec.params, spec.border, spec.supersample, dissolve=d,
+                                 tolerance=spec.tolerance)[0]
+    ws, wt = warp_pair(source, target, spec, w)
+    return cross_dissolve(ws, wt, d)
+
+
+def sequence_weights(spec: MorphSpec, frames: int, first: int = 1,
+                     last: Optional[int] = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Frame numbers first..last of an N-frame morph with their warp and dissolve weights."""
+    last = frames if last is None else last
+    if not 1 <= first <= last <= frames:
+        raise ValueError(f"frame range {first}..{last} must lie within 1..{frames}")
+    numbers = np.arange(first, last + 1)
+    t = frame_times(numbers, frames)
+    return numbers, spec.warp(t), spec.dissolve(t)
+
+
+def morph_sequence(source: np.ndarray, target: np.ndarray, spec: MorphSpec, frames: int,
+                   first: int = 1, last: Optional[int] = None,
+                   blend_space: str = "FILE") -> Iterator[tuple[int, np.ndarray]]:
+    """Yield (frame number, image) for frames first..last of an N-frame morph S → T.
+
+    blend_space as for morph_frame; with "LINEAR" the images are decoded once, each frame encoded.
+    """
+    numbers, ws, ds = sequence_weights(spec, frames, first, last)
+    h, wd = source.shape[:2]
+    spec.check(wd, h)
+    linear = check_blend_space(blend_space) == "LINEAR"
+    if linear:
+        source, target = (colour.decode_image(img, premultiplied=True) for img in (source, target))
+    for n, w, d in zip(numbers, ws, ds):
+        image = morph_frame(source, target, spec, float(w), float(d))
+        yield int(n), colour.encode_image(image, premultiplied=True) if linear else image
+
+
+def source_coords(spec: MorphSpec, width: int, height: int, w: float) -> tuple:
+    """Per pixel the positions read from S and from T at warp weight w: ((sx, sy), (tx, ty)).
+
+    Positions are in pixel coordinates (origin top-left, y down), (H, W) float32 each. This is the
+    map the compositor's Map UV nodes read; for MESH it composes the two passes into one lookup.
+    """
+    spec.check(width, height)
+    if spec.method == "DISSOLVE":
+        x, y = np.meshgrid(np.arange(width, dtype=np.float32) + 0.5,
+                           np.arange(height, dtype=np.float32) + 0.5)
+        return (x, y), (x.copy(), y.copy())
+    mid = spec.shape_at(w)
+    if spec.method == "FEATURE":
+        return tuple(feature_source_coords_many(width, height, [spec.source, spec.target], mid,
+                                                spec.params, spec.tolerance))
+    return (mesh_source_coords(width, height, spec.source, mid),
+            mesh_source_coords(width, height, spec.target, mid))

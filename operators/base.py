@@ -1,0 +1,59 @@
+"""What every operator shares: reporting outcomes to the KeyAnim panels, the progress indicator of long
+operations, and the base of the rig and motion operators (REGISTER and UNDO, error reporting)."""
+
+from __future__ import annotations
+
+from contextlib import contextmanager
+from typing import Callable, Iterator
+
+import bpy
+
+
+class RigOperator(bpy.types.Operator):
+    """Shared error reporting of the rig and motion operators."""
+
+    bl_options = {"REGISTER", "UNDO"}
+
+    def _fail(self, reason: str) -> set[str]:
+        """Report `reason` as an error and cancel."""
+        self.report({"ERROR"}, reason)
+        return {"CANCELLED"}
+
+
+_reporter: list = [None]
+"""The operator that reported last (compared by identity only: it may have finished since)."""
+
+
+def report(operator: bpy.types.Operator, context: bpy.types.Context, text: str, level: str = "INFO") -> None:
+    """Report an operator's outcome to Blender and keep it as what the KeyAnim root panels show: every report
+    of one operator run, a line each (an IK bake's summary and its warning), replaced by the next run's."""
+    operator.report({level}, text)
+    scene = getattr(context, "scene", None)
+    if scene is None or not hasattr(scene, "keyanim"):
+        return
+    settings = scene.keyanim
+    if _reporter[0] is operator and settings.last_report:
+        settings.last_report += "\n" + text
+        settings.last_report_levels += "\n" + level
+    else:
+        settings.last_report, settings.last_report_levels = text, level
+    _reporter[0] = operator
+
+
+def no_progress(done: int) -> None:
+    """A progress callback that shows nothing (the default of the long computations' `step` arguments)."""
+
+
+@contextmanager
+def progress(context: bpy.types.Context, steps: int) -> Iterator[Callable[[int], None]]:
+    """Blender's progress indicator over `steps` steps of a long operation (the counter at the mouse cursor; nothing
+    without a window manager): yields update(done), and ends the indicator however the operation ends."""
+    wm = getattr(context, "window_manager", None)
+    if wm is None:
+        yield no_progress
+        return
+    wm.progress_begin(0, steps)
+    try:
+        yield wm.progress_update
+    finally:
+        wm.progress_end()

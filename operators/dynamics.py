@@ -1,0 +1,406 @@
+"""Dynamics (course section 9) on keyed motion: keyanim.bake_spring replaces an object's keyed location by a
+spring-mass-damper follow-through of it; keyanim.squash_stretch keys a volume-keeping scale from the keyed motion
+or a keyed factor; keyanim.bake_particles keys objects as particles. The bakes back up the original keys on the
+action (re-bakes start from them); keyanim.restore_motion puts them back, IK bakes' joint keys included."""
+
+from __future__ import annotations
+
+import math
+
+import bpy
+import numpy as np
+from bpy.props import BoolProperty, EnumProperty, FloatProperty, FloatVectorProperty, IntProperty, StringProperty
+
+from ..keyanim_addon.blender import kinematics as armature, compat, keys
+from ..keyanim_addon.blender.dynamics import squash as squash_motion
+from ..keyanim_addon.core.path import blending
+from ..keyanim_addon.core.dynamics import particles as dyn
+from ..keyanim_addon.core.kinematics import dh as kin
+from ..keyanim_addon.core.dynamics import squash
+from .kinematics.chain import IK_RECIPE
+from . import base
+
+AXIS_ITEMS = [(a, a, f"Local {a} axis") for a in squash.AXES] + [
+    ("MOTION", "Motion", "Along the velocity: a KeyAnim Squash geometry-nodes modifier with keyed Factor and "
+     "Direction (the object's scale keys stay as they are)")]
+SOURCE_ITEMS = [
+    ("VELOCITY", "Velocity", "Stretch by the speed along the axis: s = 1 + Gain · |v · axis| (units per second)"),
+    ("FACTOR", "Factor", "s from a keyed property of the object (Factor Path), e.g. [\"squash\"]"),
+]
+RECIPES = {"location": "keyanim_location", "scale": "keyanim_scale"}  # the bake recipe per channel, with "kind"
+
+
+def fps(scene: bpy.types.Scene) -> float:
+    """Frames per second of the scene."""
+    return scene.render.fps / scene.render.fps_base
+
+
+def static_values(obj: bpy.types.Object, data_path: str) -> list[float]:
+    """The unkeyed values of a vector property before any bake (stored with the bake's recipe)."""
+    recipe = obj.get(RECIPES[data_path])
+    if recipe is not None and "static" in recipe:
+        return [float(v) for v in recipe["static"]]
+    return [float(v) for v in obj.path_resolve(data_path)]
+
+
+class Motion:
+    """A keyed vector property (location, scale) read once and evaluated exactly as Blender does, with its
+    derivative per frame (core.blending.BlenderChannel); unkeyed channels hold their value. `original`:
+    the keys from before any KeyAnim bake of this property (else its keys as they are now)."""
+
+    def __init__(self, obj: bpy.types.Object, data_path: str, original: bool = True) -> None:
+        static = static_values(obj, data_path) if original else [float(v) for v in obj.path_resolve(data_path)]
+        self.channels: list = []
+        for i in range(3):
+            fcurve = compat.find_fcurve(obj, data_path, i)
+            if original or fcurve is None:
+                data = armature.original_keys(obj, data_path, i)
+            else:
+                data = keys.read_keys(fcurve)
+            if data is None or not len(data):
+                self.channels.append(float(static[i]))
+                continue
+            if len(data) == 1:
+                self.channels.append(float(data.values[0]))
+                continue
+            self.channels.append(blending.BlenderChannel(data.co, data.handle_left, data.handle_right,
+                                                         tuple(data.enums["interpolation"]),
+                                                         tuple(data.enums["easing"])))
+
+    def value(self, frames: np.ndarray) -> np.ndarray:
+        """Values (F, 3) at frames."""
+        return np.stack([c.evaluate(frames) if not isinstance(c, float) else np.full(len(frames), c)
+                         for c in self.channels], axis=1)
+
+    def slope(self, frames: np.ndarray, before: bool = False) -> np.ndarray:
+        """Derivatives per frame (F, 3), from the right at keys (or from the left with `before`)."""
+        at = frames - 1e-7 if before else frames
+        return np.stack([c.evaluate(at, derivative=True) if not isinstance(c, float) else np.zeros(len(frames))
+                         for c in self.channels], axis=1)
+
+
+def restore(obj: bpy.types.Object, data_path: str) -> bool:
+    """Put back the keys of a vector property backed up by a bake; empty F-curves left behind are removed."""
+    return keys.restore_channels(obj, [(data_path, i) for i in range(3)])
+
+
+def write_channels(obj: bpy.types.Object, data_path: str, tk: np.ndarray, vk: np.ndarray, sk: np.ndarray,
+                   sk_out: "np.ndarray | None" = None) -> None:
+    """Back up the three channels once, then key them with the original keys outside tk[0]..tk[-1] and the
+    Hermite keys inside (slopes sk arriving at each key, sk_out leaving it: default the same)."""
+    for i in range(3):
+        original = armature.original_keys(obj, data_path, i)
+        fcurve = compat.ensure_fcurve(obj, data_path, i, group="Object Transforms")
+        keys.backup_keys(fcurve, obj.animation_data.action, keys.fcurve_key(obj, fcurve))
+        new = keys.hermite_keys(tk, vk[:, i], sk[:, i], None if sk_out is None else sk_out[:, i])
+        keys.write_keys(fcurve, new if original is None else keys.splice_keys(original, new, float(tk[0]),
+                                                                               float(tk[-1])))
+
+
+class _MotionOperator(base.RigOperator):
+    """Shared target checks of the motion bakes."""
+
+    object_name: StringProperty(name="Object", description="Object whose keyed motion is used (empty: active)")
+    frame_start: IntProperty(name="Start", default=1)
+    frame_end: IntProperty(name="End", default=120)
+
+    def target(self, context: bpy.types.Context) -> "bpy.types.Object | str":
+        """The object to bake, or the reason why there is none."""
+        obj = bpy.data.objects.get(self.object_name) if self.object_name else context.active_object
+        if obj is None:
+            return f"no object named {self.object_name!r}" if self.object_name else "no active object"
+        if self.frame_end <= self.frame_start:
+            return f"need frame_start < frame_end, got {self.frame_start}..{self.frame_end}"
+        return obj
+
+
+class KEYANIM_OT_bake_spring(_MotionOperator):
+    """Replace the keyed location by a spring-mass-damper that follows it (lag, overshoot, settle)"""
+
+    bl_idname = "keyanim.bake_spring"
+    bl_label = "Bake Spring Follow-Through"
+
+    frequency: FloatProperty(name="Frequency", default=2.0, min=0.01, max=100.0, unit="NONE",
+                             description="Natural frequency of the spring in Hz (higher: follows more tightly)")
+    damping_ratio: FloatProperty(name="Damping Ratio", default=0.3, min=0.0, max=10.0,
+                                 description="ζ: 0 rings forever, 1 is critical (no overshoot)")
+    gravity: FloatVectorProperty(name="Gravity", size=3, default=(0.0, 0.0, 0.0), subtype="ACCELERATION",
+                                 description="Constant acceleration on the mass (sags by g / ω²)")
+    tolerance: FloatProperty(name="Key Tolerance", default=1e-4, min=1e-7, precision=6, subtype="DISTANCE",
+                             description="Largest deviation of the keys from the simulated path")
+
+    def execute(self, context: bpy.types.Context) -> set[str]:
+        obj = self.target(context)
+        if isinstance(obj, str):
+            return self._fail(obj)
+        if not any(compat.find_fcurve(obj, "location", i) for i in range(3)):
+            return self._fail(f"{obj.name!r} has no keyed location to follow")
+        rate = fps(context.scene)
+        f0, f1 = float(self.frame_start), float(self.frame_end)
+        try:
+            dyn.check_spring(self.frequency, self.damping_ratio, self.gravity)
+        except ValueError as exc:
+            return self._fail(str(exc))
+        restored = RECIPES["location"] in obj
+        static = static_values(obj, "location")
+        try:
+            path = Motion(obj, "location")
+        except ValueError as exc:
+            return self._fail(f"{obj.name!r}: {exc}")
+
+        def anchor(t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            frames = f0 + t * rate
+            return path.value(frames), path.slope(frames) * rate
+
+        try:
+            times, xs, vs = dyn.follow_through(anchor, 0.0, (f1 - f0) / rate, self.frequency, self.damping_ratio,
+                                               self.gravity)
+            tk, vk, sk = dyn.fit_trajectory(f0 + times * rate, xs, vs / rate, self.tolerance)
+        except ValueError as exc:
+            return self._fail(str(exc))
+        write_channels(obj, "location", tk, vk, sk)
+        obj[RECIPES["location"]] = {"kind": "SPRING", "frequency": self.frequency, "damping_ratio": self.damping_ratio,
+                                    "frame_start": self.frame_start, "frame_end": self.frame_end, "static": static}
+        offset = float(np.linalg.norm(xs[-1] - anchor(times[-1:])[0][0]))
+        base.report(self, context, f"{obj.name!r}: spring follow-through on frames {self.frame_start}-"
+                                 f"{self.frame_end}, {len(times) - 1} steps, {len(tk)} keys per axis"
+                                 f"{' (re-baked)' if restored else ''}; still {offset:.3g} from the keyed path "
+                                 "at the end")
+        return {"FINISHED"}
+
+
+class KEYANIM_OT_squash_stretch(_MotionOperator):
+    """Key a volume-keeping scale: s along the axis, 1/√s across, from the speed or a keyed factor"""
+
+    bl_idname = "keyanim.squash_stretch"
+    bl_label = "Squash and Stretch"
+
+    axis: EnumProperty(name="Axis", items=AXIS_ITEMS, default="Z")
+    source: EnumProperty(name="Source", items=SOURCE_ITEMS, default="VELOCITY")
+    gain: FloatProperty(name="Gain", default=0.05, min=0.0, description="Stretch per unit of speed (per unit/s)")
+    max_stretch: FloatProperty(name="Max Stretch", default=2.0, min=1.0, max=100.0,
+                               description="s stays within [1 / Max Stretch, Max Stretch]")
+    factor_path: StringProperty(name="Factor Path", default='["squash"]',
+                                description="Data path of the keyed factor s on the object (Source: Factor)")
+    samples_per_frame: IntProperty(name="Samples per Frame", default=4, min=1, max=64)
+    tolerance: FloatProperty(name="Key Tolerance", default=1e-4, min=1e-7, precision=6,
+                             description="Largest deviation of the scale keys from the sampled scale")
+
+    def factor(self, obj: bpy.types.Object, frames: np.ndarray) -> np.ndarray:
+        """The keyed factor at frames (its current value where it is not keyed); ValueError if missing."""
+        try:
+            value = obj.path_resolve(self.factor_path)
+        except (ValueError, TypeError) as exc:
+            raise ValueError(f"no property {self.factor_path!r}") from exc
+        if not isinstance(value, (int, float)):
+            raise ValueError(f"{self.factor_path!r} is not a number")
+        fcurve = compat.find_fcurve(obj, self.factor_path, 0)
+        return keys.evaluate(fcurve, frames) if fcurve is not None else np.full(len(frames), float(value))
+
+    def execute(self, context: bpy.types.Context) -> set[str]:
+        obj = self.target(context)
+        if isinstance(obj, str):
+            return self._fail(obj)
+        if self.source == "VELOCITY" and not any(compat.find_fcurve(obj, "location", i) for i in range(3)):
+            return self._fail(f"{obj.name!r} has no keyed location to take the speed from")
+        frames = np.linspace(self.frame_start, self.frame_end,
+                             (self.frame_end - self.frame_start) * self.samples_per_frame + 1)
+        if self.axis == "MOTION":
+            return self.along_motion(context, obj, frames)
+        try:
+            if self.source == "VELOCITY":
+                direction = np.array(obj.matrix_basis.to_3x3().normalized().col[squash.axis_index(self.axis)])
+                path, rate = Motion(obj, "location", original=False), fps(context.scene)
+                s = squash.stretch_from_velocity(path.slope(frames, before=True) * rate, direction, self.gain,
+                                                 self.max_stretch, velocity_after=path.slope(frames) * rate)
+            else:
+                s = squash.clamp_factor(self.factor(obj, frames), self.max_stretch)
+            factors = squash.volume_scale(s, self.axis)
+            static = static_values(obj, "scale")
+            rest = Motion(obj, "scale").value(frames)
+        except ValueError as exc:
+            return self._fail(f"{obj.name!r}: {exc}")
+        tk, vk, sk = kin.joint_keys(frames, rest * factors, self.tolerance, squash_motion.MIN_KEY_GAP)
+        write_channels(obj, "scale", tk, vk, sk)
+        obj[RECIPES["scale"]] = {"kind": "SQUASH", "axis": self.axis, "source": self.source,
+                                 "frame_start": self.frame_start,
+                                 "frame_end": self.frame_end, "static": static}
+        base.report(self, context, f"{obj.name!r}: squash and stretch along {self.axis} on frames {self.frame_start}-"
+                                 f"{self.frame_end}: s in {s.min():.3g}..{s.max():.3g}, {len(tk)} keys per axis")
+        return {"FINISHED"}
+
+    def along_motion(self, context: bpy.types.Context, obj: bpy.types.Object, frames: np.ndarray) -> set[str]:
+        """Key Factor and Direction of a KeyAnim Squash modifier from the keyed location (and factor)."""
+        if not any(compat.find_fcurve(obj, "location", i) for i in range(3)):
+            return self._fail(f"{obj.name!r} has no keyed location to take the motion direction from")
+        try:
+            path, rate = Motion(obj, "location", original=False), fps(context.scene)
+            before, after = path.slope(frames, before=True) * rate, path.slope(frames) * rate
+            if self.source == "VELOCITY":
+                s = squash.stretch_from_speed(np.linalg.norm(before, axis=1), self.gain, self.max_stretch,
+                                              np.linalg.norm(after, axis=1))
+            else:
+                s = squash.clamp_factor(self.factor(obj, frames), self.max_stretch)
+            velocity = np.where(np.linalg.norm(after, axis=1)[:, None] > 0, after, before)
+            directions = squash_motion.object_directions(obj, frames, velocity)
+        except (ValueError, np.linalg.LinAlgError) as exc:
+            return self._fail(f"{obj.name!r}: {exc}")
+        count = squash_motion.bake(obj, frames, s, directions, self.tolerance)
+        base.report(self, context, f"{obj.name!r}: squash and stretch along the motion on frames {self.frame_start}-"
+                                 f"{self.frame_end} (modifier {squash_motion.GROUP!r}): s in {s.min():.3g}.."
+                                 f"{s.max():.3g}, {count} keys per channel")
+        return {"FINISHED"}
+
+
+class KEYANIM_OT_bake_particles(base.RigOperator):
+    """Key objects as particles under gravity, an attractor field, drag and springs between them"""
+
+    bl_idname = "keyanim.bake_particles"
+    bl_label = "Bake Particles"
+
+    objects: StringProperty(name="Objects", description="Comma-separated object names (empty: the selected "
+                            "objects); their order is the spring chain's")
+    frame_start: IntProperty(name="Start", default=1)
+    frame_end: IntProperty(name="End", default=120)
+    velocity: FloatVectorProperty(name="Velocity", size=3, subtype="VELOCITY",
+                                  description="Start velocity (units per second) of objects whose location is "
+                                              "not keyed at Start; keyed ones start with their keyed velocity")
+    gravity: FloatVectorProperty(name="Gravity", size=3, default=(0.0, 0.0, -9.81), subtype="ACCELERATION")
+    drag: FloatProperty(name="Drag", default=0.0, min=0.0, description="Linear drag, per second")
+    attractor: StringProperty(name="Attractor", description="Object whose position is the centre of an "
+                              "inverse-square field (optional)")
+    strength: FloatProperty(name="Strength", default=1.0, description="Field strength (units³/s²; negative "
+                            "repels): a = Strength · r / |r|³")
+    springs: BoolProperty(name="Chain Springs", default=False,
+                          description="Join consecutive objects by damped springs at their start distances")
+    stiffness: FloatProperty(name="Stiffness", default=200.0, min=0.0, description="Spring stiffness per unit "
+                             "mass (1/s²)")
+    spring_damping: FloatProperty(name="Spring Damping", default=1.0, min=0.0, description="Spring damping per "
+                                  "unit mass (1/s)")
+    pin_first: BoolProperty(name="Pin First", default=False, description="The first object stays where it is")
+    floor: BoolProperty(name="Floor", default=False, description="Collide with a level floor (keys break at "
+                        "the impacts)")
+    floor_height: FloatProperty(name="Floor Height", default=0.0, subtype="DISTANCE")
+    restitution: FloatProperty(name="Restitution", default=0.8, min=0.0, max=1.0,
+                               description="Share of the normal speed kept at an impact (1: no loss)")
+    friction: FloatProperty(name="Friction", default=0.0, min=0.0, max=1.0,
+                            description="Share of the sliding speed lost at an impact")
+    tolerance: FloatProperty(name="Key Tolerance", default=1e-4, min=1e-7, precision=6, subtype="DISTANCE")
+
+    def execute(self, context: bpy.types.Context) -> set[str]:
+        names = [n.strip() for n in self.objects.split(",") if n.strip()]
+        objs = [bpy.data.objects.get(n) for n in names] if names else list(context.selected_objects)
+        if not objs:
+            return self._fail("no objects to simulate (give Objects or select some)")
+        missing = [n for n, o in zip(names, objs) if o is None]
+        if missing:
+            return self._fail(f"no objects named {missing}")
+        if len(set(objs)) != len(objs):
+            return self._fail("each object may be listed once")
+        parented = [o.name for o in objs if o.parent is not None]
+        if parented:
+            return self._fail(f"parented objects are not supported: {parented}")
+        if self.frame_end <= self.frame_start:
+            return self._fail(f"need frame_start < frame_end, got {self.frame_start}..{self.frame_end}")
+        centre = None
+        if self.attractor:
+            target = bpy.data.objects.get(self.attractor)
+            if target is None or target in objs:
+                return self._fail(f"the attractor {self.attractor!r} must be another existing object")
+            centre = np.array(target.matrix_world.translation, dtype=np.float64)
+        rate, at = fps(context.scene), np.array([float(self.frame_start)])
+        keyed = [any(len(armature.original_keys(o, "location", i) or ()) for i in range(3)) for o in objs]
+        pinned = np.zeros(len(objs), dtype=bool)
+        pinned[0] = self.pin_first
+        try:
+            motions = [Motion(o, "location") for o in objs]
+            start = np.array([m.value(at)[0] for m in motions])
+            v0 = np.array([m.slope(at)[0] * rate if k else np.array(self.velocity) for m, k in zip(motions, keyed)])
+            forces = [dyn.gravity(self.gravity), dyn.drag(self.drag)]
+            omega = 0.0
+            if centre is not None:
+                forces.append(dyn.point_field(centre, self.strength, softening=1e-3))
+                r_min = float(np.linalg.norm(start - centre, axis=1).min())
+                omega = max(omega, math.sqrt(abs(self.strength) / max(r_min, 1e-3) ** 3))
+            if self.springs and len(objs) > 1:
+                pairs = np.stack([np.arange(len(objs) - 1), np.arange(1, len(objs))], axis=1)
+                rest = np.linalg.norm(start[1:] - start[:-1], axis=1)
+                forces.append(dyn.springs(pairs, rest, self.stiffness, self.spring_damping, np.ones(len(objs))))
+                omega = max(omega, 2.0 * math.sqrt(self.stiffness) + self.spring_damping)
+            duration = (self.frame_end - self.frame_start) / rate
+            steps = max(dyn.steps_for(omega, duration), 4 * (self.frame_end - self.frame_start))
+            floor = [dyn.Plane((0.0, 0.0, self.floor_height), (0.0, 0.0, 1.0), self.restitution, self.friction)]
+            if self.floor and (start[~pinned, 2] < self.floor_height).any():
+                raise ValueError(f"objects start below the floor at z = {self.floor_height:g}")
+            impacts: list = []
+            with base.progress(context, len(objs) + 1) as step:        # the integration, then each object's fit
+                times, xs, vs = dyn.integrate(dyn.combine(*forces), start, v0, 0.0, duration, steps,
+                                              pinned=pinned, colliders=floor if self.floor else (),
+                                              impacts=impacts)
+                step(1)
+                frames = at[0] + times * rate
+                fits = []
+                for k in range(len(objs)):
+                    fits.append(dyn.fit_with_breaks(frames, xs[:, k], vs[:, k] / rate, self.tolerance,
+                                                    [(at[0] + t * rate, p, vi / rate, vo / rate)
+                                                     for i, t, p, vi, vo in impacts if i == k]))
+                    step(k + 2)
+        except ValueError as exc:
+            return self._fail(str(exc))
+        for obj, (tk, vk, sk, sk_out) in zip(objs, fits):
+            static = static_values(obj, "location")
+            write_channels(obj, "location", tk, vk, sk, sk_out)
+            obj[RECIPES["location"]] = {"kind": "PARTICLES", "frame_start": self.frame_start,
+                                        "frame_end": self.frame_end, "static": static}
+        base.report(self, context, f"baked {len(objs)} particles over frames {self.frame_start}-{self.frame_end} "
+                                 f"({steps} RK4 steps, {len(impacts)} impacts), {max(len(f[0]) for f in fits)} keys "
+                                 "per axis at most")
+        return {"FINISHED"}
+
+
+class KEYANIM_OT_restore_motion(base.RigOperator):
+    """Put back the keys an IK, spring, particle or squash bake replaced"""
+
+    bl_idname = "keyanim.restore_motion"
+    bl_label = "Restore Keyed Motion"
+
+    object_name: StringProperty(name="Object", description="Object to restore (empty: the active object)")
+
+    def execute(self, context: bpy.types.Context) -> set[str]:
+        obj = bpy.data.objects.get(self.object_name) if self.object_name else context.active_object
+        if obj is None:
+            return self._fail(f"no object named {self.object_name!r}" if self.object_name else "no active object")
+        done = []
+        if armature.is_chain(obj) and armature.restore_joints(obj, armature.read_chain(obj)):
+            done.append("joint")
+            static = obj[IK_RECIPE]["static_q"] if IK_RECIPE in obj else None
+            if static is not None:
+                chain = armature.read_chain(obj)
+                keyed = [compat.find_fcurve(obj, p, i) is not None for p, i, _ in armature.joint_channels(obj, chain)]
+                q = np.where(keyed, armature.current_q(obj, chain), static)
+                armature.set_pose(obj, chain, q)
+        if IK_RECIPE in obj:
+            del obj[IK_RECIPE]
+        removed = squash_motion.remove(obj)
+        for path, prop in RECIPES.items():
+            static = static_values(obj, path)
+            if restore(obj, path):
+                done.append(path)
+                values = obj.path_resolve(path)
+                for i in range(3):
+                    if compat.find_fcurve(obj, path, i) is None:
+                        values[i] = static[i]
+            if prop in obj:
+                del obj[prop]
+        if not done and not removed:
+            return self._fail(f"{obj.name!r} has no keys backed up by a KeyAnim IK, spring, particle or squash bake")
+        parts = [f"restored the original {' and '.join(done)} keys"] if done else []
+        parts += [f"removed the {squash_motion.GROUP!r} modifier and its keys"] if removed else []
+        base.report(self, context, f"{obj.name!r}: {'; '.join(parts)}")
+        return {"FINISHED"}
+
+
+_CLASSES = (KEYANIM_OT_bake_spring, KEYANIM_OT_squash_stretch, KEYANIM_OT_bake_particles,
+            KEYANIM_OT_restore_motion)
+
+register, unregister = bpy.utils.register_classes_factory(_CLASSES)

@@ -1,0 +1,2 @@
+"""Kinematics operators (course section 7): DH chains and the IK bake (``chain``), envelope skinning
+(``skinning``)."""

@@ -1,0 +1,1 @@
+"""KeyAnim's tests: core/ (no bpy) and blender/ (inside Blender), collected together or apart."""

@@ -1,0 +1,1 @@
+"""Core tests: the maths against closed forms and independent libraries, no bpy."""
