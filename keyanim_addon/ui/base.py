@@ -141,6 +141,28 @@ class NodePanel(SidebarPanel):
     bl_parent_id = ROOT_PANELS["NODE_EDITOR"]
 
 
+class GraphPanel(SidebarPanel):
+    """Mixin of a panel in the Graph Editor's KeyAnim tab."""
+
+    bl_space_type = "GRAPH_EDITOR"
+
+
+class GraphModifiersPanel:
+    """Mixin of a panel in the Graph Editor's Modifiers tab, beside the F-curve's own modifiers."""
+
+    bl_space_type = "GRAPH_EDITOR"
+    bl_region_type = "UI"
+    bl_category = "Modifiers"
+
+
+class ModifierPropertiesPanel:
+    """Mixin of a panel in Properties > Modifiers, below the modifier stack."""
+
+    bl_space_type = "PROPERTIES"
+    bl_region_type = "WINDOW"
+    bl_context = "modifier"
+
+
 def registrar(classes: tuple = (), menus: tuple = ()) -> tuple[Callable[[], None], Callable[[], None]]:
     """register() and unregister() for a UI module: its classes, then its (menu name, draw function) entries
     appended to Blender's menus (a menu this Blender lacks is skipped); unregister undoes both in reverse."""

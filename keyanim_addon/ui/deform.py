@@ -62,12 +62,11 @@ def effd_problems(obj: bpy.types.Object | None) -> list[str]:
     return [p for p in problems if p]
 
 
-class KEYANIM_PT_ffd_status(ui.SidebarPanel, bpy.types.Panel):
+class KEYANIM_PT_ffd_status(ui.View3DPanel, bpy.types.Panel):
     """Under the FFD panel, only when the active object's EFFD no longer fits: why, and a Recompute button."""
 
-    bl_space_type = "VIEW_3D"
     bl_label = "EFFD Does Not Fit"
-    bl_parent_id = getattr(KEYANIM_PT_ffd, "bl_idname", KEYANIM_PT_ffd.__name__)
+    bl_parent_id = KEYANIM_PT_ffd.__name__
 
     @classmethod
     def poll(cls, context: bpy.types.Context) -> bool:
@@ -90,13 +89,10 @@ def active_deformer(context: bpy.types.Context) -> Optional[bpy.types.Modifier]:
     return mod if nodes_barr.KIND_PROPERTY in mod.node_group else None
 
 
-class KEYANIM_PT_deformer_profile(bpy.types.Panel):
+class KEYANIM_PT_deformer_profile(ui.ModifierPropertiesPanel, bpy.types.Panel):
     """The profile curve f_w(w) of the active KeyAnim deformer, below the modifier stack."""
 
     bl_label = "KeyAnim Profile"
-    bl_space_type = "PROPERTIES"
-    bl_region_type = "WINDOW"
-    bl_context = "modifier"
 
     @classmethod
     def poll(cls, context: bpy.types.Context) -> bool:

@@ -179,8 +179,7 @@ def active_stack(context: bpy.types.Context):
     return action, kstack.find_stack(action, slot, fcurve.data_path, fcurve.array_index)
 
 
-class KEYANIM_PT_kinegraph(ui.SidebarPanel, Panel):
-    bl_space_type = "GRAPH_EDITOR"
+class KEYANIM_PT_kinegraph(ui.GraphPanel, Panel):
     bl_label = "Kinegraph"
 
     def draw(self, context: bpy.types.Context) -> None:
@@ -232,12 +231,9 @@ def draw_stack(layout: bpy.types.UILayout, context: bpy.types.Context) -> None:
         col.prop(layer, "frame_end")
 
 
-class KEYANIM_PT_kinegraph_stack(Panel):
+class KEYANIM_PT_kinegraph_stack(ui.GraphModifiersPanel, Panel):
     """The KeyAnim stack in the Graph Editor's Modifiers tab, next to Blender's own F-curve modifiers."""
 
-    bl_space_type = "GRAPH_EDITOR"
-    bl_region_type = "UI"
-    bl_category = "Modifiers"
     bl_label = "KeyAnim Kinegraphs"
 
     @classmethod
