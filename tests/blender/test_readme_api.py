@@ -9,7 +9,7 @@ import bpy
 import numpy as np
 import pytest
 
-from .conftest import ROOT
+from .conftest import ROOT, module
 
 
 def _readme_blocks() -> list[str]:
@@ -69,7 +69,7 @@ def test_readme_api_example_runs(clean_scene, keyanim, tmp_path, monkeypatch, in
     assert cube.rotation_mode == "QUATERNION"
     assert any(m.type == "NODES" and "Bend" in m.node_group.name for m in bpy.data.objects["Spoon"].modifiers)
     assert any(m.type == "NODES" and "FFD" in m.node_group.name for m in bpy.data.objects["Kettle"].modifiers)
-    tree = keyanim.compat.compositor_tree(bpy.context.scene, create=False)
+    tree = module("keyanim_addon.blender.compat").compositor_tree(bpy.context.scene, create=False)
     assert "KeyAnim Cross Dissolve" in tree.nodes
     chain = bpy.data.objects["DH Chain"]
     assert chain.type == "ARMATURE" and chain.animation_data is not None
