@@ -1,5 +1,14 @@
-"""Constraints (course section 6): conditions on parameter values (equal, min, max, aim, on a path, in a plane,
-on top), solved together per frame with contradictions reported.
+"""Constraints (course section 6): conditions on parameter values — equality, min, max, aim (a camera always aimed
+at an object's centre), on a path, in a plane, on top of a surface — solved together per frame by iterated
+projections, with contradictions reported (never silently "solved").
 
-Empty until its issue lands: the solver and each constraint as a projection with a residual.
+Modules and their public functions:
+- `kinds`: the constraints as frozen dataclasses, each with `residual(...)` (0 when it holds) and, where it is a
+  projection, `project(...)`: `Equal`, `Bound` (MIN / MAX), `Aim`, `OnPath`, `InPlane`, `OnTop`; `KINDS`.
+- `geometry`: `nearest_on_polyline`, `nearest_on_bezier`, `bezier_eval`, `bezier_samples`, `plane_distance`,
+  `project_on_sphere`, `triangle_heights`, `unit`.
+- `linear`: `project_polyhedron` (exact nearest point under equality and inequality rows, or "infeasible").
+- `aim`: `track_to` (one aim with an up axis, as Blender's Track To), `best_fit` (Kabsch), `aim_rotation`.
+- `solver`: `solve(constraints, position, rotation, values, tol) -> Solution` (state, residuals (F, C), `holds`,
+  `conflicts`: the smallest contradicting subsets and their frames), `residuals`, `Conflict`, `TOLERANCE`.
 """
