@@ -1,1 +1,0 @@
-"""KeyAnim's tests: core/ (no bpy) and blender/ (inside Blender), collected together or apart."""
