@@ -1,0 +1,277 @@
+"""Colour interpolation (core.typed): conversions against published reference values (Ottosson's Oklab test
+values, CIE Lab closed forms, Lindbloom's sRGB Lab values) and, when installed, ColorAide to 1e-6; CSS Color 4's
+hue rules on their edge cases; gamut mapping; the ΔE_OK-bounded fit measured on dense subframes."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from keyanim_addon.core.typed import fit, gamut, interpolate, spaces
+
+try:
+    import coloraide
+    from coloraide import Color
+except ImportError:  # pragma: no cover - depends on the environment
+    coloraide = None
+
+needs_coloraide = pytest.mark.skipif(coloraide is None, reason="coloraide is not installed: pip install coloraide "
+                                     "to compare the conversions with an independent colour library to 1e-6")
+
+RNG = np.random.default_rng(20)
+SAMPLE = RNG.random((200, 3))
+
+
+def test_oklab_matches_ottosson_test_values():
+    """Björn Ottosson's published XYZ → Oklab pairs (3 decimals, 'A perceptual color space for image processing')."""
+    xyz = [[0.950, 1.000, 1.089], [1.000, 0.000, 0.000], [0.000, 1.000, 0.000], [0.000, 0.000, 1.000]]
+    expected = [[1.000, 0.000, 0.000], [0.450, 1.236, -0.019], [0.922, -0.671, 0.263], [0.153, -1.415, -0.449]]
+    assert np.abs(spaces.xyz_to_oklab(xyz) - expected).max() <= 0.0005 + 1e-12
+
+
+def test_oklab_white_and_grey_are_achromatic():
+    """White is L = 1, a = b = 0; any grey has L = cbrt(Y) and no chroma (to round-off)."""
+    grey = np.linspace(0.0, 1.0, 11)[:, None].repeat(3, axis=1)
+    lab = spaces.linear_to_oklab(grey)
+    assert np.allclose(lab[:, 0], np.cbrt(grey[:, 0]), atol=1e-12)
+    assert np.abs(lab[:, 1:]).max() < 1e-12
+    assert spaces.hue_powerless(spaces.to_space(grey, "OKLCH"), "OKLCH").all()
+
+
+def test_rec709_matrix_from_chromaticities():
+    """The RGB → XYZ matrix has Y row = Rec.709 luminance weights (0.2126, 0.7152, 0.0722) and maps white to D65."""
+    assert np.allclose(spaces.RGB_TO_XYZ[1], [0.2126, 0.7152, 0.0722], atol=1e-4)
+    assert np.allclose(spaces.linear_to_xyz([1.0, 1.0, 1.0]), [0.3127 / 0.329, 1.0, 0.3583 / 0.329], atol=1e-12)
+
+
+def test_lab_closed_forms():
+    """CIE L* = 116 cbrt(Y) - 16 above ε = 216/24389, κ Y below; white (100, 0, 0); both branches meet at ε."""
+    white = spaces.WHITE_XYZ
+    assert np.allclose(spaces.xyz_to_lab(white), [100.0, 0.0, 0.0], atol=1e-12)
+    for r, L in ((0.5, 116 * 0.5 ** (1 / 3) - 16), (0.18, 49.49611), (0.005, 24389 / 27 * 0.005)):
+        assert abs(spaces.xyz_to_lab(white * r)[0] - L) < 1e-5
+    eps = 216 / 24389
+    below, above = spaces.xyz_to_lab(white * (eps * (1 - 1e-9))), spaces.xyz_to_lab(white * (eps * (1 + 1e-9)))
+    assert np.abs(below - above).max() < 1e-6
+    xyz = RNG.random((50, 3))
+    assert np.abs(spaces.lab_to_xyz(spaces.xyz_to_lab(xyz)) - xyz).max() < 1e-12
+
+
+def test_lab_of_srgb_primaries_matches_lindbloom():
+    """Bruce Lindbloom's Lab (D65) of the sRGB primaries; his D65 is (0.31271, 0.32902), 4 digits here: measured 0.0078, bound 0.01."""
+    rgb = np.eye(3)
+    expected = [[53.2408, 80.0925, 67.2032], [87.7347, -86.1827, 83.1793], [32.2970, 79.1875, -107.8602]]
+    assert np.abs(spaces.to_space(rgb, "LAB") - expected).max() < 0.01
+
+
+@pytest.mark.parametrize("space", spaces.SPACES)
+def test_round_trip(space):
+    """Every space converts back to the same linear colour (HSV, HSL go through core.common.colour's float32
+    sRGB transfer functions: measured 2.1e-7, bound 5e-7)."""
+    back = spaces.from_space(spaces.to_space(SAMPLE, space), space)
+    assert np.abs(back - SAMPLE).max() < (5e-7 if space in ("HSV", "HSL") else 1e-12)
+
+
+def test_hsv_hsl_closed_forms():
+    """Pure and mixed hues of the hexcone: sRGB-encoded red, yellow and a half-saturated cyan."""
+    enc = np.array([[1.0, 0.0, 0.0], [1.0, 1.0, 0.0], [0.5, 1.0, 1.0]])
+    lin = spaces.srgb_to_linear(enc).astype(np.float64)
+    assert np.allclose(spaces.linear_to_hsv(lin), [[0, 1, 1], [60, 1, 1], [180, 0.5, 1]], atol=2e-7)
+    assert np.allclose(spaces.linear_to_hsl(lin), [[0, 1, 0.5], [60, 1, 0.5], [180, 1, 0.75]], atol=2e-7)
+
+
+@needs_coloraide
+@pytest.mark.parametrize("space, name", [("OKLAB", "oklab"), ("OKLCH", "oklch"), ("LAB", "lab-d65"),
+                                         ("LCH", "lch-d65"), ("HSV", "hsv"), ("HSL", "hsl")])
+def test_conversions_match_coloraide(space, name):
+    """The same colours through ColorAide: within 1e-6 (hues compared on the circle, where chroma is not tiny);
+    HSV and HSL within 3e-6, the float32 sRGB transfer functions of core.common.colour (measured 1.5e-6 on HSL
+    saturation, which divides by 1 - |2L - 1|)."""
+    ours = spaces.to_space(SAMPLE, space)
+    ref = np.array([Color("srgb-linear", list(c)).convert(name).coords() for c in SAMPLE])
+    if space in spaces.HUE_INDEX:
+        k = spaces.HUE_INDEX[space]
+        d = np.abs((ours[:, k] - ref[:, k] + 180.0) % 360.0 - 180.0)
+        assert d[ours[:, 1] > 1e-3].max() < 1e-6 * 360
+        keep = [i for i in range(3) if i != k]
+        ours, ref = ours[:, keep], ref[:, keep]
+    assert np.abs(ours - ref).max() < (3e-6 if space in ("HSV", "HSL") else 1e-6)
+
+
+def css_expected(h1: float, h2: float, mode: str) -> tuple[float, float]:
+    """CSS Color 4 §12.4's hue fix-up written out from the specification's text, one pair at a time."""
+    h1, h2 = h1 % 360, h2 % 360
+    d = h2 - h1
+    if mode == "SHORTER":
+        if d > 180:
+            h1 += 360
+        elif d < -180:
+            h2 += 360
+    elif mode == "LONGER":
+        if 0 < d < 180:
+            h1 += 360
+        elif -180 < d <= 0:
+            h2 += 360
+    elif mode == "INCREASING" and h2 < h1:
+        h2 += 360
+    elif mode == "DECREASING" and h1 < h2:
+        h1 += 360
+    return h1, h2
+
+
+@pytest.mark.parametrize("mode", interpolate.HUE_MODES)
+def test_hue_fixups_follow_css(mode):
+    """Edge cases: equal hues, exactly 180° apart both ways, across 0°, and random pairs."""
+    pairs = [(10, 10), (0, 180), (180, 0), (90, 270), (270, 90), (350, 10), (10, 350), (0, 360), (-30, 30)]
+    pairs += [tuple(p) for p in RNG.uniform(-360, 720, (40, 2))]
+    a, b = interpolate.fix_hues([p[0] for p in pairs], [p[1] for p in pairs], mode)
+    assert np.allclose(np.stack([a, b], 1), [css_expected(*p, mode) for p in pairs], atol=1e-12)
+
+
+def test_hue_arc_lengths():
+    """Travelled arcs: 180° apart, SHORTER and LONGER both go 180° (CSS: direction by order); equal hues,
+    LONGER turns once round; 350° → 10°: SHORTER 20° through 0°, INCREASING 20°, DECREASING 340°."""
+    arc = {m: interpolate.fix_hues(350, 10, m) for m in interpolate.HUE_MODES}
+    assert [arc[m][1] - arc[m][0] for m in interpolate.HUE_MODES] == pytest.approx([20, -340, 20, -340])
+    a, b = interpolate.fix_hues(0, 180, "SHORTER")
+    assert b - a == 180
+    a, b = interpolate.fix_hues(180, 0, "SHORTER")
+    assert b - a == -180
+    a, b = interpolate.fix_hues(40, 40, "LONGER")
+    assert b - a == 360
+
+
+def test_achromatic_endpoint_takes_the_other_hue():
+    """Grey → blue in OkLCh: the grey's hue is powerless, so the hue stays blue's all the way (CSS missing
+    component); the in-between is grey and blue mixed in L and C only (in gamut all the way)."""
+    blue = spaces.to_space([[0.1, 0.2, 0.5]], "OKLCH")[0]
+    for order in (1, -1):
+        keys = np.array([[0.3, 0.3, 0.3], [0.1, 0.2, 0.5]])[::order]
+        plan = interpolate.ColourPlan([0, 10], keys, "OKLCH")
+        rgb, mapped = plan.exact(np.linspace(0, 10, 11))
+        assert not mapped.any()
+        lch = spaces.to_space(rgb, "OKLCH")
+        chromatic = lch[:, 1] > 1e-3
+        assert np.abs((lch[chromatic, 2] - blue[2] + 180) % 360 - 180).max() < 1e-6
+        w = spaces.to_space(keys[0], "OKLCH")
+        expect_c = np.linspace(w[1], spaces.to_space(keys[1], "OKLCH")[1], 11)
+        assert np.abs(lch[:, 1] - expect_c).max() < 1e-9
+
+
+def test_both_achromatic_mix_in_lightness_only():
+    """Black → white in OkLCh and HSL: greys all the way (no hue appears)."""
+    for space in ("OKLCH", "HSL", "HSV", "LCH"):
+        rgb = interpolate.in_between([0, 1], [[0, 0, 0], [1, 1, 1]], np.linspace(0, 1, 9), space)
+        assert np.ptp(rgb, axis=1).max() < 1e-6
+
+
+def test_linear_rgb_midpoint_and_oklab_lightness():
+    """Red → blue: linear RGB gives (0.5, 0, 0.5) at the middle; Oklab's midpoint has the mean Oklab L."""
+    keys = [[1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]
+    assert np.allclose(interpolate.in_between([0, 2], keys, [1.0], "LINEAR_RGB"), [[0.5, 0.0, 0.5]])
+    lab = spaces.linear_to_oklab(interpolate.in_between([0, 2], keys, [1.0], "OKLAB"))
+    assert abs(lab[0, 0] - spaces.linear_to_oklab(np.array(keys))[:, 0].mean()) < 1e-12
+
+
+def test_kinegraph_timing_applies_to_t():
+    """EASE_IN_OUT sine: at a quarter of the interval the weight is (1 - cos(π/4))/2, in any space."""
+    keys = np.array([[1.0, 0.2, 0.1], [0.1, 0.3, 0.9]])
+    w = 0.5 * (1 - np.cos(np.pi / 4))
+    got = interpolate.in_between([0, 4], keys, [1.0], "OKLAB", timing="EASE_IN_OUT", shape="SINE")
+    lab = spaces.linear_to_oklab(keys)
+    assert np.abs(spaces.linear_to_oklab(got)[0] - ((1 - w) * lab[0] + w * lab[1])).max() < 1e-12
+
+
+def test_gamut_map_keeps_lightness_and_hue_and_reports():
+    """Out-of-gamut colours come back inside [0, 1]³, with their OkLCh lightness and hue (to the JND clip) and
+    flagged as mapped; in-gamut colours are untouched."""
+    lch = np.array([[0.6, 0.4, 30.0], [0.5, 0.35, 150.0], [0.4, 0.3, 270.0]])
+    rgb = spaces.from_space(lch, "OKLCH")
+    assert not gamut.in_gamut(rgb).any()
+    mapped, flag = gamut.gamut_map(np.vstack([rgb, SAMPLE[:5]]))
+    assert flag[:3].all() and not flag[3:].any()
+    assert np.array_equal(mapped[3:], SAMPLE[:5])
+    assert gamut.in_gamut(mapped).all()
+    back = spaces.to_space(mapped[:3], "OKLCH")
+    assert np.abs(back[:, 0] - lch[:, 0]).max() < gamut.JND
+    assert np.abs(back[:, 1]).max() < 0.4
+    assert spaces.delta_e_ok(mapped[:3], rgb).max() > 0.05
+
+
+@needs_coloraide
+def test_gamut_map_matches_coloraide_css_algorithm():
+    """ColorAide's oklch-chroma fit (CSS Color 4's algorithm, ε = 1e-4): within ΔE_OK 2e-4 of ours."""
+    lch = np.column_stack([RNG.uniform(0.2, 0.9, 40), RNG.uniform(0.2, 0.4, 40), RNG.uniform(0, 360, 40)])
+    rgb = spaces.from_space(lch, "OKLCH")
+    ours, _ = gamut.gamut_map(rgb)
+    ref = np.array([Color("srgb-linear", list(c)).fit("srgb-linear", method="oklch-chroma").coords() for c in rgb])
+    assert spaces.delta_e_ok(ours, ref).max() < 2e-4
+
+
+@needs_coloraide
+@pytest.mark.parametrize("space, name", [("OKLAB", "oklab"), ("OKLCH", "oklch"), ("LAB", "lab-d65"),
+                                         ("HSL", "hsl")])
+@pytest.mark.parametrize("hue", interpolate.HUE_MODES)
+def test_in_between_matches_coloraide(space, name, hue):
+    """ColorAide's interpolation in the same space and hue mode, for key pairs whose in-betweens stay in gamut."""
+    keys = np.array([[0.8, 0.3, 0.2], [0.2, 0.4, 0.5]])
+    t = np.linspace(0, 1, 11)
+    ours = interpolate.in_between([0, 1], keys, t, space, hue)
+    mixer = Color.interpolate([Color("srgb-linear", list(k)) for k in keys], space=name, hue=hue.lower(),
+                              out_space="srgb-linear")
+    ref = np.array([mixer(x).coords() for x in t])
+    assert gamut.in_gamut(ref).all()
+    assert np.abs(ours - ref).max() < 1e-6
+
+
+@pytest.mark.parametrize("space", spaces.SPACES)
+def test_fit_within_bound_at_subframes(space):
+    """Three keys red → blue → green over 48 frames: the fitted Bézier keys stay within ΔE_OK 0.002 of the exact
+    in-between at 100 subframes per frame, with far fewer keys than a per-frame bake (49)."""
+    plan = interpolate.ColourPlan([1, 25, 49], [[1, 0, 0], [0, 0, 1], [0.2, 0.8, 0.1]], space, "SHORTER")
+    keys = fit.fit_colour(plan)
+    t = np.linspace(1, 49, 4801)
+    err = spaces.delta_e_ok(keys.evaluate(t), plan.exact(t)[0]).max()
+    assert err <= fit.DEFAULT_BOUND
+    assert len(keys.frames) < 49 if space not in ("LCH",) else len(keys.frames) < 100
+    assert np.allclose(keys.evaluate(plan.frames), plan.colours, atol=1e-12)
+
+
+def test_linear_rgb_fit_is_one_segment_per_key_interval():
+    """Linear RGB with linear timing is what Blender's own LINEAR keys do: the fit keeps just the keys, exact."""
+    plan = interpolate.ColourPlan([0, 10, 30], [[1, 0, 0], [0, 0, 1], [0, 1, 0]], "LINEAR_RGB")
+    keys = fit.fit_colour(plan)
+    assert len(keys.frames) == 3 and keys.max_delta_e < 1e-12
+
+
+def test_hold_and_jump_are_constant_keys():
+    """HOLD keeps each key until the next; JUMP switches at jump_at of each interval (CONSTANT keys, exact)."""
+    colours = [[1, 0, 0], [0, 0, 1]]
+    hold = fit.fit_colour(interpolate.ColourPlan([0, 10], colours, timing="HOLD"))
+    assert hold.interpolation == ["CONSTANT", "CONSTANT"]
+    assert np.allclose(hold.evaluate([9.99]), [[1, 0, 0]])
+    jump = fit.fit_colour(interpolate.ColourPlan([0, 10], colours, timing="JUMP", timing_options={"jump_at": 0.3}))
+    assert np.allclose(jump.evaluate([2.99, 3.0, 9.0]), [[1, 0, 0], [0, 0, 1], [0, 0, 1]])
+
+
+@pytest.mark.parametrize("colours, message", [
+    ([[1, 0, 0], [0, -0.1, 1]], "negative"),
+    ([[1, 0, 0], [0, np.nan, 1]], "non-finite"),
+    ([[1, 0, 0]], "at least two"),
+    ([[1, 0], [0, 1]], "3 channels"),
+])
+def test_bad_keys_raise(colours, message):
+    frames = [0, 10][:len(colours)]
+    with pytest.raises(ValueError, match=message):
+        interpolate.ColourPlan(frames, colours)
+
+
+def test_bad_settings_raise():
+    keys = [[1, 0, 0], [0, 0, 1]]
+    with pytest.raises(ValueError, match="colour space"):
+        interpolate.ColourPlan([0, 1], keys, space="XYZ")
+    with pytest.raises(ValueError, match="hue mode"):
+        interpolate.ColourPlan([0, 1], keys, hue="SIDEWAYS")
+    with pytest.raises(ValueError, match="strictly increasing"):
+        interpolate.ColourPlan([1, 1], keys)
+    with pytest.raises(ValueError, match="bound"):
+        fit.fit_colour(interpolate.ColourPlan([0, 1], keys), bound=0.0)
