@@ -6,6 +6,7 @@ ValueError with the reason. One sub-package per course topic, in the course's or
 | ``morph`` | 1. image morphing |
 | ``kinegraph`` | 2. kinegraphs |
 | ``path`` | 3. parametric keyframing, 4. arc length |
+| ``typed`` | 3. interpolation suited to the parameter's type (colours in a perceptual model) |
 | ``rotation`` | 5. rotations |
 | ``constraints`` | 6. constraints |
 | ``kinematics`` | 7. kinematics and skinning |
