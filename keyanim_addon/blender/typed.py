@@ -1,0 +1,182 @@
+"""Keyed colours in Blender: finding the ID and colour property a data path names (object, material, light,
+world, node group, or a material's / world's node tree), reading the keys of its RGB channels (the backed-up
+originals if KeyAnim rewrote them), and writing fitted keys back with a backup to restore.
+
+Alpha (a fourth channel) is never read or written: it keeps its own keys and Blender's interpolation.
+"""
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass
+
+import bpy
+import numpy as np
+
+from ..core.typed.fit import ColourKeys
+from . import compat, keys
+
+FRAME_TOL = 1e-3
+NAME_MAX = 63
+"""Longest ID property name Blender accepts (a backup's name)."""
+COLLECTIONS = ("objects", "materials", "lights", "worlds", "node_groups")
+"""Where an ID named by the operators' `object` is looked for, in this order."""
+
+
+@dataclass
+class ColourTarget:
+    """One keyed colour property: the ID that owns its F-curves, the data path on it, and its RNA facts."""
+
+    id_data: bpy.types.ID
+    data_path: str
+    subtype: str
+    length: int
+    label: str
+
+    def fcurve(self, index: int):
+        return compat.find_fcurve(self.id_data, self.data_path, index)
+
+    def current(self) -> np.ndarray:
+        """The property's current value (length channels)."""
+        return np.array(self.id_data.path_resolve(self.data_path), dtype=np.float64)
+
+
+def _split(data_path: str) -> tuple[str, str]:
+    """(owner path, property name) of an RNA path: 'nodes["A"].inputs[0].default_value' → ('nodes["A"].inputs[0]',
+    'default_value')."""
+    if "." not in data_path or data_path.endswith("]"):
+        return "", data_path
+    owner, _, name = data_path.rpartition(".")
+    return owner, name
+
+
+def rna_property(id_data: bpy.types.ID, data_path: str):
+    """The bpy.types.Property a data path ends in; ValueError if the path does not resolve to a property."""
+    owner_path, name = _split(data_path)
+    try:
+        owner = id_data.path_resolve(owner_path) if owner_path else id_data
+    except ValueError:
+        raise ValueError(f"{id_data.name!r} has no {owner_path!r}") from None
+    prop = owner.bl_rna.properties.get(name) if hasattr(owner, "bl_rna") else None
+    if prop is None:
+        raise ValueError(f"{id_data.name!r} has no property {data_path!r}")
+    return prop
+
+
+def find_id(name: str, data_path: str) -> tuple[bpy.types.ID, str]:
+    """The ID named `name` on which `data_path` resolves (objects, materials, lights, worlds, node groups; a
+    path starting 'node_tree.' goes to the material's or world's node tree), and the path on that ID."""
+    if not name:
+        raise ValueError("name the ID that owns the colour (object, material, light, world or node group)")
+    for collection in COLLECTIONS:
+        id_data = getattr(bpy.data, collection).get(name)
+        if id_data is None:
+            continue
+        path = data_path
+        if path.startswith("node_tree.") and getattr(id_data, "node_tree", None) is not None:
+            id_data, path = id_data.node_tree, path[len("node_tree."):]
+        try:
+            id_data.path_resolve(path)
+        except ValueError:
+            continue
+        return id_data, path
+    raise ValueError(f"no object, material, light, world or node group named {name!r} has {data_path!r}")
+
+
+def resolve_colour(name: str, data_path: str) -> ColourTarget:
+    """The colour property `data_path` of the ID `name`; ValueError if it is not a scene-linear colour."""
+    id_data, path = find_id(name, data_path)
+    prop = rna_property(id_data, path)
+    label = f"{name}: {data_path}"
+    if prop.type != "FLOAT" or prop.subtype not in ("COLOR", "COLOR_GAMMA") or prop.array_length not in (3, 4):
+        raise ValueError(f"{label} is not a colour property ({prop.type} {prop.subtype}, "
+                         f"{prop.array_length or 1} values); the colour tool needs an RGB or RGBA colour")
+    if prop.subtype == "COLOR_GAMMA":
+        raise ValueError(f"{label} is a display-encoded colour (COLOR_GAMMA); only scene-linear colours (COLOR) "
+                         "are interpolated so far")
+    return ColourTarget(id_data, path, prop.subtype, prop.array_length, label)
+
+
+def backup_name(target: ColourTarget, fcurve) -> str:
+    """The name of one channel's backup: keys.fcurve_key, or with the data path hashed when that is longer than
+    Blender allows (node socket paths are)."""
+    name = keys.fcurve_key(target.id_data, fcurve)
+    if len(name) <= NAME_MAX:
+        return name
+    digest = hashlib.sha1(fcurve.data_path.encode()).hexdigest()[:16]
+    return f"{compat.action_slot_key(target.id_data)[:32]}|#{digest}|{fcurve.array_index}"
+
+
+def source_keys(target: ColourTarget, fcurve) -> keys.KeyData:
+    """The keys an interpolation starts from: the backed-up originals if KeyAnim already rewrote them."""
+    action = target.id_data.animation_data.action
+    store = action.get(keys.BACKUP_PROP)
+    name = backup_name(target, fcurve)
+    if store is not None and name in store:
+        return keys.KeyData.from_dict(store[name])
+    return keys.read_keys(fcurve)
+
+
+def read_colour_keys(target: ColourTarget, frame_range: tuple[float, float] | None = None
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """Key frames (n,) and RGB values (n, 3) of the colour in the range; ValueError when the channels are not all
+    keyed, are keyed at different frames, or fewer than two keys fall in the range."""
+    curves = [target.fcurve(c) for c in range(3)]
+    keyed = [c for c, fc in enumerate(curves) if fc is not None and len(fc.keyframe_points)]
+    if not keyed:
+        raise ValueError(f"{target.label} has no keys")
+    if len(keyed) < 3:
+        missing = ", ".join("RGB"[c] for c in range(3) if c not in keyed)
+        raise ValueError(f"{target.label}: only {', '.join('RGB'[c] for c in keyed)} keyed, not {missing}; "
+                         "key all three colour channels together")
+    data = [source_keys(target, fc) for fc in curves]
+    frames = data[0].frames
+    for c, d in enumerate(data[1:], 1):
+        if len(d) != len(frames) or np.any(np.abs(d.frames - frames) > FRAME_TOL):
+            raise ValueError(f"{target.label}: channel {'RGB'[c]} has keys at other frames than R; "
+                             "key all three colour channels together")
+    values = np.stack([d.values for d in data], axis=1)
+    if frame_range is not None:
+        inside = (frames >= frame_range[0] - FRAME_TOL) & (frames <= frame_range[1] + FRAME_TOL)
+        frames, values = frames[inside], values[inside]
+    if len(frames) < 2:
+        raise ValueError(f"{target.label} needs at least two colour keys in the frame range, found {len(frames)}")
+    return frames, values
+
+
+def _keep_outer(existing: keys.KeyData, new: keys.KeyData, f0: float, f1: float) -> None:
+    """Keep what segments outside [f0, f1] depend on: the border keys' outer handles, the last key's mode."""
+    at0 = np.flatnonzero(np.abs(existing.frames - f0) <= FRAME_TOL)
+    at1 = np.flatnonzero(np.abs(existing.frames - f1) <= FRAME_TOL)
+    if len(at0) and np.any(existing.frames < f0 - FRAME_TOL):
+        new.handle_left[0] = existing.handle_left[at0[0]]
+    if len(at1) and np.any(existing.frames > f1 + FRAME_TOL):
+        new.handle_right[-1] = existing.handle_right[at1[0]]
+        for name in ("interpolation", "easing"):
+            new.enums[name][-1] = existing.enums[name][at1[0]]
+
+
+def write_colour_keys(target: ColourTarget, fitted: ColourKeys) -> None:
+    """Splice the fitted keys into the R, G and B F-curves over their frame range, backing up the originals once."""
+    action = target.id_data.animation_data.action
+    f0, f1 = float(fitted.frames[0]), float(fitted.frames[-1])
+    for c in range(3):
+        fcurve = target.fcurve(c)
+        keys.backup_keys(fcurve, action, backup_name(target, fcurve))
+        existing = keys.read_keys(fcurve)
+        new = keys.hermite_keys(fitted.frames, fitted.values[:, c], fitted.slopes_in[:, c],
+                                fitted.slopes_out[:, c], fitted.interpolation)
+        _keep_outer(existing, new, f0, f1)
+        keys.write_keys(fcurve, keys.splice_keys(existing, new, f0 - FRAME_TOL, f1 + FRAME_TOL))
+
+
+def restore_colour_keys(target: ColourTarget) -> bool:
+    """Put back the R, G and B keys KeyAnim replaced; False if there was no backup."""
+    anim = target.id_data.animation_data
+    if anim is None or anim.action is None:
+        return False
+    found = False
+    for c in range(3):
+        fcurve = target.fcurve(c)
+        if fcurve is not None:
+            found |= keys.restore_keys(fcurve, anim.action, backup_name(target, fcurve))
+    return found

@@ -1,0 +1,145 @@
+"""Colour operators: re-key a keyed colour so it is interpolated in a colour model (Oklab, OkLCh, CIE Lab / LCh,
+HSV, HSL or linear RGB) instead of Blender's per-channel linear RGB, and restore the original keys.
+
+The maths (conversions, hue modes, gamut mapping, the ΔE_OK-bounded fit) is in core.typed; reading and
+writing the keys in blender.typed.
+"""
+from __future__ import annotations
+
+import math
+
+import bpy
+from bpy.props import EnumProperty, FloatProperty, StringProperty
+
+from ..keyanim_addon.blender import typed as btyped
+from ..keyanim_addon.core.typed import fit, interpolate
+from . import base
+
+SPACE_ITEMS = [
+    ("OKLAB", "Oklab", "Perceptual Lab (CSS Color 4's default for mixing): even lightness, no hue drift"),
+    ("OKLCH", "OkLCh", "Oklab's lightness, chroma and hue: hue turns around the colour wheel"),
+    ("LAB", "CIE Lab", "CIE L*a*b* (D65)"),
+    ("LCH", "CIE LCh", "CIE L*a*b* in lightness, chroma and hue (D65)"),
+    ("HSV", "HSV", "Hue, saturation and value of the sRGB-encoded colour (as the colour picker shows it)"),
+    ("HSL", "HSL", "Hue, saturation and lightness of the sRGB-encoded colour"),
+    ("LINEAR_RGB", "Linear RGB", "Each channel on its own in scene-linear RGB (what Blender does)"),
+]
+HUE_ITEMS = [
+    ("SHORTER", "Shorter", "The shorter way round the hue circle (at most 180°)"),
+    ("LONGER", "Longer", "The longer way round the hue circle (at least 180°)"),
+    ("INCREASING", "Increasing", "Hue only grows"),
+    ("DECREASING", "Decreasing", "Hue only falls"),
+]
+TIMING_ITEMS = [
+    ("LINEAR", "Linear", "Constant rate in the colour space between keys"),
+    ("EASE_IN", "Ease In", "Slow in"),
+    ("EASE_OUT", "Ease Out", "Slow out"),
+    ("EASE_IN_OUT", "Ease In and Out", "Slow in and slow out"),
+    ("HOLD", "Hold", "Keep each key's colour until the next key (CONSTANT keys)"),
+    ("JUMP", "Jump", "Hold, then switch to the next key's colour at Jump At (CONSTANT keys)"),
+]
+SHAPE_ITEMS = [("SINE", "Sine", ""), ("QUADRATIC", "Quadratic", ""), ("CUBIC", "Cubic", "")]
+ALPHA_NOTE = "alpha keeps its own keys (interpolated by Blender, not in the colour space)"
+
+
+class KEYANIM_OT_interpolate_colour(bpy.types.Operator):
+    """Re-key a keyed colour so it is interpolated in a colour model (Oklab by default), as Bézier keys on its
+    RGB channels within a ΔE_OK bound"""
+
+    bl_idname = "keyanim.interpolate_colour"
+    bl_label = "Interpolate Colour"
+    bl_options = {"REGISTER", "UNDO"}
+
+    object: StringProperty(name="ID", default="",
+                           description="Name of the object, material, light, world or node group the colour is on")
+    data_path: StringProperty(name="Data Path", default="",
+                              description="The colour property, e.g. color, diffuse_color, "
+                              "node_tree.nodes[\"Principled BSDF\"].inputs[0].default_value")
+    space: EnumProperty(name="Space", items=SPACE_ITEMS, default="OKLAB")
+    hue: EnumProperty(name="Hue", items=HUE_ITEMS, default="SHORTER",
+                      description="Which way the hue turns (OkLCh, LCh, HSV, HSL; CSS Color 4's hue modes)")
+    kinegraph: EnumProperty(name="Timing", items=TIMING_ITEMS, default="LINEAR",
+                            description="Kinegraph α(T) that times every key interval")
+    shape: EnumProperty(name="Ease Shape", items=SHAPE_ITEMS, default="SINE")
+    jump_at: FloatProperty(name="Jump At", default=0.5, min=0.0, max=1.0)
+    tolerance: FloatProperty(name="Tolerance", default=fit.DEFAULT_BOUND, min=1e-5, max=0.1, precision=4,
+                             description="Largest ΔE_OK (distance in Oklab; 0.02 is just noticeable) between the "
+                             "keys and the exact in-between, at every subframe")
+    frame_start: FloatProperty(name="Start", default=1.0,
+                               description="First key to include (all keys unless set)")
+    frame_end: FloatProperty(name="End", default=250.0, description="Last key to include (all keys unless set)")
+
+    def _options(self) -> dict:
+        if self.kinegraph == "JUMP":
+            return {"jump_at": self.jump_at}
+        if self.kinegraph.startswith("EASE"):
+            return {"shape": self.shape}
+        return {}
+
+    def plan(self) -> tuple[btyped.ColourTarget, interpolate.ColourPlan]:
+        """The colour and its interpolation, checked; nothing is written (ValueError on bad input)."""
+        if not (math.isfinite(self.tolerance) and self.tolerance > 0):
+            raise ValueError(f"tolerance must be positive, got {self.tolerance}")
+        target = btyped.resolve_colour(self.object, self.data_path)
+        start_set = self.properties.is_property_set("frame_start")
+        end_set = self.properties.is_property_set("frame_end")
+        rng = None
+        if start_set or end_set:
+            rng = (self.frame_start if start_set else -math.inf, self.frame_end if end_set else math.inf)
+        frames, values = btyped.read_colour_keys(target, rng)
+        return target, interpolate.ColourPlan(frames, values, self.space, self.hue, self.kinegraph, self._options())
+
+    def execute(self, context: bpy.types.Context) -> set[str]:
+        try:
+            target, plan = self.plan()
+            fitted = fit.fit_colour(plan, self.tolerance)
+        except ValueError as err:
+            self.report({"ERROR"}, str(err))
+            return {"CANCELLED"}
+        btyped.write_colour_keys(target, fitted)
+        level = "INFO"
+        if plan.stepped:
+            text = (f"{target.label}: {self.kinegraph} over {len(plan.frames)} keys -> {len(fitted.frames)} "
+                    "CONSTANT keys per channel (exact)")
+        else:
+            hue = f", hue {self.hue}" if self.space in ("OKLCH", "LCH", "HSV", "HSL") else ""
+            text = (f"{target.label}: {self.space}{hue} over {len(plan.frames)} keys -> {len(fitted.frames)} "
+                    f"Bézier keys per channel, max ΔE_OK {fitted.max_delta_e:.5f} (bound {self.tolerance:g})")
+            if fitted.mapped:
+                text += (f"; {fitted.mapped} of {fitted.samples} in-between samples were outside the RGB gamut, "
+                         "chroma reduced in OkLCh")
+            if fitted.max_delta_e > self.tolerance:
+                level = "WARNING"
+                text += "; the bound was not reached"
+        if target.length == 4:
+            text += "; " + ALPHA_NOTE
+        base.report(self, context, text, level)
+        return {"FINISHED"}
+
+
+class KEYANIM_OT_restore_colour(bpy.types.Operator):
+    """Put back the colour keys KeyAnim replaced"""
+
+    bl_idname = "keyanim.restore_colour"
+    bl_label = "Restore Colour Keys"
+    bl_options = {"REGISTER", "UNDO"}
+
+    object: StringProperty(name="ID", default="")
+    data_path: StringProperty(name="Data Path", default="")
+
+    def execute(self, context: bpy.types.Context) -> set[str]:
+        try:
+            target = btyped.resolve_colour(self.object, self.data_path)
+        except ValueError as err:
+            self.report({"ERROR"}, str(err))
+            return {"CANCELLED"}
+        if not btyped.restore_colour_keys(target):
+            self.report({"ERROR"}, f"{target.label} has no KeyAnim colour backup")
+            return {"CANCELLED"}
+        base.report(self, context, f"{target.label}: restored the original colour keys")
+        return {"FINISHED"}
+
+
+CLASSES = (KEYANIM_OT_interpolate_colour, KEYANIM_OT_restore_colour)
+
+register, unregister = bpy.utils.register_classes_factory(CLASSES)

@@ -1,0 +1,231 @@
+"""keyanim.interpolate_colour in Blender: the written keys, evaluated by Blender (frame_set, then the property
+read back) at 8 subframes per frame, stay within the stated ΔE_OK of the core's exact in-between, for an object's
+RGBA colour, a material's node socket, a light and a world; restore brings the original keys back exactly; bad
+input (not a colour, one channel keyed, a negative channel, an unknown ID) changes nothing."""
+
+from __future__ import annotations
+
+import bpy
+import numpy as np
+import pytest
+
+from .conftest import module
+
+SUB = 8
+KEYS = ([1, 25, 49], [[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.2, 0.8, 0.1]])
+
+
+def typed():
+    return module("keyanim_addon.core.typed.interpolate"), module("keyanim_addon.core.typed.spaces")
+
+
+def _key_colour(owner, prop: str, frames, colours, channels: int = 3) -> None:
+    """LINEAR keys (Blender's own per-channel interpolation) of owner.prop at the frames."""
+    for f, c in zip(frames, colours):
+        value = list(getattr(owner, prop))
+        value[:3] = c
+        setattr(owner, prop, value)
+        for i in range(channels):
+            owner.keyframe_insert(prop, index=i, frame=f)
+
+
+def _make_linear(id_data) -> None:
+    for fc in module("keyanim_addon.blender.compat").fcurves(id_data):
+        for p in fc.keyframe_points:
+            p.interpolation = "LINEAR"
+
+
+def _sample(scene, read, f0: float, f1: float) -> tuple[np.ndarray, np.ndarray]:
+    """Blender's evaluated colour (n, 3) at SUB subframes per frame from f0 to f1."""
+    t = np.arange(f0 * SUB, f1 * SUB + 1) / SUB
+    out = []
+    for x in t:
+        scene.frame_set(int(np.floor(x)), subframe=float(x - np.floor(x)))
+        out.append(list(read())[:3])
+    return t, np.array(out, dtype=np.float64)
+
+
+def _object(name: str = "C") -> bpy.types.Object:
+    obj = bpy.data.objects.new(name, None)
+    bpy.context.scene.collection.objects.link(obj)
+    return obj
+
+
+def _keys(id_data) -> list:
+    """Every key of every F-curve of id_data, to compare before and after."""
+    out = []
+    for fc in module("keyanim_addon.blender.compat").fcurves(id_data):
+        for p in fc.keyframe_points:
+            out.append((fc.data_path, fc.array_index, tuple(p.co), tuple(p.handle_left), tuple(p.handle_right),
+                        p.interpolation))
+    return out
+
+
+@pytest.mark.parametrize("space, hue", [("OKLAB", "SHORTER"), ("OKLCH", "SHORTER"), ("OKLCH", "LONGER"),
+                                        ("HSV", "SHORTER"), ("LAB", "SHORTER"), ("LINEAR_RGB", "SHORTER")])
+def test_object_colour_within_bound(clean_scene, keyanim, space, hue):
+    """Object colour (RGBA): Blender's evaluation within ΔE_OK 0.002 of the exact in-between; alpha untouched."""
+    interp, spaces = typed()
+    obj = _object()
+    obj.color = (1, 1, 1, 0.25)
+    _key_colour(obj, "color", *KEYS, channels=4)
+    _make_linear(obj)
+    alpha_before = _keys(obj)
+    keyanim.interpolate_colour(obj.name, "color", space=space, hue=hue)
+    t, got = _sample(clean_scene, lambda: obj.color, 1, 49)
+    exact = interp.ColourPlan(*KEYS, space, hue).exact(t)[0]
+    err = spaces.delta_e_ok(got, exact).max()
+    assert err <= 0.002, f"max ΔE_OK {err:.5f}"
+    assert [k for k in _keys(obj) if k[1] == 3] == [k for k in alpha_before if k[1] == 3]
+    report = clean_scene.keyanim.last_report
+    assert "alpha keeps its own keys" in report and "ΔE_OK" in report
+
+
+def test_linear_rgb_midpoint_is_blenders_and_oklab_differs(clean_scene, keyanim):
+    """Red → blue: Blender's LINEAR keys give (0.5, 0, 0.5) at the middle; after Oklab, the measured midpoint is
+    the Oklab one, at the keys' mean Oklab lightness and ΔE_OK 0.13 away from Blender's (a duller, bluer purple:
+    OkLCh chroma 0.134 instead of 0.256)."""
+    interp, spaces = typed()
+    obj = _object()
+    _key_colour(obj, "color", [1, 11], [[1, 0, 0], [0, 0, 1]])
+    _make_linear(obj)
+    clean_scene.frame_set(6)
+    assert np.allclose(list(obj.color)[:3], [0.5, 0, 0.5], atol=1e-6)
+    keyanim.interpolate_colour(obj.name, "color", space="OKLAB")
+    clean_scene.frame_set(6)
+    got = np.array(list(obj.color)[:3])
+    ref = interp.in_between([1, 11], [[1, 0, 0], [0, 0, 1]], [6.0], "OKLAB")[0]
+    assert spaces.delta_e_ok(got, ref) <= 0.002
+    assert spaces.delta_e_ok(got, np.array([0.5, 0, 0.5])) > 0.12
+    mean_l = spaces.linear_to_oklab(np.array([[1.0, 0, 0], [0, 0, 1.0]]))[:, 0].mean()
+    assert abs(spaces.linear_to_oklab(got)[0] - mean_l) < 1e-3
+
+
+def test_material_node_socket_and_restore(clean_scene, keyanim):
+    """A Principled BSDF's Base Color, keyed on the material's node tree, re-keyed in OkLCh; restore puts the
+    original keys back exactly (the material is on a mesh object, so that Blender evaluates it)."""
+    interp, spaces = typed()
+    mat = bpy.data.materials.new("KeyAnimColourMat")
+    mesh = bpy.data.meshes.new("KeyAnimColourMesh")
+    mesh.materials.append(mat)
+    holder = bpy.data.objects.new("KeyAnimColourHolder", mesh)
+    clean_scene.collection.objects.link(holder)
+    if hasattr(mat, "use_nodes") and not mat.use_nodes:
+        mat.use_nodes = True
+    node = next(n for n in mat.node_tree.nodes if n.bl_idname == "ShaderNodeBsdfPrincipled")
+    socket = node.inputs["Base Color"]
+    path = f'nodes["{node.name}"].inputs[{list(node.inputs).index(socket)}].default_value'
+    for f, c in zip(*KEYS):
+        socket.default_value = (*c, 1.0)
+        for i in range(3):
+            socket.keyframe_insert("default_value", index=i, frame=f)
+    before = _keys(mat.node_tree)
+    keyanim.interpolate_colour(mat.name, "node_tree." + path, space="OKLCH")
+    after = _keys(mat.node_tree)
+    assert len(after) > len(before)
+    t, got = _sample(clean_scene, lambda: socket.default_value, 1, 49)
+    exact = interp.ColourPlan(*KEYS, "OKLCH").exact(t)[0]
+    assert spaces.delta_e_ok(got, exact).max() <= 0.002
+    keyanim.restore_colour(mat.name, "node_tree." + path)
+    assert _keys(mat.node_tree) == before
+    bpy.data.materials.remove(mat)
+
+
+def test_light_and_world_colour(clean_scene, keyanim):
+    """A light's colour (RGB, on a light object so that Blender evaluates it) and the world's colour: both re-keyed
+    within a bound of 0.001."""
+    interp, spaces = typed()
+    light = bpy.data.lights.new("KeyAnimColourLight", "POINT")
+    lamp = bpy.data.objects.new("KeyAnimColourLamp", light)
+    clean_scene.collection.objects.link(lamp)
+    world = bpy.data.worlds.new("KeyAnimColourWorld")
+    clean_scene.world = world
+    for owner in (light, world):
+        _key_colour(owner, "color", *KEYS)
+        keyanim.interpolate_colour(owner.name, "color", space="OKLAB", tolerance=0.001)
+        t, got = _sample(clean_scene, lambda: owner.color, 1, 49)
+        exact = interp.ColourPlan(*KEYS, "OKLAB").exact(t)[0]
+        assert spaces.delta_e_ok(got, exact).max() <= 0.001
+    clean_scene.world = None
+    bpy.data.objects.remove(lamp)
+    bpy.data.lights.remove(light)
+    bpy.data.worlds.remove(world)
+
+
+def test_frame_range_keeps_the_keys_outside(clean_scene, keyanim):
+    """frame_start/frame_end: only the keys inside are re-interpolated; the segment after frame 25 keeps
+    Blender's own interpolation exactly."""
+    obj = _object()
+    _key_colour(obj, "color", *KEYS)
+    _make_linear(obj)
+    _, before = _sample(clean_scene, lambda: obj.color, 25, 49)
+    keyanim.interpolate_colour(obj.name, "color", space="OKLAB", frame_start=1, frame_end=25)
+    _, after = _sample(clean_scene, lambda: obj.color, 25, 49)
+    assert np.abs(after - before).max() < 1e-6
+
+
+def test_hold_is_constant(clean_scene, keyanim):
+    obj = _object()
+    _key_colour(obj, "color", *KEYS)
+    keyanim.interpolate_colour(obj.name, "color", kinegraph="HOLD")
+    clean_scene.frame_set(24, subframe=0.9)
+    assert np.allclose(list(obj.color)[:3], KEYS[1][0])
+
+
+@pytest.mark.parametrize("case, message", [
+    ("not_colour", "not a colour"),
+    ("one_channel", "key all three"),
+    ("negative", "negative"),
+    ("unknown", "no object"),
+])
+def test_bad_input_changes_nothing(clean_scene, keyanim, case, message):
+    obj = _object()
+    _key_colour(obj, "color", *KEYS)
+    obj.keyframe_insert("location", frame=1)
+    obj.location = (1, 2, 3)
+    obj.keyframe_insert("location", frame=9)
+    path, name = "color", obj.name
+    if case == "not_colour":
+        path = "location"
+    elif case == "one_channel":
+        fcurves = module("keyanim_addon.blender.compat").fcurves(obj)
+        fcurves.remove(fcurves.find("color", index=2))
+    elif case == "negative":
+        fc = module("keyanim_addon.blender.compat").find_fcurve(obj, "color", 1)
+        fc.keyframe_points[1].co.y = -0.2
+    elif case == "unknown":
+        name = "NoSuchID"
+    before = _keys(obj)
+    with pytest.raises(RuntimeError, match=message):
+        keyanim.interpolate_colour(name, path)
+    assert _keys(obj) == before
+    assert obj.animation_data.action.get("keyanim_backup") is None
+
+
+def test_restore_without_backup_is_an_error(clean_scene, keyanim):
+    obj = _object()
+    _key_colour(obj, "color", *KEYS)
+    with pytest.raises(RuntimeError, match="no KeyAnim colour backup"):
+        keyanim.restore_colour(obj.name, "color")
+
+
+def test_panel_lists_the_keyed_colours(clean_scene, keyanim):
+    """The Colour panel draws, for the active object's keyed colour, its label and Oklab, OkLCh, HSV and restore
+    buttons aimed at that ID and data path; nothing keyed: a hint."""
+    from types import SimpleNamespace
+
+    from .layout_stub import Layout
+
+    obj = _object("Swatch")
+    panel = bpy.types.KEYANIM_PT_colour
+    layout = Layout()
+    panel.draw(SimpleNamespace(layout=layout), SimpleNamespace(active_object=obj, scene=clean_scene))
+    assert layout.labels()[0].startswith("No keyed colours")
+    _key_colour(obj, "color", *KEYS)
+    layout = Layout()
+    panel.draw(SimpleNamespace(layout=layout), SimpleNamespace(active_object=obj, scene=clean_scene))
+    assert layout.labels()[0] == "Swatch: color"
+    buttons = [d for d in layout.drawn if d.kind == "operator"]
+    assert [d.name for d in buttons] == ["keyanim.interpolate_colour"] * 3 + ["keyanim.restore_colour"]
+    assert [d.props.get("space") for d in buttons[:3]] == ["OKLAB", "OKLCH", "HSV"]
+    assert all(d.props["object"] == "Swatch" and d.props["data_path"] == "color" for d in buttons)
