@@ -14,11 +14,13 @@ from .keyanim_addon.ui import morph as ui_morph
 from .keyanim_addon.ui import path as ui_path
 from .keyanim_addon.ui import props
 from .keyanim_addon.ui import rotation as ui_rotation
+from .keyanim_addon.ui import typed as ui_typed
 from .operators import dynamics as op_dynamics
 from .operators import kinegraph as op_kinegraph
 from .operators import morph as op_morph
 from .operators import path as op_path
 from .operators import rotation as op_rotation
+from .operators import typed as op_typed
 from .operators.deform import barr as op_barr
 from .operators.deform import ffd as op_ffd
 from .operators.kinematics import chain as op_chain
@@ -38,6 +40,8 @@ _MODULES = (
     ui_deform,
     op_path,
     ui_path,
+    op_typed,
+    ui_typed,
     op_morph,
     ui_morph,
     op_chain,

@@ -13,6 +13,7 @@ import sys
 from .common import *  # noqa: F401,F403
 from .kinegraph import *  # noqa: F401,F403
 from .path import *  # noqa: F401,F403
+from .typed import *  # noqa: F401,F403
 from .rotation import *  # noqa: F401,F403
 from .deform import *  # noqa: F401,F403
 from .morph import *  # noqa: F401,F403
