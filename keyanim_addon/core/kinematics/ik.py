@@ -1,0 +1,632 @@
+"""Inverse kinematics within joint limits for DH chains: three local solvers and a cheap global strategy.
+
+Local solvers, all vectorised over many targets and all keeping every joint inside its limits:
+- ``DLS``: box-constrained Levenberg-Marquardt (damped least squares). Joints on a limit that the gradient
+  pushes further out are taken out of the step (active set), the rest of the step is clamped to the limits.
+- ``CCD``: cyclic coordinate descent, each joint in turn from the end to the base set to the value that best
+  brings the end frame to the target (closed form for one axis), clamped to its limits.
+- ``FABRIK``: forward and backward reaching on the joint positions with the joint limits applied as angle
+  intervals. It applies to planar chains only: revolute joints whose axes are all parallel (α = 0 but for the
+  last joint) and links with a ≠ 0, position targets. Prismatic joints, skew axes (any 3D arm such as the
+  PUMA 560), zero-length links and orientation targets raise ValueError.
+Global strategy: targets a local solve leaves unreached are solved again from seeded random starts drawn
+within the limits (rounds of `starts` each); the best pose found is kept, and a target counts as reached only
+when the FK of that pose is within tol · reach (position, and the angle times the reach with orientations).
+Redundant chains (more joints than target rows) then move in the null space of the Jacobian toward a
+preferred pose (the rest pose q = 0 unless given).
+`bake` solves a sequence of targets by continuation from the previous frame, fills the frames that
+continuation misses from the global search (the reaching pose nearest the previous frame's), and reports the
+frames where the joints still jump (a flip the targets force).
+
+The module holds its own FK (no import of ``dh``, which uses it): frame i is
+F_i = F_{i-1} · Rot_z(θ_i + q_i) · Trans_z(d_i) · Trans_x(a_i) · Rot_x(α_i) for a revolute joint, d_i + q_i for
+a prismatic one.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, Optional, Protocol
+
+import numpy as np
+
+from ..common.hermite_fit import hermite_eval
+
+METHODS = ("DLS", "CCD", "FABRIK")
+DEFAULT_ITER = {"DLS": 100, "CCD": 400, "FABRIK": 300}
+"""Iterations (DLS steps, CCD sweeps, FABRIK double passes) per local solve when max_iter is not given."""
+TWO_PI = 2.0 * np.pi
+
+
+class Chain(Protocol):
+    """What the solvers read of a chain (dh.DHChain has it all)."""
+
+    kinds: tuple[str, ...]
+    theta: np.ndarray
+    d: np.ndarray
+    a: np.ndarray
+    alpha: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+
+    @property
+    def n(self) -> int: ...
+
+    @property
+    def revolute(self) -> np.ndarray: ...
+
+    @property
+    def reach(self) -> float: ...
+
+
+@dataclass(frozen=True)
+class Solution:
+    """Joint values per target, distance and angle (None without orientations) left to each target, which
+    targets are reached, local iterations spent, and (bake) the frames whose joints jump from the frame before."""
+
+    q: np.ndarray
+    error: np.ndarray
+    angle_error: Optional[np.ndarray]
+    reached: np.ndarray
+    iterations: np.ndarray
+    flips: np.ndarray
+
+
+@dataclass(frozen=True)
+class _Opts:
+    tol: float
+    max_iter: int
+    damping: float
+    max_step: float
+    base: Optional[np.ndarray]
+
+
+# --- forward kinematics and residuals ---------------------------------------------------------------------
+
+def chain_frames(chain: Chain, q: np.ndarray, base: Optional[np.ndarray] = None) -> np.ndarray:
+    """Frames F_0..F_n (N, n+1, 4, 4) for joint values q (N, n), F_0 = base (default identity)."""
+    q = np.asarray(q, dtype=np.float64)
+    rev = chain.revolute
+    theta = chain.theta + np.where(rev, q, 0.0)
+    d = chain.d + np.where(rev, 0.0, q)
+    ct, st = np.cos(theta), np.sin(theta)
+    ca, sa = np.broadcast_to(np.cos(chain.alpha), theta.shape), np.broadcast_to(np.sin(chain.alpha), theta.shape)
+    a = np.broadcast_to(chain.a, theta.shape)
+    local = np.zeros(theta.shape + (4, 4))
+    local[..., 0, 0], local[..., 0, 1], local[..., 0, 2], local[..., 0, 3] = ct, -st * ca, st * sa, a * ct
+    local[..., 1, 0], local[..., 1, 1], local[..., 1, 2], local[..., 1, 3] = st, ct * ca, -ct * sa, a * st
+    local[..., 2, 1], local[..., 2, 2], local[..., 2, 3] = sa, ca, d
+    local[..., 3, 3] = 1.0
+    out = np.empty(q.shape[:-1] + (chain.n + 1, 4, 4))
+    out[..., 0, :, :] = np.eye(4) if base is None else base
+    for i in range(chain.n):
+        out[..., i + 1, :, :] = out[..., i, :, :] @ local[..., i, :, :]
+    return out
+
+
+def rotvec(m: np.ndarray) -> np.ndarray:
+    """Axis · angle (..., 3) of rotation matrices (..., 3, 3), angle in [0, π]; the symmetric part gives the
+    axis beyond a quarter turn, where the skew part loses accuracy."""
+    skew = np.stack([m[..., 2, 1] - m[..., 1, 2], m[..., 0, 2] - m[..., 2, 0], m[..., 1, 0] - m[..., 0, 1]], -1)
+    c = np.clip((np.trace(m, axis1=-2, axis2=-1) - 1.0) / 2.0, -1.0, 1.0)
+    s = 0.5 * np.linalg.norm(skew, axis=-1)
+    angle = np.arctan2(s, c)
+    factor = np.where(s > 1e-300, angle / np.where(s > 1e-300, 2.0 * s, 1.0), 0.5)
+    small = skew * factor[..., None]
+    sym = 0.5 * (m + np.swapaxes(m, -1, -2)) - c[..., None, None] * np.eye(3)
+    k = np.argmax(np.diagonal(sym, axis1=-2, axis2=-1), axis=-1)
+    col = np.take_along_axis(sym, k[..., None, None], axis=-1)[..., 0]
+    axis = col / np.maximum(np.linalg.norm(col, axis=-1, keepdims=True), 1e-300)
+    axis = np.where(np.sum(axis * skew, axis=-1, keepdims=True) < 0, -axis, axis)
+    return np.where((c < 0)[..., None], axis * angle[..., None], small)
+
+
+def _residual(chain: Chain, f: np.ndarray, t: np.ndarray, r: Optional[np.ndarray]) -> np.ndarray:
+    """Target minus end position (N, 3), with orientations the rotation vector · reach appended (N, 6)."""
+    e = t - f[:, -1, :3, 3]
+    if r is None:
+        return e
+    return np.concatenate([e, chain.reach * rotvec(r @ np.swapaxes(f[:, -1, :3, :3], 1, 2))], axis=1)
+
+
+def _jacobian(chain: Chain, f: np.ndarray, rows: int) -> np.ndarray:
+    """∂(end position)/∂q (N, 3, n), with rows = 6 the angular rows · reach below."""
+    z = f[:, :-1, :3, 2]
+    lever = f[:, -1:, :3, 3] - f[:, :-1, :3, 3]
+    rev = chain.revolute[:, None]
+    jac = np.swapaxes(np.where(rev, np.cross(z, lever), z), 1, 2)
+    if rows == 3:
+        return jac
+    return np.concatenate([jac, np.swapaxes(np.where(rev, chain.reach * z, 0.0), 1, 2)], axis=1)
+
+
+def _norm(chain: Chain, q: np.ndarray, t: np.ndarray, r: Optional[np.ndarray], base) -> np.ndarray:
+    return np.linalg.norm(_residual(chain, chain_frames(chain, q, base), t, r), axis=1)
+
+
+# --- local solvers ----------------------------------------------------------------------------------------
+
+def _dls(chain: Chain, t: np.ndarray, r: Optional[np.ndarray], q: np.ndarray,
+         o: _Opts) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Box-constrained Levenberg-Marquardt from q: final q, residual norms, iterations."""
+    reach, n = chain.reach, chain.n
+    rows = 3 if r is None else 6
+    q = q.copy()
+    lam = np.full(len(t), o.damping * reach)
+    step_scale = np.where(chain.revolute, 1.0, reach) * o.max_step
+    its = np.zeros(len(t), dtype=np.int64)
+    f = chain_frames(chain, q, o.base)
+    res = _residual(chain, f, t, r)
+    err = np.linalg.norm(res, axis=1)
+    active = err > o.tol * reach
+    eye = np.eye(n)
+    for _ in range(o.max_iter):
+        idx = np.flatnonzero(active)
+        if len(idx) == 0:
+            break
+        jac = _jacobian(chain, f[idx], rows)
+        e = res[idx]
+        qi = q[idx]
+        grad = np.einsum("kmn,km->kn", jac, e)
+        blocked = ((qi <= chain.lower) & (grad < 0)) | ((qi >= chain.upper) & (grad > 0))
+        free = ~blocked
+        jf = jac * free[:, None, :]
+        a = np.swapaxes(jf, 1, 2) @ jf + (lam[idx] ** 2)[:, None, None] * eye
+        a[:, eye.astype(bool)] += blocked
+        dq = np.linalg.solve(a, (grad * free)[:, :, None])[:, :, 0]
+        ratio = np.max(np.abs(dq) / step_scale, axis=1, keepdims=True)
+        new_q = np.clip(qi + dq / np.maximum(ratio, 1.0), chain.lower, chain.upper)
+        new_f = chain_frames(chain, new_q, o.base)
+        new_res = _residual(chain, new_f, t[idx], None if r is None else r[idx])
+        new_err = np.linalg.norm(new_res, axis=1)
+        better = new_err < err[idx]
+        crawling = better & (err[idx] - new_err < 1e-4 * o.tol * reach)
+        take = idx[better]
+        q[take], f[take], res[take], err[take] = new_q[better], new_f[better], new_res[better], new_err[better]
+        lam[idx] = np.where(better, np.maximum(lam[idx] / 3.0, 1e-5 * reach), lam[idx] * 4.0)
+        its[idx] += 1
+        active[idx] = (err[idx] > o.tol * reach) & (lam[idx] < 1e4 * reach) & ~crawling
+    return q, err, its
+
+
+def _wrap_into(x: np.ndarray, lower: np.ndarray, upper: np.ndarray, ref: np.ndarray) -> np.ndarray:
+    """The angle x (mod 2π) inside [lower, upper] nearest ref; if none is inside, the limit nearest x on the
+    circle (the one a rotation toward x reaches first)."""
+    base = x + TWO_PI * np.round((ref - x) / TWO_PI)
+    cands = base[..., None] + TWO_PI * np.arange(-2, 3)
+    inside = (cands >= lower[..., None]) & (cands <= upper[..., None])
+    dist = np.where(inside, np.abs(cands - ref[..., None]), np.inf)
+    best = np.take_along_axis(cands, np.argmin(dist, axis=-1)[..., None], axis=-1)[..., 0]
+    to_lo = np.abs(np.angle(np.exp(1j * (x - lower))))
+    to_hi = np.abs(np.angle(np.exp(1j * (x - upper))))
+    edge = np.where(to_lo <= to_hi, lower, upper)
+    return np.where(inside.any(axis=-1), best, edge)
+
+
+def _perp(v: np.ndarray, axis: np.ndarray) -> np.ndarray:
+    return v - axis * np.sum(axis * v, axis=-1, keepdims=True)
+
+
+def _rotate(v: np.ndarray, axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    """Rodrigues: v (N, 3) or (N, 3, k) columns turned about unit axes (N, 3) by angles (N,)."""
+    c, s = np.cos(angle), np.sin(angle)
+    if v.ndim == 3:
+        return np.stack([_rotate(v[:, :, k], axis, angle) for k in range(v.shape[2])], axis=2)
+    dot = np.sum(axis * v, axis=1, keepdims=True)
+    return v * c[:, None] + np.cross(axis, v) * s[:, None] + axis * dot * (1.0 - c[:, None])
+
+
+def _ccd(chain: Chain, t: np.ndarray, r: Optional[np.ndarray], q: np.ndarray,
+         o: _Opts) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Cyclic coordinate descent from q, joints from the end to the base, each clamped to its limits: the
+    joint value minimising |p - t|² + reach²/2 · Σ_k |R e_k - R_t e_k|² (the last term with orientations)."""
+    reach = chain.reach
+    w = 0.5 * reach ** 2
+    q = q.copy()
+    its = np.zeros(len(t), dtype=np.int64)
+    err = _norm(chain, q, t, r, o.base)
+    active = err > o.tol * reach
+    for _ in range(o.max_iter):
+        idx = np.flatnonzero(active)
+        if len(idx) == 0:
+            break
+        f = chain_frames(chain, q[idx], o.base)
+        p, rot = f[:, -1, :3, 3].copy(), f[:, -1, :3, :3].copy()
+        ti, before = t[idx], q[idx].copy()
+        for i in reversed(range(chain.n)):
+            origin, axis = f[:, i, :3, 3], f[:, i, :3, 2]
+            qi = q[idx, i]
+            if chain.revolute[i]:
+                u, v = _perp(p - origin, axis), _perp(ti - origin, axis)
+                sin_part = np.sum(axis * np.cross(u, v), axis=1)
+                cos_part = np.sum(u * v, axis=1)
+                if r is not None:
+                    for k in range(3):
+                        uk, vk = _perp(rot[:, :, k], axis), _perp(r[idx, :, k], axis)
+                        sin_part += w * np.sum(axis * np.cross(uk, vk), axis=1)
+                        cos_part += w * np.sum(uk * vk, axis=1)
+                new = _wrap_into(qi + np.arctan2(sin_part, cos_part), chain.lower[i], chain.upper[i], qi)
+                turn = new - qi
+                p = origin + _rotate(p - origin, axis, turn)
+                if r is not None:
+                    rot = _rotate(rot, axis, turn)
+            else:
+                new = np.clip(qi + np.sum(axis * (ti - p), axis=1), chain.lower[i], chain.upper[i])
+                p = p + axis * (new - qi)[:, None]
+            q[idx, i] = new
+        ri = None if r is None else r[idx]
+        new_err = _norm(chain, q[idx], ti, ri, o.base)
+        sweep = q[idx] - before
+        for factor in (1.0, 3.0, 9.0, 27.0):                # over-relaxation along the sweep's step, if it helps
+            trial = np.clip(q[idx] + factor * sweep, chain.lower, chain.upper)
+            trial_err = _norm(chain, trial, ti, ri, o.base)
+            good = trial_err < new_err
+            q[idx[good]], new_err[good] = trial[good], trial_err[good]
+        its[idx] += 1
+        stalled = new_err > err[idx] * (1.0 - 1e-7)
+        err[idx] = new_err
+        active[idx] = (new_err > o.tol * reach) & ~stalled
+    return q, err, its
+
+
+def fabrik_applies(chain: Chain) -> Optional[str]:
+    """None if FABRIK handles the chain, else why not."""
+    if not chain.revolute.all():
+        return "FABRIK needs revolute joints only (this chain has a prismatic joint)"
+    if chain.n > 1 and (np.abs(np.sin(chain.alpha[:-1])) > 1e-12).any() | (np.cos(chain.alpha[:-1]) < 0).any():
+        return "FABRIK needs a planar chain: every joint axis parallel to the first (α = 0 on all but the last)"
+    if (np.abs(chain.a) <= 1e-12 * chain.reach).any():
+        return "FABRIK needs a link length a ≠ 0 on every joint"
+    return None
+
+
+def _fabrik(chain: Chain, t: np.ndarray, r: Optional[np.ndarray], q: np.ndarray,
+            o: _Opts) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """FABRIK in the plane of the base's x and y axes with joint limits as angle intervals (planar chains)."""
+    n, reach = chain.n, chain.reach
+    inv = np.eye(4) if o.base is None else np.linalg.inv(o.base)
+    local_t = t @ inv[:3, :3].T + inv[:3, 3]
+    goal = local_t[:, :2]
+    length = np.abs(chain.a)
+    beta = np.where(chain.a < 0, np.pi, 0.0)
+    c = chain.theta + beta - np.concatenate([[0.0], beta[:-1]])  # q_i = ψ_i - ψ_{i-1} - c_i, ψ the link angles
+    lower, upper = chain.lower, chain.upper
+    cur, q = q.copy(), q.copy()
+    its = np.zeros(len(t), dtype=np.int64)
+    err = _norm(chain, q, t, None, o.base)
+    stale = np.zeros(len(t), dtype=np.int64)
+    active = err > o.tol * reach
+    for _ in range(o.max_iter):
+        idx = np.flatnonzero(active)
+        if len(idx) == 0:
+            break
+        qi = cur[idx]
+        psi = np.cumsum(qi + c, axis=1)
+        pts = np.concatenate([np.zeros((len(idx), 1, 2)), np.cumsum(
+            length[:, None] * np.stack([np.cos(psi), np.sin(psi)], -1), axis=1)], axis=1)
+        pts[:, n] = goal[idx]                               # backward: from the target to the base
+        for i in range(n, 0, -1):
+            u = pts[:, i] - pts[:, i - 1]
+            ang = np.arctan2(u[:, 1], u[:, 0])
+            if i < n:                                       # joint i+1 between links i and i+1 within its limits
+                lim = psi[:, i] - c[i]
+                ang = lim - _wrap_into(lim - ang, lower[i], upper[i], qi[:, i])
+            psi[:, i - 1] = ang
+            pts[:, i - 1] = pts[:, i] - length[i - 1] * np.stack([np.cos(ang), np.sin(ang)], -1)
+        prev = np.zeros(len(idx))                           # forward: from the base out, every limit applied
+        pos = np.zeros((len(idx), 2))
+        for i in range(n):
+            u = pts[:, i + 1] - pos
+            want = np.arctan2(u[:, 1], u[:, 0]) - prev - c[i]
+            qi[:, i] = _wrap_into(want, lower[i:i + 1], upper[i:i + 1], qi[:, i])
+            prev = prev + c[i] + qi[:, i]
+            pos = pos + length[i] * np.stack([np.cos(prev), np.sin(prev)], -1)
+        cur[idx] = qi
+        new_err = _norm(chain, qi, t[idx], None, o.base)
+        its[idx] += 1
+        better = new_err < err[idx] * (1.0 - 1e-9)
+        q[idx[better]], err[idx[better]] = qi[better], new_err[better]
+        stale[idx] = np.where(better, 0, stale[idx] + 1)
+        active[idx] = (err[idx] > o.tol * reach) & (stale[idx] < 10)
+    return q, err, its
+
+
+_LOCAL: dict[str, Callable] = {"DLS": _dls, "CCD": _ccd, "FABRIK": _fabrik}
+
+
+# --- posture (null space) ----------------------------------------------------------------------------------
+
+def _posture(chain: Chain, t: np.ndarray, r: Optional[np.ndarray], q: np.ndarray, pref: np.ndarray,
+             o: _Opts) -> np.ndarray:
+    """Reached poses moved toward pref in the null space of J, each candidate projected back onto its target
+    by Gauss-Newton steps and kept only if it still reaches the target and is nearer pref."""
+    reach, n = chain.reach, chain.n
+    rows = 3 if r is None else 6
+    scale = np.where(chain.revolute, 1.0, 1.0 / reach)
+    tol = o.tol * reach
+    cost = np.sum(((q - pref) * scale) ** 2, axis=1)
+    gain = np.full(len(q), 0.5)
+    active = np.ones(len(q), dtype=bool)
+    q = q.copy()
+
+    def pinv_at(x: np.ndarray, ti: np.ndarray, ri: Optional[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        f = chain_frames(chain, x, o.base)
+        jac = _jacobian(chain, f, rows)
+        jt = np.swapaxes(jac, 1, 2)
+        return jt @ np.linalg.inv(jac @ jt + (1e-6 * reach) ** 2 * np.eye(rows)), jac, _residual(chain, f, ti, ri)
+
+    for _ in range(o.max_iter):
+        idx = np.flatnonzero(active)
+        if len(idx) == 0:
+            break
+        ri = None if r is None else r[idx]
+        pinv, jac, _ = pinv_at(q[idx], t[idx], ri)
+        pull = ((np.eye(n) - pinv @ jac) @ (pref[idx] - q[idx])[:, :, None])[:, :, 0]
+        cand = np.clip(q[idx] + gain[idx, None] * pull, chain.lower, chain.upper)
+        for _ in range(5):
+            pinv_c, _, e_c = pinv_at(cand, t[idx], ri)
+            cand = np.clip(cand + (pinv_c @ e_c[:, :, None])[:, :, 0], chain.lower, chain.upper)
+        new_err = _norm(chain, cand, t[idx], ri, o.base)
+        new_cost = np.sum(((cand - pref[idx]) * scale) ** 2, axis=1)
+        good = (new_err <= tol) & (new_cost < cost[idx])
+        q[idx[good]], cost[idx[good]] = cand[good], new_cost[good]
+        gain[idx] = np.where(good, np.minimum(gain[idx] * 1.5, 1.0), gain[idx] * 0.25)
+        active[idx] = (np.linalg.norm(pull * scale, axis=1) > 1e-9) & (gain[idx] > 1e-6)
+    return q
+
+
+# --- checks ------------------------------------------------------------------------------------------------
+
+def _targets(targets: np.ndarray) -> np.ndarray:
+    t = np.asarray(targets, dtype=np.float64)
+    t = t[None] if t.ndim == 1 else t
+    if t.ndim != 2 or t.shape[1] != 3 or len(t) == 0 or not np.isfinite(t).all():
+        raise ValueError(f"targets must be finite (N, 3) positions, got shape {np.shape(targets)}")
+    return t
+
+
+def _orientations(orientations: Optional[np.ndarray], count: int) -> Optional[np.ndarray]:
+    if orientations is None:
+        return None
+    r = np.asarray(orientations, dtype=np.float64)
+    r = r[None] if r.ndim == 2 else r
+    if r.shape not in ((count, 3, 3), (1, 3, 3)):
+        raise ValueError(f"orientations must be (N, 3, 3) rotation matrices for {count} targets, got "
+                         f"{np.shape(orientations)}")
+    r = np.broadcast_to(r, (count, 3, 3))
+    if not np.isfinite(r).all() or np.abs(np.swapaxes(r, 1, 2) @ r - np.eye(3)).max() > 1e-5 \
+            or (np.linalg.det(r) <= 0).any():
+        raise ValueError("orientations must be rotation matrices (orthonormal, determinant +1)")
+    return r
+
+
+def _joint_rows(chain: Chain, q: Optional[np.ndarray], count: int, name: str) -> Optional[np.ndarray]:
+    if q is None:
+        return None
+    q = np.asarray(q, dtype=np.float64)
+    if q.ndim == 0 or q.shape[-1] != chain.n or q.ndim > 2 or (q.ndim == 2 and len(q) not in (1, count)):
+        raise ValueError(f"{name} needs (n,) or (N, n) joint values with n = {chain.n}, got shape {q.shape}")
+    if not np.isfinite(q).all():
+        raise ValueError(f"{name} must be finite")
+    return np.broadcast_to(q, (count, chain.n)).copy()
+
+
+def _options(chain: Chain, method: str, tol: float, max_iter: Optional[int], damping: float, max_step: float,
+             base: Optional[np.ndarray], orientations: Optional[np.ndarray]) -> _Opts:
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+    if method == "FABRIK":
+        why = fabrik_applies(chain)
+        if why is None and orientations is not None:
+            why = "FABRIK here solves position targets only (no orientation)"
+        if why:
+            raise ValueError(why)
+    max_iter = DEFAULT_ITER[method] if max_iter is None else max_iter
+    if not (tol > 0 and damping > 0 and max_step > 0 and int(max_iter) >= 1):
+        raise ValueError("tol, damping and max_step must be positive, max_iter at least 1")
+    if base is not None:
+        base = np.asarray(base, dtype=np.float64)
+        if base.shape != (4, 4) or not np.isfinite(base).all():
+            raise ValueError(f"base must be a finite 4x4 matrix, got shape {base.shape}")
+    return _Opts(float(tol), int(max_iter), float(damping), float(max_step), base)
+
+
+# --- global strategy ---------------------------------------------------------------------------------------
+
+def random_q(chain: Chain, count: int, rng: np.random.Generator) -> np.ndarray:
+    """Joint vectors (count, n) uniform within the limits (±π, or ±reach/2 for prismatic joints, where a
+    limit is infinite)."""
+    span = np.where(chain.revolute, np.pi, 0.5 * chain.reach)
+    lo, hi = np.maximum(chain.lower, -span), np.minimum(chain.upper, span)
+    return rng.uniform(lo, hi, size=(count, chain.n))
+
+
+def _search(chain: Chain, t: np.ndarray, r: Optional[np.ndarray], local: Callable, o: _Opts, rounds: int,
+            starts: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Local solves from `starts` random starts per target per round, rounds until a target has a reaching
+    candidate: all candidates (N, rounds·starts, n), their residual norms (inf where not run), iterations."""
+    count, width = len(t), rounds * starts
+    q_all = np.zeros((count, width, chain.n))
+    e_all = np.full((count, width), np.inf)
+    its = np.zeros(count, dtype=np.int64)
+    todo = np.arange(count)
+    for k in range(rounds):
+        if len(todo) == 0:
+            break
+        rep = np.repeat(todo, starts)
+        q2, e2, it2 = local(chain, t[rep], None if r is None else r[rep], random_q(chain, len(rep), rng), o)
+        cols = slice(k * starts, (k + 1) * starts)
+        q_all[todo, cols] = q2.reshape(len(todo), starts, chain.n)
+        e_all[todo, cols] = e2.reshape(len(todo), starts)
+        its[todo] += it2.reshape(len(todo), starts).sum(axis=1)
+        todo = todo[~(e_all[todo] <= o.tol * chain.reach).any(axis=1)]
+    return q_all, e_all, its
+
+
+def _solution(chain: Chain, t: np.ndarray, r: Optional[np.ndarray], q: np.ndarray, its: np.ndarray, o: _Opts,
+              flips: Optional[np.ndarray] = None) -> Solution:
+    """Errors and the reached flags from the FK of the final poses."""
+    f = chain_frames(chain, q, o.base)
+    dist = np.linalg.norm(t - f[:, -1, :3, 3], axis=1)
+    angle = None if r is None else np.linalg.norm(rotvec(r @ np.swapaxes(f[:, -1, :3, :3], 1, 2)), axis=1)
+    total = dist if angle is None else np.hypot(dist, chain.reach * angle)
+    return Solution(q, dist, angle, total <= o.tol * chain.reach, its,
+                    np.zeros(0, dtype=np.int64) if flips is None else flips)
+
+
+def _redundant(chain: Chain, r: Optional[np.ndarray]) -> bool:
+    return chain.n > (3 if r is None else 6)
+
+
+def solve(chain: Chain, targets: np.ndarray, q0: Optional[np.ndarray] = None, *,
+          orientations: Optional[np.ndarray] = None, method: str = "DLS", tol: float = 1e-6,
+          max_iter: Optional[int] = None, restarts: int = 8, starts: int = 4, seed: int = 0,
+          preferred: Optional[np.ndarray] = None, null_space: bool = True, damping: float = 0.05,
+          max_step: float = 0.25, base: Optional[np.ndarray] = None) -> Solution:
+    """Joint values within the limits putting the chain's end on each target (N, 3), optionally with its
+    frame turned to `orientations` (N, 3, 3): a local solve by `method` from q0 (default the rest pose), then
+    up to `restarts` rounds of `starts` seeded random starts for the targets still unreached, the best pose
+    kept. A target is reached when the residual |t - p|² + reach² · angle² is at most (tol · reach)²; the
+    others keep their closest pose. With `null_space`, a redundant chain's reached poses then move toward
+    `preferred` (default the rest pose) in the Jacobian's null space."""
+    t = _targets(targets)
+    r = _orientations(orientations, len(t))
+    o = _options(chain, method, tol, max_iter, damping, max_step, base, r)
+    if restarts < 0 or starts < 1:
+        raise ValueError("restarts must not be negative and starts must be at least 1")
+    q = _joint_rows(chain, q0, len(t), "q0")
+    q = np.zeros((len(t), chain.n)) if q is None else q
+    q = np.clip(q, chain.lower, chain.upper)
+    local = _LOCAL[method]
+    q, err, its = local(chain, t, r, q, o)
+    miss = np.flatnonzero(err > o.tol * chain.reach)
+    if len(miss) and restarts:
+        cands, errs, extra = _search(chain, t[miss], None if r is None else r[miss], local, o, restarts, starts,
+                                     np.random.default_rng(seed))
+        best = np.argmin(errs, axis=1)
+        better = errs[np.arange(len(miss)), best] < err[miss]
+        q[miss[better]] = cands[np.arange(len(miss)), best][better]
+        its[miss] += extra
+    if null_space and _redundant(chain, r):
+        pref = _joint_rows(chain, np.zeros(chain.n) if preferred is None else preferred, len(t), "preferred")
+        done = _norm(chain, q, t, r, o.base) <= o.tol * chain.reach
+        if done.any():
+            q[done] = _posture(chain, t[done], None if r is None else r[done], q[done], pref[done], o)
+    return _solution(chain, t, r, q, its, o)
+
+
+# --- bake --------------------------------------------------------------------------------------------------
+
+def bake(chain: Chain, targets: np.ndarray, q0: Optional[np.ndarray] = None, *,
+         orientations: Optional[np.ndarray] = None, method: str = "DLS", stride: int = 16, jump: float = 0.25,
+         preferred: Optional[np.ndarray] = None, tol: float = 1e-6, max_iter: Optional[int] = None,
+         restarts: int = 8, starts: int = 4, seed: int = 0, damping: float = 0.05, max_step: float = 0.25,
+         base: Optional[np.ndarray] = None) -> Solution:
+    """solve for a sequence of targets (frames), smooth from frame to frame.
+
+    Pass 1, continuation: every stride-th frame is solved locally from the frame before it in sequence and
+    the frames between in one batch, each started on the C1 cubic through those solutions; a stretch whose
+    joints step by more than `jump` (radians, or reach for prismatic joints) between frames, or that misses a
+    target although both its ends reached theirs, is solved frame by frame from there (stride 1: frame by
+    frame everywhere). Pass 2, global: the frames still unreached get seeded random starts within the limits
+    (`restarts` rounds of `starts`); walking the frames in order, each takes the reaching candidate nearest
+    the frame before (or the closest pose if none reaches), and a frame after a changed one whose joints would
+    then jump is solved again from it. `flips` lists the frames whose joints still step by more than `jump`.
+    `preferred` (n,) or (F, n): a redundant chain's poses move toward it in the null space (default: none,
+    continuation alone).
+    """
+    t = _targets(targets)
+    r = _orientations(orientations, len(t))
+    o = _options(chain, method, tol, max_iter, damping, max_step, base, r)
+    if not (isinstance(stride, (int, np.integer)) and stride >= 1):
+        raise ValueError(f"stride must be a positive integer, got {stride!r}")
+    if restarts < 0 or starts < 1 or not jump >= 0:
+        raise ValueError("restarts and jump must not be negative and starts must be at least 1")
+    count = len(t)
+    pref = _joint_rows(chain, preferred, count, "preferred")
+    start0 = _joint_rows(chain, q0, 1, "q0")
+    start0 = np.zeros(chain.n) if start0 is None else start0[0]
+    local = _LOCAL[method]
+    reach_tol = o.tol * chain.reach
+    q_all, err = np.empty((count, chain.n)), np.empty(count)
+    its = np.zeros(count, dtype=np.int64)
+    unit = np.where(chain.revolute, 1.0, chain.reach)
+    posture = pref is not None and _redundant(chain, r)
+
+    def run(idx: np.ndarray, start: np.ndarray) -> None:
+        """Local solve of frames idx from start ((n,) or a row per frame), kept as their result."""
+        ri = None if r is None else r[idx]
+        q, e, it = local(chain, t[idx], ri, np.clip(np.broadcast_to(start, (len(idx), chain.n)), chain.lower,
+                                                     chain.upper), o)
+        if posture and (e <= reach_tol).any():
+            ok = e <= reach_tol
+            q[ok] = _posture(chain, t[idx[ok]], None if ri is None else ri[ok], q[ok], pref[idx[ok]], o)
+            e = _norm(chain, q, t[idx], ri, o.base)
+        q_all[idx], err[idx] = q, e
+        its[idx] += it
+
+    run(np.array([0]), start0)
+    first = 0
+    while first < count - 1:
+        ends = np.append(np.arange(first, count - 1, int(stride)), count - 1)
+        for a, b in zip(ends[:-1], ends[1:]):
+            run(np.array([b]), q_all[a])
+        inner = np.setdiff1d(np.arange(first, count), ends)
+        if len(inner):
+            q_ends = q_all[ends]
+            slopes = np.gradient(q_ends, ends, axis=0, edge_order=2 if len(ends) > 2 else 1)
+            run(inner, hermite_eval(inner.astype(np.float64), ends.astype(np.float64), q_ends, slopes))
+        first = count - 1
+        reached = err <= reach_tol
+        for a, b in zip(ends[:-1], ends[1:]):
+            step = np.max(np.abs(np.diff(q_all[a:b + 1], axis=0)) / unit)
+            if step > jump or (reached[a] and reached[b] and not reached[a + 1:b].all()):
+                its[a + 1:] = 0
+                for k in range(a + 1, b + 1):
+                    run(np.array([k]), q_all[k - 1])
+                first = b
+                break
+    _fill(chain, t, r, q_all, err, its, local, o, restarts, starts, seed, jump, unit, run)
+    steps = np.max(np.abs(np.diff(q_all, axis=0)) / unit, axis=1) if count > 1 else np.zeros(0)
+    return _solution(chain, t, r, q_all, its, o, np.flatnonzero(steps > jump) + 1)
+
+
+def _fill(chain: Chain, t: np.ndarray, r: Optional[np.ndarray], q_all: np.ndarray, err: np.ndarray,
+          its: np.ndarray, local: Callable, o: _Opts, restarts: int, starts: int, seed: int, jump: float,
+          unit: np.ndarray, run: Callable) -> None:
+    """Pass 2 of bake, in place: global candidates for the unreached frames, chosen nearest the frame before."""
+    reach_tol = o.tol * chain.reach
+    miss = np.flatnonzero(err > reach_tol)
+    if len(miss) == 0 or restarts == 0:
+        return
+    cands, errs, extra = _search(chain, t[miss], None if r is None else r[miss], local, o, restarts, starts,
+                                 np.random.default_rng(seed))
+    its[miss] += extra
+    slot = {int(k): j for j, k in enumerate(miss)}
+    changed = False
+    for k in range(miss[0], len(t)):
+        if not changed and k > miss[-1]:
+            break
+        prev = q_all[k - 1] if k else None
+        if k in slot:
+            if changed and prev is not None:
+                run(np.array([k]), prev)
+            if err[k] > reach_tol:
+                j = slot[k]
+                ok = errs[j] <= reach_tol
+                if ok.any() and prev is not None:
+                    pick = int(np.argmin(np.where(ok, np.max(np.abs(cands[j] - prev) / unit, axis=1), np.inf)))
+                else:
+                    pick = int(np.argmin(errs[j]))
+                if errs[j, pick] < err[k]:
+                    q_all[k], err[k] = cands[j, pick], errs[j, pick]
+                    changed = True
+        elif changed:
+            if np.max(np.abs(q_all[k] - prev) / unit) <= jump:
+                changed = False
+                continue
+            old_q, old_e = q_all[k].copy(), err[k]
+            run(np.array([k]), prev)
+            if err[k] > reach_tol and old_e <= reach_tol:
+                q_all[k], err[k] = old_q, old_e
+                changed = False
