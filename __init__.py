@@ -7,6 +7,7 @@ each part registers its own classes, properties and menu entries and removes the
 from .keyanim_addon import VERSION, api
 from .keyanim_addon.blender import kinegraph as kinegraph_stack
 from .keyanim_addon.ui import base as ui_base
+from .keyanim_addon.ui import constraints as ui_constraints
 from .keyanim_addon.ui import deform as ui_deform
 from .keyanim_addon.ui import kinegraph as ui_kinegraph
 from .keyanim_addon.ui import kinematics as ui_kinematics
@@ -15,6 +16,7 @@ from .keyanim_addon.ui import path as ui_path
 from .keyanim_addon.ui import props
 from .keyanim_addon.ui import rotation as ui_rotation
 from .keyanim_addon.ui import typed as ui_typed
+from .operators import constraints as op_constraints
 from .operators import dynamics as op_dynamics
 from .operators import kinegraph as op_kinegraph
 from .operators import morph as op_morph
@@ -44,6 +46,8 @@ _MODULES = (
     ui_typed,
     op_morph,
     ui_morph,
+    op_constraints,
+    ui_constraints,
     op_chain,
     op_dynamics,
     op_skinning,

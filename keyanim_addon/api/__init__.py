@@ -17,6 +17,7 @@ from .typed import *  # noqa: F401,F403
 from .rotation import *  # noqa: F401,F403
 from .deform import *  # noqa: F401,F403
 from .morph import *  # noqa: F401,F403
+from .constraints import *  # noqa: F401,F403
 from .kinematics import *  # noqa: F401,F403
 from .dynamics import *  # noqa: F401,F403
 
