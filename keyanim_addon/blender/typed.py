@@ -66,9 +66,13 @@ def find_id(name: str, data_path: str) -> tuple[bpy.types.ID, str]:
     """The ID named `name` on which `data_path` resolves (objects, materials, lights, worlds, node groups; a
     path starting 'node_tree.' goes to the material's or world's node tree), and the path on that ID."""
     if not name:
-        raise ValueError("name the ID that owns the colour (object, material, light, world or node group)")
-    for collection in COLLECTIONS:
-        id_data = getattr(bpy.data, collection).get(name)
+        raise ValueError("object is empty: name the object, material, light, world or node group with the colour")
+    owners = [getattr(bpy.data, c).get(name) for c in COLLECTIONS]
+    if not any(owners):
+        raise ValueError(f"no object, material, light, world or node group named {name!r}")
+    if not data_path:
+        raise ValueError(f"data_path is empty: name the colour property of {name!r} (e.g. 'color')")
+    for id_data in owners:
         if id_data is None:
             continue
         path = data_path
@@ -79,7 +83,7 @@ def find_id(name: str, data_path: str) -> tuple[bpy.types.ID, str]:
         except ValueError:
             continue
         return id_data, path
-    raise ValueError(f"no object, material, light, world or node group named {name!r} has {data_path!r}")
+    raise ValueError(f"{name!r} has no property {data_path!r}")
 
 
 def resolve_colour(name: str, data_path: str) -> ColourTarget:

@@ -176,7 +176,7 @@ def test_hold_is_constant(clean_scene, keyanim):
     ("not_colour", "not a colour"),
     ("one_channel", "key all three"),
     ("negative", "negative"),
-    ("unknown", "no object"),
+    ("unknown", "no object, material"),
 ])
 def test_bad_input_changes_nothing(clean_scene, keyanim, case, message):
     obj = _object()

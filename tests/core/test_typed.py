@@ -275,3 +275,26 @@ def test_bad_settings_raise():
         interpolate.ColourPlan([1, 1], keys)
     with pytest.raises(ValueError, match="bound"):
         fit.fit_colour(interpolate.ColourPlan([0, 1], keys), bound=0.0)
+
+
+@pytest.mark.parametrize("space", ["OKLCH", "LCH", "HSV", "HSL"])
+def test_random_keys_within_bound_at_dense_subframes(space):
+    """Twelve random colours 10 frames apart (hues all round, some in-betweens out of gamut): within ΔE_OK 0.002
+    at 100 subframes per frame."""
+    rng = np.random.default_rng(7)
+    plan = interpolate.ColourPlan(np.arange(12) * 10.0, rng.random((12, 3)), space)
+    keys = fit.fit_colour(plan)
+    t = np.linspace(0, 110, 11001)
+    assert spaces.delta_e_ok(keys.evaluate(t), plan.exact(t)[0]).max() <= fit.DEFAULT_BOUND
+    assert keys.max_delta_e <= fit.CHECK_MARGIN * fit.DEFAULT_BOUND
+
+
+def test_batch_fit_equals_single_fits():
+    """fit_colours on several colours at once gives each the keys fit_colour gives it alone."""
+    rng = np.random.default_rng(3)
+    plans = [interpolate.ColourPlan(np.cumsum(rng.uniform(3, 12, 6)), rng.random((6, 3)), "OKLCH")
+             for _ in range(4)]
+    together = fit.fit_colours(plans)
+    for plan, keys in zip(plans, together):
+        alone = fit.fit_colour(plan)
+        assert np.allclose(keys.frames, alone.frames) and np.allclose(keys.values, alone.values)

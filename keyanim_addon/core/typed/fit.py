@@ -1,26 +1,40 @@
-"""Writing an interpolated colour as few cubic Bézier segments per RGB channel as keep it within a ΔE_OK bound
+"""Writing interpolated colours as few cubic Bézier segments per RGB channel as keep them within a ΔE_OK bound
 (Euclidean distance in Oklab) of the exact in-between at every subframe.
 
-Each key interval is fitted on its own with `core.common.hermite_fit` (the in-between is smooth inside an
-interval but only continuous at the keys, so each key gets a slope arriving and one leaving). The per-channel
-RGB tolerance starts at bound / max‖J‖ (J: d Oklab / d RGB along the interval) and is halved until the fit's
-ΔE_OK, measured on CHECK_SAMPLES points of every segment, is within the bound.
+The in-between is smooth inside a key interval but only continuous at the keys, so every key interval is fitted
+on its own (each key gets a slope arriving and one leaving), on the normalised time u = T in [0, 1]:
+1. every interval at once as UNIFORM_PIECES = 1, 2, 3, 4, 6 or 8 equal cubic pieces (exact values at the knots,
+   numeric slopes): the fewest pieces whose ΔE_OK, measured on CHECK_SAMPLES points per piece, is within the
+   bound are kept (Oklab with linear timing is a cubic in RGB: always one piece);
+2. the rest one by one with `core.common.hermite_fit` (free knots: where the in-between bends, e.g. where gamut
+   mapping sets in); the RGB tolerance starts at bound / max‖J‖ (J = d Oklab / d RGB along the interval) and is
+   halved while the measured ΔE_OK is over the bound. Grouping intervals (GROUP > 1: shared knots) is faster
+   but needs more keys.
+Colours from many F-curve triples (a whole action) are fitted together, one batch per interpolation setting.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Sequence
 
 import numpy as np
 
 from ..common.hermite_fit import fit_hermite, hermite_eval
 from .interpolate import ColourPlan
-from .spaces import delta_e_ok, oklab_jacobian
+from .spaces import linear_to_oklab, oklab_jacobian
 
 DEFAULT_BOUND = 0.002
 """Default ΔE_OK bound: a tenth of a just-noticeable difference (about 0.02)."""
 CHECK_SAMPLES = 32
 """Points per fitted segment at which ΔE_OK is measured (besides the fitter's own checks)."""
+CHECK_MARGIN = 0.9
+"""Fits are accepted at CHECK_MARGIN · bound on the samples, so that the error between samples stays within it
+(measured at 100 subframes per frame: 0.00202 for a bound of 0.002 on LCh with no margin)."""
+GROUP = 1
+"""Key intervals fitted together by hermite_fit with shared knots (sorted by their uniform fit's error)."""
+UNIFORM_PIECES = (1, 2, 3, 4, 6, 8)
 MAX_HALVINGS = 12
+_STEP = 1e-4          # the one-sided difference step of the single-cubic slopes, in u
 
 
 @dataclass
@@ -41,16 +55,15 @@ class ColourKeys:
         """The keys' colour (n, 3) at frames t, as Blender evaluates them (CONSTANT and BEZIER segments)."""
         t = np.atleast_1d(np.asarray(t, dtype=np.float64))
         i = np.clip(np.searchsorted(self.frames, t, side="right") - 1, 0, len(self.frames) - 2)
-        out = np.empty((len(t), 3))
         const = np.array([self.interpolation[k] == "CONSTANT" for k in i], dtype=bool)
+        f0, f1 = self.frames[i], self.frames[i + 1]
+        h = (f1 - f0)[:, None]
+        u = ((t - f0) / (f1 - f0))[:, None]
+        u2, u3 = u * u, u * u * u
+        out = ((2 * u3 - 3 * u2 + 1) * self.values[i] + (u3 - 2 * u2 + u) * h * self.slopes_out[i]
+               + (-2 * u3 + 3 * u2) * self.values[i + 1] + (u3 - u2) * h * self.slopes_in[i + 1])
         out[const] = self.values[i[const]]
         out[t >= self.frames[-1]] = self.values[-1]
-        bez = ~const & (t < self.frames[-1])
-        for k in np.unique(i[bez]):
-            sel = bez & (i == k)
-            tk = self.frames[k:k + 2]
-            sk = np.stack([self.slopes_out[k], self.slopes_in[k + 1]])
-            out[sel] = hermite_eval(t[sel], tk, self.values[k:k + 2], sk)
         return out
 
 
@@ -72,51 +85,148 @@ def _stepped_keys(plan: ColourPlan) -> ColourKeys:
     return ColourKeys(frames, values, zero, zero.copy(), ["CONSTANT"] * len(frames), 0.0, 0, 0)
 
 
-def _measure(plan: ColourPlan, k: int, tk: np.ndarray, vk: np.ndarray, sk: np.ndarray) -> float:
-    """Largest ΔE_OK of one interval's fit against the exact in-between, on CHECK_SAMPLES points per segment."""
-    u = np.linspace(0.0, 1.0, CHECK_SAMPLES + 1)
-    t = (tk[:-1, None] + np.diff(tk)[:, None] * u[None, :]).ravel()
-    return float(delta_e_ok(hermite_eval(t, tk, vk, sk), plan.exact(t, k)[0]).max())
+def _channels(plan: ColourPlan, intervals: np.ndarray):
+    """g(u) → (n, 3·len(intervals)): the exact in-betweens of the intervals side by side at normalised times u."""
+    def g(u: np.ndarray) -> np.ndarray:
+        u = np.atleast_1d(np.asarray(u, dtype=np.float64))
+        rgb = plan.exact_at(np.tile(intervals, len(u)), np.repeat(u, len(intervals)))[0]
+        return rgb.reshape(len(u), 3 * len(intervals))
+    return g
 
 
-def _fit_interval(plan: ColourPlan, k: int, bound: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
-    """Knots, values, slopes and measured ΔE_OK of one key interval's fit within `bound`."""
-    f0, f1 = plan.frames[k], plan.frames[k + 1]
-    f = plan.function(k)
-    probe = np.linspace(f0, f1, 65)
-    gain = np.linalg.norm(oklab_jacobian(f(probe)), ord=2, axis=(1, 2)).max()
-    tol = bound / max(gain, 1e-12)
-    best = None
-    for _ in range(MAX_HALVINGS):
-        tk, vk, sk = fit_hermite(f, f0, f1, tol, max_knots=4000)
-        err = _measure(plan, k, tk, vk, sk)
-        if best is None or err < best[3]:
-            best = (tk, vk, sk, err)
-        if err <= bound:
-            return tk, vk, sk, err
-        tol *= 0.5
-    return best
+def _errors(g, tk: np.ndarray, vk: np.ndarray, sk: np.ndarray, count: int) -> np.ndarray:
+    """Largest ΔE_OK per interval of a shared-knot fit (values, slopes (K, 3·count)), CHECK_SAMPLES per segment."""
+    u = (tk[:-1, None] + np.diff(tk)[:, None] * np.linspace(0.0, 1.0, CHECK_SAMPLES + 1)[None, :]).ravel()
+    fitted = hermite_eval(u, tk, vk, sk).reshape(len(u), count, 3)
+    exact = g(u).reshape(len(u), count, 3)
+    return np.linalg.norm(linear_to_oklab(fitted) - linear_to_oklab(exact), axis=-1).max(axis=0)
 
 
-def fit_colour(plan: ColourPlan, bound: float = DEFAULT_BOUND) -> ColourKeys:
-    """Bézier (or, for HOLD and JUMP, CONSTANT) keys within `bound` ΔE_OK of the plan's exact in-between;
-    ValueError if the bound is not positive and finite. max_delta_e is the measured error (it exceeds the bound
-    only if MAX_HALVINGS halvings of the RGB tolerance did not reach it)."""
-    if not (np.isfinite(bound) and bound > 0):
-        raise ValueError(f"the ΔE_OK bound must be positive and finite, got {bound}")
-    if plan.stepped:
-        return _stepped_keys(plan)
+def _uniform(g, pieces: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """`pieces` equal cubics per interval: knots in u, values there and second-order numeric slopes in u
+    (central inside, one-sided at 0 and 1)."""
+    d = _STEP
+    tk = np.linspace(0.0, 1.0, pieces + 1)
+    y = g(np.concatenate([tk, [d, 2 * d, 1.0 - 2 * d, 1.0 - d], tk[1:-1] - d, tk[1:-1] + d]))
+    k = pieces + 1
+    values = y[:k]
+    slopes = np.empty_like(values)
+    slopes[0] = (-3 * y[0] + 4 * y[k] - y[k + 1]) / (2 * d)
+    slopes[-1] = (3 * y[pieces] - 4 * y[k + 3] + y[k + 2]) / (2 * d)
+    inner = pieces - 1
+    slopes[1:-1] = (y[k + 4 + inner:k + 4 + 2 * inner] - y[k + 4:k + 4 + inner]) / (2 * d)
+    return tk, values, slopes
+
+
+def _fit_intervals(plan: ColourPlan, intervals: np.ndarray, bound: float, group: int) -> list:
+    """Per interval: knots in u, values (K, 3), slopes in u (K, 3) and the measured ΔE_OK."""
+    n = len(intervals)
+    out: list = [None] * n
+    probe = np.linspace(0.0, 1.0, 17)
+    colours = _channels(plan, intervals)(probe).reshape(len(probe), n, 3)
+    gain = np.linalg.norm(oklab_jacobian(colours), ord=2, axis=(-2, -1)).max(axis=0)
+    tol = bound / np.maximum(gain, 1e-12)
+    rest = np.arange(n)
+    err = np.full(n, np.inf)
+    for pieces in UNIFORM_PIECES:
+        if not len(rest):
+            break
+        g = _channels(plan, intervals[rest])
+        tk, vk, sk = _uniform(g, pieces)
+        e = _errors(g, tk, vk, sk, len(rest))
+        for k in np.flatnonzero(e <= CHECK_MARGIN * bound):
+            out[rest[k]] = (tk, vk[:, 3 * k:3 * k + 3], sk[:, 3 * k:3 * k + 3], float(e[k]))
+        err[rest] = e
+        rest = rest[e > CHECK_MARGIN * bound]
+    rest = rest[np.argsort(err[rest], kind="stable")]
+    for start in range(0, len(rest), group):
+        members = rest[start:start + group]
+        best: dict[int, tuple] = {}
+        for _ in range(MAX_HALVINGS):
+            g = _channels(plan, intervals[members])
+            tk, vk, sk = fit_hermite(g, 0.0, 1.0, np.repeat(tol[members], 3), max_knots=4000)
+            e = _errors(g, tk, vk, sk, len(members))
+            for k, j in enumerate(members):
+                piece = (tk, vk[:, 3 * k:3 * k + 3], sk[:, 3 * k:3 * k + 3], float(e[k]))
+                if j not in best or e[k] < best[j][3]:
+                    best[j] = piece
+            ok = e <= CHECK_MARGIN * bound
+            members = members[~ok]
+            if not len(members):
+                break
+            tol[members] *= 0.5
+        for j, piece in best.items():
+            out[j] = piece
+    return out
+
+
+def _batch_key(plan: ColourPlan) -> tuple:
+    return plan.space, plan.hue, plan.timing, repr(sorted(plan.timing_options.items())), plan.peak
+
+
+def _merged(plans: list[ColourPlan]) -> tuple[ColourPlan, list[np.ndarray]]:
+    """One plan holding the keys of all (frames shifted to follow each other), and each plan's interval indices
+    in it (the intervals joining two plans are never used)."""
+    frames, colours, index, shift, start = [], [], [], 0.0, 0
+    for p in plans:
+        frames.append(p.frames - p.frames[0] + shift)
+        colours.append(p.colours)
+        index.append(np.arange(start, start + len(p.frames) - 1))
+        shift = frames[-1][-1] + 1.0
+        start += len(p.frames)
+    first = plans[0]
+    merged = ColourPlan(np.concatenate(frames), np.concatenate(colours), first.space, first.hue, first.timing,
+                        dict(first.timing_options), first.peak)
+    return merged, index
+
+
+def _assemble(plan: ColourPlan, pieces: list) -> ColourKeys:
+    """The keys of one plan from its intervals' pieces (knots in u → frames, slopes in u → per frame)."""
     frames, values, s_in, s_out, worst = [], [], [], [], 0.0
-    for k in range(len(plan.frames) - 1):
-        tk, vk, sk, err = _fit_interval(plan, k, bound)
+    for k, (tk, vk, sk, err) in enumerate(pieces):
+        f0, h = plan.frames[k], plan.frames[k + 1] - plan.frames[k]
+        fk, sk = f0 + h * tk, sk / h
+        fk[-1] = plan.frames[k + 1]
         worst = max(worst, err)
         if k == 0:
-            frames.append(tk[:1]), values.append(vk[:1]), s_in.append(sk[:1]), s_out.append(sk[:1])
+            frames.append(fk[:1]), values.append(vk[:1]), s_in.append(sk[:1]), s_out.append(sk[:1])
         else:
             s_out[-1] = np.concatenate([s_out[-1][:-1], sk[:1]])
-        frames.append(tk[1:]), values.append(vk[1:]), s_in.append(sk[1:]), s_out.append(sk[1:])
+        frames.append(fk[1:]), values.append(vk[1:]), s_in.append(sk[1:]), s_out.append(sk[1:])
     frames = np.concatenate(frames)
     t = np.linspace(plan.frames[0], plan.frames[-1], 8 * len(frames) + 1)
     mapped = int(plan.exact(t)[1].sum())
     return ColourKeys(frames, np.concatenate(values), np.concatenate(s_in), np.concatenate(s_out),
                       ["BEZIER"] * len(frames), worst, mapped, len(t))
+
+
+def _check_bound(bound: float) -> None:
+    if not (np.isfinite(bound) and bound > 0):
+        raise ValueError(f"the ΔE_OK bound must be positive and finite, got {bound}")
+
+
+def fit_colours(plans: Sequence[ColourPlan], bound: float = DEFAULT_BOUND, group: int = GROUP) -> list[ColourKeys]:
+    """Keys for many keyed colours at once (one batch per interpolation setting); see fit_colour."""
+    _check_bound(bound)
+    out: list = [None] * len(plans)
+    batches: dict[tuple, list[int]] = {}
+    for j, p in enumerate(plans):
+        if p.stepped:
+            out[j] = _stepped_keys(p)
+        else:
+            batches.setdefault(_batch_key(p), []).append(j)
+    for members in batches.values():
+        merged, index = _merged([plans[j] for j in members])
+        pieces = _fit_intervals(merged, np.concatenate(index), bound, group)
+        at = 0
+        for j, idx in zip(members, index):
+            out[j] = _assemble(plans[j], pieces[at:at + len(idx)])
+            at += len(idx)
+    return out
+
+
+def fit_colour(plan: ColourPlan, bound: float = DEFAULT_BOUND) -> ColourKeys:
+    """Bézier (or, for HOLD and JUMP, CONSTANT) keys within `bound` ΔE_OK of the plan's exact in-between;
+    ValueError if the bound is not positive and finite. max_delta_e is the measured error (over the bound only
+    if MAX_HALVINGS halvings of the RGB tolerance did not reach it)."""
+    return fit_colours([plan], bound)[0]

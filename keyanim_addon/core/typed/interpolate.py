@@ -139,8 +139,11 @@ class ColourPlan:
         t = np.atleast_1d(np.asarray(t, dtype=np.float64))
         i = self.interval_of(t) if interval is None else np.full(len(t), interval)
         f0, f1 = self.frames[i], self.frames[i + 1]
-        T = np.clip((t - f0) / (f1 - f0), 0.0, 1.0)
-        w = self.alpha(T, f1 - f0)
+        return self.exact_at(i, np.clip((t - f0) / (f1 - f0), 0.0, 1.0))
+
+    def exact_at(self, i: np.ndarray, T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The exact in-between at normalised times T (n,) of key intervals i (n,), and which were gamut-mapped."""
+        w = self.alpha(T, self.frames[i + 1] - self.frames[i])
         rgb = from_space(mix(self.coords[i], self.coords[i + 1], w, self.space, self.hue), self.space)
         # the keys themselves are exact (the round trip through the space is within round-off)
         rgb = np.where((w <= 0.0)[:, None], self.colours[i], np.where((w >= 1.0)[:, None], self.colours[i + 1], rgb))
