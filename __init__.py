@@ -16,6 +16,7 @@ from .keyanim_addon.ui import path as ui_path
 from .keyanim_addon.ui import props
 from .keyanim_addon.ui import rotation as ui_rotation
 from .keyanim_addon.ui import typed as ui_typed
+from .operators import base as op_base
 from .operators import constraints as op_constraints
 from .operators import dynamics as op_dynamics
 from .operators import kinegraph as op_kinegraph
@@ -32,6 +33,7 @@ _MODULES = (
     props,
     ui_base,
     api,
+    op_base,
     op_rotation,
     ui_rotation,
     kinegraph_stack,

@@ -171,7 +171,7 @@ def bench_ik(api, kin, arm_mod, frames: int) -> list[str]:
     theirs = bpy.data.objects["IK Blender"]
 
     def solve() -> None:
-        bpy.ops.keyanim.solve_ik_to_keys(armature_name=ours.name, target=target.name, frame_start=1,
+        bpy.ops.keyanim.solve_ik_to_keys(object=ours.name, target=target.name, frame_start=1,
                                          frame_end=frames)
 
     def bake() -> None:

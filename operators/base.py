@@ -1,12 +1,14 @@
 """What every operator shares: reporting outcomes to the KeyAnim panels, the progress indicator of long
-operations, and the base of the rig and motion operators (REGISTER and UNDO, error reporting)."""
+operations, the base of the rig and motion operators (REGISTER and UNDO, error reporting) and the `objects`
+collection of the operators that act on several objects beside their `object`."""
 
 from __future__ import annotations
 
 from contextlib import contextmanager
-from typing import Callable, Iterator
+from typing import Callable, Iterator, Optional
 
 import bpy
+from bpy.props import CollectionProperty
 
 
 class RigOperator(bpy.types.Operator):
@@ -57,3 +59,33 @@ def progress(context: bpy.types.Context, steps: int) -> Iterator[Callable[[int],
         yield wm.progress_update
     finally:
         wm.progress_end()
+
+
+class KeyAnimObjectName(bpy.types.PropertyGroup):
+    """One object name of an operator's `objects` collection (the built-in `name` is all it holds)."""
+
+
+def objects_property(description: str) -> CollectionProperty:
+    """The `objects` property of an operator that acts on several objects: names beside its `object`."""
+    return CollectionProperty(type=KeyAnimObjectName, name="Objects", description=description,
+                              options={"HIDDEN", "SKIP_SAVE"})
+
+
+def named_objects(context: bpy.types.Context, first: str, more) -> list[bpy.types.Object]:
+    """The objects named by `object` then the `objects` collection (in that order); both empty: the
+    selection, active first. ValueError "no object named ..." for a name that is not an object."""
+    names = ([first] if first else []) + [item.name for item in more]
+    if names:
+        found: list[bpy.types.Object] = []
+        for name in names:
+            obj: Optional[bpy.types.Object] = bpy.data.objects.get(name)
+            if obj is None:
+                raise ValueError(f"no object named {name!r}")
+            found.append(obj)
+        return found
+    active = context.view_layer.objects.active if context.view_layer else None
+    selected = [o for o in getattr(context, "selected_objects", []) if o is not active]
+    return ([active] if active is not None and active.select_get() else []) + selected
+
+
+register, unregister = bpy.utils.register_classes_factory((KeyAnimObjectName,))

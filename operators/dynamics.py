@@ -100,15 +100,15 @@ def write_channels(obj: bpy.types.Object, data_path: str, tk: np.ndarray, vk: np
 class _MotionOperator(base.RigOperator):
     """Shared target checks of the motion bakes."""
 
-    object_name: StringProperty(name="Object", description="Object whose keyed motion is used (empty: active)")
+    object: StringProperty(name="Object", description="Object whose keyed motion is used (empty: active)")
     frame_start: IntProperty(name="Start", default=1)
     frame_end: IntProperty(name="End", default=120)
 
     def target(self, context: bpy.types.Context) -> "bpy.types.Object | str":
         """The object to bake, or the reason why there is none."""
-        obj = bpy.data.objects.get(self.object_name) if self.object_name else context.active_object
+        obj = bpy.data.objects.get(self.object) if self.object else context.active_object
         if obj is None:
-            return f"no object named {self.object_name!r}" if self.object_name else "no active object"
+            return f"no object named {self.object!r}" if self.object else "no active object"
         if self.frame_end <= self.frame_start:
             return f"need frame_start < frame_end, got {self.frame_start}..{self.frame_end}"
         return obj
@@ -258,8 +258,9 @@ class KEYANIM_OT_bake_particles(base.RigOperator):
     bl_idname = "keyanim.bake_particles"
     bl_label = "Bake Particles"
 
-    objects: StringProperty(name="Objects", description="Comma-separated object names (empty: the selected "
-                            "objects); their order is the spring chain's")
+    object: StringProperty(name="Object", description="First object to simulate (empty with no Objects: the "
+                           "selected objects)")
+    objects: base.objects_property("Further objects to simulate, after Object; their order is the spring chain's")
     frame_start: IntProperty(name="Start", default=1)
     frame_end: IntProperty(name="End", default=120)
     velocity: FloatVectorProperty(name="Velocity", size=3, subtype="VELOCITY",
@@ -288,13 +289,13 @@ class KEYANIM_OT_bake_particles(base.RigOperator):
     tolerance: FloatProperty(name="Key Tolerance", default=1e-4, min=1e-7, precision=6, subtype="DISTANCE")
 
     def execute(self, context: bpy.types.Context) -> set[str]:
-        names = [n.strip() for n in self.objects.split(",") if n.strip()]
-        objs = [bpy.data.objects.get(n) for n in names] if names else list(context.selected_objects)
+        try:
+            named = self.object or len(self.objects)
+            objs = base.named_objects(context, self.object, self.objects) if named else list(context.selected_objects)
+        except ValueError as exc:
+            return self._fail(str(exc))
         if not objs:
-            return self._fail("no objects to simulate (give Objects or select some)")
-        missing = [n for n, o in zip(names, objs) if o is None]
-        if missing:
-            return self._fail(f"no objects named {missing}")
+            return self._fail("no objects to simulate (give Object and Objects or select some)")
         if len(set(objs)) != len(objs):
             return self._fail("each object may be listed once")
         parented = [o.name for o in objs if o.parent is not None]
@@ -364,12 +365,12 @@ class KEYANIM_OT_restore_motion(base.RigOperator):
     bl_idname = "keyanim.restore_motion"
     bl_label = "Restore Keyed Motion"
 
-    object_name: StringProperty(name="Object", description="Object to restore (empty: the active object)")
+    object: StringProperty(name="Object", description="Object to restore (empty: the active object)")
 
     def execute(self, context: bpy.types.Context) -> set[str]:
-        obj = bpy.data.objects.get(self.object_name) if self.object_name else context.active_object
+        obj = bpy.data.objects.get(self.object) if self.object else context.active_object
         if obj is None:
-            return self._fail(f"no object named {self.object_name!r}" if self.object_name else "no active object")
+            return self._fail(f"no object named {self.object!r}" if self.object else "no active object")
         done = []
         if armature.is_chain(obj) and armature.restore_joints(obj, armature.read_chain(obj)):
             done.append("joint")

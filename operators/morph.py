@@ -352,6 +352,9 @@ class KEYANIM_OT_export_morph_rig(bpy.types.Operator):
 
     def execute(self, context: bpy.types.Context) -> set[str]:
         obj = bpy.data.objects.get(self.object) if self.object else context.active_object
+        if obj is None:
+            self.report({"ERROR"}, f"no object named {self.object!r}" if self.object else "no active object")
+            return {"CANCELLED"}
         try:
             if not self.filepath:
                 raise ValueError("no file given")

@@ -248,7 +248,7 @@ def build_arm() -> bpy.types.Object:
     target.location = tuple(base + (1.4, 0.0, 1.2))
     bpy.context.scene.collection.objects.link(target)
     bpy.context.scene.keyanim.rig.ik_target = target
-    bpy.ops.keyanim.solve_ik_to_keys(armature_name=arm.name, target=target.name, frame_start=1, frame_end=120)
+    bpy.ops.keyanim.solve_ik_to_keys(object=arm.name, target=target.name, frame_start=1, frame_end=120)
     return arm
 
 

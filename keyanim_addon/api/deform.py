@@ -1,21 +1,22 @@
-"""Deformation from Python: Barr deformers (taper, twist, bend), Bernstein FFD and extended FFD cages."""
+"""Deformation from Python: Barr deformers (taper, twist, bend), Bernstein FFD and extended FFD cages.
+
+The FFD functions take one object or several (a list of names or objects): the cage is fitted to the first."""
 
 from __future__ import annotations
 
-from typing import Sequence
+from typing import Any, Sequence
 
 import bpy
 
-from .common import resolve_object
+from .common import run, split_targets, target_object
 
-__all__ = ["add_deformer", "deformer_input_path", "add_ffd", "add_effd"]
+__all__ = ["add_deformer", "deformer_input_path", "add_ffd", "add_effd", "remove_ffd", "effd_recompute"]
 
 
-def add_deformer(obj: "str | bpy.types.Object", kind: str, **options) -> bpy.types.Modifier:
-    """Add a KeyAnim TAPER/TWIST/BEND modifier via keyanim.add_deformer (options as its properties); returns it."""
-    target = resolve_object(obj)
-    bpy.ops.keyanim.add_deformer(type=kind, object_name=target.name, **options)  # RuntimeError on bad input
-    return target.modifiers.active
+def add_deformer(object: "str | bpy.types.Object" = "", type: str = "TWIST", **options: Any) -> bpy.types.Modifier:
+    """Add a KeyAnim TAPER/TWIST/BEND modifier (keyanim.add_deformer; options as its properties); returns it."""
+    run("add_deformer", object=object, type=type, **options)
+    return target_object(object).modifiers.active
 
 
 def deformer_input_path(modifier: bpy.types.Modifier, name: str) -> str:
@@ -25,19 +26,34 @@ def deformer_input_path(modifier: bpy.types.Modifier, name: str) -> str:
     return nodetree.input_path(modifier, name)
 
 
-def add_ffd(obj: "str | bpy.types.Object", resolution: Sequence[int] = (4, 4, 4), **options) -> bpy.types.Object:
-    """Run keyanim.add_ffd (Bernstein FFD) on an object or comma-separated names; returns the cage to edit or key."""
-    name = obj if isinstance(obj, str) else obj.name
+def add_ffd(object: Any = "", resolution: Sequence[int] = (4, 4, 4), **options: Any) -> bpy.types.Object:
+    """Fit a Bernstein FFD cage to one object or a list of them and add the modifier (keyanim.add_ffd; resolution
+    sets resolution_u/v/w); returns the cage to edit or key."""
+    first, more = split_targets(object)
     u, v, w = resolution
-    bpy.ops.keyanim.add_ffd(object=name, resolution_u=u, resolution_v=v, resolution_w=w, **options)
-    return _cage_of(resolve_object(name.split(",")[0].strip()), "KeyAnim FFD")
+    run("add_ffd", object=first, objects=options.pop("objects", more), resolution_u=u, resolution_v=v,
+        resolution_w=w, **options)
+    return _cage_of(target_object(first), "KeyAnim FFD")
 
 
-def add_effd(obj: "str | bpy.types.Object", shape: str = "CYLINDER", **options) -> bpy.types.Object:
-    """Run keyanim.add_effd (extended FFD, CYLINDER or JOINED) on an object or names; returns the cage."""
-    name = obj if isinstance(obj, str) else obj.name
-    bpy.ops.keyanim.add_effd(object=name, shape=shape, **options)
-    return _cage_of(resolve_object(name.split(",")[0].strip()), "KeyAnim EFFD")
+def add_effd(object: Any = "", shape: str = "CYLINDER", **options: Any) -> bpy.types.Object:
+    """Fit an extended FFD cage (CYLINDER or JOINED) to one object or a list of them (keyanim.add_effd); returns
+    the cage."""
+    first, more = split_targets(object)
+    run("add_effd", object=first, objects=options.pop("objects", more), shape=shape, **options)
+    return _cage_of(target_object(first), "KeyAnim EFFD")
+
+
+def remove_ffd(object: Any = "", delete_cage: bool = True) -> None:
+    """Remove the KeyAnim FFD/EFFD modifiers from one object or a list of them, and the cages nothing reads."""
+    first, more = split_targets(object)
+    run("remove_ffd", object=first, objects=more, delete_cage=delete_cage)
+
+
+def effd_recompute(object: Any = "") -> None:
+    """Recompute the EFFD coordinates of one object or a list of them after their meshes changed."""
+    first, more = split_targets(object)
+    run("effd_recompute", object=first, objects=more)
 
 
 def _cage_of(obj: bpy.types.Object, modifier: str) -> bpy.types.Object:

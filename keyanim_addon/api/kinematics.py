@@ -1,25 +1,41 @@
-"""Kinematics from Python: Denavit-Hartenberg chains and IK baked into joint keys."""
+"""Kinematics from Python: Denavit-Hartenberg chains, IK baked into joint keys, envelope skinning."""
 
 from __future__ import annotations
 
-from typing import Optional
+import json
+from typing import Any, Optional
 
 import bpy
 
-__all__ = ["add_dh_chain", "bake_ik"]
+from .common import run, target_object
+
+__all__ = ["add_dh_chain", "solve_ik_to_keys", "bake_ik", "envelope_skin"]
 
 
 def add_dh_chain(name: str = "DH Chain", preset: str = "PLANAR3", table: Optional[list] = None,
-                 **options) -> bpy.types.Object:
-    """A DH armature via keyanim.add_dh_chain (table: rows of kind/theta/d/a/alpha/min/max); returns it."""
-    import json
-
+                 **options: Any) -> bpy.types.Object:
+    """A DH armature (keyanim.add_dh_chain; table: rows of kind/theta/d/a/alpha/min/max); returns it."""
     extra = {"preset": "CUSTOM", "table": json.dumps(table)} if table is not None else {"preset": preset}
-    bpy.ops.keyanim.add_dh_chain(name=name, **extra, **options)  # RuntimeError on bad input
+    run("add_dh_chain", name=name, **extra, **options)
     return bpy.context.view_layer.objects.active
 
 
-def bake_ik(armature: str, target: str, frame_start: int, frame_end: int, **options) -> None:
-    """Bake IK of a DH armature toward a target into joint keys (keyanim.solve_ik_to_keys)."""
-    bpy.ops.keyanim.solve_ik_to_keys(armature_name=armature, target=target, frame_start=frame_start,
-                                     frame_end=frame_end, **options)
+def solve_ik_to_keys(object: "str | bpy.types.Object" = "", target: "str | bpy.types.Object" = "",
+                     frame_start: int = 1, frame_end: int = 250, **options: Any) -> bpy.types.Object:
+    """Bake IK of a DH armature toward a target object into joint keys (keyanim.solve_ik_to_keys); returns the
+    armature."""
+    run("solve_ik_to_keys", object=object, target=target, frame_start=frame_start, frame_end=frame_end, **options)
+    return target_object(object)
+
+
+bake_ik = solve_ik_to_keys
+"""The older name of solve_ik_to_keys, kept for scripts that use it."""
+
+
+def envelope_skin(object: "str | bpy.types.Object" = "", armature: "str | bpy.types.Object" = "",
+                  **options: Any) -> bpy.types.Modifier:
+    """Skin a mesh to an armature by bone envelopes (keyanim.envelope_skin); returns the mesh's Armature modifier."""
+    run("envelope_skin", object=object, armature=armature, **options)
+    mesh = target_object(object)
+    arm = armature if isinstance(armature, bpy.types.Object) else bpy.data.objects[armature]
+    return next(m for m in mesh.modifiers if m.type == "ARMATURE" and m.object == arm)

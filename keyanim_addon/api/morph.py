@@ -1,21 +1,53 @@
-"""Image morphing from Python: feature, mesh and dissolve morphs as compositor groups, and their specs."""
+"""Image morphing from Python: feature, mesh and dissolve morphs as compositor groups, the rigs that hold their
+correspondences, and the morph JSON of scripts/morph.py."""
 
 from __future__ import annotations
 
+import os
+from typing import Any
+
 import bpy
 
-from .common import resolve_object
+from .common import resolve_object, run
 
-__all__ = ["add_image_morph", "morph_spec"]
+__all__ = ["add_image_morph", "restore_morph_timing", "add_morph_rig", "export_morph_rig", "morph_spec"]
+
+_GROUPS = {"FEATURE": "Feature Morph", "MESH": "Mesh Morph", "DISSOLVE": "Cross Dissolve"}
 
 
-def add_image_morph(method: str, source_image: str, target_image: str, **options) -> bpy.types.Node:
-    """Run keyanim.add_image_morph (FEATURE, MESH, DISSOLVE; rig= or spec_path=, frames=...); returns the group node."""
+def _tree() -> bpy.types.NodeTree:
     from ..blender import compat
 
-    bpy.ops.keyanim.add_image_morph(method=method, source_image=source_image, target_image=target_image, **options)
-    tree = compat.compositor_tree(bpy.context.scene)
-    return tree.nodes[f"KeyAnim {dict(FEATURE='Feature Morph', MESH='Mesh Morph', DISSOLVE='Cross Dissolve')[method]}"]
+    return compat.compositor_tree(bpy.context.scene)
+
+
+def add_image_morph(method: str = "FEATURE", source_image: Any = "", target_image: Any = "",
+                    **options: Any) -> bpy.types.Node:
+    """Add a FEATURE, MESH or DISSOLVE morph of two images (names or file paths; rig= or spec_path=, frames=...)
+    to the compositor (keyanim.add_image_morph); returns its group node."""
+    run("add_image_morph", method=method, source_image=source_image, target_image=target_image, **options)
+    return _tree().nodes[f"KeyAnim {_GROUPS.get(method, '')}"]
+
+
+def restore_morph_timing(node: "str | bpy.types.Node" = "") -> bpy.types.Node:
+    """Put back the Warp and Dissolve keys a re-run replaced (keyanim.restore_morph_timing); returns the node."""
+    run("restore_morph_timing", node=node)
+    tree = _tree()
+    return tree.nodes[node if isinstance(node, str) else node.name] if node else tree.nodes.active
+
+
+def add_morph_rig(method: str = "FEATURE", source_image: Any = "", target_image: Any = "",
+                  **options: Any) -> bpy.types.Object:
+    """Add a feature-line or control-grid rig over planes showing the two images (keyanim.add_morph_rig);
+    returns the rig object."""
+    run("add_morph_rig", method=method, source_image=source_image, target_image=target_image, **options)
+    return bpy.context.view_layer.objects.active
+
+
+def export_morph_rig(object: "str | bpy.types.Object" = "", filepath: Any = "") -> str:
+    """Write a rig's correspondences as morph JSON (keyanim.export_morph_rig); returns the absolute file path."""
+    run("export_morph_rig", object=object, filepath=filepath)
+    return os.path.abspath(bpy.path.abspath(str(filepath)))
 
 
 def morph_spec(rig: "str | bpy.types.Object") -> dict:

@@ -1,17 +1,38 @@
-"""Rotations from Python: re-key orientations with the course's interpolations, convert rotation modes."""
+"""Rotations from Python: re-key orientations with the course's interpolations, convert rotation modes, restore
+the keys, plot the angular speed. The target is an object, or one of its pose bones with bone=."""
 
 from __future__ import annotations
 
+from typing import Any, Optional, Sequence
+
 import bpy
 
-__all__ = ["rotation_interpolation", "convert_rotation_mode"]
+from .common import run
+
+__all__ = ["rotation_interpolation", "convert_rotation_mode", "rotation_restore", "rotation_speed_plot"]
 
 
-def rotation_interpolation(obj: str, mode: str = "SLERP", bone: str = "", **options) -> None:
-    """Run keyanim.rotation_interpolation (EULER, AXIS_FIXED, AXIS_THEN_ANGLE, NLERP, SLERP, SQUAD) on an object or pose bone."""
-    bpy.ops.keyanim.rotation_interpolation(object=obj, bone=bone, mode=mode, **options)
+def rotation_interpolation(object: "str | bpy.types.Object" = "", mode: str = "SLERP", bone: str = "",
+                           sketch: Optional[Sequence[tuple[float, float]]] = None, **options: Any) -> None:
+    """Re-key the rotation with EULER, AXIS_FIXED, AXIS_THEN_ANGLE, NLERP, SLERP or SQUAD
+    (keyanim.rotation_interpolation); kinegraph="SKETCHED" takes sketch=[(t, value), ...]."""
+    if sketch is not None:
+        options["sketch"] = sketch
+    run("rotation_interpolation", object=object, bone=bone, mode=mode, **options)
 
 
-def convert_rotation_mode(obj: str, rotation_mode: str, bone: str = "", **options) -> None:
-    """Run keyanim.convert_rotation_mode: the same motion in another rotation mode (Euler-filtered)."""
-    bpy.ops.keyanim.convert_rotation_mode(object=obj, bone=bone, rotation_mode=rotation_mode, **options)
+def convert_rotation_mode(object: "str | bpy.types.Object" = "", rotation_mode: str = "QUATERNION",
+                          bone: str = "", **options: Any) -> None:
+    """The same motion in another rotation mode, Euler-filtered (keyanim.convert_rotation_mode)."""
+    run("convert_rotation_mode", object=object, bone=bone, rotation_mode=rotation_mode, **options)
+
+
+def rotation_restore(object: "str | bpy.types.Object" = "", bone: str = "") -> None:
+    """Put back the rotation keys that KeyAnim replaced (keyanim.rotation_restore)."""
+    run("rotation_restore", object=object, bone=bone)
+
+
+def rotation_speed_plot(object: "str | bpy.types.Object" = "", bone: str = "") -> None:
+    """Draw the angular speed of the rotation (and of each mode) into the panel picture
+    (keyanim.rotation_speed_plot)."""
+    run("rotation_speed_plot", object=object, bone=bone)

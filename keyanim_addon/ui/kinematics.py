@@ -71,7 +71,7 @@ class KEYANIM_PT_rig(ui.View3DPanel, bpy.types.Panel):
             row = box.row()
             row.enabled = settings.ik_target is not None
             op = row.operator(KEYANIM_OT_solve_ik_to_keys.bl_idname)
-            op.armature_name, op.frame_start, op.frame_end = obj.name, scene.frame_start, scene.frame_end
+            op.object, op.frame_start, op.frame_end = obj.name, scene.frame_start, scene.frame_end
             op.target = settings.ik_target.name if settings.ik_target else ""
             op.match_rotation = settings.match_rotation
         elif obj.type == "MESH":
@@ -79,11 +79,11 @@ class KEYANIM_PT_rig(ui.View3DPanel, bpy.types.Panel):
                                               None)
             if arm is not None:
                 op = layout.operator(KEYANIM_OT_envelope_skin.bl_idname)
-                op.mesh_name, op.armature_name = obj.name, arm.name
+                op.object, op.armature = obj.name, arm.name
         col = layout.column(align=True)
         for cls in (KEYANIM_OT_bake_spring, KEYANIM_OT_squash_stretch, KEYANIM_OT_restore_motion):
             op = col.operator(cls.bl_idname)
-            op.object_name = obj.name
+            op.object = obj.name
             if cls is not KEYANIM_OT_restore_motion:
                 op.frame_start, op.frame_end = scene.frame_start, scene.frame_end
         op = col.operator(KEYANIM_OT_bake_particles.bl_idname, text="Bake Selected as Particles")
@@ -115,7 +115,7 @@ def draw_modifier_menu(menu: bpy.types.Menu, context: bpy.types.Context) -> None
         return
     op = menu.layout.operator(KEYANIM_OT_squash_stretch.bl_idname, text="KeyAnim Squash along Motion",
                               icon="MOD_SIMPLEDEFORM")
-    op.object_name, op.axis = obj.name, "MOTION"
+    op.object, op.axis = obj.name, "MOTION"
     op.frame_start, op.frame_end = context.scene.frame_start, context.scene.frame_end
 
 

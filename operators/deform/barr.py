@@ -87,7 +87,7 @@ class KEYANIM_OT_add_deformer(bpy.types.Operator):
     bl_options = {"REGISTER", "UNDO"}
 
     type: EnumProperty(name="Type", items=TYPE_ITEMS, default="TWIST")
-    object_name: StringProperty(name="Object", description="Object to deform (empty: the active object)")
+    object: StringProperty(name="Object", description="Object to deform (empty: the active object)")
     modifier_name: StringProperty(name="Modifier", description="Name of the new modifier (empty: the group name)")
     axis: EnumProperty(name="Axis", items=AXIS_ITEMS, default="DEFAULT")
     factor: FloatProperty(name="Factor", default=1.0, description="Overall amount (the time factor f_t)")
@@ -111,9 +111,9 @@ class KEYANIM_OT_add_deformer(bpy.types.Operator):
         return {"CANCELLED"}
 
     def execute(self, context: bpy.types.Context) -> set[str]:
-        obj = bpy.data.objects.get(self.object_name) if self.object_name else context.active_object
+        obj = bpy.data.objects.get(self.object) if self.object else context.active_object
         if obj is None:
-            return self._fail(f"no object named {self.object_name!r}" if self.object_name else "no active object")
+            return self._fail(f"no object named {self.object!r}" if self.object else "no active object")
         if obj.type not in DEFORMABLE:
             return self._fail(f"KeyAnim cannot deform {obj.name!r}: a {obj.type} object "
                               f"(only {', '.join(sorted(DEFORMABLE))})")

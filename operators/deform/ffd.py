@@ -30,19 +30,9 @@ def _cage(name: str) -> bpy.types.Object:
     return cage
 
 
-def _targets(context: bpy.types.Context, names: str) -> list[bpy.types.Object]:
-    """Objects named in `names` (comma separated) or the selected ones, active first; ValueError if unusable."""
-    if names.strip():
-        found = []
-        for name in (n.strip() for n in names.split(",") if n.strip()):
-            obj = bpy.data.objects.get(name)
-            if obj is None:
-                raise ValueError(f"no object named {name!r}")
-            found.append(obj)
-    else:
-        active = context.view_layer.objects.active if context.view_layer else None
-        found = [o for o in getattr(context, "selected_objects", []) if o is not active]
-        found = ([active] if active is not None and active.select_get() else []) + found
+def _targets(operator: bpy.types.Operator, context: bpy.types.Context) -> list[bpy.types.Object]:
+    """The operator's `object` and `objects`, or the selected objects, active first; ValueError if unusable."""
+    found = base.named_objects(context, operator.object, operator.objects)
     if not found:
         raise ValueError("no object given and none selected")
     for obj in found:
@@ -74,7 +64,9 @@ def _frame(axis: str, along: int) -> np.ndarray:
 class _FfdBase:
     bl_options = {"REGISTER", "UNDO"}
 
-    object: StringProperty(name="Objects", description="Objects to deform, comma separated (empty: the selection)")
+    object: StringProperty(name="Object", description="Object to deform, the cage is fitted to it (empty: the "
+                           "selection)")
+    objects: base.objects_property("Further objects the same cage deforms")
     cage: StringProperty(name="Cage", description="Existing KeyAnim cage to reuse (empty: fit a new one)")
     padding: FloatProperty(name="Padding", description="Space around the objects, a fraction of their largest "
                            "dimension", default=0.05, min=0.0, soft_max=1.0)
@@ -102,7 +94,7 @@ class KEYANIM_OT_add_ffd(_FfdBase, bpy.types.Operator):
 
     def execute(self, context: bpy.types.Context) -> set[str]:
         try:
-            targets = _targets(context, self.object)
+            targets = _targets(self, context)
             if self.cage:
                 cage = _cage(self.cage)
                 _, degrees = nodes_ffd.cage_box(cage)
@@ -164,7 +156,7 @@ class KEYANIM_OT_add_effd(_FfdBase, bpy.types.Operator):
 
     def execute(self, context: bpy.types.Context) -> set[str]:
         try:
-            targets = _targets(context, self.object)
+            targets = _targets(self, context)
             if self.cage:
                 cage = _cage(self.cage)
                 lattice = nodes_ffd.cage_lattice(cage)
@@ -197,13 +189,14 @@ class KEYANIM_OT_remove_ffd(bpy.types.Operator):
     bl_label = "Remove KeyAnim FFD"
     bl_options = {"REGISTER", "UNDO"}
 
-    object: StringProperty(name="Objects", description="Objects to restore, comma separated (empty: the selection)")
+    object: StringProperty(name="Object", description="Object to restore (empty: the selection)")
+    objects: base.objects_property("Further objects to restore")
     delete_cage: BoolProperty(name="Delete Cage", description="Delete cages that no KeyAnim modifier reads any more",
                               default=True)
 
     def execute(self, context: bpy.types.Context) -> set[str]:
         try:
-            targets = _targets(context, self.object)
+            targets = _targets(self, context)
         except ValueError as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
@@ -225,12 +218,13 @@ class KEYANIM_OT_effd_recompute(bpy.types.Operator):
     bl_label = "Recompute EFFD Coordinates"
     bl_options = {"REGISTER", "UNDO"}
 
-    object: StringProperty(name="Objects", description="Objects to refresh, comma separated (empty: the selection)")
+    object: StringProperty(name="Object", description="Object to refresh (empty: the selection)")
+    objects: base.objects_property("Further objects to refresh")
 
     def execute(self, context: bpy.types.Context) -> set[str]:
         try:
             jobs = []
-            for obj in _targets(context, self.object):
+            for obj in _targets(self, context):
                 mod = obj.modifiers.get(nodes_ffd.EFFD_MODIFIER)
                 if mod is None or mod.node_group is None:
                     raise ValueError(f"{obj.name!r} has no KeyAnim EFFD modifier")

@@ -102,7 +102,7 @@ class KEYANIM_OT_solve_ik_to_keys(base.RigOperator):
     bl_idname = "keyanim.solve_ik_to_keys"
     bl_label = "Bake IK to Joint Keys"
 
-    armature_name: StringProperty(name="Armature", description="KeyAnim DH armature (empty: the active object)")
+    object: StringProperty(name="Armature", description="KeyAnim DH armature (empty: the active object)")
     target: StringProperty(name="Target", description="Object whose world position the chain's end follows")
     frame_start: IntProperty(name="Start", default=1)
     frame_end: IntProperty(name="End", default=250)
@@ -118,9 +118,9 @@ class KEYANIM_OT_solve_ik_to_keys(base.RigOperator):
     on_unreachable: EnumProperty(name="Unreachable", items=UNREACHABLE_ITEMS, default="WARN")
 
     def execute(self, context: bpy.types.Context) -> set[str]:
-        obj = bpy.data.objects.get(self.armature_name) if self.armature_name else context.active_object
+        obj = bpy.data.objects.get(self.object) if self.object else context.active_object
         if obj is None:
-            return self._fail(f"no object named {self.armature_name!r}" if self.armature_name else "no active object")
+            return self._fail(f"no object named {self.object!r}" if self.object else "no active object")
         target = bpy.data.objects.get(self.target)
         if target is None:
             return self._fail(f"no target object named {self.target!r}")

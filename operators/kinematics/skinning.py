@@ -25,8 +25,8 @@ class KEYANIM_OT_envelope_skin(base.RigOperator):
     bl_idname = "keyanim.envelope_skin"
     bl_label = "Envelope Skin"
 
-    mesh_name: StringProperty(name="Mesh", description="Mesh object to deform (empty: the active object)")
-    armature_name: StringProperty(name="Armature", description="Armature object whose bones deform the mesh")
+    object: StringProperty(name="Mesh", description="Mesh object to deform (empty: the active object)")
+    armature: StringProperty(name="Armature", description="Armature object whose bones deform the mesh")
     radius: FloatProperty(name="Radius", default=0.25, min=0.0, description="Inner radius at head and tail, "
                           "as a fraction of each bone's length (weight 1 inside)")
     distance: FloatProperty(name="Falloff", default=0.5, min=0.0, description="Falloff distance beyond the "
@@ -34,12 +34,14 @@ class KEYANIM_OT_envelope_skin(base.RigOperator):
     falloff: EnumProperty(name="Falloff Shape", items=FALLOFF_ITEMS, default="QUADRATIC")
 
     def execute(self, context: bpy.types.Context) -> set[str]:
-        mesh = bpy.data.objects.get(self.mesh_name) if self.mesh_name else context.active_object
-        if mesh is None or mesh.type != "MESH" or not len(mesh.data.vertices):
-            return self._fail(f"{self.mesh_name or 'the active object'!r} is not a mesh object with vertices")
-        arm = bpy.data.objects.get(self.armature_name)
+        mesh = bpy.data.objects.get(self.object) if self.object else context.active_object
+        if mesh is None:
+            return self._fail(f"no object named {self.object!r}" if self.object else "no active object")
+        if mesh.type != "MESH" or not len(mesh.data.vertices):
+            return self._fail(f"{mesh.name!r} is not a mesh object with vertices")
+        arm = bpy.data.objects.get(self.armature)
         if arm is None or arm.type != "ARMATURE" or not len(arm.data.bones):
-            return self._fail(f"no armature object with bones named {self.armature_name!r}")
+            return self._fail(f"no armature object with bones named {self.armature!r}")
         bones, heads, tails = armature.deform_bones(arm)
         if not bones:
             return self._fail(f"{arm.name!r} has no deforming bones")

@@ -107,10 +107,7 @@ def build(demo) -> None:
         for f, z in zip(FRAMES, HEIGHTS):
             ball.location.z = z
             ball.keyframe_insert("location", index=2, frame=f)
-        op_kw = dict(kw)
-        if "sketch" in op_kw:
-            op_kw["sketch"] = [{"name": "", "t": t, "a": a} for t, a in op_kw["sketch"]]
-        bpy.ops.keyanim.apply_kinegraph(object=ball.name, data_path="location", index=2, kind=kind, **op_kw)
+        demo.api.apply_kinegraph(ball.name, "location", kind, index=2, **kw)
         fc = next(c for c in demo.api.fcurves(ball) if c.data_path == "location" and c.array_index == 2)
         t = np.concatenate([np.linspace(a, b, 200, endpoint=False) for a, b in zip(FRAMES[:-1], FRAMES[1:])])
         got = demo.api.evaluate(fc, t)

@@ -62,7 +62,7 @@ def _arm(demo, collection, origin) -> None:
     skin = bpy.data.objects.new("KeyAnim DH Skin", _tube("KeyAnim DH Skin", arm))
     collection.objects.link(skin)
     skin.matrix_world = arm.matrix_world.copy()
-    bpy.ops.keyanim.envelope_skin(mesh_name=skin.name, armature_name=arm.name, radius=0.3, distance=0.5)
+    bpy.ops.keyanim.envelope_skin(object=skin.name, armature=arm.name, radius=0.3, distance=0.5)
     target = bpy.data.objects.new("KeyAnim IK Target", None)
     target.empty_display_type, target.empty_display_size = "SPHERE", 0.15
     collection.objects.link(target)
@@ -74,7 +74,7 @@ def _arm(demo, collection, origin) -> None:
     demo.api.write_hermite_keys(target, "location", 0, frames, x, -r * rate * np.sin(phase))
     demo.api.write_hermite_keys(target, "location", 2, frames, z, r * rate * np.cos(phase))
     target.location[1] = origin[1]
-    bpy.ops.keyanim.solve_ik_to_keys(armature_name=arm.name, target=target.name, frame_start=1,
+    bpy.ops.keyanim.solve_ik_to_keys(object=arm.name, target=target.name, frame_start=1,
                                      frame_end=demo.frame_end)
     chain = arm_mod.read_chain(arm)
     offsets = kin.bone_layout(chain).offsets
@@ -126,7 +126,7 @@ def _spring(demo, collection, origin) -> list:
     _move(cube, collection)
     demo.api.write_hermite_keys(cube, "location", 0, [1, 25, 60, 84], origin[0] + np.array([0.0, 2.0, 2.0, 0.0]),
                                 [0.0, 0.0, 0.0, 0.0])
-    bpy.ops.keyanim.bake_spring(object_name=cube.name, frame_start=1, frame_end=demo.frame_end, frequency=1.2,
+    bpy.ops.keyanim.bake_spring(object=cube.name, frame_start=1, frame_end=demo.frame_end, frequency=1.2,
                                 damping_ratio=0.2)
     fc = next(c for c in demo.api.fcurves(cube) if c.data_path == "location" and c.array_index == 0)
     frames = np.linspace(1, demo.frame_end, 4 * demo.frame_end)
@@ -147,10 +147,10 @@ def _ball(demo, collection, origin) -> list:
     ball.name = "KeyAnim Squash Ball"
     _move(ball, collection)
     ball.location.z = origin[2] + 2.2
-    bpy.ops.keyanim.bake_particles(objects=ball.name, frame_start=1, frame_end=demo.frame_end, floor=True,
+    bpy.ops.keyanim.bake_particles(object=ball.name, frame_start=1, frame_end=demo.frame_end, floor=True,
                                    floor_height=origin[2] + 0.35, restitution=0.85)
     frames = np.array([1.0, float(demo.frame_end)])
-    bpy.ops.keyanim.squash_stretch(object_name=ball.name, frame_start=1, frame_end=demo.frame_end, axis="Z",
+    bpy.ops.keyanim.squash_stretch(object=ball.name, frame_start=1, frame_end=demo.frame_end, axis="Z",
                                    gain=0.12, max_stretch=1.6)
     curves = {fc.array_index: fc for fc in demo.api.fcurves(ball) if fc.data_path == "scale"}
     dense = np.linspace(frames[0], frames[-1], 8 * int(frames[-1]))
@@ -176,7 +176,7 @@ def _hopper(demo, collection, origin) -> None:
                                 [3.0 / (end - 1.0)] * 2)
     demo.api.write_hermite_keys(ball, "location", 2, impacts, [origin[2]] * 4, [rise, -rise, -rise, -rise],
                                 [rise, rise, rise, -rise])
-    bpy.ops.keyanim.squash_stretch(object_name=ball.name, frame_start=1, frame_end=demo.frame_end, axis="MOTION",
+    bpy.ops.keyanim.squash_stretch(object=ball.name, frame_start=1, frame_end=demo.frame_end, axis="MOTION",
                                    gain=0.15, max_stretch=1.6)
     bm = bmesh.new()
     bm.from_mesh(ball.data)
@@ -205,8 +205,8 @@ def _beads(demo, collection, origin) -> None:
         bead.name = f"KeyAnim Bead {i}"
         _move(bead, collection)
         names.append(bead.name)
-    bpy.ops.keyanim.bake_particles(objects=",".join(names), frame_start=1, frame_end=demo.frame_end, springs=True,
-                                   stiffness=400.0, spring_damping=1.5, drag=0.3, pin_first=True)
+    bpy.ops.keyanim.bake_particles(object=names[0], objects=[{"name": n} for n in names[1:]], frame_start=1,
+                                   frame_end=demo.frame_end, springs=True, stiffness=400.0, spring_damping=1.5, drag=0.3, pin_first=True)
     low = min(demo.api.evaluate(next(c for c in demo.api.fcurves(bpy.data.objects[n]) if c.array_index == 2),
                                 np.arange(1, demo.frame_end + 1)).min() for n in names[1:])
     demo.note(f"dynamics: five beads on springs hang from a pinned one and swing down to z = {low - origin[2]:.2f} "

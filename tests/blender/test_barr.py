@@ -73,7 +73,7 @@ def core_deform(kind: str, pts: np.ndarray, **kwargs) -> np.ndarray:
 def test_modifier_equals_core_in_and_outside_the_bounds(clean_scene, kind: str, axis: str, profile: str) -> None:
     obj = box_points()
     p = rest(obj)
-    assert bpy.ops.keyanim.add_deformer(type=kind, object_name=obj.name, axis=axis, factor=0.8, fit_bounds=False,
+    assert bpy.ops.keyanim.add_deformer(type=kind, object=obj.name, axis=axis, factor=0.8, fit_bounds=False,
                                         lower=LOWER, upper=UPPER, profile=profile, **PARAMS[kind]) == {"FINISHED"}
     mod = obj.modifiers[-1]
     assert mod.node_group.name.startswith(f"KeyAnim {kind.title()}")
@@ -89,11 +89,11 @@ def test_modifier_equals_core_in_and_outside_the_bounds(clean_scene, kind: str, 
 
 def test_profile_identity_curve_equals_linear_profile(clean_scene) -> None:
     obj = box_points()
-    bpy.ops.keyanim.add_deformer(type="TWIST", object_name=obj.name, fit_bounds=False, lower=LOWER, upper=UPPER,
+    bpy.ops.keyanim.add_deformer(type="TWIST", object=obj.name, fit_bounds=False, lower=LOWER, upper=UPPER,
                                  rate=1.1, profile="0,0; 1,1")
     with_profile = evaluated(obj)
     obj.modifiers.clear()
-    bpy.ops.keyanim.add_deformer(type="TWIST", object_name=obj.name, fit_bounds=False, lower=LOWER, upper=UPPER,
+    bpy.ops.keyanim.add_deformer(type="TWIST", object=obj.name, fit_bounds=False, lower=LOWER, upper=UPPER,
                                  rate=1.1)
     assert np.abs(with_profile - evaluated(obj)).max() < 1e-5
 
@@ -105,7 +105,7 @@ def test_strength_from_vertex_group_and_falloff(clean_scene) -> None:
     group = obj.vertex_groups.new(name="Soft")
     for index, weight in enumerate(weights):
         group.add([index], float(weight), "REPLACE")
-    bpy.ops.keyanim.add_deformer(type="BEND", object_name=obj.name, fit_bounds=False, lower=LOWER, upper=UPPER,
+    bpy.ops.keyanim.add_deformer(type="BEND", object=obj.name, fit_bounds=False, lower=LOWER, upper=UPPER,
                                  curvature=0.8, strength_attribute="Soft", falloff=0.6)
     want = core_deform("BEND", p, curvature=0.8, lower=LOWER, upper=UPPER, axis="Y", strength=weights,
                        falloff=0.6)
@@ -124,7 +124,7 @@ def test_origin_object_gives_the_frame(clean_scene) -> None:
     origin.rotation_euler = (0.3, -0.5, 0.8)
     origin.scale = (1.2, 0.9, 1.1)
     bpy.context.view_layer.update()
-    bpy.ops.keyanim.add_deformer(type="TWIST", object_name=obj.name, origin="Frame", fit_bounds=False,
+    bpy.ops.keyanim.add_deformer(type="TWIST", object=obj.name, origin="Frame", fit_bounds=False,
                                  lower=LOWER, upper=UPPER, rate=0.9)
     rel = np.array(origin.matrix_world.inverted() @ obj.matrix_world)
     p = rest(obj)
@@ -140,7 +140,7 @@ def test_fit_bounds_and_keyed_factor_as_time_factor(clean_scene) -> None:
     barr, nb = _modules()
     obj = box_points()
     p = rest(obj)
-    bpy.ops.keyanim.add_deformer(type="TAPER", object_name=obj.name, slope=0.3)
+    bpy.ops.keyanim.add_deformer(type="TAPER", object=obj.name, slope=0.3)
     mod = obj.modifiers[-1]
     assert mod[nb.input_identifier(mod.node_group, "Lower")] == pytest.approx(-2.5)
     assert mod[nb.input_identifier(mod.node_group, "Upper")] == pytest.approx(2.5)
@@ -158,7 +158,7 @@ def test_fit_bounds_and_keyed_factor_as_time_factor(clean_scene) -> None:
 def test_bend_with_zero_factor_is_the_identity(clean_scene) -> None:
     obj = box_points()
     p = rest(obj)
-    bpy.ops.keyanim.add_deformer(type="BEND", object_name=obj.name, factor=0.0, curvature=1.0)
+    bpy.ops.keyanim.add_deformer(type="BEND", object=obj.name, factor=0.0, curvature=1.0)
     got = evaluated(obj)
     assert np.all(np.isfinite(got)) and np.array_equal(got, p.astype(np.float32))
 
@@ -167,7 +167,7 @@ def test_bend_with_zero_factor_is_the_identity(clean_scene) -> None:
 def test_bend_keeps_precision_for_small_and_large_curvature(clean_scene, k: float) -> None:
     obj = box_points()
     p = rest(obj)
-    bpy.ops.keyanim.add_deformer(type="BEND", object_name=obj.name, fit_bounds=False, lower=LOWER, upper=UPPER,
+    bpy.ops.keyanim.add_deformer(type="BEND", object=obj.name, fit_bounds=False, lower=LOWER, upper=UPPER,
                                  curvature=k, center=0.2)
     want = core_deform("BEND", p, curvature=k, center=0.2, lower=LOWER, upper=UPPER)
     err = np.abs(evaluated(obj) - want).max() / size(p)
@@ -180,7 +180,7 @@ def test_profile_panel_polls_for_the_active_keyanim_modifier(clean_scene) -> Non
     obj.modifiers.new("Plain", "SUBSURF")
     obj.modifiers.active = obj.modifiers["Plain"]
     assert not panel.poll(bpy.context)
-    bpy.ops.keyanim.add_deformer(type="TAPER", object_name=obj.name)
+    bpy.ops.keyanim.add_deformer(type="TAPER", object=obj.name)
     assert obj.modifiers.active.name.startswith("KeyAnim Taper") and panel.poll(bpy.context)
 
 
@@ -190,7 +190,7 @@ def test_profile_panel_draws_the_curve_under_labels_that_fit(clean_scene) -> Non
     from types import SimpleNamespace
 
     obj = box_points()
-    bpy.ops.keyanim.add_deformer(type="BEND", object_name=obj.name)
+    bpy.ops.keyanim.add_deformer(type="BEND", object=obj.name)
     layout = Layout()
     bpy.types.KEYANIM_PT_deformer_profile.draw(SimpleNamespace(layout=layout), SimpleNamespace(object=obj))
     nodes_barr = _modules()[1]
@@ -223,7 +223,7 @@ def test_agrees_with_simple_deform(clean_scene, kind: str, limits: tuple[float, 
     up = column.min() + (column.max() - column.min()) * limits[1]
     per_unit = amount / (up - lo)
     param = {"TAPER": {"slope": per_unit}, "TWIST": {"rate": per_unit}, "BEND": {"curvature": per_unit}}[kind]
-    bpy.ops.keyanim.add_deformer(type=kind, object_name=obj.name, axis=axis, fit_bounds=False, lower=lo, upper=up,
+    bpy.ops.keyanim.add_deformer(type=kind, object=obj.name, axis=axis, fit_bounds=False, lower=lo, upper=up,
                                  **param)
     assert np.abs(reference - p).max() > 0.3
     err = np.abs(evaluated(obj) - reference).max() / size(p)
@@ -239,7 +239,7 @@ def test_curve_object_is_deformed_like_its_points(clean_scene) -> None:
         point.co = (*co, 1.0)
     obj = bpy.data.objects.new("Wire", curve)
     bpy.context.scene.collection.objects.link(obj)
-    assert bpy.ops.keyanim.add_deformer(type="BEND", object_name="Wire", fit_bounds=False, lower=-1.0, upper=1.0,
+    assert bpy.ops.keyanim.add_deformer(type="BEND", object="Wire", fit_bounds=False, lower=-1.0, upper=1.0,
                                         curvature=1.2) == {"FINISHED"}
     got = evaluated(obj)
     want = core_deform("BEND", pts, curvature=1.2, lower=-1.0, upper=1.0)
@@ -264,7 +264,7 @@ def test_point_cloud_geometry_is_deformed(clean_scene) -> None:
     obj = box_points()
     p = rest(obj)
     obj.modifiers.new("To Points", "NODES").node_group = _conversion("To Points", "GeometryNodeMeshToPoints")
-    bpy.ops.keyanim.add_deformer(type="TWIST", object_name=obj.name, fit_bounds=False, lower=LOWER, upper=UPPER,
+    bpy.ops.keyanim.add_deformer(type="TWIST", object=obj.name, fit_bounds=False, lower=LOWER, upper=UPPER,
                                  rate=1.2)
     obj.modifiers.new("To Vertices", "NODES").node_group = _conversion("To Vertices",
                                                                       "GeometryNodePointsToVertices")
@@ -279,7 +279,7 @@ def test_a_mesh_gets_no_note_in_the_modifier_panel(clean_scene, kind: str) -> No
     """The Bézier-handle nodes see only the curve component: fed the mesh they noted "Input geometry
     has unsupported type: Mesh" on every deformer (4.3, 4.5 and 5.0.1 alike)."""
     obj = box_points()
-    bpy.ops.keyanim.add_deformer(type=kind, object_name=obj.name)
+    bpy.ops.keyanim.add_deformer(type=kind, object=obj.name)
     evaluated(obj)
     assert [(w.type, w.message) for w in obj.modifiers[-1].node_warnings] == []
 
@@ -292,7 +292,7 @@ def test_hair_curves_object_is_deformed(clean_scene) -> None:
     curves.position_data.foreach_set("vector", pts.ravel())
     obj = bpy.data.objects.new("Hair", curves)
     bpy.context.scene.collection.objects.link(obj)
-    assert bpy.ops.keyanim.add_deformer(type="TAPER", object_name="Hair", fit_bounds=False, lower=LOWER,
+    assert bpy.ops.keyanim.add_deformer(type="TAPER", object="Hair", fit_bounds=False, lower=LOWER,
                                         upper=UPPER, slope=0.4) == {"FINISHED"}
     dg = bpy.context.evaluated_depsgraph_get()
     dg.update()
@@ -414,7 +414,7 @@ def test_bad_input_is_reported_and_changes_nothing(clean_scene, setup: str, kwar
         name = obj.name
     before = _counts()
     with pytest.raises(RuntimeError, match=reason):
-        bpy.ops.keyanim.add_deformer(object_name=name, **kwargs)
+        bpy.ops.keyanim.add_deformer(object=name, **kwargs)
     assert _counts() == before
 
 
@@ -477,7 +477,7 @@ def test_saved_file_plays_the_same_when_appended(clean_scene, tmp_path) -> None:
 
 
 def keyanim_add(obj: bpy.types.Object, kind: str, **options) -> bpy.types.Modifier:
-    assert bpy.ops.keyanim.add_deformer(type=kind, object_name=obj.name, **options) == {"FINISHED"}
+    assert bpy.ops.keyanim.add_deformer(type=kind, object=obj.name, **options) == {"FINISHED"}
     return obj.modifiers.active
 
 

@@ -316,7 +316,7 @@ def test_one_cage_for_several_objects(clean_scene, ffd):
     a = _sphere("A", (0.0, 0.0, 0.0))
     b = _sphere("B", (2.5, 0.5, 0.3))
     b.rotation_euler = (0.0, 0.5, 0.0)
-    assert bpy.ops.keyanim.add_ffd(object="A,B", resolution_u=3, resolution_v=2, resolution_w=3) == {"FINISHED"}
+    assert bpy.ops.keyanim.add_ffd(object="A", objects=[{"name": "B"}], resolution_u=3, resolution_v=2, resolution_w=3) == {"FINISHED"}
     cage = a.modifiers[nodes.FFD_MODIFIER][_modifier_input(a.modifiers[nodes.FFD_MODIFIER], "Cage")]
     assert b.modifiers[nodes.FFD_MODIFIER][_modifier_input(b.modifiers[nodes.FFD_MODIFIER], "Cage")] == cage
     # each modifier has its own group, so each object's factor curve can be shaped on its own
@@ -349,7 +349,7 @@ def test_bad_input_is_reported_and_changes_nothing(clean_scene, ffd):
     bpy.ops.keyanim.add_ffd(object=obj.name, resolution_u=3, resolution_v=3, resolution_w=3)
     cage = obj.modifiers[nodes.FFD_MODIFIER][_modifier_input(obj.modifiers[nodes.FFD_MODIFIER], "Cage")]
     with pytest.raises(RuntimeError, match="is a KeyAnim cage"):
-        bpy.ops.keyanim.add_ffd(object=f"{obj.name},{cage.name}")
+        bpy.ops.keyanim.add_ffd(object=obj.name, objects=[{"name": cage.name}])
     other = _sphere("Other", (3.0, 0.0, 0.0))
     _move_cage(cage, np.random.default_rng(8), 0.2)
     assert np.abs(_evaluated(obj) - _source(obj)).max() > 0.02
@@ -595,7 +595,7 @@ def test_effd_stale_coordinates_are_detected_and_recomputed(clean_scene, ffd):
     assert nodes.effd_stale(obj) == ""
     plain = _sphere("Plain", (3.0, 0.0, 0.0))
     with pytest.raises(RuntimeError, match="has no KeyAnim EFFD modifier"):
-        bpy.ops.keyanim.effd_recompute(object=f"{obj.name},{plain.name}")
+        bpy.ops.keyanim.effd_recompute(object=obj.name, objects=[{"name": plain.name}])
     assert bpy.ops.keyanim.remove_ffd(object=obj.name) == {"FINISHED"}
     assert nodes.REST_SIGNATURE not in obj.data
 
@@ -633,7 +633,7 @@ def test_effd_bad_input_is_reported(clean_scene, ffd):
 def test_remove_restores_the_objects_and_deletes_the_cage(clean_scene, ffd):
     core, nodes = ffd
     a, b = _sphere("A"), _sphere("B", (3.0, 0.0, 0.0))
-    bpy.ops.keyanim.add_ffd(object="A,B")
+    bpy.ops.keyanim.add_ffd(object="A", objects=[{"name": "B"}])
     bpy.ops.keyanim.add_effd(object="A", shape="JOINED")
     cage = a.modifiers[nodes.FFD_MODIFIER][_modifier_input(a.modifiers[nodes.FFD_MODIFIER], "Cage")]
     _move_cage(cage, np.random.default_rng(1), 0.2)

@@ -116,7 +116,7 @@ def test_ik_bake_follows_the_target_at_every_frame(clean_scene, keyanim):
                                -0.5 * 2 * np.pi / 48 * np.sin(2 * np.pi * t))
     keyanim.write_hermite_keys(target, "location", 1, 1 + 48 * t, 2.0 + 0.9 + 0.5 * np.sin(2 * np.pi * t),
                                0.5 * 2 * np.pi / 48 * np.cos(2 * np.pi * t))
-    result = bpy.ops.keyanim.solve_ik_to_keys(armature_name="Chain", target="Target", frame_start=1,
+    result = bpy.ops.keyanim.solve_ik_to_keys(object="Chain", target="Target", frame_start=1,
                                               frame_end=49, tolerance=1e-4)
     assert result == {"FINISHED"}
     key_counts = [len(fc.keyframe_points) for fc in keyanim.fcurves(obj)]
@@ -130,11 +130,11 @@ def test_ik_bake_follows_the_target_at_every_frame(clean_scene, keyanim):
     assert worst <= chain.n * 1e-4  # each joint within 1e-4 rad of the per-frame solution, lever <= reach
     first = [keyanim.read_keys(obj, *ch[:2]).co.copy() for ch in arm.joint_channels(obj, chain)]
     bpy.context.scene.frame_set(30)
-    assert bpy.ops.keyanim.solve_ik_to_keys(armature_name="Chain", target="Target", frame_start=1, frame_end=49,
+    assert bpy.ops.keyanim.solve_ik_to_keys(object="Chain", target="Target", frame_start=1, frame_end=49,
                                             tolerance=1e-4) == {"FINISHED"}
     again = [keyanim.read_keys(obj, *ch[:2]).co for ch in arm.joint_channels(obj, chain)]
     assert all(np.array_equal(a, b) for a, b in zip(first, again))  # re-bake: same start, same keys
-    assert bpy.ops.keyanim.restore_motion(object_name="Chain") == {"FINISHED"}
+    assert bpy.ops.keyanim.restore_motion(object="Chain") == {"FINISHED"}
     assert not keyanim.fcurves(obj) and np.allclose(arm.current_q(obj, chain), 0.0) and "keyanim_ik" not in obj
 
 
@@ -145,10 +145,10 @@ def test_unreachable_target_warns_or_cancels(clean_scene, keyanim):
     bpy.context.scene.collection.objects.link(target)
     keyanim.write_hermite_keys(target, "location", 0, [1, 21], [1.0, 4.0], [0.15, 0.15])
     with pytest.raises(RuntimeError, match=r"unreachable on frames \d+-21"):
-        bpy.ops.keyanim.solve_ik_to_keys(armature_name=obj.name, target="Far", frame_start=1, frame_end=21,
+        bpy.ops.keyanim.solve_ik_to_keys(object=obj.name, target="Far", frame_start=1, frame_end=21,
                                          on_unreachable="CANCEL")
     assert not keyanim.fcurves(obj)
-    assert bpy.ops.keyanim.solve_ik_to_keys(armature_name=obj.name, target="Far", frame_start=1,
+    assert bpy.ops.keyanim.solve_ik_to_keys(object=obj.name, target="Far", frame_start=1,
                                             frame_end=21) == {"FINISHED"}
     bpy.context.scene.frame_set(21)
     end = world_frames(obj)[-1, :3, 3]
@@ -172,11 +172,11 @@ def test_ik_bake_refuses_bad_targets(clean_scene):
     plain = bpy.data.objects.new("Plain", None)
     bpy.context.scene.collection.objects.link(plain)
     with pytest.raises(RuntimeError, match="no target object"):
-        bpy.ops.keyanim.solve_ik_to_keys(armature_name=obj.name, target="Nope")
+        bpy.ops.keyanim.solve_ik_to_keys(object=obj.name, target="Nope")
     with pytest.raises(RuntimeError, match="not a KeyAnim DH armature"):
-        bpy.ops.keyanim.solve_ik_to_keys(armature_name="Plain", target=obj.name)
+        bpy.ops.keyanim.solve_ik_to_keys(object="Plain", target=obj.name)
     with pytest.raises(RuntimeError, match="frame_start < frame_end"):
-        bpy.ops.keyanim.solve_ik_to_keys(armature_name=obj.name, target="Plain", frame_start=5, frame_end=5)
+        bpy.ops.keyanim.solve_ik_to_keys(object=obj.name, target="Plain", frame_start=5, frame_end=5)
     assert obj.animation_data is None
 
 
@@ -201,7 +201,7 @@ def test_spring_bake_matches_the_core_simulation_and_restores(clean_scene, keyan
     obj.location.z = 0.7  # not keyed: gravity makes the spring sag there
     original = keyanim.read_keys(obj, "location", 0)
     fps = bpy.context.scene.render.fps / bpy.context.scene.render.fps_base
-    options = dict(object_name="Cube", frame_start=1, frame_end=72, frequency=1.5, damping_ratio=0.2,
+    options = dict(object="Cube", frame_start=1, frame_end=72, frequency=1.5, damping_ratio=0.2,
                    gravity=(0.0, 0.0, -2.0), tolerance=1e-4)
     assert bpy.ops.keyanim.bake_spring(**options) == {"FINISHED"}
     kf, kv = np.array([1.0, 25.0, 72.0]), np.array([[0.0], [4.0], [4.0]])
@@ -232,7 +232,7 @@ def test_spring_bake_matches_the_core_simulation_and_restores(clean_scene, keyan
     bpy.context.scene.frame_set(60)  # the baked z now reads sagged: a re-bake must still start from 0.7
     assert bpy.ops.keyanim.bake_spring(**options) == {"FINISHED"}
     assert np.array_equal(keyanim.read_keys(obj, "location", 0).co, first)  # re-bake starts from the original
-    assert bpy.ops.keyanim.restore_motion(object_name="Cube") == {"FINISHED"}
+    assert bpy.ops.keyanim.restore_motion(object="Cube") == {"FINISHED"}
     assert np.array_equal(keyanim.read_keys(obj, "location", 0).co, original.co)
     assert len(keyanim.fcurves(obj)) == 1 and "keyanim_location" not in obj
     assert abs(obj.location.z - 0.7) < 1e-7
@@ -245,7 +245,7 @@ def test_squash_and_stretch_from_velocity_keeps_the_volume(clean_scene, keyanim)
     bpy.context.scene.collection.objects.link(obj)
     obj.scale = (1.5, 1.5, 1.5)
     keyanim.write_hermite_keys(obj, "location", 2, [1, 13, 25], [3.0, 0.0, 3.0], [0.0, -0.5, 0.0], [0.0, 0.5, 0.0])
-    assert bpy.ops.keyanim.squash_stretch(object_name="Ball", frame_start=1, frame_end=25, axis="Z", gain=0.1,
+    assert bpy.ops.keyanim.squash_stretch(object="Ball", frame_start=1, frame_end=25, axis="Z", gain=0.1,
                                           tolerance=1e-5) == {"FINISHED"}
     fps = bpy.context.scene.render.fps / bpy.context.scene.render.fps_base
 
@@ -275,7 +275,7 @@ def test_squash_from_a_keyed_factor(clean_scene, keyanim):
     bpy.context.scene.collection.objects.link(obj)
     obj["squash"] = 1.0
     keyanim.write_hermite_keys(obj, '["squash"]', 0, [1, 10, 20], [1.0, 0.6, 1.4], [0.0, 0.0, 0.0])
-    assert bpy.ops.keyanim.squash_stretch(object_name="Jelly", frame_start=1, frame_end=20, axis="Y",
+    assert bpy.ops.keyanim.squash_stretch(object="Jelly", frame_start=1, frame_end=20, axis="Y",
                                           source="FACTOR", tolerance=1e-5) == {"FINISHED"}
     at = curve_values(obj, "scale", np.array([1.0, 10.0, 20.0]))
     assert np.allclose(at[:, 1], [1.0, 0.6, 1.4], atol=2e-5)
@@ -283,12 +283,12 @@ def test_squash_from_a_keyed_factor(clean_scene, keyanim):
     first = [module("keyanim_addon.blender.keys").read_keys(fc).co.copy()
              for fc in keyanim.fcurves(obj) if fc.data_path == "scale"]
     bpy.context.scene.frame_set(10)  # the scale now reads squashed: a re-bake must start from the original
-    assert bpy.ops.keyanim.squash_stretch(object_name="Jelly", frame_start=1, frame_end=20, axis="Y",
+    assert bpy.ops.keyanim.squash_stretch(object="Jelly", frame_start=1, frame_end=20, axis="Y",
                                           source="FACTOR", tolerance=1e-5) == {"FINISHED"}
     again = [module("keyanim_addon.blender.keys").read_keys(fc).co for fc in keyanim.fcurves(obj)
              if fc.data_path == "scale"]
     assert all(np.array_equal(a, b) for a, b in zip(first, again))
-    assert bpy.ops.keyanim.restore_motion(object_name="Jelly") == {"FINISHED"}
+    assert bpy.ops.keyanim.restore_motion(object="Jelly") == {"FINISHED"}
     assert tuple(obj.scale) == pytest.approx((1.0, 1.0, 1.0))
 
 
@@ -296,19 +296,19 @@ def test_motion_bakes_refuse_bad_input_before_writing(clean_scene, keyanim):
     obj = bpy.data.objects.new("Still", bpy.data.meshes.new("Still"))
     bpy.context.scene.collection.objects.link(obj)
     with pytest.raises(RuntimeError, match="no keyed location"):
-        bpy.ops.keyanim.bake_spring(object_name="Still")
+        bpy.ops.keyanim.bake_spring(object="Still")
     with pytest.raises(RuntimeError, match="no keyed location"):
-        bpy.ops.keyanim.squash_stretch(object_name="Still")
+        bpy.ops.keyanim.squash_stretch(object="Still")
     with pytest.raises(RuntimeError, match="no property"):
-        bpy.ops.keyanim.squash_stretch(object_name="Still", source="FACTOR", factor_path='["nope"]')
+        bpy.ops.keyanim.squash_stretch(object="Still", source="FACTOR", factor_path='["nope"]')
     with pytest.raises(RuntimeError, match="frame_start < frame_end"):
-        bpy.ops.keyanim.bake_spring(object_name="Still", frame_start=9, frame_end=3)
+        bpy.ops.keyanim.bake_spring(object="Still", frame_start=9, frame_end=3)
     with pytest.raises(RuntimeError, match="no keys backed up"):
-        bpy.ops.keyanim.restore_motion(object_name="Still")
+        bpy.ops.keyanim.restore_motion(object="Still")
     assert obj.animation_data is None
     obj["squash"] = -1.0
     with pytest.raises(RuntimeError, match="positive"):
-        bpy.ops.keyanim.squash_stretch(object_name="Still", source="FACTOR")
+        bpy.ops.keyanim.squash_stretch(object="Still", source="FACTOR")
     assert obj.animation_data is None
 
 
@@ -334,7 +334,7 @@ def test_envelope_skin_deforms_as_core_linear_blend_skinning(clean_scene, fallof
     skinning = module("keyanim_addon.core.kinematics.skinning")
     obj = add_chain("PLANAR3")
     skin = tube_along(obj)
-    assert bpy.ops.keyanim.envelope_skin(mesh_name="Skin", armature_name="Chain", radius=0.2, distance=0.4,
+    assert bpy.ops.keyanim.envelope_skin(object="Skin", armature="Chain", radius=0.2, distance=0.4,
                                          falloff=falloff) == {"FINISHED"}
     chain = arm.read_chain(obj)
     co = np.array([v.co[:] for v in skin.data.vertices])
@@ -363,10 +363,10 @@ def test_envelope_skin_deforms_as_core_linear_blend_skinning(clean_scene, fallof
 def test_envelope_skin_refuses_bad_input(clean_scene):
     obj = add_chain("PLANAR2")
     with pytest.raises(RuntimeError, match="not a mesh"):
-        bpy.ops.keyanim.envelope_skin(mesh_name="Chain", armature_name="Chain")
+        bpy.ops.keyanim.envelope_skin(object="Chain", armature="Chain")
     skin = tube_along(obj)
     with pytest.raises(RuntimeError, match="no armature object"):
-        bpy.ops.keyanim.envelope_skin(mesh_name="Skin", armature_name="Skin")
+        bpy.ops.keyanim.envelope_skin(object="Skin", armature="Skin")
     assert not skin.modifiers and not skin.vertex_groups
 
 
@@ -394,7 +394,7 @@ def test_envelope_skin_works_for_any_armature_with_connected_bones(clean_scene):
     mesh.from_pydata(pts.tolist(), [], [])
     cloud = bpy.data.objects.new("Cloud", mesh)
     bpy.context.scene.collection.objects.link(cloud)
-    assert bpy.ops.keyanim.envelope_skin(mesh_name="Cloud", armature_name="Plain", radius=0.3,
+    assert bpy.ops.keyanim.envelope_skin(object="Cloud", armature="Plain", radius=0.3,
                                          distance=0.4) == {"FINISHED"}
     bones, heads, tails = arm.deform_bones(obj)
     lengths = np.linalg.norm(tails - heads, axis=1)
@@ -434,7 +434,7 @@ def test_ik_bake_matches_position_and_rotation_of_a_six_axis_arm(clean_scene, ke
         target.matrix_world = Matrix(m.tolist())
         target.keyframe_insert("location", frame=f)
         target.keyframe_insert("rotation_quaternion", frame=f)
-    assert bpy.ops.keyanim.solve_ik_to_keys(armature_name=obj.name, target="Hand", frame_start=1, frame_end=30,
+    assert bpy.ops.keyanim.solve_ik_to_keys(object=obj.name, target="Hand", frame_start=1, frame_end=30,
                                             match_rotation=True, tolerance=1e-5) == {"FINISHED"}
     dist, angle = [], []
     for f in range(1, 31):
@@ -485,7 +485,7 @@ def test_particles_under_gravity_follow_the_projectile_closed_form(clean_scene, 
     thrown = empty("Thrown", (0.0, 0.0, 1.0))
     keyanim.write_hermite_keys(thrown, "location", 0, [1, 2], [0.0, 0.25], [0.25, 0.25])  # 6 units/s along x
     still = empty("Dropped", (2.0, 0.0, 3.0))
-    assert bpy.ops.keyanim.bake_particles(objects="Thrown,Dropped", frame_start=1, frame_end=25,
+    assert bpy.ops.keyanim.bake_particles(object="Thrown", objects=[{"name": "Dropped"}], frame_start=1, frame_end=25,
                                           velocity=(0.0, 1.0, 4.0)) == {"FINISHED"}
     frames = np.linspace(1, 25, 241)
     t = (frames - 1) / fps
@@ -499,10 +499,10 @@ def test_particles_under_gravity_follow_the_projectile_closed_form(clean_scene, 
     assert worst < 2e-4 and n_keys <= 4
     first = [keyanim.read_keys(still, "location", i).co.copy() for i in range(3)]
     bpy.context.scene.frame_set(20)
-    assert bpy.ops.keyanim.bake_particles(objects="Thrown,Dropped", frame_start=1, frame_end=25,
+    assert bpy.ops.keyanim.bake_particles(object="Thrown", objects=[{"name": "Dropped"}], frame_start=1, frame_end=25,
                                           velocity=(0.0, 1.0, 4.0)) == {"FINISHED"}
     assert all(np.array_equal(keyanim.read_keys(still, "location", i).co, first[i]) for i in range(3))
-    assert bpy.ops.keyanim.restore_motion(object_name="Dropped") == {"FINISHED"}
+    assert bpy.ops.keyanim.restore_motion(object="Dropped") == {"FINISHED"}
     assert not keyanim.fcurves(still) and tuple(still.location) == pytest.approx((2.0, 0.0, 3.0))
 
 
@@ -512,8 +512,8 @@ def test_hanging_spring_chain_matches_the_core(clean_scene):
     start = np.array([[0.4 * i, 0.0, 2.0] for i in range(4)])
     for n, x in zip(names, start):
         empty(n, x)
-    assert bpy.ops.keyanim.bake_particles(objects=",".join(names), frame_start=1, frame_end=48, springs=True,
-                                          stiffness=300.0, spring_damping=2.0, pin_first=True,
+    assert bpy.ops.keyanim.bake_particles(object=names[0], objects=[{"name": n} for n in names[1:]], frame_start=1,
+                                          frame_end=48, springs=True, stiffness=300.0, spring_damping=2.0, pin_first=True,
                                           drag=0.2) == {"FINISHED"}
     fps = bpy.context.scene.render.fps / bpy.context.scene.render.fps_base
     pinned = np.array([True, False, False, False])
@@ -532,7 +532,7 @@ def test_particle_orbits_an_attractor(clean_scene):
     planet = empty("Planet", (1.0, 0.0, 0.0))
     fps = bpy.context.scene.render.fps / bpy.context.scene.render.fps_base
     strength = (2 * np.pi * fps / 96) ** 2  # one circular orbit of radius 1 in 96 frames
-    assert bpy.ops.keyanim.bake_particles(objects="Planet", frame_start=1, frame_end=97, gravity=(0, 0, 0),
+    assert bpy.ops.keyanim.bake_particles(object="Planet", frame_start=1, frame_end=97, gravity=(0, 0, 0),
                                           attractor="Sun", strength=strength,
                                           velocity=(0.0, math.sqrt(strength), 0.0)) == {"FINISHED"}
     radius = np.linalg.norm(curve_values(planet, "location", np.linspace(1, 97, 961)), axis=1)
@@ -544,16 +544,16 @@ def test_particle_orbits_an_attractor(clean_scene):
 
 def test_particle_bake_refuses_bad_input(clean_scene):
     a = empty("A", (0, 0, 0))
-    with pytest.raises(RuntimeError, match="no objects named"):
-        bpy.ops.keyanim.bake_particles(objects="A,Nope")
+    with pytest.raises(RuntimeError, match="no object named .Nope."):
+        bpy.ops.keyanim.bake_particles(object="A", objects=[{"name": "Nope"}])
     with pytest.raises(RuntimeError, match="listed once"):
-        bpy.ops.keyanim.bake_particles(objects="A,A")
+        bpy.ops.keyanim.bake_particles(object="A", objects=[{"name": "A"}])
     with pytest.raises(RuntimeError, match="attractor"):
-        bpy.ops.keyanim.bake_particles(objects="A", attractor="A")
+        bpy.ops.keyanim.bake_particles(object="A", attractor="A")
     child = empty("Child", (1, 0, 0))
     child.parent = a
     with pytest.raises(RuntimeError, match="parented"):
-        bpy.ops.keyanim.bake_particles(objects="A,Child")
+        bpy.ops.keyanim.bake_particles(object="A", objects=[{"name": "Child"}])
     assert a.animation_data is None and child.animation_data is None
 
 
@@ -577,7 +577,7 @@ def test_custom_table_with_signs_tiny_and_zero_links_matches_core_fk(clean_scene
 def test_particle_bounces_on_the_floor_with_broken_keys(clean_scene, keyanim):
     ball = empty("Bouncer", (0.0, 0.0, 2.0))
     fps = bpy.context.scene.render.fps / bpy.context.scene.render.fps_base
-    assert bpy.ops.keyanim.bake_particles(objects="Bouncer", frame_start=1, frame_end=61, velocity=(0.6, 0, 0),
+    assert bpy.ops.keyanim.bake_particles(object="Bouncer", frame_start=1, frame_end=61, velocity=(0.6, 0, 0),
                                           floor=True, restitution=0.7) == {"FINISHED"}
     g, e = 9.81, 0.7
     v1 = math.sqrt(2 * g * 2.0)
@@ -594,13 +594,13 @@ def test_particle_bounces_on_the_floor_with_broken_keys(clean_scene, keyanim):
           f"lowest z {got[:, 2].min():.1e}")
     assert err < 2e-4 and len(z_keys) <= 8 and got[:, 2].min() > -1e-4
     with pytest.raises(RuntimeError, match="below the floor"):
-        bpy.ops.keyanim.bake_particles(objects="Bouncer", floor=True, floor_height=5.0)
+        bpy.ops.keyanim.bake_particles(object="Bouncer", floor=True, floor_height=5.0)
 
 
 def test_squash_reads_the_motion_a_particle_bake_made(clean_scene, keyanim):
     ball = empty("Dropped Ball", (0.0, 0.0, 2.0))
-    bpy.ops.keyanim.bake_particles(objects=ball.name, frame_start=1, frame_end=40, floor=True)
-    assert bpy.ops.keyanim.squash_stretch(object_name=ball.name, frame_start=1, frame_end=40, gain=0.1,
+    bpy.ops.keyanim.bake_particles(object=ball.name, frame_start=1, frame_end=40, floor=True)
+    assert bpy.ops.keyanim.squash_stretch(object=ball.name, frame_start=1, frame_end=40, gain=0.1,
                                           max_stretch=3.0) == {"FINISHED"}
     fps = bpy.context.scene.render.fps / bpy.context.scene.render.fps_base
     impact = 1 + math.sqrt(2 * 2.0 / 9.81) * fps
@@ -625,7 +625,7 @@ def test_ik_bake_with_a_preferred_posture_stays_near_it(clean_scene, keyanim):
                                0.5 * 2 * np.pi / 36 * np.cos(2 * np.pi * t))
     spread = {}
     for posture in ("NONE", "REST"):
-        assert bpy.ops.keyanim.solve_ik_to_keys(armature_name=obj.name, target="Aim", frame_start=1, frame_end=37,
+        assert bpy.ops.keyanim.solve_ik_to_keys(object=obj.name, target="Aim", frame_start=1, frame_end=37,
                                                 posture=posture, tolerance=1e-5) == {"FINISHED"}
         q, dist = [], []
         for f in range(1, 38):
@@ -634,7 +634,7 @@ def test_ik_bake_with_a_preferred_posture_stays_near_it(clean_scene, keyanim):
             dist.append(np.linalg.norm(world_frames(obj)[-1, :3, 3] - np.array(target.matrix_world.translation)))
         spread[posture] = np.linalg.norm(np.array(q), axis=1)
         assert max(dist) < 1e-4 * chain.reach
-        bpy.ops.keyanim.restore_motion(object_name=obj.name)
+        bpy.ops.keyanim.restore_motion(object=obj.name)
         arm.set_pose(obj, chain, start)
     print(f"posture: mean distance from the rest pose {spread['NONE'].mean():.3f} rad free, "
           f"{spread['REST'].mean():.3f} rad with posture REST")

@@ -68,14 +68,14 @@ def test_spring_bake_reports_after_a_rotation_report(stale, keyanim):
     assert bpy.ops.keyanim.convert_rotation_mode(object="Turner", rotation_mode="QUATERNION") == {"FINISHED"}
     assert stale.keyanim.last_report.startswith("Turner: converted to QUATERNION")
     _keyed(keyanim, "Springy")
-    assert bpy.ops.keyanim.bake_spring(object_name="Springy", frame_start=3, frame_end=36) == {"FINISHED"}
+    assert bpy.ops.keyanim.bake_spring(object="Springy", frame_start=3, frame_end=36) == {"FINISHED"}
     report = stale.keyanim.last_report
     assert report.startswith("'Springy': spring follow-through on frames 3-36,") and "QUATERNION" not in report
 
 
 def test_squash_bake_reports(stale, keyanim):
     _keyed(keyanim, "Squashy", axis=2)
-    assert bpy.ops.keyanim.squash_stretch(object_name="Squashy", frame_start=2, frame_end=30, axis="Y",
+    assert bpy.ops.keyanim.squash_stretch(object="Squashy", frame_start=2, frame_end=30, axis="Y",
                                           gain=0.1) == {"FINISHED"}
     assert stale.keyanim.last_report.startswith("'Squashy': squash and stretch along Y on frames 2-30:")
 
@@ -87,7 +87,7 @@ def test_dh_chain_add_reports(stale):
 
 def test_deformer_add_reports(stale):
     _box("Twisty")
-    assert bpy.ops.keyanim.add_deformer(type="TWIST", object_name="Twisty", axis="X", fit_bounds=False,
+    assert bpy.ops.keyanim.add_deformer(type="TWIST", object="Twisty", axis="X", fit_bounds=False,
                                         lower=-0.75, upper=0.5) == {"FINISHED"}
     assert stale.keyanim.last_report == "added 'KeyAnim Twist' to 'Twisty' (axis X, -0.75..0.5)"
 
@@ -126,7 +126,7 @@ def test_every_report_of_one_run_is_kept_and_the_next_run_replaces_them(stale):
     far = bpy.data.objects.new("Far Target", None)
     stale.collection.objects.link(far)
     far.location = (5.0, 0.0, 0.0)                                  # the reach is 1.8
-    assert bpy.ops.keyanim.solve_ik_to_keys(armature_name="Short Arm", target="Far Target", frame_start=1,
+    assert bpy.ops.keyanim.solve_ik_to_keys(object="Short Arm", target="Far Target", frame_start=1,
                                             frame_end=4) == {"FINISHED"}
     summary, warning = stale.keyanim.last_report.split("\n")
     assert summary.startswith("baked IK for 'Far Target' on frames 1-4")
@@ -149,13 +149,13 @@ def test_errors_change_neither_the_data_nor_the_report(stale, keyanim):
     still = point_object("Still", np.zeros((1, 3)))
     groups = set(bpy.data.node_groups.keys())
     with pytest.raises(RuntimeError, match="no keyed location"):
-        bpy.ops.keyanim.bake_spring(object_name="Still")
+        bpy.ops.keyanim.bake_spring(object="Still")
     bpy.context.scene.collection.objects.link(bpy.data.objects.new("Nothing", None))
     with pytest.raises(RuntimeError, match="cannot deform 'Nothing'"):
-        bpy.ops.keyanim.add_deformer(type="BEND", object_name="Nothing")
+        bpy.ops.keyanim.add_deformer(type="BEND", object="Nothing")
     _box("Box")
     with pytest.raises(RuntimeError, match="at least two"):
-        bpy.ops.keyanim.add_deformer(type="TAPER", object_name="Box", profile="0,1")
+        bpy.ops.keyanim.add_deformer(type="TAPER", object="Box", profile="0,1")
     with pytest.raises(RuntimeError, match="outside 1..8"):
         bpy.ops.keyanim.add_ffd(object="Box", resolution_u=12)
     assert still.animation_data is None and "keyanim_location" not in still
@@ -281,14 +281,15 @@ def test_long_bakes_show_their_progress(stale, keyanim, progress_log):
     goal = bpy.data.objects.new("Goal", None)
     stale.collection.objects.link(goal)
     goal.location = (1.2, 0.4, 0.0)
-    assert bpy.ops.keyanim.solve_ik_to_keys(armature_name="Progress Arm", target="Goal", frame_start=1,
+    assert bpy.ops.keyanim.solve_ik_to_keys(object="Progress Arm", target="Goal", frame_start=1,
                                             frame_end=12) == {"FINISHED"}
     mover = _keyed(keyanim, "Mover")
     keyanim.write_hermite_keys(mover, "location", 1, [1, 20, 40], [0.0, 1.0, 3.0], [0.0, 0.0, 0.0])
     assert bpy.ops.keyanim.retime_by_arclength(object="Mover") == {"FINISHED"}
     for name in ("Ball A", "Ball B"):
         stale.collection.objects.link(bpy.data.objects.new(name, None))
-    assert bpy.ops.keyanim.bake_particles(objects="Ball A,Ball B", frame_start=1, frame_end=10) == {"FINISHED"}
+    assert bpy.ops.keyanim.bake_particles(object="Ball A", objects=[{"name": "Ball B"}], frame_start=1,
+                                          frame_end=10) == {"FINISHED"}
     assert [steps for steps, _ in progress_log] == [12 + 2, 3, 2 + 1]
     for steps, done in progress_log:
         assert done == list(range(1, steps + 1))

@@ -86,7 +86,7 @@ def test_squash_along_the_motion_matches_the_core_and_keeps_the_volume(clean_sce
     rest = np.array([v.co[:] for v in obj.data.vertices])
     faces = [list(p.vertices) for p in obj.data.polygons]
     scale_before = tuple(obj.scale)
-    assert bpy.ops.keyanim.squash_stretch(object_name="Ball", frame_start=1, frame_end=21, axis="MOTION",
+    assert bpy.ops.keyanim.squash_stretch(object="Ball", frame_start=1, frame_end=21, axis="MOTION",
                                           gain=GAIN, tolerance=1e-5) == {"FINISHED"}
     assert obj.modifiers[-1].name == "KeyAnim Squash" and obj.modifiers[-1].node_group.name == "KeyAnim Squash"
     assert tuple(obj.scale) == scale_before
@@ -113,7 +113,7 @@ def test_restore_removes_the_modifier_and_a_rebake_gives_the_same_keys(clean_sce
     compat = module("keyanim_addon.blender.compat")
     read_keys = module("keyanim_addon.blender.keys").read_keys
     obj = ball(keyanim)
-    options = dict(object_name="Ball", frame_start=1, frame_end=21, axis="MOTION", gain=GAIN, tolerance=1e-5)
+    options = dict(object="Ball", frame_start=1, frame_end=21, axis="MOTION", gain=GAIN, tolerance=1e-5)
     assert bpy.ops.keyanim.squash_stretch(**options) == {"FINISHED"}
 
     def squash_keys():
@@ -127,7 +127,7 @@ def test_restore_removes_the_modifier_and_a_rebake_gives_the_same_keys(clean_sce
     again = squash_keys()
     assert first.keys() == again.keys() and all(np.array_equal(first[k], again[k]) for k in first)
     assert len([m for m in obj.modifiers if m.type == "NODES"]) == 1
-    assert bpy.ops.keyanim.restore_motion(object_name="Ball") == {"FINISHED"}
+    assert bpy.ops.keyanim.restore_motion(object="Ball") == {"FINISHED"}
     assert not len(obj.modifiers) and not squash_keys() and "keyanim_squash" not in obj
     assert sorted(fc.array_index for fc in compat.fcurves(obj) if fc.data_path == "location") == [0, 2]
 
@@ -136,10 +136,10 @@ def test_squash_along_the_motion_refuses_what_does_not_move(clean_scene, keyanim
     obj = bpy.data.objects.new("Still", bpy.data.meshes.new("Still"))
     bpy.context.scene.collection.objects.link(obj)
     with pytest.raises(RuntimeError, match="no keyed location"):
-        bpy.ops.keyanim.squash_stretch(object_name="Still", axis="MOTION")
+        bpy.ops.keyanim.squash_stretch(object="Still", axis="MOTION")
     keyanim.write_hermite_keys(obj, "location", 0, [1, 20], [1.0, 1.0], [0.0, 0.0])
     with pytest.raises(RuntimeError, match="does not move"):
-        bpy.ops.keyanim.squash_stretch(object_name="Still", axis="MOTION", frame_start=1, frame_end=20)
+        bpy.ops.keyanim.squash_stretch(object="Still", axis="MOTION", frame_start=1, frame_end=20)
     assert not len(obj.modifiers) and "keyanim_squash" not in obj
     assert not any(fc.data_path.startswith("modifiers[") for fc in module("keyanim_addon.blender.compat").fcurves(obj))
 
@@ -159,7 +159,7 @@ def test_add_modifier_menu_offers_the_squash_along_the_motion(clean_scene, keyan
     rig.draw_modifier_menu(SimpleNamespace(layout=layout), SimpleNamespace(object=obj, scene=scene))
     (entry,) = layout.buttons()
     assert entry.name == "keyanim.squash_stretch" and entry.text == "KeyAnim Squash along Motion"
-    assert entry.props == {"object_name": obj.name, "axis": "MOTION", "frame_start": 1, "frame_end": 21}
+    assert entry.props == {"object": obj.name, "axis": "MOTION", "frame_start": 1, "frame_end": 21}
     assert set(entry.props) <= set(bpy.ops.keyanim.squash_stretch.get_rna_type().properties.keys())
     assert bpy.ops.keyanim.squash_stretch(**entry.props, gain=GAIN) == {"FINISHED"}
     assert any(m.type == "NODES" and m.node_group and m.node_group.name.startswith("KeyAnim Squash")

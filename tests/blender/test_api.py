@@ -1,0 +1,159 @@
+"""One way to call every tool: each registered keyanim operator has a `keyanim.<verb>` of the same name, a docs
+entry, the uniform target properties (`object`, `objects`, `data_path`, `index`, `frame_start`, `frame_end`,
+`sketch`), and its API function raises RuntimeError naming the property and the value for a missing target and
+for None."""
+
+from __future__ import annotations
+
+import inspect
+import re
+
+import bpy
+import pytest
+
+from .conftest import ROOT
+
+REFERENCE = {"add_image_morph": "source_image", "add_morph_rig": "source_image", "restore_morph_timing": "node"}
+"""The property naming what an operator without an `object` acts on."""
+CREATORS = {"add_dh_chain", "kinegraph_preset", "kinegraph_preview"}
+"""Operators that make or set something from nothing: no target to be missing."""
+NEEDS = {"apply_kinegraph": {"data_path": "location"}, "remove_kinegraph": {"data_path": "location"}}
+"""Arguments an explicit target needs besides the object itself."""
+OBJECT_WORDS = ("object", "armature", "mesh", "rig", "cage")
+
+
+def _operators() -> list[str]:
+    """Every operator registered under bpy.ops.keyanim (the extension must be enabled first)."""
+    return sorted(name for name in dir(bpy.ops.keyanim) if not name.startswith("_"))
+
+
+def _properties(name: str) -> dict[str, bpy.types.Property]:
+    rna = getattr(bpy.ops.keyanim, name).get_rna_type()
+    return {p.identifier: p for p in rna.properties if p.identifier != "rna_type"}
+
+
+@pytest.fixture(scope="module")
+def operators(keyanim) -> list[str]:
+    found = _operators()
+    assert len(found) >= 28, found
+    return found
+
+
+def test_every_operator_has_its_api_function(keyanim, operators):
+    missing = [name for name in operators if not callable(getattr(keyanim, name, None))]
+    assert not missing, f"no keyanim.<verb> for {missing}"
+
+
+def test_every_api_function_takes_the_operators_target_first(keyanim, operators):
+    wrong = []
+    for name in operators:
+        props = _properties(name)
+        target = "object" if "object" in props else REFERENCE.get(name)
+        if target is None:
+            continue
+        params = inspect.signature(getattr(keyanim, name)).parameters
+        if target not in params:
+            wrong.append(f"{name}: no parameter {target!r}")
+        elif target == "object" and next(iter(params)) != "object":
+            wrong.append(f"{name}: first parameter {next(iter(params))!r}, not 'object'")
+    assert not wrong, wrong
+
+
+def test_every_operator_is_documented(operators):
+    text = "\n".join(p.read_text() for p in sorted((ROOT / "docs").glob("*.md")))
+    undocumented = [name for name in operators if f"keyanim.{name}(" not in text]
+    assert not undocumented, f"no keyanim.<verb>(...) call in any docs/*.md page for {undocumented}"
+
+
+def test_uniform_target_properties(operators):
+    wrong = []
+    for name in operators:
+        props = _properties(name)
+        for key, prop in props.items():
+            words = f"{prop.name} {prop.description}".lower()
+            if key.endswith("_name") and any(w in words for w in OBJECT_WORDS):
+                wrong.append(f"{name}.{key}: an object is `object` (or a reference named after its role)")
+            if prop.type == "STRING" and ("comma" in words or "separated" in words):
+                wrong.append(f"{name}.{key}: several names are a collection, not a comma-joined string")
+        if "object" in props and props["object"].type != "STRING":
+            wrong.append(f"{name}.object is a {props['object'].type}, not an object name")
+        if "objects" in props:
+            fields = {p.identifier for p in props["objects"].fixed_type.properties} - {"rna_type"}
+            if props["objects"].type != "COLLECTION" or fields != {"name"} or "object" not in props:
+                wrong.append(f"{name}.objects: a collection of names beside `object`")
+        for key, kinds in (("data_path", {"STRING"}), ("index", {"INT"}), ("frame_start", {"INT", "FLOAT"}),
+                           ("frame_end", {"INT", "FLOAT"}), ("sketch", {"COLLECTION"})):
+            if key in props and props[key].type not in kinds:
+                wrong.append(f"{name}.{key} is a {props[key].type}")
+        if "frame_start" in props and "frame_end" in props and props["frame_start"].type != props["frame_end"].type:
+            wrong.append(f"{name}: frame_start and frame_end of different types")
+        if "sketch" in props:
+            fields = {p.identifier for p in props["sketch"].fixed_type.properties} - {"rna_type", "name"}
+            if fields != {"t", "a"}:
+                wrong.append(f"{name}.sketch items hold {sorted(fields)}, not (t, a)")
+    assert not wrong, wrong
+
+
+def _reference(name: str) -> str:
+    props = _properties(name)
+    if "object" in props:
+        return "object"
+    if name in REFERENCE:
+        return REFERENCE[name]
+    assert name in CREATORS, f"{name}: neither `object` nor a known reference property"
+    return ""
+
+
+def _target_errors(keyanim, name: str) -> list[str]:
+    """What is wrong with the errors of keyanim.<name> for a missing target and for None (empty: nothing)."""
+    function = getattr(keyanim, name)
+    key, wrong = _reference(name), []
+    if key:
+        try:
+            function(**{key: "Nope"}, **NEEDS.get(name, {}))
+            wrong.append(f"{name}({key}='Nope') raised nothing")
+        except RuntimeError as exc:
+            if "'Nope'" not in str(exc) or not (key in str(exc) or key.replace("_", " ") in str(exc)):
+                wrong.append(f"{name}({key}='Nope'): {exc}")
+        except Exception as exc:  # noqa: BLE001 - any other exception is the finding
+            wrong.append(f"{name}({key}='Nope') raised {type(exc).__name__}: {exc}")
+    else:
+        key = next(iter(_properties(name)), "")
+        if not key:
+            return wrong
+    try:
+        function(**{key: None})
+        wrong.append(f"{name}({key}=None) raised nothing")
+    except RuntimeError as exc:
+        if f"{key}=None" not in str(exc):
+            wrong.append(f"{name}({key}=None): {exc}")
+    except Exception as exc:  # noqa: BLE001
+        wrong.append(f"{name}({key}=None) raised {type(exc).__name__}: {exc}")
+    return wrong
+
+
+def test_missing_target_and_none_raise_runtime_error(clean_scene, keyanim, operators):
+    objects_before = len(bpy.data.objects)
+    wrong = [line for name in operators for line in _target_errors(keyanim, name)]
+    assert not wrong, "\n".join(wrong)
+    assert len(bpy.data.objects) == objects_before
+
+
+def test_wrong_types_and_comma_strings_raise_runtime_error(clean_scene, keyanim):
+    with pytest.raises(RuntimeError, match=r"object=3"):
+        keyanim.add_deformer(3)
+    with pytest.raises(RuntimeError, match=r"no object named 'A,B'"):
+        keyanim.add_ffd("A,B")
+    with pytest.raises(RuntimeError, match=r"objects='B': give a list"):
+        keyanim.add_ffd("A", objects="B")
+    with pytest.raises(RuntimeError, match=r"sketch"):
+        keyanim.apply_kinegraph("A", "location", "SKETCHED", sketch=[0.5])
+    with pytest.raises(RuntimeError, match=r"no property 'object_name'"):
+        keyanim.add_deformer("A", object_name="A")
+
+
+def test_readme_and_docs_name_only_real_api_functions(keyanim):
+    text = (ROOT / "README.md").read_text() + "".join(p.read_text() for p in (ROOT / "docs").glob("*.md"))
+    called = set(re.findall(r"\bkeyanim\.([a-z_]+)\(", text))
+    assert called, "no keyanim.<verb>(...) call found"
+    assert not {c for c in called if not callable(getattr(keyanim, c, None))}
