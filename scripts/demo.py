@@ -27,6 +27,7 @@ PARTS = [
     "morph",
     "kinematics",
     "path",
+    "typed",
 ]
 
 SPACING_X, SPACING_Y, COLUMNS = 12.0, 12.0, 3
