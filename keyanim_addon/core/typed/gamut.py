@@ -2,9 +2,10 @@
 with a just-noticeable-difference clip), vectorised: lightness and hue are kept, chroma is lowered until the
 colour is inside the RGB cube [0, peak]³ or within JND (ΔE_OK 0.02) of its clipped self.
 
-One change from CSS: the search runs to a chroma resolution of EPSILON = 1e-10 instead of 1e-4, so that the
-mapped colour is a smooth function of the unmapped one (CSS's coarse steps make a staircase over time, which
-no few keys could follow); the two results differ by less than 1e-4 in chroma.
+One change from CSS: the chroma where the clipped colour is just JND away (what CSS's binary search converges
+to) is found to EPSILON = 1e-10 by regula falsi (Illinois) instead of bisection to 1e-4, so that the mapped colour
+is a smooth function of the unmapped one (CSS's coarse steps make a staircase over time, which no few keys could
+follow); the two results differ by less than 1e-4 in chroma.
 
 `peak` is the cube's top: 1 for reflectances (material colours), the brightest keyed channel for emission
 and light colours, which scene-linear RGB lets exceed 1.
@@ -18,7 +19,9 @@ from .spaces import from_polar, linear_to_oklab, oklab_to_linear, to_polar
 JND = 0.02
 """ΔE_OK below which CSS Color 4 clips instead of reducing chroma further."""
 EPSILON = 1e-10
-"""Chroma resolution of the binary search (CSS Color 4 uses 1e-4; see the module doc)."""
+"""Chroma resolution of the search (CSS Color 4's binary search stops at 1e-4; see the module doc)."""
+MAX_STEPS = 60
+"""Most steps of the root search (it converges in about 10)."""
 IN_GAMUT = 1e-9
 """Slack of the in-gamut test (round-off of the Oklab round trip)."""
 
@@ -63,33 +66,29 @@ def _delta(a_lch: np.ndarray, b_rgb: np.ndarray) -> np.ndarray:
 
 
 def _reduce_chroma(lch: np.ndarray, peak: float) -> np.ndarray:
-    """CSS Color 4's binary search on chroma, run on every colour at once (each keeps its own bracket)."""
-    current = lch.copy()
-    clipped = _clip(oklab_to_linear(from_polar(current)), peak)
-    done = _delta(current, clipped) < JND
-    result = clipped.copy()
-    low = np.zeros(len(lch))
-    high = lch[:, 1].copy()
-    low_in_gamut = np.ones(len(lch), dtype=bool)
-    while True:
-        active = ~done & (high - low > EPSILON)
-        if not active.any():
+    """The chroma at which the clipped colour is JND from the unclipped one (what CSS Color 4's binary search
+    converges to: below the gamut's edge the difference is 0), found by the Illinois variant of regula falsi
+    on every colour at once; already within JND at full chroma: the clipped colour."""
+    def excess(chroma: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        current = lch[rows].copy()
+        current[:, 1] = chroma
+        clipped = _clip(oklab_to_linear(from_polar(current)), peak)
+        return _delta(current, clipped) - JND, clipped
+
+    rows = np.arange(len(lch))
+    fb, result = excess(lch[:, 1], rows)
+    todo = np.flatnonzero(fb >= 0.0)
+    a, fa = np.zeros(len(todo)), np.full(len(todo), -JND)
+    b, fb = lch[todo, 1].copy(), fb[todo]
+    for _ in range(MAX_STEPS):
+        if not len(todo):
             break
-        chroma = 0.5 * (low + high)
-        current[:, 1] = np.where(active, chroma, current[:, 1])
-        rgb = oklab_to_linear(from_polar(current))
-        inside = active & low_in_gamut & in_gamut(rgb, peak)
-        low = np.where(inside, chroma, low)
-        result[inside] = rgb[inside]
-        out = active & ~inside
-        clipped = _clip(rgb, peak)
-        e = _delta(current, clipped)
-        near = out & (e < JND)
-        stop = near & (JND - e < EPSILON)
-        result[out] = clipped[out]
-        done |= stop
-        soft = near & ~stop
-        low_in_gamut &= ~soft
-        low = np.where(soft, chroma, low)
-        high = np.where(out & ~near, chroma, high)
+        c = b - fb * (b - a) / (fb - fa)
+        fc, clipped = excess(c, todo)
+        result[todo] = clipped
+        flip = fc * fb < 0.0
+        a, fa = np.where(flip, b, a), np.where(flip, fb, 0.5 * fa)
+        b, fb = c, fc
+        live = (np.abs(fc) > 1e-12) & (np.abs(b - a) > EPSILON)
+        todo, a, fa, b, fb = todo[live], a[live], fa[live], b[live], fb[live]
     return np.clip(result, 0.0, peak)
