@@ -9,4 +9,7 @@ Modules:
   bernstein, bernstein_derivative, lattice_shape, lattice_indices, Box, box_from_bounds, fit_box, lattice_points,
   local_coordinates, inside_mask, bezier_volume, ffd, elevate, CellLattice, cylinder_lattice, joined_lattice,
   join_c1, check_cells, EffdCoordinates, effd_coordinates, effd.
+- ``quality``: deformation quality (section 9): flipped, collapsed and self-crossing triangles per frame. Public:
+  triangle_normals, triangle_areas, orientation_cosines, flipped_faces, collapsed_faces, Intersections,
+  self_intersections, brute_force_intersections, FrameQuality, check_frame, per_face.
 """
