@@ -11,6 +11,8 @@ import math
 import bpy
 from bpy.props import EnumProperty, FloatProperty, StringProperty
 
+from ..keyanim_addon.blender import compat
+from ..keyanim_addon.blender import keys as keys_mod
 from ..keyanim_addon.blender import typed as btyped
 from ..keyanim_addon.core.typed import fit, interpolate
 from . import base
@@ -140,6 +142,106 @@ class KEYANIM_OT_restore_colour(bpy.types.Operator):
         return {"FINISHED"}
 
 
-CLASSES = (KEYANIM_OT_interpolate_colour, KEYANIM_OT_restore_colour)
+class KEYANIM_OT_interpolate_by_type(bpy.types.Operator):
+    """Re-key every keyed property of an ID with the interpolation its type calls for: colours in a colour model,
+    booleans and enums held (CONSTANT), quaternion rotations slerped; say what was chosen for each"""
+
+    bl_idname = "keyanim.interpolate_by_type"
+    bl_label = "Interpolate by Type"
+    bl_options = {"REGISTER", "UNDO"}
+
+    object: StringProperty(name="ID", default="",
+                           description="Name of the object, material, light, world or node group whose keys to re-key")
+    space: EnumProperty(name="Colour Space", items=SPACE_ITEMS, default="OKLAB")
+    hue: EnumProperty(name="Hue", items=HUE_ITEMS, default="SHORTER")
+    tolerance: FloatProperty(name="Tolerance", default=fit.DEFAULT_BOUND, min=1e-5, max=0.1, precision=4,
+                             description="Largest ΔE_OK of the colour keys from the exact in-between")
+
+    def plan(self) -> tuple[list, list, list[str]]:
+        """(channel, colour target, colour plan) per colour, the other channels, and the report lines of what is
+        left as keyed and why; ValueError if there is no such ID or nothing is keyed."""
+        colours, others, notes = [], [], []
+        for channel in btyped.action_channels(self.object):
+            if channel.kind != "COLOUR":
+                others.append(channel)
+                continue
+            try:
+                target = btyped.resolve_colour(self.object, channel.prefix + channel.data_path)
+                frames, values = btyped.read_colour_keys(target)
+                colours.append((channel, target, interpolate.ColourPlan(frames, values, self.space, self.hue)))
+            except ValueError as err:
+                notes.append(f"{channel.label}: left as keyed ({err})")
+        return colours, others, notes
+
+    def execute(self, context: bpy.types.Context) -> set[str]:
+        try:
+            colours, others, notes = self.plan()
+            fitted = fit.fit_colours([c[2] for c in colours], self.tolerance)
+        except ValueError as err:
+            self.report({"ERROR"}, str(err))
+            return {"CANCELLED"}
+        lines = []
+        for (channel, target, plan), keys in zip(colours, fitted):
+            btyped.write_colour_keys(target, keys)
+            action = target.id_data.animation_data.action
+            for c in range(3):
+                btyped.remember(action, btyped.backup_name(target, target.fcurve(c)))
+            alpha = "; alpha as keyed" if target.length == 4 else ""
+            lines.append(f"{channel.label}: colour in {self.space} ({len(plan.frames)} -> {len(keys.frames)} keys, "
+                         f"ΔE_OK {keys.max_delta_e:.5f}){alpha}")
+        for channel in others:
+            if channel.kind == "CONSTANT":
+                changed = btyped.hold_keys(channel)
+                lines.append(f"{channel.label}: {channel.reason} (CONSTANT; {changed} keys changed)")
+            elif channel.kind == "QUATERNION":
+                lines.append(self._slerp(channel))
+            elif channel.kind == "INT":
+                lines.append(f"{channel.label}: INT, left as keyed: {channel.reason}")
+            else:
+                notes.append(f"{channel.label}: left as keyed ({channel.reason})")
+        for line in lines + notes:
+            base.report(self, context, line, "INFO")
+        return {"FINISHED"}
+
+    def _slerp(self, channel) -> str:
+        """Slerp a quaternion rotation with the rotation tool (its own backup, remembered for the restore)."""
+        bone = btyped.bone_of(channel.data_path)
+        try:
+            bpy.ops.keyanim.rotation_interpolation(object=self.object, bone=bone, mode="SLERP")
+        except RuntimeError as err:
+            return f"{channel.label}: left as keyed ({str(err).splitlines()[0]})"
+        action = channel.id_data.animation_data.action
+        store = action.get(keys_mod.BACKUP_PROP, {})
+        for index in range(4):
+            fcurve = compat.find_fcurve(channel.id_data, channel.data_path, index)
+            if fcurve is not None and keys_mod.fcurve_key(channel.id_data, fcurve) in store:
+                btyped.remember(action, keys_mod.fcurve_key(channel.id_data, fcurve))
+        return f"{channel.label}: QUATERNION, slerped on the unit sphere (keyanim.rotation_interpolation)"
+
+
+class KEYANIM_OT_restore_by_type(bpy.types.Operator):
+    """Put back every key Interpolate by Type changed on an ID"""
+
+    bl_idname = "keyanim.restore_by_type"
+    bl_label = "Restore Keys by Type"
+    bl_options = {"REGISTER", "UNDO"}
+
+    object: StringProperty(name="ID", default="")
+
+    def execute(self, context: bpy.types.Context) -> set[str]:
+        try:
+            restored = btyped.restore_typed(self.object)
+        except ValueError as err:
+            self.report({"ERROR"}, str(err))
+            return {"CANCELLED"}
+        if not restored:
+            self.report({"ERROR"}, f"{self.object!r} has no keys changed by Interpolate by Type")
+            return {"CANCELLED"}
+        base.report(self, context, f"{self.object}: restored {restored} F-curves")
+        return {"FINISHED"}
+
+
+CLASSES = (KEYANIM_OT_interpolate_colour, KEYANIM_OT_restore_colour, KEYANIM_OT_interpolate_by_type,
+           KEYANIM_OT_restore_by_type)
 
 register, unregister = bpy.utils.register_classes_factory(CLASSES)

@@ -7,6 +7,7 @@ Alpha (a fourth channel) is never read or written: it keeps its own keys and Ble
 from __future__ import annotations
 
 import hashlib
+import re
 from dataclasses import dataclass
 
 import bpy
@@ -184,3 +185,128 @@ def restore_colour_keys(target: ColourTarget) -> bool:
         if fcurve is not None:
             found |= keys.restore_keys(fcurve, anim.action, backup_name(target, fcurve))
     return found
+
+
+TYPED_PROP = "keyanim_typed"
+"""ID property on the action: the backup names the whole-action tool made, so its restore touches only those."""
+INT_ROUNDING = "Blender interpolates the keys and rounds half up, floor(v + 0.5)"
+"""What Blender does with an INT property's F-curve (measured: 0.5 → 1, 1.5 → 2, 2.5 → 3)."""
+_BONE = re.compile(r'^pose\.bones\["((?:[^"\\]|\\.)*)"\]\.rotation_quaternion$')
+
+
+@dataclass
+class Channel:
+    """The keyed F-curves of one property of an ID and what its RNA type asks for."""
+
+    name: str
+    prefix: str
+    id_data: bpy.types.ID
+    data_path: str
+    indices: list[int]
+    kind: str
+    reason: str = ""
+
+    @property
+    def label(self) -> str:
+        return f"{self.name}: {self.prefix}{self.data_path}"
+
+
+def _kind(id_data: bpy.types.ID, path: str) -> tuple[str, str]:
+    """What a property's RNA type and subtype call for: COLOUR, CONSTANT, INT, QUATERNION or KEEP (with why)."""
+    try:
+        prop = rna_property(id_data, path)
+    except ValueError as err:
+        return "KEEP", str(err)
+    if prop.type in ("BOOLEAN", "ENUM"):
+        return "CONSTANT", f"{prop.type}: holds each key's value and switches at the next key"
+    if prop.type == "INT":
+        return "INT", INT_ROUNDING
+    if prop.type == "FLOAT" and prop.subtype == "COLOR" and prop.array_length in (3, 4):
+        return "COLOUR", ""
+    if prop.type == "FLOAT" and prop.subtype == "COLOR_GAMMA":
+        return "KEEP", "COLOR_GAMMA (display-encoded) colours are not interpolated so far"
+    if prop.type == "FLOAT" and prop.subtype == "QUATERNION":
+        if isinstance(id_data, bpy.types.Object) and (path == "rotation_quaternion" or _BONE.match(path)):
+            return "QUATERNION", ""
+        return "KEEP", "QUATERNION: only object and pose bone rotations are slerped"
+    if prop.type == "FLOAT" and prop.subtype in ("DIRECTION", "AXISANGLE"):
+        return "KEEP", f"{prop.subtype}: interpolation on the sphere is not written for it yet"
+    return "KEEP", f"{prop.type} {prop.subtype}: Blender's own interpolation suits it"
+
+
+def action_channels(name: str) -> list[Channel]:
+    """Every keyed property of the ID named `name` (and of its node tree), with the interpolation its type calls
+    for; ValueError if there is no such ID or nothing is keyed."""
+    owners = [getattr(bpy.data, c).get(name) for c in COLLECTIONS]
+    if not any(owners):
+        raise ValueError(f"no object, material, light, world or node group named {name!r}")
+    found = []
+    for id_data in owners:
+        if id_data is None:
+            continue
+        for prefix, holder in (("", id_data), ("node_tree.", getattr(id_data, "node_tree", None))):
+            if holder is None:
+                continue
+            paths: dict[str, list[int]] = {}
+            for fc in compat.fcurves(holder):
+                if len(fc.keyframe_points):
+                    paths.setdefault(fc.data_path, []).append(fc.array_index)
+            for path, indices in paths.items():
+                kind, reason = _kind(holder, path)
+                found.append(Channel(name, prefix, holder, path, sorted(indices), kind, reason))
+        if found:
+            break
+    if not found:
+        raise ValueError(f"{name!r} has no keyed properties")
+    return found
+
+
+def bone_of(path: str) -> str:
+    """The pose bone a 'pose.bones["name"].rotation_quaternion' path names ('' for the object's own)."""
+    match = _BONE.match(path)
+    return match.group(1).replace('\\"', '"').replace("\\\\", "\\") if match else ""
+
+
+def hold_keys(channel: Channel) -> int:
+    """Make every key of the channel's F-curves CONSTANT (backing them up once); how many keys changed."""
+    action = channel.id_data.animation_data.action
+    changed = 0
+    for index in channel.indices:
+        fcurve = compat.find_fcurve(channel.id_data, channel.data_path, index)
+        data = keys.read_keys(fcurve)
+        todo = sum(i != "CONSTANT" for i in data.enums["interpolation"])
+        if not todo:
+            continue
+        name = keys.fcurve_key(channel.id_data, fcurve)
+        keys.backup_keys(fcurve, action, name, data)
+        remember(action, name)
+        data.enums["interpolation"] = ["CONSTANT"] * len(data)
+        keys.write_keys(fcurve, data)
+        changed += todo
+    return changed
+
+
+def remember(action: bpy.types.Action, name: str) -> None:
+    """Note a backup the whole-action tool made."""
+    done = list(action.get(TYPED_PROP, []))
+    if name not in done:
+        action[TYPED_PROP] = done + [name]
+
+
+def restore_typed(name: str) -> int:
+    """Put back every F-curve the whole-action tool changed on the ID `name` (and its node tree); how many."""
+    restored = 0
+    for channel in action_channels(name):
+        action = channel.id_data.animation_data.action
+        done = list(action.get(TYPED_PROP, []))
+        for index in channel.indices:
+            fcurve = compat.find_fcurve(channel.id_data, channel.data_path, index)
+            for backup in (keys.fcurve_key(channel.id_data, fcurve),
+                           backup_name(ColourTarget(channel.id_data, channel.data_path, "", 0, ""), fcurve)):
+                if backup in done and keys.restore_keys(fcurve, action, backup):
+                    done.remove(backup)
+                    restored += 1
+                    break
+        if TYPED_PROP in action:
+            action[TYPED_PROP] = done
+    return restored

@@ -229,3 +229,75 @@ def test_panel_lists_the_keyed_colours(clean_scene, keyanim):
     assert [d.name for d in buttons] == ["keyanim.interpolate_colour"] * 3 + ["keyanim.restore_colour"]
     assert [d.props.get("space") for d in buttons[:3]] == ["OKLAB", "OKLCH", "HSV"]
     assert all(d.props["object"] == "Swatch" and d.props["data_path"] == "color" for d in buttons)
+
+
+def _slerp(q0, q1, t: float) -> np.ndarray:
+    """Closed-form slerp of unit quaternions (shorter arc)."""
+    q0, q1 = np.asarray(q0, float), np.asarray(q1, float)
+    if np.dot(q0, q1) < 0:
+        q1 = -q1
+    theta = np.arccos(np.clip(np.dot(q0, q1), -1, 1))
+    return (np.sin((1 - t) * theta) * q0 + np.sin(t * theta) * q1) / np.sin(theta)
+
+
+def test_interpolate_by_type_chooses_per_property(clean_scene, keyanim):
+    """One object with a keyed colour, a boolean (keys made LINEAR), an int, a quaternion rotation and a location:
+    the colour is re-keyed in Oklab (within the bound), the boolean's keys become CONSTANT, the quaternion follows
+    the closed-form slerp (within 0.05°), the int and the location keep their keys; the report names each choice;
+    restore_by_type puts every key back."""
+    interp, spaces = typed()
+    obj = _object("Typed")
+    obj.color = (1, 1, 1, 1)
+    _key_colour(obj, "color", *KEYS)
+    obj.rotation_mode = "QUATERNION"
+    q0, q1 = np.array([1.0, 0, 0, 0]), np.array([np.cos(0.8), 0, np.sin(0.8), 0])
+    for frame, q, hide, index, x in ((1, q0, False, 0, 0.0), (49, q1, True, 10, 2.0)):
+        obj.rotation_quaternion, obj.hide_render, obj.pass_index, obj.location.x = q, hide, index, x
+        for prop in ("rotation_quaternion", "hide_render", "pass_index", "location"):
+            obj.keyframe_insert(prop, frame=frame)
+    _make_linear(obj)
+    before = _keys(obj)
+    keyanim.interpolate_by_type(obj.name)
+    report = clean_scene.keyanim.last_report
+    assert "color: colour in OKLAB" in report and "hide_render: BOOLEAN" in report
+    assert "rotation_quaternion: QUATERNION, slerped" in report and "pass_index: INT, left as keyed" in report
+    assert "location: left as keyed" in report
+    after = _keys(obj)
+    assert {k[5] for k in after if k[0] == "hide_render"} == {"CONSTANT"}
+    assert [k for k in after if k[0] in ("pass_index", "location")] == \
+        [k for k in before if k[0] in ("pass_index", "location")]
+    t, got = _sample(clean_scene, lambda: obj.color, 1, 49)
+    assert spaces.delta_e_ok(got, interp.ColourPlan(*KEYS, "OKLAB").exact(t)[0]).max() <= 0.002
+    for frame in (13, 25, 37):
+        clean_scene.frame_set(frame)
+        ref = _slerp(q0, q1, (frame - 1) / 48)
+        q = np.array(obj.rotation_quaternion)        # Blender normalises the keyed channels (so does the fit)
+        angle = 2 * np.degrees(np.arccos(min(1.0, abs(float(np.dot(q / np.linalg.norm(q), ref))))))
+        assert angle < 0.05
+    keyanim.restore_by_type(obj.name)
+    assert _keys(obj) == before
+
+
+def test_int_properties_round_half_up(clean_scene, keyanim):
+    """What the whole-action tool states for INT properties, measured: Blender interpolates the keys and the
+    property takes floor(v + 0.5)."""
+    obj = _object("Int")
+    obj.pass_index = 0
+    obj.keyframe_insert("pass_index", frame=1)
+    obj.pass_index = 10
+    obj.keyframe_insert("pass_index", frame=11)
+    _make_linear(obj)
+    for f in (1.4, 1.5, 1.6, 2.5, 3.5, 7.25):
+        clean_scene.frame_set(int(f), subframe=f - int(f))
+        assert obj.pass_index == int(np.floor((f - 1) + 0.5))
+
+
+def test_interpolate_by_type_bad_input(clean_scene, keyanim):
+    with pytest.raises(RuntimeError, match="no object, material"):
+        keyanim.interpolate_by_type("NoSuchID")
+    obj = _object("Bare")
+    with pytest.raises(RuntimeError, match="no keyed properties"):
+        keyanim.interpolate_by_type(obj.name)
+    with pytest.raises(RuntimeError, match="no keys changed"):
+        _key_colour(obj, "color", *KEYS)
+        keyanim.restore_by_type(obj.name)
