@@ -1,19 +1,34 @@
-"""Colours from Python: re-key a keyed colour in a colour model (Oklab, OkLCh, CIE Lab / LCh, HSV, HSL), restore it."""
+"""Colours from Python: re-key a keyed colour in a colour model (Oklab, OkLCh, CIE Lab / LCh, HSV, HSL) and
+restore its keys. The target is the ID with the colour (object, material, light, world or node group) by name,
+and the colour's data path on it."""
 
 from __future__ import annotations
 
-import bpy
+from typing import Any
 
-__all__ = ["interpolate_colour", "restore_colour"]
+from .common import run
 
-
-def interpolate_colour(obj: str, data_path: str, space: str = "OKLAB", hue: str = "SHORTER", **options) -> None:
-    """Run keyanim.interpolate_colour on the colour `data_path` of the ID named `obj` (object, material, light,
-    world or node group); options: kinegraph, shape, jump_at, tolerance (ΔE_OK), frame_start, frame_end.
-    RuntimeError with the operator's message on bad input."""
-    bpy.ops.keyanim.interpolate_colour(object=obj, data_path=data_path, space=space, hue=hue, **options)
+__all__ = ["interpolate_colour", "restore_colour", "interpolate_by_type", "restore_by_type"]
 
 
-def restore_colour(obj: str, data_path: str) -> None:
-    """Run keyanim.restore_colour: put back the colour keys keyanim.interpolate_colour replaced."""
-    bpy.ops.keyanim.restore_colour(object=obj, data_path=data_path)
+def interpolate_colour(object: str = "", data_path: str = "", space: str = "OKLAB", hue: str = "SHORTER",
+                       **options: Any) -> None:
+    """Re-key the colour `data_path` of the ID named `object` in `space` with hue mode `hue`
+    (keyanim.interpolate_colour); options: kinegraph, shape, jump_at, tolerance (ΔE_OK), frame_start, frame_end."""
+    run("interpolate_colour", object=object, data_path=data_path, space=space, hue=hue, **options)
+
+
+def restore_colour(object: str = "", data_path: str = "") -> None:
+    """Put back the colour keys keyanim.interpolate_colour replaced (keyanim.restore_colour)."""
+    run("restore_colour", object=object, data_path=data_path)
+
+
+def interpolate_by_type(object: str = "", space: str = "OKLAB", hue: str = "SHORTER", **options: Any) -> None:
+    """Re-key every keyed property of the ID named `object` as its RNA type calls for: colours in `space`, booleans
+    and enums CONSTANT, quaternion rotations slerped (keyanim.interpolate_by_type); the report says what for each."""
+    run("interpolate_by_type", object=object, space=space, hue=hue, **options)
+
+
+def restore_by_type(object: str = "") -> None:
+    """Put back every key keyanim.interpolate_by_type changed on the ID (keyanim.restore_by_type)."""
+    run("restore_by_type", object=object)
