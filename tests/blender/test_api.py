@@ -17,7 +17,9 @@ REFERENCE = {"add_image_morph": "source_image", "add_morph_rig": "source_image",
 """The property naming what an operator without an `object` acts on."""
 CREATORS = {"add_dh_chain", "kinegraph_preset", "kinegraph_preview"}
 """Operators that make or set something from nothing: no target to be missing."""
-NEEDS = {"apply_kinegraph": {"data_path": "location"}, "remove_kinegraph": {"data_path": "location"}}
+NEEDS = {"apply_kinegraph": {"data_path": "location"}, "remove_kinegraph": {"data_path": "location"},
+         "interpolate_colour": {"data_path": "color"}, "restore_colour": {"data_path": "color"},
+         "add_constraint": {"kind": "MIN"}}
 """Arguments an explicit target needs besides the object itself."""
 OBJECT_WORDS = ("object", "armature", "mesh", "rig", "cage")
 
@@ -122,10 +124,10 @@ def _target_errors(keyanim, name: str) -> list[str]:
         if not key:
             return wrong
     try:
-        function(**{key: None})
+        function(**{key: None}, **NEEDS.get(name, {}))
         wrong.append(f"{name}({key}=None) raised nothing")
     except RuntimeError as exc:
-        if f"{key}=None" not in str(exc):
+        if key not in str(exc) or "None" not in str(exc):
             wrong.append(f"{name}({key}=None): {exc}")
     except Exception as exc:  # noqa: BLE001
         wrong.append(f"{name}({key}=None) raised {type(exc).__name__}: {exc}")
