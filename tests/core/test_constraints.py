@@ -250,3 +250,39 @@ def test_bad_input():
         solver.solve([k.Bound(("scale", 0), 1.0)], np.zeros((2, 3)))
     with pytest.raises(ValueError, match="positive radius"):
         k.OnTop(surface="SPHERE", point=[0, 0, 0], radius=0.0)
+
+
+def test_polyhedron_with_repeated_equalities_needs_two_active_inequalities():
+    """Two copies of the plane z = 0 (rank 1) and the corner x <= 0, y <= 0: the projection of (1, 1, 1) is the
+    origin, which needs both inequalities active beside the (repeated) equality."""
+    rows = np.array([[[0, 0, 1.0], [0, 0, 1.0], [1.0, 0, 0], [0, 1.0, 0]]])
+    x, ok = linear.project_polyhedron(np.array([[1.0, 1.0, 1.0]]), rows, np.zeros((1, 4)),
+                                      np.array([True, True, False, False]))
+    assert ok.all() and np.abs(x).max() < 1e-15
+
+
+def test_triangle_heights_match_a_brute_force_search():
+    """The grid-binned look-up against testing every triangle for every point (a bumpy grid and loose
+    overlapping triangles; points inside, outside and on edges)."""
+    rng = np.random.default_rng(7)
+    n = 9
+    xs = np.linspace(-2, 2, n + 1)
+    z = 0.3 * rng.normal(size=(n + 1, n + 1))
+    v = np.stack(np.meshgrid(xs, xs, indexing="ij") + [z], axis=-1)
+    quads = [(v[i, j], v[i + 1, j], v[i + 1, j + 1], v[i, j + 1]) for i in range(n) for j in range(n)]
+    tris = np.array([t for a, b, c, d in quads for t in ((a, b, c), (a, c, d))])
+    tris = np.concatenate([tris, rng.uniform(-2, 2, (20, 3, 3))])
+    pts = np.concatenate([rng.uniform(-2.5, 2.5, (3000, 3)), v.reshape(-1, 3)])
+    got = geo.triangle_heights(pts, tris, np.array([0, 0, 1.0]))
+    t2, th = tris[:, :, :2], tris[:, :, 2]
+    a, b, c = t2[:, 0], t2[:, 1], t2[:, 2]
+    det = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (c[:, 0] - a[:, 0]) * (b[:, 1] - a[:, 1])
+    q = pts[:, None, :2]
+    w1 = ((q[..., 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (c[:, 0] - a[:, 0]) * (q[..., 1] - a[:, 1])) / det
+    w2 = ((b[:, 0] - a[:, 0]) * (q[..., 1] - a[:, 1]) - (q[..., 0] - a[:, 0]) * (b[:, 1] - a[:, 1])) / det
+    w0 = 1 - w1 - w2
+    inside = (w0 >= -1e-12) & (w1 >= -1e-12) & (w2 >= -1e-12)
+    ref = np.where(inside, w0 * th[:, 0] + w1 * th[:, 1] + w2 * th[:, 2], -np.inf).max(axis=1)
+    ref = np.where(np.isfinite(ref), ref, np.nan)
+    assert np.array_equal(np.isnan(got), np.isnan(ref)) and np.isnan(got).sum() > 100
+    assert np.nanmax(np.abs(got - ref)) < 1e-12

@@ -106,7 +106,9 @@ def project_on_sphere(p: np.ndarray, centre: np.ndarray, radius: float) -> np.nd
 
 def triangle_heights(points: np.ndarray, triangles: np.ndarray, up: np.ndarray) -> np.ndarray:
     """Height along `up` (unit, (3,)) of the highest triangle (T, 3, 3) straight above or below each point
-    (..., 3); NaN where no triangle covers a point's column. Triangles seen edge-on along `up` are skipped."""
+    (..., 3); NaN where no triangle covers a point's column. Triangles seen edge-on along `up` are skipped.
+    The triangles are binned into a grid across `up` by their bounding boxes, so each point tests only the few
+    triangles of its cell."""
     pts = check_points(points)
     tri = check_points(triangles, "triangles")
     if tri.ndim != 3 or tri.shape[1] != 3:
@@ -114,26 +116,49 @@ def triangle_heights(points: np.ndarray, triangles: np.ndarray, up: np.ndarray) 
     up = unit(up, "up axis")
     helper = np.array([1.0, 0.0, 0.0]) if abs(up[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
     e1 = unit(np.cross(up, helper))
-    e2 = np.cross(up, e1)
-    basis = np.stack([e1, e2])                                          # (2, 3): the plane across `up`
-    t2 = tri @ basis.T                                                   # (T, 3, 2)
-    th = tri @ up                                                        # (T, 3)
+    basis = np.stack([e1, np.cross(up, e1)])                            # (2, 3): the plane across `up`
+    t2, th = tri @ basis.T, tri @ up                                     # (T, 3, 2), (T, 3)
     a, b, c = t2[:, 0], t2[:, 1], t2[:, 2]
     det = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (c[:, 0] - a[:, 0]) * (b[:, 1] - a[:, 1])
     keep = np.abs(det) > 1e-14 * (1.0 + np.abs(t2).max() ** 2)
-    a, b, c, th, det = a[keep], b[keep], c[keep], th[keep], det[keep]
+    t2, th, det = t2[keep], th[keep], det[keep]
     flat = pts.reshape(-1, 3)
-    q = flat @ basis.T                                                   # (N, 2)
     out = np.full(len(flat), np.nan)
-    chunk = max(1, 2_000_000 // max(1, len(a)))
-    for k in range(0, len(q), chunk):
-        qq = q[k:k + chunk, None, :]                                     # (n, 1, 2)
-        w1 = ((qq[..., 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (c[:, 0] - a[:, 0]) * (qq[..., 1] - a[:, 1])) / det
-        w2 = ((b[:, 0] - a[:, 0]) * (qq[..., 1] - a[:, 1]) - (qq[..., 0] - a[:, 0]) * (b[:, 1] - a[:, 1])) / det
-        w0 = 1.0 - w1 - w2
-        eps = 1e-12
-        inside = (w0 >= -eps) & (w1 >= -eps) & (w2 >= -eps)
-        h = w0 * th[:, 0] + w1 * th[:, 1] + w2 * th[:, 2]
-        h = np.where(inside, h, -np.inf).max(axis=1) if len(a) else np.full(len(qq), -np.inf)
-        out[k:k + chunk] = np.where(np.isfinite(h), h, np.nan)
+    if not len(t2):
+        return out.reshape(pts.shape[:-1])
+    q = flat @ basis.T                                                   # (N, 2)
+    lo, hi = t2.min(axis=(0, 1)), t2.max(axis=(0, 1))
+    cells = max(1, int(np.sqrt(len(t2))))
+    size = np.maximum(hi - lo, 1e-300) / cells
+    first = np.clip(np.floor((t2.min(axis=1) - lo) / size).astype(int), 0, cells - 1)   # (T, 2) cell ranges
+    last = np.clip(np.floor((t2.max(axis=1) - lo) / size).astype(int), 0, cells - 1)
+    pairs_t, pairs_c = [], []
+    for i in range(int((last - first).max(initial=0)) + 1):
+        for j in range(int((last - first).max(initial=0)) + 1):
+            ok = (first[:, 0] + i <= last[:, 0]) & (first[:, 1] + j <= last[:, 1])
+            pairs_t.append(np.flatnonzero(ok))
+            pairs_c.append((first[ok, 0] + i) * cells + first[ok, 1] + j)
+    tri_of, cell_of = np.concatenate(pairs_t), np.concatenate(pairs_c)
+    order = np.argsort(cell_of, kind="stable")
+    tri_of, cell_of = tri_of[order], cell_of[order]
+    start = np.searchsorted(cell_of, np.arange(cells * cells))
+    count = np.diff(np.append(start, len(cell_of)))
+    inside_grid = np.all((q >= lo - 1e-12 * (1 + np.abs(lo))) & (q <= hi + 1e-12 * (1 + np.abs(hi))), axis=1)
+    cell = np.clip(np.floor((q - lo) / size).astype(int), 0, cells - 1)
+    cid = cell[:, 0] * cells + cell[:, 1]
+    width = int(count.max(initial=0))
+    slot = np.arange(width)
+    cand = start[cid][:, None] + slot[None, :]                           # (N, width) candidates per point
+    valid = (slot[None, :] < count[cid][:, None]) & inside_grid[:, None]
+    k = tri_of[np.minimum(cand, len(tri_of) - 1)]
+    a, b, c, d = t2[k, 0], t2[k, 1], t2[k, 2], det[k]
+    qq = q[:, None, :]
+    w1 = ((qq[..., 0] - a[..., 0]) * (c[..., 1] - a[..., 1]) - (c[..., 0] - a[..., 0]) * (qq[..., 1] - a[..., 1])) / d
+    w2 = ((b[..., 0] - a[..., 0]) * (qq[..., 1] - a[..., 1]) - (qq[..., 0] - a[..., 0]) * (b[..., 1] - a[..., 1])) / d
+    w0 = 1.0 - w1 - w2
+    eps = 1e-12
+    hit = valid & (w0 >= -eps) & (w1 >= -eps) & (w2 >= -eps)
+    h = w0 * th[k, 0] + w1 * th[k, 1] + w2 * th[k, 2]
+    best = np.where(hit, h, -np.inf).max(axis=1) if width else np.full(len(q), -np.inf)
+    out[:] = np.where(np.isfinite(best), best, np.nan)
     return out.reshape(pts.shape[:-1])

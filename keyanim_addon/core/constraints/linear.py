@@ -1,8 +1,8 @@
 """Exact projection onto a polyhedron {A x = b (equality rows), A x <= b (the others)} of small dimension, per frame.
 
-The nearest feasible point is the projection onto the affine set of its active rows; so every choice of at most
-`dim` active inequality rows (plus all equalities) is tried, vectorised over frames, and the nearest candidate that
-satisfies every row is kept. No candidate at all means the rows contradict each other on that frame.
+The nearest feasible point is the projection onto the affine set of its active rows, and independent ones suffice;
+so every choice of active inequality rows that with the equalities spans at most `dim` dimensions is tried,
+vectorised over frames, and the nearest candidate that satisfies every row is kept. No candidate at all means the rows contradict each other on that frame.
 """
 
 from __future__ import annotations
@@ -28,17 +28,43 @@ def project_polyhedron(x0: np.ndarray, rows: np.ndarray, bounds: np.ndarray, equ
     ftol = 1e-10 * scale
     best = np.full(frames, np.inf)
     out = x0.copy()
-    for k in range(min(dim, len(ineq)) + 1):
+    r0 = np.einsum("fmd,fd->fm", rows, x0) - bounds
+    free = np.where(equality, np.abs(r0), np.maximum(r0, 0.0)).max(axis=1) <= ftol
+    best[free] = 0.0
+    todo = np.flatnonzero(~free)                     # frames where x0 itself is infeasible
+    if not len(todo):
+        return out, np.ones(frames, dtype=bool)
+    a_all, b_all, x_all, tol_all = rows[todo], bounds[todo], x0[todo], ftol[todo]
+    rank = int(np.linalg.matrix_rank(rows[:, eq]).max()) if len(eq) > 1 else len(eq)
+    dependent_eq = rank < len(eq)    # then every candidate has dependent rows: least squares for them
+    for k in range(min(dim - rank, len(ineq)) + 1):     # more independent rows than dim: fixed by fewer
         for active in combinations(ineq, k):
             sel = np.concatenate([eq, np.array(active, dtype=int)])
-            if len(sel):
-                a, b = rows[:, sel], bounds[:, sel]
-                x = x0 - np.einsum("fdk,fk->fd", np.linalg.pinv(a), np.einsum("fkd,fd->fk", a, x0) - b)
-            else:
-                x = x0
-            r = np.einsum("fmd,fd->fm", rows, x) - bounds
+            if not len(sel):
+                continue
+            x = _affine_projection(x_all, a_all[:, sel], b_all[:, sel], dependent_eq)
+            r = np.einsum("fmd,fd->fm", a_all, x) - b_all
             viol = np.where(equality, np.abs(r), np.maximum(r, 0.0)).max(axis=1)
-            dist = np.einsum("fd,fd->f", x - x0, x - x0)
-            better = (viol <= ftol) & (dist < best)
-            out[better], best[better] = x[better], dist[better]
+            dist = np.einsum("fd,fd->f", x - x_all, x - x_all)
+            better = (viol <= tol_all) & (dist < best[todo])
+            out[todo[better]], best[todo[better]] = x[better], dist[better]
     return out, np.isfinite(best)
+
+
+def _affine_projection(x0: np.ndarray, a: np.ndarray, b: np.ndarray, least_squares: bool) -> np.ndarray:
+    """Nearest points to x0 (F, d) on {a x = b} (a (F, k, d)) by the normal equations where the rows are
+    independent; elsewhere NaN (a subset of the rows gives that candidate), or with `least_squares` the
+    pseudo-inverse's point."""
+    r = np.einsum("fkd,fd->fk", a, x0) - b
+    gram = np.einsum("fkd,fjd->fkj", a, a)
+    det = np.linalg.det(gram)
+    size = np.einsum("fkd,fkd->f", a, a) ** a.shape[1]
+    ok = np.abs(det) > 1e-10 * np.maximum(size, 1e-300)
+    x = np.empty_like(x0)
+    if ok.any():
+        y = np.linalg.solve(gram[ok], r[ok][..., None])[..., 0]
+        x[ok] = x0[ok] - np.einsum("fkd,fk->fd", a[ok], y)
+    bad = ~ok
+    if bad.any():
+        x[bad] = (x0[bad] - np.einsum("fdk,fk->fd", np.linalg.pinv(a[bad]), r[bad])) if least_squares else np.nan
+    return x

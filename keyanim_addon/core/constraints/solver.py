@@ -147,17 +147,21 @@ def _solve(cons: Sequence[Constraint], p0: np.ndarray, r0: np.ndarray, v0: dict,
     aims = [c for c in cons if isinstance(c, Aim)]
     rot = aim_rotation(p0, aims, r0) if aims else r0
     p = _solve_position(positional, p0, rot, tol) if positional else p0
-    if aims:
+    if not aims:
+        return p, rot, values
+    p, rot = p.copy(), aim_rotation(p, aims, r0)
+    if any(isinstance(c, OnTop) for c in positional):     # what rests on a surface depends on the rotation
+        active, aims_a, pos_a = np.arange(len(p0)), aims, positional
         for _ in range(MAX_OUTER):
-            rot = aim_rotation(p, aims, r0)
-            if not any(isinstance(c, OnTop) for c in positional):
+            moved = _solve_position(pos_a, p0[active], rot[active], tol)
+            change = np.abs(moved - p[active]).max(axis=1)
+            p[active] = moved
+            rot[active] = aim_rotation(moved, aims_a, r0[active])
+            keep = change > 0.05 * tol
+            if not keep.any():
                 break
-            moved = _solve_position(positional, p, rot, tol)
-            done = np.abs(moved - p).max(initial=0.0) <= 0.05 * tol
-            p = moved
-            if done:
-                rot = aim_rotation(p, aims, r0)
-                break
+            active = active[keep]
+            aims_a, pos_a = _take(aims_a, np.flatnonzero(keep)), _take(pos_a, np.flatnonzero(keep))
     return p, rot, values
 
 
