@@ -53,6 +53,8 @@ def test_every_api_function_takes_the_operators_target_first(keyanim, operators)
         target = "object" if "object" in props else REFERENCE.get(name)
         if target is None:
             continue
+        if not callable(getattr(keyanim, name, None)):
+            continue  # test_every_operator_has_its_api_function names it
         params = inspect.signature(getattr(keyanim, name)).parameters
         if target not in params:
             wrong.append(f"{name}: no parameter {target!r}")
@@ -80,8 +82,9 @@ def test_uniform_target_properties(operators):
         if "object" in props and props["object"].type != "STRING":
             wrong.append(f"{name}.object is a {props['object'].type}, not an object name")
         if "objects" in props:
-            fields = {p.identifier for p in props["objects"].fixed_type.properties} - {"rna_type"}
-            if props["objects"].type != "COLLECTION" or fields != {"name"} or "object" not in props:
+            collection = props["objects"].type == "COLLECTION"
+            fields = {p.identifier for p in props["objects"].fixed_type.properties} - {"rna_type"} if collection else {}
+            if fields != {"name"} or "object" not in props:
                 wrong.append(f"{name}.objects: a collection of names beside `object`")
         for key, kinds in (("data_path", {"STRING"}), ("index", {"INT"}), ("frame_start", {"INT", "FLOAT"}),
                            ("frame_end", {"INT", "FLOAT"}), ("sketch", {"COLLECTION"})):
@@ -108,7 +111,9 @@ def _reference(name: str) -> str:
 
 def _target_errors(keyanim, name: str) -> list[str]:
     """What is wrong with the errors of keyanim.<name> for a missing target and for None (empty: nothing)."""
-    function = getattr(keyanim, name)
+    function = getattr(keyanim, name, None)
+    if function is None:
+        return [f"no keyanim.{name}"]
     key, wrong = _reference(name), []
     if key:
         try:
