@@ -17,6 +17,7 @@ from typing import Optional, Sequence
 import numpy as np
 
 from ..common.hermite_fit import fit_hermite, hermite_eval
+from . import ik
 
 REVOLUTE, PRISMATIC = "REVOLUTE", "PRISMATIC"
 KINDS = (REVOLUTE, PRISMATIC)
@@ -158,14 +159,16 @@ def jacobian(chain: DHChain, q: np.ndarray, base: Optional[np.ndarray] = None) -
 
 @dataclass(frozen=True)
 class IKResult:
-    """Joint values per target, remaining distance and angle (radians, 0 without orientations) to each
-    target, which reached it, iterations used."""
+    """Joint values per target, remaining distance and angle (radians, None without orientations) to each
+    target, which reached it, iterations used, and for a bake the frames where the joints flip."""
 
     q: np.ndarray
     error: np.ndarray
     reached: np.ndarray
     iterations: np.ndarray
     angle_error: Optional[np.ndarray] = None
+    flips: Optional[np.ndarray] = None
+    """Frames whose joints jump from the frame before (bake_ik only)."""
 
 
 def _check_targets(targets: np.ndarray) -> np.ndarray:
@@ -406,54 +409,18 @@ frame."""
 
 def bake_ik(chain: DHChain, targets: np.ndarray, q0: Optional[np.ndarray] = None, *,
             orientations: Optional[np.ndarray] = None, stride: int = BAKE_STRIDE, **options) -> IKResult:
-    """solve_ik for a sequence of targets (frames), each warm-started from the previous solution.
+    """IK for a sequence of targets (frames), smooth from frame to frame, within the joint limits (ik.bake).
 
-    Warm starts keep a chain on one branch from frame to frame. To pay solve_ik's per-call cost once per `stride`
-    frames instead of once per frame, every stride-th frame is solved from the one before it in sequence, and all
-    frames between in one batch, each started on the C1 cubic through those solutions (a redundant chain's free
-    joints then move smoothly, as with frame-to-frame warm starts). A stretch whose joints then step by more than
-    BAKE_JUMP from one frame to the next, or that misses a target although both its ends reached theirs, is solved
-    frame by frame and the frames after it again; stride = 1 is frame by frame everywhere.
+    Continuation: every stride-th frame is solved from the one before it in sequence and the frames between in
+    one batch, each started on the C1 cubic through those solutions (stride = 1: frame by frame); a stretch whose
+    joints step by more than BAKE_JUMP, or that misses a target although both its ends reached theirs, is solved
+    frame by frame. Frames continuation misses (a joint pinned on its limit, say) then get seeded restarts
+    within the limits, each taking the reaching pose nearest the frame before. `flips` lists the frames whose
+    joints still step by more than BAKE_JUMP (the targets force a change of branch there). Options as ik.bake
+    (method DLS, CCD or FABRIK; tol, damping, max_iter, max_step, restarts, preferred, base).
     """
-    t = _check_targets(targets)
-    r = _check_orientations(orientations, len(t))
-    if not (isinstance(stride, (int, np.integer)) and stride >= 1):
-        raise ValueError(f"stride must be a positive integer, got {stride!r}")
-    n = len(t)
-    q_all, error = np.empty((n, chain.n)), np.empty(n)
-    reached, iterations = np.empty(n, dtype=bool), np.zeros(n, dtype=np.int64)
-    angle = None if r is None else np.empty(n)
-    unit = np.where(chain.revolute, 1.0, chain.reach)
-
-    def solve(idx: np.ndarray, start: np.ndarray) -> None:
-        """solve_ik on frames idx from start ((n,) or one row per frame), kept as their result."""
-        res = solve_ik(chain, t[idx], start, orientations=None if r is None else r[idx], **options)
-        q_all[idx], error[idx], reached[idx] = res.q, res.error, res.reached
-        iterations[idx] += res.iterations
-        if angle is not None:
-            angle[idx] = res.angle_error
-
-    solve(np.array([0]), np.zeros(chain.n) if q0 is None else chain.check_q(q0))
-    first = 0
-    while first < n - 1:
-        ends = np.append(np.arange(first, n - 1, int(stride)), n - 1)
-        for a, b in zip(ends[:-1], ends[1:]):
-            solve(np.array([b]), q_all[a])
-        inner = np.setdiff1d(np.arange(first, n), ends)
-        if len(inner):
-            q_ends = q_all[ends]
-            slopes = np.gradient(q_ends, ends, axis=0, edge_order=2 if len(ends) > 2 else 1)
-            solve(inner, hermite_eval(inner.astype(np.float64), ends.astype(np.float64), q_ends, slopes))
-        first = n - 1
-        for a, b in zip(ends[:-1], ends[1:]):
-            step = np.max(np.abs(np.diff(q_all[a:b + 1], axis=0)) / unit)
-            if step > BAKE_JUMP or (reached[a] and reached[b] and not reached[a + 1:b].all()):
-                iterations[a + 1:] = 0
-                for k in range(a + 1, b + 1):
-                    solve(np.array([k]), q_all[k - 1])
-                first = b
-                break
-    return IKResult(q_all, error, reached, iterations, angle)
+    res = ik.bake(chain, targets, q0, orientations=orientations, stride=stride, jump=BAKE_JUMP, **options)
+    return IKResult(res.q, res.error, res.reached, res.iterations, res.angle_error, res.flips)
 
 
 @dataclass(frozen=True)

@@ -12,8 +12,9 @@ Local solvers, all vectorised over many targets and all keeping every joint insi
 Global strategy: targets a local solve leaves unreached are solved again from seeded random starts drawn
 within the limits (rounds of `starts` each); the best pose found is kept, and a target counts as reached only
 when the FK of that pose is within tol · reach (position, and the angle times the reach with orientations).
-Redundant chains (more joints than target rows) then move in the null space of the Jacobian toward a
-preferred pose (the rest pose q = 0 unless given).
+Reached poses then move in the null space of the Jacobian toward a preferred pose (the rest pose q = 0
+unless given), which matters where the chain is redundant for the target (a planar 3R chain, a 7-joint arm,
+a 6-joint arm whose wrist does not move the end's position).
 `bake` solves a sequence of targets by continuation from the previous frame, fills the frames that
 continuation misses from the global search (the reaching pose nearest the previous frame's), and reports the
 frames where the joints still jump (a flip the targets force).
@@ -35,6 +36,8 @@ from ..common.hermite_fit import hermite_eval
 METHODS = ("DLS", "CCD", "FABRIK")
 DEFAULT_ITER = {"DLS": 100, "CCD": 400, "FABRIK": 300}
 """Iterations (DLS steps, CCD sweeps, FABRIK double passes) per local solve when max_iter is not given."""
+POSTURE_ITER = 40
+"""Null-space steps toward the preferred pose at most (each projected back onto the target)."""
 TWO_PI = 2.0 * np.pi
 
 
@@ -197,9 +200,10 @@ def _wrap_into(x: np.ndarray, lower: np.ndarray, upper: np.ndarray, ref: np.ndar
     inside = (cands >= lower[..., None]) & (cands <= upper[..., None])
     dist = np.where(inside, np.abs(cands - ref[..., None]), np.inf)
     best = np.take_along_axis(cands, np.argmin(dist, axis=-1)[..., None], axis=-1)[..., 0]
-    to_lo = np.abs(np.angle(np.exp(1j * (x - lower))))
-    to_hi = np.abs(np.angle(np.exp(1j * (x - upper))))
-    edge = np.where(to_lo <= to_hi, lower, upper)
+    finite_lo, finite_hi = np.where(np.isfinite(lower), lower, 0.0), np.where(np.isfinite(upper), upper, 0.0)
+    to_lo = np.abs(np.angle(np.exp(1j * (x - finite_lo))))
+    to_hi = np.abs(np.angle(np.exp(1j * (x - finite_hi))))
+    edge = np.where(to_lo <= to_hi, finite_lo, finite_hi)
     return np.where(inside.any(axis=-1), best, edge)
 
 
@@ -226,7 +230,7 @@ def _ccd(chain: Chain, t: np.ndarray, r: Optional[np.ndarray], q: np.ndarray,
     its = np.zeros(len(t), dtype=np.int64)
     err = _norm(chain, q, t, r, o.base)
     active = err > o.tol * reach
-    for _ in range(o.max_iter):
+    for sweep_no in range(o.max_iter):
         idx = np.flatnonzero(active)
         if len(idx) == 0:
             break
@@ -263,7 +267,10 @@ def _ccd(chain: Chain, t: np.ndarray, r: Optional[np.ndarray], q: np.ndarray,
             good = trial_err < new_err
             q[idx[good]], new_err[good] = trial[good], trial_err[good]
         its[idx] += 1
-        stalled = new_err > err[idx] * (1.0 - 1e-7)
+        ratio = new_err / np.maximum(err[idx], 1e-300)
+        with np.errstate(divide="ignore"):  # sweeps still needed at this rate of convergence
+            needed = np.log(o.tol * reach / np.maximum(new_err, 1e-300)) / np.log(np.minimum(ratio, 1.0 - 1e-12))
+        stalled = (ratio > 1.0 - 1e-7) | ((sweep_no >= 100) & (needed > 4 * (o.max_iter - sweep_no)))
         err[idx] = new_err
         active[idx] = (new_err > o.tol * reach) & ~stalled
     return q, err, its
@@ -355,7 +362,7 @@ def _posture(chain: Chain, t: np.ndarray, r: Optional[np.ndarray], q: np.ndarray
         jt = np.swapaxes(jac, 1, 2)
         return jt @ np.linalg.inv(jac @ jt + (1e-6 * reach) ** 2 * np.eye(rows)), jac, _residual(chain, f, ti, ri)
 
-    for _ in range(o.max_iter):
+    for _ in range(POSTURE_ITER):
         idx = np.flatnonzero(active)
         if len(idx) == 0:
             break
@@ -363,15 +370,15 @@ def _posture(chain: Chain, t: np.ndarray, r: Optional[np.ndarray], q: np.ndarray
         pinv, jac, _ = pinv_at(q[idx], t[idx], ri)
         pull = ((np.eye(n) - pinv @ jac) @ (pref[idx] - q[idx])[:, :, None])[:, :, 0]
         cand = np.clip(q[idx] + gain[idx, None] * pull, chain.lower, chain.upper)
-        for _ in range(5):
+        for _ in range(3):
             pinv_c, _, e_c = pinv_at(cand, t[idx], ri)
             cand = np.clip(cand + (pinv_c @ e_c[:, :, None])[:, :, 0], chain.lower, chain.upper)
         new_err = _norm(chain, cand, t[idx], ri, o.base)
         new_cost = np.sum(((cand - pref[idx]) * scale) ** 2, axis=1)
         good = (new_err <= tol) & (new_cost < cost[idx])
         q[idx[good]], cost[idx[good]] = cand[good], new_cost[good]
-        gain[idx] = np.where(good, np.minimum(gain[idx] * 1.5, 1.0), gain[idx] * 0.25)
-        active[idx] = (np.linalg.norm(pull * scale, axis=1) > 1e-9) & (gain[idx] > 1e-6)
+        gain[idx] = np.where(good, np.minimum(gain[idx] * 2.0, 1.0), gain[idx] * 0.25)
+        active[idx] = (np.linalg.norm(pull * scale, axis=1) > 1e-8) & (gain[idx] > 1e-4)
     return q
 
 
@@ -442,9 +449,12 @@ def random_q(chain: Chain, count: int, rng: np.random.Generator) -> np.ndarray:
 
 
 def _search(chain: Chain, t: np.ndarray, r: Optional[np.ndarray], local: Callable, o: _Opts, rounds: int,
-            starts: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+            starts: int, rng: np.random.Generator,
+            centers: Optional[np.ndarray] = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Local solves from `starts` random starts per target per round, rounds until a target has a reaching
-    candidate: all candidates (N, rounds·starts, n), their residual norms (inf where not run), iterations."""
+    candidate: all candidates (N, rounds·starts, n), their residual norms (inf where not run), iterations.
+    Starts are uniform within the limits, or with `centers` (N, n) normal about them with a spread doubling
+    each round from 0.25 rad (0.25 reach) in the first half of the rounds, so that nearer poses come first."""
     count, width = len(t), rounds * starts
     q_all = np.zeros((count, width, chain.n))
     e_all = np.full((count, width), np.inf)
@@ -454,7 +464,12 @@ def _search(chain: Chain, t: np.ndarray, r: Optional[np.ndarray], local: Callabl
         if len(todo) == 0:
             break
         rep = np.repeat(todo, starts)
-        q2, e2, it2 = local(chain, t[rep], None if r is None else r[rep], random_q(chain, len(rep), rng), o)
+        start = random_q(chain, len(rep), rng)
+        if centers is not None and 2 * k < rounds:
+            unit = np.where(chain.revolute, 1.0, chain.reach)
+            start = np.clip(centers[rep] + rng.normal(size=start.shape) * 0.25 * 2.0 ** k * unit, chain.lower,
+                            chain.upper)
+        q2, e2, it2 = local(chain, t[rep], None if r is None else r[rep], start, o)
         cols = slice(k * starts, (k + 1) * starts)
         q_all[todo, cols] = q2.reshape(len(todo), starts, chain.n)
         e_all[todo, cols] = e2.reshape(len(todo), starts)
@@ -474,10 +489,6 @@ def _solution(chain: Chain, t: np.ndarray, r: Optional[np.ndarray], q: np.ndarra
                     np.zeros(0, dtype=np.int64) if flips is None else flips)
 
 
-def _redundant(chain: Chain, r: Optional[np.ndarray]) -> bool:
-    return chain.n > (3 if r is None else 6)
-
-
 def solve(chain: Chain, targets: np.ndarray, q0: Optional[np.ndarray] = None, *,
           orientations: Optional[np.ndarray] = None, method: str = "DLS", tol: float = 1e-6,
           max_iter: Optional[int] = None, restarts: int = 8, starts: int = 4, seed: int = 0,
@@ -487,8 +498,8 @@ def solve(chain: Chain, targets: np.ndarray, q0: Optional[np.ndarray] = None, *,
     frame turned to `orientations` (N, 3, 3): a local solve by `method` from q0 (default the rest pose), then
     up to `restarts` rounds of `starts` seeded random starts for the targets still unreached, the best pose
     kept. A target is reached when the residual |t - p|² + reach² · angle² is at most (tol · reach)²; the
-    others keep their closest pose. With `null_space`, a redundant chain's reached poses then move toward
-    `preferred` (default the rest pose) in the Jacobian's null space."""
+    others keep their closest pose. With `null_space`, the reached poses then move toward
+    `preferred` (default the rest pose) in the Jacobian's null space (a no-op where that is empty)."""
     t = _targets(targets)
     r = _orientations(orientations, len(t))
     o = _options(chain, method, tol, max_iter, damping, max_step, base, r)
@@ -507,7 +518,7 @@ def solve(chain: Chain, targets: np.ndarray, q0: Optional[np.ndarray] = None, *,
         better = errs[np.arange(len(miss)), best] < err[miss]
         q[miss[better]] = cands[np.arange(len(miss)), best][better]
         its[miss] += extra
-    if null_space and _redundant(chain, r):
+    if null_space:
         pref = _joint_rows(chain, np.zeros(chain.n) if preferred is None else preferred, len(t), "preferred")
         done = _norm(chain, q, t, r, o.base) <= o.tol * chain.reach
         if done.any():
@@ -532,8 +543,7 @@ def bake(chain: Chain, targets: np.ndarray, q0: Optional[np.ndarray] = None, *,
     (`restarts` rounds of `starts`); walking the frames in order, each takes the reaching candidate nearest
     the frame before (or the closest pose if none reaches), and a frame after a changed one whose joints would
     then jump is solved again from it. `flips` lists the frames whose joints still step by more than `jump`.
-    `preferred` (n,) or (F, n): a redundant chain's poses move toward it in the null space (default: none,
-    continuation alone).
+    `preferred` (n,) or (F, n): the poses move toward it in the null space (default: none, continuation alone).
     """
     t = _targets(targets)
     r = _orientations(orientations, len(t))
@@ -551,7 +561,7 @@ def bake(chain: Chain, targets: np.ndarray, q0: Optional[np.ndarray] = None, *,
     q_all, err = np.empty((count, chain.n)), np.empty(count)
     its = np.zeros(count, dtype=np.int64)
     unit = np.where(chain.revolute, 1.0, chain.reach)
-    posture = pref is not None and _redundant(chain, r)
+    posture = pref is not None
 
     def run(idx: np.ndarray, start: np.ndarray) -> None:
         """Local solve of frames idx from start ((n,) or a row per frame), kept as their result."""
@@ -600,7 +610,7 @@ def _fill(chain: Chain, t: np.ndarray, r: Optional[np.ndarray], q_all: np.ndarra
     if len(miss) == 0 or restarts == 0:
         return
     cands, errs, extra = _search(chain, t[miss], None if r is None else r[miss], local, o, restarts, starts,
-                                 np.random.default_rng(seed))
+                                 np.random.default_rng(seed), q_all[miss])
     its[miss] += extra
     slot = {int(k): j for j, k in enumerate(miss)}
     changed = False
