@@ -1,0 +1,107 @@
+"""Reading evaluated meshes frame by frame for the deformation check, and writing what it found back as data the
+animator sees: a boolean face attribute, a vertex group and a short stored summary on the object."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+
+import bpy
+import numpy as np
+
+BAD_FACE_ATTRIBUTE = "keyanim_bad_face"
+BAD_VERTEX_GROUP = "KeyAnim Bad Faces"
+SUMMARY_KEY = "keyanim_deformation_check"
+COUNTS_KEY = "keyanim_deformation_counts"
+"""Per problem frame: {"flipped": faces, "collapsed": faces, "intersecting": triangle pairs}."""
+
+
+@dataclass(frozen=True)
+class Triangulated:
+    """A mesh's vertex positions and loop triangles, with the polygon each triangle comes from."""
+
+    points: np.ndarray
+    triangles: np.ndarray
+    face_of: np.ndarray
+    n_faces: int
+
+
+def _triangulated(mesh: bpy.types.Mesh) -> Triangulated:
+    mesh.calc_loop_triangles()
+    co = np.empty(len(mesh.vertices) * 3, dtype=np.float64)
+    mesh.vertices.foreach_get("co", co)
+    tris = np.empty(len(mesh.loop_triangles) * 3, dtype=np.int64)
+    mesh.loop_triangles.foreach_get("vertices", tris)
+    face_of = np.empty(len(mesh.loop_triangles), dtype=np.int64)
+    mesh.loop_triangles.foreach_get("polygon_index", face_of)
+    return Triangulated(co.reshape(-1, 3), tris.reshape(-1, 3), face_of, len(mesh.polygons))
+
+
+def rest_mesh(obj: bpy.types.Object) -> Triangulated:
+    """The object's own mesh, before its modifiers (the rest shape the check compares with)."""
+    return _triangulated(obj.data)
+
+
+def evaluated_mesh(obj: bpy.types.Object, depsgraph: bpy.types.Depsgraph) -> Triangulated:
+    """The mesh after the whole modifier stack at the depsgraph's current frame (KeyAnim's or Blender's deformers)."""
+    ev = obj.evaluated_get(depsgraph)
+    mesh = ev.to_mesh()
+    try:
+        return _triangulated(mesh)
+    finally:
+        ev.to_mesh_clear()
+
+
+def evaluated_frames(obj: bpy.types.Object, scene: bpy.types.Scene, frames: range):
+    """Yield (frame, Triangulated) for each frame, putting the scene's current frame back afterwards."""
+    current = scene.frame_current, scene.frame_subframe
+    try:
+        for frame in frames:
+            scene.frame_set(frame)
+            yield frame, evaluated_mesh(obj, bpy.context.evaluated_depsgraph_get())
+    finally:
+        scene.frame_set(current[0], subframe=current[1])
+
+
+def bvh_overlap_pairs(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+    """Blender's own BVHTree self-overlap of the triangles, without the pairs sharing a vertex: (k, 2), i < j."""
+    from mathutils.bvhtree import BVHTree
+
+    tree = BVHTree.FromPolygons(points.tolist(), triangles.tolist(), all_triangles=True)
+    pairs = np.array(tree.overlap(tree), dtype=np.int64).reshape(-1, 2)
+    pairs = np.unique(np.sort(pairs[pairs[:, 0] != pairs[:, 1]], axis=1), axis=0)
+    ta, tb = triangles[pairs[:, 0]], triangles[pairs[:, 1]]
+    shared = (ta[:, :, None] == tb[:, None, :]).any(axis=(1, 2))
+    return pairs[~shared]
+
+
+def write_bad_faces(obj: bpy.types.Object, bad_faces: np.ndarray) -> None:
+    """Mark the bad polygons: boolean face attribute `keyanim_bad_face` (spreadsheet, geometry nodes, viewport
+    attribute colour) and weight 1 in the vertex group "KeyAnim Bad Faces" (Weight Paint shows them in red)."""
+    mesh = obj.data
+    attr = mesh.attributes.get(BAD_FACE_ATTRIBUTE)
+    if attr is not None and (attr.domain != "FACE" or attr.data_type != "BOOLEAN"):
+        mesh.attributes.remove(attr)
+        attr = None
+    if attr is None:
+        attr = mesh.attributes.new(BAD_FACE_ATTRIBUTE, "BOOLEAN", "FACE")
+    attr.data.foreach_set("value", np.asarray(bad_faces, dtype=bool))
+    group = obj.vertex_groups.get(BAD_VERTEX_GROUP) or obj.vertex_groups.new(name=BAD_VERTEX_GROUP)
+    group.remove(list(range(len(mesh.vertices))))
+    bad = np.flatnonzero(bad_faces)
+    if len(bad):
+        verts = sorted({v for i in bad.tolist() for v in mesh.polygons[i].vertices})
+        group.add(verts, 1.0, "REPLACE")
+
+
+def store_summary(obj: bpy.types.Object, lines: list[str]) -> None:
+    """Keep the check's report lines on the object (the panel shows them)."""
+    obj[SUMMARY_KEY] = json.dumps(lines)
+
+
+def stored_summary(obj: bpy.types.Object) -> list[str]:
+    """The report lines of the last check of this object, or []."""
+    try:
+        return list(json.loads(obj.get(SUMMARY_KEY, "[]")))
+    except (TypeError, ValueError):
+        return []

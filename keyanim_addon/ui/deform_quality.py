@@ -1,0 +1,38 @@
+"""The Deformation Check panel in the 3D View's KeyAnim tab (course section 9): check the active mesh over the
+scene's frame range for flipped, collapsed and self-intersecting faces, and show the last check's report."""
+
+from __future__ import annotations
+
+import bpy
+
+from . import base as ui
+from ..blender import deform_quality as bq
+from ...operators.deform_quality import KEYANIM_OT_check_deformation
+
+
+class KEYANIM_PT_deformation_check(ui.View3DPanel, bpy.types.Panel):
+    """Check Deformation over the scene's frames; the faces found are marked (attribute and vertex group)."""
+
+    bl_label = "Deformation Check"
+
+    @classmethod
+    def poll(cls, context: bpy.types.Context) -> bool:
+        obj = context.active_object
+        return obj is not None and obj.type == "MESH"
+
+    def draw(self, context: bpy.types.Context) -> None:
+        layout, obj, scene = self.layout, context.active_object, context.scene
+        op = layout.operator(KEYANIM_OT_check_deformation.bl_idname, icon="MOD_MESHDEFORM")
+        op.object, op.frame_start, op.frame_end = obj.name, scene.frame_start, scene.frame_end
+        lines = bq.stored_summary(obj)
+        if lines:
+            box = layout.box().column(align=True)
+            for line in lines:
+                for part in ui.wrap_report(line, ui.report_room(context)):
+                    box.label(text=part)
+            if bq.BAD_VERTEX_GROUP in obj.vertex_groups:
+                box.label(text=f"Marked: vertex group '{bq.BAD_VERTEX_GROUP}', attribute {bq.BAD_FACE_ATTRIBUTE}",
+                          icon="GROUP_VERTEX")
+
+
+register, unregister = ui.registrar((KEYANIM_PT_deformation_check,))

@@ -1,0 +1,182 @@
+"""keyanim.check_deformation: per frame, the faces a deformation turns inside out, collapses or drives through
+each other (any deformer: the evaluated mesh is read), reported with the worst places and marked on the mesh."""
+
+from __future__ import annotations
+
+import bpy
+import numpy as np
+from bpy.props import BoolProperty, FloatProperty, IntProperty, StringProperty
+
+from ..keyanim_addon.blender import deform_quality as bq
+from ..keyanim_addon.core.deform import quality
+from . import base
+
+DEFAULT_BUDGET = 20_000_000
+"""Triangles times frames one check may read (about a minute on one core): above it, the check is refused."""
+
+
+def frame_ranges(frames: list[int]) -> str:
+    """"3-7, 12" for [3, 4, 5, 6, 7, 12]."""
+    parts, start = [], None
+    for i, f in enumerate(frames):
+        if start is None:
+            start = f
+        if i + 1 == len(frames) or frames[i + 1] != f + 1:
+            parts.append(str(start) if start == f else f"{start}-{f}")
+            start = None
+    return ", ".join(parts)
+
+
+def _place(p: np.ndarray) -> str:
+    return "(" + ", ".join(f"{c:.3g}" for c in p) + ")"
+
+
+class KEYANIM_OT_check_deformation(bpy.types.Operator):
+    """Find the faces the modifier stack flips, collapses or drives through each other, frame by frame, and mark
+    them (face attribute keyanim_bad_face, vertex group KeyAnim Bad Faces)"""
+
+    bl_idname = "keyanim.check_deformation"
+    bl_label = "Check Deformation"
+    bl_options = {"REGISTER", "UNDO"}
+
+    object: StringProperty(name="Object", description="Mesh object to check (empty: the active object)")
+    frame_start: IntProperty(name="Start", default=1)
+    frame_end: IntProperty(name="End", default=250)
+    min_area_ratio: FloatProperty(name="Minimum Area", default=0.01, min=0.0, max=1.0, precision=4,
+                                  description="A face below this fraction of its rest area counts as collapsed")
+    intersections: BoolProperty(name="Self-Intersections", default=True,
+                                description="Also test every pair of faces that share no vertex for crossing")
+    compare_bvh: BoolProperty(name="Compare with BVHTree", default=False,
+                              description="Also count Blender's own BVHTree overlaps (slower; for checking)")
+    budget: IntProperty(name="Budget", default=DEFAULT_BUDGET, min=1,
+                        description="Most triangles times frames to read; a larger check is refused")
+    mark: BoolProperty(name="Mark Faces", default=True,
+                       description="Write the bad faces (over all frames) as the face attribute and vertex group")
+
+    def _fail(self, reason: str) -> set[str]:
+        self.report({"ERROR"}, reason)
+        return {"CANCELLED"}
+
+    def execute(self, context: bpy.types.Context) -> set[str]:
+        obj = bpy.data.objects.get(self.object) if self.object else context.active_object
+        if obj is None:
+            return self._fail(f"no object named {self.object!r}" if self.object else "no active object")
+        if obj.type != "MESH":
+            return self._fail(f"{obj.name!r} is a {obj.type} object: the check reads meshes")
+        if len(obj.data.polygons) == 0:
+            return self._fail(f"{obj.name!r} has no faces to check (empty geometry)")
+        if self.frame_end < self.frame_start:
+            return self._fail(f"need frame_start <= frame_end, got {self.frame_start}..{self.frame_end}")
+        if not 0.0 < self.min_area_ratio < 1.0:
+            return self._fail(f"the minimum area must lie strictly between 0 and 1, got {self.min_area_ratio}")
+        if self.mark and not obj.data.is_editable:
+            return self._fail(f"{obj.name!r}'s mesh is linked from a library: turn Mark Faces off")
+        rest = bq.rest_mesh(obj)
+        frames = range(self.frame_start, self.frame_end + 1)
+        cost = len(rest.triangles) * len(frames)
+        if cost > self.budget:
+            return self._fail(f"{obj.name!r}: {len(rest.triangles)} triangles x {len(frames)} frames = {cost} "
+                              f"exceeds the budget of {self.budget}: check fewer frames or raise the budget")
+        try:
+            found = self._check(context, obj, rest, frames)
+        except ValueError as exc:
+            return self._fail(f"{obj.name!r}: {exc}")
+        self._report(context, obj, rest, frames, found)
+        return {"FINISHED"}
+
+    def _check(self, context: bpy.types.Context, obj: bpy.types.Object, rest: bq.Triangulated,
+               frames: range) -> "_Findings":
+        """Read every frame and keep what the report needs (nothing is written here)."""
+        found = _Findings(rest)
+        with base.progress(context, len(frames)) as step:
+            for done, (frame, ev) in enumerate(bq.evaluated_frames(obj, context.scene, frames)):
+                if ev.points.shape != rest.points.shape:
+                    raise ValueError(f"the modifier stack changes the vertex count at frame {frame} "
+                                     f"({len(rest.points)} -> {len(ev.points)}): the check needs the same vertices")
+                q = quality.check_frame(rest.points, ev.points, rest.triangles, min_area_ratio=self.min_area_ratio,
+                                        intersections=self.intersections)
+                found.add(frame, q)
+                if self.compare_bvh:
+                    found.bvh[frame] = len(bq.bvh_overlap_pairs(ev.points, rest.triangles))
+                step(done + 1)
+        return found
+
+    def _report(self, context: bpy.types.Context, obj: bpy.types.Object, rest: bq.Triangulated, frames: range,
+                found: "_Findings") -> None:
+        span = f"{frames.start}-{frames.stop - 1}" if len(frames) > 1 else str(frames.start)
+        bad_faces = quality.per_face(found.bad, rest.face_of, rest.n_faces)
+        bad_frames = [f for f, c in found.counts.items() if any(c.values())]
+        lines = []
+        if not bad_frames:
+            lines.append(f"{obj.name!r}, frames {span}: no flipped, collapsed or intersecting faces "
+                         f"({rest.n_faces} faces checked)")
+        else:
+            most = {k: max(c[k] for c in found.counts.values()) for k in KINDS}
+            lines.append(f"{obj.name!r}: problems at frames {frame_ranges(bad_frames)} of {span}; at most "
+                         + ", ".join(f"{v} {k}" for k, v in most.items())
+                         + f" per frame; {int(bad_faces.sum())} of {rest.n_faces} faces marked")
+            if found.worst_flip is not None:
+                cos, frame, tri = found.worst_flip
+                lines.append(f"worst flip: face {rest.face_of[tri]} at rest {_place(found.rest_centre(tri))}, frame "
+                             f"{frame}, turned {np.degrees(np.arccos(np.clip(cos, -1, 1))):.0f}°")
+            if found.worst_collapse is not None:
+                ratio, frame, tri = found.worst_collapse
+                lines.append(f"worst collapse: face {rest.face_of[tri]} at rest {_place(found.rest_centre(tri))}, "
+                             f"frame {frame}, {ratio:.2g} of its rest area")
+            if found.longest is not None:
+                length, frame, (a, b), where = found.longest
+                lines.append(f"longest crossing: faces {rest.face_of[a]} and {rest.face_of[b]} near {_place(where)} "
+                             f"(deformed, local), frame {frame}, {length:.3g} long")
+        if found.bvh:
+            lines.append(f"BVHTree overlap pairs (sharing no vertex): at most {max(found.bvh.values())} per frame, "
+                         f"against {max(c['intersecting'] for c in found.counts.values())} crossing pairs")
+        if self.mark:
+            bq.write_bad_faces(obj, bad_faces)
+        bq.store_summary(obj, lines)
+        obj[bq.COUNTS_KEY] = {str(f): c for f, c in found.counts.items() if any(c.values())}
+        level = "WARNING" if bad_frames else "INFO"
+        for line in lines:
+            base.report(self, context, line, level)
+
+
+KINDS = ("flipped", "collapsed", "intersecting")
+"""Per frame: flipped faces, collapsed faces, crossing triangle pairs."""
+
+
+class _Findings:
+    """What the frames showed, accumulated frame by frame (per-frame counts, the union of bad triangles, worst
+    places) so that a long range keeps no per-frame arrays."""
+
+    def __init__(self, rest: bq.Triangulated) -> None:
+        self.rest = rest
+        self.bad = np.zeros(len(rest.triangles), dtype=bool)
+        self.counts: dict[int, dict[str, int]] = {}
+        self.bvh: dict[int, int] = {}
+        self.worst_flip = self.worst_collapse = self.longest = None
+
+    def rest_centre(self, tri: int) -> np.ndarray:
+        return self.rest.points[self.rest.triangles[tri]].mean(axis=0)
+
+    def add(self, frame: int, q: quality.FrameQuality) -> None:
+        r = self.rest
+        self.bad |= q.bad
+        self.counts[frame] = {"flipped": int(quality.per_face(q.flipped, r.face_of, r.n_faces).sum()),
+                              "collapsed": int(quality.per_face(q.collapsed, r.face_of, r.n_faces).sum()),
+                              "intersecting": len(q.intersections.pairs)}
+        if q.flipped.any():
+            i = int(np.argmin(np.where(q.flipped, q.cosines, np.inf)))
+            if self.worst_flip is None or q.cosines[i] < self.worst_flip[0]:
+                self.worst_flip = (float(q.cosines[i]), frame, i)
+        if q.collapsed.any():
+            ratios = np.nan_to_num(q.area_ratios)
+            i = int(np.argmin(np.where(q.collapsed, ratios, np.inf)))
+            if self.worst_collapse is None or ratios[i] < self.worst_collapse[0]:
+                self.worst_collapse = (float(ratios[i]), frame, i)
+        if len(q.intersections.pairs):
+            k = int(np.argmax(q.intersections.lengths))
+            if self.longest is None or q.intersections.lengths[k] > self.longest[0]:
+                self.longest = (float(q.intersections.lengths[k]), frame, tuple(q.intersections.pairs[k].tolist()),
+                                q.intersections.segments[k].mean(axis=0))
+
+
+register, unregister = bpy.utils.register_classes_factory((KEYANIM_OT_check_deformation,))

@@ -1,0 +1,152 @@
+"""keyanim.check_deformation on meshes Blender deforms (a KeyAnim Bend, Blender's Simple Deform): a bend of radius
+0.1 on a slab 0.4 thick is reported with the counts the core finds on core.barr's bend (whose own tests hold it to
+the course's closed form), a gentle bend reports nothing, bad input changes nothing."""
+
+from __future__ import annotations
+
+import bpy
+import numpy as np
+import pytest
+
+from .conftest import module
+
+
+def slab(name: str = "Slab", nx: int = 5, ny: int = 13, nz: int = 5, half=(0.2, 0.3, 0.2)) -> bpy.types.Object:
+    """A closed box of quads, 0.4 x 0.6 x 0.4 by default, with grid lines at z = ±0.1 and y = ±0.1."""
+    ticks = [np.linspace(-h, h, n) for h, n in zip(half, (nx, ny, nz))]
+    verts, index, faces = [], {}, []
+
+    def vid(p) -> int:
+        key = tuple(np.round(p, 9))
+        if key not in index:
+            index[key] = len(verts)
+            verts.append(tuple(float(c) for c in p))
+        return index[key]
+
+    for axis in range(3):
+        u_axis, v_axis = (axis + 1) % 3, (axis + 2) % 3
+        for side, value in ((-1, ticks[axis][0]), (1, ticks[axis][-1])):
+            u, v = ticks[u_axis], ticks[v_axis]
+            for i in range(len(u) - 1):
+                for j in range(len(v) - 1):
+                    quad = []
+                    for a, b in ((i, j), (i + 1, j), (i + 1, j + 1), (i, j + 1)):
+                        p = np.zeros(3)
+                        p[axis], p[u_axis], p[v_axis] = value, u[a], v[b]
+                        quad.append(vid(p))
+                    faces.append(quad if side > 0 else quad[::-1])
+    mesh = bpy.data.meshes.new(name)
+    mesh.from_pydata(verts, [], faces)
+    obj = bpy.data.objects.new(name, mesh)
+    bpy.context.scene.collection.objects.link(obj)
+    bpy.context.view_layer.objects.active = obj
+    return obj
+
+
+def core_face_counts(obj: bpy.types.Object, deform) -> tuple[dict, np.ndarray]:
+    """Per-face counts the core finds on the rest mesh deformed by the core function `deform`, and the bad faces."""
+    quality, bq = module("keyanim_addon.core.deform.quality"), module("keyanim_addon.blender.deform_quality")
+    rest = bq.rest_mesh(obj)
+    q = quality.check_frame(rest.points, deform(rest.points), rest.triangles)
+    faces = {k: int(quality.per_face(m, rest.face_of, rest.n_faces).sum())
+             for k, m in (("flipped", q.flipped), ("collapsed", q.collapsed))}
+    faces["intersecting"] = len(q.intersections.pairs)
+    return faces, quality.per_face(q.bad, rest.face_of, rest.n_faces)
+
+
+def test_a_bend_of_radius_0_1_on_a_slab_0_4_thick_is_reported_with_the_cores_counts(keyanim, clean_scene) -> None:
+    obj = slab()
+    keyanim.add_deformer(obj, type="BEND", curvature=10.0, fit_bounds=False, lower=-0.1, upper=0.1)
+    barr = module("keyanim_addon.core.deform.barr")
+    want, want_bad = core_face_counts(obj, lambda p: barr.bend(p, curvature=10.0, lower=-0.1, upper=0.1))
+    # Inside out: the 16 top quads (z = 0.2) and the 8 side quads of the layer z > 1/k in the bend region; collapsed:
+    # the 16 side quads with an edge on the bend axis z = 1/k (mapped onto one line), half of them in that layer.
+    assert want == {"flipped": 24, "collapsed": 16, "intersecting": 12}
+    got = keyanim.check_deformation(obj, frame_start=1, frame_end=2)
+    assert got["frames"] == {1: want, 2: want}
+    assert "problems at frames 1-2 of 1-2" in got["lines"][0]
+    assert any(line.startswith("worst flip") for line in got["lines"])
+    attr = obj.data.attributes["keyanim_bad_face"]
+    marked = np.zeros(len(obj.data.polygons), dtype=bool)
+    attr.data.foreach_get("value", marked)
+    assert np.array_equal(marked, want_bad)
+    group = obj.vertex_groups["KeyAnim Bad Faces"].index
+    weighted = {v.index for v in obj.data.vertices if any(g.group == group for g in v.groups)}
+    assert weighted == {v for f in np.flatnonzero(want_bad) for v in obj.data.polygons[int(f)].vertices}
+    assert bpy.context.scene.frame_current == 1
+
+
+def test_blenders_bvh_overlap_sees_the_same_crossings(keyanim, clean_scene) -> None:
+    obj = slab()
+    keyanim.add_deformer(obj, type="BEND", curvature=10.0, fit_bounds=False, lower=-0.1, upper=0.1)
+    got = keyanim.check_deformation(obj, frame_start=1, frame_end=1, compare_bvh=True, mark=False)
+    line = [x for x in got["lines"] if x.startswith("BVHTree")][0]
+    quality, bq = module("keyanim_addon.core.deform.quality"), module("keyanim_addon.blender.deform_quality")
+    rest = bq.rest_mesh(obj)
+    ev = bq.evaluated_mesh(obj, bpy.context.evaluated_depsgraph_get())
+    ours = quality.self_intersections(ev.points, rest.triangles).pairs
+    theirs = bq.bvh_overlap_pairs(ev.points, rest.triangles)
+    assert f"at most {len(theirs)} per frame, against 12 crossing pairs" in line, line
+    assert set(map(tuple, ours.tolist())) <= set(map(tuple, theirs.tolist()))
+    extra = np.array(sorted(set(map(tuple, theirs.tolist())) - set(map(tuple, ours.tolist()))))
+    # Blender's extra pairs only touch: one triangle has a vertex in the other's plane (the two folded-back ends of
+    # the slab both reach the side planes x = ±0.2), which Blender's triangle test counts and ours does not.
+    tri = ev.points[rest.triangles[extra]]  # (k, 2, 3, 3)
+
+    def in_plane(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        n = np.cross(b[:, 1] - b[:, 0], b[:, 2] - b[:, 0])
+        n /= np.linalg.norm(n, axis=1, keepdims=True)
+        return (np.abs(np.einsum("kij,kj->ki", a - b[:, None, 0], n)) < 1e-6).any(axis=1)
+
+    ok = in_plane(tri[:, 0], tri[:, 1]) | in_plane(tri[:, 1], tri[:, 0])
+    assert len(extra) > 0 and np.all(ok)
+    assert "keyanim_bad_face" not in obj.data.attributes
+
+
+@pytest.mark.parametrize("native", [False, True])
+def test_a_gentle_bend_reports_nothing(keyanim, clean_scene, native: bool) -> None:
+    obj = slab()
+    if native:
+        mod = obj.modifiers.new("Bend", "SIMPLE_DEFORM")
+        mod.deform_method, mod.deform_axis, mod.angle = "BEND", "X", 0.6
+    else:
+        keyanim.add_deformer(obj, type="BEND", curvature=1.0, fit_bounds=False, lower=-0.3, upper=0.3)
+    before = np.array([v.co[:] for v in obj.data.vertices])
+    dg = bpy.context.evaluated_depsgraph_get()
+    moved = module("keyanim_addon.blender.deform_quality").evaluated_mesh(obj, dg).points
+    assert np.abs(moved - before).max() > 0.01  # it does deform
+    got = keyanim.check_deformation(obj, frame_start=1, frame_end=3)
+    assert got["frames"] == {}
+    assert "no flipped, collapsed or intersecting faces" in got["lines"][0]
+    marked = np.ones(len(obj.data.polygons), dtype=bool)
+    obj.data.attributes["keyanim_bad_face"].data.foreach_get("value", marked)
+    assert not marked.any()
+
+
+def test_bad_input_changes_nothing(keyanim, clean_scene) -> None:
+    obj = slab()
+    keyanim.add_deformer(obj, type="BEND", curvature=10.0, fit_bounds=False, lower=-0.1, upper=0.1)
+    curve = bpy.data.objects.new("Curve", bpy.data.curves.new("Curve", "CURVE"))
+    bpy.context.scene.collection.objects.link(curve)
+    empty = bpy.data.objects.new("Empty", bpy.data.meshes.new("Empty"))
+    bpy.context.scene.collection.objects.link(empty)
+    cases = [({"object": "Nope"}, "no object named 'Nope'"),
+             ({"object": "Curve"}, "CURVE object"),
+             ({"object": "Empty"}, "no faces"),
+             ({"object": "Slab", "frame_start": 5, "frame_end": 2}, "frame_start <= frame_end"),
+             ({"object": "Slab", "min_area_ratio": 0.0}, "minimum area"),
+             ({"object": "Slab", "budget": 1000, "frame_end": 10}, "448 triangles x 10 frames = 4480 exceeds")]
+    for options, message in cases:
+        with pytest.raises(RuntimeError, match=message):
+            keyanim.check_deformation(**{"frame_start": 1, "frame_end": 2, **options})
+        assert "keyanim_bad_face" not in obj.data.attributes
+        assert "KeyAnim Bad Faces" not in obj.vertex_groups
+        assert "keyanim_deformation_check" not in obj
+
+
+def test_a_stack_that_changes_the_vertex_count_is_refused(keyanim, clean_scene) -> None:
+    obj = slab()
+    obj.modifiers.new("Subdivide", "SUBSURF")
+    with pytest.raises(RuntimeError, match="changes the vertex count at frame 1"):
+        keyanim.check_deformation(obj, frame_start=1, frame_end=2)
+    assert "keyanim_bad_face" not in obj.data.attributes
