@@ -9,6 +9,7 @@ from .keyanim_addon.blender import kinegraph as kinegraph_stack
 from .keyanim_addon.ui import base as ui_base
 from .keyanim_addon.ui import constraints as ui_constraints
 from .keyanim_addon.ui import deform as ui_deform
+from .keyanim_addon.ui import deform_quality as ui_deform_quality
 from .keyanim_addon.ui import kinegraph as ui_kinegraph
 from .keyanim_addon.ui import kinematics as ui_kinematics
 from .keyanim_addon.ui import morph as ui_morph
@@ -18,6 +19,7 @@ from .keyanim_addon.ui import rotation as ui_rotation
 from .keyanim_addon.ui import typed as ui_typed
 from .operators import base as op_base
 from .operators import constraints as op_constraints
+from .operators import deform_quality as op_deform_quality
 from .operators import dynamics as op_dynamics
 from .operators import kinegraph as op_kinegraph
 from .operators import morph as op_morph
@@ -42,6 +44,8 @@ _MODULES = (
     op_ffd,
     op_barr,
     ui_deform,
+    op_deform_quality,
+    ui_deform_quality,
     op_path,
     ui_path,
     op_typed,

@@ -16,6 +16,7 @@ from .path import *  # noqa: F401,F403
 from .typed import *  # noqa: F401,F403
 from .rotation import *  # noqa: F401,F403
 from .deform import *  # noqa: F401,F403
+from .deform_quality import *  # noqa: F401,F403
 from .morph import *  # noqa: F401,F403
 from .constraints import *  # noqa: F401,F403
 from .kinematics import *  # noqa: F401,F403
