@@ -8,7 +8,7 @@ from typing import Any
 
 from .common import run
 
-__all__ = ["interpolate_colour", "restore_colour", "interpolate_by_type", "restore_by_type"]
+__all__ = ["interpolate_colour", "restore_colour", "colour_strip", "interpolate_by_type", "restore_by_type"]
 
 
 def interpolate_colour(object: str = "", data_path: str = "", space: str = "OKLAB", hue: str = "SHORTER",
@@ -21,6 +21,12 @@ def interpolate_colour(object: str = "", data_path: str = "", space: str = "OKLA
 def restore_colour(object: str = "", data_path: str = "") -> None:
     """Put back the colour keys keyanim.interpolate_colour replaced (keyanim.restore_colour)."""
     run("restore_colour", object=object, data_path=data_path)
+
+
+def colour_strip(object: str = "", data_path: str = "") -> None:
+    """Draw the colour over time into the Colour panel's strip: linear RGB between the keys above, the keys now
+    below (keyanim.colour_strip)."""
+    run("colour_strip", object=object, data_path=data_path)
 
 
 def interpolate_by_type(object: str = "", space: str = "OKLAB", hue: str = "SHORTER", **options: Any) -> None:

@@ -210,8 +210,9 @@ def test_restore_without_backup_is_an_error(clean_scene, keyanim):
 
 
 def test_panel_lists_the_keyed_colours(clean_scene, keyanim):
-    """The Colour panel draws, for the active object's keyed colour, its label and Oklab, OkLCh, HSV and restore
-    buttons aimed at that ID and data path; nothing keyed: a hint."""
+    """The Colour panel draws, for the active object's keyed colour, its label and Oklab, OkLCh, HSV, restore and
+    strip buttons aimed at that ID and data path, then the strip once drawn, and Interpolate by Type; nothing
+    keyed: a hint."""
     from types import SimpleNamespace
 
     from .layout_stub import Layout
@@ -222,13 +223,40 @@ def test_panel_lists_the_keyed_colours(clean_scene, keyanim):
     panel.draw(SimpleNamespace(layout=layout), SimpleNamespace(active_object=obj, scene=clean_scene))
     assert layout.labels()[0].startswith("No keyed colours")
     _key_colour(obj, "color", *KEYS)
-    layout = Layout()
-    panel.draw(SimpleNamespace(layout=layout), SimpleNamespace(active_object=obj, scene=clean_scene))
-    assert layout.labels()[0] == "Swatch: color"
-    buttons = [d for d in layout.drawn if d.kind == "operator"]
-    assert [d.name for d in buttons] == ["keyanim.interpolate_colour"] * 3 + ["keyanim.restore_colour"]
-    assert [d.props.get("space") for d in buttons[:3]] == ["OKLAB", "OKLCH", "HSV"]
-    assert all(d.props["object"] == "Swatch" and d.props["data_path"] == "color" for d in buttons)
+    for drawn_strip in (False, True):
+        if drawn_strip:
+            keyanim.colour_strip(obj.name, "color")
+        layout = Layout()
+        panel.draw(SimpleNamespace(layout=layout), SimpleNamespace(active_object=obj, scene=clean_scene))
+        assert layout.labels()[0] == "Swatch: color"
+        buttons = [d for d in layout.drawn if d.kind == "operator"]
+        assert [d.name for d in buttons] == ["keyanim.interpolate_colour"] * 3 + [
+            "keyanim.restore_colour", "keyanim.colour_strip", "keyanim.interpolate_by_type"]
+        assert [d.props.get("space") for d in buttons[:3]] == ["OKLAB", "OKLCH", "HSV"]
+        assert all(d.props["object"] == "Swatch" and d.props["data_path"] == "color" for d in buttons[:5])
+        assert any(d.kind == "template_icon" for d in layout.drawn) == drawn_strip
+
+
+def test_colour_strip_shows_linear_rgb_and_the_keys(clean_scene, keyanim):
+    """The strip's top row is the keys mixed in linear RGB, its bottom row Blender's evaluation after an Oklab
+    re-key, both sRGB-encoded: at the middle column each matches its reference to one 8-bit level."""
+    interp, spaces = typed()
+    colour = module("keyanim_addon.core.common.colour")
+    obj = _object("Strip")
+    _key_colour(obj, "color", [1, 11], [[1, 0, 0], [0, 0, 1]])
+    keyanim.interpolate_colour(obj.name, "color", space="OKLAB")
+    keyanim.colour_strip(obj.name, "color")
+    image = bpy.data.images["KeyAnim Colour Strip"]
+    w, h = image.size
+    px = np.array(image.pixels[:], dtype=np.float64).reshape(h, w, 4)
+    col = w // 2
+    t = float(np.linspace(1, 11, w)[col])
+    before = colour.linear_to_srgb(interp.in_between([1, 11], [[1, 0, 0], [0, 0, 1]], [t], "LINEAR_RGB"))[0]
+    fcs = [module("keyanim_addon.blender.compat").find_fcurve(obj, "color", c) for c in range(3)]
+    after = colour.linear_to_srgb(np.array([fc.evaluate(t) for fc in fcs]))
+    assert np.abs(px[-1, col, :3] - before).max() <= 1 / 255
+    assert np.abs(px[0, col, :3] - after).max() <= 1 / 255
+    assert np.abs(before - after).max() > 0.05
 
 
 def _slerp(q0, q1, t: float) -> np.ndarray:
