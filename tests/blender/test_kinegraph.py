@@ -442,11 +442,12 @@ def test_stack_edit_errors_mute_and_keep_keys(keyanim, clean_scene, kg) -> None:
 def test_api_wrapper_sketch(keyanim, clean_scene, kg) -> None:
     obj = _keyed_object()
     T, a = np.array([0.0, 0.5, 1.0]), np.array([0.0, 0.8, 1.0])
-    keyanim.apply_kinegraph(obj.name, "location", "SKETCHED", index=0, sketch=list(zip(T, a)), frame_start=1,
-                            frame_end=11)
+    (fc,) = keyanim.apply_kinegraph(obj.name, "location", "SKETCHED", index=0, sketch=list(zip(T, a)),
+                                    frame_start=1, frame_end=11)
+    assert fc == _fcurve(keyanim, obj)
     t = np.linspace(1, 11, 201)
     want = 2.0 * kg.alpha("SKETCHED", (t - 1) / 10, samples=(T, a))
-    assert np.abs(keyanim.evaluate(_fcurve(keyanim, obj), t) - want).max() <= 2.0 * 1e-4 + 1e-6
+    assert np.abs(keyanim.evaluate(fc, t) - want).max() <= 2.0 * 1e-4 + 1e-6
 
 
 def test_plays_the_same_without_keyanim(keyanim, clean_scene, kg) -> None:
