@@ -7,7 +7,7 @@ on its own (each key gets a slope arriving and one leaving), on the normalised t
    numeric slopes): the fewest pieces whose ΔE_OK, measured on CHECK_SAMPLES points per piece, is within the
    bound are kept (Oklab with linear timing is a cubic in RGB: always one piece);
 2. the rest one by one with `core.common.hermite_fit` (free knots: where the in-between bends, e.g. where gamut
-   mapping sets in); the RGB tolerance starts at bound / max‖J‖ (J = d Oklab / d RGB along the interval) and is
+   mapping sets in); the RGB tolerance starts at bound / max‖J‖_F (J = d Oklab / d RGB along the interval) and is
    halved while the measured ΔE_OK is over the bound. Grouping intervals (GROUP > 1: shared knots) is faster
    but needs more keys.
 Colours from many F-curve triples (a whole action) are fitted together, one batch per interpolation setting.
@@ -124,7 +124,8 @@ def _fit_intervals(plan: ColourPlan, intervals: np.ndarray, bound: float, group:
     out: list = [None] * n
     probe = np.linspace(0.0, 1.0, 17)
     colours = _channels(plan, intervals)(probe).reshape(len(probe), n, 3)
-    gain = np.linalg.norm(oklab_jacobian(colours), ord=2, axis=(-2, -1)).max(axis=0)
+    # Frobenius norm: an upper bound of the spectral one, without an SVD per sample
+    gain = np.sqrt((oklab_jacobian(colours) ** 2).sum(axis=(-2, -1))).max(axis=0)
     tol = bound / np.maximum(gain, 1e-12)
     rest = np.arange(n)
     err = np.full(n, np.inf)
