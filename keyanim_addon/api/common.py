@@ -69,7 +69,13 @@ def write_hermite_keys(
 
 def evaluate(fcurve: bpy.types.FCurve, frames: Sequence[float]) -> np.ndarray:
     """Blender's own evaluation of an F-curve at the given (sub)frames."""
-    return keys.evaluate(fcurve, np.asarray(frames, dtype=np.float64))
+    if not isinstance(fcurve, bpy.types.FCurve):
+        raise RuntimeError(f"fcurve={fcurve!r}: give an F-curve (keyanim.fcurves lists them)")
+    try:
+        at = np.asarray(frames, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        raise RuntimeError(f"frames={frames!r}: give a list of frame numbers") from None
+    return keys.evaluate(fcurve, at)
 
 
 def _name(operator: str, key: str, value: Any) -> str:

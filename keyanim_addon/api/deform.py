@@ -23,7 +23,13 @@ def deformer_input_path(modifier: bpy.types.Modifier, name: str) -> str:
     """Data path of a KeyAnim deformer input (e.g. "Factor") on its object, to key it with a kinegraph."""
     from ..blender import nodetree
 
-    return nodetree.input_path(modifier, name)
+    if not isinstance(modifier, bpy.types.NodesModifier) or modifier.node_group is None:
+        raise RuntimeError(f"modifier={modifier!r}: give a KeyAnim deformer modifier (as keyanim.add_deformer "
+                           "returns it)")
+    try:
+        return nodetree.input_path(modifier, name)
+    except (KeyError, ValueError, StopIteration) as exc:
+        raise RuntimeError(f"{modifier.name!r} has no input {name!r}") from exc
 
 
 def add_ffd(object: Any = "", resolution: Sequence[int] = (4, 4, 4), **options: Any) -> bpy.types.Object:

@@ -164,3 +164,18 @@ def test_readme_and_docs_name_only_real_api_functions(keyanim):
     called = set(re.findall(r"\bkeyanim\.([a-z_]+)\(", text))
     assert called, "no keyanim.<verb>(...) call found"
     assert not {c for c in called if not callable(getattr(keyanim, c, None))}
+
+
+def test_foundation_functions_raise_runtime_error_for_none_and_missing_objects(clean_scene, keyanim):
+    calls = {"resolve_object": lambda v: keyanim.resolve_object(v), "fcurves": lambda v: keyanim.fcurves(v),
+             "read_keys": lambda v: keyanim.read_keys(v, "location"),
+             "write_hermite_keys": lambda v: keyanim.write_hermite_keys(v, "location", 0, [1, 2], [0, 1], [0, 0]),
+             "morph_spec": lambda v: keyanim.morph_spec(v)}
+    for name, call in calls.items():
+        for value in ("Nope", None, 3):
+            with pytest.raises(RuntimeError, match=re.escape(repr(value))):
+                call(value)
+    with pytest.raises(RuntimeError, match="fcurve=None"):
+        keyanim.evaluate(None, [1])
+    with pytest.raises(RuntimeError, match="modifier=None"):
+        keyanim.deformer_input_path(None, "Factor")
