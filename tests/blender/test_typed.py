@@ -329,3 +329,82 @@ def test_interpolate_by_type_bad_input(clean_scene, keyanim):
     with pytest.raises(RuntimeError, match="no keys changed"):
         _key_colour(obj, "color", *KEYS)
         keyanim.restore_by_type(obj.name)
+
+
+def _render_centre(scene, frame: int, path: str) -> np.ndarray:
+    """The centre pixel (linear RGB) of a Workbench FLAT render with object colours, as a 32-bit EXR."""
+    scene.frame_set(frame)
+    scene.render.filepath = path
+    bpy.ops.render.render(write_still=True)
+    img = bpy.data.images.load(path, check_existing=False)
+    try:
+        w, h = img.size
+        return np.array(img.pixels[:], dtype=np.float64).reshape(h, w, 4)[h // 2, w // 2, :3]
+    finally:
+        bpy.data.images.remove(img)
+
+
+_PROBE = ("import bpy; s = bpy.context.scene; s.render.engine = 'BLENDER_WORKBENCH'; "
+          "s.render.resolution_x = s.render.resolution_y = 4; bpy.ops.render.render()")
+
+
+@pytest.fixture(scope="session")
+def workbench_renders() -> bool:
+    """Whether this Blender can render with Workbench headless, tried in a separate process (Debian's Blender 4.3
+    aborts without a GPU context; the bpy wheels render through EGL)."""
+    import subprocess
+    import sys
+
+    exe = bpy.app.binary_path
+    cmd = [exe, "-b", "--factory-startup", "--python-expr", _PROBE] if exe else [sys.executable, "-c", _PROBE]
+    try:
+        return subprocess.run(cmd, capture_output=True, timeout=300).returncode == 0
+    except (OSError, subprocess.TimeoutExpired):
+        return False
+
+
+@pytest.fixture
+def workbench(clean_scene, tmp_path, workbench_renders):
+    """A plane filling an orthographic camera, rendered by Workbench with flat lighting and object colours."""
+    if not workbench_renders:
+        pytest.skip("this Blender cannot render with Workbench in background mode (no GPU context)")
+    scene = clean_scene
+    saved = (scene.render.engine, scene.camera, scene.render.resolution_x, scene.render.resolution_y,
+             scene.render.resolution_percentage, scene.render.image_settings.file_format,
+             scene.render.image_settings.color_depth, scene.view_settings.view_transform, scene.render.filepath)
+    mesh = bpy.data.meshes.new("KeyAnimColourPlane")
+    mesh.from_pydata([(-2, -2, 0), (2, -2, 0), (2, 2, 0), (-2, 2, 0)], [], [(0, 1, 2, 3)])
+    plane = bpy.data.objects.new("KeyAnimColourPlane", mesh)
+    scene.collection.objects.link(plane)
+    cam = bpy.data.objects.new("KeyAnimColourCam", bpy.data.cameras.new("KeyAnimColourCam"))
+    scene.collection.objects.link(cam)
+    cam.location, cam.data.type, cam.data.ortho_scale = (0, 0, 3), "ORTHO", 2.0
+    scene.camera = cam
+    scene.render.engine = "BLENDER_WORKBENCH"
+    scene.display.shading.light, scene.display.shading.color_type = "FLAT", "OBJECT"
+    scene.render.resolution_x = scene.render.resolution_y = 8
+    scene.render.resolution_percentage = 100
+    scene.render.image_settings.file_format, scene.render.image_settings.color_depth = "OPEN_EXR", "32"
+    scene.view_settings.view_transform = "Standard"
+    yield plane, str(tmp_path / "frame.exr")
+    (scene.render.engine, scene.camera, scene.render.resolution_x, scene.render.resolution_y,
+     scene.render.resolution_percentage, scene.render.image_settings.file_format,
+     scene.render.image_settings.color_depth, scene.view_settings.view_transform, scene.render.filepath) = saved
+
+
+def test_rendered_colour_is_the_in_between(clean_scene, keyanim, workbench):
+    """Workbench (flat, object colour) renders the re-keyed colour: at a key and at two in-between frames the
+    rendered pixel is within ΔE_OK 0.002 of the exact OkLCh in-between, plus twice what the render itself adds
+    (measured on the key frame, where the keyed colour is exact). bpy 5.0.1: 0.00045 alone, 0.00085 and 0.00061 at
+    frames 9 and 37."""
+    interp, spaces = typed()
+    plane, path = workbench
+    _key_colour(plane, "color", *KEYS)
+    keyanim.interpolate_colour(plane.name, "color", space="OKLCH")
+    plan = interp.ColourPlan(*KEYS, "OKLCH")
+    base = spaces.delta_e_ok(_render_centre(clean_scene, 25, path), np.array(KEYS[1][1]))
+    assert base < 0.005
+    for frame in (9, 37):
+        got = _render_centre(clean_scene, frame, path)
+        err = spaces.delta_e_ok(got, plan.exact([float(frame)])[0][0])
+        assert err <= 0.002 + 2 * base, f"frame {frame}: ΔE_OK {err:.5f} (render alone {base:.5f})"
