@@ -1,5 +1,7 @@
 """keyanim.check_deformation: per frame, the faces a deformation turns inside out, collapses or drives through
-each other (any deformer: the evaluated mesh is read), reported with the worst places and marked on the mesh."""
+each other (any deformer: the evaluated mesh is read), reported with the worst places and marked on the mesh.
+keyanim.refine_for_deformation: subdivide the mesh where the modifier stack bends it, until the deformed mesh is
+within a tolerance of the exactly deformed rest surface (destructive, one undo step)."""
 
 from __future__ import annotations
 
@@ -8,7 +10,7 @@ import numpy as np
 from bpy.props import BoolProperty, FloatProperty, IntProperty, StringProperty
 
 from ..keyanim_addon.blender import deform_quality as bq
-from ..keyanim_addon.core.deform import quality
+from ..keyanim_addon.core.deform import quality, refine
 from . import base
 
 DEFAULT_BUDGET = 20_000_000
@@ -179,4 +181,72 @@ class _Findings:
                                 q.intersections.segments[k].mean(axis=0))
 
 
-register, unregister = bpy.utils.register_classes_factory((KEYANIM_OT_check_deformation,))
+FLOAT32_FLOOR = 1e-5
+"""Blender deforms in single precision: a tolerance below this fraction of the mesh's size cannot be measured."""
+
+
+class KEYANIM_OT_refine_for_deformation(bpy.types.Operator):
+    """Subdivide the mesh where its modifier stack bends it, until the deformed mesh is within Tolerance of the
+    exactly deformed surface (replaces the mesh by triangles; undo brings the original back)"""
+
+    bl_idname = "keyanim.refine_for_deformation"
+    bl_label = "Refine for Deformation"
+    bl_options = {"REGISTER", "UNDO"}
+
+    object: StringProperty(name="Object", description="Mesh object to refine (empty: the active object)")
+    tolerance: FloatProperty(name="Tolerance", default=0.01, min=0.0, subtype="DISTANCE", precision=5,
+                             description="Largest distance of the deformed mesh from the exactly deformed surface")
+    max_vertices: IntProperty(name="Max Vertices", default=200_000, min=8,
+                              description="Refuse a refinement that needs more vertices than this")
+    compare_uniform: BoolProperty(name="Compare with Uniform", default=True,
+                                  description="Also count the vertices uniform subdivision needs (reported)")
+
+    def _fail(self, reason: str) -> set[str]:
+        self.report({"ERROR"}, reason)
+        return {"CANCELLED"}
+
+    def execute(self, context: bpy.types.Context) -> set[str]:
+        obj = bpy.data.objects.get(self.object) if self.object else context.active_object
+        if obj is None:
+            return self._fail(f"no object named {self.object!r}" if self.object else "no active object")
+        if obj.type != "MESH":
+            return self._fail(f"{obj.name!r} is a {obj.type} object: the refinement subdivides meshes")
+        if len(obj.data.polygons) == 0:
+            return self._fail(f"{obj.name!r} has no faces to refine (empty geometry)")
+        if not any(m.show_viewport for m in obj.modifiers):
+            return self._fail(f"{obj.name!r} has no enabled modifier: nothing deforms it")
+        if obj.data.shape_keys is not None:
+            return self._fail(f"{obj.name!r} has shape keys, which the refinement would lose")
+        if not obj.data.is_editable or obj.mode != "OBJECT":
+            return self._fail(f"{obj.name!r}'s mesh cannot be replaced now (linked, or not in Object Mode)")
+        rest = bq.rest_mesh(obj)
+        size = float(np.ptp(rest.points, axis=0).max())
+        if not self.tolerance > FLOAT32_FLOOR * size:
+            return self._fail(f"the tolerance {self.tolerance:g} is at or below Blender's float precision at this "
+                              f"mesh's size ({FLOAT32_FLOOR * size:.2g})")
+        deform = bq.stack_deformation(obj, context.scene)
+        try:
+            refine.check_tolerance(self.tolerance, rest.points)
+            before = refine.surface_error(rest.points, rest.triangles, deform)
+            done = refine.refine(rest.points, rest.triangles, deform, self.tolerance, max_vertices=self.max_vertices)
+        except ValueError as exc:
+            return self._fail(f"{obj.name!r}: {exc}")
+        uniform_text = ""
+        if self.compare_uniform:
+            cap = max(20 * len(done.points), 1000)
+            try:
+                uni = refine.uniform(rest.points, rest.triangles, deform, self.tolerance, max_vertices=cap)
+                uniform_text = (f"; uniform subdivision needs {len(uni.points)} vertices "
+                                f"(ratio {len(done.points) / len(uni.points):.2f})")
+            except ValueError:
+                uniform_text = f"; uniform subdivision needs more than {cap} vertices (ratio < 0.05)"
+        material_of = np.asarray([p.material_index for p in obj.data.polygons], dtype=np.int32)
+        bq.write_triangles(obj, done.points, done.triangles, material_of[rest.face_of[done.origin]])
+        base.report(self, context, f"refined {obj.name!r}: {len(rest.points)} -> {len(done.points)} vertices, "
+                    f"{len(done.triangles)} triangles; deformed surface off by {done.error:.3g} "
+                    f"(was {before:.3g}, tolerance {self.tolerance:g}){uniform_text}")
+        return {"FINISHED"}
+
+
+register, unregister = bpy.utils.register_classes_factory((KEYANIM_OT_check_deformation,
+                                                            KEYANIM_OT_refine_for_deformation))

@@ -10,7 +10,7 @@ import bpy
 from ..blender import deform_quality as bq
 from .common import run, target_object
 
-__all__ = ["check_deformation"]
+__all__ = ["check_deformation", "refine_for_deformation"]
 
 
 def check_deformation(object: "str | bpy.types.Object" = "", frame_start: int = 1, frame_end: int = 250,
@@ -23,3 +23,11 @@ def check_deformation(object: "str | bpy.types.Object" = "", frame_start: int = 
     counts = obj.get(bq.COUNTS_KEY, {})
     frames = {int(f): {k: int(v) for k, v in c.items()} for f, c in counts.items()}
     return {"lines": bq.stored_summary(obj), "frames": frames}
+
+
+def refine_for_deformation(object: "str | bpy.types.Object" = "", tolerance: float = 0.01, **options: Any) -> str:
+    """Subdivide the mesh where its modifier stack bends it until the deformed mesh is within `tolerance` of the
+    exactly deformed surface (keyanim.refine_for_deformation; options: max_vertices, compare_uniform). Destructive:
+    the mesh becomes triangles (one undo step). Returns the report line."""
+    run("refine_for_deformation", object=object, tolerance=tolerance, **options)
+    return bpy.context.scene.keyanim.last_report if hasattr(bpy.context.scene, "keyanim") else ""

@@ -105,3 +105,45 @@ def stored_summary(obj: bpy.types.Object) -> list[str]:
         return list(json.loads(obj.get(SUMMARY_KEY, "[]")))
     except (TypeError, ValueError):
         return []
+
+
+PROBE_NAME = ".KeyAnim refine probe"
+
+
+def stack_deformation(obj: bpy.types.Object, scene: bpy.types.Scene):
+    """F(points): the object's modifier stack at the current frame applied to loose rest points (a temporary copy
+    of the object with only those vertices is evaluated and removed again). Per-vertex data (vertex groups,
+    attributes, shape keys) is not carried to the points."""
+
+    def deform(points: np.ndarray) -> np.ndarray:
+        pts = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
+        mesh = bpy.data.meshes.new(PROBE_NAME)
+        mesh.vertices.add(len(pts))
+        mesh.vertices.foreach_set("co", pts.astype(np.float32).ravel())
+        probe = obj.copy()
+        probe.data = mesh
+        probe.name = PROBE_NAME
+        scene.collection.objects.link(probe)
+        try:
+            dg = bpy.context.evaluated_depsgraph_get()
+            dg.update()
+            out = evaluated_mesh(probe, dg).points
+        finally:
+            bpy.data.objects.remove(probe, do_unlink=True)
+            bpy.data.meshes.remove(mesh)
+        if out.shape != pts.shape:
+            raise ValueError(f"the modifier stack changes the vertex count ({len(pts)} -> {len(out)}): "
+                             "the refinement needs a stack that moves vertices only")
+        return out
+
+    return deform
+
+
+def write_triangles(obj: bpy.types.Object, points: np.ndarray, triangles: np.ndarray,
+                    material_of: np.ndarray) -> None:
+    """Replace the object's mesh geometry by the triangles (the mesh datablock, its modifiers and materials stay)."""
+    mesh = obj.data
+    mesh.clear_geometry()
+    mesh.from_pydata(np.asarray(points, dtype=np.float64).tolist(), [], np.asarray(triangles).tolist())
+    mesh.polygons.foreach_set("material_index", np.asarray(material_of, dtype=np.int32))
+    mesh.update()

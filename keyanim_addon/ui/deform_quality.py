@@ -1,5 +1,6 @@
 """The Deformation Check panel in the 3D View's KeyAnim tab (course section 9): check the active mesh over the
-scene's frame range for flipped, collapsed and self-intersecting faces, and show the last check's report."""
+scene's frame range for flipped, collapsed and self-intersecting faces, show the last check's report, and refine
+the mesh where the deformation needs more vertices."""
 
 from __future__ import annotations
 
@@ -7,7 +8,7 @@ import bpy
 
 from . import base as ui
 from ..blender import deform_quality as bq
-from ...operators.deform_quality import KEYANIM_OT_check_deformation
+from ...operators.deform_quality import KEYANIM_OT_check_deformation, KEYANIM_OT_refine_for_deformation
 
 
 class KEYANIM_PT_deformation_check(ui.View3DPanel, bpy.types.Panel):
@@ -24,6 +25,7 @@ class KEYANIM_PT_deformation_check(ui.View3DPanel, bpy.types.Panel):
         layout, obj, scene = self.layout, context.active_object, context.scene
         op = layout.operator(KEYANIM_OT_check_deformation.bl_idname, icon="MOD_MESHDEFORM")
         op.object, op.frame_start, op.frame_end = obj.name, scene.frame_start, scene.frame_end
+        layout.operator(KEYANIM_OT_refine_for_deformation.bl_idname, icon="MOD_SUBSURF").object = obj.name
         lines = bq.stored_summary(obj)
         if lines:
             box = layout.box().column(align=True)

@@ -150,3 +150,62 @@ def test_a_stack_that_changes_the_vertex_count_is_refused(keyanim, clean_scene) 
     with pytest.raises(RuntimeError, match="changes the vertex count at frame 1"):
         keyanim.check_deformation(obj, frame_start=1, frame_end=2)
     assert "keyanim_bad_face" not in obj.data.attributes
+
+
+def cube(name: str = "Cube") -> bpy.types.Object:
+    """The 8-vertex cube -1..1 (6 quads)."""
+    verts = [(x, y, z) for x in (-1.0, 1.0) for y in (-1.0, 1.0) for z in (-1.0, 1.0)]
+    faces = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+    mesh = bpy.data.meshes.new(name)
+    mesh.from_pydata(verts, [], faces)
+    obj = bpy.data.objects.new(name, mesh)
+    bpy.context.scene.collection.objects.link(obj)
+    bpy.context.view_layer.objects.active = obj
+    return obj
+
+
+def off_exact_surface(obj: bpy.types.Object, exact) -> float:
+    """Largest distance between Blender's deformed mesh (its vertices, interpolated on an order-6 lattice of every
+    triangle) and the exact deformation `exact` of the rest points there."""
+    bq = module("keyanim_addon.blender.deform_quality")
+    rest = bq.rest_mesh(obj)
+    ev = bq.evaluated_mesh(obj, bpy.context.evaluated_depsgraph_get())
+    n = 6
+    w = np.array([(n - i - j, i, j) for i in range(n + 1) for j in range(n + 1 - i)], float) / n
+    at_rest = np.einsum("kc,mcd->mkd", w, rest.points[rest.triangles]).reshape(-1, 3)
+    flat = np.einsum("kc,mcd->mkd", w, ev.points[rest.triangles]).reshape(-1, 3)
+    return float(np.linalg.norm(flat - exact(at_rest), axis=1).max())
+
+
+def test_a_bent_8_vertex_cube_becomes_a_real_bend(keyanim, clean_scene) -> None:
+    obj = cube()
+    keyanim.add_deformer(obj, type="BEND", curvature=1.2)  # fitted to the cube: lower -1, upper 1 along Y
+    barr = module("keyanim_addon.core.deform.barr")
+    exact = lambda p: barr.bend(p, curvature=1.2, lower=-1.0, upper=1.0)  # noqa: E731
+    assert off_exact_surface(obj, exact) > 0.5  # 8 vertices: a straight box
+    line = keyanim.refine_for_deformation(obj, tolerance=0.01)
+    assert "uniform subdivision needs" in line and "ratio 0." in line, line
+    n = len(obj.data.vertices)
+    assert 100 < n < 2000, n  # measured 533 (uniform subdivision: 1538)
+    err = off_exact_surface(obj, exact)
+    assert err < 0.01 + 1e-5, err  # measured 0.00996; Blender's float32 bend adds ~1e-6
+    co = np.array([v.co[:] for v in obj.data.vertices])
+    assert np.abs(np.abs(co).max(axis=1) - 1.0).max() < 1e-6  # every vertex on the rest cube
+    assert barr.signed_volume(co, module("keyanim_addon.blender.deform_quality").rest_mesh(obj).triangles) == \
+        pytest.approx(8.0, rel=1e-6)
+
+
+def test_refinement_bad_input_changes_nothing(keyanim, clean_scene) -> None:
+    obj = cube()
+    plain = cube("Plain")
+    keyanim.add_deformer(obj, type="BEND", curvature=1.2)
+    cases = [({"object": "Nope"}, "no object named 'Nope'"),
+             ({"object": "Cube", "tolerance": 0.0}, "float precision"),
+             ({"object": "Cube", "tolerance": 1e-6}, "float precision"),
+             ({"object": "Plain"}, "nothing deforms it"),
+             ({"object": "Cube", "tolerance": 1e-4, "max_vertices": 100}, "more than 100 vertices")]
+    for options, message in cases:
+        with pytest.raises(RuntimeError, match=message):
+            keyanim.refine_for_deformation(**{"tolerance": 0.01, **options})
+        assert len(obj.data.vertices) == 8 and len(obj.data.polygons) == 6
+        assert len(plain.data.vertices) == 8
