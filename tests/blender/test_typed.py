@@ -408,3 +408,49 @@ def test_rendered_colour_is_the_in_between(clean_scene, keyanim, workbench):
         got = _render_centre(clean_scene, frame, path)
         err = spaces.delta_e_ok(got, plan.exact([float(frame)])[0][0])
         assert err <= 0.002 + 2 * base, f"frame {frame}: ΔE_OK {err:.5f} (render alone {base:.5f})"
+
+
+_PLAYBACK = """
+import bpy, json, sys
+import addon_utils
+bpy.ops.wm.open_mainfile(filepath=sys.argv[-2])
+loaded = [m.__name__ for m in addon_utils.modules() if addon_utils.check(m.__name__)[1]]
+obj, out = bpy.data.objects["Played"], []
+for x in json.loads(sys.argv[-1]):
+    bpy.context.scene.frame_set(int(x), subframe=x - int(x))
+    out.append(list(obj.color)[:3])
+print("PLAYBACK" + json.dumps({"colours": out, "loaded": [n for n in loaded if "keyanim" in n]}))
+"""
+
+
+def test_file_plays_without_keyanim(clean_scene, keyanim, tmp_path):
+    """Saved and opened by a Blender without the extension (an empty user folder), the re-keyed colour evaluates
+    to the same values at subframes (to float32) and stays within the bound of the exact in-between."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    interp, spaces = typed()
+    obj = _object("Played")
+    _key_colour(obj, "color", *KEYS)
+    keyanim.interpolate_colour(obj.name, "color", space="OKLCH")
+    t = [float(x) for x in np.linspace(1, 49, 97)]
+    here = _sample(clean_scene, lambda: obj.color, 1, 49)
+    path = str(tmp_path / "played.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=path, copy=True)
+    env = dict(os.environ, BLENDER_USER_RESOURCES=str(tmp_path / "empty-user"))
+    script = tmp_path / "play.py"
+    script.write_text(_PLAYBACK)
+    exe = bpy.app.binary_path
+    cmd = ([exe, "-b", "--factory-startup", "--python", str(script), "--", path, json.dumps(t)] if exe
+           else [sys.executable, str(script), path, json.dumps(t)])
+    run = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=env)
+    line = next((x for x in run.stdout.splitlines() if x.startswith("PLAYBACK")), None)
+    assert line is not None, run.stdout[-2000:] + run.stderr[-2000:]
+    played = json.loads(line[len("PLAYBACK"):])
+    assert played["loaded"] == []
+    colours = np.array(played["colours"])
+    ours = here[1][np.searchsorted(here[0], t)]
+    assert np.abs(colours - ours).max() < 1e-6
+    assert spaces.delta_e_ok(colours, interp.ColourPlan(*KEYS, "OKLCH").exact(t)[0]).max() <= 0.002
