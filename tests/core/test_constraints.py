@@ -5,6 +5,8 @@ contradicting pair (named, on every frame, while the others still hold). Randomi
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 from scipy.optimize import minimize
@@ -286,3 +288,24 @@ def test_triangle_heights_match_a_brute_force_search():
     ref = np.where(np.isfinite(ref), ref, np.nan)
     assert np.array_equal(np.isnan(got), np.isnan(ref)) and np.isnan(got).sum() > 100
     assert np.nanmax(np.abs(got - ref)) < 1e-12
+
+
+def test_aim_at_a_target_inside_a_resting_cube_settles():
+    """A cube resting on a tilted ground aims at a target 7 cm from where it rests (inside the cube): each aim
+    turns the cube, which changes its lowest corner, which moves the cube; the plain alternation of the two
+    oscillated here (once reported as a contradiction), the damped one settles. Numbers from the benchmark."""
+    def turn(axis: int, angle: float) -> np.ndarray:
+        i, j = [(1, 2), (2, 0), (0, 1)][axis]
+        m = np.eye(3)
+        m[i, i] = m[j, j] = math.cos(angle)
+        m[j, i], m[i, j] = math.sin(angle), -math.sin(angle)
+        return m
+
+    ground = turn(1, -0.05) @ turn(0, 0.1)                  # Blender's Euler XYZ (0.1, -0.05, 0)
+    wall = turn(2, 0.2) @ turn(0, math.radians(80))         # (80°, 0, 0.2)
+    cube = np.array([(x, y, z) for x in (-.2, .2) for y in (-.2, .2) for z in (-.2, .2)])
+    cons = [k.OnTop(surface="PLANE", point=[0, 0, 0], normal=ground[:, 2], shape=cube),
+            k.InPlane(point=[0, -3, 0], normal=wall[:, 2], side=1),
+            k.Aim(target=[1.20435905, -2.81880283, 0.04246528], axis=[0, 1, 0], up=[0, 0, 1])]
+    sol = solver.solve(cons, np.array([[-0.52954274, 4.16393518, 3.5005188]]))
+    assert sol.conflicts == [] and sol.residuals.max() <= TOL

@@ -42,7 +42,8 @@ def nearest_on_polyline(p: np.ndarray, vertices: np.ndarray) -> np.ndarray:
 
 
 def bezier_eval(segments: np.ndarray, s: np.ndarray, t: np.ndarray, derivative: int = 0) -> np.ndarray:
-    """Points (or first/second derivatives) of cubic Bézier segments (S, 4, 3) at segment indices s and parameters t."""
+    """Points (or first / second derivatives) of cubic Bézier segments (S, 4, 3) at segment indices s and
+    parameters t."""
     c = segments[s]                                                       # (..., 4, 3)
     t = t[..., None]
     u = 1.0 - t
@@ -52,7 +53,8 @@ def bezier_eval(segments: np.ndarray, s: np.ndarray, t: np.ndarray, derivative: 
     if derivative == 1:
         return 3 * (u * u * (c[..., 1, :] - c[..., 0, :]) + 2 * u * t * (c[..., 2, :] - c[..., 1, :])
                     + t * t * (c[..., 3, :] - c[..., 2, :]))
-    return 6 * (u * (c[..., 2, :] - 2 * c[..., 1, :] + c[..., 0, :]) + t * (c[..., 3, :] - 2 * c[..., 2, :] + c[..., 1, :]))
+    return 6 * (u * (c[..., 2, :] - 2 * c[..., 1, :] + c[..., 0, :])
+                + t * (c[..., 3, :] - 2 * c[..., 2, :] + c[..., 1, :]))
 
 
 def check_bezier(segments: np.ndarray) -> np.ndarray:

@@ -2,7 +2,8 @@
 
 The nearest feasible point is the projection onto the affine set of its active rows, and independent ones suffice;
 so every choice of active inequality rows that with the equalities spans at most `dim` dimensions is tried,
-vectorised over frames, and the nearest candidate that satisfies every row is kept. No candidate at all means the rows contradict each other on that frame.
+vectorised over frames, and the nearest candidate that satisfies every row is kept. No candidate at all means the
+rows contradict each other on that frame.
 """
 
 from __future__ import annotations

@@ -24,7 +24,7 @@ from .linear import project_polyhedron
 
 TOLERANCE = 1e-6
 MAX_ITERATIONS = 400
-MAX_OUTER = 30
+MAX_OUTER = 80
 FULL_SEARCH = 8
 """Up to this many constraints every subset is searched for contradictions; above it, subsets of up to 3."""
 
@@ -152,11 +152,16 @@ def _solve(cons: Sequence[Constraint], p0: np.ndarray, r0: np.ndarray, v0: dict,
     p, rot = p.copy(), aim_rotation(p, aims, r0)
     if any(isinstance(c, OnTop) for c in positional):     # what rests on a surface depends on the rotation
         active, aims_a, pos_a = np.arange(len(p0)), aims, positional
+        step, last = np.ones(len(p0)), np.full(len(p0), np.inf)
         for _ in range(MAX_OUTER):
             moved = _solve_position(pos_a, p0[active], rot[active], tol)
             change = np.abs(moved - p[active]).max(axis=1)
-            p[active] = moved
-            rot[active] = aim_rotation(moved, aims_a, r0[active])
+            # damped where the fixed-point steps stop shrinking (an aim target close to the object)
+            step[active] = np.where(change > 0.9 * last[active], np.maximum(0.5 * step[active], 1 / 64),
+                                    step[active])
+            last[active] = change
+            p[active] += step[active, None] * (moved - p[active])
+            rot[active] = aim_rotation(p[active], aims_a, r0[active])
             keep = change > 0.05 * tol
             if not keep.any():
                 break
