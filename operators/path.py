@@ -245,7 +245,8 @@ class KEYANIM_OT_retime_by_arclength(_Target, bpy.types.Operator):
     slope_end: FloatProperty(name="End Slope n", default=0.0)
     method: EnumProperty(name="Method", items=METHOD_ITEMS, default="GAUSS")
     use_frame_range: BoolProperty(name="Use Frame Range", default=False,
-                                  description="Retime only between Start and End (else the whole keyed range)")
+                                  description="Retime only between Start and End (else the whole keyed range; giving "
+                                              "frame_start or frame_end from Python implies it)")
     frame_start: FloatProperty(name="Start", default=1.0)
     frame_end: FloatProperty(name="End", default=250.0)
     speed_tolerance: FloatProperty(name="Speed Tolerance", default=0.005, min=1e-5, max=0.5, precision=4,
@@ -258,8 +259,8 @@ class KEYANIM_OT_retime_by_arclength(_Target, bpy.types.Operator):
                                 description="Follow Path without Fixed Position: where the retimed curve time goes")
 
     def execute(self, context: bpy.types.Context) -> set[str]:
-        start = self.frame_start if self.use_frame_range else None
-        end = self.frame_end if self.use_frame_range else None
+        start = self.frame_start if self.use_frame_range or self.properties.is_property_set("frame_start") else None
+        end = self.frame_end if self.use_frame_range or self.properties.is_property_set("frame_end") else None
         try:
             follow = follow_path_offset(context, self.object) if self.data_path == "location" else None
             curve = None

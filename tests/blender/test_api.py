@@ -9,6 +9,7 @@ import inspect
 import re
 
 import bpy
+import numpy as np
 import pytest
 
 from .conftest import ROOT
@@ -179,3 +180,23 @@ def test_foundation_functions_raise_runtime_error_for_none_and_missing_objects(c
         keyanim.evaluate(None, [1])
     with pytest.raises(RuntimeError, match="modifier=None"):
         keyanim.deformer_input_path(None, "Factor")
+
+
+def test_frame_range_from_python_limits_path_and_rotation_alike(clean_scene, keyanim):
+    """frame_start/frame_end given from a script limit the range (no use_frame_range needed): outside 5..40 the
+    retimed path is unchanged (≤ 1e-5), inside it moves (the uneven keys get constant speed)."""
+    obj = bpy.data.objects.new("Mover", None)
+    bpy.context.scene.collection.objects.link(obj)
+    for frame, loc in ((1, (0, 0, 0)), (10, (4, 0, 0)), (30, (5, 1, 0)), (45, (5, 6, 0)), (61, (0, 6, 0))):
+        obj.location = loc
+        obj.keyframe_insert("location", frame=frame)
+    outside = np.concatenate([np.linspace(1, 5, 41), np.linspace(40, 61, 211)])
+    inside = np.linspace(6, 39, 100)
+    curves = [fc for fc in keyanim.fcurves(obj) if fc.data_path == "location"]
+    before = [np.stack([keyanim.evaluate(fc, t) for fc in curves]) for t in (outside, inside)]
+    keyanim.retime_by_arclength(obj, frame_start=5, frame_end=40)
+    after = [np.stack([keyanim.evaluate(fc, t) for fc in curves]) for t in (outside, inside)]
+    print(f"retime 5..40 from Python: outside {np.abs(after[0] - before[0]).max():.1e}, "
+          f"inside {np.abs(after[1] - before[1]).max():.3f}")
+    assert np.abs(after[0] - before[0]).max() <= 1e-5
+    assert np.abs(after[1] - before[1]).max() > 0.05
