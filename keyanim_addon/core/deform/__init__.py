@@ -15,4 +15,7 @@ Modules:
 - ``refine``: refining a triangle mesh until its deformed form is within a tolerance of the exactly deformed rest
   surface (adaptive conforming edge splits; uniform subdivision to compare). Public: check_tolerance,
   chordal_errors, triangle_errors, surface_error, split, Refined, refine, uniform.
+- ``curves``: refining Bézier curves (de Casteljau halves) and NURBS (Boehm knot insertion) where the deformed
+  control points miss the deformed curve. Public: bezier_points, de_casteljau_split, bezier_deviation,
+  RefinedBezier, refine_bezier, nurbs_points, insert_knot, nurbs_deviation, RefinedNurbs, refine_nurbs.
 """
