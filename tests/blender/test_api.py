@@ -200,3 +200,12 @@ def test_frame_range_from_python_limits_path_and_rotation_alike(clean_scene, key
           f"inside {np.abs(after[1] - before[1]).max():.3f}")
     assert np.abs(after[0] - before[0]).max() <= 1e-5
     assert np.abs(after[1] - before[1]).max() > 0.05
+
+
+def test_no_operator_splits_a_string_property_into_names():
+    """Several objects are an `objects` collection: no operator or panel splits a string property on commas."""
+    pattern = re.compile(r"self\.\w+(\.strip\(\))?\.split\(\s*[\"'][,;]")
+    found = [f"{path.relative_to(ROOT)}:{n}" for folder in ("operators", "keyanim_addon/ui")
+             for path in sorted((ROOT / folder).rglob("*.py"))
+             for n, line in enumerate(path.read_text().splitlines(), 1) if pattern.search(line)]
+    assert not found, found
