@@ -209,3 +209,42 @@ def test_no_operator_splits_a_string_property_into_names():
              for path in sorted((ROOT / folder).rglob("*.py"))
              for n, line in enumerate(path.read_text().splitlines(), 1) if pattern.search(line)]
     assert not found, found
+
+
+def _documented_calls() -> list[tuple[str, str, list[str]]]:
+    """(page, verb, keyword names) of every `keyanim.<verb>(...)` call in the README and docs/*.md that parses."""
+    import ast
+
+    calls = []
+    for path in [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]:
+        text = path.read_text()
+        for match in re.finditer(r"\bkeyanim\.([a-z_]+)\(", text):
+            depth, end = 1, match.end()
+            while end < len(text) and depth:
+                depth += {"(": 1, ")": -1}.get(text[end], 0)
+                end += 1
+            try:
+                call = ast.parse(text[match.start():end].replace("\n", " ")).body[0].value
+            except (SyntaxError, IndexError, AttributeError):
+                continue
+            if isinstance(call, ast.Call):
+                calls.append((path.name, match.group(1), [k.arg for k in call.keywords if k.arg]))
+    return calls
+
+
+def test_documented_calls_use_real_argument_names(keyanim):
+    """Every keyword of a documented keyanim.<verb>(...) call is a parameter of the function or, where the
+    function passes options on, a property of the operator of the same name."""
+    calls = _documented_calls()
+    assert len(calls) >= 20, calls
+    wrong = []
+    for page, verb, keywords in calls:
+        function = getattr(keyanim, verb, None)
+        if function is None:
+            continue  # test_readme_and_docs_name_only_real_api_functions names it
+        params = inspect.signature(function).parameters
+        passes_on = any(p.kind is p.VAR_KEYWORD for p in params.values())
+        props = _properties(verb) if hasattr(bpy.ops.keyanim, verb) and verb in _operators() else {}
+        wrong += [f"{page}: keyanim.{verb}({k}=...)" for k in keywords
+                  if k not in params and not (passes_on and k in props)]
+    assert not wrong, wrong
