@@ -3,13 +3,17 @@
 Animation: 4.3 keeps F-curves on `Action.fcurves`; 4.4+ keeps them in a channelbag per action slot
 (`Action.fcurves` is a legacy proxy in 4.4/4.5 and gone in 5.0). Compositor: up to 4.5 the scene owns
 `scene.node_tree` with a Composite node; 5.0 assigns a `CompositorNodeTree` group to
-`scene.compositing_node_group` and outputs through a Group Output node.
+`scene.compositing_node_group` and outputs through a Group Output node. Node sockets: 5.2 gives the
+Compare node only the sockets of its data type (identifiers A, B instead of A_VEC3, B_INT...) and Boolean
+Math NOT one input; `socket` finds a socket by name or identifier among the available ones on every version.
+Geometry-nodes modifier inputs: before 5.2 ID properties of the modifier (`modifier["Socket_2"]`, a menu
+as its item's integer); 5.2 gives them RNA, `modifier.properties.inputs.Socket_2.value` (a menu as its name).
 """
 
 from __future__ import annotations
 
 from functools import lru_cache
-from typing import Iterable, Optional
+from typing import Any, Iterable, Optional
 
 import bpy
 
@@ -103,6 +107,101 @@ def iter_animated_ids(ids: Iterable[bpy.types.ID]) -> Iterable[bpy.types.ID]:
             yield id_data
 
 
+#: Socket names that a Blender version renamed: (node bl_idname, in/out, name the builders use) → the
+#: names to try after it, oldest last. Empty while 4.3 to 5.2 keep every name the builders use.
+SOCKET_ALIASES: dict[tuple[str, str, str], tuple[str, ...]] = {}
+
+
+def _available(socket: bpy.types.NodeSocket) -> bool:
+    """Whether the node shows `socket` for its current settings (data type, operation...)."""
+    return socket.enabled and not getattr(socket, "is_unavailable", False)
+
+
+def socket(node: bpy.types.Node, key: str, out: bool = False) -> bpy.types.NodeSocket:
+    """The available input (or output, if `out`) of `node` whose identifier or name is `key`.
+
+    An identifier wins (Math's second input is "Value_001"); a name must then be unique among the
+    available sockets (Compare's "A" is A_VEC3 for vectors before 5.2, "A" on 5.2). Never a position:
+    a socket Blender renames or removes raises KeyError naming the node and its sockets.
+    """
+    if not isinstance(key, str):
+        raise TypeError(f"sockets are addressed by name or identifier, not {key!r}")
+    side = "OUTPUT" if out else "INPUT"
+    sockets = [s for s in (node.outputs if out else node.inputs) if _available(s)]
+    for name in (key, *SOCKET_ALIASES.get((node.bl_idname, side, key), ())):
+        by_identifier = [s for s in sockets if s.identifier == name]
+        if by_identifier:
+            return by_identifier[0]
+        by_name = [s for s in sockets if s.name == name]
+        if len(by_name) == 1:
+            return by_name[0]
+        if len(by_name) > 1:
+            raise KeyError(f"{node.bl_idname} {node.name!r}: {len(by_name)} {side.lower()}s named {name!r}; "
+                           f"use an identifier: {[s.identifier for s in by_name]}")
+    raise KeyError(f"{node.bl_idname} {node.name!r} (Blender {bpy.app.version_string}) has no available "
+                   f"{side.lower()} {key!r}; it has {[(s.name, s.identifier) for s in sockets]}")
+
+
+MODIFIER_INPUT_STRUCTS: bool = "properties" in bpy.types.NodesModifier.bl_rna.properties
+
+
+def _modifier_item(modifier: bpy.types.Modifier, identifier: str):
+    """The 5.2 RNA struct of one group input of a NODES modifier (value, type, attribute_name)."""
+    item = getattr(modifier.properties.inputs, identifier, None)
+    if item is None:
+        raise KeyError(f"modifier {modifier.name!r} has no input {identifier!r}")
+    return item
+
+
+def modifier_input(modifier: bpy.types.Modifier, identifier: str) -> Any:
+    """The value of the NODES modifier's group input `identifier` (e.g. "Socket_2")."""
+    if MODIFIER_INPUT_STRUCTS:
+        return _modifier_item(modifier, identifier).value
+    return modifier[identifier]
+
+
+def set_modifier_input(modifier: bpy.types.Modifier, identifier: str, value: Any) -> None:
+    """Write the NODES modifier's group input `identifier` (not a menu: see set_modifier_menu)."""
+    if MODIFIER_INPUT_STRUCTS:
+        _modifier_item(modifier, identifier).value = value
+    else:
+        modifier[identifier] = value
+
+
+def set_modifier_menu(modifier: bpy.types.Modifier, identifier: str, name: str, index: int) -> None:
+    """Pick the menu item `name`, the group's `index`-th item, of a menu input (by name on 5.2, by index before)."""
+    if MODIFIER_INPUT_STRUCTS:
+        _modifier_item(modifier, identifier).value = name
+    else:
+        modifier[identifier] = index
+
+
+def use_modifier_attribute(modifier: bpy.types.Modifier, identifier: str, name: str) -> None:
+    """Make a field input of a NODES modifier read the attribute or vertex group `name`."""
+    if MODIFIER_INPUT_STRUCTS:
+        item = _modifier_item(modifier, identifier)
+        item.type = "ATTRIBUTE"
+        item.attribute_name = name
+    else:
+        modifier[identifier + "_use_attribute"] = True
+        modifier[identifier + "_attribute_name"] = name
+
+
+def modifier_input_prop(modifier: bpy.types.Modifier, identifier: str) -> tuple[Any, str]:
+    """(data, property) that `UILayout.prop` draws for a NODES modifier's group input `identifier`."""
+    if MODIFIER_INPUT_STRUCTS:
+        return _modifier_item(modifier, identifier), "value"
+    return modifier, f'["{identifier}"]'
+
+
+def modifier_input_path(modifier: bpy.types.Modifier, identifier: str) -> str:
+    """The data path (from the object) of a NODES modifier's group input value, for keying or drivers."""
+    base = f'modifiers["{bpy.utils.escape_identifier(modifier.name)}"]'
+    if MODIFIER_INPUT_STRUCTS:
+        return f"{base}.properties.inputs.{identifier}.value"
+    return f'{base}["{identifier}"]'
+
+
 def compositor_tree(scene: bpy.types.Scene, create: bool = True) -> Optional[bpy.types.NodeTree]:
     """The scene's compositor node tree, created and switched on if `create`."""
     if COMPOSITOR_NODE_GROUP:
@@ -126,12 +225,14 @@ def compositor_output_socket(tree: bpy.types.NodeTree) -> bpy.types.NodeSocket:
             node = tree.nodes.new("NodeGroupOutput")
             node.location = (400, 0)
         node.is_active_output = True
-        return node.inputs[0]
+        first = next(item for item in tree.interface.items_tree
+                     if item.item_type == "SOCKET" and item.in_out == "OUTPUT")
+        return socket(node, first.identifier)
     node = next((n for n in tree.nodes if n.bl_idname == "CompositorNodeComposite"), None)
     if node is None:
         node = tree.nodes.new("CompositorNodeComposite")
         node.location = (400, 0)
-    return node.inputs["Image"]
+    return socket(node, "Image")
 
 
 

@@ -1,7 +1,8 @@
 """Small helpers to build geometry-node groups from Python, identically on Blender 4.3 and 5.x.
 
-Inputs are addressed by index (math nodes have several inputs of the same name); a value that is a
-`NodeSocket` is linked, anything else is written to the input's `default_value`.
+Sockets are addressed by name or identifier through `compat.socket`, never by position (Blender 5.2
+changed the sockets of some nodes); a value that is a `NodeSocket` is linked, anything else is written
+to the input's `default_value`.
 """
 
 from __future__ import annotations
@@ -9,6 +10,8 @@ from __future__ import annotations
 from typing import Any, Mapping, Optional, Union
 
 import bpy
+
+from . import compat
 
 Input = Union[bpy.types.NodeSocket, float, int, bool, tuple, None]
 
@@ -46,8 +49,22 @@ def input_identifier(tree: bpy.types.NodeTree, name: str) -> str:
 
 def input_path(modifier: bpy.types.Modifier, name: str) -> str:
     """The data path (on the object) of a NODES modifier's group input `name`, for keying it."""
-    identifier = input_identifier(modifier.node_group, name)
-    return f'modifiers["{bpy.utils.escape_identifier(modifier.name)}"]["{identifier}"]'
+    return compat.modifier_input_path(modifier, input_identifier(modifier.node_group, name))
+
+
+def input_value(modifier: bpy.types.Modifier, name: str) -> Any:
+    """The value of a NODES modifier's group input `name` (an object, a float, a vector...)."""
+    return compat.modifier_input(modifier, input_identifier(modifier.node_group, name))
+
+
+def input_prop(modifier: bpy.types.Modifier, name: str) -> tuple[Any, str]:
+    """(data, property) for `UILayout.prop` to draw a NODES modifier's group input `name`."""
+    return compat.modifier_input_prop(modifier, input_identifier(modifier.node_group, name))
+
+
+def set_input_value(modifier: bpy.types.Modifier, name: str, value: Any) -> None:
+    """Write a NODES modifier's group input `name` (not a menu: compat.set_modifier_menu)."""
+    compat.set_modifier_input(modifier, input_identifier(modifier.node_group, name), value)
 
 
 class Builder:
@@ -59,9 +76,10 @@ class Builder:
         self.group_input = self.node("NodeGroupInput")
         self.group_output = None
 
-    def node(self, idname: str, inputs: Optional[Mapping[Union[int, str], Input]] = None, **props: Any
+    def node(self, idname: str, inputs: Optional[Mapping[str, Input]] = None, **props: Any
              ) -> bpy.types.Node:
-        """A new node with properties `props` (set first: they can change the sockets) and `inputs`."""
+        """A new node with properties `props` (set first: they can change the sockets) and `inputs`
+        ({socket name or identifier: value})."""
         node = self.tree.nodes.new(idname)
         for key, value in props.items():
             setattr(node, key, value)
@@ -69,8 +87,13 @@ class Builder:
         self._x += 200.0
         for key, value in (inputs or {}).items():
             if value is not None:
-                self.set(node.inputs[key], value)
+                self.set(compat.socket(node, key), value)
         return node
+
+    def result(self, idname: str, output: str, inputs: Optional[Mapping[str, Input]] = None, **props: Any
+               ) -> bpy.types.NodeSocket:
+        """The output `output` (name or identifier) of a new node made as by `node`."""
+        return compat.socket(self.node(idname, inputs, **props), output, out=True)
 
     def set(self, socket: bpy.types.NodeSocket, value: Input) -> None:
         """Link `value` into `socket` if it is a socket, else write it as the socket's default."""
@@ -83,25 +106,26 @@ class Builder:
 
     def inp(self, name: str) -> bpy.types.NodeSocket:
         """The Group Input node's output for the group input `name`."""
-        return self.group_input.outputs[name]
+        return compat.socket(self.group_input, name, out=True)
 
     def math(self, operation: str, a: Input, b: Input = None, c: Input = None) -> bpy.types.NodeSocket:
         """A float Math node's result."""
-        return self.node("ShaderNodeMath", {0: a, 1: b, 2: c}, operation=operation).outputs[0]
+        return self.result("ShaderNodeMath", "Value", {"Value": a, "Value_001": b, "Value_002": c},
+                           operation=operation)
 
     def vmath(self, operation: str, a: Input, b: Input = None, c: Input = None, scale: Input = None
               ) -> bpy.types.NodeSocket:
         """A Vector Math node's vector result (or its value for DOT_PRODUCT and LENGTH)."""
-        node = self.node("ShaderNodeVectorMath", {0: a, 1: b, 2: c, "Scale": scale}, operation=operation)
-        return node.outputs["Value" if operation in {"DOT_PRODUCT", "LENGTH", "DISTANCE"} else "Vector"]
+        output = "Value" if operation in {"DOT_PRODUCT", "LENGTH", "DISTANCE"} else "Vector"
+        return self.result("ShaderNodeVectorMath", output,
+                           {"Vector": a, "Vector_001": b, "Vector_002": c, "Scale": scale}, operation=operation)
 
     def switch(self, input_type: str, condition: Input, false: Input, true: Input) -> bpy.types.NodeSocket:
         """A Switch node's output: lazy, only the chosen branch is evaluated when `condition` is a single value."""
         node = self.node("GeometryNodeSwitch", input_type=input_type)
-        self.set(node.inputs["Switch"], condition)
-        self.set(node.inputs["False"], false)
-        self.set(node.inputs["True"], true)
-        return node.outputs[0]
+        for name, value in (("Switch", condition), ("False", false), ("True", true)):
+            self.set(compat.socket(node, name), value)
+        return compat.socket(node, "Output", out=True)
 
     def arrange(self, dx: float = 220.0, dy: float = 190.0) -> None:
         """Lay the nodes out in columns by their longest link path from the inputs, for reading the graph."""
@@ -120,8 +144,7 @@ class Builder:
             node.location = (column * dx, -rows.get(column, 0) * dy)
             rows[column] = rows.get(column, 0) + 1
 
-    def output(self, geometry: bpy.types.NodeSocket) -> bpy.types.Node:
-        """The Group Output node, fed with `geometry`."""
-        self.group_output = self.node("NodeGroupOutput")
-        self.set(self.group_output.inputs[0], geometry)
+    def output(self, geometry: bpy.types.NodeSocket, name: str = "Geometry") -> bpy.types.Node:
+        """The Group Output node, its output `name` fed with `geometry`."""
+        self.group_output = self.node("NodeGroupOutput", {name: geometry})
         return self.group_output

@@ -9,7 +9,7 @@ import bpy
 
 from . import base as ui
 from ..blender.deform import barr as nodes_barr, ffd as nodes_ffd
-from ..blender.nodetree import input_identifier
+from ..blender.nodetree import input_prop, input_value
 from ...operators.deform import barr as barr_ops, ffd as ffd_ops
 
 
@@ -31,10 +31,10 @@ class KEYANIM_PT_ffd(ui.View3DPanel, bpy.types.Panel):
             box.label(text=mod.name, icon="MOD_LATTICE")
             for name in ("Cage", "Factor", "Use W Curve", "Extend"):
                 try:
-                    ident = input_identifier(mod.node_group, name)
+                    data, prop = input_prop(mod, name)
                 except KeyError:
                     continue
-                box.prop(mod, f'["{ident}"]', text=name)
+                box.prop(data, prop, text=name)
             box.operator(ffd_ops.KEYANIM_OT_remove_ffd.bl_idname, text="Remove", icon="X").object = obj.name
 
 
@@ -54,7 +54,7 @@ def effd_problems(obj: bpy.types.Object | None) -> list[str]:
         return []
     problems = [nodes_ffd.effd_stale(obj)]
     try:
-        cage = mod[input_identifier(mod.node_group, "Cage")]
+        cage = input_value(mod, "Cage")
         if cage is not None:
             nodes_ffd.cage_lattice(cage)
     except (ValueError, KeyError) as exc:

@@ -23,6 +23,16 @@ def _input_path(modifier, name: str) -> str:
     return sys.modules[MODULE + ".keyanim_addon.blender.nodetree"].input_path(modifier, name)
 
 
+def _input_value(modifier, name: str):
+    """A deformer input's value, read through blender.nodetree (ID property before 5.2, RNA on 5.2)."""
+    return sys.modules[MODULE + ".keyanim_addon.blender.nodetree"].input_value(modifier, name)
+
+
+def _set_input(modifier, name: str, value) -> None:
+    """Write a deformer input through blender.nodetree."""
+    sys.modules[MODULE + ".keyanim_addon.blender.nodetree"].set_input_value(modifier, name, value)
+
+
 def _modules():
     """The installed extension's core.barr and blender.nodes_barr."""
     return (sys.modules[MODULE + ".keyanim_addon.core.deform.barr"], sys.modules[MODULE + ".keyanim_addon.blender.deform.barr"])
@@ -142,14 +152,14 @@ def test_fit_bounds_and_keyed_factor_as_time_factor(clean_scene) -> None:
     p = rest(obj)
     bpy.ops.keyanim.add_deformer(type="TAPER", object=obj.name, slope=0.3)
     mod = obj.modifiers[-1]
-    assert mod[nb.input_identifier(mod.node_group, "Lower")] == pytest.approx(-2.5)
-    assert mod[nb.input_identifier(mod.node_group, "Upper")] == pytest.approx(2.5)
+    assert _input_value(mod, "Lower") == pytest.approx(-2.5)
+    assert _input_value(mod, "Upper") == pytest.approx(2.5)
     path = _input_path(mod, "Factor")
     for frame, value in ((1, 0.0), (21, 1.0)):
-        mod[nb.input_identifier(mod.node_group, "Factor")] = value
+        _set_input(mod, "Factor", value)
         obj.keyframe_insert(path, frame=frame)
     bpy.context.scene.frame_set(8)
-    f_t = mod[nb.input_identifier(mod.node_group, "Factor")]
+    f_t = _input_value(mod, "Factor")
     assert 0.05 < f_t < 0.95
     want = barr.taper(p, slope=0.3, factor=f_t, lower=-2.5, upper=2.5)
     assert np.abs(evaluated(obj) - want).max() / size(p) <= 1e-5
@@ -456,7 +466,7 @@ def test_saved_file_plays_the_same_when_appended(clean_scene, tmp_path) -> None:
     mod = keyanim_add(obj, "BEND", curvature=0.8, profile=CURVED)
     path = _input_path(mod, "Factor")
     for frame, value in ((1, 0.2), (11, 1.0)):
-        mod[nb.input_identifier(mod.node_group, "Factor")] = value
+        _set_input(mod, "Factor", value)
         obj.keyframe_insert(path, frame=frame)
     bpy.context.scene.frame_set(6)
     before = evaluated(obj)
@@ -491,4 +501,5 @@ def test_api_and_active_object_defaults(clean_scene, keyanim) -> None:
     assert [m.name for m in obj.modifiers] == ["KeyAnim Twist", "Second"] and mod.name == "Second"
     want = barr.taper(barr.twist(p, rate=0.5, lower=-2.5, upper=2.5), slope=0.2, lower=-2.5, upper=2.5)
     assert np.abs(evaluated(obj) - want).max() / size(p) <= 1e-5
-    assert keyanim.deformer_input_path(mod, "Factor").startswith('modifiers["Second"]["Socket_')
+    path = keyanim.deformer_input_path(mod, "Factor")
+    assert path.startswith('modifiers["Second"]') and obj.path_resolve(path) == pytest.approx(1.0)

@@ -1,5 +1,6 @@
 """The compat layer on this Blender version: F-curves in legacy actions (4.3) or in channelbags
 (4.4+), the compositor tree (scene.node_tree + Composite up to 4.5, compositing_node_group in 5.x),
+node sockets by name (5.2 changed Compare's), NODES modifier inputs (ID properties up to 5.0, RNA on 5.2),
 and the exact Bézier writer that every feature uses."""
 
 from __future__ import annotations
@@ -35,6 +36,98 @@ def _cube(name="Cube"):
 def test_version_flags(compat):
     assert compat.LAYERED_ACTIONS == (bpy.app.version >= (4, 4, 0))
     assert compat.COMPOSITOR_NODE_GROUP == (bpy.app.version >= (5, 0, 0))
+    assert compat.MODIFIER_INPUT_STRUCTS == (bpy.app.version >= (5, 2, 0))
+
+
+def test_socket_finds_the_available_socket_by_name_or_identifier(clean_scene, compat):
+    """Compare's "A" is the vector input for vectors on every version (A_VEC3 up to 5.0, A on 5.2)."""
+    tree = bpy.data.node_groups.new("Sockets", "GeometryNodeTree")
+    cmp = tree.nodes.new("FunctionNodeCompare")
+    cmp.data_type = "VECTOR"
+    a, b = compat.socket(cmp, "A"), compat.socket(cmp, "B")
+    assert (a.type, b.type, a.name, b.name) == ("VECTOR", "VECTOR", "A", "B") and a != b
+    cmp.data_type = "INT"
+    assert compat.socket(cmp, "A").type == "INT"
+    with pytest.raises(KeyError, match="Epsilon"):  # integers compare exactly: no Epsilon shown
+        compat.socket(cmp, "Epsilon")
+    math = tree.nodes.new("ShaderNodeMath")
+    math.operation = "MULTIPLY_ADD"
+    third = compat.socket(math, "Value_002")
+    assert third.identifier == "Value_002" and third.name == "Value"
+    assert compat.socket(math, "Value") == math.inputs[0]  # an identifier wins over the names
+    assert compat.socket(math, "Value", out=True).is_output
+    inner = bpy.data.node_groups.new("Twice", "GeometryNodeTree")
+    ids = [inner.interface.new_socket("X", in_out="INPUT", socket_type="NodeSocketFloat").identifier for _ in "ab"]
+    group = tree.nodes.new("GeometryNodeGroup")
+    group.node_tree = inner
+    with pytest.raises(KeyError, match=ids[1]):  # two inputs named X: the error lists their identifiers
+        compat.socket(group, "X")
+    assert compat.socket(group, ids[1]).identifier == ids[1]
+    with pytest.raises(TypeError):
+        compat.socket(math, 0)
+    with pytest.raises(KeyError, match=r"ShaderNodeMath.*no available input 'Angle'"):
+        compat.socket(math, "Angle")
+
+
+def test_socket_aliases_find_a_renamed_socket(clean_scene, compat, monkeypatch):
+    """A name a later Blender changes goes into SOCKET_ALIASES, and the builders keep their name."""
+    node = bpy.data.node_groups.new("Aliases", "GeometryNodeTree").nodes.new("ShaderNodeClamp")
+    with pytest.raises(KeyError):
+        compat.socket(node, "Low")
+    monkeypatch.setitem(compat.SOCKET_ALIASES, ("ShaderNodeClamp", "INPUT", "Low"), ("Minimum", "Min"))
+    assert compat.socket(node, "Low").identifier == "Min"
+
+
+def _modifier_with_inputs(compat):
+    """A NODES modifier on a new mesh object whose group has Float, Menu and Object inputs."""
+    obj = _cube("Holder")
+    tree = bpy.data.node_groups.new("Inputs", "GeometryNodeTree")
+    tree.is_modifier = True
+    face = tree.interface.new_socket
+    face("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
+    ids = {name: face(name, in_out="INPUT", socket_type=kind).identifier
+           for name, kind in (("Amount", "NodeSocketFloat"), ("Mode", "NodeSocketMenu"), ("Target", "NodeSocketObject"))}
+    face("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+    menu = tree.nodes.new("GeometryNodeMenuSwitch")
+    menu.enum_items[0].name, menu.enum_items[1].name = "Near", "Far"
+    tree.links.new(tree.nodes.new("NodeGroupInput").outputs["Mode"], compat.socket(menu, "Menu"))
+    mod = obj.modifiers.new("Inputs", "NODES")
+    mod.node_group = tree
+    return obj, mod, ids
+
+
+def test_modifier_inputs_are_read_written_and_keyed(clean_scene, compat):
+    """ID properties up to 5.0, `modifier.properties.inputs` on 5.2: the same calls on both."""
+    obj, mod, ids = _modifier_with_inputs(compat)
+    compat.set_modifier_input(mod, ids["Amount"], 0.25)
+    compat.set_modifier_input(mod, ids["Target"], obj)
+    assert compat.modifier_input(mod, ids["Amount"]) == pytest.approx(0.25)
+    assert compat.modifier_input(mod, ids["Target"]) == obj
+    compat.set_modifier_menu(mod, ids["Mode"], "Far", 1)
+    menu_value = compat.modifier_input(mod, ids["Mode"])
+    assert menu_value == ("Far" if compat.MODIFIER_INPUT_STRUCTS else 1)
+    path = compat.modifier_input_path(mod, ids["Amount"])
+    assert obj.path_resolve(path) == pytest.approx(0.25)
+    for frame, value in ((1, 0.0), (11, 1.0)):
+        compat.set_modifier_input(mod, ids["Amount"], value)
+        obj.keyframe_insert(path, frame=frame)
+    bpy.context.scene.frame_set(6)
+    assert 0.05 < compat.modifier_input(mod, ids["Amount"]) < 0.95
+    assert [fc.data_path for fc in compat.fcurves(obj)] == [path]
+    data, prop = compat.modifier_input_prop(mod, ids["Amount"])
+    assert getattr(data, prop) if prop != f'["{ids["Amount"]}"]' else data[ids["Amount"]]
+    with pytest.raises(KeyError):
+        compat.modifier_input(mod, "Socket_99")
+
+
+def test_modifier_attribute_toggle(clean_scene, compat):
+    obj, mod, ids = _modifier_with_inputs(compat)
+    compat.use_modifier_attribute(mod, ids["Amount"], "weights")
+    if compat.MODIFIER_INPUT_STRUCTS:
+        item = getattr(mod.properties.inputs, ids["Amount"])
+        assert (item.type, item.attribute_name) == ("ATTRIBUTE", "weights")
+    else:
+        assert mod[ids["Amount"] + "_use_attribute"] and mod[ids["Amount"] + "_attribute_name"] == "weights"
 
 
 def test_fcurves_created_where_this_version_keeps_them(clean_scene, compat):

@@ -75,10 +75,19 @@ def _size(points: np.ndarray) -> float:
     return float(np.linalg.norm(np.ptp(points, axis=0)))
 
 
-def _modifier_input(mod, name: str):
-    ident = next(i.identifier for i in mod.node_group.interface.items_tree
-                 if i.item_type == "SOCKET" and i.in_out == "INPUT" and i.name == name)
-    return ident
+def _nodetree():
+    """The installed extension's blender.nodetree (modifier inputs: ID properties before 5.2, RNA on 5.2)."""
+    return sys.modules[MODULE + ".keyanim_addon.blender.nodetree"]
+
+
+def _input(mod, name: str):
+    """The value of the modifier's group input `name`."""
+    return _nodetree().input_value(mod, name)
+
+
+def _set_input(mod, name: str, value) -> None:
+    """Write the modifier's group input `name`."""
+    _nodetree().set_input_value(mod, name, value)
 
 
 @pytest.mark.parametrize("resolution", [(4, 4, 4), (2, 3, 5), (9, 9, 9)])
@@ -89,7 +98,7 @@ def test_ffd_modifier_matches_core(clean_scene, ffd, resolution):
                                      resolution_w=resolution[2], padding=0.1)
     assert result == {"FINISHED"}
     mod = obj.modifiers[nodes.FFD_MODIFIER]
-    cage = mod[_modifier_input(mod, "Cage")]
+    cage = _input(mod, "Cage")
     assert len(cage.data.vertices) == np.prod(resolution)
     src = _source(obj)
     assert np.abs(_evaluated(obj) - src).max() < 1e-6 * _size(src)  # undeformed cage: identity
@@ -107,14 +116,14 @@ def test_rotated_box_outside_points_extend_factor_and_w_curve(clean_scene, ffd):
     obj = _sphere()
     assert bpy.ops.keyanim.add_ffd(object=obj.name, resolution_u=3, resolution_v=3, resolution_w=4) == {"FINISHED"}
     mod = obj.modifiers[nodes.FFD_MODIFIER]
-    cage = mod[_modifier_input(mod, "Cage")]
+    cage = _input(mod, "Cage")
     _move_cage(cage, np.random.default_rng(5), 0.2)
     # a smaller, rotated box in object space: part of the sphere lies outside it
     rot = np.array(Matrix.Rotation(0.4, 3, (1.0, 2.0, 0.5)))
     box = core.Box(rot @ np.array([-1.1, -1.1, -1.1]), (rot @ np.diag([1.6, 2.2, 2.2])).T)
-    mod[_modifier_input(mod, "Origin")] = box.origin.tolist()
+    _set_input(mod, "Origin", box.origin.tolist())
     for i, a in enumerate("STU"):
-        mod[_modifier_input(mod, f"Axis {a}")] = box.axes[i].tolist()
+        _set_input(mod, f"Axis {a}", box.axes[i].tolist())
     src = _source(obj)
     control = _cage_in_object_space(cage, obj)
     tol = nodes.GN_FACE_TOLERANCE  # the group's face tolerance (float32), the core's default is 1e-6
@@ -125,9 +134,9 @@ def test_rotated_box_outside_points_extend_factor_and_w_curve(clean_scene, ffd):
     ref = core.ffd(src, box, control, (2, 2, 3), tol=tol)
     assert np.array_equal(got[outside], src[outside].astype(np.float32))
     assert np.abs(got - ref).max() / _size(src) < REL_TOL
-    mod[_modifier_input(mod, "Extend")] = True
-    mod[_modifier_input(mod, "Factor")] = 0.6
-    mod[_modifier_input(mod, "Use W Curve")] = True
+    _set_input(mod, "Extend", True)
+    _set_input(mod, "Factor", 0.6)
+    _set_input(mod, "Use W Curve", True)
     curve_node = next(n for n in mod.node_group.nodes if n.bl_idname == "ShaderNodeFloatCurve")
     curve = curve_node.mapping.curves[0]
     curve.points[0].location = (0.0, 0.2)
@@ -159,7 +168,7 @@ def test_selected_objects_without_names(clean_scene, ffd):
         obj.select_set(obj in (a, b))
     bpy.context.view_layer.objects.active = b
     assert bpy.ops.keyanim.add_ffd(resolution_u=2, resolution_v=2, resolution_w=3) == {"FINISHED"}
-    cage = b.modifiers[nodes.FFD_MODIFIER][_modifier_input(b.modifiers[nodes.FFD_MODIFIER], "Cage")]
+    cage = _input(b.modifiers[nodes.FFD_MODIFIER], "Cage")
     assert np.allclose(np.array(cage.matrix_world), np.array(b.matrix_world))
     assert nodes.FFD_MODIFIER in a.modifiers
     pts = np.concatenate([_source(o) @ np.array(o.matrix_world)[:3, :3].T + np.array(o.matrix_world)[:3, 3]
@@ -175,18 +184,17 @@ def test_keyed_factor_animates_the_deformation(clean_scene, ffd):
     obj = _sphere()
     bpy.ops.keyanim.add_ffd(object=obj.name)
     mod = obj.modifiers[nodes.FFD_MODIFIER]
-    cage = mod[_modifier_input(mod, "Cage")]
+    cage = _input(mod, "Cage")
     _move_cage(cage, np.random.default_rng(9), 0.2)
-    ident = _modifier_input(mod, "Factor")
     for frame, value in ((1, 0.0), (11, 1.0)):
-        mod[ident] = value
-        obj.keyframe_insert(f'modifiers["{nodes.FFD_MODIFIER}"]["{ident}"]', frame=frame)
+        _set_input(mod, "Factor", value)
+        obj.keyframe_insert(_nodetree().input_path(mod, "Factor"), frame=frame)
     src = _source(obj)
     full = core.ffd(src, nodes.read_ffd_box(mod), _cage_in_object_space(cage, obj), (3, 3, 3)) - src
     scene = bpy.context.scene
     for frame in (1, 4, 11):
         scene.frame_set(frame)
-        value = mod[ident]  # the keyed value at this frame
+        value = _input(mod, "Factor")  # the keyed value at this frame
         assert (frame == 4) == (0.05 < value < 0.95)
         got = _evaluated(obj) - src
         assert np.abs(got - value * full).max() / _size(src) < REL_TOL
@@ -198,7 +206,7 @@ def test_cage_shape_key_animation_drives_the_deformation(clean_scene, ffd):
     obj = _sphere()
     bpy.ops.keyanim.add_ffd(object=obj.name, resolution_u=3, resolution_v=4, resolution_w=3)
     mod = obj.modifiers[nodes.FFD_MODIFIER]
-    cage = mod[_modifier_input(mod, "Cage")]
+    cage = _input(mod, "Cage")
     rest = _source(cage)
     cage.shape_key_add(name="Basis", from_mix=False)
     key = cage.shape_key_add(name="Pose", from_mix=False)
@@ -226,7 +234,7 @@ def test_reordered_cage_vertices_keep_their_lattice_points(clean_scene, ffd):
     obj = _sphere()
     bpy.ops.keyanim.add_ffd(object=obj.name, resolution_u=3, resolution_v=2, resolution_w=4)
     mod = obj.modifiers[nodes.FFD_MODIFIER]
-    cage = mod[_modifier_input(mod, "Cage")]
+    cage = _input(mod, "Cage")
     _move_cage(cage, np.random.default_rng(12), 0.2)
     before = _evaluated(obj)
     bm = bmesh.new()
@@ -269,12 +277,12 @@ def test_group_of_an_older_version_is_replaced(clean_scene, ffd):
     obj = _sphere()
     assert bpy.ops.keyanim.add_effd(object=obj.name, shape="JOINED") == {"FINISHED"}
     mod = obj.modifiers[nodes.EFFD_MODIFIER]
-    cage = mod[_modifier_input(mod, "Cage")]
+    cage = _input(mod, "Cage")
     old = mod.node_group
     old[nodes.GROUP_VERSION_KEY] = nodes.GROUP_VERSION - 1
     assert bpy.ops.keyanim.add_effd(object=obj.name, cage=cage.name) == {"FINISHED"}
     assert mod.node_group != old and mod.node_group[nodes.GROUP_VERSION_KEY] == nodes.GROUP_VERSION
-    assert mod[_modifier_input(mod, "Cage")] == cage
+    assert _input(mod, "Cage") == cage
 
 
 def test_linear_2x2x2_matches_blenders_lattice_modifier(clean_scene, ffd):
@@ -282,7 +290,7 @@ def test_linear_2x2x2_matches_blenders_lattice_modifier(clean_scene, ffd):
     obj = _sphere()
     bpy.ops.keyanim.add_ffd(object=obj.name, resolution_u=2, resolution_v=2, resolution_w=2, padding=0.1)
     mod = obj.modifiers[nodes.FFD_MODIFIER]
-    cage = mod[_modifier_input(mod, "Cage")]
+    cage = _input(mod, "Cage")
     box, _ = nodes.cage_box(cage)  # cage space = object space here (same matrix)
     moved = _move_cage(cage, np.random.default_rng(11), 0.25)
     # Blender's lattice: points at -0.5..0.5 in lattice space, the lattice object maps them onto the box
@@ -317,8 +325,8 @@ def test_one_cage_for_several_objects(clean_scene, ffd):
     b = _sphere("B", (2.5, 0.5, 0.3))
     b.rotation_euler = (0.0, 0.5, 0.0)
     assert bpy.ops.keyanim.add_ffd(object="A", objects=[{"name": "B"}], resolution_u=3, resolution_v=2, resolution_w=3) == {"FINISHED"}
-    cage = a.modifiers[nodes.FFD_MODIFIER][_modifier_input(a.modifiers[nodes.FFD_MODIFIER], "Cage")]
-    assert b.modifiers[nodes.FFD_MODIFIER][_modifier_input(b.modifiers[nodes.FFD_MODIFIER], "Cage")] == cage
+    cage = _input(a.modifiers[nodes.FFD_MODIFIER], "Cage")
+    assert _input(b.modifiers[nodes.FFD_MODIFIER], "Cage") == cage
     # each modifier has its own group, so each object's factor curve can be shaped on its own
     assert a.modifiers[nodes.FFD_MODIFIER].node_group != b.modifiers[nodes.FFD_MODIFIER].node_group
     _move_cage(cage, np.random.default_rng(2), 0.2)
@@ -347,7 +355,7 @@ def test_bad_input_is_reported_and_changes_nothing(clean_scene, ffd):
     assert len(obj.modifiers) == 0 and len([o for o in bpy.data.objects if "Cage" in o.name]) == 0
     # a cage that lost a vertex or its index attributes
     bpy.ops.keyanim.add_ffd(object=obj.name, resolution_u=3, resolution_v=3, resolution_w=3)
-    cage = obj.modifiers[nodes.FFD_MODIFIER][_modifier_input(obj.modifiers[nodes.FFD_MODIFIER], "Cage")]
+    cage = _input(obj.modifiers[nodes.FFD_MODIFIER], "Cage")
     with pytest.raises(RuntimeError, match="is a KeyAnim cage"):
         bpy.ops.keyanim.add_ffd(object=obj.name, objects=[{"name": cage.name}])
     other = _sphere("Other", (3.0, 0.0, 0.0))
@@ -392,7 +400,7 @@ def test_effd_modifier_matches_core(clean_scene, ffd, shape, axis, res, sectors)
                                       padding=0.05)
     assert result == {"FINISHED"}
     mod = obj.modifiers[nodes.EFFD_MODIFIER]
-    cage = mod[_modifier_input(mod, "Cage")]
+    cage = _input(mod, "Cage")
     lattice = nodes.cage_lattice(cage)
     src = _source(obj)
     coords = core.effd_coordinates(src, lattice)
@@ -414,7 +422,7 @@ def test_effd_modifier_matches_core(clean_scene, ffd, shape, axis, res, sectors)
     print(f"EFFD {shape} {axis} {res} GN vs core: {err:.2e}")
     assert err < REL_TOL, f"EFFD {shape} GN vs core: {err:.2e}"
     if shape == "JOINED":  # Smooth Join off: the cage's own face points, C0 only
-        mod[_modifier_input(mod, "Smooth Join")] = False
+        _set_input(mod, "Smooth Join", False)
         obj.update_tag()
         ref = core.effd(src, lattice, control, coords=coords)
         err = np.abs(_evaluated(obj) - ref).max() / _size(src)
@@ -465,7 +473,7 @@ def test_effd_smooth_join_is_c1_across_the_join(clean_scene, ffd, axis, res):
     assert bpy.ops.keyanim.add_effd(object=obj.name, shape="JOINED", axis=axis, resolution_u=res[0],
                                     resolution_v=res[1], resolution_w=res[2], padding=0.05) == {"FINISHED"}
     mod = obj.modifiers[nodes.EFFD_MODIFIER]
-    cage = mod[_modifier_input(mod, "Cage")]
+    cage = _input(mod, "Cage")
     lattice = nodes.cage_lattice(cage)
     face = lattice.points[lattice.cells[0, -1]].reshape(-1, 3)[:, a]
     assert np.ptp(face) < 1e-6 and abs(face.mean()) < 1e-6  # the join is the plane through the origin
@@ -478,7 +486,7 @@ def test_effd_smooth_join_is_c1_across_the_join(clean_scene, ffd, axis, res):
     err = np.abs(got - ref).max() / _size(src)
     smooth = _kink(got[picked].reshape(12, 5, 3), h)
     core_kink = _kink(ref[picked].reshape(12, 5, 3), h)
-    mod[_modifier_input(mod, "Smooth Join")] = False
+    _set_input(mod, "Smooth Join", False)
     obj.update_tag()
     rough = _kink(_evaluated(obj)[picked].reshape(12, 5, 3), h)
     print(f"EFFD JOINED {axis} {res}: GN vs join_c1 core {err:.2e}, slope jump smooth {smooth:.2e} "
@@ -498,7 +506,7 @@ def test_effd_reordered_cage_is_read_by_lattice_index(clean_scene, ffd):
     obj = _sphere()
     assert bpy.ops.keyanim.add_effd(object=obj.name, shape="JOINED", resolution_u=3) == {"FINISHED"}
     mod = obj.modifiers[nodes.EFFD_MODIFIER]
-    cage = mod[_modifier_input(mod, "Cage")]
+    cage = _input(mod, "Cage")
     lattice = nodes.cage_lattice(cage)
     _move_cage(cage, np.random.default_rng(13), 0.15)
     control = _source(cage)  # still in lattice order
@@ -554,8 +562,8 @@ def test_effd_stale_coordinates_are_detected_and_recomputed(clean_scene, ffd):
     obj = _sphere()
     assert bpy.ops.keyanim.add_effd(object=obj.name, shape="CYLINDER") == {"FINISHED"}
     mod = obj.modifiers[nodes.EFFD_MODIFIER]
-    mod[_modifier_input(mod, "Factor")] = 0.5
-    cage = mod[_modifier_input(mod, "Cage")]
+    _set_input(mod, "Factor", 0.5)
+    cage = _input(mod, "Cage")
     _move_cage(cage, np.random.default_rng(7), 0.15)
     assert nodes.effd_stale(obj) == ""
     context = SimpleNamespace(object=obj)
@@ -580,7 +588,7 @@ def test_effd_stale_coordinates_are_detected_and_recomputed(clean_scene, ffd):
     assert np.abs(_evaluated(obj) - stale).max() / _size(co) < REL_TOL  # old coordinates: wrong deformation
     assert np.abs(fresh - stale).max() > 0.01
     assert bpy.ops.keyanim.effd_recompute(object=obj.name) == {"FINISHED"}
-    assert nodes.effd_stale(obj) == "" and mod[_modifier_input(mod, "Factor")] == 0.5
+    assert nodes.effd_stale(obj) == "" and _input(mod, "Factor") == 0.5
     err = np.abs(_evaluated(obj) - fresh).max() / _size(co)
     print(f"EFFD after recompute vs core: {err:.2e}")
     assert err < REL_TOL
@@ -604,7 +612,7 @@ def test_effd_folded_cage_is_rejected(clean_scene, ffd):
     core, nodes = ffd
     obj = _sphere()
     bpy.ops.keyanim.add_effd(object=obj.name, shape="CYLINDER")
-    cage = obj.modifiers[nodes.EFFD_MODIFIER][_modifier_input(obj.modifiers[nodes.EFFD_MODIFIER], "Cage")]
+    cage = _input(obj.modifiers[nodes.EFFD_MODIFIER], "Cage")
     lattice = nodes.cage_lattice(cage)
     rest = lattice.points.copy()
     ring = lattice.cells[0, 1, 1:3].ravel()
@@ -635,7 +643,7 @@ def test_remove_restores_the_objects_and_deletes_the_cage(clean_scene, ffd):
     a, b = _sphere("A"), _sphere("B", (3.0, 0.0, 0.0))
     bpy.ops.keyanim.add_ffd(object="A", objects=[{"name": "B"}])
     bpy.ops.keyanim.add_effd(object="A", shape="JOINED")
-    cage = a.modifiers[nodes.FFD_MODIFIER][_modifier_input(a.modifiers[nodes.FFD_MODIFIER], "Cage")]
+    cage = _input(a.modifiers[nodes.FFD_MODIFIER], "Cage")
     _move_cage(cage, np.random.default_rng(1), 0.2)
     assert bpy.ops.keyanim.remove_ffd(object="A") == {"FINISHED"}
     assert len(a.modifiers) == 0 and a.data.attributes.get(nodes.CELL_ATTRIBUTE) is None
@@ -669,7 +677,7 @@ def test_effd_non_converged_vertices_are_reported_and_stay(clean_scene, ffd, mon
     cells = np.empty(len(obj.data.vertices), dtype=np.int32)
     obj.data.attributes[nodes.CELL_ATTRIBUTE].data.foreach_get("value", cells)
     mod = obj.modifiers[nodes.EFFD_MODIFIER]
-    cage = mod[_modifier_input(mod, "Cage")]
+    cage = _input(mod, "Cage")
     _move_cage(cage, np.random.default_rng(3), 0.2)
     src, got = _source(obj), _evaluated(obj)
     assert 0 < (cells < 0).sum() < len(cells)

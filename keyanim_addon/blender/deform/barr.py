@@ -13,6 +13,7 @@ from typing import Any, Iterable, Optional, Sequence
 
 import bpy
 
+from .. import compat
 from ..nodetree import Builder, add_input, input_identifier, new_modifier_tree
 
 TAPER, TWIST, BEND = "TAPER", "TWIST", "BEND"
@@ -71,61 +72,81 @@ def _axis_vector(b: Builder) -> bpy.types.NodeSocket:
     items = node.enum_items
     items[0].name, items[1].name = AXES[0], AXES[1]
     items.new(AXES[2])
-    for index, unit in enumerate(_UNIT):
-        node.inputs[index + 1].default_value = unit
-    b.set(node.inputs[0], b.inp("Axis"))
-    return node.outputs[0]
+    for axis, unit in zip(AXES, _UNIT):
+        compat.socket(node, axis).default_value = unit
+    b.set(compat.socket(node, "Menu"), b.inp("Axis"))
+    return compat.socket(node, "Output", out=True)
 
 
 def _next_axis(b: Builder, along: bpy.types.NodeSocket) -> bpy.types.NodeSocket:
     """The cyclically next unit vector (the bend's toward axis c) of `along`: X→Y, Y→Z, Z→X."""
-    xyz = b.node("ShaderNodeSeparateXYZ", {0: along}).outputs
-    return b.node("ShaderNodeCombineXYZ", {0: xyz[2], 1: xyz[0], 2: xyz[1]}).outputs[0]
+    xyz = _separate(b, along)
+    return b.result("ShaderNodeCombineXYZ", "Vector", {"X": xyz[2], "Y": xyz[0], "Z": xyz[1]})
+
+
+def _separate(b: Builder, vector: Any) -> tuple[bpy.types.NodeSocket, ...]:
+    """The X, Y and Z outputs of a Separate XYZ node fed with `vector`."""
+    node = b.node("ShaderNodeSeparateXYZ", {"Vector": vector})
+    return tuple(compat.socket(node, axis, out=True) for axis in AXES)
 
 
 def _origin_frame(b: Builder):
     """Origin's transform relative to the object, its inverse, and whether to skip it (unset, identity or singular)."""
     info = b.node("GeometryNodeObjectInfo", {"Object": b.inp("Origin")}, transform_space="RELATIVE")
-    inverse = b.node("FunctionNodeInvertMatrix", {"Matrix": info.outputs["Transform"]}).outputs["Matrix"]
+    invert = b.node("FunctionNodeInvertMatrix", {"Matrix": compat.socket(info, "Transform", out=True)})
+    inverse = compat.socket(invert, "Matrix", out=True)
     same = []
     for output, value in (("Location", (0.0, 0.0, 0.0)), ("Rotation", (0.0, 0.0, 0.0)), ("Scale", (1.0, 1.0, 1.0))):
         cmp = b.node("FunctionNodeCompare", data_type="VECTOR", operation="EQUAL", mode="ELEMENT")
-        b.set(cmp.inputs[4], info.outputs[output])
-        b.set(cmp.inputs[5], value)
-        cmp.inputs["Epsilon"].default_value = 0.0
-        same.append(cmp.outputs[0])
-    trs = b.node("FunctionNodeBooleanMath", {0: same[0], 1: same[1]}, operation="AND").outputs[0]
-    trs = b.node("FunctionNodeBooleanMath", {0: trs, 1: same[2]}, operation="AND").outputs[0]
+        b.set(compat.socket(cmp, "A"), compat.socket(info, output, out=True))
+        b.set(compat.socket(cmp, "B"), value)
+        compat.socket(cmp, "Epsilon").default_value = 0.0
+        same.append(compat.socket(cmp, "Result", out=True))
+    trs = _boolean(b, "AND", same[0], same[1])
+    trs = _boolean(b, "AND", trs, same[2])
     unset = b.node("FunctionNodeCompare", data_type="VECTOR", operation="EQUAL", mode="ELEMENT")
-    b.set(unset.inputs[4], info.outputs["Scale"])  # no Origin object: Object Info gives scale 0
-    unset.inputs["Epsilon"].default_value = 0.0
-    singular = b.node("FunctionNodeBooleanMath", {0: inverse.node.outputs["Invertible"]}, operation="NOT").outputs[0]
-    skip = b.node("FunctionNodeBooleanMath", {0: trs, 1: unset.outputs[0]}, operation="OR").outputs[0]
-    identity = b.node("FunctionNodeBooleanMath", {0: skip, 1: singular}, operation="OR").outputs[0]
-    return info.outputs["Transform"], inverse, identity
+    # no Origin object: Object Info gives scale 0
+    b.set(compat.socket(unset, "A"), compat.socket(info, "Scale", out=True))
+    compat.socket(unset, "Epsilon").default_value = 0.0
+    singular = _boolean(b, "NOT", compat.socket(invert, "Invertible", out=True))
+    skip = _boolean(b, "OR", trs, compat.socket(unset, "Result", out=True))
+    identity = _boolean(b, "OR", skip, singular)
+    return compat.socket(info, "Transform", out=True), inverse, identity
+
+
+def _boolean(b: Builder, operation: str, a: Any, c: Any = None) -> bpy.types.NodeSocket:
+    """A Boolean Math node's result (NOT takes `a` only: 5.2 gives it one input)."""
+    return b.result("FunctionNodeBooleanMath", "Boolean", {"Boolean": a, "Boolean_001": c}, operation=operation)
+
+
+def _compare_float(b: Builder, a: Any, value: float) -> bpy.types.NodeSocket:
+    """Whether the float `a` equals `value` exactly (a Compare node with epsilon 0)."""
+    node = b.node("FunctionNodeCompare", {"A": a, "B": value, "Epsilon": 0.0}, data_type="FLOAT", operation="EQUAL")
+    return compat.socket(node, "Result", out=True)
 
 
 def _profile_coordinate(b: Builder, t: bpy.types.NodeSocket):
     """(clamp(t), coordinate the profile maps to): clamp(t) or Lower + (Upper - Lower) f_w(w)."""
     lo, up = b.inp("Lower"), b.inp("Upper")
-    clamped = b.node("ShaderNodeClamp", {"Value": t, "Min": lo, "Max": up}, clamp_type="MINMAX").outputs[0]
-    w = b.node("ShaderNodeMapRange", {"Value": t, "From Min": lo, "From Max": up, "To Min": 0.0, "To Max": 1.0},
-               clamp=True).outputs[0]
+    clamped = b.result("ShaderNodeClamp", "Result", {"Value": t, "Min": lo, "Max": up}, clamp_type="MINMAX")
+    w = b.result("ShaderNodeMapRange", "Result",
+                 {"Value": t, "From Min": lo, "From Max": up, "To Min": 0.0, "To Max": 1.0}, clamp=True)
     curve = b.node("ShaderNodeFloatCurve", {"Factor": 1.0, "Value": w}, name=PROFILE_NODE, label="Profile f_w(w)")
     mapping = curve.mapping
     mapping.use_clip = True
     mapping.extend = "EXTRAPOLATED"
-    mapped = b.node("ShaderNodeMapRange", {"Value": curve.outputs[0], "From Min": 0.0, "From Max": 1.0,
-                                           "To Min": lo, "To Max": up}, clamp=False).outputs[0]
+    mapped = b.result("ShaderNodeMapRange", "Result", {"Value": compat.socket(curve, "Value", out=True),
+                                                       "From Min": 0.0, "From Max": 1.0, "To Min": lo, "To Max": up},
+                      clamp=False)
     return clamped, b.switch("FLOAT", b.inp("Use Profile"), clamped, mapped)
 
 
 def _weight(b: Builder, t: bpy.types.NodeSocket, clamped: bpy.types.NodeSocket) -> bpy.types.NodeSocket:
     """Strength, times 1 - smoothstep(distance outside the bounds / Falloff) when Falloff > 0."""
     outside = b.math("ABSOLUTE", b.math("SUBTRACT", t, clamped))
-    fade = b.node("ShaderNodeMapRange", {"Value": outside, "From Min": 0.0, "From Max": b.inp("Falloff"),
-                                         "To Min": 1.0, "To Max": 0.0}, interpolation_type="SMOOTHSTEP",
-                  clamp=True).outputs[0]
+    fade = b.result("ShaderNodeMapRange", "Result", {"Value": outside, "From Min": 0.0, "From Max": b.inp("Falloff"),
+                                                     "To Min": 1.0, "To Max": 0.0}, interpolation_type="SMOOTHSTEP",
+                    clamp=True)
     faded = b.math("MULTIPLY", b.inp("Strength"), fade)
     has_falloff = b.math("GREATER_THAN", b.inp("Falloff"), 0.0)
     return b.switch("FLOAT", has_falloff, b.inp("Strength"), faded)
@@ -152,22 +173,23 @@ def _twist(b: Builder, p, e, coord):
         i, j = (k + 1) % 3, (k + 2) % 3
         new_x = b.math("SUBTRACT", b.math("MULTIPLY", xyz[i], cos_t), b.math("MULTIPLY", xyz[j], sin_t))
         new_y = b.math("MULTIPLY_ADD", xyz[i], sin_t, b.math("MULTIPLY", xyz[j], cos_t))
-        return {i: new_x, j: new_y, k: xyz[k]}
+        return {AXES[i]: new_x, AXES[j]: new_y, AXES[k]: xyz[k]}
 
     return _per_axis(b, e, p, rotated)
 
 
 def _per_axis(b: Builder, e, p, components) -> bpy.types.NodeSocket:
-    """A vector built for each axis k from P's components by `components(xyz, k)` ({index: socket}),
+    """A vector built for each axis k from P's components by `components(xyz, k)` ({"X"/"Y"/"Z": socket}),
     of which a lazy Index Switch on the axis evaluates only the branch in use."""
-    xyz = b.node("ShaderNodeSeparateXYZ", {0: p}).outputs
+    xyz = _separate(b, p)
     switch = b.node("GeometryNodeIndexSwitch", data_type="VECTOR")
     switch.index_switch_items.new()
     index = b.vmath("DOT_PRODUCT", e, (0.0, 1.0, 2.0))
-    b.set(switch.inputs[0], b.node("FunctionNodeFloatToInt", {0: index}, rounding_mode="ROUND").outputs[0])
+    b.set(compat.socket(switch, "Index"),
+          b.result("FunctionNodeFloatToInt", "Integer", {"Float": index}, rounding_mode="ROUND"))
     for k in range(3):
-        b.set(switch.inputs[k + 1], b.node("ShaderNodeCombineXYZ", components(xyz, k)).outputs[0])
-    return switch.outputs[0]
+        b.set(compat.socket(switch, str(k)), b.result("ShaderNodeCombineXYZ", "Vector", components(xyz, k)))
+    return compat.socket(switch, "Output", out=True)
 
 
 def _bend(b: Builder, p, along, toward, t, clamped, coord, k):
@@ -190,7 +212,7 @@ def _bend(b: Builder, p, along, toward, t, clamped, coord, k):
 def _deformed(b: Builder, kind: str, p_obj, frame, along, k):
     """The deformed object-space position of the points at `p_obj` (strength and falloff included)."""
     transform, inverse, identity = frame
-    local = b.node("FunctionNodeTransformPoint", {"Vector": p_obj, "Transform": inverse}).outputs[0]
+    local = b.result("FunctionNodeTransformPoint", "Vector", {"Vector": p_obj, "Transform": inverse})
     p = b.switch("VECTOR", identity, local, p_obj)
     t = b.vmath("DOT_PRODUCT", p, along)
     clamped, coord = _profile_coordinate(b, t)
@@ -200,18 +222,13 @@ def _deformed(b: Builder, kind: str, p_obj, frame, along, k):
         q = _twist(b, p, along, coord)
     else:
         q = _bend(b, p, along, _next_axis(b, along), t, clamped, coord, k)
-    mix = b.node("ShaderNodeMix", data_type="VECTOR", clamp_factor=False)
-    b.set(mix.inputs[0], _weight(b, t, clamped))
-    b.set(mix.inputs[4], p)
-    b.set(mix.inputs[5], q)
-    full = b.node("FunctionNodeCompare", data_type="FLOAT", operation="EQUAL")
-    b.set(full.inputs[0], b.inp("Strength"))
-    full.inputs[1].default_value = 1.0
-    full.inputs["Epsilon"].default_value = 0.0
+    mix = b.result("ShaderNodeMix", "Result", {"Factor": _weight(b, t, clamped), "A": p, "B": q},
+                   data_type="VECTOR", clamp_factor=False)
+    full = _compare_float(b, b.inp("Strength"), 1.0)
     no_falloff = b.math("LESS_THAN", b.inp("Falloff"), 1e-30)
-    plain = b.node("FunctionNodeBooleanMath", {0: full.outputs[0], 1: no_falloff}, operation="AND").outputs[0]
-    mixed = b.switch("VECTOR", plain, mix.outputs[1], q)
-    back = b.node("FunctionNodeTransformPoint", {"Vector": mixed, "Transform": transform}).outputs[0]
+    plain = _boolean(b, "AND", full, no_falloff)
+    mixed = b.switch("VECTOR", plain, mix, q)
+    back = b.result("FunctionNodeTransformPoint", "Vector", {"Vector": mixed, "Transform": transform})
     return b.switch("VECTOR", identity, back, mixed)
 
 
@@ -230,8 +247,7 @@ def _field_group(kind: str, name: str) -> bpy.types.NodeTree:
     b = Builder(tree)
     k = b.math("MULTIPLY", b.inp("Factor"), b.inp("Curvature")) if kind == BEND else None
     frame = (b.inp("Transform"), b.inp("Inverse"), b.inp("Identity"))
-    out = b.node("NodeGroupOutput")
-    b.set(out.inputs[0], _deformed(b, kind, b.inp("Position"), frame, b.inp("Along"), k))
+    b.output(_deformed(b, kind, b.inp("Position"), frame, b.inp("Along"), k), "Position")
     b.arrange()
     return tree
 
@@ -269,32 +285,30 @@ def build_group(kind: str, name: Optional[str] = None) -> bpy.types.NodeTree:
         node = b.node("GeometryNodeGroup", node_tree=inner)
         for socket_name, value in (("Position", position), ("Along", along), ("Transform", transform),
                                    ("Inverse", inverse), ("Identity", identity)):
-            b.set(node.inputs[socket_name], value)
+            b.set(compat.socket(node, socket_name), value)
         for item in tree_inputs(kind):
-            b.set(node.inputs[item[0]], b.inp(item[0]))
-        return node.outputs[0]
+            b.set(compat.socket(node, item[0]), b.inp(item[0]))
+        return compat.socket(node, "Position", out=True)
 
-    p_obj = b.node("GeometryNodeInputPosition").outputs[0]
+    p_obj = b.result("GeometryNodeInputPosition", "Position")
     moved_p = deformed(p_obj)
     handles = b.node("GeometryNodeInputCurveHandlePositions")
-    curve = b.node("GeometryNodeCurveSetHandles", {"Curve": b.inp("Geometry")}, handle_type="FREE",
-                   mode={"LEFT", "RIGHT"}).outputs[0]
+    curve = b.result("GeometryNodeCurveSetHandles", "Curve", {"Curve": b.inp("Geometry")}, handle_type="FREE",
+                     mode={"LEFT", "RIGHT"})
     for side in ("LEFT", "RIGHT"):
-        target = b.vmath("ADD", b.vmath("SUBTRACT", deformed(handles.outputs[side.title()]), moved_p), p_obj)
-        curve = b.node("GeometryNodeSetCurveHandlePositions", {"Curve": curve, "Position": target},
-                       mode=side).outputs[0]
+        handle = compat.socket(handles, side.title(), out=True)
+        target = b.vmath("ADD", b.vmath("SUBTRACT", deformed(handle), moved_p), p_obj)
+        curve = b.result("GeometryNodeSetCurveHandlePositions", "Curve", {"Curve": curve, "Position": target},
+                         mode=side)
     # the handle nodes run only when there are curves (a lazy Switch): fed a mesh alone they put an
     # "unsupported type" note in the modifier panel
     curves = b.node("GeometryNodeAttributeDomainSize", {"Geometry": b.inp("Geometry")}, component="CURVE")
-    geometry = b.switch("GEOMETRY", b.math("GREATER_THAN", curves.outputs["Point Count"], 0.0),
+    geometry = b.switch("GEOMETRY", b.math("GREATER_THAN", compat.socket(curves, "Point Count", out=True), 0.0),
                         b.inp("Geometry"), curve)
-    result = b.node("GeometryNodeSetPosition", {"Geometry": geometry, "Position": moved_p}).outputs[0]
+    result = b.result("GeometryNodeSetPosition", "Geometry", {"Geometry": geometry, "Position": moved_p})
     if kind == BEND:
-        flat = b.node("FunctionNodeCompare", data_type="FLOAT", operation="EQUAL")
-        b.set(flat.inputs[0], b.math("MULTIPLY", b.inp("Factor"), b.inp("Curvature")))
-        flat.inputs[1].default_value = 0.0
-        flat.inputs["Epsilon"].default_value = 0.0
-        result = b.switch("GEOMETRY", flat.outputs[0], result, b.inp("Geometry"))
+        flat = _compare_float(b, b.math("MULTIPLY", b.inp("Factor"), b.inp("Curvature")), 0.0)
+        result = b.switch("GEOMETRY", flat, result, b.inp("Geometry"))
     b.output(result)
     b.arrange()
     item = next(i for i in tree.interface.items_tree if getattr(i, "name", "") == "Axis" and i.item_type == "SOCKET")
@@ -359,16 +373,13 @@ def set_inputs(modifier: bpy.types.Modifier, **values: Any) -> None:
         name = key.replace("_", " ").title() if key.islower() else key
         identifier = input_identifier(tree, name)
         if name == "Axis":
-            value = axis_value(value)
-        elif isinstance(value, bool):
-            value = bool(value)
-        modifier[identifier] = value
+            compat.set_modifier_menu(modifier, identifier, value, axis_value(value))
+        else:
+            compat.set_modifier_input(modifier, identifier, value)
     modifier.id_data.update_tag()
 
 
 def set_strength_attribute(modifier: bpy.types.Modifier, name: str) -> None:
     """Read Strength from the vertex group or attribute `name` (the modifier's attribute toggle)."""
-    identifier = input_identifier(modifier.node_group, "Strength")
-    modifier[identifier + "_use_attribute"] = True
-    modifier[identifier + "_attribute_name"] = name
+    compat.use_modifier_attribute(modifier, input_identifier(modifier.node_group, "Strength"), name)
     modifier.id_data.update_tag()

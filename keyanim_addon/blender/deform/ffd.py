@@ -22,8 +22,9 @@ import bpy
 import numpy as np
 
 from ...core.deform import ffd as core
+from .. import compat
 from .barr import PROFILE_NODE
-from ..nodetree import Builder, add_input, input_identifier, new_modifier_tree
+from ..nodetree import Builder, add_input, input_value, new_modifier_tree, set_input_value
 
 FFD_MODIFIER = "KeyAnim FFD"
 EFFD_MODIFIER = "KeyAnim EFFD"
@@ -75,36 +76,40 @@ def _bernstein(b: Builder, x: Socket, degree: int) -> list[Socket]:
 
 def _as_vector(b: Builder, value: Socket) -> Socket:
     """A float field as a vector field (x = y = z = value), converted once for reuse."""
-    return b.node("ShaderNodeCombineXYZ", {0: value, 1: value, 2: value}).outputs[0]
+    return b.result("ShaderNodeCombineXYZ", "Vector", {"X": value, "Y": value, "Z": value})
 
 
 def _factor(b: Builder, w: Socket, enabled: Socket) -> Socket:
     """Factor times (Use W Curve ? FloatCurve(w) : 1), times the cage-is-valid flag."""
-    curve = b.node("ShaderNodeFloatCurve", {0: 1.0, 1: w}, name=PROFILE_NODE, label="Factor curve f_w(w)")
-    shaped = b.switch("FLOAT", b.inp("Use W Curve"), 1.0, curve.outputs[0])
+    curve = b.result("ShaderNodeFloatCurve", "Value", {"Factor": 1.0, "Value": w}, name=PROFILE_NODE,
+                     label="Factor curve f_w(w)")
+    shaped = b.switch("FLOAT", b.inp("Use W Curve"), 1.0, curve)
     return b.math("MULTIPLY", b.math("MULTIPLY", b.inp("Factor"), shaped), enabled)
 
 
 def _cage(b: Builder, count: int) -> tuple[Socket, Socket]:
     """The cage geometry in the object's space and a 1/0 flag: does it have `count` points."""
     info = b.node("GeometryNodeObjectInfo", {"Object": b.inp("Cage")}, transform_space="RELATIVE")
-    size = b.node("GeometryNodeAttributeDomainSize", {0: info.outputs["Geometry"]}, component="MESH")
-    ok = b.node("FunctionNodeCompare", {2: size.outputs["Point Count"], 3: count}, data_type="INT",
-                operation="EQUAL")
-    return info.outputs["Geometry"], b.switch("FLOAT", ok.outputs[0], 0.0, 1.0)
+    geometry = compat.socket(info, "Geometry", out=True)
+    return geometry, _has_points(b, geometry, count)
+
+
+def _has_points(b: Builder, mesh: Socket, count: int) -> Socket:
+    """1 when the mesh `mesh` has `count` points, else 0."""
+    size = b.result("GeometryNodeAttributeDomainSize", "Point Count", {"Geometry": mesh}, component="MESH")
+    ok = b.result("FunctionNodeCompare", "Result", {"A": size, "B": count}, data_type="INT", operation="EQUAL")
+    return b.switch("FLOAT", ok, 0.0, 1.0)
 
 
 def _named(b: Builder, name: str, data_type: str) -> Socket:
     """A Named Attribute field."""
-    node = b.node("GeometryNodeInputNamedAttribute", {"Name": name}, data_type=data_type)
-    return node.outputs["Attribute"]
+    return b.result("GeometryNodeInputNamedAttribute", "Attribute", {"Name": name}, data_type=data_type)
 
 
 def _sample(b: Builder, geometry: Socket, value: Socket, index: Socket | int) -> Socket:
     """Sample Index of a vector field on the cage's points (a field: evaluated once per point)."""
-    node = b.node("GeometryNodeSampleIndex", {"Geometry": geometry, "Value": value, "Index": index},
-                  data_type="FLOAT_VECTOR", domain="POINT")
-    return node.outputs[0]
+    return b.result("GeometryNodeSampleIndex", "Value", {"Geometry": geometry, "Value": value, "Index": index},
+                    data_type="FLOAT_VECTOR", domain="POINT")
 
 
 def _cage_value(b: Builder, geometry: Socket, value: Socket, key: Socket, index: "int | Socket") -> Socket:
@@ -114,13 +119,16 @@ def _cage_value(b: Builder, geometry: Socket, value: Socket, key: Socket, index:
     order, and computed once on the cage (a Sample Index with a constant index is still a
     per-point field, about 1.5 ms per node on a million points).
     """
-    pick = b.node("FunctionNodeCompare", {0: key, 1: index if isinstance(index, Socket) else float(index),
-                                          "Epsilon": 0.25}, data_type="FLOAT",
-                  operation="EQUAL")
-    stat = b.node("GeometryNodeAttributeStatistic", {0: geometry, 1: pick.outputs[0]},
-                  data_type="FLOAT_VECTOR", domain="POINT")
-    b.set(_typed(stat.inputs, "Attribute", "VECTOR"), value)
-    return _typed(stat.outputs, "Mean", "VECTOR")
+    pick = _near(b, key, index if isinstance(index, Socket) else float(index))
+    return b.result("GeometryNodeAttributeStatistic", "Mean", {"Geometry": geometry, "Selection": pick,
+                                                              "Attribute": value},
+                    data_type="FLOAT_VECTOR", domain="POINT")
+
+
+def _near(b: Builder, a: Socket, value: "float | Socket") -> Socket:
+    """Whether the float `a` is within 0.25 of `value` (indices held in floats)."""
+    return b.result("FunctionNodeCompare", "Result", {"A": a, "B": value, "Epsilon": 0.25}, data_type="FLOAT",
+                    operation="EQUAL")
 
 
 def _lattice_key(b: Builder, degrees: Sequence[int]) -> Socket:
@@ -132,22 +140,20 @@ def _lattice_key(b: Builder, degrees: Sequence[int]) -> Socket:
 
 def _keys_valid(b: Builder, geometry: Socket, key: Socket, count: int, valid: Socket) -> Socket:
     """1 when the cage's lattice indices run over 0..count-1 (min, max and sum agree), times `valid`."""
-    stat = b.node("GeometryNodeAttributeStatistic", {0: geometry}, data_type="FLOAT", domain="POINT")
-    b.set(_typed(stat.inputs, "Attribute", "VALUE"), key)
-    checks = [(_typed(stat.outputs, "Min", "VALUE"), 0.0), (_typed(stat.outputs, "Max", "VALUE"), count - 1.0),
-              (_typed(stat.outputs, "Sum", "VALUE"), count * (count - 1) / 2.0)]
-    for socket, expected in checks:
-        same = b.node("FunctionNodeCompare", {0: socket, 1: expected, "Epsilon": 0.25}, data_type="FLOAT",
-                      operation="EQUAL")
-        valid = b.math("MULTIPLY", valid, b.switch("FLOAT", same.outputs[0], 0.0, 1.0))
+    stat = b.node("GeometryNodeAttributeStatistic", {"Geometry": geometry, "Attribute": key}, data_type="FLOAT",
+                  domain="POINT")
+    checks = [("Min", 0.0), ("Max", count - 1.0), ("Sum", count * (count - 1) / 2.0)]
+    for output, expected in checks:
+        same = _near(b, compat.socket(stat, output, out=True), expected)
+        valid = b.math("MULTIPLY", valid, b.switch("FLOAT", same, 0.0, 1.0))
     return valid
 
 
 def _warn_unless(b: Builder, valid: Socket, message: str) -> Socket:
     """`valid` (1/0) passed through a Warning node, which shows `message` on the modifier when it is 0."""
     bad = b.math("LESS_THAN", valid, 0.5)
-    node = b.node("GeometryNodeWarning", {"Show": bad, "Message": message}, warning_type="ERROR")
-    return b.switch("FLOAT", node.outputs["Show"], 1.0, 0.0)
+    shown = b.result("GeometryNodeWarning", "Show", {"Show": bad, "Message": message}, warning_type="ERROR")
+    return b.switch("FLOAT", shown, 1.0, 0.0)
 
 
 def _template(name: str) -> str:
@@ -170,16 +176,10 @@ def _current(mod: bpy.types.Modifier, name: str) -> bool:
     return tree is not None and tree.get(GROUP_KEY) == name and tree.get(GROUP_VERSION_KEY) == GROUP_VERSION
 
 
-def _typed(sockets, name: str, socket_type: str) -> Socket:
-    """The socket called `name` of `socket_type` (4.3 nodes keep one socket per data type)."""
-    return next(s for s in sockets if s.name == name and s.type == socket_type)
-
-
 def _finish(b: Builder, offset: Socket, weight: Socket) -> None:
     """Set Position with Offset = weight * offset, then the group output."""
     moved = b.vmath("SCALE", offset, scale=weight)
-    setpos = b.node("GeometryNodeSetPosition", {"Geometry": b.inp("Geometry"), "Offset": moved})
-    b.output(setpos.outputs[0])
+    b.output(b.result("GeometryNodeSetPosition", "Geometry", {"Geometry": b.inp("Geometry"), "Offset": moved}))
 
 
 def _layout(tree: bpy.types.NodeTree) -> None:
@@ -201,10 +201,10 @@ def _pick(b: Builder, index: Socket, fields: list) -> Socket:
     node = b.node("GeometryNodeIndexSwitch", data_type="FLOAT")
     while len(node.index_switch_items) < len(fields):
         node.index_switch_items.new()
-    b.set(node.inputs["Index"], index)
+    b.set(compat.socket(node, "Index"), index)
     for item, field in enumerate(fields):
-        b.set(node.inputs[item + 1], field)
-    return node.outputs[0]
+        b.set(compat.socket(node, str(item)), field)
+    return compat.socket(node, "Output", out=True)
 
 
 def _row_repeat(b: Builder, l: int, m: int) -> tuple:
@@ -212,8 +212,8 @@ def _row_repeat(b: Builder, l: int, m: int) -> tuple:
     start, end = b.node("GeometryNodeRepeatInput"), b.node("GeometryNodeRepeatOutput")
     start.pair_with_output(end)
     end.repeat_items.new("VECTOR", "Offset")
-    start.inputs["Iterations"].default_value = (l + 1) * (m + 1)
-    row = start.outputs["Iteration"]
+    compat.socket(start, "Iterations").default_value = (l + 1) * (m + 1)
+    row = compat.socket(start, "Iteration", out=True)
     i = b.math("FLOORED_MODULO", row, float(l + 1))
     j = b.math("FLOOR", b.math("DIVIDE", b.math("ADD", row, 0.5), float(l + 1)))
     return start, end, row, i, j
@@ -236,8 +236,14 @@ def _rows_in_zone(b: Builder, geometry: Socket, delta: Socket, key: Socket, bs: 
         d = _cage_value(b, geometry, delta, key, index)
         acc = b.vmath("SCALE", d, scale=bu[k]) if acc is None else b.vmath("MULTIPLY_ADD", d, bu_vec[k], acc)
     weight = b.math("MULTIPLY", _pick(b, i, bs), _pick(b, j, bt))
-    b.set(end.inputs["Offset"], b.vmath("MULTIPLY_ADD", acc, _as_vector(b, weight), start.outputs["Offset"]))
-    return end.outputs["Offset"]
+    return _close_repeat(b, start, end, b.vmath("MULTIPLY_ADD", acc, _as_vector(b, weight),
+                                                compat.socket(start, "Offset", out=True)))
+
+
+def _close_repeat(b: Builder, start: bpy.types.Node, end: bpy.types.Node, offset: Socket) -> Socket:
+    """Feed the repeat zone's next Offset with `offset`; the zone's final Offset."""
+    b.set(compat.socket(end, "Offset"), offset)
+    return compat.socket(end, "Offset", out=True)
 
 
 def ffd_group(degrees: Sequence[int]) -> bpy.types.NodeTree:
@@ -264,16 +270,16 @@ def ffd_group(degrees: Sequence[int]) -> bpy.types.NodeTree:
     for name_, axis, deg in zip(INDEX_ATTRIBUTES, axes, (l, m, n)):
         frac = b.math("DIVIDE", _named(b, name_, "INT"), float(deg))
         rest = b.vmath("MULTIPLY_ADD", axis, _as_vector(b, frac), rest)
-    delta = b.vmath("SUBTRACT", b.node("GeometryNodeInputPosition").outputs[0], rest)
+    delta = b.vmath("SUBTRACT", b.result("GeometryNodeInputPosition", "Position"), rest)
     # local coordinates by the course's projection; dual vectors are single values
-    rel = b.vmath("SUBTRACT", b.node("GeometryNodeInputPosition").outputs[0], origin)
+    rel = b.vmath("SUBTRACT", b.result("GeometryNodeInputPosition", "Position"), origin)
     coords, raw = [], []
     for a in range(3):
         normal = b.vmath("CROSS_PRODUCT", axes[(a + 1) % 3], axes[(a + 2) % 3])
         dual = b.vmath("SCALE", normal, scale=b.math("DIVIDE", 1.0, b.vmath("DOT_PRODUCT", normal, axes[a])))
         x = b.vmath("DOT_PRODUCT", rel, dual)
         raw.append(x)
-        coords.append(b.node("ShaderNodeClamp", {"Value": x, "Min": 0.0, "Max": 1.0}).outputs[0])
+        coords.append(b.result("ShaderNodeClamp", "Result", {"Value": x, "Min": 0.0, "Max": 1.0}))
     outside = b.math("MAXIMUM", b.math("MAXIMUM", b.math("ABSOLUTE", b.math("SUBTRACT", raw[0], coords[0])),
                                        b.math("ABSOLUTE", b.math("SUBTRACT", raw[1], coords[1]))),
                      b.math("ABSOLUTE", b.math("SUBTRACT", raw[2], coords[2])))
@@ -318,16 +324,13 @@ def _sorted_cage(b: Builder, count: int) -> tuple[Socket, Socket, Socket]:
     """
     info = b.node("GeometryNodeObjectInfo", {"Object": b.inp("Cage")}, transform_space="RELATIVE")
     key = _named(b, LATTICE_INDEX_ATTRIBUTE, "INT")
-    ordered = b.node("GeometryNodeSortElements", {"Geometry": info.outputs["Geometry"], "Sort Weight": key},
-                     domain="POINT").outputs[0]
-    size = b.node("GeometryNodeAttributeDomainSize", {0: ordered}, component="MESH")
-    ok = b.node("FunctionNodeCompare", {2: size.outputs["Point Count"], 3: count}, data_type="INT",
-                operation="EQUAL")
-    misplaced = b.math("ABSOLUTE", b.math("SUBTRACT", key, b.node("GeometryNodeInputIndex").outputs[0]))
-    stat = b.node("GeometryNodeAttributeStatistic", {0: ordered}, data_type="FLOAT", domain="POINT")
-    b.set(_typed(stat.inputs, "Attribute", "VALUE"), misplaced)
-    in_order = b.math("LESS_THAN", _typed(stat.outputs, "Max", "VALUE"), 0.5)
-    valid = b.math("MULTIPLY", b.switch("FLOAT", ok.outputs[0], 0.0, 1.0), in_order)
+    ordered = b.result("GeometryNodeSortElements", "Geometry",
+                       {"Geometry": compat.socket(info, "Geometry", out=True), "Sort Weight": key}, domain="POINT")
+    misplaced = b.math("ABSOLUTE", b.math("SUBTRACT", key, b.result("GeometryNodeInputIndex", "Index")))
+    worst = b.result("GeometryNodeAttributeStatistic", "Max", {"Geometry": ordered, "Attribute": misplaced},
+                     data_type="FLOAT", domain="POINT")
+    in_order = b.math("LESS_THAN", worst, 0.5)
+    valid = b.math("MULTIPLY", _has_points(b, ordered, count), in_order)
     return ordered, info, _warn_unless(b, valid, CAGE_WARNING)
 
 
@@ -339,11 +342,11 @@ def _smooth_join(b: Builder, cage: Socket, delta: Socket, lattice: core.CellLatt
     Rest face points lie on the line between their neighbours, so this is join_c1 of the positions.
     """
     width = 2 * lattice.degrees[0] + 1
-    index = b.node("GeometryNodeInputIndex").outputs[0]
+    index = b.result("GeometryNodeInputIndex", "Index")
     column = b.math("FLOORED_MODULO", index, float(width))
-    on_face = b.node("FunctionNodeCompare", {0: column, 1: float(lattice.degrees[0]), "Epsilon": 0.25},
-                     data_type="FLOAT", operation="EQUAL").outputs[0]
-    use = b.node("FunctionNodeBooleanMath", {0: on_face, 1: b.inp("Smooth Join")}, operation="AND").outputs[0]
+    on_face = _near(b, column, float(lattice.degrees[0]))
+    use = b.result("FunctionNodeBooleanMath", "Boolean", {"Boolean": on_face, "Boolean_001": b.inp("Smooth Join")},
+                   operation="AND")
     rest = _named(b, REST_ATTRIBUTE, "FLOAT_VECTOR")
     left, right = b.math("SUBTRACT", index, 1.0), b.math("ADD", index, 1.0)
     h_a = b.vmath("DISTANCE", rest, _sample(b, cage, rest, left))
@@ -351,11 +354,7 @@ def _smooth_join(b: Builder, cage: Socket, delta: Socket, lattice: core.CellLatt
     total = b.math("ADD", h_a, h_b)
     blend = b.vmath("MULTIPLY_ADD", _sample(b, cage, delta, left), _as_vector(b, b.math("DIVIDE", h_b, total)),
                     b.vmath("SCALE", _sample(b, cage, delta, right), scale=b.math("DIVIDE", h_a, total)))
-    node = b.node("GeometryNodeSwitch", input_type="VECTOR")
-    b.set(node.inputs["Switch"], use)
-    b.set(node.inputs["False"], delta)
-    b.set(node.inputs["True"], blend)
-    return node.outputs[0]
+    return b.switch("VECTOR", use, delta, blend)
 
 
 def effd_group(lattice: core.CellLattice) -> bpy.types.NodeTree:
@@ -378,19 +377,20 @@ def effd_group(lattice: core.CellLattice) -> bpy.types.NodeTree:
     cage, info, valid = _sorted_cage(b, len(lattice.points))
     # rest points are stored in the cage's own space: carry them into the object's space like positions
     rest = _named(b, REST_ATTRIBUTE, "FLOAT_VECTOR")
-    scaled = b.vmath("MULTIPLY", rest, info.outputs["Scale"])
-    rotated = b.node("FunctionNodeRotateVector", {0: scaled, 1: info.outputs["Rotation"]}).outputs[0]
-    rest_obj = b.vmath("ADD", rotated, info.outputs["Location"])
-    delta = b.vmath("SUBTRACT", b.node("GeometryNodeInputPosition").outputs[0], rest_obj)
+    scaled = b.vmath("MULTIPLY", rest, compat.socket(info, "Scale", out=True))
+    rotated = b.result("FunctionNodeRotateVector", "Vector",
+                       {"Vector": scaled, "Rotation": compat.socket(info, "Rotation", out=True)})
+    rest_obj = b.vmath("ADD", rotated, compat.socket(info, "Location", out=True))
+    delta = b.vmath("SUBTRACT", b.result("GeometryNodeInputPosition", "Position"), rest_obj)
     if lattice.kind == "JOINED":
         delta = _smooth_join(b, cage, delta, lattice)
-    store = b.node("GeometryNodeStoreNamedAttribute", {"Geometry": cage, "Name": DELTA_ATTRIBUTE},
-                   data_type="FLOAT_VECTOR", domain="POINT")
-    b.set(_typed(store.inputs, "Value", "VECTOR"), delta)
-    cage, delta = store.outputs[0], _named(b, DELTA_ATTRIBUTE, "FLOAT_VECTOR")
+    cage = b.result("GeometryNodeStoreNamedAttribute", "Geometry",
+                    {"Geometry": cage, "Name": DELTA_ATTRIBUTE, "Value": delta}, data_type="FLOAT_VECTOR",
+                    domain="POINT")
+    delta = _named(b, DELTA_ATTRIBUTE, "FLOAT_VECTOR")
     cell = _named(b, CELL_ATTRIBUTE, "INT")
-    stu = b.node("ShaderNodeSeparateXYZ", {0: _named(b, STU_ATTRIBUTE, "FLOAT_VECTOR")})
-    coords = [stu.outputs[i] for i in range(3)]
+    stu = b.node("ShaderNodeSeparateXYZ", {"Vector": _named(b, STU_ATTRIBUTE, "FLOAT_VECTOR")})
+    coords = [compat.socket(stu, axis, out=True) for axis in "XYZ"]
     located = b.math("GREATER_THAN", cell, -0.5)
     weight = b.math("MULTIPLY", _factor(b, coords[2], valid), located)
     bs, bt, bu = (_bernstein(b, x, d) for x, d in zip(coords, (l, m, n)))
@@ -401,8 +401,9 @@ def effd_group(lattice: core.CellLattice) -> bpy.types.NodeTree:
         d = _sample(b, cage, delta, index)
         acc = b.vmath("SCALE", d, scale=bu[k]) if acc is None else b.vmath("MULTIPLY_ADD", d, bu_vec[k], acc)
     weight_row = b.math("MULTIPLY", _pick(b, i, bs), _pick(b, j, bt))
-    b.set(end.inputs["Offset"], b.vmath("MULTIPLY_ADD", acc, _as_vector(b, weight_row), start.outputs["Offset"]))
-    _finish(b, end.outputs["Offset"], weight)
+    offset = _close_repeat(b, start, end, b.vmath("MULTIPLY_ADD", acc, _as_vector(b, weight_row),
+                                                  compat.socket(start, "Offset", out=True)))
+    _finish(b, offset, weight)
     _layout(tree)
     return tree
 
@@ -492,7 +493,7 @@ def check_cage(cage: bpy.types.Object, degrees: Sequence[int]) -> None:
 def _set_inputs(mod: bpy.types.Modifier, values: dict) -> None:
     """Write modifier inputs by their group socket names."""
     for name, value in values.items():
-        mod[input_identifier(mod.node_group, name)] = value
+        set_input_value(mod, name, value)
     mod.id_data.update_tag()
 
 
@@ -519,7 +520,7 @@ def add_ffd_modifier(obj: bpy.types.Object, cage: bpy.types.Object, factor: floa
 
 def read_ffd_box(mod: bpy.types.Modifier) -> core.Box:
     """The rest box (object space) a "KeyAnim FFD" modifier uses."""
-    get = lambda name: np.array(mod[input_identifier(mod.node_group, name)], dtype=np.float64)  # noqa: E731
+    get = lambda name: np.array(input_value(mod, name), dtype=np.float64)  # noqa: E731
     return core.Box(get("Origin"), np.stack([get(f"Axis {a}") for a in "STU"]))
 
 
@@ -658,7 +659,7 @@ def remove_ffd(obj: bpy.types.Object) -> set[bpy.types.Object]:
     for mod in ffd_modifiers(obj):
         tree = mod.node_group
         try:
-            cage = mod[input_identifier(tree, "Cage")]
+            cage = input_value(mod, "Cage")
         except KeyError:
             cage = None
         if cage is not None:
@@ -680,7 +681,7 @@ def delete_unused_cages(cages: set[bpy.types.Object]) -> int:
     for obj in bpy.data.objects:
         for mod in ffd_modifiers(obj):
             try:
-                used.add(mod[input_identifier(mod.node_group, "Cage")])
+                used.add(input_value(mod, "Cage"))
             except KeyError:
                 pass
     deleted = 0

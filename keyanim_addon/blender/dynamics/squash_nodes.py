@@ -30,12 +30,12 @@ def build_group() -> bpy.types.NodeTree:
     b = Builder(tree)
     s = b.inp("Factor")
     d = b.vmath("NORMALIZE", b.inp("Direction"))
-    q = b.vmath("SUBTRACT", b.node("GeometryNodeInputPosition").outputs[0], b.inp("Pivot"))
+    q = b.vmath("SUBTRACT", b.result("GeometryNodeInputPosition", "Position"), b.inp("Pivot"))
     across = b.math("POWER", s, -0.5)
     along = b.math("MULTIPLY", b.math("SUBTRACT", s, across), b.vmath("DOT_PRODUCT", q, d))
     moved = b.vmath("ADD", b.vmath("ADD", b.vmath("SCALE", q, scale=across), b.vmath("SCALE", d, scale=along)),
                     b.inp("Pivot"))
-    b.output(b.node("GeometryNodeSetPosition", {"Geometry": b.inp("Geometry"), "Position": moved}).outputs[0])
+    b.output(b.result("GeometryNodeSetPosition", "Geometry", {"Geometry": b.inp("Geometry"), "Position": moved}))
     b.arrange()
     return tree
 

@@ -17,6 +17,7 @@ from typing import Sequence
 import bpy
 import numpy as np
 
+from .. import compat
 from . import nodes as nodes_morph
 
 GROUP_NAME = "KeyAnim Feature Morph"
@@ -48,32 +49,30 @@ class _Graph:
         """A Vector Math node; its vector output (or the float one for DOT_PRODUCT and LENGTH)."""
         node = self._place(self.tree.nodes.new("ShaderNodeVectorMath"))
         node.operation = op
-        self._feed(node.inputs[0], a)
+        self._feed(compat.socket(node, "Vector"), a)
         if b is not None:
-            self._feed(node.inputs[1], b)
+            self._feed(compat.socket(node, "Vector_001"), b)
         if scale is not None:
-            self._feed(node.inputs["Scale"], scale)
-        return node.outputs["Value" if op in ("DOT_PRODUCT", "LENGTH") else "Vector"]
+            self._feed(compat.socket(node, "Scale"), scale)
+        return compat.socket(node, "Value" if op in ("DOT_PRODUCT", "LENGTH") else "Vector", out=True)
 
     def num(self, op: str, a, b=None, c=None) -> bpy.types.NodeSocket:
         """A Math node (c: the third input of MULTIPLY_ADD)."""
         node = self._place(self.tree.nodes.new("ShaderNodeMath"))
         node.operation = op
-        for sock, value in zip(node.inputs, (a, b, c)):
+        for key, value in (("Value", a), ("Value_001", b), ("Value_002", c)):
             if value is not None:
-                self._feed(sock, value)
-        return node.outputs[0]
+                self._feed(compat.socket(node, key), value)
+        return compat.socket(node, "Value", out=True)
 
     def mix_vec(self, factor, a, b) -> bpy.types.NodeSocket:
         """mix(a, b, factor) of two vectors."""
         node = self._place(self.tree.nodes.new("ShaderNodeMix"))
         node.data_type = "VECTOR"
         node.clamp_factor = False
-        ins = {s.identifier: s for s in node.inputs}
-        self._feed(ins["Factor_Float"], factor)
-        self._feed(ins["A_Vector"], a)
-        self._feed(ins["B_Vector"], b)
-        return {s.identifier: s for s in node.outputs}["Result_Vector"]
+        for key, value in (("Factor_Float", factor), ("A_Vector", a), ("B_Vector", b)):
+            self._feed(compat.socket(node, key), value)
+        return compat.socket(node, "Result_Vector", out=True)
 
     def column(self) -> None:
         """Start a new column of nodes (one per line pair keeps the editor readable)."""
@@ -93,9 +92,9 @@ def _line_inputs(iface, i: int) -> None:
 def _combine(g: _Graph, x, y, z) -> bpy.types.NodeSocket:
     """The vector (x, y, z) from sockets or numbers."""
     node = g._place(g.tree.nodes.new("ShaderNodeCombineXYZ"))
-    for sock, value in zip(node.inputs, (x, y, z)):
-        g._feed(sock, value)
-    return node.outputs[0]
+    for key, value in (("X", x), ("Y", y), ("Z", z)):
+        g._feed(compat.socket(node, key), value)
+    return compat.socket(node, "Vector", out=True)
 
 
 def _displacement_terms(g: _Graph, p2, q2, length, e, n, cu0, cv) -> list:
@@ -111,8 +110,8 @@ def _displacement_terms(g: _Graph, p2, q2, length, e, n, cu0, cv) -> list:
     parts = []
     for vec in (e2, n2, p2):
         sep = g._place(g.tree.nodes.new("ShaderNodeSeparateXYZ"))
-        g._feed(sep.inputs[0], vec)
-        parts.append(sep.outputs)
+        g._feed(compat.socket(sep, "Vector"), vec)
+        parts.append([compat.socket(sep, axis, out=True) for axis in "XYZ"])
     terms = []
     for axis, unit in enumerate(((1.0, 0.0, 0.0), (0.0, 1.0, 0.0))):
         se = g.num("MULTIPLY", s, parts[0][axis])
@@ -152,14 +151,15 @@ def build_group(lines: int, border: str = "CLAMP") -> bpy.types.NodeTree:
     g = _Graph(tree)
     coords = tree.nodes.new("CompositorNodeImageCoordinates")
     coords.location = (-2300, 300)
-    tree.links.new(gin.outputs["Source"], coords.inputs[0])
-    x = g.vec("ADD", coords.outputs["Pixel"], (0.5, 0.5, 0.0))          # pixel centres
-    warp = gin.outputs["Warp"]
+    tree.links.new(compat.socket(gin, "Source", out=True), compat.socket(coords, "Image"))
+    x = g.vec("ADD", compat.socket(coords, "Pixel", out=True), (0.5, 0.5, 0.0))          # pixel centres
+    warp = compat.socket(gin, "Warp", out=True)
     wsum = None
     sums = [[None, None], [None, None]]                                 # per image: x, y
     for i in range(lines):
         g.column()
-        ends = {f"{s} {e}": gin.outputs[f"Line {i + 1} {s} {e}"] for s in ("Source", "Target") for e in "PQ"}
+        ends = {f"{s} {e}": compat.socket(gin, f"Line {i + 1} {s} {e}", out=True)
+                for s in ("Source", "Target") for e in "PQ"}
         # per line constants (single values: evaluated once per frame, not per pixel)
         p = g.mix_vec(warp, ends["Source P"], ends["Target P"])
         q = g.mix_vec(warp, ends["Source Q"], ends["Target Q"])
@@ -169,13 +169,14 @@ def build_group(lines: int, border: str = "CLAMP") -> bpy.types.NodeTree:
         half = g.num("MULTIPLY", length, 0.5)
         cu0 = g.num("MULTIPLY", g.vec("DOT_PRODUCT", p, e), -1.0)          # -(P·e)
         cv = g.num("MULTIPLY", g.vec("DOT_PRODUCT", p, n), -1.0)           # -(P·n)
-        lp = g.num("POWER", length, gin.outputs["p"])
+        lp = g.num("POWER", length, compat.socket(gin, "p", out=True))
         # per pixel: distance along the line from its middle, across it, and the weight
         uc = g.num("SUBTRACT", g.num("ADD", g.vec("DOT_PRODUCT", x, e), cu0), half)
         over = g.num("MAXIMUM", g.num("SUBTRACT", g.num("ABSOLUTE", uc), half), 0.0)
         v = g.num("ADD", g.vec("DOT_PRODUCT", x, n), cv)
         dist = g.vec("LENGTH", _combine(g, over, v, 0.0))
-        weight = g.num("POWER", g.num("DIVIDE", lp, g.num("ADD", gin.outputs["a"], dist)), gin.outputs["b"])
+        shifted = g.num("ADD", compat.socket(gin, "a", out=True), dist)
+        weight = g.num("POWER", g.num("DIVIDE", lp, shifted), compat.socket(gin, "b", out=True))
         wsum = weight if wsum is None else g.num("ADD", wsum, weight)
         for k, side in enumerate(("Source", "Target")):
             for axis, (m, t) in enumerate(_displacement_terms(g, ends[f"{side} P"], ends[f"{side} Q"],
@@ -187,22 +188,23 @@ def build_group(lines: int, border: str = "CLAMP") -> bpy.types.NodeTree:
     g.column()
     xs = nodes_morph._new_node(tree, ("ShaderNodeSeparateXYZ",))
     xs.location = (g.x, 500)
-    tree.links.new(x, xs.inputs[0])
+    tree.links.new(x, compat.socket(xs, "Vector"))
     inv = g.num("DIVIDE", 1.0, wsum)
     warped = []
-    for k, image in enumerate((gin.outputs["Source"], gin.outputs["Target"])):
-        pos = [g.num("MULTIPLY_ADD", sums[k][axis], inv, xs.outputs[axis]) for axis in range(2)]
-        u = g.num("DIVIDE", pos[0], gin.outputs["Width"])
-        vv = g.num("DIVIDE", pos[1], gin.outputs["Height"])
+    for k, image in enumerate((compat.socket(gin, "Source", out=True), compat.socket(gin, "Target", out=True))):
+        pos = [g.num("MULTIPLY_ADD", sums[k][axis], inv, compat.socket(xs, name, out=True))
+               for axis, name in enumerate("XY")]
+        u = g.num("DIVIDE", pos[0], compat.socket(gin, "Width", out=True))
+        vv = g.num("DIVIDE", pos[1], compat.socket(gin, "Height", out=True))
         uv = _combine(g, u, vv, 1.0)                                     # Map UV needs z = 1
         node = nodes_morph.map_uv_node(tree, border)
         node.location = (g.x + 300, 200 - 300 * k)
-        tree.links.new(image, node.inputs["Image"])
-        tree.links.new(uv, node.inputs["UV"])
-        warped.append(node.outputs["Image"])
-    result = nodes_morph.mix_rgba(tree, gin.outputs["Dissolve"], warped[0], warped[1], (g.x + 700, 0))
+        tree.links.new(image, compat.socket(node, "Image"))
+        tree.links.new(uv, compat.socket(node, "UV"))
+        warped.append(compat.socket(node, "Image", out=True))
+    result = nodes_morph.mix_rgba(tree, compat.socket(gin, "Dissolve", out=True), warped[0], warped[1], (g.x + 700, 0))
     gout.location = (g.x + 1100, 0)
-    tree.links.new(result, gout.inputs["Image"])
+    tree.links.new(result, compat.socket(gout, "Image"))
     return tree
 
 
@@ -213,7 +215,7 @@ def set_lines(node: bpy.types.Node, source_lines: Sequence, target_lines: Sequen
     for i, (ls, lt) in enumerate(zip(src, dst)):
         for side, line in (("Source", ls), ("Target", lt)):
             for end, (x, y) in zip("PQ", (line[:2], line[2:])):
-                node.inputs[f"Line {i + 1} {side} {end}"].default_value = (x, height - y, 0.0)
+                compat.socket(node, f"Line {i + 1} {side} {end}").default_value = (x, height - y, 0.0)
 
 
 def available() -> bool:

@@ -45,12 +45,12 @@ def mix_node(tree: bpy.types.NodeTree) -> tuple:
         node.data_type = "RGBA"
         node.blend_type = "MIX"
         node.clamp_factor = True
-        ins = {s.identifier: s for s in node.inputs}
-        outs = {s.identifier: s for s in node.outputs}
-        return node, ins["Factor_Float"], ins["A_Color"], ins["B_Color"], outs["Result_Color"]
+        return (node, compat.socket(node, "Factor_Float"), compat.socket(node, "A_Color"),
+                compat.socket(node, "B_Color"), compat.socket(node, "Result_Color", out=True))
     node.blend_type = "MIX"
     node.use_alpha = False
-    return node, node.inputs[0], node.inputs[1], node.inputs[2], node.outputs[0]
+    return (node, compat.socket(node, "Fac"), compat.socket(node, "Image"), compat.socket(node, "Image_001"),
+            compat.socket(node, "Image", out=True))
 
 
 def mix_rgba(tree: bpy.types.NodeTree, factor, a, b, location=(0, 0)) -> bpy.types.NodeSocket:
@@ -66,19 +66,19 @@ def mix_rgba(tree: bpy.types.NodeTree, factor, a, b, location=(0, 0)) -> bpy.typ
         sep = tree.nodes.new("CompositorNodeSeparateColor")
         sep.location = (x - 200, y - 150 - 60 * k)
         sep.hide = True
-        tree.links.new(image, sep.inputs[0])
-        alphas.append(sep.outputs["Alpha"])
+        tree.links.new(image, compat.socket(sep, "Image"))
+        alphas.append(compat.socket(sep, "Alpha", out=True))
     diff = _math(tree, "SUBTRACT", alphas[1], alphas[0], (x, y - 150))
     alpha = _math(tree, "MULTIPLY_ADD", diff, factor, (x + 150, y - 150), alphas[0])
     node = tree.nodes.new("CompositorNodeSetAlpha")
     node.location = (x + 300, y)
     if "Type" in node.inputs:
-        node.inputs["Type"].default_value = "Replace Alpha"
+        compat.socket(node, "Type").default_value = "Replace Alpha"
     else:
         node.mode = "REPLACE_ALPHA"
-    tree.links.new(color, node.inputs["Image"])
-    tree.links.new(alpha, node.inputs["Alpha"])
-    return node.outputs["Image"]
+    tree.links.new(color, compat.socket(node, "Image"))
+    tree.links.new(alpha, compat.socket(node, "Alpha"))
+    return compat.socket(node, "Image", out=True)
 
 
 def native_bilinear() -> bool:
@@ -90,9 +90,9 @@ def map_uv_node(tree: bpy.types.NodeTree, border: str) -> bpy.types.Node:
     """A Map UV node reading bilinearly (5.x) or the nearest pixel (4.x), extended or clear outside."""
     node = tree.nodes.new("CompositorNodeMapUV")
     if native_bilinear():
-        node.inputs["Interpolation"].default_value = "Bilinear"
+        compat.socket(node, "Interpolation").default_value = "Bilinear"
         for axis in ("Extension X", "Extension Y"):
-            node.inputs[axis].default_value = "Extend" if border == "CLAMP" else "Clip"
+            compat.socket(node, axis).default_value = "Extend" if border == "CLAMP" else "Clip"
     else:
         node.filter_type = "NEAREST"
     return node
@@ -103,22 +103,22 @@ def _math(tree: bpy.types.NodeTree, op: str, a, b, location, c=None) -> bpy.type
     node = _new_node(tree, ("ShaderNodeMath", "CompositorNodeMath"))
     node.operation = op
     node.location = location
-    for sock, value in zip(node.inputs, (a, b, c)):
+    for key, value in (("Value", a), ("Value_001", b), ("Value_002", c)):
         if isinstance(value, bpy.types.NodeSocket):
-            tree.links.new(value, sock)
+            tree.links.new(value, compat.socket(node, key))
         elif value is not None:
-            sock.default_value = value
-    return node.outputs[0]
+            compat.socket(node, key).default_value = value
+    return compat.socket(node, "Value", out=True)
 
 
 def _combine(tree: bpy.types.NodeTree, x, y, location) -> bpy.types.NodeSocket:
     """The UV vector (x, y, 1): Map UV multiplies by the third component."""
     node = _new_node(tree, ("ShaderNodeCombineXYZ", "CompositorNodeCombineXYZ"))
     node.location = location
-    tree.links.new(x, node.inputs["X"])
-    tree.links.new(y, node.inputs["Y"])
-    node.inputs["Z"].default_value = 1.0
-    return node.outputs[0]
+    tree.links.new(x, compat.socket(node, "X"))
+    tree.links.new(y, compat.socket(node, "Y"))
+    compat.socket(node, "Z").default_value = 1.0
+    return compat.socket(node, "Vector", out=True)
 
 
 def _taps_1d(tree: bpy.types.NodeTree, coord, size, border: str, location) -> tuple:
@@ -154,16 +154,16 @@ def _bilinear_taps(tree: bpy.types.NodeTree, image, uv, width, height, border: s
     """Bilinear lookup from four nearest-pixel Map UV taps (4.x, whose Map UV has no bilinear)."""
     sep = _new_node(tree, ("CompositorNodeSeparateXYZ", "ShaderNodeSeparateXYZ"))
     sep.location = (-1700, y0)
-    tree.links.new(uv, sep.inputs[0])
-    u0, u1, tx = _taps_1d(tree, sep.outputs["X"], width, border, (-1500, y0 + 150))
-    v0, v1, ty = _taps_1d(tree, sep.outputs["Y"], height, border, (-1500, y0 - 250))
+    tree.links.new(uv, compat.socket(sep, "Vector"))
+    u0, u1, tx = _taps_1d(tree, compat.socket(sep, "X", out=True), width, border, (-1500, y0 + 150))
+    v0, v1, ty = _taps_1d(tree, compat.socket(sep, "Y", out=True), height, border, (-1500, y0 - 250))
     taps = []
     for k, (u, v) in enumerate(((u0, v0), (u1, v0), (u0, v1), (u1, v1))):
         node = map_uv_node(tree, border)
         node.location = (-450, y0 + 150 - 100 * k)
-        tree.links.new(image, node.inputs["Image"])
-        tree.links.new(_combine(tree, u, v, (-650, y0 + 150 - 100 * k)), node.inputs["UV"])
-        taps.append(node.outputs["Image"])
+        tree.links.new(image, compat.socket(node, "Image"))
+        tree.links.new(_combine(tree, u, v, (-650, y0 + 150 - 100 * k)), compat.socket(node, "UV"))
+        taps.append(compat.socket(node, "Image", out=True))
     rows = [mix_rgba(tree, tx, left, right, (-250, y0 + 100 - 250 * k))
             for k, (left, right) in enumerate(((taps[0], taps[1]), (taps[2], taps[3])))]
     return mix_rgba(tree, ty, rows[0], rows[1], (100, y0))
@@ -218,21 +218,22 @@ def build_group(method: str, border: str = "CLAMP") -> bpy.types.NodeTree:
     gin = tree.nodes.new("NodeGroupInput")
     gout = tree.nodes.new("NodeGroupOutput")
     gin.location = (-1100, 0)
-    sources = [gin.outputs["Source"], gin.outputs["Target"]]
+    sources = [compat.socket(gin, "Source", out=True), compat.socket(gin, "Target", out=True)]
     if taps:
         for k, (image, uv) in enumerate(zip(sources, ("Source Map", "Target Map"))):
-            sources[k] = _bilinear_taps(tree, image, gin.outputs[uv], gin.outputs["Width"],
-                                        gin.outputs["Height"], border, 400 - 800 * k)
+            sources[k] = _bilinear_taps(tree, image, compat.socket(gin, uv, out=True),
+                                        compat.socket(gin, "Width", out=True), compat.socket(gin, "Height", out=True),
+                                        border, 400 - 800 * k)
     elif warp:
         for k, (image, uv) in enumerate(zip(sources, ("Source Map", "Target Map"))):
             node = map_uv_node(tree, border)
             node.name = node.label = f"Warp {image.name}"
             node.location = (-150, 150 - 300 * k)
-            tree.links.new(image, node.inputs["Image"])
-            tree.links.new(gin.outputs[uv], node.inputs["UV"])
-            sources[k] = node.outputs["Image"]
-    result = mix_rgba(tree, gin.outputs["Dissolve"], sources[0], sources[1], (400, 0))
-    tree.links.new(result, gout.inputs["Image"])
+            tree.links.new(image, compat.socket(node, "Image"))
+            tree.links.new(compat.socket(gin, uv, out=True), compat.socket(node, "UV"))
+            sources[k] = compat.socket(node, "Image", out=True)
+    result = mix_rgba(tree, compat.socket(gin, "Dissolve", out=True), sources[0], sources[1], (400, 0))
+    tree.links.new(result, compat.socket(gout, "Image"))
     gout.location = (900, 0)
     return tree
 
@@ -359,19 +360,19 @@ def add_morph_nodes(scene: bpy.types.Scene, method: str, source: bpy.types.Image
     node.name = node.label = name
     src = image_node(tree, source, f"{name} Source", (-400, 300))
     tgt = image_node(tree, target, f"{name} Target", (-400, 0))
-    tree.links.new(src.outputs["Image"], node.inputs["Source"])
-    target_out = tgt.outputs["Image"]
+    tree.links.new(compat.socket(src, "Image", out=True), compat.socket(node, "Source"))
+    target_out = compat.socket(tgt, "Image", out=True)
     if tuple(target.size) != tuple(source.size):
         target_out = _to_render_size(tree, target_out, (-200, 0))
-    tree.links.new(target_out, node.inputs["Target"])
+    tree.links.new(target_out, compat.socket(node, "Target"))
     for k, (label, path) in enumerate(zip(("Source Map", "Target Map"), maps or ())):
         img = sequence_image(path, frames)
         mnode = image_node(tree, img, f"{name} {label}", (-400, -300 - 250 * k), frames, frame_start)
-        tree.links.new(mnode.outputs["Image"], node.inputs[label])
+        tree.links.new(compat.socket(mnode, "Image", out=True), compat.socket(node, label))
     if "Width" in node.inputs:
-        node.inputs["Width"].default_value = source.size[0]
-        node.inputs["Height"].default_value = source.size[1]
-    tree.links.new(node.outputs["Image"], compat.compositor_output_socket(tree))
+        compat.socket(node, "Width").default_value = source.size[0]
+        compat.socket(node, "Height").default_value = source.size[1]
+    tree.links.new(compat.socket(node, "Image", out=True), compat.compositor_output_socket(tree))
     # a Render Layers node left without links (4.x puts one in every new tree) would make the
     # render draw the 3D scene first (needs a camera and a GPU headless) for nothing
     for unused in [n for n in tree.nodes if n.bl_idname == "CompositorNodeRLayers"
@@ -385,13 +386,13 @@ def _to_render_size(tree: bpy.types.NodeTree, image, location) -> bpy.types.Node
     node = tree.nodes.new("CompositorNodeScale")
     node.location = location
     if "Type" in node.inputs:
-        node.inputs["Type"].default_value = "Render Size"
-        node.inputs["Frame Type"].default_value = "Stretch"
+        compat.socket(node, "Type").default_value = "Render Size"
+        compat.socket(node, "Frame Type").default_value = "Stretch"
     else:
         node.space = "RENDER_SIZE"
         node.frame_method = "STRETCH"
-    tree.links.new(image, node.inputs["Image"])
-    return node.outputs[0]
+    tree.links.new(image, compat.socket(node, "Image"))
+    return compat.socket(node, "Image", out=True)
 
 
 def setup_render(scene: bpy.types.Scene, width: int, height: int, frame_start: int,
