@@ -1,14 +1,19 @@
 #!/usr/bin/env bash
 # Set up (once) and run the whole KeyAnim test suite:
 #   1. core tests (no bpy),
-#   2. Blender tests on the bpy 5.0.1 wheel, 3. on the bpy 4.5 LTS wheel,
-#   4. in a real Blender 4.3 executable (Debian's, via ../shared/tools/debian-blender) with pytest-blender.
+#   2. Blender tests on the bpy 5.0.1 wheel, 3. on the bpy 4.5 LTS wheel, 4. on the bpy 5.2 LTS wheel
+#      (Python 3.13: python3.13 on PATH or pyenv's; .venv-bpy52 takes about 1.0 GB),
+#   5. in a real Blender 4.3 executable (Debian's, via ../shared/tools/debian-blender) with pytest-blender.
 # The extension is built into dist/ and installed from that zip into a throw-away user folder.
 # Every stage runs; the script fails if any stage fails or cannot run.
 set -uo pipefail
 cd "$(dirname "$0")/.."
 ROOT="$PWD"
 bash tools/setup_env.sh --bpy45 || { echo "FAILED: could not set up the virtual environments" >&2; exit 1; }
+# the 5.2 wheel needs a Python 3.13; without one its stage fails (loudly, at the end), the others still run
+mkdir -p build
+bash tools/setup_env.sh --bpy52 2>&1 | tee build/setup-bpy52.log >&2
+SETUP_52=${PIPESTATUS[0]}
 # Debian's libmorph (xmorph) is the independent reference of the two-pass mesh warp test.
 if ! ldconfig -p 2>/dev/null | grep -q libmorph; then
   if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
@@ -39,6 +44,12 @@ stage() {  # stage NAME COMMAND...
 stage core .venv/bin/python -m pytest -p no:pytest-blender -p no:cacheprovider tests/core "$@"
 stage bpy-5.0 .venv/bin/python -m pytest -p no:pytest-blender -p no:cacheprovider tests/blender "$@"
 stage bpy-4.5 .venv-bpy45/bin/python -m pytest -p no:cacheprovider tests/blender "$@"
+if [ "$SETUP_52" = 0 ]; then
+  stage bpy-5.2 .venv-bpy52/bin/python -m pytest -p no:cacheprovider tests/blender "$@"
+else
+  echo "=== bpy-5.2: FAILED: could not set up .venv-bpy52 (see build/setup-bpy52.log)" >&2
+  failed+=("bpy-5.2")
+fi
 
 # Blender 4.3 comes from ../shared/tools/debian-blender (KEYANIM_SHARED moves ../shared); a checkout
 # elsewhere uses the wrapper that tool left on this machine (its default place), if there is one.
