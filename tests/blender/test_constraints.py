@@ -331,3 +331,28 @@ def test_bad_input_changes_nothing(clean_scene, keyanim, case):
         keyanim.add_constraint(obj, **options)
     assert (obj.get("keyanim_constraints"), [c.name for c in obj.constraints], tuple(obj.location)) == state
     assert obj.animation_data is None or not len(obj.animation_data.drivers)
+
+
+def test_panel_lists_constraints_with_status_buttons_and_report(clean_scene, keyanim):
+    from types import SimpleNamespace
+
+    from .layout_stub import Layout
+
+    panel = module("keyanim_addon.ui.constraints")
+    obj = keyed_object("Probe", [(0, 0, -1), (1, 1, 1), (2, 0, -0.5)])
+    aim = keyed_object("Goal", [(3, 3, 3), (3, 3, 3), (3, 3, 3)])
+    keyanim.add_constraint(obj, "MIN", data_path="location", index=2, value=0.0)
+    keyanim.add_constraint(obj, "AIM", target=aim, axis="Y", up="Z")
+    bpy.context.scene.keyanim.constraints.target = aim
+    keyanim.solve_constraints(obj, frame_start=1, frame_end=40)
+    layout = Layout()
+    context = SimpleNamespace(active_object=obj, scene=bpy.context.scene)
+    panel.KEYANIM_PT_constraints.draw(SimpleNamespace(layout=layout), context)
+    labels = layout.labels()
+    assert "MIN location[2] 0" in labels and "AIM at Goal" in labels
+    status = [d for d in layout.drawn if d.kind == "label" and d.text and d.text.startswith("holds")]
+    assert len(status) == 2 and all(d.icon == "CHECKMARK" and "muted" in d.text for d in status)
+    buttons = [d for d in layout.of("operator") if d.name == "keyanim.add_constraint"]
+    assert [b.props["kind"] for b in buttons] == ["AIM", "EQUAL", "MIN", "MAX", "ON_PATH", "IN_PLANE", "ON_TOP"]
+    assert all(b.props["target"] == "Goal" and b.props["object"] == "Probe" for b in buttons)
+    assert "largest residual" in " ".join(labels)
