@@ -1,7 +1,7 @@
 """Colour interpolation: time to re-key N colour F-curve triples of K keys each, and the keys written, against a
 per-frame bake of the same in-between.
 
-    python benchmarks/bench_typed.py [--triples 1000] [--keys 100] [--hue-triples 20]
+    python benchmarks/bench_typed.py [--triples 1000] [--keys 100] [--hue-triples 10]
 
 Each triple is an object's colour keyed with K random colours 10 frames apart (LINEAR keys). "apply" reads the
 keys, fits (core.typed.fit.fit_colours, all triples in one batch) and writes Bézier keys with their backup
@@ -99,7 +99,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--triples", type=int, default=1000)
     parser.add_argument("--keys", type=int, default=100)
-    parser.add_argument("--hue-triples", type=int, default=20)
+    parser.add_argument("--hue-triples", type=int, default=10)
     args = parser.parse_args(sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else sys.argv[1:])
     for space in ("OKLAB", "LAB", "LINEAR_RGB"):
         run(space, args.triples, args.keys)
