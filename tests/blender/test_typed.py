@@ -454,3 +454,20 @@ def test_file_plays_without_keyanim(clean_scene, keyanim, tmp_path):
     ours = here[1][np.searchsorted(here[0], t)]
     assert np.abs(colours - ours).max() < 1e-6
     assert spaces.delta_e_ok(colours, interp.ColourPlan(*KEYS, "OKLCH").exact(t)[0]).max() <= 0.002
+
+
+def test_grease_pencil_material_colour(clean_scene, keyanim):
+    """A Grease Pencil material's stroke colour (Material.grease_pencil.color, an F-curve on the material) re-keyed
+    in OkLCh: Blender's F-curve evaluation within ΔE_OK 0.002 of the exact in-between at 8 subframes per frame."""
+    interp, spaces = typed()
+    mat = bpy.data.materials.new("KeyAnimColourGP")
+    bpy.data.materials.create_gpencil_data(mat)
+    _key_colour(mat.grease_pencil, "color", *KEYS)
+    keyanim.interpolate_colour(mat.name, "grease_pencil.color", space="OKLCH")
+    assert "alpha keeps its own keys" in clean_scene.keyanim.last_report
+    compat = module("keyanim_addon.blender.compat")
+    t = np.arange(8, 49 * 8 + 1) / 8
+    got = np.stack([module("keyanim_addon.blender.keys").evaluate(compat.find_fcurve(mat, "grease_pencil.color", c), t)
+                    for c in range(3)], axis=1)
+    assert spaces.delta_e_ok(got, interp.ColourPlan(*KEYS, "OKLCH").exact(t)[0]).max() <= 0.002
+    bpy.data.materials.remove(mat)
