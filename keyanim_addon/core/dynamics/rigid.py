@@ -72,7 +72,8 @@ def check_closed(triangles: np.ndarray, vertex_count: int) -> None:
     """Raise ValueError unless every edge is used exactly once in each direction (closed, oriented, manifold)."""
     tri = np.asarray(triangles, dtype=np.int64)
     if tri.ndim != 2 or tri.shape[1] != 3 or len(tri) < 4:
-        raise ValueError(f"a closed mesh needs at least 4 triangles as (T, 3) indices, got shape {tri.shape}")
+        raise ValueError(f"the mesh is open or too small: a closed mesh needs at least 4 triangles as (T, 3) "
+                         f"indices, got shape {tri.shape}")
     if tri.min() < 0 or tri.max() >= vertex_count:
         raise ValueError("triangle indices out of range of the vertices")
     i, j = tri.ravel(), tri[:, [1, 2, 0]].ravel()

@@ -1,0 +1,33 @@
+"""Rigid bodies and collision checks from Python: bake mesh objects as tumbling rigid bodies, list the frame
+ranges in which objects interpenetrate."""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+import bpy
+
+from .common import run, split_targets, target_object
+
+__all__ = ["bake_rigid_body", "check_collisions"]
+
+
+def bake_rigid_body(object: Any = "", frame_start: int = 1, frame_end: int = 120,
+                    **options: Any) -> list[bpy.types.Object]:
+    """Key one mesh object or a list of them as rigid bodies under gravity, mass and inertia from the closed
+    mesh and `density` (or `mass`), start `velocity` and `angular_velocity` (keyanim.bake_rigid_body)."""
+    first, more = split_targets(object)
+    run("bake_rigid_body", object=first, objects=more, frame_start=frame_start, frame_end=frame_end, **options)
+    if not first:
+        return list(bpy.context.selected_objects)
+    return [target_object(o) for o in [first, *more]]
+
+
+def check_collisions(object: Any = "", frame_start: int = 1, frame_end: int = 120) -> list[dict]:
+    """Every frame range in which two of the objects (a list, else the selected ones) interpenetrate, as dicts
+    with objects, frame_start, frame_end, depth (deepest vertex penetration), where and frame of it
+    (keyanim.check_collisions)."""
+    first, more = split_targets(object)
+    run("check_collisions", object=first, objects=more, frame_start=frame_start, frame_end=frame_end)
+    return json.loads(bpy.context.scene.get("keyanim_collisions", "[]"))
