@@ -7,6 +7,7 @@ each part registers its own classes, properties and menu entries and removes the
 from .keyanim_addon import VERSION, api
 from .keyanim_addon.blender import kinegraph as kinegraph_stack
 from .keyanim_addon.ui import base as ui_base
+from .keyanim_addon.ui import bodies as ui_bodies
 from .keyanim_addon.ui import constraints as ui_constraints
 from .keyanim_addon.ui import deform as ui_deform
 from .keyanim_addon.ui import deform_quality as ui_deform_quality
@@ -18,6 +19,7 @@ from .keyanim_addon.ui import props
 from .keyanim_addon.ui import rotation as ui_rotation
 from .keyanim_addon.ui import typed as ui_typed
 from .operators import base as op_base
+from .operators import bodies as op_bodies
 from .operators import constraints as op_constraints
 from .operators import deform_quality as op_deform_quality
 from .operators import dynamics as op_dynamics
@@ -58,6 +60,8 @@ _MODULES = (
     op_dynamics,
     op_skinning,
     ui_kinematics,
+    op_bodies,
+    ui_bodies,
 )
 """In course order within each layer's needs: the settings root first, each topic's operators before its UI."""
 

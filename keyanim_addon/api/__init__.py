@@ -21,6 +21,7 @@ from .morph import *  # noqa: F401,F403
 from .constraints import *  # noqa: F401,F403
 from .kinematics import *  # noqa: F401,F403
 from .dynamics import *  # noqa: F401,F403
+from .bodies import *  # noqa: F401,F403
 
 ALIAS = "keyanim"
 
