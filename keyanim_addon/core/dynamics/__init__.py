@@ -8,4 +8,12 @@ Modules:
 - ``squash``: Squash and stretch that keeps the volume (Disney): scale s along one axis, 1/√s across it. Public:
   axis_index, volume_scale, stretch_from_velocity, clamp_factor, volume_ratio, motion_directions, squash_along,
   stretch_from_speed.
+- ``rigid``: Rigid bodies that rotate: mesh mass properties (signed tetrahedra, closed meshes only), torques,
+  Euler's equations by the exact-axis splitting. Public: MassProperties, box_inertia, sphere_inertia,
+  cylinder_inertia, check_closed, mesh_mass_properties, principal_axes, wrench, body_to_world, free_rotation,
+  Trajectory, max_steps, simulate, kinetic_energy.
+- ``fields``: Per-particle masses and charges under several fields, chunked pair forces, velocity Verlet.
+  Public: per_particle, gravity, electric_field, point_charges, pair_chunk, pairwise, pair_energy, combine, verlet.
+- ``collide``: Spheres against static or moving triangles: continuous detection, restitution, friction.
+  Public: closest_points, sweep, candidate_pairs, Collisions, simulate.
 """
