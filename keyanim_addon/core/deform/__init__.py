@@ -11,7 +11,7 @@ Modules:
   join_c1, check_cells, EffdCoordinates, effd_coordinates, effd.
 - ``quality``: deformation quality (section 9): flipped, collapsed and self-crossing triangles per frame. Public:
   triangle_normals, triangle_areas, orientation_cosines, flipped_faces, collapsed_faces, Intersections,
-  self_intersections, brute_force_intersections, FrameQuality, check_frame, per_face.
+  self_intersections, pairs_cross, brute_force_intersections, FrameQuality, check_frame, per_face.
 - ``refine``: refining a triangle mesh until its deformed form is within a tolerance of the exactly deformed rest
   surface (adaptive conforming edge splits; uniform subdivision to compare). Public: check_tolerance,
   chordal_errors, triangle_errors, surface_error, split, Refined, refine, uniform.

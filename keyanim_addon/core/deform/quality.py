@@ -106,7 +106,7 @@ def _grid_pairs(lo: np.ndarray, hi: np.ndarray, budget: int) -> np.ndarray:
     iy = c0[owner, 1] + (local // sx) % sy
     iz = c0[owner, 2] + local // (sx * sy)
     key = (iz * dims[1] + iy) * dims[0] + ix
-    order = np.lexsort((owner, key))
+    order = np.argsort(key, kind="stable")
     key, owner = key[order], owner[order]
     starts = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])
     ends = np.r_[starts[1:], len(key)]
@@ -118,8 +118,11 @@ def _grid_pairs(lo: np.ndarray, hi: np.ndarray, budget: int) -> np.ndarray:
     first = np.repeat(np.arange(len(key)), partners)
     second = first + 1 + (np.arange(n_pairs) - np.repeat(np.cumsum(partners) - partners, partners))
     a, b = owner[first], owner[second]
-    pair = np.unique(np.minimum(a, b) * m + np.maximum(a, b))
-    return np.column_stack([pair // m, pair % m])
+    # Each pair is kept once: in the cell holding the lower corner of the overlap of its two boxes.
+    ref = np.floor((np.maximum(lo[a], lo[b]) - origin) / cell).astype(np.int64)
+    here = key[first] == (ref[:, 2] * dims[1] + ref[:, 1]) * dims[0] + ref[:, 0]
+    a, b = a[here], b[here]
+    return np.column_stack([np.minimum(a, b), np.maximum(a, b)])
 
 
 @dataclass(frozen=True)
@@ -158,6 +161,12 @@ def _crossings(tri: np.ndarray, edges_from: np.ndarray) -> tuple[np.ndarray, np.
     return hit, p + t[..., None] * (q - p)
 
 
+def _straddles(corners: np.ndarray, normals: np.ndarray, plane: np.ndarray, other: np.ndarray) -> np.ndarray:
+    """Whether triangle `other` has vertices on both sides of triangle `plane`'s plane (else they cannot cross)."""
+    side = np.einsum("kij,kj->ki", corners[other] - corners[plane, None, 0], normals[plane])
+    return (side.max(axis=1) > 0.0) & (side.min(axis=1) < 0.0)
+
+
 def self_intersections(points: np.ndarray, triangles: np.ndarray, *, budget: int = DEFAULT_PAIR_BUDGET,
                        chunk: int = 200_000) -> Intersections:
     """Every pair of triangles (sharing no vertex) whose interiors cross, with the crossing segment.
@@ -175,6 +184,9 @@ def self_intersections(points: np.ndarray, triangles: np.ndarray, *, budget: int
     ta, tb = t[cand[:, 0]], t[cand[:, 1]]
     shared = (ta[:, :, None] == tb[:, None, :]).any(axis=(1, 2))
     cand_kept = cand[keep & ~shared]
+    normals = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    cand_kept = cand_kept[_straddles(corners, normals, cand_kept[:, 0], cand_kept[:, 1])
+                          & _straddles(corners, normals, cand_kept[:, 1], cand_kept[:, 0])]
     pairs, segments = [], []
     for start in range(0, len(cand_kept), chunk):
         c = cand_kept[start:start + chunk]
@@ -201,17 +213,22 @@ def self_intersections(points: np.ndarray, triangles: np.ndarray, *, budget: int
     return Intersections(np.concatenate(pairs), np.concatenate(segments), len(cand))
 
 
-def brute_force_intersections(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
-    """Every crossing pair by testing all pairs (the reference for small meshes): (k, 2), first < second."""
+def pairs_cross(points: np.ndarray, triangles: np.ndarray, pairs: np.ndarray) -> np.ndarray:
+    """Mask of the given triangle pairs (k, 2) whose interiors cross (no grid, no box test: a reference)."""
     p = _points(points)
     t = _triangles(triangles, len(p))
-    i, j = np.triu_indices(len(t), k=1)
+    i, j = np.asarray(pairs, dtype=np.int64).T
     shared = (t[i][:, :, None] == t[j][:, None, :]).any(axis=(1, 2))
-    i, j = i[~shared], j[~shared]
     hit_a, _ = _crossings(p[t[j]], p[t[i]])
     hit_b, _ = _crossings(p[t[i]], p[t[j]])
-    found = hit_a.any(axis=1) | hit_b.any(axis=1)
-    return np.column_stack([i[found], j[found]])
+    return ~shared & (hit_a.any(axis=1) | hit_b.any(axis=1))
+
+
+def brute_force_intersections(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+    """Every crossing pair by testing all pairs (the reference for small meshes): (k, 2), first < second."""
+    n = len(np.asarray(triangles))
+    pairs = np.column_stack(np.triu_indices(n, k=1))
+    return pairs[pairs_cross(points, triangles, pairs)]
 
 
 @dataclass(frozen=True)
