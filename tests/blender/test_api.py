@@ -12,7 +12,7 @@ import bpy
 import numpy as np
 import pytest
 
-from .conftest import ROOT
+from .conftest import ROOT, module
 
 REFERENCE = {"add_image_morph": "source_image", "add_morph_rig": "source_image", "restore_morph_timing": "node"}
 """The property naming what an operator without an `object` acts on."""
@@ -248,3 +248,23 @@ def test_documented_calls_use_real_argument_names(keyanim):
         wrong += [f"{page}: keyanim.{verb}({k}=...)" for k in keywords
                   if k not in params and not (passes_on and k in props)]
     assert not wrong, wrong
+
+
+def test_several_objects_are_a_list(clean_scene, keyanim):
+    """A list of names or objects reaches the operator as `object` plus the `objects` collection: one FFD cage
+    for both meshes, removed from both; particles baked in the list's order."""
+    meshes = []
+    for name, x in (("A", 0.0), ("B", 3.0)):
+        bpy.ops.mesh.primitive_cube_add(location=(x, 0, 0))
+        bpy.context.object.name = name
+        meshes.append(bpy.context.object)
+    cage = keyanim.add_ffd([meshes[0], "B"], resolution=(2, 2, 2))
+    nodetree = module("keyanim_addon.blender.nodetree")
+    readers = [m for m in meshes for mod in m.modifiers
+               if mod.type == "NODES" and mod[nodetree.input_identifier(mod.node_group, "Cage")] == cage]
+    assert readers == meshes
+    cage_name = cage.name
+    keyanim.remove_ffd(["A", meshes[1]])
+    assert not any(len(m.modifiers) for m in meshes) and cage_name not in bpy.data.objects
+    baked = keyanim.bake_particles(["B", "A"], frame_start=1, frame_end=5, gravity=(0, 0, -9.81))
+    assert baked == [meshes[1], meshes[0]] and all(m.animation_data.action for m in meshes)
