@@ -11,6 +11,8 @@ import numpy as np
 
 BAD_FACE_ATTRIBUTE = "keyanim_bad_face"
 BAD_VERTEX_GROUP = "KeyAnim Bad Faces"
+BAD_COLOR_ATTRIBUTE = "keyanim_bad_face_color"
+BAD_COLOR, GOOD_COLOR = (1.0, 0.0, 0.0, 1.0), (1.0, 1.0, 1.0, 1.0)
 SUMMARY_KEY = "keyanim_deformation_check"
 COUNTS_KEY = "keyanim_deformation_counts"
 """Per problem frame: {"flipped": faces, "collapsed": faces, "intersecting": triangle pairs}."""
@@ -76,8 +78,9 @@ def bvh_overlap_pairs(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
 
 
 def write_bad_faces(obj: bpy.types.Object, bad_faces: np.ndarray) -> None:
-    """Mark the bad polygons: boolean face attribute `keyanim_bad_face` (spreadsheet, geometry nodes, viewport
-    attribute colour) and weight 1 in the vertex group "KeyAnim Bad Faces" (Weight Paint shows them in red)."""
+    """Mark the bad polygons: boolean face attribute `keyanim_bad_face` (spreadsheet, geometry nodes), the colour
+    attribute `keyanim_bad_face_color` (red on bad faces, white elsewhere: Solid shading › Color › Attribute; made
+    the active colour only when the mesh had none) and weight 1 in the vertex group "KeyAnim Bad Faces"."""
     mesh = obj.data
     attr = mesh.attributes.get(BAD_FACE_ATTRIBUTE)
     if attr is not None and (attr.domain != "FACE" or attr.data_type != "BOOLEAN"):
@@ -86,12 +89,30 @@ def write_bad_faces(obj: bpy.types.Object, bad_faces: np.ndarray) -> None:
     if attr is None:
         attr = mesh.attributes.new(BAD_FACE_ATTRIBUTE, "BOOLEAN", "FACE")
     attr.data.foreach_set("value", np.asarray(bad_faces, dtype=bool))
+    _write_color(mesh, np.asarray(bad_faces, dtype=bool))
     group = obj.vertex_groups.get(BAD_VERTEX_GROUP) or obj.vertex_groups.new(name=BAD_VERTEX_GROUP)
     group.remove(list(range(len(mesh.vertices))))
     bad = np.flatnonzero(bad_faces)
     if len(bad):
         verts = sorted({v for i in bad.tolist() for v in mesh.polygons[i].vertices})
         group.add(verts, 1.0, "REPLACE")
+
+
+def _write_color(mesh: bpy.types.Mesh, bad_faces: np.ndarray) -> None:
+    """Corner colours red on the bad faces, white elsewhere."""
+    colors = mesh.color_attributes
+    attr = colors.get(BAD_COLOR_ATTRIBUTE)
+    if attr is not None and (attr.domain != "CORNER" or attr.data_type != "BYTE_COLOR"):
+        colors.remove(attr)
+        attr = None
+    first = len(colors) == 0
+    if attr is None:
+        attr = colors.new(BAD_COLOR_ATTRIBUTE, "BYTE_COLOR", "CORNER")
+    loop_face = np.repeat(np.arange(len(mesh.polygons)), [p.loop_total for p in mesh.polygons])
+    rgba = np.where(bad_faces[loop_face][:, None], BAD_COLOR, GOOD_COLOR).astype(np.float32)
+    attr.data.foreach_set("color", rgba.ravel())
+    if first:
+        colors.active_color = attr
 
 
 def store_summary(obj: bpy.types.Object, lines: list[str]) -> None:

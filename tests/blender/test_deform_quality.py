@@ -70,6 +70,11 @@ def test_a_bend_of_radius_0_1_on_a_slab_0_4_thick_is_reported_with_the_cores_cou
     marked = np.zeros(len(obj.data.polygons), dtype=bool)
     attr.data.foreach_get("value", marked)
     assert np.array_equal(marked, want_bad)
+    rgba = np.zeros(len(obj.data.loops) * 4, dtype=np.float32)
+    obj.data.color_attributes["keyanim_bad_face_color"].data.foreach_get("color", rgba)
+    loop_face = np.repeat(np.arange(len(obj.data.polygons)), [p.loop_total for p in obj.data.polygons])
+    assert np.array_equal(rgba.reshape(-1, 4)[:, 1] == 0.0, want_bad[loop_face])  # red (no green) on bad faces
+    assert obj.data.color_attributes.active_color.name == "keyanim_bad_face_color"
     group = obj.vertex_groups["KeyAnim Bad Faces"].index
     weighted = {v.index for v in obj.data.vertices if any(g.group == group for g in v.groups)}
     assert weighted == {v for f in np.flatnonzero(want_bad) for v in obj.data.polygons[int(f)].vertices}

@@ -214,14 +214,19 @@ def self_intersections(points: np.ndarray, triangles: np.ndarray, *, budget: int
 
 
 def pairs_cross(points: np.ndarray, triangles: np.ndarray, pairs: np.ndarray) -> np.ndarray:
-    """Mask of the given triangle pairs (k, 2) whose interiors cross (no grid, no box test: a reference)."""
+    """Mask of the given triangle pairs (k, 2) whose interiors cross (no grid, no box test: a reference). A pair
+    crosses when each triangle has vertices strictly on both sides of the other's plane and an edge of one passes
+    through the other's interior."""
     p = _points(points)
     t = _triangles(triangles, len(p))
     i, j = np.asarray(pairs, dtype=np.int64).T
+    corners = p[t]
+    normals = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
     shared = (t[i][:, :, None] == t[j][:, None, :]).any(axis=(1, 2))
-    hit_a, _ = _crossings(p[t[j]], p[t[i]])
-    hit_b, _ = _crossings(p[t[i]], p[t[j]])
-    return ~shared & (hit_a.any(axis=1) | hit_b.any(axis=1))
+    apart = ~(_straddles(corners, normals, i, j) & _straddles(corners, normals, j, i))
+    hit_a, _ = _crossings(corners[j], corners[i])
+    hit_b, _ = _crossings(corners[i], corners[j])
+    return ~shared & ~apart & (hit_a.any(axis=1) | hit_b.any(axis=1))
 
 
 def brute_force_intersections(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
