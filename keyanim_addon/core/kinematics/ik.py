@@ -38,6 +38,9 @@ DEFAULT_ITER = {"DLS": 100, "CCD": 400, "FABRIK": 300}
 """Iterations (DLS steps, CCD sweeps, FABRIK double passes) per local solve when max_iter is not given."""
 POSTURE_ITER = 40
 """Null-space steps toward the preferred pose at most (each projected back onto the target)."""
+SEARCH_EVERY = 16
+"""Within a run of frames that stay unreached, bake searches globally on every SEARCH_EVERY-th frame only (the
+others are solved by continuation): an unreachable stretch costs a search per 16 frames, not per frame."""
 TWO_PI = 2.0 * np.pi
 
 
@@ -183,7 +186,7 @@ def _dls(chain: Chain, t: np.ndarray, r: Optional[np.ndarray], q: np.ndarray,
         new_res = _residual(chain, new_f, t[idx], None if r is None else r[idx])
         new_err = np.linalg.norm(new_res, axis=1)
         better = new_err < err[idx]
-        crawling = better & (err[idx] - new_err < 1e-4 * o.tol * reach)
+        crawling = better & (err[idx] - new_err < np.maximum(1e-4 * o.tol * reach, 1e-6 * err[idx]))
         take = idx[better]
         q[take], f[take], res[take], err[take] = new_q[better], new_f[better], new_res[better], new_err[better]
         lam[idx] = np.where(better, np.maximum(lam[idx] / 3.0, 1e-5 * reach), lam[idx] * 4.0)
@@ -453,8 +456,9 @@ def _search(chain: Chain, t: np.ndarray, r: Optional[np.ndarray], local: Callabl
             centers: Optional[np.ndarray] = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Local solves from `starts` random starts per target per round, rounds until a target has a reaching
     candidate: all candidates (N, rounds·starts, n), their residual norms (inf where not run), iterations.
-    Starts are uniform within the limits, or with `centers` (N, n) normal about them with a spread doubling
-    each round from 0.25 rad (0.25 reach) in the first half of the rounds, so that nearer poses come first."""
+    Starts are uniform within the limits; with `centers` (N, n), those of the first half of the rounds are
+    normal about the centers instead, with spreads of 0.25, 0.5, 1 and 2 rad (times the reach for prismatic
+    joints), so that the poses near them come first."""
     count, width = len(t), rounds * starts
     q_all = np.zeros((count, width, chain.n))
     e_all = np.full((count, width), np.inf)
@@ -467,7 +471,8 @@ def _search(chain: Chain, t: np.ndarray, r: Optional[np.ndarray], local: Callabl
         start = random_q(chain, len(rep), rng)
         if centers is not None and 2 * k < rounds:
             unit = np.where(chain.revolute, 1.0, chain.reach)
-            start = np.clip(centers[rep] + rng.normal(size=start.shape) * 0.25 * 2.0 ** k * unit, chain.lower,
+            spread = 0.25 * 2.0 ** (np.tile(np.arange(starts), len(todo)) % 4)
+            start = np.clip(centers[rep] + rng.normal(size=start.shape) * spread[:, None] * unit, chain.lower,
                             chain.upper)
         q2, e2, it2 = local(chain, t[rep], None if r is None else r[rep], start, o)
         cols = slice(k * starts, (k + 1) * starts)
@@ -604,33 +609,49 @@ def bake(chain: Chain, targets: np.ndarray, q0: Optional[np.ndarray] = None, *,
 def _fill(chain: Chain, t: np.ndarray, r: Optional[np.ndarray], q_all: np.ndarray, err: np.ndarray,
           its: np.ndarray, local: Callable, o: _Opts, restarts: int, starts: int, seed: int, jump: float,
           unit: np.ndarray, run: Callable) -> None:
-    """Pass 2 of bake, in place: global candidates for the unreached frames, chosen nearest the frame before."""
+    """Pass 2 of bake, in place. Each run of unreached frames followed by a reached one is solved backward from
+    it by continuation (the one change of branch then falls where the targets force it, at the run's start).
+    Then walking the frames from the first still unreached one: an unreached frame is solved
+    again from the frame before, then (at the start of a run, and every SEARCH_EVERY frames within it) by the
+    global search about it (`restarts` rounds of 2 · `starts`; the reaching candidate nearest the frame before
+    wins); a reached frame after a changed one is solved again from it if its joints would jump."""
     reach_tol = o.tol * chain.reach
+    miss = np.flatnonzero(err > reach_tol)
+    for k in miss[::-1]:                       # backward continuation from the reached frame after each miss
+        if k + 1 < len(t) and err[k + 1] <= reach_tol:
+            old_q, old_e = q_all[k].copy(), err[k]
+            run(np.array([k]), q_all[k + 1])
+            if err[k] > old_e:
+                q_all[k], err[k] = old_q, old_e
     miss = np.flatnonzero(err > reach_tol)
     if len(miss) == 0 or restarts == 0:
         return
-    cands, errs, extra = _search(chain, t[miss], None if r is None else r[miss], local, o, restarts, starts,
-                                 np.random.default_rng(seed), q_all[miss])
-    its[miss] += extra
-    slot = {int(k): j for j, k in enumerate(miss)}
-    changed = False
-    for k in range(miss[0], len(t)):
+    rng = np.random.default_rng(seed)
+    changed, searched = False, -SEARCH_EVERY
+    for k in range(int(miss[0]), len(t)):
         if not changed and k > miss[-1]:
             break
-        prev = q_all[k - 1] if k else None
-        if k in slot:
-            if changed and prev is not None:
+        prev = q_all[k - 1].copy() if k else None
+        if err[k] > reach_tol:
+            if prev is not None:
+                old_q, old_e = q_all[k].copy(), err[k]
                 run(np.array([k]), prev)
-            if err[k] > reach_tol:
-                j = slot[k]
-                ok = errs[j] <= reach_tol
+                if err[k] > old_e:
+                    q_all[k], err[k] = old_q, old_e
+            if err[k] > reach_tol and (k == 0 or err[k - 1] <= reach_tol or k - searched >= SEARCH_EVERY):
+                searched = k
+                center = q_all[k]
+                cands, errs, extra = _search(chain, t[k:k + 1], None if r is None else r[k:k + 1], local, o,
+                                             restarts, 2 * starts, rng, center[None])
+                its[k] += extra[0]
+                ok = errs[0] <= reach_tol
                 if ok.any() and prev is not None:
-                    pick = int(np.argmin(np.where(ok, np.max(np.abs(cands[j] - prev) / unit, axis=1), np.inf)))
+                    pick = int(np.argmin(np.where(ok, np.max(np.abs(cands[0] - prev) / unit, axis=1), np.inf)))
                 else:
-                    pick = int(np.argmin(errs[j]))
-                if errs[j, pick] < err[k]:
-                    q_all[k], err[k] = cands[j, pick], errs[j, pick]
-                    changed = True
+                    pick = int(np.argmin(errs[0]))
+                if errs[0, pick] < err[k]:
+                    q_all[k], err[k] = cands[0, pick], errs[0, pick]
+            changed = True
         elif changed:
             if np.max(np.abs(q_all[k] - prev) / unit) <= jump:
                 changed = False
