@@ -22,8 +22,10 @@ class RigOperator(bpy.types.Operator):
         return {"CANCELLED"}
 
 
-_reporter: list = [None]
-"""The operator that reported last (compared by identity only: it may have finished since)."""
+_reporter: list = [None, ""]
+"""The operator that reported last (compared by identity only: it may have finished since) and the report text it
+left: a redo-panel tweak undoes the run (restoring an older text) and runs again, so a text that is no longer the
+one left means a new run."""
 
 
 def report(operator: bpy.types.Operator, context: bpy.types.Context, text: str, level: str = "INFO") -> None:
@@ -34,12 +36,18 @@ def report(operator: bpy.types.Operator, context: bpy.types.Context, text: str, 
     if scene is None or not hasattr(scene, "keyanim"):
         return
     settings = scene.keyanim
-    if _reporter[0] is operator and settings.last_report:
+    if _reporter[0] is operator and settings.last_report and settings.last_report == _reporter[1]:
         settings.last_report += "\n" + text
         settings.last_report_levels += "\n" + level
     else:
         settings.last_report, settings.last_report_levels = text, level
-    _reporter[0] = operator
+    _reporter[0], _reporter[1] = operator, settings.last_report
+
+
+@bpy.app.handlers.persistent
+def _new_run(*_args) -> None:
+    """After an undo or redo the next report starts a new run, even from the same operator instance."""
+    _reporter[0], _reporter[1] = None, ""
 
 
 def no_progress(done: int) -> None:
@@ -88,4 +96,21 @@ def named_objects(context: bpy.types.Context, first: str, more) -> list[bpy.type
     return ([active] if active is not None and active.select_get() else []) + selected
 
 
-register, unregister = bpy.utils.register_classes_factory((KeyAnimObjectName,))
+_register_classes, _unregister_classes = bpy.utils.register_classes_factory((KeyAnimObjectName,))
+_UNDO_HANDLERS = (bpy.app.handlers.undo_post, bpy.app.handlers.redo_post)
+
+
+def register() -> None:
+    """The `objects` item class and the undo/redo handlers that start a new report after an undo."""
+    _register_classes()
+    for handlers in _UNDO_HANDLERS:
+        if _new_run not in handlers:
+            handlers.append(_new_run)
+
+
+def unregister() -> None:
+    """Undo `register`."""
+    for handlers in _UNDO_HANDLERS:
+        if _new_run in handlers:
+            handlers.remove(_new_run)
+    _unregister_classes()

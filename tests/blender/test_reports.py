@@ -143,6 +143,38 @@ def test_every_report_of_one_run_is_kept_and_the_next_run_replaces_them(stale):
     assert stale.keyanim.last_report_levels == "INFO"
 
 
+class _Run:
+    """An operator instance as `report` sees it: Blender's own report is recorded, nothing else."""
+
+    def __init__(self) -> None:
+        self.shown: list[str] = []
+
+    def report(self, level: set[str], text: str) -> None:
+        self.shown.append(text)
+
+
+def test_a_redo_replaces_the_report_it_undid(stale):
+    """A redo-panel tweak undoes the run (the scene's report goes back to the older text) then runs the same
+    operator instance again: its lines replace, not follow, what the undo restored; so do runs after an undo."""
+    base = module("operators.base")
+    context = SimpleNamespace(scene=stale)
+    run = _Run()
+    base.report(run, context, "first line")
+    base.report(run, context, "second line", "WARNING")
+    assert stale.keyanim.last_report == "first line\nsecond line"
+    assert stale.keyanim.last_report_levels == "INFO\nWARNING"
+    stale.keyanim.last_report, stale.keyanim.last_report_levels = STALE, "INFO"     # what the undo restores
+    base.report(run, context, "redone line")
+    assert stale.keyanim.last_report == "redone line" and stale.keyanim.last_report_levels == "INFO"
+    base.report(run, context, "its warning", "WARNING")
+    assert stale.keyanim.last_report == "redone line\nits warning"
+    base._new_run()                                                  # the undo_post / redo_post handler
+    assert base._new_run in bpy.app.handlers.undo_post and base._new_run in bpy.app.handlers.redo_post
+    base.report(run, context, "after an undo")
+    assert stale.keyanim.last_report == "after an undo"
+    assert run.shown == ["first line", "second line", "redone line", "its warning", "after an undo"]
+
+
 def test_errors_change_neither_the_data_nor_the_report(stale, keyanim):
     """Bad input is refused before any write: no keys, no modifier, no node group, and the line keeps the last
     successful outcome (Blender shows the error itself)."""
