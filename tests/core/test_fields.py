@@ -114,7 +114,7 @@ def test_chunked_pair_forces_match_a_direct_double_loop_and_repel_like_charges()
     x = rng.normal(size=(n, 3))
     m = rng.uniform(0.5, 2.0, n)
     q = rng.choice([-1.0, 1.0], n) * rng.uniform(0.5, 1.5, n)
-    small = fields.pairwise(m, q, k=2.0, big_g=0.5, softening=0.01, budget_bytes=48 * n * 7)(0.0, x)
+    small = fields.pairwise(m, q, k=2.0, big_g=0.5, softening=0.01, budget_bytes=32 * n * 7)(0.0, x)
     big = fields.pairwise(m, q, k=2.0, big_g=0.5, softening=0.01)(0.0, x)
     pick = rng.choice(n, 5, replace=False)
     ref = np.zeros((5, 3))
@@ -124,7 +124,7 @@ def test_chunked_pair_forces_match_a_direct_double_loop_and_repel_like_charges()
                 d = x[i] - x[j]
                 ref[r] += (2.0 * q[i] * q[j] - 0.5 * m[i] * m[j]) * d / (d @ d + 1e-4) ** 1.5
     err = np.abs(big[pick] - ref).max() / np.abs(ref).max()
-    print(f"2,000 particles: chunk of 7 rows vs 666 rows differ by {np.abs(small - big).max():.1e}, "
+    print(f"2,000 particles: chunk of 7 rows vs 1,000 rows differ by {np.abs(small - big).max():.1e}, "
           f"vs double loop {err:.1e}; momentum sum {np.abs(big.sum(axis=0)).max():.1e}")
     assert np.abs(small - big).max() < 1e-9 and err < 1e-12 and np.abs(big.sum(axis=0)).max() < 1e-8
     two = fields.pairwise(np.ones(2), np.array([1.0, 1.0]), k=1.0)(0.0, np.array([[0.0, 0, 0], [1.0, 0, 0]]))
@@ -163,7 +163,7 @@ def test_bad_input_and_budgets_are_refused_before_allocating():
         fields.verlet(fields.gravity(np.ones(2000)), np.zeros((2000, 3)), np.zeros((2000, 3)), np.ones(2000),
                       0.01, 1_000_000, every=10_000, pair_work=2000 ** 2)
     with pytest.raises(ValueError, match="budget"):
-        fields.pair_chunk(2_000_000)
+        fields.pair_chunk(3_000_000)
     with pytest.raises(ValueError, match="coincide"):
         fields.pairwise(np.ones(2), np.ones(2), k=1.0)(0.0, np.zeros((2, 3)))
     with pytest.raises(ValueError, match="finite"):

@@ -3,7 +3,7 @@
 Forces, not accelerations: each field is a function F(t, x) -> (N, 3) of time and positions (N, 3), summed by
 `combine`: gravity m·g, a uniform electric field q·E, fixed point charges of either sign k·q·Q·r/|r|³, and the
 particle-particle forces (Coulomb repulsion of like charges and gravitation, Plummer-softened by ε) summed in
-row chunks so that the temporaries stay within PAIR_BUDGET_BYTES. Linear drag toward a wind velocity,
+row chunks of matrix products so that the temporaries stay within PAIR_BUDGET_BYTES. Linear drag toward a wind velocity,
 F = −b·(v − wind), depends on the velocity: `verlet` takes it explicitly in the first half kick and implicitly
 in the second (the trapezoidal rule), so the scheme stays second order and stable for any drag, and symplectic when there is no drag. Units are the caller's (k and G given).
 """
@@ -75,10 +75,10 @@ def point_charges(charge: np.ndarray, centres: np.ndarray, charges: Sequence[flo
 
 
 def pair_chunk(n: int, budget_bytes: float = PAIR_BUDGET_BYTES) -> int:
-    """Rows of the N×N pair table per chunk: 6 float64 temporaries per pair (offsets ×3, r², 1/r³, factor)."""
-    rows = int(budget_bytes // (48 * max(n, 1)))
+    """Rows of the N×N pair table per chunk: 4 float64 temporaries per pair (dot products, r², 1/r³, factor)."""
+    rows = int(budget_bytes // (32 * max(n, 1)))
     if rows < 1:
-        raise ValueError(f"{n} particles need {48 * n / 1e6:.1f} MB for one row of pair forces, over the "
+        raise ValueError(f"{n} particles need {32 * n / 1e6:.1f} MB for one row of pair forces, over the "
                          f"{budget_bytes / 1e6:.0f} MB budget")
     return min(rows, n)
 
@@ -88,7 +88,9 @@ def pairwise(mass: np.ndarray, charge: np.ndarray, k: float = 0.0, big_g: float 
     """Forces between every two particles: F_i = Σ_j (k·q_i·q_j − G·m_i·m_j)·(x_i − x_j)/(|x_i − x_j|² + ε²)^(3/2).
 
     Like charges repel, masses attract; O(N²) per call in chunks of `pair_chunk` rows (64 MB of temporaries by
-    default: 666 rows for 2,000 particles). Coincident particles need ε > 0.
+    default: 1,000 rows for 2,000 particles), as matrix products about the particles' mean: Σ_j f_ij·(x_i − x_j)
+    = x_i·Σ_j f_ij − (f·x)_i and |x_i − x_j|² = |x_i|² + |x_j|² − 2·x_i·x_j, whose round-off is relative to the
+    cloud's size (1e-16·R²/r² of r² for particles r apart in a cloud of radius R). Coincident particles need ε > 0.
     """
     m = np.asarray(mass, dtype=np.float64)
     q = np.asarray(charge, dtype=np.float64)
@@ -98,19 +100,28 @@ def pairwise(mass: np.ndarray, charge: np.ndarray, k: float = 0.0, big_g: float 
         raise ValueError("k and G must be finite and softening a finite non-negative length")
     rows = pair_chunk(len(m), budget_bytes)
     eps2 = softening ** 2
+    kq, gm = k * q, big_g * m
 
     def force(t: float, x: np.ndarray) -> np.ndarray:
+        y = x - x.mean(axis=0)
+        sq = np.einsum("ij,ij->i", y, y)
         out = np.empty_like(x)
         for i0 in range(0, len(x), rows):
             i1 = min(i0 + rows, len(x))
-            d = x[i0:i1, None] - x[None]
-            r2 = np.einsum("cnk,cnk->cn", d, d) + eps2
+            r2 = y[i0:i1] @ y.T
+            r2 *= -2.0
+            r2 += sq[i0:i1, None]
+            r2 += sq[None] + eps2
+            np.maximum(r2, 0.0, out=r2)
             idx = np.arange(i0, i1)
             r2[idx - i0, idx] = np.inf
             if eps2 == 0 and not (r2 > 0).all():
                 raise ValueError("two particles coincide: give a softening length ε > 0")
-            factor = (k * q[i0:i1, None] * q[None] - big_g * m[i0:i1, None] * m[None]) / (r2 * np.sqrt(r2))
-            out[i0:i1] = np.einsum("cn,cnk->ck", factor, d)
+            inv3 = r2 * np.sqrt(r2)
+            np.divide(1.0, inv3, out=inv3)
+            factor = np.multiply.outer(kq[i0:i1], q) - np.multiply.outer(gm[i0:i1], m)
+            factor *= inv3
+            out[i0:i1] = y[i0:i1] * factor.sum(axis=1)[:, None] - factor @ y
         return out
 
     return force
