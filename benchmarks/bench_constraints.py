@@ -134,16 +134,18 @@ def main(args: list[str]) -> int:
     pos, rot = stack[0]
     theirs_res = worst([solver.residuals(cons, pos[i], rot[i], {}) for i, (cons, _) in enumerate(inputs)])
     ours_res = worst([s.residuals for s in solved])
-    conflicts = sum(len(s.conflicts) for s in solved)
+    conflicts = sum(c.reason == "contradiction" for s in solved for c in s.conflicts)
+    unsettled = sum(c.reason == "unsettled" for s in solved for c in s.conflicts)
     for i, sol in enumerate(solved):
         for c in sol.conflicts:
-            print(f"contradiction: {objs[i].name} {[KINDS[m] for m in c.members]} on {len(c.frames)} frames, "
+            print(f"{c.reason}: {objs[i].name} {[KINDS[m] for m in c.members]} on {len(c.frames)} frames, "
                   f"first {int(c.frames[0]) + 1}")
     print(f"{opts.objects} objects x {opts.frames} frames x 5 constraints")
     print(f"{'':10s} {'time s':>8s} " + " ".join(f"{k:>10s}" for k in KINDS))
     print(f"{'KeyAnim':10s} {pair.ours:8.3f} " + " ".join(f"{ours_res[k]:10.2e}" for k in KINDS))
     print(f"{'Blender':10s} {pair.theirs:8.3f} " + " ".join(f"{theirs_res[k]:10.2e}" for k in KINDS))
-    print(f"time KeyAnim / Blender {pair.ratio:.2f}x (CPU {pair.cpu_ratio:.2f}x); contradictions found: {conflicts}")
+    print(f"time KeyAnim / Blender {pair.ratio:.2f}x (CPU {pair.cpu_ratio:.2f}x); contradictions found: {conflicts}, "
+          f"unsettled (an aim target inside its cube): {unsettled}")
     print("residuals: scene units, AIM in degrees; Blender's stack applies the constraints one after another")
     return 0
 

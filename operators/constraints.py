@@ -265,6 +265,8 @@ class KEYANIM_OT_solve_constraints(base.RigOperator):
     def _conflict_text(self, plan: dict, conflict: solver.Conflict) -> str:
         names = " and ".join(bc.label(plan["items"][i]) for i in conflict.members)
         frames = frame_ranges([int(f) + self.frame_start for f in conflict.frames])
+        if conflict.reason == "unsettled":
+            return f"{names} did not settle on frames {frames} (the aim target is inside the object)"
         return f"{names} cannot hold together on frames {frames}"
 
     def _bake(self, context: bpy.types.Context, plan: dict, frames: np.ndarray) -> None:

@@ -309,3 +309,8 @@ def test_aim_at_a_target_inside_a_resting_cube_settles():
             k.Aim(target=[1.20435905, -2.81880283, 0.04246528], axis=[0, 1, 0], up=[0, 0, 1])]
     sol = solver.solve(cons, np.array([[-0.52954274, 4.16393518, 3.5005188]]))
     assert sol.conflicts == [] and sol.residuals.max() <= TOL
+    # a target 14 cm from the cube's origin (half-diagonal 35 cm): the damped loop drifts, and is said not to
+    # settle (never called a contradiction)
+    cons[2] = k.Aim(target=[1.25073242, -2.85942483, -0.02269483], axis=[0, 1, 0], up=[0, 0, 1])
+    sol = solver.solve(cons, np.array([[1.44800198, -2.31060243, -3.22739744]]))
+    assert [(c.members, c.reason) for c in sol.conflicts] in ([], [((0, 1, 2), "unsettled")])

@@ -35,6 +35,9 @@ class Conflict:
 
     members: tuple[int, ...]
     frames: np.ndarray
+    reason: str = "contradiction"
+    """"contradiction", or "unsettled" where an AIM's target is inside the shape of an object that rests ON_TOP:
+    each aim turns the object, which changes its lowest point, which moves it; the loop may not settle there."""
 
 
 @dataclass
@@ -201,9 +204,24 @@ def solve(constraints: Sequence[Constraint], position: np.ndarray, rotation: Opt
     res = residuals(cons, p, rot, vals)
     bad = np.flatnonzero(_fails(res, tol))
     conflicts = _contradictions(cons, bad, p0, r0, v0, tol) if len(bad) else []
+    conflicts = [_classify(c, cons, p) for c in conflicts]
     if conflicts:
         p, rot, vals, res = _without_conflicts(cons, conflicts, (p, rot, vals, res), p0, r0, v0, tol)
     return Solution(p, rot, vals, res, tol, conflicts)
+
+
+def _classify(conflict: Conflict, cons: list, p: np.ndarray) -> Conflict:
+    """The conflict marked "unsettled" when it joins an AIM and an ON_TOP whose aim target is within the
+    resting shape's reach from its origin on all of its frames."""
+    members = [cons[i] for i in conflict.members]
+    aims = [c for c in members if isinstance(c, Aim)]
+    tops = [c for c in members if isinstance(c, OnTop)]
+    if not (aims and tops):
+        return conflict
+    reach = max(float(np.linalg.norm(c.shape, axis=1).max()) for c in tops)
+    f = conflict.frames
+    near = np.any([np.linalg.norm(a.target[f] - p[f], axis=1) <= reach for a in aims], axis=0)
+    return Conflict(conflict.members, f, "unsettled") if near.all() else conflict
 
 
 def _take(cons: Sequence[Constraint], rows: np.ndarray) -> list[Constraint]:
