@@ -28,6 +28,7 @@ PARTS = [
     "kinematics",
     "path",
     "typed",
+    "constraints",
 ]
 
 SPACING_X, SPACING_Y, COLUMNS = 12.0, 12.0, 3
