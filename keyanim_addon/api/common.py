@@ -107,15 +107,20 @@ def _collection(operator: str, key: str, prop: bpy.types.Property, value: Any) -
     return [{"name": _name(operator, key, item)} for item in items]
 
 
-def split_targets(value: Any) -> tuple[Any, list]:
-    """`object` and the further `objects` of one target or a list of them."""
-    if isinstance(value, (str, bpy.types.ID)) or value is None:
-        return value, []
-    try:
-        items = list(value)
-    except TypeError:
-        return value, []
-    return (items[0], items[1:]) if items else ("", [])
+def split_targets(value: Any, objects: Any = ()) -> tuple[Any, Any]:
+    """`object` and the further `objects` of one target or a list of them, followed by an explicit `objects`
+    list (a string there goes on as it is, for `run` to refuse)."""
+    first, rest = value, []
+    if not (isinstance(value, (str, bpy.types.ID)) or value is None):
+        try:
+            items = list(value)
+        except TypeError:
+            items = None
+        if items is not None:
+            first, rest = (items[0], items[1:]) if items else ("", [])
+    if isinstance(objects, str) or objects is None:
+        return first, objects
+    return first, rest + list(objects)
 
 
 def run(operator: str, **properties: Any) -> None:

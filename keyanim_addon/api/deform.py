@@ -35,9 +35,9 @@ def deformer_input_path(modifier: bpy.types.Modifier, name: str) -> str:
 def add_ffd(object: Any = "", resolution: Sequence[int] = (4, 4, 4), **options: Any) -> bpy.types.Object:
     """Fit a Bernstein FFD cage to one object or a list of them and add the modifier (keyanim.add_ffd; resolution
     sets resolution_u/v/w); returns the cage to edit or key."""
-    first, more = split_targets(object)
+    first, more = split_targets(object, options.pop("objects", ()))
     u, v, w = resolution
-    run("add_ffd", object=first, objects=options.pop("objects", more), resolution_u=u, resolution_v=v,
+    run("add_ffd", object=first, objects=more, resolution_u=u, resolution_v=v,
         resolution_w=w, **options)
     return _cage_of(target_object(first), "KeyAnim FFD")
 
@@ -45,20 +45,20 @@ def add_ffd(object: Any = "", resolution: Sequence[int] = (4, 4, 4), **options: 
 def add_effd(object: Any = "", shape: str = "CYLINDER", **options: Any) -> bpy.types.Object:
     """Fit an extended FFD cage (CYLINDER or JOINED) to one object or a list of them (keyanim.add_effd); returns
     the cage."""
-    first, more = split_targets(object)
-    run("add_effd", object=first, objects=options.pop("objects", more), shape=shape, **options)
+    first, more = split_targets(object, options.pop("objects", ()))
+    run("add_effd", object=first, objects=more, shape=shape, **options)
     return _cage_of(target_object(first), "KeyAnim EFFD")
 
 
-def remove_ffd(object: Any = "", delete_cage: bool = True) -> None:
+def remove_ffd(object: Any = "", delete_cage: bool = True, objects: Any = ()) -> None:
     """Remove the KeyAnim FFD/EFFD modifiers from one object or a list of them, and the cages nothing reads."""
-    first, more = split_targets(object)
+    first, more = split_targets(object, objects)
     run("remove_ffd", object=first, objects=more, delete_cage=delete_cage)
 
 
-def effd_recompute(object: Any = "") -> None:
+def effd_recompute(object: Any = "", objects: Any = ()) -> None:
     """Recompute the EFFD coordinates of one object or a list of them after their meshes changed."""
-    first, more = split_targets(object)
+    first, more = split_targets(object, objects)
     run("effd_recompute", object=first, objects=more)
 
 

@@ -27,11 +27,11 @@ def squash_stretch(object: "str | bpy.types.Object" = "", frame_start: int = 1, 
     return target_object(object)
 
 
-def bake_particles(object: Any = "", frame_start: int = 1, frame_end: int = 120,
+def bake_particles(object: Any = "", frame_start: int = 1, frame_end: int = 120, objects: Any = (),
                    **options: Any) -> list[bpy.types.Object]:
     """Key one object or a list of them (in spring-chain order) as particles under gravity, a field, drag and
     springs (keyanim.bake_particles); returns the objects."""
-    first, more = split_targets(object)
+    first, more = split_targets(object, objects)
     run("bake_particles", object=first, objects=more, frame_start=frame_start, frame_end=frame_end, **options)
     if not first:
         return list(bpy.context.selected_objects)

@@ -264,7 +264,7 @@ def test_several_objects_are_a_list(clean_scene, keyanim):
                if mod.type == "NODES" and mod[nodetree.input_identifier(mod.node_group, "Cage")] == cage]
     assert readers == meshes
     cage_name = cage.name
-    keyanim.remove_ffd(["A", meshes[1]])
+    keyanim.remove_ffd("A", objects=[meshes[1]])  # the same as remove_ffd(["A", meshes[1]])
     assert not any(len(m.modifiers) for m in meshes) and cage_name not in bpy.data.objects
     baked = keyanim.bake_particles(["B", "A"], frame_start=1, frame_end=5, gravity=(0, 0, -9.81))
     assert baked == [meshes[1], meshes[0]] and all(m.animation_data.action for m in meshes)
