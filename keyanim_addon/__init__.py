@@ -1,5 +1,5 @@
 """KeyAnim's library, in layers: `core/` (the maths, bpy-free), `blender/` (reading and writing Blender data),
-`ui/` (panels, menus, the settings root) and `api.py` (the Python API); the operators live beside it in
+`ui/` (panels, menus, the settings root) and `api/` (the Python API, a module per topic); the operators live in
 `operators/`, between the writers and the UI."""
 
 VERSION = (0, 1, 0)
