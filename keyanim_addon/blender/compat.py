@@ -215,6 +215,15 @@ def compositor_tree(scene: bpy.types.Scene, create: bool = True) -> Optional[bpy
     return scene.node_tree
 
 
+def compositor_node_types(types: Iterable[str]) -> list[str]:
+    """Of `types`, the node types this Blender's compositor can add, in their order: 5.0 removed the Compositor*
+    copies of the utility nodes (Math, Mix, Separate/Combine XYZ); before 4.5 the compositor takes no Shader*
+    node (asking prints "Cannot add node of type ..." to the console). Unknown cases stay, tried in order."""
+    types = list(types)
+    usable = [t for t in types if hasattr(bpy.types, t) and (VERSION >= (4, 5, 0) or not t.startswith("ShaderNode"))]
+    return usable + [t for t in types if t not in usable]
+
+
 def compositor_output_socket(tree: bpy.types.NodeTree) -> bpy.types.NodeSocket:
     """The input socket whose image the render writes: Group Output (5.x) or Composite (4.x)."""
     if COMPOSITOR_NODE_GROUP:

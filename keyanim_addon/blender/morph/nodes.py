@@ -29,8 +29,9 @@ MAP_LAYOUT_PROPERTY = "keyanim_map_layout"
 
 
 def _new_node(tree: bpy.types.NodeTree, types: Sequence[str]) -> bpy.types.Node:
-    """The first of `types` this Blender can add to a compositor tree (node sets differ by version)."""
-    for bl_idname in types:
+    """The first of `types` this Blender can add to a compositor tree (node sets differ by version: compat picks
+    the order, so that no type this version refuses is tried, which would print an error)."""
+    for bl_idname in compat.compositor_node_types(types):
         try:
             return tree.nodes.new(bl_idname)
         except RuntimeError:
