@@ -150,3 +150,18 @@ def test_bad_input_is_refused():
         collide.simulate([[0, 0, 1]], [[0, 0, 0]], 0.1, np.zeros((1, 3, 3)), 0.01, 10, gravity)
     with pytest.raises(ValueError, match="triangles must be"):
         collide.simulate([[0, 0, 1]], [[0, 0, 0]], 0.1, np.zeros((4, 2, 3, 3)), 0.01, 10, gravity)
+
+
+def test_the_grid_broadphase_finds_the_same_pairs_as_all_against_all():
+    rng = np.random.default_rng(8)
+    centres = rng.uniform(-10, 10, (20000, 3))
+    tris = centres[:, None] + rng.normal(0, 0.1, (20000, 3, 3))
+    tlo, thi = tris.min(axis=1), tris.max(axis=1)
+    x = rng.uniform(-12, 12, (400, 3))
+    r = rng.uniform(0.01, 1.0, 400)
+    r[:4] = 9.0  # boxes spanning most of the grid go all against all
+    lo, hi = x - r[:, None], x + r[:, None]
+    grid = set(zip(*(v.tolist() for v in collide.candidate_pairs(lo, hi, tlo, thi))))
+    brute = set(zip(*(v.tolist() for v in collide._brute_pairs(lo, hi, tlo, thi, np.arange(400)))))
+    print(f"grid broadphase: {len(grid)} pairs, all against all {len(brute)}")
+    assert grid == brute and len(brute) > 1000

@@ -103,16 +103,88 @@ def sweep(p0: np.ndarray, d: np.ndarray, r: np.ndarray, a: np.ndarray, b: np.nda
     return np.where(best <= 1.0, best, NO_HIT)
 
 
-def candidate_pairs(lo: np.ndarray, hi: np.ndarray, tlo: np.ndarray, thi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(particle, triangle) index pairs whose boxes overlap, in particle chunks within BROADPHASE_BUDGET_BYTES."""
+def _brute_pairs(lo: np.ndarray, hi: np.ndarray, tlo: np.ndarray, thi: np.ndarray,
+                 ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Box-overlap pairs of the particles `ids` against every triangle, in chunks within BROADPHASE_BUDGET_BYTES."""
     rows = max(1, int(BROADPHASE_BUDGET_BYTES // (4 * max(len(tlo), 1))))
-    pi, ti = [], []
-    for i0 in range(0, len(lo), rows):
-        m = ((lo[i0:i0 + rows, None] <= thi[None]) & (hi[i0:i0 + rows, None] >= tlo[None])).all(axis=2)
+    pi, ti = [np.zeros(0, int)], [np.zeros(0, int)]
+    for i0 in range(0, len(ids), rows):
+        sel = ids[i0:i0 + rows]
+        m = ((lo[sel, None] <= thi[None]) & (hi[sel, None] >= tlo[None])).all(axis=2)
         i, t = np.nonzero(m)
-        pi.append(i + i0)
+        pi.append(sel[i])
         ti.append(t)
-    return (np.concatenate(pi), np.concatenate(ti)) if pi else (np.zeros(0, int), np.zeros(0, int))
+    return np.concatenate(pi), np.concatenate(ti)
+
+
+def _cells(c0: np.ndarray, c1: np.ndarray, dims: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Every grid cell of the boxes spanning cells c0..c1 (inclusive): (linear cell id, box index) pairs."""
+    span = c1 - c0 + 1
+    n = span.prod(axis=1)
+    owner = np.repeat(np.arange(len(c0)), n)
+    local = np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n)
+    sx, sy = span[owner, 0], span[owner, 1]
+    ix = c0[owner, 0] + local % sx
+    iy = c0[owner, 1] + (local // sx) % sy
+    iz = c0[owner, 2] + local // (sx * sy)
+    return ix + dims[0] * (iy + dims[1] * iz), owner
+
+
+class Broadphase:
+    """Box-overlap candidates against a fixed set of triangle boxes (tlo, thi), built once and queried per step.
+
+    Small problems are tested all against all; larger ones through a uniform grid of cells about the typical
+    triangle's size (at most 8 cells per triangle): each box is listed in the cells it spans and only boxes
+    sharing a cell are compared. Particle boxes spanning more than a quarter of the grid go all against all.
+    """
+
+    def __init__(self, tlo: np.ndarray, thi: np.ndarray) -> None:
+        self.tlo, self.thi = tlo, thi
+        self.origin, self.top = tlo.min(axis=0), thi.max(axis=0)
+        cell = max(float(np.median((thi - tlo).max(axis=1))), 1e-9 * float((self.top - self.origin).max()), 1e-300)
+        dims = np.maximum(1, np.ceil((self.top - self.origin) / cell).astype(np.int64))
+        while dims.prod() > 8 * len(tlo):
+            cell *= 1.5
+            dims = np.maximum(1, np.ceil((self.top - self.origin) / cell).astype(np.int64))
+        self.cell, self.dims = cell, dims
+        t0, t1 = self._span(tlo, thi)
+        tc, tt = _cells(t0, t1, dims)
+        order = np.argsort(tc, kind="stable")
+        self.tc, self.tt = tc[order], tt[order]
+
+    def _span(self, l: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """First and last grid cell of each box, clipped to the grid."""
+        c0 = np.clip(np.floor((l - self.origin) / self.cell).astype(np.int64), 0, self.dims - 1)
+        c1 = np.clip(np.floor((h - self.origin) / self.cell).astype(np.int64), 0, self.dims - 1)
+        return c0, c1
+
+    def pairs(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(particle, triangle) index pairs whose boxes overlap."""
+        tlo, thi = self.tlo, self.thi
+        p_all = np.arange(len(lo))
+        if len(lo) * len(tlo) <= 2_000_000:
+            return _brute_pairs(lo, hi, tlo, thi, p_all)
+        near = p_all[((lo <= self.top) & (hi >= self.origin)).all(axis=1)]
+        c0, c1 = self._span(lo[near], hi[near])
+        big = (c1 - c0 + 1).prod(axis=1) > max(1, self.dims.prod() // 4)
+        pb, tb = _brute_pairs(lo, hi, tlo, thi, near[big])
+        small = near[~big]
+        pc, owner = _cells(c0[~big], c1[~big], self.dims)
+        first, last = np.searchsorted(self.tc, pc, "left"), np.searchsorted(self.tc, pc, "right")
+        count = last - first
+        pi = np.repeat(small[owner], count)
+        ti = self.tt[np.repeat(first, count) + np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)]
+        key = np.unique(pi.astype(np.int64) * len(tlo) + ti)
+        pi, ti = key // len(tlo), key % len(tlo)
+        keep = ((lo[pi] <= thi[ti]) & (hi[pi] >= tlo[ti])).all(axis=1)
+        return np.concatenate([pi[keep], pb]), np.concatenate([ti[keep], tb])
+
+
+def candidate_pairs(lo: np.ndarray, hi: np.ndarray, tlo: np.ndarray, thi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(particle, triangle) index pairs whose boxes overlap (a one-off `Broadphase`)."""
+    if len(lo) == 0 or len(tlo) == 0:
+        return np.zeros(0, int), np.zeros(0, int)
+    return Broadphase(tlo, thi).pairs(lo, hi)
 
 
 @dataclass
@@ -141,12 +213,12 @@ def _colliders(triangles: np.ndarray, steps: int) -> np.ndarray:
     return tri
 
 
-def _nearest(x: np.ndarray, r: np.ndarray, tri: np.ndarray, reach: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _nearest(x: np.ndarray, r: np.ndarray, tri: np.ndarray, reach: np.ndarray,
+             grid: Broadphase) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per particle: distance to the nearest triangle within `reach` (inf if none), its unit normal (closest
     point → centre) and the triangle's index (−1 if none)."""
     n = len(x)
-    lo, hi = x - reach[:, None], x + reach[:, None]
-    pi, ti = candidate_pairs(lo, hi, tri.min(axis=1), tri.max(axis=1))
+    pi, ti = grid.pairs(x - reach[:, None], x + reach[:, None])
     dist, normal, which = np.full(n, np.inf), np.zeros((n, 3)), np.full(n, -1)
     if len(pi) == 0:
         return dist, normal, which
@@ -187,6 +259,8 @@ def simulate(x0: np.ndarray, v0: np.ndarray, radius: float | np.ndarray, triangl
     if (steps + 1) * n * 48 > 1e9:
         raise ValueError(f"{steps + 1} samples × {n} particles need {(steps + 1) * n * 48 / 1e6:.0f} MB, over 1 GB")
     tris = _colliders(triangles, steps)
+    static = np.asarray(triangles).ndim == 3
+    grid = _grid(tris[0], tris[0]) if static else None
     out = Collisions(t0 + h * np.arange(steps + 1), np.empty((steps + 1, n, 3)), np.empty((steps + 1, n, 3)))
     out.positions[0], out.velocities[0] = x, v
     resting_counts = np.zeros(steps, int)
@@ -196,24 +270,31 @@ def simulate(x0: np.ndarray, v0: np.ndarray, radius: float | np.ndarray, triangl
         if not np.isfinite(a).all():
             raise ValueError(f"the accelerations are not finite at t = {t:g}")
         tri0, tri1 = tris[i], tris[i + 1]
-        wtri = (tri1.mean(axis=1) - tri0.mean(axis=1)) / h
+        wtri = np.zeros((len(tri0), 3)) if static else (tri1.mean(axis=1) - tri0.mean(axis=1)) / h
+        if not static:
+            grid = _grid(tri0, tri1)
         slow = rest_speed if rest_speed is not None else 2.0 * np.linalg.norm(a, axis=1) * h + 1e-9
         slow = np.broadcast_to(slow, (n,))
         skin = 1e-6 * r + 1e-9
-        x, v, a, resting = _rest(x, v, a, r, tri0, wtri, skin, slow, friction, h)
+        x, v, a, resting = _rest(x, v, a, r, tri0, wtri, skin, slow, friction, h, grid)
         resting_counts[i] = int(resting.sum())
-        x, v, hits = _advance(x, v, a, r, tri0, tri1, wtri, h, restitution, friction, slow, max_impacts)
-        x, v = _push_out(x, v, r, tri1, wtri, skin)
+        x, v, hits = _advance(x, v, a, r, tri0, tri1, wtri, h, restitution, friction, slow, max_impacts, grid)
+        x, v = _push_out(x, v, r, tri1, wtri, skin, grid)
         out.impacts.append(hits)
         out.positions[i + 1], out.velocities[i + 1] = x, v
     out.resting = resting_counts
     return out
 
 
+def _grid(tri0: np.ndarray, tri1: np.ndarray) -> Broadphase:
+    """The broadphase of one step: each triangle's box over its positions at both ends of the step."""
+    return Broadphase(np.minimum(tri0.min(axis=1), tri1.min(axis=1)), np.maximum(tri0.max(axis=1), tri1.max(axis=1)))
+
+
 def _rest(x: np.ndarray, v: np.ndarray, a: np.ndarray, r: np.ndarray, tri: np.ndarray, wtri: np.ndarray,
-          skin: np.ndarray, slow: np.ndarray, mu: float, h: float) -> tuple[np.ndarray, ...]:
+          skin: np.ndarray, slow: np.ndarray, mu: float, h: float, grid: Broadphase) -> tuple[np.ndarray, ...]:
     """Contact forces on spheres resting on a triangle: normal acceleration removed, Coulomb friction applied."""
-    dist, nrm, which = _nearest(x, r, tri, r + skin)
+    dist, nrm, which = _nearest(x, r, tri, r + skin, grid)
     w = np.where((which >= 0)[:, None], wtri[np.maximum(which, 0)], 0.0)
     u = v - w
     un, an = _dot(u, nrm), _dot(a, nrm)
@@ -240,7 +321,7 @@ def _rest(x: np.ndarray, v: np.ndarray, a: np.ndarray, r: np.ndarray, tri: np.nd
 
 def _advance(x: np.ndarray, v: np.ndarray, a: np.ndarray, r: np.ndarray, tri0: np.ndarray, tri1: np.ndarray,
              wtri: np.ndarray, h: float, e: float, mu: float, slow: np.ndarray,
-             max_impacts: int) -> tuple[np.ndarray, np.ndarray, list]:
+             max_impacts: int, grid: Broadphase) -> tuple[np.ndarray, np.ndarray, list]:
     """Free flight over one step with continuous detection and an impulse at each impact.
 
     The first touch is found on the chord of the step's parabola, then its time refined on the parabola against
@@ -258,8 +339,7 @@ def _advance(x: np.ndarray, v: np.ndarray, a: np.ndarray, r: np.ndarray, tri0: n
         end = p0 + d
         reach = r[active, None]
         lo, hi = np.minimum(p0, end) - reach, np.maximum(p0, end) + reach
-        tmin, tmax = np.minimum(tri0.min(axis=1), tri1.min(axis=1)), np.maximum(tri0.max(axis=1), tri1.max(axis=1))
-        pi, ti = candidate_pairs(lo, hi, tmin, tmax)
+        pi, ti = grid.pairs(lo, hi)
         sigma = np.full(len(active), NO_HIT)
         tri_hit = np.full(len(active), -1)
         if len(pi):
@@ -326,10 +406,10 @@ def _on_parabola(offset: np.ndarray, rel_v: np.ndarray, a: np.ndarray, n: np.nda
 
 
 def _push_out(x: np.ndarray, v: np.ndarray, r: np.ndarray, tri: np.ndarray, wtri: np.ndarray,
-              skin: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+              skin: np.ndarray, grid: Broadphase) -> tuple[np.ndarray, np.ndarray]:
     """Move spheres that end a step inside a triangle's reach (a collider that turned or deformed within the
     step) back to touching it, and remove their approaching normal velocity."""
-    dist, nrm, which = _nearest(x, r, tri, r)
+    dist, nrm, which = _nearest(x, r, tri, r, grid)
     inside = dist < r - skin
     if not inside.any():
         return x, v
