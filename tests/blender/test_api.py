@@ -268,3 +268,38 @@ def test_several_objects_are_a_list(clean_scene, keyanim):
     assert not any(len(m.modifiers) for m in meshes) and cage_name not in bpy.data.objects
     baked = keyanim.bake_particles(["B", "A"], frame_start=1, frame_end=5, gravity=(0, 0, -9.81))
     assert baked == [meshes[1], meshes[0]] and all(m.animation_data.action for m in meshes)
+
+
+def test_the_rig_panel_buttons_run_with_the_properties_they_set(clean_scene, keyanim):
+    """The KeyAnim rig panel sets `object` (and `armature`, `target`, frames) on its buttons; run with exactly
+    those properties, the IK bake, the envelope skin and the motion bakes finish (the layout stub refuses any
+    property an operator lacks)."""
+    from types import SimpleNamespace
+
+    from .layout_stub import Layout
+
+    rig = module("keyanim_addon.ui.kinematics")
+    scene = bpy.context.scene
+    scene.frame_start, scene.frame_end = 1, 12
+    arm = keyanim.add_dh_chain(name="Panel Arm", preset="PLANAR3")
+    aim = bpy.data.objects.new("Aim", None)
+    scene.collection.objects.link(aim)
+    aim.location = (1.0, 1.0, 0.0)
+    scene.keyanim.rig.ik_target = aim
+    bpy.ops.mesh.primitive_cube_add(size=0.5, location=(0.5, 0, 0))
+    mesh = bpy.context.object
+    mesh.modifiers.new("Armature", "ARMATURE").object = arm
+    for frame, x in ((1, 0.5), (12, 1.5)):
+        mesh.location.x = x
+        mesh.keyframe_insert("location", frame=frame)
+    ran = {}
+    for obj, idnames in ((arm, ("keyanim.solve_ik_to_keys",)),
+                         (mesh, ("keyanim.envelope_skin", "keyanim.bake_spring"))):
+        layout = Layout()
+        rig.KEYANIM_PT_rig.draw(SimpleNamespace(layout=layout), SimpleNamespace(active_object=obj, scene=scene))
+        for idname in idnames:
+            for button in layout.buttons(idname):
+                assert button.props["object"] == obj.name, (idname, button.props)
+                ran[idname] = getattr(bpy.ops.keyanim, idname.split(".")[1])(**button.props)
+    assert ran == {name: {"FINISHED"} for name in ("keyanim.solve_ik_to_keys", "keyanim.envelope_skin",
+                                                     "keyanim.bake_spring")}
