@@ -219,6 +219,28 @@ class _Target:
         return selected_targets(context)
 
 
+def _item_name(items: list, identifier: str) -> str:
+    """The user-facing name of an enum item (its identifier if it is not among `items`)."""
+    return next((item[1] for item in items if item[0] == identifier), identifier)
+
+
+def shortest_segment(targets: list[Target]) -> float:
+    """The shortest key segment (in frames) inside the targets' frame ranges."""
+    shortest = np.inf
+    for target in targets:
+        points = target.fcurve.keyframe_points
+        co = np.empty(2 * len(points), dtype=np.float64)
+        points.foreach_get("co", co)
+        frames = co[0::2]
+        for lo, hi in target.ranges:
+            inside = kstack.segments_in(frames, lo, hi)
+            if inside.any():
+                shortest = min(shortest, float(np.diff(frames)[inside].min()))
+    if not np.isfinite(shortest):
+        raise ValueError("no key segment inside the frame range")
+    return shortest
+
+
 def draw_kind_fields(layout: bpy.types.UILayout, data: Any, panel: bool = False) -> None:
     """The fields `data.kind` uses (ease shape and lengths, slopes or tension, jump point), for the Kinegraph panel
     and the apply operator's redo panel; `panel` adds the preview length and shows both ease lengths."""
@@ -256,11 +278,31 @@ class KEYANIM_OT_apply_kinegraph(_Target, Operator):
     slope_start: FloatProperty(name="Start Slope", description="m = dα/dT at the start key", default=0.0)
     slope_end: FloatProperty(name="End Slope", description="n = dα/dT at the end key", default=0.0)
     tension: FloatProperty(name="Tension", default=0.0, soft_min=-1.0, soft_max=1.0)
-    ease_in_frames: FloatProperty(name="Ease In Frames", default=0.0, soft_min=0.0)
-    ease_out_frames: FloatProperty(name="Ease Out Frames", default=0.0, soft_min=0.0)
+    ease_in_frames: FloatProperty(name="Ease In Frames", default=0.0, soft_min=0.0,
+                                  description="Shape Durations: frames of acceleration (not given: a third of the "
+                                  "shortest segment)")
+    ease_out_frames: FloatProperty(name="Ease Out Frames", default=0.0, soft_min=0.0,
+                                   description="Shape Durations: frames of deceleration (not given: a third of the "
+                                   "shortest segment)")
     jump_at: FloatProperty(name="Jump At", default=0.5, soft_min=0.0, soft_max=1.0)
     tolerance: FloatProperty(name="Tolerance", default=1e-4, min=1e-7, max=0.1, precision=6)
     sketch: CollectionProperty(type=KeyAnimSketchSample, options={"SKIP_SAVE"})
+
+    def choose_durations(self, targets: list[Target]) -> None:
+        """Shape Durations without ease frames: a third of the shortest selected segment each (0/0 would be a
+        straight line with extra keys); ease frames with another shape: ValueError (they would be ignored). A
+        redo keeps the frames of the run it repeats whatever shape the redo panel picks (they are hidden then)."""
+        given = [name for name in ("ease_in_frames", "ease_out_frames") if self.properties.is_property_set(name)]
+        if self.shape != "DURATION":
+            if given and self.kind in kinegraph.EASES and not self.options.is_repeat:
+                shape = _item_name(kstack.SHAPE_ITEMS, self.shape)
+                raise ValueError(f"{' and '.join(given)} apply to shape Durations only, not {shape}: "
+                                 f"choose shape DURATION or leave the frames out")
+            return
+        if given:
+            return
+        third = shortest_segment(targets) / 3.0
+        self.ease_in_frames = self.ease_out_frames = third
 
     def recipe(self, context: bpy.types.Context) -> dict[str, Any]:
         """The recipe from the operator's properties (sketch: given samples, else the panel's curve)."""
@@ -287,6 +329,8 @@ class KEYANIM_OT_apply_kinegraph(_Target, Operator):
     def execute(self, context: bpy.types.Context) -> set[str]:
         try:
             targets = self.targets(context)
+            if self.kind in kinegraph.EASES:
+                self.choose_durations(targets)
             recipe = self.recipe(context)
             planned = plan(targets, recipe)
         except ValueError as exc:

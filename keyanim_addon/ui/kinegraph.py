@@ -203,7 +203,8 @@ class KEYANIM_PT_kinegraph(ui.GraphPanel, Panel):
             col.prop(settings, "tolerance")
         op = layout.operator("keyanim.apply_kinegraph", icon="IPO_EASE_IN_OUT")
         for name in OP_FIELDS:
-            setattr(op, name, getattr(settings, name))
+            if settings.shape == "DURATION" or not name.startswith("ease_"):    # frames only where they apply
+                setattr(op, name, getattr(settings, name))
         layout.operator("keyanim.remove_kinegraph", icon="LOOP_BACK")
         draw_stack(layout, context)
 

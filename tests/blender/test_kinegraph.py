@@ -714,3 +714,46 @@ def test_stack_lists_an_unbounded_recipe_as_all_keys(keyanim) -> None:
     assert ui_kinegraph.range_label(-whole, whole) == "all keys"
     assert ui_kinegraph.range_label(1.0, 120.0) == "1–120"
     assert ui_kinegraph.range_label(-whole, 40.0) == f"{-whole:g}–40"
+
+
+def test_durations_without_frames_ease_a_third_of_the_shortest_segment(keyanim, clean_scene, kg) -> None:
+    """Shape Durations with no ease frames given used 0/0 (a straight line with extra keys); now each ease lasts a
+    third of the shortest selected segment (7 frames here: 41-48), which the redo panel then shows."""
+    obj = _keyed_object()
+    assert _apply(obj, "EASE_IN_OUT", shape="DURATION") == {"FINISHED"}
+    fc = _fcurve(keyanim, obj)
+    t = _samples()
+    third = 7.0 / 3.0
+    want = _expected(kg, "EASE_IN_OUT", t, shape="DURATION", ease_in_frames=third, ease_out_frames=third)
+    linear = _expected(kg, "LINEAR", t)
+    err = np.abs(keyanim.evaluate(fc, t) - want).max() / RANGE
+    print(f"Durations with default frames: max |evaluate - core| = {err:.2e} of the value range")
+    assert err <= 1e-5                              # measured on bpy 5.0.1: 5.6e-7
+    assert np.abs(want - linear).max() / RANGE > 0.01   # the eases do show (0/0 frames gave the linear values)
+    assert len(fc.keyframe_points) > len(FRAMES)
+
+
+@pytest.mark.parametrize("shape", ["QUADRATIC", "SINE", "CUBIC"])
+def test_ease_frames_with_another_shape_are_refused(keyanim, clean_scene, shape) -> None:
+    """Ease frames apply to shape Durations only: given with another shape (they used to be ignored), the
+    operator refuses with a message that names both, and the keys stay as they were."""
+    obj = _keyed_object()
+    before = [tuple(k.co) for k in _fcurve(keyanim, obj).keyframe_points]
+    with pytest.raises(RuntimeError) as err:
+        _apply(obj, "EASE_IN", shape=shape, ease_in_frames=4.0)
+    assert "ease_in_frames apply to shape Durations only" in str(err.value)
+    assert [tuple(k.co) for k in _fcurve(keyanim, obj).keyframe_points] == before
+
+
+def test_panel_passes_ease_frames_only_with_durations(clean_scene, keyanim) -> None:
+    """The Kinegraph panel's Apply button carries the ease frames only when the shape uses them (else the operator
+    would refuse the mix)."""
+    panel_mod = _mod("keyanim_addon.ui.kinegraph")
+    settings = clean_scene.keyanim.kinegraph
+    for shape, carries in (("SINE", False), ("DURATION", True)):
+        settings.shape = shape
+        layout = Layout()
+        panel_mod.KEYANIM_PT_kinegraph.draw(SimpleNamespace(layout=layout),
+                                            SimpleNamespace(scene=clean_scene, active_editable_fcurve=None))
+        (op,) = layout.buttons("keyanim.apply_kinegraph")
+        assert ("ease_in_frames" in op.props) is carries and op.props["shape"] == shape
