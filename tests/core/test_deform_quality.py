@@ -88,6 +88,23 @@ def test_each_segment_lies_on_both_triangles_planes() -> None:
             assert np.abs((seg - a) @ n).max() / np.linalg.norm(n) < 1e-12
 
 
+def test_coplanar_neighbours_in_a_tilted_plane_do_not_count_as_crossing() -> None:
+    # Round-off makes their orientation volumes ~1e-23 of either sign: they must read as coplanar, not crossing
+    # (without the round-off guard 120 of 200 such rotations gave false crossings).
+    flat = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [-0.1, 0.2, 0], [-1, 0.5, 0], [-0.4, 1.5, 0],
+                     [0.2, 0.1, 0], [0.9, 0.3, 0], [0.4, 0.9, 0]], float) * 0.006
+    t = np.array([[0, 1, 2], [3, 4, 5], [6, 7, 8]])  # apart, apart, and the third inside the first (coplanar overlap)
+    for seed in range(20):
+        q, _ = np.linalg.qr(np.random.default_rng(seed).normal(size=(3, 3)))
+        p = flat @ q.T + [0.3, -0.7, 0.2]
+        assert len(quality.self_intersections(p, t).pairs) == 0, seed
+        assert len(quality.brute_force_intersections(p, t)) == 0, seed
+        tilted = p.copy()
+        tilted[6] += 1e-3 * (q @ [0, 0, 1.0])  # tilt the inner triangle: now it pierces the first
+        tilted[7] -= 1e-3 * (q @ [0, 0, 1.0])
+        assert quality.self_intersections(tilted, t).pairs.tolist() == [[0, 2]], seed
+
+
 def fan(centre: np.ndarray, sides: int = 8) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """A unit polygon fan in z = 0 around the origin, and the same with its centre moved to `centre`."""
     ang = np.linspace(0, 2 * np.pi, sides, endpoint=False)

@@ -148,14 +148,26 @@ class Intersections:
         return mask
 
 
+ROUND_OFF = 1e-12
+"""Orientation volumes below this fraction of the pair's size cubed count as zero (coplanar or touching)."""
+
+
+def _round_off(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(k, 1) volume below which an orientation test of the triangle pair (a, b) is round-off."""
+    size = np.maximum(np.ptp(a, axis=1).max(axis=1), np.ptp(b, axis=1).max(axis=1))
+    return (ROUND_OFF * size ** 3)[:, None]
+
+
 def _crossings(tri: np.ndarray, edges_from: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Which of the three edges of `edges_from` (k, 3, 3) cross the triangles `tri` (k, 3, 3), and where."""
     v0, v1, v2 = tri[:, None, 0], tri[:, None, 1], tri[:, None, 2]
     p = edges_from
     q = np.roll(edges_from, -1, axis=1)
+    eps = _round_off(tri, edges_from)
     d0, d1 = _orient(v0, v1, v2, p), _orient(v0, v1, v2, q)
     s0, s1, s2 = _orient(p, q, v0, v1), _orient(p, q, v1, v2), _orient(p, q, v2, v0)
-    hit = (d0 * d1 < 0.0) & (((s0 > 0) & (s1 > 0) & (s2 > 0)) | ((s0 < 0) & (s1 < 0) & (s2 < 0)))
+    hit = (((d0 > eps) & (d1 < -eps)) | ((d0 < -eps) & (d1 > eps))) & (
+        ((s0 > eps) & (s1 > eps) & (s2 > eps)) | ((s0 < -eps) & (s1 < -eps) & (s2 < -eps)))
     with np.errstate(invalid="ignore", divide="ignore"):
         t = np.where(hit, d0 / np.where(hit, d0 - d1, 1.0), 0.0)
     return hit, p + t[..., None] * (q - p)
@@ -164,7 +176,8 @@ def _crossings(tri: np.ndarray, edges_from: np.ndarray) -> tuple[np.ndarray, np.
 def _straddles(corners: np.ndarray, normals: np.ndarray, plane: np.ndarray, other: np.ndarray) -> np.ndarray:
     """Whether triangle `other` has vertices on both sides of triangle `plane`'s plane (else they cannot cross)."""
     side = np.einsum("kij,kj->ki", corners[other] - corners[plane, None, 0], normals[plane])
-    return (side.max(axis=1) > 0.0) & (side.min(axis=1) < 0.0)
+    eps = _round_off(corners[plane], corners[other])[:, 0]
+    return (side.max(axis=1) > eps) & (side.min(axis=1) < -eps)
 
 
 def self_intersections(points: np.ndarray, triangles: np.ndarray, *, budget: int = DEFAULT_PAIR_BUDGET,
@@ -172,8 +185,9 @@ def self_intersections(points: np.ndarray, triangles: np.ndarray, *, budget: int
     """Every pair of triangles (sharing no vertex) whose interiors cross, with the crossing segment.
 
     Candidates come from a uniform grid of cells about one triangle wide; each candidate's boxes are checked, then
-    its six edges against the other triangle (exact orientation tests in float64). Coplanar overlaps and mere
-    touching are not counted. More candidate pairs than `budget` raise ValueError with the figure.
+    its six edges against the other triangle (orientation tests in float64). Coplanar overlaps and mere touching
+    (within round-off: orientation volumes below ROUND_OFF times the pair's size cubed) are not counted. More
+    candidate pairs than `budget` raise ValueError with the figure.
     """
     p = _points(points)
     t = _triangles(triangles, len(p))
