@@ -8,7 +8,8 @@ Blender's own constraint: ON_TOP of a tilted ground (Shrinkwrap), MIN on locatio
 (Track To). Blender: step the scene through the frames and read every cube's world matrix (the stack evaluated
 one constraint after another). KeyAnim: the core solver on all frames of every cube, from the free motion (the
 keys with the constraints muted, sampled in one pass beforehand, untimed). For both, the largest residual of each
-constraint kind over all cubes and frames (scene units; AIM in degrees). Times are medians over alternating
+constraint kind over all cubes and frames (scene units; AIM in degrees), for KeyAnim also without the frames
+it reported as contradicting or unsettled (there the members keep the free motion). Times are medians over alternating
 rounds (timing.py); the ratio is KeyAnim / Blender.
 """
 
@@ -134,6 +135,13 @@ def main(args: list[str]) -> int:
     pos, rot = stack[0]
     theirs_res = worst([solver.residuals(cons, pos[i], rot[i], {}) for i, (cons, _) in enumerate(inputs)])
     ours_res = worst([s.residuals for s in solved])
+    held = []
+    for sol in solved:                              # the frames the solver did not report
+        res = sol.residuals.copy()
+        for c in sol.conflicts:
+            res[c.frames] = np.nan
+        held.append(res)
+    held_res = worst(held)
     conflicts = sum(c.reason == "contradiction" for s in solved for c in s.conflicts)
     unsettled = sum(c.reason == "unsettled" for s in solved for c in s.conflicts)
     for i, sol in enumerate(solved):
@@ -143,6 +151,8 @@ def main(args: list[str]) -> int:
     print(f"{opts.objects} objects x {opts.frames} frames x 5 constraints")
     print(f"{'':10s} {'time s':>8s} " + " ".join(f"{k:>10s}" for k in KINDS))
     print(f"{'KeyAnim':10s} {pair.ours:8.3f} " + " ".join(f"{ours_res[k]:10.2e}" for k in KINDS))
+    print(f"{'  held':10s} {'':8s} " + " ".join(f"{held_res[k]:10.2e}" for k in KINDS)
+          + "   (KeyAnim without the frames it reported)")
     print(f"{'Blender':10s} {pair.theirs:8.3f} " + " ".join(f"{theirs_res[k]:10.2e}" for k in KINDS))
     print(f"time KeyAnim / Blender {pair.ratio:.2f}x (CPU {pair.cpu_ratio:.2f}x); contradictions found: {conflicts}, "
           f"unsettled (an aim target inside its cube): {unsettled}")
