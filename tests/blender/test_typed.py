@@ -12,7 +12,9 @@ import pytest
 from .conftest import module
 
 SUB = 8
-KEYS = ([1, 25, 49], [[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.2, 0.8, 0.1]])
+KEYS = ([1, 25, 49], [[0.8, 0.1, 0.1], [0.1, 0.2, 0.8], [0.2, 0.7, 0.1]])
+"""Red → blue → green short of the primaries: the OkLCh and LCh in-betweens leave the gamut (and are mapped)
+but move continuously; at the primaries CSS's mapping jumps (test_gamut_jump_is_a_warning)."""
 
 
 def typed():
@@ -471,3 +473,22 @@ def test_grease_pencil_material_colour(clean_scene, keyanim):
                     for c in range(3)], axis=1)
     assert spaces.delta_e_ok(got, interp.ColourPlan(*KEYS, "OKLCH").exact(t)[0]).max() <= 0.002
     bpy.data.materials.remove(mat)
+
+
+def test_gamut_jump_is_a_warning(clean_scene, keyanim):
+    """Pure primaries in OkLCh, the longer way: the gamut-mapped in-between jumps, the bound cannot be kept with
+    keys Blender keeps (0.01 frames apart at least): the report is a WARNING with the measured ΔE_OK, and Blender's
+    evaluation at 8 subframes per frame is within 5 % of what it reports."""
+    import re
+
+    interp, spaces = typed()
+    obj = _object()
+    primaries = ([1, 25, 49], [[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.2, 0.8, 0.1]])
+    _key_colour(obj, "color", *primaries)
+    keyanim.interpolate_colour(obj.name, "color", space="OKLCH", hue="LONGER")
+    report = clean_scene.keyanim.last_report
+    assert clean_scene.keyanim.last_report_levels == "WARNING" and "the bound was not reached" in report
+    reported = float(re.search(r"max ΔE_OK ([0-9.]+)", report).group(1))
+    t, got = _sample(clean_scene, lambda: obj.color, 1, 49)
+    err = spaces.delta_e_ok(got, interp.ColourPlan(*primaries, "OKLCH", "LONGER").exact(t)[0]).max()
+    assert 0.002 < err <= 1.05 * reported

@@ -224,17 +224,41 @@ def test_in_between_matches_coloraide(space, name, hue):
     assert np.abs(ours - ref).max() < 1e-6
 
 
+SOFT_KEYS = [[0.8, 0.1, 0.1], [0.1, 0.2, 0.8], [0.2, 0.7, 0.1]]
+"""Red → blue → green inside the cube's corners: OkLCh and LCh in-betweens leave the gamut (mapped) but move
+continuously (at the primaries themselves CSS's gamut mapping jumps: see test_gamut_jump_is_reported)."""
+
+
+@pytest.mark.parametrize("hue", ["SHORTER", "LONGER"])
 @pytest.mark.parametrize("space", spaces.SPACES)
-def test_fit_within_bound_at_subframes(space):
-    """Three keys red → blue → green over 48 frames: the fitted Bézier keys stay within ΔE_OK 0.002 of the exact
-    in-between at 100 subframes per frame, with far fewer keys than a per-frame bake (49)."""
-    plan = interpolate.ColourPlan([1, 25, 49], [[1, 0, 0], [0, 0, 1], [0.2, 0.8, 0.1]], space, "SHORTER")
+def test_fit_within_bound_at_subframes(space, hue):
+    """Three keys over 48 frames: the fitted Bézier keys stay within ΔE_OK 0.002 of the exact in-between at 100
+    subframes per frame, with fewer keys than a per-frame bake (49), no two closer than MIN_GAP frames, and the
+    keys' own values kept exactly."""
+    plan = interpolate.ColourPlan([1, 25, 49], SOFT_KEYS, space, hue)
     keys = fit.fit_colour(plan)
     t = np.linspace(1, 49, 4801)
     err = spaces.delta_e_ok(keys.evaluate(t), plan.exact(t)[0]).max()
     assert err <= fit.DEFAULT_BOUND
-    assert len(keys.frames) < 49 if space not in ("LCH",) else len(keys.frames) < 100
+    assert len(keys.frames) < 49
+    assert np.diff(keys.frames).min() >= fit.MIN_GAP
     assert np.allclose(keys.evaluate(plan.frames), plan.colours, atol=1e-12)
+
+
+def test_gamut_jump_is_reported():
+    """Pure red → blue → green in OkLCh, the longer way: CSS's gamut mapping of the in-between jumps (the clipped
+    colour's distance reaches JND at another chroma: a step of 0.0096 in one thousandth of a frame), which no keys
+    MIN_GAP apart can follow: the fit says so, its max_delta_e (sampled, 32 points a piece) over the bound and
+    within 15 % of the error at 1,000 subframes per frame (measured: 0.01793 against 0.01793; LCh 0.0181 against
+    0.0199)."""
+    plan = interpolate.ColourPlan([1, 25, 49], [[1, 0, 0], [0, 0, 1], [0.2, 0.8, 0.1]], "OKLCH", "LONGER")
+    t = np.linspace(1, 49, 48001)
+    exact = plan.exact(t)[0]
+    assert np.abs(np.diff(exact, axis=0)).max() > 0.005
+    keys = fit.fit_colour(plan)
+    err = spaces.delta_e_ok(keys.evaluate(t), exact).max()
+    assert keys.max_delta_e > fit.DEFAULT_BOUND
+    assert 0.85 * err <= keys.max_delta_e <= 1.0001 * err
 
 
 def test_linear_rgb_fit_is_one_segment_per_key_interval():

@@ -20,7 +20,8 @@ from typing import Sequence
 import numpy as np
 
 from ..common.hermite_fit import fit_hermite, hermite_eval
-from .interpolate import ColourPlan
+from .interpolate import ColourPlan, fix_hues
+from .spaces import hue_powerless
 from .spaces import linear_to_oklab, oklab_jacobian
 
 DEFAULT_BOUND = 0.002
@@ -34,6 +35,11 @@ GROUP = 1
 """Key intervals fitted together by hermite_fit with shared knots (sorted by their uniform fit's error)."""
 UNIFORM_PIECES = (1, 2, 3, 4, 6, 8)
 MAX_HALVINGS = 12
+MIN_GAP = 0.02
+"""Least frames between two written keys: Blender merges keys closer than 0.01 frames when an F-curve is updated
+(measured on 4.3 to 5.2), so closer knots are dropped and the error is measured without them. Where the
+in-between changes faster than such keys can follow (OkLCh or LCh through colours outside the spectral locus,
+where Oklab's cube root has an infinite slope), the bound may then not be reached: max_delta_e says so."""
 _STEP = 1e-4          # the one-sided difference step of the single-cubic slopes, in u
 
 
@@ -118,10 +124,58 @@ def _uniform(g, pieces: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return tk, values, slopes
 
 
+def _hexcone_kinks(plan: ColourPlan, intervals: np.ndarray) -> np.ndarray:
+    """Normalised times u in (0, 1) where the hue of an HSV or HSL mix crosses a multiple of 60°: there the
+    hexcone's RGB has a kink, which a knot placed exactly keeps from needing a cluster of keys (none otherwise).
+    α(u) is inverted by bisection (kinegraphs are monotone)."""
+    if plan.space not in ("HSV", "HSL"):
+        return np.zeros(0)
+    u = np.linspace(0.0, 1.0, 257)
+    found = []
+    for i in intervals:
+        if hue_powerless(plan.coords[i], plan.space) or hue_powerless(plan.coords[i + 1], plan.space):
+            continue
+        # the unwrapped hue along the interval, as mix() moves it
+        lo, hi = fix_hues(plan.coords[i, 0], plan.coords[i + 1, 0], plan.hue)
+        if lo == hi:
+            continue
+        w = plan.alpha(u, plan.frames[i + 1] - plan.frames[i])
+        hue = lo + (hi - lo) * w
+        for k in np.arange(np.ceil(min(lo, hi) / 60.0), np.floor(max(lo, hi) / 60.0) + 1):
+            target = 60.0 * k
+            side = np.sign(hue - target)
+            cross = np.flatnonzero(side[:-1] * side[1:] <= 0)
+            for j in cross[:1]:
+                a, b = u[j], u[j + 1]
+                for _ in range(50):
+                    m = 0.5 * (a + b)
+                    wm = plan.alpha(np.array([m]), plan.frames[i + 1] - plan.frames[i])[0]
+                    if np.sign(lo + (hi - lo) * wm - target) == side[j]:
+                        a = m
+                    else:
+                        b = m
+                found.append(0.5 * (a + b))
+    found = np.asarray(found)
+    return found[(found > 1e-9) & (found < 1 - 1e-9)]
+
+
+def _spaced(tk: np.ndarray, gap: float) -> np.ndarray:
+    """Which knots (sorted, 0 and 1 included) to keep so that no two are closer than `gap`: from the start, each
+    knot closer than `gap` to the last kept one is dropped, and interior knots within `gap` of the end."""
+    keep = np.zeros(len(tk), dtype=bool)
+    keep[0] = keep[-1] = True
+    last = tk[0]
+    for i in range(1, len(tk) - 1):
+        if tk[i] - last >= gap and tk[-1] - tk[i] >= gap:
+            keep[i], last = True, tk[i]
+    return keep
+
+
 def _fit_intervals(plan: ColourPlan, intervals: np.ndarray, bound: float, group: int) -> list:
     """Per interval: knots in u, values (K, 3), slopes in u (K, 3) and the measured ΔE_OK."""
     n = len(intervals)
     out: list = [None] * n
+    span = plan.frames[intervals + 1] - plan.frames[intervals]
     probe = np.linspace(0.0, 1.0, 17)
     colours = _channels(plan, intervals)(probe).reshape(len(probe), n, 3)
     # Frobenius norm: an upper bound of the spectral one, without an SVD per sample
@@ -145,14 +199,20 @@ def _fit_intervals(plan: ColourPlan, intervals: np.ndarray, bound: float, group:
         best: dict[int, tuple] = {}
         for _ in range(MAX_HALVINGS):
             g = _channels(plan, intervals[members])
-            tk, vk, sk = fit_hermite(g, 0.0, 1.0, np.repeat(tol[members], 3), max_knots=4000)
+            tk, vk, sk = fit_hermite(g, 0.0, 1.0, np.repeat(tol[members], 3), max_knots=4000,
+                                     knots=_hexcone_kinks(plan, intervals[members]))
+            keep = _spaced(tk, MIN_GAP / float(np.min(span[members])))
+            tk, vk, sk = tk[keep], vk[keep], sk[keep]
             e = _errors(g, tk, vk, sk, len(members))
+            better = np.ones(len(members), dtype=bool)
             for k, j in enumerate(members):
                 piece = (tk, vk[:, 3 * k:3 * k + 3], sk[:, 3 * k:3 * k + 3], float(e[k]))
+                if j in best:
+                    better[k] = e[k] < 0.9 * best[j][3]
                 if j not in best or e[k] < best[j][3]:
                     best[j] = piece
-            ok = e <= CHECK_MARGIN * bound
-            members = members[~ok]
+            # done: within the bound, or no longer helped by a finer fit (the knots it adds are too close)
+            members = members[(e > CHECK_MARGIN * bound) & better]
             if not len(members):
                 break
             tol[members] *= 0.5
