@@ -152,18 +152,19 @@ ROUND_OFF = 1e-12
 """Orientation volumes below this fraction of the pair's size cubed count as zero (coplanar or touching)."""
 
 
-def _round_off(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """(k, 1) volume below which an orientation test of the triangle pair (a, b) is round-off."""
-    size = np.maximum(np.ptp(a, axis=1).max(axis=1), np.ptp(b, axis=1).max(axis=1))
-    return (ROUND_OFF * size ** 3)[:, None]
+def _round_off(corners: np.ndarray, i: np.ndarray, j: np.ndarray) -> np.ndarray:
+    """(k,) volume below which an orientation test of the triangle pairs (i, j) is round-off."""
+    size = np.ptp(corners, axis=1).max(axis=1)
+    return ROUND_OFF * np.maximum(size[i], size[j]) ** 3
 
 
-def _crossings(tri: np.ndarray, edges_from: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Which of the three edges of `edges_from` (k, 3, 3) cross the triangles `tri` (k, 3, 3), and where."""
+def _crossings(tri: np.ndarray, edges_from: np.ndarray, eps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Which of the three edges of `edges_from` (k, 3, 3) cross the triangles `tri` (k, 3, 3), and where; `eps`
+    (k,) is each pair's round-off volume."""
     v0, v1, v2 = tri[:, None, 0], tri[:, None, 1], tri[:, None, 2]
     p = edges_from
     q = np.roll(edges_from, -1, axis=1)
-    eps = _round_off(tri, edges_from)
+    eps = eps[:, None]
     d0, d1 = _orient(v0, v1, v2, p), _orient(v0, v1, v2, q)
     s0, s1, s2 = _orient(p, q, v0, v1), _orient(p, q, v1, v2), _orient(p, q, v2, v0)
     hit = (((d0 > eps) & (d1 < -eps)) | ((d0 < -eps) & (d1 > eps))) & (
@@ -173,10 +174,10 @@ def _crossings(tri: np.ndarray, edges_from: np.ndarray) -> tuple[np.ndarray, np.
     return hit, p + t[..., None] * (q - p)
 
 
-def _straddles(corners: np.ndarray, normals: np.ndarray, plane: np.ndarray, other: np.ndarray) -> np.ndarray:
+def _straddles(corners: np.ndarray, normals: np.ndarray, plane: np.ndarray, other: np.ndarray,
+               eps: np.ndarray) -> np.ndarray:
     """Whether triangle `other` has vertices on both sides of triangle `plane`'s plane (else they cannot cross)."""
     side = np.einsum("kij,kj->ki", corners[other] - corners[plane, None, 0], normals[plane])
-    eps = _round_off(corners[plane], corners[other])[:, 0]
     return (side.max(axis=1) > eps) & (side.min(axis=1) < -eps)
 
 
@@ -199,14 +200,16 @@ def self_intersections(points: np.ndarray, triangles: np.ndarray, *, budget: int
     shared = (ta[:, :, None] == tb[:, None, :]).any(axis=(1, 2))
     cand_kept = cand[keep & ~shared]
     normals = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
-    cand_kept = cand_kept[_straddles(corners, normals, cand_kept[:, 0], cand_kept[:, 1])
-                          & _straddles(corners, normals, cand_kept[:, 1], cand_kept[:, 0])]
+    eps = _round_off(corners, cand_kept[:, 0], cand_kept[:, 1])
+    straddle = (_straddles(corners, normals, cand_kept[:, 0], cand_kept[:, 1], eps)
+                & _straddles(corners, normals, cand_kept[:, 1], cand_kept[:, 0], eps))
+    cand_kept, eps = cand_kept[straddle], eps[straddle]
     pairs, segments = [], []
     for start in range(0, len(cand_kept), chunk):
-        c = cand_kept[start:start + chunk]
+        c, e = cand_kept[start:start + chunk], eps[start:start + chunk]
         a, b = corners[c[:, 0]], corners[c[:, 1]]
-        hit_a, x_a = _crossings(b, a)
-        hit_b, x_b = _crossings(a, b)
+        hit_a, x_a = _crossings(b, a, e)
+        hit_b, x_b = _crossings(a, b, e)
         hit = np.concatenate([hit_a, hit_b], axis=1)
         found = hit.any(axis=1)
         if not found.any():
@@ -237,9 +240,10 @@ def pairs_cross(points: np.ndarray, triangles: np.ndarray, pairs: np.ndarray) ->
     corners = p[t]
     normals = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
     shared = (t[i][:, :, None] == t[j][:, None, :]).any(axis=(1, 2))
-    apart = ~(_straddles(corners, normals, i, j) & _straddles(corners, normals, j, i))
-    hit_a, _ = _crossings(corners[j], corners[i])
-    hit_b, _ = _crossings(corners[i], corners[j])
+    eps = _round_off(corners, i, j)
+    apart = ~(_straddles(corners, normals, i, j, eps) & _straddles(corners, normals, j, i, eps))
+    hit_a, _ = _crossings(corners[j], corners[i], eps)
+    hit_b, _ = _crossings(corners[i], corners[j], eps)
     return ~shared & ~apart & (hit_a.any(axis=1) | hit_b.any(axis=1))
 
 
