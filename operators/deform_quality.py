@@ -30,6 +30,23 @@ def frame_ranges(frames: list[int]) -> str:
     return ", ".join(parts)
 
 
+def mesh_target(name: str, context: bpy.types.Context, verb: str) -> "bpy.types.Object | str":
+    """The named (or active) mesh object with faces, else the reason why not (`verb`: what the operator does)."""
+    obj = bpy.data.objects.get(name) if name else context.active_object
+    if obj is None:
+        return f"no object named {name!r}" if name else "no active object"
+    if obj.type != "MESH":
+        return f"{obj.name!r} is a {obj.type} object: the {verb} meshes"
+    if len(obj.data.polygons) == 0:
+        return f"{obj.name!r} has no faces (empty geometry)"
+    return obj
+
+
+def _fail(operator: bpy.types.Operator, reason: str) -> set[str]:
+    operator.report({"ERROR"}, reason)
+    return {"CANCELLED"}
+
+
 def _place(p: np.ndarray) -> str:
     return "(" + ", ".join(f"{c:.3g}" for c in p) + ")"
 
@@ -57,17 +74,12 @@ class KEYANIM_OT_check_deformation(bpy.types.Operator):
                        description="Write the bad faces (over all frames) as the face attribute and vertex group")
 
     def _fail(self, reason: str) -> set[str]:
-        self.report({"ERROR"}, reason)
-        return {"CANCELLED"}
+        return _fail(self, reason)
 
     def execute(self, context: bpy.types.Context) -> set[str]:
-        obj = bpy.data.objects.get(self.object) if self.object else context.active_object
-        if obj is None:
-            return self._fail(f"no object named {self.object!r}" if self.object else "no active object")
-        if obj.type != "MESH":
-            return self._fail(f"{obj.name!r} is a {obj.type} object: the check reads meshes")
-        if len(obj.data.polygons) == 0:
-            return self._fail(f"{obj.name!r} has no faces to check (empty geometry)")
+        obj = mesh_target(self.object, context, "check reads")
+        if isinstance(obj, str):
+            return self._fail(obj)
         if self.frame_end < self.frame_start:
             return self._fail(f"need frame_start <= frame_end, got {self.frame_start}..{self.frame_end}")
         if not 0.0 < self.min_area_ratio < 1.0:
@@ -203,17 +215,12 @@ class KEYANIM_OT_refine_for_deformation(bpy.types.Operator):
                                   description="Also count the vertices uniform subdivision needs (reported)")
 
     def _fail(self, reason: str) -> set[str]:
-        self.report({"ERROR"}, reason)
-        return {"CANCELLED"}
+        return _fail(self, reason)
 
     def execute(self, context: bpy.types.Context) -> set[str]:
-        obj = bpy.data.objects.get(self.object) if self.object else context.active_object
-        if obj is None:
-            return self._fail(f"no object named {self.object!r}" if self.object else "no active object")
-        if obj.type != "MESH":
-            return self._fail(f"{obj.name!r} is a {obj.type} object: the refinement subdivides meshes")
-        if len(obj.data.polygons) == 0:
-            return self._fail(f"{obj.name!r} has no faces to refine (empty geometry)")
+        obj = mesh_target(self.object, context, "refinement subdivides")
+        if isinstance(obj, str):
+            return self._fail(obj)
         if not any(m.show_viewport for m in obj.modifiers):
             return self._fail(f"{obj.name!r} has no enabled modifier: nothing deforms it")
         if obj.data.shape_keys is not None:

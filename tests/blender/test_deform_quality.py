@@ -11,6 +11,16 @@ import pytest
 from .conftest import module
 
 
+def mesh_object(name: str, verts: list, faces: list) -> bpy.types.Object:
+    """A mesh object of these vertices and faces, linked to the scene and made active."""
+    mesh = bpy.data.meshes.new(name)
+    mesh.from_pydata(verts, [], faces)
+    obj = bpy.data.objects.new(name, mesh)
+    bpy.context.scene.collection.objects.link(obj)
+    bpy.context.view_layer.objects.active = obj
+    return obj
+
+
 def slab(name: str = "Slab", nx: int = 5, ny: int = 13, nz: int = 5, half=(0.2, 0.3, 0.2)) -> bpy.types.Object:
     """A closed box of quads, 0.4 x 0.6 x 0.4 by default, with grid lines at z = ±0.1 and y = ±0.1."""
     ticks = [np.linspace(-h, h, n) for h, n in zip(half, (nx, ny, nz))]
@@ -35,12 +45,7 @@ def slab(name: str = "Slab", nx: int = 5, ny: int = 13, nz: int = 5, half=(0.2, 
                         p[axis], p[u_axis], p[v_axis] = value, u[a], v[b]
                         quad.append(vid(p))
                     faces.append(quad if side > 0 else quad[::-1])
-    mesh = bpy.data.meshes.new(name)
-    mesh.from_pydata(verts, [], faces)
-    obj = bpy.data.objects.new(name, mesh)
-    bpy.context.scene.collection.objects.link(obj)
-    bpy.context.view_layer.objects.active = obj
-    return obj
+    return mesh_object(name, verts, faces)
 
 
 def core_face_counts(obj: bpy.types.Object, deform) -> tuple[dict, np.ndarray]:
@@ -161,12 +166,7 @@ def cube(name: str = "Cube") -> bpy.types.Object:
     """The 8-vertex cube -1..1 (6 quads)."""
     verts = [(x, y, z) for x in (-1.0, 1.0) for y in (-1.0, 1.0) for z in (-1.0, 1.0)]
     faces = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
-    mesh = bpy.data.meshes.new(name)
-    mesh.from_pydata(verts, [], faces)
-    obj = bpy.data.objects.new(name, mesh)
-    bpy.context.scene.collection.objects.link(obj)
-    bpy.context.view_layer.objects.active = obj
-    return obj
+    return mesh_object(name, verts, faces)
 
 
 def off_exact_surface(obj: bpy.types.Object, exact) -> float:
