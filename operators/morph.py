@@ -93,6 +93,19 @@ def key_input(tree: bpy.types.NodeTree, node: bpy.types.Node, name: str, timing:
     return fcurve
 
 
+def changed_render_note(scene: bpy.types.Scene, before: tuple) -> str:
+    """What a morph changed in the scene's frame range and render size (before: start, end, x, y, percentage),
+    as a report's tail ("" if nothing): the user should not find a new end frame unannounced."""
+    start, end, x, y, percent = before
+    r = scene.render
+    note = ""
+    if (start, end) != (scene.frame_start, scene.frame_end):
+        note += f"; scene frames {start}-{end} → {scene.frame_start}-{scene.frame_end}"
+    if (x, y, percent) != (r.resolution_x, r.resolution_y, r.resolution_percentage):
+        note += f"; render size {x}x{y} {percent}% → {r.resolution_x}x{r.resolution_y} {r.resolution_percentage}%"
+    return note
+
+
 class _ImagePairDialog:
     """Mixin of the morph operators that open as a dialog whose first rows are Method, Source and Target."""
 
@@ -230,8 +243,10 @@ class KEYANIM_OT_add_image_morph(_ImagePairDialog, bpy.types.Operator):
             node = nodes_morph.add_morph_nodes(scene, spec.method, source, target, maps, self.frames,
                                                self.frame_start, spec.border, name, None, done["dropped"])
         self.time_input(compat.compositor_tree(scene), node, "Dissolve", spec.dissolve, done)
+        before = (scene.frame_start, scene.frame_end, scene.render.resolution_x, scene.render.resolution_y,
+                  scene.render.resolution_percentage)
         nodes_morph.setup_render(scene, width, height, self.frame_start, self.frames)
-        note = ""
+        note = changed_render_note(scene, before)
         if tuple(target.size) != tuple(source.size):
             note = f"; target {target.size[0]}x{target.size[1]} resampled to the source's {width}x{height}"
         if done["kept"]:

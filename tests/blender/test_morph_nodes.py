@@ -3,9 +3,12 @@ do not cover each other, distinct short labels, a second morph beside the first,
 from __future__ import annotations
 
 import ctypes
+from types import SimpleNamespace
 
 import bpy
 
+from .conftest import module
+from .layout_stub import Layout
 from .test_morph import _leave_scene_as_found, add_morph, morph_files, nodes  # noqa: F401 (fixtures)
 
 
@@ -35,3 +38,68 @@ def test_a_morph_build_prints_no_node_type_errors(morph_files, capfd):
     _flush_c_stdio()
     seen = capfd.readouterr()
     assert "Cannot add node" not in seen.out + seen.err, (seen.out + seen.err)[-2000:]
+
+
+IMAGE_ROOM = 300.0
+"""An upper bound of an Image node's height with a sequence's fields (picker, frames, start, offset, cyclic,
+auto refresh: about 10 rows of 20-26 units at UI scale 1; headless Blender draws nothing, so no size is known)."""
+
+
+def _room(node: bpy.types.Node) -> tuple[float, float, float, float]:
+    """The rectangle (left, top, right, bottom) a node takes in the editor, estimated from its rows when headless."""
+    x, y = node.location
+    if node.bl_idname == "CompositorNodeImage":
+        height = IMAGE_ROOM
+    else:
+        rows = len([s for s in node.inputs if s.enabled and not s.hide]) + len([s for s in node.outputs if s.enabled])
+        height = 40.0 + 22.0 * rows
+    return x, y, x + node.width, y - height
+
+
+def _overlap(a, b) -> bool:
+    return a[0] < b[2] and b[0] < a[2] and a[3] < b[1] and b[3] < a[1]
+
+
+def test_a_second_morph_goes_below_the_first_and_the_panel_follows_it(morph_files):
+    """A second Add Image Morph used to put its nodes exactly on the first morph's and leave the old node active
+    (the sidebar keyed it); the scene's end frame changed without a word. Now: no two nodes overlap, the new group
+    node is active and the panel shows it, both feed nothing but their own outputs, the range change is reported."""
+    tmp_path, *_ = morph_files
+    scene = bpy.context.scene
+    scene.frame_start, scene.frame_end = 1, 25
+    assert add_morph(tmp_path, "DISSOLVE") == {"FINISHED"}
+    assert "scene frames 1-25 → 1-5" in scene.keyanim.last_report
+    assert add_morph(tmp_path, "MESH") == {"FINISHED"}
+    assert "scene frames" not in scene.keyanim.last_report          # the same range: nothing to say
+    tree = module("keyanim_addon.blender.compat").compositor_tree(scene)
+    first, second = tree.nodes["KeyAnim Cross Dissolve"], tree.nodes["KeyAnim Mesh Morph"]
+    assert tree.nodes.active == second and second.select and not first.select
+    rooms = {n.name: _room(n) for n in tree.nodes}
+    clashes = [(a, b) for i, a in enumerate(rooms) for b in list(rooms)[i + 1:] if _overlap(rooms[a], rooms[b])]
+    assert not clashes, clashes
+    assert len(rooms) >= 9          # 2 group nodes, 2 + 4 image nodes, the output, the viewer
+    # the output and the Viewer show the newest morph
+    viewer = next(n for n in tree.nodes if n.bl_idname == "CompositorNodeViewer")
+    fed = {link.to_node.name: link.from_node for link in tree.links if link.from_node in (first, second)}
+    assert fed[viewer.name] == second and list(fed.values()).count(second) == 2 and first.name not in fed.values()
+    # the panel follows the newest morph without the user clicking it
+    panel = module("keyanim_addon.ui.morph").KEYANIM_PT_morph
+    layout = Layout()
+    panel.draw(SimpleNamespace(layout=layout),
+               SimpleNamespace(space_data=SimpleNamespace(edit_tree=tree, tree_type="CompositorNodeTree")))
+    assert "KeyAnim Mesh Morph" in layout.labels()
+
+
+def test_node_titles_are_short_and_distinct(morph_files):
+    """Every node was titled "KeyAnim Featur…" at the default width: each morph's nodes now have distinct
+    labels that fit their width (about 7 units a character at UI scale 1, 30 units kept for the collapse arrow)."""
+    tmp_path, *_ = morph_files
+    for method in ("MESH", "FEATURE"):
+        assert add_morph(tmp_path, method) == {"FINISHED"}
+    tree = module("keyanim_addon.blender.compat").compositor_tree(bpy.context.scene)
+    for name in ("KeyAnim Mesh Morph", "KeyAnim Feature Morph"):
+        own = [n for n in tree.nodes if n.name.startswith(name)]
+        labels = [n.label for n in own]
+        assert len(own) >= 3 and all(labels) and len(set(labels)) == len(labels), labels
+        for node in own:
+            assert 7.0 * len(node.label) + 30.0 <= node.width, (node.label, node.width)

@@ -323,18 +323,63 @@ def image_node(tree: bpy.types.NodeTree, image: bpy.types.Image, name: str, loca
     return node
 
 
+IMAGE_NODE_HEIGHT = 330
+"""Vertical room of an Image node showing a sequence (image picker, frames, start, offset, cyclic, refresh)."""
+COLUMN_X = (-650, -330, 0, 320)
+"""The columns of a morph block, relative to its group node: images, a resize, the group, the outputs."""
+BLOCK_GAP = 160
+"""Room between the block of one morph and the next."""
+OUTPUT_TYPES = ("CompositorNodeComposite", "NodeGroupOutput", "CompositorNodeViewer")
+VIEWER_NAME = "KeyAnim Viewer"
+
+
+def short_label(method: str) -> str:
+    """The morph group node's title: the group's name without "KeyAnim " (fits the default node width)."""
+    return GROUP_NAMES[method].split(" ", 1)[1]
+
+
+def node_height(node: bpy.types.Node) -> float:
+    """A node's height in the editor: its drawn size, else (headless, nothing drawn) an estimate from its rows."""
+    if node.hide:
+        return 40.0
+    rows = sum(1 for s in node.inputs if s.enabled and not s.hide) + sum(1 for s in node.outputs if s.enabled)
+    estimate = IMAGE_NODE_HEIGHT if node.bl_idname == "CompositorNodeImage" else 60.0 + 24.0 * rows
+    return max(float(node.dimensions[1]), estimate)
+
+
+def free_origin(tree: bpy.types.NodeTree, keep: Sequence[bpy.types.Node] = ()) -> tuple[float, float]:
+    """Where the group node of a new morph goes: (0, 0) in an empty tree, else left-aligned below every other
+    node (the shared outputs aside), so that a second morph's nodes never land on the first's."""
+    others = [n for n in tree.nodes if n not in keep and n.bl_idname not in OUTPUT_TYPES and n.parent is None]
+    if not others:
+        return 0.0, 0.0
+    bottom = min(n.location.y - node_height(n) for n in others)
+    return 0.0, min(0.0, bottom - BLOCK_GAP)
+
+
+def viewer_node(tree: bpy.types.NodeTree) -> bpy.types.Node:
+    """The compositor's KeyAnim Viewer node (made once), so the editor's backdrop shows the morph while scrubbing."""
+    node = tree.nodes.get(VIEWER_NAME)
+    if node is None or node.bl_idname != "CompositorNodeViewer":
+        node = tree.nodes.new("CompositorNodeViewer")
+        node.name = VIEWER_NAME
+        node.label = "Viewer"
+    return node
+
+
 def add_morph_nodes(scene: bpy.types.Scene, method: str, source: bpy.types.Image,
                     target: bpy.types.Image, maps: Optional[Sequence[str]], frames: int,
                     frame_start: int, border: str = "CLAMP", name: str = "KeyAnim Morph",
                     group: Optional[bpy.types.NodeTree] = None,
                     dropped: Optional[list] = None) -> bpy.types.Node:
-    """Add image nodes and a morph group node to the scene's compositor, wired to its output.
+    """Add image nodes and a morph group node to the scene's compositor, wired to its output and a Viewer, and
+    make the group node active (the Image Morph panel shows the active morph).
 
     `group` defaults to the method's map-reading group; `maps` (None for a dissolve or a group
     that computes its warp) are the first files of the two baked map sequences. A group node of
-    that name from an earlier run is kept, so the animation of its inputs stays (following each
+    that name from an earlier run is kept in place, so the animation of its inputs stays (following each
     input by name if the group changed); animated inputs the new group lacks are backed up,
-    removed and their names appended to `dropped`.
+    removed and their names appended to `dropped`. A new morph's nodes go below the nodes already there.
     """
     fresh = compat.compositor_tree(scene, create=False) is None
     tree = compat.compositor_tree(scene)
@@ -349,36 +394,56 @@ def add_morph_nodes(scene: bpy.types.Scene, method: str, source: bpy.types.Image
     for old in [n for n in tree.nodes if n.name.startswith(name) and n != node]:
         tree.nodes.remove(old)
     if node is None:
+        origin = free_origin(tree)
         node = tree.nodes.new("CompositorNodeGroup")
         node.node_tree = group
-        node.location = (100, 0)
+        node.location = origin
     else:
         before = morph_timing.input_paths(node)
         node.node_tree = group
         lost = morph_timing.follow(tree, node, before)
         if dropped is not None:
             dropped.extend(lost)
-    node.name = node.label = name
-    src = image_node(tree, source, f"{name} Source", (-400, 300))
-    tgt = image_node(tree, target, f"{name} Target", (-400, 0))
+    node.name = name
+    node.label = short_label(method)
+    node.width = 180.0
+    x0, y0 = node.location
+    images_x, resize_x, _, out_x = (x0 + dx for dx in COLUMN_X)
+    src = image_node(tree, source, f"{name} Source", (images_x, y0))
+    tgt = image_node(tree, target, f"{name} Target", (images_x, y0 - IMAGE_NODE_HEIGHT))
+    src.label, tgt.label = "Source", "Target"
     tree.links.new(compat.socket(src, "Image", out=True), compat.socket(node, "Source"))
     target_out = compat.socket(tgt, "Image", out=True)
     if tuple(target.size) != tuple(source.size):
-        target_out = _to_render_size(tree, target_out, (-200, 0))
+        target_out = _to_render_size(tree, target_out, (resize_x, y0 - IMAGE_NODE_HEIGHT))
+        target_out.node.name = f"{name} Resize"
+        target_out.node.label = "Resize Target"
     tree.links.new(target_out, compat.socket(node, "Target"))
     for k, (label, path) in enumerate(zip(("Source Map", "Target Map"), maps or ())):
         img = sequence_image(path, frames)
-        mnode = image_node(tree, img, f"{name} {label}", (-400, -300 - 250 * k), frames, frame_start)
+        mnode = image_node(tree, img, f"{name} {label}", (images_x, y0 - (2 + k) * IMAGE_NODE_HEIGHT), frames,
+                           frame_start)
+        mnode.label = label
         tree.links.new(compat.socket(mnode, "Image", out=True), compat.socket(node, label))
     if "Width" in node.inputs:
         compat.socket(node, "Width").default_value = source.size[0]
         compat.socket(node, "Height").default_value = source.size[1]
-    tree.links.new(compat.socket(node, "Image", out=True), compat.compositor_output_socket(tree))
+    result = compat.socket(node, "Image", out=True)
+    output = compat.compositor_output_socket(tree)
+    tree.links.new(result, output)
+    viewer = viewer_node(tree)
+    tree.links.new(result, compat.socket(viewer, "Image"))
+    output.node.location = (out_x, y0)
+    viewer.location = (out_x, y0 - 180)
     # a Render Layers node left without links (4.x puts one in every new tree) would make the
     # render draw the 3D scene first (needs a camera and a GPU headless) for nothing
     for unused in [n for n in tree.nodes if n.bl_idname == "CompositorNodeRLayers"
                    and not any(s.is_linked for s in n.outputs)]:
         tree.nodes.remove(unused)
+    for other in tree.nodes:
+        other.select = False
+    node.select = True
+    tree.nodes.active = node
     return node
 
 
