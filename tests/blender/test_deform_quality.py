@@ -214,3 +214,25 @@ def test_refinement_bad_input_changes_nothing(keyanim, clean_scene) -> None:
             keyanim.refine_for_deformation(**{"tolerance": 0.01, **options})
         assert len(obj.data.vertices) == 8 and len(obj.data.polygons) == 6
         assert len(plain.data.vertices) == 8
+
+
+def test_panel_draws_both_buttons_on_the_active_mesh_and_the_last_report(keyanim, clean_scene) -> None:
+    from types import SimpleNamespace
+
+    from .layout_stub import Layout
+
+    panel = module("keyanim_addon.ui.deform_quality").KEYANIM_PT_deformation_check
+    obj = slab()
+    keyanim.add_deformer(obj, type="BEND", curvature=10.0, fit_bounds=False, lower=-0.1, upper=0.1)
+    context = SimpleNamespace(active_object=obj, scene=bpy.context.scene)
+    layout = Layout()
+    panel.draw(SimpleNamespace(layout=layout), context)
+    buttons = {d.name: d.props for d in layout.of("operator")}
+    assert buttons["keyanim.check_deformation"] == {"object": "Slab", "frame_start": 1, "frame_end": 250}
+    assert buttons["keyanim.refine_for_deformation"] == {"object": "Slab"}
+    assert not any("problems at frames" in t for t in layout.labels())
+    keyanim.check_deformation(obj, frame_start=1, frame_end=1)
+    layout = Layout()
+    panel.draw(SimpleNamespace(layout=layout), context)
+    text = " ".join(layout.labels())
+    assert "problems at frames 1 of 1" in text and "KeyAnim Bad Faces" in text
