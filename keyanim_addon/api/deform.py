@@ -67,4 +67,4 @@ def _cage_of(obj: bpy.types.Object, modifier: str) -> bpy.types.Object:
     from ..blender import nodetree
 
     mod = obj.modifiers[modifier]
-    return mod[nodetree.input_identifier(mod.node_group, "Cage")]
+    return nodetree.input_value(mod, "Cage")

@@ -11,7 +11,7 @@ import numpy as np
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
 
 from ...keyanim_addon.blender.deform import ffd as nodes_ffd
-from ...keyanim_addon.blender.nodetree import input_identifier
+from ...keyanim_addon.blender.nodetree import input_value
 from ...keyanim_addon.core.deform import ffd as core
 from .. import base
 
@@ -228,7 +228,7 @@ class KEYANIM_OT_effd_recompute(bpy.types.Operator):
                 mod = obj.modifiers.get(nodes_ffd.EFFD_MODIFIER)
                 if mod is None or mod.node_group is None:
                     raise ValueError(f"{obj.name!r} has no KeyAnim EFFD modifier")
-                cage = mod[input_identifier(mod.node_group, "Cage")]
+                cage = input_value(mod, "Cage")
                 if cage is None:
                     raise ValueError(f"the KeyAnim EFFD modifier of {obj.name!r} has no cage")
                 lattice = nodes_ffd.cage_lattice(cage)
