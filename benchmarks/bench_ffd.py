@@ -27,7 +27,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 import bpy  # noqa: E402
 
 from keyanim_addon.blender.deform import ffd as nodes_ffd  # noqa: E402
-from keyanim_addon.blender.nodetree import input_identifier  # noqa: E402
+from keyanim_addon.blender.nodetree import set_input_value  # noqa: E402
 from keyanim_addon.core.deform import ffd as core  # noqa: E402
 from timing import compared_times  # noqa: E402
 
@@ -133,7 +133,7 @@ def _effd_scene() -> bpy.types.Object:
 def _smooth_join(obj: bpy.types.Object, on: bool) -> bpy.types.Object:
     """Set the EFFD's Smooth Join input; return the object."""
     mod = obj.modifiers[nodes_ffd.EFFD_MODIFIER]
-    mod[input_identifier(mod.node_group, "Smooth Join")] = on
+    set_input_value(mod, "Smooth Join", on)
     return obj
 
 
