@@ -5,6 +5,8 @@ within a tolerance of the exactly deformed rest surface (destructive, one undo s
 
 from __future__ import annotations
 
+from contextlib import closing
+
 import bpy
 import numpy as np
 from bpy.props import BoolProperty, FloatProperty, IntProperty, StringProperty
@@ -103,8 +105,9 @@ class KEYANIM_OT_check_deformation(bpy.types.Operator):
                frames: range) -> "_Findings":
         """Read every frame and keep what the report needs (nothing is written here)."""
         found = _Findings(rest)
-        with base.progress(context, len(frames)) as step:
-            for done, (frame, ev) in enumerate(bq.evaluated_frames(obj, context.scene, frames)):
+        with base.progress(context, len(frames)) as step, closing(bq.evaluated_frames(obj, context.scene,
+                                                                                        frames)) as evaluated:
+            for done, (frame, ev) in enumerate(evaluated):
                 if ev.points.shape != rest.points.shape:
                     raise ValueError(f"the modifier stack changes the vertex count at frame {frame} "
                                      f"({len(rest.points)} -> {len(ev.points)}): the check needs the same vertices")

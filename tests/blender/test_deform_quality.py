@@ -157,8 +157,10 @@ def test_bad_input_changes_nothing(keyanim, clean_scene) -> None:
 def test_a_stack_that_changes_the_vertex_count_is_refused(keyanim, clean_scene) -> None:
     obj = slab()
     obj.modifiers.new("Subdivide", "SUBSURF")
+    bpy.context.scene.frame_set(7)
     with pytest.raises(RuntimeError, match="changes the vertex count at frame 1"):
         keyanim.check_deformation(obj, frame_start=1, frame_end=2)
+    assert bpy.context.scene.frame_current == 7
     assert "keyanim_bad_face" not in obj.data.attributes
 
 
