@@ -128,6 +128,11 @@ class Layout:
         check_property(data, property)
         self._add("prop", (data, property, *args), kwargs, property)
 
+    def prop_search(self, data: Any, property: str, search_data: Any, search_property: str, *args, **kwargs) -> None:
+        check_property(data, property)
+        check_property(search_data, search_property)
+        self._add("prop_search", (data, property, search_data, search_property, *args), kwargs, property)
+
     def operator(self, operator: str, *args, **kwargs) -> OperatorButton:
         rna = operator_rna(operator)
         item = self._add("operator", (operator, *args), kwargs, operator)
