@@ -262,8 +262,21 @@ class KEYANIM_OT_add_image_morph(_ImagePairDialog, bpy.types.Operator):
                   "WARNING" if done["backed up"] or done["dropped"] else "INFO")
         return {"FINISHED"}
 
+    def bakes_maps(self) -> bool:
+        """Whether this run writes UV map files (a mesh morph; a feature morph whose warp is not in nodes)."""
+        if self.method == "MESH":
+            return True
+        return self.method == "FEATURE" and (
+            self.warp_mode == "BAKED" or (self.warp_mode == "AUTO" and not nodes_morph_field.available()))
+
     def draw(self, context: bpy.types.Context) -> None:
+        """Only what applies to the method: no rig, warp, border or map folder for a cross-dissolve, no map folder
+        for a warp computed in nodes; a missing image is flagged before OK (which then refuses)."""
         layout = self.draw_images()
+        if not (self.source_image and self.target_image):
+            row = layout.row()
+            row.alert = True
+            row.label(text="Pick a Source and a Target image", icon="ERROR")
         if self.method != "DISSOLVE":
             layout.prop_search(self, "rig", bpy.data, "objects")
             layout.prop(self, "spec_path")
@@ -271,10 +284,12 @@ class KEYANIM_OT_add_image_morph(_ImagePairDialog, bpy.types.Operator):
         layout.prop(self, "dissolve_kind")
         layout.prop(self, "frames")
         layout.prop(self, "frame_start")
-        layout.prop(self, "map_directory")
-        layout.prop(self, "border")
         if self.method == "FEATURE":
             layout.prop(self, "warp_mode")
+        if self.bakes_maps():
+            layout.prop(self, "map_directory")
+        if self.method != "DISSOLVE":
+            layout.prop(self, "border")
         layout.prop(self, "keep_timing")
 
 

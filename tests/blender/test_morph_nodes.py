@@ -6,6 +6,7 @@ import ctypes
 from types import SimpleNamespace
 
 import bpy
+import pytest
 
 from .conftest import module
 from .layout_stub import Layout
@@ -103,3 +104,35 @@ def test_node_titles_are_short_and_distinct(morph_files):
         assert len(own) >= 3 and all(labels) and len(set(labels)) == len(labels), labels
         for node in own:
             assert 7.0 * len(node.label) + 30.0 <= node.width, (node.label, node.width)
+
+
+def _dialog(**props) -> Layout:
+    """The Add Image Morph dialog drawn for these operator properties (the rest at their defaults)."""
+    cls = bpy.types.KEYANIM_OT_add_image_morph
+    rna = bpy.ops.keyanim.add_image_morph.get_rna_type()
+    values = {p.identifier: p.default for p in rna.properties if p.identifier != "rna_type" and hasattr(p, "default")}
+    op = SimpleNamespace(**{**values, **props}, layout=Layout(), bl_rna=rna)
+    op.draw_images = lambda: cls.draw_images(op)
+    op.bakes_maps = lambda: cls.bakes_maps(op)
+    cls.draw(op, bpy.context)
+    return op.layout
+
+
+def test_cross_dissolve_dialog_draws_only_what_applies_and_flags_missing_images(morph_files):
+    """The Cross Dissolve dialog showed Map Folder and Border ("From Rig") though neither applies, and OK without
+    images only failed afterwards: now it shows what a dissolve uses, and flags the missing images in red."""
+    tmp_path, *_ = morph_files
+    empty = _dialog(method="DISSOLVE")
+    drawn = empty.names("prop", "prop_search")
+    assert {"map_directory", "border", "rig", "spec_path", "warp_kind", "warp_mode"}.isdisjoint(drawn)
+    assert {"source_image", "target_image", "dissolve_kind", "frames", "frame_start"} <= set(drawn)
+    flagged = [item for item in empty.of("label") if item.text == "Pick a Source and a Target image"]
+    assert len(flagged) == 1 and flagged[0].alert
+    picked = _dialog(method="DISSOLVE", source_image="a", target_image="b")
+    assert "Pick a Source and a Target image" not in picked.labels()
+    mesh = _dialog(method="MESH").names("prop", "prop_search")
+    assert {"map_directory", "border", "rig"} <= set(mesh)
+    assert "map_directory" in _dialog(method="FEATURE", warp_mode="BAKED").names("prop")
+    assert "map_directory" not in _dialog(method="FEATURE", warp_mode="NODES").names("prop")
+    with pytest.raises(RuntimeError, match="no source image given"):
+        bpy.ops.keyanim.add_image_morph(method="DISSOLVE", frames=5)
