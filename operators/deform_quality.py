@@ -16,8 +16,9 @@ from ..keyanim_addon.core.deform import quality, refine
 from . import base
 
 DEFAULT_BUDGET = 5_000_000
-"""Triangles times frames one check may read: above it, the check is refused. Measured 27-37 µs per triangle and
-frame for a 200,000-triangle sheet on the loaded 2-core test machine, so about 2-3 minutes at the budget."""
+"""Triangles times frames one check may read: above it, the check is refused. Measured 25-100 µs per triangle and
+frame for a 200,000-triangle sheet (without crossings / folded through itself) on the loaded 2-core test machine,
+so a few minutes at the budget."""
 
 
 def frame_ranges(frames: list[int]) -> str:
