@@ -1,6 +1,6 @@
 """IK bake within joint limits: the new bake (core.kinematics.ik through dh.bake_ik) against the old one.
 
-    python benchmarks/bench_ik.py [--frames 10000] [--seed 3]
+    python benchmarks/bench_ik.py [--frames 10000] [--seed 3] [--start rest|path|both]
 
 Arm: the PUMA 560 with its textbook joint limits (tests/core/test_ik.py gives the table and its sources).
 Targets: the FK of a smooth joint path within the limits (sines of 0.002-0.008 rad per frame, 95 % of each
@@ -28,17 +28,9 @@ sys.path.insert(0, ROOT)
 
 from keyanim_addon.core.common.hermite_fit import hermite_eval  # noqa: E402
 from keyanim_addon.core.kinematics import dh  # noqa: E402
+from tests.core.test_ik import puma560  # noqa: E402  (the arm's table and its sources)
 
-DEG = np.pi / 180
 TOL = 1e-6
-
-
-def puma560() -> dh.DHChain:
-    """Corke & Armstrong-Helouvry's standard DH table, Wang & Chen's joint limits."""
-    lim = [(-160, 160), (-45, 225), (-225, 45), (-110, 170), (-100, 100), (-266, 266)]
-    geo = [dict(d=0.672, alpha=np.pi / 2), dict(a=0.4318), dict(d=0.15005, a=0.0203, alpha=-np.pi / 2),
-           dict(d=0.4318, alpha=np.pi / 2), dict(alpha=-np.pi / 2), dict()]
-    return dh.DHChain.from_rows([{**g, "min": lo * DEG, "max": hi * DEG} for g, (lo, hi) in zip(geo, lim)])
 
 
 def path(chain: dh.DHChain, frames: int, seed: int) -> np.ndarray:
@@ -97,6 +89,8 @@ def main(argv: list[str]) -> int:
     parser = argparse.ArgumentParser(prog="bench_ik.py", description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=10000)
     parser.add_argument("--seed", type=int, default=3)
+    parser.add_argument("--start", choices=("rest", "path", "both"), default="both",
+                        help="bake from the rest pose, from the path's first pose, or both")
     opts = parser.parse_args(argv)
     if opts.frames < 2:
         raise ValueError("need at least two frames")
@@ -106,7 +100,8 @@ def main(argv: list[str]) -> int:
     rows = []
     for orient in (False, True):
         rot = frames[:, :3, :3] if orient else None
-        for start_name, q0 in (("rest pose", np.zeros(chain.n)), ("path start", q_path[0])):
+        starts = [("rest pose", np.zeros(chain.n)), ("path start", q_path[0])]
+        for start_name, q0 in [s for s in starts if opts.start == "both" or s[0].startswith(opts.start)]:
             t0 = time.perf_counter()
             q_old = old_bake(chain, frames[:, :3, 3], q0, rot)
             t1 = time.perf_counter()

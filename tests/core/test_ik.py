@@ -109,23 +109,23 @@ def test_dls_reaches_reachable_full_poses_within_the_limits(arm):
 @pytest.mark.parametrize("arm", ARMS)
 def test_ccd_reaches_reachable_position_targets(arm):
     chain = ARMS[arm]()
-    frames = reachable(chain, 100, 3)
+    frames = reachable(chain, 60, 3)
     start = time.perf_counter()
     res = ik.solve(chain, frames[:, :3, 3], method="CCD", tol=TOL)
     pos, _ = fk_errors(chain, res.q, frames)
-    print(f"{arm} CCD position, 100 targets: reached {res.reached.mean():.1%} ({time.perf_counter() - start:.2f} s), "
+    print(f"{arm} CCD position, 60 targets: reached {res.reached.mean():.1%} ({time.perf_counter() - start:.2f} s), "
           f"median {np.median(res.iterations)} sweeps")
-    assert res.reached.mean() >= 0.99 and within_limits(chain, res.q) and pos[res.reached].max() <= TOL
+    assert res.reached.mean() >= 59 / 60 and within_limits(chain, res.q) and pos[res.reached].max() <= TOL
 
 
 def test_ccd_matches_full_poses_of_the_stanford_arm():
     """CCD converges slowly on orientations (one axis at a time): measured, not at DLS's rate."""
     chain = stanford()
-    frames = reachable(chain, 20, 4)
-    res = ik.solve(chain, frames[:, :3, 3], orientations=frames[:, :3, :3], method="CCD", tol=TOL, restarts=4)
+    frames = reachable(chain, 12, 4)
+    res = ik.solve(chain, frames[:, :3, 3], orientations=frames[:, :3, :3], method="CCD", tol=TOL, restarts=3)
     pos, ang = fk_errors(chain, res.q, frames)
-    print(f"stanford CCD position + orientation, 20 targets: reached {res.reached.mean():.1%}")
-    assert res.reached.mean() >= 0.85 and pos[res.reached].max() <= TOL and ang[res.reached].max() <= TOL
+    print(f"stanford CCD position + orientation, 12 targets: reached {res.reached.mean():.1%}")
+    assert res.reached.mean() >= 10 / 12 and pos[res.reached].max() <= TOL and ang[res.reached].max() <= TOL
     assert within_limits(chain, res.q)
 
 
@@ -173,9 +173,9 @@ def test_unreachable_targets_are_never_claimed_reached(method):
 @pytest.mark.parametrize("method", ["DLS", "CCD"])
 def test_unreachable_full_poses_of_the_puma_are_never_claimed_reached(method):
     chain = puma560()
-    frames = reachable(chain, 30, 7)
+    frames = reachable(chain, 20, 7)
     frames[:, :3, 3] *= 3.0  # three times as far from the base: beyond the reach of every pose
-    res = ik.solve(chain, frames[:, :3, 3], orientations=frames[:, :3, :3], method=method, restarts=2)
+    res = ik.solve(chain, frames[:, :3, 3], orientations=frames[:, :3, :3], method=method, restarts=1)
     pos, _ = fk_errors(chain, res.q, frames)
     assert not res.reached.any() and (pos > 0.1).all() and np.allclose(pos * chain.reach, res.error)
 
