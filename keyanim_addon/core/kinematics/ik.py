@@ -4,7 +4,9 @@ Local solvers, all vectorised over many targets and all keeping every joint insi
 - ``DLS``: box-constrained Levenberg-Marquardt (damped least squares). Joints on a limit that the gradient
   pushes further out are taken out of the step (active set), the rest of the step is clamped to the limits.
 - ``CCD``: cyclic coordinate descent, each joint in turn from the end to the base set to the value that best
-  brings the end frame to the target (closed form for one axis), clamped to its limits.
+  brings the end frame to the target (closed form for one axis), clamped to its limits; each sweep's step is
+  then tried 1, 3, 9 and 27 times over (over-relaxation: plain CCD creeps along narrow valleys). Slow on
+  orientation targets (see tests/core/test_ik.py for its measured rates).
 - ``FABRIK``: forward and backward reaching on the joint positions with the joint limits applied as angle
   intervals. It applies to planar chains only: revolute joints whose axes are all parallel (α = 0 but for the
   last joint) and links with a ≠ 0, position targets. Prismatic joints, skew axes (any 3D arm such as the
@@ -15,9 +17,9 @@ when the FK of that pose is within tol · reach (position, and the angle times t
 Reached poses then move in the null space of the Jacobian toward a preferred pose (the rest pose q = 0
 unless given), which matters where the chain is redundant for the target (a planar 3R chain, a 7-joint arm,
 a 6-joint arm whose wrist does not move the end's position).
-`bake` solves a sequence of targets by continuation from the previous frame, fills the frames that
-continuation misses from the global search (the reaching pose nearest the previous frame's), and reports the
-frames where the joints still jump (a flip the targets force).
+`bake` solves a sequence of targets by continuation from the previous frame (and backward from the next
+reached one), fills the frames that continuation misses from the global search (the reaching pose nearest the
+previous frame's), and reports the frames where the joints still jump (a flip the targets force).
 
 The module holds its own FK (no import of ``dh``, which uses it): frame i is
 F_i = F_{i-1} · Rot_z(θ_i + q_i) · Trans_z(d_i) · Trans_x(a_i) · Rot_x(α_i) for a revolute joint, d_i + q_i for
@@ -544,10 +546,13 @@ def bake(chain: Chain, targets: np.ndarray, q0: Optional[np.ndarray] = None, *,
     the frames between in one batch, each started on the C1 cubic through those solutions; a stretch whose
     joints step by more than `jump` (radians, or reach for prismatic joints) between frames, or that misses a
     target although both its ends reached theirs, is solved frame by frame from there (stride 1: frame by
-    frame everywhere). Pass 2, global: the frames still unreached get seeded random starts within the limits
-    (`restarts` rounds of `starts`); walking the frames in order, each takes the reaching candidate nearest
-    the frame before (or the closest pose if none reaches), and a frame after a changed one whose joints would
-    then jump is solved again from it. `flips` lists the frames whose joints still step by more than `jump`.
+    frame everywhere). Pass 2: a run of unreached frames followed by a reached one is solved backward from it
+    by continuation; frames still unreached get a global search (seeded starts about the frame before, then
+    within the limits: `restarts` rounds of 2 · `starts`, at a run's start and every SEARCH_EVERY frames in
+    it), each taking the reaching candidate nearest the frame before (or its closest pose if none reaches),
+    and a frame after a changed one whose joints would then jump is solved again from it (see _fill).
+    `flips` lists the frames whose joints still step by more than `jump`: the targets force a change of
+    branch there (the continuing branch cannot reach them within the limits).
     `preferred` (n,) or (F, n): the poses move toward it in the null space (default: none, continuation alone).
     """
     t = _targets(targets)
