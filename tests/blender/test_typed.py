@@ -397,7 +397,7 @@ def workbench(clean_scene, tmp_path, workbench_renders):
 def test_rendered_colour_is_the_in_between(clean_scene, keyanim, workbench):
     """Workbench (flat, object colour) renders the re-keyed colour: at a key and at two in-between frames the
     rendered pixel is within ΔE_OK 0.002 of the exact OkLCh in-between, plus twice what the render itself adds
-    (measured on the key frame, where the keyed colour is exact). bpy 5.0.1: 0.00045 alone, 0.00085 and 0.00061 at
+    (measured on the key frame, where the keyed colour is exact). bpy 5.0.1: 0.00040 alone, 0.00093 and 0.00057 at
     frames 9 and 37."""
     interp, spaces = typed()
     plane, path = workbench
