@@ -18,7 +18,10 @@ from ..core.kinegraph import graphs as kinegraph
 from ...operators import kinegraph as ops
 from ...operators.kinegraph import draw_kind_fields
 
-PREVIEW_IMAGE = "KeyAnim Kinegraph Preview"
+PREVIEW_IMAGE = ".KeyAnim Kinegraph Preview"
+"""The preview picture (the leading dot keeps it out of the user's image pickers)."""
+LEGACY_PREVIEW_IMAGE = "KeyAnim Kinegraph Preview"
+"""Its name in files saved before it was hidden (renamed on the next redraw)."""
 PREVIEW_SIZE = (128, 80)
 PREVIEW_RANGE = (-0.25, 1.25)
 
@@ -93,6 +96,19 @@ def preview_pixels(alpha: np.ndarray, height: int) -> np.ndarray:
     return img
 
 
+def preview_image() -> "bpy.types.Image | None":
+    """The preview picture (under its old name in files saved before it was hidden), or None."""
+    return bpy.data.images.get(PREVIEW_IMAGE) or bpy.data.images.get(LEGACY_PREVIEW_IMAGE)
+
+
+def draw_missing_preview() -> None:
+    """Timer callback: draw the preview of the current scene's settings (a panel cannot add images while it
+    draws, so its first draw schedules this); runs once."""
+    scene = getattr(bpy.context, "scene", None)
+    if scene is not None and hasattr(scene, "keyanim"):
+        update_preview(scene.keyanim.kinegraph, scene)
+
+
 def update_preview(settings: Any, scene: bpy.types.Scene) -> bpy.types.Image | None:
     """Redraw the preview image from the core's α (None and no change if the settings are invalid)."""
     width, height = PREVIEW_SIZE
@@ -100,7 +116,9 @@ def update_preview(settings: Any, scene: bpy.types.Scene) -> bpy.types.Image | N
         alpha = preview_alpha(settings, scene, np.linspace(0.0, 1.0, width))
     except ValueError:
         return None
-    image = bpy.data.images.get(PREVIEW_IMAGE)
+    image = preview_image()
+    if image is not None and image.name != PREVIEW_IMAGE:
+        image.name = PREVIEW_IMAGE
     if image is None:
         image = bpy.data.images.new(PREVIEW_IMAGE, width, height, alpha=True)
     image.pixels.foreach_set(preview_pixels(alpha, height).ravel())
@@ -188,9 +206,11 @@ class KEYANIM_PT_kinegraph(ui.GraphPanel, Panel):
         row = layout.row(align=True)
         row.menu(KEYANIM_MT_kinegraph_presets.bl_idname, text="Presets", icon="PRESET")
         row.operator(KEYANIM_OT_kinegraph_preview.bl_idname, text="", icon="FILE_REFRESH")
-        image = bpy.data.images.get(PREVIEW_IMAGE)
+        image = preview_image()
         if image is not None and image.preview is not None:
             layout.template_icon(icon_value=image.preview.icon_id, scale=6.0)
+        elif not bpy.app.timers.is_registered(draw_missing_preview):      # first draw, or after opening a file
+            bpy.app.timers.register(draw_missing_preview, first_interval=0.0)
         col = layout.column()
         col.use_property_split = True
         col.prop(settings, "kind")

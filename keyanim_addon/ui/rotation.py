@@ -1,6 +1,7 @@
 """The Rotation panel (KeyAnim tab of the 3D View): the rotation tools and a picture of the angular speed.
 
-The picture is an Image datablock ("KeyAnim Angular Speed") drawn with numpy: Blender's own evaluation
+The picture is an Image datablock (".KeyAnim Angular Speed": the leading dot keeps it out of the user's image
+pickers) drawn with numpy: Blender's own evaluation
 of the target's rotation (white) against what each interpolation mode makes of the same keys, so the
 animator sees how Euler, nlerp, slerp and squad differ in speed.
 """
@@ -18,7 +19,11 @@ from ..core import rotation as rot
 from ..core.rotation.timing import Timing
 from ...operators import base as ops_base, rotation as ops
 
-IMAGE_NAME = "KeyAnim Angular Speed"
+IMAGE_NAME = ".KeyAnim Angular Speed"
+LEGACY_IMAGE_NAME = "KeyAnim Angular Speed"
+"""The name files saved before the plot was hidden from the image pickers hold (renamed on the next plot)."""
+TARGET_PROP = "keyanim_target"
+"""The plot image's record of whom it was drawn for (Target.label): the panel shows it for that target only."""
 SIZE = (240, 240)
 """The plot's pixels: square, because the panel draws it as an icon, which is square."""
 COLOUR_TAGS = {"EULER": 1, "NLERP": 5, "SLERP": 2, "SQUAD": 4}
@@ -85,10 +90,18 @@ def rasterize(t: np.ndarray, curves: dict[str, np.ndarray], size: tuple[int, int
     return img, top
 
 
-def update_image(t: np.ndarray, curves: dict[str, np.ndarray]) -> bpy.types.Image:
-    """Write the plot into the KeyAnim Angular Speed image (created if needed) and refresh its preview."""
+def plot_image() -> "bpy.types.Image | None":
+    """The angular-speed plot image (under its old name in files saved before it was hidden), or None."""
+    return bpy.data.images.get(IMAGE_NAME) or bpy.data.images.get(LEGACY_IMAGE_NAME)
+
+
+def update_image(t: np.ndarray, curves: dict[str, np.ndarray], target: "str | None" = None) -> bpy.types.Image:
+    """Write the plot into the hidden .KeyAnim Angular Speed image (created if needed, an old-named one renamed)
+    and refresh its preview; `target` (a Target.label) is whom the panel shows it for (None: anyone)."""
     pixels, top = rasterize(t, curves)
-    image = bpy.data.images.get(IMAGE_NAME)
+    image = plot_image()
+    if image is not None and image.name != IMAGE_NAME:
+        image.name = IMAGE_NAME
     if image is None or tuple(image.size) != SIZE:
         if image is not None:
             bpy.data.images.remove(image)
@@ -97,6 +110,10 @@ def update_image(t: np.ndarray, curves: dict[str, np.ndarray]) -> bpy.types.Imag
     image.update()
     image["keyanim_speed_top"] = top
     image["keyanim_frames"] = (float(t[0]), float(t[-1]))
+    if target is None:
+        image.pop(TARGET_PROP, None)
+    else:
+        image[TARGET_PROP] = target
     # the picture as its own full-size preview: the panel's icon would otherwise show a 128 px thumbnail
     image.preview_ensure()
     image.preview.image_size = SIZE
@@ -126,7 +143,7 @@ class KEYANIM_OT_rotation_speed_plot(bpy.types.Operator):
         except ValueError as err:
             self.report({"ERROR"}, str(err))
             return {"CANCELLED"}
-        update_image(t, curves)
+        update_image(t, curves, target.label)
         peak = {k: float(np.max(v)) for k, v in curves.items()}
         text = ", ".join(f"{k.lower()} {v:.2f}" for k, v in peak.items())
         ops_base.report(self, context, f"peak angular speed (°/frame): {text}")
@@ -146,17 +163,22 @@ class KEYANIM_PT_rotation(ui.View3DPanel, bpy.types.Panel):
         except ValueError as err:
             layout.label(text=str(err), icon="INFO")
             return
-        layout.label(text=f"{target.label}: {target.owner.rotation_mode}", icon="ORIENTATION_GIMBAL")
+        mode = ops_base.item_name(ops.ROTATION_MODE_ITEMS, target.owner.rotation_mode)
+        layout.label(text=f"{target.label}: {mode}", icon="ORIENTATION_GIMBAL")
         recipe = target.owner.get(RECIPE_PROP)
         if recipe is not None:
-            layout.label(text=f"Keys from {recipe['mode']} ({recipe['kinegraph'].lower()})")
+            layout.label(text=f"Keys from {ops_base.item_name(ops.MODE_ITEMS, recipe['mode'])} "
+                              f"({ops_base.item_name(ops.TIMING_ITEMS, recipe['kinegraph']).lower()})")
         col = layout.column(align=True)
         col.operator_menu_enum("keyanim.rotation_interpolation", "mode", text="Interpolate")
         col.operator_menu_enum("keyanim.convert_rotation_mode", "rotation_mode", text="Convert Mode")
         col.operator("keyanim.rotation_restore", text="Restore Keys")
         layout.operator(KEYANIM_OT_rotation_speed_plot.bl_idname, icon="GRAPH")
-        image = bpy.data.images.get(IMAGE_NAME)
-        if image is not None and image.preview is not None:
+        image = plot_image()
+        drawn_for = image.get(TARGET_PROP) if image is not None else None
+        if drawn_for is not None and drawn_for != target.label:
+            layout.label(text=f"The plot shows {drawn_for}", icon="INFO")
+        elif image is not None and image.preview is not None:
             layout.template_icon(icon_value=image.preview.icon_id, scale=plot_scale(context))
             top = image.get("keyanim_speed_top", 0.0)
             span = image.get("keyanim_frames", (0.0, 0.0))

@@ -757,3 +757,28 @@ def test_panel_passes_ease_frames_only_with_durations(clean_scene, keyanim) -> N
                                             SimpleNamespace(scene=clean_scene, active_editable_fcurve=None))
         (op,) = layout.buttons("keyanim.apply_kinegraph")
         assert ("ease_in_frames" in op.props) is carries and op.props["shape"] == shape
+
+
+def test_preview_is_drawn_on_first_panel_draw_and_hidden_from_pickers(keyanim, clean_scene, kg) -> None:
+    """The preview was blank until Refresh was pressed (e.g. after opening a file): the panel's first draw
+    schedules it (a panel may not add images while drawing); the image is hidden from the pickers by a leading
+    dot, and one of the old name (an older file) is reused and renamed."""
+    ui_kg = _mod("keyanim_addon.ui.kinegraph")
+    for image in [i for i in bpy.data.images if "Kinegraph Preview" in i.name]:
+        bpy.data.images.remove(image)
+    context = SimpleNamespace(scene=clean_scene, active_editable_fcurve=None)
+    layout = Layout()
+    ui_kg.KEYANIM_PT_kinegraph.draw(SimpleNamespace(layout=layout), context)
+    assert not layout.of("template_icon")
+    assert bpy.app.timers.is_registered(ui_kg.draw_missing_preview)
+    bpy.app.timers.unregister(ui_kg.draw_missing_preview)
+    ui_kg.draw_missing_preview()                                     # what the timer runs
+    assert [i.name for i in bpy.data.images if "Kinegraph Preview" in i.name] == [".KeyAnim Kinegraph Preview"]
+    layout = Layout()
+    ui_kg.KEYANIM_PT_kinegraph.draw(SimpleNamespace(layout=layout), context)
+    assert len(layout.of("template_icon")) == 1 and not bpy.app.timers.is_registered(ui_kg.draw_missing_preview)
+    old = bpy.data.images[".KeyAnim Kinegraph Preview"]
+    old.name = "KeyAnim Kinegraph Preview"                            # as saved by an older version
+    assert ui_kg.preview_image() == old
+    assert bpy.ops.keyanim.kinegraph_preview() == {"FINISHED"}
+    assert [i.name for i in bpy.data.images if "Kinegraph Preview" in i.name] == [".KeyAnim Kinegraph Preview"]

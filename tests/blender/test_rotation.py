@@ -474,7 +474,7 @@ def test_panel_draws_target_tools_and_picture(clean_scene, rot):
     context = SimpleNamespace(mode="OBJECT", active_object=obj, active_pose_bone=None)
     bpy.types.KEYANIM_PT_rotation.draw(SimpleNamespace(layout=layout), context)
     labels = layout.labels()
-    assert labels[0] == "R: QUATERNION" and labels[1].startswith("Keys from SQUAD")
+    assert labels[0] == "R: Quaternion (WXYZ)" and labels[1].startswith("Keys from Squad (")
     assert layout.names("operator", "operator_menu_enum") == [
         "keyanim.rotation_interpolation", "keyanim.convert_rotation_mode", "keyanim.rotation_restore",
         "keyanim.rotation_speed_plot"]
@@ -625,3 +625,33 @@ def test_speed_curves_use_ease_durations_from_the_recipe(clean_scene, rot):
     assert gap < 0.02
     cruise = (t > frames[0] + 2.5) & (t < frames[1] - 2.5)                 # constant speed between the eases
     assert np.ptp(curves["SLERP"][cruise]) < 1e-6 * curves["SLERP"].max()
+
+
+def test_plot_shows_only_for_its_object_and_stays_out_of_image_pickers(clean_scene, rot):
+    """The angular-speed plot stayed on screen for another object after the active object changed, and its image
+    showed in the user's image pickers: it is now drawn only for the object it was plotted for (the others get a
+    line saying whose it is) and hidden by a leading dot; a file with the old image name still shows its plot."""
+    ui_rot = sys.modules[MODULE + ".keyanim_addon.ui.rotation"]
+    frames, q = _four_keys(rot)
+    plotted, other = _empty("Plotted"), _empty("Other")
+    for obj in (plotted, other):
+        _key(obj, frames, q, "QUATERNION")
+    assert bpy.ops.keyanim.rotation_speed_plot(object="Plotted") == {"FINISHED"}
+    names = [image.name for image in bpy.data.images if "Angular Speed" in image.name]
+    assert names == [".KeyAnim Angular Speed"]
+
+    def drawn(obj) -> Layout:
+        layout = Layout()
+        context = SimpleNamespace(mode="OBJECT", active_object=obj, active_pose_bone=None)
+        bpy.types.KEYANIM_PT_rotation.draw(SimpleNamespace(layout=layout), context)
+        return layout
+
+    assert len(drawn(plotted).of("template_icon")) == 1
+    elsewhere = drawn(other)
+    assert not elsewhere.of("template_icon") and "The plot shows Plotted" in elsewhere.labels()
+    assert not any(label.startswith("white:") for label in elsewhere.labels())
+    bpy.data.images[".KeyAnim Angular Speed"].name = "KeyAnim Angular Speed"     # a file saved before
+    assert len(drawn(plotted).of("template_icon")) == 1
+    assert bpy.ops.keyanim.rotation_speed_plot(object="Other") == {"FINISHED"}
+    assert [image.name for image in bpy.data.images if "Angular Speed" in image.name] == [".KeyAnim Angular Speed"]
+    assert len(drawn(other).of("template_icon")) == 1 and not drawn(plotted).of("template_icon")
