@@ -50,6 +50,12 @@ def _new_run(*_args) -> None:
     _reporter[0], _reporter[1] = None, ""
 
 
+def item_name(items: list, identifier: str) -> str:
+    """The user-facing name of an enum item (its identifier if it is not among `items`): reports and panels
+    say "Quaternion (WXYZ)", not QUATERNION."""
+    return next((item[1] for item in items if item[0] == identifier), identifier)
+
+
 def no_progress(done: int) -> None:
     """A progress callback that shows nothing (the default of the long computations' `step` arguments)."""
 

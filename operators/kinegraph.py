@@ -219,11 +219,6 @@ class _Target:
         return selected_targets(context)
 
 
-def _item_name(items: list, identifier: str) -> str:
-    """The user-facing name of an enum item (its identifier if it is not among `items`)."""
-    return next((item[1] for item in items if item[0] == identifier), identifier)
-
-
 def shortest_segment(targets: list[Target]) -> float:
     """The shortest key segment (in frames) inside the targets' frame ranges."""
     shortest = np.inf
@@ -249,11 +244,11 @@ def draw_kind_fields(layout: bpy.types.UILayout, data: Any, panel: bool = False)
         layout.prop(data, "shape")
         if data.shape == "DURATION":
             if panel or kind != "EASE_OUT":
-                layout.prop(data, "ease_in_frames")
+                layout.prop(data, "ease_in_frames", text="Ease In")      # frames: the field shows the number
             if panel or kind != "EASE_IN":
-                layout.prop(data, "ease_out_frames")
+                layout.prop(data, "ease_out_frames", text="Ease Out")
             if panel:
-                layout.prop(data, "preview_frames")
+                layout.prop(data, "preview_frames", text="Preview")
     elif kind == "SPLINE":
         layout.prop(data, "slopes")
         if data.slopes == "EXPLICIT":
@@ -295,7 +290,7 @@ class KEYANIM_OT_apply_kinegraph(_Target, Operator):
         given = [name for name in ("ease_in_frames", "ease_out_frames") if self.properties.is_property_set(name)]
         if self.shape != "DURATION":
             if given and self.kind in kinegraph.EASES and not self.options.is_repeat:
-                shape = _item_name(kstack.SHAPE_ITEMS, self.shape)
+                shape = base.item_name(kstack.SHAPE_ITEMS, self.shape)
                 raise ValueError(f"{' and '.join(given)} apply to shape Durations only, not {shape}: "
                                  f"choose shape DURATION or leave the frames out")
             return
@@ -339,7 +334,7 @@ class KEYANIM_OT_apply_kinegraph(_Target, Operator):
         # F-curves with a stack first: adding a stack may move the others in memory
         for target, p in sorted(zip(targets, planned), key=lambda row: row[1].stack is None):
             kstack.apply(target.action, target.slot, target.fcurve, p.recipes, p.composed, p.stack, p.original)
-        text = f"kinegraph {self.kind.lower()} on {len(targets)} F-curve(s)"
+        text = f"{base.item_name(kstack.KIND_ITEMS, self.kind)} kinegraph on {len(targets)} F-curve(s)"
         base.report(self, context, text)
         return {"FINISHED"}
 

@@ -280,8 +280,8 @@ class KEYANIM_OT_add_image_morph(_ImagePairDialog, bpy.types.Operator):
         if self.method != "DISSOLVE":
             layout.prop_search(self, "rig", bpy.data, "objects")
             layout.prop(self, "spec_path")
-            layout.prop(self, "warp_kind")
-        layout.prop(self, "dissolve_kind")
+            layout.prop(self, "warp_kind", text="Warp")
+        layout.prop(self, "dissolve_kind", text="Dissolve")
         layout.prop(self, "frames")
         layout.prop(self, "frame_start")
         if self.method == "FEATURE":

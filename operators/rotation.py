@@ -340,7 +340,8 @@ class KEYANIM_OT_convert_rotation_mode(_TargetProps, bpy.types.Operator):
             self.report({"ERROR"}, str(err))
             return {"CANCELLED"}
         if plan is None:
-            base.report(self, context, f"{target.label} already uses {self.rotation_mode}")
+            base.report(self, context, f"{target.label} already uses "
+                                       f"{base.item_name(ROTATION_MODE_ITEMS, self.rotation_mode)}")
             return {"FINISHED"}
         fitted, old_curves = plan
         _forget_backups(target, target.path(target.owner.rotation_mode))
@@ -348,7 +349,7 @@ class KEYANIM_OT_convert_rotation_mode(_TargetProps, bpy.types.Operator):
             compat.remove_fcurve(target.obj, fcurve)
         write_channel_keys(target, fitted, backup=False)
         target.owner.rotation_mode = self.rotation_mode
-        text = (f"{target.label}: converted to {self.rotation_mode} with {len(fitted.frames)} keys, "
+        text = (f"{target.label}: converted to {base.item_name(ROTATION_MODE_ITEMS, self.rotation_mode)} with {len(fitted.frames)} keys, "
                 f"max error {math.degrees(fitted.max_error):.4f}°")
         near = gimbal_ranges(fitted, math.radians(self.gimbal_margin))
         if near:

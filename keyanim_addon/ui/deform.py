@@ -22,6 +22,9 @@ class KEYANIM_PT_ffd(ui.View3DPanel, bpy.types.Panel):
     def draw(self, context: bpy.types.Context) -> None:
         layout = self.layout
         row = layout.row(align=True)
+        if not any(o.type == "MESH" for o in getattr(context, "selected_objects", None) or ()):
+            layout.label(text="Select the meshes to deform", icon="INFO")
+            row.enabled = False                    # the operators act on the selection
         row.operator(ffd_ops.KEYANIM_OT_add_ffd.bl_idname, text="FFD")
         row.operator(ffd_ops.KEYANIM_OT_add_effd.bl_idname, text="Cylinder").shape = "CYLINDER"
         row.operator(ffd_ops.KEYANIM_OT_add_effd.bl_idname, text="Joined").shape = "JOINED"

@@ -48,11 +48,16 @@ class KEYANIM_PT_rig(ui.View3DPanel, bpy.types.Panel):
 
     @classmethod
     def poll(cls, context: bpy.types.Context) -> bool:
-        return context.active_object is not None and hasattr(context.scene, "keyanim")
+        return hasattr(context.scene, "keyanim")
 
     def draw(self, context: bpy.types.Context) -> None:
         layout, obj, scene = self.layout, context.active_object, context.scene
         settings = scene.keyanim.rig
+        if obj is None:
+            layout.label(text="Select an arm to solve IK,", icon="INFO")
+            layout.label(text="an animated object to bake", icon="BLANK1")
+            layout.operator(KEYANIM_OT_add_dh_chain.bl_idname, icon="CON_KINEMATIC")
+            return
         if armature.is_chain(obj):
             box = layout.box()
             grid = box.grid_flow(row_major=True, columns=6, even_columns=False, align=True)

@@ -37,19 +37,23 @@ class KEYANIM_PT_path(ui.View3DPanel, Panel):
 
     @classmethod
     def poll(cls, context: bpy.types.Context) -> bool:
-        return context.active_object is not None and hasattr(context.scene, "keyanim")
+        return hasattr(context.scene, "keyanim")
 
     def draw(self, context: bpy.types.Context) -> None:
         layout = self.layout
         settings = context.scene.keyanim.path
         obj = context.active_object
+        if obj is None:
+            layout.label(text="Select an object with", icon="INFO")
+            layout.label(text="location keys", icon="BLANK1")
+            return
 
         box = layout.box()
         box.prop(settings, "mode")
         if settings.mode == "HERMITE":
             box.prop(settings, "tension")
         if settings.mode == "CATMULL_ROM":
-            box.prop(settings, "parametrization")
+            box.prop(settings, "parametrization", text="Spacing")
         op = box.operator(op_path.KEYANIM_OT_interpolate_path.bl_idname)
         op.object, op.mode, op.tension, op.parametrization = obj.name, settings.mode, settings.tension, settings.parametrization
 
@@ -57,14 +61,14 @@ class KEYANIM_PT_path(ui.View3DPanel, Panel):
         box.prop(settings, "speed")
         if settings.speed == "EASE":
             row = box.row(align=True)
-            row.prop(settings, "ease_in_frames")
-            row.prop(settings, "ease_out_frames")
+            row.prop(settings, "ease_in_frames", text="In")
+            row.prop(settings, "ease_out_frames", text="Out")
         if settings.speed == "KINEGRAPH":
             row = box.row(align=True)
             row.prop(settings, "kinegraph", text="")
             row.prop(settings, "shape", text="")
         box.prop(settings, "method")
-        box.prop(settings, "speed_tolerance")
+        box.prop(settings, "speed_tolerance", text="Tolerance")
         op = box.operator("keyanim.retime_by_arclength")
         op.object, op.speed, op.method = obj.name, settings.speed, settings.method
         op.ease_in_frames, op.ease_out_frames = settings.ease_in_frames, settings.ease_out_frames

@@ -66,7 +66,7 @@ def test_spring_bake_reports_after_a_rotation_report(stale, keyanim):
         rotating.rotation_euler.z = z
         rotating.keyframe_insert("rotation_euler", frame=frame)
     assert bpy.ops.keyanim.convert_rotation_mode(object="Turner", rotation_mode="QUATERNION") == {"FINISHED"}
-    assert stale.keyanim.last_report.startswith("Turner: converted to QUATERNION")
+    assert stale.keyanim.last_report.startswith("Turner: converted to Quaternion (WXYZ)")
     _keyed(keyanim, "Springy")
     assert bpy.ops.keyanim.bake_spring(object="Springy", frame_start=3, frame_end=36) == {"FINISHED"}
     report = stale.keyanim.last_report
