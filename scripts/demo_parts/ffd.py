@@ -19,10 +19,9 @@ import numpy as np
 BELLY_TOP = 0.5  # w0: the FFD acts below it
 
 
-def _input_id(mod: bpy.types.Modifier, name: str) -> str:
-    """The identifier of a node-group input on a NODES modifier."""
-    return next(i.identifier for i in mod.node_group.interface.items_tree
-                if i.item_type == "SOCKET" and i.in_out == "INPUT" and i.name == name)
+def _nodetree(demo):
+    """The loaded extension's node-group input helpers (Blender 5.2 moved modifier inputs; they know where)."""
+    return import_module(demo.api.__name__.rsplit(".", 1)[0] + ".blender.nodetree")
 
 
 def _attribute(mesh: bpy.types.Mesh, name: str) -> np.ndarray:
@@ -111,7 +110,7 @@ def build(demo) -> None:
     squash[:, 2] -= np.where(k == 1, 0.25, np.where(k == 2, 0.1, 0.0))
     _shape_key(cage, "Squash", squash, {1: 0.0, end // 2: 1.0, end: 0.0})
     mod = kettle.modifiers["KeyAnim FFD"]
-    mod[_input_id(mod, "Use W Curve")] = True
+    _nodetree(demo).set_input_value(mod, "Use W Curve", True)
     curve_node = next(n for n in mod.node_group.nodes if n.bl_idname == "ShaderNodeFloatCurve")
     curve = curve_node.mapping.curves[0]
     curve.points[0].location = (0.0, 1.0)
@@ -136,9 +135,9 @@ def build(demo) -> None:
     twisted[:, 1] = axis[1] + bulge * (x * np.sin(angle) + y * np.cos(angle))
     _shape_key(cage, "Twist", twisted, {1: 1.0})
     mod = column.modifiers["KeyAnim EFFD"]
-    path = f'modifiers["{mod.name}"]["{_input_id(mod, "Factor")}"]'
+    path = _nodetree(demo).input_path(mod, "Factor")
     for frame, value in ((1, 0.0), (end // 2, 1.0), (end, 0.0)):
-        mod[_input_id(mod, "Factor")] = value
+        _nodetree(demo).set_input_value(mod, "Factor", value)
         column.keyframe_insert(path, frame=frame)
     demo.note(f"ffd: column with a 6-sector cylindrical KeyAnim EFFD lattice, Twist 90 deg + bulge 1.6, Factor keyed "
               f"0-1-0; max displacement {_max_move(column, end // 2):.3f} at frame {end // 2}")

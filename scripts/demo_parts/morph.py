@@ -64,7 +64,7 @@ def build(demo) -> None:
                                                  map_directory=str(demo.output / "morph_maps"))
     if result != {"FINISHED"}:
         raise RuntimeError(f"keyanim.add_image_morph failed: {result}")
-    rig = sys.modules[nodes.__name__.rsplit(".", 1)[0] + ".morph_rig"]
+    rig = sys.modules[nodes.__name__.rsplit(".", 1)[0] + ".rig"]
     spec = core.parse_spec(rig.spec_json(bpy.data.objects["Morph Rig"]))
     s = nodes.image_pixels(bpy.data.images["astronaut.jpg"])
     t = nodes.image_pixels(bpy.data.images["cat.jpg"])
