@@ -7,15 +7,19 @@ from typing import Any
 
 import bpy
 
-from .common import run
+from ..blender import compat
+from .common import run, target_object
 
 __all__ = ["interpolate_path", "retime_by_arclength", "path_restore", "path_speed_graph"]
 
 
 def interpolate_path(object: "str | bpy.types.Object" = "", mode: str = "CATMULL_ROM", data_path: str = "location",
-                     **options: Any) -> None:
-    """Re-key a vector property through its keys with one of the course's blendings (keyanim.interpolate_path)."""
+                     **options: Any) -> list[bpy.types.FCurve]:
+    """Re-key a vector property through its keys with one of the course's blendings (keyanim.interpolate_path);
+    returns its F-curves."""
     run("interpolate_path", object=object, data_path=data_path, mode=mode, **options)
+    obj = target_object(object)
+    return sorted((fc for fc in compat.fcurves(obj) if fc.data_path == data_path), key=lambda fc: fc.array_index)
 
 
 def retime_by_arclength(object: "str | bpy.types.Object" = "", speed: str = "CONSTANT",

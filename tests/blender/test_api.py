@@ -6,6 +6,7 @@ for None."""
 from __future__ import annotations
 
 import inspect
+import math
 import re
 
 import bpy
@@ -303,3 +304,21 @@ def test_the_rig_panel_buttons_run_with_the_properties_they_set(clean_scene, key
                 ran[idname] = getattr(bpy.ops.keyanim, idname.split(".")[1])(**button.props)
     assert ran == {name: {"FINISHED"} for name in ("keyanim.solve_ik_to_keys", "keyanim.envelope_skin",
                                                      "keyanim.bake_spring")}
+
+
+def test_rekeying_functions_return_the_curves_they_wrote(clean_scene, keyanim):
+    """interpolate_path, rotation_interpolation and convert_rotation_mode return the F-curves they re-keyed:
+    location x, y, z; the Euler angles; then the quaternion's w, x, y, z."""
+    obj = bpy.data.objects.new("Spinner", None)
+    bpy.context.scene.collection.objects.link(obj)
+    for frame, x, turn in ((1, 0, 0), (20, 2, 1), (40, 3, 2.5)):
+        obj.location.x, obj.rotation_euler.z = x, turn
+        obj.keyframe_insert("location", frame=frame)
+        obj.keyframe_insert("rotation_euler", frame=frame)
+    path = keyanim.interpolate_path(obj, mode="CATMULL_ROM")
+    assert [(fc.data_path, fc.array_index) for fc in path] == [("location", i) for i in range(3)]
+    euler = keyanim.rotation_interpolation(obj, mode="SLERP")
+    assert [(fc.data_path, fc.array_index) for fc in euler] == [("rotation_euler", i) for i in range(3)]
+    quat = keyanim.convert_rotation_mode(obj, "QUATERNION")
+    assert [(fc.data_path, fc.array_index) for fc in quat] == [("rotation_quaternion", i) for i in range(4)]
+    assert abs(keyanim.evaluate(quat[0], [40])[0] - math.cos(2.5 / 2)) < 1e-4   # w = cos(θ/2) about z
