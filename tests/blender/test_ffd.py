@@ -683,3 +683,17 @@ def test_effd_non_converged_vertices_are_reported_and_stay(clean_scene, ffd, mon
     assert 0 < (cells < 0).sum() < len(cells)
     assert np.array_equal(got[cells < 0], src[cells < 0].astype(np.float32))
     assert np.abs(got[cells >= 0] - src[cells >= 0]).max() > 0.02
+
+
+def test_rest_box_is_hidden_from_the_modifier_panel(clean_scene, ffd):
+    """The modifier panel showed the cage frame (Origin, Axis S/T/U) as editable inputs without a word: they are
+    KeyAnim's record of the rest box, hidden there (hide_in_modifier, on 4.3 to 5.x), and still drive the warp."""
+    obj = _sphere()
+    assert bpy.ops.keyanim.add_ffd(object=obj.name) == {"FINISHED"}
+    mod = next(m for m in obj.modifiers if m.type == "NODES")
+    sockets = {item.name: item for item in mod.node_group.interface.items_tree
+               if item.item_type == "SOCKET" and item.in_out == "INPUT"}
+    hidden = sorted(name for name, item in sockets.items() if item.hide_in_modifier)
+    assert hidden == ["Axis S", "Axis T", "Axis U", "Origin"]
+    assert {"Cage", "Factor"} <= set(sockets) - set(hidden)
+    assert np.ptp(np.asarray(_input(mod, "Axis S"))) > 0          # the box is still recorded on the modifier

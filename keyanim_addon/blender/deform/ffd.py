@@ -37,7 +37,7 @@ DELTA_ATTRIBUTE = "keyanim_effd_delta"  # stored on the group's sorted copy of t
 REST_SIGNATURE = "keyanim_effd_rest"  # mesh custom property: vertex count and checksum the coordinates are for
 GROUP_KEY = "keyanim_ffd_group"  # custom property: which layout a group was built for
 GROUP_VERSION_KEY = "keyanim_ffd_version"
-GROUP_VERSION = 2  # 2: cage read by lattice index (EFFD), Smooth Join, warnings on a broken cage
+GROUP_VERSION = 3  # 2: cage read by lattice index (EFFD), Smooth Join, warnings on a broken cage; 3: rest box hidden
 CAGE_WARNING = "KeyAnim: the cage does not match the lattice (vertex count or lattice indices); not deformed"
 GN_FACE_TOLERANCE = 1e-5  # float32 projection noise is ~1e-7 of the box; keep faces inside
 
@@ -256,9 +256,12 @@ def ffd_group(degrees: Sequence[int]) -> bpy.types.NodeTree:
     tree = _new_template(ffd_group_name((l, m, n)))
     _common_inputs(tree)
     add_input(tree, "Extend", "NodeSocketBool", False, "Move points outside the box with the nearest face")
-    add_input(tree, "Origin", "NodeSocketVector", (0.0, 0.0, 0.0), "Rest box corner (object space)")
+    # the rest box is KeyAnim's record of the cage frame, not a control: hidden from the modifier panel
+    add_input(tree, "Origin", "NodeSocketVector", (0.0, 0.0, 0.0), "Rest box corner (object space)",
+              hide_in_modifier=True)
     for axis, default in zip("STU", np.eye(3)):
-        add_input(tree, f"Axis {axis}", "NodeSocketVector", tuple(default), f"Rest box edge {axis} (object space)")
+        add_input(tree, f"Axis {axis}", "NodeSocketVector", tuple(default), f"Rest box edge {axis} (object space)",
+                  hide_in_modifier=True)
     b = Builder(tree)
     origin, axes = b.inp("Origin"), [b.inp(f"Axis {a}") for a in "STU"]
     count = (l + 1) * (m + 1) * (n + 1)
