@@ -255,6 +255,8 @@ def _refresh(item: Any) -> None:
     target = getattr(item, "target", None)
     if target is not None:
         item.target = target
+        if target.type == "CURVE":
+            target.data.use_path = True        # (re)tags the curve's path for evaluation
         if target.data is not None:
             target.data.update_tag()
 

@@ -356,3 +356,55 @@ def test_panel_lists_constraints_with_status_buttons_and_report(clean_scene, key
     assert [b.props["kind"] for b in buttons] == ["AIM", "EQUAL", "MIN", "MAX", "ON_PATH", "IN_PLANE", "ON_TOP"]
     assert all(b.props["target"] == "Goal" and b.props["object"] == "Probe" for b in buttons)
     assert "largest residual" in " ".join(labels)
+
+
+def test_every_kind_plays_the_same_reopened_with_python_auto_execution_off(clean_scene, keyanim, tmp_path):
+    """All seven kinds' native pieces in one file: saved, reopened with Python auto-execution off, the world
+    matrices and the limited property at frames and subframes are what they were (nothing needs KeyAnim or
+    Python to evaluate)."""
+    ground = mesh_object("Ground", [(-4, -4, 0), (4, -4, 0), (4, 4, 0), (-4, 4, 0)], [(0, 1, 2, 3)])
+    ground.location = (0, 0, -0.5)
+    curve = bpy.data.curves.new("Rail", "CURVE")
+    spline = curve.splines.new("POLY")
+    spline.points.add(1)
+    spline.points[0].co, spline.points[1].co = (-2.0, 1.0, 0.0, 1.0), (3.0, 1.0, 0.0, 1.0)
+    rail = bpy.data.objects.new("Rail", curve)
+    wall = bpy.data.objects.new("Wall", None)
+    wall.rotation_euler = (0.3, 0.2, 0.0)
+    for o in (rail, wall):
+        bpy.context.scene.collection.objects.link(o)
+    ball = keyed_object("Ball", [(0, 0, 1), (1, 1, 0), (-1, 0.5, 2)])
+    cam = keyed_object("Cam", [(0, -5, 2), (1, -4, 3), (0, -5, 1)])
+    bead = keyed_object("Bead", [(-3, 0, 0), (1, 2, -1), (4, -1, 0.3)])
+    dot = keyed_object("Dot", [(0, 0, 1), (1, -1, -1), (2, 1, 0.5)])
+    dot.empty_display_size = 0.5
+    dot.keyframe_insert("empty_display_size", frame=1)
+    dot.empty_display_size = 3.0
+    dot.keyframe_insert("empty_display_size", frame=40)
+    keyanim.add_constraint(ball, "ON_TOP", target=ground)
+    keyanim.add_constraint(ball, "MAX", data_path="location", index=0, value=0.5)
+    keyanim.add_constraint(cam, "AIM", target=ball, axis="-Z", up="Y")
+    keyanim.add_constraint(bead, "ON_PATH", target=rail)
+    keyanim.add_constraint(dot, "IN_PLANE", target=wall, side="ABOVE")
+    keyanim.add_constraint(dot, "MAX", data_path="empty_display_size", value=2.0)
+    keyanim.add_constraint(dot, "EQUAL", target=ball, data_path="location", index=2, source_index=0, factor=0.5)
+    names = ("Ball", "Cam", "Bead", "Dot")
+
+    def state() -> np.ndarray:
+        dg = bpy.context.evaluated_depsgraph_get()
+        mats = [np.array(bpy.data.objects[n].evaluated_get(dg).matrix_world).ravel() for n in names]
+        return np.concatenate(mats + [[bpy.data.objects["Dot"].evaluated_get(dg).empty_display_size]])
+
+    before = at_subframes(state)
+    prefs = bpy.context.preferences.filepaths
+    old = prefs.use_scripts_auto_execute
+    path = str(tmp_path / "all_kinds.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=path)
+    try:
+        prefs.use_scripts_auto_execute = False
+        bpy.ops.wm.open_mainfile(filepath=path)
+        after = at_subframes(state)
+    finally:
+        prefs.use_scripts_auto_execute = old
+    assert np.abs(after - before).max() < 1e-6
+    assert np.abs(np.diff(before, axis=0)).max() > 0.1        # the scene does move
