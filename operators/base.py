@@ -8,7 +8,7 @@ from contextlib import contextmanager
 from typing import Callable, Iterator, Optional
 
 import bpy
-from bpy.props import CollectionProperty
+from bpy.props import CollectionProperty, StringProperty
 
 
 class RigOperator(bpy.types.Operator):
@@ -20,6 +20,21 @@ class RigOperator(bpy.types.Operator):
         """Report `reason` as an error and cancel."""
         self.report({"ERROR"}, reason)
         return {"CANCELLED"}
+
+
+class ColourTarget:
+    """Mixin of the operators on one keyed colour: the ID that owns it (by name) and the colour's data path
+    (a plain class: Blender collects the annotations of mixins, not of bpy.types bases)."""
+
+    object: StringProperty(name="ID", default="")
+    data_path: StringProperty(name="Data Path", default="")
+
+
+class RotationTarget:
+    """Mixin of the operators on one object's or bone's rotation keys: the object and bone by name."""
+
+    object: StringProperty(name="Object", default="")
+    bone: StringProperty(name="Bone", default="")
 
 
 _reporter: list = [None, ""]

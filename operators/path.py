@@ -15,6 +15,7 @@ import numpy as np
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
 
 from ..keyanim_addon.blender import compat, keys
+from ..keyanim_addon.blender import kinegraph as kstack
 from ..keyanim_addon.core.path import arclength, blending
 from ..keyanim_addon.blender.path import curve as path_curve
 from ..keyanim_addon.blender.path.channels import FRAME_TOL, RECIPE_RETIME, Channels, backup_name, read_channels
@@ -49,10 +50,9 @@ METHOD_ITEMS = [
     ("GAUSS", "Gauss-Legendre", "Adaptive Gauss-Legendre integration of the speed (exact to ~1e-12)"),
     ("CHORDS", "Chords", "Accumulated chords over samples spread evenly along the path (course's method)"),
 ]
-KINEGRAPH_ITEMS = [
-    ("LINEAR", "Linear", ""), ("EASE_IN", "Ease In", ""), ("EASE_OUT", "Ease Out", ""),
-    ("EASE_IN_OUT", "Ease In and Out", ""), ("SPLINE", "Spline", "Cubic with start slope m and end slope n"),
-]
+KINEGRAPH_ITEMS = kstack.items_of(kstack.KIND_ITEMS, ("LINEAR", "EASE_IN", "EASE_OUT", "EASE_IN_OUT", "SPLINE"), {
+    **dict.fromkeys(("LINEAR", "EASE_IN", "EASE_OUT", "EASE_IN_OUT"), ""),
+    "SPLINE": "Cubic with start slope m and end slope n"})
 FOLLOW_TARGET_ITEMS = [
     ("RIDER", "Rider's Offset Factor", "Follow Path without Fixed Position: switch this constraint to Fixed Position "
      "and key its Offset Factor (the curve and its other riders unchanged)"),

@@ -40,19 +40,19 @@ ROTATION_MODE_ITEMS = [
 ]
 ORDER_ITEMS = [("TARGET", "Target's Order", "The target's Euler order (XYZ if it is not in an Euler mode)")] + [
     (o, o, f"{o} Euler") for o in rot.EULER_ORDERS]
-TIMING_ITEMS = [
-    ("HOLD", "Hold", "Keep each key's orientation until the next key (CONSTANT keys, exact)"),
-    ("LINEAR", "Linear", "Constant rate between keys"),
-    ("EASE_IN", "Ease In", "Slow in"),
-    ("EASE_OUT", "Ease Out", "Slow out"),
-    ("EASE_IN_OUT", "Ease In and Out", "Slow in and slow out"),
-    ("SPLINE", "Spline", "Cubic kinegraph with start slope m and end slope n"),
-    ("JUMP", "Jump", "Hold, then jump to the next key's orientation at Jump At (CONSTANT keys, exact)"),
-    ("SKETCHED", "Sketched", "The sketch curve (Kinegraph panel, or sketch samples) times each interval"),
-]
-SHAPE_ITEMS = [("QUADRATIC", "Quadratic", ""), ("SINE", "Sine", ""), ("CUBIC", "Cubic", ""),
-               ("DURATION", "Durations", "Accelerate over the ease-in frames, turn at constant speed, "
-                "decelerate over the ease-out frames")]
+TIMING_ITEMS = kstack.items_of(kstack.KIND_ITEMS, descriptions={
+    "HOLD": "Keep each key's orientation until the next key (CONSTANT keys, exact)",
+    "LINEAR": "Constant rate between keys",
+    "EASE_IN": "Slow in",
+    "EASE_OUT": "Slow out",
+    "EASE_IN_OUT": "Slow in and slow out",
+    "SPLINE": "Cubic kinegraph with start slope m and end slope n",
+    "JUMP": "Hold, then jump to the next key's orientation at Jump At (CONSTANT keys, exact)",
+    "SKETCHED": "The sketch curve (Kinegraph panel, or sketch samples) times each interval",
+})
+SHAPE_ITEMS = kstack.items_of(kstack.SHAPE_ITEMS, descriptions={
+    "QUADRATIC": "", "SINE": "", "CUBIC": "",
+    "DURATION": "Accelerate over the ease-in frames, turn at constant speed, decelerate over the ease-out frames"})
 
 
 class KeyAnimRotationSketchSample(bpy.types.PropertyGroup):
@@ -404,15 +404,13 @@ def _kinks(data: keys.KeyData, tol: float = 1e-4) -> np.ndarray:
     return data.frames[1:-1][~smooth]
 
 
-class KEYANIM_OT_rotation_restore(bpy.types.Operator):
+class KEYANIM_OT_rotation_restore(base.RotationTarget, bpy.types.Operator):
     """Put back the rotation keys KeyAnim replaced, and forget the interpolation recipe"""
 
     bl_idname = "keyanim.rotation_restore"
     bl_label = "Restore Rotation Keys"
     bl_options = {"REGISTER", "UNDO"}
 
-    object: StringProperty(name="Object", default="")
-    bone: StringProperty(name="Bone", default="")
 
     def execute(self, context: bpy.types.Context) -> set[str]:
         try:

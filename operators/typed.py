@@ -13,6 +13,7 @@ from bpy.props import EnumProperty, FloatProperty, StringProperty
 
 from ..keyanim_addon.blender import compat
 from ..keyanim_addon.blender import keys as keys_mod
+from ..keyanim_addon.blender import kinegraph as kstack
 from ..keyanim_addon.blender import typed as btyped
 from ..keyanim_addon.core.typed import fit, interpolate
 from . import base
@@ -32,15 +33,16 @@ HUE_ITEMS = [
     ("INCREASING", "Increasing", "Hue only grows"),
     ("DECREASING", "Decreasing", "Hue only falls"),
 ]
-TIMING_ITEMS = [
-    ("LINEAR", "Linear", "Constant rate in the colour space between keys"),
-    ("EASE_IN", "Ease In", "Slow in"),
-    ("EASE_OUT", "Ease Out", "Slow out"),
-    ("EASE_IN_OUT", "Ease In and Out", "Slow in and slow out"),
-    ("HOLD", "Hold", "Keep each key's colour until the next key (CONSTANT keys)"),
-    ("JUMP", "Jump", "Hold, then switch to the next key's colour at Jump At (CONSTANT keys)"),
-]
-SHAPE_ITEMS = [("SINE", "Sine", ""), ("QUADRATIC", "Quadratic", ""), ("CUBIC", "Cubic", "")]
+TIMING_ITEMS = kstack.items_of(kstack.KIND_ITEMS, ("LINEAR", "EASE_IN", "EASE_OUT", "EASE_IN_OUT", "HOLD", "JUMP"), {
+    "LINEAR": "Constant rate in the colour space between keys",
+    "EASE_IN": "Slow in",
+    "EASE_OUT": "Slow out",
+    "EASE_IN_OUT": "Slow in and slow out",
+    "HOLD": "Keep each key's colour until the next key (CONSTANT keys)",
+    "JUMP": "Hold, then switch to the next key's colour at Jump At (CONSTANT keys)",
+})
+SHAPE_ITEMS = kstack.items_of(kstack.SHAPE_ITEMS, ("SINE", "QUADRATIC", "CUBIC"),
+                              dict.fromkeys(("SINE", "QUADRATIC", "CUBIC"), ""))
 ALPHA_NOTE = "alpha keeps its own keys (interpolated by Blender, not in the colour space)"
 
 
@@ -119,15 +121,13 @@ class KEYANIM_OT_interpolate_colour(bpy.types.Operator):
         return {"FINISHED"}
 
 
-class KEYANIM_OT_restore_colour(bpy.types.Operator):
+class KEYANIM_OT_restore_colour(base.ColourTarget, bpy.types.Operator):
     """Put back the colour keys KeyAnim replaced"""
 
     bl_idname = "keyanim.restore_colour"
     bl_label = "Restore Colour Keys"
     bl_options = {"REGISTER", "UNDO"}
 
-    object: StringProperty(name="ID", default="")
-    data_path: StringProperty(name="Data Path", default="")
 
     def execute(self, context: bpy.types.Context) -> set[str]:
         try:

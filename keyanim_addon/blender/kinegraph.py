@@ -54,6 +54,16 @@ SLOPE_ITEMS = [
 ]
 
 
+def items_of(items: list, identifiers: Optional[Sequence[str]] = None,
+             descriptions: Optional[dict] = None) -> list[tuple[str, str, str]]:
+    """The enum items of `items` with these identifiers, in their order (all by default), some descriptions
+    replaced: the kinegraph kinds or shapes an operator offers keep one identifier and name everywhere."""
+    by_id = {item[0]: item for item in items}
+    chosen = [by_id[i] for i in identifiers] if identifiers is not None else list(items)
+    swap = descriptions or {}
+    return [(i, name, swap.get(i, text)) for i, name, text in chosen]
+
+
 def _changed(layer: "KeyAnimKinegraph", context: bpy.types.Context) -> None:
     """Property update: recompose the F-curve that owns this recipe."""
     stack = stack_of(layer)

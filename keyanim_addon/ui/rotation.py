@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import bpy
 import numpy as np
-from bpy.props import StringProperty
 
 from . import base as ui
 from ..blender import compat, keys
@@ -126,15 +125,13 @@ def plot_scale(context: bpy.types.Context) -> float:
     return max(6.0, (ui.region_px(context) - ui.REPORT_MARGIN_PX + 20) / 20)
 
 
-class KEYANIM_OT_rotation_speed_plot(bpy.types.Operator):
+class KEYANIM_OT_rotation_speed_plot(ops_base.RotationTarget, bpy.types.Operator):
     """Draw the angular speed of the rotation animation (and of each interpolation mode) into the panel picture"""
 
     bl_idname = "keyanim.rotation_speed_plot"
     bl_label = "Plot Angular Speed"
     bl_options = {"REGISTER", "UNDO"}
 
-    object: StringProperty(name="Object", default="")
-    bone: StringProperty(name="Bone", default="")
 
     def execute(self, context: bpy.types.Context) -> set[str]:
         try:

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import bpy
 import numpy as np
-from bpy.props import StringProperty
 
 from . import base as ui
 from ..blender import compat, keys
@@ -103,15 +102,13 @@ def update_strip(target: btyped.ColourTarget, label: str) -> bpy.types.Image:
     return image
 
 
-class KEYANIM_OT_colour_strip(bpy.types.Operator):
+class KEYANIM_OT_colour_strip(ops_base.ColourTarget, bpy.types.Operator):
     """Draw the colour over time into the panel's strip: linear RGB between the keys (top), the keys now (below)"""
 
     bl_idname = "keyanim.colour_strip"
     bl_label = "Colour Strip"
     bl_options = {"REGISTER", "UNDO"}
 
-    object: StringProperty(name="ID", default="")
-    data_path: StringProperty(name="Data Path", default="")
 
     def execute(self, context: bpy.types.Context) -> set[str]:
         try:
