@@ -197,7 +197,14 @@ def main(args: list[str]) -> int:
     print(f"demo: wrote {blend}")
     print(f"demo: wrote {picture}")
     print(f"demo: wrote {output / 'summary.txt'}")
+    print(f"demo: {opens_in(bpy.app.version)}")
     return 0
+
+
+def opens_in(version: tuple) -> str:
+    """Which Blender opens a .blend saved by `version` (an older one refuses it as 'from a newer version')."""
+    return (f"the .blend was saved by Blender {version[0]}.{version[1]}: it opens in Blender {version[0]}.{version[1]} "
+            f"and later; for an older Blender build it with that one: bash tools/demo.sh --blender /path/to/blender")
 
 
 if __name__ == "__main__":

@@ -52,3 +52,21 @@ def test_demo_writes_blend_and_picture(tmp_path):
     assert (tmp_path / "keyanim_demo.blend").stat().st_size > 0
     assert (tmp_path / "demo.png").stat().st_size > 0
     assert f"demo: wrote {tmp_path / 'keyanim_demo.blend'}" in result.stdout
+    major, minor = bpy.app.version[:2]
+    assert f"saved by Blender {major}.{minor}: it opens in Blender {major}.{minor} and later" in result.stdout
+
+
+@pytest.mark.skipif(not bpy.app.binary_path, reason="needs a Blender executable (runs in the Blender 4.3 stage)")
+def test_demo_built_with_a_blender_opens_in_it(tmp_path):
+    """tools/demo.sh --blender builds the .blend with that executable, which then opens it (a 5.x-saved demo is
+    refused by 4.x as 'from a newer version of Blender')."""
+    out = tmp_path / "demo"
+    built = subprocess.run(["bash", str(ROOT / "tools" / "demo.sh"), "--blender", bpy.app.binary_path, str(out)],
+                           capture_output=True, text=True, timeout=600, cwd=ROOT)
+    assert built.returncode == 0, built.stdout[-3000:] + built.stderr[-3000:]
+    check = ("import bpy, sys; sys.exit(0 if bpy.data.version[:2] == bpy.app.version[:2] and "
+             "len(bpy.data.objects) > 10 else 3)")
+    opened = subprocess.run([bpy.app.binary_path, "-b", str(out / "keyanim_demo.blend"), "--python-exit-code", "1",
+                             "--python-expr", check], capture_output=True, text=True, timeout=300)
+    assert opened.returncode == 0, opened.stdout[-3000:] + opened.stderr[-3000:]
+    assert "newer version" not in opened.stdout + opened.stderr
