@@ -317,6 +317,27 @@ def backup_keys(fcurve: bpy.types.FCurve, action: bpy.types.Action, key: str,
         store[key] = (data if data is not None else read_keys_raw(fcurve)).to_arrays()
 
 
+def original_keys(fcurve: bpy.types.FCurve, action: bpy.types.Action, key: str) -> KeyData:
+    """The keys a re-interpolation starts from: the ones backed up under `key` if KeyAnim already rewrote
+    `fcurve`, else its keys now (so re-applying never compounds)."""
+    store = action.get(BACKUP_PROP)
+    if store is not None and key in store:
+        return KeyData.from_dict(store[key])
+    return read_keys(fcurve)
+
+
+def keys_in_range(frames: np.ndarray, values: np.ndarray, frame_range: Optional[tuple[float, float]],
+                  what: str, tol: float) -> tuple[np.ndarray, np.ndarray]:
+    """The keys (frames, values) within `frame_range` (± tol; all keys without a range); ValueError
+    "<what> in the frame range" unless at least two are left."""
+    if frame_range is not None:
+        inside = (frames >= frame_range[0] - tol) & (frames <= frame_range[1] + tol)
+        frames, values = frames[inside], values[inside]
+    if len(frames) < 2:
+        raise ValueError(f"{what} in the frame range, found {len(frames)}")
+    return frames, values
+
+
 def restore_keys(fcurve: bpy.types.FCurve, action: bpy.types.Action, key: str) -> bool:
     """Put back the keys stored by backup_keys and forget the backup; False if there was none."""
     store = action.get(BACKUP_PROP)

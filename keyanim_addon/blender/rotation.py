@@ -51,12 +51,7 @@ def resolve_target(context: bpy.types.Context, object_name: str, bone_name: str)
 
 def source_keys(target: Target, fcurve: bpy.types.FCurve) -> keys.KeyData:
     """The keys a re-interpolation starts from: the backed-up originals if KeyAnim already rewrote them."""
-    action = target.obj.animation_data.action
-    store = action.get(keys.BACKUP_PROP)
-    name = keys.fcurve_key(target.obj, fcurve)
-    if store is not None and name in store:
-        return keys.KeyData.from_dict(store[name])
-    return keys.read_keys(fcurve)
+    return keys.original_keys(fcurve, target.obj.animation_data.action, keys.fcurve_key(target.obj, fcurve))
 
 
 def read_rotation_keys(target: Target, frame_range: Optional[tuple[float, float]] = None
@@ -79,12 +74,8 @@ def read_rotation_keys(target: Target, frame_range: Optional[tuple[float, float]
             raise ValueError(f"{path}[{c}] has keys at other frames than the other channels: key all channels together")
     current = np.array(getattr(target.owner, path.rsplit(".", 1)[-1]), dtype=np.float64)
     values = np.stack([current[c] + 0.0 * frames if d is None else d.values for c, d in enumerate(data)], axis=1)
-    if frame_range is not None:
-        inside = (frames >= frame_range[0] - FRAME_TOL) & (frames <= frame_range[1] + FRAME_TOL)
-        frames, values = frames[inside], values[inside]
-    if len(frames) < 2:
-        raise ValueError(f"{target.label} needs at least two rotation keys in the frame range, found {len(frames)}")
-    return frames, values
+    return keys.keys_in_range(frames, values, frame_range, f"{target.label} needs at least two rotation keys",
+                              FRAME_TOL)
 
 
 def keys_for_mode(values: np.ndarray, rotation_mode: str, mode: str, order: str) -> np.ndarray:

@@ -113,12 +113,7 @@ def backup_name(target: ColourTarget, fcurve) -> str:
 
 def source_keys(target: ColourTarget, fcurve) -> keys.KeyData:
     """The keys an interpolation starts from: the backed-up originals if KeyAnim already rewrote them."""
-    action = target.id_data.animation_data.action
-    store = action.get(keys.BACKUP_PROP)
-    name = backup_name(target, fcurve)
-    if store is not None and name in store:
-        return keys.KeyData.from_dict(store[name])
-    return keys.read_keys(fcurve)
+    return keys.original_keys(fcurve, target.id_data.animation_data.action, backup_name(target, fcurve))
 
 
 def read_colour_keys(target: ColourTarget, frame_range: tuple[float, float] | None = None
@@ -140,12 +135,7 @@ def read_colour_keys(target: ColourTarget, frame_range: tuple[float, float] | No
             raise ValueError(f"{target.label}: channel {'RGB'[c]} has keys at other frames than R; "
                              "key all three colour channels together")
     values = np.stack([d.values for d in data], axis=1)
-    if frame_range is not None:
-        inside = (frames >= frame_range[0] - FRAME_TOL) & (frames <= frame_range[1] + FRAME_TOL)
-        frames, values = frames[inside], values[inside]
-    if len(frames) < 2:
-        raise ValueError(f"{target.label} needs at least two colour keys in the frame range, found {len(frames)}")
-    return frames, values
+    return keys.keys_in_range(frames, values, frame_range, f"{target.label} needs at least two colour keys", FRAME_TOL)
 
 
 def _keep_outer(existing: keys.KeyData, new: keys.KeyData, f0: float, f1: float) -> None:
