@@ -6,4 +6,5 @@ Modules:
   srgb_to_linear, linear_to_srgb, decode_image, encode_image.
 - ``hermite_fit``: Fit a C1 piecewise-cubic Hermite with few shared knots to a vector function of time. Public:
   hermite_eval, fit_hermite.
+- ``points``: the (N, 3) finite-points check of the deformation functions. Public: as_points.
 """

@@ -14,6 +14,8 @@ from typing import Callable
 
 import numpy as np
 
+from ..common.points import as_points
+
 MAX_DEGREE = 8
 FACE_TOLERANCE = 1e-6
 
@@ -30,16 +32,6 @@ def _check_degrees(degrees: tuple[int, int, int]) -> tuple[int, int, int]:
             raise ValueError(f"degree {name}={d} outside 1..{MAX_DEGREE} "
                              f"(resolution {d + 1} outside 2..{MAX_DEGREE + 1})")
     return degrees  # type: ignore[return-value]
-
-
-def _as_points(points: np.ndarray, what: str = "points") -> np.ndarray:
-    """Return points as a float64 (N, 3) array or raise ValueError."""
-    pts = np.asarray(points, dtype=np.float64)
-    if pts.ndim != 2 or pts.shape[1] != 3:
-        raise ValueError(f"{what} must have shape (N, 3), got {pts.shape}")
-    if not np.all(np.isfinite(pts)):
-        raise ValueError(f"{what} contain NaN or infinite values")
-    return pts
 
 
 def bernstein(degree: int, x: np.ndarray) -> np.ndarray:
@@ -115,7 +107,7 @@ def fit_box(points: np.ndarray, padding: float = 0.0) -> Box:
 
     A flat axis (a plane's thickness) is grown by 5 % of the largest dimension so the box has volume.
     """
-    pts = _as_points(points)
+    pts = as_points(points)
     if padding < 0:
         raise ValueError(f"padding must be >= 0, got {padding}")
     if len(pts) == 0:
@@ -139,7 +131,7 @@ def lattice_points(box: Box, degrees: tuple[int, int, int]) -> np.ndarray:
 
 def local_coordinates(points: np.ndarray, box: Box) -> np.ndarray:
     """(s, t, u) of points by the course's projection s = (TxU).(X-X0) / ((TxU).S), and cyclically."""
-    pts = _as_points(points)
+    pts = as_points(points)
     s_ax, t_ax, u_ax = box.axes
     normals = np.stack([np.cross(t_ax, u_ax), np.cross(s_ax, u_ax), np.cross(s_ax, t_ax)])
     denom = np.einsum("ij,ij->i", normals, box.axes)
@@ -172,7 +164,7 @@ def _contract(bs: np.ndarray, bt: np.ndarray, bu: np.ndarray, control: np.ndarra
 def _grid(control: np.ndarray, degrees: tuple[int, int, int]) -> np.ndarray:
     """Flattened (P, 3) points (first axis fastest) as a (l+1, m+1, n+1, 3) grid."""
     nu, nv, nw = (d + 1 for d in degrees)
-    ctrl = _as_points(control, "control points")
+    ctrl = as_points(control, "control points")
     if len(ctrl) != nu * nv * nw:
         raise ValueError(f"a {nu}x{nv}x{nw} lattice needs {nu * nv * nw} control points, got {len(ctrl)}")
     return ctrl.reshape(nw, nv, nu, 3).transpose(2, 1, 0, 3)
@@ -195,7 +187,7 @@ def ffd(points: np.ndarray, box: Box, control: np.ndarray, degrees: tuple[int, i
     (coordinates clamped to the box). `factor` scales the displacement, `w_curve(w)` weights it by w.
     """
     degrees = _check_degrees(degrees)
-    pts = _as_points(points)
+    pts = as_points(points)
     delta = _grid(control, degrees) - _grid(lattice_points(box, degrees), degrees)
     stu = local_coordinates(pts, box)
     clamped = np.clip(stu, 0.0, 1.0)
@@ -315,7 +307,7 @@ def join_c1(lattice: CellLattice, control: np.ndarray) -> np.ndarray:
     """Move the shared face of a JOINED lattice so the deformation is C1 across the join (returns a copy)."""
     if lattice.kind != "JOINED":
         raise ValueError(f"join_c1 needs a JOINED lattice, got {lattice.kind}")
-    ctrl = _as_points(control, "control points").copy()
+    ctrl = as_points(control, "control points").copy()
     if ctrl.shape != lattice.points.shape:
         raise ValueError(f"need {len(lattice.points)} control points, got {len(ctrl)}")
     l = lattice.degrees[0]
@@ -389,7 +381,7 @@ def effd_coordinates(points: np.ndarray, lattice: CellLattice, *, tol: float = 1
     when one of them reproduces it within `tol` of the lattice size, or none can hold it; points
     outside every cell get cell -1 and are left alone.
     """
-    pts = _as_points(points)
+    pts = as_points(points)
     check_cells(lattice)
     size = lattice.size
     n_pts = len(pts)
@@ -456,8 +448,8 @@ def effd(points: np.ndarray, lattice: CellLattice, control: np.ndarray, *,
          coords: EffdCoordinates | None = None, factor: float | np.ndarray = 1.0,
          w_curve: FloatCurve | None = None) -> np.ndarray:
     """Extended FFD: move points inside the lattice by the cells' displacement sums; others stay put."""
-    pts = _as_points(points)
-    ctrl = _as_points(control, "control points")
+    pts = as_points(points)
+    ctrl = as_points(control, "control points")
     if ctrl.shape != lattice.points.shape:
         raise ValueError(f"the {lattice.kind} lattice needs {len(lattice.points)} control points, got {len(ctrl)}")
     coords = effd_coordinates(pts, lattice) if coords is None else coords

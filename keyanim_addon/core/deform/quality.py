@@ -11,17 +11,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..common.points import as_points
+
 DEFAULT_PAIR_BUDGET = 20_000_000
 """Most candidate triangle pairs one check may test (about 2 GB of temporaries at the peak): above it, refuse."""
-
-
-def _points(points: np.ndarray, what: str = "points") -> np.ndarray:
-    p = np.asarray(points, dtype=np.float64)
-    if p.ndim != 2 or p.shape[1] != 3:
-        raise ValueError(f"{what} must have shape (n, 3), got {p.shape}")
-    if not np.all(np.isfinite(p)):
-        raise ValueError(f"{what} contain NaN or infinite coordinates")
-    return p
 
 
 def _triangles(triangles: np.ndarray, n_points: int) -> np.ndarray:
@@ -35,7 +28,7 @@ def _triangles(triangles: np.ndarray, n_points: int) -> np.ndarray:
 
 def triangle_normals(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
     """Unnormalised normals (b - a) x (c - a) of each triangle: their length is twice the area."""
-    p = _points(points)
+    p = as_points(points)
     t = _triangles(triangles, len(p))
     a, b, c = p[t[:, 0]], p[t[:, 1]], p[t[:, 2]]
     return np.cross(b - a, c - a)
@@ -190,7 +183,7 @@ def self_intersections(points: np.ndarray, triangles: np.ndarray, *, budget: int
     (within round-off: orientation volumes below ROUND_OFF times the pair's size cubed) are not counted. More
     candidate pairs than `budget` raise ValueError with the figure.
     """
-    p = _points(points)
+    p = as_points(points)
     t = _triangles(triangles, len(p))
     corners = p[t]
     lo, hi = corners.min(axis=1), corners.max(axis=1)
@@ -234,7 +227,7 @@ def pairs_cross(points: np.ndarray, triangles: np.ndarray, pairs: np.ndarray) ->
     """Mask of the given triangle pairs (k, 2) whose interiors cross (no grid, no box test: a reference). A pair
     crosses when each triangle has vertices strictly on both sides of the other's plane and an edge of one passes
     through the other's interior."""
-    p = _points(points)
+    p = as_points(points)
     t = _triangles(triangles, len(p))
     i, j = np.asarray(pairs, dtype=np.int64).T
     corners = p[t]
@@ -284,8 +277,8 @@ def check_frame(rest: np.ndarray, points: np.ndarray, triangles: np.ndarray, *, 
                 intersections: bool = True, reference_normals: np.ndarray | None = None,
                 budget: int = DEFAULT_PAIR_BUDGET) -> FrameQuality:
     """Flipped, collapsed (deformed area below `min_area_ratio` of the rest area) and crossing triangles."""
-    r = _points(rest, "rest points")
-    p = _points(points)
+    r = as_points(rest, "rest points")
+    p = as_points(points)
     if r.shape != p.shape:
         raise ValueError(f"rest and deformed points differ in shape: {r.shape} and {p.shape}")
     ratio = float(min_area_ratio)
