@@ -67,6 +67,19 @@ def wrap_report(text: str, room: float) -> list[str]:
     return lines
 
 
+def report_box(layout: bpy.types.UILayout, context: bpy.types.Context,
+               lines: list[str]) -> bpy.types.UILayout | None:
+    """A box with the lines of a stored report, each wrapped to the sidebar's width; its column (for more
+    rows), or None when there are no lines (no box)."""
+    if not lines:
+        return None
+    box = layout.box().column(align=True)
+    for line in lines:
+        for part in wrap_report(line, report_room(context)):
+            box.label(text=part)
+    return box
+
+
 def _draw_root(panel: Panel, context: bpy.types.Context) -> None:
     """What every root panel shows: which KeyAnim tools live in this editor, and the last report wrapped to fit."""
     layout = panel.layout
