@@ -68,12 +68,7 @@ class KEYANIM_PT_constraints(ui.View3DPanel, bpy.types.Panel):
         op = row.operator(KEYANIM_OT_solve_constraints.bl_idname)
         op.object, op.frame_start, op.frame_end = obj.name, scene.frame_start, scene.frame_end
         row.operator(KEYANIM_OT_restore_constraints.bl_idname, text="", icon="LOOP_BACK").object = obj.name
-        report = bc.stored_report(obj)
-        if report:
-            box = layout.box().column(align=True)
-            for line in report:
-                for part in ui.wrap_report(line, ui.report_room(context)):
-                    box.label(text=part)
+        ui.report_box(layout, context, bc.stored_report(obj))
 
 
 _KINDS = [("AIM", "Aim"), ("EQUAL", "Equal"), ("MIN", "Min"), ("MAX", "Max"), ("ON_PATH", "On Path"),

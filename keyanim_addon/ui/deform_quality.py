@@ -26,15 +26,10 @@ class KEYANIM_PT_deformation_check(ui.View3DPanel, bpy.types.Panel):
         op = layout.operator(KEYANIM_OT_check_deformation.bl_idname, icon="MOD_MESHDEFORM")
         op.object, op.frame_start, op.frame_end = obj.name, scene.frame_start, scene.frame_end
         layout.operator(KEYANIM_OT_refine_for_deformation.bl_idname, icon="MOD_SUBSURF").object = obj.name
-        lines = bq.stored_summary(obj)
-        if lines:
-            box = layout.box().column(align=True)
-            for line in lines:
-                for part in ui.wrap_report(line, ui.report_room(context)):
-                    box.label(text=part)
-            if bq.BAD_VERTEX_GROUP in obj.vertex_groups:
-                box.label(text=f"Marked: vertex group '{bq.BAD_VERTEX_GROUP}', attribute {bq.BAD_FACE_ATTRIBUTE}",
-                          icon="GROUP_VERTEX")
+        box = ui.report_box(layout, context, bq.stored_summary(obj))
+        if box is not None and bq.BAD_VERTEX_GROUP in obj.vertex_groups:
+            box.label(text=f"Marked: vertex group '{bq.BAD_VERTEX_GROUP}', attribute {bq.BAD_FACE_ATTRIBUTE}",
+                      icon="GROUP_VERTEX")
 
 
 register, unregister = ui.registrar((KEYANIM_PT_deformation_check,))
