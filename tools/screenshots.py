@@ -53,7 +53,7 @@ FRAMES = (1.0, 40.0, 70.0, 120.0)
 HEIGHTS = (0.0, 2.5, 0.0, 2.5)
 MENU_ROWS = 384
 FFD_HEADER = (980, 205)
-NODE_ZOOM_STEPS = 2  # px from the Key menu's first item to its KeyAnim Kinegraph item (Blender 4.3, UI scale 1)
+NODE_ZOOM_STEPS = 1  # px from the Key menu's first item to its KeyAnim Kinegraph item (Blender 4.3, UI scale 1)
 PANEL_HEADERS = {"Rotation": 179, "FFD": 205, "Path": 231, "Rig": 257}
 """px from the 3D View's top to the KeyAnim tab's sub-panel headers, all of them closed (1600x1000, UI scale 1),
 with a one-line report in the root panel; each further report line moves them down by REPORT_ROW"""

@@ -325,8 +325,10 @@ def image_node(tree: bpy.types.NodeTree, image: bpy.types.Image, name: str, loca
 
 IMAGE_NODE_HEIGHT = 330
 """Vertical room of an Image node showing a sequence (image picker, frames, start, offset, cyclic, refresh)."""
-COLUMN_X = (-650, -330, 0, 320)
+COLUMN_X = (-450, -260, 0, 240)
 """The columns of a morph block, relative to its group node: images, a resize, the group, the outputs."""
+BLOCK_CENTRE_X = -(COLUMN_X[0] + COLUMN_X[3] + 140) / 2.0
+"""The group node's x that centres a block (images to outputs, 140 units wide) on x = 0."""
 BLOCK_GAP = 160
 """Room between the block of one morph and the next."""
 OUTPUT_TYPES = ("CompositorNodeComposite", "NodeGroupOutput", "CompositorNodeViewer")
@@ -347,14 +349,15 @@ def node_height(node: bpy.types.Node) -> float:
     return max(float(node.dimensions[1]), estimate)
 
 
-def free_origin(tree: bpy.types.NodeTree, keep: Sequence[bpy.types.Node] = ()) -> tuple[float, float]:
-    """Where the group node of a new morph goes: (0, 0) in an empty tree, else left-aligned below every other
-    node (the shared outputs aside), so that a second morph's nodes never land on the first's."""
-    others = [n for n in tree.nodes if n not in keep and n.bl_idname not in OUTPUT_TYPES and n.parent is None]
+def free_origin(tree: bpy.types.NodeTree, rows: int = 2) -> tuple[float, float]:
+    """Where the group node of a new morph goes (half-way down its column of `rows` image nodes): in an empty
+    tree, the block around the origin, where a new editor's view looks; else below every other node (the shared
+    outputs aside), so that a second morph's nodes never land on the first's."""
+    others = [n for n in tree.nodes if n.bl_idname not in OUTPUT_TYPES and n.parent is None]
     if not others:
-        return 0.0, 0.0
+        return BLOCK_CENTRE_X, 0.0
     bottom = min(n.location.y - node_height(n) for n in others)
-    return 0.0, min(0.0, bottom - BLOCK_GAP)
+    return BLOCK_CENTRE_X, min(0.0, bottom - BLOCK_GAP) - rows * IMAGE_NODE_HEIGHT / 2.0
 
 
 def viewer_node(tree: bpy.types.NodeTree) -> bpy.types.Node:
@@ -394,7 +397,7 @@ def add_morph_nodes(scene: bpy.types.Scene, method: str, source: bpy.types.Image
     for old in [n for n in tree.nodes if n.name.startswith(name) and n != node]:
         tree.nodes.remove(old)
     if node is None:
-        origin = free_origin(tree)
+        origin = free_origin(tree, 2 + len(maps or ()))
         node = tree.nodes.new("CompositorNodeGroup")
         node.node_tree = group
         node.location = origin
@@ -409,19 +412,20 @@ def add_morph_nodes(scene: bpy.types.Scene, method: str, source: bpy.types.Image
     node.width = 180.0
     x0, y0 = node.location
     images_x, resize_x, _, out_x = (x0 + dx for dx in COLUMN_X)
-    src = image_node(tree, source, f"{name} Source", (images_x, y0))
-    tgt = image_node(tree, target, f"{name} Target", (images_x, y0 - IMAGE_NODE_HEIGHT))
+    top = y0 + (2 + len(maps or ())) * IMAGE_NODE_HEIGHT / 2.0      # the group node half-way down its images
+    src = image_node(tree, source, f"{name} Source", (images_x, top))
+    tgt = image_node(tree, target, f"{name} Target", (images_x, top - IMAGE_NODE_HEIGHT))
     src.label, tgt.label = "Source", "Target"
     tree.links.new(compat.socket(src, "Image", out=True), compat.socket(node, "Source"))
     target_out = compat.socket(tgt, "Image", out=True)
     if tuple(target.size) != tuple(source.size):
-        target_out = _to_render_size(tree, target_out, (resize_x, y0 - IMAGE_NODE_HEIGHT))
+        target_out = _to_render_size(tree, target_out, (resize_x, top - IMAGE_NODE_HEIGHT))
         target_out.node.name = f"{name} Resize"
         target_out.node.label = "Resize Target"
     tree.links.new(target_out, compat.socket(node, "Target"))
     for k, (label, path) in enumerate(zip(("Source Map", "Target Map"), maps or ())):
         img = sequence_image(path, frames)
-        mnode = image_node(tree, img, f"{name} {label}", (images_x, y0 - (2 + k) * IMAGE_NODE_HEIGHT), frames,
+        mnode = image_node(tree, img, f"{name} {label}", (images_x, top - (2 + k) * IMAGE_NODE_HEIGHT), frames,
                            frame_start)
         mnode.label = label
         tree.links.new(compat.socket(mnode, "Image", out=True), compat.socket(node, label))
