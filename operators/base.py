@@ -100,6 +100,15 @@ def objects_property(description: str) -> CollectionProperty:
                               options={"HIDDEN", "SKIP_SAVE"})
 
 
+def object_or_active(context: bpy.types.Context, name: str) -> bpy.types.Object | str:
+    """The object named `name`, or the active object when `name` is empty; the reason there is none (a str:
+    "no object named ...", "no active object") otherwise."""
+    obj = bpy.data.objects.get(name) if name else context.active_object
+    if obj is None:
+        return f"no object named {name!r}" if name else "no active object"
+    return obj
+
+
 def named_objects(context: bpy.types.Context, first: str, more) -> list[bpy.types.Object]:
     """The objects named by `object` then the `objects` collection (in that order); both empty: the
     selection, active first. ValueError "no object named ..." for a name that is not an object."""

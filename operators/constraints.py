@@ -124,9 +124,9 @@ class KEYANIM_OT_add_constraint(base.RigOperator):
         return spec
 
     def execute(self, context: bpy.types.Context) -> set[str]:
-        obj = bpy.data.objects.get(self.object) if self.object else context.active_object
-        if obj is None:
-            return self._fail(f"no object named {self.object!r}" if self.object else "no active object")
+        obj = base.object_or_active(context, self.object)
+        if isinstance(obj, str):
+            return self._fail(obj)
         try:
             spec = self._spec(obj, context)
         except ValueError as exc:
@@ -318,9 +318,9 @@ class KEYANIM_OT_restore_constraints(base.RigOperator):
     object: StringProperty(name="Object", description="The constrained object (empty: the active object)")
 
     def execute(self, context: bpy.types.Context) -> set[str]:
-        obj = bpy.data.objects.get(self.object) if self.object else context.active_object
-        if obj is None:
-            return self._fail(f"no object named {self.object!r}" if self.object else "no active object")
+        obj = base.object_or_active(context, self.object)
+        if isinstance(obj, str):
+            return self._fail(obj)
         items = bc.specs(obj)
         if not items:
             return self._fail(f"{obj.name!r} has no KeyAnim constraints")

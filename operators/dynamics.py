@@ -106,9 +106,9 @@ class _MotionOperator(base.RigOperator):
 
     def target(self, context: bpy.types.Context) -> "bpy.types.Object | str":
         """The object to bake, or the reason why there is none."""
-        obj = bpy.data.objects.get(self.object) if self.object else context.active_object
-        if obj is None:
-            return f"no object named {self.object!r}" if self.object else "no active object"
+        obj = base.object_or_active(context, self.object)
+        if isinstance(obj, str):
+            return obj
         if self.frame_end <= self.frame_start:
             return f"need frame_start < frame_end, got {self.frame_start}..{self.frame_end}"
         return obj
@@ -368,9 +368,9 @@ class KEYANIM_OT_restore_motion(base.RigOperator):
     object: StringProperty(name="Object", description="Object to restore (empty: the active object)")
 
     def execute(self, context: bpy.types.Context) -> set[str]:
-        obj = bpy.data.objects.get(self.object) if self.object else context.active_object
-        if obj is None:
-            return self._fail(f"no object named {self.object!r}" if self.object else "no active object")
+        obj = base.object_or_active(context, self.object)
+        if isinstance(obj, str):
+            return self._fail(obj)
         done = []
         if armature.is_chain(obj) and armature.restore_joints(obj, armature.read_chain(obj)):
             done.append("joint")

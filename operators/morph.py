@@ -381,9 +381,9 @@ class KEYANIM_OT_export_morph_rig(bpy.types.Operator):
     filepath: StringProperty(name="File", subtype="FILE_PATH")
 
     def execute(self, context: bpy.types.Context) -> set[str]:
-        obj = bpy.data.objects.get(self.object) if self.object else context.active_object
-        if obj is None:
-            self.report({"ERROR"}, f"no object named {self.object!r}" if self.object else "no active object")
+        obj = base.object_or_active(context, self.object)
+        if isinstance(obj, str):
+            self.report({"ERROR"}, obj)
             return {"CANCELLED"}
         try:
             if not self.filepath:

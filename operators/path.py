@@ -428,9 +428,9 @@ class KEYANIM_OT_path_speed_graph(_Target, bpy.types.Operator):
     bl_options = {"REGISTER", "UNDO"}
 
     def execute(self, context: bpy.types.Context) -> set[str]:
-        obj = bpy.data.objects.get(self.object) if self.object else context.active_object
-        if obj is None:
-            self.report({"ERROR"}, f"no object named {self.object!r}" if self.object else "no active object")
+        obj = base.object_or_active(context, self.object)
+        if isinstance(obj, str):
+            self.report({"ERROR"}, obj)
             return {"CANCELLED"}
         try:
             _, peak, spread = speed_graph(obj, self.data_path)

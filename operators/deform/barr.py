@@ -111,9 +111,9 @@ class KEYANIM_OT_add_deformer(bpy.types.Operator):
         return {"CANCELLED"}
 
     def execute(self, context: bpy.types.Context) -> set[str]:
-        obj = bpy.data.objects.get(self.object) if self.object else context.active_object
-        if obj is None:
-            return self._fail(f"no object named {self.object!r}" if self.object else "no active object")
+        obj = base.object_or_active(context, self.object)
+        if isinstance(obj, str):
+            return self._fail(obj)
         if obj.type not in DEFORMABLE:
             return self._fail(f"KeyAnim cannot deform {obj.name!r}: a {obj.type} object "
                               f"(only {', '.join(sorted(DEFORMABLE))})")

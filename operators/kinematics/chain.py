@@ -118,9 +118,9 @@ class KEYANIM_OT_solve_ik_to_keys(base.RigOperator):
     on_unreachable: EnumProperty(name="Unreachable", items=UNREACHABLE_ITEMS, default="WARN")
 
     def execute(self, context: bpy.types.Context) -> set[str]:
-        obj = bpy.data.objects.get(self.object) if self.object else context.active_object
-        if obj is None:
-            return self._fail(f"no object named {self.object!r}" if self.object else "no active object")
+        obj = base.object_or_active(context, self.object)
+        if isinstance(obj, str):
+            return self._fail(obj)
         target = bpy.data.objects.get(self.target)
         if target is None:
             return self._fail(f"no target object named {self.target!r}")

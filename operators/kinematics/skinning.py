@@ -34,9 +34,9 @@ class KEYANIM_OT_envelope_skin(base.RigOperator):
     falloff: EnumProperty(name="Falloff Shape", items=FALLOFF_ITEMS, default="QUADRATIC")
 
     def execute(self, context: bpy.types.Context) -> set[str]:
-        mesh = bpy.data.objects.get(self.object) if self.object else context.active_object
-        if mesh is None:
-            return self._fail(f"no object named {self.object!r}" if self.object else "no active object")
+        mesh = base.object_or_active(context, self.object)
+        if isinstance(mesh, str):
+            return self._fail(mesh)
         if mesh.type != "MESH" or not len(mesh.data.vertices):
             return self._fail(f"{mesh.name!r} is not a mesh object with vertices")
         arm = bpy.data.objects.get(self.armature)
