@@ -21,6 +21,10 @@ VERSION: tuple[int, int, int] = tuple(bpy.app.version)  # type: ignore[assignmen
 
 LAYERED_ACTIONS: bool = VERSION >= (4, 4, 0)
 COMPOSITOR_NODE_GROUP: bool = "compositing_node_group" in bpy.types.Scene.bl_rna.properties
+COMPOSITOR_FIELD_EXACT: bool = VERSION[:2] != (5, 1)
+"""Whether the feature-morph field computed in compositor nodes matches the core on this version: on 5.1.2 its
+identity frame (warp 0) is off by up to 0.03 of the value range (5.0 and 5.2: within 1.5e-7), so there the morph
+reads baked maps instead."""
 
 
 def _channelbag(anim_data, create: bool):

@@ -35,7 +35,7 @@ def _builders() -> dict:
     })
     found.update({f"morph {method}": (lambda method=method: morph.build_group(method))
                   for method in ("FEATURE", "MESH", "DISSOLVE")})
-    if field.available():
+    if field.buildable():
         found["morph feature field, 2 lines"] = lambda: field.build_group(2)
     return found
 

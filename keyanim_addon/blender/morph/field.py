@@ -219,6 +219,12 @@ def set_lines(node: bpy.types.Node, source_lines: Sequence, target_lines: Sequen
 
 
 def available() -> bool:
+    """True where the field group can be built (buildable) and computes the field as the core does (not on 5.1:
+    compat.COMPOSITOR_FIELD_EXACT): where the morph may compute its warp in nodes."""
+    return compat.COMPOSITOR_FIELD_EXACT and buildable()
+
+
+def buildable() -> bool:
     """True where the compositor has pixel coordinates, vector math and a bilinear Map UV (5.x)."""
     return nodes_morph.native_bilinear() and hasattr(bpy.types, "CompositorNodeImageCoordinates")
 
