@@ -262,7 +262,7 @@ def test_several_objects_are_a_list(clean_scene, keyanim):
     cage = keyanim.add_ffd([meshes[0], "B"], resolution=(2, 2, 2))
     nodetree = module("keyanim_addon.blender.nodetree")
     readers = [m for m in meshes for mod in m.modifiers
-               if mod.type == "NODES" and mod[nodetree.input_identifier(mod.node_group, "Cage")] == cage]
+               if mod.type == "NODES" and nodetree.input_value(mod, "Cage") == cage]
     assert readers == meshes
     cage_name = cage.name
     keyanim.remove_ffd("A", objects=[meshes[1]])  # the same as remove_ffd(["A", meshes[1]])
