@@ -44,10 +44,13 @@ class KEYANIM_PT_constraints(ui.View3DPanel, bpy.types.Panel):
 
     @classmethod
     def poll(cls, context: bpy.types.Context) -> bool:
-        return context.active_object is not None and hasattr(context.scene, "keyanim")
+        return hasattr(context.scene, "keyanim")
 
     def draw(self, context: bpy.types.Context) -> None:
         layout, obj, scene = self.layout, context.active_object, context.scene
+        if obj is None:
+            layout.label(text="Select an object to constrain", icon="INFO")
+            return
         settings = scene.keyanim.constraints
         items = bc.specs(obj)
         col = layout.column(align=True)

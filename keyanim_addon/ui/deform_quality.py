@@ -18,11 +18,13 @@ class KEYANIM_PT_deformation_check(ui.View3DPanel, bpy.types.Panel):
 
     @classmethod
     def poll(cls, context: bpy.types.Context) -> bool:
-        obj = context.active_object
-        return obj is not None and obj.type == "MESH"
+        return context.scene is not None
 
     def draw(self, context: bpy.types.Context) -> None:
         layout, obj, scene = self.layout, context.active_object, context.scene
+        if obj is None or obj.type != "MESH":
+            layout.label(text="Select a mesh to check", icon="INFO")
+            return
         op = layout.operator(KEYANIM_OT_check_deformation.bl_idname, icon="MOD_MESHDEFORM")
         op.object, op.frame_start, op.frame_end = obj.name, scene.frame_start, scene.frame_end
         layout.operator(KEYANIM_OT_refine_for_deformation.bl_idname, icon="MOD_SUBSURF").object = obj.name

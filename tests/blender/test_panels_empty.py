@@ -20,7 +20,9 @@ def _nothing(scene) -> SimpleNamespace:
 @pytest.mark.parametrize("panel, says", [("KEYANIM_PT_path", "Select an object with"),
                                          ("KEYANIM_PT_rig", "Select an arm to solve IK,"),
                                          ("KEYANIM_PT_ffd", "Select the meshes to deform"),
-                                         ("KEYANIM_PT_rotation", "no active object")])
+                                         ("KEYANIM_PT_rotation", "no active object"),
+                                         ("KEYANIM_PT_constraints", "Select an object to constrain"),
+                                         ("KEYANIM_PT_deformation_check", "Select a mesh to check")])
 def test_panel_with_nothing_selected_says_what_to_select(clean_scene, keyanim, panel, says):
     cls = getattr(bpy.types, panel)
     context = _nothing(clean_scene)
