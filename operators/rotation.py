@@ -411,7 +411,6 @@ class KEYANIM_OT_rotation_restore(base.RotationTarget, bpy.types.Operator):
     bl_label = "Restore Rotation Keys"
     bl_options = {"REGISTER", "UNDO"}
 
-
     def execute(self, context: bpy.types.Context) -> set[str]:
         try:
             target = resolve_target(context, self.object, self.bone)

@@ -128,7 +128,6 @@ class KEYANIM_OT_restore_colour(base.ColourTarget, bpy.types.Operator):
     bl_label = "Restore Colour Keys"
     bl_options = {"REGISTER", "UNDO"}
 
-
     def execute(self, context: bpy.types.Context) -> set[str]:
         try:
             target = btyped.resolve_colour(self.object, self.data_path)

@@ -132,7 +132,6 @@ class KEYANIM_OT_rotation_speed_plot(ops_base.RotationTarget, bpy.types.Operator
     bl_label = "Plot Angular Speed"
     bl_options = {"REGISTER", "UNDO"}
 
-
     def execute(self, context: bpy.types.Context) -> set[str]:
         try:
             target = _target(context, self.object, self.bone)

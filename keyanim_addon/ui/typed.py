@@ -109,7 +109,6 @@ class KEYANIM_OT_colour_strip(ops_base.ColourTarget, bpy.types.Operator):
     bl_label = "Colour Strip"
     bl_options = {"REGISTER", "UNDO"}
 
-
     def execute(self, context: bpy.types.Context) -> set[str]:
         try:
             target = btyped.resolve_colour(self.object, self.data_path)
