@@ -97,15 +97,27 @@ BENCHMARKS: dict[str, tuple[str, list[str], Callable[[str, str], list[Row]]]] = 
     "kinematics": ("bench_kinematics.py", ["--quick"],
                    _ratios(rf"Blender / core\s+{NUMBER}x", "smallest Blender / core time", ">= 1",
                            lambda r: r >= 1.0, worst=min)),
-    "bodies": ("bench_bodies.py", ["--quick"], lambda name, text: []),
-    "deform_quality": ("bench_deform_quality.py", ["--quick"], lambda name, text: []),
+    "dynamics": ("bench_dynamics.py", ["--quick"],
+                 _both(_ratios(rf"charged particles .*ratio ours/Blender {NUMBER}",
+                               "charged particles KeyAnim / Blender particle system (ms per frame)"),
+                       _ratios(rf"rigid boxes on .*ratio ours/Blender {NUMBER}",
+                               "colliding rigid boxes KeyAnim / Blender rigid-body world (ms per frame)"))),
+    "bodies": ("bench_bodies.py", ["--quick"],
+               lambda name, text: [Row(name, "core only (bench_dynamics compares with Blender)", "-", "-", "-")]
+               if "ms per frame" in text else []),
+    "deform_quality": ("bench_deform_quality.py", ["--quick"],
+                       _ratios(rf"^\s+Bézier.*\s{NUMBER}\s+[0-9.]+s$",
+                               "curve refinement: adaptive / uniform halving control points",
+                               "<= 1 (no more points than uniform)", lambda r: r <= 1.0)),
 }
 """name: (script, arguments, extractor of the rows from its output)."""
 
 EXECUTABLE_BENCHMARKS: dict[str, tuple[str, list[str], Callable[[str, str], list[Row]]]] = {
     "morph-blender": ("bench_morph.py", ["--quick", "--compositor-only"], _summary_lines),
+    "morph-hosts": ("bench_morph_hosts.py", ["--quick", "--host", "{blender}"], _summary_lines),
 }
-"""Run inside the Blender executable given by --blender (blender -b --factory-startup -P script -- args)."""
+"""Run with --blender (a Blender executable): inside it (blender -b --factory-startup -P script -- args), or under
+--python with the executable in the arguments ("{blender}") for a script that starts it itself."""
 
 
 def run(name: str, python: str, timeout: float, log: Path | None, blender: str = "") -> tuple[list[Row], float]:
@@ -114,7 +126,10 @@ def run(name: str, python: str, timeout: float, log: Path | None, blender: str =
     script, args, extract = BENCHMARKS.get(name) or EXECUTABLE_BENCHMARKS[name]
     command = [python, str(HERE / script), *args]
     if name in EXECUTABLE_BENCHMARKS:
-        command = [blender, "-b", "--factory-startup", "-P", str(HERE / script), "--", *args]
+        if "{blender}" in args:
+            command = [python, str(HERE / script), *(blender if a == "{blender}" else a for a in args)]
+        else:
+            command = [blender, "-b", "--factory-startup", "-P", str(HERE / script), "--", *args]
     started = time.perf_counter()
     try:
         done = subprocess.run(command, capture_output=True, text=True,
