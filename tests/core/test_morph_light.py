@@ -140,3 +140,53 @@ def test_unit_frames_stay_in_0_1_with_alpha_1_and_encode_as_the_checked_ones(see
                        (replace(feature, border="TRANSPARENT"), img), (feature, [img[0], transparent]),
                        (feature, [img[0], img[1] * 1.5])):
         assert not morph.unit_blocks(spec, *pair)
+
+
+@settings(deadline=None, max_examples=20)
+@given(seed=st.integers(0, 2**32 - 1), w=st.floats(0.0, 1.0), d=st.floats(0.0, 1.0))
+def test_near_unit_frames_stay_within_rounding_of_0_1_and_encode_as_the_checked_ones(seed, w, d):
+    """What frames.near_unit_blocks claims for opaque images in [0, 1] under the mesh warp (jittered meshes, and
+    one compressing 16x, where the passes fall back to prefix-sum areas) and supersampled feature warps: every
+    value within 4 float32 steps of 2**-24 of [0, 1] and alpha within them of 1 (measured over 40 seeds: 2 steps
+    jittered, 3 compressed, 0 supersampled), so the near-unit encoder (clamp, table, alpha set to 1) gives the
+    checked encoder's frame within 3e-7 (measured 1.2e-7 jittered, 1.8e-7 compressed, equal supersampled),
+    alpha exactly 1; transparent borders and images take the checked one."""
+    rng = np.random.default_rng(seed)
+    h, wd = (int(n) for n in rng.integers(20, 90, 2))
+    img = [rng.random((h, wd, 4), dtype=np.float32) for _ in range(2)]
+    for im in img:
+        im[rng.random(im.shape[:2]) < 0.2, :3] = rng.choice([0.0, 1.0])   # black and white patches
+        im[..., 3] = 1.0
+    bench = bench_module()
+    mesh = bench.grid(wd, h, int(rng.integers(3, 7)))
+    squeeze = bench.grid(wd, h, 3)
+    squeeze[1, 1] = [0.97 * wd, 0.97 * h]
+    src = rng.uniform(0, 60, (4, 4))
+    feature = morph.MorphSpec("FEATURE", src, src + rng.normal(0, 6, (4, 4)))
+    cases = [morph.MorphSpec("MESH", mesh, bench.jittered(mesh, float(rng.uniform(0.1, 0.45)), seed % 1000)),
+             morph.MorphSpec("MESH", bench.grid(wd, h, 3), squeeze),
+             replace(feature, supersample=2), replace(feature, supersample=3)]
+    step = 2.0 ** -24
+    for spec in cases:
+        assert morph.near_unit_blocks(spec, *img) and not morph.unit_blocks(spec, *img)
+        plain = morph._mixed(img[0], img[1], spec, w, d)
+        assert plain.min() >= -4 * step and plain.max() <= 1 + 4 * step
+        assert np.abs(plain[..., 3] - 1).max() <= 4 * step
+        checked = morph._mixed(img[0], img[1], spec, w, d, light.block_encoder())
+        near = morph._mixed(img[0], img[1], spec, w, d, light.block_encoder(near_unit=True))
+        assert np.abs(near - checked).max() < 3e-7
+        assert np.all(near[..., 3] == 1.0)
+    transparent = img[1].copy()
+    transparent[0, 0] *= 0.5
+    for spec, pair in ((replace(cases[0], border="TRANSPARENT"), img), (cases[0], [img[0], transparent]),
+                       (cases[2], [img[0], img[1] * 1.5]), (feature, img)):
+        assert not morph.near_unit_blocks(spec, *pair)
+
+
+def test_near_unit_encoder_clamps_parts_beyond_the_table():
+    """A part with a value below 0 or above NEAR_UNIT_TOP is clamped into [0, 1] before the table (a wrapped
+    table index would read garbage); alpha comes out 1."""
+    block = np.array([[[-1e-6, 0.5, 1.0 + 1e-3, 0.999]]], np.float32)
+    light.block_encoder(near_unit=True)(block)
+    assert block[0, 0, 0] == 0.0 and block[0, 0, 2] == 1.0 and block[0, 0, 3] == 1.0
+    assert abs(float(block[0, 0, 1]) - float(exact_encode(0.5))) < 1.5e-7   # the table's error bound

@@ -6,7 +6,7 @@ Modules:
   Public: check_tolerance, cubic_weights, near_cells, estimate_error, AdaptiveField.
 - ``frames``: Image morphing (course section 1): cross-dissolve, feature and mesh warps, whole sequences. Public:
   Kinegraph, MorphSpec, parse_spec, spec_to_json, cross_dissolve, frame_times, match_images, warp_pair,
-  check_blend_space, morph_frame, unit_blocks, sequence_weights, morph_sequence, source_coords.
+  check_blend_space, morph_frame, unit_blocks, near_unit_blocks, sequence_weights, morph_sequence, source_coords.
 - ``light``: sRGB decode and encode for the linear-light morph, through interpolated lookup tables in blocks.
   Public: BitTable, transform_block, unit_opaque, Stores, block_encoder, convert, decode_image, encode_image.
 - ``lines``: Beier-Neely feature-based warping (SIGGRAPH 1992), vectorised in float32 numpy. Public: FieldParams,

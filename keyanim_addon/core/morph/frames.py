@@ -262,7 +262,7 @@ def morph_frame(source: np.ndarray, target: np.ndarray, spec: MorphSpec, w: floa
     spec.check(wd, h)
     if check_blend_space(blend_space) == "LINEAR":
         s, t = (light.convert(img, decode=True) for img in (source, target))
-        return _mixed(s, t, spec, w, d, light.block_encoder(unit=unit_blocks(spec, s, t)))
+        return _mixed(s, t, spec, w, d, _encoder(spec, s, t))
     return _mixed(source, target, spec, w, d)
 
 
@@ -277,6 +277,22 @@ def unit_blocks(spec: MorphSpec, source: np.ndarray, target: np.ndarray) -> bool
     exact = spec.method == "DISSOLVE" or (spec.method == "FEATURE" and spec.supersample == 1
                                           and spec.border == "CLAMP")
     return exact and light.unit_opaque(source) and light.unit_opaque(target)
+
+
+def near_unit_blocks(spec: MorphSpec, source: np.ndarray, target: np.ndarray) -> bool:
+    """True if the morph's frames come from opaque images in [0, 1] through weights that sum to 1 only within
+    float32 rounding (the mesh warp and supersampled feature warps, clamped borders): their values lie in [0, 1]
+    and alpha at 1 up to that rounding (tests/core/test_morph_light.py measures 2 steps of 2**-24), which
+    light.block_encoder's near_unit clamps and sets to 1 instead of checking and dividing by alpha."""
+    resampled = spec.method == "MESH" or (spec.method == "FEATURE" and spec.supersample > 1)
+    return (resampled and spec.border == "CLAMP" and light.unit_opaque(source)
+            and light.unit_opaque(target))
+
+
+def _encoder(spec: MorphSpec, source: np.ndarray, target: np.ndarray) -> Callable[[np.ndarray], None]:
+    """The block encoder of a linear-light morph of these decoded images (unit, near-unit or checked)."""
+    unit = unit_blocks(spec, source, target)
+    return light.block_encoder(unit=unit, near_unit=not unit and near_unit_blocks(spec, source, target))
 
 
 def _check_weights(w: float, d: float) -> None:
@@ -325,7 +341,7 @@ def morph_sequence(source: np.ndarray, target: np.ndarray, spec: MorphSpec, fram
     finish = None
     if check_blend_space(blend_space) == "LINEAR":
         source, target = (light.convert(img, decode=True) for img in (source, target))
-        finish = light.block_encoder(unit=unit_blocks(spec, source, target))
+        finish = _encoder(spec, source, target)
     for n, w, d in zip(numbers, ws, ds):
         _check_weights(float(w), float(d))
         yield int(n), _mixed(source, target, spec, float(w), float(d), finish)

@@ -251,24 +251,46 @@ class _Store:
         return arr
 
 
-def block_encoder(scratch: Optional[Stores] = None, unit: bool = False) -> Callable[[np.ndarray], None]:
+NEAR_UNIT_TOP = 1.0 + 2.0 ** -12
+"""Largest value a near-unit block sends through the encode table unclamped (the table reaches two cells,
+about 2**-10, past 1, and interpolates the exact curve there as closely as on [0, 1])."""
+
+
+def block_encoder(scratch: Optional[Stores] = None, unit: bool = False,
+                  near_unit: bool = False) -> Callable[[np.ndarray], None]:
     """A function encoding one finished premultiplied block in place (what the warps call per block).
 
     unit: the caller knows every block to hold values in [0, 1] (or a float32 step above 1, still in the
     table) with alpha exactly 1, as a warp that only interpolates and mixes opaque images in [0, 1] makes
     them (see frames.unit_blocks); the blocks then go through the table whole, with no range or alpha
-    check (0 and 1 come out exactly), the same values."""
+    check (0 and 1 come out exactly), the same values.
+
+    near_unit: the blocks are opaque images in [0, 1] resampled through weights that sum to 1 only within
+    float32 rounding (the mesh warp's area weights, supersampling; frames.near_unit_blocks): a part whose
+    values lie in [0, NEAR_UNIT_TOP] goes through the table whole, any other is clamped into [0, 1] first,
+    and alpha is set to exactly 1 after (the checked encoder would keep the rounding's 1 - 2**-24 and divide
+    by it)."""
     stores = scratch or Stores()
+    top = _f32(NEAR_UNIT_TOP)
 
     def encode(block: np.ndarray) -> None:
-        """Encode the block in place (unit: its values through the table whole, part by part)."""
+        """Encode the block in place (unit, near_unit: its values through the table whole, part by part)."""
         with stores.lease() as store:
-            if not unit:
+            if not (unit or near_unit):
                 transform_block(block, False, True, store)
                 return
-            flat = block.reshape(-1)
-            for start in range(0, flat.size, BLOCK_VALUES):
-                _lookup(flat[start:start + BLOCK_VALUES], False, store.get, 0.0, 1.0)
+            c = block.shape[-1]
+            flat = block.reshape(-1, c)
+            rows = max(1, BLOCK_VALUES // c)
+            for start in range(0, flat.shape[0], rows):
+                part = flat[start:start + rows]
+                values = part.reshape(-1)
+                if near_unit:
+                    if not (float(values.min()) >= 0.0 and float(values.max()) <= top):
+                        np.clip(values, _f32(0.0), _f32(1.0), out=values)
+                _lookup(values, False, store.get, 0.0, 1.0)
+                if near_unit and c in (2, 4):
+                    part[:, c - 1] = 1.0
     return encode
 
 
