@@ -13,8 +13,9 @@ put back untimed; one run prints all. Needs the bpy wheel (a window whose area c
 
 Per scene size (--scene-sizes, and --shared-sizes with every object in one action, a slot each): one call on one
 F-curve of one object against Blender's floor for any key edit through an operator; each operator's `execute`
-timed in place (after Blender's per-call update, as a user calls it), beside a numpy-only control in the same
-place and the same `execute` repeated directly with no update between (warm: the work alone).
+timed in place, back to back (after Blender's per-call update, as a script calls it) and after the same pause
+before every call at every size (PAUSE: what the target is on), beside a numpy-only control in the same place and
+the same `execute` repeated directly with no update between (warm: the work alone).
 
     python benchmarks/bench_kinegraph.py --baseline /tmp/old/keyanim_old
 
@@ -269,6 +270,25 @@ class BENCH_OT_control(bpy.types.Operator):
         return result
 
 
+PAUSE = 0.04
+"""Seconds slept (untimed) before every timed call of the paused tables, at every scene size. Any code runs slower
+the longer the process was away from it, whatever the scene: at 100 objects, apply's own work in place (beyond the
+floor's) read 1.08 ms back to back, 1.20 ms after a 5 ms sleep before each call, 1.29 after 35 ms, 1.28 after
+70 ms (a 35 ms busy-wait the same), and at 10,000 objects, where Blender's update before each call takes 30-36 ms,
+1.24 ms back to back and 1.27 after 35 ms (bpy 5.0.1, load 2, 12 rounds). So back to back, the own work grows with
+the length of Blender's update before it, not with what the call touches; after the same pause everywhere, the
+state a call starts from is the same at every size and only what grows with the scene is left."""
+
+
+def paused(setup: Optional[Callable[[], object]] = None) -> Callable[[], None]:
+    """`setup` (if any), then PAUSE seconds asleep: the untimed step before each call of the paused tables."""
+    def run() -> None:
+        if setup is not None:
+            setup()
+        time.sleep(PAUSE)
+    return run
+
+
 class OperatorStub:
     """Stands in for a registered operator's instance (its properties as given, else their defaults; `report`; the
     methods of its class), so that its `execute` can be called directly, many times in a row, with no `bpy.ops`
@@ -344,8 +364,9 @@ def execute_times(classes: list) -> Iterator[dict[str, list[float]]]:
 def scene_sizes(sizes: list[int], repeat: int, shared: bool = False) -> list[tuple]:
     """Per scene size (animated objects): one apply_kinegraph and one remove_kinegraph call on one F-curve of
     one object, against Blender's floor for any key edit through an operator in that scene (BENCH_OT_write_keys),
-    in alternating rounds, with a control (BENCH_OT_control: the floor plus bpy-free work); the share of
-    guard.snapshot (the datablock inventory of @guard.atomic) alone; and each execute repeated directly (warm_times).
+    in alternating rounds, with a control (BENCH_OT_control: the floor plus bpy-free work), back to back and again
+    with PAUSE slept before every call; the share of guard.snapshot (the rollback's inventory of @guard.atomic)
+    alone; and each execute repeated directly (warm_times).
     `shared`: every object in one action, a slot each (so the action grows with the scene)."""
     guard = importlib.import_module(f"{PKG}.keyanim_addon.blender.guard")
     keys = importlib.import_module(f"{PKG}.keyanim_addon.blender.keys")
@@ -373,16 +394,20 @@ def scene_sizes(sizes: list[int], repeat: int, shared: bool = False) -> list[tup
         _control_keys[:] = [keys.read_keys_raw(compat.fcurves(obj)[0])]
         classes = [ops_kg.KEYANIM_OT_apply_kinegraph, ops_kg.KEYANIM_OT_remove_kinegraph, BENCH_OT_write_keys,
                    BENCH_OT_control]
+        cases = {"apply": apply, "remove": remove, "control": lambda: bpy.ops.keyanim_bench.control(object=obj.name)}
+        floor = lambda: bpy.ops.keyanim_bench.write_keys(object=obj.name)  # noqa: E731
+        setups = {"apply": lambda: on[0] and remove(), "remove": lambda: on[0] or apply()}
         with execute_times(classes) as inside:
-            pairs = compared_times({"apply": apply, "remove": remove,
-                                    "control": lambda: bpy.ops.keyanim_bench.control(object=obj.name)},
-                                   lambda: bpy.ops.keyanim_bench.write_keys(object=obj.name), repeat, block=5,
-                                   setups={"apply": lambda: on[0] and remove(), "remove": lambda: on[0] or apply()})
+            pairs = compared_times(cases, floor, repeat, block=5, setups=setups)
         own = tuple(statistics.median(inside[cls.__name__]) for cls in classes)
+        with execute_times(classes) as inside:
+            compared_times(cases, floor, repeat, block=5, setups={name: paused(setups.get(name)) for name in cases},
+                           setup_ref=paused())
+        own_paused = tuple(statistics.median(inside[cls.__name__]) for cls in classes)
         snap = median_time(guard.snapshot, 3) if hasattr(guard, "snapshot") else 0.0
         with collapsed_output():
             warm = warm_times(obj.name)
-        rows.append((n, pairs["apply"], pairs["remove"], snap, own, warm))
+        rows.append((n, pairs["apply"], pairs["remove"], snap, own, warm, own_paused))
     bpy.utils.unregister_class(BENCH_OT_control)
     bpy.utils.unregister_class(BENCH_OT_write_keys)
     return rows
@@ -399,19 +424,23 @@ def print_scene_sizes(rows: list[tuple], shared: bool = False) -> None:
     for n, ap, rm, snap, *_ in rows:
         print(f"{n:8d} {ap.theirs * 1e3:8.2f} {ap.ours * 1e3:8.2f} {rm.ours * 1e3:8.2f} "
               f"{(ap.ours - ap.theirs) * 1e3:12.2f} {(rm.ours - rm.theirs) * 1e3:13.2f} {snap * 1e3:21.2f}")
-    print("\nthe same calls inside the operator (execute: our own work, the floor operator's too; medians, ms); both "
-          "look the object up by name (Blender's linear search)")
-    print(f"{'objects':>8s} {'floor':>8s} {'apply':>8s} {'remove':>8s} {'apply-floor':>12s} {'remove-floor':>13s} "
-          f"{'control-floor':>14s}")
-    for n, _, _, _, (ap, rm, fl, co), _ in rows:
-        print(f"{n:8d} {fl * 1e3:8.3f} {ap * 1e3:8.3f} {rm * 1e3:8.3f} {(ap - fl) * 1e3:12.3f} {(rm - fl) * 1e3:13.3f} "
-              f"{(co - fl) * 1e3:14.3f}")
+    for k, when in ((4, "back to back"), (6, f"after {PAUSE * 1e3:.0f} ms asleep before every call, at every size")):
+        print(f"\nthe same calls inside the operator (execute: our own work, the floor operator's too; medians, ms), "
+              f"{when}; both look the object up by name (Blender's linear search)")
+        print(f"{'objects':>8s} {'floor':>8s} {'apply':>8s} {'remove':>8s} {'apply-floor':>12s} {'remove-floor':>13s} "
+              f"{'control-floor':>14s}")
+        for row in rows:
+            ap, rm, fl, co = row[k]
+            print(f"{row[0]:8d} {fl * 1e3:8.3f} {ap * 1e3:8.3f} {rm * 1e3:8.3f} {(ap - fl) * 1e3:12.3f} "
+                  f"{(rm - fl) * 1e3:13.3f} {(co - fl) * 1e3:14.3f}")
     print("control = the floor plus apply's composition of the same keys read beforehand (numpy only, touches no "
-          "data): its growth is the state Blender's per-call update leaves the CPU in, not work")
+          "data). Back to back, every call follows Blender's update of the previous one (0.1 ms at 100 objects, "
+          "30-36 ms at 10,000), and any code runs slower the longer the process was away from it (PAUSE's note): "
+          "the control grows as ours does; after the same pause everywhere, neither grows")
     print("\nthe same execute called directly, round after round, with no bpy.ops call between (warm: the work itself; "
           "fastest of 40 rounds, ms)")
     print(f"{'objects':>8s} {'floor':>8s} {'apply':>8s} {'remove':>8s} {'apply-floor':>12s} {'remove-floor':>13s}")
-    for n, *_, (ap, rm, fl) in rows:
+    for n, *_, (ap, rm, fl), _ in rows:
         print(f"{n:8d} {fl * 1e3:8.3f} {ap * 1e3:8.3f} {rm * 1e3:8.3f} {(ap - fl) * 1e3:12.3f} {(rm - fl) * 1e3:13.3f}")
     print("no KeyAnim step walks bpy.data or the scene on success: the rollback's inventory is one fresh session_uid "
           "(bpy.data.temp_data; on 4.3, which lacks it, the newest uid of each bpy.data collection); only a cancelled "
@@ -425,11 +454,23 @@ def scene_summaries(rows: list[tuple], how: str) -> None:
     """The summary lines of one scene-size table (`how` names the scene's kind)."""
     first, last = rows[0], rows[-1]
     sizes = f"{last[0]:,} / {first[0]:,} objects{how}"
-    own = max((last[4][k] - last[4][2]) / max(first[4][k] - first[4][2], 1e-6) for k in (0, 1))
-    summary("kinegraph", f"one call's own work (execute beyond the floor's), {sizes}", "<= 1.5", own, own <= 1.5)
-    control = (last[4][3] - last[4][2]) / max(first[4][3] - first[4][2], 1e-6)
-    summary("kinegraph", f"the control's work in the same place (numpy only, no data), {sizes}",
-            "none (the CPU state Blender leaves)", control, None)
+
+    def own_growth(k: int, cases: tuple = (0, 1), base: Optional[tuple] = None) -> float:
+        """The largest growth of `cases` (execute beyond the floor's) in row field k, last size against `base`."""
+        base = base or first[k]
+        return max((last[k][c] - last[k][2]) / max(base[c] - base[2], 1e-6) for c in cases)
+
+    own = own_growth(6)
+    summary("kinegraph", f"one call's own work (execute beyond the floor's, {PAUSE * 1e3:.0f} ms pause before every "
+            f"call), {sizes}", "<= 1.5", own, own <= 1.5)
+    summary("kinegraph", f"the control's work in the same place (numpy only, no data, same pause), {sizes}",
+            "none (about 1)", own_growth(6, (3,)), None)
+    summary("kinegraph", f"one call's own work back to back (after Blender's update, no pause), {sizes}",
+            "none (the update's length)", own_growth(4), None)
+    summary("kinegraph", f"the control's work back to back (numpy only, no data), {sizes}",
+            "none (as ours back to back)", own_growth(4, (3,)), None)
+    summary("kinegraph", f"one call's own work back to back at {last[0]:,} / paused at {first[0]:,}{how}",
+            "none (about 1: the gap, not the scene)", own_growth(4, base=first[6]), None)
     warm = max((last[5][k] - last[5][2]) / max(first[5][k] - first[5][2], 1e-6) for k in (0, 1))
     summary("kinegraph", f"one call's own work, warm (execute repeated directly), {sizes}", "<= 1.5", warm,
             warm <= 1.5)
