@@ -10,7 +10,9 @@ median over alternating rounds of a few runs of each side (timing.py), at 512x51
 - the compositor: (render - pass-through floor) / core frame, each render from the scene add_image_morph
   builds, for feature (baked frames, baked maps, field in nodes) and mesh morphs (baked frames, baked maps),
   target 1.5, the files a frame reads freed before each render (a new frame of `blender -a` reads them), and
-  the disk per frame; Baked Frames also print the bake's core and file-write ms per frame.
+  the disk per frame; Baked Frames and Baked Warps also print the bake's core and file-write ms per frame.
+Inside a Blender executable: `blender -b --factory-startup -P benchmarks/bench_morph.py -- --compositor-only
+--size 512 --modes WARPS,FRAMES` (`--size` and `--modes` keep a run short).
 Each target's line starts with SUMMARY (benchmarks/summary.py collects them).
 """
 from __future__ import annotations
@@ -150,6 +152,13 @@ def frame_disk_bytes(width: int, height: int) -> int:
     return len(exr.header(width, height)) + height * (8 + 8 + 8 * width)
 
 
+def warps_disk_bytes(width: int, height: int) -> int:
+    """Bytes of one Baked Warps file (two RGBA half-float passes, uncompressed: the same for every picture)."""
+    from keyanim_addon.blender.morph import exr, warps
+    names = tuple(name for name, _, _ in exr.layer_channels(warps.LAYER, warps.PASSES))
+    return len(exr.header(width, height, names)) + height * (8 + 8 + 2 * len(names) * width)
+
+
 def field_accuracy(spec: morph.MorphSpec, width: int, height: int) -> str:
     """How far the adaptive field of a spec lies from the exact one, and how much of it is exact."""
     plan = morph_lines.FieldPlan(spec.shape_at(0.5), [spec.source, spec.target], spec.params)
@@ -242,8 +251,9 @@ def linear_rows(sizes: list, repeat: int) -> None:
                     pairs["single"].ratio, None)
 
 
-def compositor_rows(sizes: list, repeat: int, lines: int = 20) -> None:
-    """Blender's render of the morph beyond its pass-through floor, against the core's frame."""
+def compositor_rows(sizes: list, repeat: int, lines: int = 20, modes: tuple = ()) -> None:
+    """Blender's render of the morph beyond its pass-through floor, against the core's frame (only `modes` of
+    bench.MODES if given)."""
     if importlib.util.find_spec("bpy") is None:
         print("\ncompositor: no bpy in this Python (run it with the bpy wheel or blender -b -P)")
         return
@@ -258,10 +268,14 @@ def compositor_rows(sizes: list, repeat: int, lines: int = 20) -> None:
         feature, mesh_spec = morph.MorphSpec("FEATURE", src, dst), morph.MorphSpec("MESH", mesh, jittered(mesh, 0.25))
         cases = [(f"feature {lines} lines, baked frames", feature, "FRAMES"),
                  ("mesh, baked frames", mesh_spec, "FRAMES"),
+                 (f"feature {lines} lines, baked warps", feature, "WARPS"),
+                 ("mesh, baked warps", mesh_spec, "WARPS"),
                  (f"feature {lines} lines, baked maps", feature, "MAPS"),
                  (f"feature {lines} lines, field in nodes", feature, "NODES"),
                  ("mesh, baked maps", mesh_spec, "MAPS")]
         for label, spec, mode in cases:
+            if modes and mode not in modes:
+                continue
             calls = compositor_calls(w, h, spec, mode)
             if calls is None:
                 continue
@@ -279,6 +293,7 @@ def compositor_rows(sizes: list, repeat: int, lines: int = 20) -> None:
         if disk:
             print(f"{f'  baked maps on disk per frame ({w}x{h})':58} {disk / 1e6:9.1f} MB")
             print(f"{f'  baked frames on disk per frame ({w}x{h})':58} {frame_disk_bytes(w, h) / 1e6:9.1f} MB")
+            print(f"{f'  baked warps on disk per frame ({w}x{h})':58} {warps_disk_bytes(w, h) / 1e6:9.1f} MB")
 
 
 def main() -> int:
@@ -291,9 +306,12 @@ def main() -> int:
     parser.add_argument("--lines", type=int, default=0, help="line pairs of the compositor's feature morph "
                         "(default 20, 10 with --quick)")
     parser.add_argument("--repeat", type=int, default=5, help="alternating rounds per comparison")
+    parser.add_argument("--size", choices=("512", "1080p"), help="only one size (a short run inside Blender)")
+    parser.add_argument("--modes", default="", help="only these compositor modes, comma-separated "
+                        "(FRAMES, WARPS, MAPS, NODES)")
     args = parser.parse_args(sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else sys.argv[1:])
     repeat, grids = (2, (8,)) if args.quick else (args.repeat, (8, 16))
-    sizes = [(512, 512), (1920, 1080)]
+    sizes = {"512": [(512, 512)], "1080p": [(1920, 1080)]}.get(args.size, [(512, 512), (1920, 1080)])
     lib = load_libmorph()
     print(f"morph threads {morph_sample.THREADS}, load average {os.getloadavg()[0]:.2f}; ratios = medians over "
           f"{repeat} alternating rounds of 3 runs each (timing.py)")
@@ -302,7 +320,8 @@ def main() -> int:
         feature_rows(sizes, repeat, args.quick)
         linear_rows(sizes, repeat)
     if args.compositor or args.compositor_only:
-        compositor_rows(sizes, repeat, args.lines or (10 if args.quick else 20))
+        compositor_rows(sizes, repeat, args.lines or (10 if args.quick else 20),
+                        tuple(m.strip().upper() for m in args.modes.split(",") if m.strip()))
     if lib is None:
         print("libmorph not found (apt-get install libmorph): no reference column")
     print(f"load average at the end {os.getloadavg()[0]:.2f}")

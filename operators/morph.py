@@ -16,7 +16,7 @@ from bpy.props import BoolProperty, EnumProperty, IntProperty, StringProperty
 from ..keyanim_addon.blender import compat, guard, kinegraph as kinegraph_stack
 from ..keyanim_addon.blender.morph import live as morph_live
 from ..keyanim_addon.blender.morph import (rig as morph_rig, timing as morph_timing, nodes as nodes_morph,
-    field as nodes_morph_field, baked as morph_baked)
+    field as nodes_morph_field, baked as morph_baked, warps as morph_warps)
 from ..keyanim_addon.core.kinegraph import graphs as kinegraph
 from ..keyanim_addon.core.morph import frames as morph, sample as morph_sample
 from . import base
@@ -30,9 +30,12 @@ TIMING_ITEMS = [("SPEC", "From Rig", "The kinegraph stored in the rig or spec (l
     (k, k.replace("_", " ").title(), f"{k.replace('_', ' ').lower()} kinegraph")
     for k in kinegraph.KINDS if k != "SKETCHED"]
 SHAPE_ITEMS = [(s, s.title(), f"{s.lower()} ease") for s in kinegraph.SHAPES if s != "DURATION"]
-WARP_ITEMS = [("AUTO", "Auto", "Compute the feature warp in nodes where the compositor can (5.x), else bake"),
-              ("NODES", "Nodes", "Compute the Beier-Neely field in compositor nodes: keyable Warp, no files"),
-              ("BAKED", "Baked Maps", "Bake one UV map per frame that Map UV nodes read"),
+WARP_ITEMS = [("AUTO", "Auto", "Baked Warps: the fastest render that keeps Dissolve keyable"),
+              ("WARPS", "Baked Warps", "Bake both images warped to every frame's shape (one EXR per frame); the "
+               "compositor mixes them by the keyable Dissolve; the warp timing is baked in"),
+              ("NODES", "Nodes", "Compute the Beier-Neely field in compositor nodes (5.0, 5.2; feature only): "
+               "keyable Warp, Dissolve and line end points, no files, a slower render"),
+              ("BAKED", "Baked Maps", "Bake two UV maps per frame that Map UV nodes read"),
               ("FRAMES", "Baked Frames", "Bake every morphed frame (the core's, as an EXR sequence) for an Image "
                "node to read: the fastest render; the timing is baked in, Warp and Dissolve are not keyable")]
 BORDER_ITEMS = [("SPEC", "From Rig", "The rig's or spec's border mode (clamp if none)"),
@@ -163,7 +166,7 @@ class KEYANIM_OT_add_image_morph(_ImagePairDialog, bpy.types.Operator):
     dissolve_shape: EnumProperty(name="Dissolve Shape", items=SHAPE_ITEMS, default="QUADRATIC")
     border: EnumProperty(name="Border", items=BORDER_ITEMS, default="SPEC")
     warp_mode: EnumProperty(name="Warp", items=WARP_ITEMS, default="AUTO",
-                            description="How the warp reaches the compositor (a mesh morph: Auto = Baked Maps)")
+                            description="How the warp reaches the compositor (Auto = Baked Warps)")
     keep_timing: BoolProperty(name="Keep Edited Timing", default=True,
                               description="On a re-run keep Warp and Dissolve keys edited or re-timed since "
                                           "KeyAnim wrote them (off: re-key them, the old keys are backed up "
@@ -233,23 +236,36 @@ class KEYANIM_OT_add_image_morph(_ImagePairDialog, bpy.types.Operator):
         except ValueError as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
-        if self.warp_mode == "FRAMES" and spec.method != "DISSOLVE":
+        mode = self.mode()
+        if mode == "FRAMES":
             return self.bake_frames(context, source, target, spec, name_of(spec))
-        if self.warp_mode == "NODES" and spec.method == "MESH":
-            self.report({"ERROR"}, "a mesh morph's warp cannot be computed in nodes: use Baked Maps or Baked Frames")
+        if mode == "NODES" and spec.method == "MESH":
+            self.report({"ERROR"}, "a mesh morph's warp cannot be computed in nodes: use Baked Warps, Baked Maps or "
+                                   "Baked Frames")
             return {"CANCELLED"}
-        in_nodes = spec.method == "FEATURE" and (
-            self.warp_mode == "NODES" or (self.warp_mode == "AUTO" and nodes_morph_field.available()))
+        in_nodes = mode == "NODES"
         if in_nodes and not nodes_morph_field.available():
-            self.report({"ERROR"}, "this Blender's compositor cannot compute the warp in nodes: use Baked Maps")
+            self.report({"ERROR"}, "this Blender's compositor cannot compute the warp in nodes: use Baked Warps")
             return {"CANCELLED"}
-        if spec.supersample != 1:
-            base.report(self, context, "supersample applies to the command line and Baked Frames only: the "
-                                     "compositor's groups sample once per pixel", "WARNING")
+        if spec.supersample != 1 and mode != "WARPS":
+            base.report(self, context, "supersample applies to the command line, Baked Warps and Baked Frames only: "
+                                     "the compositor's other groups sample once per pixel", "WARNING")
         name = name_of(spec)
         maps = None
         done = {"kept": [], "backed up": [], "dropped": []}
-        if in_nodes:
+        baked_note = ""
+        if mode == "WARPS":
+            try:
+                with base.progress(context, self.frames) as step:
+                    path, stats = morph_warps.bake_warps(source, target, spec, self.frames, self.directory(name),
+                                                         lambda i, n: step(i))
+            except OSError as exc:
+                self.report({"ERROR"}, f"cannot write the warped images: {exc}")
+                return {"CANCELLED"}
+            node = morph_warps.add_warps_nodes(scene, path, self.frames, self.frame_start, name, spec.method,
+                                               source, target, done["dropped"])
+            baked_note = f"; {stats.text()} into {os.path.dirname(path)}"
+        elif in_nodes:
             group = nodes_morph_field.find_group(len(spec.source), spec.border) or \
                 nodes_morph_field.build_group(len(spec.source), spec.border)
             node = nodes_morph.add_morph_nodes(scene, spec.method, source, target, None, self.frames,
@@ -266,10 +282,12 @@ class KEYANIM_OT_add_image_morph(_ImagePairDialog, bpy.types.Operator):
             except (OSError, RuntimeError) as exc:
                 self.report({"ERROR"}, f"cannot write the UV maps: {exc}")
                 return {"CANCELLED"}
-        if not in_nodes:
+        if not in_nodes and mode != "WARPS":
             node = nodes_morph.add_morph_nodes(scene, spec.method, source, target, maps, self.frames,
                                                self.frame_start, spec.border, name, None, done["dropped"])
         self.time_input(compat.compositor_tree(scene), node, "Dissolve", spec.dissolve, done)
+        if mode != "DISSOLVE":
+            self.tidy(name, mode)
         if self.rig and not self.spec_path and spec.method != "DISSOLVE":  # the backdrop follows the rig's edits
             morph_live.link(scene, node, bpy.data.objects[self.rig], spec, "" if in_nodes else self.directory(name))
         before = (scene.frame_start, scene.frame_end, scene.render.resolution_x, scene.render.resolution_y,
@@ -292,9 +310,24 @@ class KEYANIM_OT_add_image_morph(_ImagePairDialog, bpy.types.Operator):
         if done["dropped"]:
             note += (f"; the new group has no {', '.join(done['dropped'])} input: its keys are backed "
                      f"up and removed")
-        base.report(self, context, f"{name}: {self.frames} frames from {self.frame_start}{note}",
+        base.report(self, context, f"{name}: {self.frames} frames from {self.frame_start}{baked_note}{note}",
                   "WARNING" if done["backed up"] or done["dropped"] else "INFO")
         return {"FINISHED"}
+
+    def tidy(self, name: str, mode: str) -> None:
+        """Leave in the morph's folder only the files its nodes now read (a re-run or a switch of mode removes the
+        others), and in the file no image sequence of that folder that nothing uses."""
+        directory = self.directory(name)
+        keep = {"WARPS": (morph_warps.PREFIX,), "FRAMES": (morph_baked.PREFIX,),
+                "BAKED": nodes_morph.MAP_PREFIXES}.get(mode, ())
+        morph_warps.tidy(directory, keep, self.frames)
+        morph_warps.drop_unused_sequences(directory)
+
+    def mode(self) -> str:
+        """The warp mode this run uses: DISSOLVE for a cross-dissolve, Baked Warps for Auto, else the one chosen."""
+        if self.method == "DISSOLVE":
+            return "DISSOLVE"
+        return "WARPS" if self.warp_mode == "AUTO" else self.warp_mode
 
     def bake_frames(self, context: bpy.types.Context, source: bpy.types.Image, target: bpy.types.Image,
                     spec: morph.MorphSpec, name: str) -> set[str]:
@@ -315,6 +348,7 @@ class KEYANIM_OT_add_image_morph(_ImagePairDialog, bpy.types.Operator):
                 if fcurve is not None and morph_timing.written_by_keyanim(old, input_name, fcurve):
                     morph_timing.drop(tree, fcurve)
         morph_baked.add_frames_node(scene, path, self.frames, self.frame_start, name)
+        self.tidy(name, "FRAMES")
         width, height = source.size
         before = (scene.frame_start, scene.frame_end, scene.render.resolution_x, scene.render.resolution_y,
                   scene.render.resolution_percentage)
@@ -327,14 +361,9 @@ class KEYANIM_OT_add_image_morph(_ImagePairDialog, bpy.types.Operator):
         return {"FINISHED"}
 
     def bakes_maps(self) -> bool:
-        """Whether this run writes files (UV maps: a mesh morph, a feature morph whose warp is not in nodes;
-        or Baked Frames)."""
-        if self.method != "DISSOLVE" and self.warp_mode == "FRAMES":
-            return True
-        if self.method == "MESH":
-            return True
-        return self.method == "FEATURE" and (
-            self.warp_mode == "BAKED" or (self.warp_mode == "AUTO" and not nodes_morph_field.available()))
+        """Whether this run writes files (Baked Warps, Baked Maps, Baked Frames; not a warp in nodes or a
+        cross-dissolve)."""
+        return self.method != "DISSOLVE" and self.warp_mode != "NODES"
 
     def draw(self, context: bpy.types.Context) -> None:
         """Only what applies to the method: no rig, warp, border or map folder for a cross-dissolve, no map folder

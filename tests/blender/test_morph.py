@@ -116,12 +116,22 @@ def render(scene: bpy.types.Scene, frame: int, path: str) -> np.ndarray:
         bpy.data.images.remove(img)
 
 
-@pytest.mark.parametrize("method,warp_mode", [("DISSOLVE", "AUTO"), ("FEATURE", "AUTO"),
-                                              ("FEATURE", "BAKED"), ("MESH", "AUTO")])
+def nodes_or_maps(warp_mode: str) -> str:
+    """NODES where this Blender computes the feature warp in nodes (5.0, 5.2), else BAKED (their tests then
+    check the baked maps twice, rather than skip)."""
+    if warp_mode == "NODES" and not module("keyanim_addon.blender.morph.field").available():
+        return "BAKED"
+    return warp_mode
+
+
+@pytest.mark.parametrize("method,warp_mode", [("DISSOLVE", "AUTO"), ("FEATURE", "NODES"),
+                                              ("FEATURE", "BAKED"), ("MESH", "BAKED")])
 def test_compositor_output_equals_the_core(morph_files, method, warp_mode):
+    """The node-computed field and the baked maps against the core (Baked Warps, Auto's choice: test_morph_warps)."""
     tmp_path, s, t, specs = morph_files
+    warp_mode = nodes_or_maps(warp_mode)
     assert add_morph(tmp_path, method, warp_mode=warp_mode) == {"FINISHED"}
-    in_nodes = method == "FEATURE" and warp_mode == "AUTO" and module("keyanim_addon.blender.morph.field").available()
+    in_nodes = warp_mode == "NODES"
     assert (tmp_path / f"maps_{method}").exists() == (method != "DISSOLVE" and not in_nodes)
     scene = bpy.context.scene
     assert scene.frame_start == 1 and scene.frame_end == FRAMES
@@ -183,8 +193,10 @@ def render_without_keyanim(blend: str, tmp_path, tmp_path_factory) -> np.ndarray
 
 
 def test_saved_blend_renders_the_same_without_keyanim(morph_files, tmp_path_factory):
+    """The field in nodes (5.0, 5.2) or the baked maps (Baked Warps and Baked Frames: their own test files)."""
     tmp_path, *_ = morph_files
-    assert add_morph(tmp_path, "FEATURE", dissolve_kind="EASE_IN_OUT", dissolve_shape="SINE") == {"FINISHED"}
+    assert add_morph(tmp_path, "FEATURE", warp_mode=nodes_or_maps("NODES"), dissolve_kind="EASE_IN_OUT",
+                     dissolve_shape="SINE") == {"FINISHED"}
     blend = str(tmp_path / "morph.blend")
     bpy.ops.wm.save_as_mainfile(filepath=blend, copy=True)
     before = render(bpy.context.scene, 3, str(tmp_path / "before.exr"))
@@ -318,7 +330,7 @@ def test_menu_entries(keyanim):
 def test_groups_are_native_node_groups(morph_files):
     tmp_path, *_ = morph_files
     for method in ("FEATURE", "MESH", "DISSOLVE"):
-        assert add_morph(tmp_path, method) == {"FINISHED"}
+        assert add_morph(tmp_path, method, warp_mode="BAKED") == {"FINISHED"}
     for name in ("KeyAnim Feature Morph", "KeyAnim Mesh Morph", "KeyAnim Cross Dissolve"):
         group = bpy.data.node_groups[name]
         assert group.bl_idname == "CompositorNodeTree"
@@ -430,9 +442,12 @@ def test_python_api(morph_files, keyanim):
         keyanim.add_image_morph("FEATURE", str(tmp_path / "source.exr"), str(tmp_path / "target.exr"), rig="Nope")
 
 
-@pytest.mark.parametrize("method,warp_mode", [("FEATURE", "AUTO"), ("FEATURE", "BAKED"), ("MESH", "AUTO")])
+@pytest.mark.parametrize("method,warp_mode", [("FEATURE", "AUTO"), ("FEATURE", "NODES"), ("FEATURE", "BAKED"),
+                                              ("MESH", "AUTO"), ("MESH", "BAKED")])
 def test_transparent_border_equals_the_core(morph_files, method, warp_mode):
+    """Auto (Baked Warps), the field in nodes, the baked maps."""
     tmp_path, s, t, specs = morph_files
+    warp_mode = nodes_or_maps(warp_mode)
     spec = dict(specs[method], border="transparent")
     if method == "FEATURE":                           # read 6 px to the right: the right edge clears
         spec["target_lines"] = (np.array(spec["source_lines"]) - [6, 0, 6, 0]).tolist()
@@ -547,10 +562,12 @@ def _srgb_pictures(tmp_path, alpha: bool = False):
     return sample.premultiply(s8), sample.premultiply(t8)
 
 
-@pytest.mark.parametrize("method,warp_mode,alpha", [("DISSOLVE", "AUTO", True), ("FEATURE", "AUTO", False),
-                                                    ("FEATURE", "BAKED", True), ("MESH", "AUTO", False)])
+@pytest.mark.parametrize("method,warp_mode,alpha", [("DISSOLVE", "AUTO", True), ("FEATURE", "NODES", False),
+                                                    ("FEATURE", "BAKED", True), ("MESH", "BAKED", False)])
 def test_8bit_srgb_frames_equal_the_core_in_linear_light(morph_files, method, warp_mode, alpha):
+    """The field in nodes and the baked maps (Baked Warps: test_morph_warps)."""
     tmp_path, _, _, specs = morph_files
+    warp_mode = nodes_or_maps(warp_mode)
     S, T = _srgb_pictures(tmp_path, alpha)
     assert add_morph(tmp_path, method, warp_mode=warp_mode, source_image=str(tmp_path / "s.png"),
                      target_image=str(tmp_path / "t.png")) == {"FINISHED"}
@@ -571,9 +588,11 @@ def test_8bit_srgb_frames_equal_the_core_in_linear_light(morph_files, method, wa
 
 
 def test_command_line_frames_equal_the_rendered_blend(morph_files):
+    """Against the float32 compositor paths (the field in nodes, baked maps); Baked Warps' half floats:
+    test_morph_warps."""
     tmp_path, _, _, specs = morph_files
     _srgb_pictures(tmp_path, alpha=True)
-    assert add_morph(tmp_path, "FEATURE", source_image=str(tmp_path / "s.png"),
+    assert add_morph(tmp_path, "FEATURE", warp_mode=nodes_or_maps("NODES"), source_image=str(tmp_path / "s.png"),
                      target_image=str(tmp_path / "t.png")) == {"FINISHED"}
     scene = bpy.context.scene
     scene.render.image_settings.file_format = "PNG"

@@ -80,7 +80,7 @@ def test_saved_blend_renders_the_same_without_keyanim(morph_files, tmp_path_fact
 
 def test_frames_replace_a_maps_morph_and_back(morph_files):
     tmp_path, s, t, specs = morph_files
-    assert add_morph(tmp_path, "MESH") == {"FINISHED"}
+    assert add_morph(tmp_path, "MESH", warp_mode="BAKED") == {"FINISHED"}
     scene = bpy.context.scene
     assert add_morph(tmp_path, "MESH", warp_mode="FRAMES") == {"FINISHED"}
     found, tree = _frames_node(scene)
@@ -89,7 +89,7 @@ def test_frames_replace_a_maps_morph_and_back(morph_files):
     # KeyAnim's own Warp and Dissolve keys of the replaced group node went with it
     curves = module("keyanim_addon.blender.compat").fcurves(tree)
     assert not [fc.data_path for fc in (curves or []) if "KeyAnim Mesh Morph" in fc.data_path]
-    assert add_morph(tmp_path, "MESH") == {"FINISHED"}
+    assert add_morph(tmp_path, "MESH", warp_mode="BAKED") == {"FINISHED"}
     found, tree = _frames_node(scene)
     assert not found and tree.nodes["KeyAnim Mesh Morph"].bl_idname == "CompositorNodeGroup"
     spec = core().parse_spec(specs["MESH"])

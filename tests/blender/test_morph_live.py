@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 
 from .conftest import module
-from .test_morph import FRAMES, H, W, _leave_scene_as_found, add_morph, core, morph_files, render  # noqa: F401
+from .test_morph import (FRAMES, H, W, _leave_scene_as_found, add_morph, core, morph_files, nodes_or_maps,  # noqa: F401
+                         render)
 
 FRAME = 3
 MOVE = (3.0, -2.0)  # px (x right, y down) the moved rig point goes
@@ -78,10 +79,13 @@ def _core_frame(s, t, spec_data: dict, in_nodes: bool = False) -> np.ndarray:
     return core().morph_frame(s, t, spec, float(warps[FRAME - 1]), float(dissolves[FRAME - 1]))
 
 
-@pytest.mark.parametrize("method, warp_mode", [("FEATURE", "AUTO"), ("FEATURE", "BAKED"), ("MESH", "AUTO")])
+@pytest.mark.parametrize("method, warp_mode", [("FEATURE", "AUTO"), ("FEATURE", "NODES"), ("FEATURE", "BAKED"),
+                                               ("MESH", "AUTO"), ("MESH", "BAKED")])
 def test_a_drag_redraws_the_preview_as_the_cores_frame_and_the_end_updates_the_compositor(morph_files, method,
                                                                                          warp_mode):
+    """Auto (Baked Warps), the field in nodes (5.0, 5.2), the baked maps."""
     tmp_path, s, t, specs = morph_files
+    warp_mode = nodes_or_maps(warp_mode)
     rig, node = _rig_and_morph(tmp_path, warp_mode, method)
     scene = bpy.context.scene
     scene.frame_set(FRAME)

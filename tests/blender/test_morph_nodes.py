@@ -71,7 +71,7 @@ def test_a_second_morph_goes_below_the_first_and_the_panel_follows_it(morph_file
     scene.frame_start, scene.frame_end = 1, 25
     assert add_morph(tmp_path, "DISSOLVE") == {"FINISHED"}
     assert "scene frames 1-25 → 1-5" in scene.keyanim.last_report
-    assert add_morph(tmp_path, "MESH") == {"FINISHED"}
+    assert add_morph(tmp_path, "MESH", warp_mode="BAKED") == {"FINISHED"}
     assert "scene frames" not in scene.keyanim.last_report          # the same range: nothing to say
     tree = module("keyanim_addon.blender.compat").compositor_tree(scene)
     first, second = tree.nodes["KeyAnim Cross Dissolve"], tree.nodes["KeyAnim Mesh Morph"]
@@ -92,17 +92,19 @@ def test_a_second_morph_goes_below_the_first_and_the_panel_follows_it(morph_file
     assert "KeyAnim Mesh Morph" in layout.labels()
 
 
-def test_node_titles_are_short_and_distinct(morph_files):
+@pytest.mark.parametrize("warp_mode, least", [("BAKED", 3), ("AUTO", 2)])
+def test_node_titles_are_short_and_distinct(morph_files, warp_mode, least):
     """Every node was titled "KeyAnim Featur…" at the default width: each morph's nodes now have distinct
-    labels that fit their width (about 7 units a character at UI scale 1, 30 units kept for the collapse arrow)."""
+    labels that fit their width (about 7 units a character at UI scale 1, 30 units kept for the collapse arrow).
+    Baked maps: images, maps and the group; Baked Warps (Auto): the one sequence's Image node and the group."""
     tmp_path, *_ = morph_files
     for method in ("MESH", "FEATURE"):
-        assert add_morph(tmp_path, method) == {"FINISHED"}
+        assert add_morph(tmp_path, method, warp_mode=warp_mode) == {"FINISHED"}
     tree = module("keyanim_addon.blender.compat").compositor_tree(bpy.context.scene)
     for name in ("KeyAnim Mesh Morph", "KeyAnim Feature Morph"):
         own = [n for n in tree.nodes if n.name.startswith(name)]
         labels = [n.label for n in own]
-        assert len(own) >= 3 and all(labels) and len(set(labels)) == len(labels), labels
+        assert len(own) >= least and all(labels) and len(set(labels)) == len(labels), labels
         for node in own:
             assert 7.0 * len(node.label) + 30.0 <= node.width, (node.label, node.width)
 
@@ -124,7 +126,8 @@ def test_a_feature_morph_node_shows_its_settings_and_keeps_its_lines_in_a_closed
     on every version the node shows at most 9 inputs (4.x's map group 7, 5.x's field group 9), and on 5.x every
     line input is in the closed panel and still set from the spec (line 1's ends read back from the node)."""
     tmp_path, *_ = morph_files
-    assert add_morph(tmp_path, "FEATURE") == {"FINISHED"}
+    in_nodes = module("keyanim_addon.blender.morph.field").available()
+    assert add_morph(tmp_path, "FEATURE", warp_mode="NODES" if in_nodes else "BAKED") == {"FINISHED"}
     tree = module("keyanim_addon.blender.compat").compositor_tree(bpy.context.scene)
     node = tree.nodes["KeyAnim Feature Morph"]
     items = [i for i in node.node_tree.interface.items_tree if i.item_type == "SOCKET" and i.in_out == "INPUT"]
@@ -132,7 +135,7 @@ def test_a_feature_morph_node_shows_its_settings_and_keeps_its_lines_in_a_closed
     assert 3 <= len(shown) <= 9, shown
     lines = [i for i in items if i.name.startswith("Line ")]
     assert all(_in_closed_panel(i) for i in lines), [i.name for i in lines if not _in_closed_panel(i)]
-    if module("keyanim_addon.blender.morph.field").available():
+    if in_nodes:
         assert len(lines) % 4 == 0 and lines
         ends = [tuple(node.inputs[f"Line 1 Source {e}"].default_value) for e in "PQ"]
         assert ends[0] != ends[1] and all(any(v != 0.0 for v in end) for end in ends), ends
@@ -171,17 +174,18 @@ def test_cross_dissolve_dialog_draws_only_what_applies_and_flags_missing_images(
 
 
 def test_inside_every_morph_group_no_node_covers_another_and_titles_are_short(morph_files):
-    """The groups KeyAnim generates (map-reading, with 4.x's bilinear taps where it builds them, the dissolve and
-    5.x's node-computed field) are laid out in columns by link depth: no two node boxes overlap (sizes as drawn,
+    """The groups KeyAnim generates (map-reading, with 4.x's bilinear taps where it builds them, the dissolve,
+    Baked Warps' mix and 5.x's node-computed field) are laid out in columns by link depth: no two node boxes overlap (sizes as drawn,
     or estimated from their rows headless) and every node's title fits 24 characters."""
     tmp_path, *_ = morph_files
     for method in ("MESH", "FEATURE", "DISSOLVE"):
-        assert add_morph(tmp_path, method) == {"FINISHED"}
+        assert add_morph(tmp_path, method, warp_mode="BAKED") == {"FINISHED"}
     layout = module("keyanim_addon.blender.morph.layout")
     field = module("keyanim_addon.blender.morph.field")
     groups = [g for g in bpy.data.node_groups if g.name.startswith("KeyAnim ")]
     if field.buildable():
         groups.append(field.build_group(2))
+    groups.append(module("keyanim_addon.blender.morph.warps").build_group())     # Baked Warps' mix
     assert {g.get("keyanim_morph_method") for g in groups} >= {"MESH", "FEATURE", "DISSOLVE"}
     for group in groups:
         assert len(group.nodes) >= 3

@@ -11,7 +11,7 @@ import numpy as np
 
 from ...core.morph import frames as morph
 from .. import compat
-from . import baked, field, nodes
+from . import baked, field, nodes, warps
 
 
 def _images(width: int, height: int) -> list[bpy.types.Image]:
@@ -55,8 +55,9 @@ def floor_call(width: int, height: int) -> Callable[[], None]:
     return _renderer(scene)
 
 
-MODES = ("MAPS", "NODES", "FRAMES")
-"""How the bench scene's morph reaches the compositor: baked UV maps, the field in nodes (5.x), baked frames."""
+MODES = ("MAPS", "NODES", "FRAMES", "WARPS")
+"""How the bench scene's morph reaches the compositor: baked UV maps, the field in nodes (5.x), baked frames,
+baked warps (the warped pair per frame, mixed in the compositor)."""
 
 
 def render_call(width: int, height: int, spec: morph.MorphSpec, mode: str = "MAPS") -> tuple[Callable[[], None], str]:
@@ -79,6 +80,12 @@ def _morph_scene(width: int, height: int, spec: morph.MorphSpec, mode: str) -> t
     if mode == "FRAMES":
         path, stats = baked.bake_frames(imgs[0], imgs[1], spec, 2, tmp)
         baked.add_frames_node(scene, path, 2, 1, "KeyAnim Morph")
+        nodes.setup_render(scene, width, height, 1, 2)
+        return scene, stats.text()
+    if mode == "WARPS":
+        path, stats = warps.bake_warps(imgs[0], imgs[1], spec, 2, tmp)
+        node = warps.add_warps_nodes(scene, path, 2, 1, "KeyAnim Morph", spec.method, imgs[0], imgs[1])
+        node.inputs["Dissolve"].default_value = 0.5
         nodes.setup_render(scene, width, height, 1, 2)
         return scene, stats.text()
     if in_nodes:

@@ -7,7 +7,7 @@ compositor frame takes seconds at 960x540): `refresh` computes the frame on scre
 (`core.morph.frames.morph_frame`, the same maths the compositor reproduces) and writes it into one hidden float
 image, `.KeyAnim Morph Preview`, shown in an Image Editor. When the rig has rested for `SETTLE_S` (and when Live
 Edit ends) `update` writes the rig into the compositor as the operator does: a warp computed in nodes gets its line
-inputs, a baked warp gets the frame's map pair recomputed and rewritten.
+inputs, a baked warp gets the frame's map pair (Baked Warps: its warped pair) recomputed and rewritten.
 
 The handlers (depsgraph_update_post for the preview, render_init and save_pre to end the mode, a timer for the
 settle) exist only between `start` and `stop`; none is persistent, so loading a file drops them, and saving or
@@ -24,7 +24,7 @@ import numpy as np
 
 from .. import compat
 from ...core.morph import frames as morph
-from . import baked, field, nodes, rig as morph_rig
+from . import baked, field, nodes, rig as morph_rig, warps
 
 RIG_LINK = "keyanim_rig"          # on the group node: the rig object's name
 SPEC_LINK = "keyanim_spec"        # on the group node: the morph JSON it was made with, without its lines
@@ -83,6 +83,8 @@ def update(scene: bpy.types.Scene) -> list[str]:
             if len(spec.source) != node.node_tree[field.LINES_PROPERTY]:
                 continue  # another line count needs another group: Add Image Morph again
             field.set_lines(node, spec.source, spec.target, height)
+        elif node.get(MAPS_LINK) and warps.is_warps(node):
+            rebake_warps_frame(scene, node, spec)
         elif node.get(MAPS_LINK):
             rebake_frame(scene, node, spec, width, height)
         else:
@@ -93,12 +95,15 @@ def update(scene: bpy.types.Scene) -> list[str]:
 
 
 def map_frame(scene: bpy.types.Scene, node: bpy.types.Node) -> tuple[bpy.types.Node, int, int]:
-    """The Source Map image node feeding a baked morph node, the morph frame (1..frames) the scene shows, and
-    the morph's frame count."""
-    links = node.inputs["Source Map"].links
-    if not links:
-        raise ValueError(f"{node.name} has no Source Map image node")
-    image_node = links[0].from_node
+    """The image node of a baked morph node's sequence (Source Map, or Baked Warps), the morph frame (1..frames)
+    the scene shows, and the morph's frame count."""
+    if warps.is_warps(node):
+        image_node = warps.sequence_node(node)
+    else:
+        links = node.inputs["Source Map"].links
+        if not links:
+            raise ValueError(f"{node.name} has no Source Map image node")
+        image_node = links[0].from_node
     frames = int(image_node.frame_duration)
     return image_node, int(np.clip(scene.frame_current - image_node.frame_start + 1, 1, frames)), frames
 
@@ -115,6 +120,17 @@ def rebake_frame(scene: bpy.types.Scene, node: bpy.types.Node, spec: morph.Morph
         for each in node.inputs[name].links:
             if getattr(each.from_node, "image", None) is not None:
                 each.from_node.image.reload()
+    return frame
+
+
+def rebake_warps_frame(scene: bpy.types.Scene, node: bpy.types.Node, spec: morph.MorphSpec) -> int:
+    """Baked Warps: recompute and rewrite the warped pair of the morph frame on screen, and reload the sequence;
+    its number."""
+    image_node, frame, frames = map_frame(scene, node)
+    _, warp, _ = morph.sequence_weights(spec, frames, frame, frame)
+    s, t = source_pixels(node)
+    warps.write_pair(warps.frame_path(node[MAPS_LINK], frame), warps.warped(s, t, spec, float(warp[0])))
+    image_node.image.reload()
     return frame
 
 
@@ -175,7 +191,8 @@ def input_image(node: bpy.types.Node, name: str) -> bpy.types.Image:
 def source_pixels(node: bpy.types.Node) -> tuple[np.ndarray, np.ndarray]:
     """The morph's source and target pixels (top row first, linear light, the target at the source's size),
     read once per Live Edit (again when an image input changes)."""
-    images = [input_image(node, name) for name in ("Source", "Target")]
+    images = list(warps.images_of(node)) if warps.is_warps(node) else \
+        [input_image(node, name) for name in ("Source", "Target")]
     key = tuple((img.name, tuple(img.size), img.is_float) for img in images)
     if _mode is not None and _mode.pixels and _mode.pixels[0] == key:
         return _mode.pixels[1], _mode.pixels[2]
