@@ -2,7 +2,8 @@
 with the angular speed energy conservation gives, then stays there (restitution 0) or rebounds to the apex its
 restitution gives; a rod swung up against a limit leaves it at once and swings back to the mirrored angle; a slider
 falling onto its lower limit stops on it with the arrival's kinetic energy lost, and leaves it when its rail drops
-faster than gravity (the closed-form relative motion); a limit never touched changes nothing; bad limits refused."""
+faster than gravity (the closed-form relative motion); a limit never touched changes nothing; bad limits refused
+(ball joints' Euler-angle limits: test_joint_ball_limits)."""
 
 from __future__ import annotations
 
@@ -178,8 +179,8 @@ def test_bad_limits_are_refused():
         J.make_joint("HINGE", -1, 0, (0, 0, 0), (0, 1, 0), pose, pose, (math.nan, 0.5))
     with pytest.raises(ValueError, match="rest pose"):
         J.make_joint("SLIDER", -1, 0, (0, 0, 0), (0, 1, 0), pose, pose, (0.1, 0.5))
-    with pytest.raises(ValueError, match="ball joints take no limits"):
-        J.make_joint("BALL", -1, 0, (0, 0, 0), (0, 1, 0), pose, pose, (-0.5, 0.5))
+    with pytest.raises(ValueError, match="middle Euler angle"):  # gimbal lock: test_joint_ball_limits has the rest
+        J.make_joint("BALL", -1, 0, (0, 0, 0), (0, 1, 0), pose, pose, (-1.6, 1.6))
     with pytest.raises(ValueError, match="restitution"):
         J.make_joint("HINGE", -1, 0, (0, 0, 0), (0, 1, 0), pose, pose, (-0.5, 0.5), 1.5)
     joint = J.make_joint("HINGE", -1, 0, (0, 0, 0), (0, 1, 0), pose, (np.array([0, 0, -0.5]), np.eye(3)), (-0.2, 0.2))

@@ -27,9 +27,14 @@ integrator's, and an impulse along the limit's row turns it into −`restitution
 limit that the motion presses (its free drift would cross it from contact) is an equality row of the step's
 position and velocity stages while its impulse pushes; it is dropped the step the motion pulls away. A second hit of
 the same limit within one step is taken as inelastic (a bounce shorter than a step cannot be resolved), so a
-bouncing joint comes to rest instead of bouncing ever faster (Zeno). BALL joints take no limits (the Euler-angle
-box of Blender's Limit Rotation has no clean one-sided rows: its corners and the Euler order's gimbal make the
-rows' directions jump); the caller refuses them.
+bouncing joint comes to rest instead of bouncing ever faster (Zeno).
+
+BALL limits bound each Euler angle θ_n (in an Euler order, as Blender's Limit Rotation does) of the rotation
+E = F_pᵀ·R_parentᵀ·R_child·F_c of a frame fixed in the child against a frame fixed in the parent: each finite bound
+is a one-sided row g = ±(θ_n − bound) ≤ 0 whose Jacobian is the row n of the inverse Euler-rate matrix (θ̇ = M⁻¹·Ω,
+Ω the relative angular velocity in the parent's frame), handled as a hinge's limit (cut at the crossing, restitution,
+pressed rows held, several at a corner solved together). The rows are smooth while the middle angle stays off gimbal
+lock: a limited ball joint must bound its middle angle within ±MIDDLE_LIMIT (85°).
 """
 
 from __future__ import annotations
@@ -40,12 +45,17 @@ from typing import Callable, Optional, Sequence
 
 import numpy as np
 
+from ..rotation import euler as _euler
 from . import joint_contact
 from .rigid import Trajectory, _bodies, _matrix, _state, free_rotation, max_steps
 from .rigid_contact import Surfaces
 
 KINDS = ("HINGE", "BALL", "SLIDER")
 ROWS = {"BALL": 3, "HINGE": 5, "SLIDER": 5}
+MIDDLE_LIMIT = math.radians(85.0)
+"""The widest bound a limited ball joint may put on its middle Euler angle: its rows grow as 1/cos of that angle
+(11.5 at 85°) and turn singular at gimbal lock (90°)."""
+NO_BOUNDS = (-math.inf, -math.inf, -math.inf), (math.inf, math.inf, math.inf)
 
 
 @dataclass(frozen=True)
@@ -67,6 +77,16 @@ class Joint:
     """The highest hinge angle or slider offset from the rest pose; +inf: no limit."""
     restitution: float = 0.0
     """The share of the arrival rate a limit gives back, reversed (0: the motion stops there, 1: elastic)."""
+    order: str = "XYZ"
+    """The Euler order of a BALL joint's limits ('XYZ': E = R_z·R_y·R_x, Blender's)."""
+    euler_lower: tuple = NO_BOUNDS[0]
+    """A BALL joint's lowest Euler angles (x, y, z) of E (radians; −inf: free)."""
+    euler_upper: tuple = NO_BOUNDS[1]
+    """A BALL joint's highest Euler angles (x, y, z) of E (radians; +inf: free)."""
+    parent_frame: Optional[np.ndarray] = None
+    """F_p: the limits' frame fixed in the parent (columns in the parent's frame); None: the identity."""
+    child_frame: Optional[np.ndarray] = None
+    """F_c: the limits' frame fixed in the child (columns in the child's frame); None: the identity."""
 
 
 @dataclass(frozen=True)
@@ -80,8 +100,8 @@ class Kinematic:
 class JointRun:
     """The trajectory, the largest constraint residual after each step (units of length for pivots and slider
     offsets, radians for axes and the slider's rotation), the Newton iterations each step took, the largest
-    distance past a limit after each step, and the limits' hits as (time, joint, "lower" or "upper", arrival
-    rate, rebound rate) with rates of the angle or offset towards the limit."""
+    distance past a limit after each step, and the limits' hits as (time, joint, "lower" or "upper" (a ball's with
+    its Euler angle: "upper x"), arrival rate, rebound rate) with rates of the angle or offset towards the limit."""
     trajectory: Trajectory
     residual: np.ndarray
     iterations: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
@@ -114,19 +134,62 @@ def check_limits(kind: str, lower: float, upper: float, restitution: float) -> N
     if not lo <= 0.0 <= hi:
         raise ValueError(f"the joint's rest pose (0) is outside its limits {lo:g}..{hi:g}")
     if kind == "BALL" and (math.isfinite(lo) or math.isfinite(hi)):
-        raise ValueError("ball joints take no limits (an Euler-angle box has no clean one-sided constraint rows): "
-                         "limit a hinge or a slider, or chain hinges")
+        raise ValueError("a ball joint's limits are Euler-angle bounds (Joint.euler_lower / euler_upper), not an "
+                         "angle range")
     if not (math.isfinite(e) and 0.0 <= e <= 1.0):
         raise ValueError(f"the limit restitution must be within [0, 1], got {e:g}")
 
 
+def check_ball_limits(lower: Sequence[float], upper: Sequence[float], order: str, restitution: float) -> None:
+    """ValueError unless a ball joint's Euler bounds (x, y, z; radians, ±inf where free) are numbers with lower ≤
+    upper per angle, the middle angle of `order` bounded on both sides within ±MIDDLE_LIMIT when any angle is
+    limited (off gimbal lock, where the rows would turn singular), and the restitution within [0, 1]."""
+    order = _euler.check_order(order)
+    lo, hi = (np.asarray(b, dtype=np.float64).reshape(3) for b in (lower, upper))
+    if np.isnan(lo).any() or np.isnan(hi).any() or (lo == math.inf).any() or (hi == -math.inf).any():
+        raise ValueError(f"ball joint limits must be numbers (lower may be -inf, upper +inf), got {tuple(lo)}, "
+                         f"{tuple(hi)}")
+    for n, a in enumerate("xyz"):
+        if not lo[n] <= hi[n]:
+            raise ValueError(f"the ball joint's lower {a} limit {lo[n]:g} is above its upper limit {hi[n]:g}")
+    check_limits("HINGE", -math.inf, math.inf, restitution)
+    if not (np.isfinite(lo).any() or np.isfinite(hi).any()):
+        return
+    mid = "XYZ".index(order[1])
+    if not (-MIDDLE_LIMIT - 1e-12 <= lo[mid] and hi[mid] <= MIDDLE_LIMIT + 1e-12):
+        raise ValueError(f"a limited ball joint must bound its middle Euler angle ({order[1]} of {order}) within "
+                         f"±{math.degrees(MIDDLE_LIMIT):g}° (gimbal lock at ±90° has no limit rows), got "
+                         f"{lo[mid]:g}..{hi[mid]:g} rad: narrow it, or change the Euler order")
+
+
+def euler_reach(lower: Sequence[float], upper: Sequence[float]) -> float:
+    """The largest |θx| + |θy| + |θz| (radians) the Euler bounds allow, each angle read in (−π, π] as a matrix
+    decomposition gives it (π for a free angle or a range that reaches ±π). Blender's Euler decomposition switches to
+    the other triple (a ± π, π − b, c ± π) where this sum passes 3π/2, which a limit box must then stay below."""
+    total = 0.0
+    for lo, hi in zip(np.asarray(lower, float).reshape(3), np.asarray(upper, float).reshape(3)):
+        if not (math.isfinite(lo) and math.isfinite(hi)) or hi - lo >= 2 * math.pi:
+            total += math.pi
+            continue
+        turns = math.floor((lo + math.pi) / (2 * math.pi))
+        a, b = lo - 2 * math.pi * turns, hi - 2 * math.pi * turns  # a in [−π, π)
+        total += math.pi if b >= math.pi else max(abs(a), abs(b))
+    return total
+
+
 def make_joint(kind: str, parent: int, child: int, pivot: Sequence[float], axis: Sequence[float],
                parent_pose: tuple[np.ndarray, np.ndarray], child_pose: tuple[np.ndarray, np.ndarray],
-               limits: Optional[tuple[float, float]] = None, restitution: float = 0.0) -> Joint:
+               limits: Optional[tuple] = None, restitution: float = 0.0, order: str = "XYZ",
+               frames: Optional[tuple[np.ndarray, np.ndarray]] = None) -> Joint:
     """A joint at the world point `pivot` with the world `axis` (hinge axis, slider direction; ignored by BALL),
     from the two bodies' world poses (centre or origin (3,), rotation (3, 3)) at rest; `limits` (lower, upper)
     bound a hinge's angle (radians, right-handed about the axis) or a slider's offset along the axis from that
-    rest pose, and a limit gives back `restitution` of the arrival rate."""
+    rest pose, and a limit gives back `restitution` of the arrival rate.
+
+    A BALL joint's `limits` bound the Euler angles (x, y, z; `order`) of E = F_pᵀ·F_c, the rotation of the world
+    frame `frames[1]` fixed in the child against `frames[0]` fixed in the parent (world rotations at rest; default
+    both the world axes, so E is the child's turn since rest): (lower, upper) as two (3,) arrays (±inf where free)
+    or two numbers for all three angles; the rest E must be within them."""
     if kind not in KINDS:
         raise ValueError(f"joint kind must be one of {KINDS}, got {kind!r}")
     if parent == child:
@@ -139,10 +202,35 @@ def make_joint(kind: str, parent: int, child: int, pivot: Sequence[float], axis:
     a = _unit(axis, "the joint axis")
     (xa, ra), (xb, rb) = ((np.asarray(x, dtype=np.float64).reshape(3), np.asarray(r, dtype=np.float64).reshape(3, 3))
                           for x, r in (parent_pose, child_pose))
+    if kind == "BALL":
+        lo3, hi3 = NO_BOUNDS if limits is None else (np.broadcast_to(np.asarray(b, np.float64), (3,)) for b in limits)
+        check_ball_limits(lo3, hi3, order, restitution)
+        fp, fc = (np.eye(3), np.eye(3)) if frames is None else \
+            (np.asarray(f, dtype=np.float64).reshape(3, 3) for f in frames)
+        if not (np.isfinite(fp).all() and np.isfinite(fc).all()) or max(
+                np.abs(f.T @ f - np.eye(3)).max() for f in (fp, fc)) > 1e-9:
+            raise ValueError("the ball joint's limit frames must be rotation matrices")
+        rest = _euler.matrix_to_euler(fp.T @ fc, order)
+        for n in range(3):
+            mid = _centre(lo3[n], hi3[n])
+            value = mid + math.remainder(rest[n] - mid, 2 * math.pi)
+            if not lo3[n] - 1e-9 <= value <= hi3[n] + 1e-9:
+                raise ValueError(f"the ball joint's rest pose ({'xyz'[n]} = {rest[n]:g}) is outside its limits "
+                                 f"{lo3[n]:g}..{hi3[n]:g}")
+        return Joint(kind, int(parent), int(child), ra.T @ (p - xa), rb.T @ (p - xb), ra.T @ a, rb.T @ a, ra.T @ rb,
+                     restitution=float(restitution), order=order, euler_lower=tuple(map(float, lo3)),
+                     euler_upper=tuple(map(float, hi3)), parent_frame=ra.T @ fp, child_frame=rb.T @ fc)
     lo, hi = (-math.inf, math.inf) if limits is None else (float(limits[0]), float(limits[1]))
     check_limits(kind, lo, hi, restitution)
     return Joint(kind, int(parent), int(child), ra.T @ (p - xa), rb.T @ (p - xb), ra.T @ a, rb.T @ a, ra.T @ rb,
                  lo, hi, float(restitution))
+
+
+def _centre(lo: float, hi: float) -> float:
+    """The angle a ball limit's coordinate is read next to (the middle of its range, or its one bound)."""
+    if math.isfinite(lo) and math.isfinite(hi):
+        return 0.5 * (lo + hi)
+    return lo if math.isfinite(lo) else (hi if math.isfinite(hi) else 0.0)
 
 
 def _perpendicular(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -176,6 +264,8 @@ def check_joints(joints: Sequence[Joint], bodies: int, kinematic: int) -> None:
         if j.parent == j.child:
             raise ValueError(f"body {j.child} cannot be jointed to itself")
         check_limits(j.kind, j.lower, j.upper, j.restitution)
+        if j.kind == "BALL":
+            check_ball_limits(j.euler_lower, j.euler_upper, j.order, j.restitution)
         if j.child in parent_of:
             raise ValueError(f"body {j.child} hangs on two joints: each body may hang on one (a tree, no loops)")
         parent_of[j.child] = j.parent
@@ -245,6 +335,25 @@ def _coordinate(j: Joint, xa: np.ndarray, ra: np.ndarray, xb: np.ndarray, rb: np
     return float(d @ n), -n, _cross(n, d + arm_a), n, _cross(arm_b, n)
 
 
+def _euler_coordinates(j: Joint, ra: np.ndarray, rb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A ball joint's Euler angles (x, y, z; the principal triple, middle angle in [−π/2, π/2]) of
+    E = F_pᵀ·R_aᵀ·R_b·F_c and their world angular rows w_n, the columns of (3, 3) (θ̇_n = w_n·(ω_b − ω_a)):
+    Ω = F_pᵀ·R_aᵀ·(ω_b − ω_a) = M·θ̇ with M's columns R_C·R_B·e_A, R_C·e_B, e_C at the angles' positions (order
+    'ABC'), so w_n = R_a·F_p·M⁻ᵀ·e_n."""
+    fp = np.eye(3) if j.parent_frame is None else j.parent_frame
+    fc = np.eye(3) if j.child_frame is None else j.child_frame
+    angles = _euler.matrix_to_euler(fp.T @ (ra.T @ rb) @ fc, j.order)
+    i, m, k = ("XYZ".index(c) for c in j.order)
+    cols = np.empty((3, 3))
+    part = angles.copy()
+    part[i] = 0.0
+    cols[:, i] = _euler.euler_to_matrix(part, j.order)[:, i]
+    part[m] = 0.0
+    cols[:, m] = _euler.euler_to_matrix(part, j.order)[:, m]
+    cols[:, k] = np.eye(3)[k]
+    return angles, (ra @ fp) @ np.linalg.inv(cols).T
+
+
 class _System:
     """The joints' residuals and Jacobians over all dynamic bodies (6 columns each: linear, angular), and their
     limits' rows g = side·(coordinate − bound) ≤ 0 (side +1 for an upper, −1 for a lower limit)."""
@@ -256,10 +365,20 @@ class _System:
         self.perp = [_perpendicular(j.parent_axis if j.kind == "SLIDER" else j.child_axis) for j in self.joints]
         self.n = bodies
         self.rows = sum(ROWS[j.kind] for j in self.joints)
-        self.limits = [(k, side, bound) for k, j in enumerate(self.joints)
-                       for side, bound in ((-1.0, j.lower), (1.0, j.upper)) if math.isfinite(bound)]
-        self.ref = np.zeros(len(self.limits))
-        """The hinge angles of the last accepted step (a hinge's angle is unwrapped next to it)."""
+        self.limits = []
+        self.axis: list[int] = []
+        """Per limit row: the Euler angle a ball limit bounds (0 x, 1 y, 2 z), −1 for a hinge or slider."""
+        ref = []
+        for k, j in enumerate(self.joints):
+            for n in (range(3) if j.kind == "BALL" else (-1,)):
+                lo, hi = (j.euler_lower[n], j.euler_upper[n]) if n >= 0 else (j.lower, j.upper)
+                for side, bound in ((-1.0, lo), (1.0, hi)):
+                    if math.isfinite(bound):
+                        self.limits.append((k, side, bound))
+                        self.axis.append(n)
+                        ref.append(_centre(lo, hi) if n >= 0 else 0.0)
+        self.ref = np.array(ref, dtype=np.float64)
+        """The hinge and Euler angles of the last accepted step (an angle is unwrapped next to it)."""
         self.kin = kinematic
         if kinematic is not None:
             p, r = kinematic.positions, kinematic.rotations
@@ -330,16 +449,28 @@ class _System:
             row += len(cj)
         return c, jac, bias
 
+    def limit_name(self, row: int) -> str:
+        """'lower' or 'upper' for a hinge's or slider's limit row, with the angle for a ball's ('upper x')."""
+        side = "upper" if self.limits[row][1] > 0 else "lower"
+        return side if self.axis[row] < 0 else f"{side} {'xyz'[self.axis[row]]}"
+
     def limit_rows(self, x: np.ndarray, r: np.ndarray, s: float) -> tuple[np.ndarray, ...]:
         """The limits' g (L,), Jacobian (L, 6B), kinematic bias (L,) and joint coordinates (L,) at step index s."""
         nl = len(self.limits)
         g, jac, bias, coord = np.empty(nl), np.zeros((nl, 6 * self.n)), np.zeros(nl), np.empty(nl)
+        balls: dict = {}
         for row, (k, side, bound) in enumerate(self.limits):
             j = self.joints[k]
             xa, ra = self.pose(j.parent, x, r, s)
             xb, rb = self.pose(j.child, x, r, s)
-            value, la, aa, lb, ab = _coordinate(j, xa, ra, xb, rb, self.perp[k])
-            if j.kind == "HINGE":
+            if j.kind == "BALL":
+                if k not in balls:
+                    balls[k] = _euler_coordinates(j, ra, rb)
+                value, ab = balls[k][0][self.axis[row]], balls[k][1][:, self.axis[row]]
+                la, aa, lb = np.zeros(3), -ab, np.zeros(3)
+            else:
+                value, la, aa, lb, ab = _coordinate(j, xa, ra, xb, rb, self.perp[k])
+            if j.kind != "SLIDER":
                 value = self.ref[row] + math.remainder(value - self.ref[row], 2 * math.pi)
             coord[row], g[row] = value, side * (value - bound)
             if j.parent >= 0:
@@ -619,8 +750,7 @@ class _Integrator:
             after = float(jn[pos] @ self._velocity(st, r) + bn[pos])
             t_hit = self.t0 + s * self.h
             if hit_row < nl:
-                joint, side, _ = sys.limits[hit_row]
-                self.events.append((t_hit, joint, "upper" if side > 0 else "lower", float(rate[pos]), after))
+                self.events.append((t_hit, sys.limits[hit_row][0], sys.limit_name(hit_row), float(rate[pos]), after))
             else:
                 _, _, _, p, normal, _ = cont.evaluate(st.x, r, s, nb, full=True)
                 c = hit_row - nl
@@ -707,8 +837,7 @@ class _Integrator:
             others = [j for j in range(len(rate)) if j != k and abs(self.rates(new, s_hit)[0][j]) <= self.contact
                       and rate[j] > 0.0]
             self.project(new, s_hit, others + [k], [0.0] * len(others) + [-e * max(rate[k], 0.0)])
-            joint, side, _ = sys.limits[k]
-            self.events.append((self.t0 + s_hit * self.h, joint, "upper" if side > 0 else "lower",
+            self.events.append((self.t0 + s_hit * self.h, sys.limits[k][0], sys.limit_name(k),
                                 float(rate[k]), float(-e * max(rate[k], 0.0))))
             hit.add(k)
             sys.ref[:] = d.coord
@@ -833,8 +962,8 @@ def simulate(mass: np.ndarray, moments: np.ndarray, centres: np.ndarray, velocit
         system.ref[:] = coord
         beyond = int(np.argmax(gl))
         if gl[beyond] > solver.contact:
-            k, side, bound = system.limits[beyond]
-            raise ValueError(f"joint {k} starts beyond its {'upper' if side > 0 else 'lower'} limit {bound:g} (at "
+            k, _, bound = system.limits[beyond]
+            raise ValueError(f"joint {k} starts beyond its {system.limit_name(beyond)} limit {bound:g} (at "
                              f"{coord[beyond]:g})")
     if contacts is not None:
         contacts.select(x, r, v, w, 0)
