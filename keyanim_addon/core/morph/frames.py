@@ -30,7 +30,7 @@ from . import light
 from .adaptive import DEFAULT_TOLERANCE, check_tolerance
 from .lines import FieldParams, check_line_pair, feature_source_coords_many, feature_warp_many, subsample_offsets
 from .mesh import check_mesh_pair, mesh_source_coords, mesh_warp
-from .sample import check_border, for_blocks, resize, to_float_image, worker_pool
+from .sample import Scratch, check_border, for_blocks, resize, to_float_image, worker_pool
 
 METHODS = ("FEATURE", "MESH", "DISSOLVE")
 BLEND_SPACES = ("FILE", "LINEAR")
@@ -173,23 +173,36 @@ def spec_to_json(spec: MorphSpec) -> dict:
 
 
 def cross_dissolve(source: np.ndarray, target: np.ndarray, tau: float,
-                   finish: Optional[Callable[[np.ndarray], None]] = None) -> np.ndarray:
-    """I = S·(1 - τ) + T·τ (course section 1), float32; `finish` runs on each block of rows in
-    place (see lines.feature_warp_many)."""
+                   finish: Optional[Callable[[np.ndarray], None]] = None,
+                   scratch: Optional[Scratch] = None) -> np.ndarray:
+    """I = S·(1 - τ) + T·τ (course section 1), in float32; `finish` runs on each block of rows in
+    place (see lines.feature_warp_many), `scratch` lends the work array.
+
+    Blocks of at most light.BLOCK_VALUES values, mixed into the output with one reused temporary, so that
+    the block is still in the core's cache when `finish` encodes it (32-row blocks of 1080p, 983 KB, and
+    two fresh temporaries of that size each, were not)."""
     if source.shape != target.shape:
         raise ValueError(f"cross-dissolve needs equal image shapes, got {source.shape} and {target.shape}")
+    source, target = (np.asarray(img, np.float32) for img in (source, target))
     tau32 = np.float32(tau)
     keep = np.float32(1.0) - tau32
     out = np.empty(source.shape, np.float32)
+    rows = max(1, light.BLOCK_VALUES // max(1, int(np.prod(source.shape[1:]))))
+    scratch = scratch or Scratch()
 
     def block(r: int) -> None:
-        """Mix (and finish) rows r .. r + 32."""
-        out[r:r + 32] = source[r:r + 32] * keep + target[r:r + 32] * tau32
-        if finish is not None:
-            finish(out[r:r + 32])
+        """Mix (and finish) rows r .. r + rows."""
+        with scratch.lease():
+            mixed = out[r:r + rows]
+            np.multiply(source[r:r + rows], keep, out=mixed)
+            other = scratch.get("other", mixed.shape)
+            np.multiply(target[r:r + rows], tau32, out=other)
+            mixed += other
+            if finish is not None:
+                finish(mixed)
 
     with worker_pool() as pool:
-        for_blocks(block, range(0, source.shape[0], 32), pool)
+        for_blocks(block, range(0, source.shape[0], rows), pool)
     return out
 
 
@@ -227,18 +240,18 @@ def _channels(img: np.ndarray, c: int) -> np.ndarray:
 
 
 def warp_pair(source: np.ndarray, target: np.ndarray, spec: MorphSpec,
-              w: float) -> tuple[np.ndarray, np.ndarray]:
-    """S and T both warped to the in-between shape at warp weight w."""
+              w: float, scratch: Optional[Scratch] = None) -> tuple[np.ndarray, np.ndarray]:
+    """S and T both warped to the in-between shape at warp weight w (`scratch` lends the work arrays)."""
     if spec.method == "DISSOLVE":
         return source, target
     mid = spec.shape_at(w)
     if spec.method == "FEATURE":
         ws, wt = feature_warp_many([source, target], mid, [spec.source, spec.target],
                                    spec.params, spec.border, spec.supersample,
-                                   tolerance=spec.tolerance)
+                                   tolerance=spec.tolerance, scratch=scratch)
         return ws, wt
-    return (mesh_warp(source, spec.source, mid, spec.border),
-            mesh_warp(target, spec.target, mid, spec.border))
+    return (mesh_warp(source, spec.source, mid, spec.border, scratch),
+            mesh_warp(target, spec.target, mid, spec.border, scratch))
 
 
 def check_blend_space(space: str) -> str:
@@ -303,8 +316,10 @@ def _check_weights(w: float, d: float) -> None:
 
 
 def _mixed(source: np.ndarray, target: np.ndarray, spec: MorphSpec, w: float, d: float,
-           finish: Optional[Callable[[np.ndarray], None]] = None) -> np.ndarray:
-    """morph_frame's warp and mix of checked weights, `finish` run on each block of the result."""
+           finish: Optional[Callable[[np.ndarray], None]] = None,
+           scratch: Optional[Scratch] = None) -> np.ndarray:
+    """morph_frame's warp and mix of checked weights, `finish` run on each block of the result, `scratch`
+    lending the work arrays (one for every frame of a sequence)."""
     if spec.method == "FEATURE":
         if source.shape != target.shape:
             raise ValueError(f"cross-dissolve needs equal image shapes, got {source.shape} and "
@@ -312,9 +327,9 @@ def _mixed(source: np.ndarray, target: np.ndarray, spec: MorphSpec, w: float, d:
         # the dissolve fused into the warp's blocks: same arithmetic as cross_dissolve
         return feature_warp_many([source, target], spec.shape_at(w), [spec.source, spec.target],
                                  spec.params, spec.border, spec.supersample, dissolve=d,
-                                 tolerance=spec.tolerance, finish=finish)[0]
-    ws, wt = warp_pair(source, target, spec, w)
-    return cross_dissolve(ws, wt, d, finish)
+                                 tolerance=spec.tolerance, finish=finish, scratch=scratch)[0]
+    ws, wt = warp_pair(source, target, spec, w, scratch)
+    return cross_dissolve(ws, wt, d, finish, scratch)
 
 
 def sequence_weights(spec: MorphSpec, frames: int, first: int = 1,
@@ -342,9 +357,10 @@ def morph_sequence(source: np.ndarray, target: np.ndarray, spec: MorphSpec, fram
     if check_blend_space(blend_space) == "LINEAR":
         source, target = (light.convert(img, decode=True) for img in (source, target))
         finish = _encoder(spec, source, target)
+    scratch = Scratch()                     # the warps' work arrays, kept from frame to frame
     for n, w, d in zip(numbers, ws, ds):
         _check_weights(float(w), float(d))
-        yield int(n), _mixed(source, target, spec, float(w), float(d), finish)
+        yield int(n), _mixed(source, target, spec, float(w), float(d), finish, scratch)
 
 
 def source_coords(spec: MorphSpec, width: int, height: int, w: float) -> tuple:

@@ -245,7 +245,8 @@ def feature_warp_many(images: list, dest_lines: np.ndarray, source_line_sets: li
                       params: FieldParams, border: str = "CLAMP",
                       supersample: int = 1, dissolve: Optional[float] = None,
                       tolerance: float = 0.0,
-                      finish: Optional[Callable[[np.ndarray], None]] = None) -> list[np.ndarray]:
+                      finish: Optional[Callable[[np.ndarray], None]] = None,
+                      scratch: Optional[Scratch] = None) -> list[np.ndarray]:
     """Warp each image (H, W, C) from its source lines to the shared dest_lines.
 
     tolerance > 0 computes the field adaptively, within that many pixels of the exact field
@@ -253,7 +254,8 @@ def feature_warp_many(images: list, dest_lines: np.ndarray, source_line_sets: li
     the two warps are cross-dissolved block by block, S·(1 - τ) + T·τ exactly as
     `morph.cross_dissolve` computes it, and the list holds only the result: the warped images are
     never stored whole (two image writes and reads fewer). `finish` runs on each finished block
-    of output rows in place, while it is in cache (the linear-light morph encodes there).
+    of output rows in place, while it is in cache (the linear-light morph encodes there). `scratch`
+    lends the blocks' work arrays (a sequence passes one for all its frames: see sample.Scratch).
     """
     mode = check_border(border)
     offsets = subsample_offsets(supersample)
@@ -270,10 +272,15 @@ def feature_warp_many(images: list, dest_lines: np.ndarray, source_line_sets: li
     fields = {}
     tau = np.float32(dissolve if fused else 0.0)
     keep = np.float32(1.0) - tau
-    scratch = Scratch()
+    scratch = scratch or Scratch()
     single = offsets.size == 1
 
     def block(r0: int) -> None:
+        """Warp the rows r0 .. r0 + step of every image, in a store of the scratch."""
+        with scratch.lease():
+            warp_block(r0)
+
+    def warp_block(r0: int) -> None:
         """Warp the rows r0 .. r0 + step of every image."""
         rows = np.arange(r0, min(h, r0 + step))
         sl = slice(rows[0], rows[-1] + 1)

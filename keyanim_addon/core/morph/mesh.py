@@ -266,12 +266,13 @@ def block_rows(width: int) -> int:
 
 
 def mesh_warp(image: np.ndarray, source_mesh: np.ndarray, target_mesh: np.ndarray,
-              border: str = "CLAMP") -> np.ndarray:
+              border: str = "CLAMP", scratch: Optional[Scratch] = None) -> np.ndarray:
     """Warp image so that its source_mesh features move to target_mesh (two passes, x then y).
 
     Both passes run on blocks of output rows (block_rows) in the image's own (H, W, C) layout:
     pass 1 reads along each source row, pass 2 down the columns of the intermediate image, each
-    output pixel a box filter over its mapped interval (box_taps, gather_taps).
+    output pixel a box filter over its mapped interval (box_taps, gather_taps). `scratch` lends the
+    blocks' work arrays (a sequence passes one for all its frames: see sample.Scratch).
     """
     mode = check_border(border)
     h, w, c = image.shape
@@ -280,11 +281,11 @@ def mesh_warp(image: np.ndarray, source_mesh: np.ndarray, target_mesh: np.ndarra
         return image.copy()
     image = np.asarray(image, np.float32)
     with worker_pool() as pool:
-        return _two_passes(image, src, dst, mode, pool)
+        return _two_passes(image, src, dst, mode, pool, scratch or Scratch())
 
 
 def _two_passes(image: np.ndarray, src: np.ndarray, dst: np.ndarray, mode: str,
-                pool: Optional[ThreadPoolExecutor]) -> np.ndarray:
+                pool: Optional[ThreadPoolExecutor], scratch: Scratch) -> np.ndarray:
     """mesh_warp's two passes on the pool's threads; pass 2's splines are set up beside pass 1."""
     h, w, c = image.shape
 
@@ -301,9 +302,13 @@ def _two_passes(image: np.ndarray, src: np.ndarray, dst: np.ndarray, mode: str,
     tmp = np.empty((PAD_LOW + h + PAD_HIGH, w, c), np.float32)      # pass 1, padded in y
     out = np.empty((h, w, c), np.float32)
     tmp_flat = tmp.reshape(-1, c)
-    scratch = Scratch()
 
     def pass_x(r0: int) -> None:
+        """Resample source rows r0 .. r0 + step along x into tmp, in a store of the scratch."""
+        with scratch.lease():
+            resample_x(r0)
+
+    def resample_x(r0: int) -> None:
         """Resample source rows r0 .. r0 + step along x into tmp."""
         r1 = min(h, r0 + step)
         edges = split_x.grid(0.0, w + 1, slice(r0, r1), runs_x[r0:r1])   # (rows, w + 1)
@@ -313,7 +318,7 @@ def _two_passes(image: np.ndarray, src: np.ndarray, dst: np.ndarray, mode: str,
             planes = np.moveaxis(image[r0:r1], 2, 0)
             dest[:] = resample_planes(planes, edges, mode).transpose(1, 2, 0).reshape(-1, c)
             return
-        rows = np.empty((r1 - r0, wide, c), np.float32)
+        rows = scratch.get("padded_rows", (r1 - r0, wide, c))
         rows[:, PAD_LOW:PAD_LOW + w] = image[r0:r1]
         _pad_lines(rows, mode)
         first = np.clip(cell, -PAD_LOW, w).astype(np.int32)
@@ -329,6 +334,11 @@ def _two_passes(image: np.ndarray, src: np.ndarray, dst: np.ndarray, mode: str,
     lock = threading.Lock()
 
     def pass_y(r0: int) -> None:
+        """Resample output rows r0 .. r0 + step down the columns of tmp, in a store of the scratch."""
+        with scratch.lease():
+            resample_y(r0)
+
+    def resample_y(r0: int) -> None:
         """Resample output rows r0 .. r0 + step down the columns of tmp."""
         r1 = min(h, r0 + step)
         edges = split_y.grid(float(r0), r1 - r0 + 1)                   # (w, rows + 1)

@@ -162,20 +162,44 @@ class Scratch:
 
     A fresh (pixels, 4) float32 temporary of a 23,000-pixel block is freshly mapped memory whose
     page faults took about half the time of a bilinear lookup; reused arrays stay in cache. The
-    arrays live as long as the Scratch and the thread: make one per warp, not per module.
-    """
+    arrays live as long as the Scratch: make one per warp or per sequence, not per module.
+
+    Each frame runs its blocks on a new pool of worker threads, so arrays kept per thread alone would be
+    new memory on every frame of a sequence: a block that runs inside `with scratch.lease():` works in a
+    store lent to it for the block and kept in the Scratch for the next block, of this frame or the next."""
 
     def __init__(self) -> None:
-        """An empty store per thread."""
+        """An empty store per thread, and no store to lend yet."""
         self._local = threading.local()
+        self._free: list = []
+        self._lock = threading.Lock()
+
+    @contextmanager
+    def lease(self) -> Iterator["Scratch"]:
+        """Make this thread's get use a kept store until the block ends (then the store is kept again)."""
+        with self._lock:
+            store = self._free.pop() if self._free else {}
+        previous = self._local.__dict__.get("arrays")
+        self._local.arrays = store
+        try:
+            yield self
+        finally:
+            if previous is None:
+                del self._local.arrays
+            else:
+                self._local.arrays = previous
+            with self._lock:
+                self._free.append(store)
 
     def get(self, name: str, shape: tuple, dtype=np.float32) -> np.ndarray:
-        """This thread's array `name` of the given shape and dtype (contents undefined)."""
+        """This thread's array `name` of the given shape and dtype (contents undefined): the start of the
+        largest one asked for so far, so that a frame's smaller last block does not replace it."""
         store = self._local.__dict__.setdefault("arrays", {})
+        size = int(np.prod(shape))
         arr = store.get(name)
-        if arr is None or arr.shape != shape or arr.dtype != dtype:
-            arr = store[name] = np.empty(shape, dtype)
-        return arr
+        if arr is None or arr.size < size or arr.dtype != dtype:
+            arr = store[name] = np.empty(size, dtype)
+        return arr[:size].reshape(shape)
 
 
 def bilinear(image: np.ndarray, sx: np.ndarray, sy: np.ndarray, border: str = "CLAMP",
