@@ -68,6 +68,9 @@ def test_a_second_morph_goes_below_the_first_and_the_panel_follows_it(morph_file
     node is active and the panel shows it, both feed nothing but their own outputs, the range change is reported."""
     tmp_path, *_ = morph_files
     scene = bpy.context.scene
+    tree = module("keyanim_addon.blender.compat").compositor_tree(scene, create=False)
+    if tree is not None:  # 4.x keeps the scene's tree between tests: an earlier file's morph would be a third
+        tree.nodes.clear()
     scene.frame_start, scene.frame_end = 1, 25
     assert add_morph(tmp_path, "DISSOLVE") == {"FINISHED"}
     assert "scene frames 1-25 → 1-5" in scene.keyanim.last_report
