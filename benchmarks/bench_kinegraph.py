@@ -477,6 +477,9 @@ def scene_summaries(rows: list[tuple], how: str) -> None:
     growth = max((last[k].ours - last[k].theirs) / max(first[k].ours - first[k].theirs, 1e-4) for k in (1, 2))
     summary("kinegraph", f"one bpy.ops call beyond Blender's floor, {sizes}",
             "none (within the floor's noise at 10,000)", growth, None)
+    whole = max(last[k].ratio for k in (1, 2))
+    summary("kinegraph", f"one bpy.ops call / Blender's floor's at {last[0]:,} objects{how} (whole calls, the update "
+            f"after each included; median of the rounds' ratios)", "none (about 1: the same update)", whole, None)
     raw = max(last[k].ours / first[k].ours for k in (1, 2))
     floor = last[1].theirs / first[1].theirs
     print(f"raw growth of one call {sizes}: {raw:.1f}x; Blender's floor alone (an operator's call and the "
