@@ -125,19 +125,27 @@ def explicit_targets(id_type: str, name: str, data_path: str, index: int, frame_
     return [Target(id_data.animation_data.action, slot, fc, [(frame_start, frame_end)], id_data) for fc in curves]
 
 
-def context_players(context: bpy.types.Context) -> dict[int, tuple[bpy.types.ID, str]]:
+def context_players(context: bpy.types.Context,
+                    wanted: Optional[set[int]] = None) -> dict[int, tuple[bpy.types.ID, str]]:
     """F-curve pointer -> (object, slot identifier) for the F-curves that the active and the selected objects play
     (the ones an animation editor shows by default): a target among them gets its owner and slot from here, in
     time that grows with the selection, not with the action's slots or the file (`slot_users` walks every object
-    on 4.3, `fcurve_slot_identifiers` every slot of the action)."""
+    on 4.3, `fcurve_slot_identifiers` every slot of the action). With `wanted` (F-curve pointers), the selected
+    objects are read only if the active object does not play them all: Blender builds `selected_objects` by a walk
+    over the view layer's objects (0.07 ms at 10,000)."""
     found: dict[int, tuple[bpy.types.ID, str]] = {}
-    objects = [getattr(context, "active_object", None)] + list(getattr(context, "selected_objects", None) or ())
-    for obj in objects:
-        if obj is None:
-            continue
-        curves, slot = compat.slot_fcurves(obj)
-        for fc in curves:
-            found.setdefault(fc.as_pointer(), (obj, slot))
+
+    def add(obj: Optional[bpy.types.Object]) -> None:
+        if obj is not None:
+            curves, slot = compat.slot_fcurves(obj)
+            for fc in curves:
+                found.setdefault(fc.as_pointer(), (obj, slot))
+
+    add(getattr(context, "active_object", None))
+    if wanted is not None and wanted <= found.keys():
+        return found
+    for obj in getattr(context, "selected_objects", None) or ():
+        add(obj)
     return found
 
 
@@ -164,7 +172,7 @@ def selected_targets(context: bpy.types.Context) -> list[Target]:
         masks.append(np.append(pairs, False))
         frames.append(co[0::2])
     targets = []
-    players = context_players(context) if found else {}
+    players = context_players(context, {fc.as_pointer() for fc in found}) if found else {}
     for fc, runs in zip(found, _runs(masks, frames) if found else []):
         action = fc.id_data
         player = players.get(fc.as_pointer())

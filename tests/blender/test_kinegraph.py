@@ -666,6 +666,34 @@ def test_selected_keys_of_a_selected_and_an_unselected_object(keyanim, clean_sce
     assert not any(len(o.animation_data.action.keyanim_kinegraphs) for o in (a, b))
 
 
+def test_players_read_the_selection_only_when_the_active_object_does_not_play_every_curve(keyanim,
+                                                                                        clean_scene) -> None:
+    """`context_players` with the F-curves wanted: the active object's own F-curves are found without reading
+    `selected_objects` (which Blender builds by a walk over the view layer's objects), and an F-curve of another
+    selected object still reads it and gets that object and its slot; without `wanted`, both as before."""
+    compat = _mod("keyanim_addon.blender.compat")
+    ops = _mod("operators.kinegraph")
+    a, b = _keyed_object("Active"), _keyed_object("Picked")
+    fa, fb = _fcurve(keyanim, a), _fcurve(keyanim, b)
+    reads = []
+
+    class Context:
+        active_object = a
+
+        @property
+        def selected_objects(self) -> list:
+            reads.append(True)
+            return [a, b]
+
+    players = ops.context_players(Context(), {fa.as_pointer()})
+    assert reads == [] and players[fa.as_pointer()] == (a, compat.slot_fcurves(a)[1])
+    assert fb.as_pointer() not in players
+    players = ops.context_players(Context(), {fa.as_pointer(), fb.as_pointer()})
+    assert reads == [True] and players[fb.as_pointer()] == (b, compat.slot_fcurves(b)[1])
+    assert players[fa.as_pointer()][0] == a
+    assert ops.context_players(Context())[fb.as_pointer()][0] == b and reads == [True, True]
+
+
 def test_old_format_backup_still_restores_bit_for_bit(keyanim, clean_scene) -> None:
     """Backups are float32/int32 ID property arrays now; a file from before (lists of doubles, raw enums) must
     still regenerate the same keys and restore the original keys exactly."""
