@@ -255,8 +255,8 @@ _control_keys: list = []
 class BENCH_OT_control(bpy.types.Operator):
     """A control for the own work: the floor, then the composition apply_kinegraph computes (kinegraph.compose, numpy
     only) on keys read once beforehand, so no data of the file is touched. Beyond the floor it does the same kind of
-    work as ours in any scene; how it grows with the scene is what Blender's update before it leaves the CPU
-    (caches, TLB, branch predictors), not work."""
+    work as ours in any scene; how it grows with the scene back to back is how much longer the process was away
+    from that work before it (Blender's update of the previous call: PAUSE's note), not work."""
 
     bl_idname = "keyanim_bench.control"
     bl_label = "Compose Keys (benchmark control)"
