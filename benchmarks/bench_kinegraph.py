@@ -442,12 +442,12 @@ def print_scene_sizes(rows: list[tuple], shared: bool = False) -> None:
     print(f"{'objects':>8s} {'floor':>8s} {'apply':>8s} {'remove':>8s} {'apply-floor':>12s} {'remove-floor':>13s}")
     for n, *_, (ap, rm, fl), _ in rows:
         print(f"{n:8d} {fl * 1e3:8.3f} {ap * 1e3:8.3f} {rm * 1e3:8.3f} {(ap - fl) * 1e3:12.3f} {(rm - fl) * 1e3:13.3f}")
-    print("no KeyAnim step walks bpy.data or the scene on success: the rollback's inventory is one fresh session_uid "
-          "(bpy.data.temp_data; on 4.3, which lacks it, the newest uid of each bpy.data collection); only a cancelled "
-          "call walks bpy.data to remove what it created; these explicit calls name their object, so no action "
-          "users are looked up (selected keys: the active and selected objects, else Blender's cache of a slot's "
-          "users; 4.3 walks bpy.data then); in one action with a slot per object the slot is looked up once, by "
-          "Blender's search over the slots, as the floor does")
+    print("no KeyAnim step walks bpy.data or the scene on success but Blender's search for the object's name (the "
+          "floor's too): the rollback's inventory is one fresh session_uid (bpy.data.temp_data, 4.3.2 included); "
+          "only a cancelled call walks bpy.data to remove what it created; these explicit calls name their object, "
+          "so no action users are looked up (selected keys: the active object, then the selected ones if it does "
+          "not play them all, else Blender's cache of a slot's users; 4.3 walks bpy.data then); in one action with "
+          "a slot per object the slot is looked up once, by Blender's search over the slots, as the floor does")
 
 
 def scene_summaries(rows: list[tuple], how: str) -> None:
