@@ -270,6 +270,8 @@ def compositor_rows(sizes: list, repeat: int, lines: int = 20, modes: tuple = ()
                  ("mesh, baked frames", mesh_spec, "FRAMES"),
                  (f"feature {lines} lines, baked warps", feature, "WARPS"),
                  ("mesh, baked warps", mesh_spec, "WARPS"),
+                 (f"feature {lines} lines, baked warps, opaque images", feature, "WARPS_OPAQUE"),
+                 ("mesh, baked warps, opaque images", mesh_spec, "WARPS_OPAQUE"),
                  (f"feature {lines} lines, baked maps", feature, "MAPS"),
                  (f"feature {lines} lines, field in nodes", feature, "NODES"),
                  ("mesh, baked maps", mesh_spec, "MAPS")]
@@ -308,7 +310,7 @@ def main() -> int:
     parser.add_argument("--repeat", type=int, default=5, help="alternating rounds per comparison")
     parser.add_argument("--size", choices=("512", "1080p"), help="only one size (a short run inside Blender)")
     parser.add_argument("--modes", default="", help="only these compositor modes, comma-separated "
-                        "(FRAMES, WARPS, MAPS, NODES)")
+                        "(FRAMES, WARPS, WARPS_OPAQUE, MAPS, NODES)")
     args = parser.parse_args(sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else sys.argv[1:])
     repeat, grids = (2, (8,)) if args.quick else (args.repeat, (8, 16))
     sizes = {"512": [(512, 512)], "1080p": [(1920, 1080)]}.get(args.size, [(512, 512), (1920, 1080)])

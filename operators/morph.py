@@ -257,13 +257,13 @@ class KEYANIM_OT_add_image_morph(_ImagePairDialog, bpy.types.Operator):
         if mode == "WARPS":
             try:
                 with base.progress(context, self.frames) as step:
-                    path, stats = morph_warps.bake_warps(source, target, spec, self.frames, self.directory(name),
-                                                         lambda i, n: step(i))
+                    path, stats, alpha = morph_warps.bake_warps(source, target, spec, self.frames,
+                                                                self.directory(name), lambda i, n: step(i))
             except OSError as exc:
                 self.report({"ERROR"}, f"cannot write the warped images: {exc}")
                 return {"CANCELLED"}
             node = morph_warps.add_warps_nodes(scene, path, self.frames, self.frame_start, name, spec.method,
-                                               source, target, done["dropped"])
+                                               source, target, alpha, done["dropped"])
             baked_note = f"; {stats.text()} into {os.path.dirname(path)}"
         elif in_nodes:
             group = nodes_morph_field.find_group(len(spec.source), spec.border) or \

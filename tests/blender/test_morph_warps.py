@@ -49,6 +49,7 @@ def test_auto_bakes_warps_whose_render_equals_the_core(morph_files, method):
     tree = _tree()
     node = tree.nodes[f"KeyAnim {method.title()} Morph"]
     assert warps().is_warps(node) and tree.nodes.active == node
+    assert node.node_tree.get(warps().GROUP_PROPERTY) == "OPAQUE"        # opaque pictures: one Mix node
     assert [i.name for i in node.inputs] == ["Source", "Target", "Dissolve"]
     images = [n for n in tree.nodes if n.bl_idname == "CompositorNodeImage"]
     assert len(images) == 1 and images[0].image.type == "MULTILAYER"       # one file read per frame
@@ -108,6 +109,8 @@ def test_transparent_border_and_supersampling_reach_the_warps(morph_files):
     (tmp_path / "clear.json").write_text(json.dumps(data))
     assert add_morph(tmp_path, "FEATURE", spec_path=str(tmp_path / "clear.json")) == {"FINISHED"}
     assert "supersample" not in bpy.context.scene.keyanim.last_report     # no warning: it applies here
+    node = _tree().nodes["KeyAnim Feature Morph"]
+    assert node.node_tree.get(warps().GROUP_PROPERTY) == "ALPHA"         # transparent borders: alpha mixed apart
     spec = core().parse_spec(data)
     _, ws, ds = core().sequence_weights(spec, FRAMES)
     got = render(bpy.context.scene, 3, str(tmp_path / "clear.exr"))

@@ -14,13 +14,16 @@ from .. import compat
 from . import baked, field, nodes, warps
 
 
-def _images(width: int, height: int) -> list[bpy.types.Image]:
-    """Two float images of random pixels, the source and the target."""
+def _images(width: int, height: int, opaque: bool = False) -> list[bpy.types.Image]:
+    """Two float images of random pixels (alpha 1 if opaque), the source and the target."""
     rng = np.random.default_rng(0)
     imgs = []
     for label in ("Source", "Target"):
         img = bpy.data.images.new(f"bench {label}", width, height, float_buffer=True)
-        img.pixels.foreach_set(rng.random(width * height * 4).astype(np.float32))
+        pixels = rng.random((width * height, 4)).astype(np.float32)
+        if opaque:
+            pixels[:, 3] = 1.0
+        img.pixels.foreach_set(pixels.ravel())
         imgs.append(img)
     return imgs
 
@@ -55,9 +58,10 @@ def floor_call(width: int, height: int) -> Callable[[], None]:
     return _renderer(scene)
 
 
-MODES = ("MAPS", "NODES", "FRAMES", "WARPS")
+MODES = ("MAPS", "NODES", "FRAMES", "WARPS", "WARPS_OPAQUE")
 """How the bench scene's morph reaches the compositor: baked UV maps, the field in nodes (5.x), baked frames,
-baked warps (the warped pair per frame, mixed in the compositor)."""
+baked warps (the warped pair per frame, mixed in the compositor: random alpha, so alpha is mixed apart; of
+opaque images, one Mix node)."""
 
 
 def render_call(width: int, height: int, spec: morph.MorphSpec, mode: str = "MAPS") -> tuple[Callable[[], None], str]:
@@ -73,7 +77,7 @@ def _morph_scene(width: int, height: int, spec: morph.MorphSpec, mode: str) -> t
         raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
     scene = bpy.data.scenes.new("KeyAnim Morph Bench")
     tmp = tempfile.mkdtemp(prefix="keyanim_bench_")
-    imgs = _images(width, height)
+    imgs = _images(width, height, opaque=mode == "WARPS_OPAQUE")
     group = None
     maps = None
     in_nodes = mode == "NODES"
@@ -82,9 +86,9 @@ def _morph_scene(width: int, height: int, spec: morph.MorphSpec, mode: str) -> t
         baked.add_frames_node(scene, path, 2, 1, "KeyAnim Morph")
         nodes.setup_render(scene, width, height, 1, 2)
         return scene, stats.text()
-    if mode == "WARPS":
-        path, stats = warps.bake_warps(imgs[0], imgs[1], spec, 2, tmp)
-        node = warps.add_warps_nodes(scene, path, 2, 1, "KeyAnim Morph", spec.method, imgs[0], imgs[1])
+    if mode in ("WARPS", "WARPS_OPAQUE"):
+        path, stats, alpha = warps.bake_warps(imgs[0], imgs[1], spec, 2, tmp)
+        node = warps.add_warps_nodes(scene, path, 2, 1, "KeyAnim Morph", spec.method, imgs[0], imgs[1], alpha)
         node.inputs["Dissolve"].default_value = 0.5
         nodes.setup_render(scene, width, height, 1, 2)
         return scene, stats.text()

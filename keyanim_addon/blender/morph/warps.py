@@ -4,8 +4,10 @@ Baked Frames bake the dissolve in too; baked maps leave the compositor two Map U
 (frames.warp_pair, the warp half of morph_frame) writes per frame the source and the target warped to that
 frame's shape, premultiplied linear light as the compositor works (baked.linear_pixels), into ONE uncompressed
 half-float multilayer EXR (layer "Warp", RGBA passes "Source" and "Target": the Image node has one output per
-pass, so a frame is one file read). The group "KeyAnim Baked Warps" mixes them by its keyable Dissolve input in
-all four channels. So the warp timing is baked and the dissolve stays keyable, as with baked maps, and the render
+pass, so a frame is one file read). The group "KeyAnim Baked Warps" mixes them by its keyable Dissolve input: one
+Mix node where both warped images are opaque (opaque images, clamped borders), else "KeyAnim Baked Warps (Alpha)"
+mixes alpha apart too (the compositor's Mix keeps the first input's alpha), which costs about as much again on
+4.3. So the warp timing is baked and the dissolve stays keyable, as with baked maps, and the render
 equals the core's frame within half-float rounding. The saved .blend needs no KeyAnim to render.
 """
 from __future__ import annotations
@@ -16,6 +18,7 @@ import time
 from typing import Callable, Optional
 
 import bpy
+import numpy as np
 
 from ...core.morph import frames as morph
 from .. import compat
@@ -27,7 +30,7 @@ LAYER = "Warp"
 PASSES = ("Source", "Target")
 GROUP_NAME = "KeyAnim Baked Warps"
 GROUP_PROPERTY = "keyanim_baked_warps"
-"""On the group: marks it as the Baked Warps mix (its name may be taken by a user's group)."""
+"""On the group: "OPAQUE" or "ALPHA", marking it as a Baked Warps mix (its name may be taken by a user's group)."""
 SOURCES_PROPERTY = ("keyanim_warp_source", "keyanim_warp_target")
 """On the morph node: the two images the warps were baked from (ID pointers, so they stay in the file), which
 Live Edit morphs and re-bakes from."""
@@ -50,11 +53,17 @@ def write_pair(path: str, pair: tuple) -> int:
     return exr.write_half_layers(path, dict(zip(PASSES, pair)), LAYER)
 
 
+def opaque(source: np.ndarray, target: np.ndarray, spec: morph.MorphSpec) -> bool:
+    """Whether every warped image of the morph is opaque: both images' alpha exactly 1 and clamped borders (a
+    warp then reads alpha 1 everywhere, within the mesh warp's rounding), so one Mix node mixes them."""
+    return spec.border == "CLAMP" and bool(np.all(source[..., 3] == 1.0)) and bool(np.all(target[..., 3] == 1.0))
+
+
 def bake_warps(source: bpy.types.Image, target: bpy.types.Image, spec: morph.MorphSpec, frames: int,
                directory: str, progress: Optional[Callable[[int, int], None]] = None
-               ) -> tuple[str, baked.BakeStats]:
+               ) -> tuple[str, baked.BakeStats, bool]:
     """Warp the images to the shape of every frame 1..frames with the core and write each pair; (first file,
-    what it took). The files go to a staging folder inside `directory` first and replace the earlier bake only
+    what it took, whether the warped images need their alpha mixed: not `opaque`). The files go to a staging folder inside `directory` first and replace the earlier bake only
     when all are written, so a bake that fails (a full disk) leaves the folder as it was."""
     s, t, _ = morph.match_images(baked.linear_pixels(source), baked.linear_pixels(target))
     h, w = s.shape[:2]
@@ -82,7 +91,7 @@ def bake_warps(source: bpy.types.Image, target: bpy.types.Image, spec: morph.Mor
         if made and os.path.isdir(directory) and not os.listdir(directory):
             os.rmdir(directory)
     tidy(directory, (PREFIX,), frames)
-    return frame_path(directory, 1), stats
+    return frame_path(directory, 1), stats, not opaque(s, t, spec)
 
 
 STAGING = ".keyanim_baking"
@@ -121,20 +130,22 @@ def drop_unused_sequences(directory: str) -> list[str]:
     return gone
 
 
-def find_group() -> Optional[bpy.types.NodeTree]:
-    """The Baked Warps group of this file, or None."""
-    return next((g for g in bpy.data.node_groups if g.get(GROUP_PROPERTY)), None)
+def find_group(alpha: bool = True) -> Optional[bpy.types.NodeTree]:
+    """The Baked Warps group of this file that mixes alpha apart (or the opaque one), or None."""
+    kind = "ALPHA" if alpha else "OPAQUE"
+    return next((g for g in bpy.data.node_groups if g.get(GROUP_PROPERTY) == kind), None)
 
 
-def build_group() -> bpy.types.NodeTree:
-    """Create or rebuild "KeyAnim Baked Warps": inputs Source and Target (the warped pair), the keyable Dissolve;
-    output their mix in all four channels (nodes.mix_rgba: the compositor's Mix keeps the first input's alpha)."""
-    tree = find_group()
+def build_group(alpha: bool = True) -> bpy.types.NodeTree:
+    """Create or rebuild "KeyAnim Baked Warps (Alpha)" (or, for opaque warps, "KeyAnim Baked Warps"): inputs
+    Source and Target (the warped pair), the keyable Dissolve; output their mix, in all four channels with alpha
+    (nodes.mix_rgba: the compositor's Mix keeps the first input's alpha), by one Mix node without."""
+    tree = find_group(alpha)
     if tree is None:
-        tree = bpy.data.node_groups.new(GROUP_NAME, "CompositorNodeTree")
+        tree = bpy.data.node_groups.new(GROUP_NAME + (" (Alpha)" if alpha else ""), "CompositorNodeTree")
     tree.nodes.clear()
     tree.interface.clear()
-    tree[GROUP_PROPERTY] = 1
+    tree[GROUP_PROPERTY] = "ALPHA" if alpha else "OPAQUE"
     tree[nodes.METHOD_PROPERTY] = "WARPS"            # a KeyAnim morph group (the Image Morph panel keys it)
     iface = tree.interface
     for label in PASSES:
@@ -146,8 +157,13 @@ def build_group() -> bpy.types.NodeTree:
     iface.new_socket("Image", in_out="OUTPUT", socket_type="NodeSocketColor")
     gin = tree.nodes.new("NodeGroupInput")
     gout = tree.nodes.new("NodeGroupOutput")
-    result = nodes.mix_rgba(tree, compat.socket(gin, "Dissolve", out=True), compat.socket(gin, "Source", out=True),
-                            compat.socket(gin, "Target", out=True), (400, 0))
+    factor, a, b = (compat.socket(gin, key, out=True) for key in ("Dissolve", "Source", "Target"))
+    if alpha:
+        result = nodes.mix_rgba(tree, factor, a, b, (400, 0))
+    else:
+        mix, f, ma, mb, result = nodes.mix_node(tree)
+        for sock, value in ((f, factor), (ma, a), (mb, b)):
+            tree.links.new(value, sock)
     tree.links.new(result, compat.socket(gout, "Image"))
     layout.tidy(tree)
     return tree
@@ -162,17 +178,17 @@ def warps_image(path: str) -> bpy.types.Image:
 
 
 def add_warps_nodes(scene: bpy.types.Scene, path: str, frames: int, frame_start: int, name: str, method: str,
-                    source: bpy.types.Image, target: bpy.types.Image,
+                    source: bpy.types.Image, target: bpy.types.Image, alpha: bool = True,
                     dropped: Optional[list] = None) -> bpy.types.Node:
     """Put the Baked Warps block into the scene's compositor: one Image node reading the sequence, both of its
-    outputs into the group node `name`, wired to the output and the KeyAnim Viewer. A group node of that name from
+    outputs into the group node `name` (its group mixing alpha apart if `alpha`), wired to the output and the KeyAnim Viewer. A group node of that name from
     an earlier run stays in place (so the animation of its Dissolve stays; inputs the group lacks are backed up,
     removed and appended to `dropped`); the other nodes of that morph are replaced."""
     fresh = compat.compositor_tree(scene, create=False) is None
     tree = compat.compositor_tree(scene)
     if fresh:
         tree.nodes.clear()                          # 4.x fills a new tree with Render Layers etc.
-    group = find_group() or build_group()
+    group = find_group(alpha) or build_group(alpha)
     node = tree.nodes.get(name)
     if node is not None and node.bl_idname != "CompositorNodeGroup":
         node = None
