@@ -23,7 +23,7 @@ from typing import Callable, Iterator, Optional
 import numpy as np
 
 from ..common import colour
-from .sample import Scratch, for_blocks, take_values, worker_pool
+from .sample import Scratch, for_blocks, values_of, worker_pool
 
 BLOCK_VALUES = 1 << 17
 """Values transformed at once (512 KiB of float32: a block's temporaries stay in cache)."""
@@ -139,10 +139,10 @@ def _lookup(values: np.ndarray, decode: bool, get, lo: float, hi: float) -> None
     table, slopes, i, fraction, spare = (_decode_cells if decode else _encode_cells)(values, get)
     if outside is not None:
         np.clip(i, 0, table.size - 1, out=i)               # the indices of values in [0, 1] lie in the table
-    take_values(table, i, values)
-    take_values(slopes, i, spare)
-    spare *= fraction
-    values += spare
+    base = values_of(table, i, values)
+    slope = values_of(slopes, i, spare)
+    slope *= fraction
+    np.add(base, slope, out=values)
     if outside is not None:
         values[outside] = fixed
 

@@ -88,25 +88,26 @@ def fancy_gathers_faster(dtype) -> bool:
         return _FANCY[key]
 
 
-def take_values(table: np.ndarray, index: np.ndarray, out: np.ndarray) -> None:
-    """out[k] = table[index[k]] for a 1-D float32 table and intp indices inside it, the faster way of this
-    numpy build (fancy_gathers_faster)."""
+def values_of(table: np.ndarray, index: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """table[index] for a 1-D float32 table and intp indices inside it: a new array where this numpy build gathers
+    faster by fancy indexing (fancy_gathers_faster; the caller writes its result where it wants it, saving the copy),
+    else np.take into `out` and `out`."""
     if fancy_gathers_faster(np.float32):
-        out[...] = table[index]
-        return
+        return table[index]
     # mode="wrap" reads as "clip" does for indices inside the table, faster; the default buffers `out` (2x slower)
     np.take(table, index, out=out, mode="wrap")
+    return out
 
 
-def take_rows(flat: np.ndarray, index: np.ndarray, out: np.ndarray) -> None:
-    """out[k] = flat[index[k]]: whole pixels of C-contiguous float32 (N, C) rows into C-contiguous (M, C) rows,
-    the fastest way this numpy build has (intp indices inside flat; RGBA rows by fancy indexing of 16-byte
-    complex numbers where fancy_gathers_faster says so)."""
-    if (flat.shape[1] == 4 and flat.flags.c_contiguous and out.flags.c_contiguous
-            and fancy_gathers_faster(np.complex128)):
-        out.view(np.complex128).reshape(-1)[...] = flat.view(np.complex128).reshape(-1)[index]
-        return
+def rows_of(flat: np.ndarray, index: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """flat[index] for C-contiguous float32 (N, C) rows and intp indices inside flat: a new array where this numpy
+    build gathers RGBA pixels faster by fancy indexing (fancy_gathers_faster; the caller writes its result where it
+    wants it, so the gather's copy into a block is saved: Debian's 2.2.4 takes 1.1 ns a pixel for the new array, 1.8
+    into a block, 3.0 with np.take), else np.take into `out` (C-contiguous (M, C)) and `out`."""
+    if flat.shape[1] == 4 and flat.flags.c_contiguous and fancy_gathers_faster(np.complex128):
+        return flat.view(np.complex128).reshape(-1)[index].view(np.float32).reshape(-1, 4)
     np.take(flat, index, axis=0, out=out, mode="wrap")
+    return out
 
 
 def check_border(border: str) -> str:
@@ -257,22 +258,22 @@ def bilinear(image: np.ndarray, sx: np.ndarray, sy: np.ndarray, border: str = "C
     i10 += i00
     flat = image.reshape(h * w, c)
     np.less(x0, i32(w - 1), out=dx, casting="unsafe")              # 0 at the right edge
-    # np.take (mode="wrap" reads as "clip" for indices inside the image, faster; the default buffers `out`), not
-    # take_rows: inside Debian's 4.3 fancy indexing gathers faster alone but its 1 MB results, new on every call of
-    # two threads, made the 1080p feature frame 199 against 165 ms
-    np.take(flat, i00, axis=0, out=top, mode="wrap")
-    np.take(flat, np.add(i00, dx, out=right), axis=0, out=tmp, mode="wrap")
-    tmp -= top
+    # rows_of: np.take into the work arrays (mode="wrap" reads as "clip" for indices inside the image, faster), or,
+    # where fancy indexing gathers faster (Debian's 4.3), its new arrays used as they come (copying them into the
+    # work arrays made the 1080p feature frame slower there than np.take: 199 against 165 ms)
+    left = rows_of(flat, i00, top)
+    tmp = rows_of(flat, np.add(i00, dx, out=right), tmp)
+    tmp -= left
     tmp *= wx
-    top += tmp
-    np.take(flat, i10, axis=0, out=bottom, mode="wrap")
-    np.take(flat, np.add(i10, dx, out=right), axis=0, out=tmp, mode="wrap")
+    left += tmp
+    bottom = rows_of(flat, i10, bottom)
+    tmp = rows_of(flat, np.add(i10, dx, out=right), tmp)
     tmp -= bottom
     tmp *= wx
     bottom += tmp
-    bottom -= top
+    bottom -= left
     bottom *= wy
-    top += bottom
+    np.add(left, bottom, out=top)
     return out
 
 
@@ -334,10 +335,9 @@ def gather_taps(source: np.ndarray, first: np.ndarray, step: int, weights: np.nd
                 out: np.ndarray, scratch: Scratch | None = None) -> None:
     """out (M, C) = sum over taps j of weights[j] * source[first + j * step] (source (N, C)).
 
-    Tap by tap: one gather of whole pixels (16-byte chunks for RGBA float32) into a reused block, times the
-    tap's weights repeated over the channels, added up in tap order. About 2x faster than one gather of
-    every tap and an np.einsum over them (whose (taps, M, C) temporary was fresh memory every block), with
-    the same sums.
+    Tap by tap: one gather of whole pixels (16-byte chunks for RGBA float32; rows_of), times the tap's weights
+    repeated over the channels, added up in tap order. About 2x faster than one gather of every tap and an
+    np.einsum over them (whose (taps, M, C) temporary was fresh memory every block), with the same sums.
     """
     taps, m = weights.shape
     c = source.shape[1]
@@ -351,10 +351,10 @@ def gather_taps(source: np.ndarray, first: np.ndarray, step: int, weights: np.nd
         if j:
             index += step
         into = out if j == 0 else value
-        take_rows(source, index, into)                # the indices lie in the source
+        gathered = rows_of(source, index, into)       # the indices lie in the source
         for k in range(c):
             factor[:, k] = weights[j]
-        into *= factor
+        np.multiply(gathered, factor, out=into)
         if j:
             out += value
 
