@@ -5,8 +5,8 @@ the key tolerance; a hinged rod under a keyed pivot moving at constant speed swi
 (Galilean); a ball chain keeps its pivots; a slider follows the closed-form slide down its rail; restore puts the
 joints back; a hinge with limits stops on its Limit Rotation (the core's trajectory, the keys within the limits at
 every step, Blender's limit evaluated changes nothing), with restitution it rebounds; a slider falls onto its Limit
-Location and stays; limited ball joints and bad limits (min above max, nan) are refused with nothing changed
-(jointed bodies that collide: test_joints_contacts)."""
+Location and stays; a ball joint limited to ±90° (gimbal lock) and bad limits (min above max, nan) are refused with
+nothing changed (limited ball joints: test_joints_ball_limits; jointed bodies that collide: test_joints_contacts)."""
 
 from __future__ import annotations
 
@@ -206,10 +206,11 @@ def test_restore_puts_the_joints_back_and_bad_jointed_bakes_change_nothing(keyan
     assert np.abs(np.array(rods[0].matrix_world) - rest).max() < 1e-6
     compat = module("keyanim_addon.blender.compat")
     assert not len(list(compat.fcurves(j)))
-    # a limited ball joint: refused, nothing keyed (colliding jointed bakes: test_joints_contacts)
+    # a ball joint limited to ±90° (add_joint's default) reaches gimbal lock: refused, nothing keyed (limited ball
+    # joints: test_joints_ball_limits; colliding jointed bakes: test_joints_contacts)
     other, pv = hanging_rods([0.2])
     keyanim.add_joint(other[0], base, "BALL", use_pivot=True, pivot=tuple(pv[0]), use_limits=True)
-    with pytest.raises(RuntimeError, match="ball joint of 'Rod0.001' has limits"):
+    with pytest.raises(RuntimeError, match=r"ball joint of 'Rod0.001'.*middle Euler angle \(Y of XYZ\) within ±85°"):
         keyanim.bake_rigid_body(other, frame_start=1, frame_end=13, density=DENSITY)
     assert not any(len(list(compat.fcurves(o))) for o in bpy.data.objects)
 

@@ -4,9 +4,11 @@ kinematic), and the result keyed on each joint Empty's own channel (a hinge's an
 location), so that Blender's Child Of / Limit constraints carry the bodies and the joints hold by construction.
 A hinge's Limit Rotation on its axis and a slider's Limit Location along its axis are read as the joint's limits
 (one-sided constraints of the core), and the keys they get are clamped to them, so that Blender's limits, evaluated,
-change nothing; a ball joint's Limit Rotation is refused (the core has no model of an Euler-angle box). With a ground
-or mesh colliders the bodies' vertices collide with them inside the same integration (core.dynamics.joint_contact:
-the contacts solved with the joints), the colliders sampled as for free bodies (colliders.sample)."""
+change nothing; a ball joint's Limit Rotation bounds its Euler angles (in the limit's Euler order, each bound a
+one-sided row of the core) and such a ball is keyed on its Euler channels in that order, clamped the same way. With
+a ground or mesh colliders the bodies' vertices collide with them inside the same integration
+(core.dynamics.joint_contact: the contacts solved with the joints), the colliders sampled as for free bodies
+(colliders.sample)."""
 
 from __future__ import annotations
 
@@ -21,6 +23,7 @@ import numpy as np
 from ...core.dynamics import joints as core_joints
 from ...core.dynamics.rigid_contact import Surfaces
 from ...core.kinematics import dh as kin
+from ...core.rotation import euler
 from ...core.rotation.quaternion import hemisphere_fix, matrix_to_quat, quat_to_matrix
 from .. import compat, keys
 from .joints import AXES, PROP
@@ -44,6 +47,11 @@ class Hang:
     along its axis (world length); None: unlimited."""
     bounds: Optional[tuple[np.ndarray, np.ndarray]] = None
     """The limits on the keyed channel: lowest and highest values per keyed index (±inf where free)."""
+    order: Optional[str] = None
+    """A limited ball's Euler order (keyed on rotation_euler in it); None: a ball keyed on its quaternion."""
+    frames: Optional[tuple[np.ndarray, np.ndarray]] = None
+    """A limited ball's frames (world rotations at the start): the parent's and the Empty's, whose relative
+    rotation is the one the Limit Rotation reads."""
 
 
 def joint_of(obj: bpy.types.Object) -> Optional[Hang]:
@@ -102,11 +110,7 @@ def read_limits(hang: Hang, child: bpy.types.Object, parent_world: np.ndarray) -
     joint, bad bounds or a start beyond them."""
     a = hang.axis
     if hang.kind == "BALL":
-        lo, hi = _box(hang, "ROTATION", child)
-        if np.isfinite(lo).any() or np.isfinite(hi).any():
-            raise ValueError(f"the ball joint of {child.name!r} has limits (a Limit Rotation on its Euler angles), "
-                             "which the dynamics do not model (a box of Euler angles has no clean one-sided "
-                             "constraint): remove the limits, or chain hinges, to bake it")
+        _ball_limits(hang, child, parent_world)
         return
     if hang.kind == "HINGE":
         lo, hi = _box(hang, "ROTATION", child)
@@ -140,6 +144,70 @@ def read_limits(hang: Hang, child: bpy.types.Object, parent_world: np.ndarray) -
                          f"{rel[1]:g} {unit} from its pose at the start frame)")
     hang.limits = (min(rel[0], 0.0), max(rel[1], 0.0))
     hang.bounds = bounds
+
+
+REACH = math.radians(265.0)
+"""The largest |x| + |y| + |z| a ball's limits may allow: past 270° Blender's Euler decomposition (the triple with
+the least sum) reads a rotation as the other triple (x ± 180°, 180° − y, z ± 180°), which its Limit Rotation then
+clamps differently."""
+
+
+def _limit_order(hang: Hang, child: bpy.types.Object) -> str:
+    """The Euler order the ball Empty's enabled Limit Rotation constraints read its rotation in (their own, or with
+    Auto the Empty's Euler rotation mode, XYZ for a quaternion or axis-angle one); ValueError if they differ."""
+    mode = hang.empty.rotation_mode
+    orders = {con.euler_order if con.euler_order != "AUTO" else (mode if len(mode) == 3 else "XYZ")
+              for con in hang.empty.constraints if con.type == "LIMIT_ROTATION" and not con.mute
+              and getattr(con, "enabled", True) and (con.use_limit_x or con.use_limit_y or con.use_limit_z)}
+    if len(orders) > 1:
+        raise ValueError(f"the Limit Rotation constraints of {child.name!r}'s ball joint {hang.empty.name!r} read "
+                         f"the rotation in different Euler orders {sorted(orders)}: use one order")
+    return orders.pop() if orders else "XYZ"
+
+
+def _ball_limits(hang: Hang, child: bpy.types.Object, parent_world: np.ndarray) -> None:
+    """A ball joint's Limit Rotation as bounds on its Euler angles (in the limit's order) of the Empty's rotation
+    in the parent's frame; ValueError for limits without a one-sided model (the middle angle near gimbal lock,
+    a box Blender reads through the other Euler triple, a legacy limit past ±180°) or a start beyond them."""
+    lo, hi = _box(hang, "ROTATION", child)
+    if not (np.isfinite(lo).any() or np.isfinite(hi).any()):
+        return
+    order = _limit_order(hang, child)
+    who = f"the ball joint of {child.name!r} ({hang.empty.name!r})"
+    try:
+        core_joints.check_ball_limits(lo, hi, order, 0.0)
+    except ValueError as err:
+        raise ValueError(f"{who}: {err}") from None
+    reach = core_joints.euler_reach(lo, hi)
+    if reach > REACH:
+        raise ValueError(f"{who}: its Limit Rotation allows |x| + |y| + |z| up to {math.degrees(reach):.0f}°, over "
+                         f"{math.degrees(REACH):.0f}°, where Blender reads a rotation as the other Euler triple and "
+                         "clamps it elsewhere: limit all three angles, narrower")
+    legacy = any(getattr(c, "use_legacy_behavior", False) for c in hang.empty.constraints
+                 if c.type == "LIMIT_ROTATION" and not c.mute)
+    if legacy and max(np.abs(np.r_[lo, hi])[np.isfinite(np.r_[lo, hi])]) > math.pi:
+        raise ValueError(f"{who}: a Legacy Behavior Limit Rotation with a bound past ±180° clamps the angle as read "
+                         "in -180°..180°: untick Legacy Behavior or bring the bounds within ±180°")
+    rot = _euler_rotation(hang, hang.empty_world[None], parent_world[None])[0]
+    start = euler.matrix_to_euler(rot, order)
+    for n in range(3):
+        mid = 0.5 * (lo[n] + hi[n]) if math.isfinite(lo[n]) else 0.0
+        value = mid + math.remainder(start[n] - mid, 2 * math.pi)
+        if not lo[n] - 1e-5 <= value <= hi[n] + 1e-5:
+            raise ValueError(f"{who} starts beyond its limits ({'xyz'[n]} = {math.degrees(value):.2f}°, limits "
+                             f"{math.degrees(lo[n]):.2f}° to {math.degrees(hi[n]):.2f}°, {order})")
+    u, _, vt = np.linalg.svd(rot)
+    p_rot = _unit_frame(parent_world)[1]
+    pu, _, pvt = np.linalg.svd(p_rot)
+    hang.order, hang.limits, hang.bounds = order, (lo, hi), (lo, hi)
+    hang.frames = (pu @ pvt, pu @ pvt @ u @ vt)  # the nearest rotations to Blender's float32 matrices
+
+
+def _euler_rotation(hang: Hang, empty_world: np.ndarray, parent_world: np.ndarray) -> np.ndarray:
+    """The Empty's rotation in its parent's frame (F, 3, 3), as its channels give it: (parent⁻¹·Empty) without the
+    Empty's scale."""
+    basis = np.linalg.inv(parent_world) @ empty_world
+    return basis[:, :3, :3] / np.array(hang.empty.scale, dtype=np.float64)
 
 
 def check(objs: list, hangs: list, depends_on: Callable) -> None:
@@ -216,8 +284,9 @@ def simulate(found: list, hangs: list, mass: np.ndarray, moments: np.ndarray, ve
             j = kin_parents.index(h.parent)
             parent, parent_pose = -1 - j, _unit_frame(kin_world[0, j])
         pivot, rot = _unit_frame(h.empty_world)
+        ball = dict(order=h.order, frames=h.frames) if h.order is not None else {}
         joint_list.append(core_joints.make_joint(h.kind, parent, k, pivot, rot[:, h.axis], parent_pose, poses[k],
-                                                 h.limits, restitution))
+                                                 h.limits, restitution, **ball))
     kinematic = None
     if kin_world is not None:
         kinematic = core_joints.Kinematic(*_unit_frame(kin_world))
@@ -248,10 +317,14 @@ def channel_values(hang: Hang, child_world: np.ndarray, child_world0: np.ndarray
     `parent_world` (F, 4, 4): the hinge's Euler angle about its axis, the ball's quaternion, the slider's location."""
     empty_world = child_world @ np.linalg.inv(child_world0) @ hang.empty_world
     basis = np.linalg.inv(parent_world) @ empty_world
-    scale = np.array(hang.empty.scale, dtype=np.float64)
-    rot = basis[:, :3, :3] / scale
+    rot = _euler_rotation(hang, empty_world, parent_world)
     if hang.kind == "SLIDER":
         return basis[:, :3, 3]
+    if hang.kind == "BALL" and hang.order is not None:  # continuous, each limited angle read next to its range
+        angles = np.unwrap(euler.matrix_to_euler(rot, hang.order), axis=0)
+        lo, hi = hang.bounds
+        mid = np.where(np.isfinite(lo) & np.isfinite(hi), 0.5 * (lo + hi), angles[0])
+        return angles + 2 * np.pi * np.round((mid - angles[0]) / (2 * np.pi))
     if hang.kind == "BALL":
         return hemisphere_fix(matrix_to_quat(rot))
     a = hang.axis
@@ -266,9 +339,9 @@ def write(hang: Hang, frames: np.ndarray, values: np.ndarray, tolerance: float) 
     and handle clamped to the joint's limits (a Bezier segment stays within its control points, so the curve never
     passes them and Blender's Limit constraints change nothing); the key count."""
     empty = hang.empty
-    path = CHANNELS[hang.kind]
+    path = CHANNELS[hang.kind] if hang.order is None else "rotation_euler"
     if hang.kind == "BALL":
-        empty.rotation_mode = "QUATERNION"
+        empty.rotation_mode = "QUATERNION" if hang.order is None else hang.order
     indices = [hang.axis] if hang.kind == "HINGE" else list(range(values.shape[1]))
     tk, vk, sk = kin.joint_keys(frames, values, tolerance, min_gap=0.02)
     action = compat.ensure_action(empty)
@@ -294,7 +367,10 @@ def past_limits(hang: Hang, values: np.ndarray) -> float:
 
 
 def channels(kind: str, axis: int) -> list[tuple[str, int]]:
-    """The (data path, index) pairs a bake keys on a joint Empty of this kind."""
+    """The (data path, index) pairs a bake keys on a joint Empty of this kind (a ball: its quaternion, or its Euler
+    angles when it has limits)."""
     if kind == "HINGE":
         return [("rotation_euler", axis)]
-    return [(CHANNELS[kind], i) for i in range(4 if kind == "BALL" else 3)]
+    if kind == "BALL":
+        return [("rotation_quaternion", i) for i in range(4)] + [("rotation_euler", i) for i in range(3)]
+    return [(CHANNELS[kind], i) for i in range(3)]

@@ -850,7 +850,8 @@ class _Integrator:
     def crossing(self, st: _State, hsub: float, s: float, left: float, active: list, crossed: list,
                  g0: np.ndarray, g1: np.ndarray) -> tuple[_Drift, float, int, int]:
         """The first crossing of the limits `crossed` within the drift of hsub from index s: the drift that ends on
-        the limit (its row held as an equality), the fraction of hsub, the limit's row and the drifts it took."""
+        the limit (its row held as an equality, with any other row that the cut drift still crosses: a corner), the
+        fraction of hsub, the limit's row and the drifts it took."""
         span = float(s + left) - s
         tau_of = {k: (g0[k] / (g0[k] - g1[k]) if g0[k] < 0.0 else 0.0) for k in crossed}
         k = min(tau_of, key=tau_of.get)
@@ -876,13 +877,15 @@ class _Integrator:
                 side = -1
             if its > 60 * self.max_iterations:
                 break
+        held = set(active) | {k}
         for _ in range(self.sys.one_sided + 1):
-            d = self.drift(st, tau * hsub, s, s + tau * span, sorted(set(active) | {k}))
+            d = self.drift(st, tau * hsub, s, s + tau * span, sorted(held))
             its += d.iterations
-            earlier = [j for j in range(len(d.g)) if d.g[j] > self.tol and j not in active and j != k]
+            earlier = [j for j in range(len(d.g)) if d.g[j] > self.tol and j not in held]
             if not earlier:
                 break
-            k = earlier[0]
+            k = earlier[0]  # crossed within the cut too (a corner of two limits): held with the first
+            held.update(earlier)
         return d, tau, k, its
 
 
