@@ -281,11 +281,16 @@ state a call starts from is the same at every size and only what grows with the 
 
 
 def paused(setup: Optional[Callable[[], object]] = None) -> Callable[[], None]:
-    """`setup` (if any), then PAUSE seconds asleep: the untimed step before each call of the paused tables."""
+    """The untimed step before each call of the paused tables: PAUSE seconds asleep, and if there is a `setup`, it
+    and PAUSE asleep again. A setup's own call (apply before a timed remove, remove before a timed apply) is an
+    `execute` too, which execute_times records with the timed ones: without the first pause, half of the paused
+    tables' samples followed the previous call at once (at 100 objects remove's own work read 0.19 ms paused in one
+    run, against 0.31-0.34 in three others, and the growth 2.05)."""
     def run() -> None:
+        time.sleep(PAUSE)
         if setup is not None:
             setup()
-        time.sleep(PAUSE)
+            time.sleep(PAUSE)
     return run
 
 
