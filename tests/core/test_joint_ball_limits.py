@@ -2,8 +2,9 @@
 Limit Rotation, in its Euler order) is a one-sided row whose Jacobian is the inverse Euler-rate matrix's row, checked
 against finite differences in all six orders; a rod on a ball joint whose only reachable bound is a hinge-like stop
 arrives with the energy-conservation speed, never passes the bound, stays on it (restitution 0) or rebounds with e
-times its arrival, as the hinge of test_joint_limits does; an inverted rod falls into the corner of two bounds and
-rests there with both pressed, its energy never rising; limits that have no such model are refused."""
+times its arrival, as the hinge of test_joint_limits does, and leaves a bound it is swung against at once; a limit
+between two moving links holds; an inverted rod falls into the corner of two bounds and rests there with both
+pressed, its energy never rising; limits that have no such model are refused."""
 
 from __future__ import annotations
 
@@ -49,17 +50,18 @@ def test_the_limit_rows_are_the_euler_angles_rates_in_every_order():
     assert worst < 1e-8  # measured 1.6e-10 (the differences' own error, eps 1e-6)
 
 
-def ball_rod(a0: float, steps: int, lower, upper, restitution: float = 0.0, m: float = 2.0, length: float = 1.0):
-    """test_joint_limits.rod_run's rod (hinged at its top end, the origin, tilted a0 about y) on a BALL joint whose
-    limits bound the Euler angles (order YXZ: y first, x in the middle) of its world rotation: its angle about y per
-    step, the run and the pivot moment."""
+def ball_rod(a0: float, steps: int, lower, upper, restitution: float = 0.0, m: float = 2.0, length: float = 1.0,
+             omega0: float = 0.0):
+    """test_joint_limits.rod_run's rod (hinged at its top end, the origin, tilted a0 about y, spun omega0 about y)
+    on a BALL joint whose limits bound the Euler angles (order YXZ: y first, x in the middle) of its world rotation:
+    its angle about y per step, the run and the pivot moment."""
     inertia = np.diag(rigid.box_inertia(m, (0.05, 0.05, length)))
     r = roty(a0)
     c = r @ [0.0, 0.0, -length / 2]
     joint = J.make_joint("BALL", -1, 0, (0, 0, 0), (0, 0, 1), (np.zeros(3), np.eye(3)), (c, r), (lower, upper),
                          restitution, order="YXZ", frames=(np.eye(3), r))
-    run = J.simulate([m], [inertia], [c], [[0.0, 0.0, 0.0]], matrix_to_quat(r[None]), [[0.0, 0.0, 0.0]], [joint], H,
-                     steps, kinematic=still(steps))
+    run = J.simulate([m], [inertia], [c], [np.cross([0.0, omega0, 0.0], c)], matrix_to_quat(r[None]),
+                     [[0.0, omega0, 0.0]], [joint], H, steps, kinematic=still(steps))
     rr = quat_to_matrix(run.trajectory.quats[:, 0])
     return run, np.unwrap(np.arctan2(rr[:, 0, 2], rr[:, 0, 0])), inertia[0] + m * length ** 2 / 4
 
@@ -94,6 +96,43 @@ def test_a_rod_on_a_limited_ball_joint_stops_on_the_bound_as_on_a_hinge_limit(e)
         assert len(run.events) == 1 and np.abs(angle[after] - a0 - top).max() < 1e-12  # it stays on the bound
     else:
         assert len(run.events) > 2
+
+
+def test_a_rod_swung_up_against_a_ball_bound_leaves_it_and_swings_to_the_mirrored_angle():
+    top = 0.5
+    run, angle, _ = ball_rod(0.0, 24 * 16 * 3, (-0.3, -2.0, -0.3), (0.3, top, 0.3), omega0=4.0)
+    after = run.trajectory.times > run.events[0][0]
+    low = angle[after].min()
+    at_limit = int((np.abs(angle[after] - top) < 1e-9).sum())
+    print(f"rod swung up against its ball bound: {len(run.events)} hit, on the bound for {at_limit} samples after, "
+          f"swung back to {low:.6f} rad (closed form {-top}, {abs(low + top):.1e})")
+    assert len(run.events) == 1 and at_limit <= 1  # gravity pulls it away at once
+    assert abs(low + top) < 1e-4 and (angle - top).max() < 1e-12  # measured 1.7e-6 (the hinge's 2.2e-6)
+
+
+def test_a_ball_limit_on_a_dynamic_parent_holds_between_two_links():
+    """A two-link chain of rods on ball joints, the second limited to ±0.4 rad on each angle of its turn against the
+    first: the turn stays within the bounds (both links move, so the rows act on both), the bounds are met, the
+    joints hold and the energy stays below the start's but for the integrator's error."""
+    m, length, steps = 1.0, 1.0, 24 * 16
+    inertia = np.diag(rigid.box_inertia(m, (0.05, 0.05, length)))
+    r0, r1 = roty(-1.2), roty(-1.2) @ euler.euler_to_matrix(np.array([0.2, 0.0, 0.0]), "XYZ")
+    c0 = r0 @ [0.0, 0.0, -0.5]
+    tip = r0 @ [0.0, 0.0, -1.0]
+    c1 = tip + r1 @ [0.0, 0.0, -0.5]
+    joints = [J.make_joint("BALL", -1, 0, (0, 0, 0), (0, 0, 1), (np.zeros(3), np.eye(3)), (c0, r0)),
+              J.make_joint("BALL", 0, 1, tip, (0, 0, 1), (c0, r0), (c1, r1), (-0.4, 0.4), 0.0, order="XYZ",
+                           frames=(r0, r1))]
+    run = J.simulate([m, m], [inertia, inertia], [c0, c1], np.zeros((2, 3)), matrix_to_quat(np.array([r0, r1])),
+                     [[0.0, 0.0, 0.0], [0.0, 3.0, 1.0]], joints, H, steps, kinematic=still(steps))
+    rr = quat_to_matrix(run.trajectory.quats)
+    turn_angles = euler.matrix_to_euler(np.einsum("tji,tjk->tik", rr[:, 0], rr[:, 1]), "XYZ")
+    energy = J.energy([m, m], [inertia, inertia], run.trajectory)
+    print(f"ball limit between two links: {len(run.events)} hits ({sorted({e[2] for e in run.events})}); turn "
+          f"within ±0.4 + {np.abs(turn_angles).max() - 0.4:.1e} rad; joints within {run.residual.max():.1e}; "
+          f"energy at most {energy.max() - energy[0]:+.1e} J above the start's")
+    assert run.events and np.abs(turn_angles).max() < 0.4 + 1e-12  # measured 6.1e-13 past (5 hits)
+    assert run.residual.max() < 1e-10 and energy.max() - energy[0] < 1e-5 * m * G * length  # 1.4e-12, 4.5e-6 J
 
 
 def test_an_inverted_rod_falls_into_the_corner_of_two_bounds_and_rests_there():
