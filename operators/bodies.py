@@ -19,7 +19,7 @@ from ..keyanim_addon.blender.rotation import Target
 from ..keyanim_addon.core import rotation as rot
 from ..keyanim_addon.core.dynamics import rigid, rigid_contact
 from ..keyanim_addon.core.kinematics import dh as kin
-from . import base
+from . import base, modal
 from .rotation import write_channel_keys
 
 RECIPE = "keyanim_rigid_body"
@@ -27,6 +27,8 @@ RESULT = "keyanim_collisions"
 CONTACTS = "keyanim_rigid_contacts"  # the last rigid bake's impacts (JSON list) on the scene
 CONTACT_SUBSTEPS = 8  # steps per frame at least when the bodies collide
 MAX_TURN_PER_STEP = 0.02  # radians: |ω|·h, the 4th-order splitting's energy error is then below 1e-8
+MAX_TURN_PER_FRAME = 40.0  # radians: about 1.1 rad per quaternion key within 0.05°, and 50 keys a frame at most
+FREE_CHANNELS = [("location", i) for i in range(3)] + [("rotation_quaternion", i) for i in range(4)]
 
 
 def _objects(op: bpy.types.Operator, context: bpy.types.Context) -> list[bpy.types.Object]:
@@ -40,7 +42,7 @@ def _objects(op: bpy.types.Operator, context: bpy.types.Context) -> list[bpy.typ
     return objs
 
 
-class KEYANIM_OT_bake_rigid_body(base.RigOperator):
+class KEYANIM_OT_bake_rigid_body(modal.BackgroundBake, base.RigOperator):
     """Key mesh objects as rigid bodies under gravity: mass and inertia from the closed mesh and a density,
     tumbling by Euler's equations, as location and quaternion keys"""
 
@@ -72,7 +74,11 @@ class KEYANIM_OT_bake_rigid_body(base.RigOperator):
                                      description="Share of its speed a jointed body keeps, reversed, when its hinge "
                                      "or slider reaches a limit (0: it stops there, 1: elastic)")
 
-    def execute(self, context: bpy.types.Context) -> set[str]:
+    def bake(self, context: bpy.types.Context):
+        """Checks and reads at Start (the scene's frame put back after); the bodies integrated and their keys fitted
+        (in a thread from invoke: modal.BackgroundBake); the writes. Free bodies, colliding ones and jointed ones."""
+        scene = context.scene
+        now = scene.frame_current, scene.frame_subframe
         try:
             objs = _objects(self, context)
             guard.finite_props(self)
@@ -80,36 +86,59 @@ class KEYANIM_OT_bake_rigid_body(base.RigOperator):
                 guard.editable_animation(obj)
             if self.frame_end <= self.frame_start:
                 raise ValueError(f"need frame_start < frame_end, got {self.frame_start}..{self.frame_end}")
+            guard.frame_range(self.frame_start, self.frame_end)
+            guard.budget("Frames", self.frame_end - self.frame_start + 1, guard.FRAME_BUDGET)
             if not (math.isfinite(self.density) and self.density > 0):
                 raise ValueError(f"density must be positive, got {self.density:g}")
             if not (math.isfinite(self.mass) and self.mass >= 0):
                 raise ValueError(f"mass must be positive (or 0 for the density's), got {self.mass:g}")
-            scene = context.scene
             scene.frame_set(self.frame_start)
-            depsgraph = context.evaluated_depsgraph_get()
-            found = [bodies.rigid_body(o, self.density, depsgraph) for o in objs]
-            hangs = [joint_bake.joint_of(o) for o in objs]
-            if any(hangs):
-                return self.bake_jointed(context, found, hangs)
-            hit_objs = mesh_colliders.find(scene, objs, base.named_objects(context, "", self.colliders)
-                                           if len(self.colliders) else [])
-            baked = self.bake(context, found, hit_objs)
+            try:
+                depsgraph = context.evaluated_depsgraph_get()
+                found = [bodies.rigid_body(o, self.density, depsgraph) for o in objs]
+                hangs = [joint_bake.joint_of(o) for o in objs]
+                if any(hangs):
+                    joint_bake.check(objs, hangs, joints._depends_on)
+                    for h in hangs:
+                        guard.editable_animation(h.empty)
+                hit_objs = mesh_colliders.find(scene, objs, base.named_objects(context, "", self.colliders)
+                                               if len(self.colliders) else [])
+            finally:
+                scene.frame_set(now[0], subframe=now[1])
+            self.check_motion(scene, found)
+            for obj, h in zip(objs, hangs):      # the F-curves the bake rewrites: not locked, no active modifiers
+                owner, paths = (h.empty, joint_bake.channels(h.kind, h.axis)) if h else (obj, FREE_CHANNELS)
+                guard.keyed(owner, [compat.find_fcurve(owner, path, i) for path, i in paths])
         except ValueError as exc:
             return self._fail(str(exc))
-        steps, worst, nkeys, contacts = baked
-        base.report(self, context, f"baked {len(objs)} rigid bodies over frames {self.frame_start}-"
-                                 f"{self.frame_end} ({steps} steps), rotation within {math.degrees(worst):.3g}° "
-                                 f"of the integration, {nkeys} keys per channel at most")
-        if contacts is not None:
-            context.scene[CONTACTS] = json.dumps(contacts)
-            names = [o.name for o in hit_objs] + (["ground"] if self.ground else [])
-            base.report(self, context, mesh_colliders.contact_summary(contacts, names))
-        return {"FINISHED"}
+        if any(hangs):
+            return (yield from self.bake_jointed(context, found, hangs, hit_objs))
+        return (yield from self.bake_free(context, found, hit_objs))
 
-    def bake(self, context: bpy.types.Context, found: list, hit_objs: list) -> tuple[int, float, int, "list | None"]:
-        """Integrate every body, fit the keys, write them; ValueError before writing if a fit fails. With a
-        ground or colliders the bodies collide (core.dynamics.rigid_contact) and their impacts are returned."""
-        rate = context.scene.render.fps / context.scene.render.fps_base
+    def check_motion(self, scene: bpy.types.Scene, found: list) -> None:
+        """Refuse, before integrating, a start spin faster than rotation keys can follow and a start velocity or
+        gravity that would carry the bodies past the keys' value limit (naming the property and its value)."""
+        rate = scene.render.fps / scene.render.fps_base
+        spin = float(np.linalg.norm(np.array(self.angular_velocity, dtype=np.float64)))   # float32 would overflow
+        if spin / rate > MAX_TURN_PER_FRAME:
+            raise ValueError(f"Angular Velocity is {spin:g} rad/s: {spin / rate:.3g} rad per frame, more than the "
+                             f"{MAX_TURN_PER_FRAME:g} that rotation keys (50 a frame at most) can follow: give a "
+                             "slower spin")
+        t = (self.frame_end - self.frame_start) / rate
+        speed = float(np.linalg.norm(np.array(self.velocity, dtype=np.float64)))
+        g = float(np.linalg.norm(np.array(self.gravity, dtype=np.float64)))
+        start = max(float(np.abs(b.centre).max()) for b in found)
+        reach = start + speed * t + 0.5 * g * t * t
+        if reach > guard.KEY_VALUE_LIMIT:
+            name, value = ("Velocity", speed) if speed * t >= 0.5 * g * t * t else ("Gravity", g)
+            raise ValueError(f"{name} is {value:g}: the bodies would move up to {reach:.3g} units over frames "
+                             f"{self.frame_start}-{self.frame_end}, past the key limit of {guard.KEY_VALUE_LIMIT:g}")
+
+    def bake_free(self, context: bpy.types.Context, found: list, hit_objs: list):
+        """Integrate every body, fit the keys (a refusal before writing if a fit fails), write them. With a ground
+        or colliders the bodies collide (collide(): core.dynamics.rigid_contact) and their impacts are listed."""
+        scene = context.scene
+        rate = scene.render.fps / scene.render.fps_base
         scale = np.array([self.mass / b.mass if self.mass > 0 else 1.0 for b in found])
         mass = np.array([b.mass for b in found]) * scale
         moments = np.array([b.moments for b in found]) * scale[:, None]
@@ -120,99 +149,135 @@ class KEYANIM_OT_bake_rigid_body(base.RigOperator):
                   math.ceil(float(np.linalg.norm(omega[0])) / rate / MAX_TURN_PER_STEP))
         h, steps = 1.0 / (rate * sub), frames * sub
         if steps > rigid.max_steps(len(found)):
-            raise ValueError(f"{steps} steps for {len(found)} bodies exceed the 512 MB budget: bake fewer frames "
-                             "or slower spins")
+            return self._fail(f"{steps} steps for {len(found)} bodies exceed the 512 MB budget: bake fewer frames "
+                              "or slower spins")
         g = np.array(self.gravity, dtype=np.float64)
         wrench = (lambda t, x, v, q, w: (mass[:, None] * g, np.zeros_like(x))) if g.any() else None
         quats0 = rot.matrix_to_quat(np.array([b.axes for b in found]))
+        v0 = np.tile(np.array(self.velocity, dtype=np.float64), (len(found), 1))
+        f0, tolerance, error_bound = float(self.frame_start), self.tolerance, math.radians(self.error_bound)
+        simulated = (frames + 1 if hit_objs else 0) + steps if colliding else 1   # collide()'s steps, or one
         contacts, impacts = None, []
-        if colliding:
-            traj, contacts, impacts = self.collide(context, found, hit_objs, mass, moments, quats0, omega, g, h, sub)
-        else:
-            traj = rigid.simulate(mass, moments, [b.centre for b in found], np.tile(self.velocity, (len(found), 1)),
-                                  quats0, omega, h, steps, wrench)
+        try:
+            with self.progress(context, simulated + len(found)) as step:
+                # collide() samples the colliders (Blender's frames) before it integrates: the main thread waits
+                yield modal.MainWaits(frames + 1 if hit_objs else 0) if colliding else True
+                if colliding:
+                    traj, contacts, impacts = self.collide(_StepContext(context, step), found, hit_objs, mass,
+                                                           moments, quats0, omega, g, h, sub)
+                else:
+                    traj = rigid.simulate(mass, moments, [b.centre for b in found], v0, quats0, omega, h, steps,
+                                          wrench)
+                step(simulated)
+                fits, worst, nkeys = self.fit_keys(found, traj, impacts, moments, g, f0, frames, sub, h, colliding,
+                                                   tolerance, error_bound, lambda k: step(simulated + k))
+        except ValueError as exc:
+            return self._fail(str(exc))
+        yield                                     # the writes, in the main thread
+        scene.frame_set(self.frame_start)         # where the bake read the bodies (as before modal.BackgroundBake)
+        with guard.uninterrupted():               # Ctrl-C: every body written or none
+            for body, (tk, vk, sk, fitted) in zip(found, fits):
+                obj = body.obj
+                recipe = obj.get(RECIPE)
+                first = recipe.to_dict() if recipe is not None else {
+                    "rotation_mode": obj.rotation_mode, "static_location": list(obj.location),
+                    "static_quaternion": list(obj.rotation_quaternion), "static_euler": list(obj.rotation_euler),
+                    "static_axis_angle": list(obj.rotation_axis_angle)}
+                first.update(frame_start=self.frame_start, frame_end=self.frame_end, density=self.density,
+                             mass=float(body.mass * (self.mass / body.mass if self.mass > 0 else 1.0)))
+                obj.rotation_mode = "QUATERNION"
+                bodies.write_location(obj, tk, vk, sk)
+                write_channel_keys(Target(obj, obj, "", "Object Transforms"), fitted)
+                obj[RECIPE] = first
+        shared = "".join(dict.fromkeys(guard.shared_note(b.obj) for b in found))
+        base.report(self, context, f"baked {len(found)} rigid bodies over frames {self.frame_start}-"
+                                 f"{self.frame_end} ({steps} steps), rotation within {math.degrees(worst):.3g}° "
+                                 f"of the integration, {nkeys} keys per channel at most{shared}")
+        if contacts is not None:
+            scene[CONTACTS] = json.dumps(contacts)
+            names = [o.name for o in hit_objs] + (["ground"] if self.ground else [])
+            base.report(self, context, mesh_colliders.contact_summary(contacts, names))
+        return {"FINISHED"}
+
+    @staticmethod
+    def fit_keys(found: list, traj, impacts: list, moments: np.ndarray, g: np.ndarray, f0: float, frames: int,
+                 sub: int, h: float, colliding: bool, tolerance: float, error_bound: float, step) -> tuple:
+        """Each body's location keys (within `tolerance`) and quaternion keys (within `error_bound` radians) from
+        the integrated trajectory, numpy only: the fits, the worst rotation error, the most keys per channel."""
+        steps = frames * sub
         body_m = np.einsum("tbji,tbj->tbi", rot.quat_to_matrix(traj.quats), traj.momentum)
-        f0 = float(self.frame_start)
         fits, worst, nkeys = [], 0.0, 0
-        with base.progress(context, len(found)) as step:
-            for k, body in enumerate(found):
-                def pose(t: np.ndarray, k: int = k) -> tuple[np.ndarray, np.ndarray]:
-                    s = np.clip((np.asarray(t, dtype=np.float64) - f0) * sub, 0.0, steps)
-                    i = np.minimum(np.floor(s).astype(int), steps - 1)
-                    dt = (s - i) * h
-                    q, _ = rigid.free_rotation(traj.quats[i, k], body_m[i, k], np.tile(moments[k], (len(i), 1)), dt)
-                    x = traj.centres[i, k] + traj.velocities[i, k] * dt[:, None] + 0.5 * g * (dt * dt)[:, None]
-                    if colliding:  # blend with the flight back from the next step: continuous across impacts
-                        back = dt - h
-                        qb, _ = rigid.free_rotation(traj.quats[i + 1, k], body_m[i + 1, k],
-                                                    np.tile(moments[k], (len(i), 1)), back)
-                        xb = traj.centres[i + 1, k] + traj.velocities[i + 1, k] * back[:, None] \
-                            + 0.5 * g * (back * back)[:, None]
-                        w = (dt / h)[:, None]
-                        qb = qb * np.where(np.einsum("ij,ij->i", q, qb) < 0, -1.0, 1.0)[:, None]
-                        q = (1 - w) * q + w * qb
-                        q /= np.linalg.norm(q, axis=1, keepdims=True)
-                        x = (1 - w) * x + w * xb
-                    return body.object_pose(x, q)
+        for k, body in enumerate(found):
+            def pose(t: np.ndarray, k: int = k, body=body) -> tuple[np.ndarray, np.ndarray]:
+                s = np.clip((np.asarray(t, dtype=np.float64) - f0) * sub, 0.0, steps)
+                i = np.minimum(np.floor(s).astype(int), steps - 1)
+                dt = (s - i) * h
+                q, _ = rigid.free_rotation(traj.quats[i, k], body_m[i, k], np.tile(moments[k], (len(i), 1)), dt)
+                x = traj.centres[i, k] + traj.velocities[i, k] * dt[:, None] + 0.5 * g * (dt * dt)[:, None]
+                if colliding:  # blend with the flight back from the next step: continuous across impacts
+                    back = dt - h
+                    qb, _ = rigid.free_rotation(traj.quats[i + 1, k], body_m[i + 1, k],
+                                                np.tile(moments[k], (len(i), 1)), back)
+                    xb = traj.centres[i + 1, k] + traj.velocities[i + 1, k] * back[:, None] \
+                        + 0.5 * g * (back * back)[:, None]
+                    w = (dt / h)[:, None]
+                    qb = qb * np.where(np.einsum("ij,ij->i", q, qb) < 0, -1.0, 1.0)[:, None]
+                    q = (1 - w) * q + w * qb
+                    q /= np.linalg.norm(q, axis=1, keepdims=True)
+                    x = (1 - w) * x + w * xb
+                return body.object_pose(x, q)
 
-                every = f0 + np.arange(frames + 1, dtype=np.float64)
-                loc, _ = pose(every)
-                tk, vk, sk = kin.joint_keys(every, loc, self.tolerance, min_gap=0.02)
-                key_times = every[::8] if frames % 8 == 0 else np.union1d(every[::8], every[-1:])
-                steps_hit = np.unique([min(int(t / h), steps - 1) for b, t, *_ in impacts if b == k])
-                for f in np.unique(np.r_[steps_hit, steps_hit + 1]) / sub + f0:
-                    # the rotation keys may break at both ends of a step with an impact (the spin jumps there)
-                    if np.abs(key_times - f).min() > 0.05:
-                        key_times = np.union1d(key_times, [f])
-                fitted = rot.fit_rotation(lambda t: pose(np.atleast_1d(t))[1], key_times, "QUATERNION",
-                                          math.radians(self.error_bound))
-                fits.append((tk, vk, sk, fitted))
-                worst = max(worst, fitted.max_error)
-                nkeys = max(nkeys, len(tk), len(fitted.frames))
-                step(k + 1)
-        for body, (tk, vk, sk, fitted) in zip(found, fits):
-            obj = body.obj
-            recipe = obj.get(RECIPE)
-            first = recipe.to_dict() if recipe is not None else {
-                "rotation_mode": obj.rotation_mode, "static_location": list(obj.location),
-                "static_quaternion": list(obj.rotation_quaternion), "static_euler": list(obj.rotation_euler),
-                "static_axis_angle": list(obj.rotation_axis_angle)}
-            first.update(frame_start=self.frame_start, frame_end=self.frame_end, density=self.density,
-                         mass=float(body.mass * (self.mass / body.mass if self.mass > 0 else 1.0)))
-            obj.rotation_mode = "QUATERNION"
-            bodies.write_location(obj, tk, vk, sk)
-            write_channel_keys(Target(obj, obj, "", "Object Transforms"), fitted)
-            obj[RECIPE] = first
-        return steps, worst, nkeys, contacts
+            every = f0 + np.arange(frames + 1, dtype=np.float64)
+            loc, _ = pose(every)
+            tk, vk, sk = kin.joint_keys(every, loc, tolerance, min_gap=0.02)
+            key_times = every[::8] if frames % 8 == 0 else np.union1d(every[::8], every[-1:])
+            steps_hit = np.unique([min(int(t / h), steps - 1) for b, t, *_ in impacts if b == k])
+            for f in np.unique(np.r_[steps_hit, steps_hit + 1]) / sub + f0:
+                # the rotation keys may break at both ends of a step with an impact (the spin jumps there)
+                if np.abs(key_times - f).min() > 0.05:
+                    key_times = np.union1d(key_times, [f])
+            fitted = rot.fit_rotation(lambda t: pose(np.atleast_1d(t))[1], key_times, "QUATERNION", error_bound)
+            fits.append((tk, vk, sk, fitted))
+            worst = max(worst, fitted.max_error)
+            nkeys = max(nkeys, len(tk), len(fitted.frames))
+            step(k + 1)
+        return fits, worst, nkeys
 
-    def bake_jointed(self, context: bpy.types.Context, found: list, hangs: list) -> set[str]:
+    def bake_jointed(self, context: bpy.types.Context, found: list, hangs: list, hit_objs: list):
         """Bodies that hang on KeyAnim joints: integrated together with their joints held (core.dynamics.joints),
         colliding with the ground and the colliders inside that integration (core.dynamics.joint_contact), keyed on
-        the joint Empties' channels; ValueError before writing if they cannot be."""
+        the joint Empties' channels; a refusal before writing if they cannot be."""
         objs = [b.obj for b in found]
-        joint_bake.check(objs, hangs, joints._depends_on)
-        hit_objs = mesh_colliders.find(context.scene, objs, base.named_objects(context, "", self.colliders)
-                                       if len(self.colliders) else [])
-        for h in hangs:
-            guard.editable_animation(h.empty)
-        rate = context.scene.render.fps / context.scene.render.fps_base
+        scene = context.scene
+        rate = scene.render.fps / scene.render.fps_base
         scale = np.array([self.mass / b.mass if self.mass > 0 else 1.0 for b in found])
         mass = np.array([b.mass for b in found]) * scale
         moments = np.array([b.moments for b in found]) * scale[:, None]
         frames = self.frame_end - self.frame_start
         sub = joint_bake.SUBSTEPS
+        if frames * sub > rigid.max_steps(len(found)):
+            return self._fail(f"{frames * sub} steps for {len(found)} jointed bodies exceed the 512 MB budget: bake "
+                              "fewer frames")
         colliding = self.ground or bool(hit_objs)
         tris, owner, names = None, np.zeros(0, int), []
-        with base.progress(context, (frames + 1) * (2 if hit_objs else 1) + frames * sub) as step:
-            if hit_objs:
-                sampled = mesh_colliders.sample(hit_objs, self.frame_start, self.frame_end, sub, context.scene, step)
-                tris, owner, names = sampled.per_step(sub), sampled.owner, sampled.names
-            offset = frames + 1 if hit_objs else 0
-            run, kin_world, kin_parents = joint_bake.simulate(
-                found, hangs, mass, moments, np.array(self.velocity, dtype=np.float64),
-                np.array(self.angular_velocity, dtype=np.float64), np.array(self.gravity, dtype=np.float64), rate,
-                self.frame_start, self.frame_end, context.scene, lambda i: step(offset + i), self.limit_restitution,
-                self.ground_height if self.ground else None, tris)
+        velocity, omega = np.array(self.velocity, dtype=np.float64), np.array(self.angular_velocity, dtype=np.float64)
+        gravity, f0, f1 = np.array(self.gravity, dtype=np.float64), self.frame_start, self.frame_end
+        restitution, ground = self.limit_restitution, self.ground_height if self.ground else None
+        offset = frames + 1 if hit_objs else 0
+        try:
+            with self.progress(context, (frames + 1) * (2 if hit_objs else 1) + frames * sub) as step:
+                if hit_objs:
+                    sampled = mesh_colliders.sample(hit_objs, f0, f1, sub, scene, step)
+                    tris, owner, names = sampled.per_step(sub), sampled.owner, sampled.names
+                # joint_bake.simulate samples the unbaked parents' frames before it integrates: the main thread waits
+                yield modal.MainWaits(offset + frames + 1)
+                run, kin_world, kin_parents = joint_bake.simulate(
+                    found, hangs, mass, moments, velocity, omega, gravity, rate, f0, f1, scene,
+                    lambda i: step(offset + i), restitution, ground, tris)
+        except ValueError as exc:
+            return self._fail(str(exc))
+        yield                                     # the keys' values and the writes, in the main thread
+        scene.frame_set(self.frame_start)
         t = run.trajectory
         worlds = [joint_bake.world_matrices(b, t.centres[:, k], t.quats[:, k]) for k, b in enumerate(found)]
         every = float(self.frame_start) + np.arange(frames * sub + 1, dtype=np.float64) / sub
@@ -222,8 +287,8 @@ class KEYANIM_OT_bake_rigid_body(base.RigOperator):
             values = joint_bake.channel_values(h, worlds[k], worlds[k][0], parent)
             past = joint_bake.past_limits(h, values)
             if past > 1e-6:
-                raise ValueError(f"the integrated {h.kind.lower()} joint of {body.obj.name!r} passes its limits by "
-                                 f"{past:.2e}: its Limit constraints are not the ones the bake read")
+                return self._fail(f"the integrated {h.kind.lower()} joint of {body.obj.name!r} passes its limits by "
+                                  f"{past:.2e}: its Limit constraints are not the ones the bake read")
             # a limited or colliding joint is keyed from every step (its stops are kinks between frames), a free one
             # per frame
             at = slice(None) if h.bounds is not None or colliding else slice(None, None, sub)
@@ -231,23 +296,26 @@ class KEYANIM_OT_bake_rigid_body(base.RigOperator):
                 values = np.clip(values, h.bounds[0], h.bounds[1])
             writes.append((every[at], values[at]))
         nkeys = 0
-        for body, h, (times, values) in zip(found, hangs, writes):
-            empty, obj = h.empty, body.obj
-            recipe = obj.get(RECIPE)
-            first = recipe.to_dict() if recipe is not None else {
-                "joint": empty.name, "rotation_mode": empty.rotation_mode, "static_location": list(empty.location),
-                "static_quaternion": list(empty.rotation_quaternion), "static_euler": list(empty.rotation_euler)}
-            first.update(frame_start=self.frame_start, frame_end=self.frame_end, density=self.density,
-                         mass=float(mass[objs.index(obj)]), joint=empty.name, kind=h.kind, axis=h.axis)
-            nkeys = max(nkeys, joint_bake.write(h, times, values, self.tolerance))
-            obj[RECIPE] = first
+        with guard.uninterrupted():               # Ctrl-C: every joint written or none
+            for body, h, (times, values) in zip(found, hangs, writes):
+                empty, obj = h.empty, body.obj
+                recipe = obj.get(RECIPE)
+                first = recipe.to_dict() if recipe is not None else {
+                    "joint": empty.name, "rotation_mode": empty.rotation_mode,
+                    "static_location": list(empty.location), "static_quaternion": list(empty.rotation_quaternion),
+                    "static_euler": list(empty.rotation_euler)}
+                first.update(frame_start=self.frame_start, frame_end=self.frame_end, density=self.density,
+                             mass=float(mass[objs.index(obj)]), joint=empty.name, kind=h.kind, axis=h.axis)
+                nkeys = max(nkeys, joint_bake.write(h, times, values, self.tolerance))
+                obj[RECIPE] = first
         hits = f", {len(run.events)} limit hits" if any(h.limits is not None for h in hangs) else ""
         deep = f", no vertex deeper than {run.penetration.max():.1e} behind the ground or a collider" \
             if colliding else ""
+        shared = "".join(dict.fromkeys(guard.shared_note(h.empty) for h in hangs))
         base.report(self, context, f"baked {len(objs)} jointed rigid bodies over frames {self.frame_start}-"
                                  f"{self.frame_end} ({frames * sub} steps): joints held within "
                                  f"{run.residual.max():.1e} by the integration{hits}{deep}, keyed on the joint "
-                                 f"Empties ({nkeys} keys per channel at most)")
+                                 f"Empties ({nkeys} keys per channel at most){shared}")
         if colliding:
             h = 1.0 / (rate * sub)
             contacts = []
@@ -256,7 +324,7 @@ class KEYANIM_OT_bake_rigid_body(base.RigOperator):
                 contacts.append({"frame": self.frame_start + t * rate, "body": objs[body].name,
                                  "collider": "ground" if z_ground or not names else
                                  _nearest_collider(point, tris, owner, names, t, h), "speed": arrival})
-            context.scene[CONTACTS] = json.dumps(contacts)
+            scene[CONTACTS] = json.dumps(contacts)
             base.report(self, context, mesh_colliders.contact_summary(
                 contacts, [o.name for o in hit_objs] + (["ground"] if self.ground else [])))
         return {"FINISHED"}
@@ -289,6 +357,27 @@ class KEYANIM_OT_bake_rigid_body(base.RigOperator):
                                                                                                    names, t, h),
                              "impulse": impulse})
         return run.trajectory, contacts, run.impacts
+
+
+class _StepContext:
+    """The context collide() is given: Blender's own, except for a window manager whose progress calls count into
+    the bake's step callback (one indicator for the whole bake; the job's counter when it computes in a thread)."""
+
+    def __init__(self, context: bpy.types.Context, step) -> None:
+        self._context, self._step = context, step
+        self.window_manager = self
+
+    def __getattr__(self, name: str):
+        return getattr(self._context, name)
+
+    def progress_begin(self, low: float, high: float) -> None:
+        """The bake's indicator is already open."""
+
+    def progress_update(self, done: float) -> None:
+        self._step(int(done))
+
+    def progress_end(self) -> None:
+        """Closed by the bake."""
 
 
 def _nearest_collider(point: np.ndarray, tris: np.ndarray, owner: np.ndarray, names: list, t: float,

@@ -76,10 +76,10 @@ def esc_at_first_step(steps_seen):
 
 @pytest.fixture
 def background():
-    """bpy.ops.keyanim.bake_spring / bake_particles run as BackgroundBake.background (Blender looks the method up
+    """bpy.ops.keyanim.bake_spring / bake_particles / solve_ik_to_keys / bake_rigid_body run as BackgroundBake.background (Blender looks the method up
     on the class at each call); `run(op, **kw)` calls one that way, `op(**kw)` still executes synchronously."""
     classes = [bpy.types.KEYANIM_OT_bake_spring, bpy.types.KEYANIM_OT_bake_particles,
-               bpy.types.KEYANIM_OT_solve_ik_to_keys]
+               bpy.types.KEYANIM_OT_solve_ik_to_keys, bpy.types.KEYANIM_OT_bake_rigid_body]
     modal = module("operators.modal")
     routed: list = []
 
@@ -187,6 +187,82 @@ def test_an_invoked_bake_refused_by_its_checks_changes_nothing(clean_scene, back
     assert guard.fingerprint() == before
 
 
+def rigid_scene(path: str) -> tuple[dict, list]:
+    """A rigid bake of each of bake_rigid_body's three paths: its operator arguments and the objects it keys. Free:
+    a spinning brick thrown up; contacts: a tilted brick dropped onto a floor box named as a collider (its frames
+    sampled by Blender first); jointed: a rod hinged to a base (a kinematic parent whose frames are sampled first)."""
+    from .test_bodies import box
+    from .test_joints_bake import hanging_rods
+
+    if path == "jointed":
+        base = box("Base", (0.3, 0.3, 0.1), (0.0, 0.0, 0.05))
+        rods, pivots = hanging_rods([0.6])
+        assert bpy.ops.keyanim.add_joint(object=rods[0].name, target=base.name, kind="HINGE", axis="Y",
+                                         use_pivot=True, pivot=tuple(pivots[0])) == {"FINISHED"}
+        empty = next(o for o in bpy.data.objects if o.type == "EMPTY")
+        return dict(object=rods[0].name, frame_start=1, frame_end=24, density=500.0), [rods[0], empty]
+    brick = box("Brick", (0.4, 0.2, 0.1))
+    brick.location.z = 2.0 if path == "free" else 0.8
+    brick.rotation_euler = (0.3, 0.2, 0.1)
+    bpy.context.view_layer.update()
+    if path == "free":
+        return dict(object=brick.name, frame_start=1, frame_end=30, velocity=(1.0, 0.0, 2.0),
+                    angular_velocity=(0.0, 3.0, 1.0)), [brick]
+    floor = box("Floor", (4.0, 4.0, 0.2), (0.0, 0.0, -0.1))
+    return dict(object=brick.name, frame_start=1, frame_end=14, colliders=[{"name": floor.name}]), [brick, floor]
+
+
+RIGID_PATHS = ["free", "contacts", "jointed"]
+
+
+@pytest.fixture
+def reads_done(monkeypatch):
+    """The job's progress when Job.start returned to the caller (the main thread's wait for MainWaits)."""
+    modal = module("operators.modal")
+    original, seen = modal.Job.start, []
+
+    def start(job, threaded=True):
+        out = original(job, threaded)
+        seen.append((job.done, job.thread is not None))
+        return out
+
+    monkeypatch.setattr(modal.Job, "start", start)
+    return seen
+
+
+@pytest.mark.parametrize("path", RIGID_PATHS)
+def test_esc_cancels_a_rigid_bake_with_the_file_and_frame_unchanged(clean_scene, background, esc_at_first_step,
+                                                                    path):
+    """Esc at the computation's first step (free: after the integration; contacts and jointed: at the first
+    frame Blender samples in the thread, while the main thread waits): nothing written, the frame put back."""
+    guard = module("keyanim_addon.blender.guard")
+    kwargs, _ = rigid_scene(path)
+    bpy.context.scene.frame_set(7)
+    before = guard.fingerprint()
+    assert background(bpy.ops.keyanim.bake_rigid_body, **kwargs) == {"CANCELLED"}
+    assert esc_at_first_step == [False]
+    assert guard.fingerprint() == before and bpy.context.scene.frame_current == 7
+    assert module("operators.modal").Job.current is None
+
+
+@pytest.mark.parametrize("path", RIGID_PATHS)
+def test_an_invoked_rigid_bake_writes_exactly_the_keys_of_execute(clean_scene, background, steps_seen, reads_done,
+                                                                  path):
+    """The bake computed in the thread writes the keys and recipe that execute writes (restored in between), and
+    Blender's frames (colliders, kinematic parents) were sampled before the main thread went on."""
+    kwargs, objs = rigid_scene(path)
+    assert background(bpy.ops.keyanim.bake_rigid_body, **kwargs) == {"FINISHED"}
+    assert steps_seen[0] and not any(steps_seen[0])   # every step in the worker thread
+    frames = kwargs["frame_end"] - kwargs["frame_start"]
+    done, threaded = reads_done[0]
+    assert threaded and (path == "free" or done > frames + 1), reads_done   # free: nothing to wait for
+    threaded_keys, threaded_props = [all_keys(o) for o in objs], [props(o) for o in objs]
+    assert threaded_keys[-1 if path == "jointed" else 0] and threaded_props[0]
+    assert bpy.ops.keyanim.restore_rigid_body(object=kwargs["object"]) == {"FINISHED"}
+    assert bpy.ops.keyanim.bake_rigid_body(**kwargs) == {"FINISHED"}
+    assert [all_keys(o) for o in objs] == threaded_keys and [props(o) for o in objs] == threaded_props
+
+
 def in_window(tmp_path, *args: str) -> dict:
     """Run cancel_window.py in Blender's GUI under Xvfb (the Debian Blender 4.3 stage); skip where there is no
     Blender executable or no xvfb-run."""
@@ -215,3 +291,18 @@ def test_a_spring_bake_left_to_run_in_blenders_window_writes_its_keys(keyanim, t
     got = in_window(tmp_path, "finish")
     assert got["ended"] and not got["unchanged"], got
     assert got["keys"][0] > 3 and "spring follow-through" in got["report"], got
+
+
+def test_esc_in_blenders_window_cancels_a_running_rigid_bake(keyanim, tmp_path):
+    """Six bricks resting on a floor box over 3,000 frames (minutes of contacts): invoke returns once Blender has
+    sampled the floor's 3,001 frames, Esc pressed while the thread integrates stops it with nothing changed."""
+    got = in_window(tmp_path, "rigid")
+    assert got["computing_at_esc"] and got["progress_at_esc"][0] < got["progress_at_esc"][1], got
+    assert got["progress_at_esc"][0] > 3001, got                  # past the floor's frames when the window took Esc
+    assert got["ended"] and got["unchanged"] and got["seconds_to_stop"] < 5.0, got
+
+
+def test_a_rigid_bake_left_to_run_in_blenders_window_writes_its_keys(keyanim, tmp_path):
+    got = in_window(tmp_path, "rigid", "finish")
+    assert got["ended"] and not got["unchanged"], got
+    assert len(got["keys"]) == 7 and min(got["keys"]) >= 2 and "baked 1 rigid bodies" in got["report"], got
