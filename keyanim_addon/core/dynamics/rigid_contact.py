@@ -21,7 +21,7 @@ from typing import Callable, Optional
 
 import numpy as np
 
-from . import collide
+from . import collide, edge_contact
 from .rigid import Trajectory, _axis_rotation, _bodies, _matrix, _sequence, _state, max_steps
 
 BISECTIONS = 24
@@ -100,10 +100,24 @@ def _pair_distances(p: np.ndarray, side: np.ndarray, tris: np.ndarray,
 
 
 def _distances(p: np.ndarray, side: np.ndarray, tris: Optional[np.ndarray], pairs: tuple, ground: Optional[float],
-               tri_index_of_body: Optional[np.ndarray] = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+               feats: Optional[tuple] = None, ids: Optional[np.ndarray] = None,
+               fpairs: Optional[edge_contact.FeaturePairs] = None) -> tuple[np.ndarray, ...]:
     """Signed distance (B, K) of every vertex p (B, K, 3) to the nearest surface, its unit normal (B, K, 3) toward
-    the outside and the triangle index (−1: the ground, −2: none). `side` (B, K, T') holds the start side of each
-    candidate pair; pairs = (body, vertex, triangle) index arrays of the candidates."""
+    the outside, the triangle index (−1: the ground, −2: none) and the contact points (the vertices). `side`
+    holds the start side of each candidate pair; pairs = (body, vertex, triangle) index arrays of the
+    candidates. With the bodies' features (`feats`, bodies `ids`, their pairs `fpairs`) the edge and face slots
+    of `edge_contact` follow the K vertices in each array (B, K + E + F)."""
+    dist, normal, which = _vertex_distances(p, side, tris, pairs, ground)
+    if feats is None or fpairs is None:
+        return dist, normal, which, p
+    fd, fn, fpt, fw = edge_contact.slot_distances(feats[0], ids, p, tris, fpairs)
+    return (np.concatenate([dist, fd], axis=1), np.concatenate([normal, fn], axis=1),
+            np.concatenate([which, fw], axis=1), np.concatenate([p, fpt], axis=1))
+
+
+def _vertex_distances(p: np.ndarray, side: np.ndarray, tris: Optional[np.ndarray], pairs: tuple,
+                      ground: Optional[float]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The vertices' part of `_distances`."""
     b, k = p.shape[:2]
     dist = np.full((b, k), np.inf)
     normal = np.zeros((b, k, 3))
@@ -127,24 +141,31 @@ def _distances(p: np.ndarray, side: np.ndarray, tris: Optional[np.ndarray], pair
 
 
 def _near_pairs(st: "_Bodies", ids: np.ndarray, pairs: tuple, side: np.ndarray, tris: Optional[np.ndarray],
-                tau: np.ndarray, g: np.ndarray, tol: np.ndarray,
-                tri_speed: float) -> tuple[tuple, np.ndarray, np.ndarray]:
+                tau: np.ndarray, g: np.ndarray, tol: np.ndarray, tri_speed: float, feats: Optional[tuple] = None,
+                fpairs: Optional[edge_contact.FeaturePairs] = None) -> tuple[tuple, np.ndarray, np.ndarray, object]:
     """The candidate pairs of bodies `ids` that can get behind their triangle within a flight of tau: a pair's
     distance is negative only while its plane distance is, which changes no faster than the vertex and the
     triangle move, so a pair whose plane distance at the start exceeds how far they can travel
     ((|v| + |ω|max·r + triangle speed)·τ + |g|τ²/2, |ω|max = |L|/Imin) stays outside all along; the others (and
-    their sides), for the bisection of the time of impact; and each body's bound on that rate over the flight."""
+    their sides), for the bisection of the time of impact; and each body's bound on that rate over the flight.
+    The feature pairs (`fpairs`) are kept the same way by the distance between their features."""
     pb = pairs[0]
-    if tris is None or not len(pb):
-        return pairs, side, np.zeros(len(ids))
+    if tris is None or not (len(pb) or (fpairs is not None and (len(fpairs.eb) or len(fpairs.fb)))):
+        return pairs, side, np.zeros(len(ids)), fpairs
     *_, verts = st.flight(ids, np.zeros(len(ids)), g, order=2)
-    _, _, d0 = _pair_distances(verts, side, tris, pairs)
     omega = np.linalg.norm(st.m[ids], axis=1) / st.moments[ids].min(axis=1)
     reach = np.linalg.norm(st.hull[ids], axis=2).max(axis=1)
     speed = np.linalg.norm(st.v[ids], axis=1) + omega * reach + tri_speed
     travel = speed * tau + 0.5 * float(np.linalg.norm(g)) * tau * tau
-    keep = d0 <= 1.01 * travel[pb] + 2.0 * tol[pb] + 1e-9
-    return tuple(a[keep] for a in pairs), side[keep], 1.01 * (speed + float(np.linalg.norm(g)) * tau)
+    reach_of = 1.01 * travel + 2.0 * tol + 1e-9
+    if len(pb):
+        _, _, d0 = _pair_distances(verts, side, tris, pairs)
+        keep = d0 <= reach_of[pb]
+        pairs, side = tuple(a[keep] for a in pairs), side[keep]
+    if fpairs is not None:
+        _, se, sf = edge_contact.min_signed(feats[0], ids, verts, tris, fpairs, len(ids))
+        fpairs = fpairs.edge_keep(se <= reach_of[fpairs.eb]).face_keep(sf <= reach_of[fpairs.fb])
+    return pairs, side, 1.01 * (speed + float(np.linalg.norm(g)) * tau), fpairs
 
 
 class _Bodies:
@@ -179,10 +200,13 @@ def simulate(mass: np.ndarray, moments: np.ndarray, hull: np.ndarray, centres: n
              quats: np.ndarray, omega: np.ndarray, h: float, steps: int, gravity=(0.0, 0.0, -9.81),
              surfaces: Surfaces = Surfaces(ground=0.0), restitution: float | np.ndarray = 0.5,
              friction: float | np.ndarray = 0.5, rest_speed: Optional[float] = None, max_impacts: int = 4,
-             iterations: int = 10, t0: float = 0.0, step: Callable[[int], None] = lambda done: None) -> ContactRun:
+             iterations: int = 10, t0: float = 0.0, step: Callable[[int], None] = lambda done: None,
+             faces: Optional[list] = None) -> ContactRun:
     """Integrate B bodies (principal moments, vertices `hull` (B, K, 3) in the principal frame about the centre
     of mass) for `steps` steps of h under gravity, colliding with `surfaces`; quats map principal frame → world,
-    omega is the world angular velocity at the start."""
+    omega is the world angular velocity at the start. With `faces` (per body its triangles (F, 3) as indices
+    into its hull) the bodies' edges meet the triangles' edges and the triangles' vertices meet the bodies' faces
+    too (`edge_contact`); without, only the vertices collide."""
     mass, moments = _bodies(mass, moments)
     nb = len(mass)
     hull = np.asarray(hull, dtype=np.float64)
@@ -210,6 +234,9 @@ def simulate(mass: np.ndarray, moments: np.ndarray, hull: np.ndarray, centres: n
         if tris.ndim != 4 or tris.shape[2:] != (3, 3) or len(tris) not in (1, steps + 1) or not np.isfinite(tris).all():
             raise ValueError(f"triangles must be finite (T, 3, 3) or ({steps + 1}, T, 3, 3), got {np.shape(tris)}")
     surf = Surfaces(surfaces.ground, tris)
+    feats = None
+    if faces is not None and tris is not None:
+        feats = (edge_contact.body_features(hull, list(faces)), edge_contact.collider_features(tris[0]))
     q /= np.linalg.norm(q, axis=1, keepdims=True)
     m = np.einsum("bji,bj->bi", _matrix(q), w) * moments
     st = _Bodies(mass, moments, hull, x, v, q, m)
@@ -233,7 +260,7 @@ def simulate(mass: np.ndarray, moments: np.ndarray, hull: np.ndarray, centres: n
         start_centres = st.x.copy()
         wtri = surf.velocity(i, h)
         tri_speed = surf.speed(i, h)
-        kick = _resting(st, start_verts, surf, i, tol_c, wtri, g, h, mu, slow, iterations)
+        kick = _resting(st, start_verts, surf, i, tol_c, wtri, g, h, mu, slow, iterations, feats)
         done = np.zeros(nb)
         active = np.arange(nb)
         for it in range(max_impacts + 1):
@@ -241,8 +268,9 @@ def simulate(mass: np.ndarray, moments: np.ndarray, hull: np.ndarray, centres: n
                 break
             tau = (1.0 - done[active]) * h
             xe, ve, qe, me, verts = st.flight(active, tau, g)
-            pairs, side = _candidates(st, active, verts, surf, i, done[active])
-            dist, _, _ = _distances(verts, side, surf.at(i, np.ones(len(active))), pairs, surf.ground)
+            pairs, side, fpairs = _candidates(st, active, verts, surf, i, done[active], feats=feats)
+            dist, _, _, _ = _distances(verts, side, surf.at(i, np.ones(len(active))), pairs, surf.ground, feats,
+                                       active, fpairs)
             hit = (dist.min(axis=1) < -tol_c[active]) & (it < max_impacts)
             free = active[~hit]
             st.x[free], st.v[free], st.q[free], st.m[free] = xe[~hit], ve[~hit], qe[~hit], me[~hit]
@@ -253,12 +281,15 @@ def simulate(mass: np.ndarray, moments: np.ndarray, hull: np.ndarray, centres: n
             lo, hi = np.zeros(len(ids)), tau[hit]
             sub_pairs = _subset(pairs, hit)
             sub_side = side[hit[pairs[0]]] if len(pairs[0]) else side
-            sub_pairs, sub_side, rate = _near_pairs(st, ids, sub_pairs, sub_side, surf.at(i, done[ids]), hi, g,
-                                                    tol_c[ids], tri_speed)
-            lo, hi = _bisect(st, ids, lo, hi, g, surf, i, done[ids], h, sub_pairs, sub_side, rate, tol_c[ids])
+            sub_f = None if fpairs is None else fpairs.subset(hit)
+            sub_pairs, sub_side, rate, sub_f = _near_pairs(st, ids, sub_pairs, sub_side, surf.at(i, done[ids]), hi, g,
+                                                           tol_c[ids], tri_speed, feats, sub_f)
+            lo, hi = _bisect(st, ids, lo, hi, g, surf, i, done[ids], h, sub_pairs, sub_side, rate, tol_c[ids], feats,
+                             sub_f)
             xc, vc, qc, mc, vert_c = st.flight(ids, lo, g)
             st.x[ids], st.v[ids], st.q[ids], st.m[ids] = xc, vc, qc, mc
-            dc, nc, wc = _distances(vert_c, sub_side, surf.at(i, done[ids] + lo / h), sub_pairs, surf.ground)
+            dc, nc, wc, vert_c = _distances(vert_c, sub_side, surf.at(i, done[ids] + lo / h), sub_pairs, surf.ground,
+                                            feats, ids, sub_f)
             touching = dc < tol_c[ids, None] + 1e-9
             tri_v = np.zeros(dc.shape + (3,))
             if wtri is not None:
@@ -274,7 +305,7 @@ def simulate(mass: np.ndarray, moments: np.ndarray, hull: np.ndarray, centres: n
         if kick is not None:
             st.v[kick[0]] += kick[1]
             st.m[kick[0]] += np.einsum("bji,bj->bi", _matrix(st.q[kick[0]]), kick[2])
-        _push_out(st, surf, i, tol_c, (start_verts, start_centres))
+        _push_out(st, surf, i, tol_c, (start_verts, start_centres), feats)
         if not (np.isfinite(st.x).all() and np.isfinite(st.q).all()):
             raise ValueError(f"the rigid-body contact run diverged at t = {t0 + (i + 1) * h:.6g} s")
         record(i + 1)
@@ -284,7 +315,8 @@ def simulate(mass: np.ndarray, moments: np.ndarray, hull: np.ndarray, centres: n
 
 def _bisect(st: _Bodies, ids: np.ndarray, lo: np.ndarray, hi: np.ndarray, g: np.ndarray, surf: Surfaces, i: int,
             done: np.ndarray, h: float, pairs: tuple, side: np.ndarray, rate: np.ndarray,
-            tol: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            tol: np.ndarray, feats: Optional[tuple] = None,
+            fpairs: Optional[edge_contact.FeaturePairs] = None) -> tuple[np.ndarray, np.ndarray]:
     """Times of impact of bodies `ids` by BISECTIONS halvings of [lo, hi] (outside at lo, inside at hi). After each
     halving the pairs whose plane distance exceeds their body's `rate` × the new interval (+ 2 tol) are dropped:
     they cannot get behind within it, so the outcome is that of testing every pair, at the cost of the near ones."""
@@ -298,11 +330,17 @@ def _bisect(st: _Bodies, ids: np.ndarray, lo: np.ndarray, hi: np.ndarray, g: np.
         if tris is not None and len(pb):
             d, _, plane = _pair_distances(vm, side, tris, (pb, pk, pt))
             np.minimum.at(low, pb, d)
+        if fpairs is not None and tris is not None:
+            flow, se, sf = edge_contact.min_signed(feats[0], ids, vm, tris, fpairs, nb)
+            low = np.minimum(low, flow)
         inside = low < 0
         hi, lo = np.where(inside, mid, hi), np.where(inside, lo, mid)
         if tris is not None and len(pb):
             keep = plane <= rate[pb] * (hi - lo)[pb] + 2.0 * tol[pb] + 1e-9
             pb, pk, pt, side = pb[keep], pk[keep], pt[keep], side[keep]
+        if fpairs is not None and tris is not None:
+            reach = rate * (hi - lo) + 2.0 * tol + 1e-9
+            fpairs = fpairs.edge_keep(se <= reach[fpairs.eb]).face_keep(sf <= reach[fpairs.fb])
     return lo, hi
 
 
@@ -318,12 +356,14 @@ def _subset(pairs: tuple, hit: np.ndarray) -> tuple:
 
 def _candidates(st: _Bodies, active: np.ndarray, verts_end: np.ndarray, surf: Surfaces, i: int,
                 frac: np.ndarray, verts0: Optional[np.ndarray] = None,
-                centres: Optional[np.ndarray] = None) -> tuple[tuple, np.ndarray]:
+                centres: Optional[np.ndarray] = None, feats: Optional[tuple] = None) -> tuple[tuple, np.ndarray, object]:
     """(body, vertex, triangle) candidates whose boxes over the sub-step overlap, with the outside of each pair:
-    the side of the triangle's plane the body's centre is on at the start of the sub-step (or `centres`)."""
+    the side of the triangle's plane the body's centre is on at the start of the sub-step (or `centres`); and
+    with the bodies' features (`feats`) their edge and face pairs (`edge_contact.pairs`), else None."""
     empty = (np.zeros(0, int), np.zeros(0, int), np.zeros(0, int))
+    none = None if feats is None else edge_contact.empty_pairs()
     if surf.triangles is None:
-        return empty, np.zeros(0)
+        return empty, np.zeros(0), none
     if verts0 is None:
         verts0 = st.x[active][:, None] + np.einsum("bij,bkj->bki", _matrix(st.q[active]), st.hull[active])
         centres = st.x[active]
@@ -334,7 +374,9 @@ def _candidates(st: _Bodies, active: np.ndarray, verts_end: np.ndarray, surf: Su
     # one broadphase over the step's triangle boxes (both ends), then per (body, triangle) all its vertices
     pb, pt = surf.grid(i).pairs(lo - pad, hi + pad)
     if not len(pb):
-        return empty, np.zeros(0)
+        return empty, np.zeros(0), none
+    fpairs = None if feats is None else edge_contact.pairs(feats[0], feats[1], active, verts0, verts_end, t0, pb,
+                                                           pt, pad[:, 0])
     k = st.hull.shape[1]
     pb, pt = np.repeat(pb, k), np.repeat(pt, k)
     pk = np.tile(np.arange(k), len(pb) // k)
@@ -343,18 +385,26 @@ def _candidates(st: _Bodies, active: np.ndarray, verts_end: np.ndarray, surf: Su
     centre = verts0.mean(axis=1) if centres is None else centres
     s = np.sign(np.einsum("ij,ij->i", centre[pb] - tri0[:, 0], face))
     side = np.where(s == 0, 1.0, s)
-    return (pb, pk, pt), side
+    if feats is not None:
+        # with the features, a vertex behind a triangle's plane at the start is no contact of it: inside a convex
+        # collider near an edge the deepest face is not the one the vertex came through (edge_contact.BEHIND)
+        plane = side * np.einsum("ij,ij->i", verts0[pb, pk] - tri0[:, 0], face) / np.linalg.norm(face, axis=1)
+        keep = plane >= -edge_contact.BEHIND * feats[0].size[active[pb]]
+        pb, pk, pt, side = pb[keep], pk[keep], pt[keep], side[keep]
+    return (pb, pk, pt), side, fpairs
 
 
 def _resting(st: _Bodies, verts: np.ndarray, surf: Surfaces, i: int, tol_c: np.ndarray, wtri: Optional[np.ndarray],
-             g: np.ndarray, h: float, mu: np.ndarray, slow: float, iterations: int) -> Optional[tuple]:
+             g: np.ndarray, h: float, mu: np.ndarray, slow: float, iterations: int,
+             feats: Optional[tuple] = None) -> Optional[tuple]:
     """Contact forces of the vertices resting on a surface at the step's start (touching, not hitting faster
     than `slow`): impulses that stop them sinking over the step under gravity, with friction; half of them
     applied now (in place), the other half returned (bodies, Δv, ΔL world) for the step's end, so that they
     act as constant forces over the step."""
     every = np.arange(len(st.mass))
-    pairs, side = _candidates(st, every, verts, surf, i, np.zeros(len(every)))
-    d, n, w = _distances(verts, side, surf.at(i, np.zeros(len(every))), pairs, surf.ground)
+    pairs, side, fpairs = _candidates(st, every, verts, surf, i, np.zeros(len(every)), feats=feats)
+    d, n, w, verts = _distances(verts, side, surf.at(i, np.zeros(len(every))), pairs, surf.ground, feats, every,
+                                fpairs)
     omega = np.einsum("bij,bj->bi", _matrix(st.q), st.m / st.moments)
     tri_v0 = np.zeros(d.shape + (3,)) if wtri is None else np.where((w >= 0)[..., None], wtri[np.maximum(w, 0)], 0.0)
     un = np.einsum("bkj,bkj->bk", st.v[:, None] + np.cross(omega[:, None], verts - st.x[:, None]) - tri_v0, n)
@@ -456,13 +506,14 @@ def _mv(m: np.ndarray, x: np.ndarray) -> np.ndarray:
     return (m @ x[:, :, None])[:, :, 0]
 
 
-def _push_out(st: _Bodies, surf: Surfaces, i: int, tol_c: np.ndarray, verts0: tuple) -> None:
+def _push_out(st: _Bodies, surf: Surfaces, i: int, tol_c: np.ndarray, verts0: tuple,
+              feats: Optional[tuple] = None) -> None:
     """Move bodies whose vertices end the step behind a surface (sides as at the step's start, `verts0`) back out
     along the deepest vertex's normal, and remove their velocity into it."""
     ids = np.arange(len(st.mass))
     *_, verts = st.flight(ids, np.zeros(len(ids)), np.zeros(3))
-    pairs, side = _candidates(st, ids, verts, surf, i, np.zeros(len(ids)), verts0[0], verts0[1])
-    d, n, _ = _distances(verts, side, surf.at(i, np.ones(len(ids))), pairs, surf.ground)
+    pairs, side, fpairs = _candidates(st, ids, verts, surf, i, np.zeros(len(ids)), verts0[0], verts0[1], feats)
+    d, n, _, _ = _distances(verts, side, surf.at(i, np.ones(len(ids))), pairs, surf.ground, feats, ids, fpairs)
     deep = d.argmin(axis=1)
     depth = d[ids, deep]
     bad = depth < -tol_c
