@@ -332,8 +332,9 @@ class KEYANIM_OT_bake_rigid_body(modal.BackgroundBake, base.RigOperator):
     def collide(self, context: bpy.types.Context, found: list, hit_objs: list, mass: np.ndarray,
                 moments: np.ndarray, quats0: np.ndarray, omega: np.ndarray, g: np.ndarray, h: float,
                 sub: int) -> tuple:
-        """The bodies' contact run among the ground and the colliders' triangles per step: the trajectory and
-        the impacts as (frame, body, collider) records."""
+        """The bodies' contact run among the ground and the colliders' triangles per step (the bodies' vertices,
+        edges and faces against the triangles' faces, edges and vertices): the trajectory and the impacts as
+        (frame, body, collider) records."""
         settings = [b.obj.keyanim_body for b in found]
         k = max(len(b.hull) for b in found)
         hull = np.array([np.concatenate([b.hull, np.repeat(b.hull[-1:], k - len(b.hull), axis=0)]) for b in found])
@@ -347,7 +348,8 @@ class KEYANIM_OT_bake_rigid_body(modal.BackgroundBake, base.RigOperator):
             run = rigid_contact.simulate(mass, moments, hull, [b.centre for b in found],
                                          np.tile(self.velocity, (len(found), 1)), quats0, omega, h, frames * sub,
                                          g, surfaces, [s.restitution for s in settings], [s.friction for s in settings],
-                                         step=lambda i: step((frames + 1 if hit_objs else 0) + i))
+                                         step=lambda i: step((frames + 1 if hit_objs else 0) + i),
+                                         faces=[b.faces for b in found])
         rate = 1.0 / (h * sub)
         contacts = []
         for body, t, point, normal, impulse in run.impacts:

@@ -4,7 +4,7 @@ objects per frame with mathutils.bvhtree."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import bpy
 import numpy as np
@@ -49,6 +49,9 @@ class Body:
     offset: np.ndarray
     hull: np.ndarray
     """The mesh's vertices in the principal frame about the centre of mass (the contact points)."""
+    faces: np.ndarray = field(default_factory=lambda: np.zeros((0, 3), np.int64))
+    """The mesh's triangles (F, 3) as indices into `hull`: its edges and faces meet the colliders' edges and
+    vertices (core.dynamics.edge_contact)."""
 
     def object_pose(self, centres: np.ndarray, quats: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Object locations (F, 3) and rotation quaternions (F, 4) for principal-frame poses."""
@@ -74,7 +77,7 @@ def rigid_body(obj: bpy.types.Object, density: float, depsgraph: bpy.types.Depsg
     except ValueError as exc:
         raise ValueError(f"{obj.name!r}: {exc}") from None
     offset = rot0.T @ (props.centre - m[:3, 3])
-    return Body(obj, props.mass, moments, props.centre, axes, rot0, offset, (v - props.centre) @ axes)
+    return Body(obj, props.mass, moments, props.centre, axes, rot0, offset, (v - props.centre) @ axes, tri)
 
 
 def write_location(obj: bpy.types.Object, tk: np.ndarray, vk: np.ndarray, sk: np.ndarray) -> None:
