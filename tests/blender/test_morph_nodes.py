@@ -178,8 +178,8 @@ def test_cross_dissolve_dialog_draws_only_what_applies_and_flags_missing_images(
 
 def test_inside_every_morph_group_no_node_covers_another_and_titles_are_short(morph_files):
     """The groups KeyAnim generates (map-reading, with 4.x's bilinear taps where it builds them, the dissolve,
-    Baked Warps' mix and 5.x's node-computed field) are laid out in columns by link depth: no two node boxes overlap (sizes as drawn,
-    or estimated from their rows headless) and every node's title fits 24 characters."""
+    Baked Warps' mix and 5.x's node-computed field) are laid out in columns by link depth: no two node boxes
+    overlap (sizes as drawn, or estimated from their rows headless) and every node's title fits 24 characters."""
     tmp_path, *_ = morph_files
     for method in ("MESH", "FEATURE", "DISSOLVE"):
         assert add_morph(tmp_path, method, warp_mode="BAKED") == {"FINISHED"}

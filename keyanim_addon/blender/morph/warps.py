@@ -7,8 +7,8 @@ half-float multilayer EXR (layer "Warp", RGBA passes "Source" and "Target": the 
 pass, so a frame is one file read). The group "KeyAnim Baked Warps" mixes them by its keyable Dissolve input: one
 Mix node where both warped images are opaque (opaque images, clamped borders), else "KeyAnim Baked Warps (Alpha)"
 mixes alpha apart too (the compositor's Mix keeps the first input's alpha), which costs about as much again on
-4.3. So the warp timing is baked and the dissolve stays keyable, as with baked maps, and the render
-equals the core's frame within half-float rounding. The saved .blend needs no KeyAnim to render.
+4.3. So the warp timing is baked and the dissolve stays keyable, as with baked maps, and the render equals the
+core's frame within half-float rounding. The saved .blend needs no KeyAnim to render.
 """
 from __future__ import annotations
 
@@ -34,8 +34,6 @@ GROUP_PROPERTY = "keyanim_baked_warps"
 SOURCES_PROPERTY = ("keyanim_warp_source", "keyanim_warp_target")
 """On the morph node: the two images the warps were baked from (ID pointers, so they stay in the file), which
 Live Edit morphs and re-bakes from."""
-FRAMES_PROPERTY = "keyanim_warp_frames"
-"""On the morph node: the frame count of the baked sequence."""
 
 
 def frame_path(directory: str, frame: int) -> str:
@@ -63,8 +61,9 @@ def bake_warps(source: bpy.types.Image, target: bpy.types.Image, spec: morph.Mor
                directory: str, progress: Optional[Callable[[int, int], None]] = None
                ) -> tuple[str, baked.BakeStats, bool]:
     """Warp the images to the shape of every frame 1..frames with the core and write each pair; (first file,
-    what it took, whether the warped images need their alpha mixed: not `opaque`). The files go to a staging folder inside `directory` first and replace the earlier bake only
-    when all are written, so a bake that fails (a full disk) leaves the folder as it was."""
+    what it took, whether the warped images need their alpha mixed: not `opaque`). The files go to a staging
+    folder inside `directory` first and replace the earlier bake only when all are written, so a bake that fails
+    (a full disk) leaves the folder as it was."""
     s, t, _ = morph.match_images(baked.linear_pixels(source), baked.linear_pixels(target))
     h, w = s.shape[:2]
     spec.check(w, h)
@@ -181,9 +180,10 @@ def add_warps_nodes(scene: bpy.types.Scene, path: str, frames: int, frame_start:
                     source: bpy.types.Image, target: bpy.types.Image, alpha: bool = True,
                     dropped: Optional[list] = None) -> bpy.types.Node:
     """Put the Baked Warps block into the scene's compositor: one Image node reading the sequence, both of its
-    outputs into the group node `name` (its group mixing alpha apart if `alpha`), wired to the output and the KeyAnim Viewer. A group node of that name from
-    an earlier run stays in place (so the animation of its Dissolve stays; inputs the group lacks are backed up,
-    removed and appended to `dropped`); the other nodes of that morph are replaced."""
+    outputs into the group node `name` (its group mixing alpha apart if `alpha`), wired to the output and the
+    KeyAnim Viewer. A group node of that name from an earlier run stays in place (so the animation of its Dissolve
+    stays; inputs the group lacks are backed up, removed and appended to `dropped`); the other nodes of that morph
+    are replaced."""
     fresh = compat.compositor_tree(scene, create=False) is None
     tree = compat.compositor_tree(scene)
     if fresh:
@@ -208,7 +208,6 @@ def add_warps_nodes(scene: bpy.types.Scene, path: str, frames: int, frame_start:
     node.label = nodes.short_label(method)
     node.width = nodes.GROUP_NODE_WIDTH
     node[SOURCES_PROPERTY[0]], node[SOURCES_PROPERTY[1]] = source, target
-    node[FRAMES_PROPERTY] = frames
     x0, y0 = node.location
     image = nodes.image_node(tree, warps_image(path), f"{name} Warps",
                              (x0 + nodes.COLUMN_X[0], y0 + IMAGE_NODE_HEIGHT / 2), frames, frame_start)
