@@ -147,10 +147,12 @@ def test_unit_frames_stay_in_0_1_with_alpha_1_and_encode_as_the_checked_ones(see
 def test_near_unit_frames_stay_within_rounding_of_0_1_and_encode_as_the_checked_ones(seed, w, d):
     """What frames.near_unit_blocks claims for opaque images in [0, 1] under the mesh warp (jittered meshes, and
     one compressing 16x, where the passes fall back to prefix-sum areas) and supersampled feature warps: every
-    value within 4 float32 steps of 2**-24 of [0, 1] and alpha within them of 1 (measured over 40 seeds: 2 steps
-    jittered, 3 compressed, 0 supersampled), so the near-unit encoder (clamp, table, alpha set to 1) gives the
-    checked encoder's frame within 3e-7 (measured 1.2e-7 jittered, 1.8e-7 compressed, equal supersampled),
-    alpha exactly 1; transparent borders and images take the checked one."""
+    value within a few float32 steps of 2**-24 of [0, 1] and alpha within them of 1 (bound 4, measured over 260
+    seeds: 3 jittered, 0 supersampled); the fallback's float32 prefix sums of up to max(H, W) pixels round by
+    up to half a step of that sum, so there the bound is 2 max(H, W) steps (measured 62 at <= 90 pixels). The
+    near-unit encoder (clamp beyond the table, table, alpha set to 1) gives the checked encoder's frame within
+    3e-7 (measured 1.8e-7 jittered, equal supersampled; compressed 2.4e-7, bound 1e-6), alpha exactly 1;
+    transparent borders and images take the checked one."""
     rng = np.random.default_rng(seed)
     h, wd = (int(n) for n in rng.integers(20, 90, 2))
     img = [rng.random((h, wd, 4), dtype=np.float32) for _ in range(2)]
@@ -166,15 +168,15 @@ def test_near_unit_frames_stay_within_rounding_of_0_1_and_encode_as_the_checked_
     cases = [morph.MorphSpec("MESH", mesh, bench.jittered(mesh, float(rng.uniform(0.1, 0.45)), seed % 1000)),
              morph.MorphSpec("MESH", bench.grid(wd, h, 3), squeeze),
              replace(feature, supersample=2), replace(feature, supersample=3)]
-    step = 2.0 ** -24
-    for spec in cases:
+    for k, spec in enumerate(cases):
+        step = 2.0 ** -24 * (2 * max(h, wd) if k == 1 else 4)
         assert morph.near_unit_blocks(spec, *img) and not morph.unit_blocks(spec, *img)
         plain = morph._mixed(img[0], img[1], spec, w, d)
-        assert plain.min() >= -4 * step and plain.max() <= 1 + 4 * step
-        assert np.abs(plain[..., 3] - 1).max() <= 4 * step
+        assert plain.min() >= -step and plain.max() <= 1 + step
+        assert np.abs(plain[..., 3] - 1).max() <= step
         checked = morph._mixed(img[0], img[1], spec, w, d, light.block_encoder())
         near = morph._mixed(img[0], img[1], spec, w, d, light.block_encoder(near_unit=True))
-        assert np.abs(near - checked).max() < 3e-7
+        assert np.abs(near - checked).max() < (1e-6 if k == 1 else 3e-7)
         assert np.all(near[..., 3] == 1.0)
     transparent = img[1].copy()
     transparent[0, 0] *= 0.5

@@ -8,7 +8,7 @@ Modules:
   Kinegraph, MorphSpec, parse_spec, spec_to_json, cross_dissolve, frame_times, match_images, warp_pair,
   check_blend_space, morph_frame, unit_blocks, near_unit_blocks, sequence_weights, morph_sequence, source_coords.
 - ``light``: sRGB decode and encode for the linear-light morph, through interpolated lookup tables in blocks.
-  Public: BitTable, transform_block, unit_opaque, Stores, block_encoder, convert, decode_image, encode_image.
+  Public: BitTable, transform_block, unit_opaque, block_encoder, convert, decode_image, encode_image.
 - ``lines``: Beier-Neely feature-based warping (SIGGRAPH 1992), vectorised in float32 numpy. Public: FieldParams,
   check_lines, check_line_pair, FieldPlan, field_coords, subsample_offsets, feature_warp_many, ExactField,
   band_field, block_rows, feature_warp, feature_source_coords, feature_source_coords_many.

@@ -295,8 +295,10 @@ def unit_blocks(spec: MorphSpec, source: np.ndarray, target: np.ndarray) -> bool
 def near_unit_blocks(spec: MorphSpec, source: np.ndarray, target: np.ndarray) -> bool:
     """True if the morph's frames come from opaque images in [0, 1] through weights that sum to 1 only within
     float32 rounding (the mesh warp and supersampled feature warps, clamped borders): their values lie in [0, 1]
-    and alpha at 1 up to that rounding (tests/core/test_morph_light.py measures 2 steps of 2**-24), which
-    light.block_encoder's near_unit clamps and sets to 1 instead of checking and dividing by alpha."""
+    and alpha at 1 up to that rounding (tests/core/test_morph_light.py: 3 steps of 2**-24 through the mesh
+    taps, up to 2 max(H, W) steps where a pass compresses more than 7 pixels into one and sums areas in
+    float32), which light.block_encoder's near_unit clamps and sets to 1 instead of checking and dividing by
+    alpha."""
     resampled = spec.method == "MESH" or (spec.method == "FEATURE" and spec.supersample > 1)
     return (resampled and spec.border == "CLAMP" and light.unit_opaque(source)
             and light.unit_opaque(target))

@@ -15,10 +15,8 @@ tests/core/test_morph_light.py); values outside [0, 1] take those exact function
 """
 from __future__ import annotations
 
-import threading
-from contextlib import contextmanager
 from dataclasses import dataclass
-from typing import Callable, Iterator, Optional
+from typing import Callable, Optional
 
 import numpy as np
 
@@ -212,53 +210,17 @@ def unit_opaque(image: np.ndarray) -> bool:
     return float(image.min()) >= 0.0 and float(image.max()) <= 1.0
 
 
-class Stores:
-    """Work-array stores lent to one block at a time and kept for the next: what a block encoder works in.
-
-    A morph frame runs its blocks on a new pool of worker threads, so per-thread stores (Scratch) would be new
-    memory, page faults and all, on every frame of a sequence: at 512x512 that made the encode on two threads
-    cost 1.7x its time on one."""
-
-    def __init__(self) -> None:
-        """No store yet."""
-        self._free: list = []
-        self._lock = threading.Lock()
-
-    @contextmanager
-    def lease(self) -> Iterator["_Store"]:
-        """A store for this block alone, given back afterwards."""
-        with self._lock:
-            store = self._free.pop() if self._free else _Store()
-        try:
-            yield store
-        finally:
-            with self._lock:
-                self._free.append(store)
-
-
-class _Store:
-    """Work arrays by name (Scratch's get, for one thread at a time)."""
-
-    def __init__(self) -> None:
-        """Empty."""
-        self._arrays: dict = {}
-
-    def get(self, name: str, shape: tuple, dtype=np.float32) -> np.ndarray:
-        """The array `name` of the given shape and dtype (contents undefined)."""
-        arr = self._arrays.get(name)
-        if arr is None or arr.shape != shape or arr.dtype != dtype:
-            arr = self._arrays[name] = np.empty(shape, dtype)
-        return arr
-
-
 NEAR_UNIT_TOP = 1.0 + 2.0 ** -12
 """Largest value a near-unit block sends through the encode table unclamped (the table reaches two cells,
 about 2**-10, past 1, and interpolates the exact curve there as closely as on [0, 1])."""
 
 
-def block_encoder(scratch: Optional[Stores] = None, unit: bool = False,
+def block_encoder(scratch: Optional[Scratch] = None, unit: bool = False,
                   near_unit: bool = False) -> Callable[[np.ndarray], None]:
-    """A function encoding one finished premultiplied block in place (what the warps call per block).
+    """A function encoding one finished premultiplied block in place (what the warps call per block), in work
+    arrays lent block by block and kept from frame to frame (Scratch.lease: every frame runs its blocks on a new
+    pool of worker threads, and per-thread arrays made the encode on two threads cost 1.7x its time on one at
+    512x512).
 
     unit: the caller knows every block to hold values in [0, 1] (or a float32 step above 1, still in the
     table) with alpha exactly 1, as a warp that only interpolates and mixes opaque images in [0, 1] makes
@@ -270,7 +232,7 @@ def block_encoder(scratch: Optional[Stores] = None, unit: bool = False,
     values lie in [0, NEAR_UNIT_TOP] goes through the table whole, any other is clamped into [0, 1] first,
     and alpha is set to exactly 1 after (the checked encoder would keep the rounding's 1 - 2**-24 and divide
     by it)."""
-    stores = scratch or Stores()
+    stores = scratch or Scratch()
     top = _f32(NEAR_UNIT_TOP)
 
     def encode(block: np.ndarray) -> None:

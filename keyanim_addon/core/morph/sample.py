@@ -6,6 +6,7 @@ x to the right, y down: pixel (row j, column i) covers [i, i+1) x [j, j+1), its 
 """
 from __future__ import annotations
 
+import math
 import os
 import threading
 import time
@@ -196,7 +197,7 @@ class Scratch:
         """This thread's array `name` of the given shape and dtype (contents undefined): the start of the
         largest one asked for so far, so that a frame's smaller last block does not replace it."""
         store = self._local.__dict__.setdefault("arrays", {})
-        size = int(np.prod(shape))
+        size = math.prod(shape)
         arr = store.get(name)
         if arr is None or arr.size < size or arr.dtype != dtype:
             arr = store[name] = np.empty(size, dtype)
