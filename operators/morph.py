@@ -165,7 +165,7 @@ class KEYANIM_OT_add_image_morph(_ImagePairDialog, bpy.types.Operator):
     dissolve_kind: EnumProperty(name="Dissolve Timing", items=TIMING_ITEMS, default="SPEC")
     dissolve_shape: EnumProperty(name="Dissolve Shape", items=SHAPE_ITEMS, default="QUADRATIC")
     border: EnumProperty(name="Border", items=BORDER_ITEMS, default="SPEC")
-    warp_mode: EnumProperty(name="Warp", items=WARP_ITEMS, default="AUTO",
+    warp_mode: EnumProperty(name="Warp Mode", items=WARP_ITEMS, default="AUTO",
                             description="How the warp reaches the compositor (Auto = Baked Warps)")
     keep_timing: BoolProperty(name="Keep Edited Timing", default=True,
                               description="On a re-run keep Warp and Dissolve keys edited or re-timed since "

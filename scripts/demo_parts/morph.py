@@ -2,9 +2,10 @@
 
 The two photographs (public domain / CC0, see demo_data/morph/LICENSE.txt) stand as image planes in
 the demo scene with the feature rig over them (a mesh whose edges are the seven line pairs, with
-Source and Target shape keys). A second scene, "KeyAnim Morph", holds the compositor: the
-"KeyAnim Feature Morph" group reading the baked UV maps, the dissolve keyed linearly and the warp
-eased in and out. Five of its frames are rendered to the demo folder (8-bit PNG, Standard view) and
+Source and Target shape keys). A second scene, "KeyAnim Morph", holds the compositor in
+Baked Warps (the default): an Image node reading both photographs warped per frame (one half-float
+EXR a frame, the warp eased in and out) into the "KeyAnim Baked Warps" mix, whose Dissolve is keyed
+linearly. Five of its frames are rendered to the demo folder (8-bit PNG, Standard view) and
 compared with the core morphing the same JPEGs in linear light, as the compositor and
 scripts/morph.py do (blend_space="LINEAR": the sRGB values decoded, mixed, encoded again).
 """
