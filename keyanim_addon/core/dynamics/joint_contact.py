@@ -18,10 +18,19 @@ The rows of a step are the vertices that can reach a surface within it (their st
 distance their body's speed, spin and gravity can carry them, plus the triangles' own motion); a step that still
 ends with another vertex behind a surface is redone with that vertex among the rows.
 
-Assumptions, as `rigid_contact`: contacts are at the bodies' vertices (an edge of a body on an edge of a collider,
-or a collider's vertex on a body's face, is not detected), triangles are two-sided (the outside of a triangle is
-the side the body's centre is on at the step's start), bodies do not collide with each other, kinematic parents
-do not collide.
+Links collide with each other when their triangles are given (`faces`, per body in its principal frame): the
+vertices of a body a against the triangles of a body b for every pair `links` (the bodies that are not each other's
+joint partner), found by brute force among a's vertices within b's bounding sphere, each such row's Jacobian
+carrying b's columns too (b's point under the vertex moves with b); its outside is the side a's centre is on at the
+step's start, and a vertex counts as behind b's triangle only within a quarter of the thinnest link's thickness
+(deeper, it is past the link's far side). Such a contact has Coulomb friction but no static pin (a pin holds a
+world point).
+
+Assumptions, as `rigid_contact`: contacts are at the bodies' vertices (an edge of a body on an edge of a collider
+or another link, or a collider's vertex on a body's face, is not detected; a vertex exactly on an edge of another
+link, as the corners of equally wide links are, sees the distance jump between the faces and may stall the
+step), triangles are two-sided (the outside of a triangle is the side the body's centre is on at the step's
+start), kinematic parents do not collide.
 """
 
 from __future__ import annotations
@@ -53,7 +62,21 @@ class ContactRows:
     values, Jacobians and rates at any pose within the step."""
 
     def __init__(self, hull: Sequence[np.ndarray], surfaces: Surfaces, restitution: np.ndarray,
-                 friction: np.ndarray, h: float, gravity: np.ndarray):
+                 friction: np.ndarray, h: float, gravity: np.ndarray,
+                 faces: Optional[Sequence[np.ndarray]] = None, links: Sequence[tuple[int, int]] = ()):
+        self.faces = faces
+        """Each body's triangles (F, 3, 3) in its principal frame about the centre (the links' surfaces)."""
+        self.links = list(links)
+        """The (a, b) body pairs whose a's vertices collide with b's triangles (links not jointed to each other)."""
+        self.lpairs = (np.zeros(0, int), np.zeros(0, int), np.zeros((0, 3, 3)))
+        """This step's link candidates: (row, body of the triangle, that triangle in its body's frame)."""
+        self.lside = np.zeros(0)
+        self.face_reach = [float(np.linalg.norm(f.reshape(-1, 3), axis=1).max()) for f in faces] \
+            if faces is not None else []
+        self.deep = 0.25 * min((float(np.ptp(f.reshape(-1, 3), axis=0).min()) for f in faces), default=0.0) \
+            if faces is not None else 0.0
+        """How far behind a link triangle a vertex still counts as behind it (a quarter of the thinnest link):
+        farther, it is past the link's other side, not inside it."""
         self.owner = np.concatenate([np.full(len(v), b) for b, v in enumerate(hull)])
         self.local = np.concatenate(hull)
         self.surf, self.e, self.mu, self.h = surfaces, restitution, friction, h
@@ -123,11 +146,44 @@ class ContactRows:
             keep = d <= travel[pv]
             pv, pt, side = pv[keep], pt[keep], side[keep]
             near[pv] = True
+        lv, lb, lt, ls, _ = self._link_candidates(x, r, p, travel + 2.0 * speed[self.owner] * h)
+        near[lv] = True
         near[list(extra)] = True
         self.verts = np.flatnonzero(near)
         rank = np.full(len(p), -1)
         rank[self.verts] = np.arange(len(self.verts))
         self.pairs, self.side = (rank[pv], pt), side
+        self.lpairs, self.lside = (rank[lv], lb, lt), ls
+
+    def _link_world(self, x: np.ndarray, r: np.ndarray, body: np.ndarray, local: np.ndarray) -> np.ndarray:
+        """World triangles (L, 3, 3) of the link triangles `local` (L, 3, 3) of bodies `body` at the pose."""
+        return x[body][:, None, :] + np.einsum("lij,lkj->lki", r[body], local)
+
+    def _link_candidates(self, x: np.ndarray, r: np.ndarray, p: np.ndarray, pad: np.ndarray,
+                         deep: bool = False) -> tuple[np.ndarray, ...]:
+        """(vertex, triangle body, local triangle, side, signed distance) of the link pairs whose vertex is within
+        `pad` (per vertex) of the triangle (with `deep`: behind it), and not behind it by more than `self.deep`:
+        every vertex of a against every triangle of b for each link pair (a, b), outside the side a's centre is on
+        at the step's start."""
+        out: tuple = ([], [], [], [], [])
+        for a, b in self.links:
+            local = self.faces[b]
+            va = np.flatnonzero(self.owner == a)
+            va = va[np.linalg.norm(p[va] - x[b], axis=1) <= self.face_reach[b] + pad[va]]  # within b's sphere
+            if not len(va):
+                continue
+            pv, pt = np.repeat(va, len(local)), np.tile(np.arange(len(local)), len(va))
+            tris = self._link_world(x, r, np.full(len(pt), b), local[pt])
+            face = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
+            side = np.sign(np.einsum("ij,ij->i", self.centres0[a] - tris[:, 0], face))
+            side = np.where(side == 0, 1.0, side)
+            d, _, _ = tri_distances(p[pv], tris, side)
+            keep = (d >= -self.deep) & ((d < 0.0) if deep else (d <= pad[pv]))
+            for lst, val in zip(out, (pv[keep], np.full(int(keep.sum()), b), local[pt[keep]], side[keep], d[keep])):
+                lst.append(val)
+        if not out[0]:
+            return np.zeros(0, int), np.zeros(0, int), np.zeros((0, 3, 3)), np.zeros(0), np.zeros(0)
+        return tuple(np.concatenate(v) for v in out)
 
     def evaluate(self, x: np.ndarray, r: np.ndarray, s: float, bodies: int,
                  full: bool = False) -> tuple[np.ndarray, ...]:
@@ -150,12 +206,16 @@ class ContactRows:
             better = d[first] < dist[prow[first]]
             first = first[better]
             dist[prow[first]], normal[prow[first]], which[prow[first]] = d[first], nn[first], pt[first]
+        link = self._nearest_link(x, r, p, dist, normal, which)
         owner = self.owner[self.verts]
         arm = p - x[owner]
         jac = np.zeros((n, bodies, 2, 3))
         rows = np.arange(n)
         jac[rows, owner, 0] = -normal
         jac[rows, owner, 1] = -np.cross(arm, normal)
+        on = np.flatnonzero(link >= 0)  # the other link's point under the vertex moves with it
+        jac[on, link[on], 0] += normal[on]
+        jac[on, link[on], 1] += np.cross(p[on] - x[link[on]], normal[on])
         bias = np.zeros(n)
         vel = self.surf.velocity(min(self.step, max(len(self.surf.triangles) - 2, 0)), self.h) \
             if self.surf.triangles is not None else None
@@ -166,6 +226,26 @@ class ContactRows:
             dist = np.where(np.isfinite(dist), dist, 1e30)
         out = (-dist, jac.reshape(n, 6 * bodies), bias)
         return out + (p, normal, which) if full else out
+
+    def _nearest_link(self, x: np.ndarray, r: np.ndarray, p: np.ndarray, dist: np.ndarray, normal: np.ndarray,
+                      which: np.ndarray) -> np.ndarray:
+        """Where a link triangle is nearer than the ground and the colliders, take it (in place: distance, normal,
+        which = −3); the body of each row's nearest link triangle (−1: none)."""
+        link = np.full(len(p), -1)
+        lrow, lb, lt = self.lpairs
+        if not len(lrow):
+            return link
+        d, nn, _ = tri_distances(p[lrow], self._link_world(x, r, lb, lt), self.lside)
+        order = np.lexsort((d, lrow))
+        first = order[np.r_[True, lrow[order][1:] != lrow[order][:-1]]]
+        first = first[d[first] < dist[lrow[first]]]
+        rows = lrow[first]
+        dist[rows], normal[rows], which[rows], link[rows] = d[first], nn[first], -3, lb[first]
+        return link
+
+    def linked(self, x: np.ndarray, r: np.ndarray, s: float, bodies: int) -> np.ndarray:
+        """Whether each row's nearest surface is another link (−3), at the pose."""
+        return self.evaluate(x, r, s, bodies, full=True)[5] == -3
 
     def tangents(self, x: np.ndarray, r: np.ndarray, s: float, bodies: int,
                  rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -184,9 +264,17 @@ class ContactRows:
         bias = np.zeros((n, 2))
         vel = self.surf.velocity(min(self.step, max(len(self.surf.triangles) - 2, 0)), self.h) \
             if self.surf.triangles is not None else None
+        link = np.full(len(which), -1)
+        if (which == -3).any():
+            full_link = self._nearest_link(x, r, self.world(x, r, self.verts), np.full(self.count, np.inf),
+                                           np.zeros((self.count, 3)), np.full(self.count, -2))
+            link = np.where(which == -3, full_link[rows], -1)
+        held = np.flatnonzero(link >= 0)
         for k, t in enumerate((t1, t2)):
             jac[np.arange(n), k, owner, 0] = t
             jac[np.arange(n), k, owner, 1] = np.cross(arm, t)
+            jac[held, k, link[held], 0] -= t[held]
+            jac[held, k, link[held], 1] -= np.cross(p[held] - x[link[held]], t[held])
             if vel is not None:
                 on = which >= 0
                 bias[on, k] = -np.einsum("ij,ij->i", t[on], vel[which[on]])
@@ -236,6 +324,9 @@ class ContactRows:
                 tris = self.triangles(s)
                 d, _, _ = tri_distances(p[pv], tris[pt], self._sides(tris, pv, pt))
                 np.maximum.at(depth, pv, -d)
+        if self.links:
+            lv, _, _, _, ld = self._link_candidates(x, r, p, np.zeros(len(p)), deep=True)
+            np.maximum.at(depth, lv, -ld)
         return float(depth.max(initial=0.0)), np.flatnonzero(depth > 1e-12 * (1.0 + self.reach[self.owner]))
 
 

@@ -640,6 +640,11 @@ class _Integrator:
         if not rows:
             return []
         r = _matrix(st.q)
+        if cont.links:  # a pin holds a point still in the world: not on another link, which moves
+            linked = cont.linked(st.x, r, s, len(self.mass))
+            rows = [k for k in rows if not linked[k - nl]]
+            if not rows:
+                return []
         jt, bt = sys.contacts.tangents(st.x, r, s, len(self.mass), np.asarray(rows) - nl)
         slide = np.linalg.norm((jt @ self._velocity(st, r) + bt).reshape(-1, 2), axis=1)
         return [k for k, v in zip(rows, slide) if v * self.h <= self.contact]
@@ -895,7 +900,7 @@ def simulate(mass: np.ndarray, moments: np.ndarray, centres: np.ndarray, velocit
              tolerance: float = 1e-12, max_iterations: int = 50, t0: float = 0.0,
              step: Callable[[int], None] = lambda done: None, hull: Optional[Sequence[np.ndarray]] = None,
              surfaces: Optional[Surfaces] = None, restitution: "float | Sequence[float]" = 0.5,
-             friction: "float | Sequence[float]" = 0.5) -> JointRun:
+             friction: "float | Sequence[float]" = 0.5, faces: Optional[Sequence[np.ndarray]] = None) -> JointRun:
     """Integrate B jointed rigid bodies (principal moments; quats map principal frame → world, omega is the world
     angular velocity) under gravity for `steps` steps of h by RATTLE; every joint holds to `tolerance` after
     every step, and no joint passes its limits by more than it. The start velocities are first projected on the
@@ -905,7 +910,13 @@ def simulate(mass: np.ndarray, moments: np.ndarray, centres: np.ndarray, velocit
     `hull` (per body (K, 3), principal frame about the centre) collide with them (joint_contact), with each body's
     `restitution` and Coulomb `friction`: no vertex ends a step behind a surface by more than `tolerance` (scaled
     as the joints'); a vertex that starts behind one by more than 1e-6 of the bodies' size is refused (less, as
-    float32 meshes placed on a floor can be, is pushed out in the first step)."""
+    float32 meshes placed on a floor can be, is pushed out in the first step).
+
+    With `faces` (per body its closed mesh's triangles (F, 3, 3), principal frame about the centre) the links collide
+    with each other too: the vertices (`hull`) of each body against the triangles of every other body that is not
+    its joint's parent or child (a joint's own two bodies touch at the joint), as contact rows beside the surfaces'
+    (restitution and friction of the vertex's body; a link's vertex that does not slide is not pinned on another
+    link: kinetic friction only there)."""
     mass, moments = _bodies(mass, moments)
     nb = len(mass)
     x, v, q, w = _state(nb, centres, velocities, quats, omega)
@@ -935,7 +946,19 @@ def simulate(mass: np.ndarray, moments: np.ndarray, centres: np.ndarray, velocit
         raise ValueError("zero quaternion: it describes no rotation")
     q /= norm
     contacts = None
-    if surfaces is not None and (surfaces.ground is not None or surfaces.triangles is not None):
+    links = []
+    if faces is not None:
+        if len(faces) != nb:
+            raise ValueError(f"faces must list the triangles of each of the {nb} bodies, got {len(faces)}")
+        faces = [np.asarray(f, dtype=np.float64) for f in faces]
+        for b, f in enumerate(faces):
+            if f.ndim != 3 or f.shape[1:] != (3, 3) or not len(f) or not np.isfinite(f).all():
+                raise ValueError(f"the faces of body {b} must be finite (F, 3, 3) triangles, got shape {f.shape}")
+        jointed = {frozenset((j.parent, j.child)) for j in joints}
+        links = [(a, b) for a in range(nb) for b in range(nb) if a != b and frozenset((a, b)) not in jointed]
+    if surfaces is None and links:
+        surfaces = Surfaces(None, None)
+    if surfaces is not None and (surfaces.ground is not None or surfaces.triangles is not None or links):
         if hull is None:
             raise ValueError("colliding bodies need their vertices (hull)")
         e = np.broadcast_to(np.asarray(restitution, dtype=np.float64), (nb,)).copy()
@@ -953,7 +976,8 @@ def simulate(mass: np.ndarray, moments: np.ndarray, centres: np.ndarray, velocit
                     or not np.isfinite(tris).all():
                 raise ValueError(f"triangles must be finite (T, 3, 3) or ({steps + 1}, T, 3, 3), got {np.shape(tris)}")
         contacts = joint_contact.ContactRows(joint_contact.check_hull(hull, nb),
-                                             Surfaces(None if ground is None else float(ground), tris), e, mu, h, g)
+                                             Surfaces(None if ground is None else float(ground), tris), e, mu, h, g,
+                                             faces, links)
     system = _System(joints, nb, kinematic, h, contacts)
     r = _matrix(q)
     m = np.einsum("bji,bj->bi", r, w) * moments  # body-frame angular momentum
