@@ -4,11 +4,13 @@ after `--`: the invoke result, whether the bake was still computing at the Esc, 
 file's fingerprint is unchanged. With `finish` after the path: a short bake left to end, and its keys counted.
 With `rigid`: a rigid-body bake instead, bricks resting on a floor box named as a collider (Blender samples the
 floor's frames while the main thread waits, then the contacts are integrated in the thread; minutes for 6 bricks
-over 3,000 frames, a few seconds for one over 12)."""
+over 3,000 frames, a few seconds for one over 12). With `rigid jointed`: a rod hinged to a still base over 4,000
+frames (the base's frames sampled in the thread while the main thread waits, then 64,000 jointed steps)."""
 
 from __future__ import annotations
 
 import json
+import math
 import sys
 import time
 
@@ -17,7 +19,7 @@ import bpy
 
 MODULE = "bl_ext.user_default.keyanim"
 ARGS = sys.argv[sys.argv.index("--") + 1:]
-OUT, FINISH, RIGID = ARGS[0], "finish" in ARGS[1:], "rigid" in ARGS[1:]
+OUT, FINISH, RIGID, JOINTED = ARGS[0], "finish" in ARGS[1:], "rigid" in ARGS[1:], "jointed" in ARGS[1:]
 FRAMES, EVERY = (200, 50) if FINISH else (100_000, 500)  # guard.FRAME_BUDGET keyed every 500: minutes of computing
 BRICKS, RIGID_FRAMES = (1, 12) if FINISH else (6, 3000)
 KEYED = ["Swing"]
@@ -47,8 +49,24 @@ def box(name: str, size: tuple, z: float) -> bpy.types.Object:
     return obj
 
 
+def invoke_jointed() -> list:
+    """A 1 m rod hinged about y at the origin to a base box, tilted 0.6 rad, baked over 4,000 frames."""
+    base = box("Base", (0.3, 0.3, 0.1), 0.05)
+    rod = box("Rod", (0.1, 0.1, 1.0), -0.5 * math.cos(0.6))
+    rod.location.x, rod.rotation_euler.y = -0.5 * math.sin(0.6), 0.6
+    bpy.context.view_layer.update()
+    bpy.ops.keyanim.add_joint(object=rod.name, target=base.name, kind="HINGE", axis="Y", use_pivot=True,
+                              pivot=(0.0, 0.0, 0.0))
+    KEYED[:] = [o.name for o in bpy.data.objects if o.type == "EMPTY"]
+    state["before"] = package("keyanim_addon.blender.guard").fingerprint()
+    return bpy.ops.keyanim.bake_rigid_body("INVOKE_DEFAULT", object=rod.name, frame_start=1, frame_end=4000,
+                                           density=500.0)
+
+
 def invoke_rigid() -> list:
     """Bricks 2 cm above a floor box, baked as rigid bodies colliding with it: the invoke result."""
+    if JOINTED:
+        return invoke_jointed()
     floor = box("Floor", (8.0, 8.0, 0.2), -0.1)
     bricks = [box(f"Brick{k}", (0.4, 0.2, 0.1), 0.07) for k in range(BRICKS)]
     for k, brick in enumerate(bricks):

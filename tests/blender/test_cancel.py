@@ -316,3 +316,11 @@ def test_a_rigid_bake_left_to_run_in_blenders_window_writes_its_keys(keyanim, tm
     got = in_window(tmp_path, "rigid", "finish")
     assert got["ended"] and not got["unchanged"], got
     assert len(got["keys"]) == 7 and min(got["keys"]) >= 2 and "baked 1 rigid bodies" in got["report"], got
+
+
+def test_esc_in_blenders_window_cancels_a_running_jointed_bake(keyanim, tmp_path):
+    """A hinged rod over 4,000 frames: invoke returns once the thread has sampled the base's 4,001 frames (the main
+    thread waiting), Esc pressed during the 64,000 jointed steps stops them with nothing changed."""
+    got = in_window(tmp_path, "rigid", "jointed")
+    assert got["computing_at_esc"] and 4001 < got["progress_at_esc"][0] < got["progress_at_esc"][1], got
+    assert got["ended"] and got["unchanged"] and got["seconds_to_stop"] < 5.0, got
