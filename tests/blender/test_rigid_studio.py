@@ -102,7 +102,8 @@ def test_an_override_whose_action_is_linked_is_refused_naming_the_action(keyanim
 def test_a_plain_override_is_baked_and_restored_and_the_library_data_is_untouched(keyanim, library):
     """An override without an action is editable (guard.editable_animation allows it, as add_deformer does on
     overrides): the bake gives it a local action whose keys Blender evaluates on the free-fall parabola (measured
-    2e-7 for 20 frames), the linked mesh and object stay as they were, and restore takes the keys away again."""
+    5.1e-7 at whole and half frames over 20 frames, on 5.0.1 and 4.3), the linked mesh and object stay as they
+    were, and restore takes the keys away again."""
     obj = library("Plain", override=True)
     assert obj.override_library is not None and obj.data.library is not None
     z0 = float(obj.matrix_world.translation.z)
@@ -123,9 +124,9 @@ def test_a_plain_override_is_baked_and_restored_and_the_library_data_is_untouche
 
 
 def test_a_linked_collider_is_only_read(keyanim, library):
-    """A collider linked from a library is sampled, not changed: a local brick dropped onto the linked slab stops
-    on it (its lowest vertex never more than 1e-4 below the slab's top over the frames) and the slab's data is as
-    it was."""
+    """A collider linked from a library is sampled, not changed: a local brick dropped onto the linked slab hits it
+    (the contact reported) and is never below its top at the frames (lowest vertex 3.6e-3 above it, measured on
+    5.0.1 and 4.3; the bound 1e-4 below), and the slab's data is as it was."""
     slab = library("Slab")
     brick = box("Drop", (0.4, 0.2, 0.1))
     brick.location.z = 0.3
