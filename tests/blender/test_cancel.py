@@ -309,7 +309,7 @@ def test_esc_in_blenders_window_cancels_a_running_rigid_bake(keyanim, tmp_path):
     got = in_window(tmp_path, "rigid")
     assert got["computing_at_esc"] and got["progress_at_esc"][0] < got["progress_at_esc"][1], got
     assert got["progress_at_esc"][0] > 3001, got                  # past the floor's frames when the window took Esc
-    assert got["ended"] and got["unchanged"] and got["seconds_to_stop"] < 5.0, got
+    assert got["ended"] and got["unchanged"] and got["seconds_to_stop"] < 5.0, got   # 0.6-1.6 s (4.3, 5.2.2)
 
 
 def test_a_rigid_bake_left_to_run_in_blenders_window_writes_its_keys(keyanim, tmp_path):
@@ -323,4 +323,4 @@ def test_esc_in_blenders_window_cancels_a_running_jointed_bake(keyanim, tmp_path
     thread waiting), Esc pressed during the 64,000 jointed steps stops them with nothing changed."""
     got = in_window(tmp_path, "rigid", "jointed")
     assert got["computing_at_esc"] and 4001 < got["progress_at_esc"][0] < got["progress_at_esc"][1], got
-    assert got["ended"] and got["unchanged"] and got["seconds_to_stop"] < 5.0, got
+    assert got["ended"] and got["unchanged"] and got["seconds_to_stop"] < 5.0, got   # 1.2-1.3 s (4.3, 5.2.2)
