@@ -8,7 +8,8 @@ change nothing; a ball joint's Limit Rotation bounds its Euler angles (in the li
 one-sided row of the core) and such a ball is keyed on its Euler channels in that order, clamped the same way. With
 a ground or mesh colliders the bodies' vertices collide with them inside the same integration
 (core.dynamics.joint_contact: the contacts solved with the joints), the colliders sampled as for free bodies
-(colliders.sample)."""
+(colliders.sample); the baked bodies that are not each other's joint partners (a chain's links two apart) collide
+with each other's faces there too."""
 
 from __future__ import annotations
 
@@ -264,8 +265,9 @@ def simulate(found: list, hangs: list, mass: np.ndarray, moments: np.ndarray, ve
              triangles: Optional[np.ndarray] = None) -> tuple[core_joints.JointRun, np.ndarray, list]:
     """The jointed run of the bodies `found` (bodies.Body) at SUBSTEPS per frame, the joints' limits giving back
     `restitution` of the arrival rate, the bodies' vertices colliding with the `ground` height and the colliders'
-    `triangles` ((T, 3, 3) static or per step) with each body's restitution and friction (Object.keyanim_body):
-    the run, the kinematic parents' world matrices per step (S+1, K, 4, 4) and those parents."""
+    `triangles` ((T, 3, 3) static or per step), and with the faces of the baked bodies that are not their joint's
+    partners, with each body's restitution and friction (Object.keyanim_body): the run, the kinematic parents'
+    world matrices per step (S+1, K, 4, 4) and those parents."""
     objs = [b.obj for b in found]
     kin_parents = []
     for h in hangs:
@@ -291,10 +293,13 @@ def simulate(found: list, hangs: list, mass: np.ndarray, moments: np.ndarray, ve
     if kin_world is not None:
         kinematic = core_joints.Kinematic(*_unit_frame(kin_world))
     contact = {}
-    if ground is not None or triangles is not None:
+    jointed = {frozenset((objs.index(h.parent), k)) for k, h in enumerate(hangs) if h.parent in objs}
+    linked = len(found) * (len(found) - 1) // 2 > len(jointed)  # some baked bodies are not each other's partners
+    if ground is not None or triangles is not None or linked:
         settings = [b.obj.keyanim_body for b in found]
         contact = dict(hull=[b.hull for b in found], surfaces=Surfaces(ground, triangles),
-                       restitution=[s.restitution for s in settings], friction=[s.friction for s in settings])
+                       restitution=[s.restitution for s in settings], friction=[s.friction for s in settings],
+                       faces=[b.hull[b.faces] for b in found] if linked else None)
     run = core_joints.simulate(mass, moments, [b.centre for b in found], np.tile(velocity, (len(found), 1)), quats0,
                                np.tile(omega, (len(found), 1)), joint_list, 1.0 / (rate * SUBSTEPS), steps, gravity,
                                kinematic, step=lambda i: step(frames + 1 + i), **contact)
