@@ -90,9 +90,9 @@ def drop_on_ridge(x0: float, faces: bool, steps: int = 288) -> rc.ContactRun:
 
 def test_a_box_dropped_across_a_ridge_rests_on_it_never_inside_losing_energy():
     """A box dropped 0.15 m crosswise (90°) onto a prism's ridge, centred: it stops on the ridge, its bottom face
-    at the ridge's height (closed form 0.3 m; measured within 5e-6 m), never inside the prism (SAT depth ≤ 2.3e-5 m,
-    the contact tolerance 2.5e-5 m), the energy never rising (largest rise 0 J); vertex contacts alone let it sink
-    0.2 m onto the ground."""
+    at the ridge's height (closed form 0.3 m; measured within 3e-7 m), never inside the prism (SAT depth ≤ 2.4e-5 m,
+    the contact tolerance 2.7e-5 m), the energy never rising (largest rise 2.2e-9 J of 10.8 J); vertex contacts alone let it sink
+    0.23 m into the prism."""
     run = drop_on_ridge(0.0, True)
     v, _ = prism()
     verts = box_vertices(run)
@@ -108,7 +108,7 @@ def test_a_box_dropped_across_a_ridge_rests_on_it_never_inside_losing_energy():
 
 def test_off_the_ridge_the_box_tips_off_it_and_never_gets_inside():
     """Dropped 6 cm off the ridge the box tips off it (the contact's torque) and slides down the side onto the
-    ground, at every step no deeper in the prism than the tolerance (measured ≤ 2.5e-5 m), the energy never rising
+    ground, at every step no deeper in the prism than the tolerance (measured ≤ 9e-6 m), the energy never rising
     by more than 1e-4 of it from a step to the next (measured 7.7e-5: the push-outs lift a little)."""
     run = drop_on_ridge(0.06, True)
     v, tris = prism()
@@ -137,8 +137,8 @@ def test_vertex_contacts_alone_let_the_box_sink_onto_the_ridge():
 def test_a_box_dropped_on_a_spike_stops_at_the_tip(faces):
     """A box dropped flat 0.3 m onto a thin spike under its middle (e = 0): with `faces` the tip meets the bottom
     face at the free-fall time √(2h/g) (measured within 1e-9 s), the face stops at the tip's height 0.5 m (the tip
-    within 1e-4 m of the face over the next 0.05 s; measured 2e-6 m) and the tip is never inside the box by more
-    than the tolerance at any step (the box then tips off the tip, which is 1.5 cm off its centre); vertex
+    within 1e-4 m of the face over the next 0.05 s; measured 6.1e-5 m) and the tip is never inside the box by more
+    than the tolerance at any step (measured 2.1e-5 m) (the box then tips off the tip, which is 1.5 cm off its centre); vertex
     contacts alone let the box fall over the tip (inside by more than 5 cm)."""
     _, tris = spike()
     tip = tris[0, 2]
@@ -165,11 +165,11 @@ def test_a_box_dropped_on_a_spike_stops_at_the_tip(faces):
 
 @pytest.mark.parametrize("faces", [True, False], ids=["features", "vertices only"])
 def test_a_box_sliding_edge_first_into_a_bar_edge_rebounds_by_restitution(faces):
-    """A box turned 36.9° about z (a corner ahead on its centre's line) slides frictionless along x on the ground, its leading vertical edge into the
-    sharp edge of a horizontal bar at its centre's height (the box's vertices pass above and below the bar): with
-    `faces` it stops there and rebounds at −e·v0 with no spin (closed form: the normal through the centre; measured
-    1e-15 m/s, |ω| 1e-14), never past the bar's edge by more than the tolerance; vertex contacts alone pass
-    into it (5 cm)."""
+    """A box turned 36.9° about z (a corner ahead on its centre's line) slides frictionless along x on the ground,
+    its leading vertical edge into the sharp edge of a horizontal bar at its centre's height (the box's vertices
+    pass above and below the bar): with `faces` it stops there and rebounds at −e·v0 with no spin (closed form:
+    the normal through the centre; measured within 5e-10 m/s, |ω| 4.8e-9 rad/s), never past the bar's edge by more than the
+    tolerance; vertex contacts alone run into it (5 cm)."""
     x_edge, zc, v0, e = 0.5, 0.1, 1.0, 0.5
     bar_v = np.array([[x_edge, -1, zc], [x_edge + 0.1, -1, zc + 0.02], [x_edge + 0.1, -1, zc - 0.02],
                       [x_edge, 1, zc], [x_edge + 0.1, 1, zc + 0.02], [x_edge + 0.1, 1, zc - 0.02]])

@@ -5,13 +5,15 @@ Both are signed distances like the vertex test of `rigid_contact`, negative once
 through each other, so the same bisection finds their time of impact and the same sequential impulses resolve
 them:
 - edge-edge: the distance between the two lines along n = u × v (u the body's edge, v the collider's), with n
-  turned to point into the body (toward the middle of the two faces beside the body's edge), counted only while
-  the closest points of the two lines lie inside both segments (by `ENDS` of the body's size: nearer an end, the
+  turned to point into the body (toward the two faces beside the body's edge) and within the edge's cone
+  (toward each of the two faces, to `CONE`: outside it a face of the body meets the collider first), counted only
+  while the closest points of the two lines lie inside both segments (by `ENDS` of the body's size: nearer an end, the
   vertex tests take over) and the edges are not parallel (|sin| ≥ `PARALLEL`);
 - vertex-face: the distance of a collider vertex to the plane of a body triangle along its outward normal
   (from the mesh's winding), counted only while the vertex is over the triangle.
-A pair whose distance at the start of a sub-step is below −`BEHIND` of the body's size is left out for that
-sub-step: it lies behind its feature (the ridge seen from the top edges of a box) and is not a contact.
+A pair whose distance at the start of a sub-step is below minus what the body and the triangles can travel over
+the sub-step is left out for it: it lies behind its feature (the ridge seen from the top edges of a box) and can
+become no contact within the sub-step.
 Flat edges and vertices (between triangles within `FLAT` radians of coplanar, as a box face's diagonal or a flat
 floor's inner vertices) are never the first feature to touch and are left out, on the body and on the collider.
 The features of a keyed collider are found on its first sample (its topology is fixed over a bake).
@@ -27,8 +29,8 @@ import numpy as np
 
 FLAT = 1e-4
 ENDS = 1e-3
-BEHIND = 1e-3
 PARALLEL = 1e-3
+CONE = 1e-3
 
 
 def _unit_normals(tri: np.ndarray) -> np.ndarray:
@@ -78,7 +80,7 @@ class BodyFeatures:
     faces: np.ndarray
     face_ok: np.ndarray
     size: np.ndarray
-    """Each body's size (its farthest vertex from the centre), the scale of ENDS and BEHIND."""
+    """Each body's size (its farthest vertex from the centre), the scale of ENDS."""
 
 
 def body_features(hull: np.ndarray, faces: list) -> BodyFeatures:
@@ -203,13 +205,12 @@ def _tri_rows(tris: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def pairs(bf: BodyFeatures, cf: ColliderFeatures, ids: np.ndarray, verts0: np.ndarray, verts1: np.ndarray,
-          tris0: np.ndarray, pb: np.ndarray, pt: np.ndarray, pad: np.ndarray) -> FeaturePairs:
+          tris0: np.ndarray, pb: np.ndarray, pt: np.ndarray, pad: np.ndarray, reach: np.ndarray) -> FeaturePairs:
     """The feature pairs of bodies `ids` (world vertices at the sub-step's start and end, (B, K, 3)) among the
     broadphase's (body, triangle) pairs: boxes over the sub-step overlapping (padded by `pad` per body), and not
-    behind their feature at the start by more than BEHIND × the body's size."""
+    behind their feature at the start by more than the body can travel over the sub-step (`reach` per body)."""
     if not len(pb):
         return empty_pairs()
-    gids = ids
     lo = np.minimum(verts0, verts1)
     hi = np.maximum(verts0, verts1)
     # collider edges of the candidate triangles, once per body
@@ -226,14 +227,13 @@ def pairs(bf: BodyFeatures, cf: ColliderFeatures, ids: np.ndarray, verts0: np.nd
     ne = bf.edges.shape[1]
     bb, ss = np.repeat(eb, ne), np.tile(np.arange(ne), len(eb))
     cc = np.repeat(np.arange(len(eb)), ne)
-    keep = bf.edge_ok[gids[bb], ss]
+    keep = bf.edge_ok[ids[bb], ss]
     bb, ss, cc = bb[keep], ss[keep], cc[keep]
-    ev = bf.edges[gids[bb], ss]
-    rows = np.arange(len(bb))
+    ev = bf.edges[ids[bb], ss]
     elo = np.minimum(lo[bb, ev[:, 0]], lo[bb, ev[:, 1]]) - pad[bb, None]
     ehi = np.maximum(hi[bb, ev[:, 0]], hi[bb, ev[:, 1]]) + pad[bb, None]
     keep = ((elo <= qhi[cc]) & (ehi >= qlo[cc])).all(axis=1)
-    bb, ss, cc, rows = bb[keep], ss[keep], cc[keep], rows[keep]
+    bb, ss, cc = bb[keep], ss[keep], cc[keep]
     fp = FeaturePairs(bb, ss, ref[cc, 0], ref[cc, 1], ref[cc, 2], *([np.zeros(0, int)] * 4))
     # collider vertices of the candidate triangles, once per body, times the body's faces whose boxes hold them
     cv = cf.tri_verts[pt]
@@ -248,9 +248,9 @@ def pairs(bf: BodyFeatures, cf: ColliderFeatures, ids: np.ndarray, verts0: np.nd
     nf = bf.faces.shape[1]
     bb, ss = np.repeat(vb, nf), np.tile(np.arange(nf), len(vb))
     cc = np.repeat(np.arange(len(vb)), nf)
-    keep = bf.face_ok[gids[bb], ss]
+    keep = bf.face_ok[ids[bb], ss]
     bb, ss, cc = bb[keep], ss[keep], cc[keep]
-    fv = bf.faces[gids[bb], ss]
+    fv = bf.faces[ids[bb], ss]
     flo = np.minimum(np.minimum(lo[bb, fv[:, 0]], lo[bb, fv[:, 1]]), lo[bb, fv[:, 2]]) - pad[bb, None]
     fhi = np.maximum(np.maximum(hi[bb, fv[:, 0]], hi[bb, fv[:, 1]]), hi[bb, fv[:, 2]]) + pad[bb, None]
     keep = ((flo <= qv[cc]) & (fhi >= qv[cc])).all(axis=1)
@@ -258,9 +258,9 @@ def pairs(bf: BodyFeatures, cf: ColliderFeatures, ids: np.ndarray, verts0: np.nd
     fp.fb, fp.fs, fp.ft, fp.fc = bb, ss, vref[cc, 0], vref[cc, 1]
     # not behind their feature at the start (nor parallel to it)
     _, line, _, _, _ = edge_distances(bf, ids, verts0, tris0, fp)
-    fp = fp.edge_keep(np.isfinite(line) & (line >= -BEHIND * bf.size[ids[fp.eb]]))
+    fp = fp.edge_keep(np.isfinite(line) & (line >= -reach[fp.eb]))
     _, plane, _, _, _ = face_distances(bf, ids, verts0, tris0, fp)
-    return fp.face_keep(plane >= -BEHIND * bf.size[ids[fp.fb]])
+    return fp.face_keep(plane >= -reach[fp.fb])
 
 
 def edge_distances(bf: BodyFeatures, ids: np.ndarray, verts: np.ndarray, tris: np.ndarray,
@@ -271,7 +271,6 @@ def edge_distances(bf: BodyFeatures, ids: np.ndarray, verts: np.ndarray, tris: n
     b = fp.eb
     ev = bf.edges[ids[b], fp.es]
     p0, p1 = verts[b, ev[:, 0]], verts[b, ev[:, 1]]
-    inward = 0.5 * (verts[b, ev[:, 2]] + verts[b, ev[:, 3]]) - 0.5 * (p0 + p1)
     r = _tri_rows(tris, b)
     q0, q1 = tris[r, fp.et, fp.ea], tris[r, fp.et, fp.ec]
     u, v, w = p1 - p0, q1 - q0, p0 - q0
@@ -279,12 +278,21 @@ def edge_distances(bf: BodyFeatures, ids: np.ndarray, verts: np.ndarray, tris: n
     bb, d, e = _dot(u, v), _dot(u, w), _dot(v, w)
     den = a * c - bb * bb
     ok = den > PARALLEL * PARALLEL * a * c
+    # the two faces' directions away from the edge (toward their far corners, across the edge)
+    t1, t2 = verts[b, ev[:, 2]] - p0, verts[b, ev[:, 3]] - p0
+    t1 = t1 - (_dot(t1, u) / a)[:, None] * u
+    t2 = t2 - (_dot(t2, u) / a)[:, None] * u
+    t1 /= np.maximum(np.sqrt(_dot(t1, t1)), 1e-300)[:, None]
+    t2 /= np.maximum(np.sqrt(_dot(t2, t2)), 1e-300)[:, None]
     with np.errstate(divide="ignore", invalid="ignore"):
         s_line = np.where(ok, (bb * e - c * d) / den, 0.5)
         t_line = np.where(ok, (a * e - bb * d) / den, 0.5)
         n = _cross(u, v)
         n /= np.maximum(np.sqrt(_dot(n, n)), 1e-300)[:, None]
-        n *= np.where(_dot(n, inward) < 0, -1.0, 1.0)[:, None]
+        n *= np.where(_dot(n, t1 + t2) < 0, -1.0, 1.0)[:, None]
+        # an edge contact only while the normal lies in the edge's cone (toward both faces): outside it a face of the
+        # body meets the collider's edge first, and the line distance's sign would flip with n
+        ok &= (_dot(n, t1) >= -CONE) & (_dot(n, t2) >= -CONE)
         line = np.where(ok, _dot(w, n), np.inf)
         ends = ENDS * bf.size[ids[b]]
         mu_, mv_ = ends / np.sqrt(a), ends / np.sqrt(c)
@@ -304,7 +312,8 @@ def face_distances(bf: BodyFeatures, ids: np.ndarray, verts: np.ndarray, tris: n
                    fp: FeaturePairs) -> tuple[np.ndarray, ...]:
     """Per vertex-face pair: the collider vertex's distance to the body triangle's plane along its outward normal
     where the vertex is over the triangle (else +inf); that plane distance everywhere; the distance to the
-    triangle's ball (a 1-Lipschitz lower bound of the distance, for pruning); the unit normal into the body; the contact point (the vertex)."""
+    triangle's ball (a 1-Lipschitz lower bound of the distance, for pruning); the unit normal into the body; the
+    contact point (the vertex)."""
     b = fp.fb
     fv = bf.faces[ids[b], fp.fs]
     a0, a1, a2 = verts[b, fv[:, 0]], verts[b, fv[:, 1]], verts[b, fv[:, 2]]
@@ -359,7 +368,7 @@ def slot_distances(bf: BodyFeatures, ids: np.ndarray, verts: np.ndarray, tris: O
     return dist, normal, point, which
 
 
-def _pair_rows(bf, ids, verts, tris, fp, ne):
+def _pair_rows(bf: BodyFeatures, ids: np.ndarray, verts: np.ndarray, tris: np.ndarray, fp: FeaturePairs, ne: int):
     """The counted signed distances of both kinds of pairs, normals, points, flat slot (body × slots + slot) and
     collider triangle."""
     slots = ne + bf.faces.shape[1]

@@ -8,9 +8,15 @@ the step behind a surface has its time of impact found by bisection, its contact
 `rest_speed`, friction impulses within μ times the normal one), and it flies on for the rest of the step, up to
 `max_impacts` times. A vertex still behind a surface after that is pushed out along the surface normal.
 
-Assumptions: contacts are at the body's vertices (a body's edge on a collider's edge, or a collider's vertex on
-a body's face, is not detected: bodies are convex-ish hulls of their vertices against surfaces), triangles are
-two-sided (the side a vertex starts on is the outside), and a vertex is inside the ground when it is below it.
+With `faces` (each body's triangles) the body's sharp edges meet the triangles' sharp edges and the triangles'
+sharp vertices meet the body's faces too (`edge_contact`: a box across a ridge, a spike under a box), in the same
+bisection, impulses and push-out; the vertex pairs then leave out a triangle whose plane a vertex starts behind.
+Without `faces` the contacts are at the body's vertices only (a body's edge on a collider's edge, or a collider's
+vertex on a body's face, is not detected).
+
+Assumptions: bodies are convex-ish (the far side of a sharp edge is the middle of its two faces), triangles are
+two-sided (the side the body's centre starts a sub-step on is the outside of a vertex pair), and a vertex is
+inside the ground when it is below it.
 """
 
 from __future__ import annotations
@@ -356,7 +362,8 @@ def _subset(pairs: tuple, hit: np.ndarray) -> tuple:
 
 def _candidates(st: _Bodies, active: np.ndarray, verts_end: np.ndarray, surf: Surfaces, i: int,
                 frac: np.ndarray, verts0: Optional[np.ndarray] = None,
-                centres: Optional[np.ndarray] = None, feats: Optional[tuple] = None) -> tuple[tuple, np.ndarray, object]:
+                centres: Optional[np.ndarray] = None,
+                feats: Optional[tuple] = None) -> tuple[tuple, np.ndarray, object]:
     """(body, vertex, triangle) candidates whose boxes over the sub-step overlap, with the outside of each pair:
     the side of the triangle's plane the body's centre is on at the start of the sub-step (or `centres`); and
     with the bodies' features (`feats`) their edge and face pairs (`edge_contact.pairs`), else None."""
@@ -375,8 +382,14 @@ def _candidates(st: _Bodies, active: np.ndarray, verts_end: np.ndarray, surf: Su
     pb, pt = surf.grid(i).pairs(lo - pad, hi + pad)
     if not len(pb):
         return empty, np.zeros(0), none
+    reach = None
+    if feats is not None:
+        # how far behind its feature a pair may start and still have come from outside within the sub-step: the
+        # vertices' and the triangles' travel over it, the pad and twice the contact tolerance
+        reach = np.linalg.norm(verts_end - verts0, axis=2).max(axis=1) + pad[:, 0] + surf.speed(i, 1.0) \
+            + 2e-4 * feats[0].size[active]
     fpairs = None if feats is None else edge_contact.pairs(feats[0], feats[1], active, verts0, verts_end, t0, pb,
-                                                           pt, pad[:, 0])
+                                                           pt, pad[:, 0], reach)
     k = st.hull.shape[1]
     pb, pt = np.repeat(pb, k), np.repeat(pt, k)
     pk = np.tile(np.arange(k), len(pb) // k)
@@ -386,10 +399,10 @@ def _candidates(st: _Bodies, active: np.ndarray, verts_end: np.ndarray, surf: Su
     s = np.sign(np.einsum("ij,ij->i", centre[pb] - tri0[:, 0], face))
     side = np.where(s == 0, 1.0, s)
     if feats is not None:
-        # with the features, a vertex behind a triangle's plane at the start is no contact of it: inside a convex
-        # collider near an edge the deepest face is not the one the vertex came through (edge_contact.BEHIND)
+        # with the features, a vertex farther behind a triangle's plane at the start than it can travel is no contact
+        # of it: inside a convex collider near an edge the deepest face is not the one the vertex came through
         plane = side * np.einsum("ij,ij->i", verts0[pb, pk] - tri0[:, 0], face) / np.linalg.norm(face, axis=1)
-        keep = plane >= -edge_contact.BEHIND * feats[0].size[active[pb]]
+        keep = plane >= -reach[pb]
         pb, pk, pt, side = pb[keep], pk[keep], pt[keep], side[keep]
     return (pb, pk, pt), side, fpairs
 
