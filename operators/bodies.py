@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import dataclass
+from typing import Optional
 
 import bpy
 import numpy as np
@@ -25,6 +27,7 @@ from .rotation import write_channel_keys
 RECIPE = "keyanim_rigid_body"
 RESULT = "keyanim_collisions"
 CONTACTS = "keyanim_rigid_contacts"  # the last rigid bake's impacts (JSON list) on the scene
+LINK = "another body"  # what a chain link's impact on another baked link lists as its collider
 CONTACT_SUBSTEPS = 8  # steps per frame at least when the bodies collide
 MAX_TURN_PER_STEP = 0.02  # radians: |ω|·h, the 4th-order splitting's energy error is then below 1e-8
 MAX_TURN_PER_FRAME = 40.0  # radians: about 1.1 rad per quaternion key within 0.05°, and 50 keys a frame at most
@@ -71,8 +74,8 @@ class KEYANIM_OT_bake_rigid_body(modal.BackgroundBake, base.RigOperator):
                                description="Largest angle (degrees) between the keyed and the integrated rotation")
     tolerance: FloatProperty(name="Location Tolerance", default=1e-4, min=1e-7, precision=6, subtype="DISTANCE")
     limit_restitution: FloatProperty(name="Limit Restitution", default=0.0, min=0.0, max=1.0,
-                                     description="Share of its speed a jointed body keeps, reversed, when its hinge "
-                                     "or slider reaches a limit (0: it stops there, 1: elastic)")
+                                     description="Share of its speed a jointed body keeps, reversed, when its joint "
+                                     "reaches a limit (0: it stops there, 1: elastic)")
 
     def bake(self, context: bpy.types.Context):
         """Checks and reads at Start (the scene's frame put back after); the bodies integrated and their keys fitted
@@ -160,11 +163,11 @@ class KEYANIM_OT_bake_rigid_body(modal.BackgroundBake, base.RigOperator):
         contacts, impacts = None, []
         try:
             with self.progress(context, simulated + len(found)) as step:
-                # collide() samples the colliders (Blender's frames) before it integrates: the main thread waits
-                yield modal.MainWaits(frames + 1 if hit_objs else 0) if colliding else True
+                read = self.surfaces(context, found, hit_objs, sub, step) if colliding else None
+                yield True                        # the computation, numpy only (in a thread from invoke)
                 if colliding:
-                    traj, contacts, impacts = self.collide(_StepContext(context, step), found, hit_objs, mass,
-                                                           moments, quats0, omega, g, h, sub)
+                    traj, contacts, impacts = self.collide(read, found, mass, moments, v0, quats0, omega, g, h, sub,
+                                                           step)
                 else:
                     traj = rigid.simulate(mass, moments, [b.centre for b in found], v0, quats0, omega, h, steps,
                                           wrench)
@@ -269,10 +272,10 @@ class KEYANIM_OT_bake_rigid_body(modal.BackgroundBake, base.RigOperator):
                 if hit_objs:
                     sampled = mesh_colliders.sample(hit_objs, f0, f1, sub, scene, step)
                     tris, owner, names = sampled.per_step(sub), sampled.owner, sampled.names
-                # joint_bake.simulate samples the unbaked parents' frames before it integrates: the main thread waits
-                yield modal.MainWaits(offset + frames + 1)
+                read = joint_bake.sample(found, hangs, f0, f1, scene, lambda i: step(offset + i))
+                yield True                        # the computation, numpy only (in a thread from invoke)
                 run, kin_world, kin_parents = joint_bake.simulate(
-                    found, hangs, mass, moments, velocity, omega, gravity, rate, f0, f1, scene,
+                    found, hangs, read, mass, moments, velocity, omega, gravity, rate, f0, f1,
                     lambda i: step(offset + i), restitution, ground, tris)
         except ValueError as exc:
             return self._fail(str(exc))
@@ -291,7 +294,7 @@ class KEYANIM_OT_bake_rigid_body(modal.BackgroundBake, base.RigOperator):
                                   f"{past:.2e}: its Limit constraints are not the ones the bake read")
             # a limited or colliding joint is keyed from every step (its stops are kinks between frames), a free one
             # per frame
-            at = slice(None) if h.bounds is not None or colliding else slice(None, None, sub)
+            at = slice(None) if h.bounds is not None or colliding or run.impacts else slice(None, None, sub)
             if h.bounds is not None:
                 values = np.clip(values, h.bounds[0], h.bounds[1])
             writes.append((every[at], values[at]))
@@ -316,81 +319,80 @@ class KEYANIM_OT_bake_rigid_body(modal.BackgroundBake, base.RigOperator):
                                  f"{self.frame_end} ({frames * sub} steps): joints held within "
                                  f"{run.residual.max():.1e} by the integration{hits}{deep}, keyed on the joint "
                                  f"Empties ({nkeys} keys per channel at most){shared}")
-        if colliding:
+        if colliding or run.impacts:              # links of a chain also collide with each other
             h = 1.0 / (rate * sub)
             contacts = []
             for t, body, point, normal, arrival, _ in run.impacts:
                 z_ground = self.ground and abs(point[2] - self.ground_height) < 1e-3 and normal[2] > 0.999
+                collider = "ground" if z_ground else (names and _nearest_collider(point, tris, owner, names, t, h,
+                                                                                  within=1e-3)) or LINK
                 contacts.append({"frame": self.frame_start + t * rate, "body": objs[body].name,
-                                 "collider": "ground" if z_ground or not names else
-                                 _nearest_collider(point, tris, owner, names, t, h), "speed": arrival})
+                                 "collider": collider, "speed": arrival})
             scene[CONTACTS] = json.dumps(contacts)
             base.report(self, context, mesh_colliders.contact_summary(
-                contacts, [o.name for o in hit_objs] + (["ground"] if self.ground else [])))
+                contacts, [o.name for o in hit_objs] + (["ground"] if self.ground else []) + [LINK]))
         return {"FINISHED"}
 
-    def collide(self, context: bpy.types.Context, found: list, hit_objs: list, mass: np.ndarray,
-                moments: np.ndarray, quats0: np.ndarray, omega: np.ndarray, g: np.ndarray, h: float,
-                sub: int) -> tuple:
-        """The bodies' contact run among the ground and the colliders' triangles per step (the bodies' vertices,
-        edges and faces against the triangles' faces, edges and vertices): the trajectory and the impacts as
-        (frame, body, collider) records."""
+    def surfaces(self, context: bpy.types.Context, found: list, hit_objs: list, sub: int, step) -> "_Surfaces":
+        """What collide() integrates against, read from Blender in the main thread: the colliders' triangles per
+        step (their frames sampled, counted by `step`), the ground, the bodies' restitution and friction."""
+        tris, owner, names = None, np.zeros(0, int), []
+        if hit_objs:
+            sampled = mesh_colliders.sample(hit_objs, self.frame_start, self.frame_end, sub, context.scene, step)
+            tris, owner, names = sampled.per_step(sub), sampled.owner, sampled.names
         settings = [b.obj.keyanim_body for b in found]
+        ground = self.ground_height if self.ground else None
+        return _Surfaces(rigid_contact.Surfaces(ground, tris), tris, owner, names, len(hit_objs),
+                         [s.restitution for s in settings], [s.friction for s in settings],
+                         [b.obj.name for b in found])
+
+    def collide(self, read: "_Surfaces", found: list, mass: np.ndarray, moments: np.ndarray, v0: np.ndarray,
+                quats0: np.ndarray, omega: np.ndarray, g: np.ndarray, h: float, sub: int, step) -> tuple:
+        """The bodies' contact run among the ground and the colliders' triangles per step (the bodies' vertices,
+        edges and faces against the triangles' faces, edges and vertices), numpy only: the trajectory and the
+        impacts as (frame, body, collider) records."""
         k = max(len(b.hull) for b in found)
         hull = np.array([np.concatenate([b.hull, np.repeat(b.hull[-1:], k - len(b.hull), axis=0)]) for b in found])
         frames = self.frame_end - self.frame_start
-        tris, owner, names = None, np.zeros(0, int), []
-        with base.progress(context, (frames + 1 if hit_objs else 0) + frames * sub) as step:
-            if hit_objs:
-                sampled = mesh_colliders.sample(hit_objs, self.frame_start, self.frame_end, sub, context.scene, step)
-                tris, owner, names = sampled.per_step(sub), sampled.owner, sampled.names
-            surfaces = rigid_contact.Surfaces(self.ground_height if self.ground else None, tris)
-            run = rigid_contact.simulate(mass, moments, hull, [b.centre for b in found],
-                                         np.tile(self.velocity, (len(found), 1)), quats0, omega, h, frames * sub,
-                                         g, surfaces, [s.restitution for s in settings], [s.friction for s in settings],
-                                         step=lambda i: step((frames + 1 if hit_objs else 0) + i),
-                                         faces=[b.faces for b in found])
+        offset = frames + 1 if read.colliders else 0
+        run = rigid_contact.simulate(mass, moments, hull, [b.centre for b in found], v0, quats0, omega, h,
+                                     frames * sub, g, read.surfaces, read.restitution, read.friction,
+                                     step=lambda i: step(offset + i), faces=[b.faces for b in found])
         rate = 1.0 / (h * sub)
+        ground = read.surfaces.ground
         contacts = []
         for body, t, point, normal, impulse in run.impacts:
-            z_ground = self.ground and abs(point[2] - self.ground_height) < 1e-3 and normal[2] > 0.999
-            contacts.append({"frame": self.frame_start + t * rate, "body": found[body].obj.name,
-                             "collider": "ground" if z_ground or not names else _nearest_collider(point, tris, owner,
-                                                                                                   names, t, h),
+            z_ground = ground is not None and abs(point[2] - ground) < 1e-3 and normal[2] > 0.999
+            contacts.append({"frame": self.frame_start + t * rate, "body": read.bodies[body],
+                             "collider": "ground" if z_ground or not read.names else
+                             _nearest_collider(point, read.tris, read.owner, read.names, t, h),
                              "impulse": impulse})
         return run.trajectory, contacts, run.impacts
 
 
-class _StepContext:
-    """The context collide() is given: Blender's own, except for a window manager whose progress calls count into
-    the bake's step callback (one indicator for the whole bake; the job's counter when it computes in a thread)."""
-
-    def __init__(self, context: bpy.types.Context, step) -> None:
-        self._context, self._step = context, step
-        self.window_manager = self
-
-    def __getattr__(self, name: str):
-        return getattr(self._context, name)
-
-    def progress_begin(self, low: float, high: float) -> None:
-        """The bake's indicator is already open."""
-
-    def progress_update(self, done: float) -> None:
-        self._step(int(done))
-
-    def progress_end(self) -> None:
-        """Closed by the bake."""
+@dataclass
+class _Surfaces:
+    """What a free bake's contacts read from Blender before the computation (KEYANIM_OT_bake_rigid_body.surfaces)."""
+    surfaces: rigid_contact.Surfaces
+    tris: Optional[np.ndarray]
+    owner: np.ndarray
+    names: list
+    colliders: int
+    restitution: list
+    friction: list
+    bodies: list
 
 
 def _nearest_collider(point: np.ndarray, tris: np.ndarray, owner: np.ndarray, names: list, t: float,
-                      h: float) -> str:
-    """The name of the collider whose triangle is nearest to an impact point at time t."""
+                      h: float, within: float = math.inf) -> Optional[str]:
+    """The name of the collider whose triangle is nearest to an impact point at time t (None if it is farther
+    than `within`: the point is on something else, another link of a chain)."""
     from ..keyanim_addon.core.dynamics.collide import closest_points
 
     at = tris if tris.ndim == 3 else tris[min(int(round(t / h)), len(tris) - 1)]
     p = np.tile(point, (len(at), 1))
     d = np.linalg.norm(p - closest_points(p, at[:, 0], at[:, 1], at[:, 2]), axis=1)
-    return names[int(owner[int(d.argmin())])]
+    return names[int(owner[int(d.argmin())])] if d.min() <= within else None
 
 
 class KEYANIM_OT_restore_rigid_body(base.RigOperator):

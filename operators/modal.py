@@ -1,9 +1,8 @@
 """Esc for long bakes (issue 21): an operator whose `bake(context)` is a generator — checks and reads, `yield
 threaded`, the computation, `yield`, the writes — runs it straight through in `execute` (scripts, the redo panel)
 and, from `invoke`, computes in a thread while Blender stays responsive; Esc or right-click cancels with nothing
-written. The thread runs numpy only: it reads no Blender data, and its reports wait for the main thread. A bake
-whose computation starts inside one call that samples frames first (`yield MainWaits(steps)`) reads Blender data in
-the thread only while the main thread waits for those first `steps` progress steps, away from Blender's drawing."""
+written. The thread runs numpy only: it reads no Blender data (a bake samples Blender's frames before `yield`), and
+its reports wait for the main thread."""
 
 from __future__ import annotations
 
@@ -23,15 +22,6 @@ TIMER_S = 0.1  # how often the modal handler looks at the thread and updates the
 
 class Cancelled(BaseException):
     """Raised inside the computing thread on Esc (a BaseException: `except ValueError`/`Exception` let it pass)."""
-
-
-class MainWaits:
-    """What a bake yields instead of True when its computation reads Blender data (a call that samples frames and
-    then integrates): the main thread waits until the computation's progress passes `steps` (or it ends), so that
-    those reads never run beside Blender's event loop; Esc then cancels the rest."""
-
-    def __init__(self, steps: int) -> None:
-        self.steps = int(steps)
 
 
 class Job:
@@ -70,9 +60,6 @@ class Job:
             self.thread = threading.Thread(target=self._compute, name="keyanim-bake", daemon=True)
             self.thread.keyanim_job = self
             self.thread.start()
-            if isinstance(may_thread, MainWaits):
-                while self.done <= may_thread.steps and self.thread.is_alive():
-                    self.thread.join(0.002)
         else:
             self._compute()
         return None

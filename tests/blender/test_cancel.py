@@ -188,10 +188,10 @@ def test_an_invoked_bake_refused_by_its_checks_changes_nothing(clean_scene, back
     assert guard.fingerprint() == before
 
 
-def rigid_scene(path: str) -> tuple[dict, list, int, "int | None"]:
-    """A rigid bake of each of bake_rigid_body's paths: its operator arguments, the objects it keys, the progress
-    steps Blender's own frames take in the main thread before the computation starts (a jointed bake's colliders)
-    and those the main thread waits for while the thread samples them (modal.MainWaits; None: no wait). Free: a
+def rigid_scene(path: str) -> tuple[dict, list, int]:
+    """A rigid bake of each of bake_rigid_body's paths: its operator arguments, the objects it keys and the
+    progress steps Blender's own frames take in the main thread before the computation starts (the colliders'
+    and the kinematic parents' frames, sampled before the numpy-only computation). Free: a
     spinning brick thrown up; contacts: a tilted brick dropped onto a floor box named as a collider; ground: the
     same brick onto the level ground; jointed: a rod hinged to a base (a kinematic parent); jointed_collider: the
     same over a floor box."""
@@ -206,20 +206,20 @@ def rigid_scene(path: str) -> tuple[dict, list, int, "int | None"]:
         empty = next(o for o in bpy.data.objects if o.type == "EMPTY")
         kwargs = dict(object=rods[0].name, frame_start=1, frame_end=24, density=500.0)
         if path == "jointed":
-            return kwargs, [rods[0], empty], 0, 24
+            return kwargs, [rods[0], empty], 24
         floor = box("Floor", (4.0, 4.0, 0.2), (0.0, 0.0, -1.3))
-        return dict(kwargs, frame_end=12, colliders=[{"name": floor.name}]), [rods[0], empty], 12, 12
+        return dict(kwargs, frame_end=12, colliders=[{"name": floor.name}]), [rods[0], empty], 24
     brick = box("Brick", (0.4, 0.2, 0.1))
     brick.location.z = 2.0 if path == "free" else 0.8
     brick.rotation_euler = (0.3, 0.2, 0.1)
     bpy.context.view_layer.update()
     if path == "free":
         return dict(object=brick.name, frame_start=1, frame_end=30, velocity=(1.0, 0.0, 2.0),
-                    angular_velocity=(0.0, 3.0, 1.0)), [brick], 0, None
+                    angular_velocity=(0.0, 3.0, 1.0)), [brick], 0
     if path == "ground":
-        return dict(object=brick.name, frame_start=1, frame_end=14, ground=True), [brick], 0, 0
+        return dict(object=brick.name, frame_start=1, frame_end=14, ground=True), [brick], 0
     floor = box("Floor", (4.0, 4.0, 0.2), (0.0, 0.0, -0.1))
-    return dict(object=brick.name, frame_start=1, frame_end=14, colliders=[{"name": floor.name}]), [brick, floor], 0, 14
+    return dict(object=brick.name, frame_start=1, frame_end=14, colliders=[{"name": floor.name}]), [brick, floor], 14
 
 
 RIGID_PATHS = ["free", "contacts", "ground", "jointed", "jointed_collider"]
@@ -227,7 +227,7 @@ RIGID_PATHS = ["free", "contacts", "ground", "jointed", "jointed_collider"]
 
 @pytest.fixture
 def reads_done(monkeypatch):
-    """The job's progress when Job.start returned to the caller (the main thread's wait for MainWaits)."""
+    """Per started job: its progress when Job.start returned to the caller and whether it computes in a thread."""
     modal = module("operators.modal")
     original, seen = modal.Job.start, []
 
@@ -243,15 +243,15 @@ def reads_done(monkeypatch):
 @pytest.mark.parametrize("path", RIGID_PATHS)
 def test_esc_cancels_a_rigid_bake_with_the_file_and_frame_unchanged(clean_scene, background, esc_at_first_step,
                                                                     path):
-    """Esc at the computation's first step in the thread (free: after the integration; contacts and jointed: at
-    the first frame Blender samples in the thread, while the main thread waits; ground: the first contact step):
-    nothing written, the frame put back."""
+    """Esc at the computation's first step in the thread (free: after the integration; contacts and jointed: after
+    Blender's frames were sampled in the main thread, at the first integration step; ground: the first contact
+    step): nothing written, the frame put back."""
     guard = module("keyanim_addon.blender.guard")
-    kwargs, _, here, _ = rigid_scene(path)
+    kwargs, _, here = rigid_scene(path)
     bpy.context.scene.frame_set(7)
     before = guard.fingerprint()
     assert background(bpy.ops.keyanim.bake_rigid_body, **kwargs) == {"CANCELLED"}
-    assert esc_at_first_step == [True] * here + [False]   # a jointed bake's colliders sampled here first
+    assert esc_at_first_step == [True] * here + [False]   # Blender's frames sampled in the main thread first
     assert guard.fingerprint() == before and bpy.context.scene.frame_current == 7
     assert module("operators.modal").Job.current is None
 
@@ -261,11 +261,11 @@ def test_an_invoked_rigid_bake_writes_exactly_the_keys_of_execute(clean_scene, b
                                                                   path):
     """The bake computed in the thread writes the keys and recipe that execute writes (restored in between), and
     Blender's frames (colliders, kinematic parents) were sampled before the main thread went on."""
-    kwargs, objs, here, waited = rigid_scene(path)
+    kwargs, objs, here = rigid_scene(path)
     assert background(bpy.ops.keyanim.bake_rigid_body, **kwargs) == {"FINISHED"}
     assert steps_seen[0][:here + 1] == [True] * here + [False] and not any(steps_seen[0][here:])
     done, threaded = reads_done[0]
-    assert threaded and (waited is None or done > here + waited), reads_done   # the thread's reads over by then
+    assert threaded and done >= here, reads_done   # Blender's frames all read before the thread started
     threaded_keys, threaded_props = [all_keys(o) for o in objs], [props(o) for o in objs]
     assert threaded_keys[-1 if path.startswith("jointed") else 0] and threaded_props[0]
     assert bpy.ops.keyanim.restore_rigid_body(object=kwargs["object"]) == {"FINISHED"}

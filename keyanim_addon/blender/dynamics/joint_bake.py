@@ -258,24 +258,45 @@ def sample_parents(parents: list, frame_start: int, frame_end: int, sub: int, sc
         scene.frame_set(current[0], subframe=current[1])
 
 
-def simulate(found: list, hangs: list, mass: np.ndarray, moments: np.ndarray, velocity: np.ndarray,
-             omega: np.ndarray, gravity: np.ndarray, rate: float, frame_start: int, frame_end: int,
-             scene: bpy.types.Scene, step: Callable[[int], None],
-             restitution: float = 0.0, ground: Optional[float] = None,
-             triangles: Optional[np.ndarray] = None) -> tuple[core_joints.JointRun, np.ndarray, list]:
-    """The jointed run of the bodies `found` (bodies.Body) at SUBSTEPS per frame, the joints' limits giving back
-    `restitution` of the arrival rate, the bodies' vertices colliding with the `ground` height and the colliders'
-    `triangles` ((T, 3, 3) static or per step), and with the faces of the baked bodies that are not their joint's
-    partners, with each body's restitution and friction (Object.keyanim_body): the run, the kinematic parents'
-    world matrices per step (S+1, K, 4, 4) and those parents."""
+@dataclass
+class Sampled:
+    """What a jointed run reads from Blender (main thread, before the numpy-only integration): the kinematic
+    parents (objects not baked), their world matrices per step (S+1, K, 4, 4) or None, and each body's
+    restitution and friction (Object.keyanim_body)."""
+    kin_parents: list
+    kin_world: Optional[np.ndarray]
+    restitution: list
+    friction: list
+
+
+def sample(found: list, hangs: list, frame_start: int, frame_end: int, scene: bpy.types.Scene,
+           step: Callable[[int], None]) -> Sampled:
+    """Read from Blender what `simulate` needs: the unbaked parents' frames (`step` counts frame_end - frame_start
+    + 1 of them) and the bodies' contact settings; a bake calls it in the main thread."""
     objs = [b.obj for b in found]
     kin_parents = []
     for h in hangs:
         if h.parent not in objs and h.parent not in kin_parents:
             kin_parents.append(h.parent)
+    kin_world = sample_parents(kin_parents, frame_start, frame_end, SUBSTEPS, scene, step) if kin_parents else None
+    settings = [b.obj.keyanim_body for b in found]
+    return Sampled(kin_parents, kin_world, [s.restitution for s in settings], [s.friction for s in settings])
+
+
+def simulate(found: list, hangs: list, sampled: Sampled, mass: np.ndarray, moments: np.ndarray,
+             velocity: np.ndarray, omega: np.ndarray, gravity: np.ndarray, rate: float, frame_start: int,
+             frame_end: int, step: Callable[[int], None],
+             restitution: float = 0.0, ground: Optional[float] = None,
+             triangles: Optional[np.ndarray] = None) -> tuple[core_joints.JointRun, np.ndarray, list]:
+    """The jointed run of the bodies `found` (bodies.Body) at SUBSTEPS per frame, numpy only (what it reads from
+    Blender is `sampled`): the joints' limits giving back `restitution` of the arrival rate, the bodies' vertices
+    colliding with the `ground` height and the colliders' `triangles` ((T, 3, 3) static or per step), and with the
+    faces of the baked bodies that are not their joint's partners, with each body's restitution and friction; the
+    run, the kinematic parents' world matrices per step (S+1, K, 4, 4) and those parents."""
+    objs = [b.obj for b in found]
+    kin_parents, kin_world = sampled.kin_parents, sampled.kin_world
     frames = frame_end - frame_start
     steps = frames * SUBSTEPS
-    kin_world = sample_parents(kin_parents, frame_start, frame_end, SUBSTEPS, scene, step) if kin_parents else None
     quats0 = matrix_to_quat(np.array([b.axes for b in found]))
     poses = [(b.centre, b.axes) for b in found]
     joint_list = []
@@ -296,9 +317,8 @@ def simulate(found: list, hangs: list, mass: np.ndarray, moments: np.ndarray, ve
     jointed = {frozenset((objs.index(h.parent), k)) for k, h in enumerate(hangs) if h.parent in objs}
     linked = len(found) * (len(found) - 1) // 2 > len(jointed)  # some baked bodies are not each other's partners
     if ground is not None or triangles is not None or linked:
-        settings = [b.obj.keyanim_body for b in found]
         contact = dict(hull=[b.hull for b in found], surfaces=Surfaces(ground, triangles),
-                       restitution=[s.restitution for s in settings], friction=[s.friction for s in settings],
+                       restitution=sampled.restitution, friction=sampled.friction,
                        faces=[b.hull[b.faces] for b in found] if linked else None)
     run = core_joints.simulate(mass, moments, [b.centre for b in found], np.tile(velocity, (len(found), 1)), quats0,
                                np.tile(omega, (len(found), 1)), joint_list, 1.0 / (rate * SUBSTEPS), steps, gravity,
