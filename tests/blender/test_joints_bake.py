@@ -206,10 +206,19 @@ def test_restore_puts_the_joints_back_and_bad_jointed_bakes_change_nothing(keyan
     assert np.abs(np.array(rods[0].matrix_world) - rest).max() < 1e-6
     compat = module("keyanim_addon.blender.compat")
     assert not len(list(compat.fcurves(j)))
-    # a ball joint limited to ±90° (add_joint's default) reaches gimbal lock: refused, nothing keyed (limited ball
-    # joints: test_joints_ball_limits; colliding jointed bakes: test_joints_contacts)
+    # a ball joint limited to ±90° (add_joint's default limits) reaches gimbal lock: add_joint refuses it with the
+    # bake's reason, nothing made; limits widened so afterwards (on the Empty's Limit Rotation) the bake refuses,
+    # nothing keyed (limited ball joints: test_joints_ball_limits; colliding jointed bakes: test_joints_contacts)
     other, pv = hanging_rods([0.2])
-    keyanim.add_joint(other[0], base, "BALL", use_pivot=True, pivot=tuple(pv[0]), use_limits=True)
+    guard = module("keyanim_addon.blender.guard")
+    before = guard.fingerprint()
+    with pytest.raises(RuntimeError, match=r"middle Euler angle \(Y of XYZ\) within ±85°"):
+        keyanim.add_joint(other[0], base, "BALL", use_pivot=True, pivot=tuple(pv[0]), use_limits=True)
+    assert guard.fingerprint() == before
+    ball = keyanim.add_joint(other[0], base, "BALL", use_pivot=True, pivot=tuple(pv[0]), use_limits=True,
+                             angle_min=-0.5, angle_max=0.5)
+    limit = next(c for c in ball.constraints if c.type == "LIMIT_ROTATION")
+    limit.min_y, limit.max_y = -1.57, 1.57
     with pytest.raises(RuntimeError, match=r"ball joint of 'Rod0.001'.*middle Euler angle \(Y of XYZ\) within ±85°"):
         keyanim.bake_rigid_body(other, frame_start=1, frame_end=13, density=DENSITY)
     assert not any(len(list(compat.fcurves(o))) for o in bpy.data.objects)

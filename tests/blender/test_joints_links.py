@@ -1,5 +1,6 @@
 """Links of a jointed chain colliding with each other in the rigid bake (issue 17): three box links on hinges
-(keyanim.add_joint), the last folding down onto the first; baked, and evaluated through Blender at every step, no
+(keyanim.add_joint), the last folding down onto the first, with no ground or collider (so the links' impacts alone
+make the bake key every step and are listed as on another body); baked, and evaluated through Blender at every step, no
 corner of either link is inside the other by more than the key tolerance's reach (an independent inside-the-box test
 of the corners), and comes to rest on it (it sinks 0.02 m into it without the links' contacts: test_joint_links)."""
 
@@ -44,7 +45,7 @@ def test_a_folding_chains_last_link_lands_on_its_first_and_stays_outside(keyanim
     keyanim.add_joint(links[2], links[1], "HINGE", axis="Y", use_pivot=True, pivot=(1.0, 0.0, 0.6))
     frames = 24
     keyanim.bake_rigid_body(links, frame_start=1, frame_end=frames + 1, density=DENSITY, tolerance=1e-5,
-                            velocity=(0.0, 0.0, 0.0), ground=True, ground_height=-5.0)
+                            velocity=(0.0, 0.0, 0.0))  # no ground or collider: only the links' own contacts
     sub = bake.SUBSTEPS
     steps = 1.0 + np.arange(frames * sub + 1) / sub
     w = []
@@ -60,5 +61,6 @@ def test_a_folding_chains_last_link_lands_on_its_first_and_stays_outside(keyanim
           f"{contacts[0]['frame']:.3f}, {contacts[0]['speed']:.3f} m/s); at rest {-deep[-16:].max():.1e} m above it; "
           f"deepest corner inside the other {deep.max():+.1e} m")
     assert len(contacts) >= 2 and fell < -0.2  # it folded down onto link 0 and bounced (the body's restitution)
+    assert {c["collider"] for c in contacts} == {module("operators.bodies").LINK}   # listed as on another body
     assert deep.max() < 2e-5  # measured 6.5e-6 m (key tolerance 1e-5 rad, reach about 1 m)
     assert np.abs(deep[-16:]).max() < 2e-5  # it rests on it

@@ -54,6 +54,15 @@ def check(child: bpy.types.Object, parent: bpy.types.Object, kind: str, axis: st
             raise ValueError(f"joint limits need finite min ≤ max, got {lo:g}, {hi:g}")
         if kind == "BALL" and not (hi >= 0 >= lo):
             raise ValueError("ball joint limits must contain 0 (they bound each Euler angle)")
+        if kind == "BALL":  # what the rigid bake takes (joint_bake.check_limits), said now rather than at the bake
+            from ...core.dynamics import joints as core_joints
+            from .joint_bake import REACH
+
+            core_joints.check_ball_limits((lo,) * 3, (hi,) * 3, "XYZ", 0.0)
+            if core_joints.euler_reach((lo,) * 3, (hi,) * 3) > REACH:
+                raise ValueError(f"ball joint limits {math.degrees(lo):g}°..{math.degrees(hi):g}° on all three Euler "
+                                 f"angles allow |x| + |y| + |z| over {math.degrees(REACH):.0f}°, where Blender reads "
+                                 "a rotation as the other Euler triple: narrow them (e.g. ±60°)")
 
 
 def add(child: bpy.types.Object, parent: bpy.types.Object, kind: str, axis: str, pivot: Sequence[float],
