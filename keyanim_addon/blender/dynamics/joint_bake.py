@@ -27,7 +27,7 @@ from ...core.kinematics import dh as kin
 from ...core.rotation import euler
 from ...core.rotation.quaternion import hemisphere_fix, matrix_to_quat, quat_to_matrix
 from .. import compat, keys
-from .joints import AXES, PROP
+from .joints import AXES, PROP, REACH
 
 SUBSTEPS = 16  # steps per frame: the small-angle period of a hinged rod then within 1e-5 of the closed form
 CHANNELS = {"HINGE": "rotation_euler", "BALL": "rotation_quaternion", "SLIDER": "location"}
@@ -147,10 +147,6 @@ def read_limits(hang: Hang, child: bpy.types.Object, parent_world: np.ndarray) -
     hang.bounds = bounds
 
 
-REACH = math.radians(265.0)
-"""The largest |x| + |y| + |z| a ball's limits may allow: past 270° Blender's Euler decomposition (the triple with
-the least sum) reads a rotation as the other triple (x ± 180°, 180° − y, z ± 180°), which its Limit Rotation then
-clamps differently."""
 
 
 def _limit_order(hang: Hang, child: bpy.types.Object) -> str:

@@ -15,9 +15,15 @@ import bpy
 import numpy as np
 from mathutils import Matrix, Vector
 
+from ...core.dynamics import joints as core_joints
+
 KINDS = ("HINGE", "BALL", "SLIDER")
 AXES = ("X", "Y", "Z")
 PROP = "keyanim_joint"  # on the joint Empty: {"kind", "axis", "parent", "child"}
+REACH = math.radians(265.0)
+"""The largest |x| + |y| + |z| a ball's limits may allow: past 270° Blender's Euler decomposition (the triple with
+the least sum) reads a rotation as the other triple (x ± 180°, 180° − y, z ± 180°), which its Limit Rotation then
+clamps differently."""
 
 
 def _depends_on(obj: bpy.types.Object, other: bpy.types.Object, seen: Optional[set] = None) -> bool:
@@ -54,10 +60,7 @@ def check(child: bpy.types.Object, parent: bpy.types.Object, kind: str, axis: st
             raise ValueError(f"joint limits need finite min ≤ max, got {lo:g}, {hi:g}")
         if kind == "BALL" and not (hi >= 0 >= lo):
             raise ValueError("ball joint limits must contain 0 (they bound each Euler angle)")
-        if kind == "BALL":  # what the rigid bake takes (joint_bake.check_limits), said now rather than at the bake
-            from ...core.dynamics import joints as core_joints
-            from .joint_bake import REACH
-
+        if kind == "BALL":  # what the rigid bake takes (joint_bake), said now rather than at the bake
             core_joints.check_ball_limits((lo,) * 3, (hi,) * 3, "XYZ", 0.0)
             if core_joints.euler_reach((lo,) * 3, (hi,) * 3) > REACH:
                 raise ValueError(f"ball joint limits {math.degrees(lo):g}°..{math.degrees(hi):g}° on all three Euler "
