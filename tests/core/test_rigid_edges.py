@@ -30,6 +30,7 @@ TOL = 1e-4 * float(np.linalg.norm(HULL, axis=1).max())  # rigid_contact's contac
 
 
 def convex_triangles(v: np.ndarray, t: list) -> np.ndarray:
+    """The triangles (T, 3, 3) of index triples into vertices v."""
     return v[np.array(t)]
 
 
@@ -76,12 +77,14 @@ def depth_in(verts: np.ndarray, poly_v: np.ndarray, poly_t: np.ndarray, quats: n
 
 
 def energy(run: rc.ContactRun) -> np.ndarray:
+    """The box's total energy per step: kinetic, rotational and potential."""
     tr = run.trajectory
     return rigid.kinetic_energy(np.array([MASS]), MOMENTS[None], tr.velocities[:, 0], tr.quats[:, 0],
                                 tr.omega[:, 0]) + MASS * G * tr.centres[:, 0, 2]
 
 
 def drop_on_ridge(x0: float, faces: bool, steps: int = 288) -> rc.ContactRun:
+    """The box dropped 0.15 m crosswise onto the prism's ridge, its centre x0 off it, with or without `faces`."""
     _, tris = prism()
     return rc.simulate([MASS], [MOMENTS], [HULL], [[x0, 0, 0.3 + 0.1 + 0.15]], [[0, 0, 0]], [[1, 0, 0, 0]],
                        [[0, 0, 0]], 1 / 192, steps, surfaces=rc.Surfaces(0.0, tris), restitution=0.3, friction=0.5,
@@ -91,12 +94,12 @@ def drop_on_ridge(x0: float, faces: bool, steps: int = 288) -> rc.ContactRun:
 def test_a_box_dropped_across_a_ridge_rests_on_it_never_inside_losing_energy():
     """A box dropped 0.15 m crosswise (90°) onto a prism's ridge, centred: it stops on the ridge, its bottom face
     at the ridge's height (closed form 0.3 m; measured within 3e-7 m), never inside the prism (SAT depth ≤ 2.4e-5 m,
-    the contact tolerance 2.7e-5 m), the energy never rising (largest rise 2.2e-9 J of 10.8 J); vertex contacts alone let it sink
-    0.23 m into the prism."""
+    the contact tolerance 2.7e-5 m), the energy never rising (largest rise 2.2e-9 J of 10.8 J); vertex contacts
+    alone let it sink 0.23 m into the prism."""
     run = drop_on_ridge(0.0, True)
-    v, _ = prism()
+    v, tris = prism()
     verts = box_vertices(run)
-    depth = depth_in(verts, v, prism()[1], run.trajectory.quats[:, 0])
+    depth = depth_in(verts, v, tris, run.trajectory.quats[:, 0])
     e = energy(run)
     bottom = verts[-48:, :, 2].min(axis=1)
     print(f"box on a ridge: deepest {depth.max():.1e} m, bottom at rest {bottom.min():.7f}..{bottom.max():.7f} "
@@ -138,8 +141,8 @@ def test_a_box_dropped_on_a_spike_stops_at_the_tip(faces):
     """A box dropped flat 0.3 m onto a thin spike under its middle (e = 0): with `faces` the tip meets the bottom
     face at the free-fall time √(2h/g) (measured within 1e-9 s), the face stops at the tip's height 0.5 m (the tip
     within 1e-4 m of the face over the next 0.05 s; measured 6.1e-5 m) and the tip is never inside the box by more
-    than the tolerance at any step (measured 2.1e-5 m) (the box then tips off the tip, which is 1.5 cm off its centre); vertex
-    contacts alone let the box fall over the tip (inside by more than 5 cm)."""
+    than the tolerance at any step (measured 2.1e-5 m; the box then tips off the tip, 1.5 cm off its centre);
+    vertex contacts alone let the box fall over the tip (inside by more than 5 cm; measured 9.8 cm)."""
     _, tris = spike()
     tip = tris[0, 2]
     h0 = 0.3
@@ -168,8 +171,8 @@ def test_a_box_sliding_edge_first_into_a_bar_edge_rebounds_by_restitution(faces)
     """A box turned 36.9° about z (a corner ahead on its centre's line) slides frictionless along x on the ground,
     its leading vertical edge into the sharp edge of a horizontal bar at its centre's height (the box's vertices
     pass above and below the bar): with `faces` it stops there and rebounds at −e·v0 with no spin (closed form:
-    the normal through the centre; measured within 5e-10 m/s, |ω| 4.8e-9 rad/s), never past the bar's edge by more than the
-    tolerance; vertex contacts alone run into it (5 cm)."""
+    the normal through the centre; measured within 5e-10 m/s, |ω| 4.8e-9 rad/s), never past the bar's edge by more
+    than the tolerance (measured 0); vertex contacts alone run into it (5.2 cm)."""
     x_edge, zc, v0, e = 0.5, 0.1, 1.0, 0.5
     bar_v = np.array([[x_edge, -1, zc], [x_edge + 0.1, -1, zc + 0.02], [x_edge + 0.1, -1, zc - 0.02],
                       [x_edge, 1, zc], [x_edge + 0.1, 1, zc + 0.02], [x_edge + 0.1, 1, zc - 0.02]])
