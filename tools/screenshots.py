@@ -70,11 +70,7 @@ BLENDER_5 = bpy.app.version >= (5, 0, 0)
 """Positions below differ between 4.3's factory Layout and 5.x's (measured on 5.2.2 LTS, the 5.x Blender this
 machine has as an executable): each such constant names both values"""
 MENU_ROWS = 384  # px from the Key menu's first item to its KeyAnim Kinegraph item (4.3 and 5.2, UI scale 1)
-NODE_ZOOM_STEPS = -3 if BLENDER_5 else -4  # wheel steps of node zoom, out (negative) or in: the whole morph block
-# in view (5.x's block is narrower: its feature morph computes the warp in nodes and has no map image nodes)
-NODE_PAN = (160, 0) if BLENDER_5 else (0, 0)
-"""px the node view then moves: 5.x's sidebar overlaps the node editor (region overlap), so the block moves left
-of it; 4.3's sidebar is beside the editor and the block is in view unmoved"""
+NODE_FILL = 0.8  # the share of the visible node editor the morph block fills at most (zoomed by wheel steps)
 SUB_PANEL_HEADER = 179
 """px from the 3D View's top to the header of the first sub-panel of the KeyAnim tab (1600x1000, UI scale 1),
 with a one-line report in the root panel; each further report line moves it down by REPORT_ROW"""
@@ -388,6 +384,49 @@ def frame_right(area: bpy.types.Area, obj: bpy.types.Object, size: float, shift:
     view.view_location = (obj.matrix_world.translation if centre is None else Vector(centre)) - offset
 
 
+def fit_nodes(window: bpy.types.Window, area: bpy.types.Area, node_region: bpy.types.Region,
+              tree: bpy.types.NodeTree) -> Iterator[float]:
+    """Centre the tree's nodes in the part of the node editor the sidebar leaves visible (5.x's sidebar overlaps
+    it) and zoom by wheel steps until they fill NODE_FILL of it: node.view_all and a simulated Home did not change
+    the zoom under Xvfb, and the block's size differs with the warp mode and the version."""
+    sidebar = region(area, "UI")
+    visible = node_region.width - (sidebar.width if BLENDER_5 and sidebar is not None else 0)
+
+    def bounds() -> tuple[float, float, float, float]:
+        corners = []
+        for node in tree.nodes:
+            x, y = node.location
+            height = node.dimensions.y or 100.0
+            corners += [node_region.view2d.view_to_region(x, y, clip=False),
+                        node_region.view2d.view_to_region(x + node.width, y - height, clip=False)]
+        xs, ys = [c[0] for c in corners], [c[1] for c in corners]
+        return min(xs), min(ys), max(xs), max(ys)
+
+    def centre() -> None:
+        x0, y0, x1, y1 = bounds()
+        with bpy.context.temp_override(window=window, area=area, region=node_region):
+            bpy.ops.view2d.pan(deltax=int((x0 + x1) / 2 - visible / 2),
+                               deltay=int((y0 + y1) / 2 - node_region.height / 2))
+
+    x, y = node_region.x + visible // 2, node_region.y + node_region.height // 2
+    window.event_simulate("MOUSEMOVE", "NOTHING", x=x, y=y)
+    centre()
+    yield 0.3
+    for _ in range(8):
+        x0, y0, x1, y1 = bounds()
+        fill = max((x1 - x0) / visible, (y1 - y0) / node_region.height)
+        if fill > NODE_FILL:
+            event = "WHEELDOWNMOUSE"       # zoom out
+        elif fill * 1.25 < NODE_FILL:
+            event = "WHEELUPMOUSE"         # a wheel step zooms by about 1.25
+        else:
+            break
+        window.event_simulate(event, "PRESS", x=x, y=y)
+        yield 0.3
+        centre()
+        yield 0.3
+
+
 def select_only(window: bpy.types.Window, obj: bpy.types.Object) -> None:
     layer = window.view_layer
     for other in layer.objects:
@@ -485,20 +524,12 @@ def shots(window: bpy.types.Window, api, out: Path, mode: str) -> Iterator[float
     for node in tree.nodes:
         node.select = node.name.startswith("KeyAnim")
     tree.nodes.active = next(n for n in tree.nodes if n.name.startswith("KeyAnim"))
-    # zoom in with the wheel over the nodes: node.view_all and a simulated Home did not change the zoom here
-    x, y = node_region.x + node_region.width // 2, node_region.y + node_region.height // 2
-    window.event_simulate("MOUSEMOVE", "NOTHING", x=x, y=y)
-    yield 0.3
-    for _ in range(abs(NODE_ZOOM_STEPS)):
-        window.event_simulate("WHEELUPMOUSE" if NODE_ZOOM_STEPS > 0 else "WHEELDOWNMOUSE", "PRESS", x=x, y=y)
-        yield 0.3
     if BLENDER_5:
         main.spaces.active.show_region_asset_shelf = False  # 5.x's node asset shelf would cover the block's foot
     overlay = getattr(main.spaces.active, "overlay", None)
     if overlay is not None and hasattr(overlay, "show_context_path"):
         overlay.show_context_path = False  # the breadcrumbs would cover the top image node's name
-    with bpy.context.temp_override(window=window, area=main, region=node_region):
-        bpy.ops.view2d.pan(deltax=NODE_PAN[0], deltay=NODE_PAN[1])
+    yield from fit_nodes(window, main, node_region, tree)
     yield SETTLE
     save("compositor_morph", main.x, main.y, main.width, main.height)
 
