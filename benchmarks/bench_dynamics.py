@@ -9,7 +9,8 @@ KeyAnim's core (velocity Verlet, `core.dynamics.fields.pairwise`) against Blende
 a Charge field on its particles affecting each other (`use_self_effect`), stepped by frame_set. What each
 conserves: the total momentum (any pair force conserves it; Blender's charge law and softening are not
 documented, so its energy is not measured) and, for ours, the energy. Rigid bodies: B boxes dropped on a
-bumpy height field of T triangles, KeyAnim's `core.dynamics.rigid_contact` (8 steps per frame) against Blender's
+bumpy height field of T triangles, KeyAnim's `core.dynamics.rigid_contact` (8 steps per frame; corners, edges and
+faces collide, as in bake_rigid_body; --vertices-only: corners only) against Blender's
 rigid-body world (the field a passive MESH shape, the boxes active BOX shapes, 8 substeps per frame), stepped by
 frame_set; the largest rise of the total energy over the run (collisions only lose
 it) and the deepest vertex below the surface at the frames.
@@ -116,8 +117,19 @@ def energy_of(mass: float, moments: np.ndarray, v: np.ndarray, w_world: np.ndarr
             + mass * 9.81 * z.sum(axis=1))
 
 
-def ours_bodies(b: int, triangles: int, frames: int) -> tuple[float, float, float]:
-    """Seconds per frame, largest energy rise (relative) and deepest vertex below the field at the frames."""
+def box_faces(hull: np.ndarray) -> np.ndarray:
+    """The 12 outward-wound triangles (12, 3) of a box's 8 corners, ordered as ours_bodies lists them."""
+    quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+    tri = np.array([t for a, b, c, d in quads for t in ((a, b, c), (a, c, d))])
+    p = hull[tri]
+    inward = np.einsum("ij,ij->i", np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), p.mean(axis=1)) < 0
+    tri[inward] = tri[inward][:, ::-1]
+    return tri
+
+
+def ours_bodies(b: int, triangles: int, frames: int, vertices_only: bool = False) -> tuple[float, float, float]:
+    """Seconds per frame, largest energy rise (relative) and deepest vertex below the field at the frames; the
+    boxes' faces given (as bake_rigid_body gives them: edges and faces collide too) unless `vertices_only`."""
     v, t = height_field(triangles)
     tris = v[t]
     centres, angles = boxes(b)
@@ -129,11 +141,12 @@ def ours_bodies(b: int, triangles: int, frames: int) -> tuple[float, float, floa
     hull = np.array([[sx * BOX[0] / 2, sy * BOX[1] / 2, sz * BOX[2] / 2] for sx in (-1, 1) for sy in (-1, 1)
                      for sz in (-1, 1)])
     sub = 8
+    faces = None if vertices_only else [box_faces(hull)] * b
     t0 = time.perf_counter()
     run = rigid_contact.simulate(np.full(b, mass), np.tile(moments, (b, 1)), np.tile(hull, (b, 1, 1)), centres,
                                  np.zeros((b, 3)), matrix_to_quat(rot0), np.zeros((b, 3)), 1 / (FPS * sub),
                                  frames * sub, surfaces=rigid_contact.Surfaces(None, tris), restitution=0.3,
-                                 friction=0.5)
+                                 friction=0.5, faces=faces)
     dt = (time.perf_counter() - t0) / frames
     tr = run.trajectory
     r = quat_to_matrix(tr.quats[::sub])
@@ -206,6 +219,8 @@ def main() -> None:
     ap.add_argument("--body-frames", type=int, default=48)
     ap.add_argument("--quick", action="store_true", help="smaller scenes (benchmarks/summary.py)")
     ap.add_argument("--only", choices=("particles", "bodies"), help="run one of the two benchmarks")
+    ap.add_argument("--vertices-only", action="store_true", help="rigid boxes collide by their corners only (no "
+                    "edge and face contacts: what bake_rigid_body did before it passed the bodies' faces)")
     args = ap.parse_args()
     if args.quick:
         args.particles, args.frames, args.bodies, args.triangles, args.body_frames = 500, 50, 20, 20_000, 24
@@ -225,8 +240,9 @@ def particles(args: argparse.Namespace) -> None:
 
 def bodies(args: argparse.Namespace) -> None:
     theirs = blender_bodies(args.bodies, args.triangles, args.body_frames)
-    ours = ours_bodies(args.bodies, args.triangles, args.body_frames)
-    print(f"{args.bodies} rigid boxes on {args.triangles} triangles × {args.body_frames} frames: KeyAnim "
+    ours = ours_bodies(args.bodies, args.triangles, args.body_frames, args.vertices_only)
+    print(f"{args.bodies} rigid boxes on {args.triangles} triangles × {args.body_frames} frames"
+          f"{' (corners only)' if args.vertices_only else ''}: KeyAnim "
           f"{1e3 * ours[0]:.0f} ms/frame (largest energy rise {ours[1]:.1e} of the start, deepest vertex "
           f"{ours[2]:.1e}), Blender rigid-body world {1e3 * theirs[0]:.0f} ms/frame (energy rise {theirs[1]:.1e}, "
           f"deepest {theirs[2]:.1e}): ratio ours/Blender {ours[0] / theirs[0]:.2f}")
