@@ -2,7 +2,7 @@
 colliding rigid bodies against Blender's rigid-body world, time per frame and the drift of what each conserves.
 
     python benchmarks/bench_dynamics.py [--particles 2000] [--frames 1000] [--bodies 100] [--triangles 100000]
-                                        [--body-frames 48] [--quick]
+                                        [--body-frames 48] [--quick] [--vertices-only]
 
 Charged particles: N particles of random charge in a softened Coulomb cloud, one step per frame at 24 fps,
 KeyAnim's core (velocity Verlet, `core.dynamics.fields.pairwise`) against Blender's Newtonian particle system with

@@ -19,9 +19,17 @@ Modules:
   kinks). Public: Pieces, hermite_pieces, anchor_pieces, follow.
 - ``collide``: Spheres against static or moving triangles: continuous detection, restitution, friction.
   Public: closest_points, sweep, candidate_pairs, Broadphase, Collisions, simulate.
+- ``rigid_contact``: Free rigid bodies colliding with a ground and static or keyed triangles: time of impact by
+  bisection, sequential impulses with restitution and Coulomb friction. Public: Surfaces, ContactRun,
+  tri_distances, simulate.
+- ``edge_contact``: The contacts of free bodies beyond their vertices (a body's edge on a collider's edge, a
+  collider's vertex on a body's face) for ``rigid_contact``. Public: BodyFeatures, body_features,
+  ColliderFeatures, collider_features, FeaturePairs, pairs, edge_distances, face_distances, min_signed.
 - ``joints``: Rigid bodies linked by hinge, ball and slider joints (maximal coordinates, RATTLE): every joint held
-  to 1e-12 at every step. Public: KINDS, Joint, Kinematic, JointRun, make_joint, check_joints, simulate, energy.
-- ``joint_contact``: Contacts of jointed bodies with a ground and triangles as one-sided rows of ``joints``
-  (restitution, Coulomb friction, static friction held at the position level). Public: check_hull, ContactRows,
-  pgs.
+  to 1e-12 at every step; hinge and slider limits, a ball's Euler-angle limits (middle angle within
+  ±MIDDLE_LIMIT). Public: KINDS, MIDDLE_LIMIT, Joint, Kinematic, JointRun, check_limits, check_ball_limits,
+  euler_reach, make_joint, check_joints, simulate, energy.
+- ``joint_contact``: Contacts of jointed bodies with a ground, triangles and each other (links that are not joint
+  partners) as one-sided rows of ``joints`` (restitution, Coulomb friction, static friction held at the position
+  level). Public: check_hull, ContactRows, pgs.
 """
