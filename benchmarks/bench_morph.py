@@ -225,8 +225,15 @@ def feature_rows(sizes: list, repeat: int, quick: bool = False) -> None:
                     ms / limit, ms <= limit)
 
 
+LINEAR_ROUNDS = 9
+"""Alternating rounds the linear-light ratios take at least, also in --quick mode: with 2 the same code read
+0.96-1.49 at load 4.7-4.9 (engineering/morph.md), with 9 or more the ratio moves by a few hundredths."""
+
+
 def linear_rows(sizes: list, repeat: int) -> None:
-    """Linear-light frames (the command line's default) against the same frames in file values."""
+    """Linear-light frames (the command line's default) against the same frames in file values, in at least
+    LINEAR_ROUNDS alternating rounds."""
+    repeat = max(repeat, LINEAR_ROUNDS)
     print(f"\n{'linear light / file values (same frame)':58} {'linear ms':>9} {'file ms':>12} {'ratio':>7}")
     for w, h in sizes:
         img = test_image(w, h).astype(np.float32) / 255
