@@ -31,6 +31,7 @@ from . import collide, edge_contact
 from .rigid import Trajectory, _axis_rotation, _bodies, _matrix, _sequence, _state, max_steps
 
 BISECTIONS = 24
+SETTLE = 1e-3
 
 
 @dataclass
@@ -156,12 +157,13 @@ def _near_pairs(st: "_Bodies", ids: np.ndarray, pairs: tuple, side: np.ndarray, 
     their sides), for the bisection of the time of impact; and each body's bound on that rate over the flight.
     The feature pairs (`fpairs`) are kept the same way by the distance between their features."""
     pb = pairs[0]
-    if tris is None or not (len(pb) or (fpairs is not None and (len(fpairs.eb) or len(fpairs.fb)))):
-        return pairs, side, np.zeros(len(ids)), fpairs
-    *_, verts = st.flight(ids, np.zeros(len(ids)), g, order=2)
     omega = np.linalg.norm(st.m[ids], axis=1) / st.moments[ids].min(axis=1)
     reach = np.linalg.norm(st.hull[ids], axis=2).max(axis=1)
     speed = np.linalg.norm(st.v[ids], axis=1) + omega * reach + tri_speed
+    rate = 1.01 * (speed + float(np.linalg.norm(g)) * tau)
+    if tris is None or not (len(pb) or (fpairs is not None and (len(fpairs.eb) or len(fpairs.fb)))):
+        return pairs, side, rate, fpairs
+    *_, verts = st.flight(ids, np.zeros(len(ids)), g, order=2)
     travel = speed * tau + 0.5 * float(np.linalg.norm(g)) * tau * tau
     reach_of = 1.01 * travel + 2.0 * tol + 1e-9
     if len(pb):
@@ -171,7 +173,7 @@ def _near_pairs(st: "_Bodies", ids: np.ndarray, pairs: tuple, side: np.ndarray, 
     if fpairs is not None:
         _, se, sf = edge_contact.min_signed(feats[0], ids, verts, tris, fpairs, len(ids))
         fpairs = fpairs.edge_keep(se <= reach_of[fpairs.eb]).face_keep(sf <= reach_of[fpairs.fb])
-    return pairs, side, 1.01 * (speed + float(np.linalg.norm(g)) * tau), fpairs
+    return pairs, side, rate, fpairs
 
 
 class _Bodies:
@@ -323,12 +325,18 @@ def _bisect(st: _Bodies, ids: np.ndarray, lo: np.ndarray, hi: np.ndarray, g: np.
             done: np.ndarray, h: float, pairs: tuple, side: np.ndarray, rate: np.ndarray,
             tol: np.ndarray, feats: Optional[tuple] = None,
             fpairs: Optional[edge_contact.FeaturePairs] = None) -> tuple[np.ndarray, np.ndarray]:
-    """Times of impact of bodies `ids` by BISECTIONS halvings of [lo, hi] (outside at lo, inside at hi). After each
+    """Times of impact of bodies `ids` by up to BISECTIONS halvings of [lo, hi] (outside at lo, inside at hi), a body's
+    ending once it can move no more than SETTLE × its contact tolerance over its bracket (`rate` × (hi − lo)):
+    finer moves no contact point by more than that, and a contact counts within the whole tolerance. After each
     halving the pairs whose plane distance exceeds their body's `rate` × the new interval (+ 2 tol) are dropped:
     they cannot get behind within it, so the outcome is that of testing every pair, at the cost of the near ones."""
     pb, pk, pt = pairs
     nb = len(ids)
+    target = SETTLE * tol
     for _ in range(BISECTIONS):
+        run = rate * (hi - lo) > target
+        if not run.any():
+            break
         mid = 0.5 * (lo + hi)
         *_, vm = st.flight(ids, mid, g, order=2)
         low = np.full(nb, np.inf) if surf.ground is None else (vm[..., 2] - surf.ground).min(axis=1)
@@ -340,7 +348,7 @@ def _bisect(st: _Bodies, ids: np.ndarray, lo: np.ndarray, hi: np.ndarray, g: np.
             flow, se, sf = edge_contact.min_signed(feats[0], ids, vm, tris, fpairs, nb)
             low = np.minimum(low, flow)
         inside = low < 0
-        hi, lo = np.where(inside, mid, hi), np.where(inside, lo, mid)
+        hi, lo = np.where(inside & run, mid, hi), np.where(~inside & run, mid, lo)
         if tris is not None and len(pb):
             keep = plane <= rate[pb] * (hi - lo)[pb] + 2.0 * tol[pb] + 1e-9
             pb, pk, pt, side = pb[keep], pk[keep], pt[keep], side[keep]
