@@ -25,7 +25,8 @@ import numpy as np
 Accel = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
 BROADPHASE_BUDGET_BYTES = 32e6
 NO_HIT = np.inf
-BRUTE_PAIRS = 200_000  # boxes × triangles up to which all pairs are tested (beyond: the grid, same pairs)
+BRUTE_PAIRS = 4_000  # boxes × triangles up to which all pairs are tested (beyond: the grid, same pairs; it is the
+# faster one from about 3000: 0.15 against 1.9 ms for 4 boxes on 8000 triangles, 0.2 against 12 ms for 10 on 20000)
 
 
 def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
