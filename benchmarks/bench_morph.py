@@ -188,7 +188,7 @@ def mesh_rows(lib, sizes: list, grids: tuple, repeat: int) -> None:
             pair = paired_times(warp, ref, repeat)
             threads, morph_sample.THREADS = morph_sample.THREADS, 1
             try:
-                one = paired_times(warp, ref, repeat)
+                one = paired_times(warp, ref, max(repeat, LINEAR_ROUNDS))   # the target's row: steady rounds
             finally:
                 morph_sample.THREADS = threads
             worst = max(worst, one.ratio)
@@ -226,8 +226,9 @@ def feature_rows(sizes: list, repeat: int, quick: bool = False) -> None:
 
 
 LINEAR_ROUNDS = 9
-"""Alternating rounds the linear-light ratios take at least, also in --quick mode: with 2 the same code read
-0.96-1.49 at load 4.7-4.9 (engineering/morph.md), with 9 or more the ratio moves by a few hundredths."""
+"""Alternating rounds the linear-light ratios and the one-thread mesh warp take at least, also in --quick mode:
+with 2 the same code read 0.96-1.49 (linear light, load 4.7-4.9; engineering/morph.md) and 0.77-1.02 (the 512²
+mesh warp), with 9 or more the ratio moves by a few hundredths."""
 
 
 def linear_rows(sizes: list, repeat: int) -> None:
