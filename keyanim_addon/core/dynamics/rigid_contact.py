@@ -81,14 +81,16 @@ class ContactRun:
     impacts: list = field(default_factory=list)
 
 
-def tri_distances(q: np.ndarray, t: np.ndarray, side: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def tri_distances(q: np.ndarray, t: np.ndarray, side: np.ndarray,
+                  face: Optional[np.ndarray] = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Signed distance (P,) of points q (P, 3) to triangles t (P, 3, 3), by the plane on the side `side` within the
     triangle's prism, else to its nearest edge or corner; the unit normal (P, 3) toward the outside; and the
     signed distance to the triangle's plane (≤ the distance; negative distances need it negative, and unlike the
-    distance, which jumps where a point behind the plane leaves the triangle's prism, it is 1-Lipschitz)."""
+    distance, which jumps where a point behind the plane leaves the triangle's prism, it is 1-Lipschitz). `face`:
+    the triangles' unit normals (`_unit_faces`) when known."""
     cp = collide.closest_points(q, t[:, 0], t[:, 1], t[:, 2])
-    face = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
-    face /= np.linalg.norm(face, axis=1, keepdims=True)
+    if face is None:
+        face = _unit_faces(t)
     off = q - cp
     plane = np.einsum("ij,ij->i", q - t[:, 0], face)
     inside = np.linalg.norm(off - plane[:, None] * face, axis=1) <= 1e-12 * (1.0 + np.abs(q).max(axis=1))
@@ -96,6 +98,13 @@ def tri_distances(q: np.ndarray, t: np.ndarray, side: np.ndarray) -> tuple[np.nd
     d = np.where(inside, side * plane, length)
     n = np.where(inside[:, None], side[:, None] * face, off / np.maximum(length, 1e-300)[:, None])
     return d, n, side * plane
+
+
+def _unit_faces(t: np.ndarray) -> np.ndarray:
+    """Unit normals (P, 3) of triangles (P, 3, 3) by their winding."""
+    face = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
+    face /= np.linalg.norm(face, axis=1, keepdims=True)
+    return face
 
 
 def _pair_distances(p: np.ndarray, side: np.ndarray, tris: np.ndarray,
@@ -333,6 +342,11 @@ def _bisect(st: _Bodies, ids: np.ndarray, lo: np.ndarray, hi: np.ndarray, g: np.
     pb, pk, pt = pairs
     nb = len(ids)
     target = SETTLE * tol
+    # static triangles: each pair's triangle and its normal gathered once, pruned with the pairs
+    fixed = surf.triangles is not None and len(surf.triangles) == 1 and len(pb) > 0
+    if fixed:
+        tp = surf.triangles[0][pt]
+        fp = _unit_faces(tp)
     for _ in range(BISECTIONS):
         run = rate * (hi - lo) > target
         if not run.any():
@@ -341,7 +355,10 @@ def _bisect(st: _Bodies, ids: np.ndarray, lo: np.ndarray, hi: np.ndarray, g: np.
         *_, vm = st.flight(ids, mid, g, order=2)
         low = np.full(nb, np.inf) if surf.ground is None else (vm[..., 2] - surf.ground).min(axis=1)
         tris = surf.at(i, done + mid / h)
-        if tris is not None and len(pb):
+        if fixed and len(pb):
+            d, _, plane = tri_distances(vm[pb, pk], tp, side, fp)
+            np.minimum.at(low, pb, d)
+        elif tris is not None and len(pb):
             d, _, plane = _pair_distances(vm, side, tris, (pb, pk, pt))
             np.minimum.at(low, pb, d)
         if fpairs is not None and tris is not None:
@@ -352,6 +369,8 @@ def _bisect(st: _Bodies, ids: np.ndarray, lo: np.ndarray, hi: np.ndarray, g: np.
         if tris is not None and len(pb):
             keep = plane <= rate[pb] * (hi - lo)[pb] + 2.0 * tol[pb] + 1e-9
             pb, pk, pt, side = pb[keep], pk[keep], pt[keep], side[keep]
+            if fixed:
+                tp, fp = tp[keep], fp[keep]
         if fpairs is not None and tris is not None:
             reach = rate * (hi - lo) + 2.0 * tol + 1e-9
             fpairs = fpairs.edge_keep(se <= reach[fpairs.eb]).face_keep(sf <= reach[fpairs.fb])
