@@ -367,6 +367,44 @@ def viewer_node(tree: bpy.types.NodeTree) -> bpy.types.Node:
     return node
 
 
+def morph_tree(scene: bpy.types.Scene) -> bpy.types.NodeTree:
+    """The scene's compositor tree, made if there is none (and then emptied: 4.x fills a new tree with Render
+    Layers etc.)."""
+    fresh = compat.compositor_tree(scene, create=False) is None
+    tree = compat.compositor_tree(scene)
+    if fresh:
+        tree.nodes.clear()
+    return tree
+
+
+def group_node(tree: bpy.types.NodeTree, name: str, group: bpy.types.NodeTree, method: str, rows: int,
+               dropped: Optional[list]) -> bpy.types.Node:
+    """The morph's group node `name` running `group`: an earlier run's kept in place (removing a node removes the
+    animation of its inputs; each input followed by name, animated inputs the group lacks backed up, removed and
+    appended to `dropped`), else a new one below the other nodes (`rows` image nodes high); the morph's other
+    nodes (named `name` ...) removed."""
+    node = tree.nodes.get(name)
+    if node is not None and node.bl_idname != "CompositorNodeGroup":
+        node = None
+    for old in [n for n in tree.nodes if n.name.startswith(name) and n != node]:
+        tree.nodes.remove(old)
+    if node is None:
+        origin = free_origin(tree, rows)
+        node = tree.nodes.new("CompositorNodeGroup")
+        node.node_tree = group
+        node.location = origin
+    else:
+        before = morph_timing.input_paths(node)
+        node.node_tree = group
+        lost = morph_timing.follow(tree, node, before)
+        if dropped is not None:
+            dropped.extend(lost)
+    node.name = name
+    node.label = short_label(method)
+    node.width = GROUP_NODE_WIDTH
+    return node
+
+
 def add_morph_nodes(scene: bpy.types.Scene, method: str, source: bpy.types.Image,
                     target: bpy.types.Image, maps: Optional[Sequence[str]], frames: int,
                     frame_start: int, border: str = "CLAMP", name: str = "KeyAnim Morph",
@@ -381,32 +419,10 @@ def add_morph_nodes(scene: bpy.types.Scene, method: str, source: bpy.types.Image
     input by name if the group changed); animated inputs the new group lacks are backed up,
     removed and their names appended to `dropped`. A new morph's nodes go below the nodes already there.
     """
-    fresh = compat.compositor_tree(scene, create=False) is None
-    tree = compat.compositor_tree(scene)
-    if fresh:
-        tree.nodes.clear()                          # 4.x fills a new tree with Render Layers etc.
+    tree = morph_tree(scene)
     if group is None:
         group = find_group(method, border) or build_group(method, border)
-    node = tree.nodes.get(name)
-    if node is not None and node.bl_idname != "CompositorNodeGroup":
-        node = None
-    # removing a node removes the animation of its inputs: the group node stays
-    for old in [n for n in tree.nodes if n.name.startswith(name) and n != node]:
-        tree.nodes.remove(old)
-    if node is None:
-        origin = free_origin(tree, 2 + len(maps or ()))
-        node = tree.nodes.new("CompositorNodeGroup")
-        node.node_tree = group
-        node.location = origin
-    else:
-        before = morph_timing.input_paths(node)
-        node.node_tree = group
-        lost = morph_timing.follow(tree, node, before)
-        if dropped is not None:
-            dropped.extend(lost)
-    node.name = name
-    node.label = short_label(method)
-    node.width = GROUP_NODE_WIDTH
+    node = group_node(tree, name, group, method, 2 + len(maps or ()), dropped)
     x0, y0 = node.location
     images_x, resize_x, _, out_x = (x0 + dx for dx in COLUMN_X)
     top = y0 + (2 + len(maps or ())) * IMAGE_NODE_HEIGHT / 2.0      # the group node half-way down its images

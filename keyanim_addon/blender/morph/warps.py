@@ -22,7 +22,7 @@ import numpy as np
 
 from ...core.morph import frames as morph
 from .. import compat
-from . import baked, exr, layout, nodes, timing as morph_timing
+from . import baked, exr, layout, nodes
 from .layout import IMAGE_NODE_HEIGHT
 
 PREFIX = "warps_"
@@ -184,29 +184,8 @@ def add_warps_nodes(scene: bpy.types.Scene, path: str, frames: int, frame_start:
     KeyAnim Viewer. A group node of that name from an earlier run stays in place (so the animation of its Dissolve
     stays; inputs the group lacks are backed up, removed and appended to `dropped`); the other nodes of that morph
     are replaced."""
-    fresh = compat.compositor_tree(scene, create=False) is None
-    tree = compat.compositor_tree(scene)
-    if fresh:
-        tree.nodes.clear()                          # 4.x fills a new tree with Render Layers etc.
-    group = find_group(alpha) or build_group(alpha)
-    node = tree.nodes.get(name)
-    if node is not None and node.bl_idname != "CompositorNodeGroup":
-        node = None
-    for old in [n for n in tree.nodes if n.name.startswith(name) and n != node]:
-        tree.nodes.remove(old)
-    if node is None:
-        node = tree.nodes.new("CompositorNodeGroup")
-        node.node_tree = group
-        node.location = nodes.free_origin(tree, 1)
-    else:
-        before = morph_timing.input_paths(node)
-        node.node_tree = group
-        lost = morph_timing.follow(tree, node, before)
-        if dropped is not None:
-            dropped.extend(lost)
-    node.name = name
-    node.label = nodes.short_label(method)
-    node.width = nodes.GROUP_NODE_WIDTH
+    tree = nodes.morph_tree(scene)
+    node = nodes.group_node(tree, name, find_group(alpha) or build_group(alpha), method, 1, dropped)
     node[SOURCES_PROPERTY[0]], node[SOURCES_PROPERTY[1]] = source, target
     x0, y0 = node.location
     image = nodes.image_node(tree, warps_image(path), f"{name} Warps",
