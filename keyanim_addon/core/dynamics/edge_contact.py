@@ -204,6 +204,25 @@ def _tri_rows(tris: np.ndarray, b: np.ndarray) -> np.ndarray:
     return b if len(tris) > 1 else np.zeros_like(b)
 
 
+def _once_per_body(bodies: np.ndarray, features: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray]:
+    """The (body, feature) pairs of the candidate triangles' features (P, 3) (-1: none) for their bodies (P,),
+    each once, sorted: bodies and features (of `count`)."""
+    b, f = np.repeat(bodies, features.shape[1]), features.ravel()
+    m = f >= 0
+    key = np.unique(b[m].astype(np.int64) * (count + 1) + f[m])
+    return key // (count + 1), key % (count + 1)
+
+
+def _times_features(rows: np.ndarray, ok: np.ndarray, ids: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Each row (its body's place in `ids`) times each feature of its body that `ok` (bodies, N) keeps: the rows'
+    bodies, the features and the rows."""
+    n = ok.shape[1]
+    bb, ss = np.repeat(rows, n), np.tile(np.arange(n), len(rows))
+    cc = np.repeat(np.arange(len(rows)), n)
+    keep = ok[ids[bb], ss]
+    return bb[keep], ss[keep], cc[keep]
+
+
 def pairs(bf: BodyFeatures, cf: ColliderFeatures, ids: np.ndarray, verts0: np.ndarray, verts1: np.ndarray,
           tris0: np.ndarray, pb: np.ndarray, pt: np.ndarray, pad: np.ndarray, reach: np.ndarray) -> FeaturePairs:
     """The feature pairs of bodies `ids` (world vertices at the sub-step's start and end, (B, K, 3)) among the
@@ -214,21 +233,13 @@ def pairs(bf: BodyFeatures, cf: ColliderFeatures, ids: np.ndarray, verts0: np.nd
     lo = np.minimum(verts0, verts1)
     hi = np.maximum(verts0, verts1)
     # collider edges of the candidate triangles, once per body
-    ce = cf.tri_edges[pt]
-    eb, ee = np.repeat(pb, 3), ce.ravel()
-    m = ee >= 0
-    key = np.unique(eb[m].astype(np.int64) * (len(cf.edge_ref) + 1) + ee[m])
-    eb, ee = key // (len(cf.edge_ref) + 1), key % (len(cf.edge_ref) + 1)
+    eb, ee = _once_per_body(pb, cf.tri_edges[pt], len(cf.edge_ref))
     ref = cf.edge_ref[ee]
     q0 = tris0[_tri_rows(tris0, eb), ref[:, 0], ref[:, 1]]
     q1 = tris0[_tri_rows(tris0, eb), ref[:, 0], ref[:, 2]]
     qlo, qhi = np.minimum(q0, q1), np.maximum(q0, q1)
     # times the body's sharp edges whose boxes over the sub-step meet the collider edge's box
-    ne = bf.edges.shape[1]
-    bb, ss = np.repeat(eb, ne), np.tile(np.arange(ne), len(eb))
-    cc = np.repeat(np.arange(len(eb)), ne)
-    keep = bf.edge_ok[ids[bb], ss]
-    bb, ss, cc = bb[keep], ss[keep], cc[keep]
+    bb, ss, cc = _times_features(eb, bf.edge_ok, ids)
     ev = bf.edges[ids[bb], ss]
     elo = np.minimum(lo[bb, ev[:, 0]], lo[bb, ev[:, 1]]) - pad[bb, None]
     ehi = np.maximum(hi[bb, ev[:, 0]], hi[bb, ev[:, 1]]) + pad[bb, None]
@@ -236,20 +247,12 @@ def pairs(bf: BodyFeatures, cf: ColliderFeatures, ids: np.ndarray, verts0: np.nd
     bb, ss, cc = bb[keep], ss[keep], cc[keep]
     fp = FeaturePairs(bb, ss, ref[cc, 0], ref[cc, 1], ref[cc, 2], *([np.zeros(0, int)] * 4))
     # collider vertices of the candidate triangles, once per body, times the body's faces whose boxes hold them
-    cv = cf.tri_verts[pt]
-    vb, vv = np.repeat(pb, 3), cv.ravel()
-    m = vv >= 0
-    key = np.unique(vb[m].astype(np.int64) * (len(cf.vert_ref) + 1) + vv[m])
-    vb, vv = key // (len(cf.vert_ref) + 1), key % (len(cf.vert_ref) + 1)
+    vb, vv = _once_per_body(pb, cf.tri_verts[pt], len(cf.vert_ref))
     vref = cf.vert_ref[vv]
     qv = tris0[_tri_rows(tris0, vb), vref[:, 0], vref[:, 1]]
     inbox = ((qv >= lo[vb].min(axis=1) - pad[vb, None]) & (qv <= hi[vb].max(axis=1) + pad[vb, None])).all(axis=1)
     vb, vref, qv = vb[inbox], vref[inbox], qv[inbox]
-    nf = bf.faces.shape[1]
-    bb, ss = np.repeat(vb, nf), np.tile(np.arange(nf), len(vb))
-    cc = np.repeat(np.arange(len(vb)), nf)
-    keep = bf.face_ok[ids[bb], ss]
-    bb, ss, cc = bb[keep], ss[keep], cc[keep]
+    bb, ss, cc = _times_features(vb, bf.face_ok, ids)
     fv = bf.faces[ids[bb], ss]
     flo = np.minimum(np.minimum(lo[bb, fv[:, 0]], lo[bb, fv[:, 1]]), lo[bb, fv[:, 2]]) - pad[bb, None]
     fhi = np.maximum(np.maximum(hi[bb, fv[:, 0]], hi[bb, fv[:, 1]]), hi[bb, fv[:, 2]]) + pad[bb, None]
