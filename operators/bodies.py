@@ -342,9 +342,8 @@ class KEYANIM_OT_bake_rigid_body(modal.BackgroundBake, base.RigOperator):
             tris, owner, names = sampled.per_step(sub), sampled.owner, sampled.names
         settings = [b.obj.keyanim_body for b in found]
         ground = self.ground_height if self.ground else None
-        return _Surfaces(rigid_contact.Surfaces(ground, tris), tris, owner, names, len(hit_objs),
-                         [s.restitution for s in settings], [s.friction for s in settings],
-                         [b.obj.name for b in found])
+        return _Surfaces(rigid_contact.Surfaces(ground, tris), owner, names, [s.restitution for s in settings],
+                         [s.friction for s in settings], [b.obj.name for b in found])
 
     def collide(self, read: "_Surfaces", found: list, mass: np.ndarray, moments: np.ndarray, v0: np.ndarray,
                 quats0: np.ndarray, omega: np.ndarray, g: np.ndarray, h: float, sub: int, step) -> tuple:
@@ -354,7 +353,7 @@ class KEYANIM_OT_bake_rigid_body(modal.BackgroundBake, base.RigOperator):
         k = max(len(b.hull) for b in found)
         hull = np.array([np.concatenate([b.hull, np.repeat(b.hull[-1:], k - len(b.hull), axis=0)]) for b in found])
         frames = self.frame_end - self.frame_start
-        offset = frames + 1 if read.colliders else 0
+        offset = frames + 1 if read.names else 0     # the colliders' frames sampled first
         run = rigid_contact.simulate(mass, moments, hull, [b.centre for b in found], v0, quats0, omega, h,
                                      frames * sub, g, read.surfaces, read.restitution, read.friction,
                                      step=lambda i: step(offset + i), faces=[b.faces for b in found])
@@ -365,7 +364,7 @@ class KEYANIM_OT_bake_rigid_body(modal.BackgroundBake, base.RigOperator):
             z_ground = ground is not None and abs(point[2] - ground) < 1e-3 and normal[2] > 0.999
             contacts.append({"frame": self.frame_start + t * rate, "body": read.bodies[body],
                              "collider": "ground" if z_ground or not read.names else
-                             _nearest_collider(point, read.tris, read.owner, read.names, t, h),
+                             _nearest_collider(point, read.surfaces.triangles, read.owner, read.names, t, h),
                              "impulse": impulse})
         return run.trajectory, contacts, run.impacts
 
@@ -374,10 +373,8 @@ class KEYANIM_OT_bake_rigid_body(modal.BackgroundBake, base.RigOperator):
 class _Surfaces:
     """What a free bake's contacts read from Blender before the computation (KEYANIM_OT_bake_rigid_body.surfaces)."""
     surfaces: rigid_contact.Surfaces
-    tris: Optional[np.ndarray]
     owner: np.ndarray
     names: list
-    colliders: int
     restitution: list
     friction: list
     bodies: list
