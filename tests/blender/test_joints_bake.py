@@ -231,23 +231,29 @@ def hinge_angle(w: np.ndarray, base_world: np.ndarray) -> np.ndarray:
     return np.unwrap(np.arctan2(r[:, 0, 2], r[:, 2, 2]))
 
 
-def core_limited_rod(a0: float, limits, restitution: float, frames: int, fps: float):
-    """A rod of the test's box hinged at its top end (the origin) about y, tilted a0, by core.dynamics.joints with
-    the hinge's limits (from the rest): its hinge angle per step (relative to the rest) and the run."""
+def core_rod(kind: str, r: np.ndarray, axis, limits, restitution: float, spin, frames: int, fps: float, **ball):
+    """A rod of the test's box hanging from the origin (its top end) in the rotation r, jointed there to a fixed
+    base by a `kind` joint about `axis` with `limits`, started spinning at `spin`, by core.dynamics.joints: the
+    rod's rotation matrices per step and the run."""
     joints = module("keyanim_addon.core.dynamics.joints")
     rigid = module("keyanim_addon.core.dynamics.rigid")
     quat = module("keyanim_addon.core.rotation.quaternion")
     bake = module("keyanim_addon.blender.dynamics.joint_bake")
     m = DENSITY * SIZE[0] * SIZE[1] * SIZE[2]
     steps, h = frames * bake.SUBSTEPS, 1.0 / (fps * bake.SUBSTEPS)
-    r = roty(a0)
     c = r @ [0.0, 0.0, -0.5]
     kin = joints.Kinematic(np.zeros((steps + 1, 1, 3)), np.tile(np.eye(3), (steps + 1, 1, 1, 1)))
-    joint = joints.make_joint("HINGE", -1, 0, (0, 0, 0), (0, 1, 0), (np.zeros(3), np.eye(3)), (c, r), limits,
-                              restitution)
+    joint = joints.make_joint(kind, -1, 0, (0, 0, 0), axis, (np.zeros(3), np.eye(3)), (c, r), limits, restitution,
+                              **ball)
     run = joints.simulate([m], [np.diag(rigid.box_inertia(m, SIZE))], [c], [[0, 0, 0]], quat.matrix_to_quat(r[None]),
-                          [[0, 0, 0]], [joint], h, steps, kinematic=kin)
-    rr = quat.quat_to_matrix(run.trajectory.quats[:, 0])
+                          [spin], [joint], h, steps, kinematic=kin)
+    return quat.quat_to_matrix(run.trajectory.quats[:, 0]), run
+
+
+def core_limited_rod(a0: float, limits, restitution: float, frames: int, fps: float):
+    """A rod of the test's box hinged at its top end (the origin) about y, tilted a0, by core.dynamics.joints with
+    the hinge's limits (from the rest): its hinge angle per step (relative to the rest) and the run."""
+    rr, run = core_rod("HINGE", roty(a0), (0, 1, 0), limits, restitution, [0, 0, 0], frames, fps)
     return np.unwrap(np.arctan2(rr[:, 0, 2], rr[:, 2, 2])) - a0, run
 
 

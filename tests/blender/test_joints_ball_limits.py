@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from .conftest import module
-from .test_joints_bake import DENSITY, SIZE, box, hanging_rods
+from .test_joints_bake import DENSITY, box, core_rod, hanging_rods
 
 TILT = 0.3
 SPIN = (2.5, 0.0, 0.0)  # the rod swings about y from its tilt and about x from this spin: it meets two angles' bounds
@@ -42,21 +42,10 @@ def core_ball_rod(limits, frames: int, fps: float):
     """The rod of the test (box of SIZE, DENSITY, hanging from the origin tilted TILT about y, spun SPIN) on a ball
     joint whose Euler angles (XYZ) of its turn since the start are bounded by `limits`, by core.dynamics.joints:
     the rod's rotations per step and the run."""
-    joints = module("keyanim_addon.core.dynamics.joints")
-    rigid = module("keyanim_addon.core.dynamics.rigid")
-    quat = module("keyanim_addon.core.rotation.quaternion")
-    bake = module("keyanim_addon.blender.dynamics.joint_bake")
-    m = DENSITY * SIZE[0] * SIZE[1] * SIZE[2]
-    steps, h = frames * bake.SUBSTEPS, 1.0 / (fps * bake.SUBSTEPS)
     c, s = math.cos(TILT), math.sin(TILT)
     r = np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
-    centre = r @ [0.0, 0.0, -0.5]
-    kin = joints.Kinematic(np.zeros((steps + 1, 1, 3)), np.tile(np.eye(3), (steps + 1, 1, 1, 1)))
-    joint = joints.make_joint("BALL", -1, 0, (0, 0, 0), (0, 0, 1), (np.zeros(3), np.eye(3)), (centre, r), limits,
-                              0.0, order="XYZ")
-    run = joints.simulate([m], [np.diag(rigid.box_inertia(m, SIZE))], [centre], [[0.0, 0.0, 0.0]],
-                          quat.matrix_to_quat(r[None]), [SPIN], [joint], h, steps, kinematic=kin)
-    return quat.quat_to_matrix(run.trajectory.quats[:, 0]) @ r.T, run
+    rr, run = core_rod("BALL", r, (0, 0, 1), limits, 0.0, SPIN, frames, fps, order="XYZ")
+    return rr @ r.T, run
 
 
 def test_a_limited_ball_joint_stays_within_its_limits_through_blender(keyanim, clean_scene):
