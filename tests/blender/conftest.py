@@ -59,6 +59,15 @@ def point_object(name: str, points) -> bpy.types.Object:
     return obj
 
 
+def share_action(twin: bpy.types.Object, obj: bpy.types.Object) -> bpy.types.Object:
+    """Make `twin` play obj's action (and, on 4.4+, its slot): a second user of the same keys; twin."""
+    twin.animation_data_create()
+    twin.animation_data.action = obj.animation_data.action
+    if getattr(obj.animation_data, "action_slot", None) is not None:
+        twin.animation_data.action_slot = obj.animation_data.action_slot
+    return twin
+
+
 def armature_object(name: str, bones: list) -> bpy.types.Object:
     """An armature object `name` (and armature data of that name), linked to the scene and made active, with
     `bones` made in Edit Mode: (bone name, head, tail[, roll[, parent name]]), a bone with a parent connected

@@ -11,7 +11,7 @@ import bpy
 import numpy as np
 import pytest
 
-from .conftest import module
+from .conftest import module, share_action
 
 FLT_MAX = 3.4028234663852886e38
 
@@ -90,11 +90,7 @@ def test_action_users_and_shared_note(guard) -> None:
     obj = _keyed("One")
     assert guard.action_users(obj.animation_data.action) == [obj]
     assert guard.shared_note(obj) == ""
-    twin = bpy.data.objects.new("Two", None)
-    twin.animation_data_create()
-    twin.animation_data.action = obj.animation_data.action
-    if hasattr(twin.animation_data, "action_slot"):
-        twin.animation_data.action_slot = obj.animation_data.action_slot
+    twin = share_action(bpy.data.objects.new("Two", None), obj)
     nla = bpy.data.objects.new("Three", None)
     nla.animation_data_create()
     nla.animation_data.nla_tracks.new().strips.new("s", 1, obj.animation_data.action)
@@ -113,11 +109,7 @@ def test_shared_note_searches_only_when_another_holds_the_action(guard, monkeypa
     monkeypatch.setattr(compat, "slot_users", lambda *a: searched.append("slot") or real_slot_users(*a))
     monkeypatch.setattr(guard, "action_users", lambda *a: searched.append("action") or real_action_users(*a))
     assert guard.shared_action(obj) == [] and guard.shared_note(obj) == "" and searched == []
-    twin = bpy.data.objects.new("Twin", None)
-    twin.animation_data_create()
-    twin.animation_data.action = obj.animation_data.action
-    if hasattr(twin.animation_data, "action_slot"):
-        twin.animation_data.action_slot = obj.animation_data.action_slot
+    twin = share_action(bpy.data.objects.new("Twin", None), obj)
     assert guard.shared_action(obj) == [twin] and searched
 
 

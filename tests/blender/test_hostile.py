@@ -10,7 +10,7 @@ import bpy
 import numpy as np
 import pytest
 
-from .conftest import module
+from .conftest import module, share_action
 
 LOC_KEYS = [(1, (0.0, 0.0, 0.0)), (10, (3.0, 1.0, 0.5)), (20, (5.0, 4.0, 1.0)), (30, (2.0, 6.0, 2.0))]
 
@@ -330,10 +330,7 @@ def test_bake_spring_on_a_shared_action_names_every_user(keyanim, clean_scene) -
     obj = keyed_object(rotation=False)
     other = bpy.data.objects.new("Twin", None)
     bpy.context.scene.collection.objects.link(other)
-    other.animation_data_create()
-    other.animation_data.action = obj.animation_data.action
-    if hasattr(other.animation_data, "action_slot"):
-        other.animation_data.action_slot = obj.animation_data.action_slot
+    share_action(other, obj)
     keyanim.bake_spring(object=obj, frame_start=1, frame_end=30)
     report = bpy.context.scene.keyanim.last_report
     assert "'Twin' changed too" in report and "shared" in report

@@ -15,7 +15,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from .conftest import module
+from .conftest import module, share_action
 
 FLT_MAX = 3.4028234663852886e38
 NASTY_FLOATS = [math.nan, math.inf, -math.inf, FLT_MAX, -FLT_MAX, 1e30, -1e30, -1.0, 0.0, 1e-30]
@@ -125,10 +125,7 @@ def _build(recipe: dict, library: str) -> None:
         twin.location = (3.0, 0.0, 0.0)
         anim = obj.animation_data
         if recipe["twin"] == "shared action" and anim is not None and anim.action is not None:
-            twin.animation_data_create()
-            twin.animation_data.action = anim.action
-            if hasattr(anim, "action_slot") and anim.action_slot is not None:
-                twin.animation_data.action_slot = anim.action_slot
+            share_action(twin, obj)
     bpy.context.view_layer.objects.active = obj
     for o in bpy.context.view_layer.objects:
         o.select_set(o.name in ("Subject", "Twin"))

@@ -14,7 +14,7 @@ import bpy
 import numpy as np
 import pytest
 
-from .conftest import module
+from .conftest import module, share_action
 from .test_bodies import box, pose_through_blender
 
 FLT_MAX = 3.4028234663852886e38
@@ -149,10 +149,7 @@ def test_a_shared_action_changes_both_users_and_the_report_names_the_other(keyan
     brick = keyed_brick()
     twin = bpy.data.objects.new("Twin", None)
     bpy.context.scene.collection.objects.link(twin)
-    twin.animation_data_create()
-    twin.animation_data.action = brick.animation_data.action
-    if hasattr(twin.animation_data, "action_slot"):
-        twin.animation_data.action_slot = brick.animation_data.action_slot
+    share_action(twin, brick)
     twin.rotation_mode = "QUATERNION"
     keyanim.bake_rigid_body(brick, frame_start=1, frame_end=20, angular_velocity=(0.0, 2.0, 0.0))
     report = bpy.context.scene.keyanim.last_report
