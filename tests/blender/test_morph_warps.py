@@ -186,7 +186,7 @@ def test_a_failed_bake_leaves_the_file_and_the_folder_as_they_were(morph_files, 
     assert len(calls) == 3
     assert {name: (folder / name).read_bytes() for name in _files(folder)} == kept
     assert guard.fingerprint() == before
-    assert not (folder / warps().STAGING).exists()
+    assert not (folder / module("keyanim_addon.blender.morph.staging").STAGING).exists()
 
 
 def test_the_dialog_offers_baked_warps_and_auto_says_so(morph_files):

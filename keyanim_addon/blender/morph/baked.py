@@ -19,7 +19,7 @@ import numpy as np
 
 from ...core.morph import frames as morph, light, sample
 from .. import compat
-from . import exr, nodes
+from . import exr, nodes, staging
 
 PREFIX = "frame_"
 
@@ -62,23 +62,24 @@ def frame_path(directory: str, frame: int) -> str:
 
 def bake_frames(source: bpy.types.Image, target: bpy.types.Image, spec: morph.MorphSpec, frames: int,
                 directory: str, progress: Optional[Callable[[int, int], None]] = None) -> tuple[str, BakeStats]:
-    """Morph frames 1..frames with the core and write each as a half-float EXR; (first file, what it took)."""
+    """Morph frames 1..frames with the core and write each as a half-float EXR; (first file, what it took). All
+    or nothing (`staging.staged`): a bake that fails leaves the folder as it was."""
     s, t, _ = morph.match_images(linear_pixels(source), linear_pixels(target))
     h, w = s.shape[:2]
     spec.check(w, h)
-    os.makedirs(directory, exist_ok=True)
     stats = BakeStats()
     sequence = morph.morph_sequence(s, t, spec, frames)
-    for i in range(frames):
-        started = time.perf_counter()
-        n, image = next(sequence)
-        wrote = time.perf_counter()
-        stats.bytes_per_frame = exr.write_half_rgba(frame_path(directory, n), image)
-        stats.core_seconds += wrote - started
-        stats.write_seconds += time.perf_counter() - wrote
-        stats.frames += 1
-        if progress:
-            progress(i + 1, frames)
+    with staging.staged(directory) as folder:
+        for i in range(frames):
+            started = time.perf_counter()
+            n, image = next(sequence)
+            wrote = time.perf_counter()
+            stats.bytes_per_frame = exr.write_half_rgba(frame_path(folder, n), image)
+            stats.core_seconds += wrote - started
+            stats.write_seconds += time.perf_counter() - wrote
+            stats.frames += 1
+            if progress:
+                progress(i + 1, frames)
     return frame_path(directory, 1), stats
 
 

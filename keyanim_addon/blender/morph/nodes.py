@@ -19,7 +19,7 @@ import numpy as np
 
 from ...core.morph import frames as morph
 from .. import compat
-from . import layout
+from . import layout, staging
 from . import timing as morph_timing
 from .layout import IMAGE_NODE_HEIGHT, node_height
 
@@ -288,16 +288,17 @@ def map_paths(directory: str, frame: int) -> tuple[str, str]:
 
 def bake_maps(spec: morph.MorphSpec, width: int, height: int, frames: int, directory: str,
               progress: Optional[Callable[[int, int], None]] = None) -> list[str]:
-    """Write the map pair of every frame 1..frames into `directory`; return the first pair."""
+    """Write the map pair of every frame 1..frames into `directory`; return the first pair. All or nothing
+    (`staging.staged`): a bake that fails leaves the folder as it was."""
     spec.check(width, height)
-    os.makedirs(directory, exist_ok=True)
     numbers, warps, _ = morph.sequence_weights(spec, frames)
-    for i, (n, w) in enumerate(zip(numbers, warps)):
-        s_xy, t_xy = morph.source_coords(spec, width, height, float(w))
-        for path, (sx, sy) in zip(map_paths(directory, int(n)), (s_xy, t_xy)):
-            write_exr(path, uv_map(sx, sy, spec.border))
-        if progress:
-            progress(i + 1, len(numbers))
+    with staging.staged(directory) as folder:
+        for i, (n, w) in enumerate(zip(numbers, warps)):
+            s_xy, t_xy = morph.source_coords(spec, width, height, float(w))
+            for path, (sx, sy) in zip(map_paths(folder, int(n)), (s_xy, t_xy)):
+                write_exr(path, uv_map(sx, sy, spec.border))
+            if progress:
+                progress(i + 1, len(numbers))
     return list(map_paths(directory, 1))
 
 

@@ -13,7 +13,6 @@ core's frame within half-float rounding. The saved .blend needs no KeyAnim to re
 from __future__ import annotations
 
 import os
-import shutil
 import time
 from typing import Callable, Optional
 
@@ -22,7 +21,7 @@ import numpy as np
 
 from ...core.morph import frames as morph
 from .. import compat
-from . import baked, exr, layout, nodes
+from . import baked, exr, layout, nodes, staging
 from .layout import IMAGE_NODE_HEIGHT
 
 PREFIX = "warps_"
@@ -61,39 +60,27 @@ def bake_warps(source: bpy.types.Image, target: bpy.types.Image, spec: morph.Mor
                directory: str, progress: Optional[Callable[[int, int], None]] = None
                ) -> tuple[str, baked.BakeStats, bool]:
     """Warp the images to the shape of every frame 1..frames with the core and write each pair; (first file,
-    what it took, whether the warped images need their alpha mixed: not `opaque`). The files go to a staging
-    folder inside `directory` first and replace the earlier bake only when all are written, so a bake that fails
-    (a full disk) leaves the folder as it was."""
+    what it took, whether the warped images need their alpha mixed: not `opaque`). All or nothing
+    (`staging.staged`): a bake that fails (a full disk) leaves the folder as it was."""
     s, t, _ = morph.match_images(baked.linear_pixels(source), baked.linear_pixels(target))
     h, w = s.shape[:2]
     spec.check(w, h)
-    made = not os.path.isdir(directory)
-    staging = os.path.join(directory, STAGING)
     stats = baked.BakeStats()
     numbers, warps, _ = morph.sequence_weights(spec, frames)
-    try:
-        os.makedirs(staging, exist_ok=True)
+    with staging.staged(directory) as folder:
         for i, (n, weight) in enumerate(zip(numbers, warps)):
             started = time.perf_counter()
             pair = warped(s, t, spec, float(weight))
             wrote = time.perf_counter()
-            stats.bytes_per_frame = write_pair(frame_path(staging, int(n)), pair)
+            stats.bytes_per_frame = write_pair(frame_path(folder, int(n)), pair)
             stats.core_seconds += wrote - started
             stats.write_seconds += time.perf_counter() - wrote
             stats.frames += 1
             if progress:
                 progress(i + 1, frames)
-        for n in numbers:
-            os.replace(frame_path(staging, int(n)), frame_path(directory, int(n)))
-    finally:
-        shutil.rmtree(staging, ignore_errors=True)
-        if made and os.path.isdir(directory) and not os.listdir(directory):
-            os.rmdir(directory)
     tidy(directory, (PREFIX,), frames)
     return frame_path(directory, 1), stats, not opaque(s, t, spec)
 
-
-STAGING = ".keyanim_baking"
 KEYANIM_PREFIXES = ("warps_", "frame_", "map_source_", "map_target_")
 """The numbered files KeyAnim's bakes write into a morph's folder (Baked Warps, Baked Frames, Baked Maps)."""
 
