@@ -12,6 +12,7 @@ import os
 import subprocess
 import sys
 import tempfile
+import zipfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -116,11 +117,25 @@ def install() -> None:
         enable()
 
 
+def stale_files(zip_path: Path, installed: Path) -> list[str]:
+    """The files of the zip that the installed extension folder lacks or holds with other bytes (a user folder
+    reused from an earlier build would otherwise be tested in place of the zip)."""
+    with zipfile.ZipFile(zip_path) as archive:
+        return [name for name in archive.namelist() if not name.endswith("/") and (
+            not (installed / name).is_file() or (installed / name).read_bytes() != archive.read(name))]
+
+
 @pytest.fixture(scope="session")
 def keyanim():
     """The enabled KeyAnim extension's API module (also `from bl_ext.user_default.keyanim import api`)."""
     if MODULE not in {mod.__name__ for mod in addon_utils.modules()} or MODULE not in sys.modules:
         install()
+    else:
+        installed = Path(sys.modules[MODULE].__file__).parent
+        stale = stale_files(_zip_path(), installed)
+        if stale:
+            pytest.exit(f"{installed} holds another KeyAnim than {_zip_path()} ({len(stale)} files differ, e.g. "
+                        f"{stale[0]}): run with a fresh BLENDER_USER_RESOURCES", returncode=2)
     return sys.modules[MODULE + ".keyanim_addon.api"]
 
 
