@@ -32,4 +32,7 @@ Modules:
 - ``joint_contact``: Contacts of jointed bodies with a ground, triangles and each other (links that are not joint
   partners) as one-sided rows of ``joints`` (restitution, Coulomb friction, static friction held at the position
   level). Public: check_hull, ContactRows, pgs.
+- ``body_contact``: Free bodies colliding with each other and a ground (convex bodies, common steps, speculative
+  vertex-face and edge-edge rows solved together by projected Gauss-Seidel: momentum kept, restitution, friction).
+  Public: MAX_BODIES, MAX_FEATURES, Shape, shape, PairRun, simulate.
 """

@@ -1,0 +1,390 @@
+"""Free rigid bodies colliding with each other and a level ground (course sections 6 and 8): the bodies of one group
+move in common steps, every contact of the step is a row of one system solved by projected Gauss-Seidel, so the
+impulse between two bodies acts on both (equal and opposite: linear momentum is kept to round-off) and a body
+resting on another carries it.
+
+The contacts are speculative: at the start of each step every pair of features that the bodies' speeds, spins and
+gravity can bring together within it is a row (its gap d ≥ 0, its normal, its two points), and the row's rate after
+the impulses may not close more than d over the step (ḋ ≥ −d/h): no contact point ends a step behind the other body
+but for the second-order effect of the rotation over the step (|ω|²·r·h²/2) and round-off. A row that closes faster
+than `rest_speed` and would cross within the step is a hit: it leaves at −e·(its arrival rate), e the mean of the
+two bodies' restitution (the body's own on the ground), from where it is (up to the arrival·h early), else it
+arrives at contact (e = 0). Coulomb friction follows on the pushing rows, within μ times each row's normal impulse,
+then a second normal pass.
+
+Features, for bodies taken as convex (their faces' planes; a body with a vertex outside a plane of its own faces
+is refused): a vertex of a within the region over a face of b (all b's other face planes behind it within 1e-7 of
+its size), its gap the distance to that face's plane (where several faces tie, as a corner on a corner, a row on
+each: the vertex then keeps out of each while the tie lasts); a sharp edge of a against a sharp edge of b where the closest points of the two lines lie
+inside both segments, the edges are not parallel and the normal lies within both edges' cones; the vertices of
+every body against the ground. Equal boxes stacked exactly edge on edge are met by their corners on the faces and
+the crossing edges; parallel edges leave the contact to the corners.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Callable, Optional, Sequence
+
+import numpy as np
+
+from .joint_contact import even, pgs
+from .rigid import Trajectory, _bodies, _matrix, _state, free_rotation, max_steps
+
+MAX_BODIES = 16
+"""Bodies in one group at most (the rows of a step are solved as one dense system)."""
+MAX_FEATURES = 4096
+"""Vertices, faces' planes and sharp edges per body at most (a pair tests vertices × planes and edges × edges)."""
+ENDS = 1e-3
+PARALLEL = 1e-3
+CONE = 1e-3
+TIE = 1e-7
+
+
+@dataclass
+class Shape:
+    """A convex body in its principal frame about the centre: vertices (K, 3), face planes n·p = d (P, 3), (P,),
+    sharp edges (E, 2) as vertex indices with their two faces' unit normals (E, 2, 3), its reach (largest vertex
+    distance) and thickness (smallest width across its planes)."""
+    verts: np.ndarray
+    normals: np.ndarray
+    offsets: np.ndarray
+    edges: np.ndarray
+    edge_normals: np.ndarray
+    reach: float
+    thickness: float
+
+
+def shape(hull: np.ndarray, faces: np.ndarray, name: str = "body") -> Shape:
+    """The contact features of a closed mesh (vertices `hull` (K, 3), outward-wound triangles `faces` (F, 3));
+    ValueError if it is not convex (a vertex more than 1e-6 of its size outside a plane of its faces)."""
+    v = np.asarray(hull, dtype=np.float64)
+    f = np.asarray(faces, dtype=np.int64)
+    if v.ndim != 2 or v.shape[1] != 3 or len(v) < 4 or not np.isfinite(v).all():
+        raise ValueError(f"the vertices of {name} must be finite (K ≥ 4, 3), got shape {v.shape}")
+    if f.ndim != 2 or f.shape[1] != 3 or len(f) < 4 or f.min() < 0 or f.max() >= len(v):
+        raise ValueError(f"the faces of {name} must be (F ≥ 4, 3) indices into its {len(v)} vertices")
+    reach = float(np.linalg.norm(v, axis=1).max())
+    tri = v[f]
+    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    area = np.linalg.norm(n, axis=1)
+    ok = area > 1e-12 * reach * reach
+    n = n[ok] / area[ok, None]
+    d = np.einsum("ij,ij->i", n, tri[ok, 0])
+    outside = v @ n.T - d
+    worst = float(outside.max())
+    if worst > 1e-6 * reach:
+        k, p = np.unravel_index(int(outside.argmax()), outside.shape)
+        raise ValueError(f"{name} is not convex: its vertex {k} lies {worst:.3g} outside the plane of one of its "
+                         "faces (bodies that collide with each other are taken as convex: split it into convex "
+                         "parts or bake it on its own)")
+    key = np.round(np.c_[n, d / reach] * 1e6).astype(np.int64)
+    _, first = np.unique(key, axis=0, return_index=True)
+    normals, offsets = n[np.sort(first)], d[np.sort(first)]
+    fn = np.zeros((len(f), 3))
+    fn[ok] = n
+    a, b = f[:, [0, 1, 2]].ravel(), f[:, [1, 2, 0]].ravel()
+    key = np.stack([np.minimum(a, b), np.maximum(a, b)], axis=1)
+    owner = np.repeat(np.arange(len(f)), 3)
+    order = np.lexsort((key[:, 1], key[:, 0]))
+    key, owner = key[order], owner[order]
+    same = np.flatnonzero((key[1:] == key[:-1]).all(axis=1))
+    e_idx, n1, n2 = key[same], fn[owner[same]], fn[owner[same + 1]]
+    sharp = np.einsum("ij,ij->i", n1, n2) < 1.0 - 1e-8
+    width = (v @ normals.T - offsets).min(axis=0)
+    shp = Shape(v, normals, offsets, e_idx[sharp], np.stack([n1[sharp], n2[sharp]], axis=1), reach,
+                float(-width.max()))
+    if max(len(shp.verts), len(shp.normals), len(shp.edges)) > MAX_FEATURES:
+        raise ValueError(f"{name} has {len(shp.verts)} vertices, {len(shp.normals)} face planes and {len(shp.edges)} "
+                         f"sharp edges: more than {MAX_FEATURES} of one kind is over the budget of bodies that "
+                         "collide with each other (decimate its mesh)")
+    return shp
+
+
+@dataclass
+class PairRun:
+    """A run: the trajectory, every impact (body, time, point, normal, impulse, other body or −1 for the ground)
+    and the deepest penetration per sample (a vertex inside another body or below the ground; ≤ 0: none)."""
+    trajectory: Trajectory
+    impacts: list = field(default_factory=list)
+    penetration: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+
+class _Rows:
+    """The contact rows of one step: the two bodies (b = −1: the ground), normal (out of b), the points on a and
+    b, the gap, restitution and friction."""
+
+    def __init__(self):
+        self.a, self.b, self.n, self.pa, self.pb, self.gap, self.e, self.mu = ([] for _ in range(8))
+
+    def add(self, a: int, b: int, n: np.ndarray, pa: np.ndarray, pb: np.ndarray, gap: np.ndarray, e: float,
+            mu: float) -> None:
+        if len(gap):
+            k = len(gap)
+            self.a.append(np.full(k, a))
+            self.b.append(np.full(k, b))
+            self.n.append(n)
+            self.pa.append(pa)
+            self.pb.append(pb)
+            self.gap.append(gap)
+            self.e.append(np.full(k, e))
+            self.mu.append(np.full(k, mu))
+
+    def done(self) -> bool:
+        """Concatenate; False if there are no rows."""
+        if not self.a:
+            return False
+        for name in ("a", "b", "n", "pa", "pb", "gap", "e", "mu"):
+            setattr(self, name, np.concatenate(getattr(self, name)))
+        return True
+
+
+def _world(s: Shape, x: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A shape's world vertices, plane normals and offsets at pose (x, r)."""
+    n = s.normals @ r.T
+    return x + s.verts @ r.T, n, s.offsets + n @ x
+
+
+def _vertex_rows(sa: Shape, sb: Shape, pa: np.ndarray, nb: np.ndarray, db: np.ndarray,
+                 reach: float) -> tuple[np.ndarray, ...]:
+    """Rows of a's world vertices pa over b's faces (b's world planes nb, db) within `reach`: normals, points, gaps.
+    A vertex on several planes at once (within TIE of its size: a corner on a corner) is a row on each of them."""
+    dist = pa @ nb.T - db
+    top = dist.max(axis=1)
+    tie = TIE * max(sa.reach, sb.reach)
+    near = (top < reach) & (top > -0.25 * sb.thickness) & ((dist > tie).sum(axis=1) <= 1)
+    if not near.any():
+        return np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0)
+    p, dist, top = pa[near], dist[near], top[near]
+    i, k = np.nonzero(dist >= (top - tie)[:, None])
+    return nb[k], p[i], dist[i, k]
+
+
+def _edge_rows(sa: Shape, sb: Shape, pa: np.ndarray, pb: np.ndarray, ra: np.ndarray, rb: np.ndarray,
+               reach: float) -> tuple[np.ndarray, ...]:
+    """Rows of a's sharp edges against b's (world vertices pa, pb, rotations ra, rb) within `reach`: normals (out
+    of b), the closest points on a and on b, gaps."""
+    empty = np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0)
+    if not (len(sa.edges) and len(sb.edges)):
+        return empty
+    a0, a1 = pa[sa.edges[:, 0]], pa[sa.edges[:, 1]]
+    b0, b1 = pb[sb.edges[:, 0]], pb[sb.edges[:, 1]]
+    d1, d2 = (a1 - a0)[:, None], (b1 - b0)[None]
+    r = a0[:, None] - b0[None]
+    aa, ee = (d1 * d1).sum(-1), (d2 * d2).sum(-1)
+    bb, cc, ff = (d1 * d2).sum(-1), (d1 * r).sum(-1), (d2 * r).sum(-1)
+    den = aa * ee - bb * bb
+    ok = den > PARALLEL * PARALLEL * aa * ee
+    den = np.where(ok, den, 1.0)
+    s = (bb * ff - cc * ee) / den
+    t = (aa * ff - bb * cc) / den
+    ok &= (s > ENDS) & (s < 1 - ENDS) & (t > ENDS) & (t < 1 - ENDS)
+    i, j = np.nonzero(ok)
+    if not len(i):
+        return empty
+    qa = a0[i] + s[i, j, None] * (a1 - a0)[i]
+    qb = b0[j] + t[i, j, None] * (b1 - b0)[j]
+    n = np.cross((a1 - a0)[i], (b1 - b0)[j])
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    na, nb = sa.edge_normals[i] @ ra.T, sb.edge_normals[j] @ rb.T
+    n *= np.where(np.einsum("ij,ij->i", n, nb.sum(axis=1)) < 0, -1.0, 1.0)[:, None]
+    cos_a, cos_b = np.einsum("ij,ij->i", na[:, 0], na[:, 1]), np.einsum("ij,ij->i", nb[:, 0], nb[:, 1])
+    cone = (np.einsum("ij,ikj->ik", n, nb) >= cos_b[:, None] - CONE).all(axis=1) \
+        & (np.einsum("ij,ikj->ik", -n, na) >= cos_a[:, None] - CONE).all(axis=1)
+    gap = np.einsum("ij,ij->i", n, qa - qb)
+    keep = cone & (gap < reach) & (gap > -0.25 * min(sa.thickness, sb.thickness))
+    return n[keep], qa[keep], qb[keep], gap[keep]
+
+
+def simulate(mass: np.ndarray, moments: np.ndarray, shapes: Sequence[Shape], centres: np.ndarray,
+             velocities: np.ndarray, quats: np.ndarray, omega: np.ndarray, h: float, steps: int,
+             gravity: Sequence[float] = (0.0, 0.0, -9.81), ground: Optional[float] = None,
+             restitution: "float | Sequence[float]" = 0.5, friction: "float | Sequence[float]" = 0.5,
+             rest_speed: Optional[float] = None, t0: float = 0.0,
+             step: Callable[[int], None] = lambda done: None) -> PairRun:
+    """Integrate B free bodies (principal moments, `shapes` from `shape`, quats principal frame → world, omega the
+    world angular velocity) for `steps` steps of h under gravity, colliding with each other and, with `ground`, a
+    level ground at that height: each step gravity's kick, the contacts' impulses, the free flight (the exact-axis
+    rotation splitting of order 4)."""
+    mass, moments = _bodies(mass, moments)
+    nb = len(mass)
+    if nb > MAX_BODIES:
+        raise ValueError(f"{nb} bodies collide with each other in one group: at most {MAX_BODIES} can be solved "
+                         "together (bake fewer, or move them apart)")
+    if len(shapes) != nb:
+        raise ValueError(f"shapes must list the {nb} bodies' shapes, got {len(shapes)}")
+    x, v, q, w = _state(nb, centres, velocities, quats, omega)
+    g = np.asarray(gravity, dtype=np.float64).reshape(3)
+    if not np.isfinite(g).all():
+        raise ValueError("gravity must be finite")
+    if not (math.isfinite(h) and h > 0) or int(steps) != steps or steps < 1:
+        raise ValueError(f"time step must be positive and steps a positive integer, got {h!r}, {steps!r}")
+    steps = int(steps)
+    if steps > max_steps(nb):
+        raise ValueError(f"{steps} steps × {nb} bodies need {(steps + 1) * nb * 152 / 1e6:.0f} MB, over the 512 MB "
+                         f"budget (at most {max_steps(nb)} steps)")
+    if ground is not None and not math.isfinite(float(ground)):
+        raise ValueError(f"the ground height must be finite, got {ground!r}")
+    e = np.broadcast_to(np.asarray(restitution, dtype=np.float64), (nb,)).copy()
+    mu = np.broadcast_to(np.asarray(friction, dtype=np.float64), (nb,)).copy()
+    if not ((e >= 0).all() and (e <= 1).all() and (mu >= 0).all() and np.isfinite(mu).all()):
+        raise ValueError(f"restitution must be within [0, 1] and friction finite and ≥ 0, got {e}, {mu}")
+    norm = np.linalg.norm(q, axis=1, keepdims=True)
+    if (norm < 1e-12).any():
+        raise ValueError("zero quaternion: it describes no rotation")
+    q = q / norm
+    m = np.einsum("bji,bj->bi", _matrix(q), w) * moments
+    slow = rest_speed if rest_speed is not None else 2.0 * float(np.linalg.norm(g)) * h + 1e-9
+    reach = np.array([s.reach for s in shapes])
+    out = Trajectory(t0 + h * np.arange(steps + 1), np.empty((steps + 1, nb, 3)), np.empty((steps + 1, nb, 3)),
+                     np.empty((steps + 1, nb, 4)), np.empty((steps + 1, nb, 3)), np.empty((steps + 1, nb, 3)))
+    run = PairRun(out, [], np.zeros(steps + 1))
+
+    def record(i: int) -> None:
+        r = _matrix(q)
+        out.centres[i], out.velocities[i], out.quats[i] = x, v, q
+        out.omega[i] = np.einsum("bij,bj->bi", r, m / moments)
+        out.momentum[i] = np.einsum("bij,bj->bi", r, m)
+        run.penetration[i] = _deepest(shapes, x, r, ground)
+
+    record(0)
+    if run.penetration[0] > 1e-6 * (1.0 + float(reach.max())):
+        raise ValueError(f"two bodies (or a body and the ground) start {run.penetration[0]:.3g} inside each other: "
+                         "move them apart")
+    for i in range(steps):
+        v += g * h
+        r = _matrix(q)
+        inv_i = np.einsum("bij,bj,bkj->bik", r, 1.0 / moments, r)
+        wv = np.einsum("bij,bj->bi", r, m / moments)
+        rows = _rows(shapes, x, r, v, wv, ground, e, mu, h, float(np.linalg.norm(g)))
+        if rows is not None:
+            du = _solve(rows, mass, inv_i, x, v, wv, h, slow)
+            if du is not None:
+                dv, dl, hits = du
+                v += dv
+                m += np.einsum("bji,bj->bi", r, dl)
+                _impacts(run.impacts, rows, hits, t0 + i * h)
+        x += v * h
+        q, m = free_rotation(q, m, moments, h)
+        if not (np.isfinite(x).all() and np.isfinite(q).all()):
+            raise ValueError(f"the contact run of free bodies diverged at t = {t0 + (i + 1) * h:.6g} s")
+        record(i + 1)
+        step(i + 1)
+    return run
+
+
+def _rows(shapes: Sequence[Shape], x: np.ndarray, r: np.ndarray, v: np.ndarray, wv: np.ndarray,
+          ground: Optional[float], e: np.ndarray, mu: np.ndarray, h: float, g: float) -> Optional[_Rows]:
+    """Every contact row of the step: what each body can travel in it (twice its speed, spin and gravity over h)
+    decides which features are near enough."""
+    nb = len(shapes)
+    reach = np.array([s.reach for s in shapes])
+    travel = 2.0 * ((np.linalg.norm(v, axis=1) + np.linalg.norm(wv, axis=1) * reach) * h + g * h * h) \
+        + 1e-9 * (1.0 + reach)
+    world = [_world(s, x[b], r[b]) for b, s in enumerate(shapes)]
+    rows = _Rows()
+    if ground is not None:
+        for b in range(nb):
+            z = world[b][0][:, 2] - ground
+            near = z < travel[b]
+            k = int(near.sum())
+            rows.add(b, -1, np.tile([0.0, 0.0, 1.0], (k, 1)), world[b][0][near], world[b][0][near], z[near], e[b],
+                     mu[b])
+    for a in range(nb):
+        for b in range(a + 1, nb):
+            pad = travel[a] + travel[b]
+            if np.linalg.norm(x[a] - x[b]) > reach[a] + reach[b] + pad:
+                continue
+            ep, mp = 0.5 * (e[a] + e[b]), 0.5 * (mu[a] + mu[b])
+            for one, two in ((a, b), (b, a)):
+                n, p, gap = _vertex_rows(shapes[one], shapes[two], world[one][0], world[two][1], world[two][2], pad)
+                rows.add(one, two, n, p, p, gap, ep, mp)
+            n, pa, pb, gap = _edge_rows(shapes[a], shapes[b], world[a][0], world[b][0], r[a], r[b], pad)
+            rows.add(a, b, n, pa, pb, gap, ep, mp)
+    return rows if rows.done() else None
+
+
+def _jacobian(rows: _Rows, dirs: np.ndarray, x: np.ndarray, nb: int) -> np.ndarray:
+    """Rows (N, 6B) of the rate of each row's gap along `dirs` (N, 3): a's point minus b's point."""
+    n = len(rows.a)
+    jac = np.zeros((n, nb, 2, 3))
+    k = np.arange(n)
+    jac[k, rows.a, 0] = dirs
+    jac[k, rows.a, 1] = np.cross(rows.pa - x[rows.a], dirs)
+    on = rows.b >= 0
+    jac[k[on], rows.b[on], 0] -= dirs[on]
+    jac[k[on], rows.b[on], 1] -= np.cross(rows.pb[on] - x[rows.b[on]], dirs[on])
+    return jac.reshape(n, 6 * nb)
+
+
+def _solve(rows: _Rows, mass: np.ndarray, inv_i: np.ndarray, x: np.ndarray, v: np.ndarray, wv: np.ndarray, h: float,
+           slow: float) -> Optional[tuple]:
+    """The rows' impulses: normal (pushing, speculative targets, restitution at hits), Coulomb friction, normal
+    again; the velocity change (B, 3), the world angular momentum change (B, 3) and the hits' (row, (impulse,
+    True)) list; None if nothing pushes."""
+    nb = len(mass)
+    wmat = np.zeros((nb, 2, 3, nb, 2, 3))
+    for b in range(nb):
+        wmat[b, 0, :, b, 0, :] = np.eye(3) / mass[b]
+        wmat[b, 1, :, b, 1, :] = inv_i[b]
+    wmat = wmat.reshape(6 * nb, 6 * nb)
+    u = np.concatenate([v, wv], axis=1).reshape(-1)
+    jn = _jacobian(rows, rows.n, x, nb)
+    rate = jn @ u
+    hit = (rate < -slow) & (rows.gap + rate * h < 0.0)
+    want = np.where(hit & (rows.e > 0.0), -rows.e * rate, -rows.gap / h)
+    a = jn @ wmat @ jn.T
+    free = float(np.diag(a).max())
+    lam = even(a, -rate, -want, pgs(a, -rate, -want, scale=free))
+    total = -jn.T @ lam
+    pushing = np.flatnonzero(lam < 0.0)
+    if not len(pushing):
+        return None
+    fr = [k for k in pushing if rows.mu[k] > 0.0]
+    if fr:
+        fr = np.array(fr)
+        n = rows.n[fr]
+        helper = np.where((np.abs(n[:, 0]) < 0.9)[:, None], [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
+        t1 = np.cross(n, helper)
+        t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
+        t2 = np.cross(n, t1)
+        sub = _Rows()
+        sub.a, sub.b, sub.pa, sub.pb = (np.repeat(getattr(rows, k)[fr], 2, axis=0) for k in ("a", "b", "pa", "pb"))
+        jt = _jacobian(sub, np.stack([t1, t2], axis=1).reshape(-1, 3), x, nb)
+        ut = jt @ (u + wmat @ total)
+        at = jt @ wmat @ jt.T
+        lt = pgs(at, ut, np.zeros(len(ut)), rows.mu[fr] * -lam[fr], scale=float(np.diag(at).max()))
+        total = total + jt.T @ lt
+        lam2 = pgs(a, -(jn @ (u + wmat @ total)), -want, scale=free)
+        total = total - jn.T @ lam2
+        lam = lam + lam2
+    du = (wmat @ total).reshape(nb, 2, 3)
+    return du[:, 0], total.reshape(nb, 2, 3)[:, 1], np.where(hit, -lam, 0.0)
+
+
+def _impacts(impacts: list, rows: _Rows, push: np.ndarray, t: float) -> None:
+    """Append the step's hits: per pair of bodies that hit (rows with a push), one impact for each body naming the
+    other (−1: the ground), at the mean point and normal (toward the body) and with the total normal impulse."""
+    on = np.flatnonzero(push > 0.0)
+    for a, b in sorted({(int(rows.a[k]), int(rows.b[k])) for k in on}):
+        k = on[(rows.a[on] == a) & (rows.b[on] == b)]
+        point, normal, total = rows.pa[k].mean(axis=0), rows.n[k].mean(axis=0), float(push[k].sum())
+        impacts.append((a, t, point, normal, total, b))
+        if b >= 0:
+            impacts.append((b, t, point, -normal, total, a))
+
+
+def _deepest(shapes: Sequence[Shape], x: np.ndarray, r: np.ndarray, ground: Optional[float]) -> float:
+    """The deepest vertex of any body inside another (by the other's face planes) or below the ground (≤ 0: none)."""
+    world = [_world(s, x[b], r[b]) for b, s in enumerate(shapes)]
+    deep = 0.0
+    if ground is not None:
+        deep = max(deep, max(float(ground - w[0][:, 2].min()) for w in world))
+    for a in range(len(shapes)):
+        for b in range(len(shapes)):
+            if a == b or np.linalg.norm(x[a] - x[b]) > shapes[a].reach + shapes[b].reach:
+                continue
+            dist = (world[a][0] @ world[b][1].T - world[b][2]).max(axis=1)
+            deep = max(deep, float(-dist.min()))
+    return deep
