@@ -29,6 +29,7 @@ PARTS = [
     "path",
     "typed",
     "constraints",
+    "dynamics",
 ]
 
 SPACING_X, SPACING_Y, COLUMNS = 12.0, 12.0, 3

@@ -29,6 +29,7 @@ CLIPS = {
     "path": {"collections": ("Demo path",), "keep": None},
     "rotation": {"collections": ("Demo rotation",), "keep": None},
     "deform": {"collections": ("Demo barr", "Demo ffd"), "keep": None},
+    "dynamics": {"collections": ("Demo dynamics",), "keep": None},
 }
 """clip name: the demo collections it shows and, if not all of them, the objects kept (names ending in a token)."""
 MORPH_SCENE = "KeyAnim Morph"
