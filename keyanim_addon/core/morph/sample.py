@@ -11,7 +11,7 @@ import os
 import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
-from contextlib import contextmanager, nullcontext
+from contextlib import contextmanager
 from typing import Callable, Iterable, Iterator, Optional
 
 import numpy as np
@@ -28,29 +28,58 @@ and a mesh warp 1.2x faster on 2 idle cores. The products are np.einsum, not BLA
 that BLAS's own threads do not compete with these (that made 2 threads 3x slower)."""
 
 
+_POOL: Optional[ThreadPoolExecutor] = None
+_POOL_SIZE = 0
+_POOL_LOCK = threading.Lock()
+_WORKER = threading.local()
+
+
+def _mark_worker() -> None:
+    """Initializer of the shared pool's threads: they run blocks, never wait on the pool themselves."""
+    _WORKER.busy = True
+
+
+def shared_pool() -> Optional[ThreadPoolExecutor]:
+    """The process's pool of THREADS worker threads, made on first use and kept (None with one thread, or when
+    called from one of its own threads, whose work then runs serially: a block waiting on the pool it runs in
+    could wait for ever).
+
+    Kept, not made per frame: with jemalloc, the allocator Blender links (Debian's 4.3 does), every new thread
+    starts on fresh arenas, so a frame's blocks on a new pool faulted in fresh pages for their temporaries:
+    7,400 (feature) and 23,500 (mesh) page faults per 1080p frame against 1,550 and 4,900 on kept threads,
+    CPU 252 -> 229 ms and 431 -> 320 ms (Debian's python3 with jemalloc preloaded; glibc's malloc reuses the
+    memory either way: 9 and 18 faults)."""
+    global _POOL, _POOL_SIZE
+    if THREADS == 1 or getattr(_WORKER, "busy", False):
+        return None
+    with _POOL_LOCK:
+        if _POOL is None or _POOL_SIZE != THREADS:          # THREADS changed (tests, the benchmark's one thread)
+            if _POOL is not None:
+                _POOL.shutdown(wait=False)
+            _POOL = ThreadPoolExecutor(THREADS, thread_name_prefix="keyanim-morph", initializer=_mark_worker)
+            _POOL_SIZE = THREADS
+        return _POOL
+
+
 @contextmanager
 def worker_pool() -> Iterator[Optional[ThreadPoolExecutor]]:
-    """THREADS worker threads for several for_blocks calls in a row (None with one thread): one
-    pool instead of one per pass, and room for set-up work beside a pass (see mesh_warp)."""
-    if THREADS == 1:
-        yield None
-        return
-    with ThreadPoolExecutor(THREADS) as pool:
-        yield pool
+    """The worker threads for several for_blocks calls in a row (shared_pool; None with one thread): room for
+    set-up work beside a pass (see mesh_warp)."""
+    yield shared_pool()
 
 
 def for_blocks(work: Callable[[int], None], starts: Iterable[int],
                pool: Optional[ThreadPoolExecutor] = None) -> None:
-    """Run work(start) for every block start, on THREADS threads (those of `pool` if given);
-    blocks must write disjoint rows."""
+    """Run work(start) for every block start, on the threads of `pool` (shared_pool if None; serially with one
+    thread or inside a worker); blocks must write disjoint rows."""
     starts = list(starts)
-    if THREADS == 1 or len(starts) < 2:
+    workers = pool if pool is not None else shared_pool()
+    if workers is None or len(starts) < 2:
         for s in starts:
             work(s)
         return
-    with nullcontext(pool) if pool is not None else ThreadPoolExecutor(THREADS) as workers:
-        for _ in workers.map(work, starts):
-            pass
+    for _ in workers.map(work, starts):
+        pass
 
 
 _FANCY: dict = {}
