@@ -16,7 +16,7 @@ Memory: the warps and the dissolve work in blocks of rows, so their temporaries 
 MiB whatever the line count. A feature frame warps and dissolves each block in one go, so it
 needs the two input images and the output (measured peak of `morph_frame` beyond its inputs at
 1080p RGBA with 20 lines: 1 frame + 41.3 MB with two threads and the adaptive field, 16.1 MB
-with the exact one); a mesh frame also holds the two warped images.
+with the exact one); a mesh frame also holds one pass-1 image (the mix runs in pass 2's blocks).
 """
 from __future__ import annotations
 
@@ -29,7 +29,7 @@ from ..kinegraph import graphs as kinegraph
 from . import light
 from .adaptive import DEFAULT_TOLERANCE, check_tolerance
 from .lines import FieldParams, check_line_pair, feature_source_coords_many, feature_warp_many, subsample_offsets
-from .mesh import check_mesh_pair, mesh_source_coords, mesh_warp
+from .mesh import check_mesh_pair, mesh_dissolve, mesh_source_coords, mesh_warp
 from .sample import Scratch, check_border, for_blocks, resize, to_float_image, worker_pool
 
 METHODS = ("FEATURE", "MESH", "DISSOLVE")
@@ -330,8 +330,10 @@ def _mixed(source: np.ndarray, target: np.ndarray, spec: MorphSpec, w: float, d:
         return feature_warp_many([source, target], spec.shape_at(w), [spec.source, spec.target],
                                  spec.params, spec.border, spec.supersample, dissolve=d,
                                  tolerance=spec.tolerance, finish=finish, scratch=scratch)[0]
-    ws, wt = warp_pair(source, target, spec, w, scratch)
-    return cross_dissolve(ws, wt, d, finish, scratch)
+    if spec.method == "MESH":          # the dissolve fused into pass 2's blocks, as cross_dissolve computes it
+        return mesh_dissolve(source, target, spec.source, spec.target, spec.shape_at(w), d, spec.border, finish,
+                             scratch)
+    return cross_dissolve(source, target, d, finish, scratch)
 
 
 def sequence_weights(spec: MorphSpec, frames: int, first: int = 1,

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import threading
 from concurrent.futures import ThreadPoolExecutor
-from typing import Optional
+from typing import Callable, Optional
 
 import numpy as np
 
@@ -280,13 +280,93 @@ def mesh_warp(image: np.ndarray, source_mesh: np.ndarray, target_mesh: np.ndarra
     if np.array_equal(src, dst):
         return image.copy()
     image = np.asarray(image, np.float32)
+    out = np.empty((h, w, c), np.float32)
     with worker_pool() as pool:
-        return _two_passes(image, src, dst, mode, pool, scratch or Scratch())
+        _two_passes(image, src, dst, mode, pool, scratch or Scratch(), _pass_one_image(h, w, c), out)
+    return out
+
+
+def mesh_dissolve(source: np.ndarray, target: np.ndarray, source_mesh: np.ndarray, target_mesh: np.ndarray,
+                  mid_mesh: np.ndarray, tau: float, border: str = "CLAMP",
+                  finish: Optional[Callable[[np.ndarray], None]] = None,
+                  scratch: Optional[Scratch] = None) -> np.ndarray:
+    """mesh_warp(source, source_mesh, mid_mesh)·(1 - τ) + mesh_warp(target, target_mesh, mid_mesh)·τ, bit for bit
+    as frames.cross_dissolve mixes the two warps, with the mix in pass 2's blocks: the warped images are never
+    stored whole and one pass-1 image serves both warps in turn (two 33 MB images at 1080p instead of five, and
+    no separate dissolve pass). `finish` runs on each finished block of output rows in place (the linear-light
+    encode), `scratch` lends the work arrays.
+
+    Fewer large arrays matter most under jemalloc (Debian's Blender links it): it returns arrays of 8 MiB and
+    more to the system when they are freed, so each is page-faulted in anew (sample.shared_pool)."""
+    if source.shape != target.shape:
+        raise ValueError(f"cross-dissolve needs equal image shapes, got {source.shape} and {target.shape}")
+    mode = check_border(border)
+    h, w, c = source.shape
+    pairs = [check_mesh_pair(mesh, mid_mesh, w, h) for mesh in (source_mesh, target_mesh)]
+    tau32 = np.float32(tau)
+    out = np.empty((h, w, c), np.float32)
+    scratch = scratch or Scratch()
+    tmp = None
+    with worker_pool() as pool:
+        for k, (image, (mesh, mid)) in enumerate(zip((source, target), pairs)):
+            image = np.asarray(image, np.float32)
+            mix = (np.float32(1.0) - tau32 if k == 0 else tau32, k == 1, finish if k == 1 else None)
+            if np.array_equal(mesh, mid):
+                _mix_rows(image, out, mix, pool, scratch)
+                continue
+            if tmp is None:
+                tmp = _pass_one_image(h, w, c)
+            _two_passes(image, mesh, mid, mode, pool, scratch, tmp, out, mix)
+    return out
+
+
+def _pass_one_image(h: int, w: int, c: int) -> np.ndarray:
+    """The pass-1 image of an h x w x c warp, padded in y for pass 2's taps."""
+    return np.empty((PAD_LOW + h + PAD_HIGH, w, c), np.float32)
+
+
+def _mixed_block(dest: np.ndarray, mix: Optional[tuple], scratch: Scratch) -> np.ndarray:
+    """Where a pass-2 block of output rows `dest` (M, C) is resampled: dest itself, or with mix = (weight, add,
+    finish) and add set, a work array that _mix_block adds into dest."""
+    return scratch.get("mesh_mixed", dest.shape) if mix is not None and mix[1] else dest
+
+
+def _mix_block(block: np.ndarray, dest: np.ndarray, rows: np.ndarray, mix: Optional[tuple]) -> None:
+    """Weigh a resampled block (mix = (weight, add, finish)), add it into dest if add, then finish the output rows
+    (the same float32 operations as frames.cross_dissolve)."""
+    if mix is None:
+        return
+    weight, add, finish = mix
+    block *= weight
+    if add:
+        dest += block
+    if finish is not None:
+        finish(rows)
+
+
+def _mix_rows(image: np.ndarray, out: np.ndarray, mix: tuple, pool: Optional[ThreadPoolExecutor],
+              scratch: Scratch) -> None:
+    """mesh_dissolve's part of an image its mesh leaves in place: the image's rows weighed (and added) into out."""
+    h, w, c = image.shape
+    step = block_rows(w)
+
+    def block(r0: int) -> None:
+        """Mix rows r0 .. r0 + step."""
+        with scratch.lease():
+            dest = out[r0:r0 + step].reshape(-1, c)
+            into = _mixed_block(dest, mix, scratch)
+            into[...] = image[r0:r0 + step].reshape(-1, c)
+            _mix_block(into, dest, out[r0:r0 + step], mix)
+
+    for_blocks(block, range(0, h, step), pool)
 
 
 def _two_passes(image: np.ndarray, src: np.ndarray, dst: np.ndarray, mode: str,
-                pool: Optional[ThreadPoolExecutor], scratch: Scratch) -> np.ndarray:
-    """mesh_warp's two passes on the pool's threads; pass 2's splines are set up beside pass 1."""
+                pool: Optional[ThreadPoolExecutor], scratch: Scratch, tmp: np.ndarray, out: np.ndarray,
+                mix: Optional[tuple] = None) -> None:
+    """mesh_warp's two passes on the pool's threads into out, through the pass-1 image tmp (_pass_one_image); pass
+    2's splines are set up beside pass 1. mix = (weight, add, finish): each pass-2 block is weighed, added into out
+    if add (else written), and finish run on its output rows (mesh_dissolve)."""
     h, w, c = image.shape
 
     def setup_y() -> GridSplines:
@@ -299,8 +379,6 @@ def _two_passes(image: np.ndarray, src: np.ndarray, dst: np.ndarray, mode: str,
     split_y = setup_y() if later is None else None
     wide = PAD_LOW + w + PAD_HIGH
     step = block_rows(w)
-    tmp = np.empty((PAD_LOW + h + PAD_HIGH, w, c), np.float32)      # pass 1, padded in y
-    out = np.empty((h, w, c), np.float32)
     tmp_flat = tmp.reshape(-1, c)
 
     def pass_x(r0: int) -> None:
@@ -345,19 +423,22 @@ def _two_passes(image: np.ndarray, src: np.ndarray, dst: np.ndarray, mode: str,
         down = np.ascontiguousarray(edges.T)
         cell, weights = box_taps(down[:-1], down[1:])
         dest = out[r0:r1].reshape(-1, c)
+        into = _mixed_block(dest, mix, scratch)
         if weights.shape[0] > MAX_TAPS:
             with lock:
                 if not columns:
                     columns.append(np.ascontiguousarray(tmp[PAD_LOW:PAD_LOW + h].transpose(2, 1, 0)))
-            dest[:] = resample_planes(columns[0], edges, mode).transpose(2, 1, 0).reshape(-1, c)
-            return
-        first = np.clip(cell, -PAD_LOW, h).astype(np.int32)
-        first *= np.int32(w)
-        first += column
-        gather_taps(tmp_flat, first, w, weights, dest, scratch)
+            into[:] = resample_planes(columns[0], edges, mode).transpose(2, 1, 0).reshape(-1, c)
+        else:
+            first = np.clip(cell, -PAD_LOW, h).astype(np.int32)
+            first *= np.int32(w)
+            first += column
+            gather_taps(tmp_flat, first, w, weights, into, scratch)
+        _mix_block(into, dest, out[r0:r1], mix)
 
     for_blocks(pass_y, range(0, h, step), pool)
-    return out
+
+
 
 
 def mesh_source_coords(width: int, height: int, source_mesh: np.ndarray,
