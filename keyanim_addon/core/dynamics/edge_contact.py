@@ -391,3 +391,25 @@ def min_signed(bf: BodyFeatures, ids: np.ndarray, verts: np.ndarray, tris: np.nd
     df, _, sf, _, _ = face_distances(bf, ids, verts, tris, fp)
     np.minimum.at(low, fp.fb, df)
     return low, se, sf
+
+
+def body_edge_distances(bf: BodyFeatures, a: np.ndarray, sa: np.ndarray, va: np.ndarray, b: np.ndarray,
+                        sb: np.ndarray, vb: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Per pair of sharp edges of two bodies (a's edge slot sa, b's slot sb; the bodies' world vertices va, vb
+    (P, K, 3) per pair): the signed line distance along the normal into a where it counts for both (within both
+    edges' cones and segments, as `edge_distances`), else +inf; the line distance (+inf for parallel edges or
+    outside a's cone); the segments' distance; the unit normal into a; the contact point on a's edge. Each body's
+    edge is the other's collider edge (a degenerate triangle of its two ends)."""
+    rows = np.arange(len(a))
+    one = FeaturePairs(rows, sa, np.zeros_like(rows), np.zeros_like(rows), np.ones_like(rows),
+                       *([np.zeros(0, int)] * 4))
+    other = FeaturePairs(rows, sb, one.et, one.ea, one.ec, *([np.zeros(0, int)] * 4))
+
+    def as_tris(v: np.ndarray, body: np.ndarray, slot: np.ndarray) -> np.ndarray:
+        e = bf.edges[body, slot]
+        p0, p1 = v[rows, e[:, 0]], v[rows, e[:, 1]]
+        return np.stack([p0, p1, p0], axis=1)[:, None]
+
+    da, line, seg, n, point = edge_distances(bf, a, va, as_tris(vb, b, sb), one)
+    db, _, _, _, _ = edge_distances(bf, b, vb, as_tris(va, a, sa), other)
+    return np.where(np.isfinite(db), da, np.inf), line, seg, n, point

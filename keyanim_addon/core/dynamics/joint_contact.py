@@ -26,11 +26,27 @@ step's start, and a vertex counts as behind b's triangle only within a quarter o
 (deeper, it is past the link's far side). Such a contact has Coulomb friction but no static pin (a pin holds a
 world point).
 
-Assumptions, as `rigid_contact`: contacts are at the bodies' vertices (an edge of a body on an edge of a collider
-or another link, or a collider's vertex on a body's face, is not detected; a vertex exactly on an edge of another
-link, as the corners of equally wide links are, sees the distance jump between the faces and may stall the
-step), triangles are two-sided (the outside of a triangle is the side the body's centre is on at the step's
-start), kinematic parents do not collide.
+With `faces` the bodies also collide by edges and faces (`edge_contact`'s features, as free bodies do): each sharp
+edge of a body against each sharp edge of the colliders' triangles (an edge across a ridge), each sharp vertex of
+the colliders against each face of a body (a spike under a face), and each sharp edge of a link against each sharp
+edge of another link (two links crossing edge to edge). Each pair is one more one-sided row of the same kind: g = −
+its signed distance (along the common normal of the two edges, turned into the body and counted while it lies in
+both edges' cones and the closest points inside both segments; the vertex's height over the face while it is over
+it), its Jacobian the normal and arm × normal at the contact point on the body (the other link's columns with the
+opposite sign), taken into the same cut at the crossing, pressed rows, projected Gauss-Seidel and friction. Where
+the pair does not count, or is behind by more than the quarter thickness (a far edge or face of the body), the row
+holds the features' unsigned distance instead (the segments', the vertex's to the triangle), continuous where a
+pressed contact slides off its feature's end and never behind. The pairs of a step are found like the vertices
+(`edge_contact.pairs` on the colliders' broadphase with the body's travel over the step; every sharp edge of a
+link against every sharp edge of another within reach of their bounding spheres).
+
+Assumptions, as `rigid_contact`: without `faces` contacts are at the bodies' vertices only (an edge of a body on an
+edge of a collider, or a collider's vertex on a body's face, is not detected); a vertex exactly on an edge of
+another link, as the corners of equally wide links are, sees the distance jump between the faces and may stall the
+step; the bodies' faces are closed meshes (their winding is turned outward by their volume); colliders' flat edges
+and vertices (within `edge_contact.FLAT` of coplanar) and parallel edges are left to the vertex rows; a keyed
+collider's features are those of its first sample; triangles are two-sided (the outside of a triangle is the side
+the body's centre is on at the step's start), kinematic parents do not collide.
 """
 
 from __future__ import annotations
@@ -40,6 +56,7 @@ from typing import Optional, Sequence
 
 import numpy as np
 
+from . import edge_contact
 from .rigid_contact import Surfaces, tri_distances
 
 
@@ -55,6 +72,147 @@ def check_hull(hull: Sequence[np.ndarray], bodies: int) -> list[np.ndarray]:
             raise ValueError(f"the hull of body {b} must be finite (K, 3) vertices, got shape {h.shape}")
         out.append(np.unique(h, axis=0))
     return out
+
+
+class _Features:
+    """The contact rows beyond the vertices (`edge_contact`'s features, with the bodies' `faces`): sharp edges of a
+    body against the colliders' sharp edges, the colliders' sharp vertices against a body's faces, and sharp edges
+    of two links (not each other's joint partners) against each other. Each row's distance is the signed one of its
+    pair where the pair counts and is not behind by more than `deep` (the far side of a body), else the
+    features' unsigned distance (the segments', or the vertex's to the triangle), so that it stays continuous
+    where a pressed contact slides off its feature's end."""
+
+    def __init__(self, faces: Sequence[np.ndarray], triangles: Optional[np.ndarray],
+                 links: Sequence[tuple[int, int]]):
+        verts, index = [], []
+        for f in faces:
+            u, inv = np.unique(f.reshape(-1, 3), axis=0, return_inverse=True)
+            verts.append(u)
+            index.append(inv.reshape(-1, 3))
+        self.local = np.zeros((len(faces), max(len(u) for u in verts), 3))
+        """Each body's mesh vertices (B, K, 3) in its principal frame, padded by repeating its first one."""
+        for b, u in enumerate(verts):
+            self.local[b] = u[np.minimum(np.arange(self.local.shape[1]), len(u) - 1)]
+        self.bf = edge_contact.body_features(self.local, index)
+        self.cf = None if triangles is None else edge_contact.collider_features(np.asarray(triangles)[0])
+        self.links = sorted({(min(a, b), max(a, b)) for a, b in links})
+        self.ids = np.arange(len(faces))
+        self.reach = np.linalg.norm(self.local, axis=2).max(axis=1)
+        self.clear()
+
+    def clear(self) -> None:
+        """No rows."""
+        self.cp = edge_contact.empty_pairs()
+        self.le = tuple(np.zeros(0, int) for _ in range(4))
+        """The link edge pairs: (body a, a's edge slot, body b, b's edge slot)."""
+
+    @property
+    def count(self) -> int:
+        return len(self.cp.eb) + len(self.cp.fb) + len(self.le[0])
+
+    def world(self, x: np.ndarray, r: np.ndarray) -> np.ndarray:
+        """The bodies' mesh vertices (B, K, 3) at the pose."""
+        return x[:, None, :] + np.einsum("bij,bkj->bki", r, self.local)
+
+    def keys(self) -> list:
+        """A key per row, in row order (collider edges, collider vertices, link edges)."""
+        c = self.cp
+        return [("e",) + k for k in zip(*(a.tolist() for a in (c.eb, c.es, c.et, c.ea, c.ec)))] + \
+            [("f",) + k for k in zip(*(a.tolist() for a in (c.fb, c.fs, c.ft, c.fc)))] + \
+            [("l",) + k for k in zip(*(a.tolist() for a in self.le))]
+
+    def candidates(self, x: np.ndarray, r: np.ndarray, tris: Optional[np.ndarray], grid, pad: np.ndarray,
+                   deep: float, extra: Sequence[tuple] = ()) -> None:
+        """The rows (in place) of the feature pairs within `pad` (per body) of touching at the pose, from the
+        colliders' broadphase `grid` and each link pair's spheres, and the pairs keyed in `extra`."""
+        v = self.world(x, r)
+        cp = edge_contact.empty_pairs()
+        if self.cf is not None and tris is not None:
+            lo, hi = v.min(axis=1) - pad[:, None], v.max(axis=1) + pad[:, None]
+            pb, pt = grid.pairs(lo, hi)
+            cp = edge_contact.pairs(self.bf, self.cf, self.ids, v, v, tris[None], pb, pt, pad, pad)
+        le = [[], [], [], []]
+        ok = self.bf.edge_ok
+        for a, b in self.links:
+            if np.linalg.norm(x[a] - x[b]) > self.reach[a] + self.reach[b] + pad[a] + pad[b]:
+                continue
+            sa, sb = np.nonzero(ok[a][:, None] & ok[b][None, :])
+            for lst, val in zip(le, (np.full(len(sa), a), sa, np.full(len(sa), b), sb)):
+                lst.append(val)
+        self.cp = cp
+        self.le = tuple(np.concatenate(e).astype(int) if e else np.zeros(0, int) for e in le)
+        if self.count:
+            dist, _, _, _, _, _ = self._distances(v, tris, deep)
+            limit = pad[np.concatenate([self.cp.eb, self.cp.fb, self.le[0]])]
+            limit[len(limit) - len(self.le[0]):] += pad[self.le[2]]  # both links move
+            self._keep(dist <= limit)
+        if extra:
+            self._add(extra)
+
+    def _keep(self, keep: np.ndarray) -> None:
+        ne, nf = len(self.cp.eb), len(self.cp.fb)
+        self.cp = self.cp.edge_keep(keep[:ne]).face_keep(keep[ne:ne + nf])
+        self.le = tuple(a[keep[ne + nf:]] for a in self.le)
+
+    def _add(self, extra: Sequence[tuple]) -> None:
+        """Add the pairs keyed in `extra` that are not rows yet."""
+        have = set(self.keys())
+        new = [k for k in extra if k not in have]
+        c = self.cp
+        cols = {"e": [c.eb, c.es, c.et, c.ea, c.ec], "f": [c.fb, c.fs, c.ft, c.fc], "l": list(self.le)}
+        for kind in cols:
+            rows = [k[1:] for k in new if k[0] == kind]
+            if rows:
+                cols[kind] = [np.r_[a, np.array(col, dtype=int)] for a, col in zip(cols[kind], zip(*rows))]
+        self.cp = edge_contact.FeaturePairs(*cols["e"], *cols["f"])
+        self.le = tuple(cols["l"])
+
+    def _distances(self, v: np.ndarray, tris: Optional[np.ndarray], deep: float) -> tuple[np.ndarray, ...]:
+        """Per row at the world vertices v: the row's distance (module docstring), the signed distance where the
+        pair counts (else +inf), the unit normal into the body, the contact point on the body, the other link
+        (−1: a collider) and the collider triangle (−3: a link)."""
+        out = []
+        cp = self.cp
+        if len(cp.eb):
+            d, _, seg, n, p = edge_contact.edge_distances(self.bf, self.ids, v, tris[None], cp)
+            on = np.isfinite(d) & (d >= -deep)
+            out.append((np.where(on, d, seg), np.where(on, d, np.inf), n, p, np.full(len(d), -1), cp.et))
+        if len(cp.fb):
+            d, _, _, n, q = edge_contact.face_distances(self.bf, self.ids, v, tris[None], cp)
+            on = np.isfinite(d) & (d >= -deep)
+            tri = v[cp.fb[:, None], self.bf.faces[cp.fb, cp.fs]]
+            far, towards, _ = tri_distances(q, tri, np.ones(len(q)))
+            n = np.where(np.isfinite(d)[:, None], n, -towards)  # beside the triangle: from its nearest point
+            d_on = np.where(on, d, 0.0)
+            out.append((np.where(on, d, np.abs(far)), np.where(on, d, np.inf), n, q + d_on[:, None] * n,
+                        np.full(len(d), -1), cp.ft))
+        a, sa, b, sb = self.le
+        if len(a):
+            d, _, seg, n, p = edge_contact.body_edge_distances(self.bf, a, sa, v[a], b, sb, v[b])
+            on = np.isfinite(d) & (d >= -deep)
+            out.append((np.where(on, d, seg), np.where(on, d, np.inf), n, p, b, np.full(len(d), -3)))
+        if not out:
+            z = np.zeros(0)
+            return z, z, np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, int), np.zeros(0, int)
+        return tuple(np.concatenate(col) for col in zip(*out))
+
+    def behind(self, x: np.ndarray, r: np.ndarray, tris: Optional[np.ndarray], grid, pad: np.ndarray,
+               deep: float) -> tuple[np.ndarray, np.ndarray, list]:
+        """The feature pairs within `pad` of touching at the pose (the rows left as they were): their bodies,
+        signed distances where they count (+inf elsewhere) and keys."""
+        rows = self.cp, self.le
+        self.candidates(x, r, tris, grid, pad, deep)
+        _, signed, _, _, _, _ = self._distances(self.world(x, r), tris, deep)
+        out = np.concatenate([self.cp.eb, self.cp.fb, self.le[0]]), signed, self.keys()
+        self.cp, self.le = rows
+        return out
+
+    def rows(self, x: np.ndarray, r: np.ndarray, tris: Optional[np.ndarray],
+             deep: float) -> tuple[np.ndarray, ...]:
+        """Per row at the pose: distance, unit normal into the body, contact point on it, its body, the other link
+        (−1: none) and the collider triangle (−3: a link)."""
+        dist, _, n, p, link, which = self._distances(self.world(x, r), tris, deep)
+        return dist, n, p, np.concatenate([self.cp.eb, self.cp.fb, self.le[0]]), link, which
 
 
 class ContactRows:
@@ -89,10 +247,35 @@ class ContactRows:
         self.pairs = (np.zeros(0, int), np.zeros(0, int))
         self.side = np.zeros(0)
         self.centres0: Optional[np.ndarray] = None
+        self.feat = _Features(faces, surfaces.triangles, self.links) if faces is not None else None
+        """The edge and face rows (with `faces`), after the vertex rows."""
+        self.body = np.zeros(0, int)
+        """The body of each row."""
+        self.keys: set = set()
+        """The rows' keys: vertex indices, and `_Features.keys` tuples."""
 
     @property
     def count(self) -> int:
-        return len(self.verts)
+        return len(self.verts) + (self.feat.count if self.feat is not None else 0)
+
+    def clear(self) -> None:
+        """No rows."""
+        self.verts = np.zeros(0, int)
+        self.pairs, self.side = (np.zeros(0, int), np.zeros(0, int)), np.zeros(0)
+        self.lpairs, self.lside = (np.zeros(0, int), np.zeros(0, int), np.zeros((0, 3, 3))), np.zeros(0)
+        if self.feat is not None:
+            self.feat.clear()
+        self._index()
+
+    def _index(self) -> None:
+        """The rows' bodies and keys."""
+        fkeys = self.feat.keys() if self.feat is not None else []
+        self.body = np.concatenate([self.owner[self.verts], [k[1] for k in fkeys]]).astype(int)
+        self.keys = set(self.verts.tolist()) | set(fkeys)
+
+    def _grid(self, i: int):
+        """The triangles' broadphase over step i (None without triangles)."""
+        return None if self.surf.triangles is None else self.surf.grid(min(i, max(len(self.surf.triangles) - 2, 0)))
 
     def world(self, x: np.ndarray, r: np.ndarray, which: Optional[np.ndarray] = None) -> np.ndarray:
         """World positions of the vertices `which` (all by default) for centres x (B, 3), rotations r (B, 3, 3)."""
@@ -121,10 +304,10 @@ class ContactRows:
         return self.surf.grid(min(i, max(len(self.surf.triangles) - 2, 0))).pairs(p - pad[:, None], p + pad[:, None])
 
     def select(self, x: np.ndarray, r: np.ndarray, v: np.ndarray, omega: np.ndarray, i: int,
-               extra: Sequence[int] = ()) -> None:
-        """The rows of step i from the pose and velocities at its start: every vertex that can reach a surface
-        within the step (twice the travel its body's speed, spin and gravity allow, the triangles' speed too), and
-        the vertices `extra`."""
+               extra: Sequence = ()) -> None:
+        """The rows of step i from the pose and velocities at its start: every vertex (and with faces every
+        feature pair) that can reach a surface within the step (twice the travel its body's speed, spin and
+        gravity allow, the triangles' speed too), and the rows keyed in `extra` (`keys`)."""
         h = self.h
         self.step, self.centres0 = i, x.copy()
         p = self.world(x, r)
@@ -148,12 +331,19 @@ class ContactRows:
             near[pv] = True
         lv, lb, lt, ls, _ = self._link_candidates(x, r, p, travel + 2.0 * speed[self.owner] * h)
         near[lv] = True
-        near[list(extra)] = True
+        near[[k for k in extra if not isinstance(k, tuple)]] = True
         self.verts = np.flatnonzero(near)
         rank = np.full(len(p), -1)
         rank[self.verts] = np.arange(len(self.verts))
         self.pairs, self.side = (rank[pv], pt), side
         self.lpairs, self.lside = (rank[lv], lb, lt), ls
+        if self.feat is not None:
+            reach = self.feat.reach
+            fspeed = np.linalg.norm(v, axis=1) + np.linalg.norm(omega, axis=1) * reach
+            pad = 2.0 * (fspeed * h + 0.5 * self.g * h * h) + tri_speed * h + 1e-9 * (1.0 + reach)
+            self.feat.candidates(x, r, self.triangles(float(i)), self._grid(i), pad, self.deep,
+                                 [k for k in extra if isinstance(k, tuple)])
+        self._index()
 
     def _link_world(self, x: np.ndarray, r: np.ndarray, body: np.ndarray, local: np.ndarray) -> np.ndarray:
         """World triangles (L, 3, 3) of the link triangles `local` (L, 3, 3) of bodies `body` at the pose."""
@@ -188,26 +378,9 @@ class ContactRows:
     def evaluate(self, x: np.ndarray, r: np.ndarray, s: float, bodies: int,
                  full: bool = False) -> tuple[np.ndarray, ...]:
         """The rows' g (n,), Jacobian (n, 6B) and J_surface·u_surface (n,) at step index s; with `full` also the
-        world points (n, 3), normals (n, 3) and the triangle (−1: the ground) of each row."""
-        n = self.count
-        p = self.world(x, r, self.verts)
-        dist = np.full(n, np.inf)
-        normal = np.zeros((n, 3))
-        which = np.full(n, -2)
-        if self.surf.ground is not None:
-            dist = p[:, 2] - self.surf.ground
-            normal[:, 2] = 1.0
-            which[:] = -1
-        prow, pt = self.pairs
-        if len(prow):
-            d, nn, _ = tri_distances(p[prow], self.triangles(s)[pt], self.side)
-            order = np.lexsort((d, prow))
-            first = order[np.r_[True, prow[order][1:] != prow[order][:-1]]]
-            better = d[first] < dist[prow[first]]
-            first = first[better]
-            dist[prow[first]], normal[prow[first]], which[prow[first]] = d[first], nn[first], pt[first]
-        link = self._nearest_link(x, r, p, dist, normal, which)
-        owner = self.owner[self.verts]
+        world points (n, 3), normals (n, 3) and the triangle (−1: the ground, −3: a link) of each row."""
+        p, dist, normal, which, owner, link = self._geometry(x, r, s)
+        n = len(p)
         arm = p - x[owner]
         jac = np.zeros((n, bodies, 2, 3))
         rows = np.arange(n)
@@ -226,6 +399,35 @@ class ContactRows:
             dist = np.where(np.isfinite(dist), dist, 1e30)
         out = (-dist, jac.reshape(n, 6 * bodies), bias)
         return out + (p, normal, which) if full else out
+
+    def _geometry(self, x: np.ndarray, r: np.ndarray, s: float) -> tuple[np.ndarray, ...]:
+        """Per row at step index s: the contact point on the body, the distance, the unit normal (out of the
+        surface, into the body), the triangle (−1: the ground, −3: a link, −2: none), the body and the other
+        link (−1: none)."""
+        n = len(self.verts)
+        p = self.world(x, r, self.verts)
+        dist = np.full(n, np.inf)
+        normal = np.zeros((n, 3))
+        which = np.full(n, -2)
+        if self.surf.ground is not None:
+            dist = p[:, 2] - self.surf.ground
+            normal[:, 2] = 1.0
+            which[:] = -1
+        prow, pt = self.pairs
+        if len(prow):
+            d, nn, _ = tri_distances(p[prow], self.triangles(s)[pt], self.side)
+            order = np.lexsort((d, prow))
+            first = order[np.r_[True, prow[order][1:] != prow[order][:-1]]]
+            better = d[first] < dist[prow[first]]
+            first = first[better]
+            dist[prow[first]], normal[prow[first]], which[prow[first]] = d[first], nn[first], pt[first]
+        link = self._nearest_link(x, r, p, dist, normal, which)
+        owner = self.owner[self.verts]
+        if self.feat is not None and self.feat.count:
+            extra = self.feat.rows(x, r, self.triangles(s), self.deep)
+            dist, normal, p = (np.concatenate([a, b]) for a, b in zip((dist, normal, p), extra[:3]))
+            owner, link, which = (np.concatenate([a, b]) for a, b in zip((owner, link, which), extra[3:]))
+        return p, dist, normal, which, owner, link
 
     def _nearest_link(self, x: np.ndarray, r: np.ndarray, p: np.ndarray, dist: np.ndarray, normal: np.ndarray,
                       which: np.ndarray) -> np.ndarray:
@@ -251,9 +453,7 @@ class ContactRows:
                  rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Two friction rows per contact row `rows` (2n, 6B): the world velocity of the vertex along two directions
         perpendicular to the normal, relative to the surface; and their J_surface·u_surface (2n,)."""
-        _, _, _, p, normal, which = self.evaluate(x, r, s, bodies, full=True)
-        p, normal, which = p[rows], normal[rows], which[rows]
-        owner = self.owner[self.verts[rows]]
+        p, _, normal, which, owner, link = (a[rows] for a in self._geometry(x, r, s))
         arm = p - x[owner]
         helper = np.where((np.abs(normal[:, 0]) < 0.9)[:, None], [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
         t1 = np.cross(normal, helper)
@@ -264,11 +464,6 @@ class ContactRows:
         bias = np.zeros((n, 2))
         vel = self.surf.velocity(min(self.step, max(len(self.surf.triangles) - 2, 0)), self.h) \
             if self.surf.triangles is not None else None
-        link = np.full(len(which), -1)
-        if (which == -3).any():
-            full_link = self._nearest_link(x, r, self.world(x, r, self.verts), np.full(self.count, np.inf),
-                                           np.zeros((self.count, 3)), np.full(self.count, -2))
-            link = np.where(which == -3, full_link[rows], -1)
         held = np.flatnonzero(link >= 0)
         for k, t in enumerate((t1, t2)):
             jac[np.arange(n), k, owner, 0] = t
@@ -282,10 +477,12 @@ class ContactRows:
 
     def pin(self, x: np.ndarray, r: np.ndarray, s: float, rows: Sequence[int]) -> tuple[np.ndarray, ...]:
         """What holds the contact rows `rows` in place over a drift (static friction at the position level): the
-        vertices, their points now, two tangent directions each (2n, 3) and the surface's velocity along them."""
+        bodies and their contact points fixed in them, those points now, two tangent directions each (2n, 3) and the surface's velocity along them."""
         rows = np.asarray(rows, dtype=int)
-        _, _, _, p, normal, which = self.evaluate(x, r, s, len(x), full=True)
-        p, normal, which = p[rows], normal[rows], which[rows]
+        p, _, normal, which, owner, _ = (a[rows] for a in self._geometry(x, r, s))
+        local = np.einsum("vji,vj->vi", r[owner], p - x[owner])  # the contact point fixed in its body
+        vertex = rows < len(self.verts)
+        local[vertex] = self.local[self.verts[rows[vertex]]]
         helper = np.where((np.abs(normal[:, 0]) < 0.9)[:, None], [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
         t1 = np.cross(normal, helper)
         t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
@@ -296,23 +493,22 @@ class ContactRows:
         if vel is not None:
             on = np.repeat(which >= 0, 2)
             surface[on] = np.einsum("ij,ij->i", dirs[on], vel[np.repeat(which, 2)[on]])
-        return np.repeat(self.verts[rows], 2), np.repeat(p, 2, axis=0), dirs, surface
+        return np.repeat(owner, 2), np.repeat(local, 2, axis=0), np.repeat(p, 2, axis=0), dirs, surface
 
     def pin_rows(self, x: np.ndarray, r: np.ndarray, pin: tuple, hsub: float) -> tuple[np.ndarray, np.ndarray]:
-        """The pinned vertices' tangential displacement g (2n,) from where `pin` had them (the surface moved on by
+        """The pinned points' tangential displacement g (2n,) from where `pin` had them (the surface moved on by
         hsub) and its Jacobian (2n, 6B) at the pose (x, r)."""
-        verts, p0, dirs, surface = pin
-        p = self.world(x, r, verts)
-        owner = self.owner[verts]
-        n = len(verts)
+        owner, local, p0, dirs, surface = pin
+        p = x[owner] + np.einsum("vij,vj->vi", r[owner], local)
+        n = len(owner)
         jac = np.zeros((n, len(x), 2, 3))
         jac[np.arange(n), owner, 0] = dirs
         jac[np.arange(n), owner, 1] = np.cross(p - x[owner], dirs)
         return np.einsum("ij,ij->i", p - p0, dirs) - surface * hsub, jac.reshape(n, 6 * len(x))
 
     def deepest(self, x: np.ndarray, r: np.ndarray, s: float) -> tuple[float, np.ndarray]:
-        """How deep the deepest vertex of all (not only the rows) is behind a surface at step index s (0 if none),
-        and the vertices behind by more than `1e-12` of the bodies' reach."""
+        """How deep the deepest vertex (and feature pair) of all (not only the rows) is behind a surface at step
+        index s (0 if none), and the keys (`keys`) of those behind by more than `1e-12` of the bodies' reach."""
         p = self.world(x, r)
         depth = np.zeros(len(p))
         if self.surf.ground is not None:
@@ -327,7 +523,16 @@ class ContactRows:
         if self.links:
             lv, _, _, _, ld = self._link_candidates(x, r, p, np.zeros(len(p)), deep=True)
             np.maximum.at(depth, lv, -ld)
-        return float(depth.max(initial=0.0)), np.flatnonzero(depth > 1e-12 * (1.0 + self.reach[self.owner]))
+        keys = np.flatnonzero(depth > 1e-12 * (1.0 + self.reach[self.owner])).tolist()
+        deepest = float(depth.max(initial=0.0))
+        if self.feat is not None:
+            reach = self.feat.reach
+            body, signed, fkeys = self.feat.behind(x, r, self.triangles(s), self._grid(self.step),
+                                                   1e-6 * (1.0 + reach), self.deep)
+            if len(signed):
+                deepest = max(deepest, float(-signed.min()))
+                keys += [k for k, d, b in zip(fkeys, signed.tolist(), body) if d < -1e-12 * (1.0 + reach[b])]
+        return deepest, keys
 
 
 def pgs(a: np.ndarray, rate: np.ndarray, target: np.ndarray, cap: Optional[np.ndarray] = None,

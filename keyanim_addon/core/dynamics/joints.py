@@ -620,7 +620,7 @@ class _Integrator:
             push = dict(zip(active, d.pushes))
             cont, nl = self.sys.contacts, len(self.sys.limits)
             slipping = [k for n, k in enumerate(used) if k in push and float(np.linalg.norm(d.pinned[2 * n:2 * n + 2]))
-                        > cont.mu[cont.owner[cont.verts[k - nl]]] * -push[k] + 1e-15]
+                        > cont.mu[cont.body[k - nl]] * -push[k] + 1e-15]
             stick -= set(slipping)
             pressed = [k for k in touching if d.g[k] > self.tol and k not in active and k not in dropped]
             active = sorted(active + pressed)
@@ -636,7 +636,7 @@ class _Integrator:
         contact tolerance per step): static friction may hold them in place over the drift."""
         sys, nl = self.sys, len(self.sys.limits)
         cont = sys.contacts
-        rows = [k for k in sorted(touching) if k >= nl and cont.mu[cont.owner[cont.verts[k - nl]]] > 0]
+        rows = [k for k in sorted(touching) if k >= nl and cont.mu[cont.body[k - nl]] > 0]
         if not rows:
             return []
         r = _matrix(st.q)
@@ -743,7 +743,7 @@ class _Integrator:
                 if k < nl:
                     e = sys.joints[sys.limits[k][0]].restitution if k == hit_row and k not in hits else 0.0
                 else:
-                    b = int(cont.owner[cont.verts[k - nl]])
+                    b = int(cont.body[k - nl])
                     e = float(cont.e[b]) if k not in hits and rate[pos] > cont.slow else 0.0
                 target[pos] = -e * rate[pos]
         delassus = jn @ wc @ jn.T
@@ -759,11 +759,11 @@ class _Integrator:
             else:
                 _, _, _, p, normal, _ = cont.evaluate(st.x, r, s, nb, full=True)
                 c = hit_row - nl
-                self.impacts.append((t_hit, int(cont.owner[cont.verts[c]]), p[c], normal[c], float(rate[pos]),
+                self.impacts.append((t_hit, int(cont.body[c]), p[c], normal[c], float(rate[pos]),
                                      after))
         load = -(lam + np.array([pushes.get(int(k), 0.0) for k in rows]))
         crow = [pos for pos, k in enumerate(rows) if k >= nl and load[pos] > 0.0
-                and cont.mu[cont.owner[cont.verts[k - nl]]] > 0.0]
+                and cont.mu[cont.body[k - nl]] > 0.0]
         if not crow:
             return
         loaded = np.flatnonzero(load > 0.0)
@@ -775,7 +775,7 @@ class _Integrator:
         rate_t = jt @ self._velocity(st, r) + bt
         a_t = jt @ wf @ jt.T
         free_t = float(np.einsum("ij,jk,ik->i", jt, w, jt).max())
-        mu = cont.mu[cont.owner[cont.verts[contact]]]
+        mu = cont.mu[cont.body[contact]]
         cap = mu * load[crow]
         for _ in range(30):  # the held rows' reaction to friction loads the contacts too (a sticking contact)
             lam_t = joint_contact.pgs(a_t, rate_t, np.zeros(len(jt)), cap, scale=free_t)
@@ -916,7 +916,9 @@ def simulate(mass: np.ndarray, moments: np.ndarray, centres: np.ndarray, velocit
     with each other too: the vertices (`hull`) of each body against the triangles of every other body that is not
     its joint's parent or child (a joint's own two bodies touch at the joint), as contact rows beside the surfaces'
     (restitution and friction of the vertex's body; a link's vertex that does not slide is not pinned on another
-    link: kinetic friction only there)."""
+    link: kinetic friction only there). With `faces` the bodies also collide by edges and faces (joint_contact): their
+    sharp edges against the colliders' sharp edges and the other links' sharp edges, the colliders' sharp vertices
+    against their faces, each pair a contact row as a vertex is."""
     mass, moments = _bodies(mass, moments)
     nb = len(mass)
     x, v, q, w = _state(nb, centres, velocities, quats, omega)
@@ -997,7 +999,7 @@ def simulate(mass: np.ndarray, moments: np.ndarray, centres: np.ndarray, velocit
         depth, _ = contacts.deepest(x, r, 0.0)
         if depth > 1e-6 * (1.0 + float(contacts.reach.max())):  # float32 meshes placed on a floor: pushed out
             raise ValueError(f"a body starts {depth:.3g} behind a surface (the ground or a collider): move it out")
-        contacts.verts = np.zeros(0, int)
+        contacts.clear()
     solver.settle(st, 0.0)
 
     out = Trajectory(t0 + h * np.arange(steps + 1), np.empty((steps + 1, nb, 3)), np.empty((steps + 1, nb, 3)),
@@ -1034,8 +1036,8 @@ def simulate(mass: np.ndarray, moments: np.ndarray, centres: np.ndarray, velocit
 
 def _contact_step(solver: _Integrator, contacts: joint_contact.ContactRows, st: _State,
                   i: int) -> tuple[_State, np.ndarray, int]:
-    """One step with contacts: the rows of the vertices that can reach a surface, the step, and again with the
-    vertices that still end it behind a surface among the rows (at most three times)."""
+    """One step with contacts: the rows of the vertices (and feature pairs) that can reach a surface, the step, and
+    again with those that still end it behind a surface among the rows (at most three times)."""
     sys = solver.sys
     r = _matrix(st.q)
     omega = np.einsum("bij,bj->bi", r, st.m / solver.moments)
@@ -1045,7 +1047,7 @@ def _contact_step(solver: _Integrator, contacts: joint_contact.ContactRows, st: 
         contacts.select(st.x, r, st.v, omega, i, sorted(extra))
         new, c, its = solver.advance(st, i)
         _, behind = contacts.deepest(new.x, _matrix(new.q), float(i + 1))
-        missing = set(behind.tolist()) - set(contacts.verts.tolist())
+        missing = set(behind) - contacts.keys
         if not missing:
             break
         extra |= missing
