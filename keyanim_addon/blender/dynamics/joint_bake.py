@@ -7,9 +7,9 @@ A hinge's Limit Rotation on its axis and a slider's Limit Location along its axi
 change nothing; a ball joint's Limit Rotation bounds its Euler angles (in the limit's Euler order, each bound a
 one-sided row of the core) and such a ball is keyed on its Euler channels in that order, clamped the same way. With
 a ground or mesh colliders the bodies' vertices collide with them inside the same integration
-(core.dynamics.joint_contact: the contacts solved with the joints), the colliders sampled as for free bodies
-(colliders.sample); the baked bodies that are not each other's joint partners (a chain's links two apart) collide
-with each other's faces there too."""
+(core.dynamics.joint_contact: the contacts solved with the joints), with colliders by edges and faces too (the
+bodies' faces passed), the colliders sampled as for free bodies (colliders.sample); the baked bodies that are not
+each other's joint partners (a chain's links two apart) collide with each other's faces and edges there too."""
 
 from __future__ import annotations
 
@@ -286,8 +286,9 @@ def simulate(found: list, hangs: list, sampled: Sampled, mass: np.ndarray, momen
              triangles: Optional[np.ndarray] = None) -> tuple[core_joints.JointRun, np.ndarray, list]:
     """The jointed run of the bodies `found` (bodies.Body) at SUBSTEPS per frame, numpy only (what it reads from
     Blender is `sampled`): the joints' limits giving back `restitution` of the arrival rate, the bodies' vertices
-    colliding with the `ground` height and the colliders' `triangles` ((T, 3, 3) static or per step), and with the
-    faces of the baked bodies that are not their joint's partners, with each body's restitution and friction; the
+    colliding with the `ground` height and the colliders' `triangles` ((T, 3, 3) static or per step; their edges and
+    faces too: a body's edge across a collider's ridge, a collider's spike under a body's face), and with the faces
+    and edges of the baked bodies that are not their joint's partners, with each body's restitution and friction; the
     run, the kinematic parents' world matrices per step (S+1, K, 4, 4) and those parents."""
     objs = [b.obj for b in found]
     kin_parents, kin_world = sampled.kin_parents, sampled.kin_world
@@ -315,7 +316,7 @@ def simulate(found: list, hangs: list, sampled: Sampled, mass: np.ndarray, momen
     if ground is not None or triangles is not None or linked:
         contact = dict(hull=[b.hull for b in found], surfaces=Surfaces(ground, triangles),
                        restitution=sampled.restitution, friction=sampled.friction,
-                       faces=[b.hull[b.faces] for b in found] if linked else None)
+                       faces=[b.hull[b.faces] for b in found] if linked or triangles is not None else None)
     run = core_joints.simulate(mass, moments, [b.centre for b in found], np.tile(velocity, (len(found), 1)), quats0,
                                np.tile(omega, (len(found), 1)), joint_list, 1.0 / (rate * SUBSTEPS), steps, gravity,
                                kinematic, step=lambda i: step(frames + 1 + i), **contact)
