@@ -19,7 +19,7 @@ from ..keyanim_addon.blender.dynamics import colliders as mesh_colliders
 from ..keyanim_addon.blender.dynamics import joint_bake, joints
 from ..keyanim_addon.blender.rotation import Target
 from ..keyanim_addon.core import rotation as rot
-from ..keyanim_addon.core.dynamics import rigid, rigid_contact
+from ..keyanim_addon.core.dynamics import body_contact, rigid, rigid_contact
 from ..keyanim_addon.core.kinematics import dh as kin
 from . import base, modal
 from .rotation import write_channel_keys
@@ -53,7 +53,7 @@ class KEYANIM_OT_bake_rigid_body(modal.BackgroundBake, base.RigOperator):
     bl_label = "Bake Rigid Body"
 
     object: StringProperty(name="Object", description="First body (empty with no Objects: the selected objects)")
-    objects: base.objects_property("Further bodies (each independent of the others)")
+    objects: base.objects_property("Further bodies (free ones collide with each other)")
     frame_start: IntProperty(name="Start", default=1)
     frame_end: IntProperty(name="End", default=120)
     density: FloatProperty(name="Density", default=1000.0, description="Mass per volume (kg/m³) of the solid "
@@ -139,7 +139,8 @@ class KEYANIM_OT_bake_rigid_body(modal.BackgroundBake, base.RigOperator):
 
     def bake_free(self, context: bpy.types.Context, found: list, hit_objs: list):
         """Integrate every body, fit the keys (a refusal before writing if a fit fails), write them. With a ground
-        or colliders the bodies collide (collide(): core.dynamics.rigid_contact) and their impacts are listed."""
+        or colliders the bodies collide (collide(): core.dynamics.rigid_contact) and their impacts are listed; bodies
+        that meet each other are integrated again together (meet(): core.dynamics.body_contact)."""
         scene = context.scene
         rate = scene.render.fps / scene.render.fps_base
         scale = np.array([self.mass / b.mass if self.mass > 0 else 1.0 for b in found])
@@ -148,7 +149,7 @@ class KEYANIM_OT_bake_rigid_body(modal.BackgroundBake, base.RigOperator):
         frames = self.frame_end - self.frame_start
         omega = np.tile(np.array(self.angular_velocity, dtype=np.float64), (len(found), 1))
         colliding = self.ground or bool(hit_objs)
-        sub = max(CONTACT_SUBSTEPS if colliding else 4,
+        sub = max(CONTACT_SUBSTEPS if colliding or len(found) > 1 else 4,
                   math.ceil(float(np.linalg.norm(omega[0])) / rate / MAX_TURN_PER_STEP))
         h, steps = 1.0 / (rate * sub), frames * sub
         if steps > rigid.max_steps(len(found)):
@@ -161,6 +162,8 @@ class KEYANIM_OT_bake_rigid_body(modal.BackgroundBake, base.RigOperator):
         f0, tolerance, error_bound = float(self.frame_start), self.tolerance, math.radians(self.error_bound)
         simulated = (frames + 1 if hit_objs else 0) + steps if colliding else 1   # collide()'s steps, or one
         contacts, impacts = None, []
+        settings = [(b.obj.keyanim_body.restitution, b.obj.keyanim_body.friction) for b in found]
+        groups: list = []
         try:
             with self.progress(context, simulated + len(found)) as step:
                 read = self.surfaces(context, found, hit_objs, sub, step) if colliding else None
@@ -171,9 +174,13 @@ class KEYANIM_OT_bake_rigid_body(modal.BackgroundBake, base.RigOperator):
                 else:
                     traj = rigid.simulate(mass, moments, [b.centre for b in found], v0, quats0, omega, h, steps,
                                           wrench)
+                if len(found) > 1:
+                    traj, contacts, impacts, groups = self.meet(found, traj, contacts, impacts, mass, moments, g, h,
+                                                                settings, hit_objs, lambda i: step(simulated))
                 step(simulated)
-                fits, worst, nkeys = self.fit_keys(found, traj, impacts, moments, g, f0, frames, sub, h, colliding,
-                                                   tolerance, error_bound, lambda k: step(simulated + k))
+                fits, worst, nkeys = self.fit_keys(found, traj, impacts, moments, g, f0, frames, sub, h,
+                                                   colliding or bool(groups), tolerance, error_bound,
+                                                   lambda k: step(simulated + k))
         except ValueError as exc:
             return self._fail(str(exc))
         yield                                     # the writes, in the main thread
@@ -198,9 +205,55 @@ class KEYANIM_OT_bake_rigid_body(modal.BackgroundBake, base.RigOperator):
                                  f"of the integration, {nkeys} keys per channel at most{shared}")
         if contacts is not None:
             scene[CONTACTS] = json.dumps(contacts)
-            names = [o.name for o in hit_objs] + (["ground"] if self.ground else [])
+            names = [o.name for o in hit_objs] + (["ground"] if self.ground else []) \
+                + [found[k].obj.name for group in groups for k in group]
             base.report(self, context, mesh_colliders.contact_summary(contacts, names))
         return {"FINISHED"}
+
+    def meet(self, found: list, traj, contacts: Optional[list], impacts: list, mass: np.ndarray,
+             moments: np.ndarray, g: np.ndarray, h: float, settings: list, hit_objs: list, step) -> tuple:
+        """The bodies whose bounding spheres meet over the run integrated again together, colliding with each
+        other and the ground (core.dynamics.body_contact), until no group meets another body (numpy only): the
+        trajectory, the contacts and impacts with theirs in place of the first run's, and the groups. A group that
+        also comes near a collider mesh is refused (ValueError): its bodies collide with the ground and each other
+        only."""
+        reach = np.array([float(np.linalg.norm(b.hull, axis=1).max()) for b in found])
+        shapes: dict = {}
+        solved: list = []
+        frames, steps = self.frame_end - self.frame_start, len(traj.times) - 1
+        rate = frames / (h * steps)
+        for _ in range(len(found)):
+            groups = body_contact.meeting(traj.centres, reach, solved)
+            if groups == solved:
+                break
+            for group in groups:
+                if group in solved:
+                    continue
+                names = ", ".join(repr(found[k].obj.name) for k in group)
+                if hit_objs:
+                    raise ValueError(f"{names} meet each other: bodies that collide with each other collide with "
+                                     "each other and the ground, not yet with collider meshes (bake without "
+                                     "colliders, or bake them one by one with Collider ticked on the baked one)")
+                for k in group:
+                    if k not in shapes:
+                        shapes[k] = body_contact.shape(found[k].hull, found[k].faces, repr(found[k].obj.name))
+                run = body_contact.simulate(
+                    mass[group], moments[group], [shapes[k] for k in group], traj.centres[0, group],
+                    traj.velocities[0, group], traj.quats[0, group], traj.omega[0, group], h, steps, g,
+                    self.ground_height if self.ground else None, [settings[k][0] for k in group],
+                    [settings[k][1] for k in group], step=step)
+                t = run.trajectory
+                for name in ("centres", "velocities", "quats", "omega", "momentum"):
+                    getattr(traj, name)[:, group] = getattr(t, name)
+                impacts = [i for i in impacts if i[0] not in group] + [
+                    (group[b], t_hit, point, normal, impulse) for b, t_hit, point, normal, impulse, _ in run.impacts]
+                body_names = {k: found[k].obj.name for k in group}
+                contacts = [c for c in (contacts or []) if c["body"] not in body_names.values()] + [
+                    {"frame": self.frame_start + t_hit * rate, "body": body_names[group[b]],
+                     "collider": "ground" if other < 0 else body_names[group[other]], "impulse": impulse}
+                    for b, t_hit, point, normal, impulse, other in run.impacts]
+            solved = groups
+        return traj, contacts, impacts, solved
 
     @staticmethod
     def fit_keys(found: list, traj, impacts: list, moments: np.ndarray, g: np.ndarray, f0: float, frames: int,

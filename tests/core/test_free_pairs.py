@@ -55,7 +55,8 @@ def sat_depth(run, sizes, a: int, b: int) -> np.ndarray:
         ln = np.linalg.norm(ax, axis=1)
         ok = ln > 1e-9
         u = ax / np.maximum(ln, 1e-300)[:, None]
-        reach = (np.abs(np.einsum("tji,tj->ti", ra, u)) * ha).sum(1) + (np.abs(np.einsum("tji,tj->ti", rb, u)) * hb).sum(1)
+        reach = (np.abs(np.einsum("tji,tj->ti", ra, u)) * ha).sum(1) \
+            + (np.abs(np.einsum("tji,tj->ti", rb, u)) * hb).sum(1)
         over = reach - np.abs(np.einsum("ti,ti->t", d, u))
         depth = np.where(ok, np.minimum(depth, over), depth)
     return depth
@@ -68,20 +69,22 @@ def lowest(run, size, b: int) -> np.ndarray:
     return (t.centres[:, b, 2, None] + np.einsum("tij,kj->tki", quat_to_matrix(t.quats[:, b]), c)[..., 2]).min(1)
 
 
-@pytest.mark.parametrize("offset, turn", [((0.0, 0.0), 0.0), ((0.3, 0.0), 0.0), ((0.15, -0.1), 0.3)])
-def test_two_boxes_dropped_one_on_the_other_rest_stacked(offset, turn):
-    """Two equal 1 m boxes, the top one 0.5 m above the other (corner on corner, flush on one side, or turned 0.3 rad
-    so that only edges cross): two seconds later the top box rests on the lower one, its bottom face on the lower's
-    top within 1e-9 m, never inside it by more than 1e-9 m (measured 0 to 4e-15 m by the separating-axis test), the
-    lower one on the ground; both still (speed below 1e-9 m/s, measured 3e-13)."""
+@pytest.mark.parametrize("offset, turn, restitution", [((0.0, 0.0), 0.0, 0.0), ((0.0, 0.0), 0.0, 0.5),
+                                                       ((0.3, 0.0), 0.0, 0.0), ((0.15, -0.1), 0.3, 0.5)])
+def test_two_boxes_dropped_one_on_the_other_rest_stacked(offset, turn, restitution):
+    """Two equal 1 m boxes, the top one 0.5 m above the other (corner on corner, flush on one side, or turned 0.3 rad so
+    that only edges cross; restitution 0 or 0.5, bouncing): two seconds later the top box rests on the lower one,
+    its bottom face on the lower's top within 1e-9 m, never inside it by more than 1e-9 m (measured 0 m by
+    the separating-axis test), the lower one on the ground; both still (speed below 1e-9 m/s, measured 2e-16)."""
     sizes = [(1.0, 1.0, 1.0), (1.0, 1.0, 1.0)]
     mass, moments, shapes = bodies(sizes)
     run = BC.simulate(mass, moments, shapes, [(0, 0, 0.5), (offset[0], offset[1], 2.0)], np.zeros((2, 3)),
-                      [yaw(0.0), yaw(turn)], np.zeros((2, 3)), H, 384, ground=0.0, restitution=0.0, friction=0.5)
+                      [yaw(0.0), yaw(turn)], np.zeros((2, 3)), H, 384, ground=0.0, restitution=restitution,
+                      friction=0.5)
     t = run.trajectory
     deep = sat_depth(run, sizes, 0, 1)
     gap = lowest(run, sizes[1], 1)[-1] - 1.0
-    print(f"stack {offset} {turn}: deepest {deep.max():.1e} m, end gap {gap:.1e} m, speed "
+    print(f"stack {offset} {turn} e={restitution}: deepest {deep.max():.1e} m, end gap {gap:.1e} m, speed "
           f"{np.abs(t.velocities[-1]).max():.1e} m/s, {len(run.impacts)} impacts")
     assert deep.max() <= 1e-9
     assert abs(gap) <= 1e-9 and abs(lowest(run, sizes[0], 0)[-1]) <= 1e-9
@@ -129,7 +132,8 @@ def test_a_tumbling_box_dropped_on_a_resting_one():
     t = run.trajectory
     deep = sat_depth(run, sizes, 0, 1)
     print(f"tumbling drop: deepest {deep.max():.1e} m, slab height {np.abs(t.centres[:, 0, 2] - 0.2).max():.1e} off, "
-          f"end top {lowest(run, sizes[1], 1)[-1] - 0.4:.1e} above the slab, speed {np.abs(t.velocities[-1]).max():.1e}")
+          f"end top {lowest(run, sizes[1], 1)[-1] - 0.4:.1e} above the slab, "
+          f"speed {np.abs(t.velocities[-1]).max():.1e}")
     assert deep.max() <= 1e-4
     assert lowest(run, sizes[0], 0).min() >= -1e-9 and abs(t.centres[-1, 0, 2] - 0.2) <= 1e-9
     assert abs(lowest(run, sizes[1], 1)[-1] - 0.4) <= 1e-4
@@ -151,5 +155,5 @@ def test_bad_input_is_refused():
                     np.tile([1.0, 0, 0, 0], (n, 1)), np.zeros((n, 3)), H, 10)
     mass, moments, shapes = bodies([(1, 1, 1)] * 2)
     with pytest.raises(ValueError, match="inside each other"):
-        BC.simulate(mass, moments, shapes, [(0, 0, 0), (0.5, 0.2, 0.1)], np.zeros((2, 3)), np.tile([1.0, 0, 0, 0], (2, 1)),
-                    np.zeros((2, 3)), H, 10)
+        BC.simulate(mass, moments, shapes, [(0, 0, 0), (0.5, 0.2, 0.1)], np.zeros((2, 3)),
+                    np.tile([1.0, 0, 0, 0], (2, 1)), np.zeros((2, 3)), H, 10)

@@ -34,5 +34,5 @@ Modules:
   level). Public: check_hull, ContactRows, pgs.
 - ``body_contact``: Free bodies colliding with each other and a ground (convex bodies, common steps, speculative
   vertex-face and edge-edge rows solved together by projected Gauss-Seidel: momentum kept, restitution, friction).
-  Public: MAX_BODIES, MAX_FEATURES, Shape, shape, PairRun, simulate.
+  Public: MAX_BODIES, MAX_FEATURES, Shape, shape, PairRun, simulate, meeting.
 """

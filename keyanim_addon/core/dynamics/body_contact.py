@@ -14,11 +14,12 @@ then a second normal pass.
 
 Features, for bodies taken as convex (their faces' planes; a body with a vertex outside a plane of its own faces
 is refused): a vertex of a within the region over a face of b (all b's other face planes behind it within 1e-7 of
-its size), its gap the distance to that face's plane (where several faces tie, as a corner on a corner, a row on
-each: the vertex then keeps out of each while the tie lasts); a sharp edge of a against a sharp edge of b where the closest points of the two lines lie
-inside both segments, the edges are not parallel and the normal lies within both edges' cones; the vertices of
-every body against the ground. Equal boxes stacked exactly edge on edge are met by their corners on the faces and
-the crossing edges; parallel edges leave the contact to the corners.
+its size), its gap the distance to that face's plane (where several faces tie, as a corner on a corner, the one
+facing a's centre most: a box's corner on the corner of the box below is on its top face); a sharp edge of a
+against a sharp edge of b where the closest points of the two lines lie inside both segments, the edges are not
+parallel and the normal lies within both edges' cones; the vertices of every body against the ground. Equal boxes
+stacked exactly edge on edge are met by their corners on the faces and the crossing edges; parallel edges leave the
+contact to the corners.
 """
 
 from __future__ import annotations
@@ -146,10 +147,11 @@ def _world(s: Shape, x: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarr
     return x + s.verts @ r.T, n, s.offsets + n @ x
 
 
-def _vertex_rows(sa: Shape, sb: Shape, pa: np.ndarray, nb: np.ndarray, db: np.ndarray,
-                 reach: float) -> tuple[np.ndarray, ...]:
+def _vertex_rows(sa: Shape, sb: Shape, pa: np.ndarray, nb: np.ndarray, db: np.ndarray, reach: float,
+                 towards: np.ndarray) -> tuple[np.ndarray, ...]:
     """Rows of a's world vertices pa over b's faces (b's world planes nb, db) within `reach`: normals, points, gaps.
-    A vertex on several planes at once (within TIE of its size: a corner on a corner) is a row on each of them."""
+    A vertex on several planes at once (within TIE of its size: a corner on a corner) takes the plane that faces
+    a's centre most (`towards`: from b's centre to a's)."""
     dist = pa @ nb.T - db
     top = dist.max(axis=1)
     tie = TIE * max(sa.reach, sb.reach)
@@ -157,8 +159,8 @@ def _vertex_rows(sa: Shape, sb: Shape, pa: np.ndarray, nb: np.ndarray, db: np.nd
     if not near.any():
         return np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0)
     p, dist, top = pa[near], dist[near], top[near]
-    i, k = np.nonzero(dist >= (top - tie)[:, None])
-    return nb[k], p[i], dist[i, k]
+    k = np.where(dist >= (top - tie)[:, None], nb @ towards, -np.inf).argmax(axis=1)
+    return nb[k], p, dist[np.arange(len(p)), k]
 
 
 def _edge_rows(sa: Shape, sb: Shape, pa: np.ndarray, pb: np.ndarray, ra: np.ndarray, rb: np.ndarray,
@@ -298,7 +300,8 @@ def _rows(shapes: Sequence[Shape], x: np.ndarray, r: np.ndarray, v: np.ndarray, 
                 continue
             ep, mp = 0.5 * (e[a] + e[b]), 0.5 * (mu[a] + mu[b])
             for one, two in ((a, b), (b, a)):
-                n, p, gap = _vertex_rows(shapes[one], shapes[two], world[one][0], world[two][1], world[two][2], pad)
+                n, p, gap = _vertex_rows(shapes[one], shapes[two], world[one][0], world[two][1], world[two][2], pad,
+                                         x[one] - x[two])
                 rows.add(one, two, n, p, p, gap, ep, mp)
             n, pa, pb, gap = _edge_rows(shapes[a], shapes[b], world[a][0], world[b][0], r[a], r[b], pad)
             rows.add(a, b, n, pa, pb, gap, ep, mp)
@@ -388,3 +391,32 @@ def _deepest(shapes: Sequence[Shape], x: np.ndarray, r: np.ndarray, ground: Opti
             dist = (world[a][0] @ world[b][1].T - world[b][2]).max(axis=1)
             deep = max(deep, float(-dist.min()))
     return deep
+
+
+def meeting(centres: np.ndarray, reach: np.ndarray, together: Sequence[Sequence[int]] = ()) -> list[list[int]]:
+    """The groups of bodies that can meet: bodies whose bounding spheres (radius `reach` (B,) about the centres
+    (S, B, 3) of a run sampled per step) come within the distance their centres move between two samples, joined
+    with the groups `together` (already solved together); each group (two bodies or more) sorted, the groups by
+    their first body."""
+    c = np.asarray(centres, dtype=np.float64)
+    nb = c.shape[1]
+    parent = list(range(nb))
+
+    def root(k: int) -> int:
+        while parent[k] != k:
+            parent[k] = parent[parent[k]]
+            k = parent[k]
+        return k
+
+    for group in together:
+        for k in group[1:]:
+            parent[root(k)] = root(group[0])
+    step = np.linalg.norm(np.diff(c, axis=0), axis=2).max(axis=0) if len(c) > 1 else np.zeros(nb)
+    for a in range(nb - 1):
+        gap = np.linalg.norm(c[:, a + 1:] - c[:, a, None], axis=2).min(axis=0) - reach[a] - reach[a + 1:]
+        for b in np.flatnonzero(gap <= step[a] + step[a + 1:] + 1e-6 * (reach[a] + reach[a + 1:])) + a + 1:
+            parent[root(int(b))] = root(a)
+    groups: dict = {}
+    for k in range(nb):
+        groups.setdefault(root(k), []).append(k)
+    return sorted((g for g in groups.values() if len(g) > 1), key=lambda g: g[0])

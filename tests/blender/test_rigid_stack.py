@@ -1,0 +1,105 @@
+"""Free rigid bodies baked together by keyanim.bake_rigid_body collide with each other (core.dynamics.body_contact,
+issue 17): two boxes dropped one on the other, evaluated through Blender's keys at every frame, stack and are never
+inside each other (the separating-axis test on Blender's evaluated meshes); the contacts name the other body. Bodies
+that meet each other and a collider mesh, and a body that is not convex meeting another, are refused with nothing
+changed."""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+
+import bpy
+import numpy as np
+import pytest
+
+from .test_bodies import box
+from .test_rigid_edges import sat_depth, world_vertices
+from .test_rigid_studio import _refused
+
+
+def boxes_depth(a: bpy.types.Object, b: bpy.types.Object) -> float:
+    """How deep two box objects are inside each other as Blender evaluates them now (0 apart): the separating-axis
+    test on their world vertices along both boxes' face normals and the 9 cross products of their edges."""
+    va, vb = world_vertices(a), world_vertices(b)
+    ra = np.array(a.matrix_world)[:3, :3]
+    rb = np.array(b.matrix_world)[:3, :3]
+    ra, rb = ra / np.linalg.norm(ra, axis=0), rb / np.linalg.norm(rb, axis=0)
+    axes = np.concatenate([ra.T, rb.T, np.cross(ra.T[:, None], rb.T[None]).reshape(-1, 3)])
+    return sat_depth(va, vb, axes)
+
+
+@pytest.mark.parametrize("offset, turn", [((0.0, 0.0), 0.0), ((0.12, -0.08), 0.3)])
+def test_two_boxes_baked_together_stack(keyanim, clean_scene, offset, turn):
+    """Two 0.5 m boxes, the upper one 0.3 m above the lower (corner on corner, or shifted and turned 0.3 rad about
+    z so that only edges cross), baked together with the ground over 48 frames: at every frame, as Blender evaluates
+    the keys, they are never inside each other by more than 1e-4 m (measured 2e-15 m; the keys' fit within 1e-5 m
+    and 0.01°), the upper one ends on the lower's top within 1e-4 m (measured 1e-7), not turned, and the contacts
+    list the lower box as what the upper one hit."""
+    low, high = box("Low", (0.5, 0.5, 0.5)), box("High", (0.5, 0.5, 0.5))
+    low.location = (0.0, 0.0, 0.25)
+    high.location = (offset[0], offset[1], 1.05)
+    high.rotation_euler = (0.0, 0.0, turn)
+    start = time.perf_counter()
+    keyanim.bake_rigid_body([low, high], frame_start=1, frame_end=49, ground=True, tolerance=1e-5,
+                            error_bound=0.01)
+    seconds = time.perf_counter() - start
+    scene = bpy.context.scene
+    depth, bottom = [], []
+    for f in range(1, 50):
+        scene.frame_set(f)
+        depth.append(boxes_depth(low, high))
+        bottom.append(world_vertices(high)[:, 2].min())
+    depth = np.array(depth)
+    contacts = json.loads(scene["keyanim_rigid_contacts"])
+    report = scene.keyanim.last_report
+    print(f"stack {offset} {turn}: deepest {depth.max():.1e} m, upper's bottom at the end {bottom[-1]:.7f} (0.5), "
+          f"lower's bottom {world_vertices(low)[:, 2].min():.1e}; {seconds * 1000 / 48:.0f} ms a frame; "
+          f"{report.splitlines()[-1][:90]}")
+    assert depth.max() <= 1e-4
+    assert abs(bottom[-1] - 0.5) <= 1e-4 and abs(world_vertices(low)[:, 2].min()) <= 1e-4
+    assert abs(high.matrix_world.to_euler().z - turn) <= 1e-3
+    assert {c["collider"] for c in contacts if c["body"] == "High"} == {"Low"}
+    assert {"Low", "High"} <= {c["collider"] for c in contacts}
+    assert "High×Low" in report
+
+
+def test_meeting_bodies_that_cannot_be_solved_are_refused(keyanim, clean_scene):
+    """Two boxes that meet each other with a collider mesh in the scene are refused (bodies that collide with each
+    other do not yet collide with collider meshes), and so is a dented box (not convex) falling on another; the file
+    is unchanged."""
+    low, high = box("Low", (0.5, 0.5, 0.5)), box("High", (0.5, 0.5, 0.5))
+    low.location, high.location = (0.0, 0.0, 0.25), (0.0, 0.0, 1.05)
+    wall = box("Wall", (0.1, 2.0, 2.0))
+    wall.location = (3.0, 0.0, 1.0)
+    _refused(lambda: keyanim.bake_rigid_body([low, high], frame_end=30, ground=True, colliders=[wall]),
+             "'Low', 'High' meet each other.*not yet with collider meshes")
+    bpy.data.objects.remove(wall)
+    high.data.vertices[0].co = [0.5 * c for c in high.data.vertices[0].co]
+    _refused(lambda: keyanim.bake_rigid_body([low, high], frame_end=30, ground=True),
+             "'High' is not convex")
+
+
+def test_bodies_that_never_meet_are_baked_as_before(keyanim, clean_scene):
+    """Two boxes dropped side by side 2 m apart meet nothing but the ground: each comes to rest on it as when baked
+    alone (its keys at every frame within 1e-6 m of the single bake's), and no contact names the other."""
+    a, b = box("A", (0.5, 0.5, 0.5)), box("B", (0.5, 0.5, 0.5))
+    a.location, b.location = (0.0, 0.0, 1.0), (2.0, 0.0, 1.5)
+    keyanim.bake_rigid_body([a, b], frame_end=30, ground=True)
+    scene = bpy.context.scene
+    together = []
+    for f in range(1, 31):
+        scene.frame_set(f)
+        together.append(np.array(b.matrix_world))
+    contacts = json.loads(scene["keyanim_rigid_contacts"])
+    keyanim.restore_rigid_body(b)
+    keyanim.bake_rigid_body(b, frame_end=30, ground=True)
+    alone = []
+    for f in range(1, 31):
+        scene.frame_set(f)
+        alone.append(np.array(b.matrix_world))
+    off = float(np.abs(np.array(together) - np.array(alone)).max())
+    print(f"apart: B together vs alone {off:.1e}")
+    assert off <= 1e-6
+    assert {c["collider"] for c in contacts} == {"ground"}
