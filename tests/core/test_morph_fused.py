@@ -1,5 +1,6 @@
-"""Core tests of the mesh frame's fused dissolve (mesh.mesh_dissolve) and the kept worker pool
-(sample.shared_pool): the fused frame against the two warps mixed by cross_dissolve, bit for bit."""
+"""Core tests of the mesh frame's fused dissolve (mesh.mesh_dissolve), the kept worker pool (sample.shared_pool)
+and bilinear's float32 corner indices (sample._corner_indices): each against the way it was computed before,
+bit for bit."""
 from __future__ import annotations
 
 import threading
@@ -94,3 +95,27 @@ def test_shared_pool_is_kept_and_runs_nested_blocks_serially(monkeypatch):
     assert len(seen) == 12 and all(a == b for a, b in seen)
     monkeypatch.setattr(morph_sample, "THREADS", 1)
     assert morph_sample.shared_pool() is None
+
+
+@pytest.mark.parametrize("fancy", [False, True])
+@pytest.mark.parametrize("size", [(2, 2), (3, 64), (64, 3), (201, 333)])
+def test_bilinear_corner_indices_read_as_the_clamped_corners_did(monkeypatch, size, fancy):
+    """Positions inside, on the last column and row (weight 0 on the pixel beyond), on the corners and far outside,
+    1, 3 and 4 channels, np.take and fancy indexing: the float32 indices (negative ones past the edge) give the bits
+    the integer corners with the edge pixel read twice gave (MAGIC_PIXELS = 0 forces those); measured: equal."""
+    h, w = size
+    rng = np.random.default_rng(h * w)
+    image = rng.random((h, w, 4), dtype=np.float32)
+    sx = rng.uniform(-3, w + 3, (40, 61)).astype(np.float32)
+    sy = rng.uniform(-3, h + 3, (40, 61)).astype(np.float32)
+    sx[0], sy[1] = w, h
+    sx[2], sy[2] = w - 0.5, h - 0.5
+    sx[3], sy[3] = 0.5, 0.5
+    sx[4], sy[4] = np.floor(sx[4]) + 0.5, np.floor(sy[4]) + 0.5          # pixel centres: weights exactly 0
+    monkeypatch.setitem(morph_sample._FANCY, np.dtype(np.complex128).str, fancy)
+    for c in (1, 3, 4):
+        part = np.ascontiguousarray(image[..., :c])
+        fast = morph_sample.bilinear(part, sx, sy)
+        with monkeypatch.context() as m:
+            m.setattr(morph_sample, "MAGIC_PIXELS", 0)
+            assert np.array_equal(fast, morph_sample.bilinear(part, sx, sy))

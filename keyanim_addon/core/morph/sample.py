@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 import os
+import sys
 import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -222,14 +223,15 @@ class Scratch:
             with self._lock:
                 self._free.append(store)
 
-    def get(self, name: str, shape: tuple, dtype=np.float32) -> np.ndarray:
-        """This thread's array `name` of the given shape and dtype (contents undefined): the start of the
-        largest one asked for so far, so that a frame's smaller last block does not replace it."""
+    def get(self, name: str, shape: tuple, dtype=np.float32, zeroed: bool = False) -> np.ndarray:
+        """This thread's array `name` of the given shape and dtype (contents undefined, or zero where it was made
+        if `zeroed`): the start of the largest one asked for so far, so that a frame's smaller last block does not
+        replace it."""
         store = self._local.__dict__.setdefault("arrays", {})
         size = math.prod(shape)
         arr = store.get(name)
         if arr is None or arr.size < size or arr.dtype != dtype:
-            arr = store[name] = np.empty(size, dtype)
+            arr = store[name] = (np.zeros if zeroed else np.empty)(size, dtype)
         return arr[:size].reshape(shape)
 
 
@@ -246,7 +248,6 @@ def bilinear(image: np.ndarray, sx: np.ndarray, sy: np.ndarray, border: str = "C
     image = np.ascontiguousarray(image, np.float32)
     h, w, c = image.shape
     f32 = np.float32
-    i32 = np.int32
     if mode == "TRANSPARENT":
         result = _bilinear_transparent(image, np.subtract(sx, f32(0.5), dtype=f32),
                                        np.subtract(sy, f32(0.5), dtype=f32))
@@ -260,44 +261,36 @@ def bilinear(image: np.ndarray, sx: np.ndarray, sy: np.ndarray, border: str = "C
         out = np.empty(shape + (c,), f32)
     elif out.shape != shape + (c,) or out.dtype != f32 or not out.flags.c_contiguous:
         raise ValueError(f"out must be a C-contiguous float32 array of shape {shape + (c,)}")
-    # the lerps in float32 (a float64 operand would promote them), the corners in int32, the pixel indices in
-    # intp (what a gather indexes with; int32 ones np.take converts on every call)
+    # the lerps in float32 (a float64 operand would promote them), the pixel indices in intp (what a gather
+    # indexes with; int32 ones np.take converts on every call)
     get = (scratch or Scratch()).get
-    fx, fy, fx0 = get("fx", (p,)), get("fy", (p,)), get("fx0", (p,))
-    x0, y0, dx = get("x0", (p,), i32), get("y0", (p,), i32), get("dx", (p,), i32)
-    i00, i10, right = get("i00", (p,), np.intp), get("i10", (p,), np.intp), get("right", (p,), np.intp)
+    fx, fy, fx0, fy0 = get("fx", (p,)), get("fy", (p,)), get("fx0", (p,)), get("fy0", (p,))
     wx, wy = get("wx", (p, c)), get("wy", (p, c))
     tmp, bottom = get("tmp", (p, c)), get("bottom", (p, c))
     top = out.reshape(p, c)
-    for f, pos, size, corner in ((fx, sx, w, x0), (fy, sy, h, y0)):
+    for f, pos, size, floor in ((fx, sx, w, fx0), (fy, sy, h, fy0)):
         np.subtract(np.reshape(pos, -1), f32(0.5), out=f)
         np.maximum(f, f32(0.0), out=f)
         np.minimum(f, f32(size - 1), out=f)
-        np.floor(f, out=fx0)
-        corner[...] = fx0
-        f -= fx0
+        np.floor(f, out=floor)
+        f -= floor
     # each weight repeated over the channels: a (p, 1) operand broadcast over 4 channels runs
     # numpy's inner loop 4 elements at a time, 4x slower than contiguous (p, 4) multiplies
     for k in range(c):
         wx[:, k] = fx
         wy[:, k] = fy
-    np.multiply(y0, i32(w), out=i00)
-    i00 += x0
-    np.less(y0, i32(h - 1), out=i10, casting="unsafe")
-    i10 *= i32(w)
-    i10 += i00
+    corners = _corner_indices(fx0, fy0, h, w, get)
     flat = image.reshape(h * w, c)
-    np.less(x0, i32(w - 1), out=dx, casting="unsafe")              # 0 at the right edge
     # rows_of: np.take into the work arrays (mode="wrap" reads as "clip" for indices inside the image, faster), or,
     # where fancy indexing gathers faster (Debian's 4.3), its new arrays used as they come (copying them into the
     # work arrays made the 1080p feature frame slower there than np.take: 199 against 165 ms)
-    left = rows_of(flat, i00, top)
-    tmp = rows_of(flat, np.add(i00, dx, out=right), tmp)
+    left = rows_of(flat, corners[0], top)
+    tmp = rows_of(flat, corners[1], tmp)
     tmp -= left
     tmp *= wx
     left += tmp
-    bottom = rows_of(flat, i10, bottom)
-    tmp = rows_of(flat, np.add(i10, dx, out=right), tmp)
+    bottom = rows_of(flat, corners[2], bottom)
+    tmp = rows_of(flat, corners[3], tmp)
     tmp -= bottom
     tmp *= wx
     bottom += tmp
@@ -305,6 +298,61 @@ def bilinear(image: np.ndarray, sx: np.ndarray, sy: np.ndarray, border: str = "C
     bottom *= wy
     np.add(left, bottom, out=top)
     return out
+
+
+MAGIC_PIXELS = 1 << 23
+"""Images below this many pixels get their corner indices through float32 arithmetic (_corner_indices)."""
+
+_MAGIC = np.float32(MAGIC_PIXELS)
+_MAGIC_BITS = np.int64(int(_MAGIC.view(np.int32)))
+_LITTLE = sys.byteorder == "little"
+
+
+def _corner_indices(fx0: np.ndarray, fy0: np.ndarray, h: int, w: int, get) -> tuple:
+    """The flat intp indices of the four corners (x0, y0), (x0 + 1, y0), (x0, y0 + 1), (x0 + 1, y0 + 1) of
+    integer float32 positions fx0 in [0, w - 1], fy0 in [0, h - 1], for bilinear.
+
+    A corner beyond the last column or row is any pixel of the image: bilinear's weight for it is exactly 0 there
+    (x0 = w - 1 only where the clamped position is w - 1 itself), so the lerp a + (b - a)·0 returns a unchanged
+    for finite pixels, as with the edge pixel read twice. So the neighbours are i00 + 1, + w and + w + 1, taken
+    less h·w (negative indices count from the end for fancy indexing and np.take's mode "wrap"), always inside.
+
+    The index y0·w + x0 is exact in float32 below 2**24; plus 2**23 its bits are those of 2**23 as a float32
+    plus the index, so they are written into the low halves of int64 words whose high halves are zero and the
+    constant subtracted: float32 adds and int64 ones, which numpy runs as SIMD loops in every build, instead of
+    float-to-int and int32-to-intp casts and comparisons, which Debian's -O2 numpy 2.2.4 (Blender 4.3) runs 2-3x
+    slower than the wheel's 1.26 (0.60 against 0.24 ns a value for float32 to int32). Index arithmetic per pixel,
+    61,440-pixel block: 2.2 ns against 5.8 (Blender 4.3) and 3.8 (bpy wheel)."""
+    p = fx0.size
+    n = h * w
+    if not (_LITTLE and h >= 2 and w >= 2 and n < MAGIC_PIXELS):
+        x0, y0, dx = get("x0", (p,), np.int32), get("y0", (p,), np.int32), get("dx", (p,), np.int32)
+        i00, i10, right = get("i00", (p,), np.intp), get("i10", (p,), np.intp), get("right", (p,), np.intp)
+        i01, i11 = get("i01", (p,), np.intp), get("i11", (p,), np.intp)
+        x0[...] = fx0
+        y0[...] = fy0
+        np.multiply(y0, np.int32(w), out=i00)
+        i00 += x0
+        np.less(y0, np.int32(h - 1), out=i10, casting="unsafe")
+        i10 *= np.int32(w)
+        i10 += i00
+        np.less(x0, np.int32(w - 1), out=dx, casting="unsafe")     # 0 at the right edge
+        np.add(i00, dx, out=i01)
+        np.add(i10, dx, out=i11)
+        return i00, i01, i10, i11
+    bits = get("corner_bits", (p, 2), np.int32, zeroed=True)         # high halves stay zero
+    low = bits.view(np.float32)[:, 0]
+    np.multiply(fy0, np.float32(w), out=low)
+    low += fx0
+    low += _MAGIC
+    i00 = bits.view(np.int64).reshape(p)
+    i00 -= _MAGIC_BITS
+    out = []
+    for k, step in enumerate((1 - n, w - n, w + 1 - n)):
+        corner = get(f"corner{k}", (p,), np.intp)
+        np.add(i00, np.intp(step), out=corner)
+        out.append(corner)
+    return (i00, *out)
 
 
 def _bilinear_transparent(image: np.ndarray, fx: np.ndarray, fy: np.ndarray) -> np.ndarray:
