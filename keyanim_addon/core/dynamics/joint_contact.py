@@ -98,6 +98,10 @@ class _Features:
         self.links = sorted({(min(a, b), max(a, b)) for a, b in links})
         self.ids = np.arange(len(faces))
         self.reach = np.linalg.norm(self.local, axis=2).max(axis=1)
+        self._memo: tuple = (None, None, None, None)
+        """The last `rows` (and `behind`) asked: the rows, the pose's key, the answer (the same pose is asked
+        several times a step: the contact rows, their tangents, the pins)."""
+        self._memo_behind: tuple = (None, None)
         self.clear()
 
     def clear(self) -> None:
@@ -200,19 +204,29 @@ class _Features:
                deep: float) -> tuple[np.ndarray, np.ndarray, list]:
         """The feature pairs within `pad` of touching at the pose (the rows left as they were): their bodies,
         signed distances where they count (+inf elsewhere) and keys."""
+        key = (x.tobytes(), r.tobytes(), None if tris is None else tris.tobytes(), id(grid), pad.tobytes())
+        if self._memo_behind[0] == key:
+            return self._memo_behind[1]
         rows = self.cp, self.le
         self.candidates(x, r, tris, grid, pad, deep)
         _, signed, _, _, _, _ = self._distances(self.world(x, r), tris, deep)
         out = np.concatenate([self.cp.eb, self.cp.fb, self.le[0]]), signed, self.keys()
         self.cp, self.le = rows
+        self._memo_behind = (key, out)
         return out
 
     def rows(self, x: np.ndarray, r: np.ndarray, tris: Optional[np.ndarray],
              deep: float) -> tuple[np.ndarray, ...]:
         """Per row at the pose: distance, unit normal into the body, contact point on it, its body, the other link
         (−1: none) and the collider triangle (−3: a link)."""
+        key = (x.tobytes(), r.tobytes(), None if tris is None else tris.tobytes())
+        cp, le, memo, out = self._memo
+        if cp is self.cp and le is self.le and memo == key:
+            return out
         dist, _, n, p, link, which = self._distances(self.world(x, r), tris, deep)
-        return dist, n, p, np.concatenate([self.cp.eb, self.cp.fb, self.le[0]]), link, which
+        out = dist, n, p, np.concatenate([self.cp.eb, self.cp.fb, self.le[0]]), link, which
+        self._memo = (self.cp, self.le, key, out)
+        return out
 
 
 class ContactRows:
