@@ -188,5 +188,5 @@ def test_two_links_crossing_edge_to_edge_do_not_pass_through_each_other(e):
     assert deep.max() < 1e-9  # measured −8.6e-15 m (e = 0, resting on it), −4.3e-4 m (e = 0.5, bounced off)
     assert rise < 0.0  # measured −0.38 (e = 0), −0.070 (e = 0.5, the largest of its two hits)
     t_hit, body, point, normal, arrival, rebound = run.impacts[0]
-    assert body == 0 and abs(rebound + e * arrival) < 1e-9 * arrival  # measured 0 and 1e-16 relative
+    assert body == 0 and abs(rebound + e * arrival) < 1e-9 * arrival  # measured body 0, 4e-16 relative
     assert run.residual.max() < 1e-10
