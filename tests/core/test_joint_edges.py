@@ -1,5 +1,5 @@
 """Jointed bodies colliding by edges and faces, not only by vertices (core.dynamics.joints with `faces`, issue 17):
-a rod hinged at one end swings down onto a sharp ridge (a triangular prism) across it, onto a collider's spike
+a rod hinged at one end (or on a ball joint) swings down onto a sharp ridge (a triangular prism) across it, onto a collider's spike
 under its face, and onto another link's sharp edge; with its faces it stops on each (an independent measure: how far
 the ridge's line, the spike's tip or the other link's edge lies inside the rod's box, every step), where its
 vertices alone sank or passed through; the energy does not rise at the impacts."""
@@ -49,15 +49,17 @@ def spike(x: float = RIDGE_X, top: float = RIDGE_Z, half: float = 0.15, base: fl
     return np.array(out + [[c[0], c[2], c[1]], [c[0], c[3], c[2]]])
 
 
-def rod_run(surfaces=None, with_faces: bool = True, others=(), steps: int = STEPS, e: float = 0.0):
-    """The rod hinged at the origin about y, released level, with `others` (size, centre, rotation, density,
-    hinge axis) hung on hinges through their centres. The run and its time per step (s)."""
+def rod_run(surfaces=None, with_faces: bool = True, others=(), steps: int = STEPS, e: float = 0.0,
+            kind: str = "HINGE"):
+    """The rod hinged at the origin about y (or on a ball joint there: `kind`), released level, with `others`
+    (size, centre, rotation, density, hinge axis) hung on hinges through their centres. The run, its time per step
+    (s), the masses and the principal moments."""
     bodies = [(ROD, np.array([ROD[0] / 2, 0, 0]), np.eye(3), 500.0, (0, 1, 0), np.zeros(3))]
     bodies += [(s, np.asarray(c, float), rot, rho, axis, np.asarray(c, float)) for s, c, rot, rho, axis in others]
     mass = [rho * np.prod(s) for s, _, _, rho, _, _ in bodies]
     moments = [np.diag(rigid.box_inertia(m, s)) for m, (s, *_) in zip(mass, bodies)]
     eye = (np.zeros(3), np.eye(3))
-    joints = [J.make_joint("HINGE", -1, k, pivot, axis, eye, (c, rot))
+    joints = [J.make_joint(kind if k == 0 else "HINGE", -1, k, pivot, axis, eye, (c, rot))
               for k, (_, c, rot, _, axis, pivot) in enumerate(bodies)]
     from keyanim_addon.core.rotation.quaternion import matrix_to_quat
     quats = matrix_to_quat(np.array([rot for _, _, rot, *_ in bodies]))
@@ -116,25 +118,26 @@ def above_bottom(run, points: np.ndarray) -> float:
     return float(np.where(over, local[..., 2] + ROD[2] / 2, -np.inf).max())
 
 
-def test_a_hinged_rod_swinging_onto_a_sharp_ridge_stops_on_it_where_its_vertices_sank():
+@pytest.mark.parametrize("kind", ["HINGE", "BALL"])
+def test_a_hinged_rod_swinging_onto_a_sharp_ridge_stops_on_it_where_its_vertices_sank(kind):
     tris = prism()
-    run, per_step, mass, moments = rod_run(Surfaces(None, tris))
+    run, per_step, mass, moments = rod_run(Surfaces(None, tris), kind=kind)
     # the vertices alone: the run stops at t = 0.281 s ("the joints could not be held": a corner deep in the prism)
-    vertex, per_step_v, _, _ = rod_run(Surfaces(None, tris), with_faces=False, steps=100)
+    vertex, per_step_v, _, _ = rod_run(Surfaces(None, tris), with_faces=False, steps=100, kind=kind)
     deep = np.maximum(inside_rod(run, ridge_line()), corners_inside_prism(run, tris))
     sank = above_bottom(vertex, ridge_line())
     t = run.trajectory
     touch = np.flatnonzero(deep > -1e-6)
     last = t.times > t.times[-1] - 0.1
     rise = energy_rise(run, mass, moments)
-    print(f"rod onto a ridge: touches at t = {t.times[touch[0]]:.4f} s, deepest point inside the other "
+    print(f"rod ({kind}) onto a ridge: touches at t = {t.times[touch[0]]:.4f} s, deepest point inside the other "
           f"{deep.max():+.1e} m (reported {run.penetration.max():.1e}); vertices only: the ridge {sank:.4f} m "
           f"above the rod's bottom face by t = {vertex.trajectory.times[-1]:.3f} s; resting spin {np.abs(t.omega[last]).max():.1e} rad/s; energy rise {rise:.1e}; "
           f"{len(run.impacts)} impacts; joints {run.residual.max():.1e}; {per_step * 1e3:.2f} ms/step "
           f"(vertices only {per_step_v * 1e3:.2f})")
     assert len(touch) and sank > 0.05  # the vertices alone: the ridge 0.0701 m into the 0.1 m rod by t = 0.26 s
-    assert deep.max() < 1e-9  # measured 1.4e-17 m (2.8e-17 reported by the run)
-    assert np.abs(t.omega[last]).max() < 1e-9  # measured 1.4e-17 rad/s: it rests on the ridge
+    assert deep.max() < 1e-9  # measured 1.4e-17 m hinged, 8.5e-16 m on the ball (2.8e-17, 9.2e-16 reported)
+    assert np.abs(t.omega[last]).max() < 1e-9  # measured 1.4e-17, 5.6e-14 rad/s: it rests on the ridge
     assert rise < 0.0  # measured −0.38: the hit (e = 0) takes energy out
     assert run.residual.max() < 1e-10
 
