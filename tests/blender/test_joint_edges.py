@@ -66,6 +66,6 @@ def test_a_jointed_rod_baked_onto_a_ridge_never_sinks_into_it(keyanim, clean_sce
           f"inside the rod at most {deep.max():+.1e} m, gap over the last frame {-deep[-sub:].max():.1e} m; "
           f"report: {report!r}")
     assert len(touch) and steps[touch[0]] < frames  # it reaches the ridge
-    assert deep.max() < 2 * TOLERANCE  # measured −3.9e-9 m on 5.0.1, −1.7e-9 m on 4.3 (outside; key tolerance 1e-5 rad)
+    assert deep.max() < 2 * TOLERANCE  # measured −3.9e-9 m (5.0.1), −1.7e-9 m (4.3): outside; key tolerance 1e-5
     assert np.abs(deep[-sub:]).max() < 2 * TOLERANCE  # it rests on the ridge: gap measured 3.9e-9 m
     assert "Ridge" in report

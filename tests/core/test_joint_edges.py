@@ -1,8 +1,8 @@
 """Jointed bodies colliding by edges and faces, not only by vertices (core.dynamics.joints with `faces`, issue 17):
-a rod hinged at one end (or on a ball joint) swings down onto a sharp ridge (a triangular prism) across it, onto a collider's spike
-under its face, and onto another link's sharp edge; with its faces it stops on each (an independent measure: how far
-the ridge's line, the spike's tip or the other link's edge lies inside the rod's box, every step), where its
-vertices alone sank or passed through; the energy does not rise at the impacts."""
+a rod hinged at one end (or on a ball joint) swings down onto a sharp ridge (a triangular prism) across it, onto a
+collider's spike under its face, and onto another link's sharp edge; with its faces it stops on each (an independent
+measure: how far the ridge's line, the spike's tip or the other link's edge lies inside the rod's box, every step),
+where its vertices alone sank or passed through; the energy does not rise at the impacts."""
 
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ import pytest
 from keyanim_addon.core.dynamics import joints as J
 from keyanim_addon.core.dynamics import rigid
 from keyanim_addon.core.dynamics.rigid_contact import Surfaces
-from keyanim_addon.core.rotation.quaternion import quat_to_matrix
+from keyanim_addon.core.rotation.quaternion import matrix_to_quat, quat_to_matrix
 
 from .test_joint_limits import H, still
 from .test_joint_links import corners, faces
@@ -61,7 +61,6 @@ def rod_run(surfaces=None, with_faces: bool = True, others=(), steps: int = STEP
     eye = (np.zeros(3), np.eye(3))
     joints = [J.make_joint(kind if k == 0 else "HINGE", -1, k, pivot, axis, eye, (c, rot))
               for k, (_, c, rot, _, axis, pivot) in enumerate(bodies)]
-    from keyanim_addon.core.rotation.quaternion import matrix_to_quat
     quats = matrix_to_quat(np.array([rot for _, _, rot, *_ in bodies]))
     n = len(bodies)
     start = time.perf_counter()
@@ -132,7 +131,8 @@ def test_a_hinged_rod_swinging_onto_a_sharp_ridge_stops_on_it_where_its_vertices
     rise = energy_rise(run, mass, moments)
     print(f"rod ({kind}) onto a ridge: touches at t = {t.times[touch[0]]:.4f} s, deepest point inside the other "
           f"{deep.max():+.1e} m (reported {run.penetration.max():.1e}); vertices only: the ridge {sank:.4f} m "
-          f"above the rod's bottom face by t = {vertex.trajectory.times[-1]:.3f} s; resting spin {np.abs(t.omega[last]).max():.1e} rad/s; energy rise {rise:.1e}; "
+          f"above the rod's bottom face by t = {vertex.trajectory.times[-1]:.3f} s; resting spin "
+          f"{np.abs(t.omega[last]).max():.1e} rad/s; energy rise {rise:.1e}; "
           f"{len(run.impacts)} impacts; joints {run.residual.max():.1e}; {per_step * 1e3:.2f} ms/step "
           f"(vertices only {per_step_v * 1e3:.2f})")
     assert len(touch) and sank > 0.05  # the vertices alone: the ridge 0.0701 m into the 0.1 m rod by t = 0.26 s
@@ -151,7 +151,8 @@ def test_a_collider_spike_under_a_face_of_the_rod_stops_it():
     t = run.trajectory
     last = t.times > t.times[-1] - 0.1
     print(f"rod onto a spike: tip inside the rod at most {deep.max():+.1e} m (vertices only "
-          f"{above_bottom(vertex, tip):.4f} m above its bottom face by t = {vertex.trajectory.times[-1]:.3f} s), resting spin {np.abs(t.omega[last]).max():.1e} rad/s, "
+          f"{above_bottom(vertex, tip):.4f} m above its bottom face by t = {vertex.trajectory.times[-1]:.3f} s), "
+          f"resting spin {np.abs(t.omega[last]).max():.1e} rad/s, "
           f"energy rise {energy_rise(run, mass, moments):.1e}, {len(run.impacts)} impacts")
     assert above_bottom(vertex, tip) > 0.05  # measured 0.0701 m into the rod by t = 0.26 s
     assert deep.max() < 1e-9  # measured 4.2e-17 m

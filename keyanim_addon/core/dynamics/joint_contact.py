@@ -491,7 +491,8 @@ class ContactRows:
 
     def pin(self, x: np.ndarray, r: np.ndarray, s: float, rows: Sequence[int]) -> tuple[np.ndarray, ...]:
         """What holds the contact rows `rows` in place over a drift (static friction at the position level): the
-        bodies and their contact points fixed in them, those points now, two tangent directions each (2n, 3) and the surface's velocity along them."""
+        bodies and their contact points fixed in them, those points now, two tangent directions each (2n, 3) and
+        the surface's velocity along them."""
         rows = np.asarray(rows, dtype=int)
         p, _, normal, which, owner, _ = (a[rows] for a in self._geometry(x, r, s))
         local = np.einsum("vji,vj->vi", r[owner], p - x[owner])  # the contact point fixed in its body
