@@ -1,14 +1,17 @@
 """The morph core's frame inside Blender executables (Debian's 4.3, 5.2) against the same frame in the bpy wheel's
-Python, as ratios from alternating runs.
+Python, as ratios from calls interleaved across the live processes.
 
-    .venv/bin/python benchmarks/bench_morph_hosts.py [--quick] [--rounds 3] [--host /var/cache/debian-blender/blender]
+    .venv/bin/python benchmarks/bench_morph_hosts.py [--quick] [--rounds 7] [--host /var/cache/debian-blender/blender]
 
-Two Pythons cannot share one process, so each round runs one process per host one after another: the wheel's
-Python (this one) first, then each executable (`blender -b --factory-startup -P this -- --inner`). Each process
-times every case (the median of 5 calls after a warm-up, and its CPU time over all threads) and prints one line;
-a host's ratio is the median over rounds of its time over the wheel's time of the same round, so a drift of the
-shared machine's speed between rounds cancels. Cases: the feature frame (20 line pairs, adaptive field) and the
-mesh frame (8x8) in file values, and a linear-light sequence frame, at 1920x1080 (and 512x512 without --quick).
+Two Pythons cannot share one process, so one process per host stays alive for the whole run: the wheel's Python
+(this one) and each executable (`blender -b --factory-startup -P this -- --serve`). Each builds the cases, runs
+each once and waits; then, round by round and case by case, this process asks each host in turn (the order
+alternating between rounds) for one timed call, so consecutive calls of the hosts see the same load. A host's
+ratio is the median over rounds of its time over the wheel's time of the same round and case (wall, and CPU time
+over all threads). Whole processes run one after another (this benchmark until 16c3854) moved the ratio by 0.2
+between runs on the shared 2-core machine, the load changing between one process and the next.
+Cases: the feature frame (20 line pairs, adaptive field) and the mesh frame (8x8) in file values, and a
+linear-light sequence frame, at 1920x1080 (and 512x512 without --quick).
 Target (issue 23): inside Debian's Blender 4.3 within 1.1x of the wheel; the SUMMARY line carries the worst case.
 """
 from __future__ import annotations
@@ -31,7 +34,6 @@ import numpy as np  # noqa: E402
 
 TAG = "HOSTTIMES"
 DEFAULT_HOSTS = ("/var/cache/debian-blender/blender", "/var/cache/debian-blender-sid/blender")
-CALLS = 5
 
 
 def cases(sizes: list) -> dict:
@@ -52,79 +54,116 @@ def cases(sizes: list) -> dict:
     return out
 
 
-def inner(quick: bool) -> None:
-    """Time every case here and print one TAG line of JSON."""
+def serve(quick: bool) -> None:
+    """Build the cases, run each once, then time one call per case name read from stdin (one TAG line of JSON each,
+    [wall, cpu] seconds) until stdin ends."""
     try:                 # Blender's libraries loaded in the wheel too, as in an executable
         import bpy
         version = bpy.app.version_string
     except ImportError:
         version = ""
     from keyanim_addon.core.morph import sample
-    sizes = [(1920, 1080)] if quick else [(512, 512), (1920, 1080)]
-    times = {}
-    for name, call in cases(sizes).items():
+    calls = cases([(1920, 1080)] if quick else [(512, 512), (1920, 1080)])
+    for call in calls.values():
         call()
-        walls, cpus = [], []
-        for _ in range(CALLS):
-            wall, cpu = time.perf_counter(), time.process_time()
-            call()
-            walls.append(time.perf_counter() - wall)
-            cpus.append(time.process_time() - cpu)
-        times[name] = (statistics.median(walls), statistics.median(cpus))
     print(TAG, json.dumps({"version": version, "python": platform.python_version(), "numpy": np.__version__,
-                           "threads": sample.THREADS, "times": times}), flush=True)
+                           "threads": sample.THREADS, "cases": list(calls)}), flush=True)
+    for line in sys.stdin:
+        name = line.strip()
+        if not name:
+            break
+        wall, cpu = time.perf_counter(), time.process_time()
+        calls[name]()
+        print(TAG, json.dumps([time.perf_counter() - wall, time.process_time() - cpu]), flush=True)
 
 
-def run(command: list, wheel: bool) -> dict:
-    """Run one inner process and return its TAG record with its host's name (ValueError with its output if it
-    printed none)."""
-    done = subprocess.run(command, capture_output=True, text=True, cwd=ROOT)
-    for line in done.stdout.splitlines():
-        if line.startswith(TAG + " "):
-            record = json.loads(line[len(TAG) + 1:])
-            record["host"] = (f"bpy {record['version']} wheel" if wheel else
-                              f"Blender {record['version']} executable ({command[0]})")
-            return record
-    raise ValueError(f"{command[0]} printed no {TAG} line (exit {done.returncode}):\n{done.stdout[-2000:]}"
-                     f"{done.stderr[-2000:]}")
+class Host:
+    """One live serve process and its TAG lines."""
+
+    def __init__(self, command: list, wheel: bool) -> None:
+        """Start it and read its header (ValueError with its output if it printed none)."""
+        self.command = command
+        self.proc = subprocess.Popen(command, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                     stderr=subprocess.DEVNULL, text=True, cwd=ROOT)
+        self.record = self._read()
+        self.record["host"] = (f"bpy {self.record['version']} wheel" if wheel else
+                               f"Blender {self.record['version']} executable ({command[0]})")
+
+    def _read(self):
+        """The next TAG line's JSON."""
+        seen = []
+        for line in self.proc.stdout:
+            if line.startswith(TAG + " "):
+                return json.loads(line[len(TAG) + 1:])
+            seen.append(line)
+        raise ValueError(f"{self.command[0]} printed no {TAG} line (exit {self.proc.wait()}):\n"
+                         f"{''.join(seen)[-2000:]}")
+
+    def time(self, name: str) -> list:
+        """[wall, cpu] seconds of one call of case `name`."""
+        self.proc.stdin.write(name + "\n")
+        self.proc.stdin.flush()
+        return self._read()
+
+    def close(self) -> None:
+        """End the process (an empty line, then stdin closed)."""
+        try:
+            self.proc.stdin.write("\n")
+            self.proc.stdin.close()
+        except OSError:
+            pass
+        self.proc.wait(timeout=60)
 
 
 def main() -> int:
-    """Alternate the hosts for some rounds and print each case's ratio to the wheel; 0."""
+    """Interleave the hosts' calls for some rounds and print each case's ratio to the wheel; 0."""
     argv = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else sys.argv[1:]
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="1920x1080 only (benchmarks/summary.py)")
-    parser.add_argument("--rounds", type=int, default=3, help="alternating rounds (one process per host each)")
+    parser.add_argument("--rounds", type=int, default=7, help="interleaved rounds (one call per host and case each)")
     parser.add_argument("--host", action="append", default=[], help="a Blender executable (default: Debian's 4.3 "
                         "and 5.2 wrappers that exist)")
-    parser.add_argument("--inner", action="store_true", help=argparse.SUPPRESS)
+    parser.add_argument("--serve", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
-    if args.inner:
-        inner(args.quick)
+    if args.serve:
+        serve(args.quick)
         return 0
     hosts = args.host or [h for h in DEFAULT_HOSTS if os.path.exists(h)]
-    flags = ["--inner"] + (["--quick"] if args.quick else [])
+    flags = ["--serve"] + (["--quick"] if args.quick else [])
     script = str(Path(__file__).resolve())
     commands = [[sys.executable, script, *flags]]
     commands += [[h, "-b", "--factory-startup", "-P", script, "--", *flags] for h in hosts]
-    print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs; {args.rounds} rounds, each the wheel's "
-          f"Python then {len(hosts)} executable(s), one process each, medians of {CALLS} calls", flush=True)
-    rounds = []
-    for r in range(args.rounds):
-        rounds.append([run(c, i == 0) for i, c in enumerate(commands)])
-        print(f"  round {r + 1}: load average {os.getloadavg()[0]:.2f}", flush=True)
+    print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs; {args.rounds} rounds, one call per case "
+          f"of the wheel's Python and {len(hosts)} executable(s) in turn, each a live process", flush=True)
+    live = []
+    try:
+        for i, command in enumerate(commands):
+            live.append(Host(command, i == 0))
+        names = live[0].record["cases"]
+        times = [{name: [] for name in names} for _ in live]
+        for r in range(args.rounds):
+            for name in names:
+                order = range(len(live)) if r % 2 == 0 else reversed(range(len(live)))
+                for k in order:
+                    times[k][name].append(live[k].time(name))
+            print(f"  round {r + 1}: load average {os.getloadavg()[0]:.2f}", flush=True)
+    finally:
+        for host in live:
+            host.close()
     print(f"load average at the end {os.getloadavg()[0]:.2f}")
-    base = rounds[0][0]
+    base = live[0].record
     from timing import summary
-    for k, first in enumerate(rounds[0]):
+    for k, host in enumerate(live):
+        first = host.record
         print(f"\n{first['host']} (Python {first['python']}, numpy {first['numpy']}, {first['threads']} threads)")
         print(f"{'case':44} {'ms':>8} {'CPU ms':>8} {'/ wheel':>8} {'CPU / wheel':>12}")
         worst = 0.0
-        for name in first["times"]:
-            wall = statistics.median(rd[k]["times"][name][0] for rd in rounds)
-            cpu = statistics.median(rd[k]["times"][name][1] for rd in rounds)
-            ratio = statistics.median(rd[k]["times"][name][0] / rd[0]["times"][name][0] for rd in rounds)
-            cpu_ratio = statistics.median(rd[k]["times"][name][1] / rd[0]["times"][name][1] for rd in rounds)
+        for name in names:
+            mine, wheel = times[k][name], times[0][name]
+            wall = statistics.median(t[0] for t in mine)
+            cpu = statistics.median(t[1] for t in mine)
+            ratio = statistics.median(a[0] / b[0] for a, b in zip(mine, wheel))
+            cpu_ratio = statistics.median(a[1] / b[1] for a, b in zip(mine, wheel))
             worst = max(worst, ratio)
             print(f"{name:44} {wall * 1e3:8.1f} {cpu * 1e3:8.1f} {ratio:8.2f} {cpu_ratio:12.2f}")
         if k:
