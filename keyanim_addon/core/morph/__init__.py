@@ -14,8 +14,8 @@ Modules:
   band_field, block_rows, feature_warp, feature_source_coords, feature_source_coords_many.
 - ``mesh``: Smythe's two-pass mesh warp (ILM 1990), as the course describes it, vectorised in numpy. Public:
   pchip_slopes, pchip_eval, GridSplines, check_mesh, check_mesh_pair, scanline_knots, column_knots, pass_maps_x,
-  pass_maps_y, block_rows, mesh_warp, mesh_source_coords.
+  pass_maps_y, block_rows, mesh_warp, mesh_dissolve, mesh_source_coords.
 - ``sample``: Image sampling for the morphs: pixel conversion, bilinear lookups and 1D area resampling. Public:
-  worker_pool, for_blocks, check_border, to_float_image, premultiply, unpremultiply, Scratch, bilinear, box_taps,
+  shared_pool, worker_pool, for_blocks, check_border, to_float_image, premultiply, unpremultiply, Scratch, bilinear, box_taps,
   gather_taps, resample_rows, resample_planes, resize.
 """
