@@ -176,7 +176,7 @@ class KEYANIM_OT_bake_rigid_body(modal.BackgroundBake, base.RigOperator):
                                           wrench)
                 if len(found) > 1:
                     traj, contacts, impacts, groups = self.meet(found, traj, contacts, impacts, mass, moments, g, h,
-                                                                settings, hit_objs, lambda i: step(simulated))
+                                                                settings, read, lambda i: step(simulated))
                 step(simulated)
                 fits, worst, nkeys = self.fit_keys(found, traj, impacts, moments, g, f0, frames, sub, h,
                                                    colliding or bool(groups), tolerance, error_bound,
@@ -211,12 +211,13 @@ class KEYANIM_OT_bake_rigid_body(modal.BackgroundBake, base.RigOperator):
         return {"FINISHED"}
 
     def meet(self, found: list, traj, contacts: Optional[list], impacts: list, mass: np.ndarray,
-             moments: np.ndarray, g: np.ndarray, h: float, settings: list, hit_objs: list, step) -> tuple:
+             moments: np.ndarray, g: np.ndarray, h: float, settings: list, read: Optional["_Surfaces"],
+             step) -> tuple:
         """The bodies whose bounding spheres meet over the run integrated again together, colliding with each
         other and the ground (core.dynamics.body_contact), until no group meets another body (numpy only): the
-        trajectory, the contacts and impacts with theirs in place of the first run's, and the groups. A group that
-        also comes near a collider mesh is refused (ValueError): its bodies collide with the ground and each other
-        only."""
+        trajectory, the contacts and impacts with theirs in place of the first run's, and the groups. A group whose
+        bounding spheres come near the box of the collider meshes' triangles (`read`) is refused (ValueError): its
+        bodies collide with the ground and each other only."""
         reach = np.array([float(np.linalg.norm(b.hull, axis=1).max()) for b in found])
         shapes: dict = {}
         solved: list = []
@@ -230,10 +231,15 @@ class KEYANIM_OT_bake_rigid_body(modal.BackgroundBake, base.RigOperator):
                 if group in solved:
                     continue
                 names = ", ".join(repr(found[k].obj.name) for k in group)
-                if hit_objs:
-                    raise ValueError(f"{names} meet each other: bodies that collide with each other collide with "
-                                     "each other and the ground, not yet with collider meshes (bake without "
-                                     "colliders, or bake them one by one with Collider ticked on the baked one)")
+                if read is not None and read.names:
+                    tris = read.surfaces.triangles.reshape(-1, 3)
+                    near = np.maximum(tris.min(axis=0) - traj.centres[:, group], 0.0) \
+                        + np.maximum(traj.centres[:, group] - tris.max(axis=0), 0.0)
+                    if (np.linalg.norm(near, axis=2) <= 1.01 * reach[group] + 1e-6).any():
+                        raise ValueError(f"{names} meet each other near the collider meshes "
+                                         f"{', '.join(map(repr, read.names))}: bodies that collide with each other "
+                                         "collide with each other and the ground, not yet with collider meshes "
+                                         "(bake them one by one with Collider ticked on the baked one)")
                 for k in group:
                     if k not in shapes:
                         shapes[k] = body_contact.shape(found[k].hull, found[k].faces, repr(found[k].obj.name))

@@ -66,16 +66,31 @@ def test_two_boxes_baked_together_stack(keyanim, clean_scene, offset, turn):
 
 
 def test_meeting_bodies_that_cannot_be_solved_are_refused(keyanim, clean_scene):
-    """Two boxes that meet each other with a collider mesh in the scene are refused (bodies that collide with each
+    """Two boxes that meet each other on a collider mesh (a floor box) are refused (bodies that collide with each
     other do not yet collide with collider meshes), and so is a dented box (not convex) falling on another; the file
-    is unchanged."""
+    is unchanged. With the collider 3 m away they stack as on the ground alone (within 1e-9 m at every frame)."""
     low, high = box("Low", (0.5, 0.5, 0.5)), box("High", (0.5, 0.5, 0.5))
     low.location, high.location = (0.0, 0.0, 0.25), (0.0, 0.0, 1.05)
-    wall = box("Wall", (0.1, 2.0, 2.0))
-    wall.location = (3.0, 0.0, 1.0)
-    _refused(lambda: keyanim.bake_rigid_body([low, high], frame_end=30, ground=True, colliders=[wall]),
-             "'Low', 'High' meet each other.*not yet with collider meshes")
-    bpy.data.objects.remove(wall)
+    floor = box("Floor", (2.0, 2.0, 0.2), (0.0, 0.0, -0.1))
+    _refused(lambda: keyanim.bake_rigid_body([low, high], frame_end=30, colliders=[floor]),
+             "'Low', 'High' meet each other near the collider meshes 'Floor'.*not yet with collider meshes")
+    floor.location.x = 3.0
+    bpy.context.view_layer.update()
+    keyanim.bake_rigid_body([low, high], frame_end=30, ground=True, colliders=[floor])
+    scene = bpy.context.scene
+    far = []
+    for f in range(1, 31):
+        scene.frame_set(f)
+        far.append(np.array(high.matrix_world))
+    keyanim.restore_rigid_body([low, high])
+    bpy.data.objects.remove(floor)
+    keyanim.bake_rigid_body([low, high], frame_end=30, ground=True)
+    alone = []
+    for f in range(1, 31):
+        scene.frame_set(f)
+        alone.append(np.array(high.matrix_world))
+    assert float(np.abs(np.array(far) - np.array(alone)).max()) <= 1e-9
+    keyanim.restore_rigid_body([low, high])
     high.data.vertices[0].co = [0.5 * c for c in high.data.vertices[0].co]
     _refused(lambda: keyanim.bake_rigid_body([low, high], frame_end=30, ground=True),
              "'High' is not convex")

@@ -140,6 +140,28 @@ def test_a_tumbling_box_dropped_on_a_resting_one():
     assert np.abs(t.velocities[-1]).max() <= 1e-6
 
 
+@pytest.mark.parametrize("n, restitution", [(5, 0.0), (3, 0.3)])
+def test_a_tower_dropped_at_once_stands(n, restitution):
+    """n 0.5 m boxes, each 0.1 m above the one below, 0.02 m further along x and turned 0.1 rad more about z, all
+    let go at once (restitution 0 or 0.3: the boxes hit the ground and each other several times in the same steps):
+    after 2 s they stand as a tower, each centre within 1e-6 m of 0.25 + 0.5·k in height (measured 7e-15), never
+    inside each other by more than 1e-5 m (measured 3e-15 and 2.4e-7 m), still (below 1e-6 m/s, measured 3e-14 and
+    1e-11). A bounce decided row by row instead of per pair of bodies toppled five boxes (e = 0.3); an edge lying
+    across the lower box's top edges held by the lines' normal instead of the face's let the three sink 5.7 mm."""
+    sizes = [(0.5, 0.5, 0.5)] * n
+    mass, moments, shapes = bodies(sizes)
+    run = BC.simulate(mass, moments, shapes, [(0.02 * k, 0, 0.25 + 0.6 * k) for k in range(n)], np.zeros((n, 3)),
+                      [yaw(0.1 * k) for k in range(n)], np.zeros((n, 3)), H, 384, ground=0.0,
+                      restitution=restitution, friction=0.5)
+    t = run.trajectory
+    deep = max(sat_depth(run, sizes, k, k + 1).max() for k in range(n - 1))
+    height = np.abs(t.centres[-1, :, 2] - (0.25 + 0.5 * np.arange(n))).max()
+    print(f"tower of {n}, e={restitution}: deepest {deep:.1e} m, heights off by {height:.1e} m, speed "
+          f"{np.abs(t.velocities[-1]).max():.1e} m/s")
+    assert deep <= 1e-5 and height <= 1e-6
+    assert np.abs(t.velocities[-1]).max() <= 1e-6
+
+
 def test_bad_input_is_refused():
     """A body that is not convex, too many bodies for one group, and bodies that start inside each other are refused
     with the reason."""

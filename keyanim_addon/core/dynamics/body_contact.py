@@ -1,23 +1,27 @@
 """Free rigid bodies colliding with each other and a level ground (course sections 6 and 8): the bodies of one group
-move in common steps, every contact of the step is a row of one system solved by projected Gauss-Seidel, so the
-impulse between two bodies acts on both (equal and opposite: linear momentum is kept to round-off) and a body
+move in common steps, every contact of the step is a row of one system (its pushing impulses solved exactly by an
+active set started from projected Gauss-Seidel, spread evenly over redundant rows), so the impulse between two
+bodies acts on both (equal and opposite: linear momentum is kept to round-off) and a body
 resting on another carries it.
 
 The contacts are speculative: at the start of each step every pair of features that the bodies' speeds, spins and
 gravity can bring together within it is a row (its gap d ≥ 0, its normal, its two points), and the row's rate after
 the impulses may not close more than d over the step (ḋ ≥ −d/h): no contact point ends a step behind the other body
 but for the second-order effect of the rotation over the step (|ω|²·r·h²/2) and round-off. A row that closes faster
-than `rest_speed` and would cross within the step is a hit: it leaves at −e·(its arrival rate), e the mean of the
+than `rest_speed` and would cross within the step is a hit, and so are the other arriving rows of the same two
+bodies (one patch bounces at once, not corner by corner): it leaves at −e·(its arrival rate), e the mean of the
 two bodies' restitution (the body's own on the ground), from where it is (up to the arrival·h early), else it
 arrives at contact (e = 0). Coulomb friction follows on the pushing rows, within μ times each row's normal impulse,
 then a second normal pass.
 
 Features, for bodies taken as convex (their faces' planes; a body with a vertex outside a plane of its own faces
-is refused): a vertex of a within the region over a face of b (all b's other face planes behind it within 1e-7 of
-its size), its gap the distance to that face's plane (where several faces tie, as a corner on a corner, the one
+is refused): a vertex of a near the region over a face of b (b's other face planes behind it or within what the
+bodies can travel in the step: a corner just past an edge may move over the face), its gap the distance to that
+face's plane, the largest of its planes' distances (where several faces tie, as a corner on a corner, the one
 facing a's centre most: a box's corner on the corner of the box below is on its top face); a sharp edge of a
-against a sharp edge of b where the closest points of the two lines lie inside both segments, the edges are not
-parallel and the normal lies within both edges' cones; the vertices of every body against the ground. Equal boxes
+against a sharp edge of b where the closest points of the two lines lie inside both segments and the edges are not
+parallel, along the lines' common normal turned, where it lies past one edge's cone (an edge lying across the other
+body's face), to that face's normal; the vertices of every body against the ground. Equal boxes
 stacked exactly edge on edge are met by their corners on the faces and the crossing edges; parallel edges leave the
 contact to the corners.
 """
@@ -37,6 +41,9 @@ MAX_BODIES = 16
 """Bodies in one group at most (the rows of a step are solved as one dense system)."""
 MAX_FEATURES = 4096
 """Vertices, faces' planes and sharp edges per body at most (a pair tests vertices × planes and edges × edges)."""
+FRICTION_SWEEPS = 200
+"""Gauss-Seidel sweeps of the friction impulses in a step at most (60 let a five-box tower dropped with e = 0.3
+topple, 200 keep it standing, as 500 do, in 0.4 of their time)."""
 ENDS = 1e-3
 PARALLEL = 1e-3
 CONE = 1e-3
@@ -149,13 +156,15 @@ def _world(s: Shape, x: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarr
 
 def _vertex_rows(sa: Shape, sb: Shape, pa: np.ndarray, nb: np.ndarray, db: np.ndarray, reach: float,
                  towards: np.ndarray) -> tuple[np.ndarray, ...]:
-    """Rows of a's world vertices pa over b's faces (b's world planes nb, db) within `reach`: normals, points, gaps.
-    A vertex on several planes at once (within TIE of its size: a corner on a corner) takes the plane that faces
+    """Rows of a's world vertices pa over b's faces (b's world planes nb, db) within `reach` (of the face's plane and
+    of the region over it: a corner just past an edge may move over the face within the step): normals, points,
+    gaps. A vertex on several planes at once (within TIE of its size: a corner on a corner) takes the plane that faces
     a's centre most (`towards`: from b's centre to a's)."""
     dist = pa @ nb.T - db
     top = dist.max(axis=1)
     tie = TIE * max(sa.reach, sb.reach)
-    near = (top < reach) & (top > -0.25 * sb.thickness) & ((dist > tie).sum(axis=1) <= 1)
+    second = np.partition(dist, -2, axis=1)[:, -2] if dist.shape[1] > 1 else np.full(len(dist), -np.inf)
+    near = (top < reach) & (top > -0.25 * sb.thickness) & (second <= reach)
     if not near.any():
         return np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0)
     p, dist, top = pa[near], dist[near], top[near]
@@ -192,8 +201,17 @@ def _edge_rows(sa: Shape, sb: Shape, pa: np.ndarray, pb: np.ndarray, ra: np.ndar
     na, nb = sa.edge_normals[i] @ ra.T, sb.edge_normals[j] @ rb.T
     n *= np.where(np.einsum("ij,ij->i", n, nb.sum(axis=1)) < 0, -1.0, 1.0)[:, None]
     cos_a, cos_b = np.einsum("ij,ij->i", na[:, 0], na[:, 1]), np.einsum("ij,ij->i", nb[:, 0], nb[:, 1])
-    cone = (np.einsum("ij,ikj->ik", n, nb) >= cos_b[:, None] - CONE).all(axis=1) \
-        & (np.einsum("ij,ikj->ik", -n, na) >= cos_a[:, None] - CONE).all(axis=1)
+    rows = np.arange(len(n))
+
+    def inside(n: np.ndarray, nn: np.ndarray, cos: np.ndarray) -> np.ndarray:
+        return (np.einsum("ij,ikj->ik", n, nn) >= cos[:, None] - CONE).all(axis=1)
+
+    # an edge lying across a face's edge (the line normal tilted past that face): the face's normal
+    out = ~inside(n, nb, cos_b)
+    n[out] = nb[rows[out], np.einsum("ij,ikj->ik", n, nb)[out].argmax(axis=1)]
+    out = ~inside(-n, na, cos_a)
+    n[out] = -na[rows[out], np.einsum("ij,ikj->ik", -n, na)[out].argmax(axis=1)]
+    cone = inside(n, nb, cos_b) & inside(-n, na, cos_a)
     gap = np.einsum("ij,ij->i", n, qa - qb)
     keep = cone & (gap < reach) & (gap > -0.25 * min(sa.thickness, sb.thickness))
     return n[keep], qa[keep], qb[keep], gap[keep]
@@ -336,10 +354,12 @@ def _solve(rows: _Rows, mass: np.ndarray, inv_i: np.ndarray, x: np.ndarray, v: n
     jn = _jacobian(rows, rows.n, x, nb)
     rate = jn @ u
     hit = (rate < -slow) & (rows.gap + rate * h < 0.0)
+    pair = np.minimum(rows.a, rows.b) * (nb + 1) + np.maximum(rows.a, rows.b)
+    hit = (rate < -slow) & np.isin(pair, pair[hit])   # a pair that hits bounces on all its arriving rows at once
     want = np.where(hit & (rows.e > 0.0), -rows.e * rate, -rows.gap / h)
     a = jn @ wmat @ jn.T
     free = float(np.diag(a).max())
-    lam = even(a, -rate, -want, pgs(a, -rate, -want, scale=free))
+    lam = _pushes(a, -rate, -want, free)
     total = -jn.T @ lam
     pushing = np.flatnonzero(lam < 0.0)
     if not len(pushing):
@@ -357,13 +377,39 @@ def _solve(rows: _Rows, mass: np.ndarray, inv_i: np.ndarray, x: np.ndarray, v: n
         jt = _jacobian(sub, np.stack([t1, t2], axis=1).reshape(-1, 3), x, nb)
         ut = jt @ (u + wmat @ total)
         at = jt @ wmat @ jt.T
-        lt = pgs(at, ut, np.zeros(len(ut)), rows.mu[fr] * -lam[fr], scale=float(np.diag(at).max()))
+        lt = pgs(at, ut, np.zeros(len(ut)), rows.mu[fr] * -lam[fr], sweeps=FRICTION_SWEEPS,
+                 scale=float(np.diag(at).max()))
         total = total + jt.T @ lt
-        lam2 = pgs(a, -(jn @ (u + wmat @ total)), -want, scale=free)
+        lam2 = _pushes(a, -(jn @ (u + wmat @ total)), -want, free)
         total = total - jn.T @ lam2
         lam = lam + lam2
     du = (wmat @ total).reshape(nb, 2, 3)
     return du[:, 0], total.reshape(nb, 2, 3)[:, 1], np.where(hit, -lam, 0.0)
+
+
+def _pushes(a: np.ndarray, rate: np.ndarray, target: np.ndarray, free: float) -> np.ndarray:
+    """The pushing impulses (≤ 0) of one-sided rows in `pgs`'s convention, exact: from a few Gauss-Seidel sweeps'
+    active set, the least-norm impulses of the rows that push (spread evenly over redundant rows, as `even`), a row
+    that would pull dropped, a row left crossing its target added, until every row is within 1e-12 of what it asks
+    (a stack of boxes needs more sweeps than Gauss-Seidel affords); Gauss-Seidel's impulses if that does not settle."""
+    lam = pgs(a, rate, target, sweeps=30, scale=free)
+    tol = 1e-12 * (1.0 + float(np.abs(rate).max(initial=0.0)) + float(np.abs(target).max(initial=0.0)))
+    on = lam < 0.0
+    for _ in range(2 * len(rate) + 2):
+        x = np.linalg.lstsq(a[np.ix_(on, on)], (target - rate)[on], rcond=1e-12)[0] if on.any() else np.zeros(0)
+        if (x > tol / free).any():
+            on[np.flatnonzero(on)[int(x.argmax())]] = False
+            continue
+        out = np.zeros_like(lam)
+        out[on] = np.minimum(x, 0.0)
+        miss = rate + a @ out - target
+        cross = np.where(on, 0.0, miss)
+        if cross.max(initial=0.0) <= tol and np.abs(miss[on]).max(initial=0.0) <= 1e3 * tol:
+            return out
+        if cross.max(initial=0.0) <= tol:
+            break
+        on[int(cross.argmax())] = True
+    return even(a, rate, target, pgs(a, rate, target, scale=free))
 
 
 def _impacts(impacts: list, rows: _Rows, push: np.ndarray, t: float) -> None:
