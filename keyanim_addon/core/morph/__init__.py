@@ -16,6 +16,6 @@ Modules:
   pchip_slopes, pchip_eval, GridSplines, check_mesh, check_mesh_pair, scanline_knots, column_knots, pass_maps_x,
   pass_maps_y, block_rows, mesh_warp, mesh_dissolve, mesh_source_coords.
 - ``sample``: Image sampling for the morphs: pixel conversion, bilinear lookups and 1D area resampling. Public:
-  shared_pool, worker_pool, for_blocks, check_border, to_float_image, premultiply, unpremultiply, Scratch, bilinear, box_taps,
-  gather_taps, resample_rows, resample_planes, resize.
+  shared_pool, worker_pool, for_blocks, check_border, to_float_image, premultiply, unpremultiply, Scratch,
+  FrameArrays (FRAME_ARRAYS), check_out, bilinear, box_taps, gather_taps, resample_rows, resample_planes, resize.
 """

@@ -120,12 +120,19 @@ class AdaptiveField:
     """
 
     def __init__(self, plan, width: int, height: int, x0: float, y0: float, tolerance: float,
-                 pool: Optional[ThreadPoolExecutor] = None) -> None:
+                 pool: Optional[ThreadPoolExecutor] = None, node_rows: Optional[np.ndarray] = None) -> None:
         """Compute the nodes, decide cell by cell where the interpolation is accurate enough, and
-        compute the other cells' pixels."""
+        compute the other cells' pixels. `node_rows` (of node_rows_shape) is filled with the x-interpolated
+        node rows instead of a new array (the feature warp lends a kept one: sample.FrameArrays)."""
         g = SPACING
         self.plan, self.width, self.height, self.x0, self.y0 = plan, width, height, x0, y0
         ncy, ncx = self.cells = -(-height // g), -(-width // g)
+        shape = self.node_rows_shape(plan, width, height)
+        if node_rows is None:
+            node_rows = np.empty(shape, np.float32)
+        elif node_rows.shape != shape or node_rows.dtype != np.float32:
+            raise ValueError(f"node_rows must be float32 of shape {shape}, got {node_rows.dtype} {node_rows.shape}")
+        self.node_rows = node_rows
         nodes = self._nodes(pool)
         self.exact = estimate_error(nodes, ncy, ncx) * ERROR_FACTOR > tolerance
         self.exact |= near_cells(plan.dest_lines, (ncy, ncx), x0, y0, NEAR_CELLS * g)
@@ -133,8 +140,13 @@ class AdaptiveField:
         self._local = threading.local()
         self._weights_y = np.ascontiguousarray(cubic_weights(np.arange(g) / g).T)   # (g, 4)
 
+    @staticmethod
+    def node_rows_shape(plan, width: int, height: int) -> tuple:
+        """The shape of the node rows of a width x height field: (2 * sets, ncy + 5, width)."""
+        return (2 * plan.count, -(-height // SPACING) + 5, width)
+
     def _nodes(self, pool: Optional[ThreadPoolExecutor]) -> np.ndarray:
-        """The exact field at the nodes (2 * sets, ncy + 5, ncx + 5); sets node_rows, the nodes
+        """The exact field at the nodes (2 * sets, ncy + 5, ncx + 5); fills node_rows with the nodes
         interpolated along x to every pixel column."""
         g, plan, width = SPACING, self.plan, self.width
         ncy, ncx = self.cells
@@ -142,7 +154,6 @@ class AdaptiveField:
         gy = self.y0 + (np.arange(ncy + 5) - 2.0) * g
         planes = 2 * plan.count
         nodes = np.empty((planes, gy.size, gx.size), np.float32)
-        self.node_rows = np.empty((planes, gy.size, width), np.float32)
         weights_x = cubic_weights(np.arange(g) / g)
         step = _share(gy.size, max(1, EXACT_CHUNK // gx.size))
 

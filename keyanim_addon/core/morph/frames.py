@@ -30,7 +30,7 @@ from . import light
 from .adaptive import DEFAULT_TOLERANCE, check_tolerance
 from .lines import FieldParams, check_line_pair, feature_source_coords_many, feature_warp_many, subsample_offsets
 from .mesh import check_mesh_pair, mesh_dissolve, mesh_source_coords, mesh_warp
-from .sample import Scratch, check_border, for_blocks, resize, to_float_image, worker_pool
+from .sample import Scratch, check_border, check_out, for_blocks, resize, to_float_image, worker_pool
 
 METHODS = ("FEATURE", "MESH", "DISSOLVE")
 BLEND_SPACES = ("FILE", "LINEAR")
@@ -174,9 +174,10 @@ def spec_to_json(spec: MorphSpec) -> dict:
 
 def cross_dissolve(source: np.ndarray, target: np.ndarray, tau: float,
                    finish: Optional[Callable[[np.ndarray], None]] = None,
-                   scratch: Optional[Scratch] = None) -> np.ndarray:
+                   scratch: Optional[Scratch] = None, out: Optional[np.ndarray] = None) -> np.ndarray:
     """I = S·(1 - τ) + T·τ (course section 1), in float32; `finish` runs on each block of rows in
-    place (see lines.feature_warp_many), `scratch` lends the work array.
+    place (see lines.feature_warp_many), `scratch` lends the work array, `out` (C-contiguous float32 of the
+    images' shape) receives the result instead of a new array.
 
     Blocks of at most light.BLOCK_VALUES values, mixed into the output with one reused temporary, so that
     the block is still in the core's cache when `finish` encodes it (32-row blocks of 1080p, 983 KB, and
@@ -186,7 +187,7 @@ def cross_dissolve(source: np.ndarray, target: np.ndarray, tau: float,
     source, target = (np.asarray(img, np.float32) for img in (source, target))
     tau32 = np.float32(tau)
     keep = np.float32(1.0) - tau32
-    out = np.empty(source.shape, np.float32)
+    out = check_out(out, source.shape, source, target)
     rows = max(1, light.BLOCK_VALUES // max(1, int(np.prod(source.shape[1:]))))
     scratch = scratch or Scratch()
 
@@ -240,18 +241,28 @@ def _channels(img: np.ndarray, c: int) -> np.ndarray:
 
 
 def warp_pair(source: np.ndarray, target: np.ndarray, spec: MorphSpec,
-              w: float, scratch: Optional[Scratch] = None) -> tuple[np.ndarray, np.ndarray]:
-    """S and T both warped to the in-between shape at warp weight w (`scratch` lends the work arrays)."""
+              w: float, scratch: Optional[Scratch] = None,
+              out: Optional[tuple] = None) -> tuple[np.ndarray, np.ndarray]:
+    """S and T both warped to the in-between shape at warp weight w (`scratch` lends the work arrays); `out`, two
+    C-contiguous float32 arrays of the images' shapes, receives them instead of new arrays (Baked Warps' loop
+    passes the same pair every frame: no array of 8 MiB or more allocated per frame). DISSOLVE warps nothing and
+    returns the images themselves, `out` untouched."""
+    if out is not None and len(out) != 2:
+        raise ValueError(f"out must be a pair of arrays, got {len(out)}")
     if spec.method == "DISSOLVE":
         return source, target
     mid = spec.shape_at(w)
     if spec.method == "FEATURE":
         ws, wt = feature_warp_many([source, target], mid, [spec.source, spec.target],
                                    spec.params, spec.border, spec.supersample,
-                                   tolerance=spec.tolerance, scratch=scratch)
+                                   tolerance=spec.tolerance, scratch=scratch, out=out)
         return ws, wt
-    return (mesh_warp(source, spec.source, mid, spec.border, scratch),
-            mesh_warp(target, spec.target, mid, spec.border, scratch))
+    first, second = (None, None) if out is None else out
+    for o in (first, second):
+        if o is not None:
+            check_out(o, source.shape, source, target)
+    return (mesh_warp(source, spec.source, mid, spec.border, scratch, first),
+            mesh_warp(target, spec.target, mid, spec.border, scratch, second))
 
 
 def check_blend_space(space: str) -> str:
@@ -263,20 +274,23 @@ def check_blend_space(space: str) -> str:
 
 
 def morph_frame(source: np.ndarray, target: np.ndarray, spec: MorphSpec, w: float,
-                d: float, blend_space: str = "FILE") -> np.ndarray:
+                d: float, blend_space: str = "FILE", out: Optional[np.ndarray] = None) -> np.ndarray:
     """One in-between image: warp weight w, dissolve weight d (both in [0, 1]).
 
     Premultiplied images in, premultiplied out. blend_space "LINEAR": the images hold sRGB-encoded
     colour, which is decoded to linear light for the warp and the mix and encoded again after
     (what the compositor renders from 8-bit files); "FILE": the values are mixed as they are.
+    `out` (C-contiguous float32 of the images' shape, not one of them) receives the frame instead of
+    a new array, the same values bit for bit: a loop over frames that passes one kept array
+    allocates nothing of 8 MiB or more per frame (those page-fault anew in Blender 4.3's jemalloc).
     """
     _check_weights(w, d)
     h, wd = source.shape[:2]
     spec.check(wd, h)
     if check_blend_space(blend_space) == "LINEAR":
         s, t = (light.convert(img, decode=True) for img in (source, target))
-        return _mixed(s, t, spec, w, d, _encoder(spec, s, t))
-    return _mixed(source, target, spec, w, d)
+        return _mixed(s, t, spec, w, d, _encoder(spec, s, t), out=out)
+    return _mixed(source, target, spec, w, d, out=out)
 
 
 def unit_blocks(spec: MorphSpec, source: np.ndarray, target: np.ndarray) -> bool:
@@ -319,9 +333,9 @@ def _check_weights(w: float, d: float) -> None:
 
 def _mixed(source: np.ndarray, target: np.ndarray, spec: MorphSpec, w: float, d: float,
            finish: Optional[Callable[[np.ndarray], None]] = None,
-           scratch: Optional[Scratch] = None) -> np.ndarray:
+           scratch: Optional[Scratch] = None, out: Optional[np.ndarray] = None) -> np.ndarray:
     """morph_frame's warp and mix of checked weights, `finish` run on each block of the result, `scratch`
-    lending the work arrays (one for every frame of a sequence)."""
+    lending the work arrays (one for every frame of a sequence), the result written into `out` if given."""
     if spec.method == "FEATURE":
         if source.shape != target.shape:
             raise ValueError(f"cross-dissolve needs equal image shapes, got {source.shape} and "
@@ -329,11 +343,12 @@ def _mixed(source: np.ndarray, target: np.ndarray, spec: MorphSpec, w: float, d:
         # the dissolve fused into the warp's blocks: same arithmetic as cross_dissolve
         return feature_warp_many([source, target], spec.shape_at(w), [spec.source, spec.target],
                                  spec.params, spec.border, spec.supersample, dissolve=d,
-                                 tolerance=spec.tolerance, finish=finish, scratch=scratch)[0]
+                                 tolerance=spec.tolerance, finish=finish, scratch=scratch,
+                                 out=None if out is None else [out])[0]
     if spec.method == "MESH":          # the dissolve fused into pass 2's blocks, as cross_dissolve computes it
         return mesh_dissolve(source, target, spec.source, spec.target, spec.shape_at(w), d, spec.border, finish,
-                             scratch)
-    return cross_dissolve(source, target, d, finish, scratch)
+                             scratch, out)
+    return cross_dissolve(source, target, d, finish, scratch, out)
 
 
 def sequence_weights(spec: MorphSpec, frames: int, first: int = 1,
@@ -349,10 +364,12 @@ def sequence_weights(spec: MorphSpec, frames: int, first: int = 1,
 
 def morph_sequence(source: np.ndarray, target: np.ndarray, spec: MorphSpec, frames: int,
                    first: int = 1, last: Optional[int] = None,
-                   blend_space: str = "FILE") -> Iterator[tuple[int, np.ndarray]]:
+                   blend_space: str = "FILE", out: Optional[np.ndarray] = None) -> Iterator[tuple[int, np.ndarray]]:
     """Yield (frame number, image) for frames first..last of an N-frame morph S → T.
 
-    blend_space as for morph_frame; with "LINEAR" the images are decoded once, each frame encoded.
+    blend_space as for morph_frame; with "LINEAR" the images are decoded once, each frame encoded. With `out`
+    (as for morph_frame) every frame is written into it and it is the image yielded, valid until the next
+    frame: for a loop that writes each frame away (Baked Frames), so that no frame allocates its result.
     """
     numbers, ws, ds = sequence_weights(spec, frames, first, last)
     h, wd = source.shape[:2]
@@ -361,10 +378,12 @@ def morph_sequence(source: np.ndarray, target: np.ndarray, spec: MorphSpec, fram
     if check_blend_space(blend_space) == "LINEAR":
         source, target = (light.convert(img, decode=True) for img in (source, target))
         finish = _encoder(spec, source, target)
+    if out is not None:
+        check_out(out, source.shape, source, target)
     scratch = Scratch()                     # the warps' work arrays, kept from frame to frame
     for n, w, d in zip(numbers, ws, ds):
         _check_weights(float(w), float(d))
-        yield int(n), _mixed(source, target, spec, float(w), float(d), finish, scratch)
+        yield int(n), _mixed(source, target, spec, float(w), float(d), finish, scratch, out)
 
 
 def source_coords(spec: MorphSpec, width: int, height: int, w: float) -> tuple:

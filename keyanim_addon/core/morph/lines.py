@@ -10,13 +10,14 @@ line weighs (|Q - P|^p / (a + dist))^b and X reads the image at the weighted mea
 from __future__ import annotations
 
 import threading
+from contextlib import nullcontext
 from dataclasses import dataclass
 from typing import Callable, Optional
 
 import numpy as np
 
 from .adaptive import SPACING, AdaptiveField, check_tolerance
-from .sample import Scratch, bilinear, check_border, for_blocks, worker_pool
+from .sample import FRAME_ARRAYS, Scratch, bilinear, check_border, check_out, for_blocks, worker_pool
 
 CHUNK_PIXELS = 24576
 """Pixels per block of rows: a (lines, pixels) float32 array of 20 lines is 1.9 MiB. Same-run
@@ -246,7 +247,8 @@ def feature_warp_many(images: list, dest_lines: np.ndarray, source_line_sets: li
                       supersample: int = 1, dissolve: Optional[float] = None,
                       tolerance: float = 0.0,
                       finish: Optional[Callable[[np.ndarray], None]] = None,
-                      scratch: Optional[Scratch] = None) -> list[np.ndarray]:
+                      scratch: Optional[Scratch] = None,
+                      out: Optional[list] = None) -> list[np.ndarray]:
     """Warp each image (H, W, C) from its source lines to the shared dest_lines.
 
     tolerance > 0 computes the field adaptively, within that many pixels of the exact field
@@ -255,7 +257,10 @@ def feature_warp_many(images: list, dest_lines: np.ndarray, source_line_sets: li
     `morph.cross_dissolve` computes it, and the list holds only the result: the warped images are
     never stored whole (two image writes and reads fewer). `finish` runs on each finished block
     of output rows in place, while it is in cache (the linear-light morph encodes there). `scratch`
-    lends the blocks' work arrays (a sequence passes one for all its frames: see sample.Scratch).
+    lends the blocks' work arrays (a sequence passes one for all its frames: see sample.Scratch). `out`, a list
+    of one array per result (C-contiguous float32 of the images' shape), receives the results instead of new
+    arrays (a bake's loop passes the same ones every frame). With one sample and an adaptive field the field's
+    node rows are a kept array (sample.FRAME_ARRAYS), so a frame allocates nothing of 8 MiB or more.
     """
     mode = check_border(border)
     offsets = subsample_offsets(supersample)
@@ -265,7 +270,10 @@ def feature_warp_many(images: list, dest_lines: np.ndarray, source_line_sets: li
     fused = dissolve is not None
     if fused and len(images) != 2:
         raise ValueError("a fused dissolve needs exactly two images")
-    outs = [np.empty_like(images[0])] if fused else [np.empty_like(img) for img in images]
+    count = 1 if fused else len(images)
+    if out is not None and len(out) != count:
+        raise ValueError(f"out must hold {count} arrays, got {len(out)}")
+    outs = [check_out(None if out is None else out[k], images[k].shape, *images) for k in range(count)]
     step = block_rows(w, tolerance)
     scale = np.float32(1.0 / offsets.size ** 2)
     plan = FieldPlan(dest_lines, source_line_sets, params)
@@ -314,8 +322,10 @@ def feature_warp_many(images: list, dest_lines: np.ndarray, source_line_sets: li
             for out in outs:
                 finish(out[sl])
 
-    with worker_pool() as pool:
-        fields = {(oy, ox): band_field(plan, w, h, 0.5 + ox, 0.5 + oy, tolerance, pool)
+    kept = single and tolerance > 0
+    with worker_pool() as pool, (FRAME_ARRAYS.lease("node_rows", AdaptiveField.node_rows_shape(plan, w, h))
+                                 if kept else nullcontext()) as node_rows:
+        fields = {(oy, ox): band_field(plan, w, h, 0.5 + ox, 0.5 + oy, tolerance, pool, node_rows)
                   for oy in offsets for ox in offsets}
         for_blocks(block, range(0, h, step), pool)
     return outs
@@ -335,11 +345,11 @@ class ExactField:
 
 
 def band_field(plan: FieldPlan, width: int, height: int, x0: float, y0: float, tolerance: float,
-               pool=None):
+               pool=None, node_rows: Optional[np.ndarray] = None):
     """The field a warp reads band by band: adaptive for tolerance > 0 (its nodes and exact pixels
-    computed now, on `pool`), else exact at every pixel."""
+    computed now, on `pool`, its node rows in `node_rows` if given), else exact at every pixel."""
     if tolerance > 0:
-        return AdaptiveField(plan, width, height, x0, y0, tolerance, pool)
+        return AdaptiveField(plan, width, height, x0, y0, tolerance, pool, node_rows)
     return ExactField(plan, width, x0, y0)
 
 

@@ -14,11 +14,13 @@ from __future__ import annotations
 
 import threading
 from concurrent.futures import ThreadPoolExecutor
+from contextlib import nullcontext
 from typing import Callable, Optional
 
 import numpy as np
 
-from .sample import Scratch, box_taps, check_border, for_blocks, gather_taps, resample_planes, worker_pool
+from .sample import (FRAME_ARRAYS, Scratch, box_taps, check_border, check_out, for_blocks, gather_taps, resample_planes,
+                     worker_pool)
 
 BORDER_TOLERANCE = 1e-3
 """How far (pixels) a boundary control point may lie from the image border."""
@@ -266,63 +268,71 @@ def block_rows(width: int) -> int:
 
 
 def mesh_warp(image: np.ndarray, source_mesh: np.ndarray, target_mesh: np.ndarray,
-              border: str = "CLAMP", scratch: Optional[Scratch] = None) -> np.ndarray:
+              border: str = "CLAMP", scratch: Optional[Scratch] = None,
+              out: Optional[np.ndarray] = None) -> np.ndarray:
     """Warp image so that its source_mesh features move to target_mesh (two passes, x then y).
 
     Both passes run on blocks of output rows (block_rows) in the image's own (H, W, C) layout:
     pass 1 reads along each source row, pass 2 down the columns of the intermediate image, each
     output pixel a box filter over its mapped interval (box_taps, gather_taps). `scratch` lends the
-    blocks' work arrays (a sequence passes one for all its frames: see sample.Scratch).
+    blocks' work arrays (a sequence passes one for all its frames: see sample.Scratch). `out` (C-contiguous
+    float32 of the image's shape) receives the result instead of a new array; the pass-1 image is a kept one
+    (sample.FRAME_ARRAYS).
     """
     mode = check_border(border)
     h, w, c = image.shape
     src, dst = check_mesh_pair(source_mesh, target_mesh, w, h)
     if np.array_equal(src, dst):
-        return image.copy()
+        if out is None:
+            return image.copy()
+        out = check_out(out, image.shape, image)
+        np.copyto(out, image)
+        return out
     image = np.asarray(image, np.float32)
-    out = np.empty((h, w, c), np.float32)
-    with worker_pool() as pool:
-        _two_passes(image, src, dst, mode, pool, scratch or Scratch(), _pass_one_image(h, w, c), out)
+    out = check_out(out, (h, w, c), image)
+    with worker_pool() as pool, _pass_one_image(h, w, c) as tmp:
+        _two_passes(image, src, dst, mode, pool, scratch or Scratch(), tmp, out)
     return out
 
 
 def mesh_dissolve(source: np.ndarray, target: np.ndarray, source_mesh: np.ndarray, target_mesh: np.ndarray,
                   mid_mesh: np.ndarray, tau: float, border: str = "CLAMP",
                   finish: Optional[Callable[[np.ndarray], None]] = None,
-                  scratch: Optional[Scratch] = None) -> np.ndarray:
+                  scratch: Optional[Scratch] = None, out: Optional[np.ndarray] = None) -> np.ndarray:
     """mesh_warp(source, source_mesh, mid_mesh)·(1 - τ) + mesh_warp(target, target_mesh, mid_mesh)·τ, bit for bit
     as frames.cross_dissolve mixes the two warps, with the mix in pass 2's blocks: the warped images are never
     stored whole and one pass-1 image serves both warps in turn (two 33 MB images at 1080p instead of five, and
     no separate dissolve pass). `finish` runs on each finished block of output rows in place (the linear-light
-    encode), `scratch` lends the work arrays.
+    encode), `scratch` lends the work arrays, `out` (C-contiguous float32 of the images' shape) receives the frame
+    instead of a new array.
 
     Fewer large arrays matter most under jemalloc (Debian's Blender links it): it returns arrays of 8 MiB and
-    more to the system when they are freed, so each is page-faulted in anew (sample.shared_pool)."""
+    more to the system when they are freed, so each is page-faulted in anew (sample.shared_pool). So the pass-1
+    image is a kept one (sample.FRAME_ARRAYS) and, with `out`, a frame allocates nothing of that size."""
     if source.shape != target.shape:
         raise ValueError(f"cross-dissolve needs equal image shapes, got {source.shape} and {target.shape}")
     mode = check_border(border)
     h, w, c = source.shape
     pairs = [check_mesh_pair(mesh, mid_mesh, w, h) for mesh in (source_mesh, target_mesh)]
     tau32 = np.float32(tau)
-    out = np.empty((h, w, c), np.float32)
+    out = check_out(out, (h, w, c), source, target)
     scratch = scratch or Scratch()
-    tmp = None
-    with worker_pool() as pool:
+    warped = [not np.array_equal(mesh, mid) for mesh, mid in pairs]
+    with worker_pool() as pool, (_pass_one_image(h, w, c) if any(warped) else nullcontext()) as tmp:
         for k, (image, (mesh, mid)) in enumerate(zip((source, target), pairs)):
             image = np.asarray(image, np.float32)
             mix = (np.float32(1.0) - tau32 if k == 0 else tau32, k == 1, finish if k == 1 else None)
-            if np.array_equal(mesh, mid):
+            if not warped[k]:
                 _mix_rows(image, out, mix, pool, scratch)
                 continue
-            if tmp is None:
-                tmp = _pass_one_image(h, w, c)
             _two_passes(image, mesh, mid, mode, pool, scratch, tmp, out, mix)
     return out
 
 
-def _pass_one_image(h: int, w: int, c: int) -> np.ndarray:
-    """The pass-1 image of an h x w x c warp, padded in y for pass 2's taps."""
-    return np.empty((PAD_LOW + h + PAD_HIGH, w, c), np.float32)
+def _pass_one_image(h: int, w: int, c: int):
+    """A lease (context manager) of the pass-1 image of an h x w x c warp, padded in y for pass 2's taps: kept from
+    frame to frame in sample.FRAME_ARRAYS (a fresh 33 MB array per frame page-faulted in anew under jemalloc)."""
+    return FRAME_ARRAYS.lease("pass_one", (PAD_LOW + h + PAD_HIGH, w, c))
 
 
 def _mixed_block(dest: np.ndarray, mix: Optional[tuple], scratch: Scratch) -> np.ndarray:

@@ -235,6 +235,75 @@ class Scratch:
         return arr[:size].reshape(shape)
 
 
+class FrameArrays:
+    """Whole-frame work arrays kept from one frame to the next, one per name (issue 23).
+
+    Debian's Blender links jemalloc, which hands an array of 8 MiB or more back to the system when it is freed,
+    so a frame that allocated its 33 MB (1080p RGBA float32) temporaries anew page-faulted them in on every
+    frame. A frame leases its array by name instead: the same memory while the shape and dtype stay the same,
+    a new array (the old one released) when they change. A name already leased (two frames at once, in two
+    threads) gets a fresh array that is not kept. Kept at most: one array per name, the names being "pass_one"
+    (the mesh warp's pass-1 image, (H + 7) x W x C float32: 33.6 MB at 1080p RGBA) and "node_rows" (the
+    adaptive field's x-interpolated node rows of a one-sample feature frame, 4 x (H/4 + 5) x W float32:
+    8.5 MB at 1080p); `release` drops them."""
+
+    def __init__(self) -> None:
+        """No arrays yet."""
+        self._arrays: dict = {}
+        self._busy: set = set()
+        self._lock = threading.Lock()
+
+    @contextmanager
+    def lease(self, name: str, shape: tuple, dtype=np.float32) -> Iterator[np.ndarray]:
+        """The kept array `name` of this shape and dtype (contents undefined) for the duration of the block."""
+        shape, dtype = tuple(int(n) for n in shape), np.dtype(dtype)
+        with self._lock:
+            arr = None if name in self._busy else self._arrays.get(name)
+            mine = name not in self._busy
+            if mine:
+                if arr is None or arr.shape != shape or arr.dtype != dtype:
+                    self._arrays.pop(name, None)
+                    arr = self._arrays[name] = np.empty(shape, dtype)
+                self._busy.add(name)
+        if not mine:
+            arr = np.empty(shape, dtype)
+        try:
+            yield arr
+        finally:
+            if mine:
+                with self._lock:
+                    self._busy.discard(name)
+
+    def kept_bytes(self) -> int:
+        """Bytes held between frames."""
+        with self._lock:
+            return sum(a.nbytes for a in self._arrays.values())
+
+    def release(self) -> None:
+        """Drop the kept arrays that are not leased now."""
+        with self._lock:
+            for name in [n for n in self._arrays if n not in self._busy]:
+                del self._arrays[name]
+
+
+FRAME_ARRAYS = FrameArrays()
+"""The process's kept whole-frame arrays (see FrameArrays)."""
+
+
+def check_out(out: Optional[np.ndarray], shape: tuple, *inputs: np.ndarray) -> np.ndarray:
+    """`out` if it can take a frame of this shape (C-contiguous float32, not overlapping an input), else
+    ValueError naming it; a new array if out is None."""
+    if out is None:
+        return np.empty(shape, np.float32)
+    if not isinstance(out, np.ndarray) or out.shape != tuple(shape) or out.dtype != np.float32 \
+            or not out.flags.c_contiguous or not out.flags.writeable:
+        raise ValueError(f"out must be a writable C-contiguous float32 array of shape {tuple(shape)}, got "
+                         f"{getattr(out, 'dtype', type(out).__name__)} {getattr(out, 'shape', '')}")
+    if any(np.may_share_memory(out, img) for img in inputs):
+        raise ValueError("out must not overlap the input images")
+    return out
+
+
 def bilinear(image: np.ndarray, sx: np.ndarray, sy: np.ndarray, border: str = "CLAMP",
              out: np.ndarray | None = None, scratch: Scratch | None = None) -> np.ndarray:
     """Sample an (H, W, C) image bilinearly at continuous positions sx, sy (any equal shapes).
