@@ -7,7 +7,6 @@ changed."""
 from __future__ import annotations
 
 import json
-import math
 import time
 
 import bpy
@@ -15,6 +14,7 @@ import numpy as np
 import pytest
 
 from .test_bodies import box
+from .test_cancel import background  # noqa: F401 (the fixture)
 from .test_rigid_edges import sat_depth, world_vertices
 from .test_rigid_studio import _refused
 
@@ -118,3 +118,35 @@ def test_bodies_that_never_meet_are_baked_as_before(keyanim, clean_scene):
     print(f"apart: B together vs alone {off:.1e}")
     assert off <= 1e-6
     assert {c["collider"] for c in contacts} == {"ground"}
+
+
+def test_esc_during_the_bodies_run_together_cancels_with_nothing_written(keyanim, clean_scene, background):
+    """Esc pressed while the bake integrates the two boxes together (after the first run's 384 steps, in the
+    thread): the bake is cancelled, the file (every datablock, key and matrix) and the scene's frame as before."""
+    from .conftest import module
+
+    modal, guard = module("operators.modal"), module("keyanim_addon.blender.guard")
+    together = module("keyanim_addon.core.dynamics.body_contact")
+    low, high = box("Low", (0.5, 0.5, 0.5)), box("High", (0.5, 0.5, 0.5))
+    low.location, high.location = (0.0, 0.0, 0.25), (0.0, 0.0, 1.05)
+    original, steps = modal.Job.step, []
+
+    def step(job, done):
+        steps.append(done)
+        if len(steps) == 384 + 20:            # 20 steps into the group's run
+            assert not job.handle("ESC", "PRESS")
+        original(job, done)
+
+    run = together.simulate
+    runs: list = []
+    modal.Job.step = step
+    together.simulate = lambda *a, **k: runs.append(True) or run(*a, **k)
+    try:
+        bpy.context.scene.frame_set(5)
+        before = guard.fingerprint()
+        assert background(bpy.ops.keyanim.bake_rigid_body, objects=[{"name": "Low"}, {"name": "High"}],
+                          frame_end=49, ground=True) == {"CANCELLED"}
+    finally:
+        modal.Job.step, together.simulate = original, run
+    assert runs == [True] and len(steps) == 384 + 20      # stopped inside the group's run, at that step
+    assert guard.fingerprint() == before and bpy.context.scene.frame_current == 5
