@@ -11,7 +11,10 @@ ratio is the median over rounds of its time over the wheel's time of the same ro
 over all threads). Whole processes run one after another (this benchmark until 16c3854) moved the ratio by 0.2
 between runs on the shared 2-core machine, the load changing between one process and the next.
 Cases: the feature frame (20 line pairs, adaptive field) and the mesh frame (8x8) in file values, and a
-linear-light sequence frame, at 1920x1080 (and 512x512 without --quick).
+linear-light sequence frame, at 1920x1080 (and 512x512 without --quick). Each is called the way the bakes' loops
+call the core: every frame written into one kept `out=` array (Baked Frames passes one to morph_sequence, Baked
+Warps a pair to warp_pair), so that no frame allocates an array of 8 MiB or more (under Blender 4.3's jemalloc
+each such array is page-faulted in anew: docs/engineering/morph.md, fifth session).
 Target (issue 23): inside Debian's Blender 4.3 within 1.1x of the wheel; the SUMMARY line carries the worst case.
 """
 from __future__ import annotations
@@ -47,9 +50,12 @@ def cases(sizes: list) -> dict:
         mesh = bench.grid(w, h, 8)
         feature = morph.MorphSpec("FEATURE", src, dst)
         mesh_spec = morph.MorphSpec("MESH", mesh, bench.jittered(mesh, 0.25))
-        out[f"{w}x{h} feature frame"] = (lambda s: lambda: morph.morph_frame(img, img, s, 0.5, 0.5))(feature)
-        out[f"{w}x{h} mesh frame"] = (lambda s: lambda: morph.morph_frame(img, img, s, 0.5, 0.5))(mesh_spec)
-        linear = morph.morph_sequence(img, img, feature, 10_000, 4_000, blend_space="LINEAR")
+        kept = np.empty_like(img)                   # the bakes' one output array for all frames
+        out[f"{w}x{h} feature frame"] = (lambda s, k: lambda: morph.morph_frame(img, img, s, 0.5, 0.5, out=k))(
+            feature, kept)
+        out[f"{w}x{h} mesh frame"] = (lambda s, k: lambda: morph.morph_frame(img, img, s, 0.5, 0.5, out=k))(
+            mesh_spec, kept)
+        linear = morph.morph_sequence(img, img, feature, 10_000, 4_000, blend_space="LINEAR", out=kept)
         out[f"{w}x{h} feature linear-light sequence frame"] = lambda it=linear: next(it)
     return out
 

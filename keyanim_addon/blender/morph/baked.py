@@ -68,7 +68,7 @@ def bake_frames(source: bpy.types.Image, target: bpy.types.Image, spec: morph.Mo
     h, w = s.shape[:2]
     spec.check(w, h)
     stats = BakeStats()
-    sequence = morph.morph_sequence(s, t, spec, frames)
+    sequence = morph.morph_sequence(s, t, spec, frames, out=np.empty(s.shape, np.float32))  # one frame array
     with staging.staged(directory) as folder:
         for i in range(frames):
             started = time.perf_counter()

@@ -40,9 +40,10 @@ def frame_path(directory: str, frame: int) -> str:
     return os.path.join(directory, f"{PREFIX}{frame:04d}.exr")
 
 
-def warped(source, target, spec: morph.MorphSpec, w: float) -> tuple:
-    """The pair of one frame: both (linear, matched) images warped to the in-between shape at warp weight w."""
-    return morph.warp_pair(source, target, spec, w)
+def warped(source, target, spec: morph.MorphSpec, w: float, out: Optional[tuple] = None) -> tuple:
+    """The pair of one frame: both (linear, matched) images warped to the in-between shape at warp weight w, into
+    `out` (two kept arrays, see frames.warp_pair) if given."""
+    return morph.warp_pair(source, target, spec, w, out=out)
 
 
 def write_pair(path: str, pair: tuple) -> int:
@@ -67,10 +68,11 @@ def bake_warps(source: bpy.types.Image, target: bpy.types.Image, spec: morph.Mor
     spec.check(w, h)
     stats = baked.BakeStats()
     numbers, warps, _ = morph.sequence_weights(spec, frames)
+    kept = (np.empty(s.shape, np.float32), np.empty(t.shape, np.float32))     # one pair of arrays for all frames
     with staging.staged(directory) as folder:
         for i, (n, weight) in enumerate(zip(numbers, warps)):
             started = time.perf_counter()
-            pair = warped(s, t, spec, float(weight))
+            pair = warped(s, t, spec, float(weight), kept)
             wrote = time.perf_counter()
             stats.bytes_per_frame = write_pair(frame_path(folder, int(n)), pair)
             stats.core_seconds += wrote - started
