@@ -12,6 +12,7 @@ import numpy as np
 
 from keyanim_addon.core.dynamics import joints as J
 from keyanim_addon.core.dynamics import rigid
+from keyanim_addon.core.dynamics.rigid_contact import Surfaces
 from keyanim_addon.core.rotation.quaternion import matrix_to_quat, quat_to_matrix
 
 from .test_joint_limits import H, still
@@ -84,3 +85,28 @@ def test_a_folding_chain_link_lands_on_another_and_stays_outside_it():
     assert deep.max() < 1e-9  # measured 1.2e-16: outside within the joints' tolerance
     assert np.abs(deep[last]).max() < 1e-9 and spin < 1e-9  # measured 1.2e-16 m, 9.4e-15 rad/s: it rests on it
     assert run.residual.max() < 1e-10
+
+
+def test_a_box_dropped_on_a_resting_one_is_met_by_the_resting_ones_corners():
+    """A 1 m box dropped at 3 m/s onto a resting 0.4 m box (no joints: every pair of bodies is a link pair), its
+    face lands on the small box's top corners. Those corners are rows only if their reach counts the falling box's
+    travel too, not only their own body's (still) speed: with just their own the step ended 1e-2 m behind and the
+    run stopped ("the joints could not be held" at t = 0.089 s). Measured: they stack, no corner of the small box
+    deeper than 5.6e-17 m inside the big box at any step, the big box at rest (3.7e-15 m/s) 0.9 m up, its bottom on
+    the small box's top."""
+    sizes = [(0.4, 0.4, 0.4), (1.0, 1.0, 1.0)]
+    mass = [DENSITY * np.prod(s) for s in sizes]
+    moments = [np.diag(rigid.box_inertia(m, s)) for m, s in zip(mass, sizes)]
+    steps = 24 * 16
+    run = J.simulate(mass, moments, [(0.0, 0.0, 0.2), (0.1, 0.05, 1.2)], np.array([[0.0, 0, 0], [0, 0, -3.0]]),
+                     np.tile([1.0, 0, 0, 0], (2, 1)), np.zeros((2, 3)), [], H, steps, hull=[corners(s) for s in sizes],
+                     faces=[faces(s) for s in sizes], surfaces=Surfaces(0.0, None), restitution=0.0, friction=0.5)
+    t = run.trajectory
+    rb = quat_to_matrix(t.quats[:, 1])
+    small = t.centres[:, 0, None] + np.einsum("tij,kj->tki", quat_to_matrix(t.quats[:, 0]), corners(sizes[0]))
+    local = np.einsum("tji,tkj->tki", rb, small - t.centres[:, 1, None])
+    inside = (0.5 - np.abs(local)).min(axis=2).max(axis=1)      # deepest small-box corner inside the big box
+    print(f"resting box's corners inside the falling one at most {inside.max():+.1e} m; big box ends at "
+          f"{t.centres[-1, 1]} moving {np.abs(t.velocities[-1]).max():.1e} m/s")
+    assert inside.max() < 1e-9
+    assert abs(t.centres[-1, 1, 2] - 0.9) < 1e-6 and np.abs(t.velocities[-1]).max() < 1e-6

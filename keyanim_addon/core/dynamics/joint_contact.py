@@ -343,7 +343,10 @@ class ContactRows:
             keep = d <= travel[pv]
             pv, pt, side = pv[keep], pt[keep], side[keep]
             near[pv] = True
-        lv, lb, lt, ls, _ = self._link_candidates(x, r, p, travel + 2.0 * speed[self.owner] * h)
+        # both bodies of a link pair move: the triangle's body's reach over the step pads the vertex's too
+        moves = 2.0 * ((np.linalg.norm(v, axis=1) + np.linalg.norm(omega, axis=1) * np.asarray(self.face_reach))
+                       * h + 0.5 * self.g * h * h) if self.links else None
+        lv, lb, lt, ls, _ = self._link_candidates(x, r, p, travel + 2.0 * speed[self.owner] * h, other=moves)
         near[lv] = True
         near[[k for k in extra if not isinstance(k, tuple)]] = True
         self.verts = np.flatnonzero(near)
@@ -364,16 +367,18 @@ class ContactRows:
         return x[body][:, None, :] + np.einsum("lij,lkj->lki", r[body], local)
 
     def _link_candidates(self, x: np.ndarray, r: np.ndarray, p: np.ndarray, pad: np.ndarray,
-                         deep: bool = False) -> tuple[np.ndarray, ...]:
+                         deep: bool = False, other: Optional[np.ndarray] = None) -> tuple[np.ndarray, ...]:
         """(vertex, triangle body, local triangle, side, signed distance) of the link pairs whose vertex is within
-        `pad` (per vertex) of the triangle (with `deep`: behind it), and not behind it by more than `self.deep`:
-        every vertex of a against every triangle of b for each link pair (a, b), outside the side a's centre is on
-        at the step's start."""
+        `pad` (per vertex) plus `other` (per triangle body: how far its triangles can move) of the triangle (with
+        `deep`: behind it), and not behind it by more than `self.deep`: every vertex of a against every triangle of b
+        for each link pair (a, b), outside the side a's centre is on at the step's start."""
         out: tuple = ([], [], [], [], [])
         for a, b in self.links:
             local = self.faces[b]
             va = np.flatnonzero(self.owner == a)
-            va = va[np.linalg.norm(p[va] - x[b], axis=1) <= self.face_reach[b] + pad[va]]  # within b's sphere
+            pad_b = pad[va] + (other[b] if other is not None else 0.0)
+            keep_a = np.linalg.norm(p[va] - x[b], axis=1) <= self.face_reach[b] + pad_b  # within b's sphere
+            va, pad_b = va[keep_a], pad_b[keep_a]
             if not len(va):
                 continue
             pv, pt = np.repeat(va, len(local)), np.tile(np.arange(len(local)), len(va))
@@ -382,7 +387,7 @@ class ContactRows:
             side = np.sign(np.einsum("ij,ij->i", self.centres0[a] - tris[:, 0], face))
             side = np.where(side == 0, 1.0, side)
             d, _, _ = tri_distances(p[pv], tris, side)
-            keep = (d >= -self.deep) & ((d < 0.0) if deep else (d <= pad[pv]))
+            keep = (d >= -self.deep) & ((d < 0.0) if deep else (d <= np.repeat(pad_b, len(local))))
             for lst, val in zip(out, (pv[keep], np.full(int(keep.sum()), b), local[pt[keep]], side[keep], d[keep])):
                 lst.append(val)
         if not out[0]:
