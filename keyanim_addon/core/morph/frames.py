@@ -17,6 +17,10 @@ MiB whatever the line count. A feature frame warps and dissolves each block in o
 needs the two input images and the output (measured peak of `morph_frame` beyond its inputs at
 1080p RGBA with 20 lines: 1 frame + 41.3 MB with two threads and the adaptive field, 16.1 MB
 with the exact one); a mesh frame also holds one pass-1 image (the mix runs in pass 2's blocks).
+The pass-1 image and the adaptive field's node rows are kept from frame to frame (sample.FRAME_ARRAYS, 33.5 +
+8.4 MB at 1080p RGBA, replaced when the image size changes), and `out=` takes the frame's result, so a loop over
+frames that passes one array (the bakes do) allocates nothing of 8 MiB or more per frame: under Blender 4.3's
+jemalloc every such array was page-faulted in anew.
 """
 from __future__ import annotations
 

@@ -243,9 +243,9 @@ class FrameArrays:
     frame. A frame leases its array by name instead: the same memory while the shape and dtype stay the same,
     a new array (the old one released) when they change. A name already leased (two frames at once, in two
     threads) gets a fresh array that is not kept. Kept at most: one array per name, the names being "pass_one"
-    (the mesh warp's pass-1 image, (H + 7) x W x C float32: 33.6 MB at 1080p RGBA) and "node_rows" (the
-    adaptive field's x-interpolated node rows of a one-sample feature frame, 4 x (H/4 + 5) x W float32:
-    8.5 MB at 1080p); `release` drops them."""
+    (the mesh warp's pass-1 image, (H + 11) x W x C float32: 33.5 MB at 1080p RGBA) and "node_rows" (the
+    adaptive field's x-interpolated node rows of a one-sample feature frame, 4 x (ceil(H/4) + 5) x W float32:
+    8.4 MB at 1080p); `release` drops them."""
 
     def __init__(self) -> None:
         """No arrays yet."""
