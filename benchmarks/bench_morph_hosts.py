@@ -6,12 +6,15 @@ Python, as ratios from calls interleaved across the live processes.
 Two Pythons cannot share one process, so one process per host stays alive for the whole run: the wheel's Python
 (this one) and each executable (`blender -b --factory-startup -P this -- --serve`). Each builds the cases, runs
 each once and waits; then, round by round and case by case, this process asks each host in turn (the order
-alternating between rounds) for one timed call, so consecutive calls of the hosts see the same load. A host's
+alternating between rounds) for one timed call, so consecutive calls of the hosts see the same load; all rounds
+of one image size run before the next size's, as a bake keeps one size (the core keeps its whole-frame work arrays
+per size: sample.FrameArrays; sizes taking turns made the 1080p mesh frame 1.31x the wheel instead of 1.2). A host's
 ratio is the median over rounds of its time over the wheel's time of the same round and case (wall, and CPU time
 over all threads). Whole processes run one after another (this benchmark until 16c3854) moved the ratio by 0.2
 between runs on the shared 2-core machine, the load changing between one process and the next.
 Cases: the feature frame (20 line pairs, adaptive field) and the mesh frame (8x8) in file values, and a
-linear-light sequence frame, at 1920x1080 (and 512x512 without --quick). Each is called the way the bakes' loops
+linear-light sequence frame, at 1920x1080 (and 512x512 without --quick; until 20d5b00 the 512x512 frames read the
+1080p image, bound late). Each is called the way the bakes' loops
 call the core: every frame written into one kept `out=` array (Baked Frames passes one to morph_sequence, Baked
 Warps a pair to warp_pair), so that no frame allocates an array of 8 MiB or more (under Blender 4.3's jemalloc
 each such array is page-faulted in anew: docs/engineering/morph.md, fifth session).
@@ -51,10 +54,9 @@ def cases(sizes: list) -> dict:
         feature = morph.MorphSpec("FEATURE", src, dst)
         mesh_spec = morph.MorphSpec("MESH", mesh, bench.jittered(mesh, 0.25))
         kept = np.empty_like(img)                   # the bakes' one output array for all frames
-        out[f"{w}x{h} feature frame"] = (lambda s, k: lambda: morph.morph_frame(img, img, s, 0.5, 0.5, out=k))(
-            feature, kept)
-        out[f"{w}x{h} mesh frame"] = (lambda s, k: lambda: morph.morph_frame(img, img, s, 0.5, 0.5, out=k))(
-            mesh_spec, kept)
+        frame = (lambda i, s, k: lambda: morph.morph_frame(i, i, s, 0.5, 0.5, out=k))   # bound now, not late
+        out[f"{w}x{h} feature frame"] = frame(img, feature, kept)
+        out[f"{w}x{h} mesh frame"] = frame(img, mesh_spec, kept)
         linear = morph.morph_sequence(img, img, feature, 10_000, 4_000, blend_space="LINEAR", out=kept)
         out[f"{w}x{h} feature linear-light sequence frame"] = lambda it=linear: next(it)
     return out
@@ -147,12 +149,14 @@ def main() -> int:
             live.append(Host(command, i == 0))
         names = live[0].record["cases"]
         times = [{name: [] for name in names} for _ in live]
-        for r in range(args.rounds):
-            for name in names:
-                order = range(len(live)) if r % 2 == 0 else reversed(range(len(live)))
-                for k in order:
-                    times[k][name].append(live[k].time(name))
-            print(f"  round {r + 1}: load average {os.getloadavg()[0]:.2f}", flush=True)
+        sizes = list(dict.fromkeys(name.split()[0] for name in names))
+        for size in sizes:      # all rounds of one image size, then the next: a bake keeps one size (its kept arrays)
+            for r in range(args.rounds):
+                for name in (n for n in names if n.split()[0] == size):
+                    order = range(len(live)) if r % 2 == 0 else reversed(range(len(live)))
+                    for k in order:
+                        times[k][name].append(live[k].time(name))
+                print(f"  {size} round {r + 1}: load average {os.getloadavg()[0]:.2f}", flush=True)
     finally:
         for host in live:
             host.close()
