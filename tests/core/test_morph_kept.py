@@ -82,7 +82,8 @@ def test_warp_pair_into_out_equals_the_pair_bit_for_bit():
 
 
 def test_bad_out_is_refused_naming_it():
-    """A wrong shape, dtype, a non-contiguous array or one of the inputs as out: ValueError naming out."""
+    """A wrong shape, dtype, a non-contiguous array, one of the inputs as out, or one array twice as warp_pair's
+    pair: ValueError naming out."""
     h, w = 40, 50
     s, t = pictures(h, w)
     spec = specs(h, w)[0]
@@ -92,6 +93,10 @@ def test_bad_out_is_refused_naming_it():
             morph.morph_frame(s, t, spec, 0.5, 0.5, out=bad)
     with pytest.raises(ValueError, match="out"):
         next(morph.morph_sequence(s, t, specs(h, w)[3], 5, out=t))
+    same = np.empty_like(s)
+    for spec in (spec, specs(h, w)[3]):
+        with pytest.raises(ValueError, match="out"):
+            morph.warp_pair(s, t, spec, 0.5, out=(same, same))
 
 
 def test_kept_arrays_are_bounded_and_follow_the_image_size():

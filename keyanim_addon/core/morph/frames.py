@@ -251,8 +251,8 @@ def warp_pair(source: np.ndarray, target: np.ndarray, spec: MorphSpec,
     C-contiguous float32 arrays of the images' shapes, receives them instead of new arrays (Baked Warps' loop
     passes the same pair every frame: no array of 8 MiB or more allocated per frame). DISSOLVE warps nothing and
     returns the images themselves, `out` untouched."""
-    if out is not None and len(out) != 2:
-        raise ValueError(f"out must be a pair of arrays, got {len(out)}")
+    if out is not None and (len(out) != 2 or np.may_share_memory(out[0], out[1])):
+        raise ValueError(f"out must be a pair of two separate arrays, got {len(out)} arrays")
     if spec.method == "DISSOLVE":
         return source, target
     mid = spec.shape_at(w)
