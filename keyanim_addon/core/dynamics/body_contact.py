@@ -35,7 +35,7 @@ from typing import Callable, Optional, Sequence
 import numpy as np
 
 from .joint_contact import even, pgs
-from .rigid import Trajectory, _bodies, _matrix, _state, free_rotation, max_steps
+from .rigid import Trajectory, _bodies, _matrix, _state, check_run, free_rotation
 
 MAX_BODIES = 16
 """Bodies in one group at most (the rows of a step are solved as one dense system)."""
@@ -235,15 +235,7 @@ def simulate(mass: np.ndarray, moments: np.ndarray, shapes: Sequence[Shape], cen
     if len(shapes) != nb:
         raise ValueError(f"shapes must list the {nb} bodies' shapes, got {len(shapes)}")
     x, v, q, w = _state(nb, centres, velocities, quats, omega)
-    g = np.asarray(gravity, dtype=np.float64).reshape(3)
-    if not np.isfinite(g).all():
-        raise ValueError("gravity must be finite")
-    if not (math.isfinite(h) and h > 0) or int(steps) != steps or steps < 1:
-        raise ValueError(f"time step must be positive and steps a positive integer, got {h!r}, {steps!r}")
-    steps = int(steps)
-    if steps > max_steps(nb):
-        raise ValueError(f"{steps} steps × {nb} bodies need {(steps + 1) * nb * 152 / 1e6:.0f} MB, over the 512 MB "
-                         f"budget (at most {max_steps(nb)} steps)")
+    g, steps = check_run(nb, gravity, h, steps)
     if ground is not None and not math.isfinite(float(ground)):
         raise ValueError(f"the ground height must be finite, got {ground!r}")
     e = np.broadcast_to(np.asarray(restitution, dtype=np.float64), (nb,)).copy()

@@ -47,7 +47,7 @@ import numpy as np
 
 from ..rotation import euler as _euler
 from . import joint_contact
-from .rigid import Trajectory, _bodies, _matrix, _state, free_rotation, max_steps
+from .rigid import Trajectory, _bodies, _matrix, _state, check_run, free_rotation
 from .rigid_contact import Surfaces
 
 KINDS = ("HINGE", "BALL", "SLIDER")
@@ -922,15 +922,7 @@ def simulate(mass: np.ndarray, moments: np.ndarray, centres: np.ndarray, velocit
     mass, moments = _bodies(mass, moments)
     nb = len(mass)
     x, v, q, w = _state(nb, centres, velocities, quats, omega)
-    g = np.asarray(gravity, dtype=np.float64).reshape(3)
-    if not np.isfinite(g).all():
-        raise ValueError("gravity must be finite")
-    if not (math.isfinite(h) and h > 0) or int(steps) != steps or steps < 1:
-        raise ValueError(f"time step must be positive and steps a positive integer, got {h!r}, {steps!r}")
-    steps = int(steps)
-    if steps > max_steps(nb):
-        raise ValueError(f"{steps} steps × {nb} bodies need {(steps + 1) * nb * 152 / 1e6:.0f} MB, over the 512 MB "
-                         f"budget (at most {max_steps(nb)} steps)")
+    g, steps = check_run(nb, gravity, h, steps)
     if not (math.isfinite(tolerance) and tolerance > 0) or max_iterations < 1:
         raise ValueError("the tolerance must be positive and max_iterations at least 1")
     nk = 0

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Callable, Optional
+from typing import Callable, Optional, Sequence
 
 import numpy as np
 
@@ -258,6 +258,21 @@ def _bodies(mass: np.ndarray, moments: np.ndarray) -> tuple[np.ndarray, np.ndarr
 def max_steps(bodies: int, budget_bytes: float = 512e6) -> int:
     """Largest step count whose stored trajectory ((4+3·5)·8 bytes per body and sample) fits the budget."""
     return int(budget_bytes // (19 * 8 * max(bodies, 1))) - 1
+
+
+def check_run(bodies: int, gravity: Sequence[float], h: float, steps: int) -> tuple[np.ndarray, int]:
+    """The gravity (3,) and step count of a run of `bodies` bodies, or ValueError naming what is not finite,
+    positive or within the trajectory's memory budget (`max_steps`)."""
+    g = np.asarray(gravity, dtype=np.float64).reshape(3)
+    if not np.isfinite(g).all():
+        raise ValueError("gravity must be finite")
+    if not (math.isfinite(h) and h > 0) or int(steps) != steps or steps < 1:
+        raise ValueError(f"time step must be positive and steps a positive integer, got {h!r}, {steps!r}")
+    steps = int(steps)
+    if steps > max_steps(bodies):
+        raise ValueError(f"{steps} steps × {bodies} bodies need {(steps + 1) * bodies * 152 / 1e6:.0f} MB, over the "
+                         f"512 MB budget (at most {max_steps(bodies)} steps)")
+    return g, steps
 
 
 def simulate(mass: np.ndarray, moments: np.ndarray, centres: np.ndarray, velocities: np.ndarray,

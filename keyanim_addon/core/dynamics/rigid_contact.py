@@ -28,7 +28,7 @@ from typing import Callable, Optional
 import numpy as np
 
 from . import collide, edge_contact
-from .rigid import Trajectory, _axis_rotation, _bodies, _matrix, _sequence, _state, max_steps
+from .rigid import Trajectory, _axis_rotation, _bodies, _matrix, _sequence, _state, check_run
 
 BISECTIONS = 24
 SETTLE = 1e-3
@@ -230,15 +230,7 @@ def simulate(mass: np.ndarray, moments: np.ndarray, hull: np.ndarray, centres: n
     if hull.ndim != 3 or hull.shape[0] != nb or hull.shape[2] != 3 or hull.shape[1] < 1 or not np.isfinite(hull).all():
         raise ValueError(f"hull must be finite (B, K, 3) vertices for B = {nb} bodies, got {hull.shape}")
     x, v, q, w = _state(nb, centres, velocities, quats, omega)
-    g = np.asarray(gravity, dtype=np.float64)
-    if not np.isfinite(g).all():
-        raise ValueError("gravity must be finite")
-    if not (math.isfinite(h) and h > 0) or int(steps) != steps or steps < 1:
-        raise ValueError("time step must be positive and steps a positive integer")
-    steps = int(steps)
-    if steps > max_steps(nb):
-        raise ValueError(f"{steps} steps × {nb} bodies need {(steps + 1) * nb * 152 / 1e6:.0f} MB, over the 512 MB "
-                         f"budget (at most {max_steps(nb)} steps)")
+    g, steps = check_run(nb, gravity, h, steps)
     e = np.broadcast_to(np.asarray(restitution, dtype=np.float64), (nb,)).copy()
     mu = np.broadcast_to(np.asarray(friction, dtype=np.float64), (nb,)).copy()
     if not ((e >= 0).all() and (e <= 1).all() and (mu >= 0).all() and np.isfinite(mu).all()):
