@@ -1,6 +1,6 @@
 """Baked Frames and Baked Maps write all or nothing, as Baked Warps does (test_morph_warps): a re-bake whose disk
 fills up part-way leaves the earlier bake's files byte for byte, no staging folder, and the file as it was; a first
-bake that fails leaves no morph folder."""
+bake that fails leaves no morph folder. And a bake leaves no whole-frame arrays of the core kept in Blender."""
 from __future__ import annotations
 
 import os
@@ -83,3 +83,13 @@ def test_a_staging_folder_left_by_a_killed_blender_is_not_baked_in(morph_files):
     (stale / "stale.exr").write_bytes(b"not this bake's")
     assert add_morph(tmp_path, "FEATURE", warp_mode="FRAMES") == {"FINISHED"}
     assert _files(folder) == [f"frame_{n:04d}.exr" for n in range(1, FRAMES + 1)]
+
+
+@pytest.mark.parametrize("mode", ["WARPS", "FRAMES"])
+def test_a_bake_leaves_no_kept_frame_arrays(morph_files, mode):
+    """The core keeps a mesh frame's pass-1 image between frames (sample.FRAME_ARRAYS, for Live Edit's drags);
+    a bake drops it when it ends, also when it fails."""
+    tmp_path, *_ = morph_files
+    kept = module("keyanim_addon.core.morph.sample").FRAME_ARRAYS
+    assert add_morph(tmp_path, "MESH", warp_mode=mode) == {"FINISHED"}
+    assert kept.kept_bytes() == 0

@@ -69,17 +69,20 @@ def bake_frames(source: bpy.types.Image, target: bpy.types.Image, spec: morph.Mo
     spec.check(w, h)
     stats = BakeStats()
     sequence = morph.morph_sequence(s, t, spec, frames, out=np.empty(s.shape, np.float32))  # one frame array
-    with staging.staged(directory) as folder:
-        for i in range(frames):
-            started = time.perf_counter()
-            n, image = next(sequence)
-            wrote = time.perf_counter()
-            stats.bytes_per_frame = exr.write_half_rgba(frame_path(folder, n), image)
-            stats.core_seconds += wrote - started
-            stats.write_seconds += time.perf_counter() - wrote
-            stats.frames += 1
-            if progress:
-                progress(i + 1, frames)
+    try:
+        with staging.staged(directory) as folder:
+            for i in range(frames):
+                started = time.perf_counter()
+                n, image = next(sequence)
+                wrote = time.perf_counter()
+                stats.bytes_per_frame = exr.write_half_rgba(frame_path(folder, n), image)
+                stats.core_seconds += wrote - started
+                stats.write_seconds += time.perf_counter() - wrote
+                stats.frames += 1
+                if progress:
+                    progress(i + 1, frames)
+    finally:
+        sample.FRAME_ARRAYS.release()          # the core's kept frame arrays: Live Edit keeps them, a bake not
     return frame_path(directory, 1), stats
 
 

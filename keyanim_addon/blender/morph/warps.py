@@ -19,7 +19,7 @@ from typing import Callable, Optional
 import bpy
 import numpy as np
 
-from ...core.morph import frames as morph
+from ...core.morph import frames as morph, sample
 from .. import compat
 from . import baked, exr, layout, nodes, staging
 from .layout import IMAGE_NODE_HEIGHT
@@ -69,19 +69,23 @@ def bake_warps(source: bpy.types.Image, target: bpy.types.Image, spec: morph.Mor
     stats = baked.BakeStats()
     numbers, warps, _ = morph.sequence_weights(spec, frames)
     kept = (np.empty(s.shape, np.float32), np.empty(t.shape, np.float32))     # one pair of arrays for all frames
-    with staging.staged(directory) as folder:
-        for i, (n, weight) in enumerate(zip(numbers, warps)):
-            started = time.perf_counter()
-            pair = warped(s, t, spec, float(weight), kept)
-            wrote = time.perf_counter()
-            stats.bytes_per_frame = write_pair(frame_path(folder, int(n)), pair)
-            stats.core_seconds += wrote - started
-            stats.write_seconds += time.perf_counter() - wrote
-            stats.frames += 1
-            if progress:
-                progress(i + 1, frames)
+    try:
+        with staging.staged(directory) as folder:
+            for i, (n, weight) in enumerate(zip(numbers, warps)):
+                started = time.perf_counter()
+                pair = warped(s, t, spec, float(weight), kept)
+                wrote = time.perf_counter()
+                stats.bytes_per_frame = write_pair(frame_path(folder, int(n)), pair)
+                stats.core_seconds += wrote - started
+                stats.write_seconds += time.perf_counter() - wrote
+                stats.frames += 1
+                if progress:
+                    progress(i + 1, frames)
+    finally:
+        sample.FRAME_ARRAYS.release()          # the core's kept frame arrays: Live Edit keeps them, a bake not
     tidy(directory, (PREFIX,), frames)
     return frame_path(directory, 1), stats, not opaque(s, t, spec)
+
 
 KEYANIM_PREFIXES = ("warps_", "frame_", "map_source_", "map_target_")
 """The numbered files KeyAnim's bakes write into a morph's folder (Baked Warps, Baked Frames, Baked Maps)."""
