@@ -371,7 +371,7 @@ class KEYANIM_OT_bake_rigid_body(modal.BackgroundBake, base.RigOperator):
                 nkeys = max(nkeys, joint_bake.write(h, times, values, self.tolerance))
                 obj[RECIPE] = first
         hits = f", {len(run.events)} limit hits" if any(h.limits is not None for h in hangs) else ""
-        deep = f", no vertex deeper than {run.penetration.max():.1e} behind the ground or a collider" \
+        deep = f", no vertex, edge or face deeper than {run.penetration.max():.1e} behind the ground or a collider" \
             if colliding else ""
         shared = "".join(dict.fromkeys(guard.shared_note(h.empty) for h in hangs))
         base.report(self, context, f"baked {len(objs)} jointed rigid bodies over frames {self.frame_start}-"
