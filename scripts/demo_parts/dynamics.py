@@ -1,13 +1,14 @@
 """Rigid bodies (course sections 6 and 8): a crate tumbling onto a ridge, a hinged chain swinging down onto the floor,
-a slab flipping in free flight.
+a box dropped onto another, a slab flipping in free flight.
 
 The crate is thrown spinning onto a triangular ridge on the floor (keyanim.bake_rigid_body with the ridge as a
 collider and the ground: its edges and faces meet the ridge's); three links hang from a bar by hinges
-(keyanim.add_joint) and fall from level, swinging down to the floor in one integration with their joints held; a
-racket-shaped slab spun about its middle axis in zero gravity turns over again and again (the Dzhanibekov effect:
-the course's torque-free tumbling). Everything is baked into location and quaternion keys (or the joints' keys), so the file
-plays without KeyAnim. The summary gets the deepest the crate went into the ridge and floor (evaluated through
-Blender's keys), the joints' residual and the slab's flips.
+(keyanim.add_joint) and fall from level, swinging down to the floor in one integration with their joints held; two
+boxes baked together, the upper one dropped onto the lower, come to rest stacked; a racket-shaped slab spun about its
+middle axis in zero gravity turns over again and again (the Dzhanibekov effect: the course's torque-free tumbling).
+Everything is baked into location and quaternion keys (or the joints' keys), so the file plays without KeyAnim. The
+summary gets the deepest the crate went into the ridge and floor (evaluated through Blender's keys), the joints'
+residual, the stack's gap and the slab's flips.
 """
 
 from __future__ import annotations
@@ -82,10 +83,11 @@ def _crate(demo, collection, origin) -> None:
     crate.keyanim_body.restitution, crate.keyanim_body.friction = 0.3, 0.6
     demo.api.bake_rigid_body(crate, 1, demo.frame_end, velocity=(1.9, 0.0, 0.5), angular_velocity=(0.0, -2.5, 0.8),
                              ground=True, ground_height=FLOOR, colliders=[ridge])
+    report = bpy.context.scene.keyanim.last_report.splitlines()
     deep = _deepest(crate, ridge, range(1, demo.frame_end + 1))
     demo.note(f"rigid bodies: a crate thrown onto a ridge (edges and faces against the ridge's) never deeper than "
               f"{deep:.1e} behind the ridge or the floor at any frame, through Blender's keys; "
-              f"{bpy.context.scene.keyanim.last_report.splitlines()[0] if bpy.context.scene.keyanim.last_report else ''}")
+              f"{report[0] if report else ''}")
 
 
 def _chain(demo, collection, origin) -> None:
@@ -103,6 +105,20 @@ def _chain(demo, collection, origin) -> None:
     report = bpy.context.scene.keyanim.last_report.splitlines()
     demo.note(f"jointed rigid bodies: three links on hinges swing down from level onto the floor; "
               f"{report[0] if report else ''}")
+
+
+def _stack(demo, collection, origin) -> None:
+    """Two boxes baked together: the upper one, turned, dropped onto the lower one, which stands on the floor."""
+    x, y, _ = origin
+    low = _box("KeyAnim Stack Low", collection, (0.8, 0.8, 0.8), (x, y, FLOOR + 0.4))
+    high = _box("KeyAnim Stack High", collection, (0.6, 0.6, 0.6), (x + 0.1, y, FLOOR + 2.4))
+    high.rotation_euler = (0.0, 0.0, 0.5)
+    for body in (low, high):
+        body.keyanim_body.restitution, body.keyanim_body.friction = 0.2, 0.6
+    demo.api.bake_rigid_body([low, high], 1, demo.frame_end, ground=True, ground_height=FLOOR)
+    bpy.context.scene.frame_set(demo.frame_end)
+    gap = (high.matrix_world.translation.z - 0.3) - (low.matrix_world.translation.z + 0.4)
+    demo.note(f"rigid bodies baked together: a box dropped onto another rests on it (gap {gap:+.1e} at the end)")
 
 
 def _racket(demo, collection, origin) -> None:
@@ -127,5 +143,6 @@ def build(demo) -> None:
     x, y, z = origin
     _crate(demo, collection, (x - 2.5, y, z))
     _chain(demo, collection, (x + 0.2, y + 2.2, z))
+    _stack(demo, collection, (x + 0.9, y - 1.4, z))
     _racket(demo, collection, (x - 0.5, y - 1.0, z))
     bpy.context.scene.frame_set(1)
