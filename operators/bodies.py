@@ -215,9 +215,10 @@ class KEYANIM_OT_bake_rigid_body(modal.BackgroundBake, base.RigOperator):
              step) -> tuple:
         """The bodies whose bounding spheres meet over the run integrated again together, colliding with each
         other and the ground (core.dynamics.body_contact), until no group meets another body (numpy only): the
-        trajectory, the contacts and impacts with theirs in place of the first run's, and the groups. A group whose
-        bounding spheres come near the box of the collider meshes' triangles (`read`) is refused (ValueError): its
-        bodies collide with the ground and each other only."""
+        trajectory, the contacts and impacts with theirs in place of the first run's, and the groups. A group
+        collides with the collider meshes' triangles (`read`) too (static or keyed, per step), where its bounding
+        spheres come near their box; body_contact refuses what it cannot solve (a body that is not convex, more than
+        its MAX_BODIES in a group)."""
         reach = np.array([float(np.linalg.norm(b.hull, axis=1).max()) for b in found])
         shapes: dict = {}
         solved: list = []
@@ -230,16 +231,13 @@ class KEYANIM_OT_bake_rigid_body(modal.BackgroundBake, base.RigOperator):
             for group in groups:
                 if group in solved:
                     continue
-                names = ", ".join(repr(found[k].obj.name) for k in group)
+                tris = None
                 if read is not None and read.names:
-                    tris = read.surfaces.triangles.reshape(-1, 3)
-                    near = np.maximum(tris.min(axis=0) - traj.centres[:, group], 0.0) \
-                        + np.maximum(traj.centres[:, group] - tris.max(axis=0), 0.0)
+                    flat = read.surfaces.triangles.reshape(-1, 3)
+                    near = np.maximum(flat.min(axis=0) - traj.centres[:, group], 0.0) \
+                        + np.maximum(traj.centres[:, group] - flat.max(axis=0), 0.0)
                     if (np.linalg.norm(near, axis=2) <= 1.01 * reach[group] + 1e-6).any():
-                        raise ValueError(f"{names} meet each other near the collider meshes "
-                                         f"{', '.join(map(repr, read.names))}: bodies that collide with each other "
-                                         "collide with each other and the ground, not yet with collider meshes "
-                                         "(bake them one by one with Collider ticked on the baked one)")
+                        tris = read.surfaces.triangles
                 for k in group:
                     if k not in shapes:
                         shapes[k] = body_contact.shape(found[k].hull, found[k].faces, repr(found[k].obj.name))
@@ -247,7 +245,7 @@ class KEYANIM_OT_bake_rigid_body(modal.BackgroundBake, base.RigOperator):
                     mass[group], moments[group], [shapes[k] for k in group], traj.centres[0, group],
                     traj.velocities[0, group], traj.quats[0, group], traj.omega[0, group], h, steps, g,
                     self.ground_height if self.ground else None, [settings[k][0] for k in group],
-                    [settings[k][1] for k in group], step=step)
+                    [settings[k][1] for k in group], step=step, triangles=tris)
                 t = run.trajectory
                 for name in ("centres", "velocities", "quats", "omega", "momentum"):
                     getattr(traj, name)[:, group] = getattr(t, name)
@@ -256,7 +254,9 @@ class KEYANIM_OT_bake_rigid_body(modal.BackgroundBake, base.RigOperator):
                 body_names = {k: found[k].obj.name for k in group}
                 contacts = [c for c in (contacts or []) if c["body"] not in body_names.values()] + [
                     {"frame": self.frame_start + t_hit * rate, "body": body_names[group[b]],
-                     "collider": "ground" if other < 0 else body_names[group[other]], "impulse": impulse}
+                     "collider": "ground" if other == body_contact.GROUND else body_names[group[other]]
+                     if other >= 0 else _nearest_collider(point, read.surfaces.triangles, read.owner, read.names,
+                                                          t_hit, h), "impulse": impulse}
                     for b, t_hit, point, normal, impulse, other in run.impacts]
             solved = groups
         return traj, contacts, impacts, solved

@@ -1,7 +1,7 @@
 """Free rigid bodies baked together by keyanim.bake_rigid_body collide with each other (core.dynamics.body_contact,
 issue 17): two boxes dropped one on the other, evaluated through Blender's keys at every frame, stack and are never
-inside each other (the separating-axis test on Blender's evaluated meshes); the contacts name the other body. Bodies
-that meet each other and a collider mesh, and a body that is not convex meeting another, are refused with nothing
+inside each other (the separating-axis test on Blender's evaluated meshes); the contacts name the other body; they
+stack on a floor mesh collider as on the ground. A body that is not convex meeting another is refused with nothing
 changed."""
 
 from __future__ import annotations
@@ -65,15 +65,39 @@ def test_two_boxes_baked_together_stack(keyanim, clean_scene, offset, turn):
     assert "High×Low" in report
 
 
+def test_two_boxes_stack_on_a_floor_mesh_collider(keyanim, clean_scene):
+    """Two 0.5 m boxes baked together onto a floor mesh given as a collider (a 2 × 2 × 0.2 m box, no ground option)
+    over 48 frames: at every frame, as Blender evaluates the keys, never inside each other or the floor by more than
+    1e-4 m (the separating-axis test on Blender's evaluated meshes; measured 4e-15 m), the upper one ends on the
+    lower's top within 1e-4 m, the lower on the floor; the contacts name the lower box as what the upper one hit."""
+    low, high = box("Low", (0.5, 0.5, 0.5)), box("High", (0.5, 0.5, 0.5))
+    low.location, high.location = (0.0, 0.0, 0.25), (0.1, -0.05, 1.05)
+    high.rotation_euler = (0.0, 0.0, 0.3)
+    floor = box("Floor", (2.0, 2.0, 0.2), (0.0, 0.0, -0.1))
+    start = time.perf_counter()
+    keyanim.bake_rigid_body([low, high], frame_start=1, frame_end=49, colliders=[floor], tolerance=1e-5,
+                            error_bound=0.01)
+    seconds = time.perf_counter() - start
+    scene = bpy.context.scene
+    depth = []
+    for f in range(1, 50):
+        scene.frame_set(f)
+        depth.append(max(boxes_depth(low, high), boxes_depth(low, floor), boxes_depth(high, floor)))
+    depth = np.array(depth)
+    contacts = json.loads(scene["keyanim_rigid_contacts"])
+    print(f"floor mesh stack: deepest {depth.max():.1e} m, upper's bottom {world_vertices(high)[:, 2].min():.7f} "
+          f"(0.5), lower's {world_vertices(low)[:, 2].min():.1e}; {seconds * 1000 / 48:.0f} ms a frame")
+    assert depth.max() <= 1e-4
+    assert abs(world_vertices(high)[:, 2].min() - 0.5) <= 1e-4 and abs(world_vertices(low)[:, 2].min()) <= 1e-4
+    assert {c["collider"] for c in contacts if c["body"] == "High"} == {"Low"}
+
+
 def test_meeting_bodies_that_cannot_be_solved_are_refused(keyanim, clean_scene):
-    """Two boxes that meet each other on a collider mesh (a floor box) are refused (bodies that collide with each
-    other do not yet collide with collider meshes), and so is a dented box (not convex) falling on another; the file
-    is unchanged. With the collider 3 m away they stack as on the ground alone (within 1e-9 m at every frame)."""
+    """A dented box (not convex) falling on another is refused, the file unchanged. With a floor collider 3 m away
+    two boxes stack as on the ground alone (within 1e-9 m at every frame)."""
     low, high = box("Low", (0.5, 0.5, 0.5)), box("High", (0.5, 0.5, 0.5))
     low.location, high.location = (0.0, 0.0, 0.25), (0.0, 0.0, 1.05)
     floor = box("Floor", (2.0, 2.0, 0.2), (0.0, 0.0, -0.1))
-    _refused(lambda: keyanim.bake_rigid_body([low, high], frame_end=30, colliders=[floor]),
-             "'Low', 'High' meet each other near the collider meshes 'Floor'.*not yet with collider meshes")
     floor.location.x = 3.0
     bpy.context.view_layer.update()
     keyanim.bake_rigid_body([low, high], frame_end=30, ground=True, colliders=[floor])

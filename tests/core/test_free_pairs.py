@@ -179,3 +179,100 @@ def test_bad_input_is_refused():
     with pytest.raises(ValueError, match="inside each other"):
         BC.simulate(mass, moments, shapes, [(0, 0, 0), (0.5, 0.2, 0.1)], np.zeros((2, 3)),
                     np.tile([1.0, 0, 0, 0], (2, 1)), np.zeros((2, 3)), H, 10)
+
+
+def tris_of(size, centre) -> np.ndarray:
+    """A box's 12 triangles (12, 3, 3) about `centre`: a collider given as triangles."""
+    c, f = box(size)
+    return (c + np.array(centre))[f]
+
+
+def convex_depth(va: np.ndarray, vb: np.ndarray, axes: np.ndarray) -> float:
+    """How deep two convex vertex sets are inside each other along the candidate separating axes (≤ 0: apart)."""
+    axes = axes[np.linalg.norm(axes, axis=1) > 1e-9]
+    axes = axes / np.linalg.norm(axes, axis=1, keepdims=True)
+    pa, pb = va @ axes.T, vb @ axes.T
+    return float((np.minimum(pa.max(0), pb.max(0)) - np.maximum(pa.min(0), pb.min(0))).min())
+
+
+@pytest.mark.parametrize("offset, turn, restitution", [((0.0, 0.0), 0.0, 0.0), ((0.15, -0.1), 0.3, 0.5)])
+def test_two_boxes_stack_on_a_floor_given_as_triangles(offset, turn, restitution):
+    """The stack of test_two_boxes_dropped_one_on_the_other_rest_stacked on a floor given as the 12 triangles of a
+    4 × 4 × 0.2 m box (its top at 0) instead of the ground option: never inside each other or the floor by more than
+    1e-9 m (separating axes; the lower box's lowest corner; measured 1e-15 m), resting stacked, and the end state
+    that of the ground option within 1e-9 m (measured 9e-15 m)."""
+    sizes = [(1.0, 1.0, 1.0), (1.0, 1.0, 1.0)]
+    mass, moments, shapes = bodies(sizes)
+    start = ([(0, 0, 0.5), (offset[0], offset[1], 2.0)], np.zeros((2, 3)), [yaw(0.0), yaw(turn)], np.zeros((2, 3)))
+    floor = tris_of((4.0, 4.0, 0.2), (0.0, 0.0, -0.1))
+    mesh = BC.simulate(mass, moments, shapes, *start, H, 384, restitution=restitution, friction=0.5, triangles=floor)
+    plane = BC.simulate(mass, moments, shapes, *start, H, 384, ground=0.0, restitution=restitution, friction=0.5)
+    t = mesh.trajectory
+    deep = max(sat_depth(mesh, sizes, 0, 1).max(), -lowest(mesh, sizes[0], 0).min())
+    off = np.abs(t.centres[-1] - plane.trajectory.centres[-1]).max()
+    print(f"floor mesh {offset} {turn} e={restitution}: deepest {deep:.1e} m, end off the ground option's by "
+          f"{off:.1e} m, speed {np.abs(t.velocities[-1]).max():.1e}")
+    assert deep <= 1e-9
+    assert abs(lowest(mesh, sizes[1], 1)[-1] - 1.0) <= 1e-9 and abs(lowest(mesh, sizes[0], 0)[-1]) <= 1e-9
+    assert off <= 1e-9 and np.abs(t.velocities[-1]).max() <= 1e-9
+    assert BC.COLLIDER not in {i[5] for i in plane.impacts}
+
+
+def test_two_boxes_tumbling_onto_a_ridge_do_not_sink_into_it():
+    """Two 0.4 m boxes, spinning (1 and 2.2 rad/s), dropped one above the other onto a ridge (a triangular prism
+    1.2 m wide, 0.5 m high, 3 m long, given as 8 triangles) over the ground, e = 0: they hit the ridge, each other
+    and the ground, and never sink into the ridge by more than 1e-4 m (the separating-axis depth of each box and
+    the prism; the rotation's second-order error over a step at up to 10 rad/s is 5e-4 m; measured 3.5e-5 m) nor
+    into each other (measured apart). Taking a triangle's outside as the side the body's centre is on alone (a box
+    straddling the apex) pushed a box through the other slope: 2.2e-2 m deep, then flung 13 m away."""
+    w, height, length = 1.2, 0.5, 3.0
+    pv = np.array([[-w / 2, -length / 2, 0], [-w / 2, length / 2, 0], [w / 2, -length / 2, 0],
+                   [w / 2, length / 2, 0], [0, -length / 2, height], [0, length / 2, height]])
+    tris = [pv[[a, b, c]] for q in ((0, 2, 3, 1), (0, 4, 5, 1), (2, 3, 5, 4)) for a, b, c in
+            ((q[0], q[1], q[2]), (q[0], q[2], q[3]))] + [pv[[0, 2, 4]], pv[[1, 3, 5]]]
+    sizes = [(0.4, 0.4, 0.4), (0.4, 0.4, 0.4)]
+    mass, moments, shapes = bodies(sizes)
+    tilt = [math.cos(0.2), math.sin(0.2) * 0.6, math.sin(0.2) * 0.8, 0.0]
+    run = BC.simulate(mass, moments, shapes, [(0.1, 0, 1.0), (0.05, 0.05, 1.5)], np.zeros((2, 3)), [yaw(0.0), tilt],
+                      [(1, 0, 0), (0, 2, 1)], H, 480, ground=0.0, restitution=0.0, friction=0.3,
+                      triangles=np.array(tris))
+    t = run.trajectory
+    c, _ = box(sizes[0])
+    normals = np.cross(pv[[2, 4, 2]] - pv[[0, 0, 4]], pv[[1, 1, 3]] - pv[[0, 0, 4]])
+    ridge_edges = np.array([pv[4] - pv[0], pv[2] - pv[0], pv[1] - pv[0], pv[4] - pv[2]])
+    deep = []
+    for s in range(len(t.times)):
+        for b in range(2):
+            r = quat_to_matrix(t.quats[s, b])
+            axes = np.concatenate([r.T, normals, np.cross(r.T[:, None], ridge_edges[None]).reshape(-1, 3)])
+            deep.append(convex_depth(t.centres[s, b] + c @ r.T, pv, axes))
+    hit = {i[5] for i in run.impacts}
+    print(f"ridge: deepest {max(deep):.1e} m into the ridge, {sat_depth(run, sizes, 0, 1).max():.1e} into each "
+          f"other; impacts with {hit}")
+    assert max(deep) <= 1e-4 and sat_depth(run, sizes, 0, 1).max() <= 1e-4
+    assert {BC.COLLIDER, 0, 1} <= hit
+    assert max(deep) > -1e-3                 # they did land on it
+
+
+def test_a_keyed_platform_lifts_a_resting_stack():
+    """Two 0.5 m boxes stacked at rest on a 2 × 2 × 0.2 m platform given as triangles, keyed to rise 0.5 m at
+    0.5 m/s from t = 0.5 s (its triangles per step, moving linearly between the step ends) and stop: the stack
+    rides on it, never inside the platform or each other by more than 1e-6 m (measured 3e-16 m), and ends on top of
+    it, 0.5 m higher, within 1e-6 m (measured 0 m), still."""
+    sizes = [(0.5, 0.5, 0.5), (0.5, 0.5, 0.5)]
+    mass, moments, shapes = bodies(sizes)
+    steps = 384
+    time = H * np.arange(steps + 1)
+    lift = np.clip(0.5 * (time - 0.5), 0.0, 0.5)
+    floor = tris_of((2.0, 2.0, 0.2), (0.0, 0.0, -0.1))
+    moving = floor[None] + lift[:, None, None, None] * np.array([0.0, 0.0, 1.0])
+    run = BC.simulate(mass, moments, shapes, [(0, 0, 0.25), (0.05, 0, 0.75)], np.zeros((2, 3)),
+                      [yaw(0.0), yaw(0.2)], np.zeros((2, 3)), H, steps, restitution=0.0, friction=0.5,
+                      triangles=moving)
+    t = run.trajectory
+    below = lift - lowest(run, sizes[0], 0)
+    deep = max(sat_depth(run, sizes, 0, 1).max(), below.max())
+    end = np.abs(t.centres[-1, :, 2] - np.array([0.75, 1.25])).max()
+    print(f"platform: deepest {deep:.1e} m, end heights off by {end:.1e} m, speed {np.abs(t.velocities[-1]).max():.1e}")
+    assert deep <= 1e-6 and end <= 1e-6
+    assert np.abs(t.velocities[-1]).max() <= 1e-6

@@ -24,6 +24,18 @@ parallel, along the lines' common normal turned, where it lies past one edge's c
 body's face), to that face's normal; the vertices of every body against the ground. Equal boxes
 stacked exactly edge on edge are met by their corners on the faces and the crossing edges; parallel edges leave the
 contact to the corners.
+
+With `triangles` (the colliders' triangles, static or per step end, of infinite mass) the same solve has three
+more kinds of rows, b = COLLIDER: each body vertex against the triangles near it (`rigid_contact.tri_distances`,
+the outside the side the body's centre is on, or the vertex's own where it lies more than `SIDE` of the body's reach
+behind the plane by that side: a box across a ridge), each sharp edge of the body against each sharp edge of the
+triangles (the lines' common normal into the body, turned to the body face's normal past the edge's cone, counted
+while the triangles beside the collider's edge lie behind it across that normal) and each sharp vertex of the
+triangles against each face of the body (`edge_contact`'s features and pairs on the triangles' broadphase, padded
+by the body's travel and the triangles' speed over the step). A moving triangle's velocity (its centroid's over the
+step) enters the row's rate, normal and tangential, so a platform carries what rests on it; a keyed collider's
+features are those of its first sample; a feature behind a triangle by more than a quarter of the body's thickness
+is past the body's far side and no row.
 """
 
 from __future__ import annotations
@@ -34,8 +46,10 @@ from typing import Callable, Optional, Sequence
 
 import numpy as np
 
+from . import edge_contact
 from .joint_contact import even, pgs
 from .rigid import Trajectory, _bodies, _matrix, _state, check_run, free_rotation
+from .rigid_contact import Surfaces, tri_distances
 
 MAX_BODIES = 16
 """Bodies in one group at most (the rows of a step are solved as one dense system)."""
@@ -48,6 +62,9 @@ ENDS = 1e-3
 PARALLEL = 1e-3
 CONE = 1e-3
 TIE = 1e-7
+SIDE = 1e-2
+"""How far (of the body's reach) a vertex may lie behind a collider triangle's plane, by the side its body's centre is
+on, and still take that side as the outside."""
 
 
 @dataclass
@@ -62,6 +79,8 @@ class Shape:
     edge_normals: np.ndarray
     reach: float
     thickness: float
+    faces: Optional[np.ndarray] = None
+    """The outward-wound triangles (F, 3) as vertex indices (the colliders' edge and face pairs read them)."""
 
 
 def shape(hull: np.ndarray, faces: np.ndarray, name: str = "body") -> Shape:
@@ -102,7 +121,7 @@ def shape(hull: np.ndarray, faces: np.ndarray, name: str = "body") -> Shape:
     sharp = np.einsum("ij,ij->i", n1, n2) < 1.0 - 1e-8
     width = (v @ normals.T - offsets).min(axis=0)
     shp = Shape(v, normals, offsets, e_idx[sharp], np.stack([n1[sharp], n2[sharp]], axis=1), reach,
-                float(-width.max()))
+                float(-width.max()), f)
     if max(len(shp.verts), len(shp.normals), len(shp.edges)) > MAX_FEATURES:
         raise ValueError(f"{name} has {len(shp.verts)} vertices, {len(shp.normals)} face planes and {len(shp.edges)} "
                          f"sharp edges: more than {MAX_FEATURES} of one kind is over the budget of bodies that "
@@ -112,38 +131,46 @@ def shape(hull: np.ndarray, faces: np.ndarray, name: str = "body") -> Shape:
 
 @dataclass
 class PairRun:
-    """A run: the trajectory, every impact (body, time, point, normal, impulse, other body or −1 for the ground)
+    """A run: the trajectory, every impact (body, time, point, normal, impulse, other body, GROUND or COLLIDER)
     and the deepest penetration per sample (a vertex inside another body or below the ground; ≤ 0: none)."""
     trajectory: Trajectory
     impacts: list = field(default_factory=list)
     penetration: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
 
+GROUND, COLLIDER = -1, -2
+"""The other side of a row that is no body: the level ground, a collider triangle (both of infinite mass)."""
+_NAMES = ("a", "b", "n", "pa", "pb", "gap", "e", "mu", "vel")
+
+
 class _Rows:
-    """The contact rows of one step: the two bodies (b = −1: the ground), normal (out of b), the points on a and
-    b, the gap, restitution and friction."""
+    """The contact rows of one step: the two bodies (b = GROUND or COLLIDER: no body), normal (out of b), the points
+    on a and b, the gap, restitution, friction and the velocity of b's point where b is a collider triangle (it
+    enters the row's rate: the gap closes at n·(a's point's velocity − the triangle's))."""
 
     def __init__(self):
-        self.a, self.b, self.n, self.pa, self.pb, self.gap, self.e, self.mu = ([] for _ in range(8))
+        for name in _NAMES:
+            setattr(self, name, [])
 
-    def add(self, a: int, b: int, n: np.ndarray, pa: np.ndarray, pb: np.ndarray, gap: np.ndarray, e: float,
-            mu: float) -> None:
+    def add(self, a: "int | np.ndarray", b: int, n: np.ndarray, pa: np.ndarray, pb: np.ndarray, gap: np.ndarray,
+            e: "float | np.ndarray", mu: "float | np.ndarray", vel: Optional[np.ndarray] = None) -> None:
         if len(gap):
             k = len(gap)
-            self.a.append(np.full(k, a))
+            self.a.append(np.broadcast_to(a, (k,)).astype(int))
             self.b.append(np.full(k, b))
             self.n.append(n)
             self.pa.append(pa)
             self.pb.append(pb)
             self.gap.append(gap)
-            self.e.append(np.full(k, e))
-            self.mu.append(np.full(k, mu))
+            self.e.append(np.broadcast_to(e, (k,)).astype(np.float64))
+            self.mu.append(np.broadcast_to(mu, (k,)).astype(np.float64))
+            self.vel.append(np.zeros((k, 3)) if vel is None else vel)
 
     def done(self) -> bool:
         """Concatenate; False if there are no rows."""
         if not self.a:
             return False
-        for name in ("a", "b", "n", "pa", "pb", "gap", "e", "mu"):
+        for name in _NAMES:
             setattr(self, name, np.concatenate(getattr(self, name)))
         return True
 
@@ -217,16 +244,165 @@ def _edge_rows(sa: Shape, sb: Shape, pa: np.ndarray, pb: np.ndarray, ra: np.ndar
     return n[keep], qa[keep], qb[keep], gap[keep]
 
 
+class _Colliders:
+    """The colliders' triangles per step (S, T, 3, 3), S = 1 static, and their features against the bodies': each
+    body's vertices against the triangles (the side its centre is on at the step's start is the outside), its sharp
+    edges against the triangles' sharp edges and the triangles' sharp vertices against its faces
+    (`edge_contact`'s pairs on the triangles' broadphase). A feature behind a triangle by more than a quarter of the
+    body's thickness is past the body's far side and no row."""
+
+    def __init__(self, triangles: np.ndarray, shapes: Sequence[Shape], steps: int):
+        tris = np.asarray(triangles, dtype=np.float64)
+        if tris.ndim == 3:
+            tris = tris[None]
+        if tris.ndim != 4 or tris.shape[2:] != (3, 3) or len(tris) not in (1, steps + 1) or tris.shape[1] < 1 \
+                or not np.isfinite(tris).all():
+            raise ValueError(f"triangles must be finite (T, 3, 3) or ({steps + 1}, T, 3, 3) per step, got shape "
+                             f"{tris.shape}")
+        self.surf = Surfaces(None, tris)
+        self.cf = edge_contact.collider_features(tris[0])
+        self.sides = edge_contact.collider_edge_sides(tris[0])
+        """Per collider sharp edge its two triangles and their corners opposite it (the collider's side of it)."""
+        self.edge_of = {tuple(k): e for e, k in enumerate(self.cf.edge_ref.tolist())}
+        k = max(len(s.verts) for s in shapes)
+        local = np.stack([s.verts[np.minimum(np.arange(k), len(s.verts) - 1)] for s in shapes])
+        self.local = local
+        """Each body's vertices (B, K, 3) in its principal frame, padded by repeating its last one."""
+        self.bf = edge_contact.body_features(local, [s.faces for s in shapes])
+        self.ids = np.arange(len(shapes))
+        self.deep = 0.25 * np.array([s.thickness for s in shapes])
+        self.reach = np.array([s.reach for s in shapes])
+
+    def at(self, i: int) -> np.ndarray:
+        """The triangles (T, 3, 3) at the start of step i."""
+        return self.surf.triangles[min(i, len(self.surf.triangles) - 1)]
+
+    def motion(self, i: int, h: float) -> tuple[np.ndarray, float]:
+        """Each triangle's velocity (T, 3) over step i (its centroid's) and the largest corner speed."""
+        last = max(len(self.surf.triangles) - 2, 0)
+        return self.surf.velocity(min(i, last), h), self.surf.speed(min(i, last), h)
+
+    def rows(self, rows: _Rows, world: list, x: np.ndarray, r: np.ndarray, travel: np.ndarray, i: int, h: float,
+             e: np.ndarray, mu: np.ndarray) -> None:
+        """Add step i's rows (b = COLLIDER) to `rows`: every feature pair within the bodies' `travel` (B,) and
+        the triangles' own motion over the step of touching."""
+        tris = self.at(i)
+        vel, speed = self.motion(i, h)
+        pad = travel + speed * h
+        grid = self.surf.grid(min(i, max(len(self.surf.triangles) - 2, 0)))
+        p = np.concatenate([w[0] for w in world])
+        owner = np.concatenate([np.full(len(w[0]), b) for b, w in enumerate(world)])
+        pv, pt = grid.pairs(p - pad[owner, None], p + pad[owner, None])
+        if len(pv):
+            t = tris[pt]
+            d, n, _ = tri_distances(p[pv], t, self._sides(p[pv], x[owner[pv]], t, owner[pv]))
+            ob = owner[pv]
+            keep = (d < pad[ob]) & (d > -self.deep[ob])
+            ob, k = ob[keep], pv[keep]
+            rows.add(ob, COLLIDER, n[keep], p[k], p[k], d[keep], e[ob], mu[ob], vel[pt[keep]])
+        v = x[:, None, :] + np.einsum("bij,bkj->bki", r, self.local)
+        pb, pt = grid.pairs(v.min(axis=1) - pad[:, None], v.max(axis=1) + pad[:, None])
+        if not len(pb):
+            return
+        cp = edge_contact.pairs(self.bf, self.cf, self.ids, v, v, tris[None], pb, pt, pad, pad)
+        if len(cp.eb):
+            n, pa, pb, d = self._edges(v, tris, cp)
+            keep = np.isfinite(d) & (d < pad[cp.eb]) & (d >= -self.deep[cp.eb])
+            b = cp.eb[keep]
+            rows.add(b, COLLIDER, n[keep], pa[keep], pb[keep], d[keep], e[b], mu[b], vel[cp.et[keep]])
+        if len(cp.fb):
+            d, _, _, n, q = edge_contact.face_distances(self.bf, self.ids, v, tris[None], cp)
+            keep = np.isfinite(d) & (d < pad[cp.fb]) & (d >= -self.deep[cp.fb])
+            b = cp.fb[keep]
+            rows.add(b, COLLIDER, n[keep], q[keep] + d[keep, None] * n[keep], q[keep], d[keep], e[b], mu[b],
+                     vel[cp.ft[keep]])
+
+    def _edges(self, v: np.ndarray, tris: np.ndarray, cp) -> tuple[np.ndarray, ...]:
+        """Per edge pair (the body's sharp edge, the collider's): the normal into the body, the closest points on
+        the body's edge and the collider's, the gap (+inf where the closest points of the lines are not inside both
+        segments or the edges are parallel). The lines' common normal, turned into the body; where it lies past the
+        body edge's cone (the collider's edge lies across a face of the body, the body tilted over it), that face's
+        normal, as `_edge_rows` does between bodies."""
+        ev = self.bf.edges[cp.eb, cp.es]
+        b = cp.eb
+        p0, p1 = v[b, ev[:, 0]], v[b, ev[:, 1]]
+        q0, q1 = tris[cp.et, cp.ea], tris[cp.et, cp.ec]
+        u, w, r = p1 - p0, q1 - q0, p0 - q0
+        aa, cc = np.einsum("ij,ij->i", u, u), np.einsum("ij,ij->i", w, w)
+        bb, dd, ee = np.einsum("ij,ij->i", u, w), np.einsum("ij,ij->i", u, r), np.einsum("ij,ij->i", w, r)
+        den = aa * cc - bb * bb
+        ok = den > PARALLEL * PARALLEL * aa * cc
+        den = np.where(ok, den, 1.0)
+        s = (bb * ee - cc * dd) / den
+        t = (aa * ee - bb * dd) / den
+        ok &= (s > ENDS) & (s < 1 - ENDS) & (t > ENDS) & (t < 1 - ENDS)
+        pa, pb = p0 + s[:, None] * u, q0 + t[:, None] * w
+        n = np.cross(u, w)
+        n /= np.maximum(np.linalg.norm(n, axis=1), 1e-300)[:, None]
+        # the two faces beside the body's edge: directions away from it along them, and their outward normals
+        side = [v[b, ev[:, k]] - p0 for k in (2, 3)]
+        side = [f - (np.einsum("ij,ij->i", f, u) / aa)[:, None] * u for f in side]
+        side = [f / np.maximum(np.linalg.norm(f, axis=1), 1e-300)[:, None] for f in side]
+        out = []
+        for f, other in ((side[0], side[1]), (side[1], side[0])):
+            m = np.cross(u, f)
+            m /= np.maximum(np.linalg.norm(m, axis=1), 1e-300)[:, None]
+            out.append(m * np.where(np.einsum("ij,ij->i", m, other) > 0, -1.0, 1.0)[:, None])
+        out = np.stack(out, axis=1)
+        n *= np.where(np.einsum("ij,ij->i", n, side[0] + side[1]) < 0, -1.0, 1.0)[:, None]
+        past = (np.einsum("ij,ij->i", n, side[0]) < -CONE) | (np.einsum("ij,ij->i", n, side[1]) < -CONE)
+        k = np.einsum("ij,ikj->ik", -n, out).argmax(axis=1)
+        n = np.where(past[:, None], -out[np.arange(len(n)), k], n)
+        # the collider's triangles beside its edge must lie behind the plane through the edge across n (else one of
+        # its faces meets the body's edge first: the body's vertices' rows hold that)
+        sides = self.sides[[self.edge_of[k] for k in zip(cp.et.tolist(), cp.ea.tolist(), cp.ec.tolist())]]
+        for k in (0, 1):
+            g = tris[sides[:, k, 0], sides[:, k, 1]] - q0
+            g = g - (np.einsum("ij,ij->i", g, w) / cc)[:, None] * w
+            g /= np.maximum(np.linalg.norm(g, axis=1), 1e-300)[:, None]
+            ok &= np.einsum("ij,ij->i", n, g) <= CONE
+        gap = np.where(ok, np.einsum("ij,ij->i", n, pa - pb), np.inf)
+        return n, pa, pb, gap
+
+    def _sides(self, p: np.ndarray, centre: np.ndarray, t: np.ndarray, owner: np.ndarray) -> np.ndarray:
+        """The outside (±1) of each (vertex p, triangle t) pair: the side the vertex's body centre is on, unless
+        the vertex lies behind the triangle's plane by that side by more than `SIDE` of its body's reach (a body
+        across a ridge, its centre beyond the plane of one slope while its vertex is over that slope): then the
+        vertex's own side (vertices never end a step that far behind a triangle)."""
+        face = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
+        face /= np.maximum(np.linalg.norm(face, axis=1), 1e-300)[:, None]
+        side = np.sign(np.einsum("ij,ij->i", centre - t[:, 0], face))
+        side = np.where(side == 0, 1.0, side)
+        own = np.einsum("ij,ij->i", p - t[:, 0], face)
+        return np.where(side * own < -SIDE * self.reach[owner], -side, side)
+
+    def deepest(self, world: list, x: np.ndarray, i: int) -> float:
+        """How deep the deepest body vertex is behind a triangle at the start of step i (within a quarter of its
+        body's thickness; the outside is the side its centre is on; 0: none)."""
+        tris = self.at(i)
+        grid = self.surf.grid(min(i, max(len(self.surf.triangles) - 2, 0)))
+        p = np.concatenate([w[0] for w in world])
+        owner = np.concatenate([np.full(len(w[0]), b) for b, w in enumerate(world)])
+        pv, pt = grid.pairs(p, p)
+        if not len(pv):
+            return 0.0
+        t = tris[pt]
+        d, _, _ = tri_distances(p[pv], t, self._sides(p[pv], x[owner[pv]], t, owner[pv]))
+        d = d[d > -self.deep[owner[pv]]]
+        return float(max(-d.min(initial=0.0), 0.0))
+
+
 def simulate(mass: np.ndarray, moments: np.ndarray, shapes: Sequence[Shape], centres: np.ndarray,
              velocities: np.ndarray, quats: np.ndarray, omega: np.ndarray, h: float, steps: int,
              gravity: Sequence[float] = (0.0, 0.0, -9.81), ground: Optional[float] = None,
              restitution: "float | Sequence[float]" = 0.5, friction: "float | Sequence[float]" = 0.5,
              rest_speed: Optional[float] = None, t0: float = 0.0,
-             step: Callable[[int], None] = lambda done: None) -> PairRun:
+             step: Callable[[int], None] = lambda done: None, triangles: Optional[np.ndarray] = None) -> PairRun:
     """Integrate B free bodies (principal moments, `shapes` from `shape`, quats principal frame → world, omega the
-    world angular velocity) for `steps` steps of h under gravity, colliding with each other and, with `ground`, a
-    level ground at that height: each step gravity's kick, the contacts' impulses, the free flight (the exact-axis
-    rotation splitting of order 4)."""
+    world angular velocity) for `steps` steps of h under gravity, colliding with each other, with `ground` a level
+    ground at that height and with `triangles` the colliders' triangles ((T, 3, 3) static, or (steps + 1, T, 3, 3)
+    at the step ends, moving linearly between them; two-sided, of infinite mass): each step gravity's kick, the
+    contacts' impulses, the free flight (the exact-axis rotation splitting of order 4)."""
     mass, moments = _bodies(mass, moments)
     nb = len(mass)
     if nb > MAX_BODIES:
@@ -246,6 +422,7 @@ def simulate(mass: np.ndarray, moments: np.ndarray, shapes: Sequence[Shape], cen
     if (norm < 1e-12).any():
         raise ValueError("zero quaternion: it describes no rotation")
     q = q / norm
+    coll = _Colliders(triangles, shapes, steps) if triangles is not None else None
     m = np.einsum("bji,bj->bi", _matrix(q), w) * moments
     slow = rest_speed if rest_speed is not None else 2.0 * float(np.linalg.norm(g)) * h + 1e-9
     reach = np.array([s.reach for s in shapes])
@@ -258,18 +435,18 @@ def simulate(mass: np.ndarray, moments: np.ndarray, shapes: Sequence[Shape], cen
         out.centres[i], out.velocities[i], out.quats[i] = x, v, q
         out.omega[i] = np.einsum("bij,bj->bi", r, m / moments)
         out.momentum[i] = np.einsum("bij,bj->bi", r, m)
-        run.penetration[i] = _deepest(shapes, x, r, ground)
+        run.penetration[i] = _deepest(shapes, x, r, ground, coll, i)
 
     record(0)
     if run.penetration[0] > 1e-6 * (1.0 + float(reach.max())):
-        raise ValueError(f"two bodies (or a body and the ground) start {run.penetration[0]:.3g} inside each other: "
-                         "move them apart")
+        raise ValueError(f"two bodies (or a body and the ground or a collider) start {run.penetration[0]:.3g} "
+                         "inside each other: move them apart")
     for i in range(steps):
         v += g * h
         r = _matrix(q)
         inv_i = np.einsum("bij,bj,bkj->bik", r, 1.0 / moments, r)
         wv = np.einsum("bij,bj->bi", r, m / moments)
-        rows = _rows(shapes, x, r, v, wv, ground, e, mu, h, float(np.linalg.norm(g)))
+        rows = _rows(shapes, x, r, v, wv, ground, e, mu, h, float(np.linalg.norm(g)), coll, i)
         if rows is not None:
             du = _solve(rows, mass, inv_i, x, v, wv, h, slow)
             if du is not None:
@@ -287,8 +464,9 @@ def simulate(mass: np.ndarray, moments: np.ndarray, shapes: Sequence[Shape], cen
 
 
 def _rows(shapes: Sequence[Shape], x: np.ndarray, r: np.ndarray, v: np.ndarray, wv: np.ndarray,
-          ground: Optional[float], e: np.ndarray, mu: np.ndarray, h: float, g: float) -> Optional[_Rows]:
-    """Every contact row of the step: what each body can travel in it (twice its speed, spin and gravity over h)
+          ground: Optional[float], e: np.ndarray, mu: np.ndarray, h: float, g: float,
+          coll: Optional[_Colliders] = None, i: int = 0) -> Optional[_Rows]:
+    """Every contact row of step i: what each body can travel in it (twice its speed, spin and gravity over h)
     decides which features are near enough."""
     nb = len(shapes)
     reach = np.array([s.reach for s in shapes])
@@ -301,8 +479,10 @@ def _rows(shapes: Sequence[Shape], x: np.ndarray, r: np.ndarray, v: np.ndarray, 
             z = world[b][0][:, 2] - ground
             near = z < travel[b]
             k = int(near.sum())
-            rows.add(b, -1, np.tile([0.0, 0.0, 1.0], (k, 1)), world[b][0][near], world[b][0][near], z[near], e[b],
-                     mu[b])
+            rows.add(b, GROUND, np.tile([0.0, 0.0, 1.0], (k, 1)), world[b][0][near], world[b][0][near], z[near],
+                     e[b], mu[b])
+    if coll is not None:
+        coll.rows(rows, world, x, r, travel, i, h, e, mu)
     for a in range(nb):
         for b in range(a + 1, nb):
             pad = travel[a] + travel[b]
@@ -344,7 +524,8 @@ def _solve(rows: _Rows, mass: np.ndarray, inv_i: np.ndarray, x: np.ndarray, v: n
     wmat = wmat.reshape(6 * nb, 6 * nb)
     u = np.concatenate([v, wv], axis=1).reshape(-1)
     jn = _jacobian(rows, rows.n, x, nb)
-    rate = jn @ u
+    moving = np.einsum("ij,ij->i", rows.n, rows.vel)       # a collider triangle's own rate along the normal
+    rate = jn @ u - moving
     hit = (rate < -slow) & (rows.gap + rate * h < 0.0)
     pair = np.minimum(rows.a, rows.b) * (nb + 1) + np.maximum(rows.a, rows.b)
     hit = (rate < -slow) & np.isin(pair, pair[hit])   # a pair that hits bounces on all its arriving rows at once
@@ -366,13 +547,14 @@ def _solve(rows: _Rows, mass: np.ndarray, inv_i: np.ndarray, x: np.ndarray, v: n
         t2 = np.cross(n, t1)
         sub = _Rows()
         sub.a, sub.b, sub.pa, sub.pb = (np.repeat(getattr(rows, k)[fr], 2, axis=0) for k in ("a", "b", "pa", "pb"))
-        jt = _jacobian(sub, np.stack([t1, t2], axis=1).reshape(-1, 3), x, nb)
-        ut = jt @ (u + wmat @ total)
+        dirs = np.stack([t1, t2], axis=1).reshape(-1, 3)
+        jt = _jacobian(sub, dirs, x, nb)
+        ut = jt @ (u + wmat @ total) - np.einsum("ij,ij->i", dirs, np.repeat(rows.vel[fr], 2, axis=0))
         at = jt @ wmat @ jt.T
         lt = pgs(at, ut, np.zeros(len(ut)), rows.mu[fr] * -lam[fr], sweeps=FRICTION_SWEEPS,
                  scale=float(np.diag(at).max()))
         total = total + jt.T @ lt
-        lam2 = _pushes(a, -(jn @ (u + wmat @ total)), -want, free)
+        lam2 = _pushes(a, -(jn @ (u + wmat @ total) - moving), -want, free)
         total = total - jn.T @ lam2
         lam = lam + lam2
     du = (wmat @ total).reshape(nb, 2, 3)
@@ -406,7 +588,8 @@ def _pushes(a: np.ndarray, rate: np.ndarray, target: np.ndarray, free: float) ->
 
 def _impacts(impacts: list, rows: _Rows, push: np.ndarray, t: float) -> None:
     """Append the step's hits: per pair of bodies that hit (rows with a push), one impact for each body naming the
-    other (−1: the ground), at the mean point and normal (toward the body) and with the total normal impulse."""
+    other (GROUND, COLLIDER: none), at the mean point and normal (toward the body) and with the total normal
+    impulse."""
     on = np.flatnonzero(push > 0.0)
     for a, b in sorted({(int(rows.a[k]), int(rows.b[k])) for k in on}):
         k = on[(rows.a[on] == a) & (rows.b[on] == b)]
@@ -416,12 +599,16 @@ def _impacts(impacts: list, rows: _Rows, push: np.ndarray, t: float) -> None:
             impacts.append((b, t, point, -normal, total, a))
 
 
-def _deepest(shapes: Sequence[Shape], x: np.ndarray, r: np.ndarray, ground: Optional[float]) -> float:
-    """The deepest vertex of any body inside another (by the other's face planes) or below the ground (≤ 0: none)."""
+def _deepest(shapes: Sequence[Shape], x: np.ndarray, r: np.ndarray, ground: Optional[float],
+             coll: Optional[_Colliders] = None, i: int = 0) -> float:
+    """The deepest vertex of any body inside another (by the other's face planes), below the ground or behind a
+    collider triangle at step end i (≤ 0: none)."""
     world = [_world(s, x[b], r[b]) for b, s in enumerate(shapes)]
     deep = 0.0
     if ground is not None:
         deep = max(deep, max(float(ground - w[0][:, 2].min()) for w in world))
+    if coll is not None:
+        deep = max(deep, coll.deepest(world, x, i))
     for a in range(len(shapes)):
         for b in range(len(shapes)):
             if a == b or np.linalg.norm(x[a] - x[b]) > shapes[a].reach + shapes[b].reach:

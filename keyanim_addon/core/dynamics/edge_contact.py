@@ -413,3 +413,20 @@ def body_edge_distances(bf: BodyFeatures, a: np.ndarray, sa: np.ndarray, va: np.
     da, line, seg, n, point = edge_distances(bf, a, va, as_tris(vb, b, sb), one)
     db, _, _, _, _ = edge_distances(bf, b, vb, as_tris(va, a, sa), other)
     return np.where(np.isfinite(db), da, np.inf), line, seg, n, point
+
+
+def collider_edge_sides(tris: np.ndarray) -> np.ndarray:
+    """Per sharp edge of `collider_features(tris)` (in its order): the two triangles beside it and each one's corner
+    opposite it, (E, 2, 2) as (triangle, corner); the second is the first on an open edge. What a caller needs to
+    tell on which side of an edge the collider lies (its cone)."""
+    t = len(tris)
+    _, vid = np.unique(tris.reshape(-1, 3), axis=0, return_inverse=True)
+    vid = vid.ravel().reshape(t, 3)
+    _, etris, corners = _edges_of(vid)
+    keep = np.flatnonzero(~_flat(_unit_normals(tris), etris))
+    second = etris[keep, 1] >= 0
+    out = np.empty((len(keep), 2, 2), int)
+    out[:, 0, 0], out[:, 0, 1] = etris[keep, 0], corners[keep, 0]
+    out[:, 1, 0] = np.where(second, etris[keep, 1], etris[keep, 0])
+    out[:, 1, 1] = np.where(second, corners[keep, 1], corners[keep, 0])
+    return out
