@@ -67,13 +67,17 @@ def test_two_boxes_baked_together_stack(keyanim, clean_scene, offset, turn):
 
 def test_two_boxes_stack_on_a_floor_mesh_collider(keyanim, clean_scene):
     """Two 0.5 m boxes baked together onto a floor mesh given as a collider (a 2 × 2 × 0.2 m box, no ground option)
-    over 48 frames: at every frame, as Blender evaluates the keys, never inside each other or the floor by more than
-    1e-4 m (the separating-axis test on Blender's evaluated meshes; measured 4e-15 m), the upper one ends on the
-    lower's top within 1e-4 m, the lower on the floor; the contacts name the lower box as what the upper one hit."""
+    over 48 frames (restitution 0), the lower one dropped 0.05 m onto the floor: at every frame, as Blender
+    evaluates the keys, never inside each other or the floor by more than 1e-4 m (the separating-axis test on
+    Blender's evaluated meshes; measured 5.5e-6 m: the keys fit within 1e-5 m), the upper one ends on the lower's
+    top within 1e-4 m, the lower on the floor; the contacts name the lower box as what the upper one hit, the floor
+    and the upper box as what the lower one hit."""
     low, high = box("Low", (0.5, 0.5, 0.5)), box("High", (0.5, 0.5, 0.5))
-    low.location, high.location = (0.0, 0.0, 0.25), (0.1, -0.05, 1.05)
+    low.location, high.location = (0.0, 0.0, 0.3), (0.1, -0.05, 1.05)
     high.rotation_euler = (0.0, 0.0, 0.3)
     floor = box("Floor", (2.0, 2.0, 0.2), (0.0, 0.0, -0.1))
+    for obj in (low, high):
+        obj.keyanim_body.restitution = 0.0
     start = time.perf_counter()
     keyanim.bake_rigid_body([low, high], frame_start=1, frame_end=49, colliders=[floor], tolerance=1e-5,
                             error_bound=0.01)
@@ -90,6 +94,7 @@ def test_two_boxes_stack_on_a_floor_mesh_collider(keyanim, clean_scene):
     assert depth.max() <= 1e-4
     assert abs(world_vertices(high)[:, 2].min() - 0.5) <= 1e-4 and abs(world_vertices(low)[:, 2].min()) <= 1e-4
     assert {c["collider"] for c in contacts if c["body"] == "High"} == {"Low"}
+    assert {c["collider"] for c in contacts if c["body"] == "Low"} == {"Floor", "High"}
 
 
 def test_meeting_bodies_that_cannot_be_solved_are_refused(keyanim, clean_scene):
