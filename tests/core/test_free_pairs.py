@@ -195,22 +195,29 @@ def convex_depth(va: np.ndarray, vb: np.ndarray, axes: np.ndarray) -> float:
     return float((np.minimum(pa.max(0), pb.max(0)) - np.maximum(pa.min(0), pb.min(0))).min())
 
 
-@pytest.mark.parametrize("offset, turn, restitution", [((0.0, 0.0), 0.0, 0.0), ((0.15, -0.1), 0.3, 0.5)])
-def test_two_boxes_stack_on_a_floor_given_as_triangles(offset, turn, restitution):
+QUAD = np.array([[[-2.0, -2.0, 0.0], [2.0, -2.0, 0.0], [2.0, 2.0, 0.0]], [[-2.0, -2.0, 0.0], [2.0, 2.0, 0.0],
+                                                                          [-2.0, 2.0, 0.0]]])
+"""A 4 × 4 m quad at z = 0 as two triangles (open edges: a floor mesh that is no closed box)."""
+
+
+@pytest.mark.parametrize("offset, turn, restitution, quad", [((0.0, 0.0), 0.0, 0.0, False),
+                                                             ((0.15, -0.1), 0.3, 0.5, False),
+                                                             ((0.15, -0.1), 0.3, 0.5, True)])
+def test_two_boxes_stack_on_a_floor_given_as_triangles(offset, turn, restitution, quad):
     """The stack of test_two_boxes_dropped_one_on_the_other_rest_stacked on a floor given as the 12 triangles of a
-    4 × 4 × 0.2 m box (its top at 0) instead of the ground option: never inside each other or the floor by more than
-    1e-9 m (separating axes; the lower box's lowest corner; measured 1e-15 m), resting stacked, and the end state
-    that of the ground option within 1e-9 m (measured 9e-15 m)."""
+    4 × 4 × 0.2 m box (its top at 0), or as a quad of two triangles, instead of the ground option: never inside
+    each other or the floor by more than 1e-9 m (separating axes; the lower box's lowest corner; measured 1e-15 m),
+    resting stacked, and the end state that of the ground option within 1e-9 m (measured 9e-15 m)."""
     sizes = [(1.0, 1.0, 1.0), (1.0, 1.0, 1.0)]
     mass, moments, shapes = bodies(sizes)
     start = ([(0, 0, 0.5), (offset[0], offset[1], 2.0)], np.zeros((2, 3)), [yaw(0.0), yaw(turn)], np.zeros((2, 3)))
-    floor = tris_of((4.0, 4.0, 0.2), (0.0, 0.0, -0.1))
+    floor = QUAD if quad else tris_of((4.0, 4.0, 0.2), (0.0, 0.0, -0.1))
     mesh = BC.simulate(mass, moments, shapes, *start, H, 384, restitution=restitution, friction=0.5, triangles=floor)
     plane = BC.simulate(mass, moments, shapes, *start, H, 384, ground=0.0, restitution=restitution, friction=0.5)
     t = mesh.trajectory
     deep = max(sat_depth(mesh, sizes, 0, 1).max(), -lowest(mesh, sizes[0], 0).min())
     off = np.abs(t.centres[-1] - plane.trajectory.centres[-1]).max()
-    print(f"floor mesh {offset} {turn} e={restitution}: deepest {deep:.1e} m, end off the ground option's by "
+    print(f"floor {'quad' if quad else 'box'} {offset} {turn} e={restitution}: deepest {deep:.1e} m, end off the ground option's by "
           f"{off:.1e} m, speed {np.abs(t.velocities[-1]).max():.1e}")
     assert deep <= 1e-9
     assert abs(lowest(mesh, sizes[1], 1)[-1] - 1.0) <= 1e-9 and abs(lowest(mesh, sizes[0], 0)[-1]) <= 1e-9
