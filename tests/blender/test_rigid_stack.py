@@ -97,6 +97,38 @@ def test_two_boxes_stack_on_a_floor_mesh_collider(keyanim, clean_scene):
     assert {c["collider"] for c in contacts if c["body"] == "Low"} == {"Floor", "High"}
 
 
+def test_a_keyed_platform_lifts_a_stack_baked_together(keyanim, clean_scene):
+    """Two 0.5 m boxes stacked at rest on a keyed platform collider (a 2 × 2 × 0.2 m box keyed to rise 0.3 m
+    between frames 10 and 30), baked together over 48 frames: at every frame, as Blender evaluates the keys of the
+    boxes and the platform, never inside each other or the platform by more than 1e-4 m (separating axes; measured
+    4.6e-6 m: the keys fit within 1e-5 m), and at the end on top of it, 0.3 m higher, within 1e-4 m (measured
+    1e-7 m)."""
+    low, high = box("Low", (0.5, 0.5, 0.5)), box("High", (0.5, 0.5, 0.5))
+    low.location, high.location = (0.0, 0.0, 0.25), (0.05, 0.0, 0.75)
+    high.rotation_euler = (0.0, 0.0, 0.2)
+    floor = box("Platform", (2.0, 2.0, 0.2), (0.0, 0.0, -0.1))
+    for obj in (low, high):
+        obj.keyanim_body.restitution = 0.0
+    for frame, z in ((10, 0.0), (30, 0.3)):
+        floor.location.z = z
+        floor.keyframe_insert("location", index=2, frame=frame)
+    bpy.context.scene.frame_set(1)
+    start = time.perf_counter()
+    keyanim.bake_rigid_body([low, high], frame_start=1, frame_end=49, colliders=[floor], tolerance=1e-5,
+                            error_bound=0.01)
+    seconds = time.perf_counter() - start
+    scene = bpy.context.scene
+    depth = []
+    for f in range(1, 50):
+        scene.frame_set(f)
+        depth.append(max(boxes_depth(low, high), boxes_depth(low, floor), boxes_depth(high, floor)))
+    depth = np.array(depth)
+    print(f"keyed platform: deepest {depth.max():.1e} m, lower's bottom {world_vertices(low)[:, 2].min():.7f} (0.3), "
+          f"upper's {world_vertices(high)[:, 2].min():.7f} (0.8); {seconds * 1000 / 48:.0f} ms a frame")
+    assert depth.max() <= 1e-4
+    assert abs(world_vertices(low)[:, 2].min() - 0.3) <= 1e-4 and abs(world_vertices(high)[:, 2].min() - 0.8) <= 1e-4
+
+
 def test_meeting_bodies_that_cannot_be_solved_are_refused(keyanim, clean_scene):
     """A dented box (not convex) falling on another is refused, the file unchanged. With a floor collider 3 m away
     two boxes stack as on the ground alone (within 1e-9 m at every frame)."""
