@@ -18,7 +18,7 @@ def bake_rigid_body(object: Any = "", frame_start: int = 1, frame_end: int = 120
     """Key one mesh object or a list of them as rigid bodies under gravity, mass and inertia from the closed
     mesh and `density` (or `mass`), start `velocity` and `angular_velocity`; with `ground=True` or `colliders` (a
     list of mesh objects) they collide, with each body's restitution and friction; free convex bodies baked
-    together collide with each other (refused where such a group also meets a collider mesh); bodies that hang on
+    together also collide with each other; bodies that hang on
     keyanim.add_joint joints are integrated with them, stopping at hinge and slider limits that give back
     `limit_restitution` of the speed (keyanim.bake_rigid_body)."""
     first, more = split_targets(object)
