@@ -199,6 +199,19 @@ def _vertex_rows(sa: Shape, sb: Shape, pa: np.ndarray, nb: np.ndarray, db: np.nd
     return nb[k], p, dist[np.arange(len(p)), k]
 
 
+def _closest_params(u: np.ndarray, w: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The parameters s, t of the closest points p0 + s·u and q0 + t·w of two edges' lines (r = p0 − q0; any
+    leading axes broadcast), and where they lie inside both edges (ENDS from either end) on edges not parallel."""
+    aa, cc = (u * u).sum(-1), (w * w).sum(-1)
+    bb, dd, ee = (u * w).sum(-1), (u * r).sum(-1), (w * r).sum(-1)
+    den = aa * cc - bb * bb
+    ok = den > PARALLEL * PARALLEL * aa * cc
+    den = np.where(ok, den, 1.0)
+    s = (bb * ee - cc * dd) / den
+    t = (aa * ee - bb * dd) / den
+    return s, t, ok & (s > ENDS) & (s < 1 - ENDS) & (t > ENDS) & (t < 1 - ENDS)
+
+
 def _edge_rows(sa: Shape, sb: Shape, pa: np.ndarray, pb: np.ndarray, ra: np.ndarray, rb: np.ndarray,
                reach: float) -> tuple[np.ndarray, ...]:
     """Rows of a's sharp edges against b's (world vertices pa, pb, rotations ra, rb) within `reach`: normals (out
@@ -208,16 +221,7 @@ def _edge_rows(sa: Shape, sb: Shape, pa: np.ndarray, pb: np.ndarray, ra: np.ndar
         return empty
     a0, a1 = pa[sa.edges[:, 0]], pa[sa.edges[:, 1]]
     b0, b1 = pb[sb.edges[:, 0]], pb[sb.edges[:, 1]]
-    d1, d2 = (a1 - a0)[:, None], (b1 - b0)[None]
-    r = a0[:, None] - b0[None]
-    aa, ee = (d1 * d1).sum(-1), (d2 * d2).sum(-1)
-    bb, cc, ff = (d1 * d2).sum(-1), (d1 * r).sum(-1), (d2 * r).sum(-1)
-    den = aa * ee - bb * bb
-    ok = den > PARALLEL * PARALLEL * aa * ee
-    den = np.where(ok, den, 1.0)
-    s = (bb * ff - cc * ee) / den
-    t = (aa * ff - bb * cc) / den
-    ok &= (s > ENDS) & (s < 1 - ENDS) & (t > ENDS) & (t < 1 - ENDS)
+    s, t, ok = _closest_params((a1 - a0)[:, None], (b1 - b0)[None], a0[:, None] - b0[None])
     i, j = np.nonzero(ok)
     if not len(i):
         return empty
@@ -327,15 +331,9 @@ class _Colliders:
         b = cp.eb
         p0, p1 = v[b, ev[:, 0]], v[b, ev[:, 1]]
         q0, q1 = tris[cp.et, cp.ea], tris[cp.et, cp.ec]
-        u, w, r = p1 - p0, q1 - q0, p0 - q0
+        u, w = p1 - p0, q1 - q0
         aa, cc = np.einsum("ij,ij->i", u, u), np.einsum("ij,ij->i", w, w)
-        bb, dd, ee = np.einsum("ij,ij->i", u, w), np.einsum("ij,ij->i", u, r), np.einsum("ij,ij->i", w, r)
-        den = aa * cc - bb * bb
-        ok = den > PARALLEL * PARALLEL * aa * cc
-        den = np.where(ok, den, 1.0)
-        s = (bb * ee - cc * dd) / den
-        t = (aa * ee - bb * dd) / den
-        ok &= (s > ENDS) & (s < 1 - ENDS) & (t > ENDS) & (t < 1 - ENDS)
+        s, t, ok = _closest_params(u, w, p0 - q0)
         pa, pb = p0 + s[:, None] * u, q0 + t[:, None] * w
         n = np.cross(u, w)
         n /= np.maximum(np.linalg.norm(n, axis=1), 1e-300)[:, None]
