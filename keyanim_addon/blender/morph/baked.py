@@ -12,7 +12,7 @@ from __future__ import annotations
 import os
 import time
 from dataclasses import dataclass
-from typing import Callable, Optional
+from typing import Any, Callable, Optional
 
 import bpy
 import numpy as np
@@ -32,6 +32,17 @@ class BakeStats:
     core_seconds: float = 0.0
     write_seconds: float = 0.0
     bytes_per_frame: int = 0
+
+    def timed(self, compute: Callable[[], Any], write: Callable[[Any], int]) -> None:
+        """Count one frame: `compute()` timed as the core's work, `write(its result)` (returning the bytes
+        written) as the files'."""
+        started = time.perf_counter()
+        value = compute()
+        wrote = time.perf_counter()
+        self.bytes_per_frame = write(value)
+        self.core_seconds += wrote - started
+        self.write_seconds += time.perf_counter() - wrote
+        self.frames += 1
 
     def text(self) -> str:
         n = max(self.frames, 1)
@@ -72,13 +83,8 @@ def bake_frames(source: bpy.types.Image, target: bpy.types.Image, spec: morph.Mo
     try:
         with staging.staged(directory) as folder:
             for i in range(frames):
-                started = time.perf_counter()
-                n, image = next(sequence)
-                wrote = time.perf_counter()
-                stats.bytes_per_frame = exr.write_half_rgba(frame_path(folder, n), image)
-                stats.core_seconds += wrote - started
-                stats.write_seconds += time.perf_counter() - wrote
-                stats.frames += 1
+                stats.timed(lambda: next(sequence),
+                            lambda frame: exr.write_half_rgba(frame_path(folder, frame[0]), frame[1]))
                 if progress:
                     progress(i + 1, frames)
     finally:

@@ -13,7 +13,6 @@ core's frame within half-float rounding. The saved .blend needs no KeyAnim to re
 from __future__ import annotations
 
 import os
-import time
 from typing import Callable, Optional
 
 import bpy
@@ -72,13 +71,8 @@ def bake_warps(source: bpy.types.Image, target: bpy.types.Image, spec: morph.Mor
     try:
         with staging.staged(directory) as folder:
             for i, (n, weight) in enumerate(zip(numbers, warps)):
-                started = time.perf_counter()
-                pair = warped(s, t, spec, float(weight), kept)
-                wrote = time.perf_counter()
-                stats.bytes_per_frame = write_pair(frame_path(folder, int(n)), pair)
-                stats.core_seconds += wrote - started
-                stats.write_seconds += time.perf_counter() - wrote
-                stats.frames += 1
+                stats.timed(lambda: warped(s, t, spec, float(weight), kept),
+                            lambda pair: write_pair(frame_path(folder, int(n)), pair))
                 if progress:
                     progress(i + 1, frames)
     finally:
