@@ -65,6 +65,21 @@ def test_two_boxes_baked_together_stack(keyanim, clean_scene, offset, turn):
     assert "High×Low" in report
 
 
+def _bake_on(keyanim, low, high, floor) -> tuple[np.ndarray, float]:
+    """Bake the two boxes together over frames 1-49 onto the collider `floor` (keys within 1e-5 m and 0.01°):
+    per frame the deepest either box is inside the other or the floor as Blender evaluates the keys, and the
+    bake's seconds."""
+    start = time.perf_counter()
+    keyanim.bake_rigid_body([low, high], frame_start=1, frame_end=49, colliders=[floor], tolerance=1e-5,
+                            error_bound=0.01)
+    seconds = time.perf_counter() - start
+    depth = []
+    for f in range(1, 50):
+        bpy.context.scene.frame_set(f)
+        depth.append(max(boxes_depth(low, high), boxes_depth(low, floor), boxes_depth(high, floor)))
+    return np.array(depth), seconds
+
+
 def test_two_boxes_stack_on_a_floor_mesh_collider(keyanim, clean_scene):
     """Two 0.5 m boxes baked together onto a floor mesh given as a collider (a 2 × 2 × 0.2 m box, no ground option)
     over 48 frames (restitution 0), the lower one dropped 0.05 m onto the floor: at every frame, as Blender
@@ -78,17 +93,8 @@ def test_two_boxes_stack_on_a_floor_mesh_collider(keyanim, clean_scene):
     floor = box("Floor", (2.0, 2.0, 0.2), (0.0, 0.0, -0.1))
     for obj in (low, high):
         obj.keyanim_body.restitution = 0.0
-    start = time.perf_counter()
-    keyanim.bake_rigid_body([low, high], frame_start=1, frame_end=49, colliders=[floor], tolerance=1e-5,
-                            error_bound=0.01)
-    seconds = time.perf_counter() - start
-    scene = bpy.context.scene
-    depth = []
-    for f in range(1, 50):
-        scene.frame_set(f)
-        depth.append(max(boxes_depth(low, high), boxes_depth(low, floor), boxes_depth(high, floor)))
-    depth = np.array(depth)
-    contacts = json.loads(scene["keyanim_rigid_contacts"])
+    depth, seconds = _bake_on(keyanim, low, high, floor)
+    contacts = json.loads(bpy.context.scene["keyanim_rigid_contacts"])
     print(f"floor mesh stack: deepest {depth.max():.1e} m, upper's bottom {world_vertices(high)[:, 2].min():.7f} "
           f"(0.5), lower's {world_vertices(low)[:, 2].min():.1e}; {seconds * 1000 / 48:.0f} ms a frame")
     assert depth.max() <= 1e-4
@@ -113,16 +119,7 @@ def test_a_keyed_platform_lifts_a_stack_baked_together(keyanim, clean_scene):
         floor.location.z = z
         floor.keyframe_insert("location", index=2, frame=frame)
     bpy.context.scene.frame_set(1)
-    start = time.perf_counter()
-    keyanim.bake_rigid_body([low, high], frame_start=1, frame_end=49, colliders=[floor], tolerance=1e-5,
-                            error_bound=0.01)
-    seconds = time.perf_counter() - start
-    scene = bpy.context.scene
-    depth = []
-    for f in range(1, 50):
-        scene.frame_set(f)
-        depth.append(max(boxes_depth(low, high), boxes_depth(low, floor), boxes_depth(high, floor)))
-    depth = np.array(depth)
+    depth, seconds = _bake_on(keyanim, low, high, floor)
     print(f"keyed platform: deepest {depth.max():.1e} m, lower's bottom {world_vertices(low)[:, 2].min():.7f} (0.3), "
           f"upper's {world_vertices(high)[:, 2].min():.7f} (0.8); {seconds * 1000 / 48:.0f} ms a frame")
     assert depth.max() <= 1e-4
