@@ -46,7 +46,7 @@ from typing import Callable, Optional, Sequence
 
 import numpy as np
 
-from . import edge_contact
+from . import collide, edge_contact
 from .joint_contact import even, pgs
 from .rigid import Trajectory, _bodies, _matrix, _state, check_run, free_rotation
 from .rigid_contact import Surfaces, tri_distances
@@ -412,10 +412,7 @@ def simulate(mass: np.ndarray, moments: np.ndarray, shapes: Sequence[Shape], cen
     g, steps = check_run(nb, gravity, h, steps)
     if ground is not None and not math.isfinite(float(ground)):
         raise ValueError(f"the ground height must be finite, got {ground!r}")
-    e = np.broadcast_to(np.asarray(restitution, dtype=np.float64), (nb,)).copy()
-    mu = np.broadcast_to(np.asarray(friction, dtype=np.float64), (nb,)).copy()
-    if not ((e >= 0).all() and (e <= 1).all() and (mu >= 0).all() and np.isfinite(mu).all()):
-        raise ValueError(f"restitution must be within [0, 1] and friction finite and ≥ 0, got {e}, {mu}")
+    e, mu = collide.contact_settings(nb, restitution, friction)
     norm = np.linalg.norm(q, axis=1, keepdims=True)
     if (norm < 1e-12).any():
         raise ValueError("zero quaternion: it describes no rotation")

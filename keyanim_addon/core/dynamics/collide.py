@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Callable, Optional
+from typing import Callable, Optional, Sequence
 
 import numpy as np
 
@@ -239,6 +239,17 @@ def _nearest(x: np.ndarray, r: np.ndarray, tri: np.ndarray, reach: np.ndarray,
     return dist, normal, which
 
 
+def contact_settings(count: int, restitution: "float | Sequence[float]",
+                     friction: "float | Sequence[float]") -> tuple[np.ndarray, np.ndarray]:
+    """Restitution and friction per body or particle (count,), each given once or per item, or ValueError unless
+    every restitution lies in [0, 1] and every friction is finite and ≥ 0."""
+    e = np.broadcast_to(np.asarray(restitution, dtype=np.float64), (count,)).copy()
+    mu = np.broadcast_to(np.asarray(friction, dtype=np.float64), (count,)).copy()
+    if not ((e >= 0).all() and (e <= 1).all() and (mu >= 0).all() and np.isfinite(mu).all()):
+        raise ValueError(f"restitution must be within [0, 1] and friction finite and ≥ 0, got {e}, {mu}")
+    return e, mu
+
+
 def simulate(x0: np.ndarray, v0: np.ndarray, radius: float | np.ndarray, triangles: np.ndarray, h: float,
              steps: int, accel: Accel, restitution: float | np.ndarray = 0.5, friction: float | np.ndarray = 0.0,
              rest_speed: Optional[float] = None, max_impacts: int = 4, t0: float = 0.0,
@@ -257,10 +268,7 @@ def simulate(x0: np.ndarray, v0: np.ndarray, radius: float | np.ndarray, triangl
         raise ValueError("positions and velocities must be finite (N, 3) arrays of the same shape")
     if not (np.isfinite(r).all() and (r > 0).all()):
         raise ValueError("every radius must be finite and positive")
-    e = np.broadcast_to(np.asarray(restitution, dtype=np.float64), (n,)).astype(np.float64)
-    mu = np.broadcast_to(np.asarray(friction, dtype=np.float64), (n,)).astype(np.float64)
-    if not ((e >= 0.0).all() and (e <= 1.0).all() and (mu >= 0.0).all() and np.isfinite(mu).all()):
-        raise ValueError(f"restitution must be in [0, 1] and friction finite and ≥ 0, got {restitution}, {friction}")
+    e, mu = contact_settings(n, restitution, friction)
     if not (math.isfinite(h) and h > 0) or int(steps) != steps or steps < 1:
         raise ValueError("time step must be positive and steps a positive integer")
     steps = int(steps)

@@ -46,7 +46,7 @@ from typing import Callable, Optional, Sequence
 import numpy as np
 
 from ..rotation import euler as _euler
-from . import joint_contact
+from . import collide, joint_contact
 from .rigid import Trajectory, _bodies, _matrix, _state, check_run, free_rotation
 from .rigid_contact import Surfaces
 
@@ -955,10 +955,7 @@ def simulate(mass: np.ndarray, moments: np.ndarray, centres: np.ndarray, velocit
     if surfaces is not None and (surfaces.ground is not None or surfaces.triangles is not None or links):
         if hull is None:
             raise ValueError("colliding bodies need their vertices (hull)")
-        e = np.broadcast_to(np.asarray(restitution, dtype=np.float64), (nb,)).copy()
-        mu = np.broadcast_to(np.asarray(friction, dtype=np.float64), (nb,)).copy()
-        if not ((e >= 0).all() and (e <= 1).all() and (mu >= 0).all() and np.isfinite(mu).all()):
-            raise ValueError(f"restitution must be within [0, 1] and friction finite and ≥ 0, got {e}, {mu}")
+        e, mu = collide.contact_settings(nb, restitution, friction)
         ground = surfaces.ground
         if ground is not None and not math.isfinite(float(ground)):
             raise ValueError(f"the ground height must be finite, got {ground!r}")

@@ -231,10 +231,7 @@ def simulate(mass: np.ndarray, moments: np.ndarray, hull: np.ndarray, centres: n
         raise ValueError(f"hull must be finite (B, K, 3) vertices for B = {nb} bodies, got {hull.shape}")
     x, v, q, w = _state(nb, centres, velocities, quats, omega)
     g, steps = check_run(nb, gravity, h, steps)
-    e = np.broadcast_to(np.asarray(restitution, dtype=np.float64), (nb,)).copy()
-    mu = np.broadcast_to(np.asarray(friction, dtype=np.float64), (nb,)).copy()
-    if not ((e >= 0).all() and (e <= 1).all() and (mu >= 0).all() and np.isfinite(mu).all()):
-        raise ValueError("restitution must be in [0, 1] and friction finite and ≥ 0")
+    e, mu = collide.contact_settings(nb, restitution, friction)
     tris = surfaces.triangles
     if tris is not None:
         tris = np.asarray(tris, dtype=np.float64)
