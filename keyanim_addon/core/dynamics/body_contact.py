@@ -111,13 +111,9 @@ def shape(hull: np.ndarray, faces: np.ndarray, name: str = "body") -> Shape:
     normals, offsets = n[np.sort(first)], d[np.sort(first)]
     fn = np.zeros((len(f), 3))
     fn[ok] = n
-    a, b = f[:, [0, 1, 2]].ravel(), f[:, [1, 2, 0]].ravel()
-    key = np.stack([np.minimum(a, b), np.maximum(a, b)], axis=1)
-    owner = np.repeat(np.arange(len(f)), 3)
-    order = np.lexsort((key[:, 1], key[:, 0]))
-    key, owner = key[order], owner[order]
-    same = np.flatnonzero((key[1:] == key[:-1]).all(axis=1))
-    e_idx, n1, n2 = key[same], fn[owner[same]], fn[owner[same + 1]]
+    edges, beside, _ = edge_contact._edges_of(f)
+    two = beside[:, 1] >= 0
+    e_idx, n1, n2 = edges[two], fn[beside[two, 0]], fn[beside[two, 1]]
     sharp = np.einsum("ij,ij->i", n1, n2) < 1.0 - 1e-8
     width = (v @ normals.T - offsets).min(axis=0)
     shp = Shape(v, normals, offsets, e_idx[sharp], np.stack([n1[sharp], n2[sharp]], axis=1), reach,
@@ -367,8 +363,7 @@ class _Colliders:
         the vertex lies behind the triangle's plane by that side by more than `SIDE` of its body's reach (a body
         across a ridge, its centre beyond the plane of one slope while its vertex is over that slope): then the
         vertex's own side (vertices never end a step that far behind a triangle)."""
-        face = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
-        face /= np.maximum(np.linalg.norm(face, axis=1), 1e-300)[:, None]
+        face = edge_contact._unit_normals(t)
         side = np.sign(np.einsum("ij,ij->i", centre - t[:, 0], face))
         side = np.where(side == 0, 1.0, side)
         own = np.einsum("ij,ij->i", p - t[:, 0], face)
