@@ -224,6 +224,10 @@ class KEYANIM_OT_bake_rigid_body(modal.BackgroundBake, base.RigOperator):
         solved: list = []
         frames, steps = self.frame_end - self.frame_start, len(traj.times) - 1
         rate = frames / (h * steps)
+        box = None
+        if read is not None and read.names:          # the colliders' box over the whole bake
+            flat = read.surfaces.triangles.reshape(-1, 3)
+            box = flat.min(axis=0), flat.max(axis=0)
         for _ in range(len(found)):
             groups = body_contact.meeting(traj.centres, reach, solved)
             if groups == solved:
@@ -232,10 +236,9 @@ class KEYANIM_OT_bake_rigid_body(modal.BackgroundBake, base.RigOperator):
                 if group in solved:
                     continue
                 tris = None
-                if read is not None and read.names:
-                    flat = read.surfaces.triangles.reshape(-1, 3)
-                    near = np.maximum(flat.min(axis=0) - traj.centres[:, group], 0.0) \
-                        + np.maximum(traj.centres[:, group] - flat.max(axis=0), 0.0)
+                if box is not None:
+                    near = np.maximum(box[0] - traj.centres[:, group], 0.0) \
+                        + np.maximum(traj.centres[:, group] - box[1], 0.0)
                     if (np.linalg.norm(near, axis=2) <= 1.01 * reach[group] + 1e-6).any():
                         tris = read.surfaces.triangles
                 for k in group:
