@@ -449,8 +449,6 @@ def _two_passes(image: np.ndarray, src: np.ndarray, dst: np.ndarray, mode: str,
     for_blocks(pass_y, range(0, h, step), pool)
 
 
-
-
 def mesh_source_coords(width: int, height: int, source_mesh: np.ndarray,
                        target_mesh: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Source position (sx, sy), each (H, W) float32, that the two-pass warp reads for each pixel.
